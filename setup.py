@@ -1,0 +1,34 @@
+"""ament_python package definition for deepc_ros.
+
+Console scripts land in ``lib/deepc_ros`` under colcon (see setup.cfg) so that
+``ros2 run deepc_ros <name>`` finds them, and in ``.venv/bin`` under pip.
+"""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "deepc_ros"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["tests", "bench"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+    ],
+    package_data={PACKAGE: ["data/*.yaml"]},
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="deepc_ros developers",
+    maintainer_email="deepc-ros@example.org",
+    description="Data-driven predictive control of buildings (ARX-MPC, OP/BL/IV DeePC) with ROS 2 nodes",
+    license="BSD-3-Clause",
+    python_requires=">=3.10",
+    entry_points={
+        "console_scripts": [
+            "deepc-ros = deepc_ros.cli:main",
+        ],
+    },
+)
