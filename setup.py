@@ -29,6 +29,9 @@ setup(
     entry_points={
         "console_scripts": [
             "deepc-ros = deepc_ros.cli:main",
+            "plant_node = deepc_ros.nodes.plant_node:main",
+            "controller_node = deepc_ros.nodes.controller_node:main",
+            "recorder_node = deepc_ros.nodes.recorder_node:main",
         ],
     },
 )

@@ -1,0 +1,111 @@
+"""ARX model and ARX-MPC predictor (paper eq. refmpc, eq. arx1 - arxBook).
+
+    y_{t+1} = sum_{i=1}^{na} a_i y_{t+1-i} + sum_{i=0}^{nb-1} b_i u_{t-i}
+              + sum_{i=0}^{nb-1} c_i' w_{t-i}
+
+identified by least squares on the normalised identification data (eq.
+arxBook: theta = Phi^+ Y; no constant term, as MATLAB's arx with default
+settings). With na = nb = Tini the regressor at step k uses exactly the window
+of eq. refmpc: y_{k-Tini+1..k}, u_{k-Tini+1..k}, w_{k-Tini+1..k}.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .hankel import known_length
+from .predictor import LinearPredictor
+
+
+@dataclass(frozen=True)
+class ArxModel:
+    a: np.ndarray  # (na,)
+    b: np.ndarray  # (nb,)
+    c: np.ndarray  # (nb, nw)
+    const: float = 0.0
+
+    @property
+    def na(self) -> int:
+        return int(self.a.shape[0])
+
+    @property
+    def nb(self) -> int:
+        return int(self.b.shape[0])
+
+    def poles(self) -> np.ndarray:
+        """Roots of z^na - a_1 z^(na-1) - ... - a_na: the model's poles."""
+        return np.roots(np.concatenate([[1.0], -self.a]))
+
+
+def regressors(u: np.ndarray, w: np.ndarray, y: np.ndarray, na: int, nb: int) -> tuple[np.ndarray, np.ndarray]:
+    """(Phi, Y) of eq. arxBook from u, w for t = 0..T-1 and y for t = 0..T."""
+    T = u.shape[0]
+    w = w.reshape(T, -1)
+    start = max(na, nb) - 1
+    rows = []
+    for t in range(start, T):
+        rows.append(np.concatenate([y[t - na + 1:t + 1][::-1], u[t - nb + 1:t + 1][::-1],
+                                    w[t - nb + 1:t + 1][::-1].ravel()]))
+    return np.array(rows), y[start + 1:T + 1]
+
+
+def fit_arx(u: np.ndarray, w: np.ndarray, y: np.ndarray, na: int, nb: int, constant: bool = False) -> ArxModel:
+    """Least-squares ARX fit; y has one more sample than u and w."""
+    u = np.asarray(u, float)
+    y = np.asarray(y, float)
+    w = np.asarray(w, float).reshape(u.shape[0], -1)
+    if y.shape[0] != u.shape[0] + 1:
+        raise ValueError(f"y has {y.shape[0]} samples: expected len(u) + 1 = {u.shape[0] + 1}")
+    Phi, Y = regressors(u, w, y, na, nb)
+    if constant:
+        Phi = np.hstack([Phi, np.ones((Phi.shape[0], 1))])
+    if Phi.shape[0] < Phi.shape[1]:
+        raise ValueError(f"{Phi.shape[0]} regression rows for {Phi.shape[1]} ARX parameters: too few data")
+    theta = np.linalg.lstsq(Phi, Y, rcond=None)[0]
+    nw = w.shape[1]
+    a, b = theta[:na], theta[na:na + nb]
+    c = theta[na + nb:na + nb + nb * nw].reshape(nb, nw)
+    return ArxModel(a, b, c, float(theta[-1]) if constant else 0.0)
+
+
+def arx_predictor(model: ArxModel, tini: int, tf: int, nw: int = 2) -> LinearPredictor:
+    """Iterate the ARX model over the horizon into y = F p + G u (eq. refmpc).
+
+    Each output is tracked as a row vector of coefficients over [p; u];
+    p = [u_ini; w_ini; y_ini; w_f] as in hankel.py.
+    """
+    if model.const != 0.0:
+        raise ValueError("arx_predictor takes a model without constant term (the predictor has no offset)")
+    if model.na > tini or model.nb > tini + 1:
+        raise ValueError(f"ARX orders na={model.na}, nb={model.nb} need Tini >= na and Tini >= nb - 1 (Tini={tini})")
+    n_p = known_length(tini, tf, nw)
+    n = n_p + tf
+    o_u, o_w, o_y, o_wf, o_fu = 0, tini, tini + tini * nw, tini + tini * nw + tini, n_p
+
+    def unit(i: int) -> np.ndarray:
+        e = np.zeros(n)
+        e[i] = 1.0
+        return e
+
+    def u_at(t: int) -> np.ndarray:  # t relative to k
+        return unit(o_u + tini + t) if t < 0 else unit(o_fu + t)
+
+    def w_at(t: int, ch: int) -> np.ndarray:
+        return unit(o_w + (tini + t) * nw + ch) if t < 0 else unit(o_wf + t * nw + ch)
+
+    ys: dict[int, np.ndarray] = {t: unit(o_y + tini - 1 + t) for t in range(-tini + 1, 1)}
+    for j in range(tf):  # predict y_{k+1+j}
+        t = j  # input time paired with output t+1
+        row = np.zeros(n)
+        for i in range(model.na):
+            row += model.a[i] * ys[t - i]
+        for i in range(model.nb):
+            row += model.b[i] * u_at(t - i)
+            for ch in range(nw):
+                row += model.c[i, ch] * w_at(t - i, ch)
+        ys[t + 1] = row
+    rows = np.array([ys[t] for t in range(1, tf + 1)])
+    F = rows[:, :n_p]
+    G = rows[:, o_fu:o_fu + tf]
+    return LinearPredictor("arx", F, G, meta={"model": model})

@@ -1,0 +1,84 @@
+"""Bi-level DeePC (paper eq. bilevel - Kmatrix, after Lian and Jones).
+
+The inner problem identifies g from the past outputs,
+
+    min_g 1/2 ||Y_p g - y_ini||^2 + eps_g/2 ||g||^2   s.t.  H g = b,
+    H = [U_p; W_p; U_f; W_f],  b = [u_ini; w_ini; u; w_f],
+
+whose KKT system is M [g; kappa] = [Y_p' y_ini; b] with
+M = [[Y_p'Y_p + eps_g I, H'], [H, 0]] (eq. bilevel, last two lines), and the
+outer problem tracks the reference with y = Y_f g. eps_g = Tini^2 tr(Sigma_v)
+(eq. bleps). With the paper's perfect forecast the uncertainty set is zero,
+u = u_bar, and the disturbance-feedback gain K of eq. Kmatrix is redundant with
+u_bar: the condensed form drops it (the lifted form in lifted.py keeps it).
+
+Condensed form: [g; kappa] = Zp p + Zu u is affine in the known vector and
+the inputs, computed once with one factorisation of M; the paper's 1e-10
+quadratic cost on g, kappa and u_bar becomes fixed quadratic terms in u.
+"""
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import scipy.linalg
+
+from .hankel import DataBlocks, known_length
+from .predictor import LinearPredictor
+
+
+def kkt_matrix(blocks: DataBlocks, eps_g: float) -> tuple[np.ndarray, np.ndarray]:
+    """(M, H) of eq. bilevel."""
+    H = np.vstack([blocks.Up, blocks.Wp, blocks.Uf, blocks.Wf])
+    ng, nh = blocks.columns, H.shape[0]
+    M = np.zeros((ng + nh, ng + nh))
+    M[:ng, :ng] = blocks.Yp.T @ blocks.Yp + eps_g * np.eye(ng)
+    M[:ng, ng:] = H.T
+    M[ng:, :ng] = H
+    return M, H
+
+
+def _solve_kkt(M: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """M^-1 R; the minimum-norm least-squares solution where M is singular (eps_g = 0)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", scipy.linalg.LinAlgWarning)
+        try:
+            X = scipy.linalg.solve(M, R, assume_a="sym")
+            if np.all(np.isfinite(X)):
+                return X
+        except (np.linalg.LinAlgError, scipy.linalg.LinAlgWarning):
+            pass
+    return scipy.linalg.lstsq(M, R, lapack_driver="gelsd")[0]
+
+
+def bl_maps(blocks: DataBlocks, eps_g: float) -> tuple[np.ndarray, np.ndarray]:
+    """(Zp, Zu) with [g; kappa] = Zp p + Zu u, p = [u_ini; w_ini; y_ini; w_f]."""
+    tini, tf, nw = blocks.tini, blocks.tf, blocks.nw
+    M, H = kkt_matrix(blocks, eps_g)
+    ng, nh = blocks.columns, H.shape[0]
+    n_p = known_length(tini, tf, nw)
+    # Right-hand side [Y_p' y_ini; u_ini; w_ini; u; w_f] written as R_p p + R_u u.
+    Rp = np.zeros((ng + nh, n_p))
+    Ru = np.zeros((ng + nh, tf))
+    o_u, o_w, o_y, o_wf = 0, tini, tini + tini * nw, tini + tini * nw + tini
+    Rp[:ng, o_y:o_y + tini] = blocks.Yp.T
+    Rp[ng:ng + tini, o_u:o_u + tini] = np.eye(tini)
+    Rp[ng + tini:ng + tini + tini * nw, o_w:o_w + tini * nw] = np.eye(tini * nw)
+    Ru[ng + tini + tini * nw:ng + tini + tini * nw + tf, :] = np.eye(tf)
+    Rp[ng + tini + tini * nw + tf:, o_wf:o_wf + tf * nw] = np.eye(tf * nw)
+    X = _solve_kkt(M, np.hstack([Rp, Ru]))
+    return X[:, :n_p], X[:, n_p:]
+
+
+def bl_predictor(blocks: DataBlocks, eps_g: float, reg: float = 1e-10) -> LinearPredictor:
+    """Eq. bilevel with zero uncertainty set as y = F p + G u plus the 1e-10 terms."""
+    Zp, Zu = bl_maps(blocks, eps_g)
+    ng = blocks.columns
+    F = blocks.Yf @ Zp[:ng]
+    G = blocks.Yf @ Zu[:ng]
+    tf = blocks.tf
+    terms: list[tuple[float, np.ndarray, np.ndarray]] = []
+    if reg > 0:
+        # ||g||^2 + ||kappa||^2 = ||Zu u + Zp p||^2, and ||u_bar||^2 = ||u||^2.
+        terms = [(reg, Zu, Zp), (reg, np.eye(tf), np.zeros((tf, Zp.shape[1])))]
+    return LinearPredictor("bl", F, G, reg=terms, meta={"Zp": Zp, "Zu": Zu, "eps_g": eps_g, "ng": ng})

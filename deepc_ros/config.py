@@ -1,0 +1,320 @@
+"""Configuration of the plant, the controllers and the study, with validation.
+
+Every setting has the paper's value as its default. Values are checked when a
+config is built, so a bad setting fails at start with a message that names the
+value and what was expected, never half-way through a run.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+METHODS: tuple[str, ...] = ("arx", "op", "bl", "iv")
+SCENARIOS: tuple[str, ...] = ("with_gains", "without_gains")
+FORMULATIONS: tuple[str, ...] = ("condensed", "lifted")
+DT_S: float = 600.0  # the paper's 10-minute step
+STEPS_PER_DAY: int = int(86400 / DT_S)
+
+
+class ConfigError(ValueError):
+    """A configuration value is invalid; the message names the value and what is expected."""
+
+
+def check_method(method: str) -> str:
+    if method not in METHODS:
+        raise ConfigError(f"unknown method {method!r}: expected one of {', '.join(METHODS)}")
+    return method
+
+
+def check_scenario(scenario: str) -> str:
+    if scenario not in SCENARIOS:
+        raise ConfigError(f"unknown scenario {scenario!r}: expected one of {', '.join(SCENARIOS)}")
+    return scenario
+
+
+@dataclass(frozen=True)
+class WeatherConfig:
+    """Deterministic, seeded disturbance profiles: cold, moderately sunny days, low internal gains.
+
+    Documented in ``config/building.yaml``. Ambient: a daily cosine (minimum at
+    ``ambient_min_hour``) around ``ambient_mean`` plus a slow AR(1) variation and a
+    small fast one. Solar: a daytime half-sine between sunrise and sunset with a
+    per-day cloudiness and a fast cloud process. Internal gains: an office
+    on/off pattern on weekdays (unit-less, as in the paper).
+    """
+
+    ambient_mean: float = 0.0
+    ambient_daily_amplitude: float = 3.5
+    ambient_min_hour: float = 5.0
+    ambient_slow_std: float = 1.5
+    ambient_slow_corr_h: float = 24.0
+    ambient_fast_std: float = 0.15
+    solar_peak: float = 450.0
+    sunrise_hour: float = 8.0
+    sunset_hour: float = 16.5
+    cloud_day_min: float = 0.55
+    cloud_fast_std: float = 0.12
+    cloud_fast_corr_h: float = 1.0
+    gains_on: float = 1.0
+    gains_off: float = 0.2
+    gains_start_hour: float = 8.0
+    gains_end_hour: float = 18.0
+    gains_weekend: bool = False
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.sunrise_hour < self.sunset_hour <= 24.0:
+            raise ConfigError(
+                f"sunrise_hour={self.sunrise_hour}, sunset_hour={self.sunset_hour}: expected 0 <= sunrise < sunset <= 24")
+        if self.solar_peak < 0:
+            raise ConfigError(f"solar_peak={self.solar_peak}: expected >= 0 W/m2")
+        if not 0.0 <= self.cloud_day_min <= 1.0:
+            raise ConfigError(f"cloud_day_min={self.cloud_day_min}: expected a fraction in [0, 1]")
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """The simulated building (eq. buildEq-buildC) and its measurement noise."""
+
+    scenario: str = "with_gains"
+    seed: int = 0
+    noise_amplitude: float = 0.05  # uniform +-0.05 K on the zone temperature (paper, Sec. III)
+    initial_input: float = 300.0  # W, the plant starts at the equilibrium for this input
+    zone: str = "zone"
+    weather: WeatherConfig = field(default_factory=WeatherConfig)
+
+    def __post_init__(self) -> None:
+        check_scenario(self.scenario)
+        if self.noise_amplitude < 0:
+            raise ConfigError(f"noise_amplitude={self.noise_amplitude}: expected >= 0 K")
+
+    @property
+    def noise_variance(self) -> float:
+        """Variance of the uniform measurement noise, a^2/3 for U(-a, a)."""
+        return self.noise_amplitude ** 2 / 3.0
+
+
+@dataclass(frozen=True)
+class ReferenceConfig:
+    """Day/night set-point schedule of the zone temperature."""
+
+    day_setpoint: float = 21.0
+    night_setpoint: float = 18.0
+    day_start_hour: float = 7.0
+    day_end_hour: float = 19.0
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.day_start_hour < self.day_end_hour <= 24.0:
+            raise ConfigError(
+                f"day_start_hour={self.day_start_hour}, day_end_hour={self.day_end_hour}: "
+                "expected 0 <= start < end <= 24")
+
+
+@dataclass(frozen=True)
+class OsqpConfig:
+    """OSQP settings of the condensed QP (48 variables, box constraints)."""
+
+    eps_abs: float = 1e-6
+    eps_rel: float = 1e-6
+    max_iter: int = 4000
+    polish: bool = False  # OSQP 1.1 prints to stdout from polishing even with verbose off
+    adaptive_rho: bool = True
+    scaling: int = 10
+
+    def __post_init__(self) -> None:
+        if self.eps_abs <= 0 or self.eps_rel < 0:
+            raise ConfigError(f"eps_abs={self.eps_abs}, eps_rel={self.eps_rel}: expected eps_abs > 0, eps_rel >= 0")
+        if self.max_iter < 1:
+            raise ConfigError(f"max_iter={self.max_iter}: expected >= 1")
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """The four predictive controllers and their identification experiment."""
+
+    method: str = "arx"
+    formulation: str = "condensed"
+    tini: int = 6
+    tf: int = 48
+    lam: float = 1e5  # OP regularisation weight (paper, Sec. III)
+    eps_g: float | None = None  # BL relaxation; None derives eq. bleps from tini and the noise
+    noise_variance: float = 0.1 ** 2 / 12.0  # measurement-noise variance that eq. bleps uses
+    bl_reg: float = 1e-10  # the paper's small quadratic cost on g, kappa, u_bar, K
+    u_min: float = 0.0
+    u_max: float = 600.0
+    u_hardware_max: float = 600.0
+    ident_steps: int = 720
+    excitation_seed: int = 1
+    excitation_hold_min: int = 1
+    excitation_hold_max: int = 6
+    pinv_rtol: float = 1e-10
+    reference: ReferenceConfig = field(default_factory=ReferenceConfig)
+    osqp: OsqpConfig = field(default_factory=OsqpConfig)
+    max_consecutive_fallbacks: int = 6
+    safe_input: float = 300.0
+
+    def __post_init__(self) -> None:
+        check_method(self.method)
+        if self.formulation not in FORMULATIONS:
+            raise ConfigError(
+                f"unknown formulation {self.formulation!r}: expected one of {', '.join(FORMULATIONS)}")
+        if int(self.tini) != self.tini or self.tini < 1:
+            raise ConfigError(f"tini={self.tini}: expected an integer >= 1")
+        if int(self.tf) != self.tf or self.tf < 1:
+            raise ConfigError(f"tf={self.tf}: expected an integer >= 1")
+        if not self.u_min < self.u_max:
+            raise ConfigError(f"bounds u_min={self.u_min}, u_max={self.u_max} reversed: expected u_min < u_max")
+        if self.u_min < 0 or self.u_max > self.u_hardware_max:
+            raise ConfigError(
+                f"bounds [{self.u_min}, {self.u_max}] W outside the hardware range [0, {self.u_hardware_max}] W")
+        if self.lam <= 0:
+            raise ConfigError(f"lam={self.lam}: expected > 0")
+        if self.eps_g is not None and self.eps_g < 0:
+            raise ConfigError(f"eps_g={self.eps_g}: expected >= 0 or None (derived from eq. bleps)")
+        if self.noise_variance < 0:
+            raise ConfigError(f"noise_variance={self.noise_variance}: expected >= 0")
+        if not 1 <= self.excitation_hold_min <= self.excitation_hold_max:
+            raise ConfigError(
+                f"excitation hold [{self.excitation_hold_min}, {self.excitation_hold_max}] steps: "
+                "expected 1 <= min <= max")
+        if not self.u_min <= self.safe_input <= self.u_max:
+            raise ConfigError(f"safe_input={self.safe_input}: expected within [{self.u_min}, {self.u_max}] W")
+        needed = self.min_ident_steps
+        if self.ident_steps < needed:
+            raise ConfigError(
+                f"ident_steps={self.ident_steps} too short for Hankel depth L=tini+tf={self.tini + self.tf}: "
+                f"expected >= {needed} samples (as many Hankel columns as rows of [Up; Wp; Yp; Uf; Wf])")
+
+    @property
+    def depth(self) -> int:
+        return self.tini + self.tf
+
+    @property
+    def min_ident_steps(self) -> int:
+        rows = (1 + 2 + 1) * self.tini + (1 + 2) * self.tf
+        return rows + self.depth - 1
+
+    @property
+    def eps_g_value(self) -> float:
+        """eq. bleps: eps_g = Tini^2 tr(Sigma_v), unless set explicitly."""
+        if self.eps_g is not None:
+            return float(self.eps_g)
+        return float(self.tini ** 2 * self.noise_variance)
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    """The offline study: scenarios x methods over a number of closed-loop days."""
+
+    days: float = 7.0
+    seed: int = 0
+    methods: tuple[str, ...] = METHODS
+    scenarios: tuple[str, ...] = SCENARIOS
+    settle_hours: float = 3.0
+    plant: PlantConfig = field(default_factory=PlantConfig)
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+
+    def __post_init__(self) -> None:
+        if self.days <= 0:
+            raise ConfigError(f"days={self.days}: expected > 0")
+        if self.settle_hours < 0 or self.settle_hours >= self.days * 24:
+            raise ConfigError(f"settle_hours={self.settle_hours}: expected in [0, {self.days * 24}) h")
+        for m in self.methods:
+            check_method(m)
+        for s in self.scenarios:
+            check_scenario(s)
+        if not self.methods or not self.scenarios:
+            raise ConfigError("methods and scenarios must each name at least one entry")
+
+    @property
+    def control_steps(self) -> int:
+        return int(round(self.days * STEPS_PER_DAY))
+
+
+_NESTED = {"weather": WeatherConfig, "reference": ReferenceConfig, "osqp": OsqpConfig,
+           "plant": PlantConfig, "controller": ControllerConfig}
+
+
+def _type_ok(value: Any, default: Any) -> bool:
+    if isinstance(default, bool):
+        return isinstance(value, bool)
+    if isinstance(default, float):
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if isinstance(default, int):
+        return isinstance(value, int) and not isinstance(value, bool)
+    if isinstance(default, str):
+        return isinstance(value, str)
+    if isinstance(default, tuple):
+        return isinstance(value, (list, tuple))
+    return True
+
+
+def build(cls: type, data: Mapping[str, Any], source: str = "<dict>", prefix: str = "") -> Any:
+    """Build dataclass ``cls`` from a mapping, rejecting unknown keys and wrong types by name."""
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{source}: {prefix or 'top level'} must be a mapping, got {type(data).__name__}")
+    known = {f.name: f for f in fields(cls)}
+    defaults = cls()
+    kwargs: dict[str, Any] = {}
+    for key, value in data.items():
+        where = f"{prefix}{key}"
+        if key not in known:
+            raise ConfigError(f"{source}: unknown key {where!r}; expected one of {', '.join(sorted(known))}")
+        default = getattr(defaults, key)
+        if key in _NESTED and dataclasses.is_dataclass(default):
+            kwargs[key] = build(_NESTED[key], value, source, where + ".")
+            continue
+        if value is None and known[key].default is None:
+            kwargs[key] = None
+            continue
+        if default is None:  # optional float
+            ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+            expected = "a number or null"
+        else:
+            ok = _type_ok(value, default)
+            expected = type(default).__name__ if not isinstance(default, tuple) else "a list"
+        if not ok:
+            raise ConfigError(f"{source}: key {where!r} has {value!r} of type {type(value).__name__}; expected {expected}")
+        if isinstance(default, float) and default is not None:
+            value = float(value)
+        if isinstance(default, tuple):
+            value = tuple(value)
+        kwargs[key] = value
+    try:
+        return cls(**kwargs)
+    except ConfigError as exc:
+        raise ConfigError(f"{source}: {exc}") from None
+
+
+def load_yaml(path: str | Path) -> dict[str, Any]:
+    """Read a YAML mapping, with a clear error for a missing or malformed file."""
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"config file {str(p)!r} not found")
+    try:
+        data = yaml.safe_load(p.read_text()) or {}
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"config file {str(p)!r} is not valid YAML: {exc}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"config file {str(p)!r}: expected a mapping at top level")
+    return data
+
+
+def load_study_config(path: str | Path | None = None, **overrides: Any) -> StudyConfig:
+    """A study config from an optional YAML file (keys as in StudyConfig) plus overrides."""
+    data: dict[str, Any] = load_yaml(path) if path else {}
+    source = str(path) if path else "<defaults>"
+    data.update({k: v for k, v in overrides.items() if v is not None})
+    return build(StudyConfig, data, source)
+
+
+def to_dict(obj: Any) -> Any:
+    """A JSON-friendly dict of a (nested) config dataclass."""
+    if dataclasses.is_dataclass(obj):
+        return {f.name: to_dict(getattr(obj, f.name)) for f in fields(obj)}
+    if isinstance(obj, tuple):
+        return list(obj)
+    return obj

@@ -1,0 +1,264 @@
+"""Controllers: a predictor plus the shared QP, and the closed-loop controller around them.
+
+``ClosedLoopController`` is what both the offline study and the ROS 2
+controller node run, so the two are the same system: an identification phase
+(the excitation signal of identification.py), then receding-horizon control
+with any of the four methods, switchable between steps without a bump (the
+input history is shared, every method is built once from the same data and
+cached), with a safe fallback whenever a solve does not succeed.
+"""
+from __future__ import annotations
+
+import time
+from collections import deque
+from dataclasses import dataclass, field, replace
+from typing import Protocol
+
+import numpy as np
+
+from .arx import ArxModel, arx_predictor, fit_arx
+from .bilevel import bl_predictor
+from .config import ControllerConfig, ConfigError, check_method
+from .hankel import DataBlocks, known_vector
+from .identification import IdentificationData, Normalizer, check_persistent_excitation, excitation_signal
+from .instrumental import iv_gain, iv_predictor
+from .predictor import LinearPredictor
+from .projection import op_predictor
+from .qp import CondensedQP, QPSolution
+from .reference import setpoint
+
+
+class QPSolver(Protocol):
+    def solve(self, p: np.ndarray, r: np.ndarray, warm_u: np.ndarray | None = None) -> QPSolution: ...
+
+    def set_bounds(self, lower: np.ndarray, upper: np.ndarray) -> None: ...
+
+
+class DataModel:
+    """Normalised identification data and everything derived from it, built once."""
+
+    def __init__(self, data: IdentificationData, cfg: ControllerConfig) -> None:
+        if data.T < cfg.min_ident_steps:
+            raise ConfigError(
+                f"identification data has {data.T} samples: expected >= {cfg.min_ident_steps} "
+                f"for Tini={cfg.tini}, Tf={cfg.tf}")
+        check_persistent_excitation(data.u, cfg.depth)
+        self.data = data
+        self.cfg = cfg
+        self.norm: Normalizer = data.normalizer()
+        n = self.norm
+        self.un, self.wn, self.yn = n.u(data.u), n.w(data.w), n.y(data.y)
+        # z_t = y_{t+1}: every input paired with the output it first moves (hankel.py).
+        self.blocks = DataBlocks.from_signals(self.un, self.wn, self.yn[1:], cfg.tini, cfg.tf)
+        self._iv_gain: np.ndarray | None = None
+        self._arx: ArxModel | None = None
+
+    @property
+    def iv_gain(self) -> np.ndarray:
+        if self._iv_gain is None:
+            self._iv_gain = iv_gain(self.blocks, self.cfg.pinv_rtol)
+        return self._iv_gain
+
+    @property
+    def arx_model(self) -> ArxModel:
+        if self._arx is None:
+            self._arx = fit_arx(self.un, self.wn, self.yn, self.cfg.tini, self.cfg.tini)
+        return self._arx
+
+    def predictor(self, method: str) -> LinearPredictor:
+        check_method(method)
+        c = self.cfg
+        if method == "arx":
+            return arx_predictor(self.arx_model, c.tini, c.tf, self.blocks.nw)
+        if method == "iv":
+            return iv_predictor(self.blocks, c.pinv_rtol, gain=self.iv_gain)
+        if method == "op":
+            return op_predictor(self.blocks, c.lam, c.pinv_rtol, gain=self.iv_gain)
+        return bl_predictor(self.blocks, c.eps_g_value, c.bl_reg)
+
+    def bounds(self, u_min: float, u_max: float) -> tuple[np.ndarray, np.ndarray]:
+        lo = np.full(self.cfg.tf, float(self.norm.u(u_min)))
+        hi = np.full(self.cfg.tf, float(self.norm.u(u_max)))
+        return lo, hi
+
+    def qp(self, method: str, formulation: str | None = None, u_min: float | None = None,
+           u_max: float | None = None) -> QPSolver:
+        """The QP of one method in the configured (or given) formulation."""
+        c = self.cfg
+        lo, hi = self.bounds(c.u_min if u_min is None else u_min, c.u_max if u_max is None else u_max)
+        formulation = formulation or c.formulation
+        if formulation == "condensed" or method == "arx":
+            # ARX has no lifted variables: its condensed form is its natural form.
+            return CondensedQP(self.predictor(method), lo, hi, c.osqp)
+        from .lifted import lifted_qp  # heavy, only for the reference formulation
+        return lifted_qp(method, self, lo, hi)
+
+
+@dataclass
+class StepStatus:
+    """What happened at one controller step (published as the status message)."""
+
+    k: int
+    phase: str  # identification | warmup | control
+    method: str
+    u: float
+    reference: float
+    solve_ms: float = 0.0
+    status: str = ""
+    iterations: int = 0
+    fallback: bool = False
+    safe_input: bool = False
+    y_plan: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    u_plan: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+
+class ClosedLoopController:
+    """Identification, then receding-horizon control with a switchable method.
+
+    Call ``step(k, y_k, forecast_k)`` once per step with the measurement of step
+    k and the disturbance forecast (ambient, solar) for steps k..k+Tf-1; it
+    returns the heating power u_k [W] to apply over step k.
+    """
+
+    def __init__(self, cfg: ControllerConfig, ident: IdentificationData | None = None) -> None:
+        self.cfg = cfg
+        self.method = cfg.method
+        self.u_min, self.u_max = cfg.u_min, cfg.u_max
+        self.excitation = excitation_signal(cfg.ident_steps, cfg.u_min, cfg.u_max, cfg.excitation_seed,
+                                            cfg.excitation_hold_min, cfg.excitation_hold_max)
+        self._ident_u: list[float] = []
+        self._ident_w: list[np.ndarray] = []
+        self._ident_y: list[float] = []
+        self.model: DataModel | None = None
+        self._qps: dict[str, QPSolver] = {}
+        self._hist_u: deque[float] = deque(maxlen=cfg.tini)
+        self._hist_w: deque[np.ndarray] = deque(maxlen=cfg.tini)
+        self._hist_y: deque[float] = deque(maxlen=cfg.tini)
+        self._plan_n: np.ndarray | None = None  # last plan, normalised
+        self.steps = 0
+        self.fallbacks = 0
+        self.consecutive_fallbacks = 0
+        self.last: StepStatus | None = None
+        if ident is not None:
+            self.model = DataModel(ident, cfg)
+
+    # -- configuration at run time -------------------------------------------------
+    def set_method(self, method: str) -> None:
+        """Switch method; takes effect at the next step, the history is kept."""
+        self.method = check_method(method)
+
+    def set_bounds(self, u_min: float, u_max: float) -> None:
+        """New input bounds, validated like the config; effective at the next step."""
+        replace(self.cfg, u_min=u_min, u_max=u_max)  # raises ConfigError with the reason
+        self.u_min, self.u_max = float(u_min), float(u_max)
+        if self.model is not None:
+            lo, hi = self.model.bounds(self.u_min, self.u_max)
+            for qp in self._qps.values():
+                qp.set_bounds(lo, hi)
+
+    @property
+    def phase(self) -> str:
+        if self.model is None:
+            return "identification"
+        if len(self._hist_y) < self.cfg.tini or len(self._hist_u) < self.cfg.tini:
+            return "warmup"
+        return "control"
+
+    def qp(self, method: str) -> QPSolver:
+        """The QP of a method, built on first use and cached."""
+        if self.model is None:
+            raise RuntimeError("controllers are built after the identification phase")
+        if method not in self._qps:
+            self._qps[method] = self.model.qp(method, u_min=self.u_min, u_max=self.u_max)
+        return self._qps[method]
+
+    def prepare(self, methods: tuple[str, ...] = ("arx", "op", "bl", "iv")) -> None:
+        for m in methods:
+            self.qp(m)
+
+    # -- the step -------------------------------------------------------------------
+    def step(self, k: int, y: float, forecast: np.ndarray) -> float:
+        cfg = self.cfg
+        forecast = np.asarray(forecast, dtype=float)
+        if forecast.shape != (cfg.tf, 2):
+            raise ValueError(f"forecast shape {forecast.shape}: expected ({cfg.tf}, 2) steps x [ambient, solar]")
+        w_k = forecast[0]
+        ref = float(setpoint(k, cfg.reference))
+        if self.model is None:
+            n = len(self._ident_u)
+            if n < cfg.ident_steps:
+                u = float(np.clip(self.excitation[n], self.u_min, self.u_max))
+                self._ident_u.append(u)
+                self._ident_w.append(w_k.copy())
+                self._ident_y.append(float(y))
+                self._record(u, w_k, y)
+                self.last = StepStatus(k, "identification", self.method, u, ref)
+                self.steps += 1
+                return u
+            # First step after the experiment: y_k is the last identification sample.
+            data = IdentificationData(np.array(self._ident_u), np.array(self._ident_w),
+                                      np.array(self._ident_y + [float(y)]))
+            self.model = DataModel(data, cfg)
+            self._ident_u, self._ident_w, self._ident_y = [], [], []
+
+        self._hist_y.append(float(y))
+        if self.phase == "warmup":
+            # Built from recorded data: hold the safe input until Tini samples are known.
+            u = float(np.clip(cfg.safe_input, self.u_min, self.u_max))
+            self._hist_u.append(u)
+            self._hist_w.append(w_k.copy())
+            self.last = StepStatus(k, "warmup", self.method, u, ref)
+            self.steps += 1
+            return u
+        u, status = self._control(k, forecast, ref)
+        self._hist_u.append(u)
+        self._hist_w.append(w_k.copy())
+        self.last = status
+        self.steps += 1
+        return u
+
+    def _record(self, u: float, w_k: np.ndarray, y: float) -> None:
+        self._hist_u.append(u)
+        self._hist_w.append(w_k.copy())
+        self._hist_y.append(float(y))
+
+    def known(self, forecast: np.ndarray) -> np.ndarray:
+        """p = [u_ini; w_ini; y_ini; w_f] normalised (hankel.py alignment)."""
+        n = self.model.norm
+        return known_vector(n.u(np.array(self._hist_u)), n.w(np.array(self._hist_w)),
+                            n.y(np.array(self._hist_y)), n.w(forecast))
+
+    def _control(self, k: int, forecast: np.ndarray, ref: float) -> tuple[float, StepStatus]:
+        cfg = self.cfg
+        n = self.model.norm
+        method = self.method
+        qp = self.qp(method)  # built once, outside the timed step
+        t0 = time.perf_counter()
+        p = self.known(forecast)
+        r_phys = setpoint(np.arange(k + 1, k + 1 + cfg.tf), cfg.reference)
+        r = n.y(r_phys)
+        warm = None if self._plan_n is None else np.r_[self._plan_n[1:], self._plan_n[-1]]
+        sol = qp.solve(p, r, warm)
+        lo, hi = float(n.u(self.u_min)), float(n.u(self.u_max))
+        safe = False
+        if sol.ok:
+            plan_n = np.clip(sol.u, lo, hi)
+            y_plan = n.y_phys(sol.y)
+            self.consecutive_fallbacks = 0
+        else:
+            self.fallbacks += 1
+            self.consecutive_fallbacks += 1
+            if warm is not None and self.consecutive_fallbacks <= cfg.max_consecutive_fallbacks:
+                plan_n = np.clip(warm, lo, hi)
+            else:
+                safe = True
+                plan_n = np.full(cfg.tf, float(n.u(np.clip(cfg.safe_input, self.u_min, self.u_max))))
+            pred = getattr(qp, "predictor", None)  # the plan's prediction, where the QP has one
+            y_plan = n.y_phys(pred.predict(p, plan_n)) if pred is not None else np.full(cfg.tf, np.nan)
+        self._plan_n = plan_n
+        u_plan = np.clip(n.u_phys(plan_n), self.u_min, self.u_max)
+        u = float(u_plan[0])
+        status = StepStatus(k, "control", method, u, ref, solve_ms=1e3 * (time.perf_counter() - t0),
+                            status=sol.status, iterations=sol.iterations, fallback=not sol.ok,
+                            safe_input=safe, y_plan=y_plan, u_plan=u_plan)
+        return u, status

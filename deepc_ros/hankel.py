@@ -1,0 +1,87 @@
+"""Block-Hankel matrices (paper eq. Hu, Hy, extH) and the index alignment of their blocks.
+
+Index alignment. The controller acts at step k knowing the measurement y_k, the
+applied inputs up to u_{k-1} and the disturbances (measured, then forecast) up
+to w_{k+Tf-1}. Every input u_t is paired with the output it first moves,
+z_t := y_{t+1}. One Hankel column j is then the window of times t = j..j+L-1,
+L = Tini + Tf, split at Tini:
+
+    past   (p):  u_t, w_t, z_t = y_{t+1}    for t = k-Tini .. k-1
+    future (f):  u_t, w_t, z_t = y_{t+1}    for t = k .. k+Tf-1
+
+so at step k the known part is u_ini = u_{k-Tini..k-1}, w_ini = w_{k-Tini..k-1},
+y_ini = y_{k-Tini+1..k} (ending with the latest measurement) and w_f =
+w_{k..k+Tf-1}; the decision is u = u_{k..k+Tf-1} and the prediction is
+y = y_{k+1..k+Tf}. Vector signals are stacked time-major (all channels of t,
+then all of t+1), as in eq. Hu.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def hankel(x: np.ndarray, depth: int) -> np.ndarray:
+    """H_depth[x] of eq. Hu: (depth * m) x (T - depth + 1) for x of shape (T,) or (T, m)."""
+    x = np.asarray(x, dtype=float)
+    if x.ndim == 1:
+        x = x[:, None]
+    T, m = x.shape
+    cols = T - depth + 1
+    if depth < 1 or cols < 1:
+        raise ValueError(f"Hankel depth {depth} needs 1 <= depth <= T={T} samples")
+    # Row block i holds x_{i}, x_{i+1}, ..., x_{i+cols-1}.
+    idx = np.arange(depth)[:, None] + np.arange(cols)[None, :]
+    return x[idx].transpose(0, 2, 1).reshape(depth * m, cols)
+
+
+@dataclass(frozen=True)
+class DataBlocks:
+    """The split Hankel blocks of eq. extH, in normalised units.
+
+    Built from normalised u (T,), w (T, nw) and z (T,), z_t = y_{t+1}.
+    """
+
+    tini: int
+    tf: int
+    Up: np.ndarray
+    Wp: np.ndarray
+    Yp: np.ndarray
+    Uf: np.ndarray
+    Wf: np.ndarray
+    Yf: np.ndarray
+
+    @classmethod
+    def from_signals(cls, u: np.ndarray, w: np.ndarray, z: np.ndarray, tini: int, tf: int) -> "DataBlocks":
+        L = tini + tf
+        nw = 1 if np.ndim(w) == 1 else np.shape(w)[1]
+        Hu, Hw, Hz = hankel(u, L), hankel(w, L), hankel(z, L)
+        return cls(tini, tf, Hu[:tini], Hw[:tini * nw], Hz[:tini], Hu[tini:], Hw[tini * nw:], Hz[tini:])
+
+    @property
+    def columns(self) -> int:
+        return int(self.Up.shape[1])
+
+    @property
+    def nw(self) -> int:
+        return int(self.Wp.shape[0] // self.tini)
+
+    @property
+    def known(self) -> np.ndarray:
+        """Rows multiplying the known vector p = [u_ini; w_ini; y_ini; w_f]."""
+        return np.vstack([self.Up, self.Wp, self.Yp, self.Wf])
+
+    @property
+    def hhat(self) -> np.ndarray:
+        """H-hat = [Up; Wp; Yp; Uf; Wf] (first five blocks of eq. extH)."""
+        return np.vstack([self.Up, self.Wp, self.Yp, self.Uf, self.Wf])
+
+
+def known_vector(u_ini: np.ndarray, w_ini: np.ndarray, y_ini: np.ndarray, w_f: np.ndarray) -> np.ndarray:
+    """p = [u_ini; w_ini; y_ini; w_f] with time-major disturbance blocks (all normalised)."""
+    return np.concatenate([np.ravel(u_ini), np.ravel(w_ini), np.ravel(y_ini), np.ravel(w_f)])
+
+
+def known_length(tini: int, tf: int, nw: int = 2) -> int:
+    return tini * (2 + nw) + tf * nw

@@ -1,0 +1,25 @@
+"""Instrumental-variable DeePC (paper eq. ivorig and its reshaped form eq. iv2b).
+
+The constraints H-hat H-hat' g-hat = v-hat, Y_f H-hat' g-hat = y of eq. ivorig
+eliminate g-hat into the linear multi-step predictor y = Y_f H-hat^+ v-hat
+(eq. iv2b): one least-squares fit per future step on the multi-step regressor
+v-hat, i.e. a multi-step ARX.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .hankel import DataBlocks
+from .predictor import LinearPredictor, pinv_rows, split_columns
+
+
+def iv_gain(blocks: DataBlocks, rtol: float = 1e-10) -> np.ndarray:
+    """Y_f H-hat^+ (tf x rows of H-hat), the predictor of eq. iv2b over v-hat."""
+    return blocks.Yf @ pinv_rows(blocks.hhat, rtol)
+
+
+def iv_predictor(blocks: DataBlocks, rtol: float = 1e-10, gain: np.ndarray | None = None) -> LinearPredictor:
+    """Eq. iv2b as y = F p + G u."""
+    K = iv_gain(blocks, rtol) if gain is None else gain
+    F, G = split_columns(K, blocks.tini, blocks.tf, blocks.nw)
+    return LinearPredictor("iv", F, G, meta={"gain": K})

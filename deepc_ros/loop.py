@@ -1,0 +1,68 @@
+"""The closed loop of plant and controller, in process: what the study and the tests run.
+
+The ROS 2 nodes run the same two objects (BuildingPlant, ClosedLoopController)
+across processes; this loop is the reference they are checked against.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from .building import BuildingPlant
+from .config import ControllerConfig, PlantConfig
+from .controller import ClosedLoopController, StepStatus
+
+
+@dataclass
+class Trajectory:
+    """Per-step log of a closed-loop run (physical units)."""
+
+    k: np.ndarray
+    y_true: np.ndarray
+    y_measured: np.ndarray
+    u: np.ndarray
+    reference: np.ndarray
+    w: np.ndarray  # (n, 3) ambient, solar, internal gains (the last never given to a controller)
+    phase: list[str]
+    method: list[str]
+    solve_ms: np.ndarray
+    iterations: np.ndarray
+    fallback: np.ndarray
+    status: list[str] = field(default_factory=list)
+
+    def control_mask(self) -> np.ndarray:
+        return np.array([p == "control" for p in self.phase])
+
+
+def run_closed_loop(plant_cfg: PlantConfig, ctrl_cfg: ControllerConfig, control_steps: int,
+                    controller: ClosedLoopController | None = None,
+                    on_step: Callable[[int, StepStatus], None] | None = None,
+                    schedule: Callable[[int], str | None] | None = None) -> tuple[Trajectory, ClosedLoopController]:
+    """Identification plus ``control_steps`` closed-loop steps; ``schedule(k)`` may switch method."""
+    ctrl = controller or ClosedLoopController(ctrl_cfg)
+    n = ctrl_cfg.ident_steps + control_steps
+    plant = BuildingPlant(plant_cfg, n, horizon=ctrl_cfg.tf)
+    rows: list[StepStatus] = []
+    y_true = np.empty(n)
+    y_meas = np.empty(n)
+    for k in range(n):
+        obs = plant.observe()
+        if schedule is not None:
+            m = schedule(k)
+            if m is not None and m != ctrl.method:
+                ctrl.set_method(m)
+        u = ctrl.step(k, obs.y_measured, obs.forecast)
+        plant.step(u)
+        y_true[k], y_meas[k] = obs.y_true, obs.y_measured
+        rows.append(ctrl.last)
+        if on_step is not None:
+            on_step(k, ctrl.last)
+    traj = Trajectory(
+        k=np.arange(n), y_true=y_true, y_measured=y_meas,
+        u=np.array([s.u for s in rows]), reference=np.array([s.reference for s in rows]),
+        w=plant.w[:n].copy(), phase=[s.phase for s in rows], method=[s.method for s in rows],
+        solve_ms=np.array([s.solve_ms for s in rows]), iterations=np.array([s.iterations for s in rows]),
+        fallback=np.array([s.fallback for s in rows]), status=[s.status for s in rows])
+    return traj, ctrl

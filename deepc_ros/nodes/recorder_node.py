@@ -1,0 +1,258 @@
+"""Recorder node: writes topics into a rosbag2 bag folder with MCAP storage.
+
+A small stand-in for ``ros2 bag record -s mcap`` where rosbag2 is not installed (pip wheels).
+Messages are taken serialized (``raw=True``) and stored as they came, so the node needs no
+knowledge of the types beyond their importability.
+
+Parameters:
+
+``out`` (string)
+    Bag folder to create; default ``rosbag2_YYYY_MM_DD-HH_MM_SS`` in the working directory.
+``topics`` (string array)
+    Topics to record; empty (default) records every topic except ``/rosout``,
+    ``/parameter_events`` and hidden topics. Each topic's type is discovered from the graph and
+    the topic is subscribed as soon as a publisher shows up.
+``discovery_period`` (double, s)
+    How often the graph is polled for new topics and publishers (default 0.2).
+``qos_depth`` (int)
+    History depth of the recording subscriptions (default 1000): deep enough that a burst is
+    queued rather than dropped, while never blocking the publishers (no KEEP_ALL back-pressure
+    on a control loop).
+``chunk_size`` (int, bytes), ``flush_interval`` (double, s), ``metadata_interval`` (double, s)
+    Passed to :class:`deepc_ros.bag.BagWriter`; a SIGKILL loses about ``flush_interval``.
+
+Stop with SIGINT or SIGTERM: the bag is finished (MCAP summary, final ``metadata.yaml``) and
+``received N, written N`` is printed per topic and in total to stderr; the exit code is 0.
+
+Run every process that starts rclpy with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (or a
+deliberate ``SUBNET``/Fast DDS profile on multi-host deployments) and an explicit
+``ROS_DOMAIN_ID``.
+"""
+from __future__ import annotations
+
+import importlib
+import signal
+import sys
+import threading
+import time
+from datetime import datetime
+from typing import Any, Dict, List, Optional, Sequence
+
+import rclpy
+from rclpy.exceptions import ParameterException, ParameterUninitializedException
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import (QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile,
+                       QoSReliabilityPolicy)
+from rclpy.signals import SignalHandlerOptions
+from rclpy.topic_endpoint_info import TopicEndpointInfo
+from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
+
+from deepc_ros.bag import BagError, BagWriter, qos_profiles_yaml
+
+NODE_NAME = "recorder"
+EXCLUDED_BY_DEFAULT = frozenset({"/rosout", "/parameter_events"})
+
+
+def _import_message_type(type_name: str) -> Any:
+    """``pkg/msg/Type`` -> the generated Python class (needed by rclpy even for raw data)."""
+    package, namespace, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{package}.{namespace}"), name)
+
+
+def _qos_as_dict(qos: QoSProfile) -> Dict[str, Any]:
+    return {
+        "history": int(qos.history),
+        "depth": int(qos.depth),
+        "reliability": int(qos.reliability),
+        "durability": int(qos.durability),
+        "deadline": qos.deadline.nanoseconds,
+        "lifespan": qos.lifespan.nanoseconds,
+        "liveliness": int(qos.liveliness),
+        "liveliness_lease_duration": qos.liveliness_lease_duration.nanoseconds,
+        "avoid_ros_namespace_conventions": bool(qos.avoid_ros_namespace_conventions),
+    }
+
+
+def request_qos(publishers: Sequence[TopicEndpointInfo], depth: int) -> QoSProfile:
+    """A subscription QoS that matches every current publisher (rosbag2's adaptation rule):
+    reliable only if all publishers are, transient-local only if all publishers are."""
+    profiles = [p.qos_profile for p in publishers]
+    reliable = bool(profiles) and all(
+        p.reliability == QoSReliabilityPolicy.RELIABLE for p in profiles)
+    latched = bool(profiles) and all(
+        p.durability == QoSDurabilityPolicy.TRANSIENT_LOCAL for p in profiles)
+    return QoSProfile(
+        history=QoSHistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=QoSReliabilityPolicy.RELIABLE if reliable else QoSReliabilityPolicy.BEST_EFFORT,
+        durability=(QoSDurabilityPolicy.TRANSIENT_LOCAL if latched
+                    else QoSDurabilityPolicy.VOLATILE),
+    )
+
+
+class RecorderNode(Node):
+    """Subscribes (raw) to the configured topics as they appear and writes them to a bag."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        default_out = datetime.now().strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
+        out = self.declare_parameter("out", default_out).value
+        # Typed but uninitialised: `-p topics:=[]` cannot carry a type, so it arrives unset.
+        self.declare_parameter("topics", Parameter.Type.STRING_ARRAY)
+        try:
+            topics = list(self.get_parameter("topics").value or [])
+        except ParameterUninitializedException:
+            topics = []
+        period = float(self.declare_parameter("discovery_period", 0.2).value)
+        self._depth = int(self.declare_parameter("qos_depth", 1000).value)
+        chunk_size = int(self.declare_parameter("chunk_size", 64 * 1024).value)
+        flush_interval = float(self.declare_parameter("flush_interval", 1.0).value)
+        metadata_interval = float(self.declare_parameter("metadata_interval", 2.0).value)
+        if period <= 0 or self._depth <= 0 or chunk_size <= 0 or flush_interval <= 0:
+            raise ValueError("discovery_period, qos_depth, chunk_size and flush_interval must "
+                             "be positive")
+
+        self._wanted = [self.resolve_topic_name(t) for t in topics if t]
+        self._bag = BagWriter(out, chunk_size=chunk_size, flush_interval=flush_interval,
+                              metadata_interval=metadata_interval)
+        self._received: Dict[str, int] = {}
+        self._skipped: set = set()  # topics that cannot be recorded (warned once)
+        self._recorded_subs: Dict[str, Any] = {}
+        self.get_logger().info(
+            f"recording {', '.join(self._wanted) if self._wanted else 'all topics'} "
+            f"into {self._bag.folder}")
+        self.create_timer(period, self._discover)
+        # Flush on a timer too, so that a message followed by silence is on disk within ~1 s.
+        self.create_timer(min(0.2, flush_interval / 2), self._bag.maybe_flush)
+        self._discover()
+
+    @property
+    def bag(self) -> BagWriter:
+        return self._bag
+
+    @property
+    def total_received(self) -> int:
+        return sum(self._received.values())
+
+    def _is_wanted(self, topic: str) -> bool:
+        if self._wanted:
+            return topic in self._wanted
+        return topic not in EXCLUDED_BY_DEFAULT and not topic_or_service_is_hidden(topic)
+
+    def _discover(self) -> None:
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._recorded_subs or topic in self._skipped:
+                continue
+            if not self._is_wanted(topic):
+                continue
+            publishers = self.get_publishers_info_by_topic(topic)
+            if not publishers:
+                continue  # QoS and type are taken from publishers: wait for one
+            if len(types) != 1:
+                self.get_logger().warning(f"{topic} has several types {types}; not recorded")
+                self._skipped.add(topic)
+                continue
+            self._subscribe(topic, types[0], publishers)
+
+    def _subscribe(self, topic: str, type_name: str,
+                   publishers: List[TopicEndpointInfo]) -> None:
+        try:
+            msg_type = _import_message_type(type_name)
+        except (ImportError, AttributeError, ValueError) as exc:
+            self.get_logger().warning(f"{topic}: type {type_name} is not installed ({exc}); "
+                                      "not recorded")
+            self._skipped.add(topic)
+            return
+        hashes = [str(p.topic_type_hash) for p in publishers]
+        type_hash = next((h for h in hashes if h.startswith("RIHS")), "")
+        offered = qos_profiles_yaml([_qos_as_dict(p.qos_profile) for p in publishers])
+        self._bag.add_topic(topic, type_name, offered, type_hash)
+        qos = request_qos(publishers, self._depth)
+        self._received[topic] = 0
+
+        def on_message(data: bytes, info: Dict[str, Any]) -> None:
+            self._on_message(topic, data, info)
+
+        self._recorded_subs[topic] = self.create_subscription(
+            msg_type, topic, on_message, qos, raw=True)
+        self.get_logger().info(
+            f"subscribed to {topic} [{type_name}] "
+            f"({qos.reliability.name.lower()}, {qos.durability.name.lower()})")
+
+    def _on_message(self, topic: str, data: bytes, info: Dict[str, Any]) -> None:
+        received_ns = time.time_ns()
+        self._received[topic] += 1
+        source_ns = int(info.get("source_timestamp") or 0)
+        sequence = int(info.get("publication_sequence_number") or 0) & 0xFFFFFFFF
+        self._bag.write(topic, data, received_ns, source_ns if source_ns > 0 else received_ns,
+                        sequence)
+
+    def drain(self, executor: SingleThreadedExecutor, max_seconds: float = 0.5) -> None:
+        """Take messages that had already arrived when the stop was requested."""
+        deadline = time.monotonic() + max_seconds
+        idle = 0
+        while idle < 3 and time.monotonic() < deadline:
+            before = self.total_received
+            executor.spin_once(timeout_sec=0.02)
+            idle = idle + 1 if self.total_received == before else 0
+
+    def finish(self) -> List[str]:
+        """Close the bag and return the summary lines (per topic, then the total)."""
+        self._bag.close()
+        counts = self._bag.counts
+        lines = []
+        for topic, received in self._received.items():
+            lines.append(f"{topic}: received {received}, written {counts[topic].written}")
+        for topic in self._wanted:
+            if topic not in self._received:
+                lines.append(f"{topic}: received 0, written 0 (no publisher seen)")
+        total_written = sum(c.written for c in counts.values())
+        lines.append(f"total: received {self.total_received}, written {total_written}")
+        return lines
+
+
+def main(args: Optional[List[str]] = None) -> int:
+    """Run the recorder until SIGINT/SIGTERM; returns the process exit code."""
+    # Our own handlers for both signals: rclpy's would shut the context down under the
+    # executor, whereas we want to leave the spin loop, drain, close the bag, then shut down.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    previous = {}
+    if threading.current_thread() is threading.main_thread():
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            previous[signum] = signal.signal(signum, lambda *_: stop.set())
+    node: Optional[RecorderNode] = None
+    executor: Optional[SingleThreadedExecutor] = None
+    try:
+        try:
+            node = RecorderNode()
+        except (BagError, ParameterException, ValueError, OSError) as exc:
+            print(f"{NODE_NAME}: {exc}", file=sys.stderr)
+            return 2
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+        node.drain(executor)
+    finally:
+        try:
+            if node is not None:
+                lines = node.finish()
+                print(f"{NODE_NAME}: bag {node.bag.folder}", file=sys.stderr)
+                for line in lines:
+                    print(f"{NODE_NAME}: {line}", file=sys.stderr)
+        finally:
+            if executor is not None:
+                executor.shutdown()
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
+            for signum, handler in previous.items():
+                signal.signal(signum, handler)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,13 @@
+"""Day/night set-point schedule of the zone temperature (the tracking reference)."""
+from __future__ import annotations
+
+import numpy as np
+
+from .config import DT_S, ReferenceConfig
+
+
+def setpoint(k: np.ndarray | int, cfg: ReferenceConfig, dt_s: float = DT_S) -> np.ndarray:
+    """Reference [degC] at step(s) k; step 0 is 00:00 of day 0."""
+    hod = (np.asarray(k, dtype=float) * dt_s / 3600.0) % 24.0
+    day = (hod >= cfg.day_start_hour) & (hod < cfg.day_end_hour)
+    return np.where(day, cfg.day_setpoint, cfg.night_setpoint)
