@@ -32,6 +32,7 @@ setup(
             "plant_node = deepc_ros.nodes.plant_node:main",
             "controller_node = deepc_ros.nodes.controller_node:main",
             "recorder_node = deepc_ros.nodes.recorder_node:main",
+            "set_method = deepc_ros.nodes.set_method:main",
         ],
     },
 )

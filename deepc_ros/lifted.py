@@ -20,7 +20,6 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from .bilevel import kkt_matrix
 from .config import OsqpConfig
 from .predictor import pinv_rows
 from .qp import QPSolution, solution_ok
@@ -28,12 +27,13 @@ from .qp import QPSolution, solution_ok
 if TYPE_CHECKING:
     from .controller import DataModel
 
-LIFTED_OSQP = OsqpConfig(eps_abs=1e-7, eps_rel=1e-7, max_iter=20000, polish=False, adaptive_rho=True, scaling=0)
+LIFTED_OSQP = OsqpConfig(eps_abs=1e-7, eps_rel=1e-7, max_iter=20000, polish=False, adaptive_rho=True, scaling=10)
 
 
 def _settings(cfg: OsqpConfig) -> dict:
-    # Notes from the issue, confirmed here: scaling off and no polishing make the
-    # lifted forms converge; adaptive rho keeps OP's iteration count down.
+    # Measured here: without scaling the eq. ivorig form (H-hat H-hat', squared
+    # conditioning) and the bi-level form stall at the iteration limit; polishing
+    # is off because it made OP less accurate; adaptive rho keeps OP fast.
     return dict(verbose=False, eps_abs=cfg.eps_abs, eps_rel=cfg.eps_rel, max_iter=cfg.max_iter,
                 polishing=cfg.polish, adaptive_rho=cfg.adaptive_rho, scaling=cfg.scaling, warm_starting=True)
 
@@ -156,63 +156,63 @@ class LiftedIV(_LiftedBase):
 class LiftedBL(_LiftedBase):
     """Eq. bilevel with the causal disturbance feedback K of eq. Kmatrix (uncertainty set zero).
 
+    The inner problem's stationarity (Y_p'Y_p + eps_g I) g + H' kappa = Y_p' y_ini is
+    written with the residual e = Y_p g - y_ini as eps_g g + Y_p' e + H' kappa = 0:
+    the same constraint set without the dense, squared-conditioned Y_p'Y_p block.
     K is strictly lower block-triangular: u_i may depend on w_j only for j < i.
     Its entries multiply the forecast, so those A entries are updated each step.
     """
 
     def __init__(self, model: "DataModel", lower: np.ndarray, upper: np.ndarray,
-                 settings: OsqpConfig | None = None) -> None:
+                 settings: OsqpConfig | None = None, with_K: bool = True) -> None:
         b, c = model.blocks, model.cfg
         super().__init__(b.tf, settings)
         tf, tini, nw = b.tf, b.tini, b.nw
-        M, H = kkt_matrix(b, c.eps_g_value)
+        H = np.vstack([b.Up, b.Wp, b.Uf, b.Wf])
         ng, nh = b.columns, H.shape[0]
-        # K entries: (i, j, ch) with j < i.
-        kij = [(i, j, ch) for i in range(tf) for j in range(i) for ch in range(nw)]
+        eps_g = c.eps_g_value
+        kij = [(i, j, ch) for i in range(tf) for j in range(i) for ch in range(nw)] if with_K else []
         nK = len(kij)
         self._kij = np.array(kij, dtype=int).reshape(-1, 3)
-        i_g, i_k, i_ub, i_K, i_y = 0, ng, ng + nh, ng + nh + tf, ng + nh + tf + nK
+        i_g, i_k, i_e, i_ub = 0, ng, ng + nh, ng + nh + tini
+        i_K = i_ub + tf
+        i_y = i_K + nK
         n = i_y + tf
         self._iu, self._iy, self._iK = i_ub, i_y, i_K
         reg = c.bl_reg
-        P = sp.diags(np.r_[np.full(i_y, 2.0 * reg), np.full(tf, 2.0)], format="csc")
-        # Rows: [KKT stationarity (ng); H g = b (nh); Y_f g - y = 0 (tf); box on u (tf)].
-        r_stat, r_H, r_y, r_box = 0, ng, ng + nh, ng + nh + tf
+        # The paper's 1e-10 cost on g, kappa, u_bar, K; e carries none.
+        diag = np.full(n, 2.0 * reg)
+        diag[i_e:i_e + tini] = 0.0
+        diag[i_y:] = 2.0
+        P = sp.diags(diag, format="csc")
+        # Rows: [stationarity (ng); e = Y_p g - y_ini (tini); H g = b (nh); Y_f g - y = 0 (tf); box (tf)].
+        r_stat, r_e, r_H = 0, ng, ng + tini
+        r_y = r_H + nh
+        r_box = r_y + tf
         i_uf = tini * (1 + nw)  # Uf rows inside H = [Up; Wp; Uf; Wf]
-        parts_r, parts_c, parts_v = [], [], []
-
-        def add_dense(r0: int, c0: int, D: np.ndarray) -> None:
-            rr, cc = np.nonzero(np.ones_like(D, dtype=bool))
-            parts_r.append(rr + r0)
-            parts_c.append(cc + c0)
-            parts_v.append(D.ravel())
-
-        add_dense(r_stat, i_g, M[:ng, :ng])
-        add_dense(r_stat, i_k, M[:ng, ng:])
-        add_dense(r_H, i_g, H)
-        add_dense(r_y, i_g, b.Yf)
-        eye = np.arange(tf)
-        parts_r += [r_H + i_uf + eye, r_y + eye, r_box + eye]
-        parts_c += [i_ub + eye, i_y + eye, i_ub + eye]
-        parts_v += [-np.ones(tf), -np.ones(tf), np.ones(tf)]
-        # K w_f terms, placeholder values 1 (kept structural, overwritten each step).
-        kk = np.arange(nK)
+        eye = sp.identity
+        Z = None
+        A_static = sp.bmat([
+            [eps_g * eye(ng) if eps_g > 0 else sp.csc_matrix((ng, ng)), sp.csc_matrix(H.T), sp.csc_matrix(b.Yp.T), Z, Z, Z],
+            [sp.csc_matrix(b.Yp), Z, -eye(tini), Z, Z, Z],
+            [sp.csc_matrix(H), Z, Z, -sp.csc_matrix(np.eye(nh)[:, i_uf:i_uf + tf]), Z, Z],
+            [sp.csc_matrix(b.Yf), Z, Z, Z, Z, -eye(tf)],
+            [Z, Z, Z, eye(tf), Z, Z],
+        ], format="coo")
+        # Pad with the K columns: placeholder 1 (kept structural, overwritten each step).
         rows_i = self._kij[:, 0]
-        parts_r += [r_H + i_uf + rows_i, r_box + rows_i]
-        parts_c += [i_K + kk, i_K + kk]
-        parts_v += [np.ones(nK), np.ones(nK)]
-        A = sp.csc_matrix((np.concatenate(parts_v), (np.concatenate(parts_r), np.concatenate(parts_c))),
-                          shape=(r_box + tf, n))
+        kk = np.arange(nK)
+        rr = np.concatenate([A_static.row, r_H + i_uf + rows_i, r_box + rows_i])
+        cc = np.concatenate([np.where(A_static.col >= i_K, A_static.col + nK, A_static.col),
+                             i_K + kk, i_K + kk])
+        vv = np.concatenate([A_static.data, np.ones(nK), np.ones(nK)])
+        A = sp.csc_matrix((vv, (rr, cc)), shape=(r_box + tf, n))
         A.sum_duplicates()
         A.sort_indices()
-        # Index of each K entry in A.data: column i_K + kk holds exactly two rows.
-        self._ax_eq = A.indptr[i_K + kk]  # row r_H + ... comes first (smaller row index)
-        self._ax_box = A.indptr[i_K + kk] + 1
-        self._ax_idx = np.r_[self._ax_eq, self._ax_box]
-        self._A = A
+        # Column i_K + kk holds two rows: the H g = b row first (smaller index), then the box row.
+        self._ax_idx = np.r_[A.indptr[i_K + kk], A.indptr[i_K + kk] + 1]
         self._ng, self._nh, self._tini, self._nw = ng, nh, tini, nw
-        self._Yp = b.Yp
-        self._r_H, self._i_uf, self._r_box = r_H, i_uf, r_box
+        self._r_e, self._r_H = r_e, r_H
         self._box = slice(r_box, r_box + tf)
         l = np.zeros(A.shape[0])
         u = np.zeros(A.shape[0])
@@ -223,19 +223,19 @@ class LiftedBL(_LiftedBase):
 
     def solve(self, p: np.ndarray, r: np.ndarray, warm_u: np.ndarray | None = None) -> QPSolution:
         t0 = time.perf_counter()
-        tini, nw, tf, ng = self._tini, self._nw, self.tf, self._ng
+        tini, nw, tf = self._tini, self._nw, self.tf
         u_ini = p[:tini]
         w_ini = p[tini:tini + tini * nw]
         y_ini = p[tini + tini * nw:tini + tini * nw + tini]
         w_f = p[tini + tini * nw + tini:]
-        rhs_stat = self._Yp.T @ y_ini
         rhs_H = np.concatenate([u_ini, w_ini, np.zeros(tf), w_f])
         for vec in (self._l, self._u):
-            vec[:ng] = rhs_stat
-            vec[ng:ng + self._nh] = rhs_H
+            vec[self._r_e:self._r_e + tini] = y_ini
+            vec[self._r_H:self._r_H + self._nh] = rhs_H
         self._w_f = w_f.reshape(tf, nw)
-        wv = self._w_f[self._kij[:, 1], self._kij[:, 2]]
-        self._solver.update(Ax=np.r_[-wv, wv], Ax_idx=self._ax_idx)
+        if self._kij.size:
+            wv = self._w_f[self._kij[:, 1], self._kij[:, 2]]
+            self._solver.update(Ax=np.r_[-wv, wv], Ax_idx=self._ax_idx)
         q = np.zeros(self._iy + tf)
         q[self._iy:] = -2.0 * r
         return self._run(q, t0)
@@ -243,9 +243,10 @@ class LiftedBL(_LiftedBase):
     def _inputs(self, x: np.ndarray) -> np.ndarray:
         """u = u_bar + K w_f."""
         u = x[self._iu:self._iu + self.tf].copy()
-        K = x[self._iK:self._iK + self._kij.shape[0]]
-        wv = self._w_f[self._kij[:, 1], self._kij[:, 2]]
-        np.add.at(u, self._kij[:, 0], K * wv)
+        if self._kij.size:
+            K = x[self._iK:self._iK + self._kij.shape[0]]
+            wv = self._w_f[self._kij[:, 1], self._kij[:, 2]]
+            np.add.at(u, self._kij[:, 0], K * wv)
         return u
 
     def K_matrix(self, x: np.ndarray | None = None) -> np.ndarray:

@@ -1,0 +1,10 @@
+# Parameters of the recorder node (deepc_ros/nodes/recorder_node.py), ROS 2 --params-file
+# format. `out` is given on the command line (run_demo.sh: --out DIR).
+/**:
+  ros__parameters:
+    # topics: []                  # unset = every topic except /rosout, /parameter_events
+    discovery_period: 0.2         # s
+    qos_depth: 1000
+    chunk_size: 65536             # bytes
+    flush_interval: 1.0           # s; a SIGKILL loses about this much
+    metadata_interval: 2.0        # s

@@ -1,0 +1,84 @@
+"""``deepc-ros``: the project's command line (``deepc-ros --help`` lists the subcommands)."""
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+from .config import FORMULATIONS, METHODS, SCENARIOS, ConfigError, load_study_config
+
+
+def _csv(choices: tuple[str, ...]):
+    def parse(text: str) -> tuple[str, ...]:
+        items = tuple(s.strip() for s in text.split(",") if s.strip())
+        bad = [s for s in items if s not in choices]
+        if bad or not items:
+            raise argparse.ArgumentTypeError(
+                f"{text!r}: expected a comma-separated list of {', '.join(choices)}")
+        return items
+    return parse
+
+
+def _study(args: argparse.Namespace) -> int:
+    from .study import run_study, table
+    cfg = load_study_config(args.config, days=args.days, seed=args.seed, methods=args.methods,
+                            scenarios=args.scenarios)
+    ctrl = cfg.controller
+    if args.formulation:
+        ctrl = replace(ctrl, formulation=args.formulation)
+    if args.ident_steps:
+        ctrl = replace(ctrl, ident_steps=args.ident_steps)
+    cfg = replace(cfg, controller=ctrl)
+    out = Path(args.out)
+    result = run_study(cfg, out, progress=not args.quiet)
+    for sc, kp in result["scenarios"].items():
+        print(f"\nKey performance indicators, {sc.replace('_', ' ')} (this study beside the paper)\n")
+        print(table(kp, sc))
+    print("\nThe paper's findings:")
+    for f in result["findings"]:
+        print(f"  [{'reproduced' if f['reproduced'] else 'not reproduced'}] {f['finding']} "
+              f"({f['scenario']}): {f['evidence']}")
+    bad = [(sc, m, k["u_min"], k["u_max"]) for sc, kp in result["scenarios"].items() for m, k in kp.items()
+           if k["u_min"] < ctrl.u_min - 1e-9 or k["u_max"] > ctrl.u_max + 1e-9]
+    if bad:
+        print(f"error: inputs outside [{ctrl.u_min}, {ctrl.u_max}] W: {bad}", file=sys.stderr)
+        return 1
+    print(f"\nwrote {out / 'kpi.json'}, {out / 'report.md'} and figures ({result['wall_s']:.1f} s)")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="deepc-ros", description=__doc__)
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+    s = sub.add_parser("study", help="run the paper's study offline: KPI tables, figures, report")
+    s.add_argument("--days", type=float, default=None, help="closed-loop days per run (default 7)")
+    s.add_argument("--seed", type=int, default=None, help="seed of weather and noise (default 0)")
+    s.add_argument("--out", default="out/study", help="output folder (default out/study)")
+    s.add_argument("--methods", type=_csv(METHODS), default=None, help="comma-separated subset of arx,op,bl,iv")
+    s.add_argument("--scenarios", type=_csv(SCENARIOS), default=None,
+                   help="comma-separated subset of with_gains,without_gains")
+    s.add_argument("--formulation", choices=FORMULATIONS, default=None,
+                   help="condensed (default, fast) or lifted (g as decision variable, the paper's form)")
+    s.add_argument("--ident-steps", type=int, default=None, help="identification samples (default 720)")
+    s.add_argument("--config", default=None, help="YAML file with StudyConfig keys (see config/study.yaml)")
+    s.add_argument("--quiet", action="store_true", help="no progress lines")
+    s.set_defaults(func=_study)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except ConfigError as exc:
+        print(f"deepc-ros {args.command}: configuration error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,295 @@
+"""Plant node ``plant``: the simulated building of the core (:class:`BuildingPlant`) on ROS 2.
+
+Topics (names relative to the node's namespace, except ``/clock``; QoS reliable, volatile,
+keep-last ``qos_depth``; one message per 10-minute step; published in this order):
+
+==========================  ===========================  =======================================
+topic                       type                         content
+==========================  ===========================  =======================================
+``/clock``                  rosgraph_msgs/Clock          simulation time k * 600 s
+``disturbance``             std_msgs/Float64MultiArray   measured [ambient degC, solar W/m2] at
+                                                         step k (1 x 2)
+``forecast``                std_msgs/Float64MultiArray   [ambient, solar] for steps
+                                                         k .. k+horizon-1 (horizon x 2)
+``zone_temperature_true``   sensor_msgs/Temperature      noise-free zone temperature, degC, for
+                                                         evaluation only (variance 0)
+``zone_temperature``        sensor_msgs/Temperature      measured zone temperature, degC; stamp =
+                                                         k * 600 s, frame_id = ``zone``, variance
+                                                         = noise variance (K^2)
+``heating_power`` (sub)     std_msgs/Float64             command, W, applied over step k
+==========================  ===========================  =======================================
+
+The arrays name their first step in ``layout.dim[0].label`` (``steps_from_k=<k>``, see
+:mod:`deepc_ros.nodes.common`); the stamped messages carry the step as their time.
+
+Timing (parameter ``timing``):
+
+``lockstep``
+    Publish step k, wait up to ``command_timeout`` s for one command, apply it and advance.
+    Without one, the last input is held, a warning is logged and the step is counted as held.
+    Commands that arrive while no step is waiting are stale and dropped (counted).
+``realtime``
+    A wall-clock timer every ``seconds_per_step`` s applies the latest command received
+    (zero-order hold; a step with no fresh command counts as held) and publishes the next step.
+
+Before step 0 the plant waits (up to ``startup_timeout`` s) for the controller
+(``wait_for_controller``) and for every node in ``wait_for_nodes`` (e.g. ``[recorder]``) to
+subscribe to every loop topic, then ``startup_delay`` s for the remote ends of discovery.
+
+The disturbance realisation depends on ``n_steps`` and ``horizon`` (as in the core), so a run
+equals the in-process :func:`deepc_ros.loop.run_closed_loop` only with ``n_steps`` =
+identification + closed-loop steps and ``horizon`` = the controller's ``tf``.
+
+It exits 0 after ``n_steps`` steps, printing ``plant: finished N steps ..., held H`` to
+stdout; 1 if stopped early (SIGINT/SIGTERM) or the controller never showed up.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+from typing import Any, List, Optional
+
+import rclpy
+from rclpy.duration import Duration
+from rclpy.exceptions import ParameterException
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Temperature
+from std_msgs.msg import Float64, Float64MultiArray
+
+from deepc_ros.building import BuildingPlant
+from deepc_ros.config import STEPS_PER_DAY, ConfigError, PlantConfig
+from deepc_ros.nodes import common as c
+
+NODE_NAME = "plant"
+TIMINGS = ("lockstep", "realtime")
+
+
+class PlantNode(Node):
+    """Publishes what the building shows at each step and applies the heating command."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        names = c.declare_config(self, PlantConfig)
+        self.config: PlantConfig = c.config_from_parameters(self, PlantConfig, names)
+        self.n_steps = int(self.declare_parameter("n_steps", 720 + 4 * STEPS_PER_DAY).value)
+        self.horizon = int(self.declare_parameter("horizon", 48).value)
+        self.timing = str(self.declare_parameter("timing", "lockstep").value)
+        self.seconds_per_step = float(self._declare_float("seconds_per_step", 1.0))
+        self.command_timeout = float(self._declare_float("command_timeout", 10.0))
+        self.wait_for_controller = bool(self.declare_parameter("wait_for_controller", True).value)
+        self.declare_parameter("wait_for_nodes", Parameter.Type.STRING_ARRAY)
+        wait_nodes = self.get_parameter_or("wait_for_nodes", Parameter("w", value=[])).value
+        self.wait_for_nodes: List[str] = [n for n in (wait_nodes or []) if n]
+        self.startup_timeout = float(self._declare_float("startup_timeout", 30.0))
+        self.startup_delay = float(self._declare_float("startup_delay", 0.5))
+        depth = int(self.declare_parameter("qos_depth", 1000).value)
+        if self.timing not in TIMINGS:
+            raise ConfigError(f"timing={self.timing!r}: expected one of {', '.join(TIMINGS)}")
+        if self.n_steps < 1 or self.horizon < 1 or depth < 1:
+            raise ConfigError(f"n_steps={self.n_steps}, horizon={self.horizon}, "
+                              f"qos_depth={depth}: expected integers >= 1")
+        if not (self.seconds_per_step > 0 and self.command_timeout > 0):
+            raise ConfigError(f"seconds_per_step={self.seconds_per_step}, command_timeout="
+                              f"{self.command_timeout}: expected > 0 s")
+
+        self.plant = BuildingPlant(self.config, self.n_steps, horizon=self.horizon)
+        qos = c.loop_qos(depth)
+        self._pub_clock = self.create_publisher(Clock, c.CLOCK, qos)
+        self._pub_dist = self.create_publisher(Float64MultiArray, c.DISTURBANCE, qos)
+        self._pub_forecast = self.create_publisher(Float64MultiArray, c.FORECAST, qos)
+        self._pub_true = self.create_publisher(Temperature, c.ZONE_TEMPERATURE_TRUE, qos)
+        self._pub_meas = self.create_publisher(Temperature, c.ZONE_TEMPERATURE, qos)
+        self.create_subscription(Float64, c.HEATING_POWER, self._on_command, qos)
+
+        # Preallocated messages: only the values change per step.
+        self._msg_clock = Clock()
+        self._msg_dist = c.array_message(1, c.FORECAST_COLUMNS)
+        self._msg_forecast = c.array_message(self.horizon, c.FORECAST_COLUMNS)
+        self._msg_true = Temperature()
+        self._msg_meas = Temperature()
+        for msg, variance in ((self._msg_true, 0.0), (self._msg_meas, self.config.noise_variance)):
+            msg.header.frame_id = self.config.zone
+            msg.variance = float(variance)
+
+        self.u_last = float(self.config.initial_input)  # held until the first command
+        self._command: Optional[float] = None
+        self._waiting = False  # a published step waits for its command (lockstep)
+        self.held = 0
+        self.stale = 0
+        self.invalid = 0
+        self.finished = False
+
+    def _declare_float(self, name: str, default: float) -> float:
+        from rcl_interfaces.msg import ParameterDescriptor
+
+        value = self.declare_parameter(name, default, ParameterDescriptor(dynamic_typing=True)).value
+        if not c.is_number(value):
+            raise ConfigError(f"{name}={value!r}: expected a number")
+        return float(value)
+
+    # -- messages -------------------------------------------------------------------------
+    def _on_command(self, msg: Float64) -> None:
+        u = float(msg.data)
+        if not math.isfinite(u):
+            self.invalid += 1
+            self.get_logger().warning(f"heating_power {u!r} is not finite: ignored",
+                                      throttle_duration_sec=5.0)
+            return
+        if self.timing == "lockstep" and not self._waiting:
+            self.stale += 1  # not an answer to a step that is waiting: never applied
+            return
+        self._command = u
+
+    def publish_step(self) -> None:
+        """Publish what the plant shows at its current step (forecast before temperature)."""
+        obs = self.plant.observe()
+        sec, nanosec = c.step_stamp(obs.k)
+        self._msg_clock.clock.sec, self._msg_clock.clock.nanosec = sec, nanosec
+        self._pub_clock.publish(self._msg_clock)
+        self._msg_dist.data = obs.w_measured
+        c.set_array_step(self._msg_dist, obs.k)
+        self._pub_dist.publish(self._msg_dist)
+        self._msg_forecast.data = obs.forecast.ravel()
+        c.set_array_step(self._msg_forecast, obs.k)
+        self._pub_forecast.publish(self._msg_forecast)
+        for msg, value, pub in ((self._msg_true, obs.y_true, self._pub_true),
+                                (self._msg_meas, obs.y_measured, self._pub_meas)):
+            msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
+            msg.temperature = float(value)
+            pub.publish(msg)
+
+    def apply(self, u: Optional[float]) -> None:
+        """Advance one step with command u, or hold the last input when there is none."""
+        if u is None:
+            self.held += 1
+            if self.timing == "lockstep":
+                self.get_logger().warning(
+                    f"no heating_power for step {self.plant.k} within {self.command_timeout:g} s: "
+                    f"holding {self.u_last:g} W ({self.held} held so far)")
+        else:
+            self.u_last = u
+        self.plant.step(self.u_last)
+        if self.plant.k >= self.n_steps:
+            self.finished = True
+
+    # -- start-up -------------------------------------------------------------------------
+    def controller_ready(self) -> bool:
+        return (self.count_subscribers(c.ZONE_TEMPERATURE) > 0
+                and self.count_subscribers(c.FORECAST) > 0
+                and self.count_publishers(c.HEATING_POWER) > 0)
+
+    def missing_subscriptions(self) -> List[str]:
+        """``node: topic`` for every awaited node not yet subscribed to a loop topic."""
+        missing = []
+        for wanted in self.wait_for_nodes:
+            # "recorder" matches that node name in any namespace, "/ns/recorder" only in /ns.
+            namespace: Optional[str] = None
+            name = wanted
+            if "/" in wanted:
+                namespace, name = wanted.rsplit("/", 1)
+                namespace = namespace or "/"
+            for topic in c.LOOP_TOPICS:
+                subs = self.get_subscriptions_info_by_topic(self.resolve_topic_name(topic))
+                if not any(s.node_name == name and (namespace is None or s.node_namespace == namespace)
+                           for s in subs):
+                    missing.append(f"{wanted}: {topic}")
+        return missing
+
+    # -- the loops --------------------------------------------------------------------------
+    def run_lockstep(self, executor: SingleThreadedExecutor, stop: c.StopFlag) -> None:
+        while not self.finished and not stop.is_set():
+            self._command = None
+            self._waiting = True
+            self.publish_step()
+            c.wait_until(executor, lambda: self._command is not None, self.command_timeout, stop,
+                         poll=0.1)
+            self._waiting = False
+            if stop.is_set():
+                break
+            self.apply(self._command)
+
+    def start_realtime(self) -> None:
+        self._command = None
+        self.publish_step()
+        self.create_timer(self.seconds_per_step, self._tick)
+
+    def _tick(self) -> None:
+        if self.finished:
+            return
+        command, self._command = self._command, None
+        self.apply(command)
+        if not self.finished:
+            self.publish_step()
+
+    def wait_acked(self, timeout_s: float = 5.0) -> bool:
+        """Wait until every subscriber (e.g. a recorder that lags) has acknowledged everything."""
+        deadline = Duration(seconds=timeout_s)
+        return all(p.wait_for_all_acked(deadline) for p in
+                   (self._pub_clock, self._pub_dist, self._pub_forecast, self._pub_true,
+                    self._pub_meas))
+
+    def summary(self) -> str:
+        return (f"{NODE_NAME}: {'finished' if self.finished else 'stopped after'} {self.plant.k} "
+                f"of {self.n_steps} steps ({self.timing}), held {self.held}, stale commands "
+                f"{self.stale}, invalid commands {self.invalid}")
+
+
+def main(args: Optional[List[str]] = None) -> int:
+    """Run the plant for ``n_steps`` steps; returns the process exit code."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = c.StopFlag()
+    node: Optional[PlantNode] = None
+    executor: Optional[SingleThreadedExecutor] = None
+    code = 1
+    try:
+        try:
+            node = PlantNode()
+        except (ConfigError, ParameterException, ValueError) as exc:
+            print(f"{NODE_NAME}: {exc}", file=sys.stderr)
+            return 2
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        log = node.get_logger()
+        if node.wait_for_controller and not c.wait_until(
+                executor, node.controller_ready, node.startup_timeout, stop):
+            if not stop.is_set():
+                log.error(f"no controller subscribed to {c.ZONE_TEMPERATURE} and {c.FORECAST} "
+                          f"and publishing {c.HEATING_POWER} within {node.startup_timeout:g} s")
+            return 1
+        if node.wait_for_nodes and not c.wait_until(
+                executor, lambda: not node.missing_subscriptions(), node.startup_timeout, stop):
+            if stop.is_set():
+                return 1
+            log.warning("starting without: " + ", ".join(node.missing_subscriptions()))
+        # The remote ends match our endpoints at about the same time as we see theirs.
+        c.wait_until(executor, lambda: False, node.startup_delay, stop)
+        if stop.is_set():
+            return 1
+        started = time.monotonic()
+        if node.timing == "lockstep":
+            node.run_lockstep(executor, stop)
+        else:
+            node.start_realtime()
+            while not node.finished and not stop.is_set():
+                executor.spin_once(timeout_sec=0.1)
+        if not node.wait_acked():
+            log.warning("not every subscriber acknowledged the last steps within 5 s")
+        print(f"{node.summary()}, {time.monotonic() - started:.2f} s wall", flush=True)
+        code = 0 if node.finished else 1
+    finally:
+        if executor is not None:
+            executor.shutdown()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+        stop.restore()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,99 @@
+"""Figures equivalent to the paper's Figs. 1-5 (matplotlib, Agg backend)."""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .config import DT_S  # noqa: E402
+from .kpi import settle_steps  # noqa: E402
+
+if TYPE_CHECKING:
+    from .config import StudyConfig
+    from .loop import Trajectory
+
+LABELS = {"arx": "ARX-MPC", "op": "OP DeePC", "bl": "BL DeePC", "iv": "IV DeePC"}
+
+
+def _hours(k: np.ndarray) -> np.ndarray:
+    return np.asarray(k) * DT_S / 3600.0
+
+
+def identification_figure(traj: "Trajectory", path: Path) -> None:
+    """Fig. 1: inputs, disturbances and output of the identification experiment."""
+    sel = np.array([p == "identification" for p in traj.phase])
+    h = _hours(traj.k[sel]) / 24.0
+    fig, ax = plt.subplots(5, 1, figsize=(8, 9), sharex=True)
+    ax[0].step(h, traj.u[sel], where="post", lw=0.6, color="k")
+    ax[0].set_ylabel("heating [W]")
+    ax[1].plot(h, traj.y_measured[sel], lw=0.6, color="k")
+    ax[1].set_ylabel("zone temp. [°C]")
+    ax[2].plot(h, traj.w[sel, 0], lw=0.8, color="k")
+    ax[2].set_ylabel("ambient [°C]")
+    ax[3].plot(h, traj.w[sel, 1], lw=0.8, color="k")
+    ax[3].set_ylabel("solar [W/m²]")
+    ax[4].step(h, traj.w[sel, 2], where="post", lw=0.8, color="k")
+    ax[4].set_ylabel("internal gains [-]")
+    ax[4].set_xlabel("time [days]")
+    fig.suptitle("Identification experiment (data of the Hankel matrices and the ARX fit)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def tracking_figure(trajs: dict[str, "Trajectory"], path: Path, title: str, settle_h: float) -> None:
+    """Figs. 2/4: zone temperature (black) against the reference (gray) per controller."""
+    fig, ax = plt.subplots(len(trajs), 1, figsize=(8, 2.0 * len(trajs) + 0.8), sharex=True, squeeze=False)
+    for a, (m, tr) in zip(ax[:, 0], trajs.items()):
+        sel = tr.control_mask()
+        sel[np.flatnonzero(sel)[:settle_steps(settle_h)]] = False
+        h = _hours(tr.k[sel] - tr.k[sel][0]) / 24.0
+        a.step(h, tr.reference[sel], where="post", color="0.6", lw=1.5, label="reference")
+        a.plot(h, tr.y_true[sel], color="k", lw=0.7, label="zone temperature")
+        a.set_ylabel(f"{LABELS[m]}\n[°C]")
+    ax[0, 0].legend(loc="upper right", fontsize=7)
+    ax[-1, 0].set_xlabel(f"time after settling [days] ({settle_h:g} h excluded)")
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def input_figure(trajs: dict[str, "Trajectory"], path: Path, title: str, settle_h: float) -> None:
+    """Figs. 3/5: heating power per controller."""
+    fig, ax = plt.subplots(len(trajs), 1, figsize=(8, 2.0 * len(trajs) + 0.8), sharex=True, squeeze=False)
+    for a, (m, tr) in zip(ax[:, 0], trajs.items()):
+        sel = tr.control_mask()
+        sel[np.flatnonzero(sel)[:settle_steps(settle_h)]] = False
+        h = _hours(tr.k[sel] - tr.k[sel][0]) / 24.0
+        a.step(h, tr.u[sel], where="post", color="k", lw=0.6)
+        a.set_ylim(-20, 620)
+        a.set_ylabel(f"{LABELS[m]}\n[W]")
+    ax[-1, 0].set_xlabel(f"time after settling [days] ({settle_h:g} h excluded)")
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def study_figures(trajs: dict[str, dict[str, "Trajectory"]], cfg: "StudyConfig", out: Path) -> dict[str, str]:
+    """Write the figures; returns {caption: file name} for the report."""
+    figs: dict[str, str] = {}
+    first_sc = next(iter(trajs))
+    first = next(iter(trajs[first_sc].values()))
+    identification_figure(first, out / "fig1_identification.png")
+    figs[f"Fig. 1: identification data ({first_sc})"] = "fig1_identification.png"
+    names = {"with_gains": ("2", "3", "with internal gains"), "without_gains": ("4", "5", "without internal gains")}
+    for sc, by in trajs.items():
+        ny, nu, label = names.get(sc, ("x", "x", sc))
+        fy, fu = f"fig{ny}_tracking_{sc}.png", f"fig{nu}_inputs_{sc}.png"
+        tracking_figure(by, out / fy, f"Reference tracking [°C], {label}", cfg.settle_hours)
+        input_figure(by, out / fu, f"Control inputs [W], {label}", cfg.settle_hours)
+        figs[f"Fig. {ny}: tracking, {label}"] = fy
+        figs[f"Fig. {nu}: inputs, {label}"] = fu
+    return figs

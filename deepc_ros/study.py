@@ -1,0 +1,172 @@
+"""The offline study: the paper's Tab. kpi and kpi_noin, Figs. 1-5, and a report.
+
+For each scenario (with and without internal gains) and each method, one
+closed loop: the identification experiment, then ``days`` of receding-horizon
+control. The first ``settle_hours`` of control are excluded from the KPIs, as
+in the paper.
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .config import StudyConfig, to_dict
+from .kpi import settle_steps, summarize
+from .loop import Trajectory, run_closed_loop
+
+LABELS = {"arx": "ARX-MPC", "op": "OP DeePC", "bl": "BL DeePC", "iv": "IV DeePC"}
+# The paper's Tab. kpi (with internal gains) and Tab. kpi_noin (without).
+PAPER = {
+    "with_gains": {"arx": (0.2441, 0.9515), "op": (0.3329, 0.9301), "bl": (0.3064, 0.9346), "iv": (0.3328, 0.9303)},
+    "without_gains": {"arx": (0.2574, 0.9507), "op": (0.3174, 0.9290), "bl": (0.3095, 0.9307), "iv": (0.3174, 0.9289)},
+}
+SIMILAR_REL = 0.10  # "DeePC variants similar": RMSE spread within 10 % of their mean
+OP_IV_REL = 0.01  # OP and IV RMSE within 1 %
+
+
+def steady_offset(traj: Trajectory, settle_h: float = 3.0) -> float:
+    """Mean tracking error y_true - r over the flat parts of the reference.
+
+    A sample counts when the reference has not changed for ``settle_h`` hours,
+    so transients after each set-point step are excluded.
+    """
+    mask = traj.control_mask()
+    r = traj.reference
+    n = settle_steps(settle_h)
+    flat = np.zeros_like(mask)
+    since = 0
+    for i in range(len(r)):
+        since = since + 1 if i > 0 and r[i] == r[i - 1] else 0
+        flat[i] = since >= n
+    sel = mask & flat
+    return float(np.mean(traj.y_true[sel] - r[sel])) if sel.any() else float("nan")
+
+
+def run_one(cfg: StudyConfig, scenario: str, method: str) -> tuple[Trajectory, dict]:
+    plant_cfg = replace(cfg.plant, scenario=scenario, seed=cfg.seed)
+    ctrl_cfg = replace(cfg.controller, method=method, noise_variance=plant_cfg.noise_variance)
+    traj, ctrl = run_closed_loop(plant_cfg, ctrl_cfg, cfg.control_steps)
+    mask = traj.control_mask()
+    k = summarize(traj.y_true[mask], traj.y_measured[mask], traj.u[mask], traj.reference[mask],
+                  traj.solve_ms[mask], traj.fallback[mask], settle_steps(cfg.settle_hours))
+    k["steady_offset"] = steady_offset(traj)
+    k["u_min"] = float(traj.u[mask].min())
+    k["u_max"] = float(traj.u[mask].max())
+    k["iterations_median"] = float(np.median(traj.iterations[mask]))
+    if method == "arx" and ctrl.model is not None:
+        k["arx_poles_abs_max"] = float(np.max(np.abs(ctrl.model.arx_model.poles())))
+    return traj, k
+
+
+def findings(kpi: dict[str, dict[str, dict]]) -> list[dict[str, Any]]:
+    """Each of the paper's findings: reproduced or not, with the numbers that decide it."""
+    out = []
+    for sc, by in kpi.items():
+        methods = list(by)
+        deepc = [m for m in methods if m != "arx"]
+        if "arx" in by and deepc:
+            best = min(by[m]["rmse"] for m in deepc)
+            out.append({"scenario": sc, "finding": "ARX-MPC has the smallest tracking RMSE",
+                        "reproduced": by["arx"]["rmse"] < best,
+                        "evidence": f"ARX {by['arx']['rmse']:.4f} K vs best DeePC {best:.4f} K"})
+            smooth = max(by[m]["smoothness"] for m in deepc)
+            out.append({"scenario": sc, "finding": "ARX-MPC has the smoothest input",
+                        "reproduced": by["arx"]["smoothness"] > smooth,
+                        "evidence": f"ARX {by['arx']['smoothness']:.4f} vs smoothest DeePC {smooth:.4f}"})
+        if len(deepc) >= 2:
+            r = np.array([by[m]["rmse"] for m in deepc])
+            spread = float((r.max() - r.min()) / r.mean())
+            out.append({"scenario": sc, "finding": "the DeePC variants perform similarly",
+                        "reproduced": spread <= SIMILAR_REL,
+                        "evidence": f"RMSE spread {100 * spread:.2f} % of their mean (threshold {100 * SIMILAR_REL:.0f} %)"})
+        if "op" in by and "iv" in by:
+            rel = abs(by["op"]["rmse"] - by["iv"]["rmse"]) / by["iv"]["rmse"]
+            out.append({"scenario": sc, "finding": "OP and IV DeePC are nearly identical",
+                        "reproduced": rel <= OP_IV_REL,
+                        "evidence": f"|RMSE_OP - RMSE_IV| / RMSE_IV = {100 * rel:.3f} % (threshold 1 %)"})
+    if "with_gains" in kpi and "without_gains" in kpi:
+        wg, ng = kpi["with_gains"], kpi["without_gains"]
+        if all(m in wg and m in ng for m in ("arx", "op", "bl", "iv")):
+            off = {m: wg[m]["steady_offset"] for m in ("arx", "op", "bl", "iv")}
+            base = {m: ng[m]["steady_offset"] for m in ("arx", "op", "bl", "iv")}
+            shift = {m: off[m] - base[m] for m in off}
+            # The paper: OP and IV show offsets under internal gains, BL and ARX do not.
+            op_iv = min(abs(shift["op"]), abs(shift["iv"]))
+            others = max(abs(shift["arx"]), abs(shift["bl"]))
+            reproduced = op_iv > 0.05 and op_iv > 2 * others
+            out.append({"scenario": "with_gains vs without_gains",
+                        "finding": "OP and IV DeePC show a steady-state offset under internal gains, BL and ARX do not",
+                        "reproduced": bool(reproduced),
+                        "evidence": "steady-state offset with gains minus without [K]: "
+                                    + ", ".join(f"{m.upper()} {shift[m]:+.3f}" for m in ("arx", "op", "bl", "iv"))
+                                    + " (reproduced if OP and IV exceed 0.05 K and twice ARX and BL)"})
+    return out
+
+
+def table(kpi_sc: dict[str, dict], scenario: str) -> str:
+    """One of the paper's KPI tables with the paper's values beside this study's."""
+    lines = ["| Controller | RMSE [K] | paper | Smoothness | paper | solve median [ms] | p95 [ms] | fallbacks |",
+             "|---|---|---|---|---|---|---|---|"]
+    for m, k in kpi_sc.items():
+        pr, ps = PAPER.get(scenario, {}).get(m, (float("nan"), float("nan")))
+        lines.append(f"| {LABELS[m]} | {k['rmse']:.4f} | {pr:.4f} | {k['smoothness']:.4f} | {ps:.4f} | "
+                     f"{k['solve_ms_median']:.3f} | {k['solve_ms_p95']:.3f} | {k['fallbacks']} |")
+    return "\n".join(lines)
+
+
+def run_study(cfg: StudyConfig, out: Path | None = None, progress: bool = True) -> dict:
+    """Run every scenario x method, write kpi.json, figures and report.md to ``out``."""
+    t_start = time.perf_counter()
+    kpi: dict[str, dict[str, dict]] = {}
+    trajs: dict[str, dict[str, Trajectory]] = {}
+    total = len(cfg.scenarios) * len(cfg.methods)
+    i = 0
+    for sc in cfg.scenarios:
+        kpi[sc], trajs[sc] = {}, {}
+        for m in cfg.methods:
+            i += 1
+            t0 = time.perf_counter()
+            traj, k = run_one(cfg, sc, m)
+            kpi[sc][m], trajs[sc][m] = k, traj
+            if progress:
+                print(f"[{i}/{total}] {sc:13s} {m:3s}  RMSE {k['rmse']:.4f} K  smoothness {k['smoothness']:.4f}  "
+                      f"solve {k['solve_ms_median']:.3f} ms  fallbacks {k['fallbacks']}  "
+                      f"({time.perf_counter() - t0:.1f} s)", file=sys.stderr, flush=True)
+    result = {"scenarios": kpi, "findings": findings(kpi), "config": to_dict(cfg),
+              "wall_s": time.perf_counter() - t_start}
+    if out is not None:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        from .plots import study_figures  # matplotlib only when figures are written
+        figs = study_figures(trajs, cfg, out)
+        (out / "kpi.json").write_text(json.dumps(result, indent=2, default=float))
+        (out / "report.md").write_text(report(result, figs))
+    return result
+
+
+def report(result: dict, figures: dict[str, str]) -> str:
+    cfg = result["config"]
+    lines = ["# deepc_ros study report", "",
+             f"Generated by `deepc-ros study --days {cfg['days']:g} --seed {cfg['seed']} "
+             f"--formulation {cfg['controller']['formulation']}`; "
+             f"{cfg['controller']['ident_steps']} identification samples, Tini = {cfg['controller']['tini']}, "
+             f"Tf = {cfg['controller']['tf']}, first {cfg['settle_hours']:g} h of control excluded. "
+             "Paper values from Koch and Jones, Tab. kpi and kpi_noin.", ""]
+    titles = {"with_gains": "With internal gains", "without_gains": "Without internal gains"}
+    for sc, kp in result["scenarios"].items():
+        lines += [f"## {titles.get(sc, sc)}", "", table(kp, sc), ""]
+        offs = ", ".join(f"{LABELS[m]} {k['steady_offset']:+.3f} K" for m, k in kp.items())
+        lines += [f"Steady-state offset (mean y - r on flat reference, 3 h after each step): {offs}.", ""]
+    lines += ["## The paper's findings", "", "| finding | scenario | reproduced | evidence |", "|---|---|---|---|"]
+    for f in result["findings"]:
+        lines.append(f"| {f['finding']} | {f['scenario']} | {'yes' if f['reproduced'] else 'no'} | {f['evidence']} |")
+    lines.append("")
+    for name, path in figures.items():
+        lines += [f"### {name}", "", f"![{name}]({path})", ""]
+    return "\n".join(lines)
