@@ -33,6 +33,8 @@
       polish: false
       adaptive_rho: true
       scaling: 10
+      sigma: 1.0e-06
+      eps_dual_inf: 0.0001
     max_consecutive_fallbacks: 6
     safe_input: 300.0             # W
     qos_depth: 1000

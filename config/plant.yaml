@@ -28,8 +28,8 @@
       gains_end_hour: 18.0
       gains_weekend: false
     # -- the run -------------------------------------------------------------------------
-    # Total steps, identification included (720 + 4 days x 144). The disturbance realisation
-    # depends on n_steps and horizon, as in the core's run_closed_loop.
+    # Total steps, identification included (720 + 4 days x 144). A longer run extends the
+    # disturbance and noise realisation of a shorter one with the same seed.
     n_steps: 1296
     horizon: 48                   # forecast rows; must equal the controller's tf
     timing: lockstep              # lockstep | realtime

@@ -32,9 +32,10 @@ def _ar1(rng: np.random.Generator, n: int, std: float, corr_steps: float) -> np.
     if std == 0 or n == 0:
         return np.zeros(n)
     a = float(np.exp(-1.0 / max(corr_steps, 1e-9)))
+    x0 = rng.standard_normal() * std  # drawn first, so a longer run extends a shorter one
     e = rng.standard_normal(n) * std * np.sqrt(1 - a * a)
     x = np.empty(n)
-    x[0] = rng.standard_normal() * std
+    x[0] = x0
     for i in range(1, n):
         x[i] = a * x[i - 1] + e[i]
     return x
@@ -44,9 +45,13 @@ def disturbance_profile(n: int, weather: WeatherConfig, seed: int, with_gains: b
     """(n, 3) disturbances from step 0 = Monday 00:00, deterministic for a given seed.
 
     The random parts are drawn from the seed alone, so the ``with_gains`` and
-    ``without_gains`` scenarios share the same ambient and solar profiles.
+    ``without_gains`` scenarios share the same ambient and solar profiles, and
+    each part has its own stream, so the profile of a longer run starts with
+    the profile of a shorter one.
     """
-    rng = np.random.default_rng([seed, 7001])
+    def rng(part: int) -> np.random.Generator:
+        return np.random.default_rng([seed, 7001, part])
+
     steps_per_hour = 3600.0 / DT_S
     hours = np.arange(n) / steps_per_hour
     hod = hours % 24.0
@@ -54,15 +59,15 @@ def disturbance_profile(n: int, weather: WeatherConfig, seed: int, with_gains: b
 
     ambient = (weather.ambient_mean
                - weather.ambient_daily_amplitude * np.cos(2 * np.pi * (hod - weather.ambient_min_hour) / 24.0)
-               + _ar1(rng, n, weather.ambient_slow_std, weather.ambient_slow_corr_h * steps_per_hour)
-               + weather.ambient_fast_std * rng.standard_normal(n))
+               + _ar1(rng(1), n, weather.ambient_slow_std, weather.ambient_slow_corr_h * steps_per_hour)
+               + weather.ambient_fast_std * rng(2).standard_normal(n))
 
     daylight = (hod > weather.sunrise_hour) & (hod < weather.sunset_hour)
     phase = (hod - weather.sunrise_hour) / (weather.sunset_hour - weather.sunrise_hour)
     clear_sky = np.where(daylight, weather.solar_peak * np.sin(np.pi * np.clip(phase, 0, 1)), 0.0)
     n_days = int(day.max()) + 1 if n else 0
-    cloud_day = rng.uniform(weather.cloud_day_min, 1.0, n_days)
-    cloud_fast = _ar1(rng, n, weather.cloud_fast_std, weather.cloud_fast_corr_h * steps_per_hour)
+    cloud_day = rng(3).uniform(weather.cloud_day_min, 1.0, n_days)
+    cloud_fast = _ar1(rng(4), n, weather.cloud_fast_std, weather.cloud_fast_corr_h * steps_per_hour)
     solar = clear_sky * np.clip(cloud_day[day] + cloud_fast, 0.0, 1.0)
 
     weekday = (day % 7) < 5

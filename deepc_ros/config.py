@@ -123,6 +123,8 @@ class OsqpConfig:
     polish: bool = False  # OSQP 1.1 prints to stdout from polishing even with verbose off
     adaptive_rho: bool = True
     scaling: int = 10
+    sigma: float = 1e-6  # OSQP's proximal regularisation of x; the lifted BL needs 1e-3 to converge
+    eps_dual_inf: float = 1e-4  # the lifted BL (cost 1e-10 on most variables) needs ~0 against false alarms
 
     def __post_init__(self) -> None:
         if self.eps_abs <= 0 or self.eps_rel < 0:

@@ -149,7 +149,9 @@ class ClosedLoopController:
 
     def set_bounds(self, u_min: float, u_max: float) -> None:
         """New input bounds, validated like the config; effective at the next step."""
-        replace(self.cfg, u_min=u_min, u_max=u_max)  # raises ConfigError with the reason
+        # Validate like the config (raises ConfigError with the reason); the safe
+        # input is clipped into the new range where it is applied.
+        replace(self.cfg, u_min=u_min, u_max=u_max, safe_input=float(np.clip(self.cfg.safe_input, u_min, max(u_min, u_max))))
         self.u_min, self.u_max = float(u_min), float(u_max)
         if self.model is not None:
             lo, hi = self.model.bounds(self.u_min, self.u_max)

@@ -14,6 +14,7 @@ Variable orders:
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -27,15 +28,23 @@ from .qp import QPSolution, solution_ok
 if TYPE_CHECKING:
     from .controller import DataModel
 
-LIFTED_OSQP = OsqpConfig(eps_abs=1e-7, eps_rel=1e-7, max_iter=20000, polish=False, adaptive_rho=True, scaling=10)
+_BASE = OsqpConfig(eps_abs=1e-7, eps_rel=1e-7, max_iter=20000, polish=False, adaptive_rho=True, scaling=10)
+# Per-method settings of the reference forms (see _settings for why).
+LIFTED_OSQP = {"op": _BASE,
+               "iv": replace(_BASE, eps_abs=1e-6, eps_rel=1e-6),  # H-hat H-hat' stalls OSQP at 1e-7
+               "bl": replace(_BASE, eps_abs=1e-8, eps_rel=1e-8, sigma=1e-3, eps_dual_inf=1e-14)}
 
 
 def _settings(cfg: OsqpConfig) -> dict:
     # Measured here: without scaling the eq. ivorig form (H-hat H-hat', squared
-    # conditioning) and the bi-level form stall at the iteration limit; polishing
-    # is off because it made OP less accurate; adaptive rho keeps OP fast.
+    # conditioning) and the bi-level form stall at the iteration limit; the
+    # bi-level form (cost 1e-10 on almost every variable) also stalls at some
+    # steps unless sigma is raised to 1e-3 (sigma is a proximal term: the optimum
+    # is unchanged), and its near-zero curvature trips OSQP's dual-infeasibility
+    # test unless eps_dual_inf is ~0; polishing is off (it made OP less accurate).
     return dict(verbose=False, eps_abs=cfg.eps_abs, eps_rel=cfg.eps_rel, max_iter=cfg.max_iter,
-                polishing=cfg.polish, adaptive_rho=cfg.adaptive_rho, scaling=cfg.scaling, warm_starting=True)
+                polishing=cfg.polish, adaptive_rho=cfg.adaptive_rho, scaling=cfg.scaling, sigma=cfg.sigma,
+                eps_dual_inf=cfg.eps_dual_inf, warm_starting=True)
 
 
 class _LiftedBase:
@@ -43,7 +52,7 @@ class _LiftedBase:
 
     def __init__(self, tf: int, settings: OsqpConfig | None) -> None:
         self.tf = tf
-        self.settings = settings or LIFTED_OSQP
+        self.settings = settings or _BASE
         self._solver = osqp.OSQP()
         self._x_prev: np.ndarray | None = None
 
@@ -62,7 +71,7 @@ class _LiftedBase:
 
     def _run(self, q: np.ndarray, t0: float) -> QPSolution:
         self._solver.update(q=q, l=self._l, u=self._u)
-        res = self._solver.solve()
+        res = self._solver.solve(raise_error=False)  # a failed solve is handled by the caller
         x = None if res.x is None else np.array(res.x, dtype=float)
         ok = solution_ok(res.info.status_val, x)
         if ok:
@@ -264,4 +273,4 @@ def lifted_qp(method: str, model: "DataModel", lower: np.ndarray, upper: np.ndar
     cls = {"op": LiftedOP, "iv": LiftedIV, "bl": LiftedBL}.get(method)
     if cls is None:
         raise ValueError(f"no lifted form for method {method!r}: expected one of op, iv, bl")
-    return cls(model, lower, upper, settings)
+    return cls(model, lower, upper, settings or LIFTED_OSQP[method])

@@ -39,8 +39,8 @@ class QPSolution:
 
 def osqp_settings(cfg: OsqpConfig) -> dict:
     return dict(verbose=False, eps_abs=cfg.eps_abs, eps_rel=cfg.eps_rel, max_iter=cfg.max_iter,
-                polishing=cfg.polish, adaptive_rho=cfg.adaptive_rho, scaling=cfg.scaling,
-                warm_starting=True, check_termination=10)
+                polishing=cfg.polish, adaptive_rho=cfg.adaptive_rho, scaling=cfg.scaling, sigma=cfg.sigma,
+                eps_dual_inf=cfg.eps_dual_inf, warm_starting=True, check_termination=10)
 
 
 def solution_ok(status_val: int, x: np.ndarray | None) -> bool:
@@ -76,7 +76,7 @@ class CondensedQP:
         self._solver.update(q=self._q)
         if warm_u is not None:
             self._solver.warm_start(x=warm_u)
-        res = self._solver.solve()
+        res = self._solver.solve(raise_error=False)  # a failed solve is handled by the caller
         x = None if res.x is None else np.array(res.x, dtype=float)
         ok = solution_ok(res.info.status_val, x)
         if ok:

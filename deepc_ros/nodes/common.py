@@ -193,6 +193,21 @@ class StopFlag:
         self._previous.clear()
 
 
+def wait_all_acked(publishers: Iterable[Any], timeout_s: float) -> bool:
+    """Wait until every subscriber acknowledged everything published, ``timeout_s`` in total
+    (a reliable reader that went away would otherwise hold each publisher up in turn)."""
+    import time
+
+    from rclpy.duration import Duration
+
+    deadline = time.monotonic() + timeout_s
+    ok = True
+    for pub in publishers:
+        remaining = max(0.0, deadline - time.monotonic())
+        ok = pub.wait_for_all_acked(Duration(nanoseconds=int(remaining * 1e9))) and ok
+    return ok
+
+
 def wait_until(executor: Any, predicate: Callable[[], bool], timeout: float, stop: StopFlag,
                poll: float = 0.05) -> bool:
     """Spin ``executor`` until ``predicate()`` holds, ``timeout`` s pass or a stop is requested."""

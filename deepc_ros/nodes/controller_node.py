@@ -62,7 +62,6 @@ from typing import Any, Dict, List, Optional
 import numpy as np
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.duration import Duration
 from rclpy.exceptions import ParameterException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -265,10 +264,8 @@ class ControllerNode(Node):
         self._pub_status.publish(self._msg_status)
 
     def wait_acked(self, timeout_s: float = 5.0) -> bool:
-        deadline = Duration(seconds=timeout_s)
-        return all(p.wait_for_all_acked(deadline) for p in
-                   (self._pub_u, self._pub_ref, self._pub_y_plan, self._pub_u_plan,
-                    self._pub_status))
+        return c.wait_all_acked((self._pub_u, self._pub_ref, self._pub_y_plan,
+                                 self._pub_u_plan, self._pub_status), timeout_s)
 
     def summary(self) -> str:
         return (f"{NODE_NAME}: {self.ctrl.steps} steps (last k={self.last_k}, phase "

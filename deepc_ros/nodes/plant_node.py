@@ -51,7 +51,6 @@ import time
 from typing import Any, List, Optional
 
 import rclpy
-from rclpy.duration import Duration
 from rclpy.exceptions import ParameterException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -228,10 +227,8 @@ class PlantNode(Node):
 
     def wait_acked(self, timeout_s: float = 5.0) -> bool:
         """Wait until every subscriber (e.g. a recorder that lags) has acknowledged everything."""
-        deadline = Duration(seconds=timeout_s)
-        return all(p.wait_for_all_acked(deadline) for p in
-                   (self._pub_clock, self._pub_dist, self._pub_forecast, self._pub_true,
-                    self._pub_meas))
+        return c.wait_all_acked((self._pub_clock, self._pub_dist, self._pub_forecast,
+                                 self._pub_true, self._pub_meas), timeout_s)
 
     def summary(self) -> str:
         return (f"{NODE_NAME}: {'finished' if self.finished else 'stopped after'} {self.plant.k} "
@@ -277,9 +274,11 @@ def main(args: Optional[List[str]] = None) -> int:
             node.start_realtime()
             while not node.finished and not stop.is_set():
                 executor.spin_once(timeout_sec=0.1)
+        loop_s = time.monotonic() - started
         if not node.wait_acked():
             log.warning("not every subscriber acknowledged the last steps within 5 s")
-        print(f"{node.summary()}, {time.monotonic() - started:.2f} s wall", flush=True)
+        print(f"{node.summary()}, {loop_s:.2f} s loop, "
+              f"{time.monotonic() - started - loop_s:.2f} s until acknowledged", flush=True)
         code = 0 if node.finished else 1
     finally:
         if executor is not None:

@@ -1,0 +1,133 @@
+#!/usr/bin/env bash
+# The main job: the closed loop as three ROS 2 nodes (recorder, controller, plant) in lockstep,
+# identification and then --days closed-loop days, recorded into a rosbag2 bag (MCAP).
+#
+#   scripts/run_demo.sh [--days N] [--method M] [--out DIR] [--ident-steps N]
+#
+#   --days N         closed-loop days after the identification (default 4)
+#   --method M       one method (arx|op|bl|iv) for the whole run; default: the controller's
+#                    `schedule` parameter switches arx, op, bl, iv at the first step of each
+#                    closed-loop day (deterministic: driven by the step index)
+#   --out DIR        output folder (default out/demo-<timestamp>): DIR/bag, DIR/logs
+#   --ident-steps N  identification steps (default 720 from config/controller.yaml; >= 221)
+#
+# Each node runs with `ros2 run deepc_ros <exe>` when `ros2` is on PATH, otherwise as the same
+# installed executable (PREFIX/lib/deepc_ros/<exe> of an AMENT_PREFIX_PATH entry, else .venv/bin),
+# with --ros-args --params-file config/<node>.yaml. Before the plant starts, `set_method`
+# demonstrates the parameter service once (the first method, then a rejected name). DDS
+# discovery stays on this host; ROS_DOMAIN_ID is fresh unless given. Exits 0 with no node left.
+set -euo pipefail
+CALLER_PWD="$PWD"
+source "$(dirname "${BASH_SOURCE[0]}")/_venv.sh"
+cd "$ROOT"
+
+DAYS=4
+METHOD=""
+OUT=""
+IDENT=""
+usage() { sed -n '2,19p' "$0" | sed 's/^# \{0,1\}//'; }
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --days) DAYS="${2:?--days needs a value}"; shift 2 ;;
+    --method) METHOD="${2:?--method needs a value}"; shift 2 ;;
+    --out) OUT="${2:?--out needs a value}"; shift 2 ;;
+    --ident-steps) IDENT="${2:?--ident-steps needs a value}"; shift 2 ;;
+    -h|--help) usage; exit 0 ;;
+    *) echo "run_demo: unknown option $1" >&2; usage >&2; exit 2 ;;
+  esac
+done
+case "$DAYS" in ''|*[!0-9]*|0) echo "run_demo: --days $DAYS: expected a whole number >= 1" >&2; exit 2 ;; esac
+if [ -n "$METHOD" ]; then
+  case "$METHOD" in arx|op|bl|iv) ;; *) echo "run_demo: --method $METHOD: expected arx, op, bl or iv" >&2; exit 2 ;; esac
+fi
+if [ -z "$IDENT" ]; then
+  IDENT="$("$VENV/bin/python" -c 'import yaml,sys; print(yaml.safe_load(open(sys.argv[1]))["/**"]["ros__parameters"]["ident_steps"])' config/controller.yaml)"
+fi
+case "$IDENT" in ''|*[!0-9]*) echo "run_demo: --ident-steps $IDENT: expected a whole number" >&2; exit 2 ;; esac
+N_STEPS=$(( IDENT + DAYS * 144 ))
+OUT="${OUT:-$ROOT/out/demo-$(date +%Y%m%d-%H%M%S)}"
+case "$OUT" in /*) ;; *) OUT="$CALLER_PWD/$OUT" ;; esac  # --out is relative to the caller
+if [ -e "$OUT/bag" ]; then echo "run_demo: $OUT/bag already exists" >&2; exit 2; fi
+mkdir -p "$OUT/logs"
+BAG="$OUT/bag"
+LOGS="$OUT/logs"
+
+# Loopback-only discovery (shared/ROS2_ON_PIP.md) and a domain of our own.
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( $(od -An -N2 -tu2 /dev/urandom) % 100 + 1 ))}"
+
+if [ -n "$METHOD" ]; then FIRST="$METHOD"; SCHEDULE=""; else FIRST="arx"; SCHEDULE="arx,op,bl,iv"; fi
+
+# What `ros2 run deepc_ros EXE` would execute, for machines without ros2.
+resolve() {
+  local exe="$1" prefix
+  local IFS=:
+  for prefix in ${AMENT_PREFIX_PATH:-}; do
+    if [ -x "$prefix/lib/deepc_ros/$exe" ]; then echo "$prefix/lib/deepc_ros/$exe"; return; fi
+  done
+  echo "$VENV/bin/$exe"
+}
+node_cmd() {
+  if command -v ros2 >/dev/null 2>&1; then echo "ros2 run deepc_ros $1"; else resolve "$1"; fi
+}
+
+PIDS=()
+# Each node leads its own process group, so a signal reaches it even under `ros2 run`.
+start() {  # start NAME EXE ARGS... (logs to $LOGS/NAME.log)
+  local name="$1" exe="$2"; shift 2
+  # shellcheck disable=SC2046
+  setsid $(node_cmd "$exe") --ros-args "$@" >"$LOGS/$name.log" 2>&1 &
+  PIDS+=("$!")
+  eval "PID_$name=$!"
+}
+stop_group() {  # stop_group PID SIGNAL TIMEOUT_S: signal the group, wait, escalate to SIGKILL
+  local pid="$1" sig="$2" t="$3" i
+  kill -0 "$pid" 2>/dev/null || return 0
+  kill "-$sig" -- "-$pid" 2>/dev/null || true
+  for ((i = 0; i < t * 10; i++)); do kill -0 "$pid" 2>/dev/null || return 0; sleep 0.1; done
+  echo "run_demo: pid $pid did not stop on SIG$sig within ${t}s; killing it" >&2
+  kill -KILL -- "-$pid" 2>/dev/null || true
+}
+cleanup() {
+  local pid
+  for pid in "${PIDS[@]:-}"; do
+    if [ -n "$pid" ]; then stop_group "$pid" TERM 10; fi
+  done
+  return 0  # the script's own exit code stands
+}
+trap cleanup EXIT
+trap 'exit 130' INT TERM
+
+echo "run_demo: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, $IDENT identification + $DAYS x 144 closed-loop steps," \
+     "method ${METHOD:-schedule $SCHEDULE}, out $OUT"
+start recorder recorder_node --params-file config/recorder.yaml -p "out:=$BAG"
+start controller controller_node --params-file config/controller.yaml \
+  -p "ident_steps:=$IDENT" -p "method:=$FIRST" -p "schedule:=$SCHEDULE"
+
+# The parameter service, as `ros2 param set /controller method NAME` would use it.
+"$VENV/bin/set_method" --node /controller --timeout 60 "$FIRST"
+if "$VENV/bin/set_method" --node /controller --timeout 10 no_such_method 2>"$LOGS/set_method.err"; then
+  echo "run_demo: the controller accepted an unknown method" >&2; exit 1
+fi
+echo "run_demo: rejected as expected: $(cat "$LOGS/set_method.err")"
+
+start plant plant_node --params-file config/plant.yaml -p "n_steps:=$N_STEPS" \
+  -p "wait_for_nodes:=[recorder]"
+set +e
+wait "$PID_plant"; PLANT_RC=$?
+set -e
+tail -n 1 "$LOGS/plant.log"
+RC=0
+[ "$PLANT_RC" -eq 0 ] || { echo "run_demo: plant exited $PLANT_RC (see $LOGS/plant.log)" >&2; RC=1; }
+for name in controller recorder; do
+  eval "pid=\$PID_$name"
+  stop_group "$pid" INT 20
+  set +e; wait "$pid"; code=$?; set -e
+  [ "$code" -eq 0 ] || { echo "run_demo: $name exited $code (see $LOGS/$name.log)" >&2; RC=1; }
+done
+grep -h "^controller:" "$LOGS/controller.log" || true
+grep -h "^recorder: total" "$LOGS/recorder.log" || true
+PIDS=()
+echo "run_demo: bag $BAG"
+"$VENV/bin/python" -m deepc_ros.nodes.bag_summary "$BAG" || RC=1
+exit "$RC"

@@ -1,0 +1,133 @@
+"""The controller node in this process, its callbacks called directly: pairing, bad messages,
+runtime parameters. No other process; the node's publishers simply have no subscriber."""
+from __future__ import annotations
+
+import json
+from typing import Iterator, List
+
+import numpy as np
+import pytest
+from rclpy.parameter import Parameter
+from rosutil import fresh_domain_id, ros_context
+from sensor_msgs.msg import Temperature
+from std_msgs.msg import Float64MultiArray
+
+from deepc_ros.building import BuildingPlant
+from deepc_ros.config import ConfigError, ControllerConfig, PlantConfig
+from deepc_ros.controller import ClosedLoopController
+from deepc_ros.nodes import common
+from deepc_ros.nodes.controller_node import ControllerNode, parse_schedule, scheduled_method
+
+IDENT = 221
+
+
+@pytest.fixture
+def node() -> Iterator[ControllerNode]:
+    with ros_context(fresh_domain_id()) as context:
+        n = ControllerNode(context=context, parameter_overrides=[
+            Parameter("ident_steps", value=IDENT), Parameter("method", value="bl")])
+        sent: List[dict] = []
+        n._pub_status.publish = lambda msg: sent.append(json.loads(msg.data))  # type: ignore
+        n.sent = sent  # type: ignore[attr-defined]
+        try:
+            yield n
+        finally:
+            n.destroy_node()
+
+
+def temperature(k: int, y: float) -> Temperature:
+    msg = Temperature()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = common.step_stamp(k)
+    msg.header.frame_id = "zone"
+    msg.temperature = y
+    return msg
+
+
+def forecast(k: int, values: np.ndarray) -> Float64MultiArray:
+    msg = common.array_message(values.shape[0], common.FORECAST_COLUMNS)
+    msg.data = values.ravel()
+    common.set_array_step(msg, k)
+    return msg
+
+
+def test_pairs_by_step_in_either_order_and_matches_the_core(node: ControllerNode) -> None:
+    plant = BuildingPlant(PlantConfig(), IDENT + 20, horizon=48)
+    core = ClosedLoopController(ControllerConfig(ident_steps=IDENT, method="bl"))
+    for k in range(IDENT + 20):
+        obs = plant.observe()
+        if k % 2:  # forecast first on odd steps, temperature first on even ones
+            node._on_forecast(forecast(k, obs.forecast))
+            node._on_temperature(temperature(k, obs.y_measured))
+        else:
+            node._on_temperature(temperature(k, obs.y_measured))
+            node._on_forecast(forecast(k, obs.forecast))
+        u = core.step(k, obs.y_measured, obs.forecast)
+        assert node.sent[-1]["k"] == k
+        assert node.sent[-1]["u"] == u
+        plant.step(u)
+    assert node.bad_messages == 0 and node.ctrl.model is not None
+    assert node._prepared and set(node.ctrl._qps) == {"arx", "op", "bl", "iv"}
+    assert node.sent[-1]["phase"] == "control" and node.sent[-1]["method"] == "bl"
+    assert len(node.sent[-1]["y_plan"]) == 48
+
+
+def test_bad_messages_are_counted_and_skipped(node: ControllerNode) -> None:
+    good = np.zeros((48, 2))
+    node._on_temperature(temperature(0, float("nan")))
+    off_grid = temperature(0, 20.0)
+    off_grid.header.stamp.nanosec = 1
+    node._on_temperature(off_grid)
+    node._on_forecast(forecast(0, np.zeros((47, 2))))
+    bad = forecast(0, good.copy())
+    bad.data[3] = float("inf")
+    node._on_forecast(bad)
+    unlabelled = forecast(0, good)
+    unlabelled.layout.dim[0].label = "steps"
+    node._on_forecast(unlabelled)
+    assert node.bad_messages == 5 and node.sent == []
+    node._on_temperature(temperature(0, 20.0))
+    node._on_forecast(forecast(0, good))
+    assert [s["k"] for s in node.sent] == [0]
+    node._on_temperature(temperature(0, 20.0))  # a step already done
+    assert node.bad_messages == 6 and len(node.sent) == 1
+    assert node.sent[-1]["bad_messages"] == 5
+
+
+def test_runtime_parameters_validated_and_applied(node: ControllerNode) -> None:
+    result = node.set_parameters([Parameter("method", value="mpc")])[0]
+    assert not result.successful
+    assert result.reason == "unknown method 'mpc': expected one of arx, op, bl, iv"
+    assert node.ctrl.method == "bl" and node.get_parameter("method").value == "bl"
+    assert node.set_parameters([Parameter("method", value="iv")])[0].successful
+    assert node.ctrl.method == "iv"
+    result = node.set_parameters([Parameter("u_min", value=700.0)])[0]
+    assert not result.successful and "reversed" in result.reason
+    assert (node.ctrl.u_min, node.ctrl.u_max) == (0.0, 600.0)
+    assert node.set_parameters([Parameter("u_max", value=500)])[0].successful  # an int is fine
+    assert node.ctrl.u_max == 500.0
+    result = node.set_parameters([Parameter("tini", value=3)])[0]
+    assert not result.successful and "read-only" in result.reason
+    result = node.set_parameters([Parameter("method", value=3)])[0]
+    assert not result.successful
+
+
+def test_schedule_switches_on_closed_loop_day_boundaries() -> None:
+    schedule = parse_schedule("arx, op,bl,iv")
+    assert [scheduled_method(schedule, 300, k) for k in (0, 299)] == [None, None]
+    assert [scheduled_method(schedule, 300, 300 + 144 * d) for d in range(5)] == \
+        ["arx", "op", "bl", "iv", "arx"]
+    assert scheduled_method(schedule, 300, 300 + 143) == "arx"
+    assert scheduled_method([], 300, 1000) is None
+    with pytest.raises(ConfigError, match="expected one of arx, op, bl, iv"):
+        parse_schedule("arx,mpc")
+
+
+def test_step_stamp_and_array_label_round_trip() -> None:
+    for k in (0, 1, 143, 10**6):
+        assert common.step_of_stamp(*common.step_stamp(k)) == k
+    assert common.step_of_stamp(0, 1) is None
+    msg = common.array_message(48, common.FORECAST_COLUMNS)
+    common.set_array_step(msg, 1234)
+    assert common.array_step(msg) == 1234
+    assert msg.layout.dim[0].label == "steps_from_k=1234"
+    assert [d.size for d in msg.layout.dim] == [48, 2] and msg.layout.dim[0].stride == 96

@@ -1,0 +1,44 @@
+"""Condensed == lifted: the fast forms solve exactly the paper's problems (issue 2 point 4)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from deepc_ros.config import ControllerConfig, OsqpConfig, PlantConfig
+from deepc_ros.loop import run_closed_loop
+
+TIGHT = OsqpConfig(eps_abs=1e-9, eps_rel=1e-9, max_iter=100000)
+
+
+@pytest.mark.parametrize("method", ["op", "bl"])
+def test_lifted_equals_condensed_one_day_closed_loop(method):
+    """Two independent one-day closed loops, condensed and lifted: same input within 1e-2 W every step."""
+    plant = PlantConfig()
+    cond, _ = run_closed_loop(plant, ControllerConfig(method=method, osqp=TIGHT), 144)
+    lift, ctrl = run_closed_loop(plant, ControllerConfig(method=method, formulation="lifted", osqp=TIGHT), 144)
+    mask = cond.control_mask()
+    assert ctrl.fallbacks == 0 and not lift.fallback.any()
+    assert np.array_equal(cond.u[~mask], lift.u[~mask])  # identical identification phase
+    diff = np.abs(cond.u[mask] - lift.u[mask])
+    assert diff.max() < 1e-2, f"max |u_condensed - u_lifted| = {diff.max():.3g} W at step {diff.argmax()}"
+    # the loop actually moves the input, so the comparison is not trivial
+    assert np.ptp(cond.u[mask]) > 300.0
+
+
+def test_lifted_iv_matches_condensed_on_a_few_steps():
+    plant = PlantConfig()
+    cond, _ = run_closed_loop(plant, ControllerConfig(method="iv", osqp=TIGHT), 12)
+    lift, _ = run_closed_loop(plant, ControllerConfig(method="iv", formulation="lifted", osqp=TIGHT), 12)
+    mask = cond.control_mask()
+    assert np.abs(cond.u[mask] - lift.u[mask]).max() < 5e-2
+
+
+def test_lifted_bl_feedback_gain_is_strictly_lower_block_triangular():
+    from deepc_ros.lifted import LiftedBL
+    traj, ctrl = run_closed_loop(PlantConfig(), ControllerConfig(method="bl", formulation="lifted"), 3)
+    qp = ctrl.qp("bl")
+    assert isinstance(qp, LiftedBL)
+    K = qp.K_matrix()
+    nw = 2
+    for i in range(K.shape[0]):
+        assert not K[i, i * nw:].any()  # u_i never depends on w_j for j >= i (causal, eq. Kmatrix)

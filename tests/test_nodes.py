@@ -1,0 +1,298 @@
+"""The three nodes as separate processes: the distributed loop is the in-process study loop.
+
+One lockstep run (recorder, controller, plant; 300 identification steps + one day with OP) is
+shared by the tests of this module: its recorded trajectories must equal ``run_closed_loop`` to
+1e-9, and its bag must hold every topic with its schema and one message per step.
+"""
+from __future__ import annotations
+
+import json
+import re
+import signal
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Dict, List
+
+import numpy as np
+import pytest
+import yaml
+from mcap.reader import make_reader
+from rosutil import NodeProcess, fresh_domain_id, ros_env, start_recorder
+
+from deepc_ros.bag import BagReader
+from deepc_ros.config import STEPS_PER_DAY, ControllerConfig, PlantConfig
+from deepc_ros.loop import run_closed_loop
+from deepc_ros.nodes import common
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = ROOT / "config"
+IDENT = 300
+DAYS = 1
+N_STEPS = IDENT + DAYS * STEPS_PER_DAY
+METHOD = "op"
+RUN_BUDGET_S = 50.0
+
+EXPECTED_TYPES = {
+    "/clock": "rosgraph_msgs/msg/Clock",
+    "/disturbance": "std_msgs/msg/Float64MultiArray",
+    "/forecast": "std_msgs/msg/Float64MultiArray",
+    "/zone_temperature": "sensor_msgs/msg/Temperature",
+    "/zone_temperature_true": "sensor_msgs/msg/Temperature",
+    "/heating_power": "std_msgs/msg/Float64",
+    "/reference": "sensor_msgs/msg/Temperature",
+    "/planned_output": "std_msgs/msg/Float64MultiArray",
+    "/planned_input": "std_msgs/msg/Float64MultiArray",
+    "/status": "std_msgs/msg/String",
+}
+
+
+def controller_args(*extra: str) -> List[str]:
+    return ["--params-file", str(CONFIG / "controller.yaml"), *extra]
+
+
+def plant_args(*extra: str) -> List[str]:
+    return ["--params-file", str(CONFIG / "plant.yaml"), "-p", "command_timeout:=30.0",
+            "-p", "startup_timeout:=30.0", *extra]
+
+
+def wait_exit(proc: NodeProcess, budget_s: float) -> int:
+    deadline = time.monotonic() + budget_s
+    while proc.proc.poll() is None:
+        assert time.monotonic() < deadline, f"{proc.proc.args} still running after {budget_s} s"
+        time.sleep(0.05)
+    return proc.proc.returncode
+
+
+@dataclass
+class LockstepRun:
+    bag: Path
+    plant_out: str
+    controller_out: str
+    recorder_err: str
+    seconds: float
+
+
+@pytest.fixture(scope="module")
+def lockstep_run(tmp_path_factory: pytest.TempPathFactory) -> LockstepRun:
+    tmp = tmp_path_factory.mktemp("lockstep")
+    env = ros_env(fresh_domain_id())
+    bag = tmp / "bag"
+    started = time.monotonic()
+    with start_recorder(bag, None, env, tmp, ["--params-file", str(CONFIG / "recorder.yaml")]) \
+            as recorder, \
+            NodeProcess("deepc_ros.nodes.controller_node",
+                        controller_args("-p", f"ident_steps:={IDENT}", "-p", f"method:={METHOD}"),
+                        env, tmp, timeout=RUN_BUDGET_S) as controller, \
+            NodeProcess("deepc_ros.nodes.plant_node",
+                        plant_args("-p", f"n_steps:={N_STEPS}", "-p", "wait_for_nodes:=[recorder]"),
+                        env, tmp, timeout=RUN_BUDGET_S) as plant:
+        assert wait_exit(plant, RUN_BUDGET_S) == 0, plant.stderr
+        assert controller.stop(signal.SIGINT, timeout=15) == 0, controller.stderr
+        assert recorder.stop(signal.SIGINT, timeout=15) == 0, recorder.stderr
+        plant_out = plant.stdout_path.read_text()
+        controller_out = controller.stdout_path.read_text()
+        return LockstepRun(bag, plant_out, controller_out, recorder.stderr,
+                           time.monotonic() - started)
+
+
+def by_step(reader: BagReader, topic: str) -> Dict[int, object]:
+    out = {}
+    for _, msg in reader.iter_decoded([topic]):
+        k = common.step_of_stamp(msg.header.stamp.sec, msg.header.stamp.nanosec)
+        assert k is not None and k not in out
+        out[k] = msg
+    return out
+
+
+def test_distributed_lockstep_loop_equals_run_closed_loop(lockstep_run: LockstepRun) -> None:
+    assert f"finished {N_STEPS} of {N_STEPS} steps (lockstep), held 0" in lockstep_run.plant_out
+    ref, _ = run_closed_loop(PlantConfig(), ControllerConfig(ident_steps=IDENT, method=METHOD),
+                             DAYS * STEPS_PER_DAY)
+    with BagReader(lockstep_run.bag) as reader:
+        y_true = by_step(reader, "/zone_temperature_true")
+        y_meas = by_step(reader, "/zone_temperature")
+        u = [m.data for _, m in reader.iter_decoded(["/heating_power"])]
+        status = [json.loads(m.data) for _, m in reader.iter_decoded(["/status"])]
+        forecasts = [m for _, m in reader.iter_decoded(["/forecast"])]
+    assert sorted(y_true) == list(range(N_STEPS))
+    np.testing.assert_allclose([y_true[k].temperature for k in range(N_STEPS)], ref.y_true,
+                               rtol=0, atol=1e-9)
+    np.testing.assert_allclose([y_meas[k].temperature for k in range(N_STEPS)], ref.y_measured,
+                               rtol=0, atol=1e-9)
+    np.testing.assert_allclose(u, ref.u, rtol=0, atol=1e-9)
+    assert [s["k"] for s in status] == list(range(N_STEPS))
+    assert [s["phase"] for s in status] == ref.phase
+    assert {s["method"] for s in status} == {METHOD}
+    np.testing.assert_allclose([s["reference"] for s in status], ref.reference, rtol=0, atol=0)
+    # The measurement carries the zone and the noise variance; the forecast names its step.
+    assert y_meas[0].header.frame_id == "zone"
+    assert y_meas[0].variance == pytest.approx(PlantConfig().noise_variance, rel=1e-12)
+    assert [common.array_step(f) for f in forecasts] == list(range(N_STEPS))
+    assert forecasts[0].layout.dim[0].size == 48 and forecasts[0].layout.dim[1].size == 2
+    last = status[-1]
+    assert len(last["y_plan"]) == len(last["u_plan"]) == 48 and not last["fallback"]
+
+
+def test_bag_has_every_topic_with_schema_and_one_message_per_step(
+        lockstep_run: LockstepRun) -> None:
+    mcap_files = sorted(lockstep_run.bag.glob("*.mcap"))
+    assert len(mcap_files) == 1
+    with open(mcap_files[0], "rb") as f:
+        reader = make_reader(f)
+        header = reader.get_header()
+        summary = reader.get_summary()
+        assert header.profile == "ros2"
+        channels = {ch.topic: ch for ch in summary.channels.values()}
+        assert set(channels) == set(EXPECTED_TYPES)
+        for topic, ch in channels.items():
+            schema = summary.schemas[ch.schema_id]
+            assert schema.name == EXPECTED_TYPES[topic] and schema.encoding == "ros2msg"
+            assert schema.data, topic
+            assert ch.message_encoding == "cdr"
+            assert "reliability: reliable" in ch.metadata["offered_qos_profiles"]
+            assert ch.metadata["topic_type_hash"].startswith("RIHS01_")
+        counts = {channels_by_id.topic: summary.statistics.channel_message_counts[cid]
+                  for cid, channels_by_id in summary.channels.items()}
+        assert counts == {t: N_STEPS for t in EXPECTED_TYPES}
+        seen: Dict[str, int] = {}
+        for _, channel, _ in reader.iter_messages():
+            seen[channel.topic] = seen.get(channel.topic, 0) + 1
+        assert seen == counts
+    info = yaml.safe_load((lockstep_run.bag / "metadata.yaml").read_text())
+    info = info["rosbag2_bagfile_information"]
+    assert info["storage_identifier"] == "mcap"
+    assert info["message_count"] == N_STEPS * len(EXPECTED_TYPES)
+    listed = {t["topic_metadata"]["name"]: (t["topic_metadata"]["type"], t["message_count"])
+              for t in info["topics_with_message_count"]}
+    assert listed == {t: (ty, N_STEPS) for t, ty in EXPECTED_TYPES.items()}
+    assert f"total: received {N_STEPS * 10}, written {N_STEPS * 10}" in lockstep_run.recorder_err
+    assert "bad messages 0, failed steps 0" in lockstep_run.controller_out
+
+
+def test_lockstep_run_fits_its_budget(lockstep_run: LockstepRun) -> None:
+    assert lockstep_run.seconds < RUN_BUDGET_S
+
+
+# --------------------------------------------------------------------------------------------
+# Runtime method swap through the parameter service
+# --------------------------------------------------------------------------------------------
+
+SWAP_IDENT = 240
+SWAP_STEPS = SWAP_IDENT + 3 * STEPS_PER_DAY
+
+
+def test_runtime_method_swap_through_the_parameter_service(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture) -> None:
+    """A realtime loop (20 ms per step) so that the swap lands mid-run from another client."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rosutil import ros_context, wait_for
+    from std_msgs.msg import String
+
+    from deepc_ros.nodes import set_method
+
+    domain = fresh_domain_id()
+    env = ros_env(domain)
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    bag = tmp_path / "bag"
+    live: List[dict] = []
+    with ros_context(domain) as context:
+        node = Node("swap_test_listener", context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        node.create_subscription(String, "/status", lambda m: live.append(json.loads(m.data)),
+                                 common.loop_qos(1000))
+
+        def spin_until(predicate, timeout: float, what: str) -> None:
+            def step():
+                executor.spin_once(timeout_sec=0.02)
+                return predicate()
+            wait_for(step, timeout, what, interval=0.0)
+
+        try:
+            with start_recorder(bag, None, env, tmp_path,
+                                ["--params-file", str(CONFIG / "recorder.yaml")]) as recorder, \
+                    NodeProcess("deepc_ros.nodes.controller_node",
+                                controller_args("-p", f"ident_steps:={SWAP_IDENT}"),
+                                env, tmp_path, timeout=RUN_BUDGET_S) as controller, \
+                    NodeProcess("deepc_ros.nodes.plant_node",
+                                plant_args("-p", f"n_steps:={SWAP_STEPS}", "-p", "timing:=realtime",
+                                           "-p", "seconds_per_step:=0.02",
+                                           "-p", "wait_for_nodes:=[recorder]"),
+                                env, tmp_path, timeout=RUN_BUDGET_S) as plant:
+                spin_until(lambda: live and live[-1]["phase"] == "control"
+                           and live[-1]["k"] >= SWAP_IDENT + 20, 40.0, "closed-loop control")
+                assert set_method.main(["op", "--timeout", "20"]) == 0
+                assert "/controller: method = op" in capsys.readouterr().out
+                k_at_swap = live[-1]["k"]
+                assert set_method.main(["lqr", "--timeout", "20"]) == 1
+                err = capsys.readouterr().err
+                assert "rejected method 'lqr'" in err and "expected one of arx, op, bl, iv" in err
+                k_at_reject = live[-1]["k"]
+                assert wait_exit(plant, RUN_BUDGET_S) == 0, plant.stderr
+                spin_until(lambda: live and live[-1]["k"] == SWAP_STEPS - 1, 10.0, "last status")
+                assert controller.stop(signal.SIGINT, timeout=15) == 0, controller.stderr
+                assert recorder.stop(signal.SIGINT, timeout=15) == 0, recorder.stderr
+                controller_log = controller.stderr
+        finally:
+            executor.shutdown()
+            node.destroy_node()
+
+    # The node logs the step from which the new method holds: the one after the last it ran.
+    match = re.findall(r"method op from step (\d+)", controller_log)
+    assert len(match) == 1, controller_log
+    k_swap = int(match[0])
+    assert k_swap > k_at_swap  # the listener saw step k_at_swap before the request went out
+    with BagReader(bag) as reader:
+        recorded = [json.loads(m.data) for _, m in reader.iter_decoded(["/status"])]
+    for statuses in (live, recorded):
+        by_k = {s["k"]: s for s in statuses}
+        assert all(by_k[k]["method"] == "arx" for k in by_k if k < k_swap)
+        assert all(by_k[k]["method"] == "op" for k in by_k if k >= k_swap)
+        assert k_swap in by_k and by_k[k_swap]["phase"] == "control"
+        # Identified once: after the first closed-loop step there is no identification again.
+        phases = [by_k[k]["phase"] for k in sorted(by_k)]
+        first_control = phases.index("control")
+        assert "identification" not in phases[first_control:]
+        # The rejected name changed nothing: op ran on to the end.
+        assert by_k[max(by_k)]["method"] == "op" and max(by_k) > k_at_reject
+
+
+# --------------------------------------------------------------------------------------------
+# The demo script: the README's main job, with the per-day schedule
+# --------------------------------------------------------------------------------------------
+
+def test_run_demo_switches_per_day_and_equals_run_closed_loop(tmp_path: Path) -> None:
+    import os
+    import subprocess
+
+    from deepc_ros.nodes.bag_summary import read_loop
+    from deepc_ros.nodes.controller_node import parse_schedule, scheduled_method
+
+    ident, days = 221, 2
+    env = ros_env(fresh_domain_id())
+    out = tmp_path / "demo"
+    proc = subprocess.run(["bash", str(ROOT / "scripts" / "run_demo.sh"), "--days", str(days),
+                           "--ident-steps", str(ident), "--out", str(out)],
+                          env=env, cwd=tmp_path, capture_output=True, text=True, timeout=55)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert f"run_demo: bag {out / 'bag'}" in proc.stdout
+    assert re.search(r"^arx\s+144\s+126\s", proc.stdout, re.M), proc.stdout
+    assert re.search(r"^op\s+144\s+126\s", proc.stdout, re.M), proc.stdout
+    assert "rejected as expected" in proc.stdout
+    # No node left running from this demo (its logs name the domain it used).
+    ps = subprocess.run(["ps", "-eo", "pid,args"], capture_output=True, text=True).stdout
+    assert str(out) not in ps
+
+    schedule = parse_schedule("arx,op,bl,iv")
+    ref, _ = run_closed_loop(PlantConfig(), ControllerConfig(ident_steps=ident),
+                             days * STEPS_PER_DAY,
+                             schedule=lambda k: scheduled_method(schedule, ident, k))
+    rec = read_loop(str(out / "bag"))
+    np.testing.assert_allclose(rec.y_true, ref.y_true, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(rec.u, ref.u, rtol=0, atol=1e-9)
+    assert rec.method[ident:] == ref.method[ident:]
+    assert ref.method[ident] == "arx" and ref.method[ident + STEPS_PER_DAY] == "op"
+    assert os.path.isfile(out / "logs" / "plant.log")

@@ -1,0 +1,59 @@
+"""The plant node alone: lockstep timeouts hold the input, signals stop nodes cleanly."""
+from __future__ import annotations
+
+import signal
+import time
+from pathlib import Path
+
+from rosutil import NodeProcess, fresh_domain_id, ros_env, wait_for
+
+from deepc_ros.nodes.plant_node import PlantNode
+
+
+def test_lockstep_without_controller_holds_and_counts(tmp_path: Path) -> None:
+    env = ros_env(fresh_domain_id())
+    with NodeProcess("deepc_ros.nodes.plant_node",
+                     ["-p", "n_steps:=3", "-p", "wait_for_controller:=false",
+                      "-p", "command_timeout:=0.1", "-p", "startup_delay:=0.0"],
+                     env, tmp_path, timeout=30) as plant:
+        wait_for(lambda: not plant.alive(), 25, "the plant to finish")
+        assert plant.proc.returncode == 0, plant.stderr
+        out, err = plant.stdout_path.read_text(), plant.stderr
+    assert "plant: finished 3 of 3 steps (lockstep), held 3" in out
+    assert "no heating_power for step 0 within 0.1 s: holding 300 W" in err
+
+
+def test_sigterm_stops_plant_and_controller_cleanly(tmp_path: Path) -> None:
+    env = ros_env(fresh_domain_id())
+    with NodeProcess("deepc_ros.nodes.plant_node",
+                     ["-p", "n_steps:=100000", "-p", "wait_for_controller:=false",
+                      "-p", "command_timeout:=0.05", "-p", "startup_delay:=0.0"],
+                     env, tmp_path, timeout=30) as plant, \
+            NodeProcess("deepc_ros.nodes.controller_node", ["-p", "ident_steps:=221"],
+                        env, tmp_path, timeout=30) as controller:
+        # Started without waiting for the controller: its steps either time out or get answers.
+        wait_for(lambda: plant.stderr.count("holding") >= 1 or not plant.alive(), 20,
+                 "the plant to run")
+        time.sleep(0.5)
+        assert plant.stop(signal.SIGTERM) == 1  # stopped before its last step
+        assert controller.stop(signal.SIGTERM) == 0
+        plant_out = plant.stdout_path.read_text()
+        controller_out = controller.stdout_path.read_text()
+        errors = plant.stderr + controller.stderr
+    assert "plant: stopped after" in plant_out and "of 100000 steps (lockstep)" in plant_out
+    assert controller_out.startswith("controller: ")
+    assert "terminate called" not in errors and "Traceback" not in errors
+
+
+def test_bad_plant_parameter_is_reported_by_name() -> None:
+    import pytest
+    from rclpy.parameter import Parameter
+    from rosutil import ros_context
+
+    from deepc_ros.config import ConfigError
+
+    with ros_context(fresh_domain_id()) as context:
+        with pytest.raises(ConfigError, match="timing='fast': expected one of lockstep, realtime"):
+            PlantNode(context=context, parameter_overrides=[Parameter("timing", value="fast")])
+        with pytest.raises(ConfigError, match="unknown scenario 'sunny'"):
+            PlantNode(context=context, parameter_overrides=[Parameter("scenario", value="sunny")])
