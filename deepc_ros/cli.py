@@ -2,11 +2,19 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 from dataclasses import replace
 from pathlib import Path
 
 from .config import FORMULATIONS, METHODS, SCENARIOS, ConfigError, load_study_config
+
+
+# Subcommands with their own argument parser: ``deepc-ros NAME ARGS`` runs ``module.main(ARGS)``.
+PASSTHROUGH: dict[str, tuple[str, str]] = {
+    "set-method": ("deepc_ros.nodes.set_method",
+                   "change a running controller node's method through its parameter services"),
+}
 
 
 def _csv(choices: tuple[str, ...]):
@@ -51,6 +59,8 @@ def _study(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="deepc-ros", description=__doc__)
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (_, text) in PASSTHROUGH.items():
+        sub.add_parser(name, help=text, add_help=False)
     s = sub.add_parser("study", help="run the paper's study offline: KPI tables, figures, report")
     s.add_argument("--days", type=float, default=None, help="closed-loop days per run (default 7)")
     s.add_argument("--seed", type=int, default=None, help="seed of weather and noise (default 0)")
@@ -68,6 +78,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] in PASSTHROUGH:
+        return int(importlib.import_module(PASSTHROUGH[argv[0]][0]).main(argv[1:]) or 0)
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
