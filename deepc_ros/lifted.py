@@ -69,6 +69,15 @@ class _LiftedBase:
     def _inputs(self, x: np.ndarray) -> np.ndarray:
         return x[self._iu:self._iu + self.tf]
 
+    def solve(self, p: np.ndarray, r: np.ndarray, warm_u: np.ndarray | None = None) -> QPSolution:
+        """OP and IV: the first rows pin the known vector p; the cost is ||y - r||^2 (+ fixed terms)."""
+        t0 = time.perf_counter()
+        self._l[:self._nk] = p
+        self._u[:self._nk] = p
+        q = np.zeros(self._iy + self.tf)
+        q[self._iy:] = -2.0 * r
+        return self._run(q, t0)
+
     def _run(self, q: np.ndarray, t0: float) -> QPSolution:
         self._solver.update(q=q, l=self._l, u=self._u)
         res = self._solver.solve(raise_error=False)  # a failed solve is handled by the caller
@@ -115,13 +124,6 @@ class LiftedOP(_LiftedBase):
         self._lower, self._upper = np.asarray(lower, float), np.asarray(upper, float)
         self._setup(P, A, l, u)
 
-    def solve(self, p: np.ndarray, r: np.ndarray, warm_u: np.ndarray | None = None) -> QPSolution:
-        t0 = time.perf_counter()
-        self._l[:self._nk] = p
-        self._u[:self._nk] = p
-        q = np.zeros(self._iy + self.tf)
-        q[self._iy:] = -2.0 * r
-        return self._run(q, t0)
 
 
 class LiftedIV(_LiftedBase):
@@ -153,13 +155,6 @@ class LiftedIV(_LiftedBase):
         self._lower, self._upper = np.asarray(lower, float), np.asarray(upper, float)
         self._setup(P, A, l, u)
 
-    def solve(self, p: np.ndarray, r: np.ndarray, warm_u: np.ndarray | None = None) -> QPSolution:
-        t0 = time.perf_counter()
-        self._l[:self._nk] = p
-        self._u[:self._nk] = p
-        q = np.zeros(self._iy + self.tf)
-        q[self._iy:] = -2.0 * r
-        return self._run(q, t0)
 
 
 class LiftedBL(_LiftedBase):
