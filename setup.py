@@ -33,6 +33,7 @@ setup(
             "controller_node = deepc_ros.nodes.controller_node:main",
             "recorder_node = deepc_ros.nodes.recorder_node:main",
             "set_method = deepc_ros.nodes.set_method:main",
+            "replay_node = deepc_ros.nodes.replay_node:main",
         ],
     },
 )

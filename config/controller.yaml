@@ -6,6 +6,7 @@
   ros__parameters:
     method: arx                   # arx | op | bl | iv
     schedule: ""                  # e.g. "arx,op,bl,iv": one method per closed-loop day
+    ident_bag: ""                 # a recorded bag: Hankel data from its identification phase
     formulation: condensed        # condensed | lifted
     tini: 6
     tf: 48                        # horizon; must equal the plant's horizon
@@ -37,5 +38,13 @@
       eps_dual_inf: 0.0001
     max_consecutive_fallbacks: 6
     safe_input: 300.0             # W
+    temperature_min: -40.0        # degC: a measurement outside [min, max] is rejected and substituted
+    temperature_max: 60.0         # degC
+    max_gap_steps: 12             # skipped steps refilled from predictions; a longer gap restarts the history
+    offset_free: false            # add d_k = y_k - yhat_{k|k-1} to the prediction (deepc_ros/offset.py)
+    offset_filter: 0.1            # gain of that estimate, (0, 1]
+    affine: false                 # constant column 1'g = 1 (DeePC) / constant term (ARX)
+    bl_uncertainty_ambient: 0.0   # K at the last lead; > 0 makes BL robust (deepc_ros/robust.py)
+    bl_uncertainty_solar: 0.0     # W/m2 at the last lead
     qos_depth: 1000
     use_sim_time: true            # the plant publishes /clock

@@ -11,7 +11,11 @@ and type hashes are looked up in the ``share/<pkg>/msg`` folders of the installe
 
 The writer is built to survive being killed: chunks are small, the file is flushed at least every
 ``flush_interval`` seconds and ``metadata.yaml`` is rewritten every ``metadata_interval`` seconds,
-so a SIGKILLed recorder loses about the last second and still leaves a bag folder. The reader
+so a SIGKILLed recorder loses about the last second and still leaves a bag folder. A folder that
+cannot be written fails at once with a :class:`BagError`; a write error later (disk full) stops
+the writer (``error`` is set, further messages are counted as received, not written): the MCAP
+file is cut back to its last complete flush and ``metadata.yaml`` keeps the counts of that flush,
+so what was written stays readable. The reader
 recovers every complete chunk of such a truncated file and says so (:class:`BagTruncatedWarning`).
 """
 from __future__ import annotations
@@ -340,9 +344,13 @@ class BagWriter:
             raise ValueError(f"unknown compression {compression!r}; use one of "
                              f"{sorted(_COMPRESSION)}")
         self.folder = Path(folder)
-        if self.folder.exists() and (not self.folder.is_dir() or any(self.folder.iterdir())):
-            raise BagError(f"{self.folder}: bag folder already exists and is not empty")
-        self.folder.mkdir(parents=True, exist_ok=True)
+        try:
+            if self.folder.exists() and (not self.folder.is_dir() or any(self.folder.iterdir())):
+                raise BagError(f"{self.folder}: bag folder already exists and is not empty")
+            self.folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise BagError(f"{self.folder}: cannot create the bag folder: {exc.strerror or exc} "
+                           "(is the output folder writable?)") from None
         self.mcap_name = f"{self.folder.resolve().name}_0.mcap"
         self.mcap_path = self.folder / self.mcap_name
         self.metadata_path = self.folder / METADATA_FILE
@@ -361,17 +369,31 @@ class BagWriter:
         self._flushed_times: Tuple[Optional[int], Optional[int]] = (None, None)
         self._metadata_dirty = False
         self.closed = False
+        self.error: Optional[OSError] = None  # the write error that stopped the writer
+        self._good_size = 0  # bytes of the file known complete (at the last successful flush)
 
-        self._file: IO[bytes] = open(self.mcap_path, "xb")
+        try:
+            self._file: IO[bytes] = open(self.mcap_path, "xb")
+        except OSError as exc:
+            raise BagError(f"{self.mcap_path}: cannot create the bag file: "
+                           f"{exc.strerror or exc} (is the output folder writable?)") from None
         try:
             self._mcap = _McapWriter(self._file, chunk_size=chunk_size,
                                      compression=_COMPRESSION[compression])
             self._mcap.start(profile="ros2", library="deepc_ros.bag (mcap-python)")
             self._file.flush()  # a killed writer still leaves a recognisable MCAP header
+            self._good_size = self._file.tell()
             now = self._clock()
             self._last_flush = now
             self._last_metadata = now
             self._write_metadata_file()
+        except OSError as exc:
+            try:
+                self._file.close()
+            except OSError:
+                pass
+            raise BagError(f"{self.folder}: cannot write the bag: {exc.strerror or exc} "
+                           "(disk full or folder not writable?)") from None
         except BaseException:
             self._file.close()
             raise
@@ -395,24 +417,33 @@ class BagWriter:
                 return known.channel_id
             if not type_hash:
                 type_hash = type_description_hash(type_name)
-            schema_id = self._schemas.get(type_name)
-            if schema_id is None:
-                encoding, text = message_definition(type_name)
-                if not encoding:
-                    warnings.warn(f"{type_name}: no message definition installed; the bag "
-                                  "stores the topic without a schema text", stacklevel=2)
-                schema_id = self._mcap.register_schema(name=type_name, encoding=encoding,
-                                                       data=text.encode("utf-8"))
-                self._schemas[type_name] = schema_id
-            channel_id = self._mcap.register_channel(
-                topic=name, message_encoding=serialization_format, schema_id=schema_id,
-                metadata={"offered_qos_profiles": qos_yaml, "topic_type_hash": type_hash})
-            topic = _WriterTopic(name, type_name, channel_id, serialization_format, qos_yaml,
-                                 type_hash)
-            self._topics[name] = topic
-            self._by_channel[channel_id] = topic
-            self._write_metadata_file()  # the topic shows up even if the writer is killed now
-            return channel_id
+            try:
+                return self._add_topic_locked(name, type_name, qos_yaml, type_hash,
+                                              serialization_format)
+            except OSError as exc:
+                self._fail(exc)
+                raise BagError(f"{self.mcap_path}: write failed: {exc.strerror or exc}") from None
+
+    def _add_topic_locked(self, name: str, type_name: str, qos_yaml: str, type_hash: str,
+                          serialization_format: str) -> int:
+        schema_id = self._schemas.get(type_name)
+        if schema_id is None:
+            encoding, text = message_definition(type_name)
+            if not encoding:
+                warnings.warn(f"{type_name}: no message definition installed; the bag "
+                              "stores the topic without a schema text", stacklevel=3)
+            schema_id = self._mcap.register_schema(name=type_name, encoding=encoding,
+                                                   data=text.encode("utf-8"))
+            self._schemas[type_name] = schema_id
+        channel_id = self._mcap.register_channel(
+            topic=name, message_encoding=serialization_format, schema_id=schema_id,
+            metadata={"offered_qos_profiles": qos_yaml, "topic_type_hash": type_hash})
+        topic = _WriterTopic(name, type_name, channel_id, serialization_format, qos_yaml,
+                             type_hash)
+        self._topics[name] = topic
+        self._by_channel[channel_id] = topic
+        self._write_metadata_file()  # the topic shows up even if the writer is killed now
+        return channel_id
 
     def write(self, channel_or_topic: Union[int, str], data: bytes, log_time_ns: int,
               publish_time_ns: int, sequence: int = 0) -> bool:
@@ -429,15 +460,23 @@ class BagWriter:
             topic.counts.received += 1
             if self.closed:
                 return False
-            self._mcap.add_message(channel_id=topic.channel_id, log_time=log_time_ns,
-                                   data=data, publish_time=publish_time_ns, sequence=sequence)
+            try:
+                self._mcap.add_message(channel_id=topic.channel_id, log_time=log_time_ns,
+                                       data=data, publish_time=publish_time_ns, sequence=sequence)
+            except OSError as exc:
+                self._fail(exc)
+                return False
             topic.counts.written += 1
             self._pending += 1
             self._start_ns = log_time_ns if self._start_ns is None else min(self._start_ns,
                                                                             log_time_ns)
             self._end_ns = log_time_ns if self._end_ns is None else max(self._end_ns,
                                                                         log_time_ns)
-            self._maybe_flush_locked(self._clock())
+            try:
+                self._maybe_flush_locked(self._clock())
+            except OSError as exc:
+                self._fail(exc)  # this message was in the tail that is cut off
+                return False
             return True
 
     # -- durability -----------------------------------------------------------------------
@@ -447,14 +486,20 @@ class BagWriter:
         with self._lock:
             if self.closed:
                 return
-            self._flush_locked(self._clock())
+            try:
+                self._flush_locked(self._clock())
+            except OSError as exc:
+                self._fail(exc)
 
     def maybe_flush(self) -> None:
         """Flush and refresh ``metadata.yaml`` when their intervals have passed; call this
         periodically so that a message followed by silence still reaches the file."""
         with self._lock:
             if not self.closed:
-                self._maybe_flush_locked(self._clock())
+                try:
+                    self._maybe_flush_locked(self._clock())
+                except OSError as exc:
+                    self._fail(exc)
 
     def _maybe_flush_locked(self, now: float) -> None:
         if self._pending and now - self._last_flush >= self._flush_interval:
@@ -465,6 +510,7 @@ class BagWriter:
 
     def _flush_locked(self, now: float) -> None:
         self._mcap.flush()
+        self._good_size = self._file.tell()
         self._last_flush = now
         if self._pending:
             self._pending = 0
@@ -489,10 +535,45 @@ class BagWriter:
                     info, Dumper=_MetadataDumper, sort_keys=False)})
                 self._mcap.finish()
                 self._file.flush()
+            except OSError as exc:
+                self._fail(exc)
+                return
             finally:
-                self._file.close()
-                self.closed = True
+                if not self.closed:
+                    self._file.close()
+                    self.closed = True
+            try:
+                self._write_metadata_file()
+            except OSError as exc:
+                self._fail(exc)
+
+    def _fail(self, exc: OSError) -> None:
+        """A write failed (disk full, I/O error): stop writing and leave what was complete at
+        the last flush readable (the file cut back to it, metadata.yaml counting it)."""
+        if self.error is None:
+            self.error = exc
+        if not self.closed:
+            self.closed = True
+            try:
+                self._file.close()  # flushing its buffer may fail again: the tail is cut below
+            except OSError:
+                pass
+            try:
+                if self.mcap_path.stat().st_size > self._good_size:
+                    os.truncate(self.mcap_path, self._good_size)
+            except OSError:
+                pass
+        # What the file holds now: the messages of the last successful flush.
+        for topic in self._topics.values():
+            topic.counts.written = topic.flushed
+        try:
             self._write_metadata_file()
+        except OSError:
+            pass  # the previous metadata.yaml stays: it counts no more than the file holds
+
+    @property
+    def failed(self) -> bool:
+        return self.error is not None
 
     def __enter__(self) -> "BagWriter":
         return self
@@ -559,8 +640,15 @@ class BagWriter:
                          Dumper=_MetadataDumper, sort_keys=False)
         # Replace atomically: a kill mid-write must not leave a half-written metadata.yaml.
         tmp = self.metadata_path.with_name(METADATA_FILE + ".tmp")
-        tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, self.metadata_path)
+        try:
+            tmp.write_text(text, encoding="utf-8")
+            os.replace(tmp, self.metadata_path)
+        except OSError:
+            try:
+                tmp.unlink()
+            except OSError:
+                pass
+            raise
         self._metadata_dirty = False
 
 

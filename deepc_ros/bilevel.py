@@ -51,10 +51,49 @@ def _solve_kkt(M: np.ndarray, R: np.ndarray) -> np.ndarray:
     return scipy.linalg.lstsq(M, R, lapack_driver="gelsd")[0]
 
 
+def _solve_kkt_blocks(blocks: DataBlocks, H: np.ndarray, eps_g: float, R: np.ndarray) -> np.ndarray | None:
+    """M^-1 R by block elimination, without forming or factorising the (ng + nh)^2 matrix M.
+
+    A = Y_p'Y_p + eps_g I is a rank-Tini update of eps_g I, so A^-1 X = (X - Y_p' C^-1 Y_p X) / eps_g
+    with C = eps_g I + Y_p Y_p' (Tini x Tini, Woodbury), and with the Schur complement
+    S = H A^-1 H' (nh x nh): kappa = S^-1 (H A^-1 R_1 - R_2), g = A^-1 (R_1 - H' kappa).
+    O(ng nh^2) instead of O((ng + nh)^3): milliseconds instead of seconds at T = 2880.
+    None where it does not apply (eps_g = 0, or S not positive definite): the caller then
+    solves with M.
+    """
+    if eps_g <= 0:
+        return None
+    ng = blocks.columns
+    Yp = blocks.Yp
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", scipy.linalg.LinAlgWarning)
+        try:
+            C = scipy.linalg.cho_factor(eps_g * np.eye(Yp.shape[0]) + Yp @ Yp.T)
+
+            def a_inv(X: np.ndarray) -> np.ndarray:
+                return (X - Yp.T @ scipy.linalg.cho_solve(C, Yp @ X)) / eps_g
+
+            AiHt = a_inv(H.T)
+            S = scipy.linalg.cho_factor(0.5 * (H @ AiHt + (H @ AiHt).T))
+
+            def solve(R1: np.ndarray, R2: np.ndarray) -> np.ndarray:
+                AiR1 = a_inv(R1)
+                kappa = scipy.linalg.cho_solve(S, H @ AiR1 - R2)
+                return np.vstack([AiR1 - AiHt @ kappa, kappa])
+
+            X = solve(R[:ng], R[ng:])
+            # One step of iterative refinement, the residual R - M X computed from the blocks.
+            g, kappa = X[:ng], X[ng:]
+            X += solve(R[:ng] - (Yp.T @ (Yp @ g) + eps_g * g + H.T @ kappa), R[ng:] - H @ g)
+        except (np.linalg.LinAlgError, scipy.linalg.LinAlgWarning):
+            return None
+    return X if np.all(np.isfinite(X)) else None
+
+
 def bl_maps(blocks: DataBlocks, eps_g: float) -> tuple[np.ndarray, np.ndarray]:
     """(Zp, Zu) with [g; kappa] = Zp p + Zu u, p = [u_ini; w_ini; y_ini; w_f]."""
     tini, tf, nw = blocks.tini, blocks.tf, blocks.nw
-    M, H = kkt_matrix(blocks, eps_g)
+    H = np.vstack([blocks.Up, blocks.Wp, blocks.Uf, blocks.Wf])  # as in kkt_matrix
     ng, nh = blocks.columns, H.shape[0]
     n_p = known_length(tini, tf, nw)
     # Right-hand side [Y_p' y_ini; u_ini; w_ini; u; w_f] written as R_p p + R_u u.
@@ -66,7 +105,10 @@ def bl_maps(blocks: DataBlocks, eps_g: float) -> tuple[np.ndarray, np.ndarray]:
     Rp[ng + tini:ng + tini + tini * nw, o_w:o_w + tini * nw] = np.eye(tini * nw)
     Ru[ng + tini + tini * nw:ng + tini + tini * nw + tf, :] = np.eye(tf)
     Rp[ng + tini + tini * nw + tf:, o_wf:o_wf + tf * nw] = np.eye(tf * nw)
-    X = _solve_kkt(M, np.hstack([Rp, Ru]))
+    R = np.hstack([Rp, Ru])
+    X = _solve_kkt_blocks(blocks, H, eps_g, R)
+    if X is None:
+        X = _solve_kkt(kkt_matrix(blocks, eps_g)[0], R)
     return X[:, :n_p], X[:, n_p:]
 
 

@@ -14,6 +14,10 @@ from .config import FORMULATIONS, METHODS, SCENARIOS, ConfigError, load_study_co
 PASSTHROUGH: dict[str, tuple[str, str]] = {
     "set-method": ("deepc_ros.nodes.set_method",
                    "change a running controller node's method through its parameter services"),
+    "kpi": ("deepc_ros.bag_kpi",
+            "KPIs of a recorded bag, per method segment; two bags side by side"),
+    "replay": ("deepc_ros.nodes.replay_node", "publish a recorded bag again (like ros2 bag play)"),
+    "evaluate": ("deepc_ros.evaluate", "what method M would have commanded over a recorded bag"),
 }
 
 
@@ -37,9 +41,28 @@ def _study(args: argparse.Namespace) -> int:
         ctrl = replace(ctrl, formulation=args.formulation)
     if args.ident_steps:
         ctrl = replace(ctrl, ident_steps=args.ident_steps)
+    ident = None
+    if args.ident_bag:
+        from .bag import BagError
+        from .recorded import identification_from_bag
+        if args.ident_steps:
+            raise ConfigError("--ident-steps and --ident-bag exclude each other (the bag's "
+                              "identification phase sets the length)")
+        try:
+            ident = identification_from_bag(args.ident_bag)
+        except BagError as exc:
+            print(f"deepc-ros study: {exc}", file=sys.stderr)
+            return 2
+        ctrl = replace(ctrl, ident_steps=ident.T)
     cfg = replace(cfg, controller=ctrl)
+    if args.seeds is not None:  # the Monte-Carlo study (issue 8)
+        from .montecarlo import cli_run
+        if ident is not None:
+            raise ConfigError("--seeds and --ident-bag exclude each other (every seed runs its own "
+                              "identification experiment)")
+        return cli_run(args, cfg)
     out = Path(args.out)
-    result = run_study(cfg, out, progress=not args.quiet)
+    result = run_study(cfg, out, progress=not args.quiet, ident=ident)
     for sc, kp in result["scenarios"].items():
         print(f"\nKey performance indicators, {sc.replace('_', ' ')} (this study beside the paper)\n")
         print(table(kp, sc))
@@ -71,8 +94,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--formulation", choices=FORMULATIONS, default=None,
                    help="condensed (default, fast) or lifted (g as decision variable, the paper's form)")
     s.add_argument("--ident-steps", type=int, default=None, help="identification samples (default 720)")
+    s.add_argument("--ident-bag", default=None, metavar="BAG",
+                   help="build the Hankel data from the identification phase of a recorded bag "
+                        "instead of exciting the plant (the loop starts with Tini warm-up steps)")
     s.add_argument("--config", default=None, help="YAML file with StudyConfig keys (see config/study.yaml)")
     s.add_argument("--quiet", action="store_true", help="no progress lines")
+    from .montecarlo import add_arguments
+    add_arguments(s)  # --seeds [N] and the Monte-Carlo options
     s.set_defaults(func=_study)
     return p
 

@@ -157,6 +157,19 @@ class ControllerConfig:
     osqp: OsqpConfig = field(default_factory=OsqpConfig)
     max_consecutive_fallbacks: int = 6
     safe_input: float = 300.0
+    # Fault handling (deepc_ros/faults.py): a measurement outside this range is rejected and
+    # substituted; up to max_gap_steps skipped steps are refilled, a longer gap restarts the history.
+    temperature_min: float = -40.0  # degC
+    temperature_max: float = 60.0  # degC
+    max_gap_steps: int = 12
+    # Offset handling (issue 8, deepc_ros/offset.py); both off reproduces the paper.
+    offset_free: bool = False  # add the disturbance estimate d_k = y_k - yhat_{k|k-1} to the prediction
+    offset_filter: float = 0.1  # gain of that estimate: d_k = d_{k-1} + offset_filter (e_k - d_{k-1})
+    affine: bool = False  # constant column in the data: 1'g = 1 (DeePC), a constant term (ARX)
+    # Robust BL (deepc_ros/robust.py): box uncertainty of the forecast, bound at the last lead in
+    # physical units, growing linearly with the lead from 0 at lead 0 (the measured w_k). 0 = nominal BL.
+    bl_uncertainty_ambient: float = 0.0  # K
+    bl_uncertainty_solar: float = 0.0  # W/m2
 
     def __post_init__(self) -> None:
         check_method(self.method)
@@ -184,6 +197,19 @@ class ControllerConfig:
                 "expected 1 <= min <= max")
         if not self.u_min <= self.safe_input <= self.u_max:
             raise ConfigError(f"safe_input={self.safe_input}: expected within [{self.u_min}, {self.u_max}] W")
+        if not self.temperature_min < self.temperature_max:
+            raise ConfigError(f"temperature range [{self.temperature_min}, {self.temperature_max}] degC: "
+                              "expected temperature_min < temperature_max")
+        if self.max_consecutive_fallbacks < 0 or self.max_gap_steps < 0:
+            raise ConfigError(f"max_consecutive_fallbacks={self.max_consecutive_fallbacks}, max_gap_steps="
+                              f"{self.max_gap_steps}: expected integers >= 0")
+        if not 0.0 < self.offset_filter <= 1.0:
+            raise ConfigError(f"offset_filter={self.offset_filter}: expected a gain in (0, 1]")
+        if self.bl_uncertainty_ambient < 0 or self.bl_uncertainty_solar < 0:
+            raise ConfigError(f"bl_uncertainty_ambient={self.bl_uncertainty_ambient}, bl_uncertainty_solar="
+                              f"{self.bl_uncertainty_solar}: expected >= 0 (0 = the nominal, perfect-forecast BL)")
+        if (self.offset_free or self.affine) and self.formulation != "condensed":
+            raise ConfigError(f"offset_free/affine need formulation 'condensed', got {self.formulation!r}")
         needed = self.min_ident_steps
         if self.ident_steps < needed:
             raise ConfigError(
@@ -198,6 +224,11 @@ class ControllerConfig:
     def min_ident_steps(self) -> int:
         rows = (1 + 2 + 1) * self.tini + (1 + 2) * self.tf
         return rows + self.depth - 1
+
+    @property
+    def robust_bl(self) -> bool:
+        """BL with a non-zero uncertainty set (eq. bilevel with W-tilde != 0)."""
+        return self.bl_uncertainty_ambient > 0 or self.bl_uncertainty_solar > 0
 
     @property
     def eps_g_value(self) -> float:

@@ -87,6 +87,12 @@ class DataModel:
         c = self.cfg
         lo, hi = self.bounds(c.u_min if u_min is None else u_min, c.u_max if u_max is None else u_max)
         formulation = formulation or c.formulation
+        if method == "bl" and c.robust_bl:
+            from .robust import RobustBLQP  # BL with a non-zero uncertainty set has one form
+            return RobustBLQP(self, lo, hi)
+        if c.offset_free or c.affine:
+            from .offset import offset_qp  # constant column and/or disturbance estimate (condensed)
+            return offset_qp(self, method, lo, hi)
         if formulation == "condensed" or method == "arx":
             # ARX has no lifted variables: its condensed form is its natural form.
             return CondensedQP(self.predictor(method), lo, hi, c.osqp)
@@ -135,12 +141,18 @@ class ClosedLoopController:
         self._hist_w: deque[np.ndarray] = deque(maxlen=cfg.tini)
         self._hist_y: deque[float] = deque(maxlen=cfg.tini)
         self._plan_n: np.ndarray | None = None  # last plan, normalised
+        self._last_p: np.ndarray | None = None  # known vector and QP of the last control step
+        self._last_qp: QPSolver | None = None
         self.steps = 0
         self.fallbacks = 0
         self.consecutive_fallbacks = 0
         self.last: StepStatus | None = None
         if ident is not None:
-            self.model = DataModel(ident, cfg)
+            self.model = self.build_model(ident)
+
+    def build_model(self, data: IdentificationData) -> DataModel:
+        """The data model of the identification data (a subclass may build a variant)."""
+        return DataModel(data, self.cfg)
 
     # -- configuration at run time -------------------------------------------------
     def set_method(self, method: str) -> None:
@@ -178,6 +190,80 @@ class ClosedLoopController:
         for m in methods:
             self.qp(m)
 
+    def preload_history(self, u: np.ndarray, w: np.ndarray, y: np.ndarray) -> None:
+        """Set the past Tini samples u_{k-Tini..k-1}, w_{k-Tini..k-1}, y_{k-Tini..k-1} from
+        recorded data, so that the next ``step(k, y_k, forecast_k)`` is a control step (no
+        warm-up) whose u_ini, w_ini, y_ini (hankel.py alignment) are the recorded ones.
+
+        Only for an identified controller (built with ``ident=`` or after its experiment); the
+        last plan, used to warm-start the next solve, is kept.
+        """
+        if self.model is None:
+            raise RuntimeError("history can only be preloaded into an identified controller")
+        t = self.cfg.tini
+        u, w, y = (np.asarray(a, dtype=float) for a in (u, w, y))
+        if u.shape != (t,) or w.shape != (t, 2) or y.shape != (t,):
+            raise ValueError(f"history shapes u{u.shape}, w{w.shape}, y{y.shape}: expected "
+                             f"u({t},), w({t}, 2), y({t},) for Tini={t}")
+        self._hist_u.clear()
+        self._hist_w.clear()
+        self._hist_y.clear()
+        self._hist_u.extend(float(v) for v in u)
+        self._hist_w.extend(row.copy() for row in w)
+        self._hist_y.extend(float(v) for v in y)
+
+    # -- fault handling hooks (deepc_ros/faults.py: FaultGuard) -------------------------
+    def predict_held(self, u: float, n: int) -> np.ndarray | None:
+        """Outputs y_{k+1..k+n} [degC] predicted at the last step k with the input u [W] held
+        from step k on; None unless step k was a closed-loop step whose QP has a linear
+        predictor (and n <= tf)."""
+        if (self.last is None or self.last.phase != "control" or self._last_p is None
+                or self.model is None or not 1 <= n <= self.cfg.tf):
+            return None
+        pred = getattr(self._last_qp, "predictor", None)
+        if pred is None or not hasattr(pred, "predict"):
+            return None
+        norm = self.model.norm
+        try:
+            y = norm.y_phys(pred.predict(self._last_p, np.full(self.cfg.tf, float(norm.u(u)))))
+        except (ValueError, TypeError):
+            return None
+        return np.asarray(y, dtype=float)[:n]
+
+    def absorb(self, u: float, w: np.ndarray, y: float) -> None:
+        """Record a past step that never ran (the plant held input u; w and y made up by the
+        caller) as ``step`` would have recorded it, without deciding anything: identification
+        sample or Tini history; the last plan moves on by one step."""
+        w = np.asarray(w, dtype=float)
+        if self.model is None:
+            if len(self._ident_u) < self.cfg.ident_steps:
+                self._ident_u.append(float(u))
+                self._ident_w.append(w.copy())
+                self._ident_y.append(float(y))
+                self._record(float(u), w, y)
+                return
+            data = IdentificationData(np.array(self._ident_u), np.array(self._ident_w),
+                                      np.array(self._ident_y + [float(y)]))
+            self.model = self.build_model(data)
+            self._ident_u, self._ident_w, self._ident_y = [], [], []
+        self._hist_y.append(float(y))
+        self._hist_u.append(float(u))
+        self._hist_w.append(w.copy())
+        if self._plan_n is not None:
+            self._plan_n = np.r_[self._plan_n[1:], self._plan_n[-1]]
+
+    def reset_history(self) -> None:
+        """Forget the Tini history and the last plan (the next Tini steps warm up with
+        safe_input); an unfinished identification starts over; an identified model is kept."""
+        self._hist_u.clear()
+        self._hist_w.clear()
+        self._hist_y.clear()
+        self._plan_n = None
+        self._last_p, self._last_qp = None, None
+        self.consecutive_fallbacks = 0
+        if self.model is None:
+            self._ident_u, self._ident_w, self._ident_y = [], [], []
+
     # -- the step -------------------------------------------------------------------
     def step(self, k: int, y: float, forecast: np.ndarray) -> float:
         cfg = self.cfg
@@ -200,7 +286,7 @@ class ClosedLoopController:
             # First step after the experiment: y_k is the last identification sample.
             data = IdentificationData(np.array(self._ident_u), np.array(self._ident_w),
                                       np.array(self._ident_y + [float(y)]))
-            self.model = DataModel(data, cfg)
+            self.model = self.build_model(data)
             self._ident_u, self._ident_w, self._ident_y = [], [], []
 
         self._hist_y.append(float(y))
@@ -258,6 +344,7 @@ class ClosedLoopController:
             pred = getattr(qp, "predictor", None)  # the plan's prediction, where the QP has one
             y_plan = n.y_phys(pred.predict(p, plan_n)) if pred is not None else np.full(cfg.tf, np.nan)
         self._plan_n = plan_n
+        self._last_p, self._last_qp = p, qp
         u_plan = np.clip(n.u_phys(plan_n), self.u_min, self.u_max)
         u = float(u_plan[0])
         status = StepStatus(k, "control", method, u, ref, solve_ms=1e3 * (time.perf_counter() - t0),

@@ -17,6 +17,7 @@ then all of t+1), as in eq. Hu.
 """
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -76,6 +77,16 @@ class DataBlocks:
     def hhat(self) -> np.ndarray:
         """H-hat = [Up; Wp; Yp; Uf; Wf] (first five blocks of eq. extH)."""
         return np.vstack([self.Up, self.Wp, self.Yp, self.Uf, self.Wf])
+
+    def digest(self) -> str:
+        """SHA-256 of the six blocks (shapes and float64 bytes): equal iff bitwise equal, so a
+        node can log it and a test can compare controllers across processes."""
+        h = hashlib.sha256()
+        for block in (self.Up, self.Wp, self.Yp, self.Uf, self.Wf, self.Yf):
+            a = np.ascontiguousarray(block, dtype=np.float64)
+            h.update(repr(a.shape).encode())
+            h.update(a.tobytes())
+        return h.hexdigest()
 
 
 def known_vector(u_ini: np.ndarray, w_ini: np.ndarray, y_ini: np.ndarray, w_f: np.ndarray) -> np.ndarray:

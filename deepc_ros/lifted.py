@@ -35,13 +35,31 @@ LIFTED_OSQP = {"op": _BASE,
                "bl": replace(_BASE, eps_abs=1e-8, eps_rel=1e-8, sigma=1e-3, eps_dual_inf=1e-14)}
 
 
+# Fast path of IV and BL (issue 5): ADMM only to POLISH_EPS, then OSQP's polishing (the KKT
+# system of the active set that ADMM found, solved directly), then an explicit check of the
+# polished point against the KKT conditions of the unscaled problem (primal and dual residual,
+# complementarity) at the method's tight tolerance of LIFTED_OSQP. Only a verified point is
+# returned; otherwise the tight ADMM solve runs, warm-started, exactly as without the fast path
+# (counted in ``tight_solves``). Measured on 48 steps of a one-day loop (CPU time per step):
+# BL at T = 1440 median 0.8 s, max 1.5 s, 46 of 48 verified, |du| <= 3e-5 W, where the tight
+# ADMM alone needs 200 to 20000 iterations (up to 30 s a step; it hit max_iter once in a
+# one-day loop, which then differed from the condensed one by 1.5 W); BL at T = 720: p95 0.56 s
+# instead of 1.2 s; IV at T = 720: 1.8x less CPU and |du| <= 1.4e-5 W instead of 4.5e-3 W. With
+# OSQP's polishing defaults (delta 1e-6, 3 refinement steps) the near-singular KKT systems of
+# these problems gave polished points that OSQP accepted with residuals ~1e-5 and inputs ~1 W
+# off, hence delta 1e-10 and 100 refinement steps. OP keeps the tight ADMM solve: its A is
+# fixed (no refactorisation per step) and polishing made it 3x slower (the dense (I - Pi) block).
+POLISH_EPS = {"op": None, "iv": 1e-4, "bl": 1e-4}
+POLISH_SETTINGS = dict(delta=1e-10, polish_refine_iter=100)
+
+
 def _settings(cfg: OsqpConfig) -> dict:
     # Measured here: without scaling the eq. ivorig form (H-hat H-hat', squared
     # conditioning) and the bi-level form stall at the iteration limit; the
     # bi-level form (cost 1e-10 on almost every variable) also stalls at some
     # steps unless sigma is raised to 1e-3 (sigma is a proximal term: the optimum
     # is unchanged), and its near-zero curvature trips OSQP's dual-infeasibility
-    # test unless eps_dual_inf is ~0; polishing is off (it made OP less accurate).
+    # test unless eps_dual_inf is ~0; the tight solves do not polish (POLISH_EPS below).
     return dict(verbose=False, eps_abs=cfg.eps_abs, eps_rel=cfg.eps_rel, max_iter=cfg.max_iter,
                 polishing=cfg.polish, adaptive_rho=cfg.adaptive_rho, scaling=cfg.scaling, sigma=cfg.sigma,
                 eps_dual_inf=cfg.eps_dual_inf, warm_starting=True)
@@ -50,15 +68,40 @@ def _settings(cfg: OsqpConfig) -> dict:
 class _LiftedBase:
     """Shared bookkeeping: offsets of u and y in x, bounds rows, solve loop."""
 
-    def __init__(self, tf: int, settings: OsqpConfig | None) -> None:
+    def __init__(self, tf: int, settings: OsqpConfig | None, polish_eps: float | None = None) -> None:
         self.tf = tf
         self.settings = settings or _BASE
         self._solver = osqp.OSQP()
         self._x_prev: np.ndarray | None = None
+        self._polish_eps = polish_eps
+        self.polished = 0  # solves answered by a verified polished point
+        self.tight_solves = 0  # solves that needed the tight ADMM run
 
     def _setup(self, P: sp.spmatrix, A: sp.csc_matrix, l: np.ndarray, u: np.ndarray) -> None:
         self._l, self._u = l, u
-        self._solver.setup(sp.triu(P, format="csc"), np.zeros(P.shape[0]), A, l, u, **_settings(self.settings))
+        self._P, self._A = sp.csc_matrix(P), A  # kept for the KKT check (A's data tracks updates)
+        opts = _settings(self.settings)
+        self._tight = dict(eps_abs=opts["eps_abs"], eps_rel=opts["eps_rel"], polishing=opts["polishing"])
+        if self._polish_eps is not None:
+            self._fast = dict(eps_abs=self._polish_eps, eps_rel=self._polish_eps, polishing=True)
+            opts.update(self._fast, **POLISH_SETTINGS)
+        self._solver.setup(sp.triu(P, format="csc"), np.zeros(P.shape[0]), A, l, u, **opts)
+
+    def _kkt_ok(self, x: np.ndarray, y: np.ndarray, q: np.ndarray) -> bool:
+        """x, y satisfy the KKT conditions to the tight tolerance (OSQP's unscaled criteria,
+        plus complementarity, which ADMM's criteria leave to convergence)."""
+        eps_abs, eps_rel = self._tight["eps_abs"], self._tight["eps_rel"]
+        Ax = self._A @ x
+        z = np.clip(Ax, self._l, self._u)
+        Px, Aty = self._P @ x, self._A.T @ y
+        inf = lambda v: float(np.max(np.abs(v)))  # noqa: E731
+        prim = inf(Ax - z)
+        dual = inf(Px + q + Aty)
+        gap = np.where(y > 0, self._u - Ax, np.where(y < 0, Ax - self._l, 0.0))
+        comp = inf(y * gap)
+        return (prim <= eps_abs + eps_rel * max(inf(Ax), inf(z))
+                and dual <= eps_abs + eps_rel * max(inf(Px), inf(Aty), inf(q))
+                and comp <= eps_abs * (1.0 + inf(y)))
 
     def set_bounds(self, lower: np.ndarray, upper: np.ndarray) -> None:
         self._l[self._box] = lower
@@ -83,6 +126,18 @@ class _LiftedBase:
         res = self._solver.solve(raise_error=False)  # a failed solve is handled by the caller
         x = None if res.x is None else np.array(res.x, dtype=float)
         ok = solution_ok(res.info.status_val, x)
+        iterations = int(res.info.iter)
+        if self._polish_eps is not None:
+            if ok and res.info.status_polish == 1 and self._kkt_ok(x, np.asarray(res.y, float), q):
+                self.polished += 1
+            else:  # not verified: the tight ADMM solve, warm-started from this one
+                self.tight_solves += 1
+                self._solver.update_settings(**self._tight)
+                res = self._solver.solve(raise_error=False)
+                self._solver.update_settings(**self._fast)
+                x = None if res.x is None else np.array(res.x, dtype=float)
+                ok = solution_ok(res.info.status_val, x)
+                iterations += int(res.info.iter)
         if ok:
             self._x_prev = x
             uu = np.clip(self._inputs(x), self._lower, self._upper)
@@ -90,16 +145,16 @@ class _LiftedBase:
         else:
             uu = np.full(self.tf, np.nan)
             y = np.full(self.tf, np.nan)
-        return QPSolution(uu, y, str(res.info.status), ok, int(res.info.iter), time.perf_counter() - t0)
+        return QPSolution(uu, y, str(res.info.status), ok, iterations, time.perf_counter() - t0)
 
 
 class LiftedOP(_LiftedBase):
     """Method 1: min ||y - r||^2 + lam ||(I - Pi) g||^2 s.t. H g = v, Pi = H-hat^+ H-hat."""
 
     def __init__(self, model: "DataModel", lower: np.ndarray, upper: np.ndarray,
-                 settings: OsqpConfig | None = None) -> None:
+                 settings: OsqpConfig | None = None, polish_eps: float | None = None) -> None:
         b, c = model.blocks, model.cfg
-        super().__init__(b.tf, settings)
+        super().__init__(b.tf, settings, polish_eps)
         Hh = b.hhat
         ng, tf = b.columns, b.tf
         Pi = pinv_rows(Hh, c.pinv_rtol) @ Hh
@@ -130,9 +185,9 @@ class LiftedIV(_LiftedBase):
     """Eq. ivorig: min ||y - r||^2 s.t. H-hat H-hat' g_hat = v-hat, Y_f H-hat' g_hat = y."""
 
     def __init__(self, model: "DataModel", lower: np.ndarray, upper: np.ndarray,
-                 settings: OsqpConfig | None = None) -> None:
+                 settings: OsqpConfig | None = None, polish_eps: float | None = None) -> None:
         b = model.blocks
-        super().__init__(b.tf, settings)
+        super().__init__(b.tf, settings, polish_eps)
         tf, tini, nw = b.tf, b.tini, b.nw
         Hh = b.hhat
         HH = Hh @ Hh.T
@@ -168,9 +223,10 @@ class LiftedBL(_LiftedBase):
     """
 
     def __init__(self, model: "DataModel", lower: np.ndarray, upper: np.ndarray,
-                 settings: OsqpConfig | None = None, with_K: bool = True) -> None:
+                 settings: OsqpConfig | None = None, with_K: bool = True,
+                 polish_eps: float | None = None) -> None:
         b, c = model.blocks, model.cfg
-        super().__init__(b.tf, settings)
+        super().__init__(b.tf, settings, polish_eps)
         tf, tini, nw = b.tf, b.tini, b.nw
         H = np.vstack([b.Up, b.Wp, b.Uf, b.Wf])
         ng, nh = b.columns, H.shape[0]
@@ -239,7 +295,9 @@ class LiftedBL(_LiftedBase):
         self._w_f = w_f.reshape(tf, nw)
         if self._kij.size:
             wv = self._w_f[self._kij[:, 1], self._kij[:, 2]]
-            self._solver.update(Ax=np.r_[-wv, wv], Ax_idx=self._ax_idx)
+            ax = np.r_[-wv, wv]
+            self._A.data[self._ax_idx] = ax
+            self._solver.update(Ax=ax, Ax_idx=self._ax_idx)
         q = np.zeros(self._iy + tf)
         q[self._iy:] = -2.0 * r
         return self._run(q, t0)
@@ -263,9 +321,10 @@ class LiftedBL(_LiftedBase):
 
 
 def lifted_qp(method: str, model: "DataModel", lower: np.ndarray, upper: np.ndarray,
-              settings: OsqpConfig | None = None):
-    """The lifted QP of a DeePC method."""
+              settings: OsqpConfig | None = None, polish: bool = True):
+    """The lifted QP of a DeePC method; ``polish`` takes the verified fast path (POLISH_EPS)."""
     cls = {"op": LiftedOP, "iv": LiftedIV, "bl": LiftedBL}.get(method)
     if cls is None:
         raise ValueError(f"no lifted form for method {method!r}: expected one of op, iv, bl")
-    return cls(model, lower, upper, settings or LIFTED_OSQP[method])
+    return cls(model, lower, upper, settings or LIFTED_OSQP[method],
+               polish_eps=POLISH_EPS.get(method) if polish else None)

@@ -39,11 +39,22 @@ class Trajectory:
 def run_closed_loop(plant_cfg: PlantConfig, ctrl_cfg: ControllerConfig, control_steps: int,
                     controller: ClosedLoopController | None = None,
                     on_step: Callable[[int, StepStatus], None] | None = None,
-                    schedule: Callable[[int], str | None] | None = None) -> tuple[Trajectory, ClosedLoopController]:
-    """Identification plus ``control_steps`` closed-loop steps; ``schedule(k)`` may switch method."""
+                    schedule: Callable[[int], str | None] | None = None,
+                    plant_factory: Callable[..., BuildingPlant] | None = None,
+                    ) -> tuple[Trajectory, ClosedLoopController]:
+    """Identification plus ``control_steps`` closed-loop steps; ``schedule(k)`` may switch method.
+
+    A ``controller`` built from recorded identification data (``ident=``) skips the experiment:
+    its Tini warm-up steps come first instead. ``plant_factory(plant_cfg, n, horizon=tf)`` builds
+    a variant plant (a BuildingPlant subclass: changed gains, imperfect forecasts; issue 8).
+    """
     ctrl = controller or ClosedLoopController(ctrl_cfg)
-    n = ctrl_cfg.ident_steps + control_steps
-    plant = BuildingPlant(plant_cfg, n, horizon=ctrl_cfg.tf)
+    if ctrl.model is None:
+        lead = ctrl_cfg.ident_steps
+    else:
+        lead = ctrl_cfg.tini if ctrl.phase == "warmup" else 0
+    n = lead + control_steps
+    plant = (plant_factory or BuildingPlant)(plant_cfg, n, horizon=ctrl_cfg.tf)
     rows: list[StepStatus] = []
     y_true = np.empty(n)
     y_meas = np.empty(n)

@@ -17,6 +17,8 @@ from typing import Any
 import numpy as np
 
 from .config import StudyConfig, to_dict
+from .controller import ClosedLoopController
+from .identification import IdentificationData
 from .kpi import settle_steps, summarize
 from .loop import Trajectory, run_closed_loop
 
@@ -48,10 +50,13 @@ def steady_offset(traj: Trajectory, settle_h: float = 3.0) -> float:
     return float(np.mean(traj.y_true[sel] - r[sel])) if sel.any() else float("nan")
 
 
-def run_one(cfg: StudyConfig, scenario: str, method: str) -> tuple[Trajectory, dict]:
+def run_one(cfg: StudyConfig, scenario: str, method: str,
+            ident: IdentificationData | None = None) -> tuple[Trajectory, dict]:
+    """One closed loop; with ``ident`` (e.g. from a recorded bag) no experiment, Tini warm-up."""
     plant_cfg = replace(cfg.plant, scenario=scenario, seed=cfg.seed)
     ctrl_cfg = replace(cfg.controller, method=method, noise_variance=plant_cfg.noise_variance)
-    traj, ctrl = run_closed_loop(plant_cfg, ctrl_cfg, cfg.control_steps)
+    controller = None if ident is None else ClosedLoopController(ctrl_cfg, ident=ident)
+    traj, ctrl = run_closed_loop(plant_cfg, ctrl_cfg, cfg.control_steps, controller=controller)
     mask = traj.control_mask()
     k = summarize(traj.y_true[mask], traj.y_measured[mask], traj.u[mask], traj.reference[mask],
                   traj.solve_ms[mask], traj.fallback[mask], settle_steps(cfg.settle_hours))
@@ -120,7 +125,8 @@ def table(kpi_sc: dict[str, dict], scenario: str) -> str:
     return "\n".join(lines)
 
 
-def run_study(cfg: StudyConfig, out: Path | None = None, progress: bool = True) -> dict:
+def run_study(cfg: StudyConfig, out: Path | None = None, progress: bool = True,
+              ident: IdentificationData | None = None) -> dict:
     """Run every scenario x method, write kpi.json, figures and report.md to ``out``."""
     t_start = time.perf_counter()
     kpi: dict[str, dict[str, dict]] = {}
@@ -132,7 +138,7 @@ def run_study(cfg: StudyConfig, out: Path | None = None, progress: bool = True) 
         for m in cfg.methods:
             i += 1
             t0 = time.perf_counter()
-            traj, k = run_one(cfg, sc, m)
+            traj, k = run_one(cfg, sc, m, ident)
             kpi[sc][m], trajs[sc][m] = k, traj
             if progress:
                 print(f"[{i}/{total}] {sc:13s} {m:3s}  RMSE {k['rmse']:.4f} K  smoothness {k['smoothness']:.4f}  "

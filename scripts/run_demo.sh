@@ -15,7 +15,8 @@
 # installed executable (PREFIX/lib/deepc_ros/<exe> of an AMENT_PREFIX_PATH entry, else .venv/bin),
 # with --ros-args --params-file config/<node>.yaml. Before the plant starts, `set_method`
 # demonstrates the parameter service once (the first method, then a rejected name). DDS
-# discovery stays on this host; ROS_DOMAIN_ID is fresh unless given. Exits 0 with no node left.
+# discovery stays on this host; ROS_DOMAIN_ID is fresh unless given. Ends with the `deepc-ros
+# kpi` table of the new bag (closed loop and each method segment); exits 0 with no node left.
 set -euo pipefail
 CALLER_PWD="$PWD"
 source "$(dirname "${BASH_SOURCE[0]}")/_venv.sh"
@@ -129,5 +130,6 @@ grep -h "^controller:" "$LOGS/controller.log" || true
 grep -h "^recorder: total" "$LOGS/recorder.log" || true
 PIDS=()
 echo "run_demo: bag $BAG"
-"$VENV/bin/python" -m deepc_ros.nodes.bag_summary "$BAG" || RC=1
+# The KPIs of the bag just recorded: closed loop and every method segment (no rclpy needed).
+"$VENV/bin/python" -m deepc_ros.cli kpi "$BAG" || RC=1
 exit "$RC"

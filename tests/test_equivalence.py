@@ -10,14 +10,19 @@ from deepc_ros.loop import run_closed_loop
 TIGHT = OsqpConfig(eps_abs=1e-9, eps_rel=1e-9, max_iter=100000)
 
 
+@pytest.mark.parametrize("ident_steps", [300, 720, 1440])
 @pytest.mark.parametrize("method", ["op", "bl"])
-def test_lifted_equals_condensed_one_day_closed_loop(method):
-    """Two independent one-day closed loops, condensed and lifted: same input within 1e-2 W every step."""
+def test_lifted_equals_condensed_one_day_closed_loop(method, ident_steps):
+    """Two independent one-day closed loops, condensed and lifted: same input within 1e-2 W every
+    step, for T = 300, 720 and 1440 identification samples (issue 5, acceptance 3)."""
     plant = PlantConfig()
-    cond, _ = run_closed_loop(plant, ControllerConfig(method=method, osqp=TIGHT), 144)
-    lift, ctrl = run_closed_loop(plant, ControllerConfig(method=method, formulation="lifted", osqp=TIGHT), 144)
+    cond, _ = run_closed_loop(plant, ControllerConfig(method=method, osqp=TIGHT, ident_steps=ident_steps), 144)
+    lift, ctrl = run_closed_loop(plant, ControllerConfig(method=method, formulation="lifted", osqp=TIGHT,
+                                                         ident_steps=ident_steps), 144)
     mask = cond.control_mask()
     assert ctrl.fallbacks == 0 and not lift.fallback.any()
+    if method == "bl":  # the verified polishing path (lifted.POLISH_EPS) answered steps of this loop
+        assert ctrl.qp("bl").polished > 0
     assert np.array_equal(cond.u[~mask], lift.u[~mask])  # identical identification phase
     diff = np.abs(cond.u[mask] - lift.u[mask])
     assert diff.max() < 1e-2, f"max |u_condensed - u_lifted| = {diff.max():.3g} W at step {diff.argmax()}"

@@ -1,22 +1,23 @@
 """The three nodes as separate processes: the distributed loop is the in-process study loop.
 
 One lockstep run (recorder, controller, plant; 300 identification steps + one day with OP) is
-shared by the tests of this module: its recorded trajectories must equal ``run_closed_loop`` to
-1e-9, and its bag must hold every topic with its schema and one message per step.
+shared by the tests (the session fixture ``lockstep_run``, tests/lockstep.py): its recorded
+trajectories must equal ``run_closed_loop`` to 1e-9, and its bag must hold every topic with its
+schema and one message per step.
 """
 from __future__ import annotations
 
 import json
 import re
 import signal
-import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Dict, List
 
 import numpy as np
 import pytest
 import yaml
+from lockstep import (CONFIG, DAYS, IDENT, METHOD, N_STEPS, ROOT, RUN_BUDGET_S, LockstepRun,
+                      controller_args, plant_args, wait_exit)
 from mcap.reader import make_reader
 from rosutil import NodeProcess, fresh_domain_id, ros_env, start_recorder
 
@@ -24,14 +25,6 @@ from deepc_ros.bag import BagReader
 from deepc_ros.config import STEPS_PER_DAY, ControllerConfig, PlantConfig
 from deepc_ros.loop import run_closed_loop
 from deepc_ros.nodes import common
-
-ROOT = Path(__file__).resolve().parents[1]
-CONFIG = ROOT / "config"
-IDENT = 300
-DAYS = 1
-N_STEPS = IDENT + DAYS * STEPS_PER_DAY
-METHOD = "op"
-RUN_BUDGET_S = 50.0
 
 EXPECTED_TYPES = {
     "/clock": "rosgraph_msgs/msg/Clock",
@@ -45,55 +38,6 @@ EXPECTED_TYPES = {
     "/planned_input": "std_msgs/msg/Float64MultiArray",
     "/status": "std_msgs/msg/String",
 }
-
-
-def controller_args(*extra: str) -> List[str]:
-    return ["--params-file", str(CONFIG / "controller.yaml"), *extra]
-
-
-def plant_args(*extra: str) -> List[str]:
-    return ["--params-file", str(CONFIG / "plant.yaml"), "-p", "command_timeout:=30.0",
-            "-p", "startup_timeout:=30.0", *extra]
-
-
-def wait_exit(proc: NodeProcess, budget_s: float) -> int:
-    deadline = time.monotonic() + budget_s
-    while proc.proc.poll() is None:
-        assert time.monotonic() < deadline, f"{proc.proc.args} still running after {budget_s} s"
-        time.sleep(0.05)
-    return proc.proc.returncode
-
-
-@dataclass
-class LockstepRun:
-    bag: Path
-    plant_out: str
-    controller_out: str
-    recorder_err: str
-    seconds: float
-
-
-@pytest.fixture(scope="module")
-def lockstep_run(tmp_path_factory: pytest.TempPathFactory) -> LockstepRun:
-    tmp = tmp_path_factory.mktemp("lockstep")
-    env = ros_env(fresh_domain_id())
-    bag = tmp / "bag"
-    started = time.monotonic()
-    with start_recorder(bag, None, env, tmp, ["--params-file", str(CONFIG / "recorder.yaml")]) \
-            as recorder, \
-            NodeProcess("deepc_ros.nodes.controller_node",
-                        controller_args("-p", f"ident_steps:={IDENT}", "-p", f"method:={METHOD}"),
-                        env, tmp, timeout=RUN_BUDGET_S) as controller, \
-            NodeProcess("deepc_ros.nodes.plant_node",
-                        plant_args("-p", f"n_steps:={N_STEPS}", "-p", "wait_for_nodes:=[recorder]"),
-                        env, tmp, timeout=RUN_BUDGET_S) as plant:
-        assert wait_exit(plant, RUN_BUDGET_S) == 0, plant.stderr
-        assert controller.stop(signal.SIGINT, timeout=15) == 0, controller.stderr
-        assert recorder.stop(signal.SIGINT, timeout=15) == 0, recorder.stderr
-        plant_out = plant.stdout_path.read_text()
-        controller_out = controller.stdout_path.read_text()
-        return LockstepRun(bag, plant_out, controller_out, recorder.stderr,
-                           time.monotonic() - started)
 
 
 def by_step(reader: BagReader, topic: str) -> Dict[int, object]:
@@ -279,8 +223,11 @@ def test_run_demo_switches_per_day_and_equals_run_closed_loop(tmp_path: Path) ->
                           env=env, cwd=tmp_path, capture_output=True, text=True, timeout=55)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert f"run_demo: bag {out / 'bag'}" in proc.stdout
-    assert re.search(r"^arx\s+144\s+126\s", proc.stdout, re.M), proc.stdout
-    assert re.search(r"^op\s+144\s+126\s", proc.stdout, re.M), proc.stdout
+    # It ends with the `deepc-ros kpi` table: closed loop, then one row per method segment
+    # (steps, evaluated steps: the first 3 h after identification are left out).
+    assert re.search(r"^closed loop\s+288\s+270\s", proc.stdout, re.M), proc.stdout
+    assert re.search(r"^#1 arx k 221-364\s+144\s+126\s", proc.stdout, re.M), proc.stdout
+    assert re.search(r"^#2 op k 365-508\s+144\s+144\s", proc.stdout, re.M), proc.stdout
     assert "rejected as expected" in proc.stdout
     # No node left running from this demo (its logs name the domain it used).
     ps = subprocess.run(["ps", "-eo", "pid,args"], capture_output=True, text=True).stdout
@@ -296,3 +243,21 @@ def test_run_demo_switches_per_day_and_equals_run_closed_loop(tmp_path: Path) ->
     assert rec.method[ident:] == ref.method[ident:]
     assert ref.method[ident] == "arx" and ref.method[ident + STEPS_PER_DAY] == "op"
     assert os.path.isfile(out / "logs" / "plant.log")
+
+    # Issue 4, acceptance 1: the per-method segments of this swapping run, found from the status
+    # topic, have the KPIs of the in-process functions on the same trajectories (1e-12).
+    from deepc_ros.bag_kpi import bag_kpis
+    from deepc_ros.kpi import settle_steps, summarize
+    from deepc_ros.recorded import read_run
+
+    kpis = bag_kpis(read_run(out / "bag"))
+    settle = settle_steps(3.0)
+    segments = [(ident, ident + STEPS_PER_DAY, "arx", settle), (ident + STEPS_PER_DAY, None, "op", 0)]
+    assert [(s["method"], s["k_first"]) for s in kpis["segments"]] == [(m, a) for a, _, m, _ in segments]
+    for got, (a, b, _, excluded) in zip(kpis["segments"], segments):
+        sl = slice(a, b)
+        want = summarize(ref.y_true[sl], ref.y_measured[sl], ref.u[sl], ref.reference[sl],
+                         ref.solve_ms[sl], ref.fallback[sl], excluded)
+        for key in ("rmse", "rmse_measured", "smoothness"):
+            assert abs(got[key] - want[key]) <= 1e-12, (key, got[key], want[key])
+        assert got["evaluated_steps"] == want["evaluated_steps"] and got["held"] == 0

@@ -14,10 +14,12 @@ Step pairing convention (documented in the README's topic table):
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import re
 import signal
 import threading
+from pathlib import Path
 from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Tuple
 
 from rclpy.node import Node
@@ -47,6 +49,7 @@ FORECAST_COLUMNS = "ambient_degC,solar_W_m2"
 STEP_LABEL = "steps_from_k="
 _STEP_LABEL_RE = re.compile(r"^steps_from_k=(\d+)$")
 _NS_PER_STEP = int(round(DT_S * 1e9))
+NS_PER_STEP = _NS_PER_STEP
 
 
 def loop_qos(depth: int) -> QoSProfile:
@@ -84,6 +87,27 @@ def set_array_step(msg: Float64MultiArray, k: int) -> None:
     msg.layout.dim[0].label = f"{STEP_LABEL}{int(k)}"
 
 
+def read_forecast(msg: Float64MultiArray, rows: int
+                  ) -> Tuple[Optional[int], Optional["np.ndarray"], Optional[str]]:
+    """(step, rows x 2 array, problem) of a forecast message: the step from the label of its first
+    dimension (None if there is none), the data (None and a problem naming the layout fault if
+    the layout is not rows x 2 of this package). Finiteness is checked by the core."""
+    import numpy as np
+
+    dims = msg.layout.dim
+    match = _STEP_LABEL_RE.match(dims[0].label) if dims else None
+    k = int(match.group(1)) if match else None
+    if len(dims) != 2 or msg.layout.data_offset != 0:
+        return k, None, (f"layout with {len(dims)} dims and data_offset {msg.layout.data_offset}: "
+                         "expected 2 dims (steps, columns) and offset 0")
+    if dims[0].size != rows or dims[1].size != 2:
+        return k, None, f"layout {dims[0].size} x {dims[1].size}: expected {rows} x 2"
+    data = np.asarray(msg.data, dtype=float)
+    if data.size != 2 * rows:
+        return k, None, f"{data.size} values for a {rows} x 2 layout"
+    return k, data.reshape(rows, 2), None
+
+
 def array_step(msg: Float64MultiArray) -> Optional[int]:
     """The first step of an array message of this package, or None if its layout is not ours."""
     if len(msg.layout.dim) != 2 or msg.layout.data_offset != 0:
@@ -108,19 +132,22 @@ def _flat_fields(cls: type, prefix: str = "") -> Iterable[Tuple[str, Any]]:
 
 
 def declare_config(node: Node, cls: type, writable: Iterable[str] = (),
-                   exclude: Iterable[str] = ()) -> List[str]:
+                   exclude: Iterable[str] = (), files: Optional[Iterable[str]] = None) -> List[str]:
     """Declare one parameter per leaf field of ``cls`` with the core's default; returns the names.
 
     Floats are dynamically typed so that ``-p u_max:=500`` (an integer on the command line) is
     accepted; ``config.build`` then checks every type by name. A field whose default is None
     (``eps_g``) is a double parameter left unset, meaning "use the core's derived value".
-    Every parameter is read-only except those in ``writable``.
+    Every parameter is read-only except those in ``writable``. A value of the wrong type given
+    in a params file (``files``) or with ``-p`` raises ConfigError naming key, type and file.
     """
     writable, exclude = set(writable), set(exclude)
+    files = list(files) if files is not None else None
     names = []
     for name, default in _flat_fields(cls):
         if name in exclude:
             continue
+        check_override_type(node, name, default, files)
         read_only = name not in writable
         if default is None:
             node.declare_parameter(name, Parameter.Type.DOUBLE,
@@ -157,6 +184,204 @@ def config_from_parameters(node: Node, cls: type, names: Iterable[str],
         target[parts[-1]] = value
     data.update(extra or {})
     return build(cls, data, f"parameters of node {node.get_fully_qualified_name()}")
+
+
+# --------------------------------------------------------------------------------------------
+# Params files: a node refuses to start on a missing file, an unknown key or a wrong type,
+# naming the key, the type expected and the file
+# --------------------------------------------------------------------------------------------
+
+def params_files(args: Optional[Iterable[str]]) -> List[str]:
+    """The files given with ``--params-file`` inside ``--ros-args`` of a command line."""
+    files: List[str] = []
+    in_ros = False
+    items = list(args or [])
+    for i, arg in enumerate(items):
+        if arg == "--ros-args":
+            in_ros = True
+        elif arg == "--":
+            in_ros = False
+        elif in_ros and arg == "--params-file" and i + 1 < len(items):
+            files.append(items[i + 1])
+    return files
+
+
+def check_params_files(files: Iterable[str]) -> None:
+    """Every file exists and is a YAML mapping (before rcl parses it, whose error is obscure)."""
+    import yaml
+
+    from deepc_ros.config import ConfigError
+
+    for f in files:
+        path = Path(f)
+        if not path.is_file():
+            raise ConfigError(f"params file {f!r} not found")
+        try:
+            data = yaml.safe_load(path.read_text(encoding="utf-8"))
+        except (yaml.YAMLError, UnicodeDecodeError) as exc:
+            raise ConfigError(f"params file {f!r} is not valid YAML: {exc}") from None
+        if not isinstance(data, dict):
+            raise ConfigError(f"params file {f!r}: expected a mapping of node names to "
+                              "'ros__parameters', got " + type(data).__name__)
+
+
+def _params_of_file(path: str) -> Dict[str, Any]:
+    """Dotted name -> value of every parameter under any ``ros__parameters`` in the file."""
+    try:
+        stat = Path(path).stat()
+    except OSError:
+        return {}
+    return dict(_params_of_file_cached(str(path), stat.st_mtime_ns, stat.st_size))
+
+
+@functools.lru_cache(maxsize=32)
+def _params_of_file_cached(path: str, _mtime_ns: int, _size: int) -> Dict[str, Any]:
+    import yaml
+
+    out: Dict[str, Any] = {}
+
+    def flatten(mapping: Mapping[str, Any], prefix: str) -> None:
+        for key, value in mapping.items():
+            if isinstance(value, Mapping):
+                flatten(value, f"{prefix}{key}.")
+            else:
+                out[f"{prefix}{key}"] = value
+
+    def walk(mapping: Any) -> None:
+        if not isinstance(mapping, Mapping):
+            return
+        for key, value in mapping.items():
+            if key == "ros__parameters" and isinstance(value, Mapping):
+                flatten(value, "")
+            else:
+                walk(value)
+
+    try:
+        walk(yaml.safe_load(Path(path).read_text(encoding="utf-8")))
+    except Exception:  # noqa: BLE001 - check_params_files reports unreadable files
+        pass
+    return out
+
+
+def node_params_files(cli_args: Optional[Iterable[str]] = None) -> List[str]:
+    """The params files a node was started with: its own ``cli_args`` and the process's."""
+    import sys
+
+    return params_files(cli_args) + params_files(sys.argv)
+
+
+def origin_of(name: str, files: Iterable[str]) -> str:
+    """Where parameter ``name`` was set: the last params file that sets it, else the command line."""
+    found = [f for f in files if name in _params_of_file(f)]
+    return f"params file {found[-1]!r}" if found else "the command line"
+
+
+def _overrides(node: Node) -> Mapping[str, Parameter]:
+    # rclpy keeps what --params-file and -p gave the node here; it has no public accessor.
+    return getattr(node, "_parameter_overrides", {}) or {}
+
+
+def check_override_type(node: Node, name: str, default: Any,
+                        files: Optional[Iterable[str]] = None) -> None:
+    """Raise ConfigError naming the key, the type expected and the file if the value given for
+    parameter ``name`` does not have the type of ``default`` (an int is a valid float)."""
+    from deepc_ros.config import ConfigError, _type_ok
+
+    files = node_params_files() if files is None else list(files)
+    if default is None:
+        expected = "a number (float)"
+    else:
+        expected = "a list" if isinstance(default, tuple) else type(default).__name__
+
+    def ok(value: Any) -> bool:
+        if default is None:
+            return isinstance(value, (int, float)) and not isinstance(value, bool)
+        return _type_ok(value, default)
+
+    # The files themselves: with several files rcl silently keeps an earlier value when a later
+    # one has another type, so a wrong type in a file would otherwise go unnoticed.
+    for f in files:
+        params = _params_of_file(f)
+        if name in params and params[name] is not None and not ok(params[name]):
+            value = params[name]
+            raise ConfigError(f"params file {f!r}: key {name!r} has {value!r} of type "
+                              f"{type(value).__name__}; expected {expected}")
+    given = _overrides(node).get(name)
+    if given is None or given.type_ == Parameter.Type.NOT_SET:
+        return
+    if not ok(given.value):
+        raise ConfigError(f"{origin_of(name, files)}: key {name!r} has {given.value!r} of type "
+                          f"{type(given.value).__name__}; expected {expected}")
+
+
+def check_overrides(node: Node, files: Optional[Iterable[str]] = None) -> None:
+    """Raise ConfigError if the node was given a parameter it does not declare (an unknown key
+    in a params file or a ``-p`` typo), naming the key, the closest known one and the file."""
+    import difflib
+
+    from deepc_ros.config import ConfigError
+
+    declared = [n for n in getattr(node, "_parameters", {})]
+    unknown = sorted(n for n in _overrides(node) if not node.has_parameter(n))
+    if not unknown:
+        check_file_types(node, node_params_files() if files is None else files)
+        return
+    name = unknown[0]
+    close = difflib.get_close_matches(name, declared, n=1)
+    hint = f"; did you mean {close[0]!r}?" if close else ""
+    where = origin_of(name, node_params_files() if files is None else files)
+    more = f" (and {len(unknown) - 1} more: {', '.join(unknown[1:])})" if len(unknown) > 1 else ""
+    raise ConfigError(f"{where}: unknown key {name!r} for node {node.get_name()}{hint}{more}")
+
+
+_TYPE_NAMES = {Parameter.Type.BOOL: "bool", Parameter.Type.INTEGER: "int",
+               Parameter.Type.DOUBLE: "float", Parameter.Type.STRING: "str"}
+
+
+def check_file_types(node: Node, files: Iterable[str]) -> None:
+    """Every value a params file gives a declared parameter has that parameter's type (rcl keeps
+    an earlier file's value without a word when a later file has another type)."""
+    from deepc_ros.config import ConfigError
+
+    files = list(files)
+    for name, param in list(getattr(node, "_parameters", {}).items()):
+        want = param.type_
+        if want == Parameter.Type.NOT_SET:
+            continue
+        for f in files:
+            params = _params_of_file(f)
+            if name not in params or params[name] is None:
+                continue
+            value = params[name]
+            try:
+                got = Parameter.Type.from_parameter_value(value)
+            except TypeError:
+                got = None
+            if got == want or (want == Parameter.Type.DOUBLE and got == Parameter.Type.INTEGER):
+                continue
+            if node.describe_parameter(name).dynamic_typing and got in (
+                    Parameter.Type.INTEGER, Parameter.Type.DOUBLE) and want in (
+                    Parameter.Type.INTEGER, Parameter.Type.DOUBLE):
+                continue
+            expected = _TYPE_NAMES.get(want, want.name.lower())
+            raise ConfigError(f"params file {f!r}: key {name!r} has {value!r} of type "
+                              f"{type(value).__name__}; expected {expected}")
+
+
+def explain_start_error(exc: BaseException, files: Iterable[str]) -> str:
+    """A start-up error with the params file that set the parameter it names, if any."""
+    import re as _re
+
+    text = str(exc)
+    if "params file" in text:
+        return text
+    files = list(files)
+    for name in _re.findall(r"'([A-Za-z_][\w.]*)'|\b([A-Za-z_][\w.]*)=", text):
+        key = name[0] or name[1]
+        for f in reversed(files):
+            if key in _params_of_file(f):
+                return f"params file {f!r}: {text}"
+    return text
 
 
 def is_number(value: Any) -> bool:

@@ -46,17 +46,40 @@ and the node's own:
     from outside lasts until the next day boundary.
 ``qos_depth`` (int)
     History depth of publishers and subscriptions (default 1000).
+``ident_bag`` (string, read-only)
+    A recorder bag (folder or ``.mcap``) of an earlier run: the Hankel data are built from its
+    identification phase (:func:`deepc_ros.recorded.identification_from_bag`) instead of
+    exciting the plant again; ``ident_steps`` becomes the bag's length. The controller then
+    holds ``safe_input`` for Tini warm-up steps and controls from there; a ``schedule`` counts
+    its days from step 0. Empty (default): identify online. A bag that cannot serve stops the
+    node at start with a message naming the file.
 
-A message that cannot be a step (non-finite temperature, stamp off the 600 s grid, forecast of
-the wrong shape or not finite, a step not after the last one) is counted in ``bad_messages``,
-warned about (throttled) and skipped: no command is sent for it, so a lockstep plant holds its
-input after its timeout. Stop with SIGINT or SIGTERM: prints a summary to stdout, exits 0.
+Once the data model is built (after the experiment, or at start from ``ident_bag``) the node
+logs ``identification data: T samples ...; Hankel sha256 <hex>``: equal digests mean bitwise
+equal Hankel matrices.
+
+Faults (the logic is in :mod:`deepc_ros.faults`, this node only parses messages): a temperature
+that is not finite or outside [``temperature_min``, ``temperature_max``], a forecast of the wrong
+length or layout or not finite, a stamp off the 600 s grid are *rejected*; the step still runs,
+with the controller's one-step prediction for the temperature and the last valid forecast
+shifted for the forecast. Duplicates, messages for a past step or far ahead of /clock (out of
+order) and messages received after the /clock of a later step (stale, by the middleware's
+receive times) are ignored. Steps that never ran are *skipped* and
+refilled (up to ``max_gap_steps``), a longer gap restarts the history; /clock going backwards
+(the plant restarted) restarts it too. Everything is counted in the status message (``bad_messages``
+and one field per reason, ``skipped_steps``, ``time_jumps``, ``substituted_*``, ``filled_steps``,
+``history_restarts``, ``safe_inputs``, ``fallbacks``) and in the exit summary; warnings come
+once per burst. ``tini`` and ``tf`` are rejected while running with a reason. Every command
+published is finite and inside [``u_min``, ``u_max``]. Stop with SIGINT or SIGTERM: prints a
+summary to stdout, exits 0.
 """
 from __future__ import annotations
 
 import json
 import math
 import sys
+import warnings
+from dataclasses import replace
 from typing import Any, Dict, List, Optional
 
 import numpy as np
@@ -67,15 +90,21 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64, Float64MultiArray, String
 
 from deepc_ros.config import STEPS_PER_DAY, ConfigError, ControllerConfig, check_method
 from deepc_ros.controller import ClosedLoopController, StepStatus
+from deepc_ros.faults import FaultGuard, Ready, StepSync
 from deepc_ros.nodes import common as c
+from deepc_ros.bag import BagTruncatedWarning
+from deepc_ros.recorded import identification_from_bag
 
 NODE_NAME = "controller"
 RUNTIME_PARAMETERS = ("method", "u_min", "u_max")
+# Declared writable only so that a change is rejected with a reason instead of "read-only".
+HORIZONS = ("tini", "tf")
 _PENDING_LIMIT = 64  # unpaired measurements/forecasts kept (a bound, not a queue)
 
 
@@ -103,7 +132,9 @@ class ControllerNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        names = c.declare_config(self, ControllerConfig, writable=RUNTIME_PARAMETERS)
+        files = c.node_params_files(kwargs.get("cli_args"))
+        names = c.declare_config(self, ControllerConfig, writable=RUNTIME_PARAMETERS + HORIZONS,
+                                 files=files)
         self.config: ControllerConfig = c.config_from_parameters(self, ControllerConfig, names)
         self.schedule = parse_schedule(str(self.declare_parameter(
             "schedule", "", ParameterDescriptor(read_only=True)).value))
@@ -111,14 +142,44 @@ class ControllerNode(Node):
                                            ParameterDescriptor(read_only=True)).value)
         if depth < 1:
             raise ConfigError(f"qos_depth={depth}: expected >= 1")
-        self.ctrl = ClosedLoopController(self.config)
+        ident_bag = str(self.declare_parameter(
+            "ident_bag", "", ParameterDescriptor(read_only=True)).value)
+        ident = None
+        if ident_bag:
+            with warnings.catch_warnings(record=True) as caught:  # to the ROS log instead
+                warnings.simplefilter("always", BagTruncatedWarning)
+                ident = identification_from_bag(ident_bag)  # BagError names the file
+            for w in caught:
+                self.get_logger().warning(f"ident_bag: {w.message}")
+            try:
+                self.config = replace(self.config, ident_steps=ident.T)
+                self.ctrl = ClosedLoopController(self.config, ident=ident)
+            except ValueError as exc:  # too short, not exciting: say which bag
+                raise ConfigError(f"ident_bag {ident_bag}: {exc}") from None
+        else:
+            self.ctrl = ClosedLoopController(self.config)
+        # Schedule days count from the end of identification: step 0 when it came from a bag.
+        self._schedule_start = 0 if ident is not None else self.config.ident_steps
+        self._model_logged = False
+        if ident is not None:
+            self._log_model(f"bag {ident_bag}")
         self._prepared = False
         self._schedule_day: Optional[int] = None
         self.last_k = -1
-        self.bad_messages = 0
         self.errors = 0
-        self._temperatures: Dict[int, tuple] = {}
-        self._forecasts: Dict[int, np.ndarray] = {}
+        self._frame_id = ""
+        # Fault handling (deepc_ros/faults.py): pairing by step, substitution, resynchronisation.
+        self.guard = FaultGuard(self.ctrl)
+        self.sync = StepSync(self.config.tf,
+                             (self.config.temperature_min, self.config.temperature_max),
+                             log=self.guard.log, can_run=self.guard.can_run,
+                             on_restart=self._on_plant_restart, pending_limit=_PENDING_LIMIT)
+        if self.ctrl.model is not None:
+            # Identified before the loop starts (ident_bag): build all four controllers now, not
+            # while a lockstep plant waits for a command (a restarted controller must answer
+            # within the plant's command_timeout, or its late answer is taken for the next step).
+            self.ctrl.prepare()
+            self._prepared = True
 
         qos = c.loop_qos(depth)
         self._pub_u = self.create_publisher(Float64, c.HEATING_POWER, qos)
@@ -126,8 +187,12 @@ class ControllerNode(Node):
         self._pub_y_plan = self.create_publisher(Float64MultiArray, c.PLANNED_OUTPUT, qos)
         self._pub_u_plan = self.create_publisher(Float64MultiArray, c.PLANNED_INPUT, qos)
         self._pub_status = self.create_publisher(String, c.STATUS, qos)
-        self.create_subscription(Temperature, c.ZONE_TEMPERATURE, self._on_temperature, qos)
-        self.create_subscription(Float64MultiArray, c.FORECAST, self._on_forecast, qos)
+        # With the middleware's receive times: a sample is stale if it came after a later /clock.
+        self.create_subscription(Clock, c.CLOCK, lambda m, i: self._on_clock(m, i), qos)
+        self.create_subscription(Temperature, c.ZONE_TEMPERATURE,
+                                 lambda m, i: self._on_temperature(m, i), qos)
+        self.create_subscription(Float64MultiArray, c.FORECAST,
+                                 lambda m, i: self._on_forecast(m, i), qos)
         self._msg_u = Float64()
         self._msg_ref = Temperature()
         self._msg_y_plan = c.array_message(self.config.tf, "zone_temperature_degC")
@@ -135,12 +200,19 @@ class ControllerNode(Node):
         self._msg_status = String()
         # Registered after declaring, so that it sees only changes made at run time.
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        c.check_overrides(self, files)  # an unknown key in a params file or -p: refuse to start
 
     # -- parameters at run time ------------------------------------------------------------
     def _on_set_parameters(self, params: List[Parameter]) -> SetParametersResult:
         method: Optional[str] = None
         u_min, u_max = self.ctrl.u_min, self.ctrl.u_max
         for p in params:
+            if p.name in HORIZONS:
+                return SetParametersResult(successful=False, reason=(
+                    f"{p.name}={p.value!r} rejected: the horizons are read-only while the "
+                    f"controller runs (tini={self.config.tini}, tf={self.config.tf} since start; "
+                    "the data model and the plant's forecast depend on them); restart the node "
+                    "to change them"))
             if p.name == "method":
                 try:
                     method = check_method(p.value if isinstance(p.value, str) else repr(p.value))
@@ -148,8 +220,9 @@ class ControllerNode(Node):
                     return SetParametersResult(successful=False, reason=str(exc))
             elif p.name in ("u_min", "u_max"):
                 if not c.is_number(p.value):
-                    return SetParametersResult(
-                        successful=False, reason=f"{p.name}={p.value!r}: expected a number of W")
+                    return SetParametersResult(successful=False, reason=(
+                        f"{p.name}={p.value!r}: expected a finite number of W in [0, "
+                        f"{self.config.u_hardware_max:g}]"))
                 if p.name == "u_min":
                     u_min = float(p.value)
                 else:
@@ -166,71 +239,75 @@ class ControllerNode(Node):
         return SetParametersResult(successful=True)
 
     # -- messages --------------------------------------------------------------------------
-    def _bad(self, why: str) -> None:
-        self.bad_messages += 1
-        self.get_logger().warning(f"skipped a message: {why} ({self.bad_messages} so far)",
-                                  throttle_duration_sec=5.0)
+    @property
+    def bad_messages(self) -> int:
+        return self.sync.counts.bad_messages
 
-    def _on_temperature(self, msg: Temperature) -> None:
+    @staticmethod
+    def _received(info: Optional[Dict[str, Any]]) -> Optional[int]:
+        t = (info or {}).get("received_timestamp")
+        return int(t) if t else None
+
+    def _on_clock(self, msg: Clock, info: Optional[Dict[str, Any]] = None) -> None:
+        ns = int(msg.clock.sec) * 1_000_000_000 + int(msg.clock.nanosec)
+        self._handle(self.sync.clock(ns // c.NS_PER_STEP if ns >= 0 else None,
+                                     self._received(info)))
+
+    def _on_temperature(self, msg: Temperature, info: Optional[Dict[str, Any]] = None) -> None:
         k = c.step_of_stamp(msg.header.stamp.sec, msg.header.stamp.nanosec)
-        y = float(msg.temperature)
-        if k is None:
-            return self._bad(f"{c.ZONE_TEMPERATURE} stamp {msg.header.stamp.sec}."
-                             f"{msg.header.stamp.nanosec:09d} s is not on the 600 s step grid")
-        if not math.isfinite(y):
-            return self._bad(f"{c.ZONE_TEMPERATURE} {y!r} at step {k} is not finite")
-        if k <= self.last_k:
-            return self._bad(f"{c.ZONE_TEMPERATURE} for step {k}, already past step {self.last_k}")
-        self._temperatures[k] = (y, msg.header.frame_id)
-        self._try_step(k)
+        self._handle(self.sync.temperature(k, msg.temperature, msg.header.frame_id,
+                                           self._received(info)))
 
-    def _on_forecast(self, msg: Float64MultiArray) -> None:
-        k = c.array_step(msg)
-        tf = self.config.tf
-        if k is None:
-            return self._bad(f"{c.FORECAST} layout does not name its step "
-                             f"(dim[0].label {c.STEP_LABEL}<k>, two dims)")
-        data = np.asarray(msg.data, dtype=float)
-        if data.shape != (2 * tf,) or msg.layout.dim[0].size != tf or msg.layout.dim[1].size != 2:
-            return self._bad(f"{c.FORECAST} for step {k} has {data.size} values in "
-                             f"{msg.layout.dim[0].size} x {msg.layout.dim[1].size}: "
-                             f"expected {tf} x 2")
-        if not np.all(np.isfinite(data)):
-            return self._bad(f"{c.FORECAST} for step {k} is not finite")
-        if k <= self.last_k:
-            return self._bad(f"{c.FORECAST} for step {k}, already past step {self.last_k}")
-        self._forecasts[k] = data.reshape(tf, 2)
-        self._try_step(k)
+    def _on_forecast(self, msg: Float64MultiArray,
+                     info: Optional[Dict[str, Any]] = None) -> None:
+        k, data, problem = c.read_forecast(msg, self.config.tf)
+        self._handle(self.sync.forecast(k, data, problem, self._received(info)))
 
-    def _try_step(self, k: int) -> None:
-        if k not in self._temperatures or k not in self._forecasts:
-            for pending in (self._temperatures, self._forecasts):
-                while len(pending) > _PENDING_LIMIT:
-                    pending.pop(min(pending))
-            return
-        (y, frame_id), forecast = self._temperatures.pop(k), self._forecasts.pop(k)
-        for pending in (self._temperatures, self._forecasts):
-            for old in [j for j in pending if j < k]:
-                del pending[old]  # their partner never came; they can no longer be used
+    def _on_plant_restart(self, k: int, previous: int) -> None:
+        self.last_k = -1
+        self.guard.restart(f"/clock jumped back from step {previous} to step {k} (plant "
+                           "restarted)", forget=True)
+
+    def _handle(self, events: List[Ready]) -> None:
+        for ready in events:
+            self._run(ready)
+        log = self.get_logger()
+        for level, text in self.guard.log.drain():
+            if level == "warning":  # (rclpy fixes a logging call site's severity: two calls)
+                log.warning(text)
+            else:
+                log.info(text)
+
+    def _run(self, ready: Ready) -> None:
+        k = ready.k
+        self._frame_id = ready.frame_id or self._frame_id
         self._apply_schedule(k)
         try:
-            u = self.ctrl.step(k, y, forecast)
+            u = self.guard.step(k, ready.y, ready.forecast)
         except (ValueError, ConfigError, np.linalg.LinAlgError) as exc:
             self.errors += 1
             self.get_logger().error(f"step {k} failed, no command sent: {exc}")
             return
         self.last_k = k
-        self._publish(self.ctrl.last, u, frame_id)
+        self._publish(self.ctrl.last, u, self._frame_id, ready.skipped)
+        if self.ctrl.model is not None and not self._model_logged:
+            self._log_model("this run's identification")
         if self.ctrl.model is not None and not self._prepared:
             # Build all four controllers now, so that a later swap costs nothing at its step.
             self.ctrl.prepare()
             self._prepared = True
 
+    def _log_model(self, source: str) -> None:
+        model = self.ctrl.model
+        self.get_logger().info(f"identification data: {model.data.T} samples from {source}; "
+                               f"Hankel sha256 {model.blocks.digest()}")
+        self._model_logged = True
+
     def _apply_schedule(self, k: int) -> None:
-        method = scheduled_method(self.schedule, self.config.ident_steps, k)
+        method = scheduled_method(self.schedule, self._schedule_start, k)
         if method is None:
             return
-        day = (k - self.config.ident_steps) // STEPS_PER_DAY
+        day = (k - self._schedule_start) // STEPS_PER_DAY
         if day != self._schedule_day:
             self._schedule_day = day
             if method != self.ctrl.method:
@@ -238,7 +315,7 @@ class ControllerNode(Node):
                 if not result[0].successful:  # cannot happen: the schedule was checked at start
                     self.get_logger().error(f"schedule: {result[0].reason}")
 
-    def _publish(self, s: StepStatus, u: float, frame_id: str) -> None:
+    def _publish(self, s: StepStatus, u: float, frame_id: str, skipped: int = 0) -> None:
         self._msg_u.data = float(u)
         self._pub_u.publish(self._msg_u)  # first: the plant is waiting for it
         sec, nanosec = c.step_stamp(s.k)
@@ -260,6 +337,13 @@ class ControllerNode(Node):
             "solve_ms": s.solve_ms, "status": s.status, "iterations": int(s.iterations),
             "fallback": bool(s.fallback), "safe_input": bool(s.safe_input),
             "fallbacks": int(self.ctrl.fallbacks), "bad_messages": self.bad_messages,
+            "substituted": self.guard.substituted,
+            "forecast_substituted": self.guard.forecast_substituted,
+            "skipped": int(skipped), "filled": int(self.guard.filled),
+            "restarted": self.guard.restarted,
+            "consecutive_fallbacks": int(self.ctrl.consecutive_fallbacks),
+            **self.sync.counts.as_dict(), **self.guard.counts.as_dict(),
+            "failed_steps": self.errors,
             "y_plan": _json_list(s.y_plan), "u_plan": _json_list(s.u_plan)})
         self._pub_status.publish(self._msg_status)
 
@@ -270,11 +354,20 @@ class ControllerNode(Node):
     def summary(self) -> str:
         return (f"{NODE_NAME}: {self.ctrl.steps} steps (last k={self.last_k}, phase "
                 f"{self.ctrl.phase}, method {self.ctrl.method}), fallbacks {self.ctrl.fallbacks}, "
-                f"bad messages {self.bad_messages}, failed steps {self.errors}")
+                f"bad messages {self.bad_messages}, failed steps {self.errors}; "
+                + ", ".join(f"{name.replace('_', ' ')} {n}" for name, n in
+                            {**self.sync.counts.as_dict(), **self.guard.counts.as_dict()}.items()
+                            if name != "bad_messages"))
 
 
 def main(args: Optional[List[str]] = None) -> int:
     """Run the controller until SIGINT/SIGTERM; returns the process exit code."""
+    files = c.params_files(sys.argv if args is None else args)
+    try:
+        c.check_params_files(files)
+    except ConfigError as exc:
+        print(f"{NODE_NAME}: {exc}", file=sys.stderr)
+        return 2
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = c.StopFlag()
     node: Optional[ControllerNode] = None
@@ -283,7 +376,7 @@ def main(args: Optional[List[str]] = None) -> int:
         try:
             node = ControllerNode()
         except (ConfigError, ParameterException, ValueError) as exc:
-            print(f"{NODE_NAME}: {exc}", file=sys.stderr)
+            print(f"{NODE_NAME}: {c.explain_start_error(exc, files)}", file=sys.stderr)
             return 2
         executor = SingleThreadedExecutor()
         executor.add_node(node)

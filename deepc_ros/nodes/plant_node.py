@@ -73,7 +73,8 @@ class PlantNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        names = c.declare_config(self, PlantConfig)
+        files = c.node_params_files(kwargs.get("cli_args"))
+        names = c.declare_config(self, PlantConfig, files=files)
         self.config: PlantConfig = c.config_from_parameters(self, PlantConfig, names)
         self.n_steps = int(self.declare_parameter("n_steps", 720 + 4 * STEPS_PER_DAY).value)
         self.horizon = int(self.declare_parameter("horizon", 48).value)
@@ -87,6 +88,7 @@ class PlantNode(Node):
         self.startup_timeout = float(self._declare_float("startup_timeout", 30.0))
         self.startup_delay = float(self._declare_float("startup_delay", 0.5))
         depth = int(self.declare_parameter("qos_depth", 1000).value)
+        c.check_overrides(self, files)  # an unknown key in a params file or -p: refuse to start
         if self.timing not in TIMINGS:
             raise ConfigError(f"timing={self.timing!r}: expected one of {', '.join(TIMINGS)}")
         if self.n_steps < 1 or self.horizon < 1 or depth < 1:
@@ -238,6 +240,12 @@ class PlantNode(Node):
 
 def main(args: Optional[List[str]] = None) -> int:
     """Run the plant for ``n_steps`` steps; returns the process exit code."""
+    files = c.params_files(sys.argv if args is None else args)
+    try:
+        c.check_params_files(files)
+    except ConfigError as exc:
+        print(f"{NODE_NAME}: {exc}", file=sys.stderr)
+        return 2
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = c.StopFlag()
     node: Optional[PlantNode] = None
@@ -247,7 +255,7 @@ def main(args: Optional[List[str]] = None) -> int:
         try:
             node = PlantNode()
         except (ConfigError, ParameterException, ValueError) as exc:
-            print(f"{NODE_NAME}: {exc}", file=sys.stderr)
+            print(f"{NODE_NAME}: {c.explain_start_error(exc, files)}", file=sys.stderr)
             return 2
         executor = SingleThreadedExecutor()
         executor.add_node(node)

@@ -24,6 +24,13 @@ Parameters:
 Stop with SIGINT or SIGTERM: the bag is finished (MCAP summary, final ``metadata.yaml``) and
 ``received N, written N`` is printed per topic and in total to stderr; the exit code is 0.
 
+Failures: an output folder that cannot be written (or no space at all) stops the node at start
+with a message naming the folder (exit code 2, like a bad parameter: unknown key, wrong type or
+missing params file). A write error while recording (disk full) is reported with the number of
+messages kept, the node stops recording and exits with code 1; the bag keeps everything up to
+its last flush (about ``flush_interval``), readable (as a truncated file) and counted in
+``metadata.yaml``.
+
 Run every process that starts rclpy with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (or a
 deliberate ``SUBNET``/Fast DDS profile on multi-host deployments) and an explicit
 ``ROS_DOMAIN_ID``.
@@ -50,6 +57,8 @@ from rclpy.topic_endpoint_info import TopicEndpointInfo
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
 from deepc_ros.bag import BagError, BagWriter, qos_profiles_yaml
+from deepc_ros.config import ConfigError
+from deepc_ros.nodes import common as c
 
 NODE_NAME = "recorder"
 EXCLUDED_BY_DEFAULT = frozenset({"/rosout", "/parameter_events"})
@@ -97,6 +106,7 @@ class RecorderNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
+        files = c.node_params_files(kwargs.get("cli_args"))
         default_out = datetime.now().strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
         out = self.declare_parameter("out", default_out).value
         # Typed but uninitialised: `-p topics:=[]` cannot carry a type, so it arrives unset.
@@ -113,6 +123,7 @@ class RecorderNode(Node):
         if period <= 0 or self._depth <= 0 or chunk_size <= 0 or flush_interval <= 0:
             raise ValueError("discovery_period, qos_depth, chunk_size and flush_interval must "
                              "be positive")
+        c.check_overrides(self, files)  # before the bag folder is created
 
         self._wanted = [self.resolve_topic_name(t) for t in topics if t]
         self._bag = BagWriter(out, chunk_size=chunk_size, flush_interval=flush_interval,
@@ -142,6 +153,8 @@ class RecorderNode(Node):
         return topic not in EXCLUDED_BY_DEFAULT and not topic_or_service_is_hidden(topic)
 
     def _discover(self) -> None:
+        if self._bag.failed:
+            return  # the bag stopped on a write error; main() reports it and exits
         for topic, types in self.get_topic_names_and_types():
             if topic in self._recorded_subs or topic in self._skipped:
                 continue
@@ -168,7 +181,12 @@ class RecorderNode(Node):
         hashes = [str(p.topic_type_hash) for p in publishers]
         type_hash = next((h for h in hashes if h.startswith("RIHS")), "")
         offered = qos_profiles_yaml([_qos_as_dict(p.qos_profile) for p in publishers])
-        self._bag.add_topic(topic, type_name, offered, type_hash)
+        try:
+            self._bag.add_topic(topic, type_name, offered, type_hash)
+        except BagError:
+            if self._bag.failed:
+                return  # a write error (disk full): main() reports it and exits
+            raise
         qos = request_qos(publishers, self._depth)
         self._received[topic] = 0
 
@@ -198,6 +216,16 @@ class RecorderNode(Node):
             executor.spin_once(timeout_sec=0.02)
             idle = idle + 1 if self.total_received == before else 0
 
+    def write_error(self) -> Optional[str]:
+        """The run-time write error that stopped the bag, as a line for the user (None if none)."""
+        err = self._bag.error
+        if err is None:
+            return None
+        kept = sum(t.written for t in self._bag.counts.values())
+        return (f"write error on {self._bag.mcap_path}: {err.strerror or err}; recording stopped."
+                f" The bag keeps the {kept} messages complete at its last flush (readable, "
+                f"counted in {self._bag.metadata_path.name})")
+
     def finish(self) -> List[str]:
         """Close the bag and return the summary lines (per topic, then the total)."""
         self._bag.close()
@@ -217,6 +245,12 @@ def main(args: Optional[List[str]] = None) -> int:
     """Run the recorder until SIGINT/SIGTERM; returns the process exit code."""
     # Our own handlers for both signals: rclpy's would shut the context down under the
     # executor, whereas we want to leave the spin loop, drain, close the bag, then shut down.
+    files = c.params_files(sys.argv if args is None else args)
+    try:
+        c.check_params_files(files)
+    except ConfigError as exc:
+        print(f"{NODE_NAME}: {exc}", file=sys.stderr)
+        return 2
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
     previous = {}
@@ -225,17 +259,19 @@ def main(args: Optional[List[str]] = None) -> int:
             previous[signum] = signal.signal(signum, lambda *_: stop.set())
     node: Optional[RecorderNode] = None
     executor: Optional[SingleThreadedExecutor] = None
+    code = 0
     try:
         try:
             node = RecorderNode()
         except (BagError, ParameterException, ValueError, OSError) as exc:
-            print(f"{NODE_NAME}: {exc}", file=sys.stderr)
+            print(f"{NODE_NAME}: {c.explain_start_error(exc, files)}", file=sys.stderr)
             return 2
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        while not stop.is_set() and rclpy.ok():
+        while not stop.is_set() and rclpy.ok() and not node.bag.failed:
             executor.spin_once(timeout_sec=0.1)
-        node.drain(executor)
+        if not node.bag.failed:
+            node.drain(executor)
     finally:
         try:
             if node is not None:
@@ -243,6 +279,10 @@ def main(args: Optional[List[str]] = None) -> int:
                 print(f"{NODE_NAME}: bag {node.bag.folder}", file=sys.stderr)
                 for line in lines:
                     print(f"{NODE_NAME}: {line}", file=sys.stderr)
+                error = node.write_error()
+                if error is not None:
+                    print(f"{NODE_NAME}: error: {error}", file=sys.stderr)
+                    code = 1
         finally:
             if executor is not None:
                 executor.shutdown()
@@ -251,7 +291,7 @@ def main(args: Optional[List[str]] = None) -> int:
             rclpy.try_shutdown()
             for signum, handler in previous.items():
                 signal.signal(signum, handler)
-    return 0
+    return code
 
 
 if __name__ == "__main__":

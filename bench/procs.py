@@ -1,0 +1,216 @@
+"""Whole processes: the default study, and the ROS 2 lockstep loop with the recorder.
+
+Every process is started by this module, measured through its own rusage (``os.wait4``: CPU
+time, peak RSS) and /proc while alive, and reaped here; on an error only those processes are
+killed. Every rclpy process runs with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a fresh
+ROS_DOMAIN_ID per run, so no DDS traffic leaves loopback and runs never cross-talk.
+"""
+from __future__ import annotations
+
+import json
+import os
+import random
+import re
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any, Dict, List, Optional
+
+import yaml
+
+from .common import over_runs, proc_cpu_s, wait4
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+LOOP_TOPICS = 10  # messages per step: 5 from the plant, 5 from the controller
+_PLANT_RE = re.compile(r"finished (\d+) of (\d+) steps \(lockstep\), held (\d+).*?([\d.]+) s loop")
+_REC_RE = re.compile(r"total: received (\d+), written (\d+)")
+
+
+def _exe(name: str) -> str:
+    path = BIN / name
+    return str(path) if path.exists() else name
+
+
+class Child:
+    """A started process with its logs; reaped once with ``reap`` (exit code, CPU s, peak MiB)."""
+
+    def __init__(self, name: str, argv: List[str], env: Dict[str, str], logs: Path) -> None:
+        self.name = name
+        self.out_path, self.err_path = logs / f"{name}.out", logs / f"{name}.err"
+        self._out, self._err = open(self.out_path, "wb"), open(self.err_path, "wb")
+        self.started = time.perf_counter()
+        self.proc = subprocess.Popen(argv, env=env, stdin=subprocess.DEVNULL, stdout=self._out,
+                                     stderr=self._err, cwd=str(ROOT), start_new_session=True)
+        self.pid = self.proc.pid
+        self.result: Optional[tuple] = None
+
+    def reap(self, timeout: float) -> tuple:
+        """Wait for the exit (killing the process after ``timeout`` s); (code, cpu_s, peak_mb, wall_s)."""
+        if self.result is None:
+            deadline = time.monotonic() + timeout
+            while _state(self.pid) not in ("Z", None) and time.monotonic() < deadline:
+                time.sleep(0.02)
+            if _state(self.pid) not in ("Z", None):
+                self.proc.kill()
+            code, cpu, peak = wait4(self.pid)
+            self.proc.returncode = code
+            self.result = (code, cpu, peak, time.perf_counter() - self.started)
+            self._out.close()
+            self._err.close()
+        return self.result
+
+    def stop(self, sig: int, timeout: float) -> tuple:
+        if self.result is None and _state(self.pid) not in ("Z", None):
+            os.kill(self.pid, sig)
+        return self.reap(timeout)
+
+    def kill(self) -> None:
+        if self.result is None:
+            if _state(self.pid) not in ("Z", None):
+                self.proc.kill()
+            self.reap(10)
+
+    def text(self, which: str = "out") -> str:
+        path = self.out_path if which == "out" else self.err_path
+        return path.read_text(errors="replace")
+
+
+def _state(pid: int) -> Optional[str]:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            text = f.read()
+    except FileNotFoundError:
+        return None
+    return text[text.rindex(")") + 2]
+
+
+def _settle(pid: int, quiet_s: float = 0.5, timeout: float = 60.0) -> None:
+    """Wait until a started node stops using CPU (its start-up is over, it spins idle)."""
+    deadline = time.monotonic() + timeout
+    last = proc_cpu_s(pid)
+    while time.monotonic() < deadline:
+        time.sleep(quiet_s)
+        now = proc_cpu_s(pid)
+        if now - last < 0.03 * quiet_s:
+            return
+        last = now
+
+
+# --------------------------------------------------------------------------------------------
+# The default study
+# --------------------------------------------------------------------------------------------
+
+def study_once(days: Optional[float], tmp: Path) -> Dict[str, Any]:
+    out = tmp / "study"
+    argv = [_exe("deepc-ros"), "study", "--out", str(out), "--quiet"]
+    if days is not None:
+        argv += ["--days", str(days)]
+    env = dict(os.environ, MPLBACKEND="Agg")
+    child = Child("study", argv, env, tmp)
+    code, cpu, peak, wall = child.reap(900)
+    if code != 0:
+        raise RuntimeError(f"deepc-ros study exited {code}: {child.text('err')[-2000:]}")
+    kpi = json.loads((out / "kpi.json").read_text())
+    return {"wall_s": wall, "cpu_s": cpu, "peak_rss_mb": peak, "study_wall_s": float(kpi["wall_s"])}
+
+
+def study_section(reps: int, days: Optional[float], log=print) -> Dict[str, Any]:
+    runs = []
+    for rep in range(reps):
+        with tempfile.TemporaryDirectory(prefix="deepc-bench-study-") as tmp:
+            run = study_once(days, Path(tmp))
+        log(f"  study rep {rep + 1}/{reps}: {run['wall_s']:.1f} s wall, peak {run['peak_rss_mb']:.0f} MiB")
+        runs.append(run)
+    out = over_runs(runs)
+    out["command"] = "deepc-ros study" + (f" --days {days:g}" if days is not None else "")
+    out["days"] = 7.0 if days is None else days
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# The ROS 2 lockstep loop
+# --------------------------------------------------------------------------------------------
+
+def ros_env(domain: int) -> Dict[str, str]:
+    env = dict(os.environ)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["ROS_DOMAIN_ID"] = str(domain)
+    env.pop("ROS_STATIC_PEERS", None)
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def ros_once(ident: int, days: int, tmp: Path, schedule: str = "arx,op,bl,iv") -> Dict[str, Any]:
+    """recorder + controller + plant in lockstep for ident + days * 144 steps."""
+    n_steps = ident + days * 144
+    env = ros_env(random.randint(1, 100))
+    cfg = ROOT / "config"
+    bag = tmp / "bag"
+    children: Dict[str, Child] = {}
+    try:
+        children["recorder"] = Child("recorder", [
+            _exe("recorder_node"), "--ros-args", "--params-file", str(cfg / "recorder.yaml"),
+            "-p", f"out:={bag}"], env, tmp)
+        first = schedule.split(",")[0] if schedule else "arx"
+        children["controller"] = Child("controller", [
+            _exe("controller_node"), "--ros-args", "--params-file", str(cfg / "controller.yaml"),
+            "-p", f"ident_steps:={ident}", "-p", f"method:={first}", "-p", f"schedule:={schedule}"],
+            env, tmp)
+        for name in ("recorder", "controller"):
+            _settle(children[name].pid)
+        ctrl_pid = children["controller"].pid
+        cpu0 = proc_cpu_s(ctrl_pid)
+        children["plant"] = Child("plant", [
+            _exe("plant_node"), "--ros-args", "--params-file", str(cfg / "plant.yaml"),
+            "-p", f"n_steps:={n_steps}", "-p", "wait_for_nodes:=[recorder]",
+            "-p", "command_timeout:=30.0"], env, tmp)
+        p_code, p_cpu, p_peak, _ = children["plant"].reap(600)
+        cpu1 = proc_cpu_s(ctrl_pid)
+        if p_code != 0:
+            raise RuntimeError(f"plant exited {p_code}: {children['plant'].text('err')[-2000:]}")
+        c_code, c_cpu, c_peak, _ = children["controller"].stop(signal.SIGINT, 30)
+        r_code, r_cpu, r_peak, _ = children["recorder"].stop(signal.SIGINT, 30)
+        if c_code != 0 or r_code != 0:
+            raise RuntimeError(f"controller exited {c_code}, recorder {r_code}: "
+                               f"{children['controller'].text('err')[-1000:]} "
+                               f"{children['recorder'].text('err')[-1000:]}")
+    finally:
+        for child in children.values():
+            child.kill()
+    plant_out = children["plant"].text()
+    m = _PLANT_RE.search(plant_out)
+    if not m:
+        raise RuntimeError(f"no plant summary in: {plant_out[-500:]}")
+    done, total, held, loop_s = int(m.group(1)), int(m.group(2)), int(m.group(3)), float(m.group(4))
+    rec = _REC_RE.search(children["recorder"].text("err"))
+    received, written = (int(rec.group(1)), int(rec.group(2))) if rec else (-1, -1)
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    expected = n_steps * LOOP_TOPICS
+    return {
+        "steps": done, "held": held, "loop_s": loop_s, "steps_per_s": done / loop_s,
+        "messages_expected": expected, "recorder_received": received, "recorder_written": written,
+        "bag_message_count": int(meta["message_count"]),
+        "messages_lost": expected - min(written, int(meta["message_count"])),
+        "controller_cpu_ms_per_step": 1e3 * (cpu1 - cpu0) / done,
+        "controller_cpu_s_total": c_cpu,
+        "peak_rss_mb": {"plant": p_peak, "controller": c_peak, "recorder": r_peak},
+        "cpu_s_total": {"plant": p_cpu, "controller": c_cpu, "recorder": r_cpu},
+    }
+
+
+def ros_section(reps: int, ident: int, days: int, log=print) -> Dict[str, Any]:
+    runs = []
+    for rep in range(reps):
+        with tempfile.TemporaryDirectory(prefix="deepc-bench-ros-") as tmp:
+            run = ros_once(ident, days, Path(tmp))
+        log(f"  ROS 2 rep {rep + 1}/{reps}: {run['steps']} steps at {run['steps_per_s']:.0f} steps/s, "
+            f"written {run['recorder_written']}/{run['messages_expected']}, controller "
+            f"{run['controller_cpu_ms_per_step']:.2f} ms CPU/step")
+        runs.append(run)
+    out = over_runs(runs)
+    out["ident_steps"], out["days"], out["schedule"] = ident, days, "arx,op,bl,iv (one per day)"
+    return out

@@ -1,0 +1,178 @@
+"""results.json -> targets and the Markdown table (bench/results.md)."""
+from __future__ import annotations
+
+from typing import Any, Dict, List
+
+METHODS = ("arx", "op", "bl", "iv")
+LABEL = {"arx": "ARX-MPC", "op": "OP DeePC", "bl": "BL DeePC", "iv": "IV DeePC"}
+
+
+def _get(d: Dict[str, Any], *path: str) -> Any:
+    for p in path:
+        if d is None or p not in d:
+            return None
+        d = d[p]
+    return d
+
+
+def targets(res: Dict[str, Any]) -> List[Dict[str, Any]]:
+    """The issue's targets (T = 720 on this machine), each with the measured median and spread."""
+    out: List[Dict[str, Any]] = []
+
+    def add(figure: str, target: str, fig: Any, ok, unit: str = "") -> None:
+        if fig is None:
+            return
+        out.append({"figure": figure, "target": target, "value": fig["median"], "min": fig["min"],
+                    "max": fig["max"], "unit": unit, "met": bool(ok(fig["median"]))})
+
+    cond = _get(res, "steps", "condensed") or {}
+    for m in METHODS:
+        limit = 0.5 if m in ("arx", "iv") else 1.0
+        add(f"median step, {LABEL[m]}, condensed", f"<= {limit} ms", _get(cond, m, "median_ms"),
+            lambda v, lim=limit: v <= lim, "ms")
+    for m in METHODS:
+        add(f"p95 step, {LABEL[m]}, condensed", "<= 3 ms", _get(cond, m, "p95_ms"), lambda v: v <= 3.0, "ms")
+    add("slowest / fastest method, median", "<= 3x", _get(res, "steps", "slowest_over_fastest_median"),
+        lambda v: v <= 3.0, "x")
+    add("cvxpy OP baseline / project OP, same run", ">= 100x",
+        _get(res, "baseline", "op", "op_param", "baseline_over_project"), lambda v: v >= 100.0, "x")
+    sweep = _get(res, "t_sweep", "ratio_median_tmax_over_tmin") or {}
+    for m in METHODS:
+        add(f"median step T=2880 / T=300, {LABEL[m]}", "<= 1.5x", sweep.get(m), lambda v: v <= 1.5, "x")
+    add("default study, wall", "<= 15 s", _get(res, "study", "wall_s"), lambda v: v <= 15.0, "s")
+    add("ROS 2 lockstep loop with recorder, steps/s", ">= 300 steps/s", _get(res, "ros", "steps_per_s"),
+        lambda v: v >= 300.0, "steps/s")
+    lost = _get(res, "ros", "messages_lost")
+    if lost is not None:
+        out.append({"figure": "ROS 2 lockstep loop, messages lost (recorder)", "target": "0",
+                    "value": lost["max"], "min": lost["min"], "max": lost["max"], "unit": "",
+                    "met": lost["max"] == 0})
+    return out
+
+
+def fmt(fig: Any, digits: int = 3) -> str:
+    """'median [min-max]' of a figure over runs."""
+    if fig is None:
+        return "-"
+    if isinstance(fig, (int, float)):
+        return _num(fig, digits)
+    med, lo, hi = fig["median"], fig["min"], fig["max"]
+    if lo == hi:
+        return _num(med, digits)
+    return f"{_num(med, digits)} [{_num(lo, digits)}–{_num(hi, digits)}]"
+
+
+def _num(v: float, digits: int) -> str:
+    if v != v:
+        return "nan"
+    a = abs(v)
+    if a >= 1000 or a == 0 or a >= 10 ** digits:
+        return f"{v:.0f}"
+    if a >= 1:
+        return f"{v:.{max(0, digits - len(str(int(a))))}f}"
+    return f"{v:.{digits}g}"
+
+
+def markdown(res: Dict[str, Any]) -> str:
+    meta = res.get("meta", {})
+    lines = ["# deepc_ros benchmark results", "",
+             f"Command: `{meta.get('command', 'scripts/bench.sh')}`"
+             + (" (**quick smoke run: reduced steps and repetitions, not the figures of record**)"
+                if meta.get("quick") else ""), "",
+             f"Machine: {meta.get('machine', '?')}; Python {meta.get('python', '?')}, numpy "
+             f"{meta.get('numpy', '?')}, OSQP {meta.get('osqp', '?')}; load average at start "
+             f"{meta.get('loadavg_start', '?')}, at end {meta.get('loadavg_end', '?')}; "
+             f"{meta.get('wall_s', 0):.0f} s in all.", "",
+             "Every figure is the median over repeated runs with [min–max] over the runs; "
+             "ratios are computed within each run, then summarised. T = 720 identification "
+             "samples (667 Hankel columns), Tini = 6, Tf = 48, unless stated.", ""]
+    tg = res.get("targets") or []
+    if tg:
+        lines += ["## Targets (issue 5)", "", "| figure | target | measured | met |", "|---|---|---|---|"]
+        for t in tg:
+            spread = "" if t["min"] == t["max"] else f" [{_num(t['min'], 3)}–{_num(t['max'], 3)}]"
+            lines.append(f"| {t['figure']} | {t['target']} | {_num(t['value'], 3)}{spread} {t['unit']} | "
+                         f"{'yes' if t['met'] else '**no**'} |")
+        lines.append("")
+    st = res.get("steps")
+    if st:
+        cs, ls = st["control_steps"]["condensed"], st["control_steps"]["lifted"]
+        lines += [f"## Per-step controller time, closed loop ({cs} condensed steps = {cs / 144:g} days; "
+                  f"lifted: the first {ls} steps)", "",
+                  f"{st['reps']} runs. The whole step (update, solve, extract the input), ms. "
+                  "condensed/lifted is the ratio of medians over the same first "
+                  f"{ls} steps of the same run. ARX has no lifted form (its QP is the condensed one).", "",
+                  "| method | condensed median | p95 | max | OSQP iter. | lifted median | p95 | max | OSQP iter. "
+                  "| condensed/lifted |", "|---|---|---|---|---|---|---|---|---|---|"]
+        for m in METHODS:
+            c = st["condensed"][m]
+            li = _get(st, "lifted", m)
+            lifted_cells = (" | ".join(fmt(li[k]) for k in ("median_ms", "p95_ms", "max_ms", "iterations_median"))
+                            if li else "- | - | - | -")
+            r = _get(st, "condensed_over_lifted", m, "median")
+            lines.append(f"| {LABEL[m]} | {fmt(c['median_ms'])} | {fmt(c['p95_ms'])} | {fmt(c['max_ms'])} | "
+                         f"{fmt(c['iterations_median'])} | {lifted_cells} | {fmt(r) if r else '-'} |")
+        lines += ["", f"Slowest / fastest method (condensed medians): {fmt(st['slowest_over_fastest_median'])}.", ""]
+    bl = res.get("baseline")
+    if bl:
+        lines += ["## cvxpy baselines (same closed loop, same (p, r) at every step)", "",
+                  f"{bl['reps']} runs; parameters: first {bl['steps']['param']} control steps, rebuilt: "
+                  f"first {bl['steps']['rebuilt']}. Baseline time: parameter update + `Problem.solve` "
+                  "(OSQP, warm start) + reading u; project time: its whole step in the same run. "
+                  "|du|: difference of the applied input from the project's, W.", "",
+                  "| baseline | vs project | baseline median ms | p95 | first solve s | project median ms "
+                  "| baseline/project | max abs du W |", "|---|---|---|---|---|---|---|---|"]
+        names = {"op_param": "OP, parameters", "op_rebuilt": "OP, rebuilt every step",
+                 "reg_param": f"regularized DeePC (rho {bl['reg_rho']:g}), parameters",
+                 "reg_rebuilt": "regularized DeePC, rebuilt every step"}
+        for fam in ("op", "reg"):
+            f = bl[fam]
+            for name in (f"{fam}_param", f"{fam}_rebuilt"):
+                b = f[name]
+                lines.append(f"| {names[name]} | {LABEL[f['project_method']]} | {fmt(b['median_ms'])} | "
+                             f"{fmt(b['p95_ms'])} | {fmt(b['first_solve_s'])} | {fmt(b['project_median_ms'])} | "
+                             f"{fmt(b['baseline_over_project'])} | {fmt(b['du_max_W'])} |")
+        lines.append("")
+    sw = res.get("t_sweep")
+    if sw:
+        lines += [f"## Identification length T (condensed, {sw['control_steps']} closed-loop steps)", "",
+                  f"{sw['reps']} runs. Per-step median ms / one-off build s (DataModel from the "
+                  "identification data plus the method's QP).", "",
+                  "| T | " + " | ".join(f"{LABEL[m]} step ms | build s" for m in METHODS) + " |",
+                  "|---|" + "---|---|" * len(METHODS)]
+        for T in sw["T"]:
+            row = sw[str(T)]
+            lines.append(f"| {T} | " + " | ".join(
+                f"{fmt(row[m]['median_ms'])} | {fmt(row[m]['build_s'])}" for m in METHODS) + " |")
+        lines.append(f"| T={max(sw['T'])} / T={min(sw['T'])} (median step) | " + " | ".join(
+            f"{fmt(sw['ratio_median_tmax_over_tmin'][m])} | " for m in METHODS) + " |")
+        lines.append("")
+    sd = res.get("study")
+    if sd:
+        lines += ["## Default study", "",
+                  f"`{sd['command']}` (2 scenarios x 4 methods x {sd['days']:g} days, identification and "
+                  f"figures included), {sd['reps']} runs, as a subprocess.", "",
+                  "| wall s | run_study's own wall_s | CPU s | peak RSS MiB |", "|---|---|---|---|",
+                  f"| {fmt(sd['wall_s'])} | {fmt(sd['study_wall_s'])} | {fmt(sd['cpu_s'])} | "
+                  f"{fmt(sd['peak_rss_mb'])} |", ""]
+    ro = res.get("ros")
+    if ro:
+        lines += ["## ROS 2 lockstep loop with the recorder", "",
+                  f"recorder, controller (schedule {ro['schedule']}) and plant as three processes, "
+                  f"{ro['ident_steps']} identification + {ro['days']} x 144 closed-loop steps, "
+                  f"{ro['reps']} runs, loopback discovery, a fresh domain per run.", "",
+                  "| steps | steps/s | loop s | messages expected | received | written | in bag | lost "
+                  "| controller CPU ms/step | peak RSS MiB plant / controller / recorder |",
+                  "|---|---|---|---|---|---|---|---|---|---|",
+                  f"| {fmt(ro['steps'])} | {fmt(ro['steps_per_s'])} | {fmt(ro['loop_s'])} | "
+                  f"{fmt(ro['messages_expected'])} | {fmt(ro['recorder_received'])} | "
+                  f"{fmt(ro['recorder_written'])} | {fmt(ro['bag_message_count'])} | {fmt(ro['messages_lost'])} | "
+                  f"{fmt(ro['controller_cpu_ms_per_step'])} | {fmt(ro['peak_rss_mb']['plant'])} / "
+                  f"{fmt(ro['peak_rss_mb']['controller'])} / {fmt(ro['peak_rss_mb']['recorder'])} |", ""]
+    mem = res.get("memory")
+    if mem:
+        lines += ["## Peak memory (RSS, MiB)", "", "| process | peak RSS MiB |", "|---|---|"]
+        for name, fig in mem.items():
+            lines.append(f"| {name} | {fmt(fig)} |")
+        lines.append("")
+    return "\n".join(lines)

@@ -1,0 +1,147 @@
+"""The benchmark of issue 5: ``scripts/bench.sh [--quick] [options]`` (or ``python -m bench``).
+
+Writes ``results.json`` (every figure with its runs) and ``results.md`` (the tables) into
+``--out`` (default ``bench/``). See bench/README.md for what each figure means.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any, Dict, List, Optional
+
+from . import report
+from .common import all_finite
+
+SECTIONS = ("steps", "baseline", "t_sweep", "study", "ros")
+FULL = dict(reps=3, days_steps=7 * 144, lifted_steps=144, baseline_steps=100, rebuilt_steps=5,
+            sweep_steps=7 * 144, study_days=None, ros_ident=720, ros_days=9)
+QUICK = dict(reps=2, days_steps=144, lifted_steps=4, baseline_steps=4, rebuilt_steps=2,
+             sweep_steps=24, study_days=0.5, ros_ident=221, ros_days=1)
+T_SWEEP = (300, 720, 1440, 2880)
+
+
+def parse(argv: Optional[List[str]]) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="scripts/bench.sh", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--quick", action="store_true",
+                   help="smoke run: 2 repetitions, short loops (the test's mode; not figures of record)")
+    p.add_argument("--out", default=str(Path(__file__).resolve().parent),
+                   help="folder for results.json and results.md (default bench/)")
+    p.add_argument("--sections", default=",".join(SECTIONS),
+                   help=f"comma-separated subset of {','.join(SECTIONS)}; with a subset, the other "
+                        "sections of an existing results.json in --out are kept")
+    p.add_argument("--reps", type=int, help="repetitions of every figure (default 3, quick 2)")
+    p.add_argument("--days-steps", type=int, help="condensed closed-loop steps (default 1008 = 7 days)")
+    p.add_argument("--lifted-steps", type=int,
+                   help="lifted closed-loop steps (default 144: the lifted BL takes ~0.2-0.4 s a step)")
+    p.add_argument("--baseline-steps", type=int, help="steps of the cvxpy parameter baselines (default 100)")
+    p.add_argument("--rebuilt-steps", type=int, help="steps of the rebuilt cvxpy baselines (default 5)")
+    p.add_argument("--sweep-steps", type=int, help="closed-loop steps per T of the sweep (default 1008)")
+    p.add_argument("--study-days", type=float, help="days of the study (default: the study's own, 7)")
+    p.add_argument("--ros-ident", type=int, help="identification steps of the ROS 2 loop (default 720)")
+    p.add_argument("--ros-days", type=int, help="closed-loop days of the ROS 2 loop (default 9: 2016 steps)")
+    args = p.parse_args(argv)
+    base = QUICK if args.quick else FULL
+    for key, value in base.items():
+        if getattr(args, key) is None:
+            setattr(args, key, value)
+    args.sections = [s.strip() for s in args.sections.split(",") if s.strip()]
+    bad = [s for s in args.sections if s not in SECTIONS]
+    if bad:
+        p.error(f"unknown section(s) {bad}: expected a subset of {','.join(SECTIONS)}")
+    if args.reps < 2:
+        p.error("--reps must be >= 2 (every figure carries its spread over runs)")
+    return args
+
+
+def _machine() -> str:
+    cpu = "?"
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"{os.cpu_count()} CPUs ({cpu}), {platform.system()} {platform.release()}"
+
+
+def memory_summary(res: Dict[str, Any]) -> Dict[str, Any]:
+    mem: Dict[str, Any] = {}
+    if "study" in res:
+        mem["deepc-ros study (whole process)"] = res["study"]["peak_rss_mb"]
+    if "ros" in res:
+        for node, fig in res["ros"]["peak_rss_mb"].items():
+            mem[f"{node} node"] = fig
+    return mem
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    args = parse(argv)
+    import numpy
+    import osqp
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "results.json"
+    res: Dict[str, Any] = {}
+    if set(args.sections) != set(SECTIONS) and path.is_file():
+        res = json.loads(path.read_text())
+    started = time.perf_counter()
+    argv_text = " ".join(sys.argv[1:] if argv is None else argv)
+    res["meta"] = {"command": f"scripts/bench.sh {argv_text}".strip(), "quick": bool(args.quick),
+                   "started": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+                   "machine": _machine(), "python": platform.python_version(),
+                   "numpy": numpy.__version__, "osqp": osqp.__version__,
+                   "loadavg_start": " ".join(f"{x:.2f}" for x in os.getloadavg()),
+                   "settings": {k: getattr(args, k) for k in FULL}}
+
+    def log(msg: str) -> None:
+        print(f"[bench {time.perf_counter() - started:6.1f} s] {msg}", file=sys.stderr, flush=True)
+
+    def save() -> None:
+        res["memory"] = memory_summary(res)
+        res["targets"] = report.targets(res)
+        res["meta"]["loadavg_end"] = " ".join(f"{x:.2f}" for x in os.getloadavg())
+        res["meta"]["wall_s"] = time.perf_counter() - started
+        path.write_text(json.dumps(res, indent=1))
+        (out / "results.md").write_text(report.markdown(res))
+
+    for sec in args.sections:
+        t0 = time.perf_counter()
+        log(f"section {sec}")
+        if sec == "steps":
+            from .loops import steps_section
+            res[sec] = steps_section(args.reps, args.days_steps, args.lifted_steps, log=log)
+        elif sec == "baseline":
+            from .baseline import baseline_section
+            res[sec] = baseline_section(args.reps, args.baseline_steps, args.rebuilt_steps, log=log)
+        elif sec == "t_sweep":
+            from .loops import t_sweep_section
+            res[sec] = t_sweep_section(args.reps, T_SWEEP, args.sweep_steps, log=log)
+        elif sec == "study":
+            from .procs import study_section
+            res[sec] = study_section(args.reps, args.study_days, log=log)
+        elif sec == "ros":
+            from .procs import ros_section
+            res[sec] = ros_section(args.reps, args.ros_ident, args.ros_days, log=log)
+        res[sec]["reps"] = args.reps
+        res[sec]["section_wall_s"] = time.perf_counter() - t0
+        res[sec]["quick"] = bool(args.quick)
+        save()
+    save()
+    print(report.markdown(res))
+    log(f"wrote {path} and {out / 'results.md'}")
+    if not all_finite({k: v for k, v in res.items() if k != "meta"}):
+        log("warning: some figures are not finite")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,339 @@
+"""``deepc-ros kpi BAG [BAG_B] [--json FILE] [--plots DIR] [--settle-hours H]``: KPIs of a bag.
+
+Reads a bag written by the recorder (folder or bare ``.mcap``) with the ``mcap`` library and its
+ROS 2 decoder, no rclpy, and reports for the whole closed-loop part and for every segment in
+which one method was in force (from the ``status`` topic): the RMSE of the true and of the
+measured zone temperature against the reference, the smoothness (lag-1 autocorrelation of u),
+both without the first H hours after the identification phase (default 3, as in the study),
+the solve time median / p95 / max, the fallbacks, the held steps and the number of steps. These
+are the study's KPI functions (:func:`deepc_ros.kpi.summarize`, the paper's Tab. kpi) applied to
+the recorded trajectories. With two bags the table compares them side by side (per method).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Dict, List, Optional, Sequence
+
+import numpy as np
+
+from .bag import BagError, BagTruncatedWarning
+from .config import DT_S
+from .kpi import settle_steps, summarize
+from .recorded import RecordedRun, check_output_outside, json_safe, read_run
+
+CONTROL = "control"
+METRICS = (  # (key, label, format)
+    ("steps", "steps", "d"),
+    ("evaluated_steps", "evaluated", "d"),
+    ("rmse", "RMSE true [K]", ".4f"),
+    ("rmse_measured", "RMSE meas. [K]", ".4f"),
+    ("smoothness", "smoothness", ".4f"),
+    ("solve_ms_median", "solve median [ms]", ".3f"),
+    ("solve_ms_p95", "solve p95 [ms]", ".3f"),
+    ("solve_ms_max", "solve max [ms]", ".3f"),
+    ("fallbacks", "fallbacks", "d"),
+    ("held", "held", "d"),
+)
+
+
+@dataclass(frozen=True)
+class Segment:
+    """A maximal run of consecutive closed-loop steps with one method."""
+
+    method: str
+    idx: np.ndarray  # indices into the run's status arrays, ascending
+
+    def k_range(self, run: RecordedRun) -> tuple[int, int]:
+        return int(run.k[self.idx[0]]), int(run.k[self.idx[-1]])
+
+
+def segments(run: RecordedRun, mask: np.ndarray) -> List[Segment]:
+    """Split the masked (closed-loop) steps wherever the method changes."""
+    out: List[Segment] = []
+    current: List[int] = []
+    methods = run.method
+    for i in np.flatnonzero(mask):
+        if current and methods[i] != methods[current[-1]]:
+            out.append(Segment(methods[current[-1]], np.array(current)))
+            current = []
+        current.append(int(i))
+    if current:
+        out.append(Segment(methods[current[-1]], np.array(current)))
+    return out
+
+
+def _summarize(y_true: np.ndarray, y_meas: np.ndarray, u: np.ndarray, r: np.ndarray,
+               solve_ms: np.ndarray, fallback: np.ndarray, settle: int) -> Dict[str, Any]:
+    with warnings.catch_warnings():  # an all-settling segment has no samples: NaN, not noise
+        warnings.simplefilter("ignore", RuntimeWarning)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return summarize(y_true, y_meas, u, r, solve_ms, fallback, settle)
+
+
+def bag_kpis(run: RecordedRun, settle_hours: float = 3.0) -> Dict[str, Any]:
+    """The KPIs of one recorded run (see the module docstring) as a JSON-ready dict.
+
+    Steps count when they have a status and both zone temperatures (a truncated bag loses its
+    tail). Warm-up steps of a controller built from recorded data are not closed-loop steps.
+    The settle exclusion is by step index: closed-loop steps k < k_0 + H * 6, with k_0 the first
+    closed-loop step; so a segment's own exclusion is only what of it falls in that window.
+    """
+    ok = run.complete()
+    phase = np.array(run.phase, dtype=object)
+    ctrl = ok & (phase == CONTROL)
+    held_steps = sorted(k for k, h in run.held.items() if h)
+    result: Dict[str, Any] = {
+        "bag": str(run.path),
+        "truncated": run.truncated,
+        "notes": list(run.notes),
+        "settle_hours": float(settle_hours),
+        "steps": {
+            "recorded": int(run.k.size),
+            "complete": int(ok.sum()),
+            "identification": int(np.sum(ok & (phase == "identification"))),
+            "warmup": int(np.sum(ok & (phase == "warmup"))),
+            "control": int(ctrl.sum()),
+            "plant": len(run.y_measured),
+            "held": len(held_steps),
+        },
+        "closed_loop": None,
+        "segments": [],
+        "methods": {},
+    }
+    if not ctrl.any():
+        return result
+    y_true, y_meas = run.series(run.y_true), run.series(run.y_measured)
+    u, r, solve, fb = run.u, run.reference, run.solve_ms, run.fallback
+    k0 = int(run.k[np.flatnonzero(ctrl)[0]])
+    cutoff = k0 + settle_steps(settle_hours)
+    segs = segments(run, ctrl)
+    # A held step without a status belongs to the segment whose steps it lies among.
+    starts = [seg.k_range(run)[0] for seg in segs]
+
+    def held_in(first: int, last: int) -> int:
+        return sum(1 for k in held_steps if first <= k <= last)
+
+    def kpis(idx: np.ndarray, held: int) -> Dict[str, Any]:
+        settle = int(np.sum(run.k[idx] < cutoff))  # a prefix: idx ascends
+        d = _summarize(y_true[idx], y_meas[idx], u[idx], r[idx], solve[idx], fb[idx], settle)
+        d["held"] = held
+        d["k_first"], d["k_last"] = int(run.k[idx[0]]), int(run.k[idx[-1]])
+        return d
+
+    k_end = max(run.plant_steps + [int(run.k[-1])])
+    result["closed_loop"] = kpis(np.flatnonzero(ctrl), held_in(k0, k_end))
+    result["closed_loop"]["method"] = "+".join(dict.fromkeys(s.method for s in segs))
+    for i, seg in enumerate(segs):
+        last = starts[i + 1] - 1 if i + 1 < len(segs) else k_end
+        d = kpis(seg.idx, held_in(starts[i], last))
+        d["method"] = seg.method
+        result["segments"].append(d)
+    methods = np.array(run.method, dtype=object)
+    for m in dict.fromkeys(s.method for s in segs):
+        # Across a method's segments (smoothness then spans their joins).
+        d = kpis(np.flatnonzero(ctrl & (methods == m)),
+                 sum(s["held"] for s in result["segments"] if s["method"] == m))
+        d["segments"] = sum(1 for s in segs if s.method == m)
+        result["methods"][m] = d
+    return result
+
+
+# --------------------------------------------------------------------------------------------
+# Text output
+# --------------------------------------------------------------------------------------------
+
+def _fmt(value: Any, spec: str) -> str:
+    if value is None or (isinstance(value, float) and not np.isfinite(value)):
+        return "-"
+    return format(value, spec)
+
+
+def _header(k: Dict[str, Any]) -> str:
+    s = k["steps"]
+    return (f"{k['bag']}: {s['complete']} steps ({s['identification']} identification, "
+            f"{s['warmup']} warm-up, {s['control']} closed loop), held {s['held']}")
+
+
+def format_table(k: Dict[str, Any]) -> str:
+    """One bag: the closed loop, each segment, and each method that had several segments."""
+    lines = [_header(k)]
+    if k["closed_loop"] is None:
+        lines.append("no closed-loop steps in the bag")
+        return "\n".join(lines)
+    rows = [("closed loop", k["closed_loop"])]
+    rows += [(f"#{i + 1} {s['method']} k {s['k_first']}-{s['k_last']}", s)
+             for i, s in enumerate(k["segments"])]
+    rows += [(f"{m} (all segments)", d) for m, d in k["methods"].items() if d["segments"] > 1]
+    width = max(len(name) for name, _ in rows)
+    head = ["steps", "eval", "RMSE true", "RMSE meas", "smooth", "solve ms med/p95/max",
+            "fallbacks", "held"]
+    lines.append(f"{'segment':<{width}}  {head[0]:>5} {head[1]:>5} {head[2]:>9} {head[3]:>9} "
+                 f"{head[4]:>7} {head[5]:>22} {head[6]:>9} {head[7]:>5}")
+    for name, d in rows:
+        solve = "/".join(_fmt(d[f"solve_ms_{q}"], ".2f") for q in ("median", "p95", "max"))
+        lines.append(f"{name:<{width}}  {d['steps']:>5d} {d['evaluated_steps']:>5d} "
+                     f"{_fmt(d['rmse'], '.4f'):>9} {_fmt(d['rmse_measured'], '.4f'):>9} "
+                     f"{_fmt(d['smoothness'], '.4f'):>7} {solve:>22} {d['fallbacks']:>9d} "
+                     f"{d['held']:>5d}")
+    lines.append(f"(RMSE [K] of the true and the measured zone temperature against the reference "
+                 f"and lag-1 autocorrelation of u, without the first {k['settle_hours']:g} h "
+                 "after identification; solve times over all closed-loop steps)")
+    return "\n".join(lines)
+
+
+def format_comparison(a: Dict[str, Any], b: Dict[str, Any]) -> str:
+    """Two bags side by side: the closed loop and every method found in either."""
+    lines = [f"A = {_header(a)}", f"B = {_header(b)}"]
+    groups = [("closed loop", a["closed_loop"], b["closed_loop"])]
+    for m in dict.fromkeys(list(a["methods"]) + list(b["methods"])):
+        groups.append((f"method {m}", a["methods"].get(m), b["methods"].get(m)))
+    width = max(len(label) for _, label, _ in METRICS) + 2
+    lines.append(f"{'':<{width}} {'A':>12} {'B':>12} {'B - A':>12}")
+    for title, da, db in groups:
+        lines.append(title)
+        for key, label, spec in METRICS:
+            va = None if da is None else da.get(key)
+            vb = None if db is None else db.get(key)
+            diff = (vb - va) if va is not None and vb is not None else None
+            dspec = "+d" if spec == "d" else "+" + spec
+            lines.append(f"  {label:<{width - 2}} {_fmt(va, spec):>12} {_fmt(vb, spec):>12} "
+                         f"{_fmt(diff, dspec):>12}")
+    lines.append(f"(settle: first {a['settle_hours']:g} h after identification excluded)")
+    return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------------------------
+# Figures
+# --------------------------------------------------------------------------------------------
+
+def write_plots(run: RecordedRun, k: Dict[str, Any], out: Path, prefix: str = "") -> List[Path]:
+    """temperature (with reference, one panel per segment), heating power, solve times."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    hours = run.k * DT_S / 3600.0
+    y_true, y_meas = run.series(run.y_true), run.series(run.y_measured)
+    paths: List[Path] = []
+    segs = k["segments"] or [{"method": "", "k_first": int(run.k[0]), "k_last": int(run.k[-1])}]
+
+    cutoff = None  # end of the settle window, shaded where it overlaps a segment
+    if k["closed_loop"] is not None:
+        cutoff = k["closed_loop"]["k_first"] + settle_steps(k["settle_hours"])
+    fig, axes = plt.subplots(len(segs), 1, figsize=(9, 2.4 * len(segs) + 0.6), squeeze=False)
+    for ax, seg in zip(axes[:, 0], segs):
+        sel = (run.k >= seg["k_first"]) & (run.k <= seg["k_last"])
+        if cutoff is not None and seg["k_first"] < cutoff:
+            ax.axvspan(seg["k_first"] * DT_S / 3600.0, min(cutoff, seg["k_last"] + 1) * DT_S
+                       / 3600.0, color="0.85", lw=0, label="not evaluated (settling)")
+        ax.plot(hours[sel], y_meas[sel], lw=0.5, color="0.6", label="measured")
+        ax.plot(hours[sel], y_true[sel], lw=1.0, color="C0", label="true")
+        ax.step(hours[sel], run.reference[sel], where="post", lw=1.0, color="k", ls="--",
+                label="reference")
+        ax.set_ylabel("zone [°C]")
+        ax.set_title(f"{seg['method']} k {seg['k_first']}-{seg['k_last']}", fontsize=9)
+    axes[0, 0].legend(fontsize=8, loc="best")
+    axes[-1, 0].set_xlabel("time [h]")
+    fig.tight_layout()
+    paths.append(out / f"{prefix}temperature.png")
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(9, 3))
+    ax.step(hours, run.u, where="post", lw=0.7, color="k")
+    for i, seg in enumerate(k["segments"]):
+        lo, hi = seg["k_first"] * DT_S / 3600.0, (seg["k_last"] + 1) * DT_S / 3600.0
+        ax.axvspan(lo, hi, color=f"C{i % 10}", alpha=0.12, lw=0)
+        ax.text(lo, 1.0, seg["method"], transform=ax.get_xaxis_transform(), va="bottom",
+                fontsize=8)
+    ax.set_xlabel("time [h]")
+    ax.set_ylabel("heating power [W]")
+    fig.tight_layout()
+    paths.append(out / f"{prefix}heating_power.png")
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    phase = np.array(run.phase, dtype=object)
+    methods = np.array(run.method, dtype=object)
+    names = list(k["methods"]) or ["-"]
+    data = [run.solve_ms[(phase == CONTROL) & (methods == m)] for m in names]
+    if any(d.size for d in data):
+        ax.boxplot([d if d.size else [np.nan] for d in data], tick_labels=names, whis=(5, 95))
+        ax.set_yscale("log")
+    ax.set_ylabel("solve time [ms]")
+    ax.set_title("solve time per method (whiskers p5-p95)", fontsize=9)
+    fig.tight_layout()
+    paths.append(out / f"{prefix}solve_times.png")
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+    return paths
+
+
+# --------------------------------------------------------------------------------------------
+# Command line
+# --------------------------------------------------------------------------------------------
+
+def parse_args(argv: Optional[Sequence[str]]) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="deepc-ros kpi", description=__doc__.splitlines()[0])
+    p.add_argument("bags", nargs="+", metavar="BAG",
+                   help="bag folder or .mcap file written by the recorder; two bags: compared")
+    p.add_argument("--json", metavar="FILE", help="write the KPIs as JSON")
+    p.add_argument("--plots", metavar="DIR", help="write PNG figures into DIR")
+    p.add_argument("--settle-hours", type=float, default=3.0, metavar="H",
+                   help="hours after the identification phase left out of RMSE and smoothness "
+                        "(default 3)")
+    p.add_argument("--namespace", default=None, help="the run's namespace if the bag holds "
+                   "several (default: topics found by name in any namespace)")
+    args = p.parse_args(argv)
+    if len(args.bags) > 2:
+        p.error("give one bag, or two to compare")
+    if not args.settle_hours >= 0:
+        p.error(f"--settle-hours {args.settle_hours}: expected >= 0")
+    return args
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    try:
+        for output, what in ((args.json, "the JSON file"), (args.plots, "the figures")):
+            if output:
+                check_output_outside(output, args.bags, what)
+        runs, results = [], []
+        for bag in args.bags:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", BagTruncatedWarning)  # printed from notes below
+                run = read_run(bag, namespace=args.namespace)
+            for note in run.notes:
+                print(f"deepc-ros kpi: warning: {note}", file=sys.stderr)
+            runs.append(run)
+            results.append(bag_kpis(run, args.settle_hours))
+    except BagError as exc:
+        print(f"deepc-ros kpi: error: {exc}", file=sys.stderr)
+        return 2
+    if len(results) == 1:
+        print(format_table(results[0]))
+    else:
+        print(format_comparison(*results))
+    if args.json:
+        doc = results[0] if len(results) == 1 else {"bags": results}
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(json_safe(doc), indent=2) + "\n")
+        print(f"wrote {args.json}")
+    if args.plots:
+        for i, (run, k) in enumerate(zip(runs, results)):
+            prefix = "" if len(runs) == 1 else f"{'ab'[i]}_"
+            for path in write_plots(run, k, Path(args.plots), prefix):
+                print(f"wrote {path}")
+    return 0 if all(r["closed_loop"] is not None for r in results) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,609 @@
+"""Fault handling of the closed loop, without ROS: bad, missing, repeated, late and reordered data.
+
+Every step k needs the measurement y_k and the disturbance forecast of step k. The controller
+node only parses messages into (step, value); what is done with them is decided here, so that it
+can be tested without a ROS graph:
+
+:class:`StepSync` pairs measurements and forecasts by step and decides which step runs:
+
+* a value that cannot be data (a temperature that is not finite or outside the physical range
+  ``temperature_min`` .. ``temperature_max``; a forecast that is not finite, not tf x 2 or whose
+  layout is not ours) is *rejected*: counted, and the step's sample is marked missing, so that the
+  controller substitutes it. A message whose step cannot be read (stamp off the 600 s grid, no
+  ``steps_from_k=`` label) counts for the next step still waiting for that kind of sample;
+* a second message for a step is a *duplicate* and ignored (a valid value may still replace a
+  rejected one while its step waits);
+* a message for a step already run, or abandoned, is *out of order* and ignored: the history
+  never moves backwards; so is one for a step more than ``max_ahead`` steps ahead of the plant's
+  /clock (a bogus stamp must not take the loop into the future);
+* a message that arrived after the plant's /clock of a later step (by receive times) is *stale*
+  and ignored: the plant had moved on. Steps that never ran between two that did are
+  *skipped*; the controller resynchronises over them (:class:`FaultGuard`);
+* time going backwards on /clock (or a /clock far behind the last step run) means the plant
+  restarted: everything pending is dropped and ``on_restart`` is called (the node restarts the
+  controller's history with it).
+
+:class:`FaultGuard` wraps a :class:`~deepc_ros.controller.ClosedLoopController` and makes each
+step out of whatever arrived:
+
+* a rejected measurement is replaced by the controller's own one-step prediction of it (made at
+  the previous closed-loop step with the input that was applied), or, where there is none
+  (identification, warm-up, a solver without a predictor), by the last valid measurement;
+* a rejected forecast is replaced by the last valid one shifted by the steps since it came, its
+  last row repeated;
+* skipped steps (up to ``max_gap_steps``, and no more than the last forecast covers) are refilled:
+  the input the plant held (the last command), the disturbance from the last forecast, and the
+  output predicted over the gap with the held input, corrected linearly so that it ends on the
+  new measurement; so the Tini window is continuous and control resumes without a bump. A longer
+  gap restarts the history (Tini warm-up steps with ``safe_input``; an unfinished identification
+  starts over);
+* a solve that is not ``solved`` is already handled by the controller (previous plan shifted and
+  clipped, ``safe_input`` after ``max_consecutive_fallbacks``); the guard adds the rate-limited
+  warning and keeps the command finite and inside the bounds whatever happens.
+
+:class:`BurstLog` turns faults into log lines: one warning when a burst of one kind starts (a
+burst: consecutive steps with at least one fault of that kind), at most one more every
+``repeat_s`` seconds while it lasts, with the count, and one line when it ends.
+"""
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+from dataclasses import dataclass, fields
+from typing import TYPE_CHECKING, Callable, Deque, Dict, List, Optional, Tuple
+
+import numpy as np
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .controller import ClosedLoopController
+
+TEMPERATURE = "temperature"
+FORECAST = "forecast"
+
+
+# --------------------------------------------------------------------------------------------
+# Checks of single values
+# --------------------------------------------------------------------------------------------
+
+def temperature_problem(y: object, lo: float, hi: float) -> Optional[str]:
+    """Why ``y`` cannot be a zone temperature in degC, or None if it can."""
+    try:
+        v = float(y)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        return f"{y!r} is not a number"
+    if not math.isfinite(v):
+        return f"{v!r} is not finite"
+    if not lo <= v <= hi:
+        return f"{v:g} degC is outside the physical range [{lo:g}, {hi:g}] degC"
+    return None
+
+
+def forecast_problem(data: np.ndarray, tf: int) -> Optional[str]:
+    """Why ``data`` cannot be a forecast of tf steps x [ambient, solar], or None if it can."""
+    if data.shape != (tf, 2):
+        return f"{data.size} values in {' x '.join(map(str, data.shape))}: expected {tf} x 2"
+    bad = int(np.count_nonzero(~np.isfinite(data)))
+    if bad:
+        return f"{bad} of its {data.size} values are not finite"
+    return None
+
+
+def shifted_forecast(forecast: np.ndarray, shift: int) -> np.ndarray:
+    """The forecast of a step ``shift`` steps later: rows moved up, the last row repeated."""
+    f = np.asarray(forecast, dtype=float)
+    shift = max(0, int(shift))
+    if shift == 0:
+        return f.copy()
+    if shift >= f.shape[0]:
+        return np.repeat(f[-1:], f.shape[0], axis=0)
+    return np.vstack([f[shift:], np.repeat(f[-1:], shift, axis=0)])
+
+
+# --------------------------------------------------------------------------------------------
+# Rate-limited warnings
+# --------------------------------------------------------------------------------------------
+
+@dataclass
+class _Burst:
+    count: int
+    last_emitted: float
+    text: str
+
+
+class BurstLog:
+    """Log lines for faults: one warning per burst, repeated at most every ``repeat_s`` seconds.
+
+    ``fault(kind, text)`` reports one fault; ``end_step()`` closes the bursts of every kind that
+    had no fault since the previous call (the controller calls it once per step). The lines wait
+    in ``lines`` (bounded) until the node takes them with :meth:`drain`.
+    """
+
+    def __init__(self, repeat_s: float = 60.0, clock: Callable[[], float] = time.monotonic,
+                 maxlen: int = 256) -> None:
+        self.repeat_s = float(repeat_s)
+        self._clock = clock
+        self._bursts: Dict[str, _Burst] = {}
+        self._faulted: set = set()
+        self.lines: Deque[Tuple[str, str]] = deque(maxlen=maxlen)
+        self.warnings = 0  # warning lines emitted (a test checks the rate limit with it)
+
+    def fault(self, kind: str, text: str) -> None:
+        now = self._clock()
+        self._faulted.add(kind)
+        burst = self._bursts.get(kind)
+        if burst is None:
+            self._bursts[kind] = _Burst(1, now, text)
+            self._emit("warning", text)
+            return
+        burst.count += 1
+        burst.text = text
+        if now - burst.last_emitted >= self.repeat_s:
+            burst.last_emitted = now
+            self._emit("warning", f"{text} [{burst.count} {kind} faults in this burst so far]")
+
+    def end_step(self) -> None:
+        for kind in [k for k in self._bursts if k not in self._faulted]:
+            burst = self._bursts.pop(kind)
+            if burst.count > 1:
+                self._emit("info", f"{kind}: back to normal after {burst.count} faults in a row")
+        self._faulted.clear()
+
+    def active(self, kind: str) -> int:
+        """Faults of the current burst of ``kind`` (0: none)."""
+        burst = self._bursts.get(kind)
+        return burst.count if burst else 0
+
+    def warning(self, text: str) -> None:
+        """A one-off warning (not rate-limited: for events such as a restart)."""
+        self._emit("warning", text)
+
+    def info(self, text: str) -> None:
+        self._emit("info", text)
+
+    def _emit(self, level: str, text: str) -> None:
+        if level == "warning":
+            self.warnings += 1
+        self.lines.append((level, text))
+
+    def drain(self) -> List[Tuple[str, str]]:
+        out = list(self.lines)
+        self.lines.clear()
+        return out
+
+
+# --------------------------------------------------------------------------------------------
+# Pairing by step
+# --------------------------------------------------------------------------------------------
+
+@dataclass
+class SyncCounts:
+    """Messages not used as they came, by reason (each message counted once), and step gaps."""
+
+    rejected_temperatures: int = 0  # not finite, outside the physical range, stamp off the grid
+    rejected_forecasts: int = 0  # wrong length or layout, not finite, no step label
+    duplicates: int = 0  # a second message for a step already received
+    out_of_order: int = 0  # for a step already run or abandoned
+    stale: int = 0  # arrived after the plant's /clock of a later step
+    skipped_steps: int = 0  # steps never run between two that were
+    time_jumps: int = 0  # /clock went backwards (the plant restarted)
+
+    @property
+    def bad_messages(self) -> int:
+        return (self.rejected_temperatures + self.rejected_forecasts + self.duplicates
+                + self.out_of_order + self.stale)
+
+    def as_dict(self) -> Dict[str, int]:
+        d = {f.name: int(getattr(self, f.name)) for f in fields(self)}
+        d["bad_messages"] = self.bad_messages
+        return d
+
+
+@dataclass
+class Ready:
+    """A step to run: its measurement and forecast, None where rejected (to be substituted)."""
+
+    k: int
+    y: Optional[float]
+    forecast: Optional[np.ndarray]
+    frame_id: str = ""
+    skipped: int = 0  # steps since the last one run that never ran
+
+
+Event = Ready
+
+
+class _Recent:
+    """A bounded set of recent steps."""
+
+    def __init__(self, size: int) -> None:
+        self._order: Deque[int] = deque()
+        self._set: set = set()
+        self._size = size
+
+    def add(self, k: int) -> None:
+        if k in self._set:
+            return
+        self._order.append(k)
+        self._set.add(k)
+        while len(self._order) > self._size:
+            self._set.discard(self._order.popleft())
+
+    def __contains__(self, k: object) -> bool:
+        return k in self._set
+
+    def clear(self) -> None:
+        self._order.clear()
+        self._set.clear()
+
+
+class StepSync:
+    """Pairs each step's measurement with its forecast and decides which step runs (module doc).
+
+    :param tf: forecast rows expected.
+    :param temperature_range: (min, max) degC of a valid measurement.
+    :param can_run: ``can_run(y_missing, forecast_missing)``: whether the controller can
+        substitute what is missing; a step waits (for a valid correction) while it cannot.
+    :param on_restart: ``on_restart(k, previous)``, called when /clock jumps back from step
+        ``previous`` to ``k``, before any step of the new run is returned.
+
+    Every message may come with its receive time (``received_ns``, the middleware's): a sample
+    is stale if it was received after the /clock of a later step was, whenever it is processed;
+    so a controller that is merely slow still answers every step whose data came in time.
+    Without receive times the /clock processed so far decides.
+    """
+
+    def __init__(self, tf: int, temperature_range: Tuple[float, float] = (-40.0, 60.0),
+                 log: Optional[BurstLog] = None,
+                 can_run: Optional[Callable[[bool, bool], bool]] = None,
+                 on_restart: Optional[Callable[[int, int], None]] = None,
+                 pending_limit: int = 64, memory: int = 512, max_ahead: int = 1) -> None:
+        self.tf = int(tf)
+        self.lo, self.hi = (float(v) for v in temperature_range)
+        self.log = log if log is not None else BurstLog()
+        self._can_run = can_run or (lambda y_missing, f_missing: True)
+        self._on_restart = on_restart
+        self._pending_limit = pending_limit
+        self.max_ahead = int(max_ahead)
+        self.last_k = -1  # last step run, -1: none since start or restart
+        self.clock_k: Optional[int] = None  # the plant's current step, from /clock
+        self._clock_received: Dict[int, Optional[int]] = {}  # step -> receive time of its /clock
+        # pending[kind][k] = (value or None if rejected, frame_id, receive time)
+        self._pending: Dict[str, Dict[int, Tuple[Optional[object], str, Optional[int]]]] = {
+            TEMPERATURE: {}, FORECAST: {}}
+        self._seen = {TEMPERATURE: _Recent(memory), FORECAST: _Recent(memory)}
+        # Messages taken for old ones just before a restart of the plant became visible on /clock.
+        self._late: Deque[Tuple[str, int, Optional[object], str, Optional[int]]] = deque(maxlen=16)
+        self.counts = SyncCounts()
+
+    # -- messages ---------------------------------------------------------------------------
+    def temperature(self, k: Optional[int], y: object, frame_id: str = "",
+                    received_ns: Optional[int] = None) -> List[Event]:
+        """A measurement for step k (None: its stamp is off the step grid)."""
+        problem = None
+        if k is None:
+            k = self._waiting_step(TEMPERATURE)
+            problem = "its stamp is not on the 600 s step grid"
+        else:
+            problem = temperature_problem(y, self.lo, self.hi)
+        value = None if problem else float(y)  # type: ignore[arg-type]
+        return self._offer(TEMPERATURE, k, value, frame_id, problem, received_ns)
+
+    def forecast(self, k: Optional[int], data: Optional[np.ndarray],
+                 problem: Optional[str] = None, received_ns: Optional[int] = None) -> List[Event]:
+        """A forecast for step k (None: its step cannot be read); ``problem``: a layout fault
+        found by the caller; the numbers are checked here."""
+        if k is None:
+            k = self._waiting_step(FORECAST)
+            problem = problem or "its layout does not name its step"
+        if problem is None:
+            if data is None:
+                problem = "no data"
+            else:
+                data = np.asarray(data, dtype=float)
+                if data.ndim == 1 and data.size == 2 * self.tf:
+                    data = data.reshape(self.tf, 2)
+                problem = forecast_problem(data, self.tf)
+        value = None if problem else np.array(data, dtype=float)
+        return self._offer(FORECAST, k, value, "", problem, received_ns)
+
+    def clock(self, k: Optional[int], received_ns: Optional[int] = None) -> List[Event]:
+        """Simulation time of the plant (its step); backwards means the plant restarted."""
+        if k is None:
+            return []
+        behind = self.last_k > k + self.max_ahead  # steps were run that the plant never reached
+        if (self.clock_k is not None and k < self.clock_k) or behind:
+            previous = max(self.clock_k if self.clock_k is not None else -1, self.last_k)
+            self.counts.time_jumps += 1
+            self.log.warning(f"/clock jumped back from step {previous} to step {k}: the plant "
+                             "restarted; pending data dropped, the controller's history restarts")
+            for pending in self._pending.values():
+                pending.clear()
+            for seen in self._seen.values():
+                seen.clear()
+            self._clock_received = {k: received_ns}
+            self.last_k = -1
+            self.clock_k = k
+            if self._on_restart is not None:
+                self._on_restart(k, previous)
+            events: List[Event] = []
+            late = [m for m in self._late if m[1] >= k]
+            self._late.clear()
+            for kind, kk, value, frame, recv in late:  # they belonged to the new run after all
+                events += self._offer(kind, kk, value, frame, None, recv, recount=False)
+            return events
+        self.clock_k = k
+        self._clock_received.setdefault(k, received_ns)
+        while len(self._clock_received) > 64:
+            self._clock_received.pop(min(self._clock_received))
+        return []
+
+    # -- internals ----------------------------------------------------------------------------
+    def _arrived_late(self, k: int, received_ns: Optional[int]) -> bool:
+        """Whether a sample of step k came after the plant had moved on to a later step."""
+        if received_ns is None:
+            return self.clock_k is not None and k < self.clock_k
+        return any(j > k and t is not None and t <= received_ns
+                   for j, t in self._clock_received.items())
+
+    def _waiting_step(self, kind: str) -> int:
+        """The next step still waiting for a sample of ``kind``."""
+        own = self._pending[kind]
+        other = self._pending[FORECAST if kind == TEMPERATURE else TEMPERATURE]
+        candidates = [j for j in other if j not in own or own[j][0] is None]
+        if candidates:
+            return min(candidates)
+        nxt = self.last_k + 1
+        if self.clock_k is not None:
+            nxt = max(nxt, self.clock_k)
+        return nxt
+
+    def _ignore(self, reason: str, kind: str, k: int, text: str, recount: bool) -> List[Event]:
+        if recount:
+            setattr(self.counts, reason, getattr(self.counts, reason) + 1)
+            self.log.fault(reason, f"{kind} for step {k} ignored: {text}")
+        return []
+
+    def _offer(self, kind: str, k: int, value: Optional[object], frame_id: str,
+               problem: Optional[str], received_ns: Optional[int] = None,
+               recount: bool = True) -> List[Event]:
+        own = self._pending[kind]
+        seen = self._seen[kind]
+        if k <= self.last_k:
+            if k in seen:
+                return self._ignore("duplicates", kind, k, "a second message for a step "
+                                    "already run", recount)
+            if recount:
+                self._late.append((kind, k, value, frame_id, received_ns))
+            return self._ignore("out_of_order", kind, k, f"step {k} is past (last run "
+                                f"{self.last_k}); the history never moves backwards", recount)
+        if k in own:
+            if own[k][0] is None and value is not None:
+                own[k] = (value, frame_id, received_ns)  # a valid sample replaces a rejected one
+                return self._collect()
+            return self._ignore("duplicates", kind, k, "a second message for this step", recount)
+        if self._arrived_late(k, received_ns):
+            return self._ignore("stale", kind, k, f"it came after the plant's /clock had moved "
+                                f"past step {k} (now {self.clock_k})", recount)
+        if self.clock_k is not None and k > self.clock_k + self.max_ahead:
+            return self._ignore("out_of_order", kind, k, f"ahead of the plant's step "
+                                f"{self.clock_k} (/clock)", recount)
+        if problem is not None and recount:
+            if kind == TEMPERATURE:
+                self.counts.rejected_temperatures += 1
+            else:
+                self.counts.rejected_forecasts += 1
+            self.log.fault(kind, f"{kind} for step {k} rejected: {problem}; the controller "
+                           "substitutes it")
+        own[k] = (value, frame_id, received_ns)
+        seen.add(k)
+        while len(own) > self._pending_limit:
+            own.pop(min(own))
+        return self._collect()
+
+    def _runnable(self, j: int) -> bool:
+        """Step j has both samples, in time, and is not beyond the plant's clock."""
+        t, f = self._pending[TEMPERATURE].get(j), self._pending[FORECAST].get(j)
+        if t is None or f is None:
+            return False
+        if self.clock_k is not None and j > self.clock_k + self.max_ahead:
+            return False
+        # without receive times, what the /clock processed so far says
+        return not any(e[2] is None and self._arrived_late(j, None) for e in (t, f))
+
+    def _collect(self) -> List[Event]:
+        temps, fcs = self._pending[TEMPERATURE], self._pending[FORECAST]
+        both = [j for j in temps if j in fcs and self._runnable(j)]
+        if not both:
+            return []
+        k = max(both)  # the newest complete step; older incomplete ones can no longer be used
+        y, frame_id, _ = temps[k]
+        forecast = fcs[k][0]
+        if not self._can_run(y is None, forecast is None):
+            return []  # nothing to substitute with yet: wait for a valid sample
+        for pending in (temps, fcs):
+            for j in [j for j in pending if j <= k]:
+                del pending[j]
+        skipped = k - self.last_k - 1 if self.last_k >= 0 else 0
+        if skipped:
+            self.counts.skipped_steps += skipped
+            self.log.fault("skipped", f"steps {self.last_k + 1}..{k - 1} never ran (no complete "
+                           f"data in time); resynchronising at step {k}")
+        self.last_k = k
+        return [Ready(k, None if y is None else float(y),  # type: ignore[arg-type]
+                      None if forecast is None else np.asarray(forecast), frame_id, skipped)]
+
+
+# --------------------------------------------------------------------------------------------
+# Substitution and resynchronisation around the controller
+# --------------------------------------------------------------------------------------------
+
+@dataclass
+class GuardCounts:
+    """What the guard substituted or restarted, and what the controller had to fall back on."""
+
+    substituted_temperatures: int = 0
+    substituted_forecasts: int = 0
+    filled_steps: int = 0  # skipped steps refilled into the history
+    history_restarts: int = 0  # history (and an unfinished identification) started over
+    safe_inputs: int = 0  # steps that applied safe_input (fallback limit, or a guard)
+    nonfinite_commands: int = 0  # a command that was not finite, replaced by safe_input
+
+    def as_dict(self) -> Dict[str, int]:
+        return {f.name: int(getattr(self, f.name)) for f in fields(self)}
+
+
+class FaultGuard:
+    """Runs a :class:`ClosedLoopController` step from whatever arrived (module doc).
+
+    ``step(k, y, forecast)`` accepts y None (or not finite, or outside the physical range) and
+    forecast None (or not finite); steps must increase. The last step's flags are in
+    ``substituted``, ``forecast_substituted``, ``filled``, ``restarted``.
+    """
+
+    def __init__(self, ctrl: "ClosedLoopController", log: Optional[BurstLog] = None) -> None:
+        self.ctrl = ctrl
+        self.log = log if log is not None else BurstLog()
+        self.counts = GuardCounts()
+        self.last_k: Optional[int] = None  # last step with a continuous history up to it
+        self.last_y: Optional[Tuple[int, float]] = None  # last valid measurement
+        self.last_forecast: Optional[Tuple[int, np.ndarray]] = None  # last valid forecast
+        self.last_command: Optional[float] = None
+        self._y_next: Optional[float] = None  # prediction of the next measurement
+        self.substituted = False
+        self.forecast_substituted = False
+        self.filled = 0
+        self.restarted = False
+        self._restart_pending = False
+
+    @property
+    def cfg(self):  # noqa: ANN201
+        return self.ctrl.cfg
+
+    def can_run(self, y_missing: bool, forecast_missing: bool) -> bool:
+        """Whether a step with these samples missing can be made up."""
+        y_ok = not y_missing or self._y_next is not None or self.last_y is not None
+        f_ok = not forecast_missing or self.last_forecast is not None
+        return y_ok and f_ok
+
+    def restart(self, reason: str, forget: bool = False) -> None:
+        """Start the history over (``forget``: also the last valid samples, e.g. a new plant)."""
+        self.ctrl.reset_history()
+        self.last_k = None
+        self._y_next = None
+        if forget:
+            self.last_y = None
+            self.last_forecast = None
+            self.last_command = None
+        self.counts.history_restarts += 1
+        self._restart_pending = True
+        self.log.warning(f"history restarts: {reason}"
+                         + (" (identification starts over)" if self.ctrl.model is None else
+                            f" ({self.cfg.tini} warm-up steps with safe_input)"))
+
+    # -- the step -----------------------------------------------------------------------------
+    def step(self, k: int, y: Optional[float], forecast: Optional[np.ndarray]) -> float:
+        cfg = self.cfg
+        ctrl = self.ctrl
+        if self.last_k is not None and k <= self.last_k:
+            raise ValueError(f"step {k} after step {self.last_k}: steps must increase")
+        y_valid = y is not None and temperature_problem(
+            y, cfg.temperature_min, cfg.temperature_max) is None
+        f_valid = False
+        if forecast is not None:
+            forecast = np.asarray(forecast, dtype=float)
+            f_valid = forecast_problem(forecast, cfg.tf) is None
+        self.filled = self._resync(k, float(y) if y_valid else None)  # type: ignore[arg-type]
+
+        self.substituted = not y_valid
+        if y_valid:
+            y_k = float(y)  # type: ignore[arg-type]
+            self.last_y = (k, y_k)
+        else:
+            y_k = self._substitute_y(k, y)
+        self.forecast_substituted = not f_valid
+        if f_valid:
+            f_k = forecast
+            self.last_forecast = (k, forecast.copy())  # type: ignore[union-attr]
+        else:
+            f_k = self._substitute_forecast(k)
+
+        u = ctrl.step(k, y_k, f_k)
+        status = ctrl.last
+        if status is not None and status.fallback:
+            self.log.fault("solver", f"step {k}: OSQP {status.status or 'failed'} ({status.method}); "
+                           + ("applying safe_input" if status.safe_input else
+                              "previous plan shifted by one step")
+                           + f" ({ctrl.consecutive_fallbacks} in a row)")
+        lo, hi = ctrl.u_min, ctrl.u_max
+        if not math.isfinite(u):  # never reached by the controller as built; a last line
+            self.counts.nonfinite_commands += 1
+            u = float(np.clip(cfg.safe_input, lo, hi))
+            self.log.fault("command", f"step {k}: command not finite, applying safe_input")
+        u = float(min(max(u, lo), hi))
+        if status is not None:
+            status.u = u
+            self.counts.safe_inputs += int(status.safe_input)
+        self.restarted, self._restart_pending = self._restart_pending, False
+        self._y_next = self._predict_next(u)
+        self.last_k = k
+        self.last_command = u
+        self.log.end_step()
+        return u
+
+    # -- internals ----------------------------------------------------------------------------
+    def _substitute_y(self, k: int, y: object) -> float:
+        self.counts.substituted_temperatures += 1
+        if self._y_next is not None:
+            value, how = self._y_next, "its one-step prediction"
+        elif self.last_y is not None:
+            value, how = self.last_y[1], f"the last valid one (step {self.last_y[0]})"
+        else:
+            raise ValueError(f"step {k}: measurement {y!r} rejected and no valid one to substitute")
+        self.log.fault("substitute_temperature",
+                       f"step {k}: measurement {y!r} replaced by {how}, {value:.3f} degC")
+        return float(value)
+
+    def _substitute_forecast(self, k: int) -> np.ndarray:
+        if self.last_forecast is None:
+            raise ValueError(f"step {k}: forecast rejected and no valid one to substitute")
+        self.counts.substituted_forecasts += 1
+        j, f = self.last_forecast
+        self.log.fault("substitute_forecast",
+                       f"step {k}: using the forecast of step {j} shifted by {k - j} step(s)")
+        return shifted_forecast(f, k - j)
+
+    def _predict_next(self, u: float) -> Optional[float]:
+        """y_{k+1} as the controller predicts it with u_k applied (None outside control)."""
+        pred = self.ctrl.predict_held(u, 1)
+        if pred is None or not math.isfinite(float(pred[0])):
+            return None
+        return float(pred[0])
+
+    def _resync(self, k: int, y_k: Optional[float]) -> int:
+        """Refill the steps skipped since the last one (or restart the history); returns how
+        many were filled."""
+        j = self.last_k
+        if j is None or k == j + 1:
+            return 0
+        cfg = self.cfg
+        gap = k - j - 1
+        last_f = self.last_forecast
+        if (gap > cfg.max_gap_steps or self.last_y is None or last_f is None
+                or self.last_command is None or (k - 1) - last_f[0] >= cfg.tf):
+            self.restart(f"{gap} step(s) after step {j} missing (more than max_gap_steps="
+                         f"{cfg.max_gap_steps} or beyond the last forecast)")
+            return 0
+        u_held = self.last_command
+        predicted = self.ctrl.predict_held(u_held, gap + 1)  # y_{j+1..k}, input held
+        if predicted is None or not np.all(np.isfinite(predicted)):
+            predicted = np.full(gap + 1, self.last_y[1])
+        predicted = np.asarray(predicted, dtype=float)
+        if y_k is not None:  # end on the new measurement: spread the error over the gap
+            predicted = predicted + (y_k - predicted[-1]) * np.arange(1, gap + 2) / (gap + 1)
+        jf, f = last_f
+        for i, t in enumerate(range(j + 1, k)):
+            self.ctrl.absorb(u_held, f[t - jf], float(predicted[i]))
+        self._y_next = float(predicted[-1])
+        self.counts.filled_steps += gap
+        return gap

@@ -1,0 +1,339 @@
+"""Steady-state offset: how it is measured, the variants that remove it, and the experiment knobs.
+
+The paper (Sec. IV) sees a steady-state offset of OP and IV DeePC under the internal gains (an
+unobserved, biased input noise, eq. buildEq with w_3 hidden) and none for BL and ARX, and has no
+explanation. This module holds what the study (montecarlo.py) needs to answer that:
+
+* **Measurement** (``offset_metrics``): mean tracking error y - r over the flat parts of the
+  reference, split into two regimes of the internal-gains schedule (office hours / off hours),
+  using only samples whose applied input stayed strictly inside the bounds for the last Tini
+  steps, so that saturation (a heating power pinned at 0 W) is not counted as bias.
+* **Offered variants** (ControllerConfig fields, default off):
+  - ``affine``: a constant column in the data. DeePC: the row 1' appended to H-hat (and to H of
+    eq. bilevel) with the entry 1 appended to v-hat, i.e. the affine constraint 1'g = 1; ARX: a
+    constant term in eq. arxBook. The predictor becomes y = F p + G u + c.
+  - ``offset_free``: the disturbance estimate d_k = y_k - yhat_{k|k-1} (the one-step prediction
+    error of the method's own predictor, filtered with gain ``offset_filter``) added to every
+    predicted output, y = F p + G u + c + 1 d_k. Both enter the condensed QP (qp.py) as a shift
+    of the reference, r - c - 1 d_k, so the Hessian is unchanged.
+* **Experiment knobs** (not product options): ``VariantController`` builds the data model with
+  the normalisation's mean removal switched off (scale only) and/or with the latest measurement
+  y_k removed from the DeePC initial condition y_ini; ``GainsProfilePlant`` adds a constant bias
+  to the internal gains before and/or after the identification experiment.
+"""
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .arx import arx_predictor, fit_arx
+from .bilevel import _solve_kkt
+from .building import BuildingPlant
+from .config import DT_S, STEPS_PER_DAY, ControllerConfig, OsqpConfig, PlantConfig, WeatherConfig
+from .controller import ClosedLoopController, DataModel
+from .hankel import DataBlocks, known_length
+from .identification import IdentificationData, Normalizer
+from .kpi import settle_steps
+from .predictor import LinearPredictor, pinv_rows, split_columns
+from .qp import CondensedQP, QPSolution
+
+if TYPE_CHECKING:
+    from .loop import Trajectory
+
+
+# -- measurement --------------------------------------------------------------------------------
+
+def steady_since(x: np.ndarray) -> np.ndarray:
+    """Number of samples since x last changed (0 at a change)."""
+    x = np.asarray(x)
+    out = np.zeros(x.shape[0], dtype=int)
+    for i in range(1, x.shape[0]):
+        out[i] = out[i - 1] + 1 if x[i] == x[i - 1] else 0
+    return out
+
+
+def office_hours(k: np.ndarray, weather: WeatherConfig) -> np.ndarray:
+    """The internal-gains schedule of building.disturbance_profile (True = gains_on)."""
+    k = np.asarray(k)
+    hod = (k * DT_S / 3600.0) % 24.0
+    occupied = (hod >= weather.gains_start_hour) & (hod < weather.gains_end_hour)
+    if not weather.gains_weekend:
+        occupied &= ((k // STEPS_PER_DAY) % 7) < 5
+    return occupied
+
+
+def unsaturated(u: np.ndarray, u_min: float, u_max: float, window: int, tol: float = 1e-3) -> np.ndarray:
+    """True where u stayed strictly inside (u_min, u_max) over the last ``window`` + 1 samples."""
+    inside = (np.asarray(u) > u_min + tol) & (np.asarray(u) < u_max - tol)
+    out = inside.copy()
+    for lag in range(1, window + 1):
+        out[lag:] &= inside[:-lag]
+        out[:lag] = False
+    return out
+
+
+def regime_masks(traj: "Trajectory", weather: WeatherConfig, u_min: float, u_max: float,
+                 settle_h: float = 3.0, window: int = 6) -> dict[str, np.ndarray]:
+    """Sample selections of the offset measurement.
+
+    ``flat``: closed loop, reference unchanged for ``settle_h``; ``office`` / ``off_hours``: flat,
+    the gains schedule unchanged for ``settle_h`` (so the same samples in the scenarios with and
+    without gains), and the input unsaturated over the last ``window`` steps.
+    """
+    n = settle_steps(settle_h)
+    control = traj.control_mask()
+    flat = control & (steady_since(traj.reference) >= n)
+    office = office_hours(traj.k, weather)
+    steady = steady_since(office) >= n
+    free = unsaturated(traj.u, u_min, u_max, window)
+    return {"flat": flat, "flat_unsat": flat & free, "office": flat & steady & office & free,
+            "off_hours": flat & steady & ~office & free}
+
+
+def _mean(x: np.ndarray, sel: np.ndarray) -> float:
+    return float(np.mean(x[sel])) if sel.any() else float("nan")
+
+
+def offset_metrics(traj: "Trajectory", weather: WeatherConfig, u_min: float, u_max: float,
+                   pred1: np.ndarray | None = None, settle_h: float = 3.0, window: int = 6) -> dict[str, float]:
+    """Steady-state offsets [K] per regime, the saturated share of the flat samples, and, given the
+    controller's one-step predictions ``pred1[k]`` of y_{k+1}, their bias per regime."""
+    m = regime_masks(traj, weather, u_min, u_max, settle_h, window)
+    e = traj.y_true - traj.reference
+    out = {f"offset_{name}": _mean(e, sel) for name, sel in m.items()}
+    out.update({f"n_{name}": int(sel.sum()) for name, sel in m.items()})
+    out["flat_saturated_share"] = float(1.0 - m["flat_unsat"].sum() / max(int(m["flat"].sum()), 1))
+    if pred1 is not None:
+        # e1[k] = y_k - yhat_{k|k-1}: the bias a controller without disturbance model cannot see.
+        e1 = np.full(e.shape, np.nan)
+        e1[1:] = traj.y_true[1:] - pred1[:-1]
+        ok = np.isfinite(e1)
+        for name in ("office", "off_hours", "flat_unsat"):
+            out[f"pred1_bias_{name}"] = _mean(e1, m[name] & ok)
+    return out
+
+
+# -- affine predictors (constant column) ---------------------------------------------------------
+
+def affine_arx(model: DataModel) -> tuple[LinearPredictor, np.ndarray]:
+    """ARX with a constant term (eq. arxBook with a column of ones in Phi): y = F p + G u + c.
+
+    The constant enters every step of the recursion: c_{j+1} = const + sum_i a_i c_{j-i}.
+    """
+    c = model.cfg
+    arx = fit_arx(model.un, model.wn, model.yn, c.tini, c.tini, constant=True)
+    pred = arx_predictor(replace(arx, const=0.0), c.tini, c.tf, model.blocks.nw)
+    const = np.zeros(c.tf + arx.na)  # leading na zeros: the measured past carries no constant
+    for j in range(c.tf):
+        const[arx.na + j] = arx.const + sum(arx.a[i] * const[arx.na + j - 1 - i] for i in range(arx.na))
+    pred.meta["model"] = arx
+    return pred, const[arx.na:]
+
+
+def affine_iv_gain(blocks: DataBlocks, rtol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Y_f [H-hat; 1']^+ split into the gain over v-hat and the constant; also [H-hat; 1']."""
+    hh = np.vstack([blocks.hhat, np.ones((1, blocks.columns))])
+    K = blocks.Yf @ pinv_rows(hh, rtol)
+    return K[:, :-1], K[:, -1], hh
+
+
+def affine_iv(model: DataModel) -> tuple[LinearPredictor, np.ndarray]:
+    """Eq. iv2b with the constraint 1'g = 1: y = Y_f [H-hat; 1']^+ [v-hat; 1]."""
+    b = model.blocks
+    K, const, _ = affine_iv_gain(b, model.cfg.pinv_rtol)
+    F, G = split_columns(K, b.tini, b.tf, b.nw)
+    return LinearPredictor("iv", F, G, meta={"gain": K, "affine": True}), const
+
+
+def affine_op(model: DataModel) -> tuple[LinearPredictor, np.ndarray]:
+    """Method 1 with 1'g = 1 in H g = v: the affine IV predictor under the weight W of projection.py,
+    W = (I + Y_f (I - Pi) Y_f' / lam)^-1 with Pi the projector of the augmented H-hat."""
+    b = model.blocks
+    K, const, hh = affine_iv_gain(b, model.cfg.pinv_rtol)
+    Kfull = np.hstack([K, const[:, None]])
+    resid = b.Yf @ b.Yf.T - Kfull @ (hh @ b.Yf.T)
+    W = np.linalg.inv(np.eye(b.tf) + 0.5 * (resid + resid.T) / model.cfg.lam)
+    F, G = split_columns(K, b.tini, b.tf, b.nw)
+
+    def plan_output(p: np.ndarray, u: np.ndarray, r: np.ndarray) -> np.ndarray:
+        return r + W @ (F @ p + G @ u - r)  # r arrives already shifted by the constant (OffsetQP)
+
+    return LinearPredictor("op", F, G, W=W, plan_output=plan_output, meta={"gain": K, "affine": True}), const
+
+
+def affine_bl(model: DataModel) -> tuple[LinearPredictor, np.ndarray]:
+    """Eq. bilevel with the row 1' appended to H and 1 to its right-hand side (1'g = 1 in the inner
+    problem), condensed as in bilevel.py: [g; kappa] = Zp p + Zu u + z1.
+
+    The paper's 1e-10 terms act on Zp p + Zu u (their constant part z1 is left out: at weight 1e-10 it
+    moves the optimum by far less than the solver tolerance)."""
+    b, c = model.blocks, model.cfg
+    tini, tf, nw = b.tini, b.tf, b.nw
+    H = np.vstack([b.Up, b.Wp, b.Uf, b.Wf, np.ones((1, b.columns))])
+    ng, nh = b.columns, H.shape[0]
+    M = np.zeros((ng + nh, ng + nh))
+    M[:ng, :ng] = b.Yp.T @ b.Yp + c.eps_g_value * np.eye(ng)
+    M[:ng, ng:] = H.T
+    M[ng:, :ng] = H
+    n_p = known_length(tini, tf, nw)
+    R = np.zeros((ng + nh, n_p + tf + 1))
+    o_y, o_wf = tini + tini * nw, tini + tini * nw + tini
+    R[:ng, o_y:o_y + tini] = b.Yp.T
+    R[ng:ng + tini, 0:tini] = np.eye(tini)
+    R[ng + tini:ng + tini + tini * nw, tini:tini + tini * nw] = np.eye(tini * nw)
+    R[ng + tini + tini * nw:ng + tini + tini * nw + tf, n_p:n_p + tf] = np.eye(tf)
+    R[ng + tini + tini * nw + tf:ng + nh - 1, o_wf:o_wf + tf * nw] = np.eye(tf * nw)
+    R[ng + nh - 1, -1] = 1.0
+    X = _solve_kkt(M, R)
+    Zp, Zu, z1 = X[:, :n_p], X[:, n_p:n_p + tf], X[:, -1]
+    terms = [(c.bl_reg, Zu, Zp), (c.bl_reg, np.eye(tf), np.zeros((tf, n_p)))] if c.bl_reg > 0 else []
+    pred = LinearPredictor("bl", b.Yf @ Zp[:ng], b.Yf @ Zu[:ng], reg=terms,
+                           meta={"Zp": Zp, "Zu": Zu, "z1": z1, "affine": True})
+    return pred, b.Yf @ z1[:ng]
+
+
+AFFINE = {"arx": affine_arx, "iv": affine_iv, "op": affine_op, "bl": affine_bl}
+
+
+# -- the QP with a constant and a disturbance estimate -------------------------------------------
+
+class _ShiftedPredictor:
+    """What the controller's fallback path needs: the prediction including c and d_k."""
+
+    def __init__(self, qp: "OffsetQP") -> None:
+        self._qp = qp
+
+    def predict(self, p: np.ndarray, u: np.ndarray) -> np.ndarray:
+        return self._qp.base.predict(p, u) + self._qp.c + self._qp.d
+
+
+class OffsetQP:
+    """The condensed QP (qp.py) of y = F p + G u + c + 1 d_k, as a shift of the reference.
+
+    ``estimate`` turns on the offset-free augmentation: at step k, with the known vector p_{k-1}
+    and the inputs of the step before (the applied u_{k-1}, read from u_ini of p_k, then the rest
+    of the previous plan), yhat_{k|k-1} = (F p_{k-1} + G u + c)_0 and
+    d_k = d_{k-1} + gain (y_k - yhat_{k|k-1} - d_{k-1}). A gap in the history (the method was not
+    the active one at step k-1) resets d to 0.
+    """
+
+    def __init__(self, base: LinearPredictor, c: np.ndarray | None, lower: np.ndarray, upper: np.ndarray,
+                 tini: int, nw: int, estimate: bool = False, gain: float = 1.0,
+                 settings: OsqpConfig | None = None) -> None:
+        self.base = base
+        self.inner = CondensedQP(base, lower, upper, settings)
+        self.tf = base.tf
+        self.c = np.zeros(self.tf) if c is None else np.asarray(c, float)
+        self.tini, self.nw = tini, nw
+        self.estimate, self.gain = estimate, float(gain)
+        self.d = 0.0
+        self._prev: tuple[np.ndarray, np.ndarray | None] | None = None
+        self.predictor = _ShiftedPredictor(self)
+
+    def set_bounds(self, lower: np.ndarray, upper: np.ndarray) -> None:
+        self.inner.set_bounds(lower, upper)
+
+    def _continues(self, p0: np.ndarray, p: np.ndarray) -> bool:
+        """p is the known vector of the step right after p0 (u_ini, w_ini, y_ini shifted by one)."""
+        t, nw = self.tini, self.nw
+        oy = t + t * nw
+        return (np.allclose(p0[1:t], p[:t - 1], atol=1e-12, rtol=0)
+                and np.allclose(p0[t + nw:oy], p[t:oy - nw], atol=1e-12, rtol=0)
+                and np.allclose(p0[oy + 1:oy + t], p[oy:oy + t - 1], atol=1e-12, rtol=0))
+
+    def update_estimate(self, p: np.ndarray) -> None:
+        if self._prev is None or not self._continues(self._prev[0], p):
+            self.d = 0.0
+            return
+        p0, plan = self._prev
+        u_applied = p[self.tini - 1]
+        u = np.full(self.tf, u_applied) if plan is None else plan.copy()
+        u[0] = u_applied
+        y_hat = float(self.base.predict(p0, u)[0] + self.c[0])
+        y_k = float(p[self.tini + self.tini * self.nw + self.tini - 1])
+        self.d += self.gain * (y_k - y_hat - self.d)
+
+    def solve(self, p: np.ndarray, r: np.ndarray, warm_u: np.ndarray | None = None) -> QPSolution:
+        if self.estimate:
+            self.update_estimate(p)
+        shift = self.c + self.d
+        sol = self.inner.solve(p, r - shift, warm_u)
+        if sol.ok:
+            sol.y = sol.y + shift
+        self._prev = (np.array(p, float), sol.u.copy() if sol.ok else (None if warm_u is None else warm_u.copy()))
+        return sol
+
+
+def offset_qp(model: DataModel, method: str, lower: np.ndarray, upper: np.ndarray) -> OffsetQP:
+    """The QP of ``method`` with the configured constant column and/or disturbance estimate."""
+    c = model.cfg
+    if c.affine:
+        base, const = AFFINE[method](model)
+    else:
+        base, const = model.predictor(method), None
+    return OffsetQP(base, const, lower, upper, c.tini, model.blocks.nw, estimate=c.offset_free,
+                    gain=c.offset_filter, settings=c.osqp)
+
+
+# -- experiment knobs ----------------------------------------------------------------------------
+
+class VariantModel(DataModel):
+    """DataModel with the experiment knobs of the offset study.
+
+    ``center=False``: normalise by the standard deviation only, without removing the means (the
+    paper: "the offset removal implicitly performs an estimation and correction of the unobserved
+    bias"); ``drop_latest_y=True``: the DeePC initial condition y_ini loses its latest sample y_k
+    (the last row of Y_p is zeroed, so no method can use it): the standard DeePC convention, in which
+    u_t is paired with y_t and the measurement of the current step is predicted, not used. ARX keeps
+    y_k (eq. refmpc initialises it with the measured values).
+    """
+
+    def __init__(self, data: IdentificationData, cfg: ControllerConfig, center: bool = True,
+                 drop_latest_y: bool = False) -> None:
+        super().__init__(data, cfg)
+        if not center:
+            n = self.norm
+            self.norm = Normalizer(0.0, n.u_std, np.zeros_like(n.w_mean), n.w_std, 0.0, n.y_std)
+            self.un, self.wn, self.yn = self.norm.u(data.u), self.norm.w(data.w), self.norm.y(data.y)
+            self.blocks = DataBlocks.from_signals(self.un, self.wn, self.yn[1:], cfg.tini, cfg.tf)
+        if drop_latest_y:
+            Yp = self.blocks.Yp.copy()
+            Yp[-1] = 0.0
+            self.blocks = replace(self.blocks, Yp=Yp)
+        self._iv_gain = None
+        self._arx = None
+
+
+class VariantController(ClosedLoopController):
+    """ClosedLoopController whose data model is a VariantModel (experiments only)."""
+
+    def __init__(self, cfg: ControllerConfig, center: bool = True, drop_latest_y: bool = False,
+                 ident: IdentificationData | None = None) -> None:
+        self._variant = {"center": center, "drop_latest_y": drop_latest_y}
+        super().__init__(cfg, ident)
+
+    def build_model(self, data: IdentificationData) -> DataModel:
+        return VariantModel(data, self.cfg, **self._variant)
+
+
+class GainsProfilePlant(BuildingPlant):
+    """The building with a constant bias added to the internal gains (unit-less, eq. buildEq w_3):
+    ``before`` for steps < ``switch_step`` (the identification experiment), ``after`` from then on."""
+
+    def __init__(self, config: PlantConfig, n_steps: int, horizon: int = 48, *, switch_step: int,
+                 before: float = 0.0, after: float = 0.0) -> None:
+        super().__init__(config, n_steps, horizon)
+        k = np.arange(self.w.shape[0])
+        self.w[:, 2] += np.where(k < switch_step, before, after)
+        self.reset()  # start at the equilibrium of the changed disturbances
+
+
+def initial_condition_carry_over(pred: LinearPredictor, tini: int, nw: int) -> np.ndarray:
+    """Sum of the coefficients on y_ini for each predicted step (how a method treats the initial
+    condition): a shift of the whole measured past by 1 shifts yhat_{k+j} by this much. A stable
+    model forgets it (-> 0 over the horizon); ~1 means a shift persists: an implicit output
+    disturbance model, the mechanism of offset-free control."""
+    o_y = tini + tini * nw
+    return pred.F[:, o_y:o_y + tini].sum(axis=1)

@@ -1,0 +1,229 @@
+"""Imperfect forecasts and the robust bi-level DeePC that uses them (paper eq. bilevel - Kmatrix).
+
+The paper forecasts perfectly, so its uncertainty set is W-tilde = 0 and "the robustness of BL is
+not actively used". Here:
+
+* ``ForecastErrorPlant``: the building whose forecast of (ambient, solar) carries seeded, bounded
+  errors that grow linearly with the lead time (0 at lead 0: w_k is measured). Every controller of
+  a run sees the same forecasts.
+* ``RobustBLQP``: eq. bilevel with the box W-tilde = {delta : |delta_{j,c}| <= Delta_{j,c}} around the
+  nominal forecast w-bar and the causal disturbance feedback u = u-bar + K delta, K strictly lower
+  block-triangular (eq. Kmatrix: u_i may react to the forecast errors of the steps j < i, which
+  have been measured by then). It is the condensed BL of bilevel.py (y = F p + G u, the KKT map of
+  the inner problem) with w_f = w-bar + delta, so y = F p-bar + G u-bar + (F_w + G K) delta.
+
+Design choices (the paper leaves them to Lian and Jones):
+
+* feedback on the forecast error delta = w-tilde_f - w-bar instead of on w-tilde_f itself: the same
+  policy class (u-bar absorbs K w-bar), with the paper's 1e-10 costs on u-bar and K;
+* the cost J is the expectation of ||y - r||^2 for delta uniform on the box, i.e. the nominal cost
+  plus sum_c Delta_c^2 / 3 ||(F_w + G K)_c||^2. With a purely nominal cost and no output
+  constraints, K could only tighten the input constraints, so K = 0 would be optimal and robust BL
+  would be nominal BL by construction;
+* the input constraints hold for every delta in the box: u-bar_i + sum_c |K_ic| Delta_c <= u_max and
+  u-bar_i - sum_c |K_ic| Delta_c >= u_min, with auxiliary t >= |K| (linear constraints).
+
+With Delta = 0 the problem is the nominal condensed BL QP (K = 0, t = 0); tests/test_robust.py
+checks that. The QP is solved with OSQP directly, set up once; only the linear term of u-bar
+changes between steps.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+
+from .building import BuildingPlant, StepOutput
+from .config import ConfigError, ControllerConfig, OsqpConfig, PlantConfig
+from .identification import Normalizer
+from .qp import QPSolution, osqp_settings, solution_ok
+
+if TYPE_CHECKING:
+    from .controller import DataModel
+
+
+def lead_profile(tf: int) -> np.ndarray:
+    """Error bound per lead j = 0..tf-1 relative to the bound at the last lead: j / (tf - 1)."""
+    return np.arange(tf) / max(tf - 1, 1)
+
+
+@dataclass(frozen=True)
+class ForecastErrorConfig:
+    """Seeded forecast errors: bound ``ambient`` [K] and ``solar`` [W/m2] at the last lead.
+
+    e_{k,j,c} = bound_c * j/(tf-1) * (slow_share * s_{k,c} + (1 - slow_share) * f_{k,j,c}), with s a
+    slowly varying AR(1) level (correlation time ``slow_corr_h`` across forecast issues, clipped to
+    [-1, 1]) and f uniform on [-1, 1], so |e| never exceeds the bound: the box is the true set.
+    Solar forecasts stay >= 0 and are exact at night.
+    """
+
+    ambient: float = 0.0
+    solar: float = 0.0
+    seed: int = 0
+    slow_share: float = 0.7
+    slow_corr_h: float = 6.0
+
+    def __post_init__(self) -> None:
+        if self.ambient < 0 or self.solar < 0:
+            raise ConfigError(f"forecast error bounds ambient={self.ambient} K, solar={self.solar} W/m2: expected >= 0")
+        if not 0.0 <= self.slow_share <= 1.0:
+            raise ConfigError(f"slow_share={self.slow_share}: expected a fraction in [0, 1]")
+        if self.slow_corr_h <= 0:
+            raise ConfigError(f"slow_corr_h={self.slow_corr_h}: expected > 0 h")
+
+
+def forecast_errors(n: int, tf: int, cfg: ForecastErrorConfig, dt_s: float = 600.0) -> np.ndarray:
+    """(n, tf, 2) additive errors of the forecasts issued at steps 0..n-1."""
+    rng = np.random.default_rng([cfg.seed, 7004])
+    a = float(np.exp(-dt_s / 3600.0 / cfg.slow_corr_h))
+    slow = np.empty((n, 2))
+    level = rng.standard_normal(2) * 0.5
+    innov = rng.standard_normal((n, 2)) * 0.5 * np.sqrt(1 - a * a)
+    for k in range(n):
+        level = a * level + innov[k] if k else level
+        slow[k] = level
+    slow = np.clip(slow, -1.0, 1.0)
+    fast = rng.uniform(-1.0, 1.0, (n, tf, 2))
+    shape = cfg.slow_share * slow[:, None, :] + (1.0 - cfg.slow_share) * fast
+    bounds = np.array([cfg.ambient, cfg.solar])
+    return bounds[None, None, :] * lead_profile(tf)[None, :, None] * shape
+
+
+class ForecastErrorPlant(BuildingPlant):
+    """The building of eq. buildEq with imperfect (ambient, solar) forecasts; the plant itself and
+    the measured w_k (lead 0) are unchanged."""
+
+    def __init__(self, config: PlantConfig, n_steps: int, horizon: int = 48, *,
+                 errors: ForecastErrorConfig) -> None:
+        super().__init__(config, n_steps, horizon)
+        self.forecast_error = forecast_errors(self.n_steps + 1, self.horizon, errors)
+
+    def observe(self) -> StepOutput:
+        obs = super().observe()
+        true = obs.forecast
+        f = true + self.forecast_error[obs.k, :true.shape[0]]
+        f[:, 1] = np.where(true[:, 1] > 0.0, np.maximum(f[:, 1], 0.0), 0.0)  # night is known, no negative sun
+        f[0] = true[0]
+        return replace(obs, forecast=f)
+
+
+def uncertainty_box(cfg: ControllerConfig, norm: Normalizer, nw: int = 2) -> np.ndarray:
+    """Half-widths Delta (tf, nw) of W-tilde in normalised units from the configured bounds."""
+    phys = np.array([cfg.bl_uncertainty_ambient, cfg.bl_uncertainty_solar])[:nw]
+    return lead_profile(cfg.tf)[:, None] * phys[None, :] / np.asarray(norm.w_std)[None, :nw]
+
+
+class RobustBLQP:
+    """Robust condensed BL: variables x = [u-bar (tf); k (nK); t (nK)], k the free entries of K.
+
+    K is stored column by column (forecast error delta_{j,c}, then the inputs i = j+1..tf-1 that may
+    react to it), so the expected-cost Hessian is block diagonal: for column (j, c) the block
+    2 Delta_{jc}^2/3 G_{:,j+1:}' G_{:,j+1:}. Only u-bar's linear term depends on the step.
+    """
+
+    def __init__(self, model: "DataModel", lower: np.ndarray, upper: np.ndarray,
+                 delta: np.ndarray | None = None, settings: OsqpConfig | None = None) -> None:
+        c, b = model.cfg, model.blocks
+        tf, tini, nw = b.tf, b.tini, b.nw
+        self.tf, self.nw = tf, nw
+        self.predictor = model.predictor("bl")  # nominal BL: y = F p + G u plus the 1e-10 terms
+        self.delta = uncertainty_box(c, model.norm, nw) if delta is None else np.asarray(delta, float)
+        if self.delta.shape != (tf, nw) or np.any(self.delta < 0):
+            raise ConfigError(f"uncertainty box of shape {self.delta.shape}: expected ({tf}, {nw}) half-widths >= 0")
+        H0, self._Qp, self._Qr = self.predictor.cost_matrices()
+        G = self.predictor.G
+        Fw = self.predictor.F[:, tini * (2 + nw):]  # columns j * nw + c (time-major, as w_f in p)
+        reg = max(c.bl_reg, 1e-12)  # the paper's 1e-10 on K; the same on t keeps t = |K| unique
+        blocks, q_k, kij = [], [], []
+        for j in range(tf):
+            for ch in range(nw):
+                rows = np.arange(j + 1, tf)
+                if rows.size == 0:
+                    continue
+                s2 = self.delta[j, ch] ** 2 / 3.0  # variance of U(-Delta, Delta)
+                Gc = G[:, rows]
+                blocks.append(2.0 * s2 * (Gc.T @ Gc) + 2.0 * reg * np.eye(rows.size))
+                q_k.append(2.0 * s2 * (Gc.T @ Fw[:, j * nw + ch]))
+                kij.extend((i, j, ch) for i in rows)
+        self._kij = np.array(kij, dtype=int).reshape(-1, 3)
+        nK = self._kij.shape[0]
+        self.nK = nK
+        P = sp.block_diag([sp.csc_matrix(2.0 * H0)] + [sp.csc_matrix(B) for B in blocks]
+                          + [2.0 * reg * sp.identity(nK)], format="csc")
+        self._q = np.concatenate([np.zeros(tf)] + q_k + [np.zeros(nK)])
+        # Robust input rows: u-bar_i +- sum_{(j,c)} Delta_{jc} t_{i,jc}.
+        i_t = tf + nK
+        kk = np.arange(nK)
+        marg = self.delta[self._kij[:, 1], self._kij[:, 2]]
+        M = sp.csc_matrix((marg, (self._kij[:, 0], i_t + kk)), shape=(tf, tf + 2 * nK))
+        Iu = sp.hstack([sp.identity(tf), sp.csc_matrix((tf, 2 * nK))])
+        T_minus_K = sp.hstack([sp.csc_matrix((nK, tf)), -sp.identity(nK), sp.identity(nK)])
+        T_plus_K = sp.hstack([sp.csc_matrix((nK, tf)), sp.identity(nK), sp.identity(nK)])
+        A = sp.vstack([Iu + M, Iu - M, T_minus_K, T_plus_K], format="csc")
+        inf = np.inf
+        self._l = np.concatenate([np.full(tf, -inf), np.asarray(lower, float), np.zeros(2 * nK)])
+        self._u = np.concatenate([np.asarray(upper, float), np.full(tf, inf), np.full(2 * nK, inf)])
+        self.lower, self.upper = np.asarray(lower, float).copy(), np.asarray(upper, float).copy()
+        self._margin_rows = M
+        self._solver = osqp.OSQP()
+        self._solver.setup(sp.triu(P, format="csc"), self._q.copy(), A, self._l, self._u,
+                           **osqp_settings(settings or c.osqp))
+        self._x: np.ndarray | None = None
+        self._y: np.ndarray | None = None
+        self.steps = 0
+        self.tightened_steps = 0  # steps at which a robust (margin > 0) input constraint is active
+
+    def set_bounds(self, lower: np.ndarray, upper: np.ndarray) -> None:
+        tf = self.tf
+        self.lower, self.upper = np.asarray(lower, float).copy(), np.asarray(upper, float).copy()
+        self._u[:tf] = self.upper
+        self._l[tf:2 * tf] = self.lower
+        self._solver.update(l=self._l, u=self._u)
+
+    def solve(self, p: np.ndarray, r: np.ndarray, warm_u: np.ndarray | None = None) -> QPSolution:
+        t0 = time.perf_counter()
+        tf = self.tf
+        q = self._q.copy()
+        q[:tf] = 2.0 * (self._Qp @ p - self._Qr @ r)
+        self._solver.update(q=q)
+        if warm_u is not None and self._x is not None:
+            x0 = self._x.copy()
+            x0[:tf] = warm_u
+            self._solver.warm_start(x=x0, y=self._y)  # the dual too: the active set barely moves
+        res = self._solver.solve(raise_error=False)  # a failed solve is handled by the caller
+        x = None if res.x is None else np.array(res.x, dtype=float)
+        ok = solution_ok(res.info.status_val, x)
+        self.steps += 1
+        if not ok:
+            nan = np.full(tf, np.nan)
+            return QPSolution(nan, nan.copy(), str(res.info.status), False, int(res.info.iter),
+                              time.perf_counter() - t0)
+        self._x = x
+        self._y = np.array(res.y, dtype=float)
+        ubar = np.clip(x[:tf], self.lower, self.upper)
+        margin = self.margins(x)
+        tight = (margin > 1e-9) & ((ubar + margin >= self.upper - 1e-6) | (ubar - margin <= self.lower + 1e-6))
+        self.tightened_steps += int(tight.any())
+        # Applied plan and planned output at the nominal forecast (delta = 0): u = u-bar.
+        return QPSolution(ubar, self.predictor.planned_output(p, ubar, r), str(res.info.status), True,
+                          int(res.info.iter), time.perf_counter() - t0)
+
+    def margins(self, x: np.ndarray | None = None) -> np.ndarray:
+        """sum_c |K_ic| Delta_c per input i: how far the box can move u_i from u-bar_i."""
+        x = self._x if x is None else x
+        if x is None:
+            return np.zeros(self.tf)
+        return np.abs(self._margin_rows @ np.r_[np.zeros(self.tf + self.nK), np.abs(x[self.tf:self.tf + self.nK])])
+
+    def K_matrix(self, x: np.ndarray | None = None) -> np.ndarray:
+        """K (tf, tf * nw) of the last (or given) solution; column j * nw + c multiplies delta_{j,c}."""
+        x = self._x if x is None else x
+        K = np.zeros((self.tf, self.tf * self.nw))
+        if x is None or self.nK == 0:
+            return K
+        K[self._kij[:, 0], self._kij[:, 1] * self.nw + self._kij[:, 2]] = x[self.tf:self.tf + self.nK]
+        return K

@@ -1,0 +1,40 @@
+#!/usr/bin/env bash
+# The benchmark of issue 5: per-step controller time (condensed vs lifted), cvxpy baselines, the
+# sweep over the identification length T, the default study's wall time, the ROS 2 lockstep loop
+# with the recorder, and peak memory. Writes bench/results.json and bench/results.md.
+#
+#   scripts/bench.sh [--quick] [--out DIR] [--sections steps,baseline,t_sweep,study,ros] [--reps N]
+#
+#   --quick     smoke run (2 repetitions, short loops; ~2 minutes): checks that every figure is
+#               produced, not the figures of record (tests/test_bench.py runs it)
+#   --out DIR   where results.json and results.md go (default bench/)
+#   --help      every option (step counts of each section)
+#
+# Creates or refreshes .venv (scripts/_venv.sh), then installs the benchmark's own extra
+# dependencies (cvxpy and the profilers, requirements-bench.txt; never needed by the product)
+# constrained by requirements.txt, so the product's pinned versions stay. The full run takes
+# about 15-25 minutes on the 2-core machines; its ROS 2 processes keep DDS discovery on this
+# host (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST), each run with a fresh ROS_DOMAIN_ID.
+set -euo pipefail
+CALLER_PWD="$PWD"
+source "$(dirname "${BASH_SOURCE[0]}")/_venv.sh"
+cd "$ROOT"
+BENCH_STAMP="$VENV/.deepc_ros_bench_stamp"
+BENCH_WANT="$(cat "$ROOT/requirements-bench.txt" "$ROOT/requirements.txt" | sha256sum | cut -d' ' -f1)"
+if [ ! -f "$BENCH_STAMP" ] || [ "$(cat "$BENCH_STAMP")" != "$BENCH_WANT" ]; then
+  echo "[bench] installing requirements-bench.txt" >&2
+  "$VENV/bin/python" -m pip install --disable-pip-version-check -q \
+    -r "$ROOT/requirements-bench.txt" -c "$ROOT/requirements.txt"
+  echo "$BENCH_WANT" > "$BENCH_STAMP"
+fi
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+export MPLBACKEND=Agg
+ARGS=()
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --out) ARGS+=("--out" "$(cd "$CALLER_PWD" && mkdir -p "${2:?--out needs a value}" && cd "$2" && pwd)"); shift 2 ;;
+    --out=*) d="${1#--out=}"; ARGS+=("--out" "$(cd "$CALLER_PWD" && mkdir -p "$d" && cd "$d" && pwd)"); shift ;;
+    *) ARGS+=("$1"); shift ;;
+  esac
+done
+exec "$VENV/bin/python" -m bench "${ARGS[@]}"
