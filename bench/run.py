@@ -21,8 +21,8 @@ from .common import all_finite
 SECTIONS = ("steps", "baseline", "t_sweep", "study", "ros")
 FULL = dict(reps=3, days_steps=7 * 144, lifted_steps=144, baseline_steps=100, rebuilt_steps=5,
             sweep_steps=7 * 144, study_days=None, ros_ident=720, ros_days=9)
-QUICK = dict(reps=2, days_steps=144, lifted_steps=4, baseline_steps=4, rebuilt_steps=2,
-             sweep_steps=24, study_days=0.5, ros_ident=221, ros_days=1)
+QUICK = dict(reps=2, days_steps=48, lifted_steps=2, baseline_steps=3, rebuilt_steps=1,
+             sweep_steps=12, study_days=0.5, ros_ident=221, ros_days=1)
 T_SWEEP = (300, 720, 1440, 2880)
 
 

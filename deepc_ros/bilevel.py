@@ -13,7 +13,8 @@ u = u_bar, and the disturbance-feedback gain K of eq. Kmatrix is redundant with
 u_bar: the condensed form drops it (the lifted form in lifted.py keeps it).
 
 Condensed form: [g; kappa] = Zp p + Zu u is affine in the known vector and
-the inputs, computed once with one factorisation of M; the paper's 1e-10
+the inputs, computed once by block elimination of M (_solve_kkt_blocks: O(ng nh^2), no
+(ng + nh)^2 matrix; a dense factorisation of M only for eps_g = 0); the paper's 1e-10
 quadratic cost on g, kappa and u_bar becomes fixed quadratic terms in u.
 """
 from __future__ import annotations

@@ -47,3 +47,21 @@ def test_lifted_bl_feedback_gain_is_strictly_lower_block_triangular():
     nw = 2
     for i in range(K.shape[0]):
         assert not K[i, i * nw:].any()  # u_i never depends on w_j for j >= i (causal, eq. Kmatrix)
+
+
+@pytest.mark.parametrize("ident_steps", [300, 1440])
+def test_bl_block_elimination_equals_the_dense_kkt_solve(ident_steps):
+    """The condensed BL's KKT solve by blocks (bilevel._solve_kkt_blocks) is the dense one of M."""
+    from deepc_ros import bilevel
+    from deepc_ros.controller import DataModel
+
+    cfg = ControllerConfig(ident_steps=ident_steps)
+    _, ctrl = run_closed_loop(PlantConfig(), cfg, 1)
+    b = DataModel(ctrl.model.data, cfg).blocks
+    M, H = bilevel.kkt_matrix(b, cfg.eps_g_value)
+    R = np.random.default_rng(0).normal(size=(M.shape[0], 20))
+    X = bilevel._solve_kkt_blocks(b, H, cfg.eps_g_value, R)
+    assert X is not None
+    assert np.abs(M @ X - R).max() < 1e-9
+    np.testing.assert_allclose(X, bilevel._solve_kkt(M, R), rtol=0, atol=1e-8 * np.abs(X).max())
+    assert bilevel._solve_kkt_blocks(b, H, 0.0, R) is None  # eps_g = 0: the dense path
