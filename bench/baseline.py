@@ -5,9 +5,10 @@ Two DeePC problems with g a decision variable, written the plain cvxpy way:
 * OP (Method 1): min ||y - r||^2 + lam ||(I - Pi) g||^2  s.t.  H g = [u_ini; w_ini; y_ini; u; w_f; y],
   u_min <= u <= u_max, Pi = H-hat^+ H-hat; the project's OP solves exactly this problem.
 * regularized DeePC: min ||y - r||^2 + lam_g ||g||^2 + lam_y ||sigma_y||^2 with
-  y_ini + sigma_y in place of y_ini. With lam_y = rho, lam_g = rho eps_g it is the penalty form
-  of the bi-level problem (inner objective weighted by rho), so it is timed against the
-  project's BL; it is a different problem, its input differs from BL's by O(1/rho).
+  y_ini + sigma_y in place of y_ini (lam_y = rho, lam_g = rho eps_g, rho = 1e3). The project
+  has no such method; it is timed beside the project's BL, the nearest one (g regularised,
+  y_ini fitted in least squares). It is a different controller: its input differs from BL's
+  (|du| is reported for information only).
 
 Each is built once with cvxpy Parameters for the known vector and the reference and solved
 with the OSQP backend and ``warm_start=True`` (only the vectors change between solves); the

@@ -58,8 +58,17 @@ def proc_cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / CLK_TCK  # utime, stime (fields 14, 15)
 
 
+def proc_hwm_mb(pid: int) -> float:
+    """Peak resident set (VmHWM) of a live process, MiB; 0 once its memory is gone (zombie)."""
+    with open(f"/proc/{pid}/status") as f:
+        for line in f:
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024.0
+    return 0.0
+
+
 def wait4(pid: int) -> tuple:
-    """Reap a child: (exit code, CPU seconds, peak RSS MiB) from its own rusage."""
+    """Reap a child: (exit code, CPU seconds, ru_maxrss MiB) from its own rusage."""
     _, status, ru = os.wait4(pid, 0)
     code = os.waitstatus_to_exitcode(status)
     return code, ru.ru_utime + ru.ru_stime, ru.ru_maxrss / 1024.0

@@ -1,9 +1,9 @@
 """Whole processes: the default study, and the ROS 2 lockstep loop with the recorder.
 
-Every process is started by this module, measured through its own rusage (``os.wait4``: CPU
-time, peak RSS) and /proc while alive, and reaped here; on an error only those processes are
-killed. Every rclpy process runs with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a fresh
-ROS_DOMAIN_ID per run, so no DDS traffic leaves loopback and runs never cross-talk.
+Every process is started by this module, measured while alive (/proc: VmHWM for the peak
+RSS, utime + stime) and through its own rusage when reaped here (``os.wait4``: CPU time); on
+an error only those processes are killed. Every rclpy process runs with
+ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a fresh ROS_DOMAIN_ID per run, so no DDS traffic leaves loopback and runs never cross-talk.
 """
 from __future__ import annotations
 
@@ -15,13 +15,14 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 from typing import Any, Dict, List, Optional
 
 import yaml
 
-from .common import over_runs, proc_cpu_s, wait4
+from .common import over_runs, proc_cpu_s, proc_hwm_mb, wait4
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -47,6 +48,19 @@ class Child:
                                      stderr=self._err, cwd=str(ROOT), start_new_session=True)
         self.pid = self.proc.pid
         self.result: Optional[tuple] = None
+        # Peak RSS from VmHWM, polled while the process lives: ru_maxrss of a child is useless
+        # here, Linux carries the parent's high-water mark over fork and exec into it.
+        self.hwm_mb = 0.0
+        self._watch = threading.Thread(target=self._poll_hwm, daemon=True)
+        self._watch.start()
+
+    def _poll_hwm(self) -> None:
+        while self.result is None and _state(self.pid) not in ("Z", None):
+            try:
+                self.hwm_mb = max(self.hwm_mb, proc_hwm_mb(self.pid))
+            except (OSError, ValueError):
+                pass
+            time.sleep(0.02)
 
     def reap(self, timeout: float) -> tuple:
         """Wait for the exit (killing the process after ``timeout`` s); (code, cpu_s, peak_mb, wall_s)."""
@@ -56,9 +70,10 @@ class Child:
                 time.sleep(0.02)
             if _state(self.pid) not in ("Z", None):
                 self.proc.kill()
-            code, cpu, peak = wait4(self.pid)
+            self._watch.join(timeout=1.0)
+            code, cpu, _ = wait4(self.pid)
             self.proc.returncode = code
-            self.result = (code, cpu, peak, time.perf_counter() - self.started)
+            self.result = (code, cpu, self.hwm_mb, time.perf_counter() - self.started)
             self._out.close()
             self._err.close()
         return self.result

@@ -50,6 +50,14 @@ def targets(res: Dict[str, Any]) -> List[Dict[str, Any]]:
     return out
 
 
+def _inverse(fig: Dict[str, Any]) -> Dict[str, Any]:
+    """The per-run inverses of a ratio, summarised the same way (median and range over runs)."""
+    inv = sorted(1.0 / v for v in fig["runs"] if v > 0)
+    n = len(inv)
+    med = inv[n // 2] if n % 2 else 0.5 * (inv[n // 2 - 1] + inv[n // 2])
+    return {"median": med, "min": inv[0], "max": inv[-1]}
+
+
 def fmt(fig: Any, digits: int = 3) -> str:
     """'median [min-max]' of a figure over runs."""
     if fig is None:
@@ -103,15 +111,17 @@ def markdown(res: Dict[str, Any]) -> str:
                   "condensed/lifted is the ratio of medians over the same first "
                   f"{ls} steps of the same run. ARX has no lifted form (its QP is the condensed one).", "",
                   "| method | condensed median | p95 | max | OSQP iter. | lifted median | p95 | max | OSQP iter. "
-                  "| condensed/lifted |", "|---|---|---|---|---|---|---|---|---|---|"]
+                  "| condensed/lifted | lifted/condensed |", "|---|---|---|---|---|---|---|---|---|---|---|"]
         for m in METHODS:
             c = st["condensed"][m]
             li = _get(st, "lifted", m)
             lifted_cells = (" | ".join(fmt(li[k]) for k in ("median_ms", "p95_ms", "max_ms", "iterations_median"))
                             if li else "- | - | - | -")
             r = _get(st, "condensed_over_lifted", m, "median")
+            inv = _inverse(r) if r else None
             lines.append(f"| {LABEL[m]} | {fmt(c['median_ms'])} | {fmt(c['p95_ms'])} | {fmt(c['max_ms'])} | "
-                         f"{fmt(c['iterations_median'])} | {lifted_cells} | {fmt(r) if r else '-'} |")
+                         f"{fmt(c['iterations_median'])} | {lifted_cells} | {fmt(r) if r else '-'} | "
+                         f"{fmt(inv) if inv else '-'} |")
         lines += ["", f"Slowest / fastest method (condensed medians): {fmt(st['slowest_over_fastest_median'])}.", ""]
     bl = res.get("baseline")
     if bl:

@@ -39,7 +39,7 @@ def parse(argv: Optional[List[str]]) -> argparse.Namespace:
     p.add_argument("--reps", type=int, help="repetitions of every figure (default 3, quick 2)")
     p.add_argument("--days-steps", type=int, help="condensed closed-loop steps (default 1008 = 7 days)")
     p.add_argument("--lifted-steps", type=int,
-                   help="lifted closed-loop steps (default 144: the lifted BL takes ~0.2-0.4 s a step)")
+                   help="lifted closed-loop steps (default 144: the lifted BL takes ~0.3 s a step)")
     p.add_argument("--baseline-steps", type=int, help="steps of the cvxpy parameter baselines (default 100)")
     p.add_argument("--rebuilt-steps", type=int, help="steps of the rebuilt cvxpy baselines (default 5)")
     p.add_argument("--sweep-steps", type=int, help="closed-loop steps per T of the sweep (default 1008)")

@@ -5,7 +5,7 @@
 #
 #   scripts/bench.sh [--quick] [--out DIR] [--sections steps,baseline,t_sweep,study,ros] [--reps N]
 #
-#   --quick     smoke run (2 repetitions, short loops; ~2 minutes): checks that every figure is
+#   --quick     smoke run (2 repetitions, short loops; ~1 minute): checks that every figure is
 #               produced, not the figures of record (tests/test_bench.py runs it)
 #   --out DIR   where results.json and results.md go (default bench/)
 #   --help      every option (step counts of each section)
@@ -13,7 +13,7 @@
 # Creates or refreshes .venv (scripts/_venv.sh), then installs the benchmark's own extra
 # dependencies (cvxpy and the profilers, requirements-bench.txt; never needed by the product)
 # constrained by requirements.txt, so the product's pinned versions stay. The full run takes
-# about 15-25 minutes on the 2-core machines; its ROS 2 processes keep DDS discovery on this
+# about 8 minutes on the 2-core machines; its ROS 2 processes keep DDS discovery on this
 # host (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST), each run with a fresh ROS_DOMAIN_ID.
 set -euo pipefail
 CALLER_PWD="$PWD"
