@@ -34,6 +34,7 @@ setup(
             "recorder_node = deepc_ros.nodes.recorder_node:main",
             "set_method = deepc_ros.nodes.set_method:main",
             "replay_node = deepc_ros.nodes.replay_node:main",
+            "zones_node = deepc_ros.nodes.zones_node:main",
         ],
     },
 )

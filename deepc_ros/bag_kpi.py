@@ -144,6 +144,122 @@ def bag_kpis(run: RecordedRun, settle_hours: float = 3.0) -> Dict[str, Any]:
 
 
 # --------------------------------------------------------------------------------------------
+# Several zones in one bag (deepc_ros/zones.py: one namespace per zone)
+# --------------------------------------------------------------------------------------------
+
+def bag_namespaces(path: Any) -> List[str]:
+    """The namespaces that hold a controller ``status`` topic (``/`` for the root), sorted."""
+    from .bag import BagReader
+
+    reader = BagReader(path, warn=False)
+    return sorted({t[: -len("/status")] or "/" for t in reader.topics
+                   if t.rsplit("/", 1)[-1] == "status"})
+
+
+def _closed_loop_samples(run: RecordedRun, settle_hours: float) -> Dict[str, np.ndarray]:
+    """The closed-loop steps of a run as arrays, with ``evaluated`` = after the settle window
+    (the same selection as :func:`bag_kpis`)."""
+    ctrl = run.complete() & (np.array(run.phase, dtype=object) == CONTROL)
+    idx = np.flatnonzero(ctrl)
+    out = {"y_true": run.series(run.y_true)[idx], "y_meas": run.series(run.y_measured)[idx],
+           "u": run.u[idx], "r": run.reference[idx], "solve_ms": run.solve_ms[idx],
+           "fallback": run.fallback[idx], "method": np.array(run.method, dtype=object)[idx],
+           "k": run.k[idx]}
+    cutoff = (int(run.k[idx[0]]) + settle_steps(settle_hours)) if idx.size else 0
+    out["evaluated"] = out["k"] >= cutoff
+    return out
+
+
+def _pooled(parts: List[Dict[str, np.ndarray]], smooth: List[float], held: int) -> Dict[str, Any]:
+    """KPIs over the samples of several zones: RMSE and solve times over all samples pooled,
+    smoothness the mean of the zones' own values (a lag-1 autocorrelation does not pool)."""
+    def cat(key: str, evaluated: bool = False) -> np.ndarray:
+        arrays = [p[key][p["evaluated"]] if evaluated else p[key] for p in parts]
+        return np.concatenate(arrays) if arrays else np.zeros(0)
+
+    e_true = cat("y_true", True) - cat("r", True)
+    e_meas = cat("y_meas", True) - cat("r", True)
+    solve = cat("solve_ms")
+    smooth = [v for v in smooth if v is not None and np.isfinite(v)]
+
+    def rms(e: np.ndarray) -> float:
+        return float(np.sqrt(np.mean(e * e))) if e.size else float("nan")
+
+    return {
+        "rmse": rms(e_true), "rmse_measured": rms(e_meas),
+        "smoothness": float(np.mean(smooth)) if smooth else float("nan"),
+        "solve_ms_median": float(np.median(solve)) if solve.size else float("nan"),
+        "solve_ms_p95": float(np.percentile(solve, 95)) if solve.size else float("nan"),
+        "solve_ms_max": float(np.max(solve)) if solve.size else float("nan"),
+        "fallbacks": int(np.sum(cat("fallback"))), "steps": int(cat("u").size),
+        "evaluated_steps": int(e_true.size), "held": int(held),
+    }
+
+
+def zones_kpis(runs: Dict[str, RecordedRun], settle_hours: float = 3.0) -> Dict[str, Any]:
+    """Per zone (:func:`bag_kpis` of its namespace), the total over all zones and each method
+    over the zones and days it ran (see :func:`_pooled` for how zones are combined)."""
+    zones = {ns: bag_kpis(run, settle_hours) for ns, run in runs.items()}
+    samples = {ns: _closed_loop_samples(run, settle_hours) for ns, run in runs.items()}
+    with_loop = [ns for ns in zones if zones[ns]["closed_loop"] is not None]
+    total = None
+    if with_loop:
+        total = _pooled([samples[ns] for ns in with_loop],
+                        [zones[ns]["closed_loop"]["smoothness"] for ns in with_loop],
+                        sum(zones[ns]["closed_loop"]["held"] for ns in with_loop))
+        total["zones"] = len(with_loop)
+    methods: Dict[str, Any] = {}
+    for m in dict.fromkeys(m for ns in with_loop for m in zones[ns]["methods"]):
+        having = [ns for ns in with_loop if m in zones[ns]["methods"]]
+        parts = []
+        for ns in having:
+            sel = samples[ns]["method"] == m
+            parts.append({key: value[sel] for key, value in samples[ns].items()})
+        d = _pooled(parts, [zones[ns]["methods"][m]["smoothness"] for ns in having],
+                    sum(zones[ns]["methods"][m]["held"] for ns in having))
+        d["zones"] = len(having)
+        methods[m] = d
+    first = next(iter(zones.values()), None)
+    return {"bag": first["bag"] if first else "", "settle_hours": float(settle_hours),
+            "zones": zones, "total": total, "methods": methods}
+
+
+def format_zones_table(z: Dict[str, Any]) -> str:
+    """One row per zone (its closed loop), the total, and each method over the zones."""
+    rows = []
+    for ns, k in z["zones"].items():
+        d = k["closed_loop"]
+        if d is None:
+            rows.append((ns, None, "(no closed loop)"))
+        else:
+            rows.append((ns, d, d["method"]))
+    if z["total"] is not None:
+        rows.append((f"total ({z['total']['zones']} zones)", z["total"], ""))
+    for m, d in z["methods"].items():
+        rows.append((f"{m} (all zones)", d, f"{d['zones']} zone{'s' if d['zones'] != 1 else ''}"))
+    width = max([len(name) for name, _, _ in rows] + [4])
+    mwidth = max([len(text) for _, _, text in rows] + [7])
+    n_zones = len(z["zones"])
+    lines = [f"{z['bag']}: {n_zones} zone{'s' if n_zones != 1 else ''}"]
+    lines.append(f"{'zone':<{width}}  {'methods':<{mwidth}} {'steps':>5} {'eval':>5} "
+                 f"{'RMSE true':>9} {'RMSE meas':>9} {'smooth':>7} {'solve ms med/p95/max':>22} "
+                 f"{'fallbacks':>9} {'held':>5}")
+    for name, d, text in rows:
+        if d is None:
+            lines.append(f"{name:<{width}}  {text}")
+            continue
+        solve = "/".join(_fmt(d[f"solve_ms_{q}"], ".2f") for q in ("median", "p95", "max"))
+        lines.append(f"{name:<{width}}  {text:<{mwidth}} {d['steps']:>5d} "
+                     f"{d['evaluated_steps']:>5d} {_fmt(d['rmse'], '.4f'):>9} "
+                     f"{_fmt(d['rmse_measured'], '.4f'):>9} {_fmt(d['smoothness'], '.4f'):>7} "
+                     f"{solve:>22} {d['fallbacks']:>9d} {d['held']:>5d}")
+    lines.append(f"(per zone as for one bag, without the first {z['settle_hours']:g} h after its "
+                 "identification; total and per method: RMSE and solve times over all samples "
+                 "of the zones, smoothness the mean of the zones' values, counts summed)")
+    return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------------------------
 # Text output
 # --------------------------------------------------------------------------------------------
 
@@ -290,8 +406,8 @@ def parse_args(argv: Optional[Sequence[str]]) -> argparse.Namespace:
     p.add_argument("--settle-hours", type=float, default=3.0, metavar="H",
                    help="hours after the identification phase left out of RMSE and smoothness "
                         "(default 3)")
-    p.add_argument("--namespace", default=None, help="the run's namespace if the bag holds "
-                   "several (default: topics found by name in any namespace)")
+    p.add_argument("--namespace", default=None, help="one zone's namespace (e.g. /zone_02); "
+                   "default: a bag with several zones gets a row per zone and the total")
     args = p.parse_args(argv)
     if len(args.bags) > 2:
         p.error("give one bag, or two to compare")
@@ -306,6 +422,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         for output, what in ((args.json, "the JSON file"), (args.plots, "the figures")):
             if output:
                 check_output_outside(output, args.bags, what)
+        if args.namespace is None and len(args.bags) == 1:
+            spaces = bag_namespaces(args.bags[0])
+            if len(spaces) > 1 or (spaces and spaces[0] != "/"):
+                return _main_zones(args, spaces)
         runs, results = [], []
         for bag in args.bags:
             with warnings.catch_warnings():
@@ -333,6 +453,33 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             for path in write_plots(run, k, Path(args.plots), prefix):
                 print(f"wrote {path}")
     return 0 if all(r["closed_loop"] is not None for r in results) else 1
+
+
+def _main_zones(args: argparse.Namespace, spaces: List[str]) -> int:
+    """``deepc-ros kpi`` of a bag with several zones (namespaces): the zones table."""
+    runs: Dict[str, RecordedRun] = {}
+    try:
+        for ns in spaces:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", BagTruncatedWarning)
+                runs[ns] = read_run(args.bags[0], namespace=ns)
+            for note in runs[ns].notes:
+                print(f"deepc-ros kpi: warning: {ns}: {note}", file=sys.stderr)
+    except BagError as exc:
+        print(f"deepc-ros kpi: error: {exc}", file=sys.stderr)
+        return 2
+    z = zones_kpis(runs, args.settle_hours)
+    print(format_zones_table(z))
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(json_safe(z), indent=2) + "\n")
+        print(f"wrote {args.json}")
+    if args.plots:
+        for ns, run in runs.items():
+            for path in write_plots(run, z["zones"][ns], Path(args.plots),
+                                    ns.strip("/").replace("/", "_") + "_"):
+                print(f"wrote {path}")
+    return 0 if all(k["closed_loop"] is not None for k in z["zones"].values()) else 1
 
 
 if __name__ == "__main__":

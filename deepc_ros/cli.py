@@ -18,6 +18,7 @@ PASSTHROUGH: dict[str, tuple[str, str]] = {
             "KPIs of a recorded bag, per method segment; two bags side by side"),
     "replay": ("deepc_ros.nodes.replay_node", "publish a recorded bag again (like ros2 bag play)"),
     "evaluate": ("deepc_ros.evaluate", "what method M would have commanded over a recorded bag"),
+    "zones": ("deepc_ros.zones", "write the per-zone params file of an N-zone run"),
 }
 
 

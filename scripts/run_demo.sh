@@ -1,22 +1,33 @@
 #!/usr/bin/env bash
-# The main job: the closed loop as three ROS 2 nodes (recorder, controller, plant) in lockstep,
+# The main job: the closed loop as ROS 2 nodes (recorder, controller, plant) in lockstep,
 # identification and then --days closed-loop days, recorded into a rosbag2 bag (MCAP).
 #
 #   scripts/run_demo.sh [--days N] [--method M] [--out DIR] [--ident-steps N]
+#                       [--zones N [--composed] [--zone-methods A,B,..]]
 #
 #   --days N         closed-loop days after the identification (default 4)
-#   --method M       one method (arx|op|bl|iv) for the whole run; default: the controller's
-#                    `schedule` parameter switches arx, op, bl, iv at the first step of each
-#                    closed-loop day (deterministic: driven by the step index)
+#   --method M       one method (arx|op|bl|iv) for the whole run (every zone); default: the
+#                    controller's `schedule` parameter switches arx, op, bl, iv at the first
+#                    step of each closed-loop day (deterministic: driven by the step index)
 #   --out DIR        output folder (default out/demo-<timestamp>): DIR/bag, DIR/logs
 #   --ident-steps N  identification steps (default 720 from config/controller.yaml; >= 221)
+#   --zones N        N zones (1..99), each a plant/controller pair in namespace /zone_NN with
+#                    its own clock /zone_NN/clock and seeds (plant seed N-1, excitation seed N),
+#                    zone N's schedule starting at method N-1 (deepc_ros/zones.py; written to
+#                    DIR/zones.yaml by `deepc-ros zones`); one recorder for all; the KPI table
+#                    has a row per zone and the total. Default 1: the single-zone layout
+#                    (no namespace, /clock).
+#   --composed       with --zones: all plants and controllers in one process with one executor
+#                    (`zones_node`) instead of 2 N processes
+#   --zone-methods L with --zones: a fixed method per zone from the list L, in turn
 #
 # Each node runs with `ros2 run deepc_ros <exe>` when `ros2` is on PATH, otherwise as the same
 # installed executable (PREFIX/lib/deepc_ros/<exe> of an AMENT_PREFIX_PATH entry, else .venv/bin),
 # with --ros-args --params-file config/<node>.yaml. Before the plant starts, `set_method`
 # demonstrates the parameter service once (the first method, then a rejected name). DDS
 # discovery stays on this host; ROS_DOMAIN_ID is fresh unless given. Ends with the `deepc-ros
-# kpi` table of the new bag (closed loop and each method segment); exits 0 with no node left.
+# kpi` table of the new bag (closed loop and each method segment, or per zone); exits 0 with
+# no node left.
 set -euo pipefail
 CALLER_PWD="$PWD"
 source "$(dirname "${BASH_SOURCE[0]}")/_venv.sh"
@@ -26,13 +37,19 @@ DAYS=4
 METHOD=""
 OUT=""
 IDENT=""
-usage() { sed -n '2,19p' "$0" | sed 's/^# \{0,1\}//'; }
+ZONES=1
+COMPOSED=0
+ZONE_METHODS=""
+usage() { sed -n '2,32p' "$0" | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
     --days) DAYS="${2:?--days needs a value}"; shift 2 ;;
     --method) METHOD="${2:?--method needs a value}"; shift 2 ;;
     --out) OUT="${2:?--out needs a value}"; shift 2 ;;
     --ident-steps) IDENT="${2:?--ident-steps needs a value}"; shift 2 ;;
+    --zones) ZONES="${2:?--zones needs a value}"; shift 2 ;;
+    --composed) COMPOSED=1; shift ;;
+    --zone-methods) ZONE_METHODS="${2:?--zone-methods needs a value}"; shift 2 ;;
     -h|--help) usage; exit 0 ;;
     *) echo "run_demo: unknown option $1" >&2; usage >&2; exit 2 ;;
   esac
@@ -40,6 +57,14 @@ done
 case "$DAYS" in ''|*[!0-9]*|0) echo "run_demo: --days $DAYS: expected a whole number >= 1" >&2; exit 2 ;; esac
 if [ -n "$METHOD" ]; then
   case "$METHOD" in arx|op|bl|iv) ;; *) echo "run_demo: --method $METHOD: expected arx, op, bl or iv" >&2; exit 2 ;; esac
+fi
+case "$ZONES" in ''|*[!0-9]*|0) echo "run_demo: --zones $ZONES: expected a whole number in 1..99" >&2; exit 2 ;; esac
+if [ "$ZONES" -gt 99 ]; then echo "run_demo: --zones $ZONES: expected a whole number in 1..99" >&2; exit 2; fi
+if [ "$ZONES" -eq 1 ] && { [ "$COMPOSED" -eq 1 ] || [ -n "$ZONE_METHODS" ]; }; then
+  echo "run_demo: --composed and --zone-methods need --zones N (N >= 2)" >&2; exit 2
+fi
+if [ -n "$ZONE_METHODS" ] && [ -n "$METHOD" ]; then
+  echo "run_demo: --method and --zone-methods exclude each other" >&2; exit 2
 fi
 if [ -z "$IDENT" ]; then
   IDENT="$("$VENV/bin/python" -c 'import yaml,sys; print(yaml.safe_load(open(sys.argv[1]))["/**"]["ros__parameters"]["ident_steps"])' config/controller.yaml)"
@@ -74,10 +99,14 @@ node_cmd() {
 
 PIDS=()
 # Each node leads its own process group, so a signal reaches it even under `ros2 run`.
-start() {  # start NAME EXE ARGS... (logs to $LOGS/NAME.log)
+start() {  # start NAME EXE ROS-ARGS... (logs to $LOGS/NAME.log)
+  local name="$1" exe="$2"; shift 2
+  start_exe "$name" "$exe" --ros-args "$@"
+}
+start_exe() {  # start_exe NAME EXE ARGS...: the arguments as given
   local name="$1" exe="$2"; shift 2
   # shellcheck disable=SC2046
-  setsid $(node_cmd "$exe") --ros-args "$@" >"$LOGS/$name.log" 2>&1 &
+  setsid $(node_cmd "$exe") "$@" >"$LOGS/$name.log" 2>&1 &
   PIDS+=("$!")
   eval "PID_$name=$!"
 }
@@ -99,37 +128,84 @@ cleanup() {
 trap cleanup EXIT
 trap 'exit 130' INT TERM
 
-echo "run_demo: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, $IDENT identification + $DAYS x 144 closed-loop steps," \
-     "method ${METHOD:-schedule $SCHEDULE}, out $OUT"
-start recorder recorder_node --params-file config/recorder.yaml -p "out:=$BAG"
-start controller controller_node --params-file config/controller.yaml \
-  -p "ident_steps:=$IDENT" -p "method:=$FIRST" -p "schedule:=$SCHEDULE"
+if [ "$ZONES" -eq 1 ]; then
+  echo "run_demo: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, $IDENT identification + $DAYS x 144 closed-loop steps," \
+       "method ${METHOD:-schedule $SCHEDULE}, out $OUT"
+  start recorder recorder_node --params-file config/recorder.yaml -p "out:=$BAG"
+  start controller controller_node --params-file config/controller.yaml \
+    -p "ident_steps:=$IDENT" -p "method:=$FIRST" -p "schedule:=$SCHEDULE"
+  CONTROLLER=/controller
+else
+  # One namespace, clock and set of seeds per zone: deepc_ros/zones.py, written as a params file.
+  ZARGS=()
+  [ -n "$METHOD" ] && ZARGS+=(--method "$METHOD")
+  [ -n "$ZONE_METHODS" ] && ZARGS+=(--zone-methods "$ZONE_METHODS")
+  "$VENV/bin/deepc-ros" zones "$ZONES" --out "$OUT/zones.yaml" "${ZARGS[@]}" >"$LOGS/zones.txt" \
+    || { cat "$LOGS/zones.txt" >&2; exit 2; }
+  echo "run_demo: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, $ZONES zones ($([ "$COMPOSED" -eq 1 ] && echo "one composed process" || echo "$((2 * ZONES)) processes")), $IDENT identification + $DAYS x 144 closed-loop steps each, out $OUT"
+  cat "$LOGS/zones.txt"
+  start recorder recorder_node --params-file config/recorder.yaml -p "out:=$BAG"
+  FIRST="$(sed -n '2s/^zone_01 *[0-9]* *[0-9]* *\([a-z]*\).*/\1/p' "$LOGS/zones.txt")"
+  CONTROLLER=/zone_01/controller
+  if [ "$COMPOSED" -eq 1 ]; then
+    start_exe zones zones_node --zones "$ZONES" \
+      --plant-params config/plant.yaml --controller-params config/controller.yaml \
+      --zones-params "$OUT/zones.yaml" --plant-set "n_steps:=$N_STEPS" \
+      --plant-set "wait_for_nodes:=[recorder]" --controller-set "ident_steps:=$IDENT"
+  else
+    for ((z = 1; z <= ZONES; z++)); do
+      ns="$(printf 'zone_%02d' "$z")"
+      start "controller_$z" controller_node --params-file config/controller.yaml \
+        --params-file "$OUT/zones.yaml" -r "__ns:=/$ns" -r "/clock:=/$ns/clock" \
+        -p "ident_steps:=$IDENT"
+    done
+  fi
+fi
 
 # The parameter service, as `ros2 param set /controller method NAME` would use it.
-"$VENV/bin/set_method" --node /controller --timeout 60 "$FIRST"
-if "$VENV/bin/set_method" --node /controller --timeout 10 no_such_method 2>"$LOGS/set_method.err"; then
+"$VENV/bin/set_method" --node "$CONTROLLER" --timeout 60 "$FIRST"
+if "$VENV/bin/set_method" --node "$CONTROLLER" --timeout 10 no_such_method 2>"$LOGS/set_method.err"; then
   echo "run_demo: the controller accepted an unknown method" >&2; exit 1
 fi
 echo "run_demo: rejected as expected: $(cat "$LOGS/set_method.err")"
 
-start plant plant_node --params-file config/plant.yaml -p "n_steps:=$N_STEPS" \
-  -p "wait_for_nodes:=[recorder]"
-set +e
-wait "$PID_plant"; PLANT_RC=$?
-set -e
-tail -n 1 "$LOGS/plant.log"
+WAIT_FOR=()    # the processes that end by themselves (plants, or the composed process)
+STOP_AFTER=()  # the processes stopped with SIGINT once those ended
+if [ "$ZONES" -eq 1 ]; then
+  start plant plant_node --params-file config/plant.yaml -p "n_steps:=$N_STEPS" \
+    -p "wait_for_nodes:=[recorder]"
+  WAIT_FOR=(plant); STOP_AFTER=(controller recorder)
+elif [ "$COMPOSED" -eq 1 ]; then
+  WAIT_FOR=(zones); STOP_AFTER=(recorder)
+else
+  for ((z = 1; z <= ZONES; z++)); do
+    ns="$(printf 'zone_%02d' "$z")"
+    start "plant_$z" plant_node --params-file config/plant.yaml --params-file "$OUT/zones.yaml" \
+      -r "__ns:=/$ns" -r "/clock:=/$ns/clock" -p "n_steps:=$N_STEPS" \
+      -p "wait_for_nodes:=[recorder]"
+    WAIT_FOR+=("plant_$z"); STOP_AFTER+=("controller_$z")
+  done
+  STOP_AFTER+=(recorder)
+fi
 RC=0
-[ "$PLANT_RC" -eq 0 ] || { echo "run_demo: plant exited $PLANT_RC (see $LOGS/plant.log)" >&2; RC=1; }
-for name in controller recorder; do
+for name in "${WAIT_FOR[@]}"; do
+  eval "pid=\$PID_$name"
+  set +e; wait "$pid"; code=$?; set -e
+  [ "$code" -eq 0 ] || { echo "run_demo: $name exited $code (see $LOGS/$name.log)" >&2; RC=1; }
+done
+for name in "${STOP_AFTER[@]}"; do
   eval "pid=\$PID_$name"
   stop_group "$pid" INT 20
   set +e; wait "$pid"; code=$?; set -e
   [ "$code" -eq 0 ] || { echo "run_demo: $name exited $code (see $LOGS/$name.log)" >&2; RC=1; }
 done
-grep -h "^controller:" "$LOGS/controller.log" || true
+grep -h -E "^([a-z_0-9]+/)?plant: " "$LOGS"/plant*.log "$LOGS"/zones.log 2>/dev/null || true
+grep -h "^zones_node: .* steps/s" "$LOGS"/zones.log 2>/dev/null || true
+grep -h -E "^([a-z_0-9]+/)?controller:" "$LOGS"/controller*.log "$LOGS"/zones.log 2>/dev/null || true
 grep -h "^recorder: total" "$LOGS/recorder.log" || true
 PIDS=()
 echo "run_demo: bag $BAG"
-# The KPIs of the bag just recorded: closed loop and every method segment (no rclpy needed).
+# The KPIs of the bag just recorded: closed loop and every method segment, or per zone and the
+# total (no rclpy needed).
 "$VENV/bin/python" -m deepc_ros.cli kpi "$BAG" || RC=1
 exit "$RC"

@@ -352,7 +352,7 @@ class ControllerNode(Node):
                                  self._pub_u_plan, self._pub_status), timeout_s)
 
     def summary(self) -> str:
-        return (f"{NODE_NAME}: {self.ctrl.steps} steps (last k={self.last_k}, phase "
+        return (f"{self.get_fully_qualified_name().lstrip('/')}: {self.ctrl.steps} steps (last k={self.last_k}, phase "
                 f"{self.ctrl.phase}, method {self.ctrl.method}), fallbacks {self.ctrl.fallbacks}, "
                 f"bad messages {self.bad_messages}, failed steps {self.errors}; "
                 + ", ".join(f"{name.replace('_', ' ')} {n}" for name, n in

@@ -48,7 +48,9 @@ from __future__ import annotations
 import math
 import sys
 import time
-from typing import Any, List, Optional
+from typing import Any, Dict, List, Optional
+
+import numpy as np
 
 import rclpy
 from rclpy.exceptions import ParameterException
@@ -120,6 +122,10 @@ class PlantNode(Node):
         self.u_last = float(self.config.initial_input)  # held until the first command
         self._command: Optional[float] = None
         self._waiting = False  # a published step waits for its command (lockstep)
+        self._published_at: Optional[float] = None  # monotonic time the waiting step went out
+        self.latency_s: List[float] = []  # per step: publish to command received (this process)
+        self.started_at: Optional[float] = None
+        self.stopped_at: Optional[float] = None
         self.held = 0
         self.stale = 0
         self.invalid = 0
@@ -141,9 +147,20 @@ class PlantNode(Node):
             self.get_logger().warning(f"heating_power {u!r} is not finite: ignored",
                                       throttle_duration_sec=5.0)
             return
-        if self.timing == "lockstep" and not self._waiting:
-            self.stale += 1  # not an answer to a step that is waiting: never applied
+        if self.timing == "lockstep":
+            if not self._waiting:
+                self.stale += 1  # not an answer to a step that is waiting: never applied
+                return
+            # The answer to the waiting step: apply it and publish the next step right here, so
+            # that many plants can share one executor (zones_node) without a blocking loop.
+            self._record_latency()
+            self._waiting = False
+            self.apply(u)
+            if not self.finished:
+                self.publish_next()
             return
+        if self._command is None:
+            self._record_latency()
         self._command = u
 
     def publish_step(self) -> None:
@@ -202,40 +219,75 @@ class PlantNode(Node):
         return missing
 
     # -- the loops --------------------------------------------------------------------------
-    def run_lockstep(self, executor: SingleThreadedExecutor, stop: c.StopFlag) -> None:
-        while not self.finished and not stop.is_set():
-            self._command = None
-            self._waiting = True
-            self.publish_step()
-            c.wait_until(executor, lambda: self._command is not None, self.command_timeout, stop,
-                         poll=0.1)
-            self._waiting = False
-            if stop.is_set():
-                break
-            self.apply(self._command)
-
-    def start_realtime(self) -> None:
+    def publish_next(self) -> None:
+        """Publish the current step; in lockstep it then waits for its command."""
         self._command = None
+        self._waiting = self.timing == "lockstep"
+        self._published_at = time.monotonic()
         self.publish_step()
-        self.create_timer(self.seconds_per_step, self._tick)
+
+    def _record_latency(self) -> None:
+        if self._published_at is not None:
+            self.latency_s.append(time.monotonic() - self._published_at)
+            self._published_at = None
+
+    def start(self) -> None:
+        """Publish step 0 (lockstep: then the command callback drives the loop; call
+        :meth:`check_timeout` while spinning; realtime: a timer drives it)."""
+        self.started_at = time.monotonic()
+        self.publish_next()
+        if self.timing == "realtime":
+            self.create_timer(self.seconds_per_step, self._tick)
+
+    def check_timeout(self, now: Optional[float] = None) -> None:
+        """Lockstep: hold the last input and advance if the command is ``command_timeout`` late."""
+        if not self._waiting or self._published_at is None:
+            return
+        now = time.monotonic() if now is None else now
+        if now - self._published_at >= self.command_timeout:
+            self._waiting = False
+            self._published_at = None
+            self.apply(None)
+            if not self.finished:
+                self.publish_next()
+
+    def run(self, executor: Any, stop: c.StopFlag) -> None:
+        """Run the loop of this one plant until it finishes or a stop is requested."""
+        self.start()
+        while not self.finished and not stop.is_set():
+            executor.spin_once(timeout_sec=0.05)
+            self.check_timeout()
+        self.stopped_at = time.monotonic()
 
     def _tick(self) -> None:
         if self.finished:
             return
-        command, self._command = self._command, None
+        command = self._command
+        self._published_at = None  # a command later than the tick is no answer to this step
         self.apply(command)
         if not self.finished:
-            self.publish_step()
+            self.publish_next()
 
     def wait_acked(self, timeout_s: float = 5.0) -> bool:
         """Wait until every subscriber (e.g. a recorder that lags) has acknowledged everything."""
         return c.wait_all_acked((self._pub_clock, self._pub_dist, self._pub_forecast,
                                  self._pub_true, self._pub_meas), timeout_s)
 
+    def latency_ms(self) -> Dict[str, float]:
+        """Median, p95 and max of the per-step latency (plant publish to command received), ms."""
+        if not self.latency_s:
+            return {"median": math.nan, "p95": math.nan, "max": math.nan}
+        lat = np.sort(np.asarray(self.latency_s)) * 1e3
+        return {"median": float(np.median(lat)), "p95": float(np.percentile(lat, 95)),
+                "max": float(lat[-1])}
+
     def summary(self) -> str:
-        return (f"{NODE_NAME}: {'finished' if self.finished else 'stopped after'} {self.plant.k} "
+        lat = self.latency_ms()
+        return (f"{self.get_fully_qualified_name().lstrip('/')}: "
+                f"{'finished' if self.finished else 'stopped after'} {self.plant.k} "
                 f"of {self.n_steps} steps ({self.timing}), held {self.held}, stale commands "
-                f"{self.stale}, invalid commands {self.invalid}")
+                f"{self.stale}, invalid commands {self.invalid}, latency ms median "
+                f"{lat['median']:.3f} p95 {lat['p95']:.3f} max {lat['max']:.3f}")
 
 
 def main(args: Optional[List[str]] = None) -> int:
@@ -276,12 +328,7 @@ def main(args: Optional[List[str]] = None) -> int:
         if stop.is_set():
             return 1
         started = time.monotonic()
-        if node.timing == "lockstep":
-            node.run_lockstep(executor, stop)
-        else:
-            node.start_realtime()
-            while not node.finished and not stop.is_set():
-                executor.spin_once(timeout_sec=0.1)
+        node.run(executor, stop)
         loop_s = time.monotonic() - started
         if not node.wait_acked():
             log.warning("not every subscriber acknowledged the last steps within 5 s")

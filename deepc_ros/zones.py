@@ -1,0 +1,157 @@
+"""Many zones on one ROS 2 graph: one namespace per zone, its seeds, its methods, its params.
+
+A zone is one plant/controller pair under the namespace ``/zone_NN`` (``NN`` from 01). Its
+topics are the single-zone topics under that namespace, and its simulation clock is
+``/zone_NN/clock`` (each plant advances on its own in lockstep, so one global ``/clock`` would
+interleave N time lines; both nodes of the zone are started with ``-r /clock:=/zone_NN/clock``,
+which also moves ``use_sim_time`` onto the zone's clock).
+
+Zone ``i`` (1-based) differs from the others only by its seeds, unless a params file says more:
+
+* plant ``seed = seed + i - 1``: the noise and the disturbance realisation (weather, gains);
+* controller ``excitation_seed = excitation_seed + i - 1``: the identification experiment;
+* methods: one fixed method for every zone (``method``), a fixed method per zone taken in turn
+  from ``zone_methods``, or by default the schedule ``arx,op,bl,iv`` (one method per closed-loop
+  day) started at entry ``i - 1``, so that on every day all four methods run side by side;
+* ``zone`` (the temperature frame_id) is the zone's name.
+
+So zone 1 with the defaults is exactly the single-zone demo (seed 0, excitation seed 1, schedule
+starting with ARX). :func:`zones_params` writes all of this as one ROS 2 params file with a
+section per node (``/zone_01/plant``, ``/zone_01/controller``, ...), given to every node
+after the shared ``config/plant.yaml`` / ``config/controller.yaml``; a user's own per-zone file
+can follow it (later files win).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+
+from .config import METHODS, ConfigError, check_method
+
+DEFAULT_SCHEDULE: Tuple[str, ...] = ("arx", "op", "bl", "iv")
+MAX_ZONES = 99  # two digits in the namespace
+
+
+@dataclass(frozen=True)
+class ZoneSpec:
+    """What makes one zone: its namespace, seeds and methods."""
+
+    index: int  # 1-based
+    seed: int
+    excitation_seed: int
+    method: str  # in force at the start
+    schedule: Tuple[str, ...]  # empty: the method stays (unless changed at run time)
+
+    @property
+    def name(self) -> str:
+        return zone_name(self.index)
+
+    @property
+    def namespace(self) -> str:
+        return "/" + self.name
+
+    @property
+    def clock(self) -> str:
+        return f"{self.namespace}/clock"
+
+    def remaps(self) -> List[str]:
+        """The ROS arguments that put a node into this zone (namespace and clock)."""
+        return ["-r", f"__ns:={self.namespace}", "-r", f"/clock:={self.clock}"]
+
+
+def zone_name(index: int) -> str:
+    return f"zone_{int(index):02d}"
+
+
+def zone_specs(n: int, *, seed: int = 0, excitation_seed: int = 1, method: Optional[str] = None,
+               zone_methods: Optional[Sequence[str]] = None,
+               schedule: Sequence[str] = DEFAULT_SCHEDULE) -> List[ZoneSpec]:
+    """The ``n`` zones of a run (see the module docstring for the rule)."""
+    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_ZONES:
+        raise ConfigError(f"zones={n!r}: expected a whole number in 1..{MAX_ZONES}")
+    if method is not None and zone_methods:
+        raise ConfigError("give one method for all zones or one per zone, not both")
+    fixed = [check_method(m) for m in zone_methods] if zone_methods else None
+    sched = tuple(check_method(m) for m in schedule)
+    if method is not None:
+        method = check_method(method)
+    out = []
+    for i in range(1, n + 1):
+        if method is not None:
+            first, plan = method, ()
+        elif fixed:
+            first, plan = fixed[(i - 1) % len(fixed)], ()
+        else:
+            if not sched:
+                raise ConfigError("schedule is empty: expected methods from " + ", ".join(METHODS))
+            plan = sched[(i - 1) % len(sched):] + sched[:(i - 1) % len(sched)]
+            first = plan[0]
+        out.append(ZoneSpec(i, int(seed) + i - 1, int(excitation_seed) + i - 1, first, plan))
+    return out
+
+
+def zones_params(specs: Sequence[ZoneSpec]) -> Dict[str, Any]:
+    """The params-file mapping with a ``/zone_NN/plant`` and a ``/zone_NN/controller`` section."""
+    doc: Dict[str, Any] = {}
+    for z in specs:
+        doc[f"{z.namespace}/plant"] = {"ros__parameters": {"seed": z.seed, "zone": z.name}}
+        doc[f"{z.namespace}/controller"] = {"ros__parameters": {
+            "excitation_seed": z.excitation_seed, "method": z.method,
+            "schedule": ",".join(z.schedule)}}
+    return doc
+
+
+def write_zones_params(path: Union[str, Path], specs: Sequence[ZoneSpec]) -> Path:
+    import yaml
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    header = ("# Per-zone parameters written by `deepc-ros zones` (deepc_ros/zones.py): seeds and\n"
+              "# methods of each zone; given to every node after config/plant.yaml or\n"
+              "# config/controller.yaml.\n")
+    path.write_text(header + yaml.safe_dump(zones_params(specs), sort_keys=False))
+    return path
+
+
+def format_zones(specs: Sequence[ZoneSpec]) -> str:
+    lines = [f"{'zone':<9} {'seed':>4} {'exc.seed':>8}  methods"]
+    for z in specs:
+        methods = ",".join(z.schedule) + " (one per day)" if z.schedule else z.method
+        lines.append(f"{z.name:<9} {z.seed:>4} {z.excitation_seed:>8}  {methods}")
+    return "\n".join(lines)
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """``deepc-ros zones N --out FILE [--method M | --zone-methods A,B] [--seed S]
+    [--excitation-seed E] [--schedule A,B,...]``: write the per-zone params file."""
+    import argparse
+    import sys
+
+    p = argparse.ArgumentParser(prog="deepc-ros zones", description=(
+        "Write the per-zone params file of an N-zone run (namespaces /zone_01.., seeds, methods)."))
+    p.add_argument("zones", type=int, help=f"number of zones, 1..{MAX_ZONES}")
+    p.add_argument("--out", required=True, help="params file to write (YAML)")
+    p.add_argument("--method", default=None, help="one fixed method for every zone")
+    p.add_argument("--zone-methods", default=None, metavar="A,B,..",
+                   help="a fixed method per zone, taken in turn (zone i gets entry (i-1) mod len)")
+    p.add_argument("--schedule", default=",".join(DEFAULT_SCHEDULE), metavar="A,B,..",
+                   help="default: one method per day, zone i starting at entry i-1")
+    p.add_argument("--seed", type=int, default=0, help="plant seed of zone 1 (zone i: + i-1)")
+    p.add_argument("--excitation-seed", type=int, default=1,
+                   help="controller excitation seed of zone 1 (zone i: + i-1)")
+    args = p.parse_args(sys.argv[1:] if argv is None else argv)
+
+    def split(text: Optional[str]) -> List[str]:
+        return [m.strip() for m in (text or "").split(",") if m.strip()]
+
+    try:
+        specs = zone_specs(args.zones, seed=args.seed, excitation_seed=args.excitation_seed,
+                           method=args.method, zone_methods=split(args.zone_methods) or None,
+                           schedule=split(args.schedule))
+    except ConfigError as exc:
+        print(f"deepc-ros zones: {exc}", file=sys.stderr)
+        return 2
+    write_zones_params(args.out, specs)
+    print(format_zones(specs))
+    return 0
