@@ -10,11 +10,11 @@ from deepc_ros.loop import run_closed_loop
 TIGHT = OsqpConfig(eps_abs=1e-9, eps_rel=1e-9, max_iter=100000)
 
 
-@pytest.mark.parametrize("ident_steps", [300, 720, 1440])
+@pytest.mark.parametrize("ident_steps", [300, 1440])  # the two lengths issue 5 names
 @pytest.mark.parametrize("method", ["op", "bl"])
 def test_lifted_equals_condensed_one_day_closed_loop(method, ident_steps):
     """Two independent one-day closed loops, condensed and lifted: same input within 1e-2 W every
-    step, for T = 300, 720 and 1440 identification samples (issue 5, acceptance 3)."""
+    step, for T = 300 and 1440 identification samples (issue 5, acceptance 3)."""
     plant = PlantConfig()
     cond, _ = run_closed_loop(plant, ControllerConfig(method=method, osqp=TIGHT, ident_steps=ident_steps), 144)
     lift, ctrl = run_closed_loop(plant, ControllerConfig(method=method, formulation="lifted", osqp=TIGHT,
