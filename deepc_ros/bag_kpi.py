@@ -24,7 +24,7 @@ import numpy as np
 from .bag import BagError, BagTruncatedWarning
 from .config import DT_S
 from .kpi import settle_steps, summarize
-from .recorded import RecordedRun, check_output_outside, json_safe, read_run
+from .recorded import RecordedRun, bag_namespaces, check_output_outside, json_safe, read_run
 
 CONTROL = "control"
 METRICS = (  # (key, label, format)
@@ -146,15 +146,6 @@ def bag_kpis(run: RecordedRun, settle_hours: float = 3.0) -> Dict[str, Any]:
 # --------------------------------------------------------------------------------------------
 # Several zones in one bag (deepc_ros/zones.py: one namespace per zone)
 # --------------------------------------------------------------------------------------------
-
-def bag_namespaces(path: Any) -> List[str]:
-    """The namespaces that hold a controller ``status`` topic (``/`` for the root), sorted."""
-    from .bag import BagReader
-
-    reader = BagReader(path, warn=False)
-    return sorted({t[: -len("/status")] or "/" for t in reader.topics
-                   if t.rsplit("/", 1)[-1] == "status"})
-
 
 def _closed_loop_samples(run: RecordedRun, settle_hours: float) -> Dict[str, np.ndarray]:
     """The closed-loop steps of a run as arrays, with ``evaluated`` = after the settle window

@@ -282,6 +282,14 @@ def identification_from_run(run: RecordedRun) -> IdentificationData:
         raise BagError(f"{run.path}: identification data: {exc}") from None
 
 
+def bag_namespaces(path: PathLike) -> List[str]:
+    """The namespaces that hold a controller ``status`` topic (``/`` for the root), sorted:
+    one per zone of a multi-zone bag (deepc_ros/zones.py)."""
+    reader = BagReader(path, warn=False)
+    return sorted({t[: -len("/" + STATUS)] or "/" for t in reader.topics
+                   if t.rsplit("/", 1)[-1] == STATUS})
+
+
 def identification_from_bag(path: PathLike, namespace: Optional[str] = None
                             ) -> IdentificationData:
     """:func:`identification_from_run` of the bag at ``path`` (see :func:`read_run`)."""

@@ -117,13 +117,21 @@ def assert_zone_equals(bag: Path, spec: ZoneSpec, ref, n_steps: int) -> None:
 # The acceptance command: four zones as separate processes
 # --------------------------------------------------------------------------------------------
 
-def test_run_demo_four_zones_each_equals_its_single_zone_run(tmp_path: Path) -> None:
-    ident, days, zones = 720, 1, 4
-    out = tmp_path / "demo"
-    proc = subprocess.run(["bash", str(ROOT / "scripts" / "run_demo.sh"), "--zones", str(zones),
-                           "--days", str(days), "--out", str(out)],
-                          env=ros_env(fresh_domain_id()), cwd=tmp_path, capture_output=True,
+@pytest.fixture(scope="module")
+def four_zones(tmp_path_factory: pytest.TempPathFactory):
+    """``scripts/run_demo.sh --zones 4 --days 1``, run once for the tests of this module."""
+    tmp = tmp_path_factory.mktemp("four_zones")
+    out = tmp / "demo"
+    proc = subprocess.run(["bash", str(ROOT / "scripts" / "run_demo.sh"), "--zones", "4",
+                           "--days", "1", "--out", str(out)],
+                          env=ros_env(fresh_domain_id()), cwd=tmp, capture_output=True,
                           text=True, timeout=240)
+    return proc, out
+
+
+def test_run_demo_four_zones_each_equals_its_single_zone_run(four_zones) -> None:
+    ident, days, zones = 720, 1, 4
+    proc, out = four_zones
     assert proc.returncode == 0, proc.stdout + proc.stderr
     # The KPI table: one row per zone with its first method, then the total.
     specs = zone_specs(zones)
@@ -164,6 +172,34 @@ def test_run_demo_four_zones_each_equals_its_single_zone_run(tmp_path: Path) -> 
     assert abs(total["rmse"] - float(np.sqrt(np.mean(pooled ** 2)))) < 1e-12
     per_zone = [bag_kpis(runs[z.namespace])["closed_loop"]["smoothness"] for z in specs]
     assert abs(total["smoothness"] - float(np.mean(per_zone))) < 1e-12
+
+
+def test_controller_in_a_zone_identifies_from_its_own_run_of_a_multizone_bag(four_zones) -> None:
+    from rclpy.parameter import Parameter
+
+    from deepc_ros.controller import DataModel
+    from deepc_ros.nodes.controller_node import ControllerNode
+
+    proc, out = four_zones
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    bag = out / "bag"
+    spec = zone_specs(4)[2]
+    _, online = run_closed_loop(PlantConfig(seed=spec.seed, zone=spec.name),
+                                ControllerConfig(excitation_seed=spec.excitation_seed), 1)
+    with ros_context(fresh_domain_id()) as context:
+        node = ControllerNode(context=context, namespace=spec.namespace,
+                              parameter_overrides=[Parameter("ident_bag", value=str(bag))])
+        try:
+            assert node.ctrl.model.blocks.digest() == online.model.blocks.digest()
+            assert node.ctrl.model.data.T == 720
+        finally:
+            node.destroy_node()
+        for namespace in ("/zone_07", "/"):
+            with pytest.raises(ConfigError, match=re.escape(
+                    f"no run of namespace {namespace} in it (it holds /zone_01, /zone_02, "
+                    "/zone_03, /zone_04)")):
+                ControllerNode(context=context, namespace=namespace,
+                               parameter_overrides=[Parameter("ident_bag", value=str(bag))])
 
 
 # --------------------------------------------------------------------------------------------

@@ -51,8 +51,9 @@ and the node's own:
     identification phase (:func:`deepc_ros.recorded.identification_from_bag`) instead of
     exciting the plant again; ``ident_steps`` becomes the bag's length. The controller then
     holds ``safe_input`` for Tini warm-up steps and controls from there; a ``schedule`` counts
-    its days from step 0. Empty (default): identify online. A bag that cannot serve stops the
-    node at start with a message naming the file.
+    its days from step 0. Empty (default): identify online. A bag of several zones
+    (``/zone_NN/...``) serves the zone of the node's own namespace. A bag that cannot serve
+    stops the node at start with a message naming the file.
 
 Once the data model is built (after the experiment, or at start from ``ident_bag``) the node
 logs ``identification data: T samples ...; Hankel sha256 <hex>``: equal digests mean bitwise
@@ -99,7 +100,7 @@ from deepc_ros.controller import ClosedLoopController, StepStatus
 from deepc_ros.faults import FaultGuard, Ready, StepSync
 from deepc_ros.nodes import common as c
 from deepc_ros.bag import BagTruncatedWarning
-from deepc_ros.recorded import identification_from_bag
+from deepc_ros.recorded import bag_namespaces, identification_from_bag
 
 NODE_NAME = "controller"
 RUNTIME_PARAMETERS = ("method", "u_min", "u_max")
@@ -148,7 +149,14 @@ class ControllerNode(Node):
         if ident_bag:
             with warnings.catch_warnings(record=True) as caught:  # to the ROS log instead
                 warnings.simplefilter("always", BagTruncatedWarning)
-                ident = identification_from_bag(ident_bag)  # BagError names the file
+                # A multi-zone bag: this zone's own run (same namespace); BagError names the file.
+                spaces = bag_namespaces(ident_bag)
+                own = self.get_namespace()
+                zone = own if len(spaces) > 1 or (spaces and spaces[0] != "/") else None
+                if zone is not None and zone not in spaces:
+                    raise ConfigError(f"ident_bag {ident_bag}: no run of namespace {own} in it "
+                                      f"(it holds {', '.join(spaces)})")
+                ident = identification_from_bag(ident_bag, namespace=zone)
             for w in caught:
                 self.get_logger().warning(f"ident_bag: {w.message}")
             try:
