@@ -9,6 +9,7 @@
     noise_amplitude: 0.05         # K, uniform measurement noise +-a (variance a^2/3 is published)
     initial_input: 300.0          # W, equilibrium input at the start; held until a command arrives
     zone: zone                    # frame_id of the temperature messages
+    size: 1.0                     # zone size factor: capacities and conductances x size (B / size)
     weather:
       ambient_mean: 0.0
       ambient_daily_amplitude: 3.5

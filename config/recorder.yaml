@@ -4,7 +4,7 @@
   ros__parameters:
     # topics: []                  # unset = every topic except /rosout, /parameter_events
     discovery_period: 0.2         # s
-    qos_depth: 1000
+    qos_depth: 10000               # per topic: a recorder this far behind loses the oldest samples
     chunk_size: 65536             # bytes
     flush_interval: 1.0           # s; a SIGKILL loses about this much
     metadata_interval: 2.0        # s

@@ -86,9 +86,9 @@ def measurement_noise(n: int, amplitude: float, seed: int) -> np.ndarray:
     return rng.uniform(-amplitude, amplitude, n)
 
 
-def equilibrium(u: float, w: np.ndarray) -> np.ndarray:
-    """Steady state x = (I - A)^-1 (B u + E w)."""
-    return np.linalg.solve(np.eye(3) - A, B * u + E @ w)
+def equilibrium(u: float, w: np.ndarray, size: float = 1.0) -> np.ndarray:
+    """Steady state x = (I - A)^-1 (B u / size + E w)."""
+    return np.linalg.solve(np.eye(3) - A, B * (u / size) + E @ w)
 
 
 @dataclass
@@ -107,6 +107,10 @@ class BuildingPlant:
 
     ``n_steps`` bounds the simulation; disturbances are generated for
     ``n_steps + horizon`` so that the forecast at the last step is complete.
+
+    ``config.size`` scales the zone: a zone ``size`` times as large (every heat capacity and
+    every conductance times ``size``) keeps A and E, and the same heating power moves its
+    temperatures ``size`` times less: B / size. Size 1 is eq. buildEq as printed.
     """
 
     def __init__(self, config: PlantConfig, n_steps: int, horizon: int = 48) -> None:
@@ -117,11 +121,12 @@ class BuildingPlant:
         self.w = disturbance_profile(total, config.weather, config.seed,
                                      with_gains=config.scenario == "with_gains")
         self.noise = measurement_noise(total, config.noise_amplitude, config.seed)
+        self._B = B / float(config.size)
         self.reset()
 
     def reset(self) -> None:
         self.k = 0
-        self.x = equilibrium(self.config.initial_input, self.w[0])
+        self.x = equilibrium(self.config.initial_input, self.w[0], self.config.size)
 
     @property
     def y_true(self) -> float:
@@ -144,5 +149,5 @@ class BuildingPlant:
             raise ValueError(f"heating power {u!r} is not finite: expected a number of W")
         if self.k >= self.n_steps:
             raise IndexError(f"plant was built for {self.n_steps} steps; step {self.k} is past its end")
-        self.x = A @ self.x + B * float(u) + E @ self.w[self.k]
+        self.x = A @ self.x + self._B * float(u) + E @ self.w[self.k]
         self.k += 1

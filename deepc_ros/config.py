@@ -84,12 +84,16 @@ class PlantConfig:
     noise_amplitude: float = 0.05  # uniform +-0.05 K on the zone temperature (paper, Sec. III)
     initial_input: float = 300.0  # W, the plant starts at the equilibrium for this input
     zone: str = "zone"
+    size: float = 1.0  # zone size relative to eq. buildEq (capacities and conductances x size)
     weather: WeatherConfig = field(default_factory=WeatherConfig)
 
     def __post_init__(self) -> None:
         check_scenario(self.scenario)
         if self.noise_amplitude < 0:
             raise ConfigError(f"noise_amplitude={self.noise_amplitude}: expected >= 0 K")
+        if not (isinstance(self.size, (int, float)) and 0.1 <= self.size <= 10.0):
+            raise ConfigError(f"size={self.size!r}: expected a zone size factor in [0.1, 10] "
+                              "(1 = the paper's building)")
 
     @property
     def noise_variance(self) -> float:

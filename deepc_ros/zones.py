@@ -13,7 +13,10 @@ Zone ``i`` (1-based) differs from the others only by its seeds, unless a params 
 * methods: one fixed method for every zone (``method``), a fixed method per zone taken in turn
   from ``zone_methods``, or by default the schedule ``arx,op,bl,iv`` (one method per closed-loop
   day) started at entry ``i - 1``, so that on every day all four methods run side by side;
-* ``zone`` (the temperature frame_id) is the zone's name.
+* ``zone`` (the temperature frame_id) is the zone's name;
+* optionally a scaled copy of the building: plant ``size`` from ``zone_sizes`` in turn
+  (capacities and conductances x size, see :class:`deepc_ros.building.BuildingPlant`;
+  default 1, the paper's building).
 
 So zone 1 with the defaults is exactly the single-zone demo (seed 0, excitation seed 1, schedule
 starting with ARX). :func:`zones_params` writes all of this as one ROS 2 params file with a
@@ -42,6 +45,7 @@ class ZoneSpec:
     excitation_seed: int
     method: str  # in force at the start
     schedule: Tuple[str, ...]  # empty: the method stays (unless changed at run time)
+    size: float = 1.0  # plant size factor (a scaled copy of the building)
 
     @property
     def name(self) -> str:
@@ -66,7 +70,8 @@ def zone_name(index: int) -> str:
 
 def zone_specs(n: int, *, seed: int = 0, excitation_seed: int = 1, method: Optional[str] = None,
                zone_methods: Optional[Sequence[str]] = None,
-               schedule: Sequence[str] = DEFAULT_SCHEDULE) -> List[ZoneSpec]:
+               schedule: Sequence[str] = DEFAULT_SCHEDULE,
+               zone_sizes: Optional[Sequence[float]] = None) -> List[ZoneSpec]:
     """The ``n`` zones of a run (see the module docstring for the rule)."""
     if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_ZONES:
         raise ConfigError(f"zones={n!r}: expected a whole number in 1..{MAX_ZONES}")
@@ -76,6 +81,10 @@ def zone_specs(n: int, *, seed: int = 0, excitation_seed: int = 1, method: Optio
     sched = tuple(check_method(m) for m in schedule)
     if method is not None:
         method = check_method(method)
+    sizes = [float(x) for x in (zone_sizes or [1.0])]
+    for x in sizes:
+        if not 0.1 <= x <= 10.0:
+            raise ConfigError(f"zone size {x:g}: expected a factor in [0.1, 10]")
     out = []
     for i in range(1, n + 1):
         if method is not None:
@@ -87,7 +96,8 @@ def zone_specs(n: int, *, seed: int = 0, excitation_seed: int = 1, method: Optio
                 raise ConfigError("schedule is empty: expected methods from " + ", ".join(METHODS))
             plan = sched[(i - 1) % len(sched):] + sched[:(i - 1) % len(sched)]
             first = plan[0]
-        out.append(ZoneSpec(i, int(seed) + i - 1, int(excitation_seed) + i - 1, first, plan))
+        out.append(ZoneSpec(i, int(seed) + i - 1, int(excitation_seed) + i - 1, first, plan,
+                            sizes[(i - 1) % len(sizes)]))
     return out
 
 
@@ -95,7 +105,8 @@ def zones_params(specs: Sequence[ZoneSpec]) -> Dict[str, Any]:
     """The params-file mapping with a ``/zone_NN/plant`` and a ``/zone_NN/controller`` section."""
     doc: Dict[str, Any] = {}
     for z in specs:
-        doc[f"{z.namespace}/plant"] = {"ros__parameters": {"seed": z.seed, "zone": z.name}}
+        doc[f"{z.namespace}/plant"] = {"ros__parameters": {"seed": z.seed, "zone": z.name,
+                                                           "size": z.size}}
         doc[f"{z.namespace}/controller"] = {"ros__parameters": {
             "excitation_seed": z.excitation_seed, "method": z.method,
             "schedule": ",".join(z.schedule)}}
@@ -115,16 +126,16 @@ def write_zones_params(path: Union[str, Path], specs: Sequence[ZoneSpec]) -> Pat
 
 
 def format_zones(specs: Sequence[ZoneSpec]) -> str:
-    lines = [f"{'zone':<9} {'seed':>4} {'exc.seed':>8}  methods"]
+    lines = [f"{'zone':<9} {'seed':>4} {'exc.seed':>8} {'size':>5}  methods"]
     for z in specs:
         methods = ",".join(z.schedule) + " (one per day)" if z.schedule else z.method
-        lines.append(f"{z.name:<9} {z.seed:>4} {z.excitation_seed:>8}  {methods}")
+        lines.append(f"{z.name:<9} {z.seed:>4} {z.excitation_seed:>8} {z.size:>5g}  {methods}")
     return "\n".join(lines)
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """``deepc-ros zones N --out FILE [--method M | --zone-methods A,B] [--seed S]
-    [--excitation-seed E] [--schedule A,B,...]``: write the per-zone params file."""
+    [--excitation-seed E] [--schedule A,B,...] [--zone-sizes X,Y]``: write the params file."""
     import argparse
     import sys
 
@@ -137,6 +148,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                    help="a fixed method per zone, taken in turn (zone i gets entry (i-1) mod len)")
     p.add_argument("--schedule", default=",".join(DEFAULT_SCHEDULE), metavar="A,B,..",
                    help="default: one method per day, zone i starting at entry i-1")
+    p.add_argument("--zone-sizes", default=None, metavar="X,Y,..",
+                   help="plant size factors, taken in turn (default 1: the paper's building)")
     p.add_argument("--seed", type=int, default=0, help="plant seed of zone 1 (zone i: + i-1)")
     p.add_argument("--excitation-seed", type=int, default=1,
                    help="controller excitation seed of zone 1 (zone i: + i-1)")
@@ -146,9 +159,13 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return [m.strip() for m in (text or "").split(",") if m.strip()]
 
     try:
+        try:
+            sizes = [float(x) for x in split(args.zone_sizes)] or None
+        except ValueError:
+            raise ConfigError(f"--zone-sizes {args.zone_sizes}: expected numbers like 1,0.8,1.2")
         specs = zone_specs(args.zones, seed=args.seed, excitation_seed=args.excitation_seed,
                            method=args.method, zone_methods=split(args.zone_methods) or None,
-                           schedule=split(args.schedule))
+                           schedule=split(args.schedule), zone_sizes=sizes)
     except ConfigError as exc:
         print(f"deepc-ros zones: {exc}", file=sys.stderr)
         return 2

@@ -20,6 +20,8 @@
 #   --composed       with --zones: all plants and controllers in one process with one executor
 #                    (`zones_node`) instead of 2 N processes
 #   --zone-methods L with --zones: a fixed method per zone from the list L, in turn
+#   --zone-sizes L   with --zones: plant size factors from the list L, in turn (a scaled copy
+#                    of the building: capacities and conductances x size; default 1)
 #
 # Each node runs with `ros2 run deepc_ros <exe>` when `ros2` is on PATH, otherwise as the same
 # installed executable (PREFIX/lib/deepc_ros/<exe> of an AMENT_PREFIX_PATH entry, else .venv/bin),
@@ -40,7 +42,8 @@ IDENT=""
 ZONES=1
 COMPOSED=0
 ZONE_METHODS=""
-usage() { sed -n '2,32p' "$0" | sed 's/^# \{0,1\}//'; }
+ZONE_SIZES=""
+usage() { sed -n '2,34p' "$0" | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
     --days) DAYS="${2:?--days needs a value}"; shift 2 ;;
@@ -50,6 +53,7 @@ while [ $# -gt 0 ]; do
     --zones) ZONES="${2:?--zones needs a value}"; shift 2 ;;
     --composed) COMPOSED=1; shift ;;
     --zone-methods) ZONE_METHODS="${2:?--zone-methods needs a value}"; shift 2 ;;
+    --zone-sizes) ZONE_SIZES="${2:?--zone-sizes needs a value}"; shift 2 ;;
     -h|--help) usage; exit 0 ;;
     *) echo "run_demo: unknown option $1" >&2; usage >&2; exit 2 ;;
   esac
@@ -60,8 +64,8 @@ if [ -n "$METHOD" ]; then
 fi
 case "$ZONES" in ''|*[!0-9]*|0) echo "run_demo: --zones $ZONES: expected a whole number in 1..99" >&2; exit 2 ;; esac
 if [ "$ZONES" -gt 99 ]; then echo "run_demo: --zones $ZONES: expected a whole number in 1..99" >&2; exit 2; fi
-if [ "$ZONES" -eq 1 ] && { [ "$COMPOSED" -eq 1 ] || [ -n "$ZONE_METHODS" ]; }; then
-  echo "run_demo: --composed and --zone-methods need --zones N (N >= 2)" >&2; exit 2
+if [ "$ZONES" -eq 1 ] && { [ "$COMPOSED" -eq 1 ] || [ -n "$ZONE_METHODS$ZONE_SIZES" ]; }; then
+  echo "run_demo: --composed, --zone-methods and --zone-sizes need --zones N (N >= 2)" >&2; exit 2
 fi
 if [ -n "$ZONE_METHODS" ] && [ -n "$METHOD" ]; then
   echo "run_demo: --method and --zone-methods exclude each other" >&2; exit 2
@@ -140,12 +144,13 @@ else
   ZARGS=()
   [ -n "$METHOD" ] && ZARGS+=(--method "$METHOD")
   [ -n "$ZONE_METHODS" ] && ZARGS+=(--zone-methods "$ZONE_METHODS")
+  [ -n "$ZONE_SIZES" ] && ZARGS+=(--zone-sizes "$ZONE_SIZES")
   "$VENV/bin/deepc-ros" zones "$ZONES" --out "$OUT/zones.yaml" "${ZARGS[@]}" >"$LOGS/zones.txt" \
     || { cat "$LOGS/zones.txt" >&2; exit 2; }
   echo "run_demo: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, $ZONES zones ($([ "$COMPOSED" -eq 1 ] && echo "one composed process" || echo "$((2 * ZONES)) processes")), $IDENT identification + $DAYS x 144 closed-loop steps each, out $OUT"
   cat "$LOGS/zones.txt"
   start recorder recorder_node --params-file config/recorder.yaml -p "out:=$BAG"
-  FIRST="$(sed -n '2s/^zone_01 *[0-9]* *[0-9]* *\([a-z]*\).*/\1/p' "$LOGS/zones.txt")"
+  FIRST="$(sed -n '2s/^zone_01 *[0-9]* *[0-9]* *[0-9.e+-]* *\([a-z]*\).*/\1/p' "$LOGS/zones.txt")"
   CONTROLLER=/zone_01/controller
   if [ "$COMPOSED" -eq 1 ]; then
     start_exe zones zones_node --zones "$ZONES" \

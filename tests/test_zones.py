@@ -54,7 +54,10 @@ def test_zone_specs_rule_and_params_file() -> None:
     assert [(z.method, z.schedule, z.seed, z.excitation_seed) for z in fixed] == [
         ("bl", (), 10, 20), ("iv", (), 11, 21), ("bl", (), 12, 22)]
     doc = zones_params(specs[:2])
-    assert doc["/zone_02/plant"]["ros__parameters"] == {"seed": 1, "zone": "zone_02"}
+    assert doc["/zone_02/plant"]["ros__parameters"] == {"seed": 1, "zone": "zone_02", "size": 1.0}
+    sized = zone_specs(3, zone_sizes=[1.0, 0.8])
+    assert [z.size for z in sized] == [1.0, 0.8, 1.0]
+    assert zones_params(sized)["/zone_02/plant"]["ros__parameters"]["size"] == 0.8
     assert doc["/zone_02/controller"]["ros__parameters"] == {
         "excitation_seed": 2, "method": "op", "schedule": "op,bl,iv,arx"}
 
@@ -65,6 +68,7 @@ def test_zone_specs_rule_and_params_file() -> None:
     ({"n": 2, "method": "mpc"}, "unknown method 'mpc'"),
     ({"n": 2, "zone_methods": ["arx", "xx"]}, "unknown method 'xx'"),
     ({"n": 2, "method": "op", "zone_methods": ["arx"]}, "not both"),
+    ({"n": 2, "zone_sizes": [1.0, 0.0]}, "zone size 0: expected a factor in [0.1, 10]"),
 ])
 def test_zone_specs_reject_bad_input(kwargs: dict, message: str) -> None:
     n = kwargs.pop("n")
@@ -78,10 +82,30 @@ def test_zones_cli_writes_the_params_file(tmp_path: Path) -> None:
                            str(out), "--zone-methods", "iv"], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     assert yaml.safe_load(out.read_text()) == zones_params(zone_specs(3, zone_methods=["iv"]))
-    assert re.search(r"^zone_03\s+2\s+3\s+iv$", proc.stdout, re.M), proc.stdout
+    assert re.search(r"^zone_03\s+2\s+3\s+1\s+iv$", proc.stdout, re.M), proc.stdout
     bad = subprocess.run([str(ROOT / ".venv" / "bin" / "deepc-ros"), "zones", "0", "--out",
                           str(tmp_path / "x.yaml")], capture_output=True, text=True)
     assert bad.returncode == 2 and "zones=0: expected a whole number" in bad.stderr
+
+
+def test_scaled_zone_is_the_building_with_heating_power_divided_by_its_size() -> None:
+    from deepc_ros.building import BuildingPlant
+
+    size = 2.5
+    big = BuildingPlant(PlantConfig(size=size, initial_input=300.0 * size), 50)
+    ref = BuildingPlant(PlantConfig(), 50)
+    u = np.random.default_rng(3).uniform(0, 600, 50)
+    for k in range(50):
+        assert abs(big.observe().y_true - ref.observe().y_true) < 1e-9
+        big.step(u[k] * size)
+        ref.step(u[k])
+    # ... and the same power heats the bigger zone less (it is not the same plant).
+    a, b = BuildingPlant(PlantConfig(size=size), 50), BuildingPlant(PlantConfig(), 50)
+    for _ in range(30):
+        a.step(600.0), b.step(600.0)
+    assert b.y_true - a.y_true > 1.0
+    with pytest.raises(ConfigError, match=r"size=0: expected a zone size factor in \[0.1, 10\]"):
+        PlantConfig(size=0)
 
 
 # --------------------------------------------------------------------------------------------
@@ -91,7 +115,7 @@ def test_zones_cli_writes_the_params_file(tmp_path: Path) -> None:
 def single_zone_run(spec: ZoneSpec, ident: int, control_steps: int,
                     schedule: Optional[Callable[[int], Optional[str]]] = None):
     """The zone's own single-zone run: its seeds, its first method and its schedule."""
-    plant = PlantConfig(seed=spec.seed, zone=spec.name)
+    plant = PlantConfig(seed=spec.seed, zone=spec.name, size=spec.size)
     ctrl = ControllerConfig(ident_steps=ident, excitation_seed=spec.excitation_seed,
                             method=spec.method)
     if schedule is None and spec.schedule:
@@ -216,7 +240,7 @@ def test_composed_zones_equal_single_zone_runs_with_a_runtime_swap_in_one_zone(
 
     ident, days = 221, 2
     n_steps = ident + days * STEPS_PER_DAY
-    specs = zone_specs(2, zone_methods=["arx", "op"])
+    specs = zone_specs(2, zone_methods=["arx", "op"], zone_sizes=[1.0, 0.8])  # zone_02 smaller
     zones_file = tmp_path / "zones.yaml"
     zones_file.write_text(yaml.safe_dump(zones_params(specs)))
     domain = fresh_domain_id()

@@ -15,9 +15,12 @@ Parameters:
 ``discovery_period`` (double, s)
     How often the graph is polled for new topics and publishers (default 0.2).
 ``qos_depth`` (int)
-    History depth of the recording subscriptions (default 1000): deep enough that a burst is
-    queued rather than dropped, while never blocking the publishers (no KEEP_ALL back-pressure
-    on a control loop).
+    History depth of the recording subscriptions (default 10000 per topic): a reliable
+    reader acknowledges a sample once it is in this queue, so the recorder loses the oldest
+    samples of a topic only when it falls more than ``qos_depth`` messages of that topic behind
+    (on a saturated machine, N zones, or a replay at full speed: depth 1000 lost messages there);
+    never blocking the publishers (no KEEP_ALL back-pressure on a control loop). The queues
+    grow only as far as the recorder lags (a few hundred bytes per message).
 ``chunk_size`` (int, bytes), ``flush_interval`` (double, s), ``metadata_interval`` (double, s)
     Passed to :class:`deepc_ros.bag.BagWriter`; a SIGKILL loses about ``flush_interval``.
 
@@ -116,7 +119,7 @@ class RecorderNode(Node):
         except ParameterUninitializedException:
             topics = []
         period = float(self.declare_parameter("discovery_period", 0.2).value)
-        self._depth = int(self.declare_parameter("qos_depth", 1000).value)
+        self._depth = int(self.declare_parameter("qos_depth", 10000).value)
         chunk_size = int(self.declare_parameter("chunk_size", 64 * 1024).value)
         flush_interval = float(self.declare_parameter("flush_interval", 1.0).value)
         metadata_interval = float(self.declare_parameter("metadata_interval", 2.0).value)
