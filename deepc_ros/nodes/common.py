@@ -20,7 +20,7 @@ import re
 import signal
 import threading
 from pathlib import Path
-from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Tuple
+from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
 
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -444,3 +444,65 @@ def wait_until(executor: Any, predicate: Callable[[], bool], timeout: float, sto
             return False
         executor.spin_once(timeout_sec=poll)
     return True
+
+
+# --------------------------------------------------------------------------------------------
+# The process around one node
+# --------------------------------------------------------------------------------------------
+
+def run_node(name: str, args: Optional[Sequence[str]], make: Callable[[], Node],
+             body: Callable[[Any, Any, StopFlag], int],
+             start_errors: Tuple[type, ...] = (),
+             finish: Optional[Callable[[Any], Optional[int]]] = None) -> int:
+    """What every node executable does around its node; returns the exit code.
+
+    Checks the params files of the command line (exit 2 naming the file), starts rclpy with
+    SIGINT/SIGTERM setting ``stop`` instead of raising, builds the node with ``make`` (a
+    ConfigError, ParameterException, ValueError or one of ``start_errors`` exits 2 with the
+    params file that set the parameter it names), spins it in a SingleThreadedExecutor through
+    ``body(node, executor, stop)`` (its return value is the exit code), then ``finish(node)``
+    (a non-None result replaces the exit code) and an orderly shutdown, also on an exception.
+    """
+    import sys
+
+    import rclpy
+    from rclpy.exceptions import ParameterException
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    from deepc_ros.config import ConfigError
+
+    files = params_files(sys.argv if args is None else args)
+    try:
+        check_params_files(files)
+    except ConfigError as exc:
+        print(f"{name}: {exc}", file=sys.stderr)
+        return 2
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = StopFlag()
+    node: Optional[Node] = None
+    executor: Optional[SingleThreadedExecutor] = None
+    code = 1
+    try:
+        try:
+            node = make()
+        except (ConfigError, ParameterException, ValueError, *start_errors) as exc:
+            print(f"{name}: {explain_start_error(exc, files)}", file=sys.stderr)
+            return 2
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        code = body(node, executor, stop)
+    finally:
+        try:
+            if node is not None and finish is not None:
+                override = finish(node)
+                if override is not None:
+                    code = override
+        finally:
+            if executor is not None:
+                executor.shutdown()
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
+            stop.restore()
+    return code

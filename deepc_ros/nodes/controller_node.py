@@ -86,11 +86,9 @@ from typing import Any, Dict, List, Optional
 import numpy as np
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.exceptions import ParameterException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64, Float64MultiArray, String
@@ -368,39 +366,18 @@ class ControllerNode(Node):
                             if name != "bad_messages"))
 
 
+def _run(node: ControllerNode, executor: SingleThreadedExecutor, stop: c.StopFlag) -> int:
+    while not stop.is_set() and rclpy.ok():
+        executor.spin_once(timeout_sec=0.1)
+    if not node.wait_acked():
+        node.get_logger().warning("not every subscriber acknowledged the last steps in 5 s")
+    print(node.summary(), flush=True)
+    return 0
+
+
 def main(args: Optional[List[str]] = None) -> int:
     """Run the controller until SIGINT/SIGTERM; returns the process exit code."""
-    files = c.params_files(sys.argv if args is None else args)
-    try:
-        c.check_params_files(files)
-    except ConfigError as exc:
-        print(f"{NODE_NAME}: {exc}", file=sys.stderr)
-        return 2
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = c.StopFlag()
-    node: Optional[ControllerNode] = None
-    executor: Optional[SingleThreadedExecutor] = None
-    try:
-        try:
-            node = ControllerNode()
-        except (ConfigError, ParameterException, ValueError) as exc:
-            print(f"{NODE_NAME}: {c.explain_start_error(exc, files)}", file=sys.stderr)
-            return 2
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while not stop.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-        if not node.wait_acked():
-            node.get_logger().warning("not every subscriber acknowledged the last steps in 5 s")
-        print(node.summary(), flush=True)
-    finally:
-        if executor is not None:
-            executor.shutdown()
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-        stop.restore()
-    return 0
+    return c.run_node(NODE_NAME, args, ControllerNode, _run)
 
 
 if __name__ == "__main__":

@@ -52,12 +52,9 @@ from typing import Any, Dict, List, Optional
 
 import numpy as np
 
-import rclpy
-from rclpy.exceptions import ParameterException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64, Float64MultiArray
@@ -290,59 +287,36 @@ class PlantNode(Node):
                 f"{lat['median']:.3f} p95 {lat['p95']:.3f} max {lat['max']:.3f}")
 
 
-def main(args: Optional[List[str]] = None) -> int:
-    """Run the plant for ``n_steps`` steps; returns the process exit code."""
-    files = c.params_files(sys.argv if args is None else args)
-    try:
-        c.check_params_files(files)
-    except ConfigError as exc:
-        print(f"{NODE_NAME}: {exc}", file=sys.stderr)
-        return 2
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = c.StopFlag()
-    node: Optional[PlantNode] = None
-    executor: Optional[SingleThreadedExecutor] = None
-    code = 1
-    try:
-        try:
-            node = PlantNode()
-        except (ConfigError, ParameterException, ValueError) as exc:
-            print(f"{NODE_NAME}: {c.explain_start_error(exc, files)}", file=sys.stderr)
-            return 2
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        log = node.get_logger()
-        if node.wait_for_controller and not c.wait_until(
-                executor, node.controller_ready, node.startup_timeout, stop):
-            if not stop.is_set():
-                log.error(f"no controller subscribed to {c.ZONE_TEMPERATURE} and {c.FORECAST} "
-                          f"and publishing {c.HEATING_POWER} within {node.startup_timeout:g} s")
-            return 1
-        if node.wait_for_nodes and not c.wait_until(
-                executor, lambda: not node.missing_subscriptions(), node.startup_timeout, stop):
-            if stop.is_set():
-                return 1
-            log.warning("starting without: " + ", ".join(node.missing_subscriptions()))
-        # The remote ends match our endpoints at about the same time as we see theirs.
-        c.wait_until(executor, lambda: False, node.startup_delay, stop)
+def _run(node: PlantNode, executor: SingleThreadedExecutor, stop: c.StopFlag) -> int:
+    log = node.get_logger()
+    if node.wait_for_controller and not c.wait_until(
+            executor, node.controller_ready, node.startup_timeout, stop):
+        if not stop.is_set():
+            log.error(f"no controller subscribed to {c.ZONE_TEMPERATURE} and {c.FORECAST} "
+                      f"and publishing {c.HEATING_POWER} within {node.startup_timeout:g} s")
+        return 1
+    if node.wait_for_nodes and not c.wait_until(
+            executor, lambda: not node.missing_subscriptions(), node.startup_timeout, stop):
         if stop.is_set():
             return 1
-        started = time.monotonic()
-        node.run(executor, stop)
-        loop_s = time.monotonic() - started
-        if not node.wait_acked():
-            log.warning("not every subscriber acknowledged the last steps within 5 s")
-        print(f"{node.summary()}, {loop_s:.2f} s loop, "
-              f"{time.monotonic() - started - loop_s:.2f} s until acknowledged", flush=True)
-        code = 0 if node.finished else 1
-    finally:
-        if executor is not None:
-            executor.shutdown()
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-        stop.restore()
-    return code
+        log.warning("starting without: " + ", ".join(node.missing_subscriptions()))
+    # The remote ends match our endpoints at about the same time as we see theirs.
+    c.wait_until(executor, lambda: False, node.startup_delay, stop)
+    if stop.is_set():
+        return 1
+    started = time.monotonic()
+    node.run(executor, stop)
+    loop_s = time.monotonic() - started
+    if not node.wait_acked():
+        log.warning("not every subscriber acknowledged the last steps within 5 s")
+    print(f"{node.summary()}, {loop_s:.2f} s loop, "
+          f"{time.monotonic() - started - loop_s:.2f} s until acknowledged", flush=True)
+    return 0 if node.finished else 1
+
+
+def main(args: Optional[List[str]] = None) -> int:
+    """Run the plant for ``n_steps`` steps; returns the process exit code."""
+    return c.run_node(NODE_NAME, args, PlantNode, _run)
 
 
 if __name__ == "__main__":

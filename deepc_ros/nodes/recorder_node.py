@@ -41,26 +41,22 @@ deliberate ``SUBNET``/Fast DDS profile on multi-host deployments) and an explici
 from __future__ import annotations
 
 import importlib
-import signal
 import sys
-import threading
 import time
 from datetime import datetime
 from typing import Any, Dict, List, Optional, Sequence
 
 import rclpy
-from rclpy.exceptions import ParameterException, ParameterUninitializedException
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import (QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile,
                        QoSReliabilityPolicy)
-from rclpy.signals import SignalHandlerOptions
 from rclpy.topic_endpoint_info import TopicEndpointInfo
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
 from deepc_ros.bag import BagError, BagWriter, qos_profiles_yaml
-from deepc_ros.config import ConfigError
 from deepc_ros.nodes import common as c
 
 NODE_NAME = "recorder"
@@ -244,57 +240,32 @@ class RecorderNode(Node):
         return lines
 
 
+def _run(node: RecorderNode, executor: SingleThreadedExecutor, stop: c.StopFlag) -> int:
+    while not stop.is_set() and rclpy.ok() and not node.bag.failed:
+        executor.spin_once(timeout_sec=0.1)
+    if not node.bag.failed:
+        node.drain(executor)
+    return 0
+
+
+def _finish(node: RecorderNode) -> Optional[int]:
+    """Close the bag (also after an exception) and print the counts; 1 after a write error."""
+    lines = node.finish()
+    print(f"{NODE_NAME}: bag {node.bag.folder}", file=sys.stderr)
+    for line in lines:
+        print(f"{NODE_NAME}: {line}", file=sys.stderr)
+    error = node.write_error()
+    if error is not None:
+        print(f"{NODE_NAME}: error: {error}", file=sys.stderr)
+        return 1
+    return None
+
+
 def main(args: Optional[List[str]] = None) -> int:
     """Run the recorder until SIGINT/SIGTERM; returns the process exit code."""
-    # Our own handlers for both signals: rclpy's would shut the context down under the
-    # executor, whereas we want to leave the spin loop, drain, close the bag, then shut down.
-    files = c.params_files(sys.argv if args is None else args)
-    try:
-        c.check_params_files(files)
-    except ConfigError as exc:
-        print(f"{NODE_NAME}: {exc}", file=sys.stderr)
-        return 2
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    previous = {}
-    if threading.current_thread() is threading.main_thread():
-        for signum in (signal.SIGINT, signal.SIGTERM):
-            previous[signum] = signal.signal(signum, lambda *_: stop.set())
-    node: Optional[RecorderNode] = None
-    executor: Optional[SingleThreadedExecutor] = None
-    code = 0
-    try:
-        try:
-            node = RecorderNode()
-        except (BagError, ParameterException, ValueError, OSError) as exc:
-            print(f"{NODE_NAME}: {c.explain_start_error(exc, files)}", file=sys.stderr)
-            return 2
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while not stop.is_set() and rclpy.ok() and not node.bag.failed:
-            executor.spin_once(timeout_sec=0.1)
-        if not node.bag.failed:
-            node.drain(executor)
-    finally:
-        try:
-            if node is not None:
-                lines = node.finish()
-                print(f"{NODE_NAME}: bag {node.bag.folder}", file=sys.stderr)
-                for line in lines:
-                    print(f"{NODE_NAME}: {line}", file=sys.stderr)
-                error = node.write_error()
-                if error is not None:
-                    print(f"{NODE_NAME}: error: {error}", file=sys.stderr)
-                    code = 1
-        finally:
-            if executor is not None:
-                executor.shutdown()
-            if node is not None:
-                node.destroy_node()
-            rclpy.try_shutdown()
-            for signum, handler in previous.items():
-                signal.signal(signum, handler)
-    return code
+    # SIGINT/SIGTERM leave the spin loop, drain, close the bag, then shut rclpy down.
+    return c.run_node(NODE_NAME, args, RecorderNode, _run, start_errors=(BagError, OSError),
+                      finish=_finish)
 
 
 if __name__ == "__main__":
