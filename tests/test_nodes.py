@@ -212,7 +212,6 @@ def test_run_demo_switches_per_day_and_equals_run_closed_loop(tmp_path: Path) ->
     import os
     import subprocess
 
-    from deepc_ros.nodes.bag_summary import read_loop
     from deepc_ros.nodes.controller_node import parse_schedule, scheduled_method
 
     ident, days = 221, 2
@@ -237,10 +236,13 @@ def test_run_demo_switches_per_day_and_equals_run_closed_loop(tmp_path: Path) ->
     ref, _ = run_closed_loop(PlantConfig(), ControllerConfig(ident_steps=ident),
                              days * STEPS_PER_DAY,
                              schedule=lambda k: scheduled_method(schedule, ident, k))
-    rec = read_loop(str(out / "bag"))
-    np.testing.assert_allclose(rec.y_true, ref.y_true, rtol=0, atol=1e-9)
+    from deepc_ros.recorded import read_run
+
+    rec = read_run(out / "bag")
+    assert list(rec.k) == list(range(ident + days * STEPS_PER_DAY))
+    np.testing.assert_allclose(rec.series(rec.y_true), ref.y_true, rtol=0, atol=1e-9)
     np.testing.assert_allclose(rec.u, ref.u, rtol=0, atol=1e-9)
-    assert rec.method[ident:] == ref.method[ident:]
+    assert rec.method[ident:] == list(ref.method[ident:])
     assert ref.method[ident] == "arx" and ref.method[ident + STEPS_PER_DAY] == "op"
     assert os.path.isfile(out / "logs" / "plant.log")
 
@@ -248,7 +250,6 @@ def test_run_demo_switches_per_day_and_equals_run_closed_loop(tmp_path: Path) ->
     # topic, have the KPIs of the in-process functions on the same trajectories (1e-12).
     from deepc_ros.bag_kpi import bag_kpis
     from deepc_ros.kpi import settle_steps, summarize
-    from deepc_ros.recorded import read_run
 
     kpis = bag_kpis(read_run(out / "bag"))
     settle = settle_steps(3.0)
