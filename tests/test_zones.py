@@ -299,3 +299,22 @@ def test_composed_zones_equal_single_zone_runs_with_a_runtime_swap_in_one_zone(
     ref2 = single_zone_run(specs[1], ident, days * STEPS_PER_DAY,
                            schedule=lambda k: "bl" if k >= k_swap else None)
     assert_zone_equals(bag, specs[1], ref2, n_steps)
+
+
+def test_zones_node_refuses_bad_options_naming_them(tmp_path: Path) -> None:
+    exe = str(ROOT / ".venv" / "bin" / "zones_node")
+    env = ros_env(fresh_domain_id())
+    cases = [
+        (["--zones", "0"], "--zones 0 --first-zone 1: expected zones 1..99"),
+        (["--zones", "2", "--zones-params", str(tmp_path / "missing.yaml")],
+         f"params file '{tmp_path / 'missing.yaml'}' not found"),
+        (["--zones", "2", "--plant-set", "n_steps=5"], "'n_steps=5': expected KEY:=VALUE"),
+        (["--zones", "1", "--ros-args", "-p", "seed:=3"], "-p after --ros-args would reach"),
+        (["--zones", "2", "--plant-params", str(CONFIG / "plant.yaml"), "--plant-set",
+          "n_stepz:=5"], "zone zone_01: the command line: unknown key 'n_stepz' for node plant; "
+                         "did you mean 'n_steps'?"),
+    ]
+    for args, message in cases:
+        proc = subprocess.run([exe, *args], env=env, capture_output=True, text=True, timeout=60)
+        assert proc.returncode == 2, (args, proc.stdout, proc.stderr)
+        assert message in proc.stderr, (args, proc.stderr)

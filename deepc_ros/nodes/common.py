@@ -373,8 +373,8 @@ def explain_start_error(exc: BaseException, files: Iterable[str]) -> str:
     import re as _re
 
     text = str(exc)
-    if "params file" in text:
-        return text
+    if "params file" in text or text.startswith("the command line:"):
+        return text  # it names its origin already
     files = list(files)
     for name in _re.findall(r"'([A-Za-z_][\w.]*)'|\b([A-Za-z_][\w.]*)=", text):
         key = name[0] or name[1]
