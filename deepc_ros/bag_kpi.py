@@ -467,8 +467,9 @@ def _main_zones(args: argparse.Namespace, spaces: List[str]) -> int:
         print(f"wrote {args.json}")
     if args.plots:
         for ns, run in runs.items():
+            prefix = ns.strip("/").replace("/", "_")
             for path in write_plots(run, z["zones"][ns], Path(args.plots),
-                                    ns.strip("/").replace("/", "_") + "_"):
+                                    f"{prefix}_" if prefix else "root_"):
                 print(f"wrote {path}")
     return 0 if all(k["closed_loop"] is not None for k in z["zones"].values()) else 1
 

@@ -109,8 +109,9 @@ class BuildingPlant:
     ``n_steps + horizon`` so that the forecast at the last step is complete.
 
     ``config.size`` scales the zone: a zone ``size`` times as large (every heat capacity and
-    every conductance times ``size``) keeps A and E, and the same heating power moves its
-    temperatures ``size`` times less: B / size. Size 1 is eq. buildEq as printed.
+    every conductance, the solar aperture and the internal gains times ``size``) keeps A and E,
+    and the same heating power moves its temperatures ``size`` times less: B / size. Size 1 is
+    eq. buildEq as printed.
     """
 
     def __init__(self, config: PlantConfig, n_steps: int, horizon: int = 48) -> None:

@@ -65,6 +65,7 @@ class ZoneSpec:
 
 
 def zone_name(index: int) -> str:
+    """``zone_07`` for zone 7 (the namespace without its slash, and the frame_id)."""
     return f"zone_{int(index):02d}"
 
 
@@ -114,6 +115,7 @@ def zones_params(specs: Sequence[ZoneSpec]) -> Dict[str, Any]:
 
 
 def write_zones_params(path: Union[str, Path], specs: Sequence[ZoneSpec]) -> Path:
+    """Write :func:`zones_params` as a ROS 2 params file (parents created); returns the path."""
     import yaml
 
     path = Path(path)
@@ -126,6 +128,7 @@ def write_zones_params(path: Union[str, Path], specs: Sequence[ZoneSpec]) -> Pat
 
 
 def format_zones(specs: Sequence[ZoneSpec]) -> str:
+    """The zones as a table: name, seeds, size, methods."""
     lines = [f"{'zone':<9} {'seed':>4} {'exc.seed':>8} {'size':>5}  methods"]
     for z in specs:
         methods = ",".join(z.schedule) + " (one per day)" if z.schedule else z.method

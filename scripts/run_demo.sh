@@ -3,7 +3,7 @@
 # identification and then --days closed-loop days, recorded into a rosbag2 bag (MCAP).
 #
 #   scripts/run_demo.sh [--days N] [--method M] [--out DIR] [--ident-steps N]
-#                       [--zones N [--composed] [--zone-methods A,B,..]]
+#                       [--zones N [--composed] [--zone-methods A,B,..] [--zone-sizes X,Y,..]]
 #
 #   --days N         closed-loop days after the identification (default 4)
 #   --method M       one method (arx|op|bl|iv) for the whole run (every zone); default: the
@@ -12,21 +12,22 @@
 #   --out DIR        output folder (default out/demo-<timestamp>): DIR/bag, DIR/logs
 #   --ident-steps N  identification steps (default 720 from config/controller.yaml; >= 221)
 #   --zones N        N zones (1..99), each a plant/controller pair in namespace /zone_NN with
-#                    its own clock /zone_NN/clock and seeds (plant seed N-1, excitation seed N),
-#                    zone N's schedule starting at method N-1 (deepc_ros/zones.py; written to
+#                    its own clock /zone_NN/clock and seeds (zone i: plant seed i-1, excitation
+#                    seed i), zone i's schedule starting at method i-1 (deepc_ros/zones.py; written to
 #                    DIR/zones.yaml by `deepc-ros zones`); one recorder for all; the KPI table
 #                    has a row per zone and the total. Default 1: the single-zone layout
 #                    (no namespace, /clock).
 #   --composed       with --zones: all plants and controllers in one process with one executor
-#                    (`zones_node`) instead of 2 N processes
+#                    (`zones_node`) instead of 2 N processes (and the recorder's)
 #   --zone-methods L with --zones: a fixed method per zone from the list L, in turn
 #   --zone-sizes L   with --zones: plant size factors from the list L, in turn (a scaled copy
 #                    of the building: capacities and conductances x size; default 1)
 #
 # Each node runs with `ros2 run deepc_ros <exe>` when `ros2` is on PATH, otherwise as the same
 # installed executable (PREFIX/lib/deepc_ros/<exe> of an AMENT_PREFIX_PATH entry, else .venv/bin),
-# with --ros-args --params-file config/<node>.yaml. Before the plant starts, `set_method`
-# demonstrates the parameter service once (the first method, then a rejected name). DDS
+# with --ros-args --params-file config/<node>.yaml. `set_method` demonstrates the parameter
+# service once (the first method, then a rejected name): before the plant starts, or with
+# --composed while identification runs (the method set is the one in force: no change). DDS
 # discovery stays on this host; ROS_DOMAIN_ID is fresh unless given. Ends with the `deepc-ros
 # kpi` table of the new bag (closed loop and each method segment, or per zone); exits 0 with
 # no node left.
@@ -43,7 +44,7 @@ ZONES=1
 COMPOSED=0
 ZONE_METHODS=""
 ZONE_SIZES=""
-usage() { sed -n '2,34p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,/^set -euo/p' "$0" | sed '$d' | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
     --days) DAYS="${2:?--days needs a value}"; shift 2 ;;
@@ -58,12 +59,15 @@ while [ $# -gt 0 ]; do
     *) echo "run_demo: unknown option $1" >&2; usage >&2; exit 2 ;;
   esac
 done
-case "$DAYS" in ''|*[!0-9]*|0) echo "run_demo: --days $DAYS: expected a whole number >= 1" >&2; exit 2 ;; esac
+case "$DAYS" in ''|*[!0-9]*) echo "run_demo: --days $DAYS: expected a whole number >= 1" >&2; exit 2 ;; esac
+DAYS=$((10#$DAYS))  # 08 is eight, not an octal error
+[ "$DAYS" -ge 1 ] || { echo "run_demo: --days $DAYS: expected a whole number >= 1" >&2; exit 2; }
 if [ -n "$METHOD" ]; then
   case "$METHOD" in arx|op|bl|iv) ;; *) echo "run_demo: --method $METHOD: expected arx, op, bl or iv" >&2; exit 2 ;; esac
 fi
-case "$ZONES" in ''|*[!0-9]*|0) echo "run_demo: --zones $ZONES: expected a whole number in 1..99" >&2; exit 2 ;; esac
-if [ "$ZONES" -gt 99 ]; then echo "run_demo: --zones $ZONES: expected a whole number in 1..99" >&2; exit 2; fi
+case "$ZONES" in ''|*[!0-9]*) echo "run_demo: --zones $ZONES: expected a whole number in 1..99" >&2; exit 2 ;; esac
+ZONES=$((10#$ZONES))
+if [ "$ZONES" -lt 1 ] || [ "$ZONES" -gt 99 ]; then echo "run_demo: --zones $ZONES: expected a whole number in 1..99" >&2; exit 2; fi
 if [ "$ZONES" -eq 1 ] && { [ "$COMPOSED" -eq 1 ] || [ -n "$ZONE_METHODS$ZONE_SIZES" ]; }; then
   echo "run_demo: --composed, --zone-methods and --zone-sizes need --zones N (N >= 2)" >&2; exit 2
 fi
@@ -150,7 +154,7 @@ else
   echo "run_demo: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, $ZONES zones ($([ "$COMPOSED" -eq 1 ] && echo "one composed process" || echo "$((2 * ZONES)) processes")), $IDENT identification + $DAYS x 144 closed-loop steps each, out $OUT"
   cat "$LOGS/zones.txt"
   start recorder recorder_node --params-file config/recorder.yaml -p "out:=$BAG"
-  FIRST="$(sed -n '2s/^zone_01 *[0-9]* *[0-9]* *[0-9.e+-]* *\([a-z]*\).*/\1/p' "$LOGS/zones.txt")"
+  FIRST="$("$VENV/bin/python" -c 'import yaml,sys; print(yaml.safe_load(open(sys.argv[1]))["/zone_01/controller"]["ros__parameters"]["method"])' "$OUT/zones.yaml")"
   CONTROLLER=/zone_01/controller
   if [ "$COMPOSED" -eq 1 ]; then
     start_exe zones zones_node --zones "$ZONES" \
@@ -168,7 +172,16 @@ else
 fi
 
 # The parameter service, as `ros2 param set /controller method NAME` would use it.
-"$VENV/bin/set_method" --node "$CONTROLLER" --timeout 60 "$FIRST"
+if ! "$VENV/bin/set_method" --node "$CONTROLLER" --timeout 60 "$FIRST"; then
+  for name in controller controller_1 zones; do  # whichever hosts $CONTROLLER: did it die?
+    eval "pid=\${PID_$name:-}"
+    if [ -n "$pid" ] && ! kill -0 "$pid" 2>/dev/null; then
+      echo "run_demo: $name exited at start; the end of $LOGS/$name.log:" >&2
+      tail -n 5 "$LOGS/$name.log" >&2
+    fi
+  done
+  exit 1
+fi
 if "$VENV/bin/set_method" --node "$CONTROLLER" --timeout 10 no_such_method 2>"$LOGS/set_method.err"; then
   echo "run_demo: the controller accepted an unknown method" >&2; exit 1
 fi

@@ -76,6 +76,20 @@ def test_zone_specs_reject_bad_input(kwargs: dict, message: str) -> None:
         zone_specs(n, **kwargs)
 
 
+@pytest.mark.parametrize("key, node, matches", [
+    ("/**", "/plant", True), ("/**", "/zone_01/plant", True),
+    ("/zone_01/plant", "/zone_01/plant", True), ("/zone_01/plant", "/zone_02/plant", False),
+    ("/*/plant", "/zone_01/plant", True), ("/*/plant", "/plant", False),
+    ("plant", "/plant", True), ("plant", "/zone_01/plant", False),
+    ("/zone_*/plant", "/zone_07/plant", True), ("/**/plant", "/a/b/plant", True),
+    ("/**/plant", "/a/controller", False),
+])
+def test_params_file_sections_select_nodes_like_rcl(key: str, node: str, matches: bool) -> None:
+    from deepc_ros.nodes.common import node_key_matches
+
+    assert node_key_matches(key, node) is matches
+
+
 def test_zones_cli_writes_the_params_file(tmp_path: Path) -> None:
     out = tmp_path / "zones.yaml"
     proc = subprocess.run([str(ROOT / ".venv" / "bin" / "deepc-ros"), "zones", "3", "--out",
@@ -311,10 +325,22 @@ def test_zones_node_refuses_bad_options_naming_them(tmp_path: Path) -> None:
         (["--zones", "2", "--plant-set", "n_steps=5"], "'n_steps=5': expected KEY:=VALUE"),
         (["--zones", "1", "--ros-args", "-p", "seed:=3"], "-p after --ros-args would reach"),
         (["--zones", "2", "--plant-params", str(CONFIG / "plant.yaml"), "--plant-set",
-          "n_stepz:=5"], "zone zone_01: the command line: unknown key 'n_stepz' for node plant; "
-                         "did you mean 'n_steps'?"),
+          "n_stepz:=5"], "/zone_01/plant: the command line: unknown key 'n_stepz' for node "
+                         "plant; did you mean 'n_steps'?"),
     ]
+    # A bad value in one zone's section is that zone's, never another zone's (nor hidden by it).
+    bad = tmp_path / "zones.yaml"
+    for zone in (1, 2):
+        cases.append((["--zones", "2", "--plant-params", str(CONFIG / "plant.yaml"),
+                       "--zones-params", str(bad)],
+                      f"/zone_0{zone}/plant: params file '{bad}': key 'size' has 'big' of type "
+                      "str; expected float"))
     for args, message in cases:
+        if args[-1] == str(bad):  # that zone's section holds the bad value, the other is fine
+            zone = int(re.search(r"/zone_0(\d)/plant", message).group(1))
+            doc = zones_params(zone_specs(2))
+            doc[f"/zone_0{zone}/plant"]["ros__parameters"]["size"] = "big"
+            bad.write_text(yaml.safe_dump(doc))
         proc = subprocess.run([exe, *args], env=env, capture_output=True, text=True, timeout=60)
         assert proc.returncode == 2, (args, proc.stdout, proc.stderr)
         assert message in proc.stderr, (args, proc.stderr)

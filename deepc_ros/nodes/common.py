@@ -225,42 +225,66 @@ def check_params_files(files: Iterable[str]) -> None:
                               "'ros__parameters', got " + type(data).__name__)
 
 
-def _params_of_file(path: str) -> Dict[str, Any]:
-    """Dotted name -> value of every parameter under any ``ros__parameters`` in the file."""
+def _params_of_file(path: str, node: Optional[str] = None) -> Dict[str, Any]:
+    """Dotted name -> value of the parameters the file gives node ``node`` (its fully qualified
+    name, e.g. ``/zone_02/plant``): the ``ros__parameters`` of every section whose key matches
+    it, in file order (later sections win); ``node`` None: of every section."""
     try:
         stat = Path(path).stat()
     except OSError:
         return {}
-    return dict(_params_of_file_cached(str(path), stat.st_mtime_ns, stat.st_size))
+    out: Dict[str, Any] = {}
+    for key, params in _params_of_file_cached(str(path), stat.st_mtime_ns, stat.st_size):
+        if node is None or node_key_matches(key, node):
+            out.update(params)
+    return out
+
+
+def node_key_matches(key: str, node: str) -> bool:
+    """Whether the node key of a params file (``/**``, ``/zone_02/plant``, ``/*/plant``,
+    ``plant``) selects the node with fully qualified name ``node``, as rcl matches them:
+    ``*`` one name token, ``**`` any number of tokens, a key without a leading ``/`` is
+    taken from the root."""
+    key = key if key.startswith("/") else "/" + key
+    pattern = ""
+    for part in key.strip("/").split("/"):
+        if part == "**":
+            pattern += "(/[^/]+)*"
+        else:
+            pattern += "/" + "[^/]+".join(re.escape(x) for x in part.split("*"))
+    return re.fullmatch(pattern or "/", node) is not None
 
 
 @functools.lru_cache(maxsize=32)
-def _params_of_file_cached(path: str, _mtime_ns: int, _size: int) -> Dict[str, Any]:
+def _params_of_file_cached(path: str, _mtime_ns: int, _size: int
+                           ) -> Tuple[Tuple[str, Dict[str, Any]], ...]:
     import yaml
 
-    out: Dict[str, Any] = {}
+    sections: List[Tuple[str, Dict[str, Any]]] = []
 
-    def flatten(mapping: Mapping[str, Any], prefix: str) -> None:
+    def flatten(mapping: Mapping[str, Any], prefix: str, out: Dict[str, Any]) -> None:
         for key, value in mapping.items():
             if isinstance(value, Mapping):
-                flatten(value, f"{prefix}{key}.")
+                flatten(value, f"{prefix}{key}.", out)
             else:
                 out[f"{prefix}{key}"] = value
 
-    def walk(mapping: Any) -> None:
+    def walk(mapping: Any, node_key: str) -> None:
         if not isinstance(mapping, Mapping):
             return
         for key, value in mapping.items():
             if key == "ros__parameters" and isinstance(value, Mapping):
-                flatten(value, "")
-            else:
-                walk(value)
+                params: Dict[str, Any] = {}
+                flatten(value, "", params)
+                sections.append((node_key, params))
+            else:  # nested form: namespace: {node: {ros__parameters: ...}}
+                walk(value, f"{node_key.rstrip('/')}/{key}" if node_key else str(key))
 
     try:
-        walk(yaml.safe_load(Path(path).read_text(encoding="utf-8")))
+        walk(yaml.safe_load(Path(path).read_text(encoding="utf-8")), "")
     except Exception:  # noqa: BLE001 - check_params_files reports unreadable files
         pass
-    return out
+    return tuple(sections)
 
 
 def node_params_files(cli_args: Optional[Iterable[str]] = None) -> List[str]:
@@ -270,9 +294,10 @@ def node_params_files(cli_args: Optional[Iterable[str]] = None) -> List[str]:
     return params_files(cli_args) + params_files(sys.argv)
 
 
-def origin_of(name: str, files: Iterable[str]) -> str:
-    """Where parameter ``name`` was set: the last params file that sets it, else the command line."""
-    found = [f for f in files if name in _params_of_file(f)]
+def origin_of(name: str, files: Iterable[str], node: Optional[str] = None) -> str:
+    """Where parameter ``name`` of node ``node`` (fully qualified name; None: any node) was set:
+    the last params file that sets it, else the command line."""
+    found = [f for f in files if name in _params_of_file(f, node)]
     return f"params file {found[-1]!r}" if found else "the command line"
 
 
@@ -300,8 +325,9 @@ def check_override_type(node: Node, name: str, default: Any,
 
     # The files themselves: with several files rcl silently keeps an earlier value when a later
     # one has another type, so a wrong type in a file would otherwise go unnoticed.
+    fqn = node.get_fully_qualified_name()
     for f in files:
-        params = _params_of_file(f)
+        params = _params_of_file(f, fqn)
         if name in params and params[name] is not None and not ok(params[name]):
             value = params[name]
             raise ConfigError(f"params file {f!r}: key {name!r} has {value!r} of type "
@@ -310,7 +336,7 @@ def check_override_type(node: Node, name: str, default: Any,
     if given is None or given.type_ == Parameter.Type.NOT_SET:
         return
     if not ok(given.value):
-        raise ConfigError(f"{origin_of(name, files)}: key {name!r} has {given.value!r} of type "
+        raise ConfigError(f"{origin_of(name, files, fqn)}: key {name!r} has {given.value!r} of type "
                           f"{type(given.value).__name__}; expected {expected}")
 
 
@@ -329,7 +355,8 @@ def check_overrides(node: Node, files: Optional[Iterable[str]] = None) -> None:
     name = unknown[0]
     close = difflib.get_close_matches(name, declared, n=1)
     hint = f"; did you mean {close[0]!r}?" if close else ""
-    where = origin_of(name, node_params_files() if files is None else files)
+    where = origin_of(name, node_params_files() if files is None else files,
+                      node.get_fully_qualified_name())
     more = f" (and {len(unknown) - 1} more: {', '.join(unknown[1:])})" if len(unknown) > 1 else ""
     raise ConfigError(f"{where}: unknown key {name!r} for node {node.get_name()}{hint}{more}")
 
@@ -344,12 +371,13 @@ def check_file_types(node: Node, files: Iterable[str]) -> None:
     from deepc_ros.config import ConfigError
 
     files = list(files)
+    fqn = node.get_fully_qualified_name()
     for name, param in list(getattr(node, "_parameters", {}).items()):
         want = param.type_
         if want == Parameter.Type.NOT_SET:
             continue
         for f in files:
-            params = _params_of_file(f)
+            params = _params_of_file(f, fqn)
             if name not in params or params[name] is None:
                 continue
             value = params[name]
@@ -368,8 +396,10 @@ def check_file_types(node: Node, files: Iterable[str]) -> None:
                               f"{type(value).__name__}; expected {expected}")
 
 
-def explain_start_error(exc: BaseException, files: Iterable[str]) -> str:
-    """A start-up error with the params file that set the parameter it names, if any."""
+def explain_start_error(exc: BaseException, files: Iterable[str],
+                        node: Optional[str] = None) -> str:
+    """A start-up error with the params file that set the parameter it names, if any (for node
+    ``node``, its fully qualified name, when known)."""
     import re as _re
 
     text = str(exc)
@@ -379,7 +409,7 @@ def explain_start_error(exc: BaseException, files: Iterable[str]) -> str:
     for name in _re.findall(r"'([A-Za-z_][\w.]*)'|\b([A-Za-z_][\w.]*)=", text):
         key = name[0] or name[1]
         for f in reversed(files):
-            if key in _params_of_file(f):
+            if key in _params_of_file(f, node):
                 return f"params file {f!r}: {text}"
     return text
 

@@ -144,6 +144,7 @@ class ControllerNode(Node):
         ident_bag = str(self.declare_parameter(
             "ident_bag", "", ParameterDescriptor(read_only=True)).value)
         ident = None
+        zone: Optional[str] = None  # the bag's namespace this controller identifies from
         if ident_bag:
             with warnings.catch_warnings(record=True) as caught:  # to the ROS log instead
                 warnings.simplefilter("always", BagTruncatedWarning)
@@ -155,6 +156,11 @@ class ControllerNode(Node):
                     raise ConfigError(f"ident_bag {ident_bag}: no run of namespace {own} in it "
                                       f"(it holds {', '.join(spaces)})")
                 ident = identification_from_bag(ident_bag, namespace=zone)
+                if zone is None and own != "/":
+                    self.get_logger().warning(
+                        f"ident_bag {ident_bag} holds one run, at the root namespace: {own} "
+                        "identifies from it (that plant's seed and size may differ from this "
+                        "zone's)")
             for w in caught:
                 self.get_logger().warning(f"ident_bag: {w.message}")
             try:
@@ -168,7 +174,7 @@ class ControllerNode(Node):
         self._schedule_start = 0 if ident is not None else self.config.ident_steps
         self._model_logged = False
         if ident is not None:
-            self._log_model(f"bag {ident_bag}")
+            self._log_model(f"bag {ident_bag}" + (f", namespace {zone}" if zone else ""))
         self._prepared = False
         self._schedule_day: Optional[int] = None
         self.last_k = -1
@@ -353,9 +359,13 @@ class ControllerNode(Node):
             "y_plan": _json_list(s.y_plan), "u_plan": _json_list(s.u_plan)})
         self._pub_status.publish(self._msg_status)
 
+    def publishers(self) -> tuple:
+        return (self._pub_u, self._pub_ref, self._pub_y_plan, self._pub_u_plan,
+                self._pub_status)
+
     def wait_acked(self, timeout_s: float = 5.0) -> bool:
-        return c.wait_all_acked((self._pub_u, self._pub_ref, self._pub_y_plan,
-                                 self._pub_u_plan, self._pub_status), timeout_s)
+        """Wait until every subscriber (e.g. a recorder that lags) has acknowledged everything."""
+        return c.wait_all_acked(self.publishers(), timeout_s)
 
     def summary(self) -> str:
         return (f"{self.get_fully_qualified_name().lstrip('/')}: {self.ctrl.steps} steps (last k={self.last_k}, phase "

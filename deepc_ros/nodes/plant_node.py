@@ -40,15 +40,18 @@ The disturbance realisation depends on ``n_steps`` and ``horizon`` (as in the co
 equals the in-process :func:`deepc_ros.loop.run_closed_loop` only with ``n_steps`` =
 identification + closed-loop steps and ``horizon`` = the controller's ``tf``.
 
-It exits 0 after ``n_steps`` steps, printing ``plant: finished N steps ..., held H`` to
-stdout; 1 if stopped early (SIGINT/SIGTERM) or the controller never showed up.
+It exits 0 after ``n_steps`` steps, printing ``plant: finished K of N steps (lockstep), held H,
+stale commands S, invalid commands I, latency ms median / p95 / max, T s loop`` to stdout (the
+name with its namespace in a zone: ``zone_02/plant: ...``; latency = publishing a step to
+receiving its command, in this process); 1 if stopped early (SIGINT/SIGTERM) or the controller
+never showed up.
 """
 from __future__ import annotations
 
 import math
 import sys
 import time
-from typing import Any, Dict, List, Optional
+from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 
@@ -121,8 +124,6 @@ class PlantNode(Node):
         self._waiting = False  # a published step waits for its command (lockstep)
         self._published_at: Optional[float] = None  # monotonic time the waiting step went out
         self.latency_s: List[float] = []  # per step: publish to command received (this process)
-        self.started_at: Optional[float] = None
-        self.stopped_at: Optional[float] = None
         self.held = 0
         self.stale = 0
         self.invalid = 0
@@ -194,6 +195,8 @@ class PlantNode(Node):
 
     # -- start-up -------------------------------------------------------------------------
     def controller_ready(self) -> bool:
+        """The zone's controller subscribes to the measurement and forecast and publishes the
+        command (matched as far as this node's graph knows)."""
         return (self.count_subscribers(c.ZONE_TEMPERATURE) > 0
                 and self.count_subscribers(c.FORECAST) > 0
                 and self.count_publishers(c.HEATING_POWER) > 0)
@@ -231,7 +234,6 @@ class PlantNode(Node):
     def start(self) -> None:
         """Publish step 0 (lockstep: then the command callback drives the loop; call
         :meth:`check_timeout` while spinning; realtime: a timer drives it)."""
-        self.started_at = time.monotonic()
         self.publish_next()
         if self.timing == "realtime":
             self.create_timer(self.seconds_per_step, self._tick)
@@ -254,7 +256,6 @@ class PlantNode(Node):
         while not self.finished and not stop.is_set():
             executor.spin_once(timeout_sec=0.05)
             self.check_timeout()
-        self.stopped_at = time.monotonic()
 
     def _tick(self) -> None:
         if self.finished:
@@ -265,10 +266,13 @@ class PlantNode(Node):
         if not self.finished:
             self.publish_next()
 
+    def publishers(self) -> Tuple[Any, ...]:
+        return (self._pub_clock, self._pub_dist, self._pub_forecast, self._pub_true,
+                self._pub_meas)
+
     def wait_acked(self, timeout_s: float = 5.0) -> bool:
         """Wait until every subscriber (e.g. a recorder that lags) has acknowledged everything."""
-        return c.wait_all_acked((self._pub_clock, self._pub_dist, self._pub_forecast,
-                                 self._pub_true, self._pub_meas), timeout_s)
+        return c.wait_all_acked(self.publishers(), timeout_s)
 
     def latency_ms(self) -> Dict[str, float]:
         """Median, p95 and max of the per-step latency (plant publish to command received), ms."""
@@ -279,6 +283,7 @@ class PlantNode(Node):
                 "max": float(lat[-1])}
 
     def summary(self) -> str:
+        """``<ns>/plant: finished K of N steps (lockstep), held H, ..., latency ms ...``."""
         lat = self.latency_ms()
         return (f"{self.get_fully_qualified_name().lstrip('/')}: "
                 f"{'finished' if self.finished else 'stopped after'} {self.plant.k} "

@@ -30,7 +30,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from typing import Any, List, Optional, Sequence, Tuple
+from typing import TYPE_CHECKING, Any, List, Optional, Sequence, Tuple
 
 import rclpy
 import rclpy.executors
@@ -40,6 +40,9 @@ from rclpy.signals import SignalHandlerOptions
 from deepc_ros.config import ConfigError
 from deepc_ros.nodes import common as c
 from deepc_ros.zones import MAX_ZONES, ZoneSpec, zone_name, zone_specs, zones_params
+
+if TYPE_CHECKING:
+    from deepc_ros.nodes.plant_node import PlantNode
 
 ROLES = ("all", "plants", "controllers")
 EXECUTORS = ("single", "events")
@@ -107,6 +110,7 @@ def node_args(spec: ZoneSpec, files: Sequence[str], sets: Sequence[str]) -> List
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Run the zones (see the module docstring); returns the process exit code."""
     args, ros = parse_args(sys.argv[1:] if argv is None else argv)
     zones_file = args.zones_params or _default_zones_file(args.first_zone, args.zones)
     plant_files = list(args.plant_params) + [zones_file]
@@ -129,20 +133,22 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     try:
         specs = [ZoneSpec(i, 0, 0, "arx", ()) for i in
                  range(args.first_zone, args.first_zone + args.zones)]  # names only: files set the rest
+        fqn, files = "", plant_files
         try:
             for spec in specs:
                 if args.role in ("all", "controllers"):
+                    fqn, files = f"{spec.namespace}/controller", ctrl_files
                     controllers.append(ControllerNode(
                         namespace=spec.namespace,
                         cli_args=node_args(spec, ctrl_files, args.controller_set)))
                 if args.role in ("all", "plants"):
+                    fqn, files = f"{spec.namespace}/plant", plant_files
                     plants.append(PlantNode(
                         namespace=spec.namespace,
                         cli_args=node_args(spec, plant_files, args.plant_set)))
         except (ConfigError, ParameterException, ValueError) as exc:
-            where = f"zone {zone_name(spec.index)}"
-            print(f"zones_node: {where}: "
-                  f"{c.explain_start_error(exc, plant_files + ctrl_files)}", file=sys.stderr)
+            print(f"zones_node: {fqn}: {c.explain_start_error(exc, files, fqn)}",
+                  file=sys.stderr)
             return 2
         if args.executor == "events":
             from rclpy.experimental.events_executor import EventsExecutor
@@ -160,9 +166,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             code = 0
         else:
             code = _run_plants(plants, executor, stop)
+        if controllers and not c.wait_all_acked(
+                [pub for node in controllers for pub in node.publishers()], 5.0):
+            controllers[0].get_logger().warning(
+                "not every subscriber acknowledged the controllers' last steps within 5 s")
         for node in controllers:
-            if not node.wait_acked():
-                node.get_logger().warning("not every subscriber acknowledged the last steps")
             print(node.summary(), flush=True)
     finally:
         if executor is not None:
@@ -174,7 +182,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     return code
 
 
-def _run_plants(plants: List[Any], executor: Any, stop: c.StopFlag) -> int:
+def _run_plants(plants: List["PlantNode"], executor: Any, stop: c.StopFlag) -> int:
     """Wait for every plant's counterparts, start them together, spin until all finished."""
     first = plants[0]
     timeout = max(p.startup_timeout for p in plants)
@@ -207,9 +215,10 @@ def _run_plants(plants: List[Any], executor: Any, stop: c.StopFlag) -> int:
             if not p.finished:
                 p.check_timeout(now)
     loop_s = time.monotonic() - started
+    # One deadline for all (a reliable reader that went away would hold each publisher up).
+    if not c.wait_all_acked([pub for p in plants for pub in p.publishers()], 5.0):
+        log.warning("not every subscriber acknowledged the plants' last steps within 5 s")
     for p in plants:
-        if not p.wait_acked():
-            p.get_logger().warning("not every subscriber acknowledged the last steps within 5 s")
         print(f"{p.summary()}, {loop_s:.2f} s loop", flush=True)
     steps = sum(p.plant.k for p in plants)
     print(f"zones_node: {len(plants)} plants, {steps} steps in {loop_s:.2f} s "
