@@ -47,4 +47,5 @@
     bl_uncertainty_ambient: 0.0   # K at the last lead; > 0 makes BL robust (deepc_ros/robust.py)
     bl_uncertainty_solar: 0.0     # W/m2 at the last lead
     qos_depth: 1000
+    ack_timeout: 60.0             # s on stop to wait for every subscriber (recorder) to acknowledge
     use_sim_time: true            # the plant publishes /clock

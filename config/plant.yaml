@@ -40,4 +40,5 @@
     # wait_for_nodes: [recorder]  # also wait until these nodes subscribe to every loop topic
     startup_timeout: 30.0         # s
     startup_delay: 0.5            # s after matching, for the remote ends of discovery
+    ack_timeout: 60.0             # s at the end to wait for every subscriber (recorder) to acknowledge
     qos_depth: 1000

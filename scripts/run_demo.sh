@@ -213,7 +213,7 @@ for name in "${WAIT_FOR[@]}"; do
 done
 for name in "${STOP_AFTER[@]}"; do
   eval "pid=\$PID_$name"
-  stop_group "$pid" INT 20
+  stop_group "$pid" INT 75  # a controller waits up to ack_timeout (60 s) for the recorder
   set +e; wait "$pid"; code=$?; set -e
   [ "$code" -eq 0 ] || { echo "run_demo: $name exited $code (see $LOGS/$name.log)" >&2; RC=1; }
 done

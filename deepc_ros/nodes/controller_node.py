@@ -139,6 +139,12 @@ class ControllerNode(Node):
             "schedule", "", ParameterDescriptor(read_only=True)).value))
         depth = int(self.declare_parameter("qos_depth", 1000,
                                            ParameterDescriptor(read_only=True)).value)
+        # On stop: wait this long for every subscriber (the recorder) to acknowledge all we
+        # published; a recorder far behind on a saturated machine loses the tail otherwise.
+        self.ack_timeout = float(self.declare_parameter(
+            "ack_timeout", 60.0, ParameterDescriptor(read_only=True, dynamic_typing=True)).value)
+        if not (c.is_number(self.ack_timeout) and self.ack_timeout >= 0):
+            raise ConfigError(f"ack_timeout={self.ack_timeout!r}: expected a number of s >= 0")
         if depth < 1:
             raise ConfigError(f"qos_depth={depth}: expected >= 1")
         ident_bag = str(self.declare_parameter(
@@ -363,9 +369,11 @@ class ControllerNode(Node):
         return (self._pub_u, self._pub_ref, self._pub_y_plan, self._pub_u_plan,
                 self._pub_status)
 
-    def wait_acked(self, timeout_s: float = 5.0) -> bool:
-        """Wait until every subscriber (e.g. a recorder that lags) has acknowledged everything."""
-        return c.wait_all_acked(self.publishers(), timeout_s)
+    def wait_acked(self, timeout_s: Optional[float] = None) -> bool:
+        """Wait until every subscriber (e.g. a recorder that lags) has acknowledged everything,
+        at most ``timeout_s`` (default: the ``ack_timeout`` parameter)."""
+        return c.wait_all_acked(self.publishers(),
+                                self.ack_timeout if timeout_s is None else timeout_s)
 
     def summary(self) -> str:
         return (f"{self.get_fully_qualified_name().lstrip('/')}: {self.ctrl.steps} steps (last k={self.last_k}, phase "
@@ -380,7 +388,8 @@ def _run(node: ControllerNode, executor: SingleThreadedExecutor, stop: c.StopFla
     while not stop.is_set() and rclpy.ok():
         executor.spin_once(timeout_sec=0.1)
     if not node.wait_acked():
-        node.get_logger().warning("not every subscriber acknowledged the last steps in 5 s")
+        node.get_logger().warning(f"not every subscriber acknowledged the last steps within "
+                                  f"{node.ack_timeout:g} s (ack_timeout)")
     print(node.summary(), flush=True)
     return 0
 

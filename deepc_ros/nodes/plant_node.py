@@ -89,6 +89,9 @@ class PlantNode(Node):
         self.wait_for_nodes: List[str] = [n for n in (wait_nodes or []) if n]
         self.startup_timeout = float(self._declare_float("startup_timeout", 30.0))
         self.startup_delay = float(self._declare_float("startup_delay", 0.5))
+        # At the end: wait this long for every subscriber (the recorder) to acknowledge all we
+        # published; a recorder far behind on a saturated machine loses the tail otherwise.
+        self.ack_timeout = float(self._declare_float("ack_timeout", 60.0))
         depth = int(self.declare_parameter("qos_depth", 1000).value)
         c.check_overrides(self, files)  # an unknown key in a params file or -p: refuse to start
         if self.timing not in TIMINGS:
@@ -96,9 +99,10 @@ class PlantNode(Node):
         if self.n_steps < 1 or self.horizon < 1 or depth < 1:
             raise ConfigError(f"n_steps={self.n_steps}, horizon={self.horizon}, "
                               f"qos_depth={depth}: expected integers >= 1")
-        if not (self.seconds_per_step > 0 and self.command_timeout > 0):
+        if not (self.seconds_per_step > 0 and self.command_timeout > 0 and self.ack_timeout >= 0):
             raise ConfigError(f"seconds_per_step={self.seconds_per_step}, command_timeout="
-                              f"{self.command_timeout}: expected > 0 s")
+                              f"{self.command_timeout}, ack_timeout={self.ack_timeout}: expected "
+                              "> 0 s (ack_timeout >= 0 s)")
 
         self.plant = BuildingPlant(self.config, self.n_steps, horizon=self.horizon)
         qos = c.loop_qos(depth)
@@ -270,9 +274,11 @@ class PlantNode(Node):
         return (self._pub_clock, self._pub_dist, self._pub_forecast, self._pub_true,
                 self._pub_meas)
 
-    def wait_acked(self, timeout_s: float = 5.0) -> bool:
-        """Wait until every subscriber (e.g. a recorder that lags) has acknowledged everything."""
-        return c.wait_all_acked(self.publishers(), timeout_s)
+    def wait_acked(self, timeout_s: Optional[float] = None) -> bool:
+        """Wait until every subscriber (e.g. a recorder that lags) has acknowledged everything,
+        at most ``timeout_s`` (default: the ``ack_timeout`` parameter)."""
+        return c.wait_all_acked(self.publishers(),
+                                self.ack_timeout if timeout_s is None else timeout_s)
 
     def latency_ms(self) -> Dict[str, float]:
         """Median, p95 and max of the per-step latency (plant publish to command received), ms."""
@@ -313,7 +319,8 @@ def _run(node: PlantNode, executor: SingleThreadedExecutor, stop: c.StopFlag) ->
     node.run(executor, stop)
     loop_s = time.monotonic() - started
     if not node.wait_acked():
-        log.warning("not every subscriber acknowledged the last steps within 5 s")
+        log.warning(f"not every subscriber acknowledged the last steps within "
+                    f"{node.ack_timeout:g} s (ack_timeout): a subscriber that lags may miss them")
     print(f"{node.summary()}, {loop_s:.2f} s loop, "
           f"{time.monotonic() - started - loop_s:.2f} s until acknowledged", flush=True)
     return 0 if node.finished else 1

@@ -167,9 +167,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         else:
             code = _run_plants(plants, executor, stop)
         if controllers and not c.wait_all_acked(
-                [pub for node in controllers for pub in node.publishers()], 5.0):
+                [pub for node in controllers for pub in node.publishers()],
+                max(node.ack_timeout for node in controllers)):
             controllers[0].get_logger().warning(
-                "not every subscriber acknowledged the controllers' last steps within 5 s")
+                "not every subscriber acknowledged the controllers' last steps within "
+                "ack_timeout")
         for node in controllers:
             print(node.summary(), flush=True)
     finally:
@@ -216,8 +218,10 @@ def _run_plants(plants: List["PlantNode"], executor: Any, stop: c.StopFlag) -> i
                 p.check_timeout(now)
     loop_s = time.monotonic() - started
     # One deadline for all (a reliable reader that went away would hold each publisher up).
-    if not c.wait_all_acked([pub for p in plants for pub in p.publishers()], 5.0):
-        log.warning("not every subscriber acknowledged the plants' last steps within 5 s")
+    if not c.wait_all_acked([pub for p in plants for pub in p.publishers()],
+                            max(p.ack_timeout for p in plants)):
+        log.warning("not every subscriber acknowledged the plants' last steps within "
+                    "ack_timeout")
     for p in plants:
         print(f"{p.summary()}, {loop_s:.2f} s loop", flush=True)
     steps = sum(p.plant.k for p in plants)
