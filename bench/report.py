@@ -94,6 +94,7 @@ def markdown(res: Dict[str, Any]) -> str:
              "Every figure is the median over repeated runs with [min–max] over the runs; "
              "ratios are computed within each run, then summarised. T = 720 identification "
              "samples (667 Hankel columns), Tini = 6, Tf = 48, unless stated.", ""]
+    lines += _provenance(res)
     tg = res.get("targets") or []
     if tg:
         lines += ["## Targets (issue 5)", "", "| figure | target | measured | met |", "|---|---|---|---|"]
@@ -179,6 +180,7 @@ def markdown(res: Dict[str, Any]) -> str:
                   f"{fmt(ro['recorder_written'])} | {fmt(ro['bag_message_count'])} | {fmt(ro['messages_lost'])} | "
                   f"{fmt(ro['controller_cpu_ms_per_step'])} | {fmt(ro['peak_rss_mb']['plant'])} / "
                   f"{fmt(ro['peak_rss_mb']['controller'])} / {fmt(ro['peak_rss_mb']['recorder'])} |", ""]
+    lines += scaling_markdown(res.get("scaling"))
     mem = res.get("memory")
     if mem:
         lines += ["## Peak memory (RSS, MiB)", "", "| process | peak RSS MiB |", "|---|---|"]
@@ -186,3 +188,126 @@ def markdown(res: Dict[str, Any]) -> str:
             lines.append(f"| {name} | {fmt(fig)} |")
         lines.append("")
     return "\n".join(lines)
+
+
+def _provenance(res: Dict[str, Any]) -> List[str]:
+    """A note when sections come from different runs (``--sections`` keeps the others)."""
+    meta = res.get("meta", {})
+    prov = meta.get("sections") or {}
+    groups: Dict[tuple, List[str]] = {}
+    for sec, p in prov.items():
+        if sec in res:
+            key = (p.get("command"), p.get("started"), p.get("loadavg_start"), p.get("loadavg_end"))
+            groups.setdefault(key, []).append(sec)
+    if len(groups) <= 1 and all(k[0] == meta.get("command") for k in groups):
+        return []
+    out = ["The sections come from separate runs (a `--sections` run keeps the others of "
+           "results.json):", ""]
+    for (cmd, started, l0, l1), secs in groups.items():
+        out.append(f"- {', '.join(secs)}: `{cmd}`, started {started}, load average at start {l0}, "
+                   f"at end {l1}")
+    return out + [""]
+
+
+def _oneline(err: str, n: int = 300) -> str:
+    """An error message on one line: its first line and, for a traceback, its last."""
+    lines = [ln.strip() for ln in str(err).splitlines() if ln.strip()]
+    if not lines:
+        return ""
+    text = lines[0] if len(lines) == 1 else f"{lines[0]} ... {lines[-1]}"
+    return text.replace("`", "'")[:n]
+
+
+def scaling_markdown(sc: Any) -> List[str]:
+    """The 'Scaling (issue 7)' tables."""
+    if not sc:
+        return []
+    from .scaling import LAYOUT_LABEL
+
+    res = sc.get("results") or {}
+    lines = ["## Scaling (issue 7)", "",
+             f"N zones in lockstep ({sc['ident_steps']} identification + {sc['closed_loop_steps']} "
+             f"closed-loop steps per zone, the per-zone method schedule of `deepc-ros zones`), "
+             "the recorder recording everything; separate processes (N plant_node + N "
+             "controller_node) vs one composed `zones_node` process; recorder included in every "
+             f"figure. {sc['reps_small']} run(s) for N <= {sc['small_max']}, {sc['reps_large']} "
+             f"for larger N; load average at start {sc.get('loadavg_start', '?')}, at end "
+             f"{sc.get('loadavg_end', '?')}; {sc.get('wall_s', 0):.0f} s for the section.", "",
+             "Aggregate steps/s = all plants' steps / the window from the first step-0 message "
+             "to the last command (DDS source timestamps in the bag, i.e. measured outside the "
+             "plants; all plants start together behind a start gate). Latency = plant publish to "
+             "command received (inside the plant): median of the per-zone medians / max of the "
+             "per-zone p95. Peak RSS per zone = sum of the processes' VmHWM / N, with / without "
+             "the recorder. Lost = expected (10 per step and zone) - min(written, in bag).", "",
+             "| N | layout | aggregate steps/s | steps/s per zone | latency median / p95 ms "
+             "| peak RSS MiB/zone with / without recorder | lost messages | held steps |",
+             "|---|---|---|---|---|---|---|---|"]
+    order = [lay for lay in ("separate", "composed", "events") if lay in res]
+    for n in sc["zones"]:
+        for lay in order:
+            f = res[lay].get(str(n))
+            if not f:
+                continue
+            lines.append(
+                f"| {n} | {LAYOUT_LABEL.get(lay, lay)} | {fmt(f['steps_per_s'])} | "
+                f"{fmt(f['steps_per_s_per_zone'])} | {fmt(f['latency_ms_median_of_medians'])} / "
+                f"{fmt(f['latency_ms_max_p95'])} | {fmt(f['peak_rss_mb_per_zone'])} / "
+                f"{fmt(f['peak_rss_mb_per_zone_no_recorder'])} | {fmt(f['messages_lost'])} | "
+                f"{fmt(f['held'])} |")
+    lines += ["", "CPU over the loop window, in cores (CPU s per s; the machine has "
+              f"{sc.get('cpus', '?')}): our processes in all, the whole machine (/proc/stat; "
+              "the rest is the benchmark itself and other users of the shared machine), the "
+              "recorder (and its share of ours), per plant / controller process (separate) or "
+              "the composed process and its main (executor) thread; CPU ms per step (all our "
+              "processes); start spread = last plant start - first; recorder lag p95 = its "
+              "receive time - the source timestamp; plants' wait for acks = the longest a separate "
+              "plant waited after its loop for the recorder's acknowledgements (its ack_timeout).", "",
+              "| N | layout | window s | CPU ours | machine | recorder (share) "
+              "| plant / controller each, or composed (main thread) | CPU ms/step "
+              "| start spread s | recorder lag p95 ms | plants' wait for acks s | steps/s while all N run |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for n in sc["zones"]:
+        for lay in order:
+            f = res[lay].get(str(n))
+            if not f:
+                continue
+            c = f["cpu"]
+            per = (f"{fmt(c['plant_cpus_each'])} / {fmt(c['controller_cpus_each'])}"
+                   if "plant_cpus_each" in c else
+                   f"{fmt(c['zones_node_cpus'])} ({fmt(c['zones_node_main_thread_cpus'])})")
+            lines.append(
+                f"| {n} | {LAYOUT_LABEL.get(lay, lay)} | {fmt(f['window_s'])} | {fmt(c['total_cpus'])} | "
+                f"{fmt(c['machine_cpus'])} | {fmt(c['recorder_cpus'])} ({fmt(c['recorder_share'], 2)}) | "
+                f"{per} | {fmt(c['cpu_ms_per_step'])} | {fmt(f['start_spread_s'])} | "
+                f"{fmt(f['recorder_lag_ms_p95'])} | "
+                f"{fmt(f['ack_wait_s_max']) if 'ack_wait_s_max' in f else '-'} | "
+                f"{fmt(f['overlap_steps_per_s'])} |")
+    lines.append("")
+    short = [(lay, n, d) for lay in order for n, f in res[lay].items()
+             for d in f.get("diagnostics", [])
+             if d.get("topics_short_names") or d.get("exit_codes") or d.get("hangs")]
+    if short:
+        lines += ["Runs with topics the recorder got short (fewer messages than steps) or processes "
+                  "that did not exit 0:", ""]
+        for lay, n, d in short:
+            per_zone: Dict[str, int] = {}
+            for t in (d.get("topics_short_names") or "").split(","):
+                if t:
+                    per_zone[t.split("/")[1]] = per_zone.get(t.split("/")[1], 0) + 1
+            zones_txt = ", ".join(f"{z} ({k})" for z, k in sorted(per_zone.items())) or "none"
+            lines.append(f"- {LAYOUT_LABEL.get(lay, lay)}, N={n}: zones with topics short (how many "
+                         f"of their 10): {zones_txt}; exit codes: {d.get('exit_codes') or 'all 0'}"
+                         + (f"; hung at exit: {d['hangs']}" if d.get("hangs") else ""))
+        lines.append("")
+    for r in sc.get("retried") or []:
+        lines.append(f"- {LAYOUT_LABEL.get(r['layout'], r['layout'])}, N={r['zones']}, run {r['rep']}: "
+                     f"failed once and was run again: `{_oneline(r['error'])}`")
+    if sc.get("retried"):
+        lines.append("")
+    for key, err in (sc.get("errors") or {}).items():
+        lay, n = key.split("/")
+        lines.append(f"- {LAYOUT_LABEL.get(lay, lay)}, N={n}: **failed**, left out: "
+                     f"`{_oneline(err)}`")
+    if sc.get("errors"):
+        lines.append("")
+    return lines

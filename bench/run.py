@@ -18,11 +18,14 @@ from typing import Any, Dict, List, Optional
 from . import report
 from .common import all_finite
 
-SECTIONS = ("steps", "baseline", "t_sweep", "study", "ros")
+SECTIONS = ("steps", "baseline", "t_sweep", "study", "ros", "scaling")
 FULL = dict(reps=3, days_steps=7 * 144, lifted_steps=144, baseline_steps=100, rebuilt_steps=5,
-            sweep_steps=7 * 144, study_days=None, ros_ident=720, ros_days=9)
+            sweep_steps=7 * 144, study_days=None, ros_ident=720, ros_days=9,
+            scaling_zones="1,2,4,8,16", scaling_steps=2 * 144, scaling_reps=3)
 QUICK = dict(reps=2, days_steps=48, lifted_steps=2, baseline_steps=3, rebuilt_steps=1,
-             sweep_steps=12, study_days=0.5, ros_ident=221, ros_days=1)
+             sweep_steps=12, study_days=0.5, ros_ident=221, ros_days=1,
+             scaling_zones="1,2", scaling_steps=24, scaling_reps=1)
+SCALING_IDENT = 221  # the shortest identification for tini 6 / tf 48
 T_SWEEP = (300, 720, 1440, 2880)
 
 
@@ -46,6 +49,13 @@ def parse(argv: Optional[List[str]]) -> argparse.Namespace:
     p.add_argument("--study-days", type=float, help="days of the study (default: the study's own, 7)")
     p.add_argument("--ros-ident", type=int, help="identification steps of the ROS 2 loop (default 720)")
     p.add_argument("--ros-days", type=int, help="closed-loop days of the ROS 2 loop (default 9: 2016 steps)")
+    p.add_argument("--scaling-zones", help="zone counts N of the scaling section (default 1,2,4,8,16; "
+                                           "quick 1,2)")
+    p.add_argument("--scaling-steps", type=int,
+                   help=f"closed-loop steps per zone after {SCALING_IDENT} identification steps "
+                        "(default 288 = 2 days; quick 24)")
+    p.add_argument("--scaling-reps", type=int,
+                   help="runs of each (N, layout) for N <= 4 (default 3, quick 1); N > 4: one run")
     args = p.parse_args(argv)
     base = QUICK if args.quick else FULL
     for key, value in base.items():
@@ -57,6 +67,13 @@ def parse(argv: Optional[List[str]]) -> argparse.Namespace:
         p.error(f"unknown section(s) {bad}: expected a subset of {','.join(SECTIONS)}")
     if args.reps < 2:
         p.error("--reps must be >= 2 (every figure carries its spread over runs)")
+    try:
+        args.scaling_zone_list = [int(x) for x in str(args.scaling_zones).split(",") if x.strip()]
+    except ValueError:
+        p.error("--scaling-zones: expected comma-separated whole numbers")
+    if not args.scaling_zone_list or not all(1 <= n <= 99 for n in args.scaling_zone_list) \
+            or args.scaling_reps < 1 or args.scaling_steps < 1:
+        p.error("--scaling-zones: N in 1..99; --scaling-reps and --scaling-steps >= 1")
     return args
 
 
@@ -93,6 +110,14 @@ def main(argv: Optional[List[str]] = None) -> int:
     res: Dict[str, Any] = {}
     if set(args.sections) != set(SECTIONS) and path.is_file():
         res = json.loads(path.read_text())
+    # Where each section comes from: a subset run keeps the other sections of results.json,
+    # and their provenance (command, start, load) with them.
+    old_meta = res.get("meta") or {}
+    provenance = dict(old_meta.get("sections") or {})
+    for sec in SECTIONS:
+        if sec in res and sec not in provenance and old_meta:
+            provenance[sec] = {k: old_meta.get(k) for k in
+                               ("command", "started", "quick", "loadavg_start", "loadavg_end")}
     started = time.perf_counter()
     argv_text = " ".join(sys.argv[1:] if argv is None else argv)
     res["meta"] = {"command": f"scripts/bench.sh {argv_text}".strip(), "quick": bool(args.quick),
@@ -100,7 +125,7 @@ def main(argv: Optional[List[str]] = None) -> int:
                    "machine": _machine(), "python": platform.python_version(),
                    "numpy": numpy.__version__, "osqp": osqp.__version__,
                    "loadavg_start": " ".join(f"{x:.2f}" for x in os.getloadavg()),
-                   "settings": {k: getattr(args, k) for k in FULL}}
+                   "settings": {k: getattr(args, k) for k in FULL}, "sections": provenance}
 
     def log(msg: str) -> None:
         print(f"[bench {time.perf_counter() - started:6.1f} s] {msg}", file=sys.stderr, flush=True)
@@ -115,6 +140,8 @@ def main(argv: Optional[List[str]] = None) -> int:
 
     for sec in args.sections:
         t0 = time.perf_counter()
+        load0 = " ".join(f"{x:.2f}" for x in os.getloadavg())
+        started0 = datetime.now(timezone.utc).isoformat(timespec="seconds")
         log(f"section {sec}")
         if sec == "steps":
             from .loops import steps_section
@@ -131,7 +158,14 @@ def main(argv: Optional[List[str]] = None) -> int:
         elif sec == "ros":
             from .procs import ros_section
             res[sec] = ros_section(args.reps, args.ros_ident, args.ros_days, log=log)
-        res[sec]["reps"] = args.reps
+        elif sec == "scaling":
+            from .scaling import LAYOUTS, scaling_section
+            res[sec] = scaling_section(args.scaling_zone_list, LAYOUTS, [],
+                                       SCALING_IDENT, args.scaling_steps, args.scaling_reps, log=log)
+        provenance[sec] = {"command": res["meta"]["command"], "started": started0,
+                           "quick": bool(args.quick), "loadavg_start": load0,
+                           "loadavg_end": " ".join(f"{x:.2f}" for x in os.getloadavg())}
+        res[sec].setdefault("reps", args.reps)
         res[sec]["section_wall_s"] = time.perf_counter() - t0
         res[sec]["quick"] = bool(args.quick)
         save()

@@ -1,20 +1,28 @@
 #!/usr/bin/env bash
 # The benchmark of issue 5: per-step controller time (condensed vs lifted), cvxpy baselines, the
 # sweep over the identification length T, the default study's wall time, the ROS 2 lockstep loop
-# with the recorder, and peak memory. Writes bench/results.json and bench/results.md.
+# with the recorder, and peak memory; and issue 7's scaling over N zones (separate processes vs
+# one composed process). Writes bench/results.json and bench/results.md.
 #
-#   scripts/bench.sh [--quick] [--out DIR] [--sections steps,baseline,t_sweep,study,ros] [--reps N]
+#   scripts/bench.sh [--quick] [--out DIR] [--sections steps,baseline,t_sweep,study,ros,scaling]
+#                    [--reps N] [--scaling-zones 1,2,4,8,16] [--scaling-reps N]
 #
-#   --quick     smoke run (2 repetitions, short loops; ~1 minute): checks that every figure is
-#               produced, not the figures of record (tests/test_bench.py runs it)
+#   --quick     smoke run (2 repetitions, short loops; ~2 minutes; scaling: N = 1, 2 only, one
+#               run each): checks that every figure is produced, not the figures of record
+#               (tests/test_bench.py runs it)
 #   --out DIR   where results.json and results.md go (default bench/)
+#   --sections  a subset; the other sections of an existing results.json are kept (merged)
+#   --scaling-zones, --scaling-steps, --scaling-reps
+#               the zone counts, closed-loop steps per zone, runs per (N, layout) for N <= 4, and
+#               the N also run with the EventsExecutor (see --help)
 #   --help      every option (step counts of each section)
 #
 # Creates or refreshes .venv (scripts/_venv.sh), then installs the benchmark's own extra
 # dependencies (cvxpy and the profilers, requirements-bench.txt; never needed by the product)
 # constrained by requirements.txt, so the product's pinned versions stay. The full run takes
-# about 8 minutes on the 2-core machines; its ROS 2 processes keep DDS discovery on this
-# host (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST), each run with a fresh ROS_DOMAIN_ID.
+# about 8 minutes on the 2-core machines, plus ~8 for the scaling section; its ROS 2 processes
+# keep DDS discovery on this host (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST), each run with a
+# fresh ROS_DOMAIN_ID.
 set -euo pipefail
 CALLER_PWD="$PWD"
 source "$(dirname "${BASH_SOURCE[0]}")/_venv.sh"

@@ -14,7 +14,7 @@ import pytest
 from rosutil import fresh_domain_id, ros_env
 
 ROOT = Path(__file__).resolve().parents[1]
-SECTIONS = ("steps", "baseline", "t_sweep", "study", "ros", "memory", "targets")
+SECTIONS = ("steps", "baseline", "t_sweep", "study", "ros", "scaling", "memory", "targets")
 
 
 def numbers(obj, path=""):
@@ -84,3 +84,22 @@ def test_quick_bench_has_each_figure_of_the_issue(quick_results) -> None:
                     "## Identification length T", "## Default study", "## ROS 2 lockstep loop",
                     "## Peak memory"):
         assert heading in md
+
+
+def test_quick_bench_has_the_scaling_section(quick_results) -> None:
+    """Issue 7: N = 1, 2 zones, separate processes and composed, each with its figures."""
+    res, md = quick_results
+    sc = res["scaling"]
+    assert sc["zones"] == [1, 2] and not sc["errors"]
+    for layout in ("separate", "composed"):
+        for n in (1, 2):
+            f = sc["results"][layout][str(n)]
+            assert f["steps"] == n * sc["steps_per_zone"]
+            assert f["steps_per_s"]["median"] > 0 and f["window_s"]["median"] > 0
+            assert f["latency_ms_max_p95"]["median"] >= f["latency_ms_median_of_medians"]["median"] > 0
+            assert f["peak_rss_mb_per_zone"]["median"] > f["peak_rss_mb_per_zone_no_recorder"]["median"] > 0
+            assert f["messages_expected"]["median"] == 10 * f["steps"]
+            assert 0 <= f["recorder_written"]["median"] <= f["messages_expected"]["median"]
+            assert f["held"]["median"] >= 0 and f["messages_lost"]["median"] >= 0
+            assert f["cpu"]["total_cpus"]["median"] > 0 and f["cpu"]["recorder_cpus"]["median"] > 0
+    assert "## Scaling (issue 7)" in md

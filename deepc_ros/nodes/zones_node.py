@@ -12,7 +12,7 @@ kpi`` and ``set-method --node /zone_02/controller`` see no difference.
     zones_node --zones N [--role all|plants|controllers] [--first-zone I]
                [--plant-params FILE]... [--controller-params FILE]... [--zones-params FILE]
                [--plant-set KEY:=VALUE]... [--controller-set KEY:=VALUE]...
-               [--executor single|events] [--ros-args ...]
+               [--ros-args ...]
 
 ``--role plants`` / ``controllers`` host only one side (the two-host deployment: plants next to
 the building, controllers and the recorder elsewhere). Params files apply in the order given,
@@ -45,7 +45,6 @@ if TYPE_CHECKING:
     from deepc_ros.nodes.plant_node import PlantNode
 
 ROLES = ("all", "plants", "controllers")
-EXECUTORS = ("single", "events")
 
 
 def parse_args(argv: Sequence[str]) -> Tuple[argparse.Namespace, List[str]]:
@@ -65,9 +64,6 @@ def parse_args(argv: Sequence[str]) -> Tuple[argparse.Namespace, List[str]]:
                    help="per-zone sections (deepc-ros zones); default: the rule of zone_specs")
     p.add_argument("--plant-set", action="append", default=[], metavar="KEY:=VALUE")
     p.add_argument("--controller-set", action="append", default=[], metavar="KEY:=VALUE")
-    p.add_argument("--executor", choices=EXECUTORS, default="single",
-                   help="rclpy's SingleThreadedExecutor (default) or the experimental "
-                        "EventsExecutor")
     args = p.parse_args(argv)
     if not 1 <= args.zones <= MAX_ZONES or args.first_zone < 1 or \
             args.first_zone + args.zones - 1 > MAX_ZONES:
@@ -150,16 +146,15 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             print(f"zones_node: {fqn}: {c.explain_start_error(exc, files, fqn)}",
                   file=sys.stderr)
             return 2
-        if args.executor == "events":
-            from rclpy.experimental.events_executor import EventsExecutor
-            executor = EventsExecutor()
-        else:
-            executor = rclpy.executors.SingleThreadedExecutor()
+        # rclpy's SingleThreadedExecutor. (rclpy 9.1.2's experimental EventsExecutor stops at the
+        # first spin with "SystemError: null argument to internal routine" on subscriptions
+        # whose callback takes the message info, as the controller's do: not offered.)
+        executor = rclpy.executors.SingleThreadedExecutor()
         for node in controllers + plants:
             executor.add_node(node)
         print(f"zones_node: {len(plants)} plants and {len(controllers)} controllers in zones "
               f"{zone_name(specs[0].index)}..{zone_name(specs[-1].index)}, one "
-              f"{args.executor} executor", flush=True)
+              "executor", flush=True)
         if not plants:
             while not stop.is_set() and rclpy.ok():
                 executor.spin_once(timeout_sec=0.1)
