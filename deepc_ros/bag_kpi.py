@@ -12,7 +12,6 @@ the recorded trajectories. With two bags the table compares them side by side (p
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import warnings
 from dataclasses import dataclass
@@ -24,7 +23,8 @@ import numpy as np
 from .bag import BagError, BagTruncatedWarning
 from .config import DT_S
 from .kpi import settle_steps, summarize
-from .recorded import RecordedRun, bag_namespaces, check_output_outside, json_safe, read_run
+from .recorded import (RecordedRun, bag_namespaces, check_output_outside, read_run,
+                       write_json)
 
 CONTROL = "control"
 METRICS = (  # (key, label, format)
@@ -435,9 +435,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print(format_comparison(*results))
     if args.json:
         doc = results[0] if len(results) == 1 else {"bags": results}
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(json_safe(doc), indent=2) + "\n")
-        print(f"wrote {args.json}")
+        print(f"wrote {write_json(args.json, doc)}")
     if args.plots:
         for i, (run, k) in enumerate(zip(runs, results)):
             prefix = "" if len(runs) == 1 else f"{'ab'[i]}_"
@@ -462,9 +460,7 @@ def _main_zones(args: argparse.Namespace, spaces: List[str]) -> int:
     z = zones_kpis(runs, args.settle_hours)
     print(format_zones_table(z))
     if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(json_safe(z), indent=2) + "\n")
-        print(f"wrote {args.json}")
+        print(f"wrote {write_json(args.json, z)}")
     if args.plots:
         for ns, run in runs.items():
             prefix = ns.strip("/").replace("/", "_")

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
 import sys
 import warnings
 from collections import Counter
@@ -36,7 +35,7 @@ from .controller import ClosedLoopController
 from .identification import IdentificationData
 from .recorded import (STATUS, ZONE_TEMPERATURE, RecordedRun, check_output_outside,
                        finite_list, identification_from_bag, identification_from_run,
-                       json_safe, read_run)
+                       read_run, write_json)
 from .reference import setpoint
 
 # The fields a params file can set here; the node's own parameters (schedule, qos_depth,
@@ -313,9 +312,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print(format_steps(result))
     print(format_summary(result))
     if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(json_safe(result), indent=2) + "\n")
-        print(f"wrote {args.json}")
+        print(f"wrote {write_json(args.json, result)}")
     if args.csv:
         Path(args.csv).parent.mkdir(parents=True, exist_ok=True)
         with open(args.csv, "w", newline="") as f:

@@ -319,6 +319,14 @@ def json_safe(obj: Any) -> Any:
     return obj
 
 
+def write_json(path: PathLike, doc: Any) -> Path:
+    """Write ``doc`` as strict JSON (:func:`json_safe`), parents created; returns the path."""
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(json_safe(doc), indent=2) + "\n")
+    return out
+
+
 def check_output_outside(output: PathLike, bags: Sequence[PathLike], what: str) -> None:
     """Refuse an output path inside an input bag: nothing is ever written into a bag."""
     out = Path(output).resolve()

@@ -529,10 +529,17 @@ def run_node(name: str, args: Optional[Sequence[str]], make: Callable[[], Node],
                 if override is not None:
                     code = override
         finally:
-            if executor is not None:
-                executor.shutdown()
-            if node is not None:
-                node.destroy_node()
-            rclpy.try_shutdown()
-            stop.restore()
+            shutdown(executor, node, stop)
     return code
+
+
+def shutdown(executor: Any, node: Any, stop: StopFlag) -> None:
+    """The orderly end of a node process: executor, node, rclpy, then the signal handlers."""
+    import rclpy
+
+    if executor is not None:
+        executor.shutdown()
+    if node is not None:
+        node.destroy_node()
+    rclpy.try_shutdown()
+    stop.restore()

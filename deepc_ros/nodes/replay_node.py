@@ -227,7 +227,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
               file=sys.stderr)
         return 2
 
-    from deepc_ros.nodes.common import StopFlag, wait_all_acked, wait_until
+    from deepc_ros.nodes.common import StopFlag, shutdown, wait_all_acked, wait_until
 
     ros_args = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []
     rclpy.init(args=["replay_node", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
@@ -270,12 +270,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
               f"{args.rate:g}{', stopped' if stop.is_set() else ''}); {timing}", flush=True)
         return 0
     finally:
-        if executor is not None:
-            executor.shutdown()
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-        stop.restore()
+        shutdown(executor, node, stop)
 
 
 if __name__ == "__main__":
