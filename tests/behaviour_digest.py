@@ -1,0 +1,99 @@
+"""Digests of what the package computes, independent of how its code is laid out.
+
+Two artefacts stand for the package's behaviour: the default demo's bag (``scripts/run_demo.sh``)
+and the offline study's ``kpi.json`` (``deepc-ros study``). Their digests leave out only what
+varies from run to run by nature (wall-clock solve and run times); everything else, every
+message payload of every topic in recorded order and every KPI, must stay bit for bit the same
+when code moves. ``tests/test_behaviour_unchanged.py`` compares them with the committed
+``tests/data/behaviour_digests.json``; after a change that is meant to alter behaviour, write
+new digests with::
+
+    .venv/bin/python tests/behaviour_digest.py --write
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any, Dict
+
+ROOT = Path(__file__).resolve().parents[1]
+DIGESTS = ROOT / "tests" / "data" / "behaviour_digests.json"
+# Keys whose values are wall-clock measurements, not results.
+TIMING_KEYS = ("solve_ms", "wall_s", "build_s", "run_s", "elapsed_s")
+
+
+def _strip_timing(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {k: _strip_timing(v) for k, v in obj.items()
+                if not any(k == t or k.startswith(t) or k.startswith("solve_ms") for t in TIMING_KEYS)}
+    if isinstance(obj, list):
+        return [_strip_timing(v) for v in obj]
+    return obj
+
+
+def study_digest(kpi_json: Path) -> str:
+    """sha256 of the study's kpi.json without its timing fields (keys sorted)."""
+    data = _strip_timing(json.loads(Path(kpi_json).read_text()))
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
+
+
+def bag_digests(bag: Path) -> Dict[str, str]:
+    """Per topic: sha256 over its message payloads in recorded order (status JSON without timing)."""
+    from mcap.reader import make_reader
+
+    files = sorted(Path(bag).glob("*.mcap")) if Path(bag).is_dir() else [Path(bag)]
+    hashes: Dict[str, Any] = {}
+    counts: Dict[str, int] = {}
+    for f in files:
+        with open(f, "rb") as fh:
+            for schema, channel, message in make_reader(fh).iter_messages(log_time_order=False):
+                h = hashes.setdefault(channel.topic, hashlib.sha256())
+                data = message.data
+                if channel.topic.endswith("/status") and schema.name == "std_msgs/msg/String":
+                    from rclpy.serialization import deserialize_message
+                    from std_msgs.msg import String
+                    text = deserialize_message(data, String).data
+                    data = json.dumps(_strip_timing(json.loads(text)), sort_keys=True).encode()
+                h.update(len(data).to_bytes(8, "little"))
+                h.update(data)
+                counts[channel.topic] = counts.get(channel.topic, 0) + 1
+    return {t: f"{counts[t]}:{h.hexdigest()}" for t, h in sorted(hashes.items())}
+
+
+def compute(workdir: Path) -> Dict[str, Any]:
+    """Run the default demo and the default study into ``workdir`` and digest both."""
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    venv_bin = ROOT / ".venv" / "bin"
+    demo_out = workdir / "demo"
+    subprocess.run(["bash", str(ROOT / "scripts" / "run_demo.sh"), "--out", str(demo_out)],
+                   check=True, env=env, stdout=subprocess.DEVNULL)
+    study_out = workdir / "study"
+    subprocess.run([str(venv_bin / "deepc-ros"), "study", "--out", str(study_out), "--quiet"],
+                   check=True, env=env, stdout=subprocess.DEVNULL)
+    return {"study_kpi_json": study_digest(study_out / "kpi.json"),
+            "demo_bag": bag_digests(demo_out / "bag")}
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--write", action="store_true", help=f"write {DIGESTS.relative_to(ROOT)}")
+    args = p.parse_args(argv)
+    with tempfile.TemporaryDirectory() as tmp:
+        got = compute(Path(tmp))
+    text = json.dumps(got, indent=2, sort_keys=True) + "\n"
+    if args.write:
+        DIGESTS.write_text(text)
+        print(f"wrote {DIGESTS}")
+    else:
+        print(text, end="")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
