@@ -27,10 +27,11 @@ from typing import Any, Callable, Dict, List
 import numpy as np
 
 from deepc_ros.config import ControllerConfig, PlantConfig
-from deepc_ros.controller import ClosedLoopController, DataModel
-from deepc_ros.lifted import LIFTED_OSQP, _settings
-from deepc_ros.loop import run_closed_loop
-from deepc_ros.predictor import pinv_rows
+from deepc_ros.control.controller import ClosedLoopController
+from deepc_ros.control.model import DataModel
+from deepc_ros.control.lifted import LIFTED_OSQP, _settings
+from deepc_ros.sim.loop import run_closed_loop
+from deepc_ros.control.predictor import pinv_rows
 
 from .common import over_runs, ratio, step_stats
 

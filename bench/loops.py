@@ -5,8 +5,8 @@ import time
 from typing import Any, Dict, List, Sequence
 
 from deepc_ros.config import METHODS, ControllerConfig, PlantConfig
-from deepc_ros.controller import DataModel
-from deepc_ros.loop import run_closed_loop
+from deepc_ros.control.controller import DataModel
+from deepc_ros.sim.loop import run_closed_loop
 
 from .common import over_runs, ratio, step_stats
 

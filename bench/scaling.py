@@ -314,7 +314,7 @@ def _settle_all(procs: Sequence[Proc], timeout: float, quiet_s: float = 0.5) -> 
 
 def _bag_window(bag: Path, zones: Sequence[str]) -> Dict[str, Any]:
     """Loop window from the source timestamps of each zone's clock and heating_power messages."""
-    from deepc_ros.bag import BagReader
+    from deepc_ros.bags.bagfile import BagReader
 
     topics = [f"/{z}/clock" for z in zones] + [f"/{z}/heating_power" for z in zones]
     first: Dict[str, int] = {}

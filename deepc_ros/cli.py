@@ -7,17 +7,17 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from .config import FORMULATIONS, METHODS, SCENARIOS, ConfigError, load_study_config
+from deepc_ros.config import FORMULATIONS, METHODS, SCENARIOS, ConfigError, load_study_config
 
 
 # Subcommands with their own argument parser: ``deepc-ros NAME ARGS`` runs ``module.main(ARGS)``.
 PASSTHROUGH: dict[str, tuple[str, str]] = {
     "set-method": ("deepc_ros.nodes.set_method",
                    "change a running controller node's method through its parameter services"),
-    "kpi": ("deepc_ros.bag_kpi",
+    "kpi": ("deepc_ros.bags.kpi",
             "KPIs of a recorded bag, per method segment; two bags side by side"),
     "replay": ("deepc_ros.nodes.replay_node", "publish a recorded bag again (like ros2 bag play)"),
-    "evaluate": ("deepc_ros.evaluate", "what method M would have commanded over a recorded bag"),
+    "evaluate": ("deepc_ros.bags.evaluate", "what method M would have commanded over a recorded bag"),
     "zones": ("deepc_ros.zones", "write the per-zone params file of an N-zone run"),
 }
 
@@ -34,7 +34,7 @@ def _csv(choices: tuple[str, ...]):
 
 
 def _study(args: argparse.Namespace) -> int:
-    from .study import run_study, table
+    from deepc_ros.studies.study import run_study, table
     cfg = load_study_config(args.config, days=args.days, seed=args.seed, methods=args.methods,
                             scenarios=args.scenarios)
     ctrl = cfg.controller
@@ -44,8 +44,8 @@ def _study(args: argparse.Namespace) -> int:
         ctrl = replace(ctrl, ident_steps=args.ident_steps)
     ident = None
     if args.ident_bag:
-        from .bag import BagError
-        from .recorded import identification_from_bag
+        from deepc_ros.bags.bagfile import BagError
+        from deepc_ros.bags.recorded import identification_from_bag
         if args.ident_steps:
             raise ConfigError("--ident-steps and --ident-bag exclude each other (the bag's "
                               "identification phase sets the length)")
@@ -57,7 +57,7 @@ def _study(args: argparse.Namespace) -> int:
         ctrl = replace(ctrl, ident_steps=ident.T)
     cfg = replace(cfg, controller=ctrl)
     if args.seeds is not None:  # the Monte-Carlo study (issue 8)
-        from .montecarlo import cli_run
+        from deepc_ros.studies.montecarlo import cli_run
         if ident is not None:
             raise ConfigError("--seeds and --ident-bag exclude each other (every seed runs its own "
                               "identification experiment)")
@@ -100,7 +100,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "instead of exciting the plant (the loop starts with Tini warm-up steps)")
     s.add_argument("--config", default=None, help="YAML file with StudyConfig keys (see config/study.yaml)")
     s.add_argument("--quiet", action="store_true", help="no progress lines")
-    from .montecarlo import add_arguments
+    from deepc_ros.studies.montecarlo import add_arguments
     add_arguments(s)  # --seeds [N] and the Monte-Carlo options
     s.set_defaults(func=_study)
     return p

@@ -15,7 +15,7 @@ Zone ``i`` (1-based) differs from the others only by its seeds, unless a params 
   day) started at entry ``i - 1``, so that on every day all four methods run side by side;
 * ``zone`` (the temperature frame_id) is the zone's name;
 * optionally a scaled copy of the building: plant ``size`` from ``zone_sizes`` in turn
-  (capacities and conductances x size, see :class:`deepc_ros.building.BuildingPlant`;
+  (capacities and conductances x size, see :class:`deepc_ros.sim.building.BuildingPlant`;
   default 1, the paper's building).
 
 So zone 1 with the defaults is exactly the single-zone demo (seed 0, excitation seed 1, schedule
@@ -30,7 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
-from .config import METHODS, ConfigError, check_method
+from deepc_ros.config import METHODS, ConfigError, check_method
 
 DEFAULT_SCHEDULE: Tuple[str, ...] = ("arx", "op", "bl", "iv")
 MAX_ZONES = 99  # two digits in the namespace

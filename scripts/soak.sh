@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Soak test: a lockstep run of recorder, controller and plant with seeded random faults (bad
 # messages, dropped commands, one controller SIGKILL + restart, one recorder SIGTERM + restart
-# into a new bag), then checks of every process, bag and command (deepc_ros/nodes/soak.py).
+# into a new bag), then checks of every process, bag and command (tests/soak.py).
 #
 #   scripts/soak.sh [--days N] [--ident-steps N] [--seed S] [--out DIR] [--bad-rate R]
 #                   [--drop-rate R] [--command-timeout S] [--schedule M,M,..]
@@ -30,7 +30,7 @@ for attempt in 1 2 3 4 5; do
   export ROS_DOMAIN_ID="${GIVEN_DOMAIN:-$(( $(od -An -N2 -tu2 /dev/urandom) % 100 + 1 ))}"
   echo "soak: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, out $OUT"
   set +e
-  "$VENV/bin/python" -m deepc_ros.nodes.soak --out "$OUT" "${ARGS[@]+"${ARGS[@]}"}"
+  "$VENV/bin/python" "$ROOT/tests/soak.py" --out "$OUT" "${ARGS[@]+"${ARGS[@]}"}"
   RC=$?
   set -e
   # 3: the domain is in use by other nodes and nothing was started: try another one

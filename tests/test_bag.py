@@ -23,7 +23,7 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64
 
-from deepc_ros.bag import (BagError, BagMessage, BagReader, BagTruncatedWarning, BagWriter,
+from deepc_ros.bags.bagfile import (BagError, BagMessage, BagReader, BagTruncatedWarning, BagWriter,
                            message_definition, qos_profiles_yaml, type_description_hash)
 
 T0 = 1_700_000_000_000_000_000
@@ -224,7 +224,7 @@ def test_qos_profiles_yaml_format() -> None:
 
 
 def test_bag_module_does_not_import_rclpy() -> None:
-    code = ("import sys, deepc_ros.bag; "
+    code = ("import sys, deepc_ros.bags.bagfile; "
             "bad = [m for m in sys.modules if m == 'rclpy' or m.startswith('rclpy.')]; "
             "assert not bad, bad")
     subprocess.run([sys.executable, "-c", code], check=True, timeout=60)

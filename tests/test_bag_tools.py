@@ -24,14 +24,19 @@ from lockstep import CONFIG, DAYS, IDENT, METHOD, N_STEPS, LockstepRun, controll
     plant_args, wait_exit
 from rosutil import NodeProcess, fresh_domain_id, ros_env, start_recorder, wait_for
 
-from deepc_ros import bag_kpi, evaluate, recorded
-from deepc_ros.bag import BagError, BagReader, BagTruncatedWarning, BagWriter
+from deepc_ros.bags import kpi as bag_kpi
+
+from deepc_ros.bags import evaluate
+
+from deepc_ros.bags import recorded
+from deepc_ros.bags.bagfile import BagError, BagReader, BagTruncatedWarning, BagWriter
 from deepc_ros.config import STEPS_PER_DAY, ControllerConfig, PlantConfig, StudyConfig
-from deepc_ros.controller import ClosedLoopController, DataModel
-from deepc_ros.kpi import settle_steps, summarize
-from deepc_ros.loop import Trajectory, run_closed_loop
-from deepc_ros.recorded import RecordedRun, identification_from_bag, read_run
-from deepc_ros.replay import ReplayQos, plan_replay, replay_qos
+from deepc_ros.control.controller import ClosedLoopController
+from deepc_ros.control.model import DataModel
+from deepc_ros.metrics import settle_steps, summarize
+from deepc_ros.sim.loop import Trajectory, run_closed_loop
+from deepc_ros.bags.recorded import RecordedRun, identification_from_bag, read_run
+from deepc_ros.bags.replay import ReplayQos, plan_replay, replay_qos
 
 SETTLE = settle_steps(3.0)
 TIMING_TOLERANCE_S = 0.020
@@ -118,7 +123,12 @@ def test_bag_evaluation_runs_without_rclpy(lockstep_run: LockstepRun, tmp_path: 
     bag = str(lockstep_run.bag)
     code = f"""
 import sys
-from deepc_ros import bag_kpi, cli, evaluate, recorded, replay, study
+from deepc_ros.bags import kpi as bag_kpi
+from deepc_ros import cli
+from deepc_ros.bags import evaluate
+from deepc_ros.bags import recorded
+from deepc_ros.bags import replay
+from deepc_ros.studies import study
 assert bag_kpi.main([{bag!r}, "--json", {str(tmp_path / 'k.json')!r}]) == 0
 assert evaluate.main([{bag!r}, "--method", "arx"]) == 0
 recorded.identification_from_bag({bag!r})
@@ -428,7 +438,7 @@ def test_replay_plan_windows_topics_and_qos(tmp_path: Path) -> None:
 def test_preload_history_reproduces_the_online_controller() -> None:
     cfg = ControllerConfig(ident_steps=221, method="bl")
     traj, online = run_closed_loop(PlantConfig(), cfg, 30)
-    from deepc_ros.building import BuildingPlant
+    from deepc_ros.sim.building import BuildingPlant
     w = BuildingPlant(PlantConfig(), 251, horizon=cfg.tf).w[:, :2]
     offline = ClosedLoopController(cfg, ident=online.model.data)
     with pytest.raises(ValueError, match=r"expected u\(6,\), w\(6, 2\), y\(6,\)"):
@@ -546,7 +556,8 @@ def test_controller_node_rejects_a_bad_ident_bag(tmp_path: Path) -> None:
 def test_study_with_ident_bag(lockstep_run: LockstepRun, monkeypatch: pytest.MonkeyPatch,
                               capsys: pytest.CaptureFixture,
                               pristine: Dict[str, Dict[str, str]]) -> None:
-    from deepc_ros import cli, study
+    from deepc_ros import cli
+    from deepc_ros.studies import study
 
     ident = identification_from_bag(lockstep_run.bag)
     cfg = StudyConfig(days=0.25, methods=("op",), scenarios=("with_gains",))
@@ -623,7 +634,7 @@ def test_bad_input_mcap_with_other_topics(tmp_path: Path, capsys: pytest.Capture
 
 def recovered_steps_independently(path: Path) -> int:
     """Complete steps (status and both temperatures) in the complete chunks of a cut file, read
-    with the mcap library's stream reader alone (not deepc_ros.bag)."""
+    with the mcap library's stream reader alone (not deepc_ros.bags.bagfile)."""
     from mcap.records import Channel, Message, Schema
     from mcap.stream_reader import StreamReader
     from mcap_ros2.decoder import DecoderFactory

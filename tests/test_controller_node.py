@@ -12,9 +12,9 @@ from rosutil import fresh_domain_id, ros_context
 from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64MultiArray
 
-from deepc_ros.building import BuildingPlant
+from deepc_ros.sim.building import BuildingPlant
 from deepc_ros.config import ConfigError, ControllerConfig, PlantConfig
-from deepc_ros.controller import ClosedLoopController
+from deepc_ros.control.controller import ClosedLoopController
 from deepc_ros.nodes import common
 from deepc_ros.nodes.controller_node import ControllerNode, parse_schedule, scheduled_method
 

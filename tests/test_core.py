@@ -6,18 +6,19 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from deepc_ros.arx import arx_predictor, fit_arx
-from deepc_ros.bilevel import bl_maps, bl_predictor, kkt_matrix
-from deepc_ros.building import A, B, C, E, BuildingPlant, equilibrium
+from deepc_ros.control.arx import arx_predictor, fit_arx
+from deepc_ros.control.bilevel import bl_maps, bl_predictor, kkt_matrix
+from deepc_ros.sim.building import A, B, C, E, BuildingPlant, equilibrium
 from deepc_ros.config import ConfigError, ControllerConfig, OsqpConfig, PlantConfig, build
-from deepc_ros.controller import ClosedLoopController, DataModel
-from deepc_ros.hankel import DataBlocks, hankel, known_vector
-from deepc_ros.identification import (IdentificationData, IdentificationError, Normalizer,
+from deepc_ros.control.controller import ClosedLoopController
+from deepc_ros.control.model import DataModel
+from deepc_ros.control.hankel import DataBlocks, hankel, known_vector
+from deepc_ros.control.identification import (IdentificationData, IdentificationError, Normalizer,
                                       check_persistent_excitation, excitation_signal)
-from deepc_ros.instrumental import iv_gain, iv_predictor
-from deepc_ros.loop import run_closed_loop
-from deepc_ros.projection import op_predictor
-from deepc_ros.qp import CondensedQP
+from deepc_ros.control.instrumental import iv_gain, iv_predictor
+from deepc_ros.sim.loop import run_closed_loop
+from deepc_ros.control.projection import op_predictor
+from deepc_ros.control.qp import CondensedQP
 
 TINI, TF = 6, 48
 
@@ -322,7 +323,7 @@ def test_method_swap_keeps_model_and_history():
     n = ctrl.model.norm
     p = known_vector(n.u(traj.u[K - TINI:K]), n.w(traj.w[K - TINI:K, :2]),
                      n.y(traj.y_measured[K - TINI + 1:K + 1]), n.w(traj.w[K:K + TF, :2]))
-    from deepc_ros.reference import setpoint
+    from deepc_ros.control.reference import setpoint
     r = n.y(setpoint(np.arange(K + 1, K + 1 + TF), ctrl.cfg.reference))
     lo, hi = ctrl.model.bounds(0, 600)
     fresh = CondensedQP(DataModel(ctrl.model.data, ctrl.cfg).predictor("iv"), lo, hi,

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from deepc_ros.config import ControllerConfig, OsqpConfig, PlantConfig
-from deepc_ros.loop import run_closed_loop
+from deepc_ros.sim.loop import run_closed_loop
 
 TIGHT = OsqpConfig(eps_abs=1e-9, eps_rel=1e-9, max_iter=100000)
 
@@ -39,7 +39,7 @@ def test_lifted_iv_matches_condensed_on_a_few_steps():
 
 
 def test_lifted_bl_feedback_gain_is_strictly_lower_block_triangular():
-    from deepc_ros.lifted import LiftedBL
+    from deepc_ros.control.lifted import LiftedBL
     traj, ctrl = run_closed_loop(PlantConfig(), ControllerConfig(method="bl", formulation="lifted"), 3)
     qp = ctrl.qp("bl")
     assert isinstance(qp, LiftedBL)
@@ -52,8 +52,8 @@ def test_lifted_bl_feedback_gain_is_strictly_lower_block_triangular():
 @pytest.mark.parametrize("ident_steps", [300, 1440])
 def test_bl_block_elimination_equals_the_dense_kkt_solve(ident_steps):
     """The condensed BL's KKT solve by blocks (bilevel._solve_kkt_blocks) is the dense one of M."""
-    from deepc_ros import bilevel
-    from deepc_ros.controller import DataModel
+    from deepc_ros.control import bilevel
+    from deepc_ros.control.model import DataModel
 
     cfg = ControllerConfig(ident_steps=ident_steps)
     _, ctrl = run_closed_loop(PlantConfig(), cfg, 1)

@@ -11,12 +11,12 @@ import numpy as np
 import osqp
 import pytest
 
-from deepc_ros.building import BuildingPlant
+from deepc_ros.sim.building import BuildingPlant
 from deepc_ros.config import ConfigError, ControllerConfig, OsqpConfig, PlantConfig
-from deepc_ros.controller import ClosedLoopController
-from deepc_ros.faults import (BurstLog, FaultGuard, Ready, StepSync, forecast_problem,
+from deepc_ros.control.controller import ClosedLoopController
+from deepc_ros.control.faults import (BurstLog, FaultGuard, Ready, StepSync, forecast_problem,
                               shifted_forecast, temperature_problem)
-from deepc_ros.kpi import rmse
+from deepc_ros.metrics import rmse
 
 IDENT = 221
 CFG = ControllerConfig(ident_steps=IDENT, method="arx")
@@ -512,8 +512,8 @@ def test_bag_writer_disk_full_keeps_what_was_flushed_readable(tmp_path, monkeypa
 
     import yaml
 
-    from deepc_ros import bag as bag_module
-    from deepc_ros.bag import BagError, BagReader, BagTruncatedWarning, BagWriter
+    from deepc_ros.bags import bagfile as bag_module
+    from deepc_ros.bags.bagfile import BagError, BagReader, BagTruncatedWarning, BagWriter
 
     real_open = builtins.open
 
@@ -556,7 +556,7 @@ def test_bag_writer_disk_full_keeps_what_was_flushed_readable(tmp_path, monkeypa
 
 
 def test_bag_writer_reports_a_folder_it_cannot_create(tmp_path) -> None:
-    from deepc_ros.bag import BagError, BagWriter
+    from deepc_ros.bags.bagfile import BagError, BagWriter
 
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")

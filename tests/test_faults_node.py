@@ -18,7 +18,7 @@ from rosutil import fresh_domain_id, ros_context, ros_env
 from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from deepc_ros.building import BuildingPlant
+from deepc_ros.sim.building import BuildingPlant
 from deepc_ros.config import PlantConfig
 from deepc_ros.nodes import common
 from deepc_ros.nodes.controller_node import ControllerNode

@@ -29,9 +29,9 @@ from rclpy.qos import QoSProfile
 from rosutil import NodeProcess, fresh_domain_id, ros_context, ros_env, start_recorder, wait_for
 from std_msgs.msg import Float64, String
 
-from deepc_ros.bag import BagError, BagReader, BagTruncatedWarning
+from deepc_ros.bags.bagfile import BagError, BagReader, BagTruncatedWarning
 from deepc_ros.nodes import common
-from deepc_ros.recorded import identification_from_bag
+from deepc_ros.bags.recorded import identification_from_bag
 
 T = TypeVar("T")
 

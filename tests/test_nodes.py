@@ -21,9 +21,9 @@ from lockstep import (CONFIG, DAYS, IDENT, METHOD, N_STEPS, ROOT, RUN_BUDGET_S, 
 from mcap.reader import make_reader
 from rosutil import NodeProcess, fresh_domain_id, ros_env, start_recorder
 
-from deepc_ros.bag import BagReader
+from deepc_ros.bags.bagfile import BagReader
 from deepc_ros.config import STEPS_PER_DAY, ControllerConfig, PlantConfig
-from deepc_ros.loop import run_closed_loop
+from deepc_ros.sim.loop import run_closed_loop
 from deepc_ros.nodes import common
 
 EXPECTED_TYPES = {
@@ -236,7 +236,7 @@ def test_run_demo_switches_per_day_and_equals_run_closed_loop(tmp_path: Path) ->
     ref, _ = run_closed_loop(PlantConfig(), ControllerConfig(ident_steps=ident),
                              days * STEPS_PER_DAY,
                              schedule=lambda k: scheduled_method(schedule, ident, k))
-    from deepc_ros.recorded import read_run
+    from deepc_ros.bags.recorded import read_run
 
     rec = read_run(out / "bag")
     assert list(rec.k) == list(range(ident + days * STEPS_PER_DAY))
@@ -248,8 +248,8 @@ def test_run_demo_switches_per_day_and_equals_run_closed_loop(tmp_path: Path) ->
 
     # Issue 4, acceptance 1: the per-method segments of this swapping run, found from the status
     # topic, have the KPIs of the in-process functions on the same trajectories (1e-12).
-    from deepc_ros.bag_kpi import bag_kpis
-    from deepc_ros.kpi import settle_steps, summarize
+    from deepc_ros.bags.kpi import bag_kpis
+    from deepc_ros.metrics import settle_steps, summarize
 
     kpis = bag_kpis(read_run(out / "bag"))
     settle = settle_steps(3.0)

@@ -1,4 +1,4 @@
-"""The offset measurement and the offset variants (deepc_ros/offset.py, issue 8)."""
+"""The offset measurement (deepc_ros/studies/offset.py) and the offset variants (deepc_ros/control/offset.py)."""
 from __future__ import annotations
 
 from dataclasses import replace
@@ -7,13 +7,14 @@ from functools import partial
 import numpy as np
 import pytest
 
-from deepc_ros.building import disturbance_profile
+from deepc_ros.sim.building import disturbance_profile
 from deepc_ros.config import ConfigError, ControllerConfig, PlantConfig, WeatherConfig
-from deepc_ros.controller import ClosedLoopController
-from deepc_ros.loop import run_closed_loop
-from deepc_ros.offset import (AFFINE, GainsProfilePlant, OffsetQP, VariantController, VariantModel,
-                              initial_condition_carry_over, office_hours, offset_metrics, unsaturated)
-from deepc_ros.qp import CondensedQP
+from deepc_ros.control.controller import ClosedLoopController
+from deepc_ros.sim.loop import run_closed_loop
+from deepc_ros.control.offset import AFFINE, OffsetQP
+from deepc_ros.studies.offset import (GainsProfilePlant, VariantController, VariantModel,
+                                      initial_condition_carry_over, office_hours, offset_metrics, unsaturated)
+from deepc_ros.control.qp import CondensedQP
 
 NO_GAINS = replace(WeatherConfig(), gains_on=0.0, gains_off=0.0)
 

@@ -88,7 +88,7 @@ class Driver:
 
     def break_solvers(self) -> None:
         """From now on ``failing_solves`` solves fail (a status other than solved, NaN x)."""
-        from deepc_ros.qp import QPSolution
+        from deepc_ros.control.qp import QPSolution
 
         for qp in self.node.ctrl._qps.values():
             real = qp.solve

@@ -19,7 +19,7 @@ from rosutil import fresh_domain_id, ros_context, ros_env, start_recorder, wait_
 from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64
 
-from deepc_ros.bag import BagReader, BagTruncatedWarning, type_description_hash
+from deepc_ros.bags.bagfile import BagReader, BagTruncatedWarning, type_description_hash
 
 N = 150
 MATCH_TIMEOUT = 12.0

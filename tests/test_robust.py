@@ -1,4 +1,4 @@
-"""Imperfect forecasts and robust bi-level DeePC (deepc_ros/robust.py, issue 8 acceptance 3)."""
+"""Imperfect forecasts (deepc_ros/sim/forecast.py) and robust bi-level DeePC (deepc_ros/control/robust.py)."""
 from __future__ import annotations
 
 from functools import partial
@@ -6,13 +6,13 @@ from functools import partial
 import numpy as np
 import pytest
 
-from deepc_ros.building import BuildingPlant
+from deepc_ros.sim.building import BuildingPlant
 from deepc_ros.config import ControllerConfig, OsqpConfig, PlantConfig
-from deepc_ros.controller import ClosedLoopController
-from deepc_ros.loop import run_closed_loop
-from deepc_ros.qp import CondensedQP
-from deepc_ros.robust import (ForecastErrorConfig, ForecastErrorPlant, RobustBLQP, forecast_errors,
-                              lead_profile, uncertainty_box)
+from deepc_ros.control.controller import ClosedLoopController
+from deepc_ros.sim.loop import run_closed_loop
+from deepc_ros.control.qp import CondensedQP
+from deepc_ros.control.robust import RobustBLQP, lead_profile, uncertainty_box
+from deepc_ros.sim.forecast import ForecastErrorConfig, ForecastErrorPlant, forecast_errors
 
 TIGHT = OsqpConfig(eps_abs=1e-9, eps_rel=1e-9, max_iter=100000)
 ERRORS = ForecastErrorConfig(ambient=2.0, solar=100.0, seed=4)

@@ -16,7 +16,7 @@ def test_short_soak_two_days_with_faults(tmp_path: Path) -> None:
     out = tmp_path / "soak"
     for _ in range(3):  # exit code 3: another run uses the domain; nothing started, try another
         proc = subprocess.run(
-            [sys.executable, "-m", "deepc_ros.nodes.soak", "--days", "2.5", "--ident-steps",
+            [sys.executable, str(Path(__file__).with_name("soak.py")), "--days", "2.5", "--ident-steps",
              "221", "--seed", "1", "--bad-rate", "0.05", "--drop-rate", "0.006", "--out",
              str(out), "--quiet", "--timeout", "240"],
             env=ros_env(fresh_domain_id()), capture_output=True, text=True, timeout=300)

@@ -22,11 +22,11 @@ import pytest
 import yaml
 from rosutil import NodeProcess, fresh_domain_id, ros_context, ros_env, start_recorder
 
-from deepc_ros.bag import BagReader
-from deepc_ros.bag_kpi import bag_kpis, bag_namespaces, zones_kpis
+from deepc_ros.bags.bagfile import BagReader
+from deepc_ros.bags.kpi import bag_kpis, bag_namespaces, zones_kpis
 from deepc_ros.config import STEPS_PER_DAY, ConfigError, ControllerConfig, PlantConfig
-from deepc_ros.loop import run_closed_loop
-from deepc_ros.recorded import read_run
+from deepc_ros.sim.loop import run_closed_loop
+from deepc_ros.bags.recorded import read_run
 from deepc_ros.zones import ZoneSpec, zone_specs, zones_params
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -103,7 +103,7 @@ def test_zones_cli_writes_the_params_file(tmp_path: Path) -> None:
 
 
 def test_scaled_zone_is_the_building_with_heating_power_divided_by_its_size() -> None:
-    from deepc_ros.building import BuildingPlant
+    from deepc_ros.sim.building import BuildingPlant
 
     size = 2.5
     big = BuildingPlant(PlantConfig(size=size, initial_input=300.0 * size), 50)
@@ -215,7 +215,7 @@ def test_run_demo_four_zones_each_equals_its_single_zone_run(four_zones) -> None
 def test_controller_in_a_zone_identifies_from_its_own_run_of_a_multizone_bag(four_zones) -> None:
     from rclpy.parameter import Parameter
 
-    from deepc_ros.controller import DataModel
+    from deepc_ros.control.model import DataModel
     from deepc_ros.nodes.controller_node import ControllerNode
 
     proc, out = four_zones

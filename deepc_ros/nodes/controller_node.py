@@ -48,7 +48,7 @@ and the node's own:
     History depth of publishers and subscriptions (default 1000).
 ``ident_bag`` (string, read-only)
     A recorder bag (folder or ``.mcap``) of an earlier run: the Hankel data are built from its
-    identification phase (:func:`deepc_ros.recorded.identification_from_bag`) instead of
+    identification phase (:func:`deepc_ros.bags.recorded.identification_from_bag`) instead of
     exciting the plant again; ``ident_steps`` becomes the bag's length. The controller then
     holds ``safe_input`` for Tini warm-up steps and controls from there; a ``schedule`` counts
     its days from step 0. Empty (default): identify online. A bag of several zones
@@ -59,7 +59,7 @@ Once the data model is built (after the experiment, or at start from ``ident_bag
 logs ``identification data: T samples ...; Hankel sha256 <hex>``: equal digests mean bitwise
 equal Hankel matrices.
 
-Faults (the logic is in :mod:`deepc_ros.faults`, this node only parses messages): a temperature
+Faults (the logic is in :mod:`deepc_ros.control.faults`, this node only parses messages): a temperature
 that is not finite or outside [``temperature_min``, ``temperature_max``], a forecast of the wrong
 length or layout or not finite, a stamp off the 600 s grid are *rejected*; the step still runs,
 with the controller's one-step prediction for the temperature and the last valid forecast
@@ -94,11 +94,11 @@ from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64, Float64MultiArray, String
 
 from deepc_ros.config import STEPS_PER_DAY, ConfigError, ControllerConfig, check_method
-from deepc_ros.controller import ClosedLoopController, StepStatus
-from deepc_ros.faults import FaultGuard, Ready, StepSync
+from deepc_ros.control.controller import ClosedLoopController, StepStatus
+from deepc_ros.control.faults import FaultGuard, Ready, StepSync
 from deepc_ros.nodes import common as c
-from deepc_ros.bag import BagTruncatedWarning
-from deepc_ros.recorded import bag_namespaces, identification_from_bag
+from deepc_ros.bags.bagfile import BagTruncatedWarning
+from deepc_ros.bags.recorded import bag_namespaces, identification_from_bag
 
 NODE_NAME = "controller"
 RUNTIME_PARAMETERS = ("method", "u_min", "u_max")

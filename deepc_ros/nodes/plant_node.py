@@ -37,7 +37,7 @@ Before step 0 the plant waits (up to ``startup_timeout`` s) for the controller
 subscribe to every loop topic, then ``startup_delay`` s for the remote ends of discovery.
 
 The disturbance realisation depends on ``n_steps`` and ``horizon`` (as in the core), so a run
-equals the in-process :func:`deepc_ros.loop.run_closed_loop` only with ``n_steps`` =
+equals the in-process :func:`deepc_ros.sim.loop.run_closed_loop` only with ``n_steps`` =
 identification + closed-loop steps and ``horizon`` = the controller's ``tf``.
 
 It exits 0 after ``n_steps`` steps, printing ``plant: finished K of N steps (lockstep), held H,
@@ -62,7 +62,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64, Float64MultiArray
 
-from deepc_ros.building import BuildingPlant
+from deepc_ros.sim.building import BuildingPlant
 from deepc_ros.config import STEPS_PER_DAY, ConfigError, PlantConfig
 from deepc_ros.nodes import common as c
 

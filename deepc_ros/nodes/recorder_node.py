@@ -22,7 +22,7 @@ Parameters:
     never blocking the publishers (no KEEP_ALL back-pressure on a control loop). The queues
     grow only as far as the recorder lags (a few hundred bytes per message).
 ``chunk_size`` (int, bytes), ``flush_interval`` (double, s), ``metadata_interval`` (double, s)
-    Passed to :class:`deepc_ros.bag.BagWriter`; a SIGKILL loses about ``flush_interval``.
+    Passed to :class:`deepc_ros.bags.bagfile.BagWriter`; a SIGKILL loses about ``flush_interval``.
 
 Stop with SIGINT or SIGTERM: the bag is finished (MCAP summary, final ``metadata.yaml``) and
 ``received N, written N`` is printed per topic and in total to stderr; the exit code is 0.
@@ -56,7 +56,7 @@ from rclpy.qos import (QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile,
 from rclpy.topic_endpoint_info import TopicEndpointInfo
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
-from deepc_ros.bag import BagError, BagWriter, qos_profiles_yaml
+from deepc_ros.bags.bagfile import BagError, BagWriter, qos_profiles_yaml
 from deepc_ros.nodes import common as c
 
 NODE_NAME = "recorder"

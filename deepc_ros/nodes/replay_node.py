@@ -8,7 +8,7 @@
 topics in recorded order, with the recorded relative timing divided by ``--rate`` (default 1;
 0 = as fast as possible; the publishers then keep the whole pass, so a reliable subscriber
 gets every message as long as its own queue does not overflow), with the QoS profiles stored
-in the bag (:mod:`deepc_ros.replay`). ``/clock``: a recorded ``/clock`` topic (the plant's
+in the bag (:mod:`deepc_ros.bags.replay`). ``/clock``: a recorded ``/clock`` topic (the plant's
 simulation time) is replayed as it is; without one, or with ``--clock log``, the node
 publishes ``/clock`` from the recorded log times, before every message and at ``--clock-hz``
 while it waits, so that ``use_sim_time`` nodes follow the recording. ``--wait-for recorder``
@@ -33,8 +33,8 @@ from collections import Counter
 from dataclasses import replace
 from typing import Any, Dict, List, Optional, Sequence
 
-from deepc_ros.bag import BagError, BagReader, BagTruncatedWarning
-from deepc_ros.replay import CLOCK_MODES, CLOCK_TOPIC, ReplayPlan, ReplayQos, plan_replay, topic_qos
+from deepc_ros.bags.bagfile import BagError, BagReader, BagTruncatedWarning
+from deepc_ros.bags.replay import CLOCK_MODES, CLOCK_TOPIC, ReplayPlan, ReplayQos, plan_replay, topic_qos
 
 NODE_NAME = "replay"
 WAIT_SETTLE_S = 0.5  # after the match: the remote end of discovery (as the plant's startup_delay)

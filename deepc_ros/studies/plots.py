@@ -10,12 +10,12 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .config import DT_S  # noqa: E402
-from .kpi import settle_steps  # noqa: E402
+from deepc_ros.config import DT_S  # noqa: E402
+from deepc_ros.metrics import settle_steps  # noqa: E402
 
 if TYPE_CHECKING:
-    from .config import StudyConfig
-    from .loop import Trajectory
+    from deepc_ros.config import StudyConfig
+    from deepc_ros.sim.loop import Trajectory
 
 LABELS = {"arx": "ARX-MPC", "op": "OP DeePC", "bl": "BL DeePC", "iv": "IV DeePC"}
 

@@ -10,9 +10,9 @@ from typing import Callable
 
 import numpy as np
 
-from .building import BuildingPlant
-from .config import ControllerConfig, PlantConfig
-from .controller import ClosedLoopController, StepStatus
+from deepc_ros.sim.building import BuildingPlant
+from deepc_ros.config import ControllerConfig, PlantConfig
+from deepc_ros.control.controller import ClosedLoopController, StepStatus
 
 
 @dataclass

@@ -23,7 +23,7 @@ can be tested without a ROS graph:
   restarted: everything pending is dropped and ``on_restart`` is called (the node restarts the
   controller's history with it).
 
-:class:`FaultGuard` wraps a :class:`~deepc_ros.controller.ClosedLoopController` and makes each
+:class:`FaultGuard` wraps a :class:`~deepc_ros.control.controller.ClosedLoopController` and makes each
 step out of whatever arrived:
 
 * a rejected measurement is replaced by the controller's own one-step prediction of it (made at
@@ -56,7 +56,7 @@ from typing import TYPE_CHECKING, Callable, Deque, Dict, List, Optional, Tuple
 import numpy as np
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .controller import ClosedLoopController
+    from deepc_ros.control.controller import ClosedLoopController
 
 TEMPERATURE = "temperature"
 FORECAST = "forecast"

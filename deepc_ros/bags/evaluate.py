@@ -29,14 +29,14 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence
 import numpy as np
 import yaml
 
-from .bag import BagError, BagTruncatedWarning
-from .config import METHODS, ConfigError, ControllerConfig, build, to_dict
-from .controller import ClosedLoopController
-from .identification import IdentificationData
-from .recorded import (STATUS, ZONE_TEMPERATURE, RecordedRun, check_output_outside,
+from deepc_ros.bags.bagfile import BagError, BagTruncatedWarning
+from deepc_ros.config import METHODS, ConfigError, ControllerConfig, build, to_dict
+from deepc_ros.control.controller import ClosedLoopController
+from deepc_ros.control.identification import IdentificationData
+from deepc_ros.bags.recorded import (STATUS, ZONE_TEMPERATURE, RecordedRun, check_output_outside,
                        finite_list, identification_from_bag, identification_from_run,
                        read_run, write_json)
-from .reference import setpoint
+from deepc_ros.control.reference import setpoint
 
 # The fields a params file can set here; the node's own parameters (schedule, qos_depth,
 # ident_bag, use_sim_time, ...) are skipped when a node's params file is read.

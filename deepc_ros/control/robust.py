@@ -3,9 +3,7 @@
 The paper forecasts perfectly, so its uncertainty set is W-tilde = 0 and "the robustness of BL is
 not actively used". Here:
 
-* ``ForecastErrorPlant``: the building whose forecast of (ambient, solar) carries seeded, bounded
-  errors that grow linearly with the lead time (0 at lead 0: w_k is measured). Every controller of
-  a run sees the same forecasts.
+* The imperfect forecasts themselves are simulated in ``deepc_ros.sim.forecast``.
 * ``RobustBLQP``: eq. bilevel with the box W-tilde = {delta : |delta_{j,c}| <= Delta_{j,c}} around the
   nominal forecast w-bar and the causal disturbance feedback u = u-bar + K delta, K strictly lower
   block-triangular (eq. Kmatrix: u_i may react to the forecast errors of the steps j < i, which
@@ -30,85 +28,23 @@ changes between steps.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from .building import BuildingPlant, StepOutput
-from .config import ConfigError, ControllerConfig, OsqpConfig, PlantConfig
-from .identification import Normalizer
-from .qp import QPSolution, osqp_settings, solution_ok
+from deepc_ros.config import ConfigError, ControllerConfig, OsqpConfig
+from deepc_ros.control.identification import Normalizer
+from deepc_ros.control.qp import QPSolution, osqp_settings, solution_ok
 
 if TYPE_CHECKING:
-    from .controller import DataModel
+    from deepc_ros.control.model import DataModel
 
 
 def lead_profile(tf: int) -> np.ndarray:
     """Error bound per lead j = 0..tf-1 relative to the bound at the last lead: j / (tf - 1)."""
     return np.arange(tf) / max(tf - 1, 1)
-
-
-@dataclass(frozen=True)
-class ForecastErrorConfig:
-    """Seeded forecast errors: bound ``ambient`` [K] and ``solar`` [W/m2] at the last lead.
-
-    e_{k,j,c} = bound_c * j/(tf-1) * (slow_share * s_{k,c} + (1 - slow_share) * f_{k,j,c}), with s a
-    slowly varying AR(1) level (correlation time ``slow_corr_h`` across forecast issues, clipped to
-    [-1, 1]) and f uniform on [-1, 1], so |e| never exceeds the bound: the box is the true set.
-    Solar forecasts stay >= 0 and are exact at night.
-    """
-
-    ambient: float = 0.0
-    solar: float = 0.0
-    seed: int = 0
-    slow_share: float = 0.7
-    slow_corr_h: float = 6.0
-
-    def __post_init__(self) -> None:
-        if self.ambient < 0 or self.solar < 0:
-            raise ConfigError(f"forecast error bounds ambient={self.ambient} K, solar={self.solar} W/m2: expected >= 0")
-        if not 0.0 <= self.slow_share <= 1.0:
-            raise ConfigError(f"slow_share={self.slow_share}: expected a fraction in [0, 1]")
-        if self.slow_corr_h <= 0:
-            raise ConfigError(f"slow_corr_h={self.slow_corr_h}: expected > 0 h")
-
-
-def forecast_errors(n: int, tf: int, cfg: ForecastErrorConfig, dt_s: float = 600.0) -> np.ndarray:
-    """(n, tf, 2) additive errors of the forecasts issued at steps 0..n-1."""
-    rng = np.random.default_rng([cfg.seed, 7004])
-    a = float(np.exp(-dt_s / 3600.0 / cfg.slow_corr_h))
-    slow = np.empty((n, 2))
-    level = rng.standard_normal(2) * 0.5
-    innov = rng.standard_normal((n, 2)) * 0.5 * np.sqrt(1 - a * a)
-    for k in range(n):
-        level = a * level + innov[k] if k else level
-        slow[k] = level
-    slow = np.clip(slow, -1.0, 1.0)
-    fast = rng.uniform(-1.0, 1.0, (n, tf, 2))
-    shape = cfg.slow_share * slow[:, None, :] + (1.0 - cfg.slow_share) * fast
-    bounds = np.array([cfg.ambient, cfg.solar])
-    return bounds[None, None, :] * lead_profile(tf)[None, :, None] * shape
-
-
-class ForecastErrorPlant(BuildingPlant):
-    """The building of eq. buildEq with imperfect (ambient, solar) forecasts; the plant itself and
-    the measured w_k (lead 0) are unchanged."""
-
-    def __init__(self, config: PlantConfig, n_steps: int, horizon: int = 48, *,
-                 errors: ForecastErrorConfig) -> None:
-        super().__init__(config, n_steps, horizon)
-        self.forecast_error = forecast_errors(self.n_steps + 1, self.horizon, errors)
-
-    def observe(self) -> StepOutput:
-        obs = super().observe()
-        true = obs.forecast
-        f = true + self.forecast_error[obs.k, :true.shape[0]]
-        f[:, 1] = np.where(true[:, 1] > 0.0, np.maximum(f[:, 1], 0.0), 0.0)  # night is known, no negative sun
-        f[0] = true[0]
-        return replace(obs, forecast=f)
 
 
 def uncertainty_box(cfg: ControllerConfig, norm: Normalizer, nw: int = 2) -> np.ndarray:

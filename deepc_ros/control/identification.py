@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .hankel import hankel
+from deepc_ros.control.hankel import hankel
 
 
 class IdentificationError(ValueError):

@@ -16,11 +16,11 @@ from typing import Any
 
 import numpy as np
 
-from .config import StudyConfig, to_dict
-from .controller import ClosedLoopController
-from .identification import IdentificationData
-from .kpi import settle_steps, summarize
-from .loop import Trajectory, run_closed_loop
+from deepc_ros.config import StudyConfig, to_dict
+from deepc_ros.control.controller import ClosedLoopController
+from deepc_ros.control.identification import IdentificationData
+from deepc_ros.metrics import settle_steps, summarize
+from deepc_ros.sim.loop import Trajectory, run_closed_loop
 
 LABELS = {"arx": "ARX-MPC", "op": "OP DeePC", "bl": "BL DeePC", "iv": "IV DeePC"}
 # The paper's Tab. kpi (with internal gains) and Tab. kpi_noin (without).
@@ -149,7 +149,7 @@ def run_study(cfg: StudyConfig, out: Path | None = None, progress: bool = True,
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
-        from .plots import study_figures  # matplotlib only when figures are written
+        from deepc_ros.studies.plots import study_figures  # matplotlib only when figures are written
         figs = study_figures(trajs, cfg, out)
         (out / "kpi.json").write_text(json.dumps(result, indent=2, default=float))
         (out / "report.md").write_text(report(result, figs))

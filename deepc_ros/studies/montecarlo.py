@@ -34,7 +34,7 @@ from typing import Any, Callable, Iterable
 
 import numpy as np
 
-from .config import STEPS_PER_DAY, ConfigError, ControllerConfig, PlantConfig, StudyConfig, WeatherConfig, to_dict
+from deepc_ros.config import STEPS_PER_DAY, ConfigError, ControllerConfig, PlantConfig, StudyConfig, WeatherConfig, to_dict
 
 LABELS = {"arx": "ARX-MPC", "op": "OP DeePC", "bl": "BL DeePC", "iv": "IV DeePC", "rbl": "robust BL DeePC"}
 DEEPC = ("op", "bl", "iv")
@@ -114,12 +114,14 @@ class RunSpec:
 
 def execute(spec: RunSpec) -> dict[str, Any]:
     """Run one closed loop and return its KPIs (physical units)."""
-    from .controller import ClosedLoopController, DataModel
-    from .kpi import settle_steps, summarize
-    from .loop import run_closed_loop
-    from .offset import GainsProfilePlant, VariantController, initial_condition_carry_over, offset_metrics
-    from .predictor import LinearPredictor
-    from .robust import ForecastErrorConfig, ForecastErrorPlant, RobustBLQP
+    from deepc_ros.control.controller import ClosedLoopController, build_qp
+    from deepc_ros.control.model import DataModel
+    from deepc_ros.control.predictor import LinearPredictor
+    from deepc_ros.control.robust import RobustBLQP
+    from deepc_ros.metrics import settle_steps, summarize
+    from deepc_ros.sim.forecast import ForecastErrorConfig, ForecastErrorPlant
+    from deepc_ros.sim.loop import run_closed_loop
+    from deepc_ros.studies.offset import GainsProfilePlant, VariantController, initial_condition_carry_over, offset_metrics
 
     t0 = time.perf_counter()
     cfg = spec.controller
@@ -172,7 +174,7 @@ def execute(spec: RunSpec) -> dict[str, Any]:
         # Building the method's controller from the identification data (predictor + OSQP setup).
         ts = time.perf_counter()
         fresh = DataModel(ctrl.model.data, cfg)
-        fresh.qp(spec.method)
+        build_qp(fresh, spec.method)
         kpi["setup_ms"] = 1e3 * (time.perf_counter() - ts)
     kpi["run_wall_s"] = time.perf_counter() - t0
     out: dict[str, Any] = {"experiment": spec.experiment, "variant": spec.variant, "label": spec.label,
@@ -188,7 +190,7 @@ def arx_gain_ratios(model: Any) -> dict[str, float]:
     """Steady-state gains of the fitted ARX model (physical units) over the plant's true ones
     C (I - A)^-1 [B E]: > 1 on solar means the model attributes other heat (the unmeasured internal
     gains, which coincide with daylight) to the sun."""
-    from .building import A, B, C, E
+    from deepc_ros.sim.building import A, B, C, E
     true = C @ np.linalg.solve(np.eye(3) - A, np.column_stack([B, E[:, :2]]))
     arx, n = model.arx_model, model.norm
     den = 1.0 - float(arx.a.sum())
@@ -684,7 +686,7 @@ def offset_analysis(res: Results, cfg: StudyConfig, mc: MonteCarloConfig) -> dic
                 all(sat[m]["mean"] > 2 * one.get(m, {"mean": 0.0})["mean"] for m in methods))
     # Context for the size of the offset: the gains' level in the identification data and the direct
     # one-step effect of the office-hours excess on the zone (E_13 of eq. buildEq).
-    from .building import E, disturbance_profile
+    from deepc_ros.sim.building import E, disturbance_profile
     w = cfg.plant.weather
     gains = disturbance_profile(cfg.controller.ident_steps, w, cfg.seed)[:, 2]
     excess = w.gains_on - float(gains.mean())
@@ -795,7 +797,7 @@ def run_montecarlo(cfg: StudyConfig, mc: MonteCarloConfig, out: Path | None = No
         "workers": mc.workers,
     }
     if out is not None:
-        from .mc_report import figures, report
+        from deepc_ros.studies.montecarlo_report import figures, report
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
         figs = figures(res, result, cfg, mc, out)

@@ -21,12 +21,12 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from .config import OsqpConfig
-from .predictor import pinv_rows
-from .qp import QPSolution, solution_ok
+from deepc_ros.config import OsqpConfig
+from deepc_ros.control.predictor import pinv_rows
+from deepc_ros.control.qp import QPSolution, solution_ok
 
 if TYPE_CHECKING:
-    from .controller import DataModel
+    from deepc_ros.control.model import DataModel
 
 _BASE = OsqpConfig(eps_abs=1e-7, eps_rel=1e-7, max_iter=20000, polish=False, adaptive_rho=True, scaling=10)
 # Per-method settings of the reference forms (see _settings for why).

@@ -380,7 +380,7 @@ class BagWriter:
         try:
             self._mcap = _McapWriter(self._file, chunk_size=chunk_size,
                                      compression=_COMPRESSION[compression])
-            self._mcap.start(profile="ros2", library="deepc_ros.bag (mcap-python)")
+            self._mcap.start(profile="ros2", library="deepc_ros.bags.bagfile (mcap-python)")
             self._file.flush()  # a killed writer still leaves a recognisable MCAP header
             self._good_size = self._file.tell()
             now = self._clock()

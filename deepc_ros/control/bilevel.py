@@ -24,8 +24,8 @@ import warnings
 import numpy as np
 import scipy.linalg
 
-from .hankel import DataBlocks, known_length
-from .predictor import LinearPredictor
+from deepc_ros.control.hankel import DataBlocks, known_length
+from deepc_ros.control.predictor import LinearPredictor
 
 
 def kkt_matrix(blocks: DataBlocks, eps_g: float) -> tuple[np.ndarray, np.ndarray]:

@@ -6,7 +6,7 @@ which one method was in force (from the ``status`` topic): the RMSE of the true 
 measured zone temperature against the reference, the smoothness (lag-1 autocorrelation of u),
 both without the first H hours after the identification phase (default 3, as in the study),
 the solve time median / p95 / max, the fallbacks, the held steps and the number of steps. These
-are the study's KPI functions (:func:`deepc_ros.kpi.summarize`, the paper's Tab. kpi) applied to
+are the study's KPI functions (:func:`deepc_ros.metrics.summarize`, the paper's Tab. kpi) applied to
 the recorded trajectories. With two bags the table compares them side by side (per method).
 """
 from __future__ import annotations
@@ -20,10 +20,10 @@ from typing import Any, Dict, List, Optional, Sequence
 
 import numpy as np
 
-from .bag import BagError, BagTruncatedWarning
-from .config import DT_S
-from .kpi import settle_steps, summarize
-from .recorded import (RecordedRun, bag_namespaces, check_output_outside, read_run,
+from deepc_ros.bags.bagfile import BagError, BagTruncatedWarning
+from deepc_ros.config import DT_S
+from deepc_ros.metrics import settle_steps, summarize
+from deepc_ros.bags.recorded import (RecordedRun, bag_namespaces, check_output_outside, read_run,
                        write_json)
 
 CONTROL = "control"

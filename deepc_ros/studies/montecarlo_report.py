@@ -12,11 +12,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .montecarlo import DEEPC, LABELS, fmt_ci  # noqa: E402
+from deepc_ros.studies.montecarlo import DEEPC, LABELS, fmt_ci  # noqa: E402
 
 if TYPE_CHECKING:
-    from .config import StudyConfig
-    from .montecarlo import MonteCarloConfig, Results
+    from deepc_ros.config import StudyConfig
+    from deepc_ros.studies.montecarlo import MonteCarloConfig, Results
 
 COLORS = {"arx": "k", "op": "tab:blue", "bl": "tab:red", "iv": "tab:green", "rbl": "tab:purple"}
 TITLES = {"with_gains": "with internal gains", "without_gains": "without internal gains"}

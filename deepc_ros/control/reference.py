@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .config import DT_S, ReferenceConfig
+from deepc_ros.config import DT_S, ReferenceConfig
 
 
 def setpoint(k: np.ndarray | int, cfg: ReferenceConfig, dt_s: float = DT_S) -> np.ndarray:

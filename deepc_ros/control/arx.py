@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .hankel import known_length
-from .predictor import LinearPredictor
+from deepc_ros.control.hankel import known_length
+from deepc_ros.control.predictor import LinearPredictor
 
 
 @dataclass(frozen=True)

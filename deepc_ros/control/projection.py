@@ -16,9 +16,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .hankel import DataBlocks
-from .instrumental import iv_gain
-from .predictor import LinearPredictor, split_columns
+from deepc_ros.control.hankel import DataBlocks
+from deepc_ros.control.instrumental import iv_gain
+from deepc_ros.control.predictor import LinearPredictor, split_columns
 
 
 def op_weight(blocks: DataBlocks, K: np.ndarray, lam: float) -> np.ndarray:

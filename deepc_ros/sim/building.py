@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import DT_S, STEPS_PER_DAY, PlantConfig, WeatherConfig
+from deepc_ros.config import DT_S, STEPS_PER_DAY, PlantConfig, WeatherConfig
 
 # eq. buildEq-buildC, exactly as printed (10-minute step).
 A = np.array([[0.8511, 0.0541, 0.0707],

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .config import DT_S
+from deepc_ros.config import DT_S
 
 
 def rmse(y: np.ndarray, r: np.ndarray) -> float:

@@ -19,8 +19,8 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from .config import OsqpConfig
-from .predictor import LinearPredictor
+from deepc_ros.config import OsqpConfig
+from deepc_ros.control.predictor import LinearPredictor
 
 SOLVED = "solved"
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Dict, List, Mapping, Optional, Sequence
 
-from .bag import DURATION_INFINITE_NS, BagError, BagMessage, BagReader, TopicInfo
+from deepc_ros.bags.bagfile import DURATION_INFINITE_NS, BagError, BagMessage, BagReader, TopicInfo
 
 CLOCK_TOPIC = "/clock"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"

@@ -1,4 +1,4 @@
-"""Soak test of the three nodes with seeded random faults: ``python -m deepc_ros.nodes.soak``.
+"""Soak test of the three nodes with seeded random faults: ``python tests/soak.py`` (or ``scripts/soak.sh``).
 
 A lockstep run of recorder, controller and plant for ``--days`` closed-loop days after the
 identification, driven by this process (node ``soak_driver``), which
@@ -413,7 +413,7 @@ def _counts_from_stderr(text: str) -> Dict[str, int]:
 def check(driver: Driver, wall: Dict[str, Any]) -> Dict[str, Any]:
     import yaml
 
-    from deepc_ros.bag import BagReader, BagTruncatedWarning
+    from deepc_ros.bags.bagfile import BagReader, BagTruncatedWarning
     from deepc_ros.nodes import common as c
 
     plan = driver.plan

@@ -1,7 +1,7 @@
 """A recorded closed loop read back from a recorder bag, per step, without rclpy.
 
 The recorder stores the loop's topics as CDR (docs/ros_nodes.md); this module decodes them with
-``mcap_ros2`` (through :class:`deepc_ros.bag.BagReader`) and lines them up by step k, using the
+``mcap_ros2`` (through :class:`deepc_ros.bags.bagfile.BagReader`) and lines them up by step k, using the
 package's step convention: stamped messages carry t = k * 600 s, arrays name their first step in
 ``layout.dim[0].label == "steps_from_k=<k>"``, the status JSON carries ``k``. It is the common
 input of ``deepc-ros kpi``, ``deepc-ros evaluate`` and identification from a bag (the controller
@@ -22,9 +22,9 @@ from typing import Any, Dict, Iterable, List, Optional, Sequence, Union
 
 import numpy as np
 
-from .bag import BagError, BagReader, BagTruncatedWarning
-from .config import DT_S
-from .identification import IdentificationData, IdentificationError
+from deepc_ros.bags.bagfile import BagError, BagReader, BagTruncatedWarning
+from deepc_ros.config import DT_S
+from deepc_ros.control.identification import IdentificationData, IdentificationError
 
 # Topic base names as the nodes publish them (deepc_ros/nodes/common.py, which needs rclpy;
 # tests/test_bag_tools.py checks that the two agree).

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .hankel import DataBlocks
-from .predictor import LinearPredictor, pinv_rows, split_columns
+from deepc_ros.control.hankel import DataBlocks
+from deepc_ros.control.predictor import LinearPredictor, pinv_rows, split_columns
 
 
 def iv_gain(blocks: DataBlocks, rtol: float = 1e-10) -> np.ndarray:

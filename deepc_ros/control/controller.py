@@ -16,16 +16,15 @@ from typing import Protocol
 
 import numpy as np
 
-from .arx import ArxModel, arx_predictor, fit_arx
-from .bilevel import bl_predictor
-from .config import ControllerConfig, ConfigError, check_method
-from .hankel import DataBlocks, known_vector
-from .identification import IdentificationData, Normalizer, check_persistent_excitation, excitation_signal
-from .instrumental import iv_gain, iv_predictor
-from .predictor import LinearPredictor
-from .projection import op_predictor
-from .qp import CondensedQP, QPSolution
-from .reference import setpoint
+from deepc_ros.config import ControllerConfig, check_method
+from deepc_ros.control.hankel import known_vector
+from deepc_ros.control.identification import IdentificationData, excitation_signal
+from deepc_ros.control.lifted import lifted_qp
+from deepc_ros.control.model import DataModel
+from deepc_ros.control.offset import offset_qp
+from deepc_ros.control.qp import CondensedQP, QPSolution
+from deepc_ros.control.robust import RobustBLQP
+from deepc_ros.control.reference import setpoint
 
 
 class QPSolver(Protocol):
@@ -34,70 +33,22 @@ class QPSolver(Protocol):
     def set_bounds(self, lower: np.ndarray, upper: np.ndarray) -> None: ...
 
 
-class DataModel:
-    """Normalised identification data and everything derived from it, built once."""
-
-    def __init__(self, data: IdentificationData, cfg: ControllerConfig) -> None:
-        if data.T < cfg.min_ident_steps:
-            raise ConfigError(
-                f"identification data has {data.T} samples: expected >= {cfg.min_ident_steps} "
-                f"for Tini={cfg.tini}, Tf={cfg.tf}")
-        check_persistent_excitation(data.u, cfg.depth)
-        self.data = data
-        self.cfg = cfg
-        self.norm: Normalizer = data.normalizer()
-        n = self.norm
-        self.un, self.wn, self.yn = n.u(data.u), n.w(data.w), n.y(data.y)
-        # z_t = y_{t+1}: every input paired with the output it first moves (hankel.py).
-        self.blocks = DataBlocks.from_signals(self.un, self.wn, self.yn[1:], cfg.tini, cfg.tf)
-        self._iv_gain: np.ndarray | None = None
-        self._arx: ArxModel | None = None
-
-    @property
-    def iv_gain(self) -> np.ndarray:
-        if self._iv_gain is None:
-            self._iv_gain = iv_gain(self.blocks, self.cfg.pinv_rtol)
-        return self._iv_gain
-
-    @property
-    def arx_model(self) -> ArxModel:
-        if self._arx is None:
-            self._arx = fit_arx(self.un, self.wn, self.yn, self.cfg.tini, self.cfg.tini)
-        return self._arx
-
-    def predictor(self, method: str) -> LinearPredictor:
-        check_method(method)
-        c = self.cfg
-        if method == "arx":
-            return arx_predictor(self.arx_model, c.tini, c.tf, self.blocks.nw)
-        if method == "iv":
-            return iv_predictor(self.blocks, c.pinv_rtol, gain=self.iv_gain)
-        if method == "op":
-            return op_predictor(self.blocks, c.lam, c.pinv_rtol, gain=self.iv_gain)
-        return bl_predictor(self.blocks, c.eps_g_value, c.bl_reg)
-
-    def bounds(self, u_min: float, u_max: float) -> tuple[np.ndarray, np.ndarray]:
-        lo = np.full(self.cfg.tf, float(self.norm.u(u_min)))
-        hi = np.full(self.cfg.tf, float(self.norm.u(u_max)))
-        return lo, hi
-
-    def qp(self, method: str, formulation: str | None = None, u_min: float | None = None,
-           u_max: float | None = None) -> QPSolver:
-        """The QP of one method in the configured (or given) formulation."""
-        c = self.cfg
-        lo, hi = self.bounds(c.u_min if u_min is None else u_min, c.u_max if u_max is None else u_max)
-        formulation = formulation or c.formulation
-        if method == "bl" and c.robust_bl:
-            from .robust import RobustBLQP  # BL with a non-zero uncertainty set has one form
-            return RobustBLQP(self, lo, hi)
-        if c.offset_free or c.affine:
-            from .offset import offset_qp  # constant column and/or disturbance estimate (condensed)
-            return offset_qp(self, method, lo, hi)
-        if formulation == "condensed" or method == "arx":
-            # ARX has no lifted variables: its condensed form is its natural form.
-            return CondensedQP(self.predictor(method), lo, hi, c.osqp)
-        from .lifted import lifted_qp  # heavy, only for the reference formulation
-        return lifted_qp(method, self, lo, hi)
+def build_qp(model: DataModel, method: str, formulation: str | None = None, u_min: float | None = None,
+         u_max: float | None = None) -> QPSolver:
+    """The QP of one method in the configured (or given) formulation."""
+    c = model.cfg
+    lo, hi = model.bounds(c.u_min if u_min is None else u_min, c.u_max if u_max is None else u_max)
+    formulation = formulation or c.formulation
+    if method == "bl" and c.robust_bl:
+        # BL with a non-zero uncertainty set has one form.
+        return RobustBLQP(model, lo, hi)
+    if c.offset_free or c.affine:
+        # A constant column and/or the disturbance estimate (condensed forms only).
+        return offset_qp(model, method, lo, hi)
+    if formulation == "condensed" or method == "arx":
+        # ARX has no lifted variables: its condensed form is its natural form.
+        return CondensedQP(model.predictor(method), lo, hi, c.osqp)
+    return lifted_qp(method, model, lo, hi)
 
 
 @dataclass
@@ -183,7 +134,7 @@ class ClosedLoopController:
         if self.model is None:
             raise RuntimeError("controllers are built after the identification phase")
         if method not in self._qps:
-            self._qps[method] = self.model.qp(method, u_min=self.u_min, u_max=self.u_max)
+            self._qps[method] = build_qp(self.model, method, u_min=self.u_min, u_max=self.u_max)
         return self._qps[method]
 
     def prepare(self, methods: tuple[str, ...] = ("arx", "op", "bl", "iv")) -> None:

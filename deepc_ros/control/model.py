@@ -1,0 +1,67 @@
+"""The identification data, normalised, and everything built from it once (eq. Hu, Hy, extH).
+
+``DataModel`` is what every method's predictor and QP is built from: the normaliser of the
+identification data, the block-Hankel matrices of the normalised signals (hankel.py alignment:
+every input paired with the output it first moves) and, built on first use and cached, the IV
+gain (eq. iv2b) and the ARX fit (eq. arxBook) that more than one method shares.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from deepc_ros.config import ConfigError, ControllerConfig, check_method
+from deepc_ros.control.arx import ArxModel, arx_predictor, fit_arx
+from deepc_ros.control.bilevel import bl_predictor
+from deepc_ros.control.hankel import DataBlocks
+from deepc_ros.control.identification import IdentificationData, Normalizer, check_persistent_excitation
+from deepc_ros.control.instrumental import iv_gain, iv_predictor
+from deepc_ros.control.predictor import LinearPredictor
+from deepc_ros.control.projection import op_predictor
+
+
+class DataModel:
+    """Normalised identification data and everything derived from it, built once."""
+
+    def __init__(self, data: IdentificationData, cfg: ControllerConfig) -> None:
+        if data.T < cfg.min_ident_steps:
+            raise ConfigError(
+                f"identification data has {data.T} samples: expected >= {cfg.min_ident_steps} "
+                f"for Tini={cfg.tini}, Tf={cfg.tf}")
+        check_persistent_excitation(data.u, cfg.depth)
+        self.data = data
+        self.cfg = cfg
+        self.norm: Normalizer = data.normalizer()
+        n = self.norm
+        self.un, self.wn, self.yn = n.u(data.u), n.w(data.w), n.y(data.y)
+        # z_t = y_{t+1}: every input paired with the output it first moves (hankel.py).
+        self.blocks = DataBlocks.from_signals(self.un, self.wn, self.yn[1:], cfg.tini, cfg.tf)
+        self._iv_gain: np.ndarray | None = None
+        self._arx: ArxModel | None = None
+
+    @property
+    def iv_gain(self) -> np.ndarray:
+        if self._iv_gain is None:
+            self._iv_gain = iv_gain(self.blocks, self.cfg.pinv_rtol)
+        return self._iv_gain
+
+    @property
+    def arx_model(self) -> ArxModel:
+        if self._arx is None:
+            self._arx = fit_arx(self.un, self.wn, self.yn, self.cfg.tini, self.cfg.tini)
+        return self._arx
+
+    def predictor(self, method: str) -> LinearPredictor:
+        check_method(method)
+        c = self.cfg
+        if method == "arx":
+            return arx_predictor(self.arx_model, c.tini, c.tf, self.blocks.nw)
+        if method == "iv":
+            return iv_predictor(self.blocks, c.pinv_rtol, gain=self.iv_gain)
+        if method == "op":
+            return op_predictor(self.blocks, c.lam, c.pinv_rtol, gain=self.iv_gain)
+        return bl_predictor(self.blocks, c.eps_g_value, c.bl_reg)
+
+    def bounds(self, u_min: float, u_max: float) -> tuple[np.ndarray, np.ndarray]:
+        lo = np.full(self.cfg.tf, float(self.norm.u(u_min)))
+        hi = np.full(self.cfg.tf, float(self.norm.u(u_max)))
+        return lo, hi
