@@ -170,8 +170,48 @@ def test_metadata_yaml_final(tmp_path: Path) -> None:
     meta = by_topic["/u"]["topic_metadata"]
     assert meta["type"] == "std_msgs/msg/Float64"
     assert meta["serialization_format"] == "cdr"
-    assert meta["offered_qos_profiles"] == RELIABLE_QOS
+    # Version 9 (rosbag2's yaml.hpp, version >= 9): a YAML sequence of QoS maps with string
+    # policies and {sec, nsec} durations, not the version-8 YAML string.
+    assert meta["offered_qos_profiles"] == [{
+        "history": "unknown", "depth": 0, "reliability": "reliable", "durability": "volatile",
+        "deadline": {"sec": 9223372036, "nsec": 854775807},
+        "lifespan": {"sec": 9223372036, "nsec": 854775807},
+        "liveliness": "automatic",
+        "liveliness_lease_duration": {"sec": 9223372036, "nsec": 854775807},
+        "avoid_ros_namespace_conventions": False}]
     assert meta["type_description_hash"] == type_description_hash("std_msgs/msg/Float64")
+
+
+def test_metadata_ros_distro_defaults_to_kilted(tmp_path: Path,
+                                                monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv("ROS_DISTRO", raising=False)
+    write_sample_bag(tmp_path / "plain").close()
+    assert read_metadata(tmp_path / "plain")["ros_distro"] == "kilted"
+    monkeypatch.setenv("ROS_DISTRO", "rolling")
+    write_sample_bag(tmp_path / "env").close()
+    assert read_metadata(tmp_path / "env")["ros_distro"] == "rolling"
+
+
+@pytest.mark.parametrize("version", [8, 9])
+def test_unflushed_topic_qos_read_from_either_metadata_version(tmp_path: Path,
+                                                               version: int) -> None:
+    """A topic that only metadata.yaml lists (never flushed into the file) keeps its QoS,
+    whether the metadata stores it as version 9's sequence or version 8's YAML string."""
+    folder = tmp_path / "bag"
+    write_sample_bag(folder).close()
+    path = folder / "metadata.yaml"
+    doc = yaml.safe_load(path.read_text())
+    topics = doc["rosbag2_bagfile_information"]["topics_with_message_count"]
+    extra = {"name": "/only_in_metadata", "type": "std_msgs/msg/Float64",
+             "serialization_format": "cdr", "type_description_hash": ""}
+    extra["offered_qos_profiles"] = (RELIABLE_QOS if version == 8
+                                     else yaml.safe_load(RELIABLE_QOS))
+    topics.append({"topic_metadata": extra, "message_count": 0})
+    doc["rosbag2_bagfile_information"]["version"] = version
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    info = BagReader(folder).topics["/only_in_metadata"]
+    assert info.message_count == 0
+    assert info.qos_profiles() == yaml.safe_load(RELIABLE_QOS)
 
 
 def test_out_of_order_log_times_are_sorted_and_bare_mcap_opens(tmp_path: Path) -> None:
@@ -295,10 +335,22 @@ def test_small_chunks_reach_the_file_without_a_flush(tmp_path: Path) -> None:
     folder = tmp_path / "chunks"
     writer = BagWriter(folder, chunk_size=4096, flush_interval=3600.0)
     writer.add_topic("/u", "std_msgs/msg/Float64")
-    for i in range(2000):  # ~60 KiB of records: many 4 KiB chunks
+    for i in range(2000):  # ~86 KiB of records: many 4 KiB chunks
         writer.write("/u", float_cdr(float(i)), T0 + i, T0 + i)
-    assert (folder / "chunks_0.mcap").stat().st_size > 32 * 1024
+    # A copy of the file as it is now (no flush, no close) is a bag whose complete chunks
+    # hold every message but those of the open chunk, in order and decodable.
+    snapshot = tmp_path / "snapshot"
+    snapshot.mkdir()
+    shutil.copy(folder / "metadata.yaml", snapshot / "metadata.yaml")
+    shutil.copy(folder / "chunks_0.mcap", snapshot / "chunks_0.mcap")
     writer.close()
+    reader = BagReader(snapshot, warn=False)
+    got = [reader.decode(m).data for m in reader.messages()]
+    assert reader.truncated
+    assert got == [float(i) for i in range(len(got))]
+    # A message record is 43 bytes (opcode 1, length 8, channel 2, sequence 4, log and publish
+    # time 8 + 8, CDR 12): the open chunk (< 4096 bytes) holds at most 4096 // 43 + 1 = 96.
+    assert 2000 - 96 <= len(got) < 2000
 
 
 # ---------------------------------------------------------------------------------------------
@@ -331,6 +383,11 @@ def test_truncated_files_recover_complete_chunks(tmp_path: Path) -> None:
     write_sample_bag(source, n_float=120, n_temp=80, chunk_size=1024).close()
     full_path = source / "full_0.mcap"
     full = list(BagReader(source).messages())
+    written = []  # (topic, value) in write order, as write_sample_bag interleaves them
+    for i in range(120):
+        if i < 80:
+            written.append(("/zone/temperature", 20.0 + i))
+        written.append(("/u", float(i)))
     data = full_path.read_bytes()
     layout, data_end, header_end = _chunk_layout(full_path)
     assert len(layout) >= 5
@@ -360,8 +417,10 @@ def test_truncated_files_recover_complete_chunks(tmp_path: Path) -> None:
         got = list(reader.messages())
         assert len(got) == expected == sum(reader.recovered.values()), label
         assert got == full[:expected], label  # log times rise in write order: a prefix
-        if expected:
-            assert reader.decode(got[-1]) is not None
+        # Every recovered message decodes to the value written (write_sample_bag's order).
+        values = [(m.topic, reader.decode(m).data if m.topic == "/u"
+                   else reader.decode(m).temperature) for m in got]
+        assert values == written[:expected], label
         # metadata.yaml topics stay visible even when no chunk survived
         assert set(reader.topics) == {"/u", "/zone/temperature"}, label
     assert expected_for(cuts["inside chunk 2"]) == layout[0][1] < layout[0][1] + n2

@@ -58,6 +58,9 @@ __all__ = [
 METADATA_FILE = "metadata.yaml"
 METADATA_VERSION = 9
 STORAGE_ID = "mcap"
+# The ROS 2 release whose message packages requirements.txt pins (rclpy 9.1); stored in the
+# metadata when $ROS_DISTRO is not set (the pip-installed ROS 2 sets no environment).
+DEFAULT_ROS_DISTRO = "kilted"
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 # Byte size of a Footer record (opcode, length, three fields) followed by the closing magic.
 _FOOTER_AND_MAGIC = 1 + 8 + 8 + 8 + 4 + len(MCAP_MAGIC)
@@ -269,6 +272,19 @@ def qos_profiles_yaml(profiles: Sequence[Mapping[str, Any]]) -> str:
     return yaml.safe_dump(out, sort_keys=False, default_flow_style=False)
 
 
+def _qos_sequence(qos_yaml: str) -> List[Dict[str, Any]]:
+    """The QoS profiles of :func:`qos_profiles_yaml` text as the list metadata version 9 stores."""
+    return list(yaml.safe_load(qos_yaml) or []) if qos_yaml else []
+
+
+def _qos_text(value: Any) -> str:
+    """``offered_qos_profiles`` of a metadata.yaml as YAML text: version 9 stores a sequence
+    of maps, versions 4-8 one YAML string."""
+    if isinstance(value, list):
+        return yaml.safe_dump(value, sort_keys=False, default_flow_style=False) if value else ""
+    return "" if value is None else str(value)
+
+
 class _MetadataDumper(yaml.SafeDumper):
     """Writes multi-line strings (the QoS YAML) as literal blocks, as readable as rosbag2's."""
 
@@ -356,7 +372,8 @@ class BagWriter:
         self.metadata_path = self.folder / METADATA_FILE
         self._flush_interval = flush_interval
         self._metadata_interval = metadata_interval
-        self._ros_distro = os.environ.get("ROS_DISTRO", "") if ros_distro is None else ros_distro
+        self._ros_distro = (os.environ.get("ROS_DISTRO") or DEFAULT_ROS_DISTRO
+                            if ros_distro is None else ros_distro)
         self._custom_data = {str(k): str(v) for k, v in (custom_data or {}).items()}
         self._clock = clock
         self._lock = threading.RLock()
@@ -620,7 +637,10 @@ class BagWriter:
             "topics_with_message_count": [
                 {"topic_metadata": {"name": t.name, "type": t.type_name,
                                     "serialization_format": t.serialization_format,
-                                    "offered_qos_profiles": t.qos_yaml,
+                                    # Version 9: a sequence of QoS maps (version <= 8
+                                    # stored this YAML as one string; the MCAP channel
+                                    # metadata still does, as rosbag2's mcap plugin).
+                                    "offered_qos_profiles": _qos_sequence(t.qos_yaml),
                                     "type_description_hash": t.type_hash},
                  "message_count": t.flushed}
                 for t in self._topics.values()],
@@ -888,7 +908,7 @@ class BagReader:
                 topics[name] = TopicInfo(
                     name=name, type=meta.get("type", ""),
                     serialization_format=meta.get("serialization_format", ""),
-                    offered_qos_profiles=meta.get("offered_qos_profiles", ""),
+                    offered_qos_profiles=_qos_text(meta.get("offered_qos_profiles")),
                     type_description_hash=meta.get("type_description_hash", ""),
                     message_count=0)
         return topics
