@@ -141,17 +141,12 @@ assert not loaded, loaded
     assert_untouched(lockstep_run, pristine)
 
 
-def test_topic_names_agree_with_the_nodes() -> None:
-    from deepc_ros.nodes import common
+def test_recorded_topics_and_types_are_the_wire_table(lockstep_run: LockstepRun) -> None:
+    """What the nodes published (and the recorder stored) is deepc_ros.wire's table."""
+    from deepc_ros import wire
 
-    assert "/" + recorded.STATUS == "/" + common.STATUS
-    assert recorded.ZONE_TEMPERATURE == common.ZONE_TEMPERATURE
-    assert recorded.ZONE_TEMPERATURE_TRUE == common.ZONE_TEMPERATURE_TRUE
-    assert recorded.FORECAST == common.FORECAST
-    assert recorded.HEATING_POWER == common.HEATING_POWER
-    assert recorded.STEP_LABEL_RE.match(common.STEP_LABEL + "17").group(1) == "17"
-    assert recorded.step_of_stamp_ns(17 * 600_000_000_000) == 17
-    assert recorded.step_of_stamp_ns(17 * 600_000_000_000 + 1) is None
+    recorded_types = {t: i.type for t, i in BagReader(lockstep_run.bag).topics.items()}
+    assert recorded_types == {wire.zone_topic(t): wire.TOPIC_TYPES[t] for t in wire.LOOP_TOPICS}
 
 
 # --------------------------------------------------------------------------------------------

@@ -15,6 +15,7 @@ from std_msgs.msg import Float64MultiArray
 from deepc_ros.sim.building import BuildingPlant
 from deepc_ros.config import ConfigError, ControllerConfig, PlantConfig
 from deepc_ros.control.controller import ClosedLoopController
+from deepc_ros import wire
 from deepc_ros.nodes import common
 from deepc_ros.nodes.controller_node import ControllerNode, parse_schedule, scheduled_method
 
@@ -37,14 +38,14 @@ def node() -> Iterator[ControllerNode]:
 
 def temperature(k: int, y: float) -> Temperature:
     msg = Temperature()
-    msg.header.stamp.sec, msg.header.stamp.nanosec = common.step_stamp(k)
+    msg.header.stamp.sec, msg.header.stamp.nanosec = wire.step_stamp(k)
     msg.header.frame_id = "zone"
     msg.temperature = y
     return msg
 
 
 def forecast(k: int, values: np.ndarray) -> Float64MultiArray:
-    msg = common.array_message(values.shape[0], common.FORECAST_COLUMNS)
+    msg = common.array_message(values.shape[0], wire.FORECAST_COLUMNS)
     msg.data = values.ravel()
     common.set_array_step(msg, k)
     return msg
@@ -124,10 +125,10 @@ def test_schedule_switches_on_closed_loop_day_boundaries() -> None:
 
 def test_step_stamp_and_array_label_round_trip() -> None:
     for k in (0, 1, 143, 10**6):
-        assert common.step_of_stamp(*common.step_stamp(k)) == k
-    assert common.step_of_stamp(0, 1) is None
-    msg = common.array_message(48, common.FORECAST_COLUMNS)
+        assert wire.step_of_stamp(*wire.step_stamp(k)) == k
+    assert wire.step_of_stamp(0, 1) is None
+    msg = common.array_message(48, wire.FORECAST_COLUMNS)
     common.set_array_step(msg, 1234)
-    assert common.array_step(msg) == 1234
+    assert wire.array_step(msg) == 1234
     assert msg.layout.dim[0].label == "steps_from_k=1234"
     assert [d.size for d in msg.layout.dim] == [48, 2] and msg.layout.dim[0].stride == 96

@@ -20,6 +20,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from deepc_ros.sim.building import BuildingPlant
 from deepc_ros.config import PlantConfig
+from deepc_ros import wire
 from deepc_ros.nodes import common
 from deepc_ros.nodes.controller_node import ControllerNode
 
@@ -41,7 +42,7 @@ class Harness:
 
     def clock(self, k: int) -> None:
         msg = Clock()
-        msg.clock.sec, msg.clock.nanosec = common.step_stamp(k)
+        msg.clock.sec, msg.clock.nanosec = wire.step_stamp(k)
         self.node._on_clock(msg)
 
     def step(self, temperature=None, forecast=None, advance: bool = True) -> int:
@@ -71,7 +72,7 @@ class Harness:
 
 def temperature_msg(k: int, y: float, nanosec_offset: int = 0) -> Temperature:
     msg = Temperature()
-    msg.header.stamp.sec, msg.header.stamp.nanosec = common.step_stamp(k)
+    msg.header.stamp.sec, msg.header.stamp.nanosec = wire.step_stamp(k)
     msg.header.stamp.nanosec += nanosec_offset
     msg.header.frame_id = "zone"
     msg.temperature = y
@@ -79,7 +80,7 @@ def temperature_msg(k: int, y: float, nanosec_offset: int = 0) -> Temperature:
 
 
 def forecast_msg(k: int, values: np.ndarray) -> Float64MultiArray:
-    msg = common.array_message(values.shape[0], common.FORECAST_COLUMNS)
+    msg = common.array_message(values.shape[0], wire.FORECAST_COLUMNS)
     msg.data = np.asarray(values, float).ravel()
     common.set_array_step(msg, k)
     return msg
@@ -127,7 +128,7 @@ def test_bad_forecasts_are_rejected_counted_and_replaced_by_the_last_one_shifted
     short = forecast_msg(h.k, good()[:47])
     assert h.step(forecast=short) == 1
     swapped = forecast_msg(h.k, good())
-    swapped.layout.dim = [MultiArrayDimension(label=f"steps_from_k={h.k}", size=2, stride=96),
+    swapped.layout.dim = [MultiArrayDimension(label=wire.step_label(h.k), size=2, stride=96),
                           MultiArrayDimension(label="x", size=48, stride=48)]
     assert h.step(forecast=swapped) == 1
     offset = forecast_msg(h.k, good())

@@ -30,6 +30,7 @@ from rosutil import NodeProcess, fresh_domain_id, ros_context, ros_env, start_re
 from std_msgs.msg import Float64, String
 
 from deepc_ros.bags.bagfile import BagError, BagReader, BagTruncatedWarning
+from deepc_ros import wire
 from deepc_ros.nodes import common
 from deepc_ros.bags.recorded import identification_from_bag
 
@@ -93,7 +94,7 @@ def every(period_s: float, predicate: Callable[[], T]) -> Callable[[], Optional[
 def steps_of(reader: BagReader, topic: str) -> List[int]:
     out = []
     for _, msg in reader.iter_decoded([topic]):
-        out.append(common.step_of_stamp(msg.header.stamp.sec, msg.header.stamp.nanosec))
+        out.append(wire.step_of_stamp(msg.header.stamp.sec, msg.header.stamp.nanosec))
     return out
 
 

@@ -24,6 +24,7 @@ from rosutil import NodeProcess, fresh_domain_id, ros_env, start_recorder
 from deepc_ros.bags.bagfile import BagReader
 from deepc_ros.config import STEPS_PER_DAY, ControllerConfig, PlantConfig
 from deepc_ros.sim.loop import run_closed_loop
+from deepc_ros import wire
 from deepc_ros.nodes import common
 
 EXPECTED_TYPES = {
@@ -43,7 +44,7 @@ EXPECTED_TYPES = {
 def by_step(reader: BagReader, topic: str) -> Dict[int, object]:
     out = {}
     for _, msg in reader.iter_decoded([topic]):
-        k = common.step_of_stamp(msg.header.stamp.sec, msg.header.stamp.nanosec)
+        k = wire.step_of_stamp(msg.header.stamp.sec, msg.header.stamp.nanosec)
         assert k is not None and k not in out
         out[k] = msg
     return out
@@ -72,7 +73,7 @@ def test_distributed_lockstep_loop_equals_run_closed_loop(lockstep_run: Lockstep
     # The measurement carries the zone and the noise variance; the forecast names its step.
     assert y_meas[0].header.frame_id == "zone"
     assert y_meas[0].variance == pytest.approx(PlantConfig().noise_variance, rel=1e-12)
-    assert [common.array_step(f) for f in forecasts] == list(range(N_STEPS))
+    assert [wire.array_step(f) for f in forecasts] == list(range(N_STEPS))
     assert forecasts[0].layout.dim[0].size == 48 and forecasts[0].layout.dim[1].size == 2
     last = status[-1]
     assert len(last["y_plan"]) == len(last["u_plan"]) == 48 and not last["fallback"]

@@ -17,6 +17,7 @@ from rosutil import fresh_domain_id, ros_context
 from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
+from deepc_ros import wire
 from deepc_ros.nodes import common
 from deepc_ros.nodes.controller_node import ControllerNode
 
@@ -32,7 +33,7 @@ stamp = st.tuples(st.integers(*INT32), st.integers(0, 999_999_999))
 
 
 def stamp_of(k: int) -> Tuple[int, int]:
-    return common.step_stamp(k)
+    return wire.step_stamp(k)
 
 
 @st.composite
@@ -121,7 +122,7 @@ class Driver:
         self.node._on_temperature(msg)
 
     def forecast(self, k: int, data: np.ndarray) -> Float64MultiArray:
-        msg = common.array_message(TF, common.FORECAST_COLUMNS)
+        msg = common.array_message(TF, wire.FORECAST_COLUMNS)
         msg.data = np.asarray(data, float).ravel()
         common.set_array_step(msg, k)
         return msg
@@ -148,11 +149,11 @@ class Driver:
             sec, nanosec = self.resolve(ref)
             msg = Float64MultiArray()
             msg.data = [float(v) for v in data]
-            k = common.step_of_stamp(sec, nanosec)
+            k = wire.step_of_stamp(sec, nanosec)
             text = {"ok": f"steps_from_k={k if k is not None else 0}", "none": "",
                     "junk": "steps_from_k=x", "negative": "steps_from_k=-3"}[label]
             dims = [MultiArrayDimension(label=text, size=rows, stride=rows * cols),
-                    MultiArrayDimension(label=common.FORECAST_COLUMNS, size=cols, stride=cols),
+                    MultiArrayDimension(label=wire.FORECAST_COLUMNS, size=cols, stride=cols),
                     MultiArrayDimension(label="extra", size=1, stride=1)]
             msg.layout.dim = dims[:ndims]
             msg.layout.data_offset = offset

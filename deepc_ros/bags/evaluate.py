@@ -33,10 +33,11 @@ from deepc_ros.bags.bagfile import BagError, BagTruncatedWarning
 from deepc_ros.config import METHODS, ConfigError, ControllerConfig, build, to_dict
 from deepc_ros.control.controller import ClosedLoopController
 from deepc_ros.control.identification import IdentificationData
-from deepc_ros.bags.recorded import (STATUS, ZONE_TEMPERATURE, RecordedRun, check_output_outside,
-                       finite_list, identification_from_bag, identification_from_run,
-                       read_run, write_json)
+from deepc_ros.bags.recorded import (RecordedRun, check_output_outside, finite_list,
+                                     identification_from_bag, identification_from_run, read_run,
+                                     write_json)
 from deepc_ros.control.reference import setpoint
+from deepc_ros.wire import PHASE_CONTROL, STATUS, ZONE_TEMPERATURE
 
 # The fields a params file can set here; the node's own parameters (schedule, qos_depth,
 # ident_bag, use_sim_time, ...) are skipped when a node's params file is read.
@@ -152,7 +153,7 @@ def evaluate_run(run: RecordedRun, method: str, cfg: ControllerConfig,
     idx = {int(k): i for i, k in enumerate(run.k)}
     u_rec = run.u
     phase, rec_method = run.phase, run.method
-    control = [int(k) for k, p in zip(run.k, phase) if p == "control"]
+    control = [int(k) for k, p in zip(run.k, phase) if p == PHASE_CONTROL]
     shapes = {run.forecast[k].shape for k in control if k in run.forecast}
     if shapes and shapes != {(tf, 2)}:
         raise BagError(f"{run.path}: recorded forecasts are {sorted(shapes)} (steps x columns), "

@@ -22,11 +22,11 @@ import numpy as np
 
 from deepc_ros.bags.bagfile import BagError, BagTruncatedWarning
 from deepc_ros.config import DT_S
+from deepc_ros.wire import PHASE_CONTROL, PHASE_IDENTIFICATION, PHASE_WARMUP
 from deepc_ros.metrics import settle_steps, summarize
 from deepc_ros.bags.recorded import (RecordedRun, bag_namespaces, check_output_outside, read_run,
                        write_json)
 
-CONTROL = "control"
 METRICS = (  # (key, label, format)
     ("steps", "steps", "d"),
     ("evaluated_steps", "evaluated", "d"),
@@ -85,7 +85,7 @@ def bag_kpis(run: RecordedRun, settle_hours: float = 3.0) -> Dict[str, Any]:
     """
     ok = run.complete()
     phase = np.array(run.phase, dtype=object)
-    ctrl = ok & (phase == CONTROL)
+    ctrl = ok & (phase == PHASE_CONTROL)
     held_steps = sorted(k for k, h in run.held.items() if h)
     result: Dict[str, Any] = {
         "bag": str(run.path),
@@ -95,8 +95,8 @@ def bag_kpis(run: RecordedRun, settle_hours: float = 3.0) -> Dict[str, Any]:
         "steps": {
             "recorded": int(run.k.size),
             "complete": int(ok.sum()),
-            "identification": int(np.sum(ok & (phase == "identification"))),
-            "warmup": int(np.sum(ok & (phase == "warmup"))),
+            "identification": int(np.sum(ok & (phase == PHASE_IDENTIFICATION))),
+            "warmup": int(np.sum(ok & (phase == PHASE_WARMUP))),
             "control": int(ctrl.sum()),
             "plant": len(run.y_measured),
             "held": len(held_steps),
@@ -150,7 +150,7 @@ def bag_kpis(run: RecordedRun, settle_hours: float = 3.0) -> Dict[str, Any]:
 def _closed_loop_samples(run: RecordedRun, settle_hours: float) -> Dict[str, np.ndarray]:
     """The closed-loop steps of a run as arrays, with ``evaluated`` = after the settle window
     (the same selection as :func:`bag_kpis`)."""
-    ctrl = run.complete() & (np.array(run.phase, dtype=object) == CONTROL)
+    ctrl = run.complete() & (np.array(run.phase, dtype=object) == PHASE_CONTROL)
     idx = np.flatnonzero(ctrl)
     out = {"y_true": run.series(run.y_true)[idx], "y_meas": run.series(run.y_measured)[idx],
            "u": run.u[idx], "r": run.reference[idx], "solve_ms": run.solve_ms[idx],
@@ -371,7 +371,7 @@ def write_plots(run: RecordedRun, k: Dict[str, Any], out: Path, prefix: str = ""
     phase = np.array(run.phase, dtype=object)
     methods = np.array(run.method, dtype=object)
     names = list(k["methods"]) or ["-"]
-    data = [run.solve_ms[(phase == CONTROL) & (methods == m)] for m in names]
+    data = [run.solve_ms[(phase == PHASE_CONTROL) & (methods == m)] for m in names]
     if any(d.size for d in data):
         ax.boxplot([d if d.size else [np.nan] for d in data], tick_labels=names, whis=(5, 95))
         ax.set_yscale("log")

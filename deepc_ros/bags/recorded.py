@@ -14,7 +14,6 @@ from __future__ import annotations
 import bisect
 import json
 import math
-import re
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,26 +22,13 @@ from typing import Any, Dict, Iterable, List, Optional, Sequence, Union
 import numpy as np
 
 from deepc_ros.bags.bagfile import BagError, BagReader, BagTruncatedWarning
-from deepc_ros.config import DT_S
+from deepc_ros.wire import (FORECAST, HEATING_POWER, PHASE_IDENTIFICATION, STATUS, STATUS_FALLBACK,
+                            STATUS_METHOD, STATUS_PHASE, STATUS_REFERENCE, STATUS_SOLVE_MS,
+                            STATUS_STEP, STATUS_U, ZONE_TEMPERATURE, ZONE_TEMPERATURE_TRUE,
+                            base_name, parse_step_label, step_of_stamp_ns, zone_topic)
 from deepc_ros.control.identification import IdentificationData, IdentificationError
 
-# Topic base names as the nodes publish them (deepc_ros/nodes/common.py, which needs rclpy;
-# tests/test_bag_tools.py checks that the two agree).
-STATUS = "status"
-ZONE_TEMPERATURE = "zone_temperature"
-ZONE_TEMPERATURE_TRUE = "zone_temperature_true"
-FORECAST = "forecast"
-HEATING_POWER = "heating_power"
-STEP_LABEL_RE = re.compile(r"^steps_from_k=(\d+)$")
-_NS_PER_STEP = int(round(DT_S * 1e9))
-
 PathLike = Union[str, Path]
-
-
-def step_of_stamp_ns(ns: int) -> Optional[int]:
-    """The step whose simulation time ``ns`` is, or None off the 600 s grid."""
-    k, rest = divmod(int(ns), _NS_PER_STEP)
-    return int(k) if rest == 0 and k >= 0 else None
 
 
 @dataclass
@@ -71,27 +57,27 @@ class RecordedRun:
 
     @property
     def phase(self) -> List[str]:
-        return [str(s.get("phase", "")) for s in self.status]
+        return [str(s.get(STATUS_PHASE, "")) for s in self.status]
 
     @property
     def method(self) -> List[str]:
-        return [str(s.get("method", "")) for s in self.status]
+        return [str(s.get(STATUS_METHOD, "")) for s in self.status]
 
     @property
     def u(self) -> np.ndarray:
-        return self._field("u")
+        return self._field(STATUS_U)
 
     @property
     def reference(self) -> np.ndarray:
-        return self._field("reference")
+        return self._field(STATUS_REFERENCE)
 
     @property
     def solve_ms(self) -> np.ndarray:
-        return self._field("solve_ms")
+        return self._field(STATUS_SOLVE_MS)
 
     @property
     def fallback(self) -> np.ndarray:
-        return np.array([bool(s.get("fallback", False)) for s in self.status])
+        return np.array([bool(s.get(STATUS_FALLBACK, False)) for s in self.status])
 
     @property
     def plant_steps(self) -> List[int]:
@@ -109,9 +95,9 @@ class RecordedRun:
 
 def _find_topic(reader: BagReader, name: str, namespace: Optional[str]) -> Optional[str]:
     if namespace is not None:
-        wanted = f"{namespace.rstrip('/')}/{name}" if namespace.strip("/") else f"/{name}"
+        wanted = zone_topic(name, namespace)
         return wanted if wanted in reader.topics else None
-    matches = [t for t in reader.topics if t.rsplit("/", 1)[-1] == name]
+    matches = [t for t in reader.topics if base_name(t) == name]
     if len(matches) > 1:
         raise BagError(f"{reader.path}: several {name} topics ({', '.join(sorted(matches))}); "
                        "choose one run with its namespace")
@@ -164,7 +150,7 @@ def read_run(path: PathLike, *, need: Sequence[str] = (STATUS, ZONE_TEMPERATURE_
             if role == STATUS:
                 try:
                     s = json.loads(msg.data)
-                    k = int(s["k"])
+                    k = int(s[STATUS_STEP])
                 except (ValueError, KeyError, TypeError) as exc:
                     raise BagError(f"{reader.path}: {message.topic} message at log time "
                                    f"{message.log_time_ns} is not a controller status: "
@@ -186,11 +172,11 @@ def read_run(path: PathLike, *, need: Sequence[str] = (STATUS, ZONE_TEMPERATURE_
                     y_true[k] = float(msg.temperature)
             elif role == FORECAST:
                 dims = msg.layout.dim
-                match = STEP_LABEL_RE.match(dims[0].label) if len(dims) == 2 else None
-                if match is None:
+                first = parse_step_label(dims[0].label) if len(dims) == 2 else None
+                if first is None:
                     raise BagError(f"{reader.path}: {message.topic} layout does not name its "
                                    "step (dim[0].label steps_from_k=<k>, two dims)")
-                fc[int(match.group(1))] = np.asarray(msg.data, dtype=float).reshape(
+                fc[first] = np.asarray(msg.data, dtype=float).reshape(
                     int(dims[0].size), int(dims[1].size))
             elif role == HEATING_POWER:
                 command_pub.append(message.publish_time_ns)
@@ -251,7 +237,7 @@ def identification_from_run(run: RecordedRun) -> IdentificationData:
     plus y_T of the first step after the experiment (see :class:`IdentificationData`). With it,
     the Hankel matrices of eq. Hu / extH are the ones the online controller built.
     """
-    ident = [(int(k), s) for k, s in zip(run.k, run.status) if s.get("phase") == "identification"]
+    ident = [(int(k), s) for k, s in zip(run.k, run.status) if s.get(STATUS_PHASE) == PHASE_IDENTIFICATION]
     if not ident:
         raise BagError(f"{run.path}: no identification phase recorded (status phase "
                        "'identification'); record a run that identifies, or pass its bag")
@@ -273,7 +259,7 @@ def identification_from_run(run: RecordedRun) -> IdentificationData:
                 if missing_y == [k_end] else "")
         raise BagError(f"{run.path}: identification phase k {k0}..{k_end - 1} lacks "
                        f"{' and '.join(what)}{hint}")
-    u = np.array([float(s["u"]) for _, s in ident])
+    u = np.array([float(s[STATUS_U]) for _, s in ident])
     w = np.array([run.forecast[k][0] for k in range(k0, k_end)], dtype=float)
     y = np.array([run.y_measured[k] for k in range(k0, k_end + 1)], dtype=float)
     try:
@@ -287,7 +273,7 @@ def bag_namespaces(path: PathLike) -> List[str]:
     one per zone of a multi-zone bag (deepc_ros/zones.py)."""
     reader = BagReader(path, warn=False)
     return sorted({t[: -len("/" + STATUS)] or "/" for t in reader.topics
-                   if t.rsplit("/", 1)[-1] == STATUS})
+                   if base_name(t) == STATUS})
 
 
 def identification_from_bag(path: PathLike, namespace: Optional[str] = None

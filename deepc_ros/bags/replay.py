@@ -12,9 +12,8 @@ from dataclasses import dataclass
 from typing import Any, Dict, List, Mapping, Optional, Sequence
 
 from deepc_ros.bags.bagfile import DURATION_INFINITE_NS, BagError, BagMessage, BagReader, TopicInfo
+from deepc_ros.wire import CLOCK, LOOP_QOS_DEPTH
 
-CLOCK_TOPIC = "/clock"
-CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 CLOCK_MODES = ("auto", "log", "off")
 
 
@@ -23,7 +22,7 @@ class ReplayQos:
     """A publisher QoS in rmw's short names; durations in ns, None = rmw's default."""
 
     history: str = "keep_last"
-    depth: int = 1000
+    depth: int = LOOP_QOS_DEPTH
     reliability: str = "reliable"
     durability: str = "volatile"
     liveliness: str = "system_default"
@@ -124,8 +123,8 @@ def plan_replay(reader: BagReader, topics: Optional[Sequence[str]] = None, start
     else:
         chosen = sorted(available)
     if clock == "log":
-        chosen = [t for t in chosen if t != CLOCK_TOPIC]
-    publish_clock = clock == "log" or (clock == "auto" and CLOCK_TOPIC not in chosen)
+        chosen = [t for t in chosen if t != CLOCK]
+    publish_clock = clock == "log" or (clock == "auto" and CLOCK not in chosen)
     first = next(iter(reader.messages()), None)  # the bag's start, over all its topics
     if first is None:
         raise BagError(f"{reader.path}: the bag holds no messages")

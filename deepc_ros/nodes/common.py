@@ -1,15 +1,8 @@
-"""What the plant and controller nodes share: topic names, QoS, the step stamp, array layouts,
-config dataclasses as ROS parameters, and SIGINT/SIGTERM handling.
+"""What the plant and controller nodes share: QoS, array messages, config dataclasses as ROS
+parameters, and SIGINT/SIGTERM handling.
 
-Step pairing convention (documented in the README's topic table):
-
-* Stamped messages (``sensor_msgs/Temperature``, ``rosgraph_msgs/Clock``) carry the simulation
-  time ``t = k * 600 s`` of their step ``k`` (step 0 = Monday 00:00 = time 0).
-* ``std_msgs/Float64MultiArray`` has no header, so every array of this package is laid out as
-  steps x columns and names its first step in the label of its first dimension:
-  ``layout.dim[0].label == "steps_from_k=<k>"`` (``dim[0].size`` rows, ``dim[1].label`` the
-  comma-separated column names with units, ``data_offset`` 0). The controller pairs a
-  temperature with the forecast whose label names the same step, whatever order they arrive in.
+Topic names, message types and the step convention (stamps ``k * 600 s``, array labels
+``steps_from_k=<k>``) are :mod:`deepc_ros.wire`'s, which the bag tools share without rclpy.
 """
 from __future__ import annotations
 
@@ -28,28 +21,7 @@ from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReli
 from rcl_interfaces.msg import ParameterDescriptor
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from deepc_ros.config import DT_S
-
-# Topic names, relative so that a namespace per zone works (except /clock, which is global).
-ZONE_TEMPERATURE = "zone_temperature"
-ZONE_TEMPERATURE_TRUE = "zone_temperature_true"
-DISTURBANCE = "disturbance"
-FORECAST = "forecast"
-CLOCK = "/clock"
-HEATING_POWER = "heating_power"
-REFERENCE = "reference"
-STATUS = "status"
-PLANNED_OUTPUT = "planned_output"
-PLANNED_INPUT = "planned_input"
-PLANT_TOPICS = (CLOCK, DISTURBANCE, FORECAST, ZONE_TEMPERATURE_TRUE, ZONE_TEMPERATURE)
-CONTROLLER_TOPICS = (HEATING_POWER, REFERENCE, PLANNED_OUTPUT, PLANNED_INPUT, STATUS)
-LOOP_TOPICS = PLANT_TOPICS + CONTROLLER_TOPICS
-
-FORECAST_COLUMNS = "ambient_degC,solar_W_m2"
-STEP_LABEL = "steps_from_k="
-_STEP_LABEL_RE = re.compile(r"^steps_from_k=(\d+)$")
-_NS_PER_STEP = int(round(DT_S * 1e9))
-NS_PER_STEP = _NS_PER_STEP
+from deepc_ros import wire
 
 
 def loop_qos(depth: int) -> QoSProfile:
@@ -60,31 +32,19 @@ def loop_qos(depth: int) -> QoSProfile:
                       durability=QoSDurabilityPolicy.VOLATILE)
 
 
-def step_stamp(k: int) -> Tuple[int, int]:
-    """(sec, nanosec) of the simulation time of step k."""
-    ns = int(k) * _NS_PER_STEP
-    return ns // 1_000_000_000, ns % 1_000_000_000
-
-
-def step_of_stamp(sec: int, nanosec: int) -> Optional[int]:
-    """The step whose simulation time this is, or None if it is not on the step grid."""
-    ns = int(sec) * 1_000_000_000 + int(nanosec)
-    k, rest = divmod(ns, _NS_PER_STEP)
-    return int(k) if rest == 0 and k >= 0 else None
-
-
 def array_message(rows: int, columns: str) -> Float64MultiArray:
     """A preallocated steps x columns array message (the step label is set per step)."""
     n_cols = len(columns.split(","))
     msg = Float64MultiArray()
-    msg.layout.dim = [MultiArrayDimension(label=f"{STEP_LABEL}0", size=rows, stride=rows * n_cols),
+    msg.layout.dim = [MultiArrayDimension(label=wire.step_label(0), size=rows, stride=rows * n_cols),
                       MultiArrayDimension(label=columns, size=n_cols, stride=n_cols)]
     msg.layout.data_offset = 0
     return msg
 
 
 def set_array_step(msg: Float64MultiArray, k: int) -> None:
-    msg.layout.dim[0].label = f"{STEP_LABEL}{int(k)}"
+    """Name step ``k`` as the first row of an array message (:func:`deepc_ros.wire.step_label`)."""
+    msg.layout.dim[0].label = wire.step_label(k)
 
 
 def read_forecast(msg: Float64MultiArray, rows: int
@@ -95,8 +55,7 @@ def read_forecast(msg: Float64MultiArray, rows: int
     import numpy as np
 
     dims = msg.layout.dim
-    match = _STEP_LABEL_RE.match(dims[0].label) if dims else None
-    k = int(match.group(1)) if match else None
+    k = wire.parse_step_label(dims[0].label) if dims else None
     if len(dims) != 2 or msg.layout.data_offset != 0:
         return k, None, (f"layout with {len(dims)} dims and data_offset {msg.layout.data_offset}: "
                          "expected 2 dims (steps, columns) and offset 0")
@@ -106,14 +65,6 @@ def read_forecast(msg: Float64MultiArray, rows: int
     if data.size != 2 * rows:
         return k, None, f"{data.size} values for a {rows} x 2 layout"
     return k, data.reshape(rows, 2), None
-
-
-def array_step(msg: Float64MultiArray) -> Optional[int]:
-    """The first step of an array message of this package, or None if its layout is not ours."""
-    if len(msg.layout.dim) != 2 or msg.layout.data_offset != 0:
-        return None
-    match = _STEP_LABEL_RE.match(msg.layout.dim[0].label)
-    return int(match.group(1)) if match else None
 
 
 # --------------------------------------------------------------------------------------------

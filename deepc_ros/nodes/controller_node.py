@@ -96,6 +96,7 @@ from std_msgs.msg import Float64, Float64MultiArray, String
 from deepc_ros.config import STEPS_PER_DAY, ConfigError, ControllerConfig, check_method
 from deepc_ros.control.controller import ClosedLoopController, StepStatus
 from deepc_ros.control.faults import FaultGuard, Ready, StepSync
+from deepc_ros import wire
 from deepc_ros.nodes import common as c
 from deepc_ros.bags.bagfile import BagTruncatedWarning
 from deepc_ros.bags.recorded import bag_namespaces, identification_from_bag
@@ -200,21 +201,21 @@ class ControllerNode(Node):
             self._prepared = True
 
         qos = c.loop_qos(depth)
-        self._pub_u = self.create_publisher(Float64, c.HEATING_POWER, qos)
-        self._pub_ref = self.create_publisher(Temperature, c.REFERENCE, qos)
-        self._pub_y_plan = self.create_publisher(Float64MultiArray, c.PLANNED_OUTPUT, qos)
-        self._pub_u_plan = self.create_publisher(Float64MultiArray, c.PLANNED_INPUT, qos)
-        self._pub_status = self.create_publisher(String, c.STATUS, qos)
+        self._pub_u = self.create_publisher(Float64, wire.HEATING_POWER, qos)
+        self._pub_ref = self.create_publisher(Temperature, wire.REFERENCE, qos)
+        self._pub_y_plan = self.create_publisher(Float64MultiArray, wire.PLANNED_OUTPUT, qos)
+        self._pub_u_plan = self.create_publisher(Float64MultiArray, wire.PLANNED_INPUT, qos)
+        self._pub_status = self.create_publisher(String, wire.STATUS, qos)
         # With the middleware's receive times: a sample is stale if it came after a later /clock.
-        self.create_subscription(Clock, c.CLOCK, lambda m, i: self._on_clock(m, i), qos)
-        self.create_subscription(Temperature, c.ZONE_TEMPERATURE,
+        self.create_subscription(Clock, wire.CLOCK, lambda m, i: self._on_clock(m, i), qos)
+        self.create_subscription(Temperature, wire.ZONE_TEMPERATURE,
                                  lambda m, i: self._on_temperature(m, i), qos)
-        self.create_subscription(Float64MultiArray, c.FORECAST,
+        self.create_subscription(Float64MultiArray, wire.FORECAST,
                                  lambda m, i: self._on_forecast(m, i), qos)
         self._msg_u = Float64()
         self._msg_ref = Temperature()
-        self._msg_y_plan = c.array_message(self.config.tf, "zone_temperature_degC")
-        self._msg_u_plan = c.array_message(self.config.tf, "heating_power_W")
+        self._msg_y_plan = c.array_message(self.config.tf, wire.PLANNED_OUTPUT_COLUMNS)
+        self._msg_u_plan = c.array_message(self.config.tf, wire.PLANNED_INPUT_COLUMNS)
         self._msg_status = String()
         # Registered after declaring, so that it sees only changes made at run time.
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -268,11 +269,11 @@ class ControllerNode(Node):
 
     def _on_clock(self, msg: Clock, info: Optional[Dict[str, Any]] = None) -> None:
         ns = int(msg.clock.sec) * 1_000_000_000 + int(msg.clock.nanosec)
-        self._handle(self.sync.clock(ns // c.NS_PER_STEP if ns >= 0 else None,
+        self._handle(self.sync.clock(ns // wire.NS_PER_STEP if ns >= 0 else None,
                                      self._received(info)))
 
     def _on_temperature(self, msg: Temperature, info: Optional[Dict[str, Any]] = None) -> None:
-        k = c.step_of_stamp(msg.header.stamp.sec, msg.header.stamp.nanosec)
+        k = wire.step_of_stamp(msg.header.stamp.sec, msg.header.stamp.nanosec)
         self._handle(self.sync.temperature(k, msg.temperature, msg.header.frame_id,
                                            self._received(info)))
 
@@ -336,7 +337,7 @@ class ControllerNode(Node):
     def _publish(self, s: StepStatus, u: float, frame_id: str, skipped: int = 0) -> None:
         self._msg_u.data = float(u)
         self._pub_u.publish(self._msg_u)  # first: the plant is waiting for it
-        sec, nanosec = c.step_stamp(s.k)
+        sec, nanosec = wire.step_stamp(s.k)
         ref = self._msg_ref
         ref.header.stamp.sec, ref.header.stamp.nanosec = sec, nanosec
         ref.header.frame_id = frame_id

@@ -64,6 +64,7 @@ from std_msgs.msg import Float64, Float64MultiArray
 
 from deepc_ros.sim.building import BuildingPlant
 from deepc_ros.config import STEPS_PER_DAY, ConfigError, PlantConfig
+from deepc_ros import wire
 from deepc_ros.nodes import common as c
 
 NODE_NAME = "plant"
@@ -106,17 +107,17 @@ class PlantNode(Node):
 
         self.plant = BuildingPlant(self.config, self.n_steps, horizon=self.horizon)
         qos = c.loop_qos(depth)
-        self._pub_clock = self.create_publisher(Clock, c.CLOCK, qos)
-        self._pub_dist = self.create_publisher(Float64MultiArray, c.DISTURBANCE, qos)
-        self._pub_forecast = self.create_publisher(Float64MultiArray, c.FORECAST, qos)
-        self._pub_true = self.create_publisher(Temperature, c.ZONE_TEMPERATURE_TRUE, qos)
-        self._pub_meas = self.create_publisher(Temperature, c.ZONE_TEMPERATURE, qos)
-        self.create_subscription(Float64, c.HEATING_POWER, self._on_command, qos)
+        self._pub_clock = self.create_publisher(Clock, wire.CLOCK, qos)
+        self._pub_dist = self.create_publisher(Float64MultiArray, wire.DISTURBANCE, qos)
+        self._pub_forecast = self.create_publisher(Float64MultiArray, wire.FORECAST, qos)
+        self._pub_true = self.create_publisher(Temperature, wire.ZONE_TEMPERATURE_TRUE, qos)
+        self._pub_meas = self.create_publisher(Temperature, wire.ZONE_TEMPERATURE, qos)
+        self.create_subscription(Float64, wire.HEATING_POWER, self._on_command, qos)
 
         # Preallocated messages: only the values change per step.
         self._msg_clock = Clock()
-        self._msg_dist = c.array_message(1, c.FORECAST_COLUMNS)
-        self._msg_forecast = c.array_message(self.horizon, c.FORECAST_COLUMNS)
+        self._msg_dist = c.array_message(1, wire.FORECAST_COLUMNS)
+        self._msg_forecast = c.array_message(self.horizon, wire.FORECAST_COLUMNS)
         self._msg_true = Temperature()
         self._msg_meas = Temperature()
         for msg, variance in ((self._msg_true, 0.0), (self._msg_meas, self.config.noise_variance)):
@@ -168,7 +169,7 @@ class PlantNode(Node):
     def publish_step(self) -> None:
         """Publish what the plant shows at its current step (forecast before temperature)."""
         obs = self.plant.observe()
-        sec, nanosec = c.step_stamp(obs.k)
+        sec, nanosec = wire.step_stamp(obs.k)
         self._msg_clock.clock.sec, self._msg_clock.clock.nanosec = sec, nanosec
         self._pub_clock.publish(self._msg_clock)
         self._msg_dist.data = obs.w_measured
@@ -201,9 +202,9 @@ class PlantNode(Node):
     def controller_ready(self) -> bool:
         """The zone's controller subscribes to the measurement and forecast and publishes the
         command (matched as far as this node's graph knows)."""
-        return (self.count_subscribers(c.ZONE_TEMPERATURE) > 0
-                and self.count_subscribers(c.FORECAST) > 0
-                and self.count_publishers(c.HEATING_POWER) > 0)
+        return (self.count_subscribers(wire.ZONE_TEMPERATURE) > 0
+                and self.count_subscribers(wire.FORECAST) > 0
+                and self.count_publishers(wire.HEATING_POWER) > 0)
 
     def missing_subscriptions(self) -> List[str]:
         """``node: topic`` for every awaited node not yet subscribed to a loop topic."""
@@ -215,7 +216,7 @@ class PlantNode(Node):
             if "/" in wanted:
                 namespace, name = wanted.rsplit("/", 1)
                 namespace = namespace or "/"
-            for topic in c.LOOP_TOPICS:
+            for topic in wire.LOOP_TOPICS:
                 subs = self.get_subscriptions_info_by_topic(self.resolve_topic_name(topic))
                 if not any(s.node_name == name and (namespace is None or s.node_namespace == namespace)
                            for s in subs):
@@ -303,8 +304,8 @@ def _run(node: PlantNode, executor: SingleThreadedExecutor, stop: c.StopFlag) ->
     if node.wait_for_controller and not c.wait_until(
             executor, node.controller_ready, node.startup_timeout, stop):
         if not stop.is_set():
-            log.error(f"no controller subscribed to {c.ZONE_TEMPERATURE} and {c.FORECAST} "
-                      f"and publishing {c.HEATING_POWER} within {node.startup_timeout:g} s")
+            log.error(f"no controller subscribed to {wire.ZONE_TEMPERATURE} and {wire.FORECAST} "
+                      f"and publishing {wire.HEATING_POWER} within {node.startup_timeout:g} s")
         return 1
     if node.wait_for_nodes and not c.wait_until(
             executor, lambda: not node.missing_subscriptions(), node.startup_timeout, stop):

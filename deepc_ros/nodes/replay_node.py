@@ -34,7 +34,8 @@ from dataclasses import replace
 from typing import Any, Dict, List, Optional, Sequence
 
 from deepc_ros.bags.bagfile import BagError, BagReader, BagTruncatedWarning
-from deepc_ros.bags.replay import CLOCK_MODES, CLOCK_TOPIC, ReplayPlan, ReplayQos, plan_replay, topic_qos
+from deepc_ros import wire
+from deepc_ros.bags.replay import CLOCK_MODES, ReplayPlan, ReplayQos, plan_replay, topic_qos
 
 NODE_NAME = "replay"
 WAIT_SETTLE_S = 0.5  # after the match: the remote end of discovery (as the plant's startup_delay)
@@ -60,7 +61,7 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     p.add_argument("--wait-for", nargs="+", default=[], metavar="NODE",
                    help="wait until these nodes subscribe to every replayed topic")
     p.add_argument("--wait-timeout", type=float, default=30.0, help="seconds (default 30)")
-    p.add_argument("--qos-depth", type=int, default=1000,
+    p.add_argument("--qos-depth", type=int, default=wire.LOOP_QOS_DEPTH,
                    help="keep-last depth where the bag does not say (default 1000)")
     args = p.parse_args(list(argv))
     if not args.rate >= 0:
@@ -129,9 +130,9 @@ class Player:
             from rosgraph_msgs.msg import Clock
 
             self._clock_msg = Clock()
-            qos = _qos_profile(topic_qos(plan.topics[CLOCK_TOPIC], depth)
-                               if CLOCK_TOPIC in plan.topics else ReplayQos(depth=depth))
-            self.clock_pub = node.create_publisher(Clock, CLOCK_TOPIC, qos)
+            qos = _qos_profile(topic_qos(plan.topics[wire.CLOCK], depth)
+                               if wire.CLOCK in plan.topics else ReplayQos(depth=depth))
+            self.clock_pub = node.create_publisher(Clock, wire.CLOCK, qos)
         self.lateness_s: List[float] = []
         self.published = 0
         self._last_clock = -1
@@ -142,7 +143,7 @@ class Player:
     def missing(self, nodes: Sequence[str]) -> List[str]:
         """``node: topic`` for every awaited node that does not yet subscribe to a topic."""
         out = []
-        topics = list(self.publishers) + ([CLOCK_TOPIC] if self.clock_pub else [])
+        topics = list(self.publishers) + ([wire.CLOCK] if self.clock_pub else [])
         for wanted in nodes:
             for topic in topics:
                 subs = self.node.get_subscriptions_info_by_topic(topic)

@@ -1,0 +1,306 @@
+"""What the nodes, the bag tools and the benchmarks agree on over the wire, without rclpy.
+
+One place for the loop's topic names, the message type of each topic, the step convention
+and the controller's status keys, so that the nodes (``deepc_ros/nodes``, rclpy), the bag tools
+(``deepc_ros/bags``, ``mcap`` only), the benchmarks (``bench/``) and the tests cannot drift apart.
+
+Topic names
+    Relative names (``zone_temperature``, ...), so that one namespace per zone works
+    (``/zone_02/zone_temperature``, deepc_ros/zones.py), except the simulation clock ``/clock``,
+    which is global; every zone of a multi-zone run remaps it to ``<namespace>/clock``
+    (:func:`zone_topic` gives a topic's name in a zone).
+Message types
+    :data:`TOPIC_TYPES`, one table (topic -> ``package/msg/Type``); :func:`message_class`
+    imports the class of a topic's type (the ROS message packages, not rclpy).
+Step convention (documented in the README's topic table)
+    Stamped messages (``sensor_msgs/Temperature``, ``rosgraph_msgs/Clock``) carry the
+    simulation time ``t = k * 600 s`` of their step ``k`` (step 0 = Monday 00:00 = time 0).
+    ``std_msgs/Float64MultiArray`` has no header, so every array of this package is laid out as
+    steps x columns and names its first step in the label of its first dimension:
+    ``layout.dim[0].label == "steps_from_k=<k>"`` (``dim[0].size`` rows, ``dim[1].label`` the
+    comma-separated column names with units, ``data_offset`` 0). The controller pairs a
+    temperature with the forecast whose label names the same step, whatever order they arrive
+    in. The controller's ``status`` (``std_msgs/String``) is a JSON object with the step in its
+    key ``"k"``.
+"""
+from __future__ import annotations
+
+import importlib
+import re
+from typing import Any, Dict, Optional, Tuple
+
+from deepc_ros.config import DT_S
+
+# --------------------------------------------------------------------------------------------
+# Topics
+# --------------------------------------------------------------------------------------------
+
+ZONE_TEMPERATURE = "zone_temperature"
+ZONE_TEMPERATURE_TRUE = "zone_temperature_true"
+DISTURBANCE = "disturbance"
+FORECAST = "forecast"
+CLOCK = "/clock"
+HEATING_POWER = "heating_power"
+REFERENCE = "reference"
+STATUS = "status"
+PLANNED_OUTPUT = "planned_output"
+PLANNED_INPUT = "planned_input"
+#: What the plant publishes, in the order it publishes them each step.
+PLANT_TOPICS = (CLOCK, DISTURBANCE, FORECAST, ZONE_TEMPERATURE_TRUE, ZONE_TEMPERATURE)
+#: What the controller publishes, in the order it publishes them each step.
+CONTROLLER_TOPICS = (HEATING_POWER, REFERENCE, PLANNED_OUTPUT, PLANNED_INPUT, STATUS)
+#: Every topic of the closed loop: one message of each per step.
+LOOP_TOPICS = PLANT_TOPICS + CONTROLLER_TOPICS
+
+#: The ROS message type of every loop topic (``package/msg/Type``, as rosbag2 stores it).
+TOPIC_TYPES: Dict[str, str] = {
+    CLOCK: "rosgraph_msgs/msg/Clock",
+    DISTURBANCE: "std_msgs/msg/Float64MultiArray",
+    FORECAST: "std_msgs/msg/Float64MultiArray",
+    ZONE_TEMPERATURE_TRUE: "sensor_msgs/msg/Temperature",
+    ZONE_TEMPERATURE: "sensor_msgs/msg/Temperature",
+    HEATING_POWER: "std_msgs/msg/Float64",
+    REFERENCE: "sensor_msgs/msg/Temperature",
+    PLANNED_OUTPUT: "std_msgs/msg/Float64MultiArray",
+    PLANNED_INPUT: "std_msgs/msg/Float64MultiArray",
+    STATUS: "std_msgs/msg/String",
+}
+
+#: Column names (with units) of the disturbance and forecast arrays.
+FORECAST_COLUMNS = "ambient_degC,solar_W_m2"
+#: Column name of the controller's planned output and planned input arrays.
+PLANNED_OUTPUT_COLUMNS = "zone_temperature_degC"
+PLANNED_INPUT_COLUMNS = "heating_power_W"
+
+#: History depth (keep-last) of the plant's and the controller's publishers and subscriptions,
+#: and of a replay's publishers where the bag does not say.
+LOOP_QOS_DEPTH = 1000
+#: History depth of the recorder's subscriptions, per topic (deep enough that a recorder that
+#: lags behind a saturated loop loses nothing).
+RECORDER_QOS_DEPTH = 10000
+
+
+def base_name(topic: str) -> str:
+    """The last token of a topic name: ``/zone_02/status`` -> ``status``.
+
+    Parameters
+    ----------
+    topic : str
+        A topic name, absolute or relative.
+
+    Returns
+    -------
+    str
+        The name without its namespace (``clock`` for ``/clock``).
+    """
+    return topic.rsplit("/", 1)[-1]
+
+
+def zone_topic(topic: str, namespace: str = "/") -> str:
+    """The absolute name of a loop topic in a namespace, as the nodes of that namespace use it.
+
+    A relative name goes under the namespace; ``/clock`` becomes ``<namespace>/clock`` in any
+    namespace but the root (every zone remaps the global clock to its own, deepc_ros/zones.py).
+
+    Parameters
+    ----------
+    topic : str
+        A loop topic, e.g. :data:`ZONE_TEMPERATURE` or :data:`CLOCK`.
+    namespace : str
+        ``/`` (the root, a single-zone run) or a namespace such as ``/zone_02``
+        (a leading slash is added if missing).
+
+    Returns
+    -------
+    str
+        The fully qualified topic name, e.g. ``/zone_02/zone_temperature``.
+
+    Raises
+    ------
+    ValueError
+        If ``topic`` is absolute but not ``/clock`` (it would not move with the namespace).
+    """
+    if topic.startswith("/") and topic != CLOCK:
+        raise ValueError(f"topic {topic!r}: expected a relative name or {CLOCK!r}")
+    ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
+    return f"{ns}/{topic.lstrip('/')}"
+
+
+def message_class(topic: str) -> type:
+    """The message class of a loop topic (imports its ROS message package, not rclpy).
+
+    Parameters
+    ----------
+    topic : str
+        A loop topic; a namespaced name (``/zone_02/forecast``) is looked up by its base name.
+
+    Returns
+    -------
+    type
+        E.g. ``sensor_msgs.msg.Temperature`` for :data:`ZONE_TEMPERATURE`.
+
+    Raises
+    ------
+    KeyError
+        If ``topic`` is not a loop topic (the message names the loop topics).
+    """
+    name = topic if topic in TOPIC_TYPES else base_name(topic)
+    if name not in TOPIC_TYPES and "/" + name in TOPIC_TYPES:
+        name = "/" + name  # a zone's clock, /zone_02/clock
+    if name not in TOPIC_TYPES:
+        raise KeyError(f"topic {topic!r}: not a loop topic (expected one of "
+                       f"{', '.join(LOOP_TOPICS)})")
+    package, _, type_name = TOPIC_TYPES[name].split("/")
+    return getattr(importlib.import_module(f"{package}.msg"), type_name)
+
+
+# --------------------------------------------------------------------------------------------
+# Steps: stamps and array labels
+# --------------------------------------------------------------------------------------------
+
+#: Simulation time of one step, ns.
+NS_PER_STEP = int(round(DT_S * 1e9))
+_NS_PER_S = 1_000_000_000
+#: Prefix of the label of an array's first dimension; the step follows it.
+STEP_LABEL = "steps_from_k="
+STEP_LABEL_RE = re.compile(r"^steps_from_k=(\d+)$")
+
+
+def step_label(k: int) -> str:
+    """The first-dimension label of an array whose first row is step ``k``.
+
+    Parameters
+    ----------
+    k : int
+        The step of the first row (>= 0).
+
+    Returns
+    -------
+    str
+        ``steps_from_k=<k>``.
+    """
+    return f"{STEP_LABEL}{int(k)}"
+
+
+def parse_step_label(label: str) -> Optional[int]:
+    """The step a first-dimension label names.
+
+    Parameters
+    ----------
+    label : str
+        ``layout.dim[0].label`` of an array message.
+
+    Returns
+    -------
+    int or None
+        ``k`` of ``steps_from_k=<k>``; None if the label is not of that form.
+    """
+    match = STEP_LABEL_RE.match(label)
+    return int(match.group(1)) if match else None
+
+
+def array_step(msg: Any) -> Optional[int]:
+    """The first step of an array message of this package (an rclpy or a decoded one).
+
+    Parameters
+    ----------
+    msg : Float64MultiArray
+        Anything with ``layout.dim[i].label`` and ``layout.data_offset``.
+
+    Returns
+    -------
+    int or None
+        The step its label names; None if its layout is not ours (two dimensions, offset 0,
+        a step label).
+    """
+    if len(msg.layout.dim) != 2 or msg.layout.data_offset != 0:
+        return None
+    return parse_step_label(msg.layout.dim[0].label)
+
+
+def step_stamp_ns(k: int) -> int:
+    """The simulation time of step ``k``, ns.
+
+    Parameters
+    ----------
+    k : int
+        A step.
+
+    Returns
+    -------
+    int
+        ``k * 600 s`` in ns.
+    """
+    return int(k) * NS_PER_STEP
+
+
+def step_stamp(k: int) -> Tuple[int, int]:
+    """The simulation time of step ``k`` as a ROS time.
+
+    Parameters
+    ----------
+    k : int
+        A step (>= 0).
+
+    Returns
+    -------
+    tuple of int
+        ``(sec, nanosec)`` of ``k * 600 s``.
+    """
+    return divmod(step_stamp_ns(k), _NS_PER_S)
+
+
+def step_of_stamp_ns(ns: int) -> Optional[int]:
+    """The step whose simulation time ``ns`` is.
+
+    Parameters
+    ----------
+    ns : int
+        A stamp in ns.
+
+    Returns
+    -------
+    int or None
+        ``k`` with ``ns == k * 600 s``; None off the step grid or before step 0.
+    """
+    k, rest = divmod(int(ns), NS_PER_STEP)
+    return int(k) if rest == 0 and k >= 0 else None
+
+
+def step_of_stamp(sec: int, nanosec: int) -> Optional[int]:
+    """The step whose simulation time the ROS time ``(sec, nanosec)`` is.
+
+    Parameters
+    ----------
+    sec, nanosec : int
+        The fields of a ``builtin_interfaces/Time`` (a header stamp, a ``Clock.clock``).
+
+    Returns
+    -------
+    int or None
+        See :func:`step_of_stamp_ns`.
+    """
+    return step_of_stamp_ns(int(sec) * _NS_PER_S + int(nanosec))
+
+
+# --------------------------------------------------------------------------------------------
+# The controller's status (a JSON object per step on STATUS)
+# --------------------------------------------------------------------------------------------
+
+STATUS_STEP = "k"
+STATUS_PHASE = "phase"
+STATUS_METHOD = "method"
+STATUS_U = "u"
+STATUS_REFERENCE = "reference"
+STATUS_SOLVE_MS = "solve_ms"
+STATUS_FALLBACK = "fallback"
+#: Values of the status' ``phase``.
+PHASE_IDENTIFICATION = "identification"
+PHASE_WARMUP = "warmup"  # a controller built from recorded data, before closed-loop control
+PHASE_CONTROL = "control"
+#: What the controller counts of the bad or late messages and the steps it could not run
+#: normally (running totals in every status).
+STATUS_FAULT_COUNTS = ("bad_messages", "rejected_temperatures", "rejected_forecasts",
+                       "duplicates", "out_of_order", "stale", "skipped_steps",
+                       "substituted_temperatures", "substituted_forecasts", "filled_steps",
+                       "fallbacks", "safe_inputs", "history_restarts", "failed_steps")
