@@ -17,9 +17,27 @@ import numpy as np
 from deepc_ros.control.hankel import known_length
 from deepc_ros.control.predictor import LinearPredictor
 
+__all__ = [
+    "ArxModel", "regressors", "fit_arx", "arx_predictor",
+]
+
 
 @dataclass(frozen=True)
 class ArxModel:
+    """ARX coefficients of eq. arx1 (normalised units).
+
+    Attributes
+    ----------
+    a : numpy.ndarray
+        Output coefficients a_1..a_na, shape (na,).
+    b : numpy.ndarray
+        Input coefficients b_0..b_{nb-1}, shape (nb,).
+    c : numpy.ndarray
+        Disturbance coefficients c_0..c_{nb-1}, shape (nb, nw).
+    const : float
+        Constant term (0 without one, as in the paper).
+    """
+
     a: np.ndarray  # (na,)
     b: np.ndarray  # (nb,)
     c: np.ndarray  # (nb, nw)
@@ -34,12 +52,35 @@ class ArxModel:
         return int(self.b.shape[0])
 
     def poles(self) -> np.ndarray:
-        """Roots of z^na - a_1 z^(na-1) - ... - a_na: the model's poles."""
+        """The model's poles: roots of z^na - a_1 z^(na-1) - ... - a_na.
+
+        Returns
+        -------
+        numpy.ndarray
+            The na (complex) poles.
+        """
         return np.roots(np.concatenate([[1.0], -self.a]))
 
 
 def regressors(u: np.ndarray, w: np.ndarray, y: np.ndarray, na: int, nb: int) -> tuple[np.ndarray, np.ndarray]:
-    """(Phi, Y) of eq. arxBook from u, w for t = 0..T-1 and y for t = 0..T."""
+    """Regressor matrix and targets (Phi, Y) of eq. arxBook.
+
+    Parameters
+    ----------
+    u : numpy.ndarray
+        Input for t = 0..T-1, shape (T,).
+    w : numpy.ndarray
+        Disturbances for t = 0..T-1, shape (T,) or (T, nw).
+    y : numpy.ndarray
+        Output for t = 0..T, shape (T + 1,).
+    na, nb : int
+        Output and input orders.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        Phi (one row per usable t) and Y = y_{t+1} of those rows.
+    """
     T = u.shape[0]
     w = w.reshape(T, -1)
     start = max(na, nb) - 1
@@ -51,7 +92,31 @@ def regressors(u: np.ndarray, w: np.ndarray, y: np.ndarray, na: int, nb: int) ->
 
 
 def fit_arx(u: np.ndarray, w: np.ndarray, y: np.ndarray, na: int, nb: int, constant: bool = False) -> ArxModel:
-    """Least-squares ARX fit; y has one more sample than u and w."""
+    """Least-squares ARX fit, theta = Phi^+ Y (eq. arxBook).
+
+    Parameters
+    ----------
+    u : numpy.ndarray
+        Input, shape (T,).
+    w : numpy.ndarray
+        Disturbances, shape (T,) or (T, nw).
+    y : numpy.ndarray
+        Output, one sample more than u: shape (T + 1,).
+    na, nb : int
+        Output and input orders.
+    constant : bool, optional
+        Fit a constant term too (the offset-free/affine option).
+
+    Returns
+    -------
+    ArxModel
+        The fitted coefficients.
+
+    Raises
+    ------
+    ValueError
+        If y does not have len(u) + 1 samples or there are fewer rows than parameters.
+    """
     u = np.asarray(u, float)
     y = np.asarray(y, float)
     w = np.asarray(w, float).reshape(u.shape[0], -1)
@@ -74,6 +139,25 @@ def arx_predictor(model: ArxModel, tini: int, tf: int, nw: int = 2) -> LinearPre
 
     Each output is tracked as a row vector of coefficients over [p; u];
     p = [u_ini; w_ini; y_ini; w_f] as in hankel.py.
+
+    Parameters
+    ----------
+    model : ArxModel
+        A model without constant term.
+    tini, tf : int
+        Past window and horizon; Tini >= na and Tini >= nb - 1.
+    nw : int, optional
+        Number of disturbance channels.
+
+    Returns
+    -------
+    LinearPredictor
+        The ARX-MPC predictor (name "arx", the model in ``meta["model"]``).
+
+    Raises
+    ------
+    ValueError
+        If the model has a constant term or orders the window cannot hold.
     """
     if model.const != 0.0:
         raise ValueError("arx_predictor takes a model without constant term (the predictor has no offset)")

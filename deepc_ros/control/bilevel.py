@@ -27,9 +27,26 @@ import scipy.linalg
 from deepc_ros.control.hankel import DataBlocks, known_length
 from deepc_ros.control.predictor import LinearPredictor
 
+__all__ = [
+    "kkt_matrix", "bl_maps", "bl_predictor",
+]
+
 
 def kkt_matrix(blocks: DataBlocks, eps_g: float) -> tuple[np.ndarray, np.ndarray]:
-    """(M, H) of eq. bilevel."""
+    """KKT matrix M of the inner problem of eq. bilevel and its constraint matrix H.
+
+    Parameters
+    ----------
+    blocks : DataBlocks
+        Hankel blocks of the identification data.
+    eps_g : float
+        Inner regularisation eps_g (eq. bleps).
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        M = [[Y_p'Y_p + eps_g I, H'], [H, 0]] and H = [U_p; W_p; U_f; W_f].
+    """
     H = np.vstack([blocks.Up, blocks.Wp, blocks.Uf, blocks.Wf])
     ng, nh = blocks.columns, H.shape[0]
     M = np.zeros((ng + nh, ng + nh))
@@ -92,7 +109,20 @@ def _solve_kkt_blocks(blocks: DataBlocks, H: np.ndarray, eps_g: float, R: np.nda
 
 
 def bl_maps(blocks: DataBlocks, eps_g: float) -> tuple[np.ndarray, np.ndarray]:
-    """(Zp, Zu) with [g; kappa] = Zp p + Zu u, p = [u_ini; w_ini; y_ini; w_f]."""
+    """The inner solution of eq. bilevel as an affine map: [g; kappa] = Zp p + Zu u.
+
+    Parameters
+    ----------
+    blocks : DataBlocks
+        Hankel blocks of the identification data.
+    eps_g : float
+        Inner regularisation eps_g (eq. bleps).
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        (Zp, Zu), the maps over p = [u_ini; w_ini; y_ini; w_f] and over u.
+    """
     tini, tf, nw = blocks.tini, blocks.tf, blocks.nw
     H = np.vstack([blocks.Up, blocks.Wp, blocks.Uf, blocks.Wf])  # as in kkt_matrix
     ng, nh = blocks.columns, H.shape[0]
@@ -114,7 +144,22 @@ def bl_maps(blocks: DataBlocks, eps_g: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def bl_predictor(blocks: DataBlocks, eps_g: float, reg: float = 1e-10) -> LinearPredictor:
-    """Eq. bilevel with zero uncertainty set as y = F p + G u plus the 1e-10 terms."""
+    """BL DeePC, eq. bilevel with zero uncertainty set, as y = F p + G u plus quadratic terms.
+
+    Parameters
+    ----------
+    blocks : DataBlocks
+        Hankel blocks of the identification data.
+    eps_g : float
+        Inner regularisation eps_g (eq. bleps).
+    reg : float, optional
+        The paper's small quadratic cost on g, kappa and u_bar (0 leaves it out).
+
+    Returns
+    -------
+    LinearPredictor
+        The BL predictor (Zp, Zu, eps_g and ng in ``meta``).
+    """
     Zp, Zu = bl_maps(blocks, eps_g)
     ng = blocks.columns
     F = blocks.Yf @ Zp[:ng]

@@ -22,9 +22,31 @@ from dataclasses import dataclass
 
 import numpy as np
 
+__all__ = [
+    "hankel", "DataBlocks", "known_vector", "known_length",
+]
+
 
 def hankel(x: np.ndarray, depth: int) -> np.ndarray:
-    """H_depth[x] of eq. Hu: (depth * m) x (T - depth + 1) for x of shape (T,) or (T, m)."""
+    """Block-Hankel matrix H_depth[x] of eq. Hu.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        Signal of shape (T,) or (T, m), time along the first axis.
+    depth : int
+        Number of block rows (1 <= depth <= T).
+
+    Returns
+    -------
+    numpy.ndarray
+        (depth * m) x (T - depth + 1) matrix; column j stacks x_j .. x_{j+depth-1} time-major.
+
+    Raises
+    ------
+    ValueError
+        If ``depth`` is outside 1..T.
+    """
     x = np.asarray(x, dtype=float)
     if x.ndim == 1:
         x = x[:, None]
@@ -42,6 +64,15 @@ class DataBlocks:
     """The split Hankel blocks of eq. extH, in normalised units.
 
     Built from normalised u (T,), w (T, nw) and z (T,), z_t = y_{t+1}.
+
+    Attributes
+    ----------
+    tini, tf : int
+        Past (Tini) and future (Tf) window lengths; the Hankel depth is tini + tf.
+    Up, Wp, Yp : numpy.ndarray
+        Past blocks of input, disturbance and output (Tini block rows each).
+    Uf, Wf, Yf : numpy.ndarray
+        Future blocks of input, disturbance and output (Tf block rows each).
     """
 
     tini: int
@@ -55,6 +86,24 @@ class DataBlocks:
 
     @classmethod
     def from_signals(cls, u: np.ndarray, w: np.ndarray, z: np.ndarray, tini: int, tf: int) -> "DataBlocks":
+        """Hankel matrices of depth tini + tf of the signals, split at tini (eq. extH).
+
+        Parameters
+        ----------
+        u : numpy.ndarray
+            Normalised input, shape (T,).
+        w : numpy.ndarray
+            Normalised disturbances, shape (T,) or (T, nw).
+        z : numpy.ndarray
+            Normalised shifted output z_t = y_{t+1}, shape (T,).
+        tini, tf : int
+            Past and future window lengths.
+
+        Returns
+        -------
+        DataBlocks
+            The six blocks.
+        """
         L = tini + tf
         nw = 1 if np.ndim(w) == 1 else np.shape(w)[1]
         Hu, Hw, Hz = hankel(u, L), hankel(w, L), hankel(z, L)
@@ -79,8 +128,16 @@ class DataBlocks:
         return np.vstack([self.Up, self.Wp, self.Yp, self.Uf, self.Wf])
 
     def digest(self) -> str:
-        """SHA-256 of the six blocks (shapes and float64 bytes): equal iff bitwise equal, so a
-        node can log it and a test can compare controllers across processes."""
+        """SHA-256 of the six blocks (shapes and float64 bytes).
+
+        Equal iff the blocks are bitwise equal, so a node can log it and a test can compare
+        controllers across processes.
+
+        Returns
+        -------
+        str
+            Hexadecimal digest.
+        """
         h = hashlib.sha256()
         for block in (self.Up, self.Wp, self.Yp, self.Uf, self.Wf, self.Yf):
             a = np.ascontiguousarray(block, dtype=np.float64)
@@ -90,9 +147,40 @@ class DataBlocks:
 
 
 def known_vector(u_ini: np.ndarray, w_ini: np.ndarray, y_ini: np.ndarray, w_f: np.ndarray) -> np.ndarray:
-    """p = [u_ini; w_ini; y_ini; w_f] with time-major disturbance blocks (all normalised)."""
+    """The known vector p = [u_ini; w_ini; y_ini; w_f] of one step (all normalised).
+
+    Parameters
+    ----------
+    u_ini : numpy.ndarray
+        Past inputs u_{k-Tini..k-1}, shape (Tini,).
+    w_ini : numpy.ndarray
+        Past disturbances w_{k-Tini..k-1}, shape (Tini, nw); flattened time-major.
+    y_ini : numpy.ndarray
+        Past outputs y_{k-Tini+1..k}, shape (Tini,).
+    w_f : numpy.ndarray
+        Disturbance forecast w_{k..k+Tf-1}, shape (Tf, nw); flattened time-major.
+
+    Returns
+    -------
+    numpy.ndarray
+        p, of length ``known_length(Tini, Tf, nw)``.
+    """
     return np.concatenate([np.ravel(u_ini), np.ravel(w_ini), np.ravel(y_ini), np.ravel(w_f)])
 
 
 def known_length(tini: int, tf: int, nw: int = 2) -> int:
+    """Length of the known vector p of :func:`known_vector`.
+
+    Parameters
+    ----------
+    tini, tf : int
+        Past and future window lengths.
+    nw : int, optional
+        Number of disturbance channels (ambient temperature and solar radiation by default).
+
+    Returns
+    -------
+    int
+        tini * (2 + nw) + tf * nw.
+    """
     return tini * (2 + nw) + tf * nw

@@ -12,6 +12,11 @@ import numpy as np
 
 from deepc_ros.control.hankel import hankel
 
+__all__ = [
+    "IdentificationError", "excitation_signal", "check_persistent_excitation", "Normalizer",
+    "IdentificationData",
+]
+
 
 class IdentificationError(ValueError):
     """The identification data cannot support the requested predictor."""
@@ -19,10 +24,26 @@ class IdentificationError(ValueError):
 
 def excitation_signal(n: int, u_min: float, u_max: float, seed: int,
                       hold_min: int = 1, hold_max: int = 6) -> np.ndarray:
-    """Random multi-level signal in [u_min, u_max]: uniform levels held 1..6 steps.
+    """Random multi-level signal in [u_min, u_max]: uniform levels held hold_min..hold_max steps.
 
     Deterministic for a seed, so the study and the controller node excite the
     plant identically.
+
+    Parameters
+    ----------
+    n : int
+        Number of samples.
+    u_min, u_max : float
+        Range of the levels [W].
+    seed : int
+        Seed of the generator.
+    hold_min, hold_max : int, optional
+        Shortest and longest hold of one level, in steps.
+
+    Returns
+    -------
+    numpy.ndarray
+        The signal, shape (n,).
     """
     rng = np.random.default_rng([seed, 7003])
     out = np.empty(n)
@@ -35,7 +56,26 @@ def excitation_signal(n: int, u_min: float, u_max: float, seed: int,
 
 
 def check_persistent_excitation(u: np.ndarray, order: int, name: str = "u") -> None:
-    """Raise unless H_order[u] has full row rank (u persistently exciting of that order)."""
+    """Check that H_order[u] (eq. Hu) has full row rank: u persistently exciting of that order.
+
+    Parameters
+    ----------
+    u : numpy.ndarray
+        Signal of shape (T,) or (T, m).
+    order : int
+        Required order (the Hankel depth L = Tini + Tf).
+    name : str, optional
+        Name of the signal in the error message.
+
+    Returns
+    -------
+    None
+
+    Raises
+    ------
+    IdentificationError
+        If u is too short or the Hankel matrix is rank deficient.
+    """
     u = np.asarray(u, dtype=float)
     if u.ndim == 1:
         u = u[:, None]
@@ -54,7 +94,17 @@ def check_persistent_excitation(u: np.ndarray, order: int, name: str = "u") -> N
 
 @dataclass(frozen=True)
 class Normalizer:
-    """Per-signal offset and scale from the identification data (paper, Sec. III)."""
+    """Per-signal offset and scale from the identification data (paper, Sec. III).
+
+    Attributes
+    ----------
+    u_mean, u_std : float
+        Mean and standard deviation of the input [W].
+    w_mean, w_std : numpy.ndarray
+        Per-channel mean and standard deviation of the disturbances, shape (2,).
+    y_mean, y_std : float
+        Mean and standard deviation of the output [degC].
+    """
 
     u_mean: float
     u_std: float
@@ -65,6 +115,27 @@ class Normalizer:
 
     @classmethod
     def from_data(cls, u: np.ndarray, w: np.ndarray, y: np.ndarray) -> "Normalizer":
+        """The normaliser of identification signals.
+
+        Parameters
+        ----------
+        u : numpy.ndarray
+            Input, shape (T,).
+        w : numpy.ndarray
+            Disturbances, shape (T, 2).
+        y : numpy.ndarray
+            Output, shape (T,).
+
+        Returns
+        -------
+        Normalizer
+            Means and standard deviations of the three signals.
+
+        Raises
+        ------
+        IdentificationError
+            If a signal is constant or not finite.
+        """
         def std(x: np.ndarray, name: str) -> np.ndarray:
             s = np.std(x, axis=0)
             if np.any(s <= 0) or not np.all(np.isfinite(s)):
@@ -74,18 +145,78 @@ class Normalizer:
                    float(np.mean(y)), float(std(y, "y")))
 
     def u(self, u: np.ndarray | float) -> np.ndarray:
+        """Normalise an input.
+
+        Parameters
+        ----------
+        u : numpy.ndarray or float
+            Input [W].
+
+        Returns
+        -------
+        numpy.ndarray
+            (u - u_mean) / u_std.
+        """
         return (np.asarray(u, dtype=float) - self.u_mean) / self.u_std
 
     def w(self, w: np.ndarray) -> np.ndarray:
+        """Normalise disturbances per channel.
+
+        Parameters
+        ----------
+        w : numpy.ndarray
+            Disturbances, last axis the 2 channels.
+
+        Returns
+        -------
+        numpy.ndarray
+            (w - w_mean) / w_std.
+        """
         return (np.asarray(w, dtype=float) - self.w_mean) / self.w_std
 
     def y(self, y: np.ndarray | float) -> np.ndarray:
+        """Normalise an output (or a reference).
+
+        Parameters
+        ----------
+        y : numpy.ndarray or float
+            Temperature [degC].
+
+        Returns
+        -------
+        numpy.ndarray
+            (y - y_mean) / y_std.
+        """
         return (np.asarray(y, dtype=float) - self.y_mean) / self.y_std
 
     def u_phys(self, un: np.ndarray | float) -> np.ndarray:
+        """Undo :meth:`u`.
+
+        Parameters
+        ----------
+        un : numpy.ndarray or float
+            Normalised input.
+
+        Returns
+        -------
+        numpy.ndarray
+            Input [W].
+        """
         return np.asarray(un) * self.u_std + self.u_mean
 
     def y_phys(self, yn: np.ndarray | float) -> np.ndarray:
+        """Undo :meth:`y`.
+
+        Parameters
+        ----------
+        yn : numpy.ndarray or float
+            Normalised output.
+
+        Returns
+        -------
+        numpy.ndarray
+            Temperature [degC].
+        """
         return np.asarray(yn) * self.y_std + self.y_mean
 
 
@@ -97,6 +228,20 @@ class IdentificationData:
     ``y[T]``: the measurement that arrives with the first closed-loop step. The
     extra sample lets the Hankel matrices pair every input u_t with the output
     y_{t+1} it influences (see hankel.py).
+
+    Attributes
+    ----------
+    u : numpy.ndarray
+        Heating power [W], shape (T,).
+    w : numpy.ndarray
+        Ambient temperature [degC] and solar radiation [W/m2], shape (T, 2).
+    y : numpy.ndarray
+        Zone temperature [degC], shape (T + 1,).
+
+    Raises
+    ------
+    IdentificationError
+        On construction, if the shapes do not match or a value is not finite.
     """
 
     u: np.ndarray  # (T,)
@@ -118,4 +263,11 @@ class IdentificationData:
         return int(self.u.shape[0])
 
     def normalizer(self) -> Normalizer:
+        """The normaliser of this experiment (y without its extra last sample).
+
+        Returns
+        -------
+        Normalizer
+            Means and standard deviations of u, w and y[:T].
+        """
         return Normalizer.from_data(self.u, self.w, self.y[:self.T])

@@ -12,14 +12,46 @@ import numpy as np
 from deepc_ros.control.hankel import DataBlocks
 from deepc_ros.control.predictor import LinearPredictor, pinv_rows, split_columns
 
+__all__ = [
+    "iv_gain", "iv_predictor",
+]
+
 
 def iv_gain(blocks: DataBlocks, rtol: float = 1e-10) -> np.ndarray:
-    """Y_f H-hat^+ (tf x rows of H-hat), the predictor of eq. iv2b over v-hat."""
+    """The IV gain Y_f H-hat^+ of eq. iv2b, a map over v-hat = [u_ini; w_ini; y_ini; u; w_f].
+
+    Parameters
+    ----------
+    blocks : DataBlocks
+        Hankel blocks of the identification data.
+    rtol : float, optional
+        Relative singular-value cut-off of the pseudo-inverse.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (tf, rows of H-hat).
+    """
     return blocks.Yf @ pinv_rows(blocks.hhat, rtol)
 
 
 def iv_predictor(blocks: DataBlocks, rtol: float = 1e-10, gain: np.ndarray | None = None) -> LinearPredictor:
-    """Eq. iv2b as y = F p + G u."""
+    """IV DeePC, eq. iv2b, as y = F p + G u.
+
+    Parameters
+    ----------
+    blocks : DataBlocks
+        Hankel blocks of the identification data.
+    rtol : float, optional
+        Relative cut-off of the pseudo-inverse (unused when ``gain`` is given).
+    gain : numpy.ndarray or None, optional
+        A precomputed :func:`iv_gain` (shared between methods).
+
+    Returns
+    -------
+    LinearPredictor
+        The IV predictor.
+    """
     K = iv_gain(blocks, rtol) if gain is None else gain
     F, G = split_columns(K, blocks.tini, blocks.tf, blocks.nw)
     return LinearPredictor("iv", F, G, meta={"gain": K})

@@ -18,9 +18,28 @@ from deepc_ros.control.instrumental import iv_gain, iv_predictor
 from deepc_ros.control.predictor import LinearPredictor
 from deepc_ros.control.projection import op_predictor
 
+__all__ = [
+    "DataModel", "build_arx", "build_iv", "build_op", "build_bl",
+]
+
 
 class DataModel:
-    """Normalised identification data and everything derived from it, built once."""
+    """Normalised identification data and everything derived from it, built once.
+
+    Parameters
+    ----------
+    data : IdentificationData
+        The identification experiment in physical units.
+    cfg : ControllerConfig
+        Window lengths, regularisation and the pseudo-inverse tolerance.
+
+    Raises
+    ------
+    ConfigError
+        If the data has fewer than ``cfg.min_ident_steps`` samples.
+    IdentificationError
+        If the input is not persistently exciting of order Tini + Tf, or a signal is constant.
+    """
 
     def __init__(self, data: IdentificationData, cfg: ControllerConfig) -> None:
         if data.T < cfg.min_ident_steps:
@@ -62,6 +81,18 @@ class DataModel:
         return bl_predictor(self.blocks, c.eps_g_value, c.bl_reg)
 
     def bounds(self, u_min: float, u_max: float) -> tuple[np.ndarray, np.ndarray]:
+        """Normalised input bounds over the horizon.
+
+        Parameters
+        ----------
+        u_min, u_max : float
+            Input bounds [W].
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            (lower, upper), each of shape (tf,).
+        """
         lo = np.full(self.cfg.tf, float(self.norm.u(u_min)))
         hi = np.full(self.cfg.tf, float(self.norm.u(u_max)))
         return lo, hi

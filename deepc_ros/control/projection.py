@@ -20,9 +20,28 @@ from deepc_ros.control.hankel import DataBlocks
 from deepc_ros.control.instrumental import iv_gain
 from deepc_ros.control.predictor import LinearPredictor, split_columns
 
+__all__ = [
+    "op_weight", "op_predictor",
+]
+
 
 def op_weight(blocks: DataBlocks, K: np.ndarray, lam: float) -> np.ndarray:
-    """W = (I + Y_f (I - Pi) Y_f' / lam)^-1 with Y_f Pi Y_f' = (Y_f H-hat^+)(H-hat Y_f')."""
+    """OP output weight W = (I + Y_f (I - Pi) Y_f' / lam)^-1, with Y_f Pi Y_f' = K (H-hat Y_f').
+
+    Parameters
+    ----------
+    blocks : DataBlocks
+        Hankel blocks of the identification data.
+    K : numpy.ndarray
+        The IV gain Y_f H-hat^+ (:func:`deepc_ros.control.instrumental.iv_gain`).
+    lam : float
+        Regularisation weight lambda of eq. deepc.
+
+    Returns
+    -------
+    numpy.ndarray
+        W, shape (tf, tf), symmetric positive definite.
+    """
     Yf = blocks.Yf
     resid = Yf @ Yf.T - K @ (blocks.hhat @ Yf.T)
     resid = 0.5 * (resid + resid.T)
@@ -31,7 +50,24 @@ def op_weight(blocks: DataBlocks, K: np.ndarray, lam: float) -> np.ndarray:
 
 def op_predictor(blocks: DataBlocks, lam: float, rtol: float = 1e-10,
                  gain: np.ndarray | None = None) -> LinearPredictor:
-    """Method 1 as the IV predictor with output weight W (see module docstring)."""
+    """OP DeePC (Method 1) as the IV predictor of eq. iv2b with output weight W.
+
+    Parameters
+    ----------
+    blocks : DataBlocks
+        Hankel blocks of the identification data.
+    lam : float
+        Regularisation weight lambda.
+    rtol : float, optional
+        Relative cut-off of the pseudo-inverse (unused when ``gain`` is given).
+    gain : numpy.ndarray or None, optional
+        A precomputed IV gain.
+
+    Returns
+    -------
+    LinearPredictor
+        The OP predictor; its planned output is r + W (F p + G u - r).
+    """
     K = iv_gain(blocks, rtol) if gain is None else gain
     F, G = split_columns(K, blocks.tini, blocks.tf, blocks.nw)
     W = op_weight(blocks, K, lam)

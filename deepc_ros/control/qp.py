@@ -22,12 +22,32 @@ import scipy.sparse as sp
 from deepc_ros.config import OsqpConfig
 from deepc_ros.control.predictor import LinearPredictor
 
+__all__ = [
+    "QPSolution", "osqp_settings", "solution_ok", "CondensedQP",
+]
+
 SOLVED = "solved"
 
 
 @dataclass
 class QPSolution:
-    """One solve: plan in normalised units, OSQP status and timing."""
+    """One solve: plan in normalised units, OSQP status and timing.
+
+    Attributes
+    ----------
+    u : numpy.ndarray
+        Planned inputs (NaN when the solve failed).
+    y : numpy.ndarray
+        Planned outputs (NaN when the solve failed).
+    status : str
+        OSQP's status text.
+    ok : bool
+        True if OSQP solved the problem and the plan is finite.
+    iterations : int
+        OSQP iterations.
+    solve_s : float
+        Wall time of the update and solve [s].
+    """
 
     u: np.ndarray
     y: np.ndarray
@@ -38,17 +58,53 @@ class QPSolution:
 
 
 def osqp_settings(cfg: OsqpConfig) -> dict:
+    """OSQP setup keywords of a config (quiet, warm-started).
+
+    Parameters
+    ----------
+    cfg : OsqpConfig
+        Solver settings.
+
+    Returns
+    -------
+    dict
+        Keyword arguments of ``osqp.OSQP.setup``.
+    """
     return dict(verbose=False, eps_abs=cfg.eps_abs, eps_rel=cfg.eps_rel, max_iter=cfg.max_iter,
                 polishing=cfg.polish, adaptive_rho=cfg.adaptive_rho, scaling=cfg.scaling, sigma=cfg.sigma,
                 eps_dual_inf=cfg.eps_dual_inf, warm_starting=True, check_termination=10)
 
 
 def solution_ok(status_val: int, x: np.ndarray | None) -> bool:
+    """Whether an OSQP result is usable.
+
+    Parameters
+    ----------
+    status_val : int
+        OSQP's ``info.status_val``.
+    x : numpy.ndarray or None
+        The primal solution.
+
+    Returns
+    -------
+    bool
+        True if solved and x is finite.
+    """
     return status_val == osqp.SolverStatus.OSQP_SOLVED and x is not None and bool(np.all(np.isfinite(x)))
 
 
 class CondensedQP:
-    """The condensed MPC QP of one predictor, built once and updated per step."""
+    """The condensed MPC QP of one predictor, built once and updated per step.
+
+    Parameters
+    ----------
+    predictor : LinearPredictor
+        The predictor whose cost the QP minimises.
+    lower, upper : numpy.ndarray
+        Box bounds of the Tf inputs (normalised).
+    settings : OsqpConfig or None, optional
+        Solver settings; None uses the defaults.
+    """
 
     def __init__(self, predictor: LinearPredictor, lower: np.ndarray, upper: np.ndarray,
                  settings: OsqpConfig | None = None) -> None:
@@ -65,11 +121,34 @@ class CondensedQP:
                            **osqp_settings(settings or OsqpConfig()))
 
     def set_bounds(self, lower: np.ndarray, upper: np.ndarray) -> None:
+        """Change the input bounds (normalised).
+
+        Parameters
+        ----------
+        lower, upper : numpy.ndarray
+            New box bounds, shape (tf,).
+        """
         self.lower = np.asarray(lower, float).copy()
         self.upper = np.asarray(upper, float).copy()
         self._solver.update(l=self.lower, u=self.upper)
 
     def solve(self, p: np.ndarray, r: np.ndarray, warm_u: np.ndarray | None = None) -> QPSolution:
+        """Solve for one step.
+
+        Parameters
+        ----------
+        p : numpy.ndarray
+            Known vector [u_ini; w_ini; y_ini; w_f] (normalised).
+        r : numpy.ndarray
+            Reference over the horizon (normalised).
+        warm_u : numpy.ndarray or None, optional
+            Warm start of the inputs (usually the previous plan shifted).
+
+        Returns
+        -------
+        QPSolution
+            The plan (clipped to the bounds) or, if the solve failed, NaNs with ``ok`` False.
+        """
         t0 = time.perf_counter()
         np.subtract(self._Qp @ p, self._Qr @ r, out=self._q)
         self._q *= 2.0
