@@ -1,2 +1,2 @@
-"""The benchmark of issue 5 (not part of the installed package): ``scripts/bench.sh``."""
+"""The benchmark (not part of the installed package): ``scripts/bench.sh``."""
 import deepc_ros  # noqa: F401  first, as the product's entry points: its BLAS default precedes numpy

@@ -97,7 +97,7 @@ def markdown(res: Dict[str, Any]) -> str:
     lines += _provenance(res)
     tg = res.get("targets") or []
     if tg:
-        lines += ["## Targets (issue 5)", "", "| figure | target | measured | met |", "|---|---|---|---|"]
+        lines += ["## Targets", "", "| figure | target | measured | met |", "|---|---|---|---|"]
         for t in tg:
             spread = "" if t["min"] == t["max"] else f" [{_num(t['min'], 3)}–{_num(t['max'], 3)}]"
             lines.append(f"| {t['figure']} | {t['target']} | {_num(t['value'], 3)}{spread} {t['unit']} | "
@@ -219,13 +219,13 @@ def _oneline(err: str, n: int = 300) -> str:
 
 
 def scaling_markdown(sc: Any) -> List[str]:
-    """The 'Scaling (issue 7)' tables."""
+    """The 'Scaling' tables."""
     if not sc:
         return []
     from .scaling import LAYOUT_LABEL
 
     res = sc.get("results") or {}
-    lines = ["## Scaling (issue 7)", "",
+    lines = ["## Scaling", "",
              f"N zones in lockstep ({sc['ident_steps']} identification + {sc['closed_loop_steps']} "
              f"closed-loop steps per zone, the per-zone method schedule of `deepc-ros zones`), "
              "the recorder recording everything; separate processes (N plant_node + N "

@@ -1,4 +1,4 @@
-"""The benchmark of issue 5: ``scripts/bench.sh [--quick] [options]`` (or ``python -m bench``).
+"""The benchmark: ``scripts/bench.sh [--quick] [options]`` (or ``python -m bench``).
 
 Writes ``results.json`` (every figure with its runs) and ``results.md`` (the tables) into
 ``--out`` (default ``bench/``). See bench/README.md for what each figure means.

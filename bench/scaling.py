@@ -1,4 +1,4 @@
-"""Scaling (issue 7): N zones in lockstep with the recorder, separate processes vs one composed one.
+"""Scaling: N zones in lockstep with the recorder, separate processes vs one composed one.
 
 For N zones (namespaces /zone_01.., deepc_ros/zones.py), three layouts:
 

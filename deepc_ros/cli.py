@@ -56,7 +56,7 @@ def _study(args: argparse.Namespace) -> int:
             return 2
         ctrl = replace(ctrl, ident_steps=ident.T)
     cfg = replace(cfg, controller=ctrl)
-    if args.seeds is not None:  # the Monte-Carlo study (issue 8)
+    if args.seeds is not None:  # the Monte-Carlo study
         from deepc_ros.studies.montecarlo import cli_run
         if ident is not None:
             raise ConfigError("--seeds and --ident-bag exclude each other (every seed runs its own "

@@ -166,7 +166,7 @@ class ControllerConfig:
     temperature_min: float = -40.0  # degC
     temperature_max: float = 60.0  # degC
     max_gap_steps: int = 12
-    # Offset handling (issue 8, deepc_ros/offset.py); both off reproduces the paper.
+    # Offset handling (deepc_ros/control/offset.py); both off reproduces the paper.
     offset_free: bool = False  # add the disturbance estimate d_k = y_k - yhat_{k|k-1} to the prediction
     offset_filter: float = 0.1  # gain of that estimate: d_k = d_{k-1} + offset_filter (e_k - d_{k-1})
     affine: bool = False  # constant column in the data: 1'g = 1 (DeePC), a constant term (ARX)

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# The benchmark of issue 5: per-step controller time (condensed vs lifted), cvxpy baselines, the
+# The benchmark: per-step controller time (condensed vs lifted), cvxpy baselines, the
 # sweep over the identification length T, the default study's wall time, the ROS 2 lockstep loop
-# with the recorder, and peak memory; and issue 7's scaling over N zones (separate processes vs
+# with the recorder, and peak memory; and the scaling over N zones (separate processes vs
 # one composed process). Writes bench/results.json and bench/results.md.
 #
 #   scripts/bench.sh [--quick] [--out DIR] [--sections steps,baseline,t_sweep,study,ros,scaling]

@@ -86,7 +86,7 @@ mkdir -p "$OUT/logs"
 BAG="$OUT/bag"
 LOGS="$OUT/logs"
 
-# Loopback-only discovery (shared/ROS2_ON_PIP.md) and a domain of our own.
+# Loopback-only discovery (docs/ros2_from_pip.md) and a domain of our own.
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( $(od -An -N2 -tu2 /dev/urandom) % 100 + 1 ))}"
 

@@ -2,7 +2,7 @@
 
 Every rclpy process must keep DDS discovery on the local host and use its own domain id, so that
 parallel or left-over processes never cross-talk and nothing leaves loopback
-(see shared/ROS2_ON_PIP.md).
+(see docs/ros2_from_pip.md).
 """
 from __future__ import annotations
 

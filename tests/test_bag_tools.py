@@ -1,4 +1,4 @@
-"""Issue 4: KPIs of a recorded bag, replay, counterfactual evaluation, identification from a bag.
+"""KPIs of a recorded bag, replay, counterfactual evaluation, identification from a bag.
 
 Most tests read the session's lockstep bag (tests/lockstep.py: 300 identification steps + one
 day of OP, plus a copy of the run whose recorder was SIGKILLed). None may change it: every test
@@ -150,7 +150,7 @@ def test_recorded_topics_and_types_are_the_wire_table(lockstep_run: LockstepRun)
 
 
 # --------------------------------------------------------------------------------------------
-# deepc-ros kpi (acceptance 1)
+# deepc-ros kpi
 # --------------------------------------------------------------------------------------------
 
 def test_kpi_of_a_lockstep_bag_equals_the_in_process_kpi_functions(
@@ -263,7 +263,7 @@ def test_kpi_compares_two_bags_side_by_side(lockstep_run: LockstepRun, tmp_path:
 
 
 # --------------------------------------------------------------------------------------------
-# Replay (acceptance 2 and 3)
+# Replay
 # --------------------------------------------------------------------------------------------
 
 def test_replay_rate_0_into_a_fresh_recorder_gives_the_same_messages(
@@ -427,7 +427,7 @@ def test_replay_plan_windows_topics_and_qos(tmp_path: Path) -> None:
 
 
 # --------------------------------------------------------------------------------------------
-# Counterfactual evaluation (acceptance 4) and the controller's preloaded history
+# Counterfactual evaluation and the controller's preloaded history
 # --------------------------------------------------------------------------------------------
 
 def test_preload_history_reproduces_the_online_controller() -> None:
@@ -492,7 +492,7 @@ def test_evaluate_with_the_recorded_method_reproduces_the_recorded_inputs(
 
 
 # --------------------------------------------------------------------------------------------
-# Identification from a bag (acceptance 5)
+# Identification from a bag
 # --------------------------------------------------------------------------------------------
 
 BLOCKS = ("Up", "Wp", "Yp", "Uf", "Wf", "Yf")
@@ -576,7 +576,7 @@ def test_study_with_ident_bag(lockstep_run: LockstepRun, monkeypatch: pytest.Mon
 
 
 # --------------------------------------------------------------------------------------------
-# Bad input (acceptance 6)
+# Bad input
 # --------------------------------------------------------------------------------------------
 
 def run_tools(path: Path, capsys: pytest.CaptureFixture) -> List[Tuple[int, str]]:

@@ -87,7 +87,7 @@ def test_quick_bench_has_each_figure_of_the_issue(quick_results) -> None:
 
 
 def test_quick_bench_has_the_scaling_section(quick_results) -> None:
-    """Issue 7: N = 1, 2 zones, separate processes and composed, each with its figures."""
+    """Scaling: N = 1, 2 zones, separate processes and composed, each with its figures."""
     res, md = quick_results
     sc = res["scaling"]
     assert sc["zones"] == [1, 2] and not sc["errors"]
@@ -102,4 +102,4 @@ def test_quick_bench_has_the_scaling_section(quick_results) -> None:
             assert 0 <= f["recorder_written"]["median"] <= f["messages_expected"]["median"]
             assert f["held"]["median"] >= 0 and f["messages_lost"]["median"] >= 0
             assert f["cpu"]["total_cpus"]["median"] > 0 and f["cpu"]["recorder_cpus"]["median"] > 0
-    assert "## Scaling (issue 7)" in md
+    assert "## Scaling" in md

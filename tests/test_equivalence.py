@@ -1,4 +1,4 @@
-"""Condensed == lifted: the fast forms solve exactly the paper's problems (issue 2 point 4)."""
+"""Condensed == lifted: the fast forms solve exactly the paper's problems."""
 from __future__ import annotations
 
 import numpy as np
@@ -10,11 +10,11 @@ from deepc_ros.sim.loop import run_closed_loop
 TIGHT = OsqpConfig(eps_abs=1e-9, eps_rel=1e-9, max_iter=100000)
 
 
-@pytest.mark.parametrize("ident_steps", [300, 1440])  # the two lengths issue 5 names
+@pytest.mark.parametrize("ident_steps", [300, 1440])  # a short and a long identification (720 is the default)
 @pytest.mark.parametrize("method", ["op", "bl"])
 def test_lifted_equals_condensed_one_day_closed_loop(method, ident_steps):
     """Two independent one-day closed loops, condensed and lifted: same input within 1e-2 W every
-    step, for T = 300 and 1440 identification samples (issue 5, acceptance 3)."""
+    step, for T = 300 and 1440 identification samples."""
     plant = PlantConfig()
     cond, _ = run_closed_loop(plant, ControllerConfig(method=method, osqp=TIGHT, ident_steps=ident_steps), 144)
     lift, ctrl = run_closed_loop(plant, ControllerConfig(method=method, formulation="lifted", osqp=TIGHT,

@@ -1,5 +1,6 @@
 """Fault handling of the core (deepc_ros/faults.py), without ROS: each fault injected, each
-required behaviour asserted (issue 6, rows 1-5 and the core of rows 6-8)."""
+required behaviour asserted (the data faults of docs/failure_behaviour.md and the core of the
+solver, gap and restart faults)."""
 from __future__ import annotations
 
 import math

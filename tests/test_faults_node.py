@@ -1,6 +1,6 @@
 """The controller node's fault handling, its callbacks called in this process (no other node):
 what each bad message does to the published command and status, runtime parameters rejected with
-a reason, a plant restart seen on /clock; and every node refusing a bad params file (issue 6)."""
+a reason, a plant restart seen on /clock; and every node refusing a bad params file."""
 from __future__ import annotations
 
 import json

@@ -1,4 +1,4 @@
-"""Node faults with real processes (issue 6, rows 7-11): a controller killed and restarted, a
+"""Node faults with real processes: a controller killed and restarted, a
 plant restarted, a recorder killed, an output folder that cannot be written, a disk that fills up
 while recording.
 

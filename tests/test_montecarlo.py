@@ -1,4 +1,4 @@
-"""The Monte-Carlo study: statistics, verdict rules, and ``deepc-ros study --seeds`` end to end (issue 8)."""
+"""The Monte-Carlo study: statistics, verdict rules, and ``deepc-ros study --seeds`` end to end."""
 from __future__ import annotations
 
 import json

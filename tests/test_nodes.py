@@ -247,7 +247,7 @@ def test_run_demo_switches_per_day_and_equals_run_closed_loop(tmp_path: Path) ->
     assert ref.method[ident] == "arx" and ref.method[ident + STEPS_PER_DAY] == "op"
     assert os.path.isfile(out / "logs" / "plant.log")
 
-    # Issue 4, acceptance 1: the per-method segments of this swapping run, found from the status
+    # The per-method segments of this swapping run, found from the status
     # topic, have the KPIs of the in-process functions on the same trajectories (1e-12).
     from deepc_ros.bags.kpi import bag_kpis
     from deepc_ros.metrics import settle_steps, summarize

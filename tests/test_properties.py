@@ -1,4 +1,4 @@
-"""Property test (hypothesis) of the controller node's message handlers (issue 6): random floats
+"""Property test (hypothesis) of the controller node's message handlers: random floats
 (NaN, inf, huge, tiny), random lengths, layouts and stamps, random /clock jumps and runtime
 parameter changes, thousands of messages; every published command is finite and inside the
 bounds in force, and no handler raises."""

@@ -1,4 +1,4 @@
-"""The soak test, shortened to 2.5 closed-loop days (issue 6); ``scripts/soak.sh`` runs the full
+"""The soak test, shortened to 2.5 closed-loop days; ``scripts/soak.sh`` runs the full
 30 days. Seeded faults: bad and delayed messages, duplicates, dropped commands, one controller
 SIGKILL + restart, one recorder SIGTERM + restart into a new bag; the driver's own checks must all
 pass, and the accounting they rest on is asserted here once more."""

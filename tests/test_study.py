@@ -1,4 +1,4 @@
-"""The offline study end to end (issue 2 acceptance 2 and 3) and its command line."""
+"""The offline study end to end (tables, figures, report) and its command line."""
 from __future__ import annotations
 
 import json

@@ -1,4 +1,4 @@
-"""Issue 7, several hosts: plants on host A, controllers and the recorder on host B.
+"""Several hosts: plants on host A, controllers and the recorder on host B.
 
 The two hosts are two network namespaces made by this test and joined by a veth pair (one
 private /30 link, nothing else): ``zones_node --role plants`` (2 zones) runs in A,

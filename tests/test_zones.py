@@ -1,4 +1,4 @@
-"""Many zones (issue 7): namespaces, seeds and methods per zone; zones do not interfere.
+"""Many zones: namespaces, seeds and methods per zone; zones do not interfere.
 
 * the per-zone rule and its params file (no ROS);
 * ``scripts/run_demo.sh --zones 4 --days 1`` (separate processes, the acceptance command): the KPI

@@ -35,7 +35,7 @@ LIFTED_OSQP = {"op": _BASE,
                "bl": replace(_BASE, eps_abs=1e-8, eps_rel=1e-8, sigma=1e-3, eps_dual_inf=1e-14)}
 
 
-# Fast path of IV and BL (issue 5): ADMM only to POLISH_EPS, then OSQP's polishing (the KKT
+# Fast path of IV and BL (it keeps the lifted forms' step time down): ADMM only to POLISH_EPS, then OSQP's polishing (the KKT
 # system of the active set that ADMM found, solved directly), then an explicit check of the
 # polished point against the KKT conditions of the unscaled problem (primal and dual residual,
 # complementarity) at the method's tight tolerance of LIFTED_OSQP. Only a verified point is

@@ -205,7 +205,7 @@ def _percentile(values: List[float], q: float) -> float:
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Replay a bag; returns the process exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    # Discovery stays on this host unless the caller chose otherwise (shared/ROS2_ON_PIP.md).
+    # Discovery stays on this host unless the caller chose otherwise (docs/ros2_from_pip.md).
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     import rclpy
     from rclpy.executors import SingleThreadedExecutor

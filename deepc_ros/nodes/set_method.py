@@ -33,7 +33,7 @@ def parse_args(argv: Optional[List[str]]) -> argparse.Namespace:
 
 def main(argv: Optional[List[str]] = None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
-    # Discovery stays on this host unless the caller chose otherwise (shared/ROS2_ON_PIP.md).
+    # Discovery stays on this host unless the caller chose otherwise (docs/ros2_from_pip.md).
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     import rclpy
     from rclpy.executors import SingleThreadedExecutor

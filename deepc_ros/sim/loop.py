@@ -46,7 +46,7 @@ def run_closed_loop(plant_cfg: PlantConfig, ctrl_cfg: ControllerConfig, control_
 
     A ``controller`` built from recorded identification data (``ident=``) skips the experiment:
     its Tini warm-up steps come first instead. ``plant_factory(plant_cfg, n, horizon=tf)`` builds
-    a variant plant (a BuildingPlant subclass: changed gains, imperfect forecasts; issue 8).
+    a variant plant (a BuildingPlant subclass: changed gains, imperfect forecasts: the Monte-Carlo study).
     """
     ctrl = controller or ClosedLoopController(ctrl_cfg)
     if ctrl.model is None:

@@ -1,4 +1,4 @@
-"""Monte-Carlo study (issue 8): the paper's findings with confidence intervals, the offset question,
+"""Monte-Carlo study: the paper's findings with confidence intervals, the offset question,
 the robust bi-level form on imperfect forecasts, and the compute cost.
 
 ``deepc-ros study --seeds N`` runs, for seeds s = seed .. seed+N-1 (each varies the measurement
