@@ -571,7 +571,8 @@ def scaling_section(zones: Sequence[int], layouts: Sequence[str], events_zones: 
                         run = scaling_once(n, lay, ident, closed_steps, Path(tmp), log=log)
                     break
                 except Exception as exc:  # reported; the other pairs go on
-                    msg = f"{type(exc).__name__}: {str(exc)[-600:]}"
+                    # Paths relative to the repository: results.json is committed.
+                    msg = f"{type(exc).__name__}: {str(exc)[-600:]}".replace(f"{ROOT}{os.sep}", "")
                     log(f"  scaling {lay} N={n} rep {rep + 1} attempt {attempt}: FAILED {msg[:400]}")
                     if lay == "events" or attempt == 2:
                         errors[f"{lay}/{n}"] = msg  # events: no retry (it crashes at once)
@@ -605,7 +606,7 @@ def scaling_section(zones: Sequence[int], layouts: Sequence[str], events_zones: 
             fig["runs_done"] = len(rs)
             out["results"].setdefault(lay, {})[str(n)] = fig
     out["loadavg_end"] = " ".join(f"{x:.2f}" for x in os.getloadavg())
-    out["command_line"] = " ".join(sys.argv)
+    out["command_line"] = " ".join([os.path.relpath(sys.argv[0], ROOT)] + sys.argv[1:])
     out["wall_s"] = time.perf_counter() - t_section
     return out
 
