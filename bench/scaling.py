@@ -74,7 +74,7 @@ LOOP_TOPICS_NAMES = ("/clock", "disturbance", "forecast", "zone_temperature_true
 _SUBSCRIBED = re.compile(r"subscribed to (\S+) \[")
 _TOPIC_RE = re.compile(r"^recorder: (/\S+): received (\d+), written (\d+)", re.M)
 
-LAYOUTS = ("separate", "composed")  # (zones_node does not offer rclpy's EventsExecutor: README)
+LAYOUTS = ("separate", "composed")  # (zones_node does not offer rclpy's EventsExecutor: bench/README.md, "Scaling")
 LAYOUT_LABEL = {"separate": "separate processes", "composed": "composed (single executor)",
                 "events": "composed (EventsExecutor)"}
 SAMPLE_S = 0.05

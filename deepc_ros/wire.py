@@ -12,7 +12,7 @@ Topic names
 Message types
     :data:`TOPIC_TYPES`, one table (topic -> ``package/msg/Type``); :func:`message_class`
     imports the class of a topic's type (the ROS message packages, not rclpy).
-Step convention (documented in the README's topic table)
+Step convention (documented in docs/ros_nodes.md, "Topics")
     Stamped messages (``sensor_msgs/Temperature``, ``rosgraph_msgs/Clock``) carry the
     simulation time ``t = k * 600 s`` of their step ``k`` (step 0 = Monday 00:00 = time 0).
     ``std_msgs/Float64MultiArray`` has no header, so every array of this package is laid out as

@@ -15,7 +15,7 @@ identification, driven by this process (node ``soak_driver``), which
 * SIGKILLs the controller once at a seeded closed-loop step and starts a new one, which
   identifies again (``--restart-from identify``, the default) or is built from the first bag's
   identification phase (``--restart-from ident_bag``; that needs a bag free of malformed
-  messages, see the README's "Failure behaviour");
+  messages, see docs/failure_behaviour.md);
 * SIGTERMs the recorder once at a seeded step and starts a new one into a new bag.
 
 Afterwards it checks: no process exited other than as intended (plant 0, the killed controller
