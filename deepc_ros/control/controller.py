@@ -26,16 +26,73 @@ from deepc_ros.control.qp import CondensedQP, QPSolution
 from deepc_ros.control.robust import RobustBLQP
 from deepc_ros.control.reference import setpoint
 
+__all__ = [
+    "QPSolver", "build_qp", "StepStatus", "ClosedLoopController",
+]
+
 
 class QPSolver(Protocol):
-    def solve(self, p: np.ndarray, r: np.ndarray, warm_u: np.ndarray | None = None) -> QPSolution: ...
+    """What the controller needs of a QP form: condensed, lifted, offset or robust."""
 
-    def set_bounds(self, lower: np.ndarray, upper: np.ndarray) -> None: ...
+    def solve(self, p: np.ndarray, r: np.ndarray, warm_u: np.ndarray | None = None) -> QPSolution:
+        """Solve for one step.
+
+        Parameters
+        ----------
+        p : numpy.ndarray
+            Known vector [u_ini; w_ini; y_ini; w_f] (normalised).
+        r : numpy.ndarray
+            Reference over the horizon (normalised).
+        warm_u : numpy.ndarray or None, optional
+            Warm start of the inputs.
+
+        Returns
+        -------
+        QPSolution
+            The plan and the solver's status.
+        """
+        ...
+
+    def set_bounds(self, lower: np.ndarray, upper: np.ndarray) -> None:
+        """Change the input bounds.
+
+        Parameters
+        ----------
+        lower, upper : numpy.ndarray
+            Normalised box bounds over the horizon.
+        """
+        ...
 
 
 def build_qp(model: DataModel, method: str, formulation: str | None = None, u_min: float | None = None,
          u_max: float | None = None) -> QPSolver:
-    """The QP of one method in the configured (or given) formulation."""
+    """The QP of one method in the configured (or given) formulation.
+
+    Robust BL (non-zero uncertainty set) and the offset-free/affine options have one form each;
+    otherwise ``formulation`` picks the condensed (eq. refmpc with the method's predictor) or
+    the lifted form (eq. deepc, ivorig, bilevel as written).
+
+    Parameters
+    ----------
+    model : DataModel
+        The identification data.
+    method : str
+        A registered method.
+    formulation : str or None, optional
+        "condensed" or "lifted"; None uses ``model.cfg.formulation``.
+    u_min, u_max : float or None, optional
+        Input bounds [W]; None uses the config's.
+
+    Returns
+    -------
+    QPSolver
+        The QP, set up once.
+
+    Raises
+    ------
+    ConfigError
+        If the method is not registered.
+    """
     c = model.cfg
     lo, hi = model.bounds(c.u_min if u_min is None else u_min, c.u_max if u_max is None else u_max)
     formulation = formulation or c.formulation
@@ -53,7 +110,33 @@ def build_qp(model: DataModel, method: str, formulation: str | None = None, u_mi
 
 @dataclass
 class StepStatus:
-    """What happened at one controller step (published as the status message)."""
+    """What happened at one controller step (published as the status message).
+
+    Attributes
+    ----------
+    k : int
+        Step.
+    phase : str
+        "identification", "warmup" or "control".
+    method : str
+        Active method.
+    u : float
+        Applied heating power [W].
+    reference : float
+        Set point [degC].
+    solve_ms : float
+        QP solve time [ms].
+    status : str
+        Solver status text.
+    iterations : int
+        Solver iterations.
+    fallback : bool
+        The solve failed and the previous plan (shifted) was applied.
+    safe_input : bool
+        ``safe_input`` was applied (too many consecutive fallbacks, or warm-up).
+    y_plan, u_plan : numpy.ndarray
+        Planned outputs [degC] and inputs [W] over the horizon (empty outside control).
+    """
 
     k: int
     phase: str  # identification | warmup | control
@@ -75,6 +158,13 @@ class ClosedLoopController:
     Call ``step(k, y_k, forecast_k)`` once per step with the measurement of step
     k and the disturbance forecast (ambient, solar) for steps k..k+Tf-1; it
     returns the heating power u_k [W] to apply over step k.
+
+    Parameters
+    ----------
+    cfg : ControllerConfig
+        Method, horizons, bounds, identification experiment and fault settings.
+    ident : IdentificationData or None, optional
+        Identification data to start from (e.g. from a bag); None runs the experiment first.
     """
 
     def __init__(self, cfg: ControllerConfig, ident: IdentificationData | None = None) -> None:
@@ -102,16 +192,49 @@ class ClosedLoopController:
             self.model = self.build_model(ident)
 
     def build_model(self, data: IdentificationData) -> DataModel:
-        """The data model of the identification data (a subclass may build a variant)."""
+        """The data model of the identification data (a subclass may build a variant).
+
+        Parameters
+        ----------
+        data : IdentificationData
+            The identification experiment.
+
+        Returns
+        -------
+        DataModel
+            Built with this controller's config.
+        """
         return DataModel(data, self.cfg)
 
     # -- configuration at run time -------------------------------------------------
     def set_method(self, method: str) -> None:
-        """Switch method; takes effect at the next step, the history is kept."""
+        """Switch method; takes effect at the next step, the history is kept.
+
+        Parameters
+        ----------
+        method : str
+            A registered method.
+
+        Raises
+        ------
+        ConfigError
+            If the method is not registered.
+        """
         self.method = check_method(method)
 
     def set_bounds(self, u_min: float, u_max: float) -> None:
-        """New input bounds, validated like the config; effective at the next step."""
+        """New input bounds, validated like the config; effective at the next step.
+
+        Parameters
+        ----------
+        u_min, u_max : float
+            Input bounds [W].
+
+        Raises
+        ------
+        ConfigError
+            If the bounds are reversed, outside the hardware range or exclude ``safe_input``.
+        """
         # Validate like the config (raises ConfigError with the reason); the safe
         # input is clipped into the new range where it is applied.
         replace(self.cfg, u_min=u_min, u_max=u_max, safe_input=float(np.clip(self.cfg.safe_input, u_min, max(u_min, u_max))))
@@ -130,7 +253,23 @@ class ClosedLoopController:
         return "control"
 
     def qp(self, method: str) -> QPSolver:
-        """The QP of a method, built on first use and cached."""
+        """The QP of a method, built on first use and cached.
+
+        Parameters
+        ----------
+        method : str
+            A registered method.
+
+        Returns
+        -------
+        QPSolver
+            The method's QP under the current bounds.
+
+        Raises
+        ------
+        RuntimeError
+            Before the identification phase has ended.
+        """
         if self.model is None:
             raise RuntimeError("controllers are built after the identification phase")
         if method not in self._qps:
@@ -148,6 +287,22 @@ class ClosedLoopController:
 
         Only for an identified controller (built with ``ident=`` or after its experiment); the
         last plan, used to warm-start the next solve, is kept.
+
+        Parameters
+        ----------
+        u : numpy.ndarray
+            Inputs [W], shape (Tini,).
+        w : numpy.ndarray
+            Disturbances, shape (Tini, 2).
+        y : numpy.ndarray
+            Measurements [degC], shape (Tini,).
+
+        Raises
+        ------
+        RuntimeError
+            If the controller is not identified.
+        ValueError
+            If the shapes are not (Tini,), (Tini, 2), (Tini,).
         """
         if self.model is None:
             raise RuntimeError("history can only be preloaded into an identified controller")
@@ -167,7 +322,20 @@ class ClosedLoopController:
     def predict_held(self, u: float, n: int) -> np.ndarray | None:
         """Outputs y_{k+1..k+n} [degC] predicted at the last step k with the input u [W] held
         from step k on; None unless step k was a closed-loop step whose QP has a linear
-        predictor (and n <= tf)."""
+        predictor (and n <= tf).
+
+        Parameters
+        ----------
+        u : float
+            Held input [W].
+        n : int
+            Number of predicted steps.
+
+        Returns
+        -------
+        numpy.ndarray or None
+            The n predicted outputs, or None.
+        """
         if (self.last is None or self.last.phase != "control" or self._last_p is None
                 or self.model is None or not 1 <= n <= self.cfg.tf):
             return None
@@ -184,7 +352,17 @@ class ClosedLoopController:
     def absorb(self, u: float, w: np.ndarray, y: float) -> None:
         """Record a past step that never ran (the plant held input u; w and y made up by the
         caller) as ``step`` would have recorded it, without deciding anything: identification
-        sample or Tini history; the last plan moves on by one step."""
+        sample or Tini history; the last plan moves on by one step.
+
+        Parameters
+        ----------
+        u : float
+            Input held over the step [W].
+        w : numpy.ndarray
+            Disturbances (ambient, solar) of the step, shape (2,).
+        y : float
+            Measurement of the step [degC].
+        """
         w = np.asarray(w, dtype=float)
         if self.model is None:
             if len(self._ident_u) < self.cfg.ident_steps:
@@ -217,6 +395,27 @@ class ClosedLoopController:
 
     # -- the step -------------------------------------------------------------------
     def step(self, k: int, y: float, forecast: np.ndarray) -> float:
+        """One step: identification sample, warm-up or receding-horizon control.
+
+        Parameters
+        ----------
+        k : int
+            Step index (step 0 is 00:00 of day 0; it sets the reference).
+        y : float
+            Measured zone temperature y_k [degC].
+        forecast : numpy.ndarray
+            Disturbance forecast for steps k..k+Tf-1, shape (Tf, 2): ambient [degC], solar [W/m2].
+
+        Returns
+        -------
+        float
+            Heating power u_k [W] to apply over step k.
+
+        Raises
+        ------
+        ValueError
+            If the forecast is not of shape (Tf, 2).
+        """
         cfg = self.cfg
         forecast = np.asarray(forecast, dtype=float)
         if forecast.shape != (cfg.tf, 2):
@@ -262,7 +461,18 @@ class ClosedLoopController:
         self._hist_y.append(float(y))
 
     def known(self, forecast: np.ndarray) -> np.ndarray:
-        """p = [u_ini; w_ini; y_ini; w_f] normalised (hankel.py alignment)."""
+        """The known vector p = [u_ini; w_ini; y_ini; w_f], normalised (hankel.py alignment).
+
+        Parameters
+        ----------
+        forecast : numpy.ndarray
+            Disturbance forecast w_f, shape (Tf, 2), physical units.
+
+        Returns
+        -------
+        numpy.ndarray
+            p from the current Tini history and the forecast.
+        """
         n = self.model.norm
         return known_vector(n.u(np.array(self._hist_u)), n.w(np.array(self._hist_w)),
                             n.y(np.array(self._hist_y)), n.w(forecast))

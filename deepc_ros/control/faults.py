@@ -58,6 +58,11 @@ import numpy as np
 if TYPE_CHECKING:  # pragma: no cover
     from deepc_ros.control.controller import ClosedLoopController
 
+__all__ = [
+    "TEMPERATURE", "FORECAST", "temperature_problem", "forecast_problem", "shifted_forecast",
+    "BurstLog", "SyncCounts", "Ready", "Event", "StepSync", "GuardCounts", "FaultGuard",
+]
+
 TEMPERATURE = "temperature"
 FORECAST = "forecast"
 
@@ -67,7 +72,20 @@ FORECAST = "forecast"
 # --------------------------------------------------------------------------------------------
 
 def temperature_problem(y: object, lo: float, hi: float) -> Optional[str]:
-    """Why ``y`` cannot be a zone temperature in degC, or None if it can."""
+    """Why ``y`` cannot be a zone temperature in degC, or None if it can.
+
+    Parameters
+    ----------
+    y : object
+        The received value.
+    lo, hi : float
+        Physical range [degC].
+
+    Returns
+    -------
+    str or None
+        The reason, or None for a valid temperature.
+    """
     try:
         v = float(y)  # type: ignore[arg-type]
     except (TypeError, ValueError):
@@ -80,7 +98,20 @@ def temperature_problem(y: object, lo: float, hi: float) -> Optional[str]:
 
 
 def forecast_problem(data: np.ndarray, tf: int) -> Optional[str]:
-    """Why ``data`` cannot be a forecast of tf steps x [ambient, solar], or None if it can."""
+    """Why ``data`` cannot be a forecast of tf steps x [ambient, solar], or None if it can.
+
+    Parameters
+    ----------
+    data : numpy.ndarray
+        The received forecast.
+    tf : int
+        Expected number of rows.
+
+    Returns
+    -------
+    str or None
+        The reason, or None for a valid forecast.
+    """
     if data.shape != (tf, 2):
         return f"{data.size} values in {' x '.join(map(str, data.shape))}: expected {tf} x 2"
     bad = int(np.count_nonzero(~np.isfinite(data)))
@@ -90,7 +121,20 @@ def forecast_problem(data: np.ndarray, tf: int) -> Optional[str]:
 
 
 def shifted_forecast(forecast: np.ndarray, shift: int) -> np.ndarray:
-    """The forecast of a step ``shift`` steps later: rows moved up, the last row repeated."""
+    """The forecast of a step ``shift`` steps later: rows moved up, the last row repeated.
+
+    Parameters
+    ----------
+    forecast : numpy.ndarray
+        Forecast of shape (tf, 2).
+    shift : int
+        Steps (negative counts as 0).
+
+    Returns
+    -------
+    numpy.ndarray
+        A new array of the same shape.
+    """
     f = np.asarray(forecast, dtype=float)
     shift = max(0, int(shift))
     if shift == 0:
@@ -117,6 +161,15 @@ class BurstLog:
     ``fault(kind, text)`` reports one fault; ``end_step()`` closes the bursts of every kind that
     had no fault since the previous call (the controller calls it once per step). The lines wait
     in ``lines`` (bounded) until the node takes them with :meth:`drain`.
+
+    Parameters
+    ----------
+    repeat_s : float, optional
+        Shortest interval between two warnings of one burst [s].
+    clock : callable, optional
+        Time source in seconds (a test passes a fake one).
+    maxlen : int, optional
+        Most lines kept until :meth:`drain`.
     """
 
     def __init__(self, repeat_s: float = 60.0, clock: Callable[[], float] = time.monotonic,
@@ -129,6 +182,15 @@ class BurstLog:
         self.warnings = 0  # warning lines emitted (a test checks the rate limit with it)
 
     def fault(self, kind: str, text: str) -> None:
+        """Report one fault: a warning at the start of a burst, then at most every ``repeat_s``.
+
+        Parameters
+        ----------
+        kind : str
+            Fault kind (one burst per kind).
+        text : str
+            The warning text.
+        """
         now = self._clock()
         self._faulted.add(kind)
         burst = self._bursts.get(kind)
@@ -143,6 +205,7 @@ class BurstLog:
             self._emit("warning", f"{text} [{burst.count} {kind} faults in this burst so far]")
 
     def end_step(self) -> None:
+        """Close the bursts of every kind without a fault since the previous call."""
         for kind in [k for k in self._bursts if k not in self._faulted]:
             burst = self._bursts.pop(kind)
             if burst.count > 1:
@@ -150,15 +213,39 @@ class BurstLog:
         self._faulted.clear()
 
     def active(self, kind: str) -> int:
-        """Faults of the current burst of ``kind`` (0: none)."""
+        """Faults of the current burst of ``kind``.
+
+        Parameters
+        ----------
+        kind : str
+            Fault kind.
+
+        Returns
+        -------
+        int
+            Faults so far in the burst (0: none).
+        """
         burst = self._bursts.get(kind)
         return burst.count if burst else 0
 
     def warning(self, text: str) -> None:
-        """A one-off warning (not rate-limited: for events such as a restart)."""
+        """A one-off warning (not rate-limited: for events such as a restart).
+
+        Parameters
+        ----------
+        text : str
+            The warning text.
+        """
         self._emit("warning", text)
 
     def info(self, text: str) -> None:
+        """A one-off informational line.
+
+        Parameters
+        ----------
+        text : str
+            The text.
+        """
         self._emit("info", text)
 
     def _emit(self, level: str, text: str) -> None:
@@ -167,6 +254,13 @@ class BurstLog:
         self.lines.append((level, text))
 
     def drain(self) -> List[Tuple[str, str]]:
+        """Take the waiting lines.
+
+        Returns
+        -------
+        list of tuple of str
+            (level, text) pairs, level "warning" or "info", oldest first.
+        """
         out = list(self.lines)
         self.lines.clear()
         return out
@@ -178,7 +272,25 @@ class BurstLog:
 
 @dataclass
 class SyncCounts:
-    """Messages not used as they came, by reason (each message counted once), and step gaps."""
+    """Messages not used as they came, by reason (each message counted once), and step gaps.
+
+    Attributes
+    ----------
+    rejected_temperatures : int
+        Not finite, outside the physical range, or stamp off the step grid.
+    rejected_forecasts : int
+        Wrong length or layout, not finite, or no step label.
+    duplicates : int
+        A second message for a step already received.
+    out_of_order : int
+        For a step already run or abandoned.
+    stale : int
+        Arrived after the plant's /clock of a later step.
+    skipped_steps : int
+        Steps never run between two that were.
+    time_jumps : int
+        /clock went backwards (the plant restarted).
+    """
 
     rejected_temperatures: int = 0  # not finite, outside the physical range, stamp off the grid
     rejected_forecasts: int = 0  # wrong length or layout, not finite, no step label
@@ -194,6 +306,13 @@ class SyncCounts:
                 + self.out_of_order + self.stale)
 
     def as_dict(self) -> Dict[str, int]:
+        """The counts by name, plus their total ``bad_messages``.
+
+        Returns
+        -------
+        dict of str to int
+            The counts.
+        """
         d = {f.name: int(getattr(self, f.name)) for f in fields(self)}
         d["bad_messages"] = self.bad_messages
         return d
@@ -201,7 +320,21 @@ class SyncCounts:
 
 @dataclass
 class Ready:
-    """A step to run: its measurement and forecast, None where rejected (to be substituted)."""
+    """A step to run: its measurement and forecast, None where rejected (to be substituted).
+
+    Attributes
+    ----------
+    k : int
+        Step.
+    y : float or None
+        Measurement [degC], or None.
+    forecast : numpy.ndarray or None
+        Forecast (tf, 2), or None.
+    frame_id : str
+        Frame id of the measurement message.
+    skipped : int
+        Steps since the last one run that never ran.
+    """
 
     k: int
     y: Optional[float]
@@ -240,13 +373,29 @@ class _Recent:
 class StepSync:
     """Pairs each step's measurement with its forecast and decides which step runs (module doc).
 
-    :param tf: forecast rows expected.
-    :param temperature_range: (min, max) degC of a valid measurement.
-    :param can_run: ``can_run(y_missing, forecast_missing)``: whether the controller can
-        substitute what is missing; a step waits (for a valid correction) while it cannot.
-    :param on_restart: ``on_restart(k, previous)``, called when /clock jumps back from step
-        ``previous`` to ``k``, before any step of the new run is returned.
+    Parameters
+    ----------
+    tf : int
+        Forecast rows expected.
+    temperature_range : tuple of float, optional
+        (min, max) degC of a valid measurement.
+    log : BurstLog or None, optional
+        Where fault lines go; None makes a new one.
+    can_run : callable or None, optional
+        ``can_run(y_missing, forecast_missing)``: whether the controller can substitute what is
+        missing; a step waits (for a valid correction) while it cannot. None: always.
+    on_restart : callable or None, optional
+        ``on_restart(k, previous)``, called when /clock jumps back from step ``previous`` to
+        ``k``, before any step of the new run is returned.
+    pending_limit : int, optional
+        Most messages of one kind waiting for their step.
+    memory : int, optional
+        Recent steps remembered per kind (to recognise duplicates).
+    max_ahead : int, optional
+        How many steps ahead of the plant's /clock a message may be.
 
+    Notes
+    -----
     Every message may come with its receive time (``received_ns``, the middleware's): a sample
     is stale if it was received after the /clock of a later step was, whenever it is processed;
     so a controller that is merely slow still answers every step whose data came in time.
@@ -279,7 +428,24 @@ class StepSync:
     # -- messages ---------------------------------------------------------------------------
     def temperature(self, k: Optional[int], y: object, frame_id: str = "",
                     received_ns: Optional[int] = None) -> List[Event]:
-        """A measurement for step k (None: its stamp is off the step grid)."""
+        """A measurement for step k.
+
+        Parameters
+        ----------
+        k : int or None
+            Its step (None: its stamp is off the step grid).
+        y : object
+            The value, checked here.
+        frame_id : str, optional
+            Frame id of the message.
+        received_ns : int or None, optional
+            The middleware's receive time [ns].
+
+        Returns
+        -------
+        list of Ready
+            The steps that can run now, in order.
+        """
         problem = None
         if k is None:
             k = self._waiting_step(TEMPERATURE)
@@ -291,8 +457,24 @@ class StepSync:
 
     def forecast(self, k: Optional[int], data: Optional[np.ndarray],
                  problem: Optional[str] = None, received_ns: Optional[int] = None) -> List[Event]:
-        """A forecast for step k (None: its step cannot be read); ``problem``: a layout fault
-        found by the caller; the numbers are checked here."""
+        """A forecast for step k; the numbers are checked here.
+
+        Parameters
+        ----------
+        k : int or None
+            Its step (None: its step cannot be read).
+        data : numpy.ndarray or None
+            The forecast, (tf, 2) or flat.
+        problem : str or None, optional
+            A layout fault found by the caller.
+        received_ns : int or None, optional
+            The middleware's receive time [ns].
+
+        Returns
+        -------
+        list of Ready
+            The steps that can run now, in order.
+        """
         if k is None:
             k = self._waiting_step(FORECAST)
             problem = problem or "its layout does not name its step"
@@ -308,7 +490,20 @@ class StepSync:
         return self._offer(FORECAST, k, value, "", problem, received_ns)
 
     def clock(self, k: Optional[int], received_ns: Optional[int] = None) -> List[Event]:
-        """Simulation time of the plant (its step); backwards means the plant restarted."""
+        """Simulation time of the plant (its step); backwards means the plant restarted.
+
+        Parameters
+        ----------
+        k : int or None
+            The plant's step (None is ignored).
+        received_ns : int or None, optional
+            The middleware's receive time [ns].
+
+        Returns
+        -------
+        list of Ready
+            The steps that can run now, in order.
+        """
         if k is None:
             return []
         behind = self.last_k > k + self.max_ahead  # steps were run that the plant never reached
@@ -440,7 +635,21 @@ class StepSync:
 
 @dataclass
 class GuardCounts:
-    """What the guard substituted or restarted, and what the controller had to fall back on."""
+    """What the guard substituted or restarted, and what the controller had to fall back on.
+
+    Attributes
+    ----------
+    substituted_temperatures, substituted_forecasts : int
+        Samples made up (predicted measurement, shifted forecast).
+    filled_steps : int
+        Skipped steps refilled into the history.
+    history_restarts : int
+        History (and an unfinished identification) started over.
+    safe_inputs : int
+        Steps that applied safe_input (fallback limit, or a guard).
+    nonfinite_commands : int
+        A command that was not finite, replaced by safe_input.
+    """
 
     substituted_temperatures: int = 0
     substituted_forecasts: int = 0
@@ -450,6 +659,13 @@ class GuardCounts:
     nonfinite_commands: int = 0  # a command that was not finite, replaced by safe_input
 
     def as_dict(self) -> Dict[str, int]:
+        """The counts by name.
+
+        Returns
+        -------
+        dict of str to int
+            The counts.
+        """
         return {f.name: int(getattr(self, f.name)) for f in fields(self)}
 
 
@@ -459,6 +675,13 @@ class FaultGuard:
     ``step(k, y, forecast)`` accepts y None (or not finite, or outside the physical range) and
     forecast None (or not finite); steps must increase. The last step's flags are in
     ``substituted``, ``forecast_substituted``, ``filled``, ``restarted``.
+
+    Parameters
+    ----------
+    ctrl : ClosedLoopController
+        The controller to run.
+    log : BurstLog or None, optional
+        Where fault lines go; None makes a new one.
     """
 
     def __init__(self, ctrl: "ClosedLoopController", log: Optional[BurstLog] = None) -> None:
@@ -481,13 +704,32 @@ class FaultGuard:
         return self.ctrl.cfg
 
     def can_run(self, y_missing: bool, forecast_missing: bool) -> bool:
-        """Whether a step with these samples missing can be made up."""
+        """Whether a step with these samples missing can be made up.
+
+        Parameters
+        ----------
+        y_missing, forecast_missing : bool
+            Which samples are missing.
+
+        Returns
+        -------
+        bool
+            True if a substitute exists for each missing sample.
+        """
         y_ok = not y_missing or self._y_next is not None or self.last_y is not None
         f_ok = not forecast_missing or self.last_forecast is not None
         return y_ok and f_ok
 
     def restart(self, reason: str, forget: bool = False) -> None:
-        """Start the history over (``forget``: also the last valid samples, e.g. a new plant)."""
+        """Start the history over.
+
+        Parameters
+        ----------
+        reason : str
+            Logged with the warning.
+        forget : bool, optional
+            Also forget the last valid samples (e.g. a new plant).
+        """
         self.ctrl.reset_history()
         self.last_k = None
         self._y_next = None
@@ -503,6 +745,27 @@ class FaultGuard:
 
     # -- the step -----------------------------------------------------------------------------
     def step(self, k: int, y: Optional[float], forecast: Optional[np.ndarray]) -> float:
+        """One controller step from whatever arrived, substituting what is missing or invalid.
+
+        Parameters
+        ----------
+        k : int
+            Step; must increase from call to call.
+        y : float or None
+            Measurement [degC], or None if missing.
+        forecast : numpy.ndarray or None
+            Forecast (tf, 2), or None if missing.
+
+        Returns
+        -------
+        float
+            The heating power to apply [W] (``safe_input`` if the controller's command is not finite).
+
+        Raises
+        ------
+        ValueError
+            If k does not increase.
+        """
         cfg = self.cfg
         ctrl = self.ctrl
         if self.last_k is not None and k <= self.last_k:

@@ -26,7 +26,12 @@ from deepc_ros.control.predictor import pinv_rows
 from deepc_ros.control.qp import QPSolution, solution_ok
 
 if TYPE_CHECKING:
+    from deepc_ros.control.controller import QPSolver
     from deepc_ros.control.model import DataModel
+
+__all__ = [
+    "LiftedOP", "LiftedIV", "LiftedBL", "lifted_qp",
+]
 
 _BASE = OsqpConfig(eps_abs=1e-7, eps_rel=1e-7, max_iter=20000, polish=False, adaptive_rho=True, scaling=10)
 # Per-method settings of the reference forms (see _settings for why).
@@ -149,7 +154,19 @@ class _LiftedBase:
 
 
 class LiftedOP(_LiftedBase):
-    """Method 1: min ||y - r||^2 + lam ||(I - Pi) g||^2 s.t. H g = v, Pi = H-hat^+ H-hat."""
+    """Method 1: min ||y - r||^2 + lam ||(I - Pi) g||^2 s.t. H g = v, Pi = H-hat^+ H-hat (eq. deepc).
+
+    Parameters
+    ----------
+    model : DataModel
+        The identification data.
+    lower, upper : numpy.ndarray
+        Normalised input bounds over the horizon.
+    settings : OsqpConfig or None, optional
+        OSQP settings; None uses the defaults.
+    polish_eps : float or None, optional
+        ADMM tolerance of the fast path (then polishing and a KKT check); None: tight ADMM only.
+    """
 
     def __init__(self, model: "DataModel", lower: np.ndarray, upper: np.ndarray,
                  settings: OsqpConfig | None = None, polish_eps: float | None = None) -> None:
@@ -182,7 +199,19 @@ class LiftedOP(_LiftedBase):
 
 
 class LiftedIV(_LiftedBase):
-    """Eq. ivorig: min ||y - r||^2 s.t. H-hat H-hat' g_hat = v-hat, Y_f H-hat' g_hat = y."""
+    """Eq. ivorig: min ||y - r||^2 s.t. H-hat H-hat' g_hat = v-hat, Y_f H-hat' g_hat = y.
+
+    Parameters
+    ----------
+    model : DataModel
+        The identification data.
+    lower, upper : numpy.ndarray
+        Normalised input bounds over the horizon.
+    settings : OsqpConfig or None, optional
+        OSQP settings; None uses the defaults.
+    polish_eps : float or None, optional
+        ADMM tolerance of the fast path (then polishing and a KKT check); None: tight ADMM only.
+    """
 
     def __init__(self, model: "DataModel", lower: np.ndarray, upper: np.ndarray,
                  settings: OsqpConfig | None = None, polish_eps: float | None = None) -> None:
@@ -220,6 +249,19 @@ class LiftedBL(_LiftedBase):
     the same constraint set without the dense, squared-conditioned Y_p'Y_p block.
     K is strictly lower block-triangular: u_i may depend on w_j only for j < i.
     Its entries multiply the forecast, so those A entries are updated each step.
+
+    Parameters
+    ----------
+    model : DataModel
+        The identification data.
+    lower, upper : numpy.ndarray
+        Normalised input bounds over the horizon.
+    settings : OsqpConfig or None, optional
+        OSQP settings; None uses the defaults.
+    with_K : bool, optional
+        Keep the disturbance-feedback gain K as variables (False: u = u_bar).
+    polish_eps : float or None, optional
+        ADMM tolerance of the fast path (then polishing and a KKT check); None: tight ADMM only.
     """
 
     def __init__(self, model: "DataModel", lower: np.ndarray, upper: np.ndarray,
@@ -282,6 +324,22 @@ class LiftedBL(_LiftedBase):
         self._setup(P, A, l, u)
 
     def solve(self, p: np.ndarray, r: np.ndarray, warm_u: np.ndarray | None = None) -> QPSolution:
+        """Solve for one step.
+
+        Parameters
+        ----------
+        p : numpy.ndarray
+            Known vector [u_ini; w_ini; y_ini; w_f] (normalised).
+        r : numpy.ndarray
+            Reference over the horizon (normalised).
+        warm_u : numpy.ndarray or None, optional
+            Warm start of the inputs.
+
+        Returns
+        -------
+        QPSolution
+            The plan, or NaNs with ``ok`` False if the solve failed.
+        """
         t0 = time.perf_counter()
         tini, nw, tf = self._tini, self._nw, self.tf
         u_ini = p[:tini]
@@ -312,7 +370,18 @@ class LiftedBL(_LiftedBase):
         return u
 
     def K_matrix(self, x: np.ndarray | None = None) -> np.ndarray:
-        """K as a (tf, tf * nw) matrix from a solution (strictly lower block-triangular)."""
+        """K of eq. Kmatrix as a (tf, tf * nw) matrix (strictly lower block-triangular).
+
+        Parameters
+        ----------
+        x : numpy.ndarray or None, optional
+            A solution vector; None uses the last solution.
+
+        Returns
+        -------
+        numpy.ndarray
+            K; column j * nw + c multiplies the forecast w_{j,c}.
+        """
         x = self._x_prev if x is None else x
         K = np.zeros((self.tf, self.tf * self._nw))
         vals = x[self._iK:self._iK + self._kij.shape[0]]
@@ -321,7 +390,7 @@ class LiftedBL(_LiftedBase):
 
 
 def lifted_qp(method: str, model: "DataModel", lower: np.ndarray, upper: np.ndarray,
-              settings: OsqpConfig | None = None, polish: bool = True):
+              settings: OsqpConfig | None = None, polish: bool = True) -> "QPSolver":
     """The lifted QP of a DeePC method; ``polish`` takes the verified fast path (POLISH_EPS)."""
     cls = {"op": LiftedOP, "iv": LiftedIV, "bl": LiftedBL}.get(method)
     if cls is None:

@@ -32,6 +32,10 @@ from deepc_ros.control.qp import CondensedQP, QPSolution
 if TYPE_CHECKING:
     from deepc_ros.control.model import DataModel
 
+__all__ = [
+    "affine_arx", "affine_iv_gain", "affine_iv", "affine_op", "affine_bl", "OffsetQP", "offset_qp",
+]
+
 
 # -- affine predictors (constant column) ---------------------------------------------------------
 
@@ -39,6 +43,16 @@ def affine_arx(model: DataModel) -> tuple[LinearPredictor, np.ndarray]:
     """ARX with a constant term (eq. arxBook with a column of ones in Phi): y = F p + G u + c.
 
     The constant enters every step of the recursion: c_{j+1} = const + sum_i a_i c_{j-i}.
+
+    Parameters
+    ----------
+    model : DataModel
+        The identification data.
+
+    Returns
+    -------
+    tuple
+        (LinearPredictor, c): the predictor of y - c and the constant c over the horizon, shape (tf,).
     """
     c = model.cfg
     arx = fit_arx(model.un, model.wn, model.yn, c.tini, c.tini, constant=True)
@@ -51,14 +65,38 @@ def affine_arx(model: DataModel) -> tuple[LinearPredictor, np.ndarray]:
 
 
 def affine_iv_gain(blocks: DataBlocks, rtol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Y_f [H-hat; 1']^+ split into the gain over v-hat and the constant; also [H-hat; 1']."""
+    """Y_f [H-hat; 1']^+ split into the gain over v-hat and the constant; also [H-hat; 1'].
+
+    Parameters
+    ----------
+    blocks : DataBlocks
+        Hankel blocks of the identification data.
+    rtol : float
+        Relative cut-off of the pseudo-inverse.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        (gain over v-hat, constant over the horizon, augmented H-hat).
+    """
     hh = np.vstack([blocks.hhat, np.ones((1, blocks.columns))])
     K = blocks.Yf @ pinv_rows(hh, rtol)
     return K[:, :-1], K[:, -1], hh
 
 
 def affine_iv(model: DataModel) -> tuple[LinearPredictor, np.ndarray]:
-    """Eq. iv2b with the constraint 1'g = 1: y = Y_f [H-hat; 1']^+ [v-hat; 1]."""
+    """Eq. iv2b with the constraint 1'g = 1: y = Y_f [H-hat; 1']^+ [v-hat; 1].
+
+    Parameters
+    ----------
+    model : DataModel
+        The identification data.
+
+    Returns
+    -------
+    tuple
+        (LinearPredictor, c): the predictor of y - c and the constant c over the horizon, shape (tf,).
+    """
     b = model.blocks
     K, const, _ = affine_iv_gain(b, model.cfg.pinv_rtol)
     F, G = split_columns(K, b.tini, b.tf, b.nw)
@@ -67,7 +105,18 @@ def affine_iv(model: DataModel) -> tuple[LinearPredictor, np.ndarray]:
 
 def affine_op(model: DataModel) -> tuple[LinearPredictor, np.ndarray]:
     """Method 1 with 1'g = 1 in H g = v: the affine IV predictor under the weight W of projection.py,
-    W = (I + Y_f (I - Pi) Y_f' / lam)^-1 with Pi the projector of the augmented H-hat."""
+    W = (I + Y_f (I - Pi) Y_f' / lam)^-1 with Pi the projector of the augmented H-hat.
+
+    Parameters
+    ----------
+    model : DataModel
+        The identification data.
+
+    Returns
+    -------
+    tuple
+        (LinearPredictor, c): the predictor of y - c and the constant c over the horizon, shape (tf,).
+    """
     b = model.blocks
     K, const, hh = affine_iv_gain(b, model.cfg.pinv_rtol)
     Kfull = np.hstack([K, const[:, None]])
@@ -86,7 +135,18 @@ def affine_bl(model: DataModel) -> tuple[LinearPredictor, np.ndarray]:
     problem), condensed as in bilevel.py: [g; kappa] = Zp p + Zu u + z1.
 
     The paper's 1e-10 terms act on Zp p + Zu u (their constant part z1 is left out: at weight 1e-10 it
-    moves the optimum by far less than the solver tolerance)."""
+    moves the optimum by far less than the solver tolerance).
+
+    Parameters
+    ----------
+    model : DataModel
+        The identification data.
+
+    Returns
+    -------
+    tuple
+        (LinearPredictor, c): the predictor of y - c and the constant c over the horizon, shape (tf,).
+    """
     b, c = model.blocks, model.cfg
     tini, tf, nw = b.tini, b.tf, b.nw
     H = np.vstack([b.Up, b.Wp, b.Uf, b.Wf, np.ones((1, b.columns))])
@@ -135,6 +195,23 @@ class OffsetQP:
     of the previous plan), yhat_{k|k-1} = (F p_{k-1} + G u + c)_0 and
     d_k = d_{k-1} + gain (y_k - yhat_{k|k-1} - d_{k-1}). A gap in the history (the method was not
     the active one at step k-1) resets d to 0.
+
+    Parameters
+    ----------
+    base : LinearPredictor
+        Predictor of y - c.
+    c : numpy.ndarray or None
+        Constant over the horizon (None: zero).
+    lower, upper : numpy.ndarray
+        Normalised input bounds over the horizon.
+    tini, nw : int
+        Past window and number of disturbance channels (the layout of p).
+    estimate : bool, optional
+        Estimate the disturbance d_k (offset-free) each step.
+    gain : float, optional
+        Filter gain of the estimate.
+    settings : OsqpConfig or None, optional
+        OSQP settings; None uses the defaults.
     """
 
     def __init__(self, base: LinearPredictor, c: np.ndarray | None, lower: np.ndarray, upper: np.ndarray,
@@ -151,6 +228,13 @@ class OffsetQP:
         self.predictor = _ShiftedPredictor(self)
 
     def set_bounds(self, lower: np.ndarray, upper: np.ndarray) -> None:
+        """Change the input bounds.
+
+        Parameters
+        ----------
+        lower, upper : numpy.ndarray
+            Normalised box bounds over the horizon.
+        """
         self.inner.set_bounds(lower, upper)
 
     def _continues(self, p0: np.ndarray, p: np.ndarray) -> bool:
@@ -162,6 +246,13 @@ class OffsetQP:
                 and np.allclose(p0[oy + 1:oy + t], p[oy:oy + t - 1], atol=1e-12, rtol=0))
 
     def update_estimate(self, p: np.ndarray) -> None:
+        """Update d_k from the measurement in p (reset to 0 after a gap in the history).
+
+        Parameters
+        ----------
+        p : numpy.ndarray
+            Known vector of step k; its last y_ini entry is y_k.
+        """
         if self._prev is None or not self._continues(self._prev[0], p):
             self.d = 0.0
             return
@@ -174,6 +265,22 @@ class OffsetQP:
         self.d += self.gain * (y_k - y_hat - self.d)
 
     def solve(self, p: np.ndarray, r: np.ndarray, warm_u: np.ndarray | None = None) -> QPSolution:
+        """Solve for one step.
+
+        Parameters
+        ----------
+        p : numpy.ndarray
+            Known vector [u_ini; w_ini; y_ini; w_f] (normalised).
+        r : numpy.ndarray
+            Reference over the horizon (normalised).
+        warm_u : numpy.ndarray or None, optional
+            Warm start of the inputs.
+
+        Returns
+        -------
+        QPSolution
+            The plan, or NaNs with ``ok`` False if the solve failed.
+        """
         if self.estimate:
             self.update_estimate(p)
         shift = self.c + self.d
@@ -185,7 +292,22 @@ class OffsetQP:
 
 
 def offset_qp(model: DataModel, method: str, lower: np.ndarray, upper: np.ndarray) -> OffsetQP:
-    """The QP of ``method`` with the configured constant column and/or disturbance estimate."""
+    """The QP of ``method`` with the configured constant column and/or disturbance estimate.
+
+    Parameters
+    ----------
+    model : DataModel
+        The identification data (``cfg.affine``, ``cfg.offset_free``, ``cfg.offset_filter``).
+    method : str
+        A registered method.
+    lower, upper : numpy.ndarray
+        Normalised input bounds over the horizon.
+
+    Returns
+    -------
+    OffsetQP
+        The condensed QP with the shift.
+    """
     c = model.cfg
     if c.affine:
         base, const = AFFINE[method](model)

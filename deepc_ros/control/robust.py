@@ -41,14 +41,44 @@ from deepc_ros.control.qp import QPSolution, osqp_settings, solution_ok
 if TYPE_CHECKING:
     from deepc_ros.control.model import DataModel
 
+__all__ = [
+    "lead_profile", "uncertainty_box", "RobustBLQP",
+]
+
 
 def lead_profile(tf: int) -> np.ndarray:
-    """Error bound per lead j = 0..tf-1 relative to the bound at the last lead: j / (tf - 1)."""
+    """Forecast-error bound per lead j = 0..tf-1 relative to the bound at the last lead: j / (tf - 1).
+
+    Parameters
+    ----------
+    tf : int
+        Horizon.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (tf,), from 0 (the measured w_k) to 1.
+    """
     return np.arange(tf) / max(tf - 1, 1)
 
 
 def uncertainty_box(cfg: ControllerConfig, norm: Normalizer, nw: int = 2) -> np.ndarray:
-    """Half-widths Delta (tf, nw) of W-tilde in normalised units from the configured bounds."""
+    """Half-widths Delta of the uncertainty set W-tilde of eq. bilevel, in normalised units.
+
+    Parameters
+    ----------
+    cfg : ControllerConfig
+        Bounds ``bl_uncertainty_ambient`` [K] and ``bl_uncertainty_solar`` [W/m2] at the last lead.
+    norm : Normalizer
+        Scales of the disturbances.
+    nw : int, optional
+        Number of disturbance channels.
+
+    Returns
+    -------
+    numpy.ndarray
+        Delta, shape (tf, nw).
+    """
     phys = np.array([cfg.bl_uncertainty_ambient, cfg.bl_uncertainty_solar])[:nw]
     return lead_profile(cfg.tf)[:, None] * phys[None, :] / np.asarray(norm.w_std)[None, :nw]
 
@@ -59,6 +89,17 @@ class RobustBLQP:
     K is stored column by column (forecast error delta_{j,c}, then the inputs i = j+1..tf-1 that may
     react to it), so the expected-cost Hessian is block diagonal: for column (j, c) the block
     2 Delta_{jc}^2/3 G_{:,j+1:}' G_{:,j+1:}. Only u-bar's linear term depends on the step.
+
+    Parameters
+    ----------
+    model : DataModel
+        The identification data.
+    lower, upper : numpy.ndarray
+        Normalised input bounds over the horizon.
+    delta : numpy.ndarray or None, optional
+        Half-widths (tf, nw); None derives them from the config (:func:`uncertainty_box`).
+    settings : OsqpConfig or None, optional
+        OSQP settings; None uses the defaults.
     """
 
     def __init__(self, model: "DataModel", lower: np.ndarray, upper: np.ndarray,
@@ -114,6 +155,13 @@ class RobustBLQP:
         self.tightened_steps = 0  # steps at which a robust (margin > 0) input constraint is active
 
     def set_bounds(self, lower: np.ndarray, upper: np.ndarray) -> None:
+        """Change the input bounds.
+
+        Parameters
+        ----------
+        lower, upper : numpy.ndarray
+            Normalised box bounds over the horizon.
+        """
         tf = self.tf
         self.lower, self.upper = np.asarray(lower, float).copy(), np.asarray(upper, float).copy()
         self._u[:tf] = self.upper
@@ -121,6 +169,22 @@ class RobustBLQP:
         self._solver.update(l=self._l, u=self._u)
 
     def solve(self, p: np.ndarray, r: np.ndarray, warm_u: np.ndarray | None = None) -> QPSolution:
+        """Solve for one step.
+
+        Parameters
+        ----------
+        p : numpy.ndarray
+            Known vector [u_ini; w_ini; y_ini; w_f] (normalised).
+        r : numpy.ndarray
+            Reference over the horizon (normalised).
+        warm_u : numpy.ndarray or None, optional
+            Warm start of the inputs.
+
+        Returns
+        -------
+        QPSolution
+            The plan, or NaNs with ``ok`` False if the solve failed.
+        """
         t0 = time.perf_counter()
         tf = self.tf
         q = self._q.copy()
@@ -149,14 +213,36 @@ class RobustBLQP:
                           int(res.info.iter), time.perf_counter() - t0)
 
     def margins(self, x: np.ndarray | None = None) -> np.ndarray:
-        """sum_c |K_ic| Delta_c per input i: how far the box can move u_i from u-bar_i."""
+        """How far the uncertainty box can move each u_i from u-bar_i: sum_c |K_ic| Delta_c.
+
+        Parameters
+        ----------
+        x : numpy.ndarray or None, optional
+            A solution vector; None uses the last solution.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (tf,).
+        """
         x = self._x if x is None else x
         if x is None:
             return np.zeros(self.tf)
         return np.abs(self._margin_rows @ np.r_[np.zeros(self.tf + self.nK), np.abs(x[self.tf:self.tf + self.nK])])
 
     def K_matrix(self, x: np.ndarray | None = None) -> np.ndarray:
-        """K (tf, tf * nw) of the last (or given) solution; column j * nw + c multiplies delta_{j,c}."""
+        """K of eq. Kmatrix, (tf, tf * nw), of the last (or given) solution.
+
+        Parameters
+        ----------
+        x : numpy.ndarray or None, optional
+            A solution vector; None uses the last solution.
+
+        Returns
+        -------
+        numpy.ndarray
+            K; column j * nw + c multiplies the forecast error delta_{j,c}.
+        """
         x = self._x if x is None else x
         K = np.zeros((self.tf, self.tf * self.nw))
         if x is None or self.nK == 0:
