@@ -16,7 +16,7 @@ def _get(d: Dict[str, Any], *path: str) -> Any:
 
 
 def targets(res: Dict[str, Any]) -> List[Dict[str, Any]]:
-    """The issue's targets (T = 720 on this machine), each with the measured median and spread."""
+    """The performance targets (T = 720 on this machine), each with the measured median and spread."""
     out: List[Dict[str, Any]] = []
 
     def add(figure: str, target: str, fig: Any, ok, unit: str = "") -> None:
