@@ -12,7 +12,7 @@ PACKAGE = "deepc_ros"
 setup(
     name=PACKAGE,
     version="0.1.0",
-    packages=find_packages(exclude=["tests", "bench"]),
+    packages=find_packages(exclude=["tests", "bench", "tools", "tools.*"]),
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),

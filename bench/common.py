@@ -1,13 +1,11 @@
-"""What every section of the benchmark shares: statistics over repetitions, timers, process stats."""
+"""What every section of the benchmark shares: statistics over repetitions (the processes and
+their /proc figures are tools/process.py's)."""
 from __future__ import annotations
 
 import math
-import os
 from typing import Any, Dict, Iterable, List, Optional, Sequence
 
 import numpy as np
-
-CLK_TCK = os.sysconf("SC_CLK_TCK")
 
 
 def step_stats(ms: Sequence[float], iterations: Optional[Sequence[float]] = None) -> Dict[str, float]:
@@ -48,30 +46,6 @@ def over_runs(runs: List[Dict[str, Any]]) -> Dict[str, Any]:
 
 def ratio(a: float, b: float) -> float:
     return float(a / b) if b > 0 else float("inf")
-
-
-def proc_cpu_s(pid: int) -> float:
-    """User + system CPU seconds of a live process from /proc/<pid>/stat."""
-    with open(f"/proc/{pid}/stat") as f:
-        text = f.read()
-    fields = text[text.rindex(")") + 2:].split()
-    return (int(fields[11]) + int(fields[12])) / CLK_TCK  # utime, stime (fields 14, 15)
-
-
-def proc_hwm_mb(pid: int) -> float:
-    """Peak resident set (VmHWM) of a live process, MiB; 0 once its memory is gone (zombie)."""
-    with open(f"/proc/{pid}/status") as f:
-        for line in f:
-            if line.startswith("VmHWM:"):
-                return int(line.split()[1]) / 1024.0
-    return 0.0
-
-
-def wait4(pid: int) -> tuple:
-    """Reap a child: (exit code, CPU seconds, ru_maxrss MiB) from its own rusage."""
-    _, status, ru = os.wait4(pid, 0)
-    code = os.waitstatus_to_exitcode(status)
-    return code, ru.ru_utime + ru.ru_stime, ru.ru_maxrss / 1024.0
 
 
 def all_finite(obj: Any) -> bool:

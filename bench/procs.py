@@ -1,106 +1,44 @@
 """Whole processes: the default study, and the ROS 2 lockstep loop with the recorder.
 
-Every process is started by this module, measured while alive (/proc: VmHWM for the peak
-RSS, utime + stime) and through its own rusage when reaped here (``os.wait4``: CPU time); on
-an error only those processes are killed. Every rclpy process runs with
-ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a fresh ROS_DOMAIN_ID per run, so no DDS traffic leaves loopback and runs never cross-talk.
+Every process is started by this module as a :class:`tools.process.Process`, measured while
+alive (/proc: VmHWM for the peak RSS, utime + stime) and through its own rusage when reaped
+(``os.wait4``: CPU time); on an error only those processes are killed. Every rclpy process
+runs with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a fresh ROS_DOMAIN_ID per run
+(:func:`tools.process.ros_env`), so no DDS traffic leaves loopback and runs never cross-talk.
 """
 from __future__ import annotations
 
 import json
 import os
-import random
 import re
 import signal
-import subprocess
-import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 from typing import Any, Dict, List, Optional
 
 import yaml
 
-from .common import over_runs, proc_cpu_s, proc_hwm_mb, wait4
+from deepc_ros import wire
+from tools.process import ROOT, Process, executable, fresh_domain_id, proc_cpu_s, ros_env
 
-ROOT = Path(__file__).resolve().parents[1]
-BIN = Path(sys.executable).parent
-LOOP_TOPICS = 10  # messages per step: 5 from the plant, 5 from the controller
+from .common import over_runs
+
+LOOP_TOPICS = len(wire.LOOP_TOPICS)  # messages per step: 5 from the plant, 5 from the controller
 _PLANT_RE = re.compile(r"finished (\d+) of (\d+) steps \(lockstep\), held (\d+).*?([\d.]+) s loop")
 _REC_RE = re.compile(r"total: received (\d+), written (\d+)")
 
 
-def _exe(name: str) -> str:
-    path = BIN / name
-    return str(path) if path.exists() else name
+def start(name: str, argv: List[str], env: Dict[str, str], logs: Path) -> Process:
+    """A benchmark process: own session, run from the repository root, logs in ``logs``,
+    its peak RSS polled while it lives."""
+    return Process(argv, env=env, name=name, log_dir=logs, cwd=ROOT, watch_memory=True)
 
 
-class Child:
-    """A started process with its logs; reaped once with ``reap`` (exit code, CPU s, peak MiB)."""
-
-    def __init__(self, name: str, argv: List[str], env: Dict[str, str], logs: Path) -> None:
-        self.name = name
-        self.out_path, self.err_path = logs / f"{name}.out", logs / f"{name}.err"
-        self._out, self._err = open(self.out_path, "wb"), open(self.err_path, "wb")
-        self.started = time.perf_counter()
-        self.proc = subprocess.Popen(argv, env=env, stdin=subprocess.DEVNULL, stdout=self._out,
-                                     stderr=self._err, cwd=str(ROOT), start_new_session=True)
-        self.pid = self.proc.pid
-        self.result: Optional[tuple] = None
-        # Peak RSS from VmHWM, polled while the process lives: ru_maxrss of a child is useless
-        # here, Linux carries the parent's high-water mark over fork and exec into it.
-        self.hwm_mb = 0.0
-        self._watch = threading.Thread(target=self._poll_hwm, daemon=True)
-        self._watch.start()
-
-    def _poll_hwm(self) -> None:
-        while self.result is None and _state(self.pid) not in ("Z", None):
-            try:
-                self.hwm_mb = max(self.hwm_mb, proc_hwm_mb(self.pid))
-            except (OSError, ValueError):
-                pass
-            time.sleep(0.02)
-
-    def reap(self, timeout: float) -> tuple:
-        """Wait for the exit (killing the process after ``timeout`` s); (code, cpu_s, peak_mb, wall_s)."""
-        if self.result is None:
-            deadline = time.monotonic() + timeout
-            while _state(self.pid) not in ("Z", None) and time.monotonic() < deadline:
-                time.sleep(0.02)
-            if _state(self.pid) not in ("Z", None):
-                self.proc.kill()
-            self._watch.join(timeout=1.0)
-            code, cpu, _ = wait4(self.pid)
-            self.proc.returncode = code
-            self.result = (code, cpu, self.hwm_mb, time.perf_counter() - self.started)
-            self._out.close()
-            self._err.close()
-        return self.result
-
-    def stop(self, sig: int, timeout: float) -> tuple:
-        if self.result is None and _state(self.pid) not in ("Z", None):
-            os.kill(self.pid, sig)
-        return self.reap(timeout)
-
-    def kill(self) -> None:
-        if self.result is None:
-            if _state(self.pid) not in ("Z", None):
-                self.proc.kill()
-            self.reap(10)
-
-    def text(self, which: str = "out") -> str:
-        path = self.out_path if which == "out" else self.err_path
-        return path.read_text(errors="replace")
-
-
-def _state(pid: int) -> Optional[str]:
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            text = f.read()
-    except FileNotFoundError:
-        return None
-    return text[text.rindex(")") + 2]
+def reap(child: Process, timeout: float) -> tuple:
+    """Wait for the exit (SIGKILL after ``timeout`` s); (code, cpu_s, peak_mb, wall_s)."""
+    code = child.reap(timeout)
+    return code, child.cpu_s_total, child.peak_rss_mb, child.wall_s
 
 
 def _settle(pid: int, quiet_s: float = 0.5, timeout: float = 60.0) -> None:
@@ -121,14 +59,14 @@ def _settle(pid: int, quiet_s: float = 0.5, timeout: float = 60.0) -> None:
 
 def study_once(days: Optional[float], tmp: Path) -> Dict[str, Any]:
     out = tmp / "study"
-    argv = [_exe("deepc-ros"), "study", "--out", str(out), "--quiet"]
+    argv = [executable("deepc-ros"), "study", "--out", str(out), "--quiet"]
     if days is not None:
         argv += ["--days", str(days)]
     env = dict(os.environ, MPLBACKEND="Agg")
-    child = Child("study", argv, env, tmp)
-    code, cpu, peak, wall = child.reap(900)
+    child = start("study", argv, env, tmp)
+    code, cpu, peak, wall = reap(child, 900)
     if code != 0:
-        raise RuntimeError(f"deepc-ros study exited {code}: {child.text('err')[-2000:]}")
+        raise RuntimeError(f"deepc-ros study exited {code}: {child.stderr[-2000:]}")
     kpi = json.loads((out / "kpi.json").read_text())
     return {"wall_s": wall, "cpu_s": cpu, "peak_rss_mb": peak, "study_wall_s": float(kpi["wall_s"])}
 
@@ -150,58 +88,51 @@ def study_section(reps: int, days: Optional[float], log=print) -> Dict[str, Any]
 # The ROS 2 lockstep loop
 # --------------------------------------------------------------------------------------------
 
-def ros_env(domain: int) -> Dict[str, str]:
-    env = dict(os.environ)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env["ROS_DOMAIN_ID"] = str(domain)
-    env.pop("ROS_STATIC_PEERS", None)
-    env["PYTHONUNBUFFERED"] = "1"
-    return env
-
-
 def ros_once(ident: int, days: int, tmp: Path, schedule: str = "arx,op,bl,iv") -> Dict[str, Any]:
     """recorder + controller + plant in lockstep for ident + days * 144 steps."""
     n_steps = ident + days * 144
-    env = ros_env(random.randint(1, 100))
+    env = ros_env(fresh_domain_id())
     cfg = ROOT / "config"
     bag = tmp / "bag"
-    children: Dict[str, Child] = {}
+    children: Dict[str, Process] = {}
     try:
-        children["recorder"] = Child("recorder", [
-            _exe("recorder_node"), "--ros-args", "--params-file", str(cfg / "recorder.yaml"),
+        children["recorder"] = start("recorder", [
+            executable("recorder_node"), "--ros-args", "--params-file", str(cfg / "recorder.yaml"),
             "-p", f"out:={bag}"], env, tmp)
         first = schedule.split(",")[0] if schedule else "arx"
-        children["controller"] = Child("controller", [
-            _exe("controller_node"), "--ros-args", "--params-file", str(cfg / "controller.yaml"),
+        children["controller"] = start("controller", [
+            executable("controller_node"), "--ros-args", "--params-file", str(cfg / "controller.yaml"),
             "-p", f"ident_steps:={ident}", "-p", f"method:={first}", "-p", f"schedule:={schedule}"],
             env, tmp)
         for name in ("recorder", "controller"):
             _settle(children[name].pid)
         ctrl_pid = children["controller"].pid
         cpu0 = proc_cpu_s(ctrl_pid)
-        children["plant"] = Child("plant", [
-            _exe("plant_node"), "--ros-args", "--params-file", str(cfg / "plant.yaml"),
+        children["plant"] = start("plant", [
+            executable("plant_node"), "--ros-args", "--params-file", str(cfg / "plant.yaml"),
             "-p", f"n_steps:={n_steps}", "-p", "wait_for_nodes:=[recorder]",
             "-p", "command_timeout:=30.0"], env, tmp)
-        p_code, p_cpu, p_peak, _ = children["plant"].reap(600)
+        p_code, p_cpu, p_peak, _ = reap(children["plant"], 600)
         cpu1 = proc_cpu_s(ctrl_pid)
         if p_code != 0:
-            raise RuntimeError(f"plant exited {p_code}: {children['plant'].text('err')[-2000:]}")
-        c_code, c_cpu, c_peak, _ = children["controller"].stop(signal.SIGINT, 30)
-        r_code, r_cpu, r_peak, _ = children["recorder"].stop(signal.SIGINT, 30)
+            raise RuntimeError(f"plant exited {p_code}: {children['plant'].stderr[-2000:]}")
+        children["controller"].signal(signal.SIGINT)
+        c_code, c_cpu, c_peak, _ = reap(children["controller"], 30)
+        children["recorder"].signal(signal.SIGINT)
+        r_code, r_cpu, r_peak, _ = reap(children["recorder"], 30)
         if c_code != 0 or r_code != 0:
             raise RuntimeError(f"controller exited {c_code}, recorder {r_code}: "
-                               f"{children['controller'].text('err')[-1000:]} "
-                               f"{children['recorder'].text('err')[-1000:]}")
+                               f"{children['controller'].stderr[-1000:]} "
+                               f"{children['recorder'].stderr[-1000:]}")
     finally:
         for child in children.values():
             child.kill()
-    plant_out = children["plant"].text()
+    plant_out = children["plant"].stdout
     m = _PLANT_RE.search(plant_out)
     if not m:
         raise RuntimeError(f"no plant summary in: {plant_out[-500:]}")
     done, total, held, loop_s = int(m.group(1)), int(m.group(2)), int(m.group(3)), float(m.group(4))
-    rec = _REC_RE.search(children["recorder"].text("err"))
+    rec = _REC_RE.search(children["recorder"].stderr)
     received, written = (int(rec.group(1)), int(rec.group(2))) if rec else (-1, -1)
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     expected = n_steps * LOOP_TOPICS

@@ -9,7 +9,7 @@ For N zones (namespaces /zone_01.., deepc_ros/zones.py), three layouts:
     ``run_demo.sh --zones N --composed``);
 
 each with one ``recorder_node`` process recording everything. Every rclpy process runs with
-ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a fresh ROS_DOMAIN_ID per run (bench.procs.ros_env).
+ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a fresh ROS_DOMAIN_ID per run (tools.process.ros_env).
 
 Start-up: the controllers and plants (or the composed process) first, until every one is idle
 (its CPU use has gone quiet: the plants wait for their counterparts); then the recorder, until it
@@ -50,7 +50,6 @@ so Linux' autogroup scheduling shares the CPU between sessions, not by nice valu
 from __future__ import annotations
 
 import os
-import random
 import re
 import signal
 import subprocess
@@ -60,17 +59,18 @@ import threading
 import time
 from bisect import bisect_left
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Sequence, Tuple
 
 import numpy as np
 import yaml
 
-from .common import CLK_TCK, over_runs, proc_hwm_mb, wait4
-from .procs import LOOP_TOPICS, ROOT, _REC_RE, _exe, _state, ros_env
+from deepc_ros import wire
+from tools.process import (CLK_TCK, ROOT, Process, executable, fresh_domain_id, proc_cpu_s,
+                           ros_env)
 
-LOOP_TOPICS_NAMES = ("/clock", "disturbance", "forecast", "zone_temperature_true",
-                     "zone_temperature", "heating_power", "reference", "planned_output",
-                     "planned_input", "status")  # deepc_ros.nodes.common.LOOP_TOPICS (no rclpy here)
+from .common import over_runs
+from .procs import LOOP_TOPICS, _REC_RE
+
 _SUBSCRIBED = re.compile(r"subscribed to (\S+) \[")
 _TOPIC_RE = re.compile(r"^recorder: (/\S+): received (\d+), written (\d+)", re.M)
 
@@ -97,13 +97,7 @@ _ZONES_LINE = re.compile(r"^zones_node: (\d+) plants, (\d+) steps in ([\d.]+) s"
 
 def _cpu_pair(pid: int) -> Tuple[float, float]:
     """(process, main thread) utime + stime, s."""
-    out = []
-    for path in (f"/proc/{pid}/stat", f"/proc/{pid}/task/{pid}/stat"):
-        with open(path) as f:
-            text = f.read()
-        fields = text[text.rindex(")") + 2:].split()
-        out.append((int(fields[11]) + int(fields[12])) / CLK_TCK)
-    return out[0], out[1]
+    return proc_cpu_s(pid), proc_cpu_s(pid, pid)
 
 
 def _machine_busy() -> Tuple[float, float]:
@@ -115,72 +109,30 @@ def _machine_busy() -> Tuple[float, float]:
     return (sum(v) - idle) / CLK_TCK, sum(v) / CLK_TCK
 
 
-class Proc:
-    """One started process (own session, logs in a folder), reaped once by ``reap``."""
+class Proc(Process):
+    """One started process of a run (own session, logs in a folder) with its role and its CPU
+    over time (sampled by :class:`Sampler`)."""
 
     def __init__(self, name: str, role: str, argv: List[str], env: Dict[str, str], logs: Path) -> None:
-        self.name, self.role = name, role
-        self.out_path, self.err_path = logs / f"{name}.out", logs / f"{name}.err"
-        self._out, self._err = open(self.out_path, "wb"), open(self.err_path, "wb")
-        self.proc = subprocess.Popen(argv, env=env, stdin=subprocess.DEVNULL, stdout=self._out,
-                                     stderr=self._err, cwd=str(ROOT), start_new_session=True)
-        self.pid = self.proc.pid
+        super().__init__(argv, env=env, name=name, log_dir=logs, cwd=ROOT)
+        self.role = role
         self.samples: List[Tuple[float, float, float]] = []  # (time.time(), cpu, main-thread cpu)
-        self.hwm_mb = 0.0
-        self.code: Optional[int] = None
-        self.cpu_total = float("nan")
         self.idle_cpus = 0.05  # start-up is over below this CPU use (cores)
 
-    def alive(self) -> bool:
-        try:
-            return self.code is None and _state(self.pid) not in ("Z", None)
-        except OSError:  # reaped between the open and the read of /proc/<pid>/stat
-            return False
-
     def sample(self, now: float, hwm: bool) -> None:
+        if self.returncode is not None:
+            return
         try:
             cpu, main = _cpu_pair(self.pid)
             self.samples.append((now, cpu, main))
             if hwm:
-                self.hwm_mb = max(self.hwm_mb, proc_hwm_mb(self.pid))
+                self.sample_memory()
         except (OSError, ValueError, IndexError):
             pass
 
-    def reap(self, timeout: float) -> int:
-        if self.code is None:
-            deadline = time.monotonic() + timeout
-            while _state(self.pid) not in ("Z", None) and time.monotonic() < deadline:
-                time.sleep(0.05)
-            if _state(self.pid) not in ("Z", None):
-                self.proc.kill()
-            code, cpu, _ = wait4(self.pid)
-            self.proc.returncode = code
-            self.code, self.cpu_total = code, cpu
-            self._out.close()
-            self._err.close()
-        return self.code
-
-    def signal(self, sig: int) -> None:
-        if self.code is None:
-            self.sample(time.time(), True)
-            if _state(self.pid) not in ("Z", None):
-                os.kill(self.pid, sig)
-
-    def stop(self, sig: int, timeout: float) -> int:
-        if self.code is None:
-            self.sample(time.time(), True)
-            if _state(self.pid) not in ("Z", None):
-                os.kill(self.pid, sig)
-        return self.reap(timeout)
-
-    def kill(self) -> None:
-        if self.code is None:
-            if _state(self.pid) not in ("Z", None):
-                self.proc.kill()
-            self.reap(10)
-
-    def text(self, which: str = "out") -> str:
-        return (self.out_path if which == "out" else self.err_path).read_text(errors="replace")
+    def signal(self, sig: int) -> bool:
+        self.sample(time.time(), True)  # the last figures before it winds down
+        return super().signal(sig)
 
     def cpu_at(self, t: float, main: bool = False) -> float:
         """Cumulative CPU s at wall time t, linearly interpolated between samples."""
@@ -196,8 +148,8 @@ class Proc:
             if main:
                 return s[-1][col]
             # after the last sample: the process has exited (its final CPU from rusage)
-            return self.cpu_total if self.code is not None and self.cpu_total == self.cpu_total \
-                else s[-1][col]
+            return self.cpu_s_total if self.returncode is not None \
+                and self.cpu_s_total == self.cpu_s_total else s[-1][col]
         (t0, *a), (t1, *b) = s[i - 1], s[i]
         f = (t - t0) / (t1 - t0) if t1 > t0 else 1.0
         return a[col - 1] + f * (b[col - 1] - a[col - 1])
@@ -272,7 +224,7 @@ def _tail(text: str, n: int = 1500) -> str:
 
 def _py_spy(pid: int, path: Path) -> str:
     """The Python stack of a live process (py-spy dump, from requirements-bench.txt), condensed."""
-    exe = _exe("py-spy")
+    exe = executable("py-spy")
     try:
         out = subprocess.run([exe, "dump", "--pid", str(pid)], capture_output=True, text=True,
                              timeout=20).stdout
@@ -294,7 +246,7 @@ def _settle_all(procs: Sequence[Proc], timeout: float, quiet_s: float = 0.5) -> 
         for p in procs:
             if not p.alive():
                 raise RuntimeError(f"{p.name} exited during start-up (code "
-                                   f"{p.reap(1)}): {_tail(p.text('err'))}")
+                                   f"{p.reap(1)}): {_tail(p.stderr)}")
             out.append(_cpu_pair(p.pid)[0])
         return out
 
@@ -316,7 +268,7 @@ def _bag_window(bag: Path, zones: Sequence[str]) -> Dict[str, Any]:
     """Loop window from the source timestamps of each zone's clock and heating_power messages."""
     from deepc_ros.bags.bagfile import BagReader
 
-    topics = [f"/{z}/clock" for z in zones] + [f"/{z}/heating_power" for z in zones]
+    topics = [wire.zone_topic(t, z) for t in (wire.CLOCK, wire.HEATING_POWER) for z in zones]
     first: Dict[str, int] = {}
     last: Dict[str, int] = {}
     clocks: List[int] = []
@@ -324,7 +276,7 @@ def _bag_window(bag: Path, zones: Sequence[str]) -> Dict[str, Any]:
     for m in BagReader(bag, warn=False).messages(topics):
         zone = m.topic.split("/")[1]
         lag.append(m.log_time_ns - m.publish_time_ns)
-        if m.topic.endswith("/clock"):
+        if wire.base_name(m.topic) == wire.base_name(wire.CLOCK):
             clocks.append(m.publish_time_ns)
             first[zone] = min(first.get(zone, m.publish_time_ns), m.publish_time_ns)
         else:
@@ -357,7 +309,7 @@ def scaling_once(n: int, layout: str, ident: int, closed_steps: int, tmp: Path,
     from deepc_ros.zones import write_zones_params, zone_name, zone_specs
 
     n_steps = ident + closed_steps
-    env = ros_env(random.randint(1, 100))
+    env = ros_env(fresh_domain_id())
     cfg = ROOT / "config"
     bag = tmp / "bag"
     zones_yaml = write_zones_params(tmp / "zones.yaml", zone_specs(n))
@@ -367,7 +319,7 @@ def scaling_once(n: int, layout: str, ident: int, closed_steps: int, tmp: Path,
     plant_sets = [f"n_steps:={n_steps}", f"wait_for_nodes:=[recorder,{GATE_NODE}]",
                   "startup_timeout:=300.0", f"startup_delay:={START_DELAY_S}", "command_timeout:=60.0"]
     ctrl_sets = [f"ident_steps:={ident}"]
-    wanted = {f"/{z}/{t.lstrip('/')}" for z in names for t in LOOP_TOPICS_NAMES}
+    wanted = {wire.zone_topic(t, z) for z in names for t in wire.LOOP_TOPICS}
     sampler = Sampler()
     sampler.start()
     procs: List[Proc] = []
@@ -377,17 +329,17 @@ def scaling_once(n: int, layout: str, ident: int, closed_steps: int, tmp: Path,
             for i, z in enumerate(names, 1):
                 ns = ["-r", f"__ns:=/{z}", "-r", f"/clock:=/{z}/clock"]
                 procs.append(sampler.add(Proc(f"controller_{i}", "controller", [
-                    _exe("controller_node"), "--ros-args", "--params-file", str(cfg / "controller.yaml"),
+                    executable("controller_node"), "--ros-args", "--params-file", str(cfg / "controller.yaml"),
                     "--params-file", str(zones_yaml), *ns,
                     *[a for s in ctrl_sets for a in ("-p", s)]], env, tmp)))
             for i, z in enumerate(names, 1):
                 ns = ["-r", f"__ns:=/{z}", "-r", f"/clock:=/{z}/clock"]
                 procs.append(sampler.add(Proc(f"plant_{i}", "plant", [
-                    _exe("plant_node"), "--ros-args", "--params-file", str(cfg / "plant.yaml"),
+                    executable("plant_node"), "--ros-args", "--params-file", str(cfg / "plant.yaml"),
                     "--params-file", str(zones_yaml), *ns,
                     *[a for s in plant_sets for a in ("-p", s)]], env, tmp)))
         else:
-            argv = [_exe("zones_node"), "--zones", str(n), "--plant-params", str(cfg / "plant.yaml"),
+            argv = [executable("zones_node"), "--zones", str(n), "--plant-params", str(cfg / "plant.yaml"),
                     "--controller-params", str(cfg / "controller.yaml"), "--zones-params",
                     str(zones_yaml)]
             for s in plant_sets:
@@ -399,27 +351,27 @@ def scaling_once(n: int, layout: str, ident: int, closed_steps: int, tmp: Path,
             zp.idle_cpus = 0.05 * max(1.0, n / 2)
             procs.append(zp)
             deadline = time.monotonic() + 300.0
-            while "executor" not in zp.text() and time.monotonic() < deadline and zp.alive():
+            while "executor" not in zp.stdout and time.monotonic() < deadline and zp.alive():
                 time.sleep(0.2)
         # Start-up: every node up and idle; then the recorder, until it has subscribed to every
         # loop topic (started last: see the module docstring); then the gate.
         _settle_all(procs, timeout=300.0)
         recorder = sampler.add(Proc("recorder", "recorder", [
-            _exe("recorder_node"), "--ros-args", "--params-file", str(cfg / "recorder.yaml"),
+            executable("recorder_node"), "--ros-args", "--params-file", str(cfg / "recorder.yaml"),
             "-p", f"out:={bag}"], env, tmp))
         procs.append(recorder)
         if os.environ.get("BENCH_SCALING_RECORDER_NICE"):  # an experiment: favour the recorder
             with open(f"/proc/{recorder.pid}/autogroup", "w") as f:  # its session's CPU weight
                 f.write(os.environ["BENCH_SCALING_RECORDER_NICE"])
         deadline = time.monotonic() + RECORDER_WAIT_S
-        while not wanted <= set(_SUBSCRIBED.findall(recorder.text("err"))):
+        while not wanted <= set(_SUBSCRIBED.findall(recorder.stderr)):
             dead = [p for p in procs if not p.alive()]
             if dead or time.monotonic() > deadline:
                 raise RuntimeError("start-up failed: " + "; ".join(
-                    f"{p.name} exited {p.reap(1)}: {_tail(p.text('err'))}" for p in dead)
+                    f"{p.name} exited {p.reap(1)}: {_tail(p.stderr)}" for p in dead)
                     if dead else f"the recorder did not subscribe to every topic within {RECORDER_WAIT_S:g} s "
                     f"(DDS discovery): missing "
-                    f"{sorted(wanted - set(_SUBSCRIBED.findall(recorder.text('err'))))}")
+                    f"{sorted(wanted - set(_SUBSCRIBED.findall(recorder.stderr)))}")
             time.sleep(0.2)
         settle_s = _settle_all(procs, timeout=300.0)
         startup_s = time.perf_counter() - t_start
@@ -431,7 +383,7 @@ def scaling_once(n: int, layout: str, ident: int, closed_steps: int, tmp: Path,
         for p in ends:
             code = p.reap(max(1.0, loop_deadline - time.monotonic()))
             if code != 0:
-                raise RuntimeError(f"{p.name} exited {code}: {_tail(p.text('err'))}")
+                raise RuntimeError(f"{p.name} exited {code}: {_tail(p.stderr)}")
         # Then every controller at once (SIGINT; each waits for its last acknowledgements),
         # the recorder (drains, closes the bag), the gate.
         ctrls = [p for p in procs if p.role == "controller"]
@@ -449,9 +401,9 @@ def scaling_once(n: int, layout: str, ident: int, closed_steps: int, tmp: Path,
             p.reap(60)
         recorder.stop(signal.SIGINT, 60)
         gate.stop(signal.SIGINT, 10)
-        if recorder.code != 0:
-            raise RuntimeError(f"recorder exited {recorder.code}: {_tail(recorder.text('err'))}")
-        bad_exits = {p.name: p.code for p in procs if p.code != 0}
+        if recorder.returncode != 0:
+            raise RuntimeError(f"recorder exited {recorder.returncode}: {_tail(recorder.stderr)}")
+        bad_exits = {p.name: p.returncode for p in procs if p.returncode != 0}
         if bad_exits:
             log(f"  scaling {layout} N={n}: processes that did not exit 0: {bad_exits}")
     finally:
@@ -461,7 +413,7 @@ def scaling_once(n: int, layout: str, ident: int, closed_steps: int, tmp: Path,
     total_s = time.perf_counter() - t_start
 
     # -- the plants' summaries -------------------------------------------------------------
-    text = "".join(p.text() for p in procs if p.role in ("plant", "zones_node"))
+    text = "".join(p.stdout for p in procs if p.role in ("plant", "zones_node"))
     lines = {m.group("zone"): m for m in _PLANT_LINE.finditer(text)}
     if sorted(lines) != names:
         raise RuntimeError(f"plant summaries for {sorted(lines)}, expected {names}: {text[-1500:]}")
@@ -476,11 +428,11 @@ def scaling_once(n: int, layout: str, ident: int, closed_steps: int, tmp: Path,
     steps = int(sum(done))
 
     # -- messages ---------------------------------------------------------------------------
-    rec = _REC_RE.search(recorder.text("err"))
+    rec = _REC_RE.search(recorder.stderr)
     received, written = (int(rec.group(1)), int(rec.group(2))) if rec else (-1, -1)
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     in_bag = int(meta["message_count"])
-    per_topic = {t: int(w) for t, _, w in _TOPIC_RE.findall(recorder.text("err"))}
+    per_topic = {t: int(w) for t, _, w in _TOPIC_RE.findall(recorder.stderr)}
     short = sorted(t for t in wanted if per_topic.get(t, 0) < n_steps)
     expected = steps * LOOP_TOPICS
 
@@ -511,7 +463,7 @@ def scaling_once(n: int, layout: str, ident: int, closed_steps: int, tmp: Path,
         zp = next(p for p in procs if p.role == "zones_node")
         cpu["zones_node_main_thread_cpus"] = cpu_s(zp, True) / window
 
-    hwm = {p.name: p.hwm_mb for p in procs if p.role != "gate"}
+    hwm = {p.name: p.peak_rss_mb for p in procs if p.role != "gate"}
     rss_all = sum(hwm.values())
     rss_rec = hwm["recorder"]
     zl = _ZONES_LINE.search(text)
@@ -637,19 +589,9 @@ def gate_main(n: int) -> int:
     from rclpy.qos import (QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile,
                            QoSReliabilityPolicy)
     from rclpy.signals import SignalHandlerOptions
-    from rosgraph_msgs.msg import Clock
-    from sensor_msgs.msg import Temperature
-    from std_msgs.msg import Float64, Float64MultiArray, String
 
-    from deepc_ros.nodes import common as c
     from deepc_ros.zones import zone_name
 
-    types = {c.CLOCK: Clock, c.DISTURBANCE: Float64MultiArray, c.FORECAST: Float64MultiArray,
-             c.ZONE_TEMPERATURE_TRUE: Temperature, c.ZONE_TEMPERATURE: Temperature,
-             c.HEATING_POWER: Float64, c.REFERENCE: Temperature,
-             c.PLANNED_OUTPUT: Float64MultiArray, c.PLANNED_INPUT: Float64MultiArray,
-             c.STATUS: String}
-    assert set(types) == set(c.LOOP_TOPICS)
     never = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=1,
                        reliability=QoSReliabilityPolicy.RELIABLE,
                        durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
@@ -660,20 +602,19 @@ def gate_main(n: int) -> int:
     node = rclpy.create_node(GATE_NODE)
     subs = []
     try:
-        def topic(z: str, t: str) -> str:
-            return t if t.startswith("/") and t != c.CLOCK else f"/{z}/{t.lstrip('/')}"
-
         zones = [zone_name(i) for i in range(1, n + 1)]
-        *first, last = c.LOOP_TOPICS
+        *first, last = wire.LOOP_TOPICS
         for z in zones:
             for t in first:
-                subs.append(node.create_subscription(types[t], topic(z, t), lambda m: None, never))
+                subs.append(node.create_subscription(wire.message_class(t), wire.zone_topic(t, z),
+                                                     lambda m: None, never))
         # Let the other participants learn these first 9 N subscriptions (one discovery message
         # each to every participant) before the burst, so that the burst's N are seen at once.
         halt.wait(ARM_S + 0.25 * n)
         t0 = time.time()
         for z in zones:
-            subs.append(node.create_subscription(types[last], topic(z, last), lambda m: None, never))
+            subs.append(node.create_subscription(wire.message_class(last), wire.zone_topic(last, z),
+                                                 lambda m: None, never))
         print(f"gate: open for {n} zones at {t0:.6f} ({1e3 * (time.time() - t0):.1f} ms burst)",
               flush=True)
         while not halt.is_set():

@@ -1,39 +1,30 @@
 """Shared helpers for tests that start rclpy, in this process or in subprocesses.
 
 Every rclpy process must keep DDS discovery on the local host and use its own domain id, so that
-parallel or left-over processes never cross-talk and nothing leaves loopback
-(see docs/ros2_from_pip.md).
+parallel or left-over processes never cross-talk and nothing leaves loopback. The processes
+themselves are tools/process.py's (shared with the benchmarks and the soak harness; not installed,
+so the repository root is put on ``sys.path`` here).
 """
 from __future__ import annotations
 
 import contextlib
 import os
-import random
-import signal
-import subprocess
 import sys
 import time
 from pathlib import Path
 from typing import Callable, Dict, Iterator, List, Optional, TypeVar
 
+_ROOT = str(Path(__file__).resolve().parents[1])  # for tools/, which is not installed
+if _ROOT not in sys.path:
+    sys.path.insert(0, _ROOT)
+
+from tools.process import (DISCOVERY_RANGE, Process, fresh_domain_id, node_argv,  # noqa: E402
+                           ros_env)
+
+__all__ = ["DISCOVERY_RANGE", "NodeProcess", "Process", "fresh_domain_id", "ros_context",
+           "ros_env", "start_recorder", "wait_for", "wait_for_file"]
+
 T = TypeVar("T")
-
-DISCOVERY_RANGE = "LOCALHOST"
-
-
-def fresh_domain_id() -> int:
-    """A random ROS domain id for one test (1..100)."""
-    return random.randint(1, 100)
-
-
-def ros_env(domain_id: int) -> Dict[str, str]:
-    """Environment for an rclpy subprocess: loopback discovery and the given domain."""
-    env = dict(os.environ)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = DISCOVERY_RANGE
-    env["ROS_DOMAIN_ID"] = str(domain_id)
-    env.pop("ROS_STATIC_PEERS", None)
-    env["PYTHONUNBUFFERED"] = "1"
-    return env
 
 
 @contextlib.contextmanager
@@ -72,52 +63,15 @@ def wait_for_file(path: Path, timeout: float) -> Path:
     return path
 
 
-class NodeProcess:
-    """A node module run as ``python -m MODULE --ros-args ...``, always killed on exit.
-
-    stdout and stderr go to files (a full pipe would block the node).
-    """
+class NodeProcess(Process):
+    """A node module as the tests run it: ``python -m MODULE --ros-args ...``, its output in
+    ``log_dir/<module>.stdout|.stderr``, killed on exit, at most ``timeout`` s (:meth:`alive`
+    fails the test after that). See :class:`tools.process.Process`."""
 
     def __init__(self, module: str, ros_args: List[str], env: Dict[str, str], log_dir: Path,
                  timeout: float = 30.0) -> None:
-        self.timeout = timeout
-        self.stdout_path = log_dir / f"{module.rsplit('.', 1)[-1]}.stdout"
-        self.stderr_path = log_dir / f"{module.rsplit('.', 1)[-1]}.stderr"
-        self._stdout = open(self.stdout_path, "wb")
-        self._stderr = open(self.stderr_path, "wb")
-        self.started = time.monotonic()
-        self.proc = subprocess.Popen(
-            [sys.executable, "-m", module, "--ros-args", *ros_args],
-            env=env, stdin=subprocess.DEVNULL, stdout=self._stdout, stderr=self._stderr)
-
-    def stop(self, signum: int = signal.SIGINT, timeout: float = 10.0) -> int:
-        """Send ``signum`` and wait for the exit code."""
-        self.proc.send_signal(signum)
-        return self.proc.wait(timeout=timeout)
-
-    def alive(self) -> bool:
-        if time.monotonic() - self.started > self.timeout:
-            self.kill()
-            raise AssertionError(f"{self.proc.args} exceeded its {self.timeout} s budget")
-        return self.proc.poll() is None
-
-    def kill(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.kill()
-            self.proc.wait(timeout=10)
-
-    @property
-    def stderr(self) -> str:
-        self._stderr.flush()
-        return self.stderr_path.read_text(errors="replace")
-
-    def __enter__(self) -> "NodeProcess":
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.kill()
-        self._stdout.close()
-        self._stderr.close()
+        super().__init__(node_argv(module, ros_args), env=env, name=module.rsplit(".", 1)[-1],
+                         log_dir=log_dir, budget_s=timeout, new_session=False)
 
 
 def start_recorder(out: Path, topics: Optional[List[str]], env: Dict[str, str], log_dir: Path,

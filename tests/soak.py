@@ -41,7 +41,6 @@ import math
 import os
 import re
 import signal
-import subprocess
 import sys
 import time
 import warnings
@@ -51,9 +50,14 @@ from typing import Any, Dict, List, Optional, Sequence, Set
 
 import numpy as np
 
-from deepc_ros.config import STEPS_PER_DAY
+_ROOT = str(Path(__file__).resolve().parents[1])  # for tools/, which is not installed
+if _ROOT not in sys.path:
+    sys.path.insert(0, _ROOT)
 
-ROOT = Path(__file__).resolve().parents[2]
+from tools.process import ROOT, Process, node_argv, ros_env  # noqa: E402
+
+from deepc_ros import wire  # noqa: E402
+from deepc_ros.config import STEPS_PER_DAY  # noqa: E402
 RAW = "heating_power_raw"
 PLANT_TEMPERATURE = "zone_temperature_plant"
 PLANT_FORECAST = "forecast_plant"
@@ -67,22 +71,15 @@ class DomainBusy(RuntimeError):
     """Other nodes publish on this ROS_DOMAIN_ID: the soak would cross-talk with them."""
 
 
-@dataclass
-class Proc:
-    """A node process started by the driver, its output in files."""
+class Proc(Process):
+    """A node process started by the driver (its output in files) and how it should end."""
 
-    name: str
-    proc: subprocess.Popen
-    stdout: Path
-    stderr: Path
-    expected: str = "0 at its signal"
-
-    def alive(self) -> bool:
-        return self.proc.poll() is None
-
-    def text(self, which: str = "stderr") -> str:
-        path = self.stderr if which == "stderr" else self.stdout
-        return path.read_text(errors="replace") if path.exists() else ""
+    def __init__(self, name: str, module: str, ros_args: Sequence[str], logs: Path,
+                 expected: str = "0 at its signal") -> None:
+        # the driver's own domain, loopback discovery (main() checks both are set)
+        super().__init__(node_argv(module, ros_args), name=name, log_dir=logs,
+                         env=ros_env(int(os.environ["ROS_DOMAIN_ID"])))
+        self.expected = expected
 
 
 @dataclass
@@ -126,13 +123,8 @@ class Driver:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
-        from rosgraph_msgs.msg import Clock
-        from sensor_msgs.msg import Temperature
-        from std_msgs.msg import Float64, Float64MultiArray, String
-
         from deepc_ros.nodes import common as c
 
-        self.c = c
         self.args = args
         self.out = Path(args.out).resolve()
         self.logs = self.out / "logs"  # created once the domain is known to be free
@@ -159,26 +151,28 @@ class Driver:
         self.node = Node("soak_driver")
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
-        qos = c.loop_qos(1000)
-        self.msg = {"Temperature": Temperature, "Array": Float64MultiArray, "Float64": Float64}
-        self.pub_u = self.node.create_publisher(Float64, c.HEATING_POWER, qos)
-        self.pub_t = self.node.create_publisher(Temperature, c.ZONE_TEMPERATURE, qos)
-        self.pub_f = self.node.create_publisher(Float64MultiArray, c.FORECAST, qos)
-        self.node.create_subscription(Clock, c.CLOCK, self._on_clock, qos)
-        self.node.create_subscription(Float64, RAW, self._on_command, qos)
-        self.node.create_subscription(Temperature, PLANT_TEMPERATURE, self._on_temperature, qos)
-        self.node.create_subscription(Float64MultiArray, PLANT_FORECAST, self._on_forecast, qos)
-        self.node.create_subscription(String, c.STATUS, self._on_status, qos)
+        qos = c.loop_qos(wire.LOOP_QOS_DEPTH)
+        kind = wire.message_class
+        self.msg = {"Temperature": kind(wire.ZONE_TEMPERATURE), "Array": kind(wire.FORECAST)}
+        self.pub_u = self.node.create_publisher(kind(wire.HEATING_POWER), wire.HEATING_POWER, qos)
+        self.pub_t = self.node.create_publisher(kind(wire.ZONE_TEMPERATURE), wire.ZONE_TEMPERATURE,
+                                                qos)
+        self.pub_f = self.node.create_publisher(kind(wire.FORECAST), wire.FORECAST, qos)
+        self.node.create_subscription(kind(wire.CLOCK), wire.CLOCK, self._on_clock, qos)
+        # the relayed topics carry the types of the topics they stand for
+        self.node.create_subscription(kind(wire.HEATING_POWER), RAW, self._on_command, qos)
+        self.node.create_subscription(kind(wire.ZONE_TEMPERATURE), PLANT_TEMPERATURE,
+                                      self._on_temperature, qos)
+        self.node.create_subscription(kind(wire.FORECAST), PLANT_FORECAST, self._on_forecast, qos)
+        self.node.create_subscription(kind(wire.STATUS), wire.STATUS, self._on_status, qos)
         # So that the plant's wait_for_nodes sees this node on every loop topic:
-        for topic in (c.DISTURBANCE, c.ZONE_TEMPERATURE_TRUE, c.HEATING_POWER, c.REFERENCE,
-                      c.PLANNED_OUTPUT, c.PLANNED_INPUT):
-            kind = Temperature if "temperature" in topic or topic == c.REFERENCE else (
-                Float64 if topic == c.HEATING_POWER else Float64MultiArray)
-            self.node.create_subscription(kind, topic, lambda _m: None, qos)
+        for topic in (wire.DISTURBANCE, wire.ZONE_TEMPERATURE_TRUE, wire.HEATING_POWER,
+                      wire.REFERENCE, wire.PLANNED_OUTPUT, wire.PLANNED_INPUT):
+            self.node.create_subscription(kind(topic), topic, lambda _m: None, qos)
 
     # -- callbacks --------------------------------------------------------------------------
     def _on_clock(self, msg: Any) -> None:
-        k = self.c.step_of_stamp(msg.clock.sec, msg.clock.nanosec)
+        k = wire.step_of_stamp(msg.clock.sec, msg.clock.nanosec)
         if k is None:
             return
         self.clock_k = k
@@ -203,8 +197,7 @@ class Driver:
 
     def _on_temperature(self, msg: Any) -> None:
         """Relay the plant's measurement of step k, or what the fault plan puts instead."""
-        c = self.c
-        k = c.step_of_stamp(msg.header.stamp.sec, msg.header.stamp.nanosec)
+        k = wire.step_of_stamp(msg.header.stamp.sec, msg.header.stamp.nanosec)
         fault = self.plan.bad.get(k) if k is not None else None
         late, self.delayed = self.delayed, None
         if fault in BAD_TEMPERATURES:
@@ -231,8 +224,7 @@ class Driver:
 
     def _on_forecast(self, msg: Any) -> None:
         """Relay the plant's forecast of step k, or what the fault plan puts instead."""
-        c = self.c
-        k = c.array_step(msg)
+        k = wire.array_step(msg)
         fault = self.plan.bad.get(k) if k is not None else None
         if fault in BAD_FORECASTS:
             bad = self.msg["Array"]()
@@ -260,13 +252,7 @@ class Driver:
     # -- processes ---------------------------------------------------------------------------
     def start(self, name: str, module: str, ros_args: Sequence[str], expected: str = "0 at its signal"
               ) -> Proc:
-        stdout, stderr = self.logs / f"{name}.stdout", self.logs / f"{name}.stderr"
-        env = dict(os.environ, PYTHONUNBUFFERED="1")
-        with open(stdout, "wb") as out, open(stderr, "wb") as err:
-            proc = subprocess.Popen([sys.executable, "-m", module, "--ros-args", *ros_args],
-                                    env=env, stdin=subprocess.DEVNULL, stdout=out, stderr=err,
-                                    start_new_session=True)
-        p = Proc(name, proc, stdout, stderr, expected)
+        p = Proc(name, module, ros_args, self.logs, expected)
         self.procs.append(p)
         return p
 
@@ -304,7 +290,7 @@ class Driver:
     def recorder_subscribed(self, old: Optional[Set[str]] = None) -> bool:
         """The (new) recorder subscribes to every loop topic that has a publisher now (and no
         endpoint is the old recorder's)."""
-        topics = [t for t in self.c.LOOP_TOPICS
+        topics = [t for t in wire.LOOP_TOPICS
                   if self.node.count_publishers(self.node.resolve_topic_name(t)) > 0]
         gids = self.subscriptions_of("recorder", topics)
         return gids is not None and not (old and gids & old)
@@ -312,9 +298,8 @@ class Driver:
     def foreign_publishers(self) -> Set[str]:
         """Publishers on the topics this driver relays that are not this driver's: other nodes
         on the same ROS_DOMAIN_ID (another run picked it too) would cross-talk."""
-        c = self.c
         found = set()
-        for topic in (c.ZONE_TEMPERATURE, c.FORECAST, c.HEATING_POWER):
+        for topic in (wire.ZONE_TEMPERATURE, wire.FORECAST, wire.HEATING_POWER):
             for info in self.node.get_publishers_info_by_topic(self.node.resolve_topic_name(topic)):
                 if info.node_name != "soak_driver":
                     found.add(f"{info.node_namespace.rstrip('/')}/{info.node_name} on {topic}")
@@ -340,8 +325,8 @@ class Driver:
         recorder = self.start_recorder()
         controller = self.start_controller()
         # (the plant waits for the recorder itself: it subscribes once the plant publishes)
-        self.wait(lambda: self.subscriptions_of("controller", (self.c.ZONE_TEMPERATURE,
-                                                               self.c.FORECAST)) is not None,
+        self.wait(lambda: self.subscriptions_of("controller", (wire.ZONE_TEMPERATURE,
+                                                               wire.FORECAST)) is not None,
                   30.0, "the controller")
         plant = self.start("plant", "deepc_ros.nodes.plant_node",
                            ["--params-file", str(ROOT / "config/plant.yaml"),
@@ -359,22 +344,21 @@ class Driver:
                 self.foreign |= self.foreign_publishers()
             for p in (controller, recorder):
                 if not p.alive():
-                    raise RuntimeError(f"{p.name} exited {p.proc.returncode} during the run: "
-                                       f"{p.text()[-800:]}")
+                    raise RuntimeError(f"{p.name} exited {p.returncode} during the run: "
+                                       f"{p.stderr[-800:]}")
             while self.pending_actions:
                 action = self.pending_actions.pop(0)
                 if action == "restart_controller":
                     controller.expected = "killed (SIGKILL) on purpose"
-                    controller.proc.kill()
-                    controller.proc.wait(timeout=10)
+                    controller.kill()
                     self.controller_gap = {"killed_at_clock": self.clock_k}
                     self.controller_index += 1
                     controller = self.start_controller(
                         ident_bag=self.bags[0] if a.restart_from == "ident_bag" else None)
                 elif action == "restart_recorder":
                     self.recorder_gap = {"sigterm_at_clock": self.clock_k}
-                    old = self.subscriptions_of("recorder", self.c.LOOP_TOPICS) or set()
-                    recorder.proc.send_signal(signal.SIGTERM)
+                    old = self.subscriptions_of("recorder", wire.LOOP_TOPICS) or set()
+                    recorder.signal(signal.SIGTERM)
                     self.wait(lambda: not recorder.alive(), 30.0, "the recorder to stop")
                     recorder = self.start_recorder()
                     self.wait(lambda: self.recorder_subscribed(old), 30.0, "the new recorder")
@@ -386,16 +370,14 @@ class Driver:
                 raise RuntimeError(f"the soak exceeded its {a.timeout:g} s budget")
         self.spin(1.0)  # the last status and commands
         for p in (controller, recorder):
-            p.proc.send_signal(signal.SIGINT)
+            p.signal(signal.SIGINT)
         for p in (controller, recorder):
-            p.proc.wait(timeout=30)
+            p.wait(30.0)
         return {"wall_s": time.monotonic() - started}
 
     def shutdown(self) -> None:
         for p in self.procs:  # only what this driver started, by pid
-            if p.alive():
-                p.proc.kill()
-                p.proc.wait(timeout=10)
+            p.kill()
         self.executor.shutdown()
         self.node.destroy_node()
         self.rclpy.try_shutdown()
@@ -414,7 +396,6 @@ def check(driver: Driver, wall: Dict[str, Any]) -> Dict[str, Any]:
     import yaml
 
     from deepc_ros.bags.bagfile import BagReader, BagTruncatedWarning
-    from deepc_ros.nodes import common as c
 
     plan = driver.plan
     problems: List[str] = []
@@ -424,15 +405,15 @@ def check(driver: Driver, wall: Dict[str, Any]) -> Dict[str, Any]:
     # -- processes ----------------------------------------------------------------------------
     procs = {}
     for p in driver.procs:
-        code = p.proc.returncode
+        code = p.returncode
         ok = (code == -signal.SIGKILL) if "SIGKILL" in p.expected else code == 0
         procs[p.name] = {"exit_code": code, "expected": p.expected, "ok": ok}
         if not ok:
-            problems.append(f"{p.name} exited {code}, expected {p.expected}: {p.text()[-500:]}")
-        if "Traceback" in p.text():
+            problems.append(f"{p.name} exited {code}, expected {p.expected}: {p.stderr[-500:]}")
+        if "Traceback" in p.stderr:
             problems.append(f"{p.name}: a traceback in its log")
     result["processes"] = procs
-    plant_out = next(p for p in driver.procs if p.name == "plant").text("stdout")
+    plant_out = next(p for p in driver.procs if p.name == "plant").stdout
     m = re.search(r"finished (\d+) of (\d+) steps \(lockstep\), held (\d+), stale commands (\d+)",
                   plant_out)
     if not m:
@@ -505,23 +486,24 @@ def check(driver: Driver, wall: Dict[str, Any]) -> Dict[str, Any]:
         info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
         meta = {t["topic_metadata"]["name"]: t["message_count"]
                 for t in info["topics_with_message_count"]}
-        written = _counts_from_stderr(rec.text())
+        written = _counts_from_stderr(rec.stderr)
         entry.update({"messages": reader.message_count, "metadata_equals_file": meta == counts,
                       "metadata_equals_written": meta == written})
         if meta != counts or meta != written:
             problems.append(f"{bag}: metadata.yaml {meta}, file {counts}, recorder wrote {written}")
-        steps = sorted(c.step_of_stamp(m.header.stamp.sec, m.header.stamp.nanosec)
-                       for _, m in reader.iter_decoded(["/zone_temperature_true"]))
-        clock_steps = sorted(c.step_of_stamp(m.clock.sec, m.clock.nanosec)
-                             for _, m in reader.iter_decoded(["/clock"]))
+        steps = sorted(wire.step_of_stamp(m.header.stamp.sec, m.header.stamp.nanosec)
+                       for _, m in reader.iter_decoded([wire.zone_topic(wire.ZONE_TEMPERATURE_TRUE)]))
+        clock_steps = sorted(wire.step_of_stamp(m.clock.sec, m.clock.nanosec)
+                             for _, m in reader.iter_decoded([wire.CLOCK]))
         # (a recorder subscribes topic by topic: at a bag's ends the topics' ranges may differ)
-        for topic, ks in (("/zone_temperature_true", steps), ("/clock", clock_steps)):
+        for topic, ks in ((wire.zone_topic(wire.ZONE_TEMPERATURE_TRUE), steps),
+                          (wire.CLOCK, clock_steps)):
             if ks and ks != list(range(ks[0], ks[-1] + 1)):
                 problems.append(f"{bag}: {topic} steps are not one contiguous range, each once")
         steps_per_bag.append(steps)
         entry["steps"] = len(steps)
         entry["first_step"], entry["last_step"] = (steps[0], steps[-1]) if steps else (None, None)
-        for topic in ("/heating_power", f"/{RAW}"):
+        for topic in (wire.zone_topic(wire.HEATING_POWER), wire.zone_topic(RAW)):
             for _, msg in reader.iter_decoded([topic]):
                 n_commands += 1
                 if not (math.isfinite(msg.data) and driver.args.u_min <= msg.data <= driver.args.u_max):

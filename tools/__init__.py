@@ -1,0 +1,1 @@
+"""Development tools of the repository (never installed): see tools/process.py."""
