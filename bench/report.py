@@ -3,8 +3,10 @@ from __future__ import annotations
 
 from typing import Any, Dict, List
 
-METHODS = ("arx", "op", "bl", "iv")
-LABEL = {"arx": "ARX-MPC", "op": "OP DeePC", "bl": "BL DeePC", "iv": "IV DeePC"}
+from deepc_ros import methods
+
+METHODS = methods.BUILTIN  # the methods the benchmarks measure (bench/loops.py runs the built-ins)
+LABEL = {m: methods.get(m).label for m in METHODS}
 
 
 def _get(d: Dict[str, Any], *path: str) -> Any:

@@ -6,8 +6,10 @@ import importlib
 import sys
 from dataclasses import replace
 from pathlib import Path
+from typing import Callable
 
-from deepc_ros.config import FORMULATIONS, METHODS, SCENARIOS, ConfigError, load_study_config
+from deepc_ros import methods
+from deepc_ros.config import FORMULATIONS, SCENARIOS, ConfigError, load_study_config
 
 
 # Subcommands with their own argument parser: ``deepc-ros NAME ARGS`` runs ``module.main(ARGS)``.
@@ -19,16 +21,21 @@ PASSTHROUGH: dict[str, tuple[str, str]] = {
     "replay": ("deepc_ros.nodes.replay_node", "publish a recorded bag again (like ros2 bag play)"),
     "evaluate": ("deepc_ros.bags.evaluate", "what method M would have commanded over a recorded bag"),
     "zones": ("deepc_ros.zones", "write the per-zone params file of an N-zone run"),
+    "params": ("deepc_ros.params", "generate config/{plant,controller,recorder}.yaml from the "
+               "nodes' parameter dataclasses (--write DIR, --check DIR)"),
 }
 
 
-def _csv(choices: tuple[str, ...]):
+def _csv(choices: tuple[str, ...] | Callable[[], tuple[str, ...]]):
+    """An argparse type: a comma-separated subset of ``choices`` (a tuple, or a function giving
+    it when the argument is parsed, e.g. the registered methods)."""
     def parse(text: str) -> tuple[str, ...]:
+        allowed = choices() if callable(choices) else choices
         items = tuple(s.strip() for s in text.split(",") if s.strip())
-        bad = [s for s in items if s not in choices]
+        bad = [s for s in items if s not in allowed]
         if bad or not items:
             raise argparse.ArgumentTypeError(
-                f"{text!r}: expected a comma-separated list of {', '.join(choices)}")
+                f"{text!r}: expected a comma-separated list of {', '.join(allowed)}")
         return items
     return parse
 
@@ -80,6 +87,28 @@ def _study(args: argparse.Namespace) -> int:
     return 0
 
 
+def _methods(args: argparse.Namespace) -> int:
+    """``deepc-ros methods``: the method table (deepc_ros.methods), for people and for scripts."""
+    if args.check is not None:
+        try:
+            methods.check(args.check)
+        except ConfigError as exc:
+            print(f"deepc-ros methods: {exc}", file=sys.stderr)
+            return 2
+        return 0
+    if args.schedule:
+        print(",".join(methods.default_schedule()))
+        return 0
+    for name in methods.names():
+        if not args.long:
+            print(name)
+            continue
+        m = methods.get(name)
+        lifted = f"lifted: {m.lifted.equation}" if m.lifted else "no lifted form"
+        print(f"{name:<6} {m.label:<10} {m.kind:<6} {m.equation}; {lifted}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="deepc-ros", description=__doc__)
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
@@ -89,7 +118,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--days", type=float, default=None, help="closed-loop days per run (default 7)")
     s.add_argument("--seed", type=int, default=None, help="seed of weather and noise (default 0)")
     s.add_argument("--out", default="out/study", help="output folder (default out/study)")
-    s.add_argument("--methods", type=_csv(METHODS), default=None, help="comma-separated subset of arx,op,bl,iv")
+    s.add_argument("--methods", type=_csv(methods.names), default=None,
+                   help=f"comma-separated subset of {','.join(methods.names())} (`deepc-ros methods` lists them)")
     s.add_argument("--scenarios", type=_csv(SCENARIOS), default=None,
                    help="comma-separated subset of with_gains,without_gains")
     s.add_argument("--formulation", choices=FORMULATIONS, default=None,
@@ -103,6 +133,15 @@ def build_parser() -> argparse.ArgumentParser:
     from deepc_ros.studies.montecarlo import add_arguments
     add_arguments(s)  # --seeds [N] and the Monte-Carlo options
     s.set_defaults(func=_study)
+    m = sub.add_parser("methods", help="list the registered methods (one name a line), check a name, "
+                                       "print the default per-day schedule")
+    g = m.add_mutually_exclusive_group()
+    g.add_argument("--check", metavar="NAME", default=None,
+                   help="exit 0 if NAME is a registered method, else 2 with the registered names")
+    g.add_argument("--schedule", action="store_true",
+                   help="the default per-day schedule of the demo and the zones, comma-separated")
+    g.add_argument("--long", action="store_true", help="one line per method: label, kind, the paper's equation")
+    m.set_defaults(func=_methods)
     return p
 
 

@@ -13,21 +13,37 @@ from typing import Any, Mapping
 
 import yaml
 
-METHODS: tuple[str, ...] = ("arx", "op", "bl", "iv")
+from deepc_ros import methods as _methods
+from deepc_ros.errors import ConfigError  # noqa: F401  (re-exported: one class for the whole package)
+
+# The built-in methods (the paper's four), the default method set of a study; the table of every
+# registered method is deepc_ros.methods.
+METHODS: tuple[str, ...] = _methods.BUILTIN
 SCENARIOS: tuple[str, ...] = ("with_gains", "without_gains")
 FORMULATIONS: tuple[str, ...] = ("condensed", "lifted")
 DT_S: float = 600.0  # the paper's 10-minute step
 STEPS_PER_DAY: int = int(86400 / DT_S)
 
 
-class ConfigError(ValueError):
-    """A configuration value is invalid; the message names the value and what is expected."""
-
-
 def check_method(method: str) -> str:
-    if method not in METHODS:
-        raise ConfigError(f"unknown method {method!r}: expected one of {', '.join(METHODS)}")
-    return method
+    """``method`` if it is a registered method (deepc_ros.methods).
+
+    Parameters
+    ----------
+    method : str
+        A method name.
+
+    Returns
+    -------
+    str
+        The name.
+
+    Raises
+    ------
+    ConfigError
+        Naming the unknown method and the registered ones.
+    """
+    return _methods.check(method)
 
 
 def check_scenario(scenario: str) -> str:
@@ -214,6 +230,9 @@ class ControllerConfig:
                               f"{self.bl_uncertainty_solar}: expected >= 0 (0 = the nominal, perfect-forecast BL)")
         if (self.offset_free or self.affine) and self.formulation != "condensed":
             raise ConfigError(f"offset_free/affine need formulation 'condensed', got {self.formulation!r}")
+        if self.formulation == "lifted":
+            # osqp.* reaches the lifted QPs too, except what a lifted form fixes (methods.py).
+            _methods.check_lifted_osqp(self.osqp)
         needed = self.min_ident_steps
         if self.ident_steps < needed:
             raise ConfigError(

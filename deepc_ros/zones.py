@@ -30,9 +30,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
-from deepc_ros.config import METHODS, ConfigError, check_method
+from deepc_ros import methods as method_table
+from deepc_ros.config import ConfigError, check_method
 
-DEFAULT_SCHEDULE: Tuple[str, ...] = ("arx", "op", "bl", "iv")
+# The default per-day schedule: the method table's (every built-in method, in its order).
+DEFAULT_SCHEDULE: Tuple[str, ...] = method_table.default_schedule()
 MAX_ZONES = 99  # two digits in the namespace
 
 
@@ -79,7 +81,7 @@ def zone_specs(n: int, *, seed: int = 0, excitation_seed: int = 1, method: Optio
     if method is not None and zone_methods:
         raise ConfigError("give one method for all zones or one per zone, not both")
     fixed = [check_method(m) for m in zone_methods] if zone_methods else None
-    sched = tuple(check_method(m) for m in schedule)
+    sched = tuple(check_method(m) for m in (method_table.default_schedule() if schedule is None else schedule))
     if method is not None:
         method = check_method(method)
     sizes = [float(x) for x in (zone_sizes or [1.0])]
@@ -94,7 +96,7 @@ def zone_specs(n: int, *, seed: int = 0, excitation_seed: int = 1, method: Optio
             first, plan = fixed[(i - 1) % len(fixed)], ()
         else:
             if not sched:
-                raise ConfigError("schedule is empty: expected methods from " + ", ".join(METHODS))
+                raise ConfigError("schedule is empty: expected methods from " + ", ".join(method_table.names()))
             plan = sched[(i - 1) % len(sched):] + sched[:(i - 1) % len(sched)]
             first = plan[0]
         out.append(ZoneSpec(i, int(seed) + i - 1, int(excitation_seed) + i - 1, first, plan,
@@ -149,7 +151,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     p.add_argument("--method", default=None, help="one fixed method for every zone")
     p.add_argument("--zone-methods", default=None, metavar="A,B,..",
                    help="a fixed method per zone, taken in turn (zone i gets entry (i-1) mod len)")
-    p.add_argument("--schedule", default=",".join(DEFAULT_SCHEDULE), metavar="A,B,..",
+    p.add_argument("--schedule", default=",".join(method_table.default_schedule()), metavar="A,B,..",
                    help="default: one method per day, zone i starting at entry i-1")
     p.add_argument("--zone-sizes", default=None, metavar="X,Y,..",
                    help="plant size factors, taken in turn (default 1: the paper's building)")

@@ -6,9 +6,10 @@
 #                       [--zones N [--composed] [--zone-methods A,B,..] [--zone-sizes X,Y,..]]
 #
 #   --days N         closed-loop days after the identification (default 4)
-#   --method M       one method (arx|op|bl|iv) for the whole run (every zone); default: the
-#                    controller's `schedule` parameter switches arx, op, bl, iv at the first
-#                    step of each closed-loop day (deterministic: driven by the step index)
+#   --method M       one method for the whole run (every zone), one of `deepc-ros methods`
+#                    (arx, op, bl, iv); default: the controller's `schedule` parameter switches
+#                    methods at the first step of each closed-loop day in the order of
+#                    `deepc-ros methods --schedule` (deterministic: driven by the step index)
 #   --out DIR        output folder (default out/demo-<timestamp>): DIR/bag, DIR/logs
 #   --ident-steps N  identification steps (default 720 from config/controller.yaml; >= 221)
 #   --zones N        N zones (1..99), each a plant/controller pair in namespace /zone_NN with
@@ -62,8 +63,9 @@ done
 case "$DAYS" in ''|*[!0-9]*) echo "run_demo: --days $DAYS: expected a whole number >= 1" >&2; exit 2 ;; esac
 DAYS=$((10#$DAYS))  # 08 is eight, not an octal error
 [ "$DAYS" -ge 1 ] || { echo "run_demo: --days $DAYS: expected a whole number >= 1" >&2; exit 2; }
-if [ -n "$METHOD" ]; then
-  case "$METHOD" in arx|op|bl|iv) ;; *) echo "run_demo: --method $METHOD: expected arx, op, bl or iv" >&2; exit 2 ;; esac
+if [ -n "$METHOD" ]; then  # the method table (deepc_ros/methods.py) decides; its message names the registered ones
+  "$VENV/bin/deepc-ros" methods --check "$METHOD" 2>/dev/null \
+    || { echo "run_demo: --method $METHOD: $("$VENV/bin/deepc-ros" methods --check "$METHOD" 2>&1 | sed 's/^deepc-ros methods: //')" >&2; exit 2; }
 fi
 case "$ZONES" in ''|*[!0-9]*) echo "run_demo: --zones $ZONES: expected a whole number in 1..99" >&2; exit 2 ;; esac
 ZONES=$((10#$ZONES))
@@ -90,7 +92,8 @@ LOGS="$OUT/logs"
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( $(od -An -N2 -tu2 /dev/urandom) % 100 + 1 ))}"
 
-if [ -n "$METHOD" ]; then FIRST="$METHOD"; SCHEDULE=""; else FIRST="arx"; SCHEDULE="arx,op,bl,iv"; fi
+if [ -n "$METHOD" ]; then FIRST="$METHOD"; SCHEDULE=""
+else SCHEDULE="$("$VENV/bin/deepc-ros" methods --schedule)"; FIRST="${SCHEDULE%%,*}"; fi
 
 # What `ros2 run deepc_ros EXE` would execute, for machines without ros2.
 resolve() {

@@ -11,7 +11,8 @@ from deepc_ros.sim.building import disturbance_profile
 from deepc_ros.config import ConfigError, ControllerConfig, PlantConfig, WeatherConfig
 from deepc_ros.control.controller import ClosedLoopController
 from deepc_ros.sim.loop import run_closed_loop
-from deepc_ros.control.offset import AFFINE, OffsetQP
+from deepc_ros import methods
+from deepc_ros.control.offset import OffsetQP
 from deepc_ros.studies.offset import (GainsProfilePlant, VariantController, VariantModel,
                                       initial_condition_carry_over, office_hours, offset_metrics, unsaturated)
 from deepc_ros.control.qp import CondensedQP
@@ -88,7 +89,7 @@ def test_disturbance_estimate_is_the_one_step_error_and_resets_on_a_gap(identifi
 
 
 def test_affine_arx_constant_follows_the_recursion(identified):
-    pred, c = AFFINE["arx"](identified.model)
+    pred, c = methods.get("arx").build_affine(identified.model)
     arx = pred.meta["model"]
     expected = np.zeros(48)
     for j in range(48):
@@ -99,7 +100,7 @@ def test_affine_arx_constant_follows_the_recursion(identified):
 @pytest.mark.parametrize("method", ["op", "bl", "iv"])
 def test_affine_deepc_constant_is_small_on_centred_data(identified, method):
     """With centred data the constant column has (almost) nothing left to explain."""
-    pred, c = AFFINE[method](identified.model)
+    pred, c = methods.get(method).build_affine(identified.model)
     plain = identified.model.predictor(method)
     assert np.abs(c).max() < 0.1  # normalised units (y_std ~ 1.5 K)
     assert np.abs(pred.G - plain.G).max() < 0.05

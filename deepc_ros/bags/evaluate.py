@@ -30,7 +30,8 @@ import numpy as np
 import yaml
 
 from deepc_ros.bags.bagfile import BagError, BagTruncatedWarning
-from deepc_ros.config import METHODS, ConfigError, ControllerConfig, build, to_dict
+from deepc_ros import methods
+from deepc_ros.config import ConfigError, ControllerConfig, build, to_dict
 from deepc_ros.control.controller import ClosedLoopController
 from deepc_ros.control.identification import IdentificationData
 from deepc_ros.bags.recorded import (RecordedRun, check_output_outside, finite_list,
@@ -273,7 +274,8 @@ def format_steps(result: Dict[str, Any]) -> str:
 def parse_args(argv: Optional[Sequence[str]]) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="deepc-ros evaluate", description=__doc__.splitlines()[0])
     p.add_argument("bag", metavar="BAG", help="bag folder or .mcap file written by the recorder")
-    p.add_argument("--method", required=True, choices=METHODS, help="the method to evaluate")
+    p.add_argument("--method", required=True, type=methods.cli_type,
+                   help="the method to evaluate (`deepc-ros methods` lists them)")
     p.add_argument("--ident-bag", metavar="BAG",
                    help="take the identification phase from this bag (default: BAG's own)")
     p.add_argument("--params-file", metavar="FILE",

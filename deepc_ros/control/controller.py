@@ -16,6 +16,7 @@ from typing import Protocol
 
 import numpy as np
 
+from deepc_ros import methods
 from deepc_ros.config import ControllerConfig, check_method
 from deepc_ros.control.hankel import known_vector
 from deepc_ros.control.identification import IdentificationData, excitation_signal
@@ -102,10 +103,11 @@ def build_qp(model: DataModel, method: str, formulation: str | None = None, u_mi
     if c.offset_free or c.affine:
         # A constant column and/or the disturbance estimate (condensed forms only).
         return offset_qp(model, method, lo, hi)
-    if formulation == "condensed" or method == "arx":
-        # ARX has no lifted variables: its condensed form is its natural form.
-        return CondensedQP(model.predictor(method), lo, hi, c.osqp)
-    return lifted_qp(method, model, lo, hi)
+    entry = methods.get(method)
+    if formulation == "condensed" or entry.lifted is None:
+        # No lifted form (ARX: no lifted variables): the condensed form is the method's natural form.
+        return CondensedQP(entry.build_predictor(model), lo, hi, c.osqp)
+    return lifted_qp(method, model, lo, hi)  # c.osqp under the method table's rule for lifted forms
 
 
 @dataclass
@@ -276,8 +278,15 @@ class ClosedLoopController:
             self._qps[method] = build_qp(self.model, method, u_min=self.u_min, u_max=self.u_max)
         return self._qps[method]
 
-    def prepare(self, methods: tuple[str, ...] = ("arx", "op", "bl", "iv")) -> None:
-        for m in methods:
+    def prepare(self, names: tuple[str, ...] | None = None) -> None:
+        """Build the QPs of ``names`` ahead of their first step.
+
+        Parameters
+        ----------
+        names : tuple of str or None, optional
+            Methods; None means every registered method.
+        """
+        for m in methods.names() if names is None else names:
             self.qp(m)
 
     def preload_history(self, u: np.ndarray, w: np.ndarray, y: np.ndarray) -> None:

@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import osqp
 import scipy.sparse as sp
+from deepc_ros import methods
 
 from deepc_ros.config import OsqpConfig
 from deepc_ros.control.predictor import pinv_rows
@@ -33,11 +34,11 @@ __all__ = [
     "LiftedOP", "LiftedIV", "LiftedBL", "lifted_qp",
 ]
 
-_BASE = OsqpConfig(eps_abs=1e-7, eps_rel=1e-7, max_iter=20000, polish=False, adaptive_rho=True, scaling=10)
-# Per-method settings of the reference forms (see _settings for why).
-LIFTED_OSQP = {"op": _BASE,
-               "iv": replace(_BASE, eps_abs=1e-6, eps_rel=1e-6),  # H-hat H-hat' stalls OSQP at 1e-7
-               "bl": replace(_BASE, eps_abs=1e-8, eps_rel=1e-8, sigma=1e-3, eps_dual_inf=1e-14)}
+# The per-method OSQP settings and POLISH_EPS of these forms are in the method table
+# (deepc_ros.methods: LiftedForm.osqp, .fixed, .polish_eps; see _settings for why). Read-only views
+# of the built-in methods' values under the default config, for the benchmarks:
+LIFTED_OSQP = {m: methods.get(m).lifted_settings(OsqpConfig()) for m in methods.BUILTIN if methods.get(m).lifted}
+_BASE = LIFTED_OSQP["op"]
 
 
 # Fast path of IV and BL (it keeps the lifted forms' step time down): ADMM only to POLISH_EPS, then OSQP's polishing (the KKT
@@ -54,7 +55,7 @@ LIFTED_OSQP = {"op": _BASE,
 # these problems gave polished points that OSQP accepted with residuals ~1e-5 and inputs ~1 W
 # off, hence delta 1e-10 and 100 refinement steps. OP keeps the tight ADMM solve: its A is
 # fixed (no refactorisation per step) and polishing made it 3x slower (the dense (I - Pi) block).
-POLISH_EPS = {"op": None, "iv": 1e-4, "bl": 1e-4}
+POLISH_EPS = {m: methods.get(m).lifted.polish_eps for m in LIFTED_OSQP}  # view of the method table
 POLISH_SETTINGS = dict(delta=1e-10, polish_refine_iter=100)
 
 
@@ -391,9 +392,29 @@ class LiftedBL(_LiftedBase):
 
 def lifted_qp(method: str, model: "DataModel", lower: np.ndarray, upper: np.ndarray,
               settings: OsqpConfig | None = None, polish: bool = True) -> "QPSolver":
-    """The lifted QP of a DeePC method; ``polish`` takes the verified fast path (POLISH_EPS)."""
-    cls = {"op": LiftedOP, "iv": LiftedIV, "bl": LiftedBL}.get(method)
-    if cls is None:
-        raise ValueError(f"no lifted form for method {method!r}: expected one of op, iv, bl")
-    return cls(model, lower, upper, settings or LIFTED_OSQP[method],
-               polish_eps=POLISH_EPS.get(method) if polish else None)
+    """The lifted QP of a method (its LiftedForm in the method table).
+
+    Parameters
+    ----------
+    method : str
+        A registered method with a lifted form.
+    model : DataModel
+        The identification data.
+    lower, upper : numpy.ndarray
+        Normalised input bounds over the horizon.
+    settings : OsqpConfig, optional
+        OSQP settings as they are; default ``model.cfg.osqp`` under the table's rule (the form's
+        tuned values where the config keeps OsqpConfig's defaults).
+    polish : bool
+        Take the verified fast path (the form's polish_eps) where it has one.
+
+    Returns
+    -------
+    LiftedOP, LiftedIV, LiftedBL or the registered form's QP
+
+    Raises
+    ------
+    ConfigError
+        If the method is unknown, has no lifted form, or the config sets an OSQP field the form fixes.
+    """
+    return methods.get(method).build_lifted(model, lower, upper, settings, polish)

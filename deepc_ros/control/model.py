@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from deepc_ros.config import ConfigError, ControllerConfig, check_method
+from deepc_ros import methods
+from deepc_ros.config import ConfigError, ControllerConfig
 from deepc_ros.control.arx import ArxModel, arx_predictor, fit_arx
 from deepc_ros.control.bilevel import bl_predictor
 from deepc_ros.control.hankel import DataBlocks
@@ -70,15 +71,24 @@ class DataModel:
         return self._arx
 
     def predictor(self, method: str) -> LinearPredictor:
-        check_method(method)
-        c = self.cfg
-        if method == "arx":
-            return arx_predictor(self.arx_model, c.tini, c.tf, self.blocks.nw)
-        if method == "iv":
-            return iv_predictor(self.blocks, c.pinv_rtol, gain=self.iv_gain)
-        if method == "op":
-            return op_predictor(self.blocks, c.lam, c.pinv_rtol, gain=self.iv_gain)
-        return bl_predictor(self.blocks, c.eps_g_value, c.bl_reg)
+        """The condensed predictor of a registered method (the method table's builder).
+
+        Parameters
+        ----------
+        method : str
+            A method name (deepc_ros.methods).
+
+        Returns
+        -------
+        LinearPredictor
+            y = F p + G u of the method, from this data.
+
+        Raises
+        ------
+        ConfigError
+            If the method is not registered.
+        """
+        return methods.get(method).build_predictor(self)
 
     def bounds(self, u_min: float, u_max: float) -> tuple[np.ndarray, np.ndarray]:
         """Normalised input bounds over the horizon.
@@ -96,3 +106,72 @@ class DataModel:
         lo = np.full(self.cfg.tf, float(self.norm.u(u_min)))
         hi = np.full(self.cfg.tf, float(self.norm.u(u_max)))
         return lo, hi
+
+
+# -- the built-in methods' predictor builders (named in deepc_ros.methods) -------------------------
+
+def build_arx(model: DataModel) -> LinearPredictor:
+    """ARX-MPC: the multi-step predictor of the ARX fit (eq. arxBook, eq. refmpc).
+
+    Parameters
+    ----------
+    model : DataModel
+        The identification data and its shared derived quantities.
+
+    Returns
+    -------
+    LinearPredictor
+        The condensed predictor.
+    """
+    c = model.cfg
+    return arx_predictor(model.arx_model, c.tini, c.tf, model.blocks.nw)
+
+
+def build_iv(model: DataModel) -> LinearPredictor:
+    """IV DeePC: eq. iv2b with the shared IV gain.
+
+    Parameters
+    ----------
+    model : DataModel
+        The identification data and its shared derived quantities.
+
+    Returns
+    -------
+    LinearPredictor
+        The condensed predictor.
+    """
+    return iv_predictor(model.blocks, model.cfg.pinv_rtol, gain=model.iv_gain)
+
+
+def build_op(model: DataModel) -> LinearPredictor:
+    """OP DeePC (Method 1) condensed: the IV gain under the projection weight.
+
+    Parameters
+    ----------
+    model : DataModel
+        The identification data and its shared derived quantities.
+
+    Returns
+    -------
+    LinearPredictor
+        The condensed predictor.
+    """
+    c = model.cfg
+    return op_predictor(model.blocks, c.lam, c.pinv_rtol, gain=model.iv_gain)
+
+
+def build_bl(model: DataModel) -> LinearPredictor:
+    """BL DeePC: eq. bilevel with the inner problem condensed (eps_g of eq. bleps).
+
+    Parameters
+    ----------
+    model : DataModel
+        The identification data and its shared derived quantities.
+
+    Returns
+    -------
+    LinearPredictor
+        The condensed predictor.
+    """
+    c = model.cfg
+    return bl_predictor(model.blocks, c.eps_g_value, c.bl_reg)

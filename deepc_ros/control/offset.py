@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from deepc_ros import methods
 from deepc_ros.control.arx import arx_predictor, fit_arx
 from deepc_ros.control.bilevel import _solve_kkt
 from deepc_ros.config import OsqpConfig
@@ -172,7 +173,7 @@ def affine_bl(model: DataModel) -> tuple[LinearPredictor, np.ndarray]:
     return pred, b.Yf @ z1[:ng]
 
 
-AFFINE = {"arx": affine_arx, "iv": affine_iv, "op": affine_op, "bl": affine_bl}
+# Which builder is each method's constant-column variant: Method.affine in deepc_ros.methods.
 
 
 # -- the QP with a constant and a disturbance estimate -------------------------------------------
@@ -310,7 +311,7 @@ def offset_qp(model: DataModel, method: str, lower: np.ndarray, upper: np.ndarra
     """
     c = model.cfg
     if c.affine:
-        base, const = AFFINE[method](model)
+        base, const = methods.get(method).build_affine(model)
     else:
         base, const = model.predictor(method), None
     return OffsetQP(base, const, lower, upper, c.tini, model.blocks.nw, estimate=c.offset_free,

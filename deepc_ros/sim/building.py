@@ -14,6 +14,11 @@ import numpy as np
 
 from deepc_ros.config import DT_S, STEPS_PER_DAY, PlantConfig, WeatherConfig
 
+__all__ = [
+    "A", "B", "E", "C", "N_MEASURED_W", "disturbance_profile", "measurement_noise", "equilibrium",
+    "StepOutput", "BuildingPlant",
+]
+
 # eq. buildEq-buildC, exactly as printed (10-minute step).
 A = np.array([[0.8511, 0.0541, 0.0707],
               [0.1293, 0.8635, 0.0055],
@@ -48,6 +53,22 @@ def disturbance_profile(n: int, weather: WeatherConfig, seed: int, with_gains: b
     ``without_gains`` scenarios share the same ambient and solar profiles, and
     each part has its own stream, so the profile of a longer run starts with
     the profile of a shorter one.
+
+    Parameters
+    ----------
+    n : int
+        Number of steps.
+    weather : WeatherConfig
+        The weather model.
+    seed : int
+        Seed of the random parts.
+    with_gains : bool, optional
+        Include the internal gains (False: zero, the ``without_gains`` scenario).
+
+    Returns
+    -------
+    numpy.ndarray
+        w of eq. buildEq, shape (n, 3): ambient [degC], solar [W/m2], internal gains.
     """
     def rng(part: int) -> np.random.Generator:
         return np.random.default_rng([seed, 7001, part])
@@ -81,19 +102,63 @@ def disturbance_profile(n: int, weather: WeatherConfig, seed: int, with_gains: b
 
 
 def measurement_noise(n: int, amplitude: float, seed: int) -> np.ndarray:
-    """Uniform noise in [-amplitude, amplitude] K, the same realisation for every controller."""
+    """Uniform noise in [-amplitude, amplitude] K, the same realisation for every controller.
+
+    Parameters
+    ----------
+    n : int
+        Number of steps.
+    amplitude : float
+        Half-width [K].
+    seed : int
+        Seed.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (n,).
+    """
     rng = np.random.default_rng([seed, 7002])
     return rng.uniform(-amplitude, amplitude, n)
 
 
 def equilibrium(u: float, w: np.ndarray, size: float = 1.0) -> np.ndarray:
-    """Steady state x = (I - A)^-1 (B u / size + E w)."""
+    """Steady state of eq. buildEq, x = (I - A)^-1 (B u / size + E w).
+
+    Parameters
+    ----------
+    u : float
+        Constant heating power [W].
+    w : numpy.ndarray
+        Constant disturbances, shape (3,).
+    size : float, optional
+        Zone size factor (B / size).
+
+    Returns
+    -------
+    numpy.ndarray
+        The state, shape (3,).
+    """
     return np.linalg.solve(np.eye(3) - A, B * (u / size) + E @ w)
 
 
 @dataclass
 class StepOutput:
-    """What the plant shows at step k, before the input of step k is applied."""
+    """What the plant shows at step k, before the input of step k is applied.
+
+    Attributes
+    ----------
+    k : int
+        Step.
+    y_true : float
+        Zone temperature y_k = C x_k of eq. buildC [degC].
+    y_measured : float
+        y_true plus measurement noise [degC].
+    w_measured : numpy.ndarray
+        Ambient [degC] and solar [W/m2] at step k, shape (2,).
+    forecast : numpy.ndarray
+        Ambient and solar for steps k .. k+horizon-1, shape (horizon, 2).
+    """
 
     k: int
     y_true: float
@@ -112,6 +177,15 @@ class BuildingPlant:
     every conductance, the solar aperture and the internal gains times ``size``) keeps A and E,
     and the same heating power moves its temperatures ``size`` times less: B / size. Size 1 is
     eq. buildEq as printed.
+
+    Parameters
+    ----------
+    config : PlantConfig
+        Scenario, seed, noise, initial input, zone size and weather.
+    n_steps : int
+        Steps the plant can run.
+    horizon : int, optional
+        Forecast length (Tf).
     """
 
     def __init__(self, config: PlantConfig, n_steps: int, horizon: int = 48) -> None:
@@ -126,6 +200,7 @@ class BuildingPlant:
         self.reset()
 
     def reset(self) -> None:
+        """Back to step 0, at the equilibrium of ``config.initial_input``."""
         self.k = 0
         self.x = equilibrium(self.config.initial_input, self.w[0], self.config.size)
 
@@ -134,7 +209,13 @@ class BuildingPlant:
         return float(C @ self.x)
 
     def observe(self) -> StepOutput:
-        """Measurements and perfect forecast at the current step."""
+        """Measurements and perfect forecast at the current step.
+
+        Returns
+        -------
+        StepOutput
+            What the controller sees at this step (and the true temperature).
+        """
         k = self.k
         return StepOutput(
             k=k,
@@ -145,7 +226,20 @@ class BuildingPlant:
         )
 
     def step(self, u: float) -> None:
-        """Apply heating power u [W] over step k and advance to k + 1."""
+        """Apply heating power u over step k and advance to k + 1.
+
+        Parameters
+        ----------
+        u : float
+            Heating power [W].
+
+        Raises
+        ------
+        ValueError
+            If u is not finite.
+        IndexError
+            If the plant is past its ``n_steps``.
+        """
         if not np.isfinite(u):
             raise ValueError(f"heating power {u!r} is not finite: expected a number of W")
         if self.k >= self.n_steps:

@@ -15,6 +15,10 @@ from deepc_ros.config import ConfigError, PlantConfig
 from deepc_ros.control.robust import lead_profile
 from deepc_ros.sim.building import BuildingPlant, StepOutput
 
+__all__ = [
+    "ForecastErrorConfig", "forecast_errors", "ForecastErrorPlant",
+]
+
 
 @dataclass(frozen=True)
 class ForecastErrorConfig:
@@ -24,6 +28,24 @@ class ForecastErrorConfig:
     slowly varying AR(1) level (correlation time ``slow_corr_h`` across forecast issues, clipped to
     [-1, 1]) and f uniform on [-1, 1], so |e| never exceeds the bound: the box is the true set.
     Solar forecasts stay >= 0 and are exact at night.
+
+    Attributes
+    ----------
+    ambient : float
+        Error bound of the ambient temperature at the last lead [K].
+    solar : float
+        Error bound of the solar radiation at the last lead [W/m2].
+    seed : int
+        Seed of the errors.
+    slow_share : float
+        Share of the slow (AR(1)) part, in [0, 1].
+    slow_corr_h : float
+        Correlation time of the slow part [h].
+
+    Raises
+    ------
+    ConfigError
+        On construction, for a negative bound, a share outside [0, 1] or a correlation time <= 0.
     """
 
     ambient: float = 0.0
@@ -42,7 +64,24 @@ class ForecastErrorConfig:
 
 
 def forecast_errors(n: int, tf: int, cfg: ForecastErrorConfig, dt_s: float = 600.0) -> np.ndarray:
-    """(n, tf, 2) additive errors of the forecasts issued at steps 0..n-1."""
+    """Additive errors of the forecasts issued at steps 0..n-1.
+
+    Parameters
+    ----------
+    n : int
+        Number of forecast issues.
+    tf : int
+        Forecast length.
+    cfg : ForecastErrorConfig
+        Bounds and shape of the errors.
+    dt_s : float, optional
+        Step length [s].
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (n, tf, 2): ambient, solar; zero at lead 0.
+    """
     rng = np.random.default_rng([cfg.seed, 7004])
     a = float(np.exp(-dt_s / 3600.0 / cfg.slow_corr_h))
     slow = np.empty((n, 2))
@@ -60,7 +99,19 @@ def forecast_errors(n: int, tf: int, cfg: ForecastErrorConfig, dt_s: float = 600
 
 class ForecastErrorPlant(BuildingPlant):
     """The building of eq. buildEq with imperfect (ambient, solar) forecasts; the plant itself and
-    the measured w_k (lead 0) are unchanged."""
+    the measured w_k (lead 0) are unchanged.
+
+    Parameters
+    ----------
+    config : PlantConfig
+        The plant.
+    n_steps : int
+        Steps the plant can run.
+    horizon : int, optional
+        Forecast length.
+    errors : ForecastErrorConfig
+        The forecast errors.
+    """
 
     def __init__(self, config: PlantConfig, n_steps: int, horizon: int = 48, *,
                  errors: ForecastErrorConfig) -> None:
@@ -68,6 +119,13 @@ class ForecastErrorPlant(BuildingPlant):
         self.forecast_error = forecast_errors(self.n_steps + 1, self.horizon, errors)
 
     def observe(self) -> StepOutput:
+        """Measurements and the imperfect forecast at the current step.
+
+        Returns
+        -------
+        StepOutput
+            As :meth:`BuildingPlant.observe`, the forecast with errors.
+        """
         obs = super().observe()
         true = obs.forecast
         f = true + self.forecast_error[obs.k, :true.shape[0]]

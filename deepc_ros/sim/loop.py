@@ -14,10 +14,34 @@ from deepc_ros.sim.building import BuildingPlant
 from deepc_ros.config import ControllerConfig, PlantConfig
 from deepc_ros.control.controller import ClosedLoopController, StepStatus
 
+__all__ = [
+    "Trajectory", "run_closed_loop",
+]
+
 
 @dataclass
 class Trajectory:
-    """Per-step log of a closed-loop run (physical units)."""
+    """Per-step log of a closed-loop run (physical units).
+
+    Attributes
+    ----------
+    k : numpy.ndarray
+        Steps.
+    y_true, y_measured : numpy.ndarray
+        Zone temperature without and with measurement noise [degC].
+    u : numpy.ndarray
+        Applied heating power [W].
+    reference : numpy.ndarray
+        Set point [degC].
+    w : numpy.ndarray
+        (n, 3) ambient, solar, internal gains (the last never given to a controller).
+    phase, method : list of str
+        Controller phase and active method per step.
+    solve_ms, iterations, fallback : numpy.ndarray
+        QP solve time [ms], solver iterations and fallback flag per step.
+    status : list of str
+        Solver status per step.
+    """
 
     k: np.ndarray
     y_true: np.ndarray
@@ -33,6 +57,13 @@ class Trajectory:
     status: list[str] = field(default_factory=list)
 
     def control_mask(self) -> np.ndarray:
+        """Which steps were closed-loop control steps.
+
+        Returns
+        -------
+        numpy.ndarray
+            Boolean mask over the steps.
+        """
         return np.array([p == "control" for p in self.phase])
 
 
@@ -47,6 +78,28 @@ def run_closed_loop(plant_cfg: PlantConfig, ctrl_cfg: ControllerConfig, control_
     A ``controller`` built from recorded identification data (``ident=``) skips the experiment:
     its Tini warm-up steps come first instead. ``plant_factory(plant_cfg, n, horizon=tf)`` builds
     a variant plant (a BuildingPlant subclass: changed gains, imperfect forecasts: the Monte-Carlo study).
+
+    Parameters
+    ----------
+    plant_cfg : PlantConfig
+        The plant.
+    ctrl_cfg : ControllerConfig
+        The controller.
+    control_steps : int
+        Closed-loop steps after the identification (or warm-up).
+    controller : ClosedLoopController or None, optional
+        A prebuilt controller; None builds one from ``ctrl_cfg``.
+    on_step : callable or None, optional
+        ``on_step(k, status)`` after every step.
+    schedule : callable or None, optional
+        ``schedule(k)`` returns the method to switch to at step k, or None to keep it.
+    plant_factory : callable or None, optional
+        Builds the plant; None uses :class:`BuildingPlant`.
+
+    Returns
+    -------
+    tuple
+        (Trajectory, ClosedLoopController): the log of every step and the controller.
     """
     ctrl = controller or ClosedLoopController(ctrl_cfg)
     if ctrl.model is None:

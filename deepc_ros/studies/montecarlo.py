@@ -26,18 +26,19 @@ import multiprocessing as mp
 import os
 import sys
 import time
-from collections import defaultdict
 from dataclasses import dataclass, replace
 from functools import partial
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any, Callable
 
 import numpy as np
 
 from deepc_ros.config import STEPS_PER_DAY, ConfigError, ControllerConfig, PlantConfig, StudyConfig, WeatherConfig, to_dict
 
-LABELS = {"arx": "ARX-MPC", "op": "OP DeePC", "bl": "BL DeePC", "iv": "IV DeePC", "rbl": "robust BL DeePC"}
-DEEPC = ("op", "bl", "iv")
+from deepc_ros import methods as method_table
+from deepc_ros.studies.statistics import (STUDY_LABELS, Results, fmt_ci, fmt_ratio, interval,  # noqa: F401
+                                          labels, log_ratio, t_quantile)
+
 REGIMES = ("office", "off_hours")
 
 
@@ -295,7 +296,7 @@ def plan(cfg: StudyConfig, mc: MonteCarloConfig) -> list[RunSpec]:
             for g in mc.filter_gains:
                 if g != ControllerConfig().offset_filter:  # the default gain is the offset_free experiment
                     specs.append(spec("filter", f"gain {g:g}", m, s, ctrl={"offset_free": True, "offset_filter": g}))
-            if m in DEEPC:
+            if method_table.get(m).is_deepc:
                 for sc in ("with_gains", "without_gains"):
                     specs.append(spec("initial_condition", f"{sc}, y_ini without y_k", m, s, sc, drop_latest_y=True))
     fc = (mc.forecast_ambient, mc.forecast_solar)
@@ -310,78 +311,14 @@ def plan(cfg: StudyConfig, mc: MonteCarloConfig) -> list[RunSpec]:
             specs.append(spec("forecast_robust", "imperfect", "bl", s, days=mc.robust_days, forecast=fc, label="rbl",
                               cost=50.0 * mc.robust_days, keep_trajectory=True,
                               ctrl={"bl_uncertainty_ambient": fc[0], "bl_uncertainty_solar": fc[1]}))
-    lifted_cost = {"op": 15.0, "bl": 25.0, "iv": 4.0}
     for s in seeds[:mc.lifted_seeds]:
         for m in methods:
-            if m == "arx":
-                continue  # ARX has no lifted variables (its condensed form is its natural form)
+            form = method_table.get(m).lifted
+            if form is None:
+                continue  # no lifted form (ARX: its condensed form is its natural form)
             specs.append(spec("lifted", "with_gains", m, s, control_steps=mc.lifted_steps,
-                              ctrl={"formulation": "lifted"}, cost=lifted_cost[m] * mc.lifted_steps / 24))
+                              ctrl={"formulation": "lifted"}, cost=form.cost * mc.lifted_steps / 24))
     return specs
-
-
-# -- statistics ------------------------------------------------------------------------------------
-
-def t_quantile(conf: float, dof: int) -> float:
-    from scipy.stats import t
-    return float(t.ppf(0.5 + conf / 2.0, dof))
-
-
-def interval(x: Iterable[float], conf: float = 0.95) -> dict[str, float]:
-    """Mean and Student-t confidence interval of the finite values of x."""
-    a = np.asarray([v for v in x if v is not None and np.isfinite(v)], dtype=float)
-    n = int(a.size)
-    if n == 0:
-        return {"mean": math.nan, "lo": math.nan, "hi": math.nan, "n": 0, "sd": math.nan}
-    m = float(a.mean())
-    if n == 1:
-        return {"mean": m, "lo": math.nan, "hi": math.nan, "n": 1, "sd": math.nan}
-    sd = float(a.std(ddof=1))
-    h = t_quantile(conf, n - 1) * sd / math.sqrt(n)
-    return {"mean": m, "lo": m - h, "hi": m + h, "n": n, "sd": sd}
-
-
-class Results:
-    """Per-seed KPI values of the runs, addressed by (experiment, variant, label)."""
-
-    def __init__(self, runs: list[dict[str, Any]], conf: float) -> None:
-        self.conf = conf
-        self.runs = runs
-        self._by: dict[tuple[str, str, str], dict[int, dict[str, Any]]] = defaultdict(dict)
-        for r in runs:
-            self._by[(r["experiment"], r["variant"], r["label"])][r["seed"]] = r["kpi"]
-
-    def has(self, exp: str, variant: str, label: str) -> bool:
-        return (exp, variant, label) in self._by
-
-    def values(self, exp: str, variant: str, label: str, key: str) -> dict[int, float]:
-        return {s: float(k.get(key, math.nan)) for s, k in self._by.get((exp, variant, label), {}).items()}
-
-    def ci(self, exp: str, variant: str, label: str, key: str) -> dict[str, float]:
-        return interval(self.values(exp, variant, label, key).values(), self.conf)
-
-    def paired(self, a: tuple[str, str, str], b: tuple[str, str, str], key: str,
-               key_b: str | None = None, transform: Callable[[float], float] | None = None) -> dict[str, float]:
-        """Interval of a - b over the seeds both have (optionally of transform(a) - transform(b))."""
-        va, vb = self.values(*a, key), self.values(*b, key_b or key)
-        f = transform or (lambda v: v)
-        d = [f(va[s]) - f(vb[s]) for s in sorted(set(va) & set(vb))]
-        return interval(d, self.conf)
-
-    def trajectory(self, exp: str, variant: str, label: str) -> dict[str, list[float]] | None:
-        for r in self.runs:
-            if (r["experiment"], r["variant"], r["label"]) == (exp, variant, label) and "trajectory" in r:
-                return r["trajectory"]
-        return None
-
-
-def fmt_ci(c: dict[str, float], digits: int = 4, unit: str = "") -> str:
-    if not np.isfinite(c["mean"]):
-        return "n/a"
-    if not np.isfinite(c["lo"]):
-        return f"{c['mean']:.{digits}f}{unit}"
-    return f"{c['mean']:+.{digits}f} [{c['lo']:+.{digits}f}, {c['hi']:+.{digits}f}]{unit}" if c["mean"] < 0 or c["lo"] < 0 \
-        else f"{c['mean']:.{digits}f} [{c['lo']:.{digits}f}, {c['hi']:.{digits}f}]{unit}"
 
 
 # -- verdicts ---------------------------------------------------------------------------------------
@@ -404,7 +341,7 @@ def verdicts(res: Results, cfg: StudyConfig, mc: MonteCarloConfig) -> list[dict[
     that decides it (all intervals: paired by seed, ``mc.confidence``)."""
     out: list[dict[str, str]] = []
     methods = cfg.methods
-    deepc = [m for m in DEEPC if m in methods]
+    deepc = list(method_table.deepc_names(tuple(methods)))
     pct = f"{100 * mc.confidence:g} %"
     for sc in cfg.scenarios:
         if "arx" in methods and deepc:
@@ -421,7 +358,7 @@ def verdicts(res: Results, cfg: StudyConfig, mc: MonteCarloConfig) -> list[dict[
                 what = "RMSE_m - RMSE_ARX [K]" if sign > 0 else "smoothness_ARX - smoothness_m"
                 out.append(_finding(
                     name, sc, _verdict(ok, bool(bad)),
-                    f"{LABELS[decide]}: {fmt_ci(d[decide])}",
+                    f"{labels()[decide]}: {fmt_ci(d[decide])}",
                     f"reproduced if the {pct} interval of {what} is > 0 for every DeePC variant; "
                     "not reproduced if one lies < 0",
                     "; ".join(f"{m.upper()} {fmt_ci(d[m])}" for m in deepc)))
@@ -477,21 +414,6 @@ def verdicts(res: Results, cfg: StudyConfig, mc: MonteCarloConfig) -> list[dict[
     return out
 
 
-def _log_ratio(res: Results, a: tuple[str, str, str], b: tuple[str, str, str]) -> dict[str, float]:
-    """Interval of log(time_a / time_b), paired by seed, back-transformed as ratios."""
-    d = res.paired(a, b, "solve_ms_median", transform=lambda v: math.log(v) if v > 0 else math.nan)
-    return {"mean": math.exp(d["mean"]), "lo": math.exp(d["lo"]) if np.isfinite(d["lo"]) else math.nan,
-            "hi": math.exp(d["hi"]) if np.isfinite(d["hi"]) else math.nan, "n": d["n"]}
-
-
-def fmt_ratio(c: dict[str, float]) -> str:
-    if not np.isfinite(c["mean"]):
-        return "n/a"
-    if not np.isfinite(c["lo"]):
-        return f"x{c['mean']:.3g}"
-    return f"x{c['mean']:.3g} [{c['lo']:.3g}, {c['hi']:.3g}]"
-
-
 def compute_verdicts(res: Results, cfg: StudyConfig, mc: MonteCarloConfig) -> list[dict[str, str]]:
     """'Compute cost BL > OP > ARX ~ IV' (the paper's Tab. cmpr) in three readings.
 
@@ -512,10 +434,10 @@ def compute_verdicts(res: Results, cfg: StudyConfig, mc: MonteCarloConfig) -> li
     for reading, src in readings.items():
         if any(not res.has(*v) for v in src.values()):
             continue
-        r_bl_op = _log_ratio(res, src["bl"], src["op"])
-        r_op_arx = _log_ratio(res, src["op"], src["arx"])
-        r_op_iv = _log_ratio(res, src["op"], src["iv"])
-        r_iv_arx = _log_ratio(res, src["iv"], src["arx"])
+        r_bl_op = log_ratio(res, src["bl"], src["op"])
+        r_op_arx = log_ratio(res, src["op"], src["arx"])
+        r_op_iv = log_ratio(res, src["op"], src["iv"])
+        r_iv_arx = log_ratio(res, src["iv"], src["arx"])
         gt = [r_bl_op, r_op_arx, r_op_iv]
         ok = all(r["lo"] > 1 for r in gt) and 1 / q < r_iv_arx["lo"] and r_iv_arx["hi"] < q
         # ">" fails when the ratio is below 1 or practically 1 (its interval inside [1/q, q]).

@@ -12,13 +12,14 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from deepc_ros.studies.montecarlo import DEEPC, LABELS, fmt_ci  # noqa: E402
+from deepc_ros import methods as method_table  # noqa: E402
+from deepc_ros.studies.statistics import colors, fmt_ci, labels  # noqa: E402
 
 if TYPE_CHECKING:
     from deepc_ros.config import StudyConfig
-    from deepc_ros.studies.montecarlo import MonteCarloConfig, Results
+    from deepc_ros.studies.montecarlo import MonteCarloConfig
+    from deepc_ros.studies.statistics import Results
 
-COLORS = {"arx": "k", "op": "tab:blue", "bl": "tab:red", "iv": "tab:green", "rbl": "tab:purple"}
 TITLES = {"with_gains": "with internal gains", "without_gains": "without internal gains"}
 
 
@@ -59,7 +60,7 @@ def figures(res: "Results", result: dict[str, Any], cfg: "StudyConfig", mc: "Mon
                 for i, m in enumerate(others):
                     c = res.paired(("main", sc, m), ("main", sc, "arx"), key)
                     y, e = _err(c)
-                    a.errorbar([i + 0.15 * (j - 0.5)], [y], yerr=e, fmt="o" if j == 0 else "s", color=COLORS[m],
+                    a.errorbar([i + 0.15 * (j - 0.5)], [y], yerr=e, fmt="o" if j == 0 else "s", color=colors()[m],
                                capsize=3, label=TITLES.get(sc, sc) if i == 0 else None, mfc="none" if j else None)
             a.axhline(0.0, color="0.5", lw=0.8)
             a.set_xticks(range(len(others)), [m.upper() for m in others])
@@ -82,8 +83,8 @@ def figures(res: "Results", result: dict[str, Any], cfg: "StudyConfig", mc: "Mon
             lo = [c["mean"] - c["lo"] if np.isfinite(c["lo"]) else 0 for c in cs]
             hi = [c["hi"] - c["mean"] if np.isfinite(c["hi"]) else 0 for c in cs]
             off = 0.04 * (methods.index(m) - 1.5)
-            a.errorbar(np.array(scales) + off, ys, yerr=[lo, hi], color=COLORS[m], marker="o", capsize=2,
-                       label=LABELS[m], lw=1)
+            a.errorbar(np.array(scales) + off, ys, yerr=[lo, hi], color=colors()[m], marker="o", capsize=2,
+                       label=labels()[m], lw=1)
     for a, t in zip(ax, ("offset, office hours [K]", "offset, off hours [K]", "saturated share of flat samples")):
         a.set_title(t, fontsize=9)
         a.set_xlabel("internal gains scale")
@@ -108,8 +109,8 @@ def figures(res: "Results", result: dict[str, Any], cfg: "StudyConfig", mc: "Mon
                     continue
                 c = e["by_method"][m]["offset_office"]
                 x, err = _err(c)
-                ax.errorbar([x], [i + 0.15 * (j - 1.5)], xerr=err, fmt="o", color=COLORS[m], capsize=2, ms=4,
-                            label=LABELS[m] if i == 0 else None)
+                ax.errorbar([x], [i + 0.15 * (j - 1.5)], xerr=err, fmt="o", color=colors()[m], capsize=2, ms=4,
+                            label=labels()[m] if i == 0 else None)
         ax.set_yticks(range(len(exps)), [e["text"] for e in exps], fontsize=7)
         ax.invert_yaxis()
         ax.axvline(0.0, color="0.5", lw=0.8)
@@ -138,7 +139,7 @@ def figures(res: "Results", result: dict[str, Any], cfg: "StudyConfig", mc: "Mon
                 a.plot((k - k[0]) / 144.0, e, color=col, lw=0.6, label=text)
             a.axhline(0.0, color="tab:orange", lw=0.8)
             a.set_ylim(-0.3, 0.3)  # the offset is a few hundredths of a K; the spikes are the set-point steps
-            a.set_ylabel(f"{LABELS[m]}\ny - r [K]")
+            a.set_ylabel(f"{labels()[m]}\ny - r [K]")
         ax[0, 0].legend(fontsize=7, loc="upper right")
         ax[-1, 0].set_xlabel("closed-loop time [days]")
         fig.suptitle(f"Bias of {mc.bias:g} (internal-gains units) appearing after identification, seed {cfg.seed}",
@@ -157,18 +158,18 @@ def figures(res: "Results", result: dict[str, Any], cfg: "StudyConfig", mc: "Mon
                 var = "with_gains" if exp == "main" else "imperfect"
                 if res.has(exp, var, m):
                     y, e = _err(res.ci(exp, var, m, "rmse"))
-                    ax[0].errorbar([i + dx], [y], yerr=e, fmt=mk, color=COLORS[m], capsize=3,
+                    ax[0].errorbar([i + dx], [y], yerr=e, fmt=mk, color=colors()[m], capsize=3,
                                    mfc="none" if exp == "forecast" else None)
         ax[0].set_xticks(range(len(rob["full"])), [m.upper() for m in rob["full"]])
         ax[0].set_title(f"RMSE [K]: perfect (o) / imperfect (s) forecast, {rob['full_seeds']} seeds", fontsize=8)
         labs = list(rob["table"])
         for i, lab in enumerate(labs):
             y, e = _err(rob["table"][lab]["rmse"])
-            ax[1].errorbar([i], [y], yerr=e, fmt="o", color=COLORS.get(lab, "k"), capsize=3)
+            ax[1].errorbar([i], [y], yerr=e, fmt="o", color=colors().get(lab, "k"), capsize=3)
             d = rob["paired"].get("bl", {}).get(lab)
             if d:
                 y, e = _err(d["rmse"])
-                ax[2].errorbar([i], [y], yerr=e, fmt="o", color=COLORS.get(lab, "k"), capsize=3)
+                ax[2].errorbar([i], [y], yerr=e, fmt="o", color=colors().get(lab, "k"), capsize=3)
         names = [("R-BL" if lab == "rbl" else lab.upper()) for lab in labs]
         for a in ax[1:]:
             a.set_xticks(range(len(labs)), names)
@@ -188,11 +189,11 @@ def figures(res: "Results", result: dict[str, Any], cfg: "StudyConfig", mc: "Mon
         c = res.ci("main", "with_gains", m, "solve_ms_median") if "with_gains" in scen else None
         if c is not None:
             y, e = _err(c)
-            ax.errorbar([i - 0.1], [y], yerr=e, fmt="o", color=COLORS[m], capsize=3,
+            ax.errorbar([i - 0.1], [y], yerr=e, fmt="o", color=colors()[m], capsize=3,
                         label="condensed" if i == 0 else None)
         if res.has("lifted", "with_gains", m):
             y, e = _err(res.ci("lifted", "with_gains", m, "solve_ms_median"))
-            ax.errorbar([i + 0.1], [y], yerr=e, fmt="s", mfc="none", color=COLORS[m], capsize=3,
+            ax.errorbar([i + 0.1], [y], yerr=e, fmt="s", mfc="none", color=colors()[m], capsize=3,
                         label="lifted" if m == "op" else None)
     ax.set_yscale("log")
     ax.set_xticks(range(len(methods)), [m.upper() for m in methods])
@@ -274,7 +275,7 @@ def report(result: dict[str, Any], figs: dict[str, str]) -> str:
             pv = t.get("paired_vs_arx", {}).get(m)
             dr = _c(pv["rmse"]) if pv else "-"
             ds = _c(pv["smoothness"]) if pv else "-"
-            add(f"| {LABELS[m]} | {_c(k['rmse'])} | {_c(k['smoothness'])} | {dr} | {ds} | "
+            add(f"| {labels()[m]} | {_c(k['rmse'])} | {_c(k['smoothness'])} | {dr} | {ds} | "
                 f"{k['solve_ms_median']['mean']:.3f} | {k['setup_ms']['mean']:.0f} | {k['fallbacks']['mean']:.0f} |")
         add("")
     if "kpis" in figs:
@@ -297,7 +298,7 @@ def report(result: dict[str, Any], figs: dict[str, str]) -> str:
         c = S["main"].get("with_gains", {}).get(m, {}).get("solve_ms_median") if "with_gains" in scen else None
         lft = S["lifted"].get(m)
         su = S["main"]["with_gains"][m]["setup_ms"] if "with_gains" in scen else None
-        add(f"| {LABELS[m]} | {_c(c, 3) if c else '-'} | {_c(lft, 1) if lft else '- (no lifted variables)'} | "
+        add(f"| {labels()[m]} | {_c(c, 3) if c else '-'} | {_c(lft, 1) if lft else '- (no lifted variables)'} | "
             f"{_c(su, 1) if su else '-'} |")
     add("")
     add("The compute-cost verdict is given in three readings (table above): the *paper's forms* (OP and BL lifted as the "
@@ -390,7 +391,7 @@ def report(result: dict[str, Any], figs: dict[str, str]) -> str:
         for m in methods:
             k = of[sc][m]
             d = of["paired_vs_nominal"][sc][m]
-            add(f"| {LABELS[m]} | {_c(k['rmse'])} | {_c(k['smoothness'])} | {_pm(k['offset_office'], 4)} | "
+            add(f"| {labels()[m]} | {_c(k['rmse'])} | {_c(k['smoothness'])} | {_pm(k['offset_office'], 4)} | "
                 f"{_pm(d['rmse'], 4)} | {_pm(d['smoothness'], 4)} | {_pm(d['offset_office'], 4)} |")
         add("")
     filt = S["filter"]
@@ -428,7 +429,7 @@ def report(result: dict[str, Any], figs: dict[str, str]) -> str:
         add("|---|---|---|---|---|---|---|---|---|")
         for m, k in rob["full"].items():
             dg = rob["degradation"].get(m)
-            add(f"| {LABELS[m]} | {_c(k['rmse'])} | {_c(k['smoothness'])} | {_pm(dg['rmse'], 4) if dg else '-'} | "
+            add(f"| {labels()[m]} | {_c(k['rmse'])} | {_c(k['smoothness'])} | {_pm(dg['rmse'], 4) if dg else '-'} | "
                 f"{_pm(dg['smoothness'], 4) if dg else '-'} | {k['du_mean_W']['mean']:.2f} / {k['du_max_W']['mean']:.1f} | "
                 f"{k['G_noncausal_share']['mean']:.2f} | {k['pred1_forecast_sensitivity']['mean']:.3f} | "
                 f"{k['fallbacks']['mean']:.0f} |")
@@ -453,7 +454,7 @@ def report(result: dict[str, Any], figs: dict[str, str]) -> str:
         for lab, k in rob["table"].items():
             vbl = rob["paired"].get("bl", {}).get(lab)
             varx = rob["paired"].get("arx", {}).get(lab)
-            add(f"| {LABELS.get(lab, lab)} | {_c(k['rmse'])} | {_c(k['smoothness'])} | {k['solve_ms_median']['mean']:.2f} | "
+            add(f"| {labels().get(lab, lab)} | {_c(k['rmse'])} | {_c(k['smoothness'])} | {k['solve_ms_median']['mean']:.2f} | "
                 f"{_pm(vbl['rmse'], 5) if vbl else '-'} | {_pm(vbl['smoothness'], 5) if vbl else '-'} | "
                 f"{_pm(varx['rmse'], 4) if varx else '-'} |")
         add("")
@@ -605,7 +606,7 @@ def forecast_text(result: dict[str, Any]) -> str:
     full = result["robust"]["full"]
     if "arx" not in full:
         return ""
-    deepc = [m for m in DEEPC if m in full]
+    deepc = [m for m in full if m in method_table.names() and method_table.get(m).is_deepc]
     dg = result["robust"]["degradation"]
     return ("**Reading.** ARX's predictor is causal (eq. refmpc: G lower triangular, yhat_{k+1} depends on the "
             "measured w_k only), and with the dead-beat cost its first input only has to place yhat_{k+1}; the forecast "

@@ -16,18 +16,14 @@ from typing import Any
 
 import numpy as np
 
+from deepc_ros import methods as method_table
 from deepc_ros.config import StudyConfig, to_dict
 from deepc_ros.control.controller import ClosedLoopController
 from deepc_ros.control.identification import IdentificationData
 from deepc_ros.metrics import settle_steps, summarize
 from deepc_ros.sim.loop import Trajectory, run_closed_loop
 
-LABELS = {"arx": "ARX-MPC", "op": "OP DeePC", "bl": "BL DeePC", "iv": "IV DeePC"}
-# The paper's Tab. kpi (with internal gains) and Tab. kpi_noin (without).
-PAPER = {
-    "with_gains": {"arx": (0.2441, 0.9515), "op": (0.3329, 0.9301), "bl": (0.3064, 0.9346), "iv": (0.3328, 0.9303)},
-    "without_gains": {"arx": (0.2574, 0.9507), "op": (0.3174, 0.9290), "bl": (0.3095, 0.9307), "iv": (0.3174, 0.9289)},
-}
+# Labels and the paper's Tab. kpi / kpi_noin values come from the method table (Method.label, .paper_kpi).
 SIMILAR_REL = 0.10  # "DeePC variants similar": RMSE spread within 10 % of their mean
 OP_IV_REL = 0.01  # OP and IV RMSE within 1 %
 
@@ -74,7 +70,7 @@ def findings(kpi: dict[str, dict[str, dict]]) -> list[dict[str, Any]]:
     out = []
     for sc, by in kpi.items():
         methods = list(by)
-        deepc = [m for m in methods if m != "arx"]
+        deepc = [m for m in methods if method_table.get(m).is_deepc]
         if "arx" in by and deepc:
             best = min(by[m]["rmse"] for m in deepc)
             out.append({"scenario": sc, "finding": "ARX-MPC has the smallest tracking RMSE",
@@ -119,8 +115,9 @@ def table(kpi_sc: dict[str, dict], scenario: str) -> str:
     lines = ["| Controller | RMSE [K] | paper | Smoothness | paper | solve median [ms] | p95 [ms] | fallbacks |",
              "|---|---|---|---|---|---|---|---|"]
     for m, k in kpi_sc.items():
-        pr, ps = PAPER.get(scenario, {}).get(m, (float("nan"), float("nan")))
-        lines.append(f"| {LABELS[m]} | {k['rmse']:.4f} | {pr:.4f} | {k['smoothness']:.4f} | {ps:.4f} | "
+        entry = method_table.get(m)
+        pr, ps = entry.paper_kpi.get(scenario, (float("nan"), float("nan")))
+        lines.append(f"| {entry.label} | {k['rmse']:.4f} | {pr:.4f} | {k['smoothness']:.4f} | {ps:.4f} | "
                      f"{k['solve_ms_median']:.3f} | {k['solve_ms_p95']:.3f} | {k['fallbacks']} |")
     return "\n".join(lines)
 
@@ -167,7 +164,7 @@ def report(result: dict, figures: dict[str, str]) -> str:
     titles = {"with_gains": "With internal gains", "without_gains": "Without internal gains"}
     for sc, kp in result["scenarios"].items():
         lines += [f"## {titles.get(sc, sc)}", "", table(kp, sc), ""]
-        offs = ", ".join(f"{LABELS[m]} {k['steady_offset']:+.3f} K" for m, k in kp.items())
+        offs = ", ".join(f"{method_table.get(m).label} {k['steady_offset']:+.3f} K" for m, k in kp.items())
         lines += [f"Steady-state offset (mean y - r on flat reference, 3 h after each step): {offs}.", ""]
     lines += ["## The paper's findings", "", "| finding | scenario | reproduced | evidence |", "|---|---|---|---|"]
     for f in result["findings"]:
