@@ -1,0 +1,45 @@
+"""rosbag2 (MCAP) bags without rclpy: writing, reading, recorded runs, KPIs, replay and offline evaluation.
+
+Names are re-exported lazily (PEP 562); the ``kpi`` and ``evaluate`` command modules are used
+through their ``main`` functions (``deepc-ros kpi``, ``deepc-ros evaluate``).
+
+Modules
+-------
+bagfile
+    ``BagWriter`` / ``BagReader``: MCAP rosbag2 storage with ROS 2 CDR messages.
+recorded
+    A recorded closed-loop run read from a bag; identification data from a bag.
+kpi
+    ``deepc-ros kpi``: the paper's KPIs of recorded runs, per zone and in total.
+evaluate
+    ``deepc-ros evaluate``: re-run controllers offline on a recorded run.
+replay
+    The replay plan and QoS of a bag (used by the replay node).
+"""
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+# public name -> the module of this package that defines it
+_EXPORTS = {
+    **dict.fromkeys(['BagError', 'BagReader', 'BagTruncatedWarning', 'BagWriter'], 'bagfile'),
+    **dict.fromkeys(['RecordedRun', 'identification_from_bag', 'read_run'], 'recorded'),
+    **dict.fromkeys(['ReplayPlan', 'plan_replay'], 'replay'),
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    # PEP 562: import the defining module on first use, so that importing the package stays cheap.
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -1,0 +1,77 @@
+"""Control core of deepc_ros: data model, predictors of ARX-MPC and OP/BL/IV DeePC, their QPs, the controller.
+
+No ROS, no plotting. Names are re-exported lazily (PEP 562): ``from deepc_ros.control import
+ClosedLoopController`` imports only what that class needs.
+
+Modules
+-------
+hankel
+    Block-Hankel matrices (eq. Hu, Hy, extH) and the index alignment of their blocks.
+identification
+    Excitation signal, persistency-of-excitation check, normalisation, ``IdentificationData``.
+arx
+    ARX model and ARX-MPC predictor (eq. arx1, arxBook, refmpc).
+instrumental
+    IV DeePC predictor (eq. iv2b).
+projection
+    OP DeePC (Method 1) predictor, the IV predictor under an output weight.
+bilevel
+    BL DeePC predictor (eq. bilevel, bleps) with the inner problem condensed.
+predictor
+    ``LinearPredictor`` y = F p + G u and its tracking cost.
+qp
+    The condensed box-constrained QP, solved with OSQP.
+lifted
+    The lifted forms with g as a decision variable (eq. deepc, ivorig, bilevel, Kmatrix).
+robust
+    Robust BL with a box uncertainty set of the forecast.
+offset
+    Constant column in the data and the offset-free disturbance estimate.
+model
+    ``DataModel``: normalised identification data and what is built from it once.
+controller
+    ``ClosedLoopController`` (identification, then receding horizon) and ``build_qp``.
+reference
+    Day/night set-point schedule.
+faults
+    Fault handling without ROS: ``StepSync`` and ``FaultGuard``.
+"""
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+# public name -> the module of this package that defines it
+_EXPORTS = {
+    **dict.fromkeys(['DataBlocks', 'hankel'], 'hankel'),
+    **dict.fromkeys(['IdentificationData', 'IdentificationError', 'Normalizer', 'excitation_signal'], 'identification'),
+    **dict.fromkeys(['ArxModel', 'fit_arx', 'arx_predictor'], 'arx'),
+    **dict.fromkeys(['iv_predictor'], 'instrumental'),
+    **dict.fromkeys(['op_predictor'], 'projection'),
+    **dict.fromkeys(['bl_predictor'], 'bilevel'),
+    **dict.fromkeys(['LinearPredictor'], 'predictor'),
+    **dict.fromkeys(['CondensedQP', 'QPSolution'], 'qp'),
+    **dict.fromkeys(['LiftedBL', 'LiftedIV', 'LiftedOP', 'lifted_qp'], 'lifted'),
+    **dict.fromkeys(['RobustBLQP'], 'robust'),
+    **dict.fromkeys(['OffsetQP', 'offset_qp'], 'offset'),
+    **dict.fromkeys(['DataModel'], 'model'),
+    **dict.fromkeys(['ClosedLoopController', 'QPSolver', 'StepStatus', 'build_qp'], 'controller'),
+    **dict.fromkeys(['setpoint'], 'reference'),
+    **dict.fromkeys(['BurstLog', 'FaultGuard', 'StepSync'], 'faults'),
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    # PEP 562: import the defining module on first use, so that importing the package stays cheap.
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -1,0 +1,47 @@
+"""Offline studies: the paper's study, the Monte-Carlo fidelity study, offset experiments and figures.
+
+Names are re-exported lazily (PEP 562), so ``import deepc_ros.studies`` loads neither the
+simulation nor matplotlib. Only ``plots`` and ``montecarlo_report`` import matplotlib; the
+study modules import them when figures are written.
+
+Modules
+-------
+study
+    ``run_study``: scenarios x methods closed-loop runs, KPI table and findings.
+montecarlo
+    ``run_montecarlo``: seeds x plant variations x forecast errors, verdicts with intervals.
+montecarlo_report
+    Figures and the Markdown report of a Monte-Carlo result.
+statistics
+    Confidence intervals and ratios of Monte-Carlo results.
+offset
+    Steady-state offset experiments (variant models, controllers and plants).
+plots
+    Figures of a study (matplotlib).
+"""
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+# public name -> the module of this package that defines it
+_EXPORTS = {
+    **dict.fromkeys(['run_study'], 'study'),
+    **dict.fromkeys(['MonteCarloConfig', 'run_montecarlo'], 'montecarlo'),
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    # PEP 562: import the defining module on first use, so that importing the package stays cheap.
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
