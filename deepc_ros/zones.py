@@ -73,7 +73,7 @@ def zone_name(index: int) -> str:
 
 def zone_specs(n: int, *, seed: int = 0, excitation_seed: int = 1, method: Optional[str] = None,
                zone_methods: Optional[Sequence[str]] = None,
-               schedule: Sequence[str] = DEFAULT_SCHEDULE,
+               schedule: Optional[Sequence[str]] = None,
                zone_sizes: Optional[Sequence[float]] = None) -> List[ZoneSpec]:
     """The ``n`` zones of a run (see the module docstring for the rule)."""
     if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_ZONES:
@@ -118,14 +118,15 @@ def zones_params(specs: Sequence[ZoneSpec]) -> Dict[str, Any]:
 
 def write_zones_params(path: Union[str, Path], specs: Sequence[ZoneSpec]) -> Path:
     """Write :func:`zones_params` as a ROS 2 params file (parents created); returns the path."""
-    import yaml
+    from deepc_ros.params import ROS_PARAMETERS, params_file_text
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     header = ("# Per-zone parameters written by `deepc-ros zones` (deepc_ros/zones.py): seeds and\n"
               "# methods of each zone; given to every node after config/plant.yaml or\n"
               "# config/controller.yaml.\n")
-    path.write_text(header + yaml.safe_dump(zones_params(specs), sort_keys=False))
+    sections = {key: doc[ROS_PARAMETERS] for key, doc in zones_params(specs).items()}
+    path.write_text(params_file_text(sections, header))
     return path
 
 

@@ -14,14 +14,13 @@ Variable orders:
 from __future__ import annotations
 
 import time
-from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
 import osqp
 import scipy.sparse as sp
-from deepc_ros import methods
 
+from deepc_ros import methods
 from deepc_ros.config import OsqpConfig
 from deepc_ros.control.predictor import pinv_rows
 from deepc_ros.control.qp import QPSolution, solution_ok
