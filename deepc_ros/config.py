@@ -16,6 +16,12 @@ import yaml
 from deepc_ros import methods as _methods
 from deepc_ros.errors import ConfigError  # noqa: F401  (re-exported: one class for the whole package)
 
+__all__ = [
+    "ConfigError", "METHODS", "SCENARIOS", "FORMULATIONS", "DT_S", "STEPS_PER_DAY", "check_method",
+    "check_scenario", "WeatherConfig", "PlantConfig", "ReferenceConfig", "OsqpConfig",
+    "ControllerConfig", "StudyConfig", "build", "load_study_config", "to_dict",
+]
+
 # The built-in methods (the paper's four), the default method set of a study; the table of every
 # registered method is deepc_ros.methods.
 METHODS: tuple[str, ...] = _methods.BUILTIN
@@ -47,6 +53,23 @@ def check_method(method: str) -> str:
 
 
 def check_scenario(scenario: str) -> str:
+    """``scenario`` if it is one of SCENARIOS.
+
+    Parameters
+    ----------
+    scenario : str
+        A scenario name.
+
+    Returns
+    -------
+    str
+        The name.
+
+    Raises
+    ------
+    ConfigError
+        Naming the unknown scenario and the known ones.
+    """
     if scenario not in SCENARIOS:
         raise ConfigError(f"unknown scenario {scenario!r}: expected one of {', '.join(SCENARIOS)}")
     return scenario
@@ -263,7 +286,31 @@ class ControllerConfig:
 
 @dataclass(frozen=True)
 class StudyConfig:
-    """The offline study: scenarios x methods over a number of closed-loop days."""
+    """The offline study: scenarios x methods over a number of closed-loop days.
+
+    Attributes
+    ----------
+    days : float
+        Closed-loop days after the identification.
+    seed : int
+        Seed of the study.
+    methods : tuple of str
+        Methods to run (registered names).
+    scenarios : tuple of str
+        Scenarios to run ("with_gains", "without_gains").
+    settle_hours : float
+        Hours left out at the start of the tracking KPIs.
+    plant : PlantConfig
+        The plant.
+    controller : ControllerConfig
+        The controller (its method is replaced by each of ``methods``).
+
+    Raises
+    ------
+    ConfigError
+        On construction, for a non-positive length, a settling time outside the run, or an
+        unknown method or scenario.
+    """
 
     days: float = 7.0
     seed: int = 0
@@ -309,7 +356,30 @@ def _type_ok(value: Any, default: Any) -> bool:
 
 
 def build(cls: type, data: Mapping[str, Any], source: str = "<dict>", prefix: str = "") -> Any:
-    """Build dataclass ``cls`` from a mapping, rejecting unknown keys and wrong types by name."""
+    """Build dataclass ``cls`` from a mapping, rejecting unknown keys and wrong types by name.
+
+    Parameters
+    ----------
+    cls : type
+        A config dataclass of this module.
+    data : Mapping
+        Keys as the dataclass's fields; nested configs as nested mappings.
+    source : str, optional
+        Where the data came from (a file name), for the error messages.
+    prefix : str, optional
+        Key path of ``data`` inside the source (for nested configs), for the error messages.
+
+    Returns
+    -------
+    object
+        An instance of ``cls``.
+
+    Raises
+    ------
+    ConfigError
+        For a key that is not a field, a value of the wrong type or an invalid value, naming
+        the source, the key and what was expected.
+    """
     if not isinstance(data, Mapping):
         raise ConfigError(f"{source}: {prefix or 'top level'} must be a mapping, got {type(data).__name__}")
     known = {f.name: f for f in fields(cls)}
@@ -360,7 +430,25 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
 
 
 def load_study_config(path: str | Path | None = None, **overrides: Any) -> StudyConfig:
-    """A study config from an optional YAML file (keys as in StudyConfig) plus overrides."""
+    """A study config from an optional YAML file (keys as in StudyConfig) plus overrides.
+
+    Parameters
+    ----------
+    path : str, pathlib.Path or None, optional
+        YAML file; None starts from the defaults.
+    **overrides
+        Top-level keys that replace the file's (None values are ignored).
+
+    Returns
+    -------
+    StudyConfig
+        The validated config.
+
+    Raises
+    ------
+    ConfigError
+        If the file is missing or malformed, or a value is invalid.
+    """
     data: dict[str, Any] = load_yaml(path) if path else {}
     source = str(path) if path else "<defaults>"
     data.update({k: v for k, v in overrides.items() if v is not None})
@@ -368,7 +456,18 @@ def load_study_config(path: str | Path | None = None, **overrides: Any) -> Study
 
 
 def to_dict(obj: Any) -> Any:
-    """A JSON-friendly dict of a (nested) config dataclass."""
+    """A JSON-friendly dict of a (nested) config dataclass.
+
+    Parameters
+    ----------
+    obj : object
+        A config dataclass (or a value inside one).
+
+    Returns
+    -------
+    object
+        Nested dicts and lists of plain values.
+    """
     if dataclasses.is_dataclass(obj):
         return {f.name: to_dict(getattr(obj, f.name)) for f in fields(obj)}
     if isinstance(obj, tuple):

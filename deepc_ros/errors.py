@@ -6,6 +6,10 @@ it without an import circle.
 """
 from __future__ import annotations
 
+__all__ = [
+    "ConfigError",
+]
+
 
 class ConfigError(ValueError):
     """A configuration value is invalid; the message names the value and what is expected."""
