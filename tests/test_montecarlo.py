@@ -49,6 +49,137 @@ def test_arx_best_rmse_verdict(deepc, verdict):
     assert f[0]["verdict"] == verdict
 
 
+MC4 = MonteCarloConfig(seeds=4, offset_seeds=0, robust_seeds=0, lifted_seeds=0)
+# Defaults the rules below are written against (the synthetic values are chosen around them).
+assert (MC4.similar_rel, MC4.op_iv_rel, MC4.offset_threshold, MC4.ratio_equiv) == (0.10, 0.01, 0.05, 2.0)
+
+
+def _seed_runs(table: dict, experiment: str = "main") -> list[dict]:
+    """Runs from {(scenario, method): {kpi key: [value per seed]}} (4 seeds)."""
+    runs = []
+    for (sc, m), kpis in table.items():
+        for s in range(4):
+            runs.append({"experiment": experiment, "variant": sc, "label": m, "seed": s,
+                         "kpi": {k: v[s] for k, v in kpis.items()}})
+    return runs
+
+
+def _finding(runs: list[dict], name: str, scenarios=("with_gains",)) -> list[dict]:
+    found = [v for v in verdicts(Results(runs, 0.95), StudyConfig(scenarios=scenarios), MC4)
+             if v["finding"] == name]
+    assert found, name
+    return found
+
+
+def _const(v: float) -> list[float]:
+    return [v] * 4
+
+
+def _alt(mean: float, half: float) -> list[float]:
+    """Per-seed values alternating mean +- half: a paired interval that straddles the mean
+    widely (t_{0.975,3} = 3.18: half-width 3.18 * half * 2 / sqrt(3) / 2 = 1.84 half)."""
+    return [mean + half, mean - half, mean + half, mean - half]
+
+
+@pytest.mark.parametrize("deepc, verdict", [
+    (_const(0.90), "reproduced"),       # ARX 0.95 smoother than every variant on every seed
+    (_const(0.97), "not reproduced"),   # every variant smoother than ARX
+    (_alt(0.95, 0.01), "inconclusive"),  # smoothness_ARX - smoothness_m straddles 0
+])
+def test_arx_smoothest_input_verdict(deepc, verdict):
+    table = {("with_gains", "arx"): {"rmse": _const(0.2), "smoothness": _const(0.95)}}
+    for m in ("op", "bl", "iv"):
+        table[("with_gains", m)] = {"rmse": _const(0.21), "smoothness": deepc}
+    f = _finding(_seed_runs(table), "ARX-MPC has the smoothest input")
+    assert f[0]["verdict"] == verdict
+
+
+@pytest.mark.parametrize("bl, verdict", [
+    # paired differences constant: BL - OP = 0.001 K, IV - OP = 0.0005 K, all inside
+    # +-10 % of the mean RMSE (0.2005 -> +-0.02 K)
+    (_const(0.201), "reproduced"),
+    # OP - BL = -0.1 K, beyond -10 % of the mean (0.2333 -> 0.0233 K)
+    (_const(0.300), "not reproduced"),
+    # OP - BL = -0.02 +- 0.01 per seed: interval [-0.038, -0.002], margin 0.1 * 0.2067 =
+    # 0.0207 K: neither inside nor wholly beyond
+    ([0.21, 0.23, 0.21, 0.23], "inconclusive"),
+])
+def test_deepc_variants_similar_verdict(bl, verdict):
+    table = {("with_gains", "arx"): {"rmse": _const(0.19), "smoothness": _const(0.9)},
+             ("with_gains", "op"): {"rmse": _const(0.2), "smoothness": _const(0.9)},
+             ("with_gains", "bl"): {"rmse": bl, "smoothness": _const(0.9)},
+             ("with_gains", "iv"): {"rmse": _const(0.2005), "smoothness": _const(0.9)}}
+    f = _finding(_seed_runs(table), "the DeePC variants perform similarly")
+    assert f[0]["verdict"] == verdict
+
+
+@pytest.mark.parametrize("op, verdict", [
+    (_const(0.2005), "reproduced"),       # OP - IV = 0.0005 K inside +-1 % of 0.2 (0.002 K)
+    (_const(0.2100), "not reproduced"),   # OP - IV = 0.01 K beyond 0.002 K
+    (_alt(0.2, 0.003), "inconclusive"),   # OP - IV = 0 +- 0.0055 K: reaches beyond 0.002 K
+])
+def test_op_iv_nearly_identical_verdict(op, verdict):
+    table = {("with_gains", "arx"): {"rmse": _const(0.19), "smoothness": _const(0.9)},
+             ("with_gains", "op"): {"rmse": op, "smoothness": _const(0.9)},
+             ("with_gains", "bl"): {"rmse": _const(0.2), "smoothness": _const(0.9)},
+             ("with_gains", "iv"): {"rmse": _const(0.2), "smoothness": _const(0.9)}}
+    f = _finding(_seed_runs(table), "OP and IV DeePC are nearly identical")
+    assert f[0]["verdict"] == verdict
+
+
+@pytest.mark.parametrize("op_shift, bl_shift, verdict", [
+    (_const(0.2), _const(0.0), "reproduced"),       # OP, IV shifted 0.2 K > 0.05; BL, ARX 0
+    (_const(0.2), _const(0.2), "not reproduced"),   # BL shifted too: "BL does not" refuted
+    ([0.06, 0.0, 0.06, 0.0], _const(0.0), "inconclusive"),  # OP's shift 0.03 +- 0.055 K
+])
+def test_offset_under_gains_verdict(op_shift, bl_shift, verdict):
+    shift = {"arx": _const(0.0), "op": op_shift, "bl": bl_shift, "iv": _const(0.2)}
+    table = {}
+    for m in ("arx", "op", "bl", "iv"):
+        base = {"rmse": _const(0.2), "smoothness": _const(0.9)}
+        table[("without_gains", m)] = {**base, "offset_office": _const(0.01),
+                                       "offset_off_hours": _const(-0.01)}
+        # the shift in office hours only; off hours unchanged
+        table[("with_gains", m)] = {**base,
+                                    "offset_office": [0.01 + v for v in shift[m]],
+                                    "offset_off_hours": _const(-0.01)}
+    f = _finding(_seed_runs(table), "OP and IV DeePC show a steady-state offset under internal "
+                 "gains, BL and ARX do not", scenarios=("with_gains", "without_gains"))
+    assert f[0]["verdict"] == verdict
+
+
+@pytest.mark.parametrize("bl, verdict", [
+    # BL/OP = 2, OP/ARX = 4, OP/IV = 4/1.2 = 3.3 (all > 1), IV/ARX = 1.2 in [1/2, 2]
+    (_const(8.0), "reproduced"),
+    # BL/OP = 1: inside [1/2, 2], equal cost, so "BL > OP" is refuted
+    (_const(4.0), "not reproduced"),
+    # BL/OP = 4 or 1/1.5 by seed: log-ratio interval ~[0.31, 8.5], neither > 1 nor refuted
+    ([16.0, 4.0 / 1.5, 16.0, 4.0 / 1.5], "inconclusive"),
+])
+def test_compute_cost_verdict(bl, verdict):
+    solve = {"arx": _const(1.0), "op": _const(4.0), "bl": bl, "iv": _const(1.2)}
+    table = {("with_gains", m): {"rmse": _const(0.2), "smoothness": _const(0.9),
+                                 "solve_ms_median": solve[m]} for m in solve}
+    f = _finding(_seed_runs(table), "compute cost BL > OP > ARX ~ IV")
+    # without lifted runs only the condensed reading can be judged
+    assert [(v["scenario"], v["verdict"]) for v in f] == \
+        [("condensed (all four as deepc_ros runs them)", verdict)]
+
+
+def test_compute_cost_verdict_reads_the_lifted_runs():
+    """The paper's forms take OP and BL from the lifted runs: slow lifted OP/BL with a fast
+    condensed BL still reproduce the paper there, while the condensed reading refutes it."""
+    solve = {"arx": _const(1.0), "op": _const(4.0), "bl": _const(4.0), "iv": _const(1.2)}
+    runs = _seed_runs({("with_gains", m): {"rmse": _const(0.2), "smoothness": _const(0.9),
+                                           "solve_ms_median": solve[m]} for m in solve})
+    # lifted: BL/OP = 80/40 = 2, OP/ARX = 40, OP/IV (eq. iv2b) = 40/1.2; IV lifted 1.1
+    runs += _seed_runs({("with_gains", m): {"solve_ms_median": _const(v)}
+                        for m, v in (("op", 40.0), ("bl", 80.0), ("iv", 1.1))}, "lifted")
+    f = {v["scenario"]: v["verdict"] for v in _finding(runs, "compute cost BL > OP > ARX ~ IV")}
+    assert f == {"paper's forms (OP, BL lifted; IV eq. iv2b; ARX)": "reproduced",
+                 "condensed (all four as deepc_ros runs them)": "not reproduced",
+                 "lifted (IV as eq. ivorig)": "reproduced"}
+
 def test_montecarlo_config_validated():
     with pytest.raises(ConfigError, match="seeds=1: expected an integer >= 2"):
         MonteCarloConfig(seeds=1)
@@ -78,7 +209,12 @@ def test_cli_montecarlo_writes_intervals_verdicts_and_figures(tmp_path):
     assert main(argv) == 0
     kpi = json.loads((out / "kpi.json").read_text())
     assert {f["finding"] for f in kpi["findings"]} == set(FINDINGS)
-    assert all(f["verdict"] in ("reproduced", "not reproduced", "inconclusive") for f in kpi["findings"])
+    # The written verdicts are the rules (tested one by one above) applied to the written runs.
+    mc = MonteCarloConfig(seeds=2, offset_seeds=1, robust_seeds=1, robust_days=0.1, lifted_seeds=1,
+                          lifted_steps=2)
+    again = verdicts(Results(kpi["runs"], mc.confidence), StudyConfig(days=3), mc)
+    assert [(f["finding"], f["scenario"], f["verdict"]) for f in kpi["findings"]] == \
+        [(f["finding"], f["scenario"], f["verdict"]) for f in again]
     main_t = kpi["summary"]["main"]["with_gains"]
     for m in ("arx", "op", "bl", "iv"):
         assert main_t[m]["rmse"]["n"] == 2 and main_t[m]["rmse"]["lo"] < main_t[m]["rmse"]["hi"]
