@@ -179,6 +179,16 @@ def message_definition(type_name: str) -> Tuple[str, str]:
     The text is the .msg file followed by every nested type's definition, recursively, separated
     by ``====...\\nMSG: pkg/Type`` lines, as rosbag2 stores it. Falls back to the .idl files
     (``ros2idl``); returns ``("", "")`` when neither is installed.
+
+    Parameters
+    ----------
+    type_name : str
+        ROS 2 type name ``pkg/msg/Type``.
+
+    Returns
+    -------
+    tuple of str
+        (schema encoding ``"ros2msg"`` or ``"ros2idl"``, definition text), or ("", "").
     """
     _split_type(type_name)
     text = _full_definition(type_name, ".msg", "MSG")
@@ -195,6 +205,16 @@ def type_description_hash(type_name: str) -> str:
     """Return the RIHS01 type hash of an installed type, or ``""`` if it cannot be found.
 
     rosidl writes it to ``share/<pkg>/<msg>/<Type>.json`` next to the .msg file.
+
+    Parameters
+    ----------
+    type_name : str
+        ROS 2 type name ``pkg/msg/Type``.
+
+    Returns
+    -------
+    str
+        ``RIHS01_<hex>``, or "".
     """
     package, namespace, base = _split_type(type_name)
     path = _interface_file(package, namespace, base, ".json")
@@ -251,6 +271,16 @@ def qos_profiles_yaml(profiles: Sequence[Mapping[str, Any]]) -> str:
     (rmw short names such as ``"keep_last"`` or their integer values), ``deadline``,
     ``lifespan``, ``liveliness_lease_duration`` (nanoseconds, ``{"sec", "nsec"}`` or None for
     unspecified) and ``avoid_ros_namespace_conventions``. Missing keys take rmw's defaults.
+
+    Parameters
+    ----------
+    profiles : sequence of mapping
+        The offered profiles, one per publisher.
+
+    Returns
+    -------
+    str
+        The YAML text.
     """
     if not profiles:
         return ""
@@ -303,7 +333,15 @@ _MetadataDumper.add_representer(str, _represent_str)
 
 @dataclass
 class TopicCounts:
-    """Messages handed to :meth:`BagWriter.write` (received) and accepted into the file."""
+    """Messages handed to :meth:`BagWriter.write` (received) and accepted into the file.
+
+    Attributes
+    ----------
+    received : int
+        Messages handed to ``write``.
+    written : int
+        Messages accepted into the file.
+    """
 
     received: int = 0
     written: int = 0
@@ -328,17 +366,32 @@ _COMPRESSION = {"none": CompressionType.NONE, "zstd": CompressionType.ZSTD,
 class BagWriter:
     """Write pre-serialized messages into a new rosbag2 bag folder with MCAP storage.
 
-    :param folder: the bag folder to create; it must not exist or be empty.
-    :param chunk_size: MCAP chunk size in bytes; small chunks bound what a kill can lose.
-    :param storage: only ``"mcap"``.
-    :param compression: MCAP chunk compression, ``"none"`` (rosbag2's default), ``"zstd"`` or
-        ``"lz4"``.
-    :param flush_interval: at most this many seconds between a message and its flush to the file
-        (checked on each write and on :meth:`maybe_flush`, which a recorder calls on a timer).
-    :param metadata_interval: seconds between rewrites of ``metadata.yaml`` while recording.
-    :param ros_distro: stored in the metadata; defaults to ``$ROS_DISTRO``.
-    :param custom_data: string key/values stored in the metadata's ``custom_data``.
-    :param clock: monotonic clock in seconds (injectable for tests).
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        The bag folder to create; it must not exist or be empty.
+    chunk_size : int, optional
+        MCAP chunk size in bytes; small chunks bound what a kill can lose.
+    storage : str, optional
+        Only ``"mcap"``.
+    compression : str, optional
+        MCAP chunk compression, ``"none"`` (rosbag2's default), ``"zstd"`` or ``"lz4"``.
+    flush_interval : float, optional
+        At most this many seconds between a message and its flush to the file (checked on each
+        write and on :meth:`maybe_flush`, which a recorder calls on a timer).
+    metadata_interval : float, optional
+        Seconds between rewrites of ``metadata.yaml`` while recording.
+    ros_distro : str or None, optional
+        Stored in the metadata; defaults to ``$ROS_DISTRO``.
+    custom_data : mapping of str to str or None, optional
+        Key/values stored in the metadata's ``custom_data``.
+    clock : callable, optional
+        Monotonic clock in seconds (injectable for tests).
+
+    Raises
+    ------
+    BagError
+        If the folder exists and is not empty, or an option is not supported.
     """
 
     def __init__(
@@ -421,8 +474,28 @@ class BagWriter:
                   *, serialization_format: str = "cdr") -> int:
         """Register a topic and return its MCAP channel id (idempotent for the same type).
 
-        ``qos_yaml`` is the publishers' offered QoS (see :func:`qos_profiles_yaml`);
-        ``type_hash`` the RIHS01 hash, looked up in the installed package when empty.
+        Parameters
+        ----------
+        name : str
+            Topic name.
+        type_name : str
+            ROS 2 type name ``pkg/msg/Type``.
+        qos_yaml : str, optional
+            The publishers' offered QoS (see :func:`qos_profiles_yaml`).
+        type_hash : str, optional
+            The RIHS01 hash; looked up in the installed package when empty.
+        serialization_format : str, optional
+            Serialization of the data (``"cdr"``).
+
+        Returns
+        -------
+        int
+            The channel id.
+
+        Raises
+        ------
+        BagError
+            If the topic was added with another type, or the file cannot be written.
         """
         with self._lock:
             self._check_open()
@@ -464,7 +537,31 @@ class BagWriter:
 
     def write(self, channel_or_topic: Union[int, str], data: bytes, log_time_ns: int,
               publish_time_ns: int, sequence: int = 0) -> bool:
-        """Append one serialized message; returns False (and counts it) if the bag is closed."""
+        """Append one serialized message.
+
+        Parameters
+        ----------
+        channel_or_topic : int or str
+            Channel id from :meth:`add_topic`, or a registered topic name.
+        data : bytes
+            The serialized (CDR) message.
+        log_time_ns : int
+            Receive time [ns].
+        publish_time_ns : int
+            Publish time [ns].
+        sequence : int, optional
+            MCAP sequence number.
+
+        Returns
+        -------
+        bool
+            True if written; False (and counted) if the bag is closed.
+
+        Raises
+        ------
+        BagError
+            For an unknown topic or channel, or if the file cannot be written.
+        """
         topic = (self._by_channel.get(channel_or_topic) if isinstance(channel_or_topic, int)
                  else self._topics.get(channel_or_topic))
         if topic is None:
@@ -677,6 +774,20 @@ class BagWriter:
 # --------------------------------------------------------------------------------------------
 
 class BagMessage(NamedTuple):
+    """One stored message, not decoded.
+
+    Attributes
+    ----------
+    topic : str
+        Topic name.
+    type_name : str
+        ROS 2 type name.
+    log_time_ns, publish_time_ns : int
+        Receive and publish times [ns].
+    data : bytes
+        The serialized message.
+    """
+
     topic: str
     type_name: str
     log_time_ns: int
@@ -686,6 +797,28 @@ class BagMessage(NamedTuple):
 
 @dataclass
 class TopicInfo:
+    """A topic of a bag, as its metadata and MCAP channel describe it.
+
+    Attributes
+    ----------
+    name : str
+        Topic name.
+    type : str
+        ROS 2 type name.
+    serialization_format : str
+        Serialization of the data (``"cdr"``).
+    offered_qos_profiles : str
+        The publishers' QoS as rosbag2's YAML text.
+    type_description_hash : str
+        RIHS01 type hash ("" if unknown).
+    message_count : int
+        Messages of the topic.
+    schema_encoding : str
+        Encoding of the stored definition (``"ros2msg"``, ``"ros2idl"`` or "").
+    definition : str
+        The stored message definition.
+    """
+
     name: str
     type: str
     serialization_format: str
@@ -696,7 +829,13 @@ class TopicInfo:
     definition: str = ""
 
     def qos_profiles(self) -> List[Dict[str, Any]]:
-        """The offered QoS profiles parsed from their YAML ([] when none were stored)."""
+        """The offered QoS profiles parsed from their YAML.
+
+        Returns
+        -------
+        list of dict
+            One mapping per profile ([] when none were stored).
+        """
         return list(yaml.safe_load(self.offered_qos_profiles) or [])
 
 
@@ -828,6 +967,18 @@ class BagReader:
     :class:`BagTruncatedWarning` is issued. ``recovered`` holds the per-topic counts found in the
     files (for an intact bag, the recorded counts). Problems raise :class:`BagError`; a corrupted
     chunk in an intact file is noticed when its messages are read.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A bag folder (with ``metadata.yaml`` or ``.mcap`` files) or one ``.mcap`` file.
+    warn : bool, optional
+        Issue :class:`BagTruncatedWarning` for a truncated file.
+
+    Raises
+    ------
+    BagError
+        If the path is missing, not a bag, or a file cannot be read.
     """
 
     def __init__(self, path: Union[str, os.PathLike], *, warn: bool = True) -> None:
@@ -922,8 +1073,23 @@ class BagReader:
         return [f.path for f in self._files]
 
     def messages(self, topics: Optional[Iterable[str]] = None) -> Iterator[BagMessage]:
-        """Yield ``BagMessage(topic, type_name, log_time_ns, publish_time_ns, data)`` in
-        log-time order, optionally only for the given topics."""
+        """The stored messages in log-time order.
+
+        Parameters
+        ----------
+        topics : iterable of str or None, optional
+            Only these topics; None: all.
+
+        Yields
+        ------
+        BagMessage
+            ``(topic, type_name, log_time_ns, publish_time_ns, data)``.
+
+        Raises
+        ------
+        BagError
+            If a chunk is corrupted.
+        """
         wanted = None if topics is None else set(topics)
         streams = [f.messages(wanted) for f in self._files]
         if len(streams) == 1:
@@ -934,7 +1100,23 @@ class BagReader:
     __iter__ = messages
 
     def decode(self, message: BagMessage) -> Any:
-        """Decode one message's CDR bytes through ``mcap_ros2`` (needs a ``ros2msg`` schema)."""
+        """Decode one message's CDR bytes through ``mcap_ros2`` (needs a ``ros2msg`` schema).
+
+        Parameters
+        ----------
+        message : BagMessage
+            A message of this bag.
+
+        Returns
+        -------
+        object
+            The decoded message (attributes as the ROS message's fields).
+
+        Raises
+        ------
+        BagError
+            If the topic has no usable schema or the bytes do not decode.
+        """
         decoder = self._decoders.get(message.topic)
         if decoder is None:
             from mcap_ros2.decoder import DecoderFactory
@@ -954,7 +1136,18 @@ class BagReader:
 
     def iter_decoded(self, topics: Optional[Iterable[str]] = None
                      ) -> Iterator[Tuple[BagMessage, Any]]:
-        """Like :meth:`messages`, paired with the decoded message object."""
+        """Like :meth:`messages`, paired with the decoded message object.
+
+        Parameters
+        ----------
+        topics : iterable of str or None, optional
+            Only these topics; None: all.
+
+        Yields
+        ------
+        tuple
+            (BagMessage, decoded message).
+        """
         for message in self.messages(topics):
             yield message, self.decode(message)
 
