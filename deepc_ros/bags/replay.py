@@ -14,12 +14,32 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence
 from deepc_ros.bags.bagfile import DURATION_INFINITE_NS, BagError, BagMessage, BagReader, TopicInfo
 from deepc_ros.wire import CLOCK, LOOP_QOS_DEPTH
 
+__all__ = [
+    "CLOCK_MODES", "ReplayQos", "replay_qos", "topic_qos", "ReplayPlan", "plan_replay",
+]
+
 CLOCK_MODES = ("auto", "log", "off")
 
 
 @dataclass(frozen=True)
 class ReplayQos:
-    """A publisher QoS in rmw's short names; durations in ns, None = rmw's default."""
+    """A publisher QoS in rmw's short names; durations in ns, None = rmw's default.
+
+    Attributes
+    ----------
+    history : str
+        "keep_last" or "keep_all".
+    depth : int
+        History depth.
+    reliability : str
+        "reliable" or "best_effort".
+    durability : str
+        "volatile" or "transient_local".
+    liveliness : str
+        "system_default", "automatic" or "manual_by_topic".
+    deadline_ns, lifespan_ns, liveliness_lease_duration_ns : int or None
+        Timing policies [ns]; None: rmw's default.
+    """
 
     history: str = "keep_last"
     depth: int = LOOP_QOS_DEPTH
@@ -42,7 +62,20 @@ def _duration_ns(value: Any) -> Optional[int]:
 def replay_qos(profiles: Sequence[Mapping[str, Any]], depth: int) -> ReplayQos:
     """One offer for all recorded publishers of a topic (rosbag2's rule for several offers):
     reliable only if every recorded publisher was, transient-local likewise; the timing
-    policies are taken when all publishers agree."""
+    policies are taken when all publishers agree.
+
+    Parameters
+    ----------
+    profiles : sequence of mapping
+        The offered profiles stored in the bag.
+    depth : int
+        Depth when the profiles do not report one.
+
+    Returns
+    -------
+    ReplayQos
+        The replay publisher's QoS.
+    """
     if not profiles:
         return ReplayQos(depth=depth)
     rel = {str(p.get("reliability", "")) for p in profiles}
@@ -69,6 +102,20 @@ def replay_qos(profiles: Sequence[Mapping[str, Any]], depth: int) -> ReplayQos:
 
 
 def topic_qos(info: TopicInfo, depth: int) -> ReplayQos:
+    """The replay QoS of a topic of a bag (the defaults if its stored QoS cannot be read).
+
+    Parameters
+    ----------
+    info : TopicInfo
+        The topic.
+    depth : int
+        Depth when the profiles do not report one.
+
+    Returns
+    -------
+    ReplayQos
+        As :func:`replay_qos` of its offered profiles.
+    """
     try:
         profiles = info.qos_profiles()
     except Exception:  # unreadable QoS YAML: replay with the defaults rather than not at all
@@ -78,7 +125,23 @@ def topic_qos(info: TopicInfo, depth: int) -> ReplayQos:
 
 @dataclass
 class ReplayPlan:
-    """The messages of one pass, their topics and the recorded time the pass starts at."""
+    """The messages of one pass, their topics and the recorded time the pass starts at.
+
+    Attributes
+    ----------
+    bag : str
+        Path of the bag.
+    topics : dict of str to TopicInfo
+        The replayed topics.
+    messages : list of BagMessage
+        The messages of the window, in log-time order.
+    window_start_ns : int
+        Recorded time at which the pass starts [ns].
+    window_end_ns : int or None
+        Recorded time at which it ends [ns]; None: the end of the bag.
+    publish_clock : bool
+        The replay publishes /clock from the recorded log times.
+    """
 
     bag: str
     topics: Dict[str, TopicInfo]
@@ -88,13 +151,39 @@ class ReplayPlan:
     publish_clock: bool  # the replay publishes /clock from the recorded log times
 
     def due_s(self, message: BagMessage, rate: float) -> float:
-        """Seconds after the start of the pass at which ``message`` is published."""
+        """When ``message`` is published.
+
+        Parameters
+        ----------
+        message : BagMessage
+            A message of the plan.
+        rate : float
+            Replay rate (0: as fast as possible).
+
+        Returns
+        -------
+        float
+            Seconds after the start of the pass.
+        """
         if rate == 0:
             return 0.0
         return (message.log_time_ns - self.window_start_ns) / 1e9 / rate
 
     def clock_ns(self, elapsed_s: float, rate: float) -> int:
-        """The recorded time ``elapsed_s`` wall seconds into the pass (for /clock)."""
+        """The recorded time ``elapsed_s`` wall seconds into the pass (for /clock).
+
+        Parameters
+        ----------
+        elapsed_s : float
+            Wall seconds since the start of the pass.
+        rate : float
+            Replay rate.
+
+        Returns
+        -------
+        int
+            Recorded time [ns], at most ``window_end_ns``.
+        """
         t = self.window_start_ns + int(round(elapsed_s * rate * 1e9))
         return t if self.window_end_ns is None else min(t, self.window_end_ns)
 
@@ -107,6 +196,31 @@ def plan_replay(reader: BagReader, topics: Optional[Sequence[str]] = None, start
     time) and otherwise publishes /clock from the recorded log times; ``log`` always publishes
     the log times (and leaves a recorded /clock out, so that there is one clock); ``off``
     publishes no clock of its own.
+
+    Parameters
+    ----------
+    reader : BagReader
+        The bag.
+    topics : sequence of str or None, optional
+        Topics to replay; None or empty: all.
+    start_s : float, optional
+        Start of the window after the bag's first message [s].
+    duration_s : float or None, optional
+        Length of the window [s]; None: to the end.
+    clock : str, optional
+        "auto", "log" or "off" (see above).
+
+    Returns
+    -------
+    ReplayPlan
+        The pass.
+
+    Raises
+    ------
+    ValueError
+        For an unknown clock mode, a negative start or a non-positive duration.
+    BagError
+        For a topic that is not in the bag, or a bag without messages.
     """
     if clock not in CLOCK_MODES:
         raise ValueError(f"clock {clock!r}: expected one of {', '.join(CLOCK_MODES)}")
