@@ -6,4 +6,4 @@ cd "$ROOT"
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 # A fresh domain id per run so parallel or left-over processes never cross-talk.
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( (RANDOM % 100) + 1 ))}"
-exec "$VENV/bin/python" -m pytest -q "$@" tests
+exec "$VENV/bin/python" -m pytest -q --durations=15 "$@" tests

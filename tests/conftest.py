@@ -1,8 +1,53 @@
 """Session fixtures shared by the test modules."""
 from __future__ import annotations
 
+import os
+import re
+import shutil
+import sys
+from pathlib import Path
+from typing import Callable, List, Tuple
+
 import pytest
 from lockstep import LockstepRun, record_lockstep_run
+
+
+def _colcon_present() -> bool:
+    return shutil.which("colcon", path=f"{Path(sys.executable).parent}{os.pathsep}"
+                                       f"{os.environ.get('PATH', '')}") is not None
+
+
+# Skips that only a machine lacking root, iproute2, mount or colcon may report. Where the
+# thing is present here, such a skip means a test was cut for another reason: the session
+# fails (a case that cannot run is reported, never silently dropped or wrongly excused).
+NEEDLESS_SKIPS: List[Tuple[re.Pattern, Callable[[], bool], str]] = [
+    (re.compile(r"needs root", re.I), lambda: os.geteuid() == 0, "running as root"),
+    (re.compile(r"iproute2|`ip` is not installed", re.I), lambda: shutil.which("ip") is not None,
+     "`ip` is installed"),
+    (re.compile(r"colcon is not installed", re.I), _colcon_present, "colcon is installed"),
+]
+_needless: List[str] = []
+
+
+def pytest_runtest_logreport(report: pytest.TestReport) -> None:
+    if not report.skipped or not isinstance(report.longrepr, tuple):
+        return
+    reason = str(report.longrepr[2])
+    for pattern, present, fact in NEEDLESS_SKIPS:
+        if pattern.search(reason) and present():
+            _needless.append(f"{report.nodeid}: skipped ({reason}) although {fact}")
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus: int, config: pytest.Config) -> None:
+    if _needless:
+        terminalreporter.section("skips this machine should not need")
+        for line in _needless:
+            terminalreporter.line(line)
+
+
+def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
+    if _needless and exitstatus == 0:
+        session.exitstatus = pytest.ExitCode.TESTS_FAILED
 
 
 @pytest.fixture(scope="session")

@@ -21,7 +21,7 @@ import sys
 import time
 import warnings
 from pathlib import Path
-from typing import Callable, List, Optional, TypeVar
+from typing import Callable, Dict, List, Optional, TypeVar
 
 import pytest
 from rclpy.node import Node
@@ -318,13 +318,21 @@ def test_controller_killed_and_restarted_then_plant_restarted_recorder_killed(
 # Row 11: output folder not writable at start; disk full while recording
 # --------------------------------------------------------------------------------------------
 
+def _tmpfs_unavailable(path: Path, options: str) -> Optional[str]:
+    """Mount a tmpfs at ``path``; None when mounted, else why not (the reason of a skip)."""
+    if os.geteuid() != 0:
+        return "mounting a tmpfs needs root"
+    path.mkdir(parents=True, exist_ok=True)
+    proc = subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(path)],
+                          capture_output=True, text=True)
+    if proc.returncode != 0:
+        return f"mount -t tmpfs -o {options} failed: {proc.stderr.strip()}"
+    return None
+
+
 def _mount_tmpfs(path: Path, options: str) -> bool:
     """Mount a tmpfs (root only); False where that is not possible."""
-    if os.geteuid() != 0:
-        return False
-    path.mkdir(parents=True, exist_ok=True)
-    return subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(path)],
-                          capture_output=True).returncode == 0
+    return _tmpfs_unavailable(path, options) is None
 
 
 def _umount(path: Path) -> None:
@@ -336,26 +344,35 @@ def test_recorder_refuses_an_output_folder_it_cannot_write(tmp_path: Path) -> No
     blocker = tmp_path / "a_file"
     blocker.write_text("x")
     cases = [(blocker / "bag", "Not a directory")]
-    readonly = tmp_path / "ro"
-    mounted = _mount_tmpfs(readonly, "ro,size=1m")
-    if mounted:
-        cases.append((readonly / "bag", "Read-only file system"))
-    elif os.geteuid() != 0:
+    if os.geteuid() != 0:  # (root writes into a mode-555 folder: see the read-only test)
+        readonly = tmp_path / "ro"
         readonly.mkdir()
         readonly.chmod(0o555)
         cases.append((readonly / "bag", "Permission denied"))
+    for out, reason in cases:
+        _assert_recorder_refuses(out, reason, env)
+
+
+def _assert_recorder_refuses(out: Path, reason: str, env: Dict[str, str]) -> None:
+    proc = subprocess.run(
+        [sys.executable, "-m", "deepc_ros.nodes.recorder_node", "--ros-args",
+         "-p", f"out:={out}"], env=env, capture_output=True, text=True, timeout=WAIT_S)
+    assert proc.returncode == 2, proc.stderr
+    assert f"recorder: {out}: cannot create the bag folder: {reason}" in proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert not out.exists()
+
+
+def test_recorder_refuses_a_read_only_output_folder(tmp_path: Path) -> None:
+    readonly = tmp_path / "ro"
+    why_not = _tmpfs_unavailable(readonly, "ro,size=1m")
+    if why_not:
+        pytest.skip(f"read-only tmpfs: {why_not}")
     try:
-        for out, reason in cases:
-            proc = subprocess.run(
-                [sys.executable, "-m", "deepc_ros.nodes.recorder_node", "--ros-args",
-                 "-p", f"out:={out}"], env=env, capture_output=True, text=True, timeout=WAIT_S)
-            assert proc.returncode == 2, proc.stderr
-            assert f"recorder: {out}: cannot create the bag folder: {reason}" in proc.stderr
-            assert "Traceback" not in proc.stderr
-            assert not out.exists()
+        _assert_recorder_refuses(readonly / "bag", "Read-only file system",
+                                 ros_env(fresh_domain_id()))
     finally:
-        if mounted:
-            _umount(readonly)
+        _umount(readonly)
 
 
 def test_recorder_disk_full_reports_exits_nonzero_and_leaves_a_readable_bag(
