@@ -39,7 +39,6 @@ from deepc_ros.bags.recorded import RecordedRun, identification_from_bag, read_r
 from deepc_ros.bags.replay import ReplayQos, plan_replay, replay_qos
 
 SETTLE = settle_steps(3.0)
-TIMING_TOLERANCE_S = 0.020
 
 
 # --------------------------------------------------------------------------------------------
@@ -337,33 +336,101 @@ def timing_errors(source: Path, replayed: Path, rate: float, field: str) -> np.n
                      for a, b in pairs])
 
 
-# The 2-core machine is shared: when it is saturated, any process can be off the CPU for more
-# than 20 ms (the replay's own lateness report then shows it). A timing test gets 3 tries.
-TIMING_ATTEMPTS = 3
+class _VirtualTime:
+    """``time`` for the replay loop: sleep advances a virtual clock, so the schedule the loop
+    follows is observable exactly, whatever the machine's load."""
+
+    def __init__(self) -> None:
+        self.now = 1000.0
+
+    def monotonic(self) -> float:
+        return self.now
+
+    def sleep(self, seconds: float) -> None:
+        self.now += max(seconds, 0.0)
 
 
-def test_replay_rate_10_keeps_the_relative_timing_and_clock(
+class _RecordingNode:
+    """A stand-in for the rclpy node: its publishers record (virtual time, message)."""
+
+    def __init__(self, clock: _VirtualTime) -> None:
+        self.clock = clock
+        self.published: List[Tuple[str, float, object]] = []
+
+    def create_publisher(self, msg_type, topic, qos):
+        node = self
+
+        class Pub:
+            def publish(self, msg) -> None:
+                if topic == "/clock":
+                    msg = msg.clock.sec * 10**9 + msg.clock.nanosec
+                node.published.append((topic, node.clock.now, msg))
+        return Pub()
+
+
+def test_replay_loop_publishes_on_the_planned_schedule_and_clock(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The replay node's loop (Player) under a virtual clock: every message at
+    (log time - window start) / rate, /clock = the recorded time at that instant."""
+    from deepc_ros.nodes import replay_node
+
+    folder = tmp_path / "bag"
+    t0 = 1_800_000_000 * 10**9
+    offsets_s = [0.0, 1.0, 1.5, 4.0, 4.0, 7.25]
+    with BagWriter(folder) as w:
+        w.add_topic("/a", "std_msgs/msg/Float64", "")
+        for i, off in enumerate(offsets_s):
+            t = t0 + int(off * 1e9)
+            w.write("/a", b"\x00\x01\x00\x00" + np.float64(i).tobytes(), t, t)
+    plan = plan_replay(BagReader(folder))
+    assert plan.publish_clock  # no recorded /clock: the replay publishes the log times
+    clock = _VirtualTime()
+    monkeypatch.setattr(replay_node, "time", clock)
+    node = _RecordingNode(clock)
+    rate = 2.0
+    player = replay_node.Player(node, plan, depth=10, clock_hz=4.0, rate=rate)
+    start = clock.now
+    assert player.play_once(rate, lambda: False)
+    sent = [(t - start, data) for topic, t, data in node.published if topic == "/a"]
+    # due = offset / rate: [0, 0.5, 0.75, 2.0, 2.0, 3.625] s, in recorded order
+    assert [t for t, _ in sent] == pytest.approx([0.0, 0.5, 0.75, 2.0, 2.0, 3.625], abs=1e-9)
+    assert [d for _, d in sent] == [m.data for m in plan.messages]
+    ticks = [(t - start, ns) for topic, t, ns in node.published if topic == "/clock"]
+    # the clock never runs backwards, ticks between messages (4 Hz over 3.6 s: > 10 ticks)
+    # and always shows the recorded time of the instant: t0 + elapsed * rate
+    assert [ns for _, ns in ticks] == sorted({ns for _, ns in ticks}) and len(ticks) > 10
+    for elapsed, ns in ticks:
+        assert ns == pytest.approx(t0 + elapsed * rate * 1e9, abs=1e3), elapsed
+    # each message is preceded by the clock at its own log time
+    order = [(topic, data) for topic, _, data in node.published]
+    for m, (_, data) in zip(plan.messages, sent):
+        i = order.index(("/a", data))
+        assert max(ns for topic, ns in order[:i] if topic == "/clock") == m.log_time_ns
+    assert player.lateness_s == pytest.approx([0.0] * len(offsets_s), abs=1e-9)
+
+
+def test_replay_rate_10_keeps_the_recorded_order_payloads_and_clock(
         lockstep_run: LockstepRun, tmp_path: Path, pristine: Dict[str, Dict[str, str]]) -> None:
+    """The real node at rate 10 (its schedule is tested under a virtual clock above; the
+    wall-clock timing error is a measurement, printed here, not asserted)."""
     source = tmp_path / "realtime"
     retimed_bag(lockstep_run.bag, source, IDENT - 30, 60, period_s=0.2)  # 12 s -> 1.2 s
-    tries = []
-    for attempt in range(TIMING_ATTEMPTS):
-        out = tmp_path / f"replayed_{attempt}"
-        proc, _ = replay_into_recorder(source, out, tmp_path, "--rate", "10", module=True)
-        sent = timing_errors(source, out, 10.0, "publish_time_ns")
-        received = timing_errors(source, out, 10.0, "log_time_ns")
-        assert sent.size == BagReader(source).message_count > 550  # all, payloads equal
-        tries.append((float(np.max(np.abs(sent))), float(np.max(np.abs(received))),
-                      proc.stdout.strip()))
-        print(f"rate 10, try {attempt + 1}: timing error per message max "
-              f"{1e3 * tries[-1][0]:.2f} ms as published, {1e3 * tries[-1][1]:.2f} ms as "
-              f"received (median {1e3 * np.median(np.abs(received)):.2f} ms); {tries[-1][2]}")
-        if max(tries[-1][:2]) <= TIMING_TOLERANCE_S:
-            break
-    assert max(tries[-1][:2]) <= TIMING_TOLERANCE_S, tries
+    out = tmp_path / "replayed"
+    proc, _ = replay_into_recorder(source, out, tmp_path, "--rate", "10", module=True)
+    sent = timing_errors(source, out, 10.0, "publish_time_ns")  # (checks payloads per topic)
+    received = timing_errors(source, out, 10.0, "log_time_ns")
+    assert sent.size == BagReader(source).message_count > 550  # all, payloads equal
+    print(f"rate 10: timing error per message max {1e3 * np.max(np.abs(sent)):.2f} ms as "
+          f"published, {1e3 * np.max(np.abs(received)):.2f} ms as received; "
+          f"{proc.stdout.strip()}")
+    # published (DDS source timestamps) in the recorded order, across topics
+    src = [(m.topic, m.data) for m in BagReader(source).messages()]
+    replayed = sorted(BagReader(out).messages(), key=lambda m: m.publish_time_ns)
+    assert [(m.topic, m.data) for m in replayed] == src
     # /clock is the recorded one (the plant's simulation time), on the recorded schedule.
     clock = [BagReader(out).decode(m) for m in BagReader(out).messages(["/clock"])]
     assert [c.clock.sec for c in clock] == [600 * k for k in range(IDENT - 30, IDENT + 30)]
+    assert_untouched(lockstep_run, pristine)
 
 
 def test_replay_publishes_clock_from_the_log_times(lockstep_run: LockstepRun,
@@ -371,31 +438,25 @@ def test_replay_publishes_clock_from_the_log_times(lockstep_run: LockstepRun,
     source = tmp_path / "realtime"
     retimed_bag(lockstep_run.bag, source, IDENT - 5, 10, period_s=0.5)  # 5 s -> 0.5 s
     replayed = list(BagReader(source).messages(["/status", "/zone_temperature"]))
-    first = min(replayed, key=lambda m: m.log_time_ns)
     expect = {t: sum(m.topic == t for m in replayed) for t in ("/status", "/zone_temperature")}
-    tries = []
-    for attempt in range(TIMING_ATTEMPTS):
-        out = tmp_path / f"replayed_{attempt}"
-        replay_into_recorder(source, out, tmp_path, "--rate", "10", "--clock", "log",
-                             "--topics", "/status", "/zone_temperature", "/clock",
-                             expect=expect)
-        reader = BagReader(out)
-        assert set(reader.topics) == {"/status", "/zone_temperature", "/clock"}
-        clocks = sorted(((m, reader.decode(m)) for m in reader.messages(["/clock"])),
-                        key=lambda mc: mc[0].publish_time_ns)  # in publication order
-        values = [c.clock.sec * 10**9 + c.clock.nanosec for _, c in clocks]
-        assert values == sorted(values) and len(values) > 20  # ticks between the messages too
-        # Every replayed message was preceded by the clock at its recorded log time ...
-        assert {m.log_time_ns for m in replayed} <= set(values)
-        # ... and the clock advances like the recording, at rate 10.
-        t0 = next(m.publish_time_ns for m, c in clocks
-                  if c.clock.sec * 10**9 + c.clock.nanosec == first.log_time_ns)
-        err = [(m.publish_time_ns - t0) / 1e9 - (v - first.log_time_ns) / 1e9 / 10
-               for (m, _), v in zip(clocks, values) if v >= first.log_time_ns]
-        tries.append(max(abs(e) for e in err))
-        if tries[-1] <= TIMING_TOLERANCE_S:
-            break
-    assert tries[-1] <= TIMING_TOLERANCE_S, tries
+    out = tmp_path / "replayed"
+    replay_into_recorder(source, out, tmp_path, "--rate", "10", "--clock", "log",
+                         "--topics", "/status", "/zone_temperature", "/clock", expect=expect)
+    reader = BagReader(out)
+    assert set(reader.topics) == {"/status", "/zone_temperature", "/clock"}
+    clocks = sorted(((m, reader.decode(m)) for m in reader.messages(["/clock"])),
+                    key=lambda mc: mc[0].publish_time_ns)  # in publication order
+    values = [c.clock.sec * 10**9 + c.clock.nanosec for _, c in clocks]
+    assert values == sorted(values) and len(values) > 20  # ticks between the messages too
+    # Every replayed message was preceded by the clock at its recorded log time (the clock's
+    # pace is tested under a virtual clock above).
+    assert {m.log_time_ns for m in replayed} <= set(values)
+    # ... published before that message (by the DDS source timestamps).
+    clock_pub = {v: m.publish_time_ns for (m, _), v in zip(clocks, values)}
+    for mine, m in zip(sorted(reader.messages(["/status", "/zone_temperature"]),
+                              key=lambda x: x.publish_time_ns), replayed):
+        assert mine.data == m.data
+        assert clock_pub[m.log_time_ns] <= mine.publish_time_ns
 
 
 def test_replay_plan_windows_topics_and_qos(tmp_path: Path) -> None:
