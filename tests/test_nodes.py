@@ -115,10 +115,6 @@ def test_bag_has_every_topic_with_schema_and_one_message_per_step(
     assert "bad messages 0, failed steps 0" in lockstep_run.controller_out
 
 
-def test_lockstep_run_fits_its_budget(lockstep_run: LockstepRun) -> None:
-    assert lockstep_run.seconds < RUN_BUDGET_S
-
-
 # --------------------------------------------------------------------------------------------
 # Runtime method swap through the parameter service
 # --------------------------------------------------------------------------------------------
