@@ -31,6 +31,22 @@ from typing import Any, Dict, Optional, Tuple
 
 from deepc_ros.config import DT_S
 
+__all__ = [
+    # topics and their message types
+    "ZONE_TEMPERATURE", "ZONE_TEMPERATURE_TRUE", "DISTURBANCE", "FORECAST", "CLOCK",
+    "HEATING_POWER", "REFERENCE", "STATUS", "PLANNED_OUTPUT", "PLANNED_INPUT",
+    "PLANT_TOPICS", "CONTROLLER_TOPICS", "LOOP_TOPICS", "TOPIC_TYPES",
+    "FORECAST_COLUMNS", "PLANNED_OUTPUT_COLUMNS", "PLANNED_INPUT_COLUMNS",
+    "LOOP_QOS_DEPTH", "RECORDER_QOS_DEPTH", "base_name", "zone_topic", "message_class",
+    # steps: stamps and array labels
+    "NS_PER_STEP", "STEP_LABEL", "step_label", "parse_step_label", "array_step",
+    "step_stamp_ns", "step_stamp", "step_of_stamp_ns", "step_of_stamp",
+    # the controller's status
+    "STATUS_STEP", "STATUS_PHASE", "STATUS_METHOD", "STATUS_U", "STATUS_REFERENCE",
+    "STATUS_SOLVE_MS", "STATUS_FALLBACK", "PHASE_IDENTIFICATION", "PHASE_WARMUP",
+    "PHASE_CONTROL", "STATUS_FAULT_COUNTS",
+]
+
 # --------------------------------------------------------------------------------------------
 # Topics
 # --------------------------------------------------------------------------------------------
