@@ -1,51 +1,63 @@
 # Parameters of the controller node (deepc_ros/nodes/controller_node.py), ROS 2
-# --params-file format. Values are the core's defaults (deepc_ros/config.py: ControllerConfig,
-# ReferenceConfig, OsqpConfig); tests/test_node_config.py checks that they agree.
+# --params-file format. The controller's fields are those of deepc_ros/config.py
+# (ControllerConfig, ReferenceConfig, OsqpConfig), with the core's defaults.
 # Changeable at run time: method, u_min, u_max. All others are read-only after start.
+#
+# Generated from ControllerNodeParams (deepc_ros/node_params.py) by
+# `deepc-ros params --write config/`: edit the dataclass, not this file.
 /**:
   ros__parameters:
-    method: arx                   # arx | op | bl | iv
-    schedule: ""                  # e.g. "arx,op,bl,iv": one method per closed-loop day
-    ident_bag: ""                 # a recorded bag: Hankel data from its identification phase
-    formulation: condensed        # condensed | lifted
-    tini: 6
-    tf: 48                        # horizon; must equal the plant's horizon
-    lam: 100000.0                 # OP regularisation weight
-    # eps_g: 0.03                 # BL relaxation; unset = eq. bleps (tini^2 * noise_variance)
-    noise_variance: 0.0008333333333333335   # K^2, what eq. bleps uses (0.1^2 / 12)
-    bl_reg: 1.0e-10
-    u_min: 0.0                    # W
-    u_max: 600.0                  # W
-    u_hardware_max: 600.0         # W
-    ident_steps: 720              # identification experiment, steps (>= 221 for tini 6, tf 48)
-    excitation_seed: 1
-    excitation_hold_min: 1
-    excitation_hold_max: 6
-    pinv_rtol: 1.0e-10
-    reference:
-      day_setpoint: 21.0          # degC
-      night_setpoint: 18.0        # degC
-      day_start_hour: 7.0
-      day_end_hour: 19.0
-    osqp:
-      eps_abs: 1.0e-06
-      eps_rel: 1.0e-06
-      max_iter: 4000
-      polish: false
-      adaptive_rho: true
-      scaling: 10
+    # -- ControllerConfig: The four predictive controllers and their identification experiment.
+    method: arx                  # arx | op | bl | iv; changeable at run time
+    # condensed | lifted (g as a decision variable, as the paper writes it)
+    formulation: condensed
+    tini: 6                      # initialisation length, steps (1 h)
+    tf: 48                       # prediction horizon, steps (8 h); must equal the plant's horizon
+    lam: 100000.0                # OP regularisation weight (paper, Sec. III)
+    # eps_g:                     # BL relaxation; None derives eq. bleps from tini and the noise
+    noise_variance: 0.0008333333333333335  # measurement-noise variance that eq. bleps uses
+    bl_reg: 1.0e-10              # the paper's small quadratic cost on g, kappa, u_bar, K
+    u_min: 0.0                   # W; changeable at run time
+    u_max: 600.0                 # W; changeable at run time
+    u_hardware_max: 600.0        # W, the heater's range [0, u_hardware_max]
+    ident_steps: 720             # identification experiment, steps (>= 221 for tini 6, tf 48)
+    excitation_seed: 1           # seed of the excitation signal
+    excitation_hold_min: 1       # steps an excitation level is held, at least
+    excitation_hold_max: 6       # steps, at most
+    pinv_rtol: 1.0e-10           # relative cut-off of the pseudo-inverses
+    reference:  # day/night set-point schedule
+      day_setpoint: 21.0         # degC
+      night_setpoint: 18.0       # degC
+      day_start_hour: 7.0        # h, day set-point from this hour
+      day_end_hour: 19.0         # h, night set-point from this hour
+    osqp:  # OSQP settings
+      eps_abs: 1.0e-06           # absolute tolerance
+      eps_rel: 1.0e-06           # relative tolerance
+      max_iter: 4000             # iterations per solve
+      polish: false              # OSQP 1.1 prints to stdout from polishing even with verbose off
+      adaptive_rho: true         # OSQP's step-size adaptation
+      scaling: 10                # Ruiz equilibration iterations
+      # OSQP's proximal regularisation of x; the lifted BL needs 1e-3 to converge
       sigma: 1.0e-06
+      # the lifted BL (cost 1e-10 on most variables) needs ~0 against false alarms
       eps_dual_inf: 0.0001
-    max_consecutive_fallbacks: 6
-    safe_input: 300.0             # W
-    temperature_min: -40.0        # degC: a measurement outside [min, max] is rejected and substituted
-    temperature_max: 60.0         # degC
-    max_gap_steps: 12             # skipped steps refilled from predictions; a longer gap restarts the history
-    offset_free: false            # add d_k = y_k - yhat_{k|k-1} to the prediction (deepc_ros/offset.py)
-    offset_filter: 0.1            # gain of that estimate, (0, 1]
-    affine: false                 # constant column 1'g = 1 (DeePC) / constant term (ARX)
-    bl_uncertainty_ambient: 0.0   # K at the last lead; > 0 makes BL robust (deepc_ros/robust.py)
-    bl_uncertainty_solar: 0.0     # W/m2 at the last lead
-    qos_depth: 1000
-    ack_timeout: 60.0             # s on stop to wait for every subscriber (recorder) to acknowledge
-    use_sim_time: true            # the plant publishes /clock
+    max_consecutive_fallbacks: 6  # failed solves in a row before safe_input is applied
+    safe_input: 300.0            # W, held when the controller cannot act
+    temperature_min: -40.0       # degC
+    temperature_max: 60.0        # degC
+    # skipped steps refilled from predictions; a longer gap restarts the history
+    max_gap_steps: 12
+    # add the disturbance estimate d_k = y_k - yhat_{k|k-1} to the prediction
+    offset_free: false
+    # gain of that estimate: d_k = d_{k-1} + offset_filter (e_k - d_{k-1})
+    offset_filter: 0.1
+    # constant column in the data: 1'g = 1 (DeePC), a constant term (ARX)
+    affine: false
+    bl_uncertainty_ambient: 0.0  # K
+    bl_uncertainty_solar: 0.0    # W/m2
+    # -- the node
+    schedule: ""                 # e.g. "arx,op,bl,iv": one method per closed-loop day
+    ident_bag: ""                # a recorded bag: Hankel data from its identification phase
+    qos_depth: 1000              # history depth of publishers and subscriptions
+    ack_timeout: 60.0            # s on stop to wait for every subscriber (recorder) to acknowledge
+    use_sim_time: true           # the plant publishes /clock

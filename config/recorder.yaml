@@ -1,10 +1,15 @@
 # Parameters of the recorder node (deepc_ros/nodes/recorder_node.py), ROS 2 --params-file
 # format. `out` is given on the command line (run_demo.sh: --out DIR).
+#
+# Generated from RecorderNodeParams (deepc_ros/node_params.py) by
+# `deepc-ros params --write config/`: edit the dataclass, not this file.
 /**:
   ros__parameters:
-    # topics: []                  # unset = every topic except /rosout, /parameter_events
-    discovery_period: 0.2         # s
-    qos_depth: 10000               # per topic: a recorder this far behind loses the oldest samples
-    chunk_size: 65536             # bytes
-    flush_interval: 1.0           # s; a SIGKILL loses about this much
-    metadata_interval: 2.0        # s
+    # bag folder to create; empty: rosbag2_YYYY_MM_DD-HH_MM_SS in the working directory
+    # out: ""
+    # topics: []                 # unset = every topic except /rosout, /parameter_events
+    discovery_period: 0.2        # s
+    qos_depth: 10000             # per topic: a recorder this far behind loses the oldest samples
+    chunk_size: 65536            # bytes
+    flush_interval: 1.0          # s; a SIGKILL loses about this much
+    metadata_interval: 2.0       # s

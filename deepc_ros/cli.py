@@ -21,7 +21,7 @@ PASSTHROUGH: dict[str, tuple[str, str]] = {
     "replay": ("deepc_ros.nodes.replay_node", "publish a recorded bag again (like ros2 bag play)"),
     "evaluate": ("deepc_ros.bags.evaluate", "what method M would have commanded over a recorded bag"),
     "zones": ("deepc_ros.zones", "write the per-zone params file of an N-zone run"),
-    "params": ("deepc_ros.params", "generate config/{plant,controller,recorder}.yaml from the "
+    "params": ("deepc_ros.node_params", "generate config/{plant,controller,recorder}.yaml from the "
                "nodes' parameter dataclasses (--write DIR, --check DIR)"),
 }
 

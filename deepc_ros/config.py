@@ -11,10 +11,9 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Mapping
 
-import yaml
-
 from deepc_ros import methods as _methods
 from deepc_ros.errors import ConfigError  # noqa: F401  (re-exported: one class for the whole package)
+from deepc_ros.params import load_yaml
 
 __all__ = [
     "ConfigError", "METHODS", "SCENARIOS", "FORMULATIONS", "DT_S", "STEPS_PER_DAY", "check_method",
@@ -86,23 +85,23 @@ class WeatherConfig:
     on/off pattern on weekdays (unit-less, as in the paper).
     """
 
-    ambient_mean: float = 0.0
-    ambient_daily_amplitude: float = 3.5
-    ambient_min_hour: float = 5.0
-    ambient_slow_std: float = 1.5
-    ambient_slow_corr_h: float = 24.0
-    ambient_fast_std: float = 0.15
-    solar_peak: float = 450.0
-    sunrise_hour: float = 8.0
-    sunset_hour: float = 16.5
-    cloud_day_min: float = 0.55
-    cloud_fast_std: float = 0.12
-    cloud_fast_corr_h: float = 1.0
-    gains_on: float = 1.0
-    gains_off: float = 0.2
-    gains_start_hour: float = 8.0
-    gains_end_hour: float = 18.0
-    gains_weekend: bool = False
+    ambient_mean: float = 0.0  # degC, mean of the daily cosine
+    ambient_daily_amplitude: float = 3.5  # degC, minimum at ambient_min_hour
+    ambient_min_hour: float = 5.0  # h of the daily minimum
+    ambient_slow_std: float = 1.5  # degC, AR(1) with correlation time ambient_slow_corr_h
+    ambient_slow_corr_h: float = 24.0  # h
+    ambient_fast_std: float = 0.15  # degC per sample (white)
+    solar_peak: float = 450.0  # W/m2 at noon on a clear day
+    sunrise_hour: float = 8.0  # h; solar is a half-sine between sunrise and sunset
+    sunset_hour: float = 16.5  # h
+    cloud_day_min: float = 0.55  # per-day cloudiness factor drawn in [cloud_day_min, 1]
+    cloud_fast_std: float = 0.12  # fast AR(1) cloud process (factor clipped to [0, 1])
+    cloud_fast_corr_h: float = 1.0  # h
+    gains_on: float = 1.0  # internal gains in office hours (unit-less, as in the paper)
+    gains_off: float = 0.2  # base load outside office hours: a constant bias
+    gains_start_hour: float = 8.0  # h
+    gains_end_hour: float = 18.0  # h
+    gains_weekend: bool = False  # office hours on Saturday and Sunday too
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.sunrise_hour < self.sunset_hour <= 24.0:
@@ -118,13 +117,13 @@ class WeatherConfig:
 class PlantConfig:
     """The simulated building (eq. buildEq-buildC) and its measurement noise."""
 
-    scenario: str = "with_gains"
-    seed: int = 0
+    scenario: str = "with_gains"  # with_gains | without_gains (unmeasured internal gains on/off)
+    seed: int = 0  # disturbance and noise realisation
     noise_amplitude: float = 0.05  # uniform +-0.05 K on the zone temperature (paper, Sec. III)
     initial_input: float = 300.0  # W, the plant starts at the equilibrium for this input
-    zone: str = "zone"
+    zone: str = "zone"  # frame_id of the temperature messages
     size: float = 1.0  # zone size relative to eq. buildEq (capacities and conductances x size)
-    weather: WeatherConfig = field(default_factory=WeatherConfig)
+    weather: WeatherConfig = field(default_factory=WeatherConfig)  # disturbance profiles
 
     def __post_init__(self) -> None:
         check_scenario(self.scenario)
@@ -144,10 +143,10 @@ class PlantConfig:
 class ReferenceConfig:
     """Day/night set-point schedule of the zone temperature."""
 
-    day_setpoint: float = 21.0
-    night_setpoint: float = 18.0
-    day_start_hour: float = 7.0
-    day_end_hour: float = 19.0
+    day_setpoint: float = 21.0  # degC
+    night_setpoint: float = 18.0  # degC
+    day_start_hour: float = 7.0  # h, day set-point from this hour
+    day_end_hour: float = 19.0  # h, night set-point from this hour
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.day_start_hour < self.day_end_hour <= 24.0:
@@ -160,12 +159,12 @@ class ReferenceConfig:
 class OsqpConfig:
     """OSQP settings of the condensed QP (48 variables, box constraints)."""
 
-    eps_abs: float = 1e-6
-    eps_rel: float = 1e-6
-    max_iter: int = 4000
+    eps_abs: float = 1e-6  # absolute tolerance
+    eps_rel: float = 1e-6  # relative tolerance
+    max_iter: int = 4000  # iterations per solve
     polish: bool = False  # OSQP 1.1 prints to stdout from polishing even with verbose off
-    adaptive_rho: bool = True
-    scaling: int = 10
+    adaptive_rho: bool = True  # OSQP's step-size adaptation
+    scaling: int = 10  # Ruiz equilibration iterations
     sigma: float = 1e-6  # OSQP's proximal regularisation of x; the lifted BL needs 1e-3 to converge
     eps_dual_inf: float = 1e-4  # the lifted BL (cost 1e-10 on most variables) needs ~0 against false alarms
 
@@ -180,31 +179,31 @@ class OsqpConfig:
 class ControllerConfig:
     """The four predictive controllers and their identification experiment."""
 
-    method: str = "arx"
-    formulation: str = "condensed"
-    tini: int = 6
-    tf: int = 48
+    method: str = "arx"  # arx | op | bl | iv
+    formulation: str = "condensed"  # condensed | lifted (g as a decision variable, as the paper writes it)
+    tini: int = 6  # initialisation length, steps (1 h)
+    tf: int = 48  # prediction horizon, steps (8 h); must equal the plant's horizon
     lam: float = 1e5  # OP regularisation weight (paper, Sec. III)
     eps_g: float | None = None  # BL relaxation; None derives eq. bleps from tini and the noise
     noise_variance: float = 0.1 ** 2 / 12.0  # measurement-noise variance that eq. bleps uses
     bl_reg: float = 1e-10  # the paper's small quadratic cost on g, kappa, u_bar, K
-    u_min: float = 0.0
-    u_max: float = 600.0
-    u_hardware_max: float = 600.0
-    ident_steps: int = 720
-    excitation_seed: int = 1
-    excitation_hold_min: int = 1
-    excitation_hold_max: int = 6
-    pinv_rtol: float = 1e-10
-    reference: ReferenceConfig = field(default_factory=ReferenceConfig)
-    osqp: OsqpConfig = field(default_factory=OsqpConfig)
-    max_consecutive_fallbacks: int = 6
-    safe_input: float = 300.0
+    u_min: float = 0.0  # W
+    u_max: float = 600.0  # W
+    u_hardware_max: float = 600.0  # W, the heater's range [0, u_hardware_max]
+    ident_steps: int = 720  # identification experiment, steps (>= 221 for tini 6, tf 48)
+    excitation_seed: int = 1  # seed of the excitation signal
+    excitation_hold_min: int = 1  # steps an excitation level is held, at least
+    excitation_hold_max: int = 6  # steps, at most
+    pinv_rtol: float = 1e-10  # relative cut-off of the pseudo-inverses
+    reference: ReferenceConfig = field(default_factory=ReferenceConfig)  # day/night set-point schedule
+    osqp: OsqpConfig = field(default_factory=OsqpConfig)  # OSQP settings
+    max_consecutive_fallbacks: int = 6  # failed solves in a row before safe_input is applied
+    safe_input: float = 300.0  # W, held when the controller cannot act
     # Fault handling (deepc_ros/faults.py): a measurement outside this range is rejected and
     # substituted; up to max_gap_steps skipped steps are refilled, a longer gap restarts the history.
     temperature_min: float = -40.0  # degC
     temperature_max: float = 60.0  # degC
-    max_gap_steps: int = 12
+    max_gap_steps: int = 12  # skipped steps refilled from predictions; a longer gap restarts the history
     # Offset handling (deepc_ros/control/offset.py); both off reproduces the paper.
     offset_free: bool = False  # add the disturbance estimate d_k = y_k - yhat_{k|k-1} to the prediction
     offset_filter: float = 0.1  # gain of that estimate: d_k = d_{k-1} + offset_filter (e_k - d_{k-1})
@@ -413,20 +412,6 @@ def build(cls: type, data: Mapping[str, Any], source: str = "<dict>", prefix: st
         return cls(**kwargs)
     except ConfigError as exc:
         raise ConfigError(f"{source}: {exc}") from None
-
-
-def load_yaml(path: str | Path) -> dict[str, Any]:
-    """Read a YAML mapping, with a clear error for a missing or malformed file."""
-    p = Path(path)
-    if not p.is_file():
-        raise ConfigError(f"config file {str(p)!r} not found")
-    try:
-        data = yaml.safe_load(p.read_text()) or {}
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"config file {str(p)!r} is not valid YAML: {exc}") from None
-    if not isinstance(data, dict):
-        raise ConfigError(f"config file {str(p)!r}: expected a mapping at top level")
-    return data
 
 
 def load_study_config(path: str | Path | None = None, **overrides: Any) -> StudyConfig:

@@ -85,7 +85,7 @@ def test_zone_specs_reject_bad_input(kwargs: dict, message: str) -> None:
     ("/**/plant", "/a/controller", False),
 ])
 def test_params_file_sections_select_nodes_like_rcl(key: str, node: str, matches: bool) -> None:
-    from deepc_ros.nodes.common import node_key_matches
+    from deepc_ros.params import node_key_matches
 
     assert node_key_matches(key, node) is matches
 

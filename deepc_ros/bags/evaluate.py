@@ -22,16 +22,17 @@ import csv
 import sys
 import warnings
 from collections import Counter
-from dataclasses import fields, replace
+from dataclasses import replace
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, Optional, Sequence
+from typing import Any, Dict, List, Optional, Sequence
 
 import numpy as np
-import yaml
 
 from deepc_ros.bags.bagfile import BagError, BagTruncatedWarning
 from deepc_ros import methods
-from deepc_ros.config import ConfigError, ControllerConfig, build, to_dict
+from deepc_ros import params
+from deepc_ros.config import ConfigError, ControllerConfig, to_dict
+from deepc_ros.node_params import ControllerNodeParams, from_flat
 from deepc_ros.control.controller import ClosedLoopController
 from deepc_ros.control.identification import IdentificationData
 from deepc_ros.bags.recorded import (RecordedRun, check_output_outside, finite_list,
@@ -40,96 +41,59 @@ from deepc_ros.bags.recorded import (RecordedRun, check_output_outside, finite_l
 from deepc_ros.control.reference import setpoint
 from deepc_ros.wire import PHASE_CONTROL, STATUS, ZONE_TEMPERATURE
 
-# The fields a params file can set here; the node's own parameters (schedule, qos_depth,
-# ident_bag, use_sim_time, ...) are skipped when a node's params file is read.
-CONFIG_FIELDS = frozenset(f.name for f in fields(ControllerConfig))
+#: The node whose parameters a params file gives here (``--namespace NS``: ``NS/controller``).
+DEFAULT_NODE = "/controller"
+# ROS's own parameters that a node's params file may set besides the node's (config/controller.yaml).
+_ROS_BUILTINS = frozenset(ControllerNodeParams.ros_builtins)
 
 
-def _nest(flat: Mapping[str, Any]) -> Dict[str, Any]:
-    """``{"reference.day_setpoint": 20}`` -> ``{"reference": {"day_setpoint": 20}}``."""
-    out: Dict[str, Any] = {}
-    for key, value in flat.items():
-        parts = str(key).split(".")
-        target = out
-        for part in parts[:-1]:
-            target = target.setdefault(part, {})
-            if not isinstance(target, dict):
-                raise ConfigError(f"parameter {key!r} conflicts with a plain value {part!r}")
-        if isinstance(value, Mapping) and isinstance(target.get(parts[-1]), dict):
-            target[parts[-1]].update(_nest(value))
-        else:
-            target[parts[-1]] = _nest(value) if isinstance(value, Mapping) else value
-    return out
+def load_controller_config(params_file: Optional[str] = None, overrides: Sequence[str] = (),
+                           node: str = DEFAULT_NODE) -> ControllerConfig:
+    """The controller's config from a params file and ``NAME:=VALUE`` overrides, as the node
+    builds it.
 
+    Parameters
+    ----------
+    params_file : str, optional
+        A ROS 2 params file (``/**: ros__parameters: ...``, nested or dotted names; the sections
+        that select ``node`` by rcl's rules, later ones winning) or a plain mapping of
+        parameters. The node's own parameters (``schedule``, ``qos_depth``...) are checked like
+        the node checks them; ROS's ``use_sim_time`` is skipped.
+    overrides : sequence of str
+        ``NAME:=VALUE`` (values in YAML), applied after the file.
+    node : str
+        The fully qualified node name whose sections apply (default ``/controller``).
 
-def _ros_parameters(data: Any, source: str) -> Dict[str, Any]:
-    """The parameters of a ROS 2 params file (``NODE: {ros__parameters: {...}}``), or the
-    mapping itself if it is a plain ControllerConfig mapping."""
-    if not isinstance(data, dict):
-        raise ConfigError(f"{source}: expected a mapping at top level")
-    nodes = {k: v for k, v in data.items() if isinstance(v, dict) and "ros__parameters" in v}
-    if not nodes:
-        return data
-    for name in ("/**", "/controller", "controller", "/**/controller"):
-        if name in nodes:
-            return dict(nodes[name]["ros__parameters"] or {})
-    if len(nodes) == 1:
-        return dict(next(iter(nodes.values()))["ros__parameters"] or {})
-    raise ConfigError(f"{source}: parameters for several nodes ({', '.join(nodes)}); expected "
-                      "/** or /controller")
+    Returns
+    -------
+    ControllerConfig
+        The validated config (defaults: the core's).
 
-
-def _parameter_value(text: str) -> Any:
-    """A ``-p`` value as YAML; ``1e-5`` is a number, as rcl reads it (PyYAML: a string)."""
-    value = yaml.safe_load(text)
-    if isinstance(value, str):
-        try:
-            return float(value)
-        except ValueError:
-            return value
-    return value
-
-
-def load_controller_config(params_file: Optional[str] = None,
-                           overrides: Sequence[str] = ()) -> ControllerConfig:
-    """A ControllerConfig from a params file and ``NAME:=VALUE`` overrides (values in YAML).
-
-    The file is a ROS 2 params file (``/**: ros__parameters: ...``, nested or dotted names) or a
-    plain mapping; its keys that are not ControllerConfig fields (the node's own parameters) are
-    skipped. Overrides are checked like any config: an unknown name is an error.
+    Raises
+    ------
+    ConfigError
+        A missing or malformed file, a file with sections for other nodes only, an unknown key
+        or a bad value, naming it.
     """
-    data: Dict[str, Any] = {}
+    flat: Dict[str, Any] = {}
     source = "<defaults>"
     if params_file:
         source = params_file
-        path = Path(params_file)
-        if not path.is_file():
-            raise ConfigError(f"params file {params_file!r} not found")
-        try:
-            loaded = yaml.safe_load(path.read_text()) or {}
-        except yaml.YAMLError as exc:
-            raise ConfigError(f"params file {params_file!r} is not valid YAML: {exc}") from None
-        data = {k: v for k, v in _nest(_ros_parameters(loaded, params_file)).items()
-                if k in CONFIG_FIELDS}
+        data = params.load_yaml(params_file, "params file")
+        sections = params.params_file_sections(params_file)
+        if sections:
+            flat = params.params_for_node(params_file, node)
+            if not any(params.node_key_matches(key, node) for key, _ in sections):
+                raise ConfigError(f"params file {params_file!r}: no section for node {node} (it "
+                                  f"has {', '.join(key for key, _ in sections)}); pass the run's --namespace")
+        else:  # a plain mapping of parameters
+            flat = params.flatten(data)
+        flat = {k: v for k, v in flat.items() if k not in _ROS_BUILTINS}
     for item in overrides:
-        name, sep, text = item.partition(":=")
-        if not sep:
-            name, sep, text = item.partition("=")
-        if not sep or not name.strip():
-            raise ConfigError(f"-p {item!r}: expected NAME:=VALUE")
-        data = _nest({**_flatten(data), name.strip(): _parameter_value(text)})
+        name, value = params.parse_assignment(item)
+        flat[name] = value
         source = f"{source} + -p"
-    return build(ControllerConfig, data, source)
-
-
-def _flatten(data: Mapping[str, Any], prefix: str = "") -> Dict[str, Any]:
-    out: Dict[str, Any] = {}
-    for key, value in data.items():
-        if isinstance(value, Mapping):
-            out.update(_flatten(value, f"{prefix}{key}."))
-        else:
-            out[f"{prefix}{key}"] = value
-    return out
+    return from_flat(ControllerNodeParams, flat, source).controller
 
 
 def _rms(x: np.ndarray) -> float:
@@ -287,7 +251,7 @@ def parse_args(argv: Optional[Sequence[str]]) -> argparse.Namespace:
     p.add_argument("--csv", metavar="FILE", help="write one row per step as CSV")
     p.add_argument("--steps", action="store_true", help="print every step")
     p.add_argument("--namespace", default=None, help="the run's namespace if the bag holds "
-                   "several")
+                   "several (its params-file sections are those of NAMESPACE/controller)")
     return p.parse_args(argv)
 
 
@@ -298,7 +262,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         for output, what in ((args.json, "the JSON file"), (args.csv, "the CSV file")):
             if output:
                 check_output_outside(output, inputs, what)
-        cfg = load_controller_config(args.params_file, args.overrides)
+        node = f"{args.namespace.rstrip('/')}/controller" if args.namespace else DEFAULT_NODE
+        cfg = load_controller_config(args.params_file, args.overrides, node)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", BagTruncatedWarning)  # printed from notes below
             run = read_run(args.bag, need=(STATUS, ZONE_TEMPERATURE), forecasts=True,

@@ -63,20 +63,19 @@ def hankel(x: np.ndarray, depth: int) -> np.ndarray:
 class DataBlocks:
     """The split Hankel blocks of eq. extH, in normalised units.
 
-    Built from normalised u (T,), w (T, nw) and z (T,), z_t = y_{t+1}.
+    Built from normalised u (T,), w (T, nw) and z (T,), z_t = y_{t+1}. The window lengths
+    are not stored beside the blocks: :attr:`tini` and :attr:`tf` are the block rows of the one
+    input (the config's ``tini``/``tf`` that :meth:`from_signals` was given), so they cannot
+    disagree with the matrices.
 
     Attributes
     ----------
-    tini, tf : int
-        Past (Tini) and future (Tf) window lengths; the Hankel depth is tini + tf.
     Up, Wp, Yp : numpy.ndarray
         Past blocks of input, disturbance and output (Tini block rows each).
     Uf, Wf, Yf : numpy.ndarray
         Future blocks of input, disturbance and output (Tf block rows each).
     """
 
-    tini: int
-    tf: int
     Up: np.ndarray
     Wp: np.ndarray
     Yp: np.ndarray
@@ -104,10 +103,23 @@ class DataBlocks:
         DataBlocks
             The six blocks.
         """
+        if np.ndim(u) != 1 or np.ndim(z) != 1:
+            raise ValueError(f"u of shape {np.shape(u)}, z of shape {np.shape(z)}: expected one "
+                             "input and one output, shape (T,)")
         L = tini + tf
         nw = 1 if np.ndim(w) == 1 else np.shape(w)[1]
         Hu, Hw, Hz = hankel(u, L), hankel(w, L), hankel(z, L)
-        return cls(tini, tf, Hu[:tini], Hw[:tini * nw], Hz[:tini], Hu[tini:], Hw[tini * nw:], Hz[tini:])
+        return cls(Hu[:tini], Hw[:tini * nw], Hz[:tini], Hu[tini:], Hw[tini * nw:], Hz[tini:])
+
+    @property
+    def tini(self) -> int:
+        """Past window length Tini: the rows of Up (one input)."""
+        return int(self.Up.shape[0])
+
+    @property
+    def tf(self) -> int:
+        """Future window length Tf: the rows of Uf (one input)."""
+        return int(self.Uf.shape[0])
 
     @property
     def columns(self) -> int:

@@ -6,13 +6,9 @@ Topic names, message types and the step convention (stamps ``k * 600 s``, array 
 """
 from __future__ import annotations
 
-import dataclasses
-import functools
 import math
-import re
 import signal
 import threading
-from pathlib import Path
 from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
 
 from rclpy.node import Node
@@ -21,7 +17,8 @@ from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReli
 from rcl_interfaces.msg import ParameterDescriptor
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from deepc_ros import wire
+from deepc_ros import node_params, params, wire
+from deepc_ros.config import ConfigError
 
 
 def loop_qos(depth: int) -> QoSProfile:
@@ -68,188 +65,118 @@ def read_forecast(msg: Float64MultiArray, rows: int
 
 
 # --------------------------------------------------------------------------------------------
-# Config dataclasses <-> ROS parameters
+# Node-params dataclasses (deepc_ros/node_params.py) as ROS parameters. The params files and
+# the dataclasses themselves are rclpy-free (deepc_ros/params.py, deepc_ros/node_params.py);
+# this is only the rclpy glue.
+# A node refuses to start on a missing params file, an unknown key or a wrong type, naming the
+# key, the type expected and the file.
 # --------------------------------------------------------------------------------------------
 
-def _flat_fields(cls: type, prefix: str = "") -> Iterable[Tuple[str, Any]]:
-    """(dotted name, default) of every leaf field; nested dataclasses become ``prefix.field``."""
-    defaults = cls()
-    for f in dataclasses.fields(cls):
-        value = getattr(defaults, f.name)
-        if dataclasses.is_dataclass(value):
-            yield from _flat_fields(type(value), f"{prefix}{f.name}.")
-        else:
-            yield f"{prefix}{f.name}", value
+def declare_params(node: Node, cls: type, files: Optional[Iterable[str]] = None
+                   ) -> List[node_params.ParamSpec]:
+    """Declare one ROS parameter per leaf field of the node-params dataclass ``cls``.
 
+    Parameters
+    ----------
+    node : Node
+        The node.
+    cls : type
+        Its node-params dataclass (:mod:`deepc_ros.node_params`).
+    files : iterable of str, optional
+        The node's params files (default: those of its command line).
 
-def declare_config(node: Node, cls: type, writable: Iterable[str] = (),
-                   exclude: Iterable[str] = (), files: Optional[Iterable[str]] = None) -> List[str]:
-    """Declare one parameter per leaf field of ``cls`` with the core's default; returns the names.
+    Returns
+    -------
+    list of ParamSpec
+        What was declared (:func:`deepc_ros.node_params.parameters`).
 
-    Floats are dynamically typed so that ``-p u_max:=500`` (an integer on the command line) is
-    accepted; ``config.build`` then checks every type by name. A field whose default is None
-    (``eps_g``) is a double parameter left unset, meaning "use the core's derived value".
-    Every parameter is read-only except those in ``writable``. A value of the wrong type given
-    in a params file (``files``) or with ``-p`` raises ConfigError naming key, type and file.
+    Raises
+    ------
+    ConfigError
+        A value of the wrong type given in a params file or with ``-p``, naming key, type and
+        file.
+
+    Notes
+    -----
+    Names, defaults, types and the description come from the fields. Floats are dynamically
+    typed so that ``-p u_max:=500`` (an integer on the command line) is accepted. A field whose
+    default is None (``eps_g``) is a double parameter left unset ("the core derives it"); an
+    empty list default (``wait_for_nodes``) is a string-array parameter left unset (rclpy
+    cannot type an empty list). Every parameter is read-only except the class's
+    ``runtime_parameters`` and ``guarded_parameters``.
     """
-    writable, exclude = set(writable), set(exclude)
     files = list(files) if files is not None else None
-    names = []
-    for name, default in _flat_fields(cls):
-        if name in exclude:
-            continue
-        check_override_type(node, name, default, files)
-        read_only = name not in writable
-        if default is None:
-            node.declare_parameter(name, Parameter.Type.DOUBLE,
-                                   ParameterDescriptor(read_only=read_only,
-                                                       description="unset: derived by the core"))
-        elif isinstance(default, float):
-            node.declare_parameter(name, default,
-                                   ParameterDescriptor(read_only=read_only, dynamic_typing=True))
-        elif isinstance(default, tuple):
-            node.declare_parameter(name, list(default), ParameterDescriptor(read_only=read_only))
+    specs = node_params.parameters(cls)
+    for spec in specs:
+        check_override_type(node, spec, files)
+        descriptor = ParameterDescriptor(read_only=not spec.writable, description=spec.doc,
+                                         dynamic_typing=spec.kind == "float")
+        if spec.kind == "optional_float":
+            node.declare_parameter(spec.name, Parameter.Type.DOUBLE, descriptor)
+        elif spec.kind == "str_list" and not spec.default:
+            node.declare_parameter(spec.name, Parameter.Type.STRING_ARRAY, descriptor)
+        elif spec.kind == "str_list":
+            node.declare_parameter(spec.name, list(spec.default), descriptor)
         else:
-            node.declare_parameter(name, default, ParameterDescriptor(read_only=read_only))
-        names.append(name)
-    return names
+            node.declare_parameter(spec.name, spec.default, descriptor)
+    return specs
 
 
-def config_from_parameters(node: Node, cls: type, names: Iterable[str],
-                           extra: Optional[Mapping[str, Any]] = None) -> Any:
-    """Build ``cls`` from the declared parameters (nested by their dots), validated by the core."""
-    from deepc_ros.config import build
+def params_from_node(node: Node, cls: type, specs: Iterable[node_params.ParamSpec]) -> Any:
+    """Build the node-params dataclass ``cls`` once from the declared parameters.
 
-    data: Dict[str, Any] = {}
-    for name in names:
-        param = node.get_parameter_or(name, Parameter(name, Parameter.Type.NOT_SET, None))
+    Parameters
+    ----------
+    node : Node
+        The node, its parameters declared by :func:`declare_params`.
+    cls : type
+        The node-params dataclass.
+    specs : iterable of ParamSpec
+        What :func:`declare_params` returned.
+
+    Returns
+    -------
+    object
+        The validated instance.
+
+    Raises
+    ------
+    ConfigError
+        An invalid value, naming it and what was expected.
+    """
+    flat: Dict[str, Any] = {}
+    for spec in specs:
+        param = node.get_parameter_or(spec.name, Parameter(spec.name, Parameter.Type.NOT_SET))
         if param.type_ == Parameter.Type.NOT_SET:
-            continue  # unset optional: the core's default (None) applies
+            continue  # unset: the dataclass's default applies
         value = param.value
-        if isinstance(value, (list, tuple)) and not isinstance(value, str):
-            value = list(value)
-        parts = name.split(".")
-        target = data
-        for part in parts[:-1]:
-            target = target.setdefault(part, {})
-        target[parts[-1]] = value
-    data.update(extra or {})
-    return build(cls, data, f"parameters of node {node.get_fully_qualified_name()}")
+        flat[spec.name] = list(value) if isinstance(value, (list, tuple)) else value
+    return node_params.from_flat(cls, flat, f"parameters of node {node.get_fully_qualified_name()}")
 
 
-# --------------------------------------------------------------------------------------------
-# Params files: a node refuses to start on a missing file, an unknown key or a wrong type,
-# naming the key, the type expected and the file
-# --------------------------------------------------------------------------------------------
-
-def params_files(args: Optional[Iterable[str]]) -> List[str]:
-    """The files given with ``--params-file`` inside ``--ros-args`` of a command line."""
-    files: List[str] = []
-    in_ros = False
-    items = list(args or [])
-    for i, arg in enumerate(items):
-        if arg == "--ros-args":
-            in_ros = True
-        elif arg == "--":
-            in_ros = False
-        elif in_ros and arg == "--params-file" and i + 1 < len(items):
-            files.append(items[i + 1])
-    return files
+# rcl-free params-file helpers, re-exported for the nodes (one implementation: deepc_ros.params).
+params_files = params.params_files
+node_params_files = params.node_params_files
+node_key_matches = params.node_key_matches
+origin_of = params.origin_of
+explain_start_error = params.explain_start_error
 
 
 def check_params_files(files: Iterable[str]) -> None:
-    """Every file exists and is a YAML mapping (before rcl parses it, whose error is obscure)."""
-    import yaml
+    """Every file exists and is a YAML mapping (before rcl parses it, whose error is obscure).
 
-    from deepc_ros.config import ConfigError
+    Parameters
+    ----------
+    files : iterable of str
+        The ``--params-file`` arguments.
 
+    Raises
+    ------
+    ConfigError
+        Naming the first bad file.
+    """
     for f in files:
-        path = Path(f)
-        if not path.is_file():
-            raise ConfigError(f"params file {f!r} not found")
-        try:
-            data = yaml.safe_load(path.read_text(encoding="utf-8"))
-        except (yaml.YAMLError, UnicodeDecodeError) as exc:
-            raise ConfigError(f"params file {f!r} is not valid YAML: {exc}") from None
-        if not isinstance(data, dict):
-            raise ConfigError(f"params file {f!r}: expected a mapping of node names to "
-                              "'ros__parameters', got " + type(data).__name__)
-
-
-def _params_of_file(path: str, node: Optional[str] = None) -> Dict[str, Any]:
-    """Dotted name -> value of the parameters the file gives node ``node`` (its fully qualified
-    name, e.g. ``/zone_02/plant``): the ``ros__parameters`` of every section whose key matches
-    it, in file order (later sections win); ``node`` None: of every section."""
-    try:
-        stat = Path(path).stat()
-    except OSError:
-        return {}
-    out: Dict[str, Any] = {}
-    for key, params in _params_of_file_cached(str(path), stat.st_mtime_ns, stat.st_size):
-        if node is None or node_key_matches(key, node):
-            out.update(params)
-    return out
-
-
-def node_key_matches(key: str, node: str) -> bool:
-    """Whether the node key of a params file (``/**``, ``/zone_02/plant``, ``/*/plant``,
-    ``plant``) selects the node with fully qualified name ``node``, as rcl matches them:
-    ``*`` one name token, ``**`` any number of tokens, a key without a leading ``/`` is
-    taken from the root."""
-    key = key if key.startswith("/") else "/" + key
-    pattern = ""
-    for part in key.strip("/").split("/"):
-        if part == "**":
-            pattern += "(/[^/]+)*"
-        else:
-            pattern += "/" + "[^/]+".join(re.escape(x) for x in part.split("*"))
-    return re.fullmatch(pattern or "/", node) is not None
-
-
-@functools.lru_cache(maxsize=32)
-def _params_of_file_cached(path: str, _mtime_ns: int, _size: int
-                           ) -> Tuple[Tuple[str, Dict[str, Any]], ...]:
-    import yaml
-
-    sections: List[Tuple[str, Dict[str, Any]]] = []
-
-    def flatten(mapping: Mapping[str, Any], prefix: str, out: Dict[str, Any]) -> None:
-        for key, value in mapping.items():
-            if isinstance(value, Mapping):
-                flatten(value, f"{prefix}{key}.", out)
-            else:
-                out[f"{prefix}{key}"] = value
-
-    def walk(mapping: Any, node_key: str) -> None:
-        if not isinstance(mapping, Mapping):
-            return
-        for key, value in mapping.items():
-            if key == "ros__parameters" and isinstance(value, Mapping):
-                params: Dict[str, Any] = {}
-                flatten(value, "", params)
-                sections.append((node_key, params))
-            else:  # nested form: namespace: {node: {ros__parameters: ...}}
-                walk(value, f"{node_key.rstrip('/')}/{key}" if node_key else str(key))
-
-    try:
-        walk(yaml.safe_load(Path(path).read_text(encoding="utf-8")), "")
-    except Exception:  # noqa: BLE001 - check_params_files reports unreadable files
-        pass
-    return tuple(sections)
-
-
-def node_params_files(cli_args: Optional[Iterable[str]] = None) -> List[str]:
-    """The params files a node was started with: its own ``cli_args`` and the process's."""
-    import sys
-
-    return params_files(cli_args) + params_files(sys.argv)
-
-
-def origin_of(name: str, files: Iterable[str], node: Optional[str] = None) -> str:
-    """Where parameter ``name`` of node ``node`` (fully qualified name; None: any node) was set:
-    the last params file that sets it, else the command line."""
-    found = [f for f in files if name in _params_of_file(f, node)]
-    return f"params file {found[-1]!r}" if found else "the command line"
+        params.check_params_file(f)
 
 
 def _overrides(node: Node) -> Mapping[str, Parameter]:
@@ -257,57 +184,72 @@ def _overrides(node: Node) -> Mapping[str, Parameter]:
     return getattr(node, "_parameter_overrides", {}) or {}
 
 
-def check_override_type(node: Node, name: str, default: Any,
+def check_override_type(node: Node, spec: node_params.ParamSpec,
                         files: Optional[Iterable[str]] = None) -> None:
     """Raise ConfigError naming the key, the type expected and the file if the value given for
-    parameter ``name`` does not have the type of ``default`` (an int is a valid float)."""
-    from deepc_ros.config import ConfigError, _type_ok
+    parameter ``spec`` does not have its type (an int is a valid float).
 
+    Parameters
+    ----------
+    node : Node
+        The node (its overrides are what ``--params-file`` and ``-p`` gave it).
+    spec : ParamSpec
+        The parameter.
+    files : iterable of str, optional
+        The node's params files (default: those of the command line).
+
+    Raises
+    ------
+    ConfigError
+        Naming the key, its value and type, the type expected and where it was set.
+    """
     files = node_params_files() if files is None else list(files)
-    if default is None:
-        expected = "a number (float)"
-    else:
-        expected = "a list" if isinstance(default, tuple) else type(default).__name__
-
-    def ok(value: Any) -> bool:
-        if default is None:
-            return isinstance(value, (int, float)) and not isinstance(value, bool)
-        return _type_ok(value, default)
-
     # The files themselves: with several files rcl silently keeps an earlier value when a later
     # one has another type, so a wrong type in a file would otherwise go unnoticed.
     fqn = node.get_fully_qualified_name()
     for f in files:
-        params = _params_of_file(f, fqn)
-        if name in params and params[name] is not None and not ok(params[name]):
-            value = params[name]
-            raise ConfigError(f"params file {f!r}: key {name!r} has {value!r} of type "
-                              f"{type(value).__name__}; expected {expected}")
-    given = _overrides(node).get(name)
+        given = params.params_for_node(f, fqn)
+        value = given.get(spec.name)
+        if value is not None and not spec.accepts(value):
+            raise ConfigError(f"params file {f!r}: key {spec.name!r} has {value!r} of type "
+                              f"{type(value).__name__}; expected {spec.expected}")
+    given = _overrides(node).get(spec.name)
     if given is None or given.type_ == Parameter.Type.NOT_SET:
         return
-    if not ok(given.value):
-        raise ConfigError(f"{origin_of(name, files, fqn)}: key {name!r} has {given.value!r} of type "
-                          f"{type(given.value).__name__}; expected {expected}")
+    if not spec.accepts(given.value):
+        raise ConfigError(f"{origin_of(spec.name, files, fqn)}: key {spec.name!r} has "
+                          f"{given.value!r} of type {type(given.value).__name__}; expected "
+                          f"{spec.expected}")
 
 
 def check_overrides(node: Node, files: Optional[Iterable[str]] = None) -> None:
     """Raise ConfigError if the node was given a parameter it does not declare (an unknown key
-    in a params file or a ``-p`` typo), naming the key, the closest known one and the file."""
+    in a params file or a ``-p`` typo), naming the key, the closest known one and the file.
+
+    Parameters
+    ----------
+    node : Node
+        The node, every parameter declared.
+    files : iterable of str, optional
+        Its params files (default: those of the command line).
+
+    Raises
+    ------
+    ConfigError
+        Naming the first unknown key.
+    """
     import difflib
 
-    from deepc_ros.config import ConfigError
-
+    files = node_params_files() if files is None else list(files)
     declared = [n for n in getattr(node, "_parameters", {})]
     unknown = sorted(n for n in _overrides(node) if not node.has_parameter(n))
     if not unknown:
-        check_file_types(node, node_params_files() if files is None else files)
+        check_file_types(node, files)
         return
     name = unknown[0]
     close = difflib.get_close_matches(name, declared, n=1)
     hint = f"; did you mean {close[0]!r}?" if close else ""
-    where = origin_of(name, node_params_files() if files is None else files,
-                      node.get_fully_qualified_name())
+    where = origin_of(name, files, node.get_fully_qualified_name())
     more = f" (and {len(unknown) - 1} more: {', '.join(unknown[1:])})" if len(unknown) > 1 else ""
     raise ConfigError(f"{where}: unknown key {name!r} for node {node.get_name()}{hint}{more}")
 
@@ -318,9 +260,20 @@ _TYPE_NAMES = {Parameter.Type.BOOL: "bool", Parameter.Type.INTEGER: "int",
 
 def check_file_types(node: Node, files: Iterable[str]) -> None:
     """Every value a params file gives a declared parameter has that parameter's type (rcl keeps
-    an earlier file's value without a word when a later file has another type)."""
-    from deepc_ros.config import ConfigError
+    an earlier file's value without a word when a later file has another type).
 
+    Parameters
+    ----------
+    node : Node
+        The node, every parameter declared (ROS's own, ``use_sim_time``, too).
+    files : iterable of str
+        Its params files.
+
+    Raises
+    ------
+    ConfigError
+        Naming the file, the key, its value and type and the type expected.
+    """
     files = list(files)
     fqn = node.get_fully_qualified_name()
     for name, param in list(getattr(node, "_parameters", {}).items()):
@@ -328,10 +281,10 @@ def check_file_types(node: Node, files: Iterable[str]) -> None:
         if want == Parameter.Type.NOT_SET:
             continue
         for f in files:
-            params = _params_of_file(f, fqn)
-            if name not in params or params[name] is None:
+            given = params.params_for_node(f, fqn)
+            if name not in given or given[name] is None:
                 continue
-            value = params[name]
+            value = given[name]
             try:
                 got = Parameter.Type.from_parameter_value(value)
             except TypeError:
@@ -345,24 +298,6 @@ def check_file_types(node: Node, files: Iterable[str]) -> None:
             expected = _TYPE_NAMES.get(want, want.name.lower())
             raise ConfigError(f"params file {f!r}: key {name!r} has {value!r} of type "
                               f"{type(value).__name__}; expected {expected}")
-
-
-def explain_start_error(exc: BaseException, files: Iterable[str],
-                        node: Optional[str] = None) -> str:
-    """A start-up error with the params file that set the parameter it names, if any (for node
-    ``node``, its fully qualified name, when known)."""
-    import re as _re
-
-    text = str(exc)
-    if "params file" in text or text.startswith("the command line:"):
-        return text  # it names its origin already
-    files = list(files)
-    for name in _re.findall(r"'([A-Za-z_][\w.]*)'|\b([A-Za-z_][\w.]*)=", text):
-        key = name[0] or name[1]
-        for f in reversed(files):
-            if key in _params_of_file(f, node):
-                return f"params file {f!r}: {text}"
-    return text
 
 
 def is_number(value: Any) -> bool:

@@ -24,9 +24,11 @@ topic                    type                         content
                                                       y_plan, u_plan (lists; NaN -> null)
 =======================  ===========================  ==========================================
 
-Parameters: every field of :class:`deepc_ros.config.ControllerConfig` under its own name, nested
-ones dotted (``reference.day_setpoint``, ``osqp.eps_abs``), with the core's defaults; ``eps_g``
-unset means eq. bleps. All are read-only after start except:
+Parameters: the fields of :class:`deepc_ros.node_params.ControllerNodeParams`, declared from
+them (``config/controller.yaml`` is generated from the same fields): every field of
+:class:`deepc_ros.config.ControllerConfig` under its own name, nested ones dotted
+(``reference.day_setpoint``, ``osqp.eps_abs``), with the core's defaults; ``eps_g`` unset means
+eq. bleps. All are read-only after start except:
 
 ``method`` (string)
     arx | op | bl | iv. Changeable at run time (``set-method``, ``ros2 param set``); takes
@@ -85,7 +87,7 @@ from typing import Any, Dict, List, Optional
 
 import numpy as np
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -94,6 +96,7 @@ from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64, Float64MultiArray, String
 
 from deepc_ros.config import STEPS_PER_DAY, ConfigError, ControllerConfig, check_method
+from deepc_ros.node_params import ControllerNodeParams, parse_schedule  # noqa: F401  (re-exported)
 from deepc_ros.control.controller import ClosedLoopController, StepStatus
 from deepc_ros.control.faults import FaultGuard, Ready, StepSync
 from deepc_ros import wire
@@ -102,15 +105,10 @@ from deepc_ros.bags.bagfile import BagTruncatedWarning
 from deepc_ros.bags.recorded import bag_namespaces, identification_from_bag
 
 NODE_NAME = "controller"
-RUNTIME_PARAMETERS = ("method", "u_min", "u_max")
+RUNTIME_PARAMETERS = ControllerNodeParams.runtime_parameters
 # Declared writable only so that a change is rejected with a reason instead of "read-only".
-HORIZONS = ("tini", "tf")
+HORIZONS = ControllerNodeParams.guarded_parameters
 _PENDING_LIMIT = 64  # unpaired measurements/forecasts kept (a bound, not a queue)
-
-
-def parse_schedule(text: str) -> List[str]:
-    """``"arx, op"`` -> ["arx", "op"], each checked (ConfigError names the allowed values)."""
-    return [check_method(m.strip()) for m in text.split(",") if m.strip()]
 
 
 def scheduled_method(schedule: List[str], ident_steps: int, k: int) -> Optional[str]:
@@ -133,23 +131,16 @@ class ControllerNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
         files = c.node_params_files(kwargs.get("cli_args"))
-        names = c.declare_config(self, ControllerConfig, writable=RUNTIME_PARAMETERS + HORIZONS,
-                                 files=files)
-        self.config: ControllerConfig = c.config_from_parameters(self, ControllerConfig, names)
-        self.schedule = parse_schedule(str(self.declare_parameter(
-            "schedule", "", ParameterDescriptor(read_only=True)).value))
-        depth = int(self.declare_parameter("qos_depth", 1000,
-                                           ParameterDescriptor(read_only=True)).value)
+        specs = c.declare_params(self, ControllerNodeParams, files)
+        #: Every parameter, validated once (deepc_ros/node_params.py).
+        self.params: ControllerNodeParams = c.params_from_node(self, ControllerNodeParams, specs)
+        self.config: ControllerConfig = self.params.controller
+        self.schedule: List[str] = list(self.params.schedule_methods)
+        depth = self.params.qos_depth
         # On stop: wait this long for every subscriber (the recorder) to acknowledge all we
         # published; a recorder far behind on a saturated machine loses the tail otherwise.
-        self.ack_timeout = float(self.declare_parameter(
-            "ack_timeout", 60.0, ParameterDescriptor(read_only=True, dynamic_typing=True)).value)
-        if not (c.is_number(self.ack_timeout) and self.ack_timeout >= 0):
-            raise ConfigError(f"ack_timeout={self.ack_timeout!r}: expected a number of s >= 0")
-        if depth < 1:
-            raise ConfigError(f"qos_depth={depth}: expected >= 1")
-        ident_bag = str(self.declare_parameter(
-            "ident_bag", "", ParameterDescriptor(read_only=True)).value)
+        self.ack_timeout = self.params.ack_timeout
+        ident_bag = self.params.ident_bag
         ident = None
         zone: Optional[str] = None  # the bag's namespace this controller identifies from
         if ident_bag:

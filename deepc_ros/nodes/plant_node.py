@@ -57,18 +57,17 @@ import numpy as np
 
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64, Float64MultiArray
 
 from deepc_ros.sim.building import BuildingPlant
-from deepc_ros.config import STEPS_PER_DAY, ConfigError, PlantConfig
+from deepc_ros.config import PlantConfig
+from deepc_ros.node_params import TIMINGS, PlantNodeParams  # noqa: F401  (TIMINGS re-exported)
 from deepc_ros import wire
 from deepc_ros.nodes import common as c
 
 NODE_NAME = "plant"
-TIMINGS = ("lockstep", "realtime")
 
 
 class PlantNode(Node):
@@ -77,33 +76,21 @@ class PlantNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
         files = c.node_params_files(kwargs.get("cli_args"))
-        names = c.declare_config(self, PlantConfig, files=files)
-        self.config: PlantConfig = c.config_from_parameters(self, PlantConfig, names)
-        self.n_steps = int(self.declare_parameter("n_steps", 720 + 4 * STEPS_PER_DAY).value)
-        self.horizon = int(self.declare_parameter("horizon", 48).value)
-        self.timing = str(self.declare_parameter("timing", "lockstep").value)
-        self.seconds_per_step = float(self._declare_float("seconds_per_step", 1.0))
-        self.command_timeout = float(self._declare_float("command_timeout", 10.0))
-        self.wait_for_controller = bool(self.declare_parameter("wait_for_controller", True).value)
-        self.declare_parameter("wait_for_nodes", Parameter.Type.STRING_ARRAY)
-        wait_nodes = self.get_parameter_or("wait_for_nodes", Parameter("w", value=[])).value
-        self.wait_for_nodes: List[str] = [n for n in (wait_nodes or []) if n]
-        self.startup_timeout = float(self._declare_float("startup_timeout", 30.0))
-        self.startup_delay = float(self._declare_float("startup_delay", 0.5))
+        specs = c.declare_params(self, PlantNodeParams, files)
+        c.check_overrides(self, files)  # an unknown key in a params file or -p: refuse to start
+        #: Every parameter, validated once (deepc_ros/node_params.py).
+        self.params: PlantNodeParams = c.params_from_node(self, PlantNodeParams, specs)
+        p = self.params
+        self.config: PlantConfig = p.plant
+        self.n_steps, self.horizon, self.timing = p.n_steps, p.horizon, p.timing
+        self.seconds_per_step, self.command_timeout = p.seconds_per_step, p.command_timeout
+        self.wait_for_controller = p.wait_for_controller
+        self.wait_for_nodes: List[str] = list(p.wait_for_nodes)
+        self.startup_timeout, self.startup_delay = p.startup_timeout, p.startup_delay
         # At the end: wait this long for every subscriber (the recorder) to acknowledge all we
         # published; a recorder far behind on a saturated machine loses the tail otherwise.
-        self.ack_timeout = float(self._declare_float("ack_timeout", 60.0))
-        depth = int(self.declare_parameter("qos_depth", 1000).value)
-        c.check_overrides(self, files)  # an unknown key in a params file or -p: refuse to start
-        if self.timing not in TIMINGS:
-            raise ConfigError(f"timing={self.timing!r}: expected one of {', '.join(TIMINGS)}")
-        if self.n_steps < 1 or self.horizon < 1 or depth < 1:
-            raise ConfigError(f"n_steps={self.n_steps}, horizon={self.horizon}, "
-                              f"qos_depth={depth}: expected integers >= 1")
-        if not (self.seconds_per_step > 0 and self.command_timeout > 0 and self.ack_timeout >= 0):
-            raise ConfigError(f"seconds_per_step={self.seconds_per_step}, command_timeout="
-                              f"{self.command_timeout}, ack_timeout={self.ack_timeout}: expected "
-                              "> 0 s (ack_timeout >= 0 s)")
+        self.ack_timeout = p.ack_timeout
+        depth = p.qos_depth
 
         self.plant = BuildingPlant(self.config, self.n_steps, horizon=self.horizon)
         qos = c.loop_qos(depth)
@@ -133,14 +120,6 @@ class PlantNode(Node):
         self.stale = 0
         self.invalid = 0
         self.finished = False
-
-    def _declare_float(self, name: str, default: float) -> float:
-        from rcl_interfaces.msg import ParameterDescriptor
-
-        value = self.declare_parameter(name, default, ParameterDescriptor(dynamic_typing=True)).value
-        if not c.is_number(value):
-            raise ConfigError(f"{name}={value!r}: expected a number")
-        return float(value)
 
     # -- messages -------------------------------------------------------------------------
     def _on_command(self, msg: Float64) -> None:

@@ -47,16 +47,15 @@ from datetime import datetime
 from typing import Any, Dict, List, Optional, Sequence
 
 import rclpy
-from rclpy.exceptions import ParameterUninitializedException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import (QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile,
                        QoSReliabilityPolicy)
 from rclpy.topic_endpoint_info import TopicEndpointInfo
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
 from deepc_ros.bags.bagfile import BagError, BagWriter, qos_profiles_yaml
+from deepc_ros.node_params import RecorderNodeParams
 from deepc_ros.nodes import common as c
 
 NODE_NAME = "recorder"
@@ -106,23 +105,15 @@ class RecorderNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
         files = c.node_params_files(kwargs.get("cli_args"))
-        default_out = datetime.now().strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
-        out = self.declare_parameter("out", default_out).value
-        # Typed but uninitialised: `-p topics:=[]` cannot carry a type, so it arrives unset.
-        self.declare_parameter("topics", Parameter.Type.STRING_ARRAY)
-        try:
-            topics = list(self.get_parameter("topics").value or [])
-        except ParameterUninitializedException:
-            topics = []
-        period = float(self.declare_parameter("discovery_period", 0.2).value)
-        self._depth = int(self.declare_parameter("qos_depth", 10000).value)
-        chunk_size = int(self.declare_parameter("chunk_size", 64 * 1024).value)
-        flush_interval = float(self.declare_parameter("flush_interval", 1.0).value)
-        metadata_interval = float(self.declare_parameter("metadata_interval", 2.0).value)
-        if period <= 0 or self._depth <= 0 or chunk_size <= 0 or flush_interval <= 0:
-            raise ValueError("discovery_period, qos_depth, chunk_size and flush_interval must "
-                             "be positive")
+        specs = c.declare_params(self, RecorderNodeParams, files)
         c.check_overrides(self, files)  # before the bag folder is created
+        #: Every parameter, validated once (deepc_ros/node_params.py).
+        self.params: RecorderNodeParams = c.params_from_node(self, RecorderNodeParams, specs)
+        p = self.params
+        out = p.out or datetime.now().strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
+        topics, period, self._depth = p.topics, p.discovery_period, p.qos_depth
+        chunk_size, flush_interval = p.chunk_size, p.flush_interval
+        metadata_interval = p.metadata_interval
 
         self._wanted = [self.resolve_topic_name(t) for t in topics if t]
         self._bag = BagWriter(out, chunk_size=chunk_size, flush_interval=flush_interval,

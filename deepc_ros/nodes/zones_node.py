@@ -39,7 +39,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from deepc_ros.config import ConfigError
 from deepc_ros.nodes import common as c
-from deepc_ros.zones import MAX_ZONES, ZoneSpec, zone_name, zone_specs, zones_params
+from deepc_ros.zones import MAX_ZONES, ZoneSpec, write_zones_params, zone_name, zone_specs
 
 if TYPE_CHECKING:
     from deepc_ros.nodes.plant_node import PlantNode
@@ -85,12 +85,10 @@ def _default_zones_file(first: int, n: int) -> str:
     import os
     import tempfile
 
-    import yaml
-
     specs = zone_specs(first + n - 1)[first - 1:]
     fd, path = tempfile.mkstemp(prefix="deepc_zones_", suffix=".yaml")
-    with os.fdopen(fd, "w") as f:
-        yaml.safe_dump(zones_params(specs), f)
+    os.close(fd)
+    write_zones_params(path, specs)
     atexit.register(lambda: os.path.exists(path) and os.remove(path))
     return path
 

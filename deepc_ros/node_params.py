@@ -1,0 +1,557 @@
+"""The parameters of the plant, controller and recorder nodes, as validated dataclasses.
+
+One home for every ROS parameter of a node (rclpy-free): the node declares its parameters from
+these fields (:func:`parameters`: names, defaults, types, read-only or changeable at run time,
+the description), builds the dataclass once (:func:`from_flat`) and uses its validated values
+from then on. The core
+configs (:class:`~deepc_ros.config.PlantConfig`, :class:`~deepc_ros.config.ControllerConfig`)
+are embedded, so each of their fields is declared once, in ``deepc_ros/config.py``, and is a
+top-level parameter of the node (``seed``, ``weather.solar_peak``, ``tini``, ``osqp.eps_abs``).
+
+``config/plant.yaml``, ``config/controller.yaml`` and ``config/recorder.yaml`` are generated
+from these classes (``deepc-ros params --write config/``), each field's docstring (or trailing
+comment in config.py) becoming the parameter's YAML comment (:func:`render`);
+``deepc-ros params --check config/`` fails if a committed file is not current. The params files
+themselves are read by :mod:`deepc_ros.params`.
+"""
+from __future__ import annotations
+
+import ast
+import dataclasses
+import difflib
+import functools
+import inspect
+import io
+import math
+import sys
+import textwrap
+import tokenize
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any, ClassVar, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
+
+import yaml
+
+from deepc_ros.config import (STEPS_PER_DAY, ConfigError, ControllerConfig, PlantConfig, _type_ok,
+                              build, check_method)
+from deepc_ros.params import ROS_PARAMETERS, nest
+
+# --------------------------------------------------------------------------------------------
+# Dataclasses as parameters
+# --------------------------------------------------------------------------------------------
+
+#: Field metadata of a config embedded in a node's parameters: its fields are the node's own
+#: top-level parameters (``seed``, ``weather.solar_peak``), declared once, in the config.
+EMBED = {"embed": True}
+#: Field metadata of a parameter that the generated params file leaves as a comment (given on
+#: the command line instead, e.g. the recorder's ``out``).
+NOT_IN_FILE = {"in_file": False}
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One ROS parameter of a node, derived from a dataclass field.
+
+    Attributes
+    ----------
+    name : str
+        Dotted parameter name.
+    default : Any
+        The field's default (None: unset, the core derives the value; ``()``: an unset list).
+    doc : str
+        The field's docstring or trailing comment.
+    writable : bool
+        Whether the parameter may be set while the node runs.
+    listed : bool
+        Whether the generated params file sets it (else it shows as a comment).
+    """
+
+    name: str
+    default: Any
+    doc: str
+    writable: bool = False
+    listed: bool = True  # False: written as a comment in the params file (given elsewhere)
+
+    @property
+    def kind(self) -> str:
+        """``bool``, ``int``, ``float``, ``str``, ``str_list`` or ``optional_float``."""
+        d = self.default
+        if d is None:
+            return "optional_float"
+        if isinstance(d, tuple):
+            return "str_list"
+        return type(d).__name__
+
+    @property
+    def expected(self) -> str:
+        """What a value must be, for error messages."""
+        return {"optional_float": "a number (float)", "str_list": "a list"}.get(self.kind, self.kind)
+
+    def accepts(self, value: Any) -> bool:
+        """Whether ``value`` has this parameter's type (an int is a valid float)."""
+        if self.default is None:
+            return isinstance(value, (int, float)) and not isinstance(value, bool)
+        return _type_ok(value, self.default)
+
+    @property
+    def in_file(self) -> bool:
+        """Written as a value in a params file (an unset parameter is written as a comment)."""
+        return self.listed and self.default is not None and self.default != ()
+
+
+@functools.lru_cache(maxsize=None)
+def field_docs(cls: type) -> Dict[str, str]:
+    """The documentation of each field of a dataclass, from its source.
+
+    A field's docstring (a string right after it, as Sphinx reads it) or else its trailing
+    ``# comment``.
+
+    Parameters
+    ----------
+    cls : type
+        A dataclass.
+
+    Returns
+    -------
+    dict
+        Field name -> text (one paragraph; fields without documentation are absent).
+    """
+    try:
+        source = textwrap.dedent(inspect.getsource(cls))
+    except (OSError, TypeError):
+        return {}
+    comments: Dict[int, str] = {}
+    for tok in tokenize.generate_tokens(io.StringIO(source).readline):
+        if tok.type == tokenize.COMMENT:
+            comments[tok.start[0]] = tok.string.lstrip("#").strip()
+    body = next(n for n in ast.parse(source).body if isinstance(n, ast.ClassDef)).body
+    docs: Dict[str, str] = {}
+    for i, stmt in enumerate(body):
+        if not (isinstance(stmt, ast.AnnAssign) and isinstance(stmt.target, ast.Name)):
+            continue
+        after = body[i + 1] if i + 1 < len(body) else None
+        if (isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant)
+                and isinstance(after.value.value, str)):
+            docs[stmt.target.id] = " ".join(inspect.cleandoc(after.value.value).split())
+        elif stmt.end_lineno in comments:
+            docs[stmt.target.id] = comments[stmt.end_lineno]
+    return docs
+
+
+def _writable(cls: type) -> frozenset:
+    return frozenset(getattr(cls, "runtime_parameters", ())) | frozenset(
+        getattr(cls, "guarded_parameters", ()))
+
+
+def parameters(cls: type) -> List[ParamSpec]:
+    """The ROS parameters of a node-params dataclass, one per leaf field.
+
+    Nested configs become dotted names (``osqp.eps_abs``); a field with :data:`EMBED` metadata
+    contributes its fields at the top level. Writable: the names in the class's
+    ``runtime_parameters`` and ``guarded_parameters`` (declared writable so that a change gets
+    a reason, not "read-only").
+
+    Parameters
+    ----------
+    cls : type
+        A dataclass with defaults for every field.
+
+    Returns
+    -------
+    list of ParamSpec
+        In field order.
+    """
+    writable = _writable(cls)
+    return [dataclasses.replace(s, writable=s.name in writable) for s in _leaves(cls, "")]
+
+
+def _leaves(cls: type, prefix: str) -> Iterable[ParamSpec]:
+    defaults = cls()
+    docs = field_docs(cls)
+    for f in fields(cls):
+        value = getattr(defaults, f.name)
+        if dataclasses.is_dataclass(value):
+            yield from _leaves(type(value), prefix if f.metadata.get("embed") else
+                               f"{prefix}{f.name}.")
+        else:
+            yield ParamSpec(f"{prefix}{f.name}", value, docs.get(f.name, ""),
+                            listed=f.metadata.get("in_file", True))
+
+
+def from_flat(cls: type, flat: Mapping[str, Any], source: str = "<parameters>") -> Any:
+    """Build and validate a node-params dataclass from dotted parameter names.
+
+    Parameters
+    ----------
+    cls : type
+        A node-params dataclass (:mod:`deepc_ros.node_params`).
+    flat : Mapping
+        Dotted name -> value; names not given keep their defaults.
+    source : str
+        Where the values come from, for error messages.
+
+    Returns
+    -------
+    object
+        The validated instance.
+
+    Raises
+    ------
+    ConfigError
+        An unknown name (with the closest known one), a wrong type or an invalid value, naming
+        the value and what was expected.
+    """
+    known = [s.name for s in parameters(cls)]
+    for name in flat:
+        if name not in known:
+            close = difflib.get_close_matches(name, known, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise ConfigError(f"{source}: unknown key {name!r}{hint}")
+    return _build(cls, nest(flat), source)
+
+
+def _build(cls: type, data: Dict[str, Any], source: str) -> Any:
+    defaults = cls()
+    embedded = {}
+    for f in fields(cls):
+        if f.metadata.get("embed"):
+            sub = type(getattr(defaults, f.name))
+            names = {g.name for g in fields(sub)}
+            embedded[f.name] = _build(sub, {k: data.pop(k) for k in list(data) if k in names},
+                                      source)
+    obj = build(cls, data, source)
+    if not embedded:
+        return obj
+    try:
+        return dataclasses.replace(obj, **embedded)
+    except ConfigError as exc:
+        raise ConfigError(f"{source}: {exc}") from None
+
+
+def values(obj: Any) -> Dict[str, Any]:
+    """Dotted name -> value of every parameter of a node-params instance (its ROS parameters).
+
+    Parameters
+    ----------
+    obj : object
+        A node-params dataclass instance.
+
+    Returns
+    -------
+    dict
+        As :func:`parameters` names them (lists for tuples).
+    """
+    out: Dict[str, Any] = {}
+    for f in fields(obj):
+        value = getattr(obj, f.name)
+        if dataclasses.is_dataclass(value):
+            sub = values(value)
+            out.update(sub if f.metadata.get("embed") else
+                       {f"{f.name}.{k}": v for k, v in sub.items()})
+        else:
+            out[f.name] = list(value) if isinstance(value, tuple) else value
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# The generated params files
+# --------------------------------------------------------------------------------------------
+
+_COMMENT_COLUMN = 34  # where a trailing comment starts
+_WIDTH = 100
+
+
+def _scalar(value: Any) -> str:
+    if isinstance(value, str) and value == "":
+        return '""'
+    if isinstance(value, tuple):
+        value = list(value)
+    text = yaml.safe_dump(value, default_flow_style=True, width=1000).strip()
+    return text[:-4].rstrip() if text.endswith("\n...") else text.removesuffix("...").strip()
+
+
+def _lines(cls: type, indent: str, prefix: str, runtime: frozenset) -> List[str]:
+    """The YAML lines of the fields of ``cls`` (nested configs indented, embedded ones inline)."""
+    out: List[str] = []
+    defaults = cls()
+    docs = field_docs(cls)
+    for f in fields(cls):
+        value = getattr(defaults, f.name)
+        doc = docs.get(f.name, "")
+        if dataclasses.is_dataclass(value):
+            if f.metadata.get("embed"):
+                title = (type(value).__doc__ or "").strip().splitlines()[0]
+                out.append(f"{indent}# -- {type(value).__name__}: {title}")
+                out += _lines(type(value), indent, prefix, runtime)
+                out.append(f"{indent}# -- the node")
+            else:
+                out.append(f"{indent}{f.name}:" + (f"  # {doc}" if doc else ""))
+                out += _lines(type(value), indent + "  ", f"{prefix}{f.name}.", runtime)
+            continue
+        spec = ParamSpec(f"{prefix}{f.name}", value, doc, listed=f.metadata.get("in_file", True))
+        if f"{prefix}{f.name}" in runtime:
+            doc = f"{doc}; changeable at run time" if doc else "changeable at run time"
+        text = f"{f.name}:" if value is None else f"{f.name}: {_scalar(value)}"
+        if not spec.in_file:
+            text = "# " + text
+        line = f"{indent}{text}"
+        trailing = f"{line.ljust(_COMMENT_COLUMN - 3)}  # {doc}" if doc else line
+        if len(trailing) <= _WIDTH:
+            out.append(trailing)
+        else:  # a long documentation goes above the parameter
+            out += textwrap.wrap(doc, _WIDTH - len(indent) - 2, initial_indent=f"{indent}# ",
+                                 subsequent_indent=f"{indent}# ")
+            out.append(line)
+    return out
+
+
+def render(cls: type) -> str:
+    """The params file of a node, generated from its node-params dataclass.
+
+    Parameters
+    ----------
+    cls : type
+        A node-params dataclass with ``node`` (the executable's module) and optional
+        ``ros_builtins`` (ROS's own parameters to set, name -> (value, comment)).
+
+    Returns
+    -------
+    str
+        YAML text: a header from the class docstring, then ``/**: ros__parameters:`` with every
+        parameter and its documentation as comment.
+    """
+    doc = inspect.cleandoc(cls.__doc__ or "")
+    header = [f"# {line}".rstrip() for line in doc.splitlines()]
+    header += ["#", f"# Generated from {cls.__name__} (deepc_ros/node_params.py) by",
+               "# `deepc-ros params --write config/`: edit the dataclass, not this file."]
+    body = _lines(cls, "    ", "", frozenset(getattr(cls, "runtime_parameters", ())))
+    for name, (value, comment) in getattr(cls, "ros_builtins", {}).items():
+        body.append(f"{f'    {name}: {_scalar(value)}'.ljust(_COMMENT_COLUMN - 3)}  # {comment}")
+    return "\n".join(header + ["/**:", f"  {ROS_PARAMETERS}:"] + body) + "\n"
+
+
+def generated_files() -> Dict[str, str]:
+    """File name -> generated text of every node's params file in ``config/``.
+
+    Returns
+    -------
+    dict
+        ``{"plant.yaml": ..., "controller.yaml": ..., "recorder.yaml": ...}``.
+    """
+    return {name: render(cls) for name, cls in PARAMS_FILES.items()}
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """``deepc-ros params (--write DIR | --check DIR | --show NAME)``.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        Arguments (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        0; 1 if ``--check`` found a file that is not current.
+    """
+    import argparse
+
+    p = argparse.ArgumentParser(prog="deepc-ros params", description=(
+        "Generate the nodes' params files (plant.yaml, controller.yaml, recorder.yaml) from "
+        "their parameter dataclasses (deepc_ros/node_params.py)."))
+    g = p.add_mutually_exclusive_group(required=True)
+    g.add_argument("--write", metavar="DIR", help="write the files into DIR (e.g. config/)")
+    g.add_argument("--check", metavar="DIR", help="exit 1 if a file in DIR is not current")
+    g.add_argument("--show", metavar="NAME", help="print one file (plant.yaml, ...)")
+    args = p.parse_args(sys.argv[1:] if argv is None else argv)
+    files = generated_files()
+    if args.show:
+        if args.show not in files:
+            p.error(f"--show {args.show!r}: expected one of {', '.join(files)}")
+        sys.stdout.write(files[args.show])
+        return 0
+    folder = Path(args.write or args.check)
+    stale = []
+    for name, text in files.items():
+        path = folder / name
+        current = path.read_text(encoding="utf-8") if path.is_file() else None
+        if args.write:
+            folder.mkdir(parents=True, exist_ok=True)
+            if current != text:
+                path.write_text(text, encoding="utf-8")
+                print(f"wrote {path}")
+        elif current != text:
+            stale.append(str(path))
+    if stale:
+        print("not current (run `deepc-ros params --write " + str(folder) + "`): "
+              + ", ".join(stale), file=sys.stderr)
+        return 1
+    return 0
+
+
+TIMINGS: Tuple[str, ...] = ("lockstep", "realtime")
+
+
+def _number(value: object) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _check_at_least(owner: object, minimum: float, *names: str, unit: str = "",
+                    strict: bool = False) -> None:
+    """Raise ConfigError naming the first of ``names`` that is not a number >= (>) minimum."""
+    for name in names:
+        value = getattr(owner, name)
+        if not _number(value) or (value <= minimum if strict else value < minimum):
+            op = ">" if strict else ">="
+            raise ConfigError(f"{name}={value!r}: expected a number {op} {minimum:g}{unit}")
+
+
+def parse_schedule(text: str) -> Tuple[str, ...]:
+    """``"arx, op"`` -> ("arx", "op"), each checked.
+
+    Parameters
+    ----------
+    text : str
+        Comma-separated method names (empty entries are skipped).
+
+    Returns
+    -------
+    tuple of str
+        The methods, in order.
+
+    Raises
+    ------
+    ConfigError
+        An unknown method, naming the registered ones.
+    """
+    return tuple(check_method(m.strip()) for m in str(text).split(",") if m.strip())
+
+
+@dataclass(frozen=True)
+class PlantNodeParams:
+    """Parameters of the plant node (deepc_ros/nodes/plant_node.py), ROS 2 --params-file format.
+    The building's fields are those of deepc_ros/config.py (PlantConfig, WeatherConfig), with
+    the core's defaults. All parameters are read-only after start.
+    """
+
+    plant: PlantConfig = field(default_factory=PlantConfig, metadata=EMBED)
+    """The simulated building (its fields are top-level parameters)."""
+    n_steps: int = ControllerConfig.ident_steps + 4 * STEPS_PER_DAY
+    """Total steps, identification included (720 + 4 days x 144). A longer run extends the
+    disturbance and noise realisation of a shorter one with the same seed."""
+    horizon: int = ControllerConfig.tf
+    """forecast rows; must equal the controller's tf"""
+    timing: str = "lockstep"
+    """lockstep | realtime"""
+    seconds_per_step: float = 1.0
+    """realtime: wall seconds per 10-minute step"""
+    command_timeout: float = 10.0
+    """lockstep: s to wait for heating_power before holding"""
+    wait_for_controller: bool = True
+    """wait before step 0 until the controller is matched"""
+    wait_for_nodes: Tuple[str, ...] = ()
+    """also wait until these nodes (e.g. [recorder]; /ns/name for one namespace) subscribe to
+    every loop topic"""
+    startup_timeout: float = 30.0
+    """s to wait for the controller and wait_for_nodes"""
+    startup_delay: float = 0.5
+    """s after matching, for the remote ends of discovery"""
+    ack_timeout: float = 60.0
+    """s at the end to wait for every subscriber (recorder) to acknowledge"""
+    qos_depth: int = 1000
+    """history depth of the loop's publishers and subscription"""
+
+    def __post_init__(self) -> None:
+        if self.timing not in TIMINGS:
+            raise ConfigError(f"timing={self.timing!r}: expected one of {', '.join(TIMINGS)}")
+        for name in ("n_steps", "horizon", "qos_depth"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"{name}={getattr(self, name)}: expected an integer >= 1")
+        _check_at_least(self, 0.0, "seconds_per_step", "command_timeout", unit=" s", strict=True)
+        _check_at_least(self, 0.0, "startup_timeout", "startup_delay", "ack_timeout", unit=" s")
+        bad = [n for n in self.wait_for_nodes if not isinstance(n, str)]
+        if bad:
+            raise ConfigError(f"wait_for_nodes entry {bad[0]!r}: expected node names (strings)")
+        # An empty entry (as an empty -p list item gives) names no node.
+        object.__setattr__(self, "wait_for_nodes", tuple(n for n in self.wait_for_nodes if n))
+
+
+@dataclass(frozen=True)
+class ControllerNodeParams:
+    """Parameters of the controller node (deepc_ros/nodes/controller_node.py), ROS 2
+    --params-file format. The controller's fields are those of deepc_ros/config.py
+    (ControllerConfig, ReferenceConfig, OsqpConfig), with the core's defaults.
+    Changeable at run time: method, u_min, u_max. All others are read-only after start.
+    """
+
+    runtime_parameters: ClassVar[Tuple[str, ...]] = ("method", "u_min", "u_max")
+    # Declared writable only so that a change is rejected with a reason instead of "read-only".
+    guarded_parameters: ClassVar[Tuple[str, ...]] = ("tini", "tf")
+    ros_builtins: ClassVar[Dict[str, Tuple[object, str]]] = {
+        "use_sim_time": (True, "the plant publishes /clock")}
+
+    controller: ControllerConfig = field(default_factory=ControllerConfig, metadata=EMBED)
+    """The predictive controller (its fields are top-level parameters)."""
+    schedule: str = ""
+    """e.g. "arx,op,bl,iv": one method per closed-loop day"""
+    ident_bag: str = ""
+    """a recorded bag: Hankel data from its identification phase"""
+    qos_depth: int = 1000
+    """history depth of publishers and subscriptions"""
+    ack_timeout: float = 60.0
+    """s on stop to wait for every subscriber (recorder) to acknowledge"""
+
+    def __post_init__(self) -> None:
+        # Parsed and checked once here; the node uses schedule_methods from then on.
+        object.__setattr__(self, "_schedule", parse_schedule(self.schedule))
+        if self.qos_depth < 1:
+            raise ConfigError(f"qos_depth={self.qos_depth}: expected an integer >= 1")
+        _check_at_least(self, 0.0, "ack_timeout", unit=" s")
+
+    @property
+    def schedule_methods(self) -> Tuple[str, ...]:
+        """The schedule's methods, validated (empty: no schedule)."""
+        return self._schedule  # type: ignore[attr-defined]
+
+
+@dataclass(frozen=True)
+class RecorderNodeParams:
+    """Parameters of the recorder node (deepc_ros/nodes/recorder_node.py), ROS 2 --params-file
+    format. `out` is given on the command line (run_demo.sh: --out DIR).
+    """
+
+    out: str = field(default="", metadata=NOT_IN_FILE)
+    """bag folder to create; empty: rosbag2_YYYY_MM_DD-HH_MM_SS in the working directory"""
+    topics: Tuple[str, ...] = ()
+    """unset = every topic except /rosout, /parameter_events"""
+    discovery_period: float = 0.2
+    """s"""
+    qos_depth: int = 10000
+    """per topic: a recorder this far behind loses the oldest samples"""
+    chunk_size: int = 64 * 1024
+    """bytes"""
+    flush_interval: float = 1.0
+    """s; a SIGKILL loses about this much"""
+    metadata_interval: float = 2.0
+    """s"""
+
+    def __post_init__(self) -> None:
+        _check_at_least(self, 0.0, "discovery_period", "flush_interval", unit=" s", strict=True)
+        _check_at_least(self, 0.0, "metadata_interval", unit=" s")
+        for name in ("qos_depth", "chunk_size"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"{name}={getattr(self, name)}: expected an integer >= 1")
+        bad = [t for t in self.topics if not isinstance(t, str)]
+        if bad:
+            raise ConfigError(f"topics entry {bad[0]!r}: expected topic names (strings)")
+        object.__setattr__(self, "topics", tuple(t for t in self.topics if t))
+
+
+#: The generated files of config/ and the class of each.
+PARAMS_FILES: Dict[str, type] = {"plant.yaml": PlantNodeParams,
+                                 "controller.yaml": ControllerNodeParams,
+                                 "recorder.yaml": RecorderNodeParams}
+
+
+if __name__ == "__main__":
+    sys.exit(main())
