@@ -18,6 +18,9 @@ if TYPE_CHECKING:
     from deepc_ros.config import StudyConfig
     from deepc_ros.sim.loop import Trajectory
 
+__all__ = [
+    "identification_figure", "tracking_figure", "input_figure", "study_figures",
+]
 
 
 def _hours(k: np.ndarray) -> np.ndarray:
@@ -25,7 +28,15 @@ def _hours(k: np.ndarray) -> np.ndarray:
 
 
 def identification_figure(traj: "Trajectory", path: Path) -> None:
-    """Fig. 1: inputs, disturbances and output of the identification experiment."""
+    """Fig. 1: inputs, disturbances and output of the identification experiment.
+
+    Parameters
+    ----------
+    traj : Trajectory
+        A closed-loop run; its identification phase is drawn.
+    path : Path
+        The PNG file written.
+    """
     sel = np.array([p == "identification" for p in traj.phase])
     h = _hours(traj.k[sel]) / 24.0
     fig, ax = plt.subplots(5, 1, figsize=(8, 9), sharex=True)
@@ -47,7 +58,19 @@ def identification_figure(traj: "Trajectory", path: Path) -> None:
 
 
 def tracking_figure(trajs: dict[str, "Trajectory"], path: Path, title: str, settle_h: float) -> None:
-    """Figs. 2/4: zone temperature (black) against the reference (gray) per controller."""
+    """Figs. 2/4: zone temperature (black) against the reference (gray) per controller.
+
+    Parameters
+    ----------
+    trajs : dict of str to Trajectory
+        Method name -> its run of one scenario; one panel per method, in this order.
+    path : Path
+        The PNG file written.
+    title : str
+        The figure's title.
+    settle_h : float
+        Hours of control left out at the start of each run (the settling time).
+    """
     fig, ax = plt.subplots(len(trajs), 1, figsize=(8, 2.0 * len(trajs) + 0.8), sharex=True, squeeze=False)
     for a, (m, tr) in zip(ax[:, 0], trajs.items()):
         sel = tr.control_mask()
@@ -65,7 +88,19 @@ def tracking_figure(trajs: dict[str, "Trajectory"], path: Path, title: str, sett
 
 
 def input_figure(trajs: dict[str, "Trajectory"], path: Path, title: str, settle_h: float) -> None:
-    """Figs. 3/5: heating power per controller."""
+    """Figs. 3/5: heating power per controller.
+
+    Parameters
+    ----------
+    trajs : dict of str to Trajectory
+        Method name -> its run of one scenario; one panel per method, in this order.
+    path : Path
+        The PNG file written.
+    title : str
+        The figure's title.
+    settle_h : float
+        Hours of control left out at the start of each run (the settling time).
+    """
     fig, ax = plt.subplots(len(trajs), 1, figsize=(8, 2.0 * len(trajs) + 0.8), sharex=True, squeeze=False)
     for a, (m, tr) in zip(ax[:, 0], trajs.items()):
         sel = tr.control_mask()
@@ -82,7 +117,22 @@ def input_figure(trajs: dict[str, "Trajectory"], path: Path, title: str, settle_
 
 
 def study_figures(trajs: dict[str, dict[str, "Trajectory"]], cfg: "StudyConfig", out: Path) -> dict[str, str]:
-    """Write the figures; returns {caption: file name} for the report."""
+    """Write the figures of a study (Figs. 1-5) into a folder.
+
+    Parameters
+    ----------
+    trajs : dict of str to dict of str to Trajectory
+        Scenario -> method name -> run; Fig. 1 uses the first run of the first scenario.
+    cfg : StudyConfig
+        The study's settings (``settle_hours``).
+    out : Path
+        The folder the PNG files are written to.
+
+    Returns
+    -------
+    dict of str to str
+        Caption -> file name (in ``out``), for the report.
+    """
     figs: dict[str, str] = {}
     first_sc = next(iter(trajs))
     first = next(iter(trajs[first_sc].values()))
