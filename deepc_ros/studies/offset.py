@@ -36,11 +36,27 @@ from deepc_ros.sim.building import BuildingPlant
 if TYPE_CHECKING:
     from deepc_ros.sim.loop import Trajectory
 
+__all__ = [
+    "office_hours", "unsaturated", "regime_masks", "offset_metrics",
+    "VariantModel", "VariantController", "GainsProfilePlant", "initial_condition_carry_over",
+]
+
 
 # -- measurement --------------------------------------------------------------------------------
 
 def steady_since(x: np.ndarray) -> np.ndarray:
-    """Number of samples since x last changed (0 at a change)."""
+    """Number of samples since x last changed (0 at a change).
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        A signal, first axis the samples.
+
+    Returns
+    -------
+    numpy.ndarray
+        Integer count per sample (0 at the first sample and at every change).
+    """
     x = np.asarray(x)
     out = np.zeros(x.shape[0], dtype=int)
     for i in range(1, x.shape[0]):
@@ -49,7 +65,20 @@ def steady_since(x: np.ndarray) -> np.ndarray:
 
 
 def office_hours(k: np.ndarray, weather: WeatherConfig) -> np.ndarray:
-    """The internal-gains schedule of building.disturbance_profile (True = gains_on)."""
+    """The internal-gains schedule of building.disturbance_profile (True = gains_on).
+
+    Parameters
+    ----------
+    k : numpy.ndarray
+        Steps (step 0 = Monday 00:00).
+    weather : WeatherConfig
+        The schedule: ``gains_start_hour``, ``gains_end_hour``, ``gains_weekend``.
+
+    Returns
+    -------
+    numpy.ndarray
+        Boolean per step: True inside office hours (whether or not the scenario has gains).
+    """
     k = np.asarray(k)
     hod = (k * DT_S / 3600.0) % 24.0
     occupied = (hod >= weather.gains_start_hour) & (hod < weather.gains_end_hour)
@@ -59,7 +88,24 @@ def office_hours(k: np.ndarray, weather: WeatherConfig) -> np.ndarray:
 
 
 def unsaturated(u: np.ndarray, u_min: float, u_max: float, window: int, tol: float = 1e-3) -> np.ndarray:
-    """True where u stayed strictly inside (u_min, u_max) over the last ``window`` + 1 samples."""
+    """True where u stayed strictly inside (u_min, u_max) over the last ``window`` + 1 samples.
+
+    Parameters
+    ----------
+    u : numpy.ndarray
+        Applied inputs [W].
+    u_min, u_max : float
+        The input bounds [W].
+    window : int
+        Earlier samples that must be unsaturated too (Tini: the initial condition's inputs).
+    tol : float
+        Distance from a bound [W] below which a sample counts as saturated.
+
+    Returns
+    -------
+    numpy.ndarray
+        Boolean per sample; False for the first ``window`` samples.
+    """
     inside = (np.asarray(u) > u_min + tol) & (np.asarray(u) < u_max - tol)
     out = inside.copy()
     for lag in range(1, window + 1):
@@ -75,6 +121,25 @@ def regime_masks(traj: "Trajectory", weather: WeatherConfig, u_min: float, u_max
     ``flat``: closed loop, reference unchanged for ``settle_h``; ``office`` / ``off_hours``: flat,
     the gains schedule unchanged for ``settle_h`` (so the same samples in the scenarios with and
     without gains), and the input unsaturated over the last ``window`` steps.
+
+    Parameters
+    ----------
+    traj : Trajectory
+        A closed-loop run.
+    weather : WeatherConfig
+        The internal-gains schedule (:func:`office_hours`).
+    u_min, u_max : float
+        The input bounds [W] (:func:`unsaturated`).
+    settle_h : float
+        Hours the reference and the gains schedule must have stayed unchanged.
+    window : int
+        Steps the input must have stayed unsaturated (:func:`unsaturated`).
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        Boolean masks over the steps: ``flat``, ``flat_unsat`` (flat and unsaturated),
+        ``office`` and ``off_hours``.
     """
     n = settle_steps(settle_h)
     control = traj.control_mask()
@@ -93,7 +158,31 @@ def _mean(x: np.ndarray, sel: np.ndarray) -> float:
 def offset_metrics(traj: "Trajectory", weather: WeatherConfig, u_min: float, u_max: float,
                    pred1: np.ndarray | None = None, settle_h: float = 3.0, window: int = 6) -> dict[str, float]:
     """Steady-state offsets [K] per regime, the saturated share of the flat samples, and, given the
-    controller's one-step predictions ``pred1[k]`` of y_{k+1}, their bias per regime."""
+    controller's one-step predictions ``pred1[k]`` of y_{k+1}, their bias per regime.
+
+    Parameters
+    ----------
+    traj : Trajectory
+        A closed-loop run; the offset is the mean of y_true - reference.
+    weather : WeatherConfig
+        The internal-gains schedule.
+    u_min, u_max : float
+        The input bounds [W].
+    pred1 : numpy.ndarray or None
+        The controller's prediction of y_{k+1} made at step k, per step; None: no prediction
+        bias is computed.
+    settle_h : float
+        See :func:`regime_masks`.
+    window : int
+        See :func:`regime_masks`.
+
+    Returns
+    -------
+    dict of str to float
+        ``offset_<mask>`` [K] (NaN for an empty mask) and ``n_<mask>`` (samples) for every mask
+        of :func:`regime_masks`, ``flat_saturated_share``, and with ``pred1`` also
+        ``pred1_bias_office``, ``pred1_bias_off_hours`` and ``pred1_bias_flat_unsat`` [K].
+    """
     m = regime_masks(traj, weather, u_min, u_max, settle_h, window)
     e = traj.y_true - traj.reference
     out = {f"offset_{name}": _mean(e, sel) for name, sel in m.items()}
@@ -120,6 +209,17 @@ class VariantModel(DataModel):
     (the last row of Y_p is zeroed, so no method can use it): the standard DeePC convention, in which
     u_t is paired with y_t and the measurement of the current step is predicted, not used. ARX keeps
     y_k (eq. refmpc initialises it with the measured values).
+
+    Parameters
+    ----------
+    data : IdentificationData
+        The identification experiment in physical units.
+    cfg : ControllerConfig
+        Window lengths, regularisation and the pseudo-inverse tolerance.
+    center : bool
+        Remove the means in the normalisation (False: scale only).
+    drop_latest_y : bool
+        Zero the latest output sample y_k of the initial condition (the last row of Y_p).
     """
 
     def __init__(self, data: IdentificationData, cfg: ControllerConfig, center: bool = True,
@@ -139,7 +239,17 @@ class VariantModel(DataModel):
 
 
 class VariantController(ClosedLoopController):
-    """ClosedLoopController whose data model is a VariantModel (experiments only)."""
+    """ClosedLoopController whose data model is a VariantModel (experiments only).
+
+    Parameters
+    ----------
+    cfg : ControllerConfig
+        As :class:`~deepc_ros.control.controller.ClosedLoopController`.
+    center, drop_latest_y : bool
+        The knobs of :class:`VariantModel`.
+    ident : IdentificationData or None
+        Identification data to start from; None runs the experiment first.
+    """
 
     def __init__(self, cfg: ControllerConfig, center: bool = True, drop_latest_y: bool = False,
                  ident: IdentificationData | None = None) -> None:
@@ -147,12 +257,39 @@ class VariantController(ClosedLoopController):
         super().__init__(cfg, ident)
 
     def build_model(self, data: IdentificationData) -> DataModel:
+        """The VariantModel of the identification data, with this controller's knobs.
+
+        Parameters
+        ----------
+        data : IdentificationData
+            The identification experiment.
+
+        Returns
+        -------
+        DataModel
+            A :class:`VariantModel`.
+        """
         return VariantModel(data, self.cfg, **self._variant)
 
 
 class GainsProfilePlant(BuildingPlant):
     """The building with a constant bias added to the internal gains (unit-less, eq. buildEq w_3):
-    ``before`` for steps < ``switch_step`` (the identification experiment), ``after`` from then on."""
+    ``before`` for steps < ``switch_step`` (the identification experiment), ``after`` from then on.
+
+    Parameters
+    ----------
+    config : PlantConfig
+        As :class:`~deepc_ros.sim.building.BuildingPlant`.
+    n_steps : int
+        Steps the plant can run.
+    horizon : int
+        Forecast length (Tf).
+    switch_step : int
+        The first step with the ``after`` bias.
+    before, after : float
+        The bias added to the internal gains w_3 (unit-less, like ``gains_on``) before and
+        from ``switch_step``.
+    """
 
     def __init__(self, config: PlantConfig, n_steps: int, horizon: int = 48, *, switch_step: int,
                  before: float = 0.0, after: float = 0.0) -> None:
@@ -166,6 +303,21 @@ def initial_condition_carry_over(pred: LinearPredictor, tini: int, nw: int) -> n
     """Sum of the coefficients on y_ini for each predicted step (how a method treats the initial
     condition): a shift of the whole measured past by 1 shifts yhat_{k+j} by this much. A stable
     model forgets it (-> 0 over the horizon); ~1 means a shift persists: an implicit output
-    disturbance model, the mechanism of offset-free control."""
+    disturbance model, the mechanism of offset-free control.
+
+    Parameters
+    ----------
+    pred : LinearPredictor
+        A method's predictor y = F p + G u, whose p is (u_ini, w_ini, y_ini, w_f).
+    tini : int
+        The initial condition's length Tini.
+    nw : int
+        Disturbance channels per step in p.
+
+    Returns
+    -------
+    numpy.ndarray
+        Per predicted step (Tf), the sum of the columns of F that multiply y_ini.
+    """
     o_y = tini + tini * nw
     return pred.F[:, o_y:o_y + tini].sum(axis=1)

@@ -28,7 +28,7 @@ def _hours(k: np.ndarray) -> np.ndarray:
 
 
 def identification_figure(traj: "Trajectory", path: Path) -> None:
-    """Fig. 1: inputs, disturbances and output of the identification experiment.
+    """Fig. 1 (the paper's fig. wea): inputs, disturbances and output of the identification experiment.
 
     Parameters
     ----------
@@ -58,7 +58,7 @@ def identification_figure(traj: "Trajectory", path: Path) -> None:
 
 
 def tracking_figure(trajs: dict[str, "Trajectory"], path: Path, title: str, settle_h: float) -> None:
-    """Figs. 2/4: zone temperature (black) against the reference (gray) per controller.
+    """Figs. 2/4 (fig. allY / allYnoin): zone temperature (black) against the reference (gray) per controller.
 
     Parameters
     ----------
@@ -88,7 +88,7 @@ def tracking_figure(trajs: dict[str, "Trajectory"], path: Path, title: str, sett
 
 
 def input_figure(trajs: dict[str, "Trajectory"], path: Path, title: str, settle_h: float) -> None:
-    """Figs. 3/5: heating power per controller.
+    """Figs. 3/5 (fig. allU / allUnoin): heating power per controller.
 
     Parameters
     ----------
