@@ -23,6 +23,10 @@ from deepc_ros.control.identification import IdentificationData
 from deepc_ros.metrics import settle_steps, summarize
 from deepc_ros.sim.loop import Trajectory, run_closed_loop
 
+__all__ = [
+    "run_study", "run_one", "findings", "table",
+]
+
 # Labels and the paper's Tab. kpi / kpi_noin values come from the method table (Method.label, .paper_kpi).
 SIMILAR_REL = 0.10  # "DeePC variants similar": RMSE spread within 10 % of their mean
 OP_IV_REL = 0.01  # OP and IV RMSE within 1 %
@@ -33,6 +37,18 @@ def steady_offset(traj: Trajectory, settle_h: float = 3.0) -> float:
 
     A sample counts when the reference has not changed for ``settle_h`` hours,
     so transients after each set-point step are excluded.
+
+    Parameters
+    ----------
+    traj : Trajectory
+        A closed-loop run; only its control steps count.
+    settle_h : float
+        Hours the reference must have stayed unchanged.
+
+    Returns
+    -------
+    float
+        The mean offset [K]; NaN if no sample counts.
     """
     mask = traj.control_mask()
     r = traj.reference
@@ -48,7 +64,26 @@ def steady_offset(traj: Trajectory, settle_h: float = 3.0) -> float:
 
 def run_one(cfg: StudyConfig, scenario: str, method: str,
             ident: IdentificationData | None = None) -> tuple[Trajectory, dict]:
-    """One closed loop; with ``ident`` (e.g. from a recorded bag) no experiment, Tini warm-up."""
+    """One closed loop; with ``ident`` (e.g. from a recorded bag) no experiment, Tini warm-up.
+
+    Parameters
+    ----------
+    cfg : StudyConfig
+        The study's plant, controller, seed, length and settling time.
+    scenario : str
+        ``with_gains`` or ``without_gains``.
+    method : str
+        A registered method (the method table).
+    ident : IdentificationData or None
+        Identification data to start from; None runs the identification experiment first.
+
+    Returns
+    -------
+    tuple of (Trajectory, dict)
+        The run and its KPIs over the control steps (deepc_ros.metrics.summarize, the paper's
+        Tab. kpi / kpi_noin) plus ``steady_offset``, ``u_min``, ``u_max``,
+        ``iterations_median`` and, for ARX, ``arx_poles_abs_max``.
+    """
     plant_cfg = replace(cfg.plant, scenario=scenario, seed=cfg.seed)
     ctrl_cfg = replace(cfg.controller, method=method, noise_variance=plant_cfg.noise_variance)
     controller = None if ident is None else ClosedLoopController(ctrl_cfg, ident=ident)
@@ -66,7 +101,19 @@ def run_one(cfg: StudyConfig, scenario: str, method: str,
 
 
 def findings(kpi: dict[str, dict[str, dict]]) -> list[dict[str, Any]]:
-    """Each of the paper's findings: reproduced or not, with the numbers that decide it."""
+    """Each of the paper's findings: reproduced or not, with the numbers that decide it.
+
+    Parameters
+    ----------
+    kpi : dict of str to dict of str to dict
+        Scenario -> method -> KPIs, as :func:`run_one` returns them.
+
+    Returns
+    -------
+    list of dict
+        One record per finding that the methods present can decide: ``scenario``,
+        ``finding``, ``reproduced`` (bool) and ``evidence`` (the deciding numbers).
+    """
     out = []
     for sc, by in kpi.items():
         methods = list(by)
@@ -111,7 +158,20 @@ def findings(kpi: dict[str, dict[str, dict]]) -> list[dict[str, Any]]:
 
 
 def table(kpi_sc: dict[str, dict], scenario: str) -> str:
-    """One of the paper's KPI tables with the paper's values beside this study's."""
+    """One of the paper's KPI tables (Tab. kpi / kpi_noin) with the paper's values beside this study's.
+
+    Parameters
+    ----------
+    kpi_sc : dict of str to dict
+        Method -> KPIs of one scenario.
+    scenario : str
+        The scenario, which selects the paper's values.
+
+    Returns
+    -------
+    str
+        A Markdown table, one row per method.
+    """
     lines = ["| Controller | RMSE [K] | paper | Smoothness | paper | solve median [ms] | p95 [ms] | fallbacks |",
              "|---|---|---|---|---|---|---|---|"]
     for m, k in kpi_sc.items():
@@ -124,7 +184,25 @@ def table(kpi_sc: dict[str, dict], scenario: str) -> str:
 
 def run_study(cfg: StudyConfig, out: Path | None = None, progress: bool = True,
               ident: IdentificationData | None = None) -> dict:
-    """Run every scenario x method, write kpi.json, figures and report.md to ``out``."""
+    """Run every scenario x method, write kpi.json, figures and report.md to ``out``.
+
+    Parameters
+    ----------
+    cfg : StudyConfig
+        Scenarios, methods, plant, controller, seed, length and settling time.
+    out : Path or None
+        The folder written (created if missing); None writes nothing.
+    progress : bool
+        Print a line per run to stderr.
+    ident : IdentificationData or None
+        Identification data for every run (see :func:`run_one`); None runs the experiment.
+
+    Returns
+    -------
+    dict
+        ``scenarios`` (scenario -> method -> KPIs), ``findings`` (:func:`findings`),
+        ``config`` (the settings as a dict) and ``wall_s``: what kpi.json holds.
+    """
     t_start = time.perf_counter()
     kpi: dict[str, dict[str, dict]] = {}
     trajs: dict[str, dict[str, Trajectory]] = {}
@@ -154,6 +232,20 @@ def run_study(cfg: StudyConfig, out: Path | None = None, progress: bool = True,
 
 
 def report(result: dict, figures: dict[str, str]) -> str:
+    """The study's report.md.
+
+    Parameters
+    ----------
+    result : dict
+        What :func:`run_study` returns.
+    figures : dict of str to str
+        Caption -> file name of each figure (deepc_ros.studies.plots.study_figures).
+
+    Returns
+    -------
+    str
+        Markdown: the KPI tables, the steady-state offsets, the findings and the figures.
+    """
     cfg = result["config"]
     lines = ["# deepc_ros study report", "",
              f"Generated by `deepc-ros study --days {cfg['days']:g} --seed {cfg['seed']} "
