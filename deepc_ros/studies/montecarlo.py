@@ -39,30 +39,42 @@ from deepc_ros import methods as method_table
 from deepc_ros.studies.statistics import (STUDY_LABELS, Results, fmt_ci, fmt_ratio, interval,  # noqa: F401
                                           labels, log_ratio, t_quantile)
 
+__all__ = [
+    "MonteCarloConfig", "RunSpec", "plan", "verdicts", "run_montecarlo", "add_arguments", "cli_run",
+]
+
 REGIMES = ("office", "off_hours")
 
 
 @dataclass(frozen=True)
 class MonteCarloConfig:
-    """What ``deepc-ros study --seeds N`` runs on top of the StudyConfig (validated here)."""
+    """What ``deepc-ros study --seeds N`` runs on top of the StudyConfig (validated here).
 
-    seeds: int = 20
+    Raises
+    ------
+    ConfigError
+        If a seed count is not an integer in range (``seeds`` >= 2, the others <= ``seeds``),
+        or ``workers``, ``confidence``, ``robust_days``, ``lifted_steps``, a forecast error
+        bound or a sweep scale is out of range.
+    """
+
+    seeds: int = 20  # seeds s = seed .. seed + seeds - 1 of the main runs (>= 2)
     offset_seeds: int = 8  # the first seeds, for the offset experiments
     sweep_scales: tuple[float, ...] = (0.0, 1.0, 2.0, 4.0, 8.0)  # x (gains_on, gains_off)
     bias: float = 1.0  # constant internal-gains bias of the timing experiments (1 = gains_on)
     forecast_ambient: float = 2.0  # K, error bound at the last lead (8 h)
     forecast_solar: float = 100.0  # W/m2, error bound at the last lead
     robust_seeds: int = 4  # robust BL costs ~50 ms a step (4512 more variables): a sample
-    robust_days: float = 1.0
-    lifted_seeds: int = 3
-    lifted_steps: int = 12
-    workers: int = 2
-    confidence: float = 0.95
+    robust_days: float = 1.0  # closed-loop days of the imperfect-forecast runs of robust BL
+    lifted_seeds: int = 3  # the first seeds, for the lifted forms' compute cost
+    lifted_steps: int = 12  # control steps of each lifted run
+    workers: int = 2  # worker processes (1: in this process)
+    confidence: float = 0.95  # of every Student-t interval
     offset_threshold: float = 0.05  # K: an offset is "present" when its interval lies beyond this
     similar_rel: float = 0.10  # DeePC variants similar: paired RMSE differences within 10 % of the mean
     op_iv_rel: float = 0.01  # OP ~ IV: within 1 % of IV's RMSE
     ratio_equiv: float = 2.0  # compute cost "~": within a factor of 2
-    filter_gains: tuple[float, ...] = (0.1, 1.0)
+    filter_gains: tuple[float, ...] = (0.1, 1.0)  # offset_filter gains of the filter experiment
 
     def __post_init__(self) -> None:
         for name in ("seeds", "offset_seeds", "robust_seeds", "lifted_seeds"):
@@ -89,7 +101,41 @@ class MonteCarloConfig:
 
 @dataclass(frozen=True)
 class RunSpec:
-    """One closed loop of the study; picklable, executed by ``execute`` in a worker."""
+    """One closed loop of the study; picklable, executed by ``execute`` in a worker.
+
+    Attributes
+    ----------
+    experiment, variant : str
+        The experiment (``main``, ``offset_free``, ``sweep``, ``timing``, ``forecast``, ...) and
+        its variant (the scenario for ``main``); with ``label`` the address in Results.
+    label : str
+        The method, or ``rbl`` for robust BL.
+    seed : int
+        The plant's seed (noise, weather); the excitation seed is offset by it too.
+    days : float
+        Closed-loop days (unless ``control_steps`` is given).
+    plant : PlantConfig
+        The plant of this run.
+    controller : ControllerConfig
+        The controller of this run (its ``method`` is the method run).
+    gains : tuple of float or None
+        Constant internal-gains bias (before, after) the identification
+        (:class:`~deepc_ros.studies.offset.GainsProfilePlant`); None: none.
+    forecast : tuple of float or None
+        Forecast error bounds (ambient K, solar W/m2); None: a perfect forecast.
+    center, drop_latest_y : bool
+        The knobs of :class:`~deepc_ros.studies.offset.VariantModel`.
+    control_steps : int or None
+        Closed-loop steps; None: ``days`` worth.
+    measure_setup : bool
+        Also time building the method's controller from the identification data.
+    keep_trajectory : bool
+        Keep the closed loop's k, y_true, reference and u in the result.
+    settle_hours : float
+        Hours of control left out of the KPIs.
+    cost : float
+        Expected run time (relative), for scheduling the longest first.
+    """
 
     experiment: str
     variant: str
@@ -249,7 +295,21 @@ def _scaled_weather(w: WeatherConfig, scale: float) -> WeatherConfig:
 
 
 def plan(cfg: StudyConfig, mc: MonteCarloConfig) -> list[RunSpec]:
-    """Every run of the study (see the module docstring)."""
+    """Every run of the study (see the module docstring).
+
+    Parameters
+    ----------
+    cfg : StudyConfig
+        Scenarios, methods, plant, controller, first seed, days and settling time.
+    mc : MonteCarloConfig
+        Seeds and settings of the experiments.
+
+    Returns
+    -------
+    list of RunSpec
+        The main and offset-free runs of every seed, scenario and method, then the offset
+        experiments, the imperfect-forecast runs and the lifted-form sample.
+    """
     seeds = [cfg.seed + i for i in range(mc.seeds)]
     methods = cfg.methods
     specs: list[RunSpec] = []
@@ -338,7 +398,25 @@ def _finding(name: str, scenario: str, verdict: str, deciding: str, rule: str, e
 
 def verdicts(res: Results, cfg: StudyConfig, mc: MonteCarloConfig) -> list[dict[str, str]]:
     """Each of the paper's findings: reproduced / not reproduced / inconclusive, with the interval
-    that decides it (all intervals: paired by seed, ``mc.confidence``)."""
+    that decides it (all intervals: paired by seed, ``mc.confidence``).
+
+    Parameters
+    ----------
+    res : Results
+        The per-seed KPIs of the runs of :func:`plan`.
+    cfg : StudyConfig
+        The scenarios and methods run (a finding is decided only if its runs are present).
+    mc : MonteCarloConfig
+        Confidence and the thresholds of the rules (``similar_rel``, ``op_iv_rel``,
+        ``offset_threshold``, ``ratio_equiv``).
+
+    Returns
+    -------
+    list of dict of str to str
+        One record per finding: ``finding``, ``scenario``, ``verdict`` (``reproduced``,
+        ``not reproduced`` or ``inconclusive``), ``deciding`` (the deciding interval),
+        ``rule`` and ``evidence``; the compute-cost finding (the paper's Tab. cmpr) last.
+    """
     out: list[dict[str, str]] = []
     methods = cfg.methods
     deepc = list(method_table.deepc_names(tuple(methods)))
@@ -700,7 +778,26 @@ def summary_tables(res: Results, cfg: StudyConfig) -> dict[str, Any]:
 
 def run_montecarlo(cfg: StudyConfig, mc: MonteCarloConfig, out: Path | None = None,
                    progress: bool = True) -> dict[str, Any]:
-    """Run the whole study and write kpi.json, report.md and the figures to ``out``."""
+    """Run the whole study and write kpi.json, report.md and the figures to ``out``.
+
+    Parameters
+    ----------
+    cfg : StudyConfig
+        Scenarios, methods, plant, controller, first seed, days and settling time.
+    mc : MonteCarloConfig
+        Seeds, workers and settings of the experiments.
+    out : Path or None
+        The folder written (created if missing); None writes nothing.
+    progress : bool
+        Print the progress of the runs to stderr.
+
+    Returns
+    -------
+    dict of str to Any
+        What kpi.json holds: ``config``, ``montecarlo``, ``seeds``, ``summary``, ``findings``
+        (:func:`verdicts`), ``offset``, ``robust``, ``runs`` (without trajectories), ``n_runs``,
+        ``wall_s``, ``cpu_s``, ``workers`` and ``wall_s_total``.
+    """
     t0 = time.perf_counter()
     specs = plan(cfg, mc)
     runs = run_specs(specs, mc.workers, progress)
@@ -755,7 +852,15 @@ def _json_default(o: Any) -> Any:
 # -- command line ------------------------------------------------------------------------------------
 
 def add_arguments(parser: Any) -> None:
-    """The Monte-Carlo options of ``deepc-ros study`` (cli.py)."""
+    """The Monte-Carlo options of ``deepc-ros study`` (cli.py).
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The ``study`` subcommand's parser; ``--seeds``, ``--offset-seeds``, ``--robust-seeds``,
+        ``--robust-days``, ``--lifted-seeds``, ``--lifted-steps``, ``--forecast-error`` and
+        ``--workers`` are added.
+    """
     parser.add_argument("--seeds", type=int, nargs="?", const=MonteCarloConfig.seeds, default=None, metavar="N",
                         help="Monte-Carlo study over N seeds (default N=20): intervals, verdicts, the offset "
                              "experiments, robust BL on imperfect forecasts, compute cost")
@@ -800,7 +905,25 @@ def config_from_args(args: Any) -> MonteCarloConfig:
 
 
 def cli_run(args: Any, cfg: StudyConfig) -> int:
-    """``deepc-ros study --seeds N``: run, write, print the verdicts and the runtime."""
+    """``deepc-ros study --seeds N``: run, write, print the verdicts and the runtime.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options (those of :func:`add_arguments`, ``out`` and ``quiet``).
+    cfg : StudyConfig
+        The study's settings.
+
+    Returns
+    -------
+    int
+        The exit code: 0, or 1 if a run applied an input outside the bounds.
+
+    Raises
+    ------
+    ConfigError
+        If an option is invalid (e.g. ``--seeds 1``, a malformed ``--forecast-error``).
+    """
     mc = config_from_args(args)
     out = Path(args.out)
     result = run_montecarlo(cfg, mc, out, progress=not args.quiet)
