@@ -20,6 +20,10 @@ if TYPE_CHECKING:
     from deepc_ros.studies.montecarlo import MonteCarloConfig
     from deepc_ros.studies.statistics import Results
 
+__all__ = [
+    "figures", "report",
+]
+
 TITLES = {"with_gains": "with internal gains", "without_gains": "without internal gains"}
 
 
@@ -32,7 +36,28 @@ def _err(c: dict[str, float]) -> tuple[float, list[list[float]]]:
 
 def figures(res: "Results", result: dict[str, Any], cfg: "StudyConfig", mc: "MonteCarloConfig",
             out: Path) -> dict[str, str]:
-    """Write the figures; returns {key: file name}."""
+    """Write the figures of a Monte-Carlo result into a folder.
+
+    Parameters
+    ----------
+    res : Results
+        The per-seed KPIs (and kept trajectories) of the runs.
+    result : dict of str to Any
+        What :func:`~deepc_ros.studies.montecarlo.run_montecarlo` computed (``summary``,
+        ``offset``, ``robust``...).
+    cfg : StudyConfig
+        The scenarios and methods run.
+    mc : MonteCarloConfig
+        The seeds and experiment settings.
+    out : Path
+        The folder the PNG files are written to.
+
+    Returns
+    -------
+    dict of str to str
+        Figure key (``kpis``, ``sweep``, ``compute``, and ``paired``, ``experiments``,
+        ``trace``, ``robust`` where their runs are present) -> file name in ``out``.
+    """
     figs: dict[str, str] = {}
     methods = list(cfg.methods)
     scen = list(cfg.scenarios)
@@ -223,6 +248,21 @@ def _pm(c: dict[str, float], d: int = 3) -> str:
 
 
 def report(result: dict[str, Any], figs: dict[str, str]) -> str:
+    """The Monte-Carlo study's report.md.
+
+    Parameters
+    ----------
+    result : dict of str to Any
+        What :func:`~deepc_ros.studies.montecarlo.run_montecarlo` computed.
+    figs : dict of str to str
+        Figure key -> file name, as :func:`figures` returns it.
+
+    Returns
+    -------
+    str
+        Markdown: the command that generated it, the verdicts, the KPIs over seeds, compute
+        cost, the offset question, imperfect forecasts and robust BL, and how to reproduce it.
+    """
     cfg, mc = result["config"], result["montecarlo"]
     methods = cfg["methods"]
     scen = cfg["scenarios"]
