@@ -27,6 +27,11 @@ from deepc_ros.metrics import settle_steps, summarize
 from deepc_ros.bags.recorded import (RecordedRun, bag_namespaces, check_output_outside, read_run,
                        write_json)
 
+__all__ = [
+    "bag_kpis", "zones_kpis", "format_table", "format_comparison", "format_zones_table",
+    "write_plots", "main",
+]
+
 METRICS = (  # (key, label, format)
     ("steps", "steps", "d"),
     ("evaluated_steps", "evaluated", "d"),
@@ -82,6 +87,21 @@ def bag_kpis(run: RecordedRun, settle_hours: float = 3.0) -> Dict[str, Any]:
     tail). Warm-up steps of a controller built from recorded data are not closed-loop steps.
     The settle exclusion is by step index: closed-loop steps k < k_0 + H * 6, with k_0 the first
     closed-loop step; so a segment's own exclusion is only what of it falls in that window.
+
+    Parameters
+    ----------
+    run : RecordedRun
+        The recorded run (one namespace of a bag).
+    settle_hours : float
+        Hours of closed loop after the identification phase left out of RMSE and smoothness.
+
+    Returns
+    -------
+    dict of str to Any
+        ``bag``, ``truncated``, ``notes``, ``settle_hours``, ``steps`` (counts per phase),
+        ``closed_loop`` (the KPIs of deepc_ros.metrics.summarize with ``held``, ``k_first``,
+        ``k_last`` and ``method``; None without closed-loop steps), ``segments`` (the same per
+        method segment) and ``methods`` (the same per method over its segments).
     """
     ok = run.complete()
     phase = np.array(run.phase, dtype=object)
@@ -189,7 +209,26 @@ def _pooled(parts: List[Dict[str, np.ndarray]], smooth: List[float], held: int) 
 
 def zones_kpis(runs: Dict[str, RecordedRun], settle_hours: float = 3.0) -> Dict[str, Any]:
     """Per zone (:func:`bag_kpis` of its namespace), the total over all zones and each method
-    over the zones and days it ran (see :func:`_pooled` for how zones are combined)."""
+    over the zones and days it ran.
+
+    Zones combine as pooled samples: RMSE and solve times over all samples of the zones,
+    smoothness the mean of the zones' own values (a lag-1 autocorrelation does not pool),
+    counts summed.
+
+    Parameters
+    ----------
+    runs : dict of str to RecordedRun
+        Namespace -> the recorded run of that zone.
+    settle_hours : float
+        Hours of closed loop after each zone's identification left out of RMSE and smoothness.
+
+    Returns
+    -------
+    dict of str to Any
+        ``bag``, ``settle_hours``, ``zones`` (namespace -> :func:`bag_kpis`), ``total`` (pooled
+        over the zones with a closed loop, with ``zones``; None if none has one) and ``methods``
+        (method -> pooled over the zones that ran it, with ``zones``).
+    """
     zones = {ns: bag_kpis(run, settle_hours) for ns, run in runs.items()}
     samples = {ns: _closed_loop_samples(run, settle_hours) for ns, run in runs.items()}
     with_loop = [ns for ns in zones if zones[ns]["closed_loop"] is not None]
@@ -216,7 +255,18 @@ def zones_kpis(runs: Dict[str, RecordedRun], settle_hours: float = 3.0) -> Dict[
 
 
 def format_zones_table(z: Dict[str, Any]) -> str:
-    """One row per zone (its closed loop), the total, and each method over the zones."""
+    """One row per zone (its closed loop), the total, and each method over the zones.
+
+    Parameters
+    ----------
+    z : dict of str to Any
+        What :func:`zones_kpis` returns.
+
+    Returns
+    -------
+    str
+        The text table printed by ``deepc-ros kpi`` for a bag with several zones.
+    """
     rows = []
     for ns, k in z["zones"].items():
         d = k["closed_loop"]
@@ -267,7 +317,18 @@ def _header(k: Dict[str, Any]) -> str:
 
 
 def format_table(k: Dict[str, Any]) -> str:
-    """One bag: the closed loop, each segment, and each method that had several segments."""
+    """One bag: the closed loop, each segment, and each method that had several segments.
+
+    Parameters
+    ----------
+    k : dict of str to Any
+        What :func:`bag_kpis` returns.
+
+    Returns
+    -------
+    str
+        The text table printed by ``deepc-ros kpi BAG``.
+    """
     lines = [_header(k)]
     if k["closed_loop"] is None:
         lines.append("no closed-loop steps in the bag")
@@ -294,7 +355,18 @@ def format_table(k: Dict[str, Any]) -> str:
 
 
 def format_comparison(a: Dict[str, Any], b: Dict[str, Any]) -> str:
-    """Two bags side by side: the closed loop and every method found in either."""
+    """Two bags side by side: the closed loop and every method found in either.
+
+    Parameters
+    ----------
+    a, b : dict of str to Any
+        What :func:`bag_kpis` returns for bag A and bag B.
+
+    Returns
+    -------
+    str
+        The text table printed by ``deepc-ros kpi BAG_A BAG_B`` (A, B and B - A per KPI).
+    """
     lines = [f"A = {_header(a)}", f"B = {_header(b)}"]
     groups = [("closed loop", a["closed_loop"], b["closed_loop"])]
     for m in dict.fromkeys(list(a["methods"]) + list(b["methods"])):
@@ -319,7 +391,25 @@ def format_comparison(a: Dict[str, Any], b: Dict[str, Any]) -> str:
 # --------------------------------------------------------------------------------------------
 
 def write_plots(run: RecordedRun, k: Dict[str, Any], out: Path, prefix: str = "") -> List[Path]:
-    """temperature (with reference, one panel per segment), heating power, solve times."""
+    """Figures of a recorded run: temperature (with reference, one panel per segment), heating
+    power, solve times.
+
+    Parameters
+    ----------
+    run : RecordedRun
+        The recorded run.
+    k : dict of str to Any
+        Its KPIs (:func:`bag_kpis`), which give the segments and the settle window.
+    out : Path
+        The folder written (created if missing).
+    prefix : str
+        Prepended to every file name (e.g. ``a_`` for the first of two bags).
+
+    Returns
+    -------
+    list of Path
+        ``<prefix>temperature.png``, ``<prefix>heating_power.png`` and ``<prefix>solve_times.png``.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -408,6 +498,23 @@ def parse_args(argv: Optional[Sequence[str]]) -> argparse.Namespace:
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
+    """``deepc-ros kpi``: print the KPI table(s), optionally write JSON and figures.
+
+    Parameters
+    ----------
+    argv : sequence of str or None
+        The command-line arguments (without the program name); None: ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        0; 1 if a bag (or a zone) has no closed-loop steps; 2 if a bag cannot be read.
+
+    Raises
+    ------
+    SystemExit
+        If the arguments are invalid (argparse's usage error, exit code 2).
+    """
     args = parse_args(sys.argv[1:] if argv is None else argv)
     try:
         for output, what in ((args.json, "the JSON file"), (args.plots, "the figures")):
