@@ -28,6 +28,11 @@ from deepc_ros.wire import (FORECAST, HEATING_POWER, PHASE_IDENTIFICATION, STATU
                             base_name, parse_step_label, step_of_stamp_ns, zone_topic)
 from deepc_ros.control.identification import IdentificationData, IdentificationError
 
+__all__ = [
+    "RecordedRun", "read_run", "identification_from_run", "identification_from_bag",
+    "bag_namespaces", "finite_list", "write_json", "check_output_outside",
+]
+
 PathLike = Union[str, Path]
 
 
@@ -37,6 +42,30 @@ class RecordedRun:
 
     Status fields are indexed like ``k`` (the steps the controller answered, ascending);
     the plant's measurements and forecasts are keyed by step.
+
+    Attributes
+    ----------
+    path : Path
+        The bag (folder or ``.mcap`` file) as given.
+    truncated : bool
+        The file ends early (a killed recorder); what follows is what its complete chunks held.
+    message_count : int
+        Messages read from the bag.
+    topics : dict of str to str
+        Role (status, zone_temperature, ...) -> topic name in the bag.
+    k : numpy.ndarray
+        The steps that have a controller status, ascending.
+    status : list of dict
+        The controller's status of each step of ``k`` (the JSON object, keys of deepc_ros.wire).
+    y_true, y_measured : dict of int to float
+        Step -> true and measured zone temperature [degC].
+    forecast : dict of int to numpy.ndarray
+        Step -> the forecast published at that step (steps x (ambient, solar)); read only
+        when asked for.
+    held : dict of int to bool
+        Plant step -> held (no timely command).
+    notes : list of str
+        What the reader noticed (a truncated file), for the user.
     """
 
     path: Path
@@ -84,11 +113,28 @@ class RecordedRun:
         return sorted(self.y_measured)
 
     def series(self, values: Dict[int, float]) -> np.ndarray:
-        """A by-step mapping as an array aligned with ``k`` (NaN where a step is missing)."""
+        """A by-step mapping as an array aligned with ``k`` (NaN where a step is missing).
+
+        Parameters
+        ----------
+        values : dict of int to float
+            E.g. :attr:`y_true` or :attr:`y_measured`.
+
+        Returns
+        -------
+        numpy.ndarray
+            One float per step of ``k``.
+        """
         return np.array([values.get(int(k), np.nan) for k in self.k], dtype=float)
 
     def complete(self) -> np.ndarray:
-        """Mask over ``k``: steps that have a status and both zone temperatures."""
+        """Mask over ``k``: steps that have a status and both zone temperatures.
+
+        Returns
+        -------
+        numpy.ndarray
+            Boolean, one per step of ``k``.
+        """
         return np.array([int(k) in self.y_true and int(k) in self.y_measured for k in self.k],
                         dtype=bool)
 
@@ -117,6 +163,29 @@ def read_run(path: PathLike, *, need: Sequence[str] = (STATUS, ZONE_TEMPERATURE_
     them raises :class:`BagError` naming the file and listing what it holds. A truncated file
     (a killed recorder) is read as far as its complete chunks go: ``truncated`` is set and a
     :class:`BagTruncatedWarning` says how many complete steps were recovered.
+
+    Parameters
+    ----------
+    path : str or Path
+        The bag folder or ``.mcap`` file.
+    need : sequence of str
+        Base names of the topics the caller cannot do without.
+    forecasts : bool
+        Also read the forecasts (and require the ``forecast`` topic).
+    namespace : str or None
+        The zone's namespace (e.g. ``/zone_02``); None: the bag's only loop, wherever it is.
+
+    Returns
+    -------
+    RecordedRun
+        The run, lined up by step.
+
+    Raises
+    ------
+    BagError
+        If the bag cannot be read, lacks a needed topic, holds several loops without a
+        ``namespace``, or holds messages that are not the package's (a status without ``k``,
+        a step twice, a stamp off the step grid, an array without a step label).
     """
     reader = BagReader(path, warn=False)  # our own warning below counts steps, not messages
     roles: Dict[str, str] = {}
@@ -236,6 +305,22 @@ def identification_from_run(run: RecordedRun) -> IdentificationData:
     forecast (what ``ClosedLoopController.step`` stores), y_t the measured zone temperature,
     plus y_T of the first step after the experiment (see :class:`IdentificationData`). With it,
     the Hankel matrices of eq. Hu / extH are the ones the online controller built.
+
+    Parameters
+    ----------
+    run : RecordedRun
+        A run read with its forecasts (``read_run(..., forecasts=True)``).
+
+    Returns
+    -------
+    IdentificationData
+        u, w and y of the experiment (y one sample longer).
+
+    Raises
+    ------
+    BagError
+        If the run has no identification phase, the phase has gaps, a step lacks its
+        measurement or forecast, or the data are unusable (IdentificationError's message).
     """
     ident = [(int(k), s) for k, s in zip(run.k, run.status) if s.get(STATUS_PHASE) == PHASE_IDENTIFICATION]
     if not ident:
@@ -270,7 +355,18 @@ def identification_from_run(run: RecordedRun) -> IdentificationData:
 
 def bag_namespaces(path: PathLike) -> List[str]:
     """The namespaces that hold a controller ``status`` topic (``/`` for the root), sorted:
-    one per zone of a multi-zone bag (deepc_ros/zones.py)."""
+    one per zone of a multi-zone bag (deepc_ros/zones.py).
+
+    Parameters
+    ----------
+    path : str or Path
+        The bag folder or ``.mcap`` file.
+
+    Returns
+    -------
+    list of str
+        E.g. ``["/"]`` or ``["/zone_01", "/zone_02"]``; empty without a status topic.
+    """
     reader = BagReader(path, warn=False)
     return sorted({t[: -len("/" + STATUS)] or "/" for t in reader.topics
                    if base_name(t) == STATUS})
@@ -278,13 +374,42 @@ def bag_namespaces(path: PathLike) -> List[str]:
 
 def identification_from_bag(path: PathLike, namespace: Optional[str] = None
                             ) -> IdentificationData:
-    """:func:`identification_from_run` of the bag at ``path`` (see :func:`read_run`)."""
+    """:func:`identification_from_run` of the bag at ``path`` (see :func:`read_run`).
+
+    Parameters
+    ----------
+    path : str or Path
+        The bag folder or ``.mcap`` file.
+    namespace : str or None
+        The zone's namespace; None: the bag's only loop.
+
+    Returns
+    -------
+    IdentificationData
+        The identification experiment as the controller logged it.
+
+    Raises
+    ------
+    BagError
+        As :func:`read_run` and :func:`identification_from_run`.
+    """
     run = read_run(path, need=(STATUS, ZONE_TEMPERATURE), forecasts=True, namespace=namespace)
     return identification_from_run(run)
 
 
 def finite_list(values: Iterable[Any]) -> np.ndarray:
-    """A JSON list with nulls (the status' NaN) as a float array."""
+    """A JSON list with nulls (the status' NaN) as a float array.
+
+    Parameters
+    ----------
+    values : iterable
+        Numbers or None.
+
+    Returns
+    -------
+    numpy.ndarray
+        Float array, NaN for None.
+    """
     return np.array([np.nan if v is None else float(v) for v in values], dtype=float)
 
 
@@ -306,7 +431,20 @@ def json_safe(obj: Any) -> Any:
 
 
 def write_json(path: PathLike, doc: Any) -> Path:
-    """Write ``doc`` as strict JSON (:func:`json_safe`), parents created; returns the path."""
+    """Write ``doc`` as strict JSON (:func:`json_safe`), parents created; returns the path.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file written.
+    doc : Any
+        Dicts, lists, numbers (numpy's too; NaN and infinities become null), strings.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(json_safe(doc), indent=2) + "\n")
@@ -314,7 +452,22 @@ def write_json(path: PathLike, doc: Any) -> Path:
 
 
 def check_output_outside(output: PathLike, bags: Sequence[PathLike], what: str) -> None:
-    """Refuse an output path inside an input bag: nothing is ever written into a bag."""
+    """Refuse an output path inside an input bag: nothing is ever written into a bag.
+
+    Parameters
+    ----------
+    output : str or Path
+        The file or folder about to be written.
+    bags : sequence of str or Path
+        The input bags (folders or ``.mcap`` files).
+    what : str
+        What would be written (for the message), e.g. ``the JSON file``.
+
+    Raises
+    ------
+    BagError
+        If ``output`` is an input bag's file, its folder, or inside that folder.
+    """
     out = Path(output).resolve()
     for bag in bags:
         b = Path(bag).resolve()
