@@ -22,6 +22,11 @@ topic                       type                         content
 The arrays name their first step in ``layout.dim[0].label`` (``steps_from_k=<k>``, see
 :mod:`deepc_ros.nodes.common`); the stamped messages carry the step as their time.
 
+Parameters: the fields of :class:`deepc_ros.node_params.PlantNodeParams`, declared from them
+(``config/plant.yaml`` is generated from the same fields): the building's
+(:class:`deepc_ros.config.PlantConfig`, ``weather.*`` dotted) and the run's (``n_steps``,
+``horizon``, the timing below, ``qos_depth``, ``ack_timeout``), all read-only after start.
+
 Timing (parameter ``timing``):
 
 ``lockstep``

@@ -4,7 +4,8 @@ A small stand-in for ``ros2 bag record -s mcap`` where rosbag2 is not installed 
 Messages are taken serialized (``raw=True``) and stored as they came, so the node needs no
 knowledge of the types beyond their importability.
 
-Parameters:
+Parameters (the fields of :class:`deepc_ros.node_params.RecorderNodeParams`, declared from them;
+``config/recorder.yaml`` is generated from the same fields):
 
 ``out`` (string)
     Bag folder to create; default ``rosbag2_YYYY_MM_DD-HH_MM_SS`` in the working directory.
