@@ -40,6 +40,12 @@ from typing import TYPE_CHECKING, Any, Callable, Dict, Mapping, Optional, Tuple,
 
 from deepc_ros.errors import ConfigError
 
+__all__ = [
+    "MODEL", "DEEPC", "Builder", "resolve", "LiftedForm", "Method", "register", "unregister",
+    "get", "check", "names", "labels", "colors", "deepc_names", "default_schedule",
+    "check_lifted_osqp", "BUILTIN", "cli_type",
+]
+
 if TYPE_CHECKING:
     import numpy as np
 
@@ -95,46 +101,74 @@ def resolve(builder: Builder) -> Callable[..., Any]:
 
 @dataclass(frozen=True)
 class LiftedForm:
-    """A method's lifted QP (the paper's problem with g a decision variable) and its OSQP settings."""
+    """A method's lifted QP (the paper's problem with g a decision variable) and its OSQP settings.
+
+    Attributes
+    ----------
+    builder : Builder
+        ``(model, lower, upper, settings, polish_eps=...) -> QP`` (e.g. ``lifted.LiftedOP``).
+    equation : str
+        The paper's problem this form solves (``"eq. ivorig"``, ``"Method 1"``, ...).
+    osqp : mapping of str to Any
+        The form's tuned values of :class:`~deepc_ros.config.OsqpConfig` fields; each replaces the
+        config's value where that is left at its default (see the module docstring).
+    fixed : mapping of str to str
+        OsqpConfig fields the form must keep at its own value: field name -> why (a config that
+        changes one is rejected with this reason).
+    polish_eps : float or None
+        Tolerance of the verified polishing fast path (lifted.py), or None: the tight ADMM solve only.
+    cost : float
+        Rough run time per step relative to the others (the Monte-Carlo study runs the long ones first).
+    """
 
     builder: Builder
-    """``(model, lower, upper, settings, polish_eps=...) -> QP`` (e.g. ``lifted.LiftedOP``)."""
     equation: str
-    """The paper's problem this form solves (``"eq. ivorig"``, ``"Method 1"``, ...)."""
     osqp: Mapping[str, Any] = field(default_factory=dict)
-    """The form's tuned values of :class:`~deepc_ros.config.OsqpConfig` fields; each replaces the
-    config's value where that is left at its default (see the module docstring)."""
     fixed: Mapping[str, str] = field(default_factory=dict)
-    """OsqpConfig fields the form must keep at its own value: field name -> why (a config that
-    changes one is rejected with this reason)."""
     polish_eps: Optional[float] = None
-    """Tolerance of the verified polishing fast path (lifted.py), or None: the tight ADMM solve only."""
     cost: float = 1.0
-    """Rough run time per step relative to the others (the Monte-Carlo study runs the long ones first)."""
 
 
 @dataclass(frozen=True)
 class Method:
-    """One predictive-control method: what every part of the package needs to know about it."""
+    """One predictive-control method: what every part of the package needs to know about it.
+
+    Attributes
+    ----------
+    name : str
+        Short name used in configs, parameters, bags and on the command line (``"iv"``).
+    label : str
+        Name in tables, figures and reports (``"IV DeePC"``).
+    kind : str
+        :data:`MODEL` (an identified model inside an MPC) or :data:`DEEPC`.
+    predictor : Builder
+        ``DataModel -> LinearPredictor``: the condensed predictor y = F p + G u.
+    equation : str
+        The paper's equations (or section) of the method as its condensed form runs it (``"eq. iv2b"``).
+    color : str
+        Matplotlib colour of the method in the figures.
+    lifted : LiftedForm or None
+        The lifted form, or None where the condensed form is the method's natural form (ARX).
+    affine : Builder or None
+        ``DataModel -> (LinearPredictor, constant)``: the constant-column variant (offset.py), or None.
+    paper_kpi : mapping of str to tuple of float
+        The paper's (RMSE, smoothness) per scenario (Tab. kpi, kpi_noin), for the study report.
+
+    Raises
+    ------
+    ConfigError
+        If ``name`` is not a lower-case identifier or ``kind`` is not :data:`MODEL` / :data:`DEEPC`.
+    """
 
     name: str
-    """Short name used in configs, parameters, bags and on the command line (``"iv"``)."""
     label: str
-    """Name in tables, figures and reports (``"IV DeePC"``)."""
     kind: str
-    """:data:`MODEL` (an identified model inside an MPC) or :data:`DEEPC`."""
     predictor: Builder
-    """``DataModel -> LinearPredictor``: the condensed predictor y = F p + G u."""
     equation: str
-    """The paper's equations (or section) of the method as its condensed form runs it (``"eq. iv2b"``)."""
     color: str = "tab:gray"
-    """Matplotlib colour of the method in the figures."""
     lifted: Optional[LiftedForm] = None
-    """The lifted form, or None where the condensed form is the method's natural form (ARX)."""
     affine: Optional[Builder] = None
-    """``DataModel -> (LinearPredictor, constant)``: the constant-column variant (offset.py), or None."""
     paper_kpi: Mapping[str, Tuple[float, float]] = field(default_factory=dict)
-    """The paper's (RMSE, smoothness) per scenario (Tab. kpi, kpi_noin), for the study report."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.isidentifier() or self.name != self.name.lower():
@@ -325,32 +359,88 @@ def get(name: str) -> Method:
 
 
 def check(name: str) -> str:
-    """``name`` if it is a registered method (ConfigError naming it and the registered ones otherwise)."""
+    """``name`` if it is a registered method (ConfigError naming it and the registered ones otherwise).
+
+    Parameters
+    ----------
+    name : str
+        A method name, e.g. from a config or the command line.
+
+    Returns
+    -------
+    str
+        ``name``.
+
+    Raises
+    ------
+    ConfigError
+        If no method of that name is registered; the message lists the registered ones.
+    """
     return get(name).name
 
 
 def names() -> Tuple[str, ...]:
-    """The registered methods' names, in registration order (the built-ins first)."""
+    """The registered methods' names, in registration order (the built-ins first).
+
+    Returns
+    -------
+    tuple of str
+        E.g. ``("arx", "op", "bl", "iv")``.
+    """
     return tuple(_REGISTRY)
 
 
 def labels() -> Dict[str, str]:
-    """Name -> label of every registered method."""
+    """Name -> label of every registered method.
+
+    Returns
+    -------
+    dict of str to str
+        E.g. ``{"arx": "ARX-MPC", ...}``, in registration order.
+    """
     return {n: m.label for n, m in _REGISTRY.items()}
 
 
 def colors() -> Dict[str, str]:
-    """Name -> plot colour of every registered method."""
+    """Name -> plot colour of every registered method.
+
+    Returns
+    -------
+    dict of str to str
+        A matplotlib colour per method, in registration order.
+    """
     return {n: m.color for n, m in _REGISTRY.items()}
 
 
 def deepc_names(among: Optional[Tuple[str, ...]] = None) -> Tuple[str, ...]:
-    """The DeePC methods among ``among`` (default: all registered), in that order."""
+    """The DeePC methods among ``among`` (default: all registered), in that order.
+
+    Parameters
+    ----------
+    among : tuple of str or None
+        Method names; None: every registered method.
+
+    Returns
+    -------
+    tuple of str
+        Those of kind :data:`DEEPC`.
+
+    Raises
+    ------
+    ConfigError
+        If a name of ``among`` is not a registered method.
+    """
     return tuple(n for n in (names() if among is None else among) if get(n).is_deepc)
 
 
 def default_schedule() -> Tuple[str, ...]:
-    """The default per-day method schedule of the demo and the zones: every registered method."""
+    """The default per-day method schedule of the demo and the zones: every registered method.
+
+    Returns
+    -------
+    tuple of str
+        :func:`names`.
+    """
     return names()
 
 
