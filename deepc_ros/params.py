@@ -26,6 +26,12 @@ import yaml
 
 from deepc_ros.errors import ConfigError
 
+__all__ = [
+    "ROS_PARAMETERS", "load_yaml", "check_params_file", "flatten", "nest", "parse_value",
+    "parse_assignment", "node_key_matches", "params_file_sections", "params_for_node",
+    "params_files", "node_params_files", "origin_of", "explain_start_error", "params_file_text",
+]
+
 PathLike = Union[str, Path]
 #: The key of a node's section in a ROS 2 params file.
 ROS_PARAMETERS = "ros__parameters"
