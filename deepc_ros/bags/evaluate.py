@@ -41,6 +41,10 @@ from deepc_ros.bags.recorded import (RecordedRun, check_output_outside, finite_l
 from deepc_ros.control.reference import setpoint
 from deepc_ros.wire import PHASE_CONTROL, STATUS, ZONE_TEMPERATURE
 
+__all__ = [
+    "load_controller_config", "evaluate_run", "format_summary", "format_steps", "main",
+]
+
 #: The node whose parameters a params file gives here (``--namespace NS``: ``NS/controller``).
 DEFAULT_NODE = "/controller"
 # ROS's own parameters that a node's params file may set besides the node's (config/controller.yaml).
@@ -106,7 +110,30 @@ def evaluate_run(run: RecordedRun, method: str, cfg: ControllerConfig,
                  ident: IdentificationData) -> Dict[str, Any]:
     """Run method M over the recorded closed-loop steps of ``run`` (see the module docstring).
 
-    Returns a JSON-ready dict: ``summary`` and one row per evaluated step in ``steps``.
+    Parameters
+    ----------
+    run : RecordedRun
+        The recorded run, read with its forecasts.
+    method : str
+        The method M evaluated (a registered method).
+    cfg : ControllerConfig
+        The run's controller parameters (:func:`load_controller_config`); its method and
+        ``ident_steps`` are replaced by ``method`` and the identification data's length.
+    ident : IdentificationData
+        The identification data M is built from (the run's own or another bag's).
+
+    Returns
+    -------
+    dict of str to Any
+        JSON-ready: ``summary`` (input RMSE and largest difference against the recorded inputs,
+        overall and per recorded method, predicted and recorded tracking RMSE, solve times,
+        fallbacks, skipped steps, the config) and ``steps``, one row per evaluated step.
+
+    Raises
+    ------
+    BagError
+        If the identification data cannot build M, or the recorded forecasts or reference
+        disagree with ``cfg`` (the message says which parameters to pass).
     """
     try:
         cfg = replace(cfg, method=method, ident_steps=ident.T)
@@ -199,6 +226,18 @@ def evaluate_run(run: RecordedRun, method: str, cfg: ControllerConfig,
 
 
 def format_summary(result: Dict[str, Any]) -> str:
+    """The summary of an evaluation as ``deepc-ros evaluate`` prints it.
+
+    Parameters
+    ----------
+    result : dict of str to Any
+        What :func:`evaluate_run` returns.
+
+    Returns
+    -------
+    str
+        A few lines: input differences, predicted tracking, solve times, skipped steps.
+    """
     s = result["summary"]
     m = s["method"]
     if not s["steps"]:
@@ -225,6 +264,19 @@ def format_summary(result: Dict[str, Any]) -> str:
 
 
 def format_steps(result: Dict[str, Any]) -> str:
+    """The evaluated steps as a text table (``deepc-ros evaluate --steps``).
+
+    Parameters
+    ----------
+    result : dict of str to Any
+        What :func:`evaluate_run` returns.
+
+    Returns
+    -------
+    str
+        One line per step: recorded method, recorded and evaluated input, their difference and
+        the planned tracking RMSE of both.
+    """
     m = result["summary"]["method"]
     lines = [f"{'k':>6} {'recorded':>8} {'u rec [W]':>12} {'u ' + m + ' [W]':>12} "
              f"{'diff [W]':>11} {'plan rmse ' + m:>13} {'plan rmse rec':>13}"]
@@ -256,6 +308,23 @@ def parse_args(argv: Optional[Sequence[str]]) -> argparse.Namespace:
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
+    """``deepc-ros evaluate``: evaluate a method over a recorded bag, print and write the result.
+
+    Parameters
+    ----------
+    argv : sequence of str or None
+        The command-line arguments (without the program name); None: ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        0; 1 if no recorded closed-loop step could be evaluated; 2 on a bag or config error.
+
+    Raises
+    ------
+    SystemExit
+        If the arguments are invalid (argparse's usage error, exit code 2).
+    """
     args = parse_args(sys.argv[1:] if argv is None else argv)
     inputs = [args.bag] + ([args.ident_bag] if args.ident_bag else [])
     try:
