@@ -36,6 +36,11 @@ from deepc_ros.config import (STEPS_PER_DAY, ConfigError, ControllerConfig, Plan
                               build, check_method)
 from deepc_ros.params import ROS_PARAMETERS, nest
 
+__all__ = [
+    "ParamSpec", "field_docs", "parameters", "from_flat", "values", "render", "main",
+    "TIMINGS", "parse_schedule", "PlantNodeParams", "ControllerNodeParams", "RecorderNodeParams",
+]
+
 # --------------------------------------------------------------------------------------------
 # Dataclasses as parameters
 # --------------------------------------------------------------------------------------------
@@ -88,7 +93,18 @@ class ParamSpec:
         return {"optional_float": "a number (float)", "str_list": "a list"}.get(self.kind, self.kind)
 
     def accepts(self, value: Any) -> bool:
-        """Whether ``value`` has this parameter's type (an int is a valid float)."""
+        """Whether ``value`` has this parameter's type (an int is a valid float).
+
+        Parameters
+        ----------
+        value : Any
+            A parameter value as given (params file, ``-p``, a set request).
+
+        Returns
+        -------
+        bool
+            True if its type fits the default's (any number for an unset optional float).
+        """
         if self.default is None:
             return isinstance(value, (int, float)) and not isinstance(value, bool)
         return _type_ok(value, self.default)
