@@ -19,7 +19,7 @@ if TYPE_CHECKING:
     from deepc_ros.sim.loop import Trajectory
 
 __all__ = [
-    "identification_figure", "tracking_figure", "input_figure", "study_figures",
+    "identification_figure", "tracking_figure", "input_figure", "study_figures", "study_figure_files",
 ]
 
 
@@ -133,17 +133,45 @@ def study_figures(trajs: dict[str, dict[str, "Trajectory"]], cfg: "StudyConfig",
     dict of str to str
         Caption -> file name (in ``out``), for the report.
     """
-    figs: dict[str, str] = {}
+    figs = study_figure_files(list(trajs))
+    files = iter(figs.values())  # Fig. 1, then tracking and inputs per scenario
     first_sc = next(iter(trajs))
-    first = next(iter(trajs[first_sc].values()))
-    identification_figure(first, out / "fig1_identification.png")
-    figs[f"Fig. 1: identification data ({first_sc})"] = "fig1_identification.png"
-    names = {"with_gains": ("2", "3", "with internal gains"), "without_gains": ("4", "5", "without internal gains")}
+    identification_figure(next(iter(trajs[first_sc].values())), out / next(files))
     for sc, by in trajs.items():
-        ny, nu, label = names.get(sc, ("x", "x", sc))
-        fy, fu = f"fig{ny}_tracking_{sc}.png", f"fig{nu}_inputs_{sc}.png"
-        tracking_figure(by, out / fy, f"Reference tracking [°C], {label}", cfg.settle_hours)
-        input_figure(by, out / fu, f"Control inputs [W], {label}", cfg.settle_hours)
-        figs[f"Fig. {ny}: tracking, {label}"] = fy
-        figs[f"Fig. {nu}: inputs, {label}"] = fu
+        label = _FIGURE_NUMBERS.get(sc, ("x", "x", sc))[2]
+        tracking_figure(by, out / next(files), f"Reference tracking [°C], {label}", cfg.settle_hours)
+        input_figure(by, out / next(files), f"Control inputs [W], {label}", cfg.settle_hours)
+    return figs
+
+
+# scenario -> (tracking figure's number, inputs figure's number, label): the paper's Figs. 2-5
+_FIGURE_NUMBERS = {"with_gains": ("2", "3", "with internal gains"),
+                   "without_gains": ("4", "5", "without internal gains")}
+
+
+def study_figure_files(scenarios: list[str]) -> dict[str, str]:
+    """Captions and file names of a study's figures, in the order :func:`study_figures` writes them.
+
+    Parameters
+    ----------
+    scenarios : list of str
+        The study's scenarios, in order; Fig. 1 shows the identification data of the first.
+
+    Returns
+    -------
+    dict of str to str
+        Caption -> file name: Fig. 1, then per scenario its tracking and its inputs figure.
+
+    Raises
+    ------
+    ValueError
+        If ``scenarios`` is empty.
+    """
+    if not scenarios:
+        raise ValueError("study_figure_files: no scenario; expected at least one (e.g. ['with_gains'])")
+    figs = {f"Fig. 1: identification data ({scenarios[0]})": "fig1_identification.png"}
+    for sc in scenarios:
+        ny, nu, label = _FIGURE_NUMBERS.get(sc, ("x", "x", sc))
+        figs[f"Fig. {ny}: tracking, {label}"] = f"fig{ny}_tracking_{sc}.png"
+        figs[f"Fig. {nu}: inputs, {label}"] = f"fig{nu}_inputs_{sc}.png"
     return figs
