@@ -13,3 +13,6 @@
     chunk_size: 65536            # bytes
     flush_interval: 1.0          # s; a SIGKILL loses about this much
     metadata_interval: 2.0       # s
+    # s; at stop, keep taking what has already arrived until every queue is empty, at most
+    # this long
+    drain_timeout: 60.0

@@ -550,9 +550,11 @@ class RecorderNodeParams:
     """s; a SIGKILL loses about this much"""
     metadata_interval: float = 2.0
     """s"""
+    drain_timeout: float = 60.0
+    """s; at stop, keep taking what has already arrived until every queue is empty, at most this long"""
 
     def __post_init__(self) -> None:
-        _check_at_least(self, 0.0, "discovery_period", "flush_interval", unit=" s", strict=True)
+        _check_at_least(self, 0.0, "discovery_period", "flush_interval", "drain_timeout", unit=" s", strict=True)
         _check_at_least(self, 0.0, "metadata_interval", unit=" s")
         for name in ("qos_depth", "chunk_size"):
             if getattr(self, name) < 1:

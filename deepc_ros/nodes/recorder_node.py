@@ -198,14 +198,40 @@ class RecorderNode(Node):
         self._bag.write(topic, data, received_ns, source_ns if source_ns > 0 else received_ns,
                         sequence)
 
-    def drain(self, executor: SingleThreadedExecutor, max_seconds: float = 0.5) -> None:
-        """Take messages that had already arrived when the stop was requested."""
-        deadline = time.monotonic() + max_seconds
+    def drain(self, executor: SingleThreadedExecutor, max_seconds: Optional[float] = None) -> bool:
+        """Take every message that had already arrived when the stop was requested.
+
+        DDS acknowledges a sample when it reaches this node's queue, so publishers that waited
+        for their acknowledgements may be gone while a lagging recorder still holds thousands of
+        their samples. Draining ends when three spins in a row find nothing to take (every queue
+        empty), or after ``max_seconds`` (default: the ``drain_timeout`` parameter).
+
+        Parameters
+        ----------
+        executor : SingleThreadedExecutor
+            The executor that spins this node.
+        max_seconds : float, optional
+            Upper bound of the drain; None takes ``drain_timeout``.
+
+        Returns
+        -------
+        bool
+            True if every queue was emptied, False if the bound was reached first.
+        """
+        limit = self.params.drain_timeout if max_seconds is None else max_seconds
+        deadline = time.monotonic() + limit
         idle = 0
-        while idle < 3 and time.monotonic() < deadline:
+        while idle < 3:
+            if time.monotonic() >= deadline:
+                self.get_logger().error(
+                    f"drain_timeout ({limit:g} s) reached with messages still queued: the bag "
+                    f"lacks what had arrived but was not yet taken (received and written: "
+                    f"{self.total_received})")
+                return False
             before = self.total_received
             executor.spin_once(timeout_sec=0.02)
             idle = idle + 1 if self.total_received == before else 0
+        return True
 
     def write_error(self) -> Optional[str]:
         """The run-time write error that stopped the bag, as a line for the user (None if none)."""
@@ -235,8 +261,8 @@ class RecorderNode(Node):
 def _run(node: RecorderNode, executor: SingleThreadedExecutor, stop: c.StopFlag) -> int:
     while not stop.is_set() and rclpy.ok() and not node.bag.failed:
         executor.spin_once(timeout_sec=0.1)
-    if not node.bag.failed:
-        node.drain(executor)
+    if not node.bag.failed and not node.drain(executor):
+        return 1
     return 0
 
 
