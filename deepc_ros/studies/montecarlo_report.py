@@ -13,6 +13,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from deepc_ros import methods as method_table  # noqa: E402
+from deepc_ros.studies.markdown import heading, image, join, md_table, paragraph  # noqa: E402
 from deepc_ros.studies.statistics import colors, fmt_ci, labels  # noqa: E402
 
 if TYPE_CHECKING:
@@ -21,10 +22,14 @@ if TYPE_CHECKING:
     from deepc_ros.studies.statistics import Results
 
 __all__ = [
-    "figures", "report",
+    "figures", "report", "FIGURE_FILES",
 ]
 
 TITLES = {"with_gains": "with internal gains", "without_gains": "without internal gains"}
+# figure key -> file name of every figure :func:`figures` can write (the report links them by key)
+FIGURE_FILES = {"kpis": "fig_mc_kpis.png", "paired": "fig_mc_paired.png", "sweep": "fig_offset_sweep.png",
+                "experiments": "fig_offset_experiments.png", "trace": "fig_offset_trace.png",
+                "robust": "fig_robust.png", "compute": "fig_compute.png"}
 
 
 def _err(c: dict[str, float]) -> tuple[float, list[list[float]]]:
@@ -72,9 +77,9 @@ def figures(res: "Results", result: dict[str, Any], cfg: "StudyConfig", mc: "Mon
             a.set_title(f"{'RMSE [K]' if key == 'rmse' else 'smoothness'}, {TITLES.get(sc, sc)}", fontsize=9)
     fig.suptitle(f"KPIs over {mc.seeds} seeds (noise, weather, excitation)")
     fig.tight_layout()
-    fig.savefig(out / "fig_mc_kpis.png", dpi=110)
+    fig.savefig(out / FIGURE_FILES["kpis"], dpi=110)
     plt.close(fig)
-    figs["kpis"] = "fig_mc_kpis.png"
+    figs["kpis"] = FIGURE_FILES["kpis"]
 
     # 2. Paired differences against ARX with their intervals.
     if "arx" in methods:
@@ -93,9 +98,9 @@ def figures(res: "Results", result: dict[str, Any], cfg: "StudyConfig", mc: "Mon
         ax[0].legend(fontsize=7)
         fig.suptitle(f"Paired differences vs ARX-MPC, {100 * mc.confidence:g} % intervals over seeds")
         fig.tight_layout()
-        fig.savefig(out / "fig_mc_paired.png", dpi=110)
+        fig.savefig(out / FIGURE_FILES["paired"], dpi=110)
         plt.close(fig)
-        figs["paired"] = "fig_mc_paired.png"
+        figs["paired"] = FIGURE_FILES["paired"]
 
     # 3. The offset sweep.
     sweep = result["offset"]["sweep"]
@@ -120,9 +125,9 @@ def figures(res: "Results", result: dict[str, Any], cfg: "StudyConfig", mc: "Mon
     ax[0].legend(fontsize=7)
     fig.suptitle(f"Offset vs magnitude of the internal gains (unsaturated flat samples, {mc.offset_seeds} seeds)")
     fig.tight_layout()
-    fig.savefig(out / "fig_offset_sweep.png", dpi=110)
+    fig.savefig(out / FIGURE_FILES["sweep"], dpi=110)
     plt.close(fig)
-    figs["sweep"] = "fig_offset_sweep.png"
+    figs["sweep"] = FIGURE_FILES["sweep"]
 
     # 4. The offset experiments.
     exps = result["offset"]["experiments"]
@@ -145,9 +150,9 @@ def figures(res: "Results", result: dict[str, Any], cfg: "StudyConfig", mc: "Mon
         ax.legend(fontsize=7, loc="lower right")
         fig.suptitle("Offset experiments (unsaturated flat samples, office hours)", fontsize=10)
         fig.tight_layout()
-        fig.savefig(out / "fig_offset_experiments.png", dpi=110)
+        fig.savefig(out / FIGURE_FILES["experiments"], dpi=110)
         plt.close(fig)
-        figs["experiments"] = "fig_offset_experiments.png"
+        figs["experiments"] = FIGURE_FILES["experiments"]
 
     # 5. A trace: the bias step after identification, without and with the offset-free estimate.
     show = [m for m in ("arx", "iv") if m in methods]
@@ -170,9 +175,9 @@ def figures(res: "Results", result: dict[str, Any], cfg: "StudyConfig", mc: "Mon
         fig.suptitle(f"Bias of {mc.bias:g} (internal-gains units) appearing after identification, seed {cfg.seed}",
                      fontsize=10)
         fig.tight_layout()
-        fig.savefig(out / "fig_offset_trace.png", dpi=110)
+        fig.savefig(out / FIGURE_FILES["trace"], dpi=110)
         plt.close(fig)
-        figs["trace"] = "fig_offset_trace.png"
+        figs["trace"] = FIGURE_FILES["trace"]
 
     # 6. Imperfect forecasts: every method vs its perfect-forecast run, and the robust BL sample.
     rob = result["robust"]
@@ -204,9 +209,9 @@ def figures(res: "Results", result: dict[str, Any], cfg: "StudyConfig", mc: "Mon
         fe = rob["forecast_error"]
         fig.suptitle(f"Imperfect forecasts (+-{fe['ambient_K']:g} K, +-{fe['solar_W_m2']:g} W/m2 at 8 h)", fontsize=10)
         fig.tight_layout()
-        fig.savefig(out / "fig_robust.png", dpi=110)
+        fig.savefig(out / FIGURE_FILES["robust"], dpi=110)
         plt.close(fig)
-        figs["robust"] = "fig_robust.png"
+        figs["robust"] = FIGURE_FILES["robust"]
 
     # 7. Compute cost: condensed (every run) and the lifted sample.
     fig, ax = plt.subplots(figsize=(7, 3.6))
@@ -226,9 +231,9 @@ def figures(res: "Results", result: dict[str, Any], cfg: "StudyConfig", mc: "Mon
     ax.legend(fontsize=7)
     fig.suptitle("Compute cost per MPC step (with internal gains)", fontsize=10)
     fig.tight_layout()
-    fig.savefig(out / "fig_compute.png", dpi=110)
+    fig.savefig(out / FIGURE_FILES["compute"], dpi=110)
     plt.close(fig)
-    figs["compute"] = "fig_compute.png"
+    figs["compute"] = FIGURE_FILES["compute"]
     return figs
 
 
@@ -263,100 +268,108 @@ def report(result: dict[str, Any], figs: dict[str, str]) -> str:
         Markdown: the command that generated it, the verdicts, the KPIs over seeds, compute
         cost, the offset question, imperfect forecasts and robust BL, and how to reproduce it.
     """
+    cmd = _command(result)
+    return join(_intro(result, cmd), _findings_section(result), _kpi_section(result, figs),
+                _compute_section(result, figs), _offset_measurement(result), _offset_sweep(result, figs),
+                _offset_experiments(result, figs), _offset_explanation(result), _offset_free_section(result, figs),
+                _forecast_section(result), _robust_section(result, figs), _reproduce(cmd))
+
+
+def _command(result: dict[str, Any]) -> str:
+    """The ``deepc-ros study --seeds N ...`` command line that regenerates the report."""
     cfg, mc = result["config"], result["montecarlo"]
-    methods = cfg["methods"]
-    scen = cfg["scenarios"]
-    S = result["summary"]
-    pct = f"{100 * mc['confidence']:g} %"
-    n = mc["seeds"]
-    L: list[str] = []
-    add = L.append
-    cmd = (f"deepc-ros study --seeds {n} --seed {cfg['seed']} --days {cfg['days']:g} --offset-seeds {mc['offset_seeds']} "
-           f"--robust-seeds {mc['robust_seeds']} --robust-days {mc['robust_days']:g} --lifted-seeds {mc['lifted_seeds']} --lifted-steps {mc['lifted_steps']} "
-           f"--forecast-error {mc['forecast_ambient']:g},{mc['forecast_solar']:g} --workers {mc['workers']}")
-    add("# deepc_ros Monte-Carlo study: the paper's findings with confidence intervals")
-    add("")
-    add(f"Generated by `{cmd}`: {result['n_runs']} closed loops in {result['wall_s_total']:.0f} s wall time "
-        f"({result['cpu_s']:.0f} s of run time on {result['workers']} worker processes). Every table and figure below is "
-        "regenerated by that command; all numbers are also in `kpi.json`.")
-    add("")
-    add(f"**Setup.** Seeds s = {result['seeds'][0]} .. {result['seeds'][-1]}; seed s sets the measurement-noise realisation, "
-        f"the weather's day-to-day variation (PlantConfig.seed = s) and the identification excitation "
-        f"(excitation_seed = {cfg['controller']['excitation_seed']} + s). Each run: {cfg['controller']['ident_steps']} "
-        f"identification samples, then {cfg['days']:g} closed-loop days, the first {cfg['settle_hours']:g} h excluded "
-        f"(as the paper). Intervals are {pct} Student-t intervals over seeds; differences are paired by seed (same "
-        "noise, weather and excitation for every method and scenario). Seed 0 is the single-seed study of "
-        "`docs/study/report.md`.")
-    add("")
-    # -- findings
-    add("## The paper's findings")
-    add("")
-    add("| finding | scenario / reading | verdict | deciding interval | rule |")
-    add("|---|---|---|---|---|")
-    for f in result["findings"]:
-        add(f"| {f['finding']} | {f['scenario']} | **{f['verdict']}** | {f['deciding']} | {f['rule']} |")
-    add("")
-    add("All intervals behind each verdict:")
-    add("")
-    for f in result["findings"]:
-        add(f"- *{f['finding']}* ({f['scenario']}): {f['evidence']}")
-    add("")
-    # -- KPI tables
-    add(f"## KPIs over {n} seeds")
-    add("")
-    for sc in scen:
-        t = S["main"][sc]
-        add(f"### {TITLES.get(sc, sc).capitalize()}")
-        add("")
-        add(f"| Controller | RMSE [K] | smoothness | RMSE - ARX [K] | smoothness - ARX | solve median [ms] | setup [ms] | fallbacks |")
-        add("|---|---|---|---|---|---|---|---|")
-        for m in methods:
-            k = t[m]
-            pv = t.get("paired_vs_arx", {}).get(m)
-            dr = _c(pv["rmse"]) if pv else "-"
-            ds = _c(pv["smoothness"]) if pv else "-"
-            add(f"| {labels()[m]} | {_c(k['rmse'])} | {_c(k['smoothness'])} | {dr} | {ds} | "
-                f"{k['solve_ms_median']['mean']:.3f} | {k['setup_ms']['mean']:.0f} | {k['fallbacks']['mean']:.0f} |")
-        add("")
-    if "kpis" in figs:
-        add(f"![KPIs over seeds]({figs['kpis']})")
-        add("")
-    if "paired" in figs:
-        add(f"![Paired differences vs ARX]({figs['paired']})")
-        add("")
-    # -- compute
-    add("## Compute cost")
-    add("")
-    add("Per-step controller time (building the known vector and solving the QP), median per run, with internal "
-        f"gains. Condensed: every main run ({n} seeds x {cfg['days']:g} days). Lifted (the paper's problems with g a "
-        f"decision variable, `deepc_ros/lifted.py`): {mc['lifted_seeds']} seeds x {mc['lifted_steps']} control steps. "
-        "Setup: building the predictor and the OSQP problem from the identification data (once per identification).")
-    add("")
-    add("| Controller | condensed [ms] | lifted [ms] | setup, condensed [ms] |")
-    add("|---|---|---|---|")
-    for m in methods:
-        c = S["main"].get("with_gains", {}).get(m, {}).get("solve_ms_median") if "with_gains" in scen else None
+    return (f"deepc-ros study --seeds {mc['seeds']} --seed {cfg['seed']} --days {cfg['days']:g} "
+            f"--offset-seeds {mc['offset_seeds']} --robust-seeds {mc['robust_seeds']} "
+            f"--robust-days {mc['robust_days']:g} --lifted-seeds {mc['lifted_seeds']} "
+            f"--lifted-steps {mc['lifted_steps']} --forecast-error {mc['forecast_ambient']:g},"
+            f"{mc['forecast_solar']:g} --workers {mc['workers']}")
+
+
+def _intro(result: dict[str, Any], cmd: str) -> list[str]:
+    """Title, what generated the report, and the setup (seeds, lengths, intervals)."""
+    cfg, mc = result["config"], result["montecarlo"]
+    return heading("deepc_ros Monte-Carlo study: the paper's findings with confidence intervals", 1) + paragraph(
+        f"Generated by `{cmd}`: {result['n_runs']} closed loops in {result['wall_s_total']:.0f} s wall time "
+        f"({result['cpu_s']:.0f} s of run time on {result['workers']} worker processes). Every table and figure "
+        "below is regenerated by that command; all numbers are also in `kpi.json`.",
+        f"**Setup.** Seeds s = {result['seeds'][0]} .. {result['seeds'][-1]}; seed s sets the measurement-noise "
+        "realisation, the weather's day-to-day variation (PlantConfig.seed = s) and the identification excitation "
+        f"(excitation_seed = {cfg['controller']['excitation_seed']} + s). Each run: "
+        f"{cfg['controller']['ident_steps']} identification samples, then {cfg['days']:g} closed-loop days, the "
+        f"first {cfg['settle_hours']:g} h excluded (as the paper). Intervals are {_pct(mc)} Student-t intervals over "
+        "seeds; differences are paired by seed (same noise, weather and excitation for every method and scenario). "
+        "Seed 0 is the single-seed study of `docs/study/report.md`.")
+
+
+def _pct(mc: dict[str, Any]) -> str:
+    """The confidence level as text, e.g. ``95 %``."""
+    return f"{100 * mc['confidence']:g} %"
+
+
+def _findings_section(result: dict[str, Any]) -> list[str]:
+    """The verdict on each of the paper's findings, then every interval behind the verdicts."""
+    found = result["findings"]
+    rows = [[f["finding"], f["scenario"], f"**{f['verdict']}**", f["deciding"], f["rule"]] for f in found]
+    return (heading("The paper's findings")
+            + md_table(("finding", "scenario / reading", "verdict", "deciding interval", "rule"), rows) + [""]
+            + paragraph("All intervals behind each verdict:")
+            + [f"- *{f['finding']}* ({f['scenario']}): {f['evidence']}" for f in found] + [""])
+
+
+def _kpi_section(result: dict[str, Any], figs: dict[str, str]) -> list[str]:
+    """The KPIs over seeds, one table per scenario, and their figures."""
+    out = heading(f"KPIs over {result['montecarlo']['seeds']} seeds")
+    for sc in result["config"]["scenarios"]:
+        out += heading(TITLES.get(sc, sc).capitalize(), 3) + _kpi_table(result, sc) + [""]
+    return out + image("KPIs over seeds", figs.get("kpis")) + image("Paired differences vs ARX", figs.get("paired"))
+
+
+def _kpi_table(result: dict[str, Any], sc: str) -> list[str]:
+    """One scenario's KPIs per method with the paired differences against ARX."""
+    t = result["summary"]["main"][sc]
+    rows = []
+    for m in result["config"]["methods"]:
+        k = t[m]
+        pv = t.get("paired_vs_arx", {}).get(m)
+        rows.append([labels()[m], _c(k["rmse"]), _c(k["smoothness"]), _c(pv["rmse"]) if pv else "-",
+                     _c(pv["smoothness"]) if pv else "-", f"{k['solve_ms_median']['mean']:.3f}",
+                     f"{k['setup_ms']['mean']:.0f}", f"{k['fallbacks']['mean']:.0f}"])
+    return md_table(("Controller", "RMSE [K]", "smoothness", "RMSE - ARX [K]", "smoothness - ARX",
+                     "solve median [ms]", "setup [ms]", "fallbacks"), rows)
+
+
+def _compute_section(result: dict[str, Any], figs: dict[str, str]) -> list[str]:
+    """Per-step solve time, condensed and lifted, and setup time per method."""
+    cfg, mc, S = result["config"], result["montecarlo"], result["summary"]
+    gains = "with_gains" in cfg["scenarios"]
+    rows = []
+    for m in cfg["methods"]:
+        c = S["main"].get("with_gains", {}).get(m, {}).get("solve_ms_median") if gains else None
         lft = S["lifted"].get(m)
-        su = S["main"]["with_gains"][m]["setup_ms"] if "with_gains" in scen else None
-        add(f"| {labels()[m]} | {_c(c, 3) if c else '-'} | {_c(lft, 1) if lft else '- (no lifted variables)'} | "
-            f"{_c(su, 1) if su else '-'} |")
-    add("")
-    add("The compute-cost verdict is given in three readings (table above): the *paper's forms* (OP and BL lifted as the "
-        "paper states them, IV as the paper itself reshapes it into eq. iv2b, ARX as eq. refmpc) is the one that "
-        "tests the paper's claim; *condensed* is how this package runs every method (OP = IV under a weight, BL "
-        "through one factorisation of the KKT matrix), where all four are the same 48-variable QP. Timings come "
-        "from a shared 2-core machine and include the other worker's load.")
-    add("")
-    if "compute" in figs:
-        add(f"![Compute cost]({figs['compute']})")
-        add("")
-    # -- offsets
-    off = result["offset"]
-    th = mc["offset_threshold"]
-    add("## The offset question")
-    add("")
-    add("**Measurement.** Offset = mean(y_true - r) over the flat parts of the reference (reference unchanged for 3 h), "
-        "split by the internal-gains schedule into *office hours* (weekdays 8-18 h, gains_on) and *off hours* "
+        su = S["main"]["with_gains"][m]["setup_ms"] if gains else None
+        rows.append([labels()[m], _c(c, 3) if c else "-", _c(lft, 1) if lft else "- (no lifted variables)",
+                     _c(su, 1) if su else "-"])
+    return (heading("Compute cost") + paragraph(
+        "Per-step controller time (building the known vector and solving the QP), median per run, with internal "
+        f"gains. Condensed: every main run ({mc['seeds']} seeds x {cfg['days']:g} days). Lifted (the paper's "
+        f"problems with g a decision variable, `deepc_ros/lifted.py`): {mc['lifted_seeds']} seeds x "
+        f"{mc['lifted_steps']} control steps. Setup: building the predictor and the OSQP problem from the "
+        "identification data (once per identification).")
+        + md_table(("Controller", "condensed [ms]", "lifted [ms]", "setup, condensed [ms]"), rows) + [""]
+        + paragraph(
+            "The compute-cost verdict is given in three readings (table above): the *paper's forms* (OP and BL lifted "
+            "as the paper states them, IV as the paper itself reshapes it into eq. iv2b, ARX as eq. refmpc) is the "
+            "one that tests the paper's claim; *condensed* is how this package runs every method (OP = IV under a "
+            "weight, BL through one factorisation of the KKT matrix), where all four are the same 48-variable QP. "
+            "Timings come from a shared 2-core machine and include the other worker's load.")
+        + image("Compute cost", figs.get("compute")))
+
+
+def _offset_measurement(result: dict[str, Any]) -> list[str]:
+    """The offset question's heading and how the offset is measured."""
+    return heading("The offset question") + paragraph(
+        "**Measurement.** Offset = mean(y_true - r) over the flat parts of the reference (reference unchanged for "
+        "3 h), split by the internal-gains schedule into *office hours* (weekdays 8-18 h, gains_on) and *off hours* "
         "(gains_off), each only after the schedule has been steady for 3 h, and only on samples whose applied input "
         "stayed strictly inside (0, 600) W for the last Tini = 6 steps: a heating power pinned at 0 W (the zone "
         "overheats with large gains and there is no cooling) is saturation, not bias. The same samples are used "
@@ -364,160 +377,171 @@ def report(result: dict[str, Any], figs: dict[str, str]) -> str:
         "the first planned output of step k-1. A single mean over all flat samples would hide the effect: the "
         "normalisation removes the identification-data mean of the gains, so office hours sit above it and off "
         "hours below, and the two partly cancel.")
-    add("")
-    add(f"### Sweep of the internal gains' magnitude ({mc['offset_seeds']} seeds)")
-    add("")
-    add("gains_on and gains_off of `config/building.yaml` scaled by the factor; office / off-hours offset [K], "
-        "one-step bias [K] in office hours, share of flat samples excluded as saturated, the initial-condition "
-        "carry-over at the last step (sum of the y_ini coefficients of yhat_{k+48}: how much of a shift of the "
-        "measured past a method keeps to the end of the horizon) and, for ARX, its steady-state solar gain over the "
-        "plant's (C (I-A)^-1 E).")
-    add("")
-    add("| scale | method | offset office | offset off hours | one-step bias office | saturated share | "
-        "carry-over j=48 | ARX solar gain / true |")
-    add("|---|---|---|---|---|---|---|---|")
-    for sc_, by in off["sweep"].items():
-        for m in methods:
+
+
+def _offset_sweep(result: dict[str, Any], figs: dict[str, str]) -> list[str]:
+    """The sweep of the internal gains' magnitude: offsets, one-step bias, saturation, carry-over."""
+    rows = []
+    for scale, by in result["offset"]["sweep"].items():
+        for m in result["config"]["methods"]:
             k = by[m]
-            ratio = f"{k['arx_gain_ratio_solar']['mean']:.2f}" if m == "arx" else ""
-            add(f"| x{sc_} | {m.upper()} | {_pm(k['offset_office'])} | {_pm(k['offset_off_hours'])} | "
-                f"{_pm(k['pred1_bias_office'])} | {k['flat_saturated_share']['mean']:.2f} | {_pm(k['carry_over_48'], 2)} | "
-                f"{ratio} |")
-    add("")
-    if "sweep" in figs:
-        add(f"![Offset sweep]({figs['sweep']})")
-        add("")
-    add(f"### Experiments ({mc['offset_seeds']} seeds, paired with the same seeds)")
-    add("")
-    add(f"Office-hours offset [K] per method (mean ± half-width of the {pct} interval); the bias experiments use "
-        f"no gains schedule but a constant internal-gains level of {mc['bias']:g} (= gains_on, 1.5 K of steady-state "
-        "zone temperature) before and/or after the identification experiment.")
-    add("")
-    add("| experiment | " + " | ".join(m.upper() for m in methods) + " |")
-    add("|---|" + "---|" * len(methods))
-    for e in off["experiments"]:
-        cells = [(_pm(e["by_method"][m]["offset_office"]) if m in e["by_method"] else "-") for m in methods]
-        add(f"| {e['text']} | " + " | ".join(cells) + " |")
-    add("")
-    if "experiments" in figs:
-        add(f"![Offset experiments]({figs['experiments']})")
-        add("")
-    add("### Explanation")
-    add("")
-    add(explanation(result))
-    add("")
-    add("Checks of the explanation (each computed from the runs above; intervals paired by seed):")
-    add("")
-    add("| check | claim | holds | intervals |")
-    add("|---|---|---|---|")
-    for c in off["checks"]:
-        iv = "; ".join(f"{k}: {_pm(v, 4)}" for k, v in c["intervals"].items())
-        add(f"| {c['check']} | {c['claim']} | {'yes' if c['holds'] else 'no'} | {iv} |")
-    add("")
-    # -- offset-free option
-    add("### The offered option: `offset_free`")
-    add("")
-    add("`ControllerConfig.offset_free: true` (default false; `offset_filter`, default 0.1, is the gain of the "
+            rows.append([f"x{scale}", m.upper(), _pm(k["offset_office"]), _pm(k["offset_off_hours"]),
+                         _pm(k["pred1_bias_office"]), f"{k['flat_saturated_share']['mean']:.2f}",
+                         _pm(k["carry_over_48"], 2),
+                         f"{k['arx_gain_ratio_solar']['mean']:.2f}" if m == "arx" else ""])
+    return (heading(f"Sweep of the internal gains' magnitude ({result['montecarlo']['offset_seeds']} seeds)", 3)
+            + paragraph(
+                "gains_on and gains_off of `config/building.yaml` scaled by the factor; office / off-hours offset "
+                "[K], one-step bias [K] in office hours, share of flat samples excluded as saturated, the "
+                "initial-condition carry-over at the last step (sum of the y_ini coefficients of yhat_{k+48}: how "
+                "much of a shift of the measured past a method keeps to the end of the horizon) and, for ARX, its "
+                "steady-state solar gain over the plant's (C (I-A)^-1 E).")
+            + md_table(("scale", "method", "offset office", "offset off hours", "one-step bias office",
+                        "saturated share", "carry-over j=48", "ARX solar gain / true"), rows) + [""]
+            + image("Offset sweep", figs.get("sweep")))
+
+
+def _offset_experiments(result: dict[str, Any], figs: dict[str, str]) -> list[str]:
+    """The offset experiments: office-hours offset per experiment and method."""
+    mc, methods = result["montecarlo"], result["config"]["methods"]
+    rows = [[e["text"]] + [(_pm(e["by_method"][m]["offset_office"]) if m in e["by_method"] else "-")
+                           for m in methods] for e in result["offset"]["experiments"]]
+    return (heading(f"Experiments ({mc['offset_seeds']} seeds, paired with the same seeds)", 3)
+            + paragraph(
+                f"Office-hours offset [K] per method (mean ± half-width of the {_pct(mc)} interval); the bias "
+                f"experiments use no gains schedule but a constant internal-gains level of {mc['bias']:g} (= "
+                "gains_on, 1.5 K of steady-state zone temperature) before and/or after the identification "
+                "experiment.")
+            + md_table(["experiment"] + [m.upper() for m in methods], rows) + [""]
+            + image("Offset experiments", figs.get("experiments")))
+
+
+def _offset_explanation(result: dict[str, Any]) -> list[str]:
+    """The explanation of the offsets and the table of its checks."""
+    rows = [[c["check"], c["claim"], "yes" if c["holds"] else "no",
+             "; ".join(f"{k}: {_pm(v, 4)}" for k, v in c["intervals"].items())]
+            for c in result["offset"]["checks"]]
+    return (heading("Explanation", 3) + paragraph(explanation(result))
+            + paragraph("Checks of the explanation (each computed from the runs above; intervals paired by seed):")
+            + md_table(("check", "claim", "holds", "intervals"), rows) + [""])
+
+
+def _offset_free_section(result: dict[str, Any], figs: dict[str, str]) -> list[str]:
+    """The ``offset_free`` option: its KPIs per scenario, the gain sweep and the bias-step trace."""
+    out = heading("The offered option: `offset_free`", 3) + paragraph(
+        "`ControllerConfig.offset_free: true` (default false; `offset_filter`, default 0.1, is the gain of the "
         "estimate) adds d_k = d_{k-1} + offset_filter (y_k - yhat_{k|k-1} - d_{k-1}) to every predicted output of "
         "any method, entering the condensed QP as a shift of the reference (`deepc_ros/offset.py`). Its KPIs over "
-        f"{n} seeds, and the paired change against the paper's controller of the same method:")
-    add("")
-    of = S["offset_free"]
-    for sc in scen:
-        add(f"*{TITLES.get(sc, sc).capitalize()}*")
-        add("")
-        add("| Controller | RMSE [K] | smoothness | office offset [K] | RMSE change [K] | smoothness change | office offset change [K] |")
-        add("|---|---|---|---|---|---|---|")
-        for m in methods:
-            k = of[sc][m]
-            d = of["paired_vs_nominal"][sc][m]
-            add(f"| {labels()[m]} | {_c(k['rmse'])} | {_c(k['smoothness'])} | {_pm(k['offset_office'], 4)} | "
-                f"{_pm(d['rmse'], 4)} | {_pm(d['smoothness'], 4)} | {_pm(d['offset_office'], 4)} |")
-        add("")
-    filt = S["filter"]
-    if any(filt.get(m) for m in methods):
-        add(f"Gain of the estimate (with internal gains, {mc['offset_seeds']} seeds; the default 0.1 is the table above):")
-        add("")
-        add("| method | gain | RMSE [K] | smoothness | office offset [K] |")
-        add("|---|---|---|---|---|")
-        for m in methods:
-            for var, k in filt.get(m, {}).items():
-                add(f"| {m.upper()} | {var.replace('gain ', '')} | {_c(k['rmse'])} | {_c(k['smoothness'])} | "
-                    f"{_pm(k['offset_office'], 4)} |")
-        add("")
-    if "trace" in figs:
-        add(f"![Bias step, with and without the offset-free estimate]({figs['trace']})")
-        add("")
-    # -- robust
+        f"{result['montecarlo']['seeds']} seeds, and the paired change against the paper's controller of the same "
+        "method:")
+    for sc in result["config"]["scenarios"]:
+        out += paragraph(f"*{TITLES.get(sc, sc).capitalize()}*") + _offset_free_table(result, sc) + [""]
+    return (out + _filter_table(result)
+            + image("Bias step, with and without the offset-free estimate", figs.get("trace")))
+
+
+def _offset_free_table(result: dict[str, Any], sc: str) -> list[str]:
+    """One scenario's KPIs with ``offset_free`` and their paired change against the nominal controller."""
+    of = result["summary"]["offset_free"]
+    rows = []
+    for m in result["config"]["methods"]:
+        k, d = of[sc][m], of["paired_vs_nominal"][sc][m]
+        rows.append([labels()[m], _c(k["rmse"]), _c(k["smoothness"]), _pm(k["offset_office"], 4),
+                     _pm(d["rmse"], 4), _pm(d["smoothness"], 4), _pm(d["offset_office"], 4)])
+    return md_table(("Controller", "RMSE [K]", "smoothness", "office offset [K]", "RMSE change [K]",
+                     "smoothness change", "office offset change [K]"), rows)
+
+
+def _filter_table(result: dict[str, Any]) -> list[str]:
+    """The gain of the offset estimate (``offset_filter``) varied, if those runs are present."""
+    filt, methods = result["summary"]["filter"], result["config"]["methods"]
+    if not any(filt.get(m) for m in methods):
+        return []
+    rows = [[m.upper(), var.replace("gain ", ""), _c(k["rmse"]), _c(k["smoothness"]), _pm(k["offset_office"], 4)]
+            for m in methods for var, k in filt.get(m, {}).items()]
+    return (paragraph(f"Gain of the estimate (with internal gains, {result['montecarlo']['offset_seeds']} seeds; "
+                      "the default 0.1 is the table above):")
+            + md_table(("method", "gain", "RMSE [K]", "smoothness", "office offset [K]"), rows) + [""])
+
+
+def _forecast_section(result: dict[str, Any]) -> list[str]:
+    """Imperfect forecasts: the error model and every method's change against perfect forecasts."""
     rob = result["robust"]
+    out: list[str] = []
     if rob["full"] or rob["table"]:
         fe = rob["forecast_error"]
-        add("## Imperfect forecasts and robust bi-level DeePC")
-        add("")
-        add(f"Forecast errors (`deepc_ros/robust.py`): bounded by +-{fe['ambient_K']:g} K (ambient) and "
+        out += heading("Imperfect forecasts and robust bi-level DeePC") + paragraph(
+            f"Forecast errors (`deepc_ros/robust.py`): bounded by +-{fe['ambient_K']:g} K (ambient) and "
             f"+-{fe['solar_W_m2']:g} W/m2 (solar) at the last lead (8 h), growing linearly from 0 at lead 0 (w_k is "
             "measured); 70 % a slowly varying level (6 h correlation across forecast issues), 30 % independent per "
             "lead; solar stays >= 0 and is exact at night. Seeded by the run's seed: every method of a seed sees "
             "the same forecasts. With internal gains.")
-        add("")
-    if rob["full"]:
-        add(f"All four methods, {rob['full_seeds']} seeds x {rob['full_days']:g} days; change = imperfect minus perfect "
-            "forecast, paired by seed:")
-        add("")
-        add("| Controller | RMSE [K] | smoothness | RMSE change [K] | smoothness change | mean / max input change [W] | "
-            "non-causal share of G | yhat_{k+1} sensitivity to the forecast | fallbacks |")
-        add("|---|---|---|---|---|---|---|---|---|")
-        for m, k in rob["full"].items():
-            dg = rob["degradation"].get(m)
-            add(f"| {labels()[m]} | {_c(k['rmse'])} | {_c(k['smoothness'])} | {_pm(dg['rmse'], 4) if dg else '-'} | "
-                f"{_pm(dg['smoothness'], 4) if dg else '-'} | {k['du_mean_W']['mean']:.2f} / {k['du_max_W']['mean']:.1f} | "
-                f"{k['G_noncausal_share']['mean']:.2f} | {k['pred1_forecast_sensitivity']['mean']:.3f} | "
-                f"{k['fallbacks']['mean']:.0f} |")
-        add("")
-        add("Input change: |u_imperfect - u_perfect| per step, mean and largest per run (means over seeds). "
-            "Non-causal share: ||strictly upper triangle of G|| / ||G|| of y = F p + G u (how much a predicted output "
-            "depends on later inputs). Sensitivity: sum of |coefficients| of yhat_{k+1} on the forecast beyond the "
-            "measured w_k (normalised units).")
-        add("")
-        add(forecast_text(result))
-        add("")
-    if rob["table"]:
-        add(f"Robust BL against the others on the same forecasts ({rob['seeds']} seeds x {rob['days']:g} "
-            f"day{'s' if rob['days'] != 1 else ''}: the "
-            "robust QP has 4560 variables instead of 48 and costs tens of ms a step). Robust BL: eq. bilevel with the "
-            "box of exactly these bounds as W-tilde, the causal disturbance feedback u = u_bar + K (w_f - w_bar) with "
-            "K strictly lower block-triangular (eq. Kmatrix), the cost in expectation over the box and the input "
-            "bounds for every forecast error in it.")
-        add("")
-        add("| Controller | RMSE [K] | smoothness | solve median [ms] | RMSE - BL [K] | smoothness - BL | RMSE - ARX [K] |")
-        add("|---|---|---|---|---|---|---|")
-        for lab, k in rob["table"].items():
-            vbl = rob["paired"].get("bl", {}).get(lab)
-            varx = rob["paired"].get("arx", {}).get(lab)
-            add(f"| {labels().get(lab, lab)} | {_c(k['rmse'])} | {_c(k['smoothness'])} | {k['solve_ms_median']['mean']:.2f} | "
-                f"{_pm(vbl['rmse'], 5) if vbl else '-'} | {_pm(vbl['smoothness'], 5) if vbl else '-'} | "
-                f"{_pm(varx['rmse'], 4) if varx else '-'} |")
-        add("")
-        r = rob["robust"]
-        if r:
-            add(f"Robust BL: a robust (margin > 0) input constraint is active at "
-                f"{100 * r['robust_tightened_share']['mean']:.0f} % of the steps; max |K| = {r['robust_K_abs_max']['mean']:.2f} "
-                f"(normalised units); the box can move a planned input by up to {r['robust_margin_max_W']['mean']:.0f} W "
-                f"from u_bar; applied inputs of robust and nominal BL differ by {r['du_mean_W']['mean']:.3f} W on average "
-                f"and {r['du_max_W']['mean']:.2f} W at most (means over seeds).")
-            add("")
-        add(robust_text(result))
-        add("")
-        if "robust" in figs:
-            add(f"![Imperfect forecasts and robust BL]({figs['robust']})")
-            add("")
-    add("## Reproduce")
-    add("")
-    add(f"    .venv/bin/{cmd} --out OUT")
-    add("")
-    add("Tests: `tests/test_montecarlo.py`, `tests/test_offset.py`, `tests/test_robust.py` (few seeds, short days).")
-    add("")
-    return "\n".join(L)
+    if not rob["full"]:
+        return out
+    return out + paragraph(
+        f"All four methods, {rob['full_seeds']} seeds x {rob['full_days']:g} days; change = imperfect minus "
+        "perfect forecast, paired by seed:") + _forecast_table(rob) + [""] + paragraph(
+        "Input change: |u_imperfect - u_perfect| per step, mean and largest per run (means over seeds). "
+        "Non-causal share: ||strictly upper triangle of G|| / ||G|| of y = F p + G u (how much a predicted output "
+        "depends on later inputs). Sensitivity: sum of |coefficients| of yhat_{k+1} on the forecast beyond the "
+        "measured w_k (normalised units).", forecast_text(result))
+
+
+def _forecast_table(rob: dict[str, Any]) -> list[str]:
+    """Every method under imperfect forecasts: KPIs, paired degradation, input change, non-causality."""
+    rows = []
+    for m, k in rob["full"].items():
+        dg = rob["degradation"].get(m)
+        rows.append([labels()[m], _c(k["rmse"]), _c(k["smoothness"]), _pm(dg["rmse"], 4) if dg else "-",
+                     _pm(dg["smoothness"], 4) if dg else "-",
+                     f"{k['du_mean_W']['mean']:.2f} / {k['du_max_W']['mean']:.1f}",
+                     f"{k['G_noncausal_share']['mean']:.2f}", f"{k['pred1_forecast_sensitivity']['mean']:.3f}",
+                     f"{k['fallbacks']['mean']:.0f}"])
+    return md_table(("Controller", "RMSE [K]", "smoothness", "RMSE change [K]", "smoothness change",
+                     "mean / max input change [W]", "non-causal share of G",
+                     "yhat_{k+1} sensitivity to the forecast", "fallbacks"), rows)
+
+
+def _robust_section(result: dict[str, Any], figs: dict[str, str]) -> list[str]:
+    """Robust BL against the other methods on the same forecasts, and what its uncertainty set does."""
+    rob = result["robust"]
+    if not rob["table"]:
+        return []
+    r = rob["robust"]
+    usage = [] if not r else paragraph(
+        f"Robust BL: a robust (margin > 0) input constraint is active at "
+        f"{100 * r['robust_tightened_share']['mean']:.0f} % of the steps; max |K| = "
+        f"{r['robust_K_abs_max']['mean']:.2f} (normalised units); the box can move a planned input by up to "
+        f"{r['robust_margin_max_W']['mean']:.0f} W from u_bar; applied inputs of robust and nominal BL differ by "
+        f"{r['du_mean_W']['mean']:.3f} W on average and {r['du_max_W']['mean']:.2f} W at most (means over seeds).")
+    return (paragraph(
+        f"Robust BL against the others on the same forecasts ({rob['seeds']} seeds x {rob['days']:g} "
+        f"day{'s' if rob['days'] != 1 else ''}: the robust QP has 4560 variables instead of 48 and costs tens of ms "
+        "a step). Robust BL: eq. bilevel with the box of exactly these bounds as W-tilde, the causal disturbance "
+        "feedback u = u_bar + K (w_f - w_bar) with K strictly lower block-triangular (eq. Kmatrix), the cost in "
+        "expectation over the box and the input bounds for every forecast error in it.")
+        + _robust_table(rob) + [""] + usage + paragraph(robust_text(result))
+        + image("Imperfect forecasts and robust BL", figs.get("robust")))
+
+
+def _robust_table(rob: dict[str, Any]) -> list[str]:
+    """The robust sample's KPIs with paired differences against nominal BL and ARX."""
+    rows = []
+    for lab, k in rob["table"].items():
+        vbl = rob["paired"].get("bl", {}).get(lab)
+        varx = rob["paired"].get("arx", {}).get(lab)
+        rows.append([labels().get(lab, lab), _c(k["rmse"]), _c(k["smoothness"]), f"{k['solve_ms_median']['mean']:.2f}",
+                     _pm(vbl["rmse"], 5) if vbl else "-", _pm(vbl["smoothness"], 5) if vbl else "-",
+                     _pm(varx["rmse"], 4) if varx else "-"])
+    return md_table(("Controller", "RMSE [K]", "smoothness", "solve median [ms]", "RMSE - BL [K]",
+                     "smoothness - BL", "RMSE - ARX [K]"), rows)
+
+
+def _reproduce(cmd: str) -> list[str]:
+    """The command that regenerates the report and the tests that exercise it."""
+    return heading("Reproduce") + paragraph(
+        f"    .venv/bin/{cmd} --out OUT",
+        "Tests: `tests/test_montecarlo.py`, `tests/test_offset.py`, `tests/test_robust.py` (few seeds, short days).")
 
 
 def _check(result: dict[str, Any], name: str) -> dict[str, Any] | None:
