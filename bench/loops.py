@@ -5,12 +5,12 @@ import time
 from typing import Any, Dict, List, Sequence
 
 from deepc_ros.config import METHODS, ControllerConfig, PlantConfig
-from deepc_ros.control.controller import DataModel
+from deepc_ros import methods
+from deepc_ros.control.model import DataModel
 from deepc_ros.sim.loop import run_closed_loop
 
 from .common import over_runs, ratio, step_stats
 
-LIFTED_METHODS = ("op", "iv", "bl")  # ARX has no lifted variables: its QP is the condensed one
 
 
 def closed_loop_steps(method: str, formulation: str, ident_steps: int, control_steps: int):
@@ -36,7 +36,7 @@ def steps_section(reps: int, days_steps: int, lifted_steps: int, ident_steps: in
             run["condensed"][m] = step_stats(ms, it)
             medians[m] = run["condensed"][m]["median_ms"]
             fallbacks[f"condensed/{m}"] = fallbacks.get(f"condensed/{m}", 0) + fb
-            if m in LIFTED_METHODS and lifted_steps > 0:
+            if methods.get(m).lifted is not None and lifted_steps > 0:  # ARX: condensed only
                 t0 = time.perf_counter()
                 lms, lit, lfb, _ = closed_loop_steps(m, "lifted", ident_steps, lifted_steps)
                 fallbacks[f"lifted/{m}"] = fallbacks.get(f"lifted/{m}", 0) + lfb

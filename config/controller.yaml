@@ -8,7 +8,8 @@
 /**:
   ros__parameters:
     # -- ControllerConfig: The four predictive controllers and their identification experiment.
-    method: arx                  # arx | op | bl | iv; changeable at run time
+    # a name of the method table (`deepc-ros methods` lists them); changeable at run time
+    method: arx
     # condensed | lifted (g as a decision variable, as the paper writes it)
     formulation: condensed
     tini: 6                      # initialisation length, steps (1 h)

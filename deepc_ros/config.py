@@ -179,7 +179,7 @@ class OsqpConfig:
 class ControllerConfig:
     """The four predictive controllers and their identification experiment."""
 
-    method: str = "arx"  # arx | op | bl | iv
+    method: str = "arx"  # a name of the method table (`deepc-ros methods` lists them)
     formulation: str = "condensed"  # condensed | lifted (g as a decision variable, as the paper writes it)
     tini: int = 6  # initialisation length, steps (1 h)
     tf: int = 48  # prediction horizon, steps (8 h); must equal the plant's horizon

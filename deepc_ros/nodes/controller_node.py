@@ -31,7 +31,7 @@ them (``config/controller.yaml`` is generated from the same fields): every field
 eq. bleps. All are read-only after start except:
 
 ``method`` (string)
-    arx | op | bl | iv. Changeable at run time (``set-method``, ``ros2 param set``); takes
+    A name of the method table (``deepc-ros methods``). Changeable at run time (``set-method``, ``ros2 param set``); takes
     effect at the next step, without re-identification (all four QPs are built right after the
     identification) and with the input history kept. An unknown name is rejected with a reason
     that names the allowed values; the old method stays.

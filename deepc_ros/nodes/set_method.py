@@ -16,6 +16,8 @@ import sys
 import time
 from typing import List, Optional
 
+from deepc_ros import methods
+
 PARAMETER = "method"
 
 
@@ -23,7 +25,7 @@ def parse_args(argv: Optional[List[str]]) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
         prog="set-method", description="Change the method of a running controller node "
         "through its parameter services (like `ros2 param set /controller method NAME`).")
-    parser.add_argument("name", help="arx | op | bl | iv (the node checks and may reject it)")
+    parser.add_argument("name", help="a method of the table (" + ", ".join(methods.names()) + "; the node checks and may reject it)")
     parser.add_argument("--node", default="/controller",
                         help="fully qualified name of the controller node (default /controller)")
     parser.add_argument("--timeout", type=float, default=10.0,
