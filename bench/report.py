@@ -4,6 +4,7 @@ from __future__ import annotations
 from typing import Any, Dict, List
 
 from deepc_ros import methods
+from deepc_ros.studies.markdown import heading, join, md_table, paragraph
 
 METHODS = methods.BUILTIN  # the methods the benchmarks measure (bench/loops.py runs the built-ins)
 LABEL = {m: methods.get(m).label for m in METHODS}
@@ -84,112 +85,137 @@ def _num(v: float, digits: int) -> str:
 
 
 def markdown(res: Dict[str, Any]) -> str:
-    meta = res.get("meta", {})
-    lines = ["# deepc_ros benchmark results", "",
-             f"Command: `{meta.get('command', 'scripts/bench.sh')}`"
-             + (" (**quick smoke run: reduced steps and repetitions, not the figures of record**)"
-                if meta.get("quick") else ""), "",
-             f"Machine: {meta.get('machine', '?')}; Python {meta.get('python', '?')}, numpy "
-             f"{meta.get('numpy', '?')}, OSQP {meta.get('osqp', '?')}; load average at start "
-             f"{meta.get('loadavg_start', '?')}, at end {meta.get('loadavg_end', '?')}; "
-             f"{meta.get('wall_s', 0):.0f} s in all.", "",
-             "Every figure is the median over repeated runs with [min–max] over the runs; "
-             "ratios are computed within each run, then summarised. T = 720 identification "
-             "samples (667 Hankel columns), Tini = 6, Tf = 48, unless stated.", ""]
-    lines += _provenance(res)
-    tg = res.get("targets") or []
-    if tg:
-        lines += ["## Targets", "", "| figure | target | measured | met |", "|---|---|---|---|"]
-        for t in tg:
-            spread = "" if t["min"] == t["max"] else f" [{_num(t['min'], 3)}–{_num(t['max'], 3)}]"
-            lines.append(f"| {t['figure']} | {t['target']} | {_num(t['value'], 3)}{spread} {t['unit']} | "
-                         f"{'yes' if t['met'] else '**no**'} |")
-        lines.append("")
-    st = res.get("steps")
-    if st:
-        cs, ls = st["control_steps"]["condensed"], st["control_steps"]["lifted"]
-        lines += [f"## Per-step controller time, closed loop ({cs} condensed steps = {cs / 144:g} days; "
-                  f"lifted: the first {ls} steps)", "",
-                  f"{st['reps']} runs. The whole step (update, solve, extract the input), ms. "
-                  "condensed/lifted is the ratio of medians over the same first "
-                  f"{ls} steps of the same run. ARX has no lifted form (its QP is the condensed one).", "",
-                  "| method | condensed median | p95 | max | OSQP iter. | lifted median | p95 | max | OSQP iter. "
-                  "| condensed/lifted | lifted/condensed |", "|---|---|---|---|---|---|---|---|---|---|---|"]
-        for m in METHODS:
-            c = st["condensed"][m]
-            li = _get(st, "lifted", m)
-            lifted_cells = (" | ".join(fmt(li[k]) for k in ("median_ms", "p95_ms", "max_ms", "iterations_median"))
-                            if li else "- | - | - | -")
-            r = _get(st, "condensed_over_lifted", m, "median")
-            inv = _inverse(r) if r else None
-            lines.append(f"| {LABEL[m]} | {fmt(c['median_ms'])} | {fmt(c['p95_ms'])} | {fmt(c['max_ms'])} | "
-                         f"{fmt(c['iterations_median'])} | {lifted_cells} | {fmt(r) if r else '-'} | "
-                         f"{fmt(inv) if inv else '-'} |")
-        lines += ["", f"Slowest / fastest method (condensed medians): {fmt(st['slowest_over_fastest_median'])}.", ""]
-    bl = res.get("baseline")
-    if bl:
-        lines += ["## cvxpy baselines (same closed loop, same (p, r) at every step)", "",
-                  f"{bl['reps']} runs; parameters: first {bl['steps']['param']} control steps, rebuilt: "
-                  f"first {bl['steps']['rebuilt']}. Baseline time: parameter update + `Problem.solve` "
-                  "(OSQP, warm start) + reading u; project time: its whole step in the same run. "
-                  "|du|: difference of the applied input from the project's, W.", "",
-                  "| baseline | vs project | baseline median ms | p95 | first solve s | project median ms "
-                  "| baseline/project | max abs du W |", "|---|---|---|---|---|---|---|---|"]
-        names = {"op_param": "OP, parameters", "op_rebuilt": "OP, rebuilt every step",
-                 "reg_param": f"regularized DeePC (rho {bl['reg_rho']:g}), parameters",
-                 "reg_rebuilt": "regularized DeePC, rebuilt every step"}
-        for fam in ("op", "reg"):
-            f = bl[fam]
-            for name in (f"{fam}_param", f"{fam}_rebuilt"):
-                b = f[name]
-                lines.append(f"| {names[name]} | {LABEL[f['project_method']]} | {fmt(b['median_ms'])} | "
-                             f"{fmt(b['p95_ms'])} | {fmt(b['first_solve_s'])} | {fmt(b['project_median_ms'])} | "
-                             f"{fmt(b['baseline_over_project'])} | {fmt(b['du_max_W'])} |")
-        lines.append("")
-    sw = res.get("t_sweep")
-    if sw:
-        lines += [f"## Identification length T (condensed, {sw['control_steps']} closed-loop steps)", "",
-                  f"{sw['reps']} runs. Per-step median ms / one-off build s (DataModel from the "
-                  "identification data plus the method's QP).", "",
-                  "| T | " + " | ".join(f"{LABEL[m]} step ms | build s" for m in METHODS) + " |",
-                  "|---|" + "---|---|" * len(METHODS)]
-        for T in sw["T"]:
-            row = sw[str(T)]
-            lines.append(f"| {T} | " + " | ".join(
-                f"{fmt(row[m]['median_ms'])} | {fmt(row[m]['build_s'])}" for m in METHODS) + " |")
-        lines.append(f"| T={max(sw['T'])} / T={min(sw['T'])} (median step) | " + " | ".join(
-            f"{fmt(sw['ratio_median_tmax_over_tmin'][m])} | " for m in METHODS) + " |")
-        lines.append("")
-    sd = res.get("study")
-    if sd:
-        lines += ["## Default study", "",
-                  f"`{sd['command']}` (2 scenarios x 4 methods x {sd['days']:g} days, identification and "
-                  f"figures included), {sd['reps']} runs, as a subprocess.", "",
-                  "| wall s | run_study's own wall_s | CPU s | peak RSS MiB |", "|---|---|---|---|",
-                  f"| {fmt(sd['wall_s'])} | {fmt(sd['study_wall_s'])} | {fmt(sd['cpu_s'])} | "
-                  f"{fmt(sd['peak_rss_mb'])} |", ""]
-    ro = res.get("ros")
-    if ro:
-        lines += ["## ROS 2 lockstep loop with the recorder", "",
-                  f"recorder, controller (schedule {ro['schedule']}) and plant as three processes, "
-                  f"{ro['ident_steps']} identification + {ro['days']} x 144 closed-loop steps, "
-                  f"{ro['reps']} runs, loopback discovery, a fresh domain per run.", "",
-                  "| steps | steps/s | loop s | messages expected | received | written | in bag | lost "
-                  "| controller CPU ms/step | peak RSS MiB plant / controller / recorder |",
-                  "|---|---|---|---|---|---|---|---|---|---|",
-                  f"| {fmt(ro['steps'])} | {fmt(ro['steps_per_s'])} | {fmt(ro['loop_s'])} | "
-                  f"{fmt(ro['messages_expected'])} | {fmt(ro['recorder_received'])} | "
-                  f"{fmt(ro['recorder_written'])} | {fmt(ro['bag_message_count'])} | {fmt(ro['messages_lost'])} | "
-                  f"{fmt(ro['controller_cpu_ms_per_step'])} | {fmt(ro['peak_rss_mb']['plant'])} / "
-                  f"{fmt(ro['peak_rss_mb']['controller'])} / {fmt(ro['peak_rss_mb']['recorder'])} |", ""]
-    lines += scaling_markdown(res.get("scaling"))
-    mem = res.get("memory")
-    if mem:
-        lines += ["## Peak memory (RSS, MiB)", "", "| process | peak RSS MiB |", "|---|---|"]
-        for name, fig in mem.items():
-            lines.append(f"| {name} | {fmt(fig)} |")
-        lines.append("")
-    return "\n".join(lines)
+    """results.md: the run's provenance, the targets and one section per benchmark present."""
+    return join(_header(res.get("meta", {})), _provenance(res), _targets_section(res.get("targets")),
+                _steps_section(res.get("steps")), _baseline_section(res.get("baseline")),
+                _t_sweep_section(res.get("t_sweep")), _study_section(res.get("study")),
+                _ros_section(res.get("ros")), scaling_markdown(res.get("scaling")),
+                _memory_section(res.get("memory")))
+
+
+def _header(meta: Dict[str, Any]) -> List[str]:
+    """Title, command, machine and load, and how the figures are summarised."""
+    quick = (" (**quick smoke run: reduced steps and repetitions, not the figures of record**)"
+             if meta.get("quick") else "")
+    return heading("deepc_ros benchmark results", 1) + paragraph(
+        f"Command: `{meta.get('command', 'scripts/bench.sh')}`" + quick,
+        f"Machine: {meta.get('machine', '?')}; Python {meta.get('python', '?')}, numpy "
+        f"{meta.get('numpy', '?')}, OSQP {meta.get('osqp', '?')}; load average at start "
+        f"{meta.get('loadavg_start', '?')}, at end {meta.get('loadavg_end', '?')}; "
+        f"{meta.get('wall_s', 0):.0f} s in all.",
+        "Every figure is the median over repeated runs with [min–max] over the runs; "
+        "ratios are computed within each run, then summarised. T = 720 identification "
+        "samples (667 Hankel columns), Tini = 6, Tf = 48, unless stated.")
+
+
+def _targets_section(tg: Any) -> List[str]:
+    """The targets (:func:`targets`) with the measured figure and whether each is met."""
+    if not tg:
+        return []
+    rows = []
+    for t in tg:
+        spread = "" if t["min"] == t["max"] else f" [{_num(t['min'], 3)}–{_num(t['max'], 3)}]"
+        rows.append([t["figure"], t["target"], f"{_num(t['value'], 3)}{spread} {t['unit']}",
+                     "yes" if t["met"] else "**no**"])
+    return heading("Targets") + md_table(("figure", "target", "measured", "met"), rows) + [""]
+
+
+def _steps_section(st: Any) -> List[str]:
+    """Per-step controller time per method, condensed and lifted, and their ratios."""
+    if not st:
+        return []
+    cs, ls = st["control_steps"]["condensed"], st["control_steps"]["lifted"]
+    rows = []
+    for m in METHODS:
+        c, li = st["condensed"][m], _get(st, "lifted", m)
+        keys = ("median_ms", "p95_ms", "max_ms", "iterations_median")
+        r = _get(st, "condensed_over_lifted", m, "median")
+        inv = _inverse(r) if r else None
+        rows.append([LABEL[m]] + [fmt(c[k]) for k in keys] + ([fmt(li[k]) for k in keys] if li else ["-"] * 4)
+                    + [fmt(r) if r else "-", fmt(inv) if inv else "-"])
+    return (heading(f"Per-step controller time, closed loop ({cs} condensed steps = {cs / 144:g} days; "
+                    f"lifted: the first {ls} steps)")
+            + paragraph(f"{st['reps']} runs. The whole step (update, solve, extract the input), ms. "
+                        "condensed/lifted is the ratio of medians over the same first "
+                        f"{ls} steps of the same run. ARX has no lifted form (its QP is the condensed one).")
+            + md_table(("method", "condensed median", "p95", "max", "OSQP iter.", "lifted median", "p95", "max",
+                        "OSQP iter.", "condensed/lifted", "lifted/condensed"), rows) + [""]
+            + paragraph(f"Slowest / fastest method (condensed medians): {fmt(st['slowest_over_fastest_median'])}."))
+
+
+def _baseline_section(bl: Any) -> List[str]:
+    """The cvxpy baselines against the project's controller in the same closed loop."""
+    if not bl:
+        return []
+    names = {"op_param": "OP, parameters", "op_rebuilt": "OP, rebuilt every step",
+             "reg_param": f"regularized DeePC (rho {bl['reg_rho']:g}), parameters",
+             "reg_rebuilt": "regularized DeePC, rebuilt every step"}
+    rows = []
+    for fam in ("op", "reg"):
+        f = bl[fam]
+        for name in (f"{fam}_param", f"{fam}_rebuilt"):
+            b = f[name]
+            rows.append([names[name], LABEL[f["project_method"]]] + [fmt(b[k]) for k in (
+                "median_ms", "p95_ms", "first_solve_s", "project_median_ms", "baseline_over_project", "du_max_W")])
+    return (heading("cvxpy baselines (same closed loop, same (p, r) at every step)")
+            + paragraph(f"{bl['reps']} runs; parameters: first {bl['steps']['param']} control steps, rebuilt: "
+                        f"first {bl['steps']['rebuilt']}. Baseline time: parameter update + `Problem.solve` "
+                        "(OSQP, warm start) + reading u; project time: its whole step in the same run. "
+                        "|du|: difference of the applied input from the project's, W.")
+            + md_table(("baseline", "vs project", "baseline median ms", "p95", "first solve s", "project median ms",
+                        "baseline/project", "max abs du W"), rows) + [""])
+
+
+def _t_sweep_section(sw: Any) -> List[str]:
+    """Per-step and build time over the identification length T, and the ratio largest / smallest T."""
+    if not sw:
+        return []
+    header = ["T"] + [c for m in METHODS for c in (f"{LABEL[m]} step ms", "build s")]
+    rows = [[T] + [c for m in METHODS for c in (fmt(sw[str(T)][m]["median_ms"]), fmt(sw[str(T)][m]["build_s"]))]
+            for T in sw["T"]]
+    # the ratio row fills the step-time columns and leaves the build-time ones empty
+    rows.append([f"T={max(sw['T'])} / T={min(sw['T'])} (median step)"]
+                + [c for m in METHODS for c in (fmt(sw["ratio_median_tmax_over_tmin"][m]), "")])
+    return (heading(f"Identification length T (condensed, {sw['control_steps']} closed-loop steps)")
+            + paragraph(f"{sw['reps']} runs. Per-step median ms / one-off build s (DataModel from the "
+                        "identification data plus the method's QP).")
+            + md_table(header, rows) + [""])
+
+
+def _study_section(sd: Any) -> List[str]:
+    """The default study's wall time, CPU time and peak memory as a subprocess."""
+    if not sd:
+        return []
+    return (heading("Default study")
+            + paragraph(f"`{sd['command']}` (2 scenarios x 4 methods x {sd['days']:g} days, identification and "
+                        f"figures included), {sd['reps']} runs, as a subprocess.")
+            + md_table(("wall s", "run_study's own wall_s", "CPU s", "peak RSS MiB"),
+                       [[fmt(sd[k]) for k in ("wall_s", "study_wall_s", "cpu_s", "peak_rss_mb")]]) + [""])
+
+
+def _ros_section(ro: Any) -> List[str]:
+    """The ROS 2 lockstep loop with the recorder: throughput, messages, CPU and memory."""
+    if not ro:
+        return []
+    rss = ro["peak_rss_mb"]
+    row = [fmt(ro[k]) for k in ("steps", "steps_per_s", "loop_s", "messages_expected", "recorder_received",
+                                "recorder_written", "bag_message_count", "messages_lost",
+                                "controller_cpu_ms_per_step")]
+    row.append(f"{fmt(rss['plant'])} / {fmt(rss['controller'])} / {fmt(rss['recorder'])}")
+    return (heading("ROS 2 lockstep loop with the recorder")
+            + paragraph(f"recorder, controller (schedule {ro['schedule']}) and plant as three processes, "
+                        f"{ro['ident_steps']} identification + {ro['days']} x 144 closed-loop steps, "
+                        f"{ro['reps']} runs, loopback discovery, a fresh domain per run.")
+            + md_table(("steps", "steps/s", "loop s", "messages expected", "received", "written", "in bag", "lost",
+                        "controller CPU ms/step", "peak RSS MiB plant / controller / recorder"), [row]) + [""])
+
+
+def _memory_section(mem: Any) -> List[str]:
+    """Peak RSS per process."""
+    if not mem:
+        return []
+    return (heading("Peak memory (RSS, MiB)")
+            + md_table(("process", "peak RSS MiB"), [[name, fmt(fig)] for name, fig in mem.items()]) + [""])
 
 
 def _provenance(res: Dict[str, Any]) -> List[str]:
@@ -221,95 +247,109 @@ def _oneline(err: str, n: int = 300) -> str:
 
 
 def scaling_markdown(sc: Any) -> List[str]:
-    """The 'Scaling' tables."""
+    """The 'Scaling' section: throughput and latency, CPU, and the runs that went wrong."""
     if not sc:
         return []
+    res = sc.get("results") or {}
+    order = [lay for lay in ("separate", "composed", "events") if lay in res]
+    # (N, layout, figures) of every run present, N first
+    runs = [(n, lay, res[lay][str(n)]) for n in sc["zones"] for lay in order if res[lay].get(str(n))]
+    return (_scaling_intro(sc) + _scaling_table(runs) + [""] + _scaling_cpu_table(sc, runs) + [""]
+            + _scaling_problems(res, order) + _scaling_failures(sc))
+
+
+def _layout(lay: str) -> str:
+    """The display label of a process layout."""
     from .scaling import LAYOUT_LABEL
 
-    res = sc.get("results") or {}
-    lines = ["## Scaling", "",
-             f"N zones in lockstep ({sc['ident_steps']} identification + {sc['closed_loop_steps']} "
-             f"closed-loop steps per zone, the per-zone method schedule of `deepc-ros zones`), "
-             "the recorder recording everything; separate processes (N plant_node + N "
-             "controller_node) vs one composed `zones_node` process; recorder included in every "
-             f"figure. {sc['reps_small']} run(s) for N <= {sc['small_max']}, {sc['reps_large']} "
-             f"for larger N; load average at start {sc.get('loadavg_start', '?')}, at end "
-             f"{sc.get('loadavg_end', '?')}; {sc.get('wall_s', 0):.0f} s for the section.", "",
-             "Aggregate steps/s = all plants' steps / the window from the first step-0 message "
-             "to the last command (DDS source timestamps in the bag, i.e. measured outside the "
-             "plants; all plants start together behind a start gate). Latency = plant publish to "
-             "command received (inside the plant): median of the per-zone medians / max of the "
-             "per-zone p95. Peak RSS per zone = sum of the processes' VmHWM / N, with / without "
-             "the recorder. Lost = expected (10 per step and zone) - min(written, in bag).", "",
-             "| N | layout | aggregate steps/s | steps/s per zone | latency median / p95 ms "
-             "| peak RSS MiB/zone with / without recorder | lost messages | held steps |",
-             "|---|---|---|---|---|---|---|---|"]
-    order = [lay for lay in ("separate", "composed", "events") if lay in res]
-    for n in sc["zones"]:
-        for lay in order:
-            f = res[lay].get(str(n))
-            if not f:
-                continue
-            lines.append(
-                f"| {n} | {LAYOUT_LABEL.get(lay, lay)} | {fmt(f['steps_per_s'])} | "
-                f"{fmt(f['steps_per_s_per_zone'])} | {fmt(f['latency_ms_median_of_medians'])} / "
-                f"{fmt(f['latency_ms_max_p95'])} | {fmt(f['peak_rss_mb_per_zone'])} / "
-                f"{fmt(f['peak_rss_mb_per_zone_no_recorder'])} | {fmt(f['messages_lost'])} | "
-                f"{fmt(f['held'])} |")
-    lines += ["", "CPU over the loop window, in cores (CPU s per s; the machine has "
-              f"{sc.get('cpus', '?')}): our processes in all, the whole machine (/proc/stat; "
-              "the rest is the benchmark itself and other users of the shared machine), the "
-              "recorder (and its share of ours), per plant / controller process (separate) or "
-              "the composed process and its main (executor) thread; CPU ms per step (all our "
-              "processes); start spread = last plant start - first; recorder lag p95 = its "
-              "receive time - the source timestamp; plants' wait for acks = the longest a separate "
-              "plant waited after its loop for the recorder's acknowledgements (its ack_timeout).", "",
-              "| N | layout | window s | CPU ours | machine | recorder (share) "
-              "| plant / controller each, or composed (main thread) | CPU ms/step "
-              "| start spread s | recorder lag p95 ms | plants' wait for acks s | steps/s while all N run |",
-              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for n in sc["zones"]:
-        for lay in order:
-            f = res[lay].get(str(n))
-            if not f:
-                continue
-            c = f["cpu"]
-            per = (f"{fmt(c['plant_cpus_each'])} / {fmt(c['controller_cpus_each'])}"
-                   if "plant_cpus_each" in c else
-                   f"{fmt(c['zones_node_cpus'])} ({fmt(c['zones_node_main_thread_cpus'])})")
-            lines.append(
-                f"| {n} | {LAYOUT_LABEL.get(lay, lay)} | {fmt(f['window_s'])} | {fmt(c['total_cpus'])} | "
-                f"{fmt(c['machine_cpus'])} | {fmt(c['recorder_cpus'])} ({fmt(c['recorder_share'], 2)}) | "
-                f"{per} | {fmt(c['cpu_ms_per_step'])} | {fmt(f['start_spread_s'])} | "
-                f"{fmt(f['recorder_lag_ms_p95'])} | "
-                f"{fmt(f['ack_wait_s_max']) if 'ack_wait_s_max' in f else '-'} | "
-                f"{fmt(f['overlap_steps_per_s'])} |")
-    lines.append("")
+    return LAYOUT_LABEL.get(lay, lay)
+
+
+def _scaling_intro(sc: Dict[str, Any]) -> List[str]:
+    """The scaling section's heading and what its figures measure."""
+    return heading("Scaling") + paragraph(
+        f"N zones in lockstep ({sc['ident_steps']} identification + {sc['closed_loop_steps']} "
+        f"closed-loop steps per zone, the per-zone method schedule of `deepc-ros zones`), "
+        "the recorder recording everything; separate processes (N plant_node + N "
+        "controller_node) vs one composed `zones_node` process; recorder included in every "
+        f"figure. {sc['reps_small']} run(s) for N <= {sc['small_max']}, {sc['reps_large']} "
+        f"for larger N; load average at start {sc.get('loadavg_start', '?')}, at end "
+        f"{sc.get('loadavg_end', '?')}; {sc.get('wall_s', 0):.0f} s for the section.",
+        "Aggregate steps/s = all plants' steps / the window from the first step-0 message "
+        "to the last command (DDS source timestamps in the bag, i.e. measured outside the "
+        "plants; all plants start together behind a start gate). Latency = plant publish to "
+        "command received (inside the plant): median of the per-zone medians / max of the "
+        "per-zone p95. Peak RSS per zone = sum of the processes' VmHWM / N, with / without "
+        "the recorder. Lost = expected (10 per step and zone) - min(written, in bag).")
+
+
+def _scaling_table(runs: List[tuple]) -> List[str]:
+    """Throughput, latency, memory and losses per N and layout."""
+    rows = [[n, _layout(lay), fmt(f["steps_per_s"]), fmt(f["steps_per_s_per_zone"]),
+             f"{fmt(f['latency_ms_median_of_medians'])} / {fmt(f['latency_ms_max_p95'])}",
+             f"{fmt(f['peak_rss_mb_per_zone'])} / {fmt(f['peak_rss_mb_per_zone_no_recorder'])}",
+             fmt(f["messages_lost"]), fmt(f["held"])] for n, lay, f in runs]
+    return md_table(("N", "layout", "aggregate steps/s", "steps/s per zone", "latency median / p95 ms",
+                     "peak RSS MiB/zone with / without recorder", "lost messages", "held steps"), rows)
+
+
+def _scaling_cpu_table(sc: Dict[str, Any], runs: List[tuple]) -> List[str]:
+    """CPU use over the loop window per N and layout, with start spread and recorder lag."""
+    rows = []
+    for n, lay, f in runs:
+        c = f["cpu"]
+        per = (f"{fmt(c['plant_cpus_each'])} / {fmt(c['controller_cpus_each'])}" if "plant_cpus_each" in c
+               else f"{fmt(c['zones_node_cpus'])} ({fmt(c['zones_node_main_thread_cpus'])})")
+        rows.append([n, _layout(lay), fmt(f["window_s"]), fmt(c["total_cpus"]), fmt(c["machine_cpus"]),
+                     f"{fmt(c['recorder_cpus'])} ({fmt(c['recorder_share'], 2)})", per, fmt(c["cpu_ms_per_step"]),
+                     fmt(f["start_spread_s"]), fmt(f["recorder_lag_ms_p95"]),
+                     fmt(f["ack_wait_s_max"]) if "ack_wait_s_max" in f else "-", fmt(f["overlap_steps_per_s"])])
+    return paragraph(
+        "CPU over the loop window, in cores (CPU s per s; the machine has "
+        f"{sc.get('cpus', '?')}): our processes in all, the whole machine (/proc/stat; "
+        "the rest is the benchmark itself and other users of the shared machine), the "
+        "recorder (and its share of ours), per plant / controller process (separate) or "
+        "the composed process and its main (executor) thread; CPU ms per step (all our "
+        "processes); start spread = last plant start - first; recorder lag p95 = its "
+        "receive time - the source timestamp; plants' wait for acks = the longest a separate "
+        "plant waited after its loop for the recorder's acknowledgements (its ack_timeout).") + md_table(
+        ("N", "layout", "window s", "CPU ours", "machine", "recorder (share)",
+         "plant / controller each, or composed (main thread)", "CPU ms/step", "start spread s",
+         "recorder lag p95 ms", "plants' wait for acks s", "steps/s while all N run"), rows)
+
+
+def _scaling_problems(res: Dict[str, Any], order: List[str]) -> List[str]:
+    """Runs whose recorder got topics short, or whose processes did not exit 0 or hung."""
     short = [(lay, n, d) for lay in order for n, f in res[lay].items()
              for d in f.get("diagnostics", [])
              if d.get("topics_short_names") or d.get("exit_codes") or d.get("hangs")]
-    if short:
-        lines += ["Runs with topics the recorder got short (fewer messages than steps) or processes "
-                  "that did not exit 0:", ""]
-        for lay, n, d in short:
-            per_zone: Dict[str, int] = {}
-            for t in (d.get("topics_short_names") or "").split(","):
-                if t:
-                    per_zone[t.split("/")[1]] = per_zone.get(t.split("/")[1], 0) + 1
-            zones_txt = ", ".join(f"{z} ({k})" for z, k in sorted(per_zone.items())) or "none"
-            lines.append(f"- {LAYOUT_LABEL.get(lay, lay)}, N={n}: zones with topics short (how many "
-                         f"of their 10): {zones_txt}; exit codes: {d.get('exit_codes') or 'all 0'}"
-                         + (f"; hung at exit: {d['hangs']}" if d.get("hangs") else ""))
-        lines.append("")
-    for r in sc.get("retried") or []:
-        lines.append(f"- {LAYOUT_LABEL.get(r['layout'], r['layout'])}, N={r['zones']}, run {r['rep']}: "
-                     f"failed once and was run again: `{_oneline(r['error'])}`")
-    if sc.get("retried"):
-        lines.append("")
+    if not short:
+        return []
+    lines = paragraph("Runs with topics the recorder got short (fewer messages than steps) or processes "
+                      "that did not exit 0:")
+    for lay, n, d in short:
+        per_zone: Dict[str, int] = {}
+        for t in (d.get("topics_short_names") or "").split(","):
+            if t:
+                per_zone[t.split("/")[1]] = per_zone.get(t.split("/")[1], 0) + 1
+        zones_txt = ", ".join(f"{z} ({k})" for z, k in sorted(per_zone.items())) or "none"
+        lines.append(f"- {_layout(lay)}, N={n}: zones with topics short (how many "
+                     f"of their 10): {zones_txt}; exit codes: {d.get('exit_codes') or 'all 0'}"
+                     + (f"; hung at exit: {d['hangs']}" if d.get("hangs") else ""))
+    return lines + [""]
+
+
+def _scaling_failures(sc: Dict[str, Any]) -> List[str]:
+    """Runs that failed once and were run again, and runs that failed and are left out."""
+    lines: List[str] = []
+    retried = [f"- {_layout(r['layout'])}, N={r['zones']}, run {r['rep']}: "
+               f"failed once and was run again: `{_oneline(r['error'])}`" for r in sc.get("retried") or []]
+    if retried:
+        lines += retried + [""]
+    errors = []
     for key, err in (sc.get("errors") or {}).items():
         lay, n = key.split("/")
-        lines.append(f"- {LAYOUT_LABEL.get(lay, lay)}, N={n}: **failed**, left out: "
-                     f"`{_oneline(err)}`")
-    if sc.get("errors"):
-        lines.append("")
+        errors.append(f"- {_layout(lay)}, N={n}: **failed**, left out: `{_oneline(err)}`")
+    if errors:
+        lines += errors + [""]
     return lines
