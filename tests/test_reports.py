@@ -1,0 +1,84 @@
+"""The committed reports are what their builders make of the committed results.
+
+docs/montecarlo/report.md, docs/study/report.md and bench/results.md are each rendered again
+from the JSON committed beside them (kpi.json, results.json) and compared byte for byte, so a
+change to a builder that alters a report fails here until the report is regenerated with the
+project's own command (``deepc-ros study --seeds N ...``, ``deepc-ros study``, ``scripts/bench.sh``).
+Also the shared Markdown blocks of deepc_ros.studies.markdown.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from deepc_ros.studies.markdown import heading, image, join, md_table, paragraph
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _nulls_to_nan(o: Any) -> Any:
+    """Undo the Monte-Carlo kpi.json's one lossy step: NaN and infinities were written as null."""
+    if isinstance(o, dict):
+        return {k: _nulls_to_nan(v) for k, v in o.items()}
+    if isinstance(o, list):
+        return [_nulls_to_nan(v) for v in o]
+    return math.nan if o is None else o
+
+
+def test_montecarlo_report_matches_committed_kpi_json():
+    from deepc_ros.studies.montecarlo_report import FIGURE_FILES, report
+
+    folder = ROOT / "docs" / "montecarlo"
+    result = _nulls_to_nan(json.loads((folder / "kpi.json").read_text()))
+    # figures() writes a figure only when its runs are present; the committed PNGs are the ones it wrote
+    figs = {key: name for key, name in FIGURE_FILES.items() if (folder / name).exists()}
+    assert figs, f"no figure of {sorted(FIGURE_FILES.values())} in {folder}"
+    assert report(result, figs) == (folder / "report.md").read_text()
+
+
+def test_study_report_matches_committed_kpi_json():
+    from deepc_ros.studies.plots import study_figure_files
+    from deepc_ros.studies.study import report
+
+    folder = ROOT / "docs" / "study"
+    result = json.loads((folder / "kpi.json").read_text())
+    figs = study_figure_files(list(result["scenarios"]))
+    assert all((folder / name).exists() for name in figs.values()), figs
+    assert report(result, figs) == (folder / "report.md").read_text()
+
+
+def test_bench_results_md_matches_committed_results_json():
+    from bench.report import markdown
+
+    res = json.loads((ROOT / "bench" / "results.json").read_text())
+    assert markdown(res) == (ROOT / "bench" / "results.md").read_text()
+
+
+def test_md_table_header_separator_rows():
+    lines = md_table(("a", "b c"), [[1, ""], ["x", 2.5]])
+    assert lines == ["| a | b c |", "|---|---|", "| 1 |  |", "| x | 2.5 |"]
+    assert md_table(["only"], []) == ["| only |", "|---|"]
+
+
+def test_md_table_without_columns_is_an_error():
+    with pytest.raises(ValueError, match="no column"):
+        md_table([], [[1]])
+
+
+def test_blocks_end_with_a_blank_line_and_join():
+    assert heading("T", 1) == ["# T", ""]
+    assert heading("T", 3) == ["### T", ""]
+    assert paragraph("p", "q") == ["p", "", "q", ""]
+    assert image("cap", "f.png") == ["![cap](f.png)", ""]
+    assert image("cap", None) == []
+    assert join(heading("T"), paragraph("p")) == "## T\n\np\n"
+
+
+@pytest.mark.parametrize("level", [0, 7])
+def test_heading_level_out_of_range_is_an_error(level):
+    with pytest.raises(ValueError, match=f"heading level {level}"):
+        heading("T", level)
