@@ -33,6 +33,9 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 from deepc_ros import methods as method_table
 from deepc_ros.config import ConfigError, check_method
 
+__all__ = ["DEFAULT_SCHEDULE", "MAX_ZONES", "ZoneSpec", "zone_name", "zone_specs", "zones_params",
+           "write_zones_params", "format_zones", "main"]
+
 # The default per-day schedule: the method table's (every built-in method, in its order).
 DEFAULT_SCHEDULE: Tuple[str, ...] = method_table.default_schedule()
 MAX_ZONES = 99  # two digits in the namespace
@@ -43,8 +46,8 @@ class ZoneSpec:
     """What makes one zone: its namespace, seeds and methods."""
 
     index: int  # 1-based
-    seed: int
-    excitation_seed: int
+    seed: int  # the plant's seed (weather, noise): the run's seed + index - 1
+    excitation_seed: int  # the controller's identification excitation seed: the run's excitation_seed + index - 1
     method: str  # in force at the start
     schedule: Tuple[str, ...]  # empty: the method stays (unless changed at run time)
     size: float = 1.0  # plant size factor (a scaled copy of the building)
@@ -62,12 +65,29 @@ class ZoneSpec:
         return f"{self.namespace}/clock"
 
     def remaps(self) -> List[str]:
-        """The ROS arguments that put a node into this zone (namespace and clock)."""
+        """The ROS arguments that put a node into this zone (namespace and clock).
+
+        Returns
+        -------
+        list of str
+            ``-r __ns:=/zone_NN -r /clock:=/zone_NN/clock``, split into arguments.
+        """
         return ["-r", f"__ns:={self.namespace}", "-r", f"/clock:={self.clock}"]
 
 
 def zone_name(index: int) -> str:
-    """``zone_07`` for zone 7 (the namespace without its slash, and the frame_id)."""
+    """The name of a zone: the namespace without its slash, and the frame_id.
+
+    Parameters
+    ----------
+    index : int
+        1-based zone number.
+
+    Returns
+    -------
+    str
+        ``zone_07`` for zone 7.
+    """
     return f"zone_{int(index):02d}"
 
 
@@ -75,7 +95,36 @@ def zone_specs(n: int, *, seed: int = 0, excitation_seed: int = 1, method: Optio
                zone_methods: Optional[Sequence[str]] = None,
                schedule: Optional[Sequence[str]] = None,
                zone_sizes: Optional[Sequence[float]] = None) -> List[ZoneSpec]:
-    """The ``n`` zones of a run (see the module docstring for the rule)."""
+    """The ``n`` zones of a run (see the module docstring for the rule).
+
+    Parameters
+    ----------
+    n : int
+        Number of zones, 1 .. MAX_ZONES.
+    seed : int
+        Plant seed of zone 1; zone i gets ``seed + i - 1``.
+    excitation_seed : int
+        Excitation seed of zone 1; zone i gets ``excitation_seed + i - 1``.
+    method : str, optional
+        One fixed method for every zone.
+    zone_methods : sequence of str, optional
+        A fixed method per zone, taken in turn (excludes ``method``).
+    schedule : sequence of str, optional
+        The per-day schedule (default: the method table's); zone i starts at entry i - 1.
+    zone_sizes : sequence of float, optional
+        Size factors in [0.1, 10], taken in turn (default 1).
+
+    Returns
+    -------
+    list of ZoneSpec
+        One spec per zone, zone 1 first.
+
+    Raises
+    ------
+    ConfigError
+        For a bad count, an unknown method, both ``method`` and ``zone_methods``, an empty
+        schedule or a size outside [0.1, 10].
+    """
     if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_ZONES:
         raise ConfigError(f"zones={n!r}: expected a whole number in 1..{MAX_ZONES}")
     if method is not None and zone_methods:
@@ -105,7 +154,19 @@ def zone_specs(n: int, *, seed: int = 0, excitation_seed: int = 1, method: Optio
 
 
 def zones_params(specs: Sequence[ZoneSpec]) -> Dict[str, Any]:
-    """The params-file mapping with a ``/zone_NN/plant`` and a ``/zone_NN/controller`` section."""
+    """The params-file mapping of the zones.
+
+    Parameters
+    ----------
+    specs : sequence of ZoneSpec
+        The zones.
+
+    Returns
+    -------
+    dict
+        A ``/zone_NN/plant`` and a ``/zone_NN/controller`` section per zone, each with its
+        ``ros__parameters``.
+    """
     doc: Dict[str, Any] = {}
     for z in specs:
         doc[f"{z.namespace}/plant"] = {"ros__parameters": {"seed": z.seed, "zone": z.name,
@@ -117,7 +178,20 @@ def zones_params(specs: Sequence[ZoneSpec]) -> Dict[str, Any]:
 
 
 def write_zones_params(path: Union[str, Path], specs: Sequence[ZoneSpec]) -> Path:
-    """Write :func:`zones_params` as a ROS 2 params file (parents created); returns the path."""
+    """Write :func:`zones_params` as a ROS 2 params file (parent folders created).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file to write.
+    specs : sequence of ZoneSpec
+        The zones.
+
+    Returns
+    -------
+    Path
+        The path written.
+    """
     from deepc_ros.params import ROS_PARAMETERS, params_file_text
 
     path = Path(path)
@@ -131,7 +205,18 @@ def write_zones_params(path: Union[str, Path], specs: Sequence[ZoneSpec]) -> Pat
 
 
 def format_zones(specs: Sequence[ZoneSpec]) -> str:
-    """The zones as a table: name, seeds, size, methods."""
+    """The zones as a table: name, seeds, size, methods.
+
+    Parameters
+    ----------
+    specs : sequence of ZoneSpec
+        The zones.
+
+    Returns
+    -------
+    str
+        One header line and one line per zone.
+    """
     lines = [f"{'zone':<9} {'seed':>4} {'exc.seed':>8} {'size':>5}  methods"]
     for z in specs:
         methods = ",".join(z.schedule) + " (one per day)" if z.schedule else z.method
@@ -141,7 +226,18 @@ def format_zones(specs: Sequence[ZoneSpec]) -> str:
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """``deepc-ros zones N --out FILE [--method M | --zone-methods A,B] [--seed S]
-    [--excitation-seed E] [--schedule A,B,...] [--zone-sizes X,Y]``: write the params file."""
+    [--excitation-seed E] [--schedule A,B,...] [--zone-sizes X,Y]``: write the params file.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit code: 0, or 2 for a bad option.
+    """
     import argparse
     import sys
 

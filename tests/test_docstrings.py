@@ -43,7 +43,8 @@ import pytest
 
 CORE_PACKAGES = ("deepc_ros.control", "deepc_ros.sim", "deepc_ros.bags", "deepc_ros.studies")
 CORE_MODULES = ("deepc_ros.config", "deepc_ros.metrics")
-OPTIONAL = ("deepc_ros.methods", "deepc_ros.params", "deepc_ros.wire", "deepc_ros.errors")
+OPTIONAL = ("deepc_ros.methods", "deepc_ros.params", "deepc_ros.wire", "deepc_ros.errors",
+            "deepc_ros.node_params", "deepc_ros.zones")
 
 _HEADER = re.compile(r"^\s*-{3,}\s*$")
 
@@ -166,7 +167,10 @@ def check_function(where: str, func: Callable[..., Any], is_method: bool) -> Lis
 
 
 def commented_fields(cls: type) -> List[str]:
-    """Fields of a class body documented by a comment on their line or on the line(s) just above."""
+    """Fields of a class body documented by a comment on their line or on the line(s) just above,
+    or by an attribute docstring: a string statement right after the field (PEP 257's "attribute
+    docstrings", the style of do-mpc's settings dataclasses; deepc_ros.node_params writes them
+    into the generated config/*.yaml)."""
     try:
         source, start = inspect.getsourcelines(cls)
     except (OSError, TypeError):
@@ -178,10 +182,14 @@ def commented_fields(cls: type) -> List[str]:
             comment_lines[tok.start[0]] = not tok.line[:tok.start[1]].strip()
     tree = ast.parse(textwrap.dedent(text))
     names = []
-    for node in tree.body[0].body:
+    body = tree.body[0].body
+    for i, node in enumerate(body):
         if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
             trailing = any(comment_lines.get(n) is False for n in range(node.lineno, node.end_lineno + 1))
-            if trailing or comment_lines.get(node.lineno - 1):
+            nxt = body[i + 1] if i + 1 < len(body) else None
+            docstring = (isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant)
+                         and isinstance(nxt.value.value, str) and nxt.value.value.strip() != "")
+            if trailing or comment_lines.get(node.lineno - 1) or docstring:
                 names.append(node.target.id)
     return names
 
@@ -203,7 +211,9 @@ def check_class(where: str, cls: type) -> List[str]:
         else:
             fields = list(cls._fields)
             all_fields = set(fields)
-        documented = documented_names(sections.get("Attributes", [])) + commented_fields(cls)
+        # A commented class variable (ClassVar) is not a field and needs no entry.
+        documented = documented_names(sections.get("Attributes", [])) + [
+            n for n in commented_fields(cls) if n in all_fields]
         errors += [f"{where}: Attributes documents {n!r}, which is not a field" for n in documented
                    if n not in all_fields]
         errors += [f"{where}: Attributes section omits field {n!r}" for n in fields if n not in documented]
@@ -312,3 +322,18 @@ def test_checker_accepts_commented_fields():
         c: int = 3
 
     assert check_class("C", C) == ["C: Attributes section omits field 'c'"]
+
+
+def test_checker_accepts_attribute_docstrings_and_not_an_empty_string():
+    @dataclasses.dataclass
+    class C:
+        """Settings."""
+
+        a: int = 1
+        """the first"""
+        b: int = 2
+        ""
+        c: int = 3
+
+    assert check_class("C", C) == ["C: Attributes section omits field 'b'",
+                                   "C: Attributes section omits field 'c'"]
