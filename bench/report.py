@@ -11,6 +11,7 @@ LABEL = {m: methods.get(m).label for m in METHODS}
 
 
 def _get(d: Dict[str, Any], *path: str) -> Any:
+    """``d[path[0]][path[1]]...``, or None where a key is missing."""
     for p in path:
         if d is None or p not in d:
             return None
@@ -74,6 +75,7 @@ def fmt(fig: Any, digits: int = 3) -> str:
 
 
 def _num(v: float, digits: int) -> str:
+    """A number with about ``digits`` significant digits (integers above 1000)."""
     if v != v:
         return "nan"
     a = abs(v)

@@ -33,6 +33,7 @@ FIGURE_FILES = {"kpis": "fig_mc_kpis.png", "paired": "fig_mc_paired.png", "sweep
 
 
 def _err(c: dict[str, float]) -> tuple[float, list[list[float]]]:
+    """Mean and errorbar lengths of an interval (0 where a bound is not finite)."""
     m = c["mean"]
     lo = m - c["lo"] if np.isfinite(c["lo"]) else 0.0
     hi = c["hi"] - m if np.isfinite(c["hi"]) else 0.0
@@ -240,6 +241,7 @@ def figures(res: "Results", result: dict[str, Any], cfg: "StudyConfig", mc: "Mon
 # -- report ---------------------------------------------------------------------------------------
 
 def _c(c: dict[str, float], d: int = 4) -> str:
+    """``mean [lo, hi]`` with ``d`` decimals, for tables."""
     return fmt_ci(c, d)
 
 
@@ -545,6 +547,7 @@ def _reproduce(cmd: str) -> list[str]:
 
 
 def _check(result: dict[str, Any], name: str) -> dict[str, Any] | None:
+    """The row ``name`` of the explanation's checks, or None if it was not computed."""
     for c in result["offset"]["checks"]:
         if c["check"] == name:
             return c
@@ -552,61 +555,104 @@ def _check(result: dict[str, Any], name: str) -> dict[str, Any] | None:
 
 
 def _holds(result: dict[str, Any], name: str) -> str:
+    """``holds``, ``does NOT hold`` or ``n/a`` for a check of the explanation."""
     c = _check(result, name)
     return "n/a" if c is None else ("holds" if c["holds"] else "does NOT hold")
 
 
 def explanation(result: dict[str, Any]) -> str:
-    """The explanation of the offsets with the numbers of this run; every numbered claim has a row in
-    the checks table (its name in brackets), computed from the runs, so a claim the data do not
-    support is reported as such."""
-    off = result["offset"]
-    th = result["montecarlo"]["offset_threshold"]
-    methods = result["config"]["methods"]
-    exps = {(e["experiment"], e["variant"]): e for e in off["experiments"]}
-    ctx = off.get("context", {})
+    """The explanation of the offsets, with the numbers of this run.
 
-    def means(exp: tuple[str, str], key: str = "offset_office") -> dict[str, float]:
-        e = exps.get(exp)
-        return {} if not e else {m: e["by_method"][m][key]["mean"] for m in methods if m in e["by_method"]}
+    Every numbered claim has a row in the checks table (its name in brackets), computed from the
+    runs, so a claim the data do not support is reported as such.
 
-    def txt(exp: tuple[str, str], key: str = "offset_office") -> str:
-        v = means(exp, key)
+    Parameters
+    ----------
+    result : dict of str to Any
+        What :func:`~deepc_ros.studies.montecarlo.run_montecarlo` computed.
+
+    Returns
+    -------
+    str
+        Markdown: the numbered claims and the conclusion, separated by blank lines.
+    """
+    x = _Experiments(result)
+    return "\n\n".join(claim(result, x) for claim in (
+        _claim_one_step_bias, _claim_noise, _claim_bias_change, _claim_small_offset, _claim_mean_removal,
+        _claim_initial_condition, _claim_offset_free, _conclusion))
+
+
+class _Experiments:
+    """The offset experiments of a result, by (experiment, variant), and their office offsets as text."""
+
+    def __init__(self, result: dict[str, Any]) -> None:
+        self.methods = result["config"]["methods"]
+        self.by = {(e["experiment"], e["variant"]): e for e in result["offset"]["experiments"]}
+
+    def means(self, exp: tuple[str, str], key: str = "offset_office") -> dict[str, float]:
+        """Method -> mean of ``key`` in one experiment (empty if it was not run)."""
+        e = self.by.get(exp)
+        return {} if not e else {m: e["by_method"][m][key]["mean"] for m in self.methods if m in e["by_method"]}
+
+    def txt(self, exp: tuple[str, str], key: str = "offset_office") -> str:
+        """``ARX +0.012, OP ... K``: every method's mean."""
+        v = self.means(exp, key)
         return "n/a" if not v else ", ".join(f"{m.upper()} {x:+.3f}" for m, x in v.items()) + " K"
 
-    def rng(exp: tuple[str, str], key: str = "offset_office") -> str:
-        v = [x for x in means(exp, key).values() if np.isfinite(x)]
+    def rng(self, exp: tuple[str, str], key: str = "offset_office") -> str:
+        """The range of the methods' means, or the one value when they agree to 0.5 mK."""
+        v = [x for x in self.means(exp, key).values() if np.isfinite(x)]
         return "n/a" if not v else (f"{min(v):+.3f} to {max(v):+.3f} K" if max(v) - min(v) >= 5e-4 else f"{v[0]:+.3f} K")
 
-    parts = []
+
+def _claim_one_step_bias(result: dict[str, Any], x: _Experiments) -> str:
+    """Claim 1: the offset is the one-step prediction's bias."""
     c1 = _check(result, "one_step_bias")
     gap = c1["intervals"]["max |offset - one-step bias| [K]"]["mean"] if c1 else math.nan
     slope = c1["intervals"]["slope offset vs one-step bias"]["mean"] if c1 else math.nan
-    parts.append(
+    return (
         "1. **The offset is the bias of the one-step prediction** [one_step_bias: " + _holds(result, "one_step_bias") + "]. "
         "The cost (eq. Jsim) has no input weight and 600 W move the zone by 2 K in one step, so every controller is "
         "nearly dead-beat: it puts yhat_{k+1|k} on the reference and the plant misses it by the bias of that "
         f"prediction. Over every run of the experiments, office-hours offset and one-step bias differ by at most "
         f"{gap:.3f} K (slope {slope:.2f}).")
-    parts.append(
+
+
+def _claim_noise(result: dict[str, Any], x: _Experiments) -> str:
+    """Claim 2: the small offset without internal gains comes from the measurement noise."""
+    return (
         "2. **Even without internal gains there is a small positive offset, from the measurement noise** "
         "[noise_causes_baseline: " + _holds(result, "noise_causes_baseline") + "]: "
-        f"{rng(('main', 'without_gains'))} with the paper's +-0.05 K noise, {rng(('noise', 'without_gains, no measurement noise'))} "
+        f"{x.rng(('main', 'without_gains'))} with the paper's +-0.05 K noise, "
+        f"{x.rng(('noise', 'without_gains, no measurement noise'))} "
         "without it. Least squares on noisy outputs (the y lags are regressors, errors in variables) biases every "
         "method's predictor, and the closed loop runs away from the identification data's operating point.")
-    parts.append(
+
+
+def _claim_bias_change(result: dict[str, Any], x: _Experiments) -> str:
+    """Claim 3: a change of the unobserved bias after identification shifts the offset, not the bias."""
+    ctx = result["offset"].get("context", {})
+    return (
         "3. **What shifts the offset is a change of the unobserved bias relative to its level in the identification "
         "data, not the bias itself** [constant_bias_absorbed: " + _holds(result, "constant_bias_absorbed")
         + "; bias_change_drives_offset: " + _holds(result, "bias_change_drives_offset")
         + "; same_for_all_methods: " + _holds(result, "same_for_all_methods") + "]. "
-        f"A constant bias in identification and control: {txt(('timing', 'constant'))} (no gains: "
-        f"{txt(('main', 'without_gains'))}); the same bias only after identification: {txt(('timing', 'after_ident'))}; "
-        f"only during identification: {txt(('timing', 'ident_only'))}. With the paper's on/off gains the "
-        "normalisation removes their identification-data mean "
+        f"A constant bias in identification and control: {x.txt(('timing', 'constant'))} (no gains: "
+        f"{x.txt(('main', 'without_gains'))}); the same bias only after identification: "
+        f"{x.txt(('timing', 'after_ident'))}; only during identification: {x.txt(('timing', 'ident_only'))}. "
+        "With the paper's on/off gains the normalisation removes their identification-data mean "
         f"({ctx.get('gains_identification_mean', math.nan):.2f}), so office hours (gains_on = "
         f"{ctx.get('gains_identification_mean', 0) + ctx.get('office_excess', math.nan):.1f}) lie above it and off "
-        f"hours below: office {txt(('main', 'with_gains'))}, off hours {txt(('main', 'with_gains'), 'offset_off_hours')}.")
-    parts.append(
+        f"hours below: office {x.txt(('main', 'with_gains'))}, off hours "
+        f"{x.txt(('main', 'with_gains'), 'offset_off_hours')}.")
+
+
+def _claim_small_offset(result: dict[str, Any], x: _Experiments) -> str:
+    """Claim 4: re-anchoring on the measurement and learning the gains as solar keep the offset small."""
+    ctx = result["offset"].get("context", {})
+    th = result["montecarlo"]["offset_threshold"]
+    solar = (_check(result, "gains_learnt_as_solar") or {"intervals": {}})["intervals"]
+    return (
         "4. **The offset is small because every method re-anchors on the measurement, and the models learn part of "
         "the gains** [gains_learnt_as_solar: " + _holds(result, "gains_learnt_as_solar") + "; saturation_at_large_gains: "
         + _holds(result, "saturation_at_large_gains") + "]. y_ini ends with y_k, so a persistent bias enters only through "
@@ -615,43 +661,59 @@ def explanation(result: dict[str, Any]) -> str:
         "steady-state effect. The measured shift is smaller still, because the gains coincide with daylight and the "
         "least-squares fit attributes part of their heat to the sun (ARX's steady-state solar gain over the plant's, "
         "sweep table: "
-        + ", ".join(f"{k.split(', ')[-1]} {v['mean']:.2f}" for k, v in (_check(result, 'gains_learnt_as_solar') or {'intervals': {}})['intervals'].items())
+        + ", ".join(f"{k.split(', ')[-1]} {v['mean']:.2f}" for k, v in solar.items())
         + "): the predictor anticipates part of the office-hours heat from the solar forecast, and the office offset "
         f"stays within +-{th:g} K up to x4 (sweep). At x8 the zone overheats with the heating at 0 W on a third of the "
         "flat samples: the large offsets of a naive mean are saturation, which the measurement excludes.")
-    parts.append(
+
+
+def _claim_mean_removal(result: dict[str, Any], x: _Experiments) -> str:
+    """Claim 5: the normalisation's mean removal is not what absorbs a constant bias."""
+    return (
         "5. **The normalisation's mean removal is not what absorbs a constant bias here** [mean_removal_not_needed: "
         + _holds(result, "mean_removal_not_needed") + "]: without it a constant bias gives "
-        f"{txt(('normalisation', 'constant, no mean removal'))}, because the un-centred lags of y (about 20 degC) and "
-        "u (about 300 W) span an almost constant regressor. A constant column (1'g = 1, ARX constant) gives "
-        f"{txt(('normalisation', 'constant, no mean removal + constant column'))} there and "
-        f"{txt(('affine', 'with_gains + constant column'))} with the gains schedule (vs {txt(('main', 'with_gains'))}): "
-        "a small change; it cannot represent a bias that changes after identification "
-        f"({txt(('timing', 'after_ident+affine'))}).")
-    parts.append(
+        f"{x.txt(('normalisation', 'constant, no mean removal'))}, because the un-centred lags of y (about 20 degC) "
+        "and u (about 300 W) span an almost constant regressor. A constant column (1'g = 1, ARX constant) gives "
+        f"{x.txt(('normalisation', 'constant, no mean removal + constant column'))} there and "
+        f"{x.txt(('affine', 'with_gains + constant column'))} with the gains schedule (vs "
+        f"{x.txt(('main', 'with_gains'))}): a small change; it cannot represent a bias that changes after "
+        f"identification ({x.txt(('timing', 'after_ident+affine'))}).")
+
+
+def _claim_initial_condition(result: dict[str, Any], x: _Experiments) -> str:
+    """Claim 6: how the methods treat the initial condition does not separate OP and IV from BL and ARX."""
+    return (
         "6. **How the methods treat the initial condition does not separate OP and IV from BL and ARX** "
         "[initial_condition_minor: " + _holds(result, "initial_condition_minor") + "]. OP and IV fit y_ini exactly "
         "(H-hat g = v-hat; OP is IV under the weight W ~ I), BL in least squares with eps_g = 0.03, ARX uses it as "
         "regressors; all four are least-squares predictors of the same data, anchored on the same y_k. Dropping y_k "
         "from the DeePC initial condition (the usual DeePC index convention, where the current measurement is "
-        f"predicted, not used) gives {txt(('initial_condition', 'with_gains, y_ini without y_k'))} with gains and "
-        f"{txt(('initial_condition', 'without_gains, y_ini without y_k'))} without: the same change for OP, BL and IV. "
-        + _bl_vs_op(off))
-    parts.append(
+        f"predicted, not used) gives {x.txt(('initial_condition', 'with_gains, y_ini without y_k'))} with gains and "
+        f"{x.txt(('initial_condition', 'without_gains, y_ini without y_k'))} without: the same change for OP, BL "
+        "and IV. " + _bl_vs_op(result["offset"]))
+
+
+def _claim_offset_free(result: dict[str, Any], x: _Experiments) -> str:
+    """Claim 7: the offset-free estimate removes the offset for every method."""
+    return (
         "7. **An offset-free estimate removes the offset for every method** [offset_free_removes: "
         + _holds(result, "offset_free_removes") + "]: adding d_k = y_k - yhat_{k|k-1} (filtered) to the prediction "
-        f"gives {txt(('timing', 'after_ident+offset_free'))} for the bias step and {txt(('offset_free', 'with_gains'))} "
-        "with the paper's gains (office hours).")
+        f"gives {x.txt(('timing', 'after_ident+offset_free'))} for the bias step and "
+        f"{x.txt(('offset_free', 'with_gains'))} with the paper's gains (office hours).")
+
+
+def _conclusion(result: dict[str, Any], x: _Experiments) -> str:
+    """The verdict on the paper's OP/IV offset observation and what could not be tested."""
+    th = result["montecarlo"]["offset_threshold"]
     f5 = [f for f in result["findings"] if f["finding"].startswith("OP and IV DeePC show")]
     verdict = f5[0]["verdict"] if f5 else "n/a"
-    parts.append(
+    return (
         f"**Conclusion: the paper's observation is {verdict} here.** The offset under internal gains exists for every "
         "predictor without a disturbance model and has the same cause and nearly the same size for all four methods "
         f"(below the {th:g} K threshold at the paper's gains); none of the mechanisms tested (initial condition, the "
         "normalisation's bias estimate, a bias during vs after identification, a constant column) acts on OP and IV "
         "but not on BL and ARX. What we cannot test is the paper's own implementation (its data, its solvers: quadprog "
         "for OP, Gurobi's homogeneous barrier for IV); an OP/IV-specific offset there would have to come from there.")
-    return "\n\n".join(parts)
 
 
 def _bl_vs_op(off: dict[str, Any]) -> str:
@@ -667,6 +729,18 @@ def _bl_vs_op(off: dict[str, Any]) -> str:
 
 
 def forecast_text(result: dict[str, Any]) -> str:
+    """The reading of the imperfect-forecast table: why ARX is insensitive and the DeePC methods are not.
+
+    Parameters
+    ----------
+    result : dict of str to Any
+        What :func:`~deepc_ros.studies.montecarlo.run_montecarlo` computed.
+
+    Returns
+    -------
+    str
+        One Markdown paragraph; empty when ARX was not run with imperfect forecasts.
+    """
     full = result["robust"]["full"]
     if "arx" not in full:
         return ""
@@ -687,6 +761,18 @@ def forecast_text(result: dict[str, Any]) -> str:
 
 
 def robust_text(result: dict[str, Any]) -> str:
+    """The reading of the robust BL table: what the causal feedback K can and cannot change.
+
+    Parameters
+    ----------
+    result : dict of str to Any
+        What :func:`~deepc_ros.studies.montecarlo.run_montecarlo` computed.
+
+    Returns
+    -------
+    str
+        One Markdown paragraph; empty without a robust BL run paired with nominal BL.
+    """
     rob = result["robust"]
     p = rob["paired"].get("bl", {}).get("rbl")
     if not p:
