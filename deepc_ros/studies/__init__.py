@@ -18,6 +18,8 @@ offset
     Steady-state offset experiments (variant models, controllers and plants).
 plots
     Figures of a study (matplotlib).
+markdown
+    Markdown blocks (tables, headings, paragraphs, images) of the reports, also used by bench/.
 """
 from __future__ import annotations
 
