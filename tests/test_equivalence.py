@@ -10,15 +10,27 @@ from deepc_ros.sim.loop import run_closed_loop
 TIGHT = OsqpConfig(eps_abs=1e-9, eps_rel=1e-9, max_iter=100000)
 
 
+# Closed-loop steps per identification length. T = 300 runs a whole day (both set-point changes,
+# 07:00 and 19:00). T = 1440 costs ~5x more per lifted step (g has T - L + 1 = 1387 entries), so it
+# runs from midnight to 10:00 (60 steps): the night set-point, the 07:00 step up to the day
+# set-point (step 42) with the input driven onto its bound, and three hours of tracking after it.
+# What makes condensed == lifted is a per-step identity of two QPs; the closed loop matters
+# because each step starts from the trajectory the previous answers made (shared history, warm
+# starts). A window with a large set-point change, an active bound and steady tracking exercises
+# every regime the day has, and a disagreement anywhere in it would change every later input.
+STEPS = {300: 144, 1440: 60}
+
+
 @pytest.mark.parametrize("ident_steps", [300, 1440])  # a short and a long identification (720 is the default)
 @pytest.mark.parametrize("method", ["op", "bl"])
-def test_lifted_equals_condensed_one_day_closed_loop(method, ident_steps):
-    """Two independent one-day closed loops, condensed and lifted: same input within 1e-2 W every
-    step, for T = 300 and 1440 identification samples."""
+def test_lifted_equals_condensed_closed_loop(method, ident_steps):
+    """Two independent closed loops, condensed and lifted: same input within 1e-2 W every step, for
+    T = 300 (one day) and T = 1440 (midnight to 10:00, see STEPS) identification samples."""
     plant = PlantConfig()
-    cond, _ = run_closed_loop(plant, ControllerConfig(method=method, osqp=TIGHT, ident_steps=ident_steps), 144)
+    n = STEPS[ident_steps]
+    cond, _ = run_closed_loop(plant, ControllerConfig(method=method, osqp=TIGHT, ident_steps=ident_steps), n)
     lift, ctrl = run_closed_loop(plant, ControllerConfig(method=method, formulation="lifted", osqp=TIGHT,
-                                                         ident_steps=ident_steps), 144)
+                                                         ident_steps=ident_steps), n)
     mask = cond.control_mask()
     assert ctrl.fallbacks == 0 and not lift.fallback.any()
     if method == "bl":  # the verified polishing path (lifted.POLISH_EPS) answered steps of this loop
@@ -26,8 +38,12 @@ def test_lifted_equals_condensed_one_day_closed_loop(method, ident_steps):
     assert np.array_equal(cond.u[~mask], lift.u[~mask])  # identical identification phase
     diff = np.abs(cond.u[mask] - lift.u[mask])
     assert diff.max() < 1e-2, f"max |u_condensed - u_lifted| = {diff.max():.3g} W at step {diff.argmax()}"
-    # the loop actually moves the input, so the comparison is not trivial
+    # the loop actually moves the input, so the comparison is not trivial: the 07:00 set-point
+    # change is in the window and drives the input onto a bound
     assert np.ptp(cond.u[mask]) > 300.0
+    ref = cond.reference[mask]
+    assert ref.min() < ref.max()
+    assert np.isclose(cond.u[mask], 600.0).any() or np.isclose(cond.u[mask], 0.0).any()
 
 
 def test_lifted_iv_matches_condensed_on_a_few_steps():
