@@ -7,6 +7,7 @@ value and what was expected, never half-way through a run.
 from __future__ import annotations
 
 import dataclasses
+import datetime as _dt
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Mapping
@@ -17,7 +18,7 @@ from deepc_ros.params import load_yaml
 
 __all__ = [
     "ConfigError", "METHODS", "SCENARIOS", "FORMULATIONS", "DT_S", "STEPS_PER_DAY", "check_method",
-    "check_scenario", "WeatherConfig", "PlantConfig", "ReferenceConfig", "OsqpConfig",
+    "check_scenario", "parse_weather_start", "WeatherConfig", "PlantConfig", "ReferenceConfig", "OsqpConfig",
     "ControllerConfig", "StudyConfig", "build", "load_study_config", "to_dict",
 ]
 
@@ -113,6 +114,37 @@ class WeatherConfig:
             raise ConfigError(f"cloud_day_min={self.cloud_day_min}: expected a fraction in [0, 1]")
 
 
+def parse_weather_start(start: str) -> tuple[int, int]:
+    """Month and day of a weather start, "MM-DD" or "YYYY-MM-DD" (typical years mix years).
+
+    Parameters
+    ----------
+    start : str
+        The start day.
+
+    Returns
+    -------
+    tuple of (int, int)
+        Month and day.
+
+    Raises
+    ------
+    ConfigError
+        For another format, an invalid date or 29 February (a typical year has 365 days).
+    """
+    parts = str(start).split("-") if isinstance(start, str) else []
+    if len(parts) == 3 and len(parts[0]) == 4 and parts[0].isdigit():
+        parts = parts[1:]
+    if len(parts) != 2 or not all(p.isdigit() and len(p) == 2 for p in parts):
+        raise ConfigError(f"weather_start={start!r}: expected a day as \"MM-DD\" or \"YYYY-MM-DD\"")
+    month, day = int(parts[0]), int(parts[1])
+    try:
+        _dt.date(2001, month, day)  # a non-leap year: typical years have no 29 February
+    except ValueError:
+        raise ConfigError(f"weather_start={start!r}: not a day of a typical (365-day) year") from None
+    return month, day
+
+
 @dataclass(frozen=True)
 class PlantConfig:
     """The simulated building (eq. buildEq-buildC) and its measurement noise."""
@@ -124,9 +156,17 @@ class PlantConfig:
     zone: str = "zone"  # frame_id of the temperature messages
     size: float = 1.0  # zone size relative to eq. buildEq (capacities and conductances x size)
     weather: WeatherConfig = field(default_factory=WeatherConfig)  # disturbance profiles
+    # A TMY3 (.csv) or EPW (.epw) file for ambient and solar (deepc_ros/sim/weather.py); "" = the
+    # generated profiles of `weather`. Internal gains keep weather's office schedule either way.
+    weather_file: str = ""
+    weather_start: str = "01-01"  # day of the weather file at step 0, "MM-DD" or "YYYY-MM-DD" (year ignored)
 
     def __post_init__(self) -> None:
         check_scenario(self.scenario)
+        parse_weather_start(self.weather_start)
+        if self.weather_file and not Path(self.weather_file).is_file():
+            raise ConfigError(f"weather_file={self.weather_file!r} does not exist: "
+                              "expected a TMY3 (.csv) or EPW (.epw) file, or '' for the generated weather")
         if self.noise_amplitude < 0:
             raise ConfigError(f"noise_amplitude={self.noise_amplitude}: expected >= 0 K")
         if not (isinstance(self.size, (int, float)) and 0.1 <= self.size <= 10.0):

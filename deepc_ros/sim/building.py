@@ -15,7 +15,7 @@ import numpy as np
 from deepc_ros.config import DT_S, STEPS_PER_DAY, PlantConfig, WeatherConfig
 
 __all__ = [
-    "A", "B", "E", "C", "N_MEASURED_W", "disturbance_profile", "measurement_noise", "equilibrium",
+    "A", "B", "E", "C", "N_MEASURED_W", "disturbance_profile", "internal_gains", "measurement_noise", "equilibrium",
     "StepOutput", "BuildingPlant",
 ]
 
@@ -91,14 +91,40 @@ def disturbance_profile(n: int, weather: WeatherConfig, seed: int, with_gains: b
     cloud_fast = _ar1(rng(4), n, weather.cloud_fast_std, weather.cloud_fast_corr_h * steps_per_hour)
     solar = clear_sky * np.clip(cloud_day[day] + cloud_fast, 0.0, 1.0)
 
-    weekday = (day % 7) < 5
+    gains = internal_gains(n, weather, with_gains)
+    return np.column_stack([ambient, solar, gains])
+
+
+def internal_gains(n: int, weather: WeatherConfig, with_gains: bool = True, dt_s: float = DT_S) -> np.ndarray:
+    """The office schedule of the internal gains from step 0 = Monday 00:00.
+
+    ``gains_on`` in office hours [gains_start_hour, gains_end_hour) on weekdays (every day with
+    ``gains_weekend``), ``gains_off`` otherwise; unit-less, as in the paper.
+
+    Parameters
+    ----------
+    n : int
+        Number of steps.
+    weather : WeatherConfig
+        The schedule.
+    with_gains : bool, optional
+        False gives zeros (the ``without_gains`` scenario).
+    dt_s : float, optional
+        Step length [s].
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (n,).
+    """
+    if not with_gains:
+        return np.zeros(n)
+    hod = (np.arange(n) / (3600.0 / dt_s)) % 24.0  # the same arithmetic as disturbance_profile
+    day = (np.arange(n) // int(round(86400.0 / dt_s))).astype(int)
     occupied = (hod >= weather.gains_start_hour) & (hod < weather.gains_end_hour)
     if not weather.gains_weekend:
-        occupied &= weekday
-    gains = np.where(occupied, weather.gains_on, weather.gains_off)
-    if not with_gains:
-        gains = np.zeros(n)
-    return np.column_stack([ambient, solar, gains])
+        occupied &= (day % 7) < 5
+    return np.where(occupied, weather.gains_on, weather.gains_off)
 
 
 def measurement_noise(n: int, amplitude: float, seed: int) -> np.ndarray:
@@ -193,8 +219,13 @@ class BuildingPlant:
         self.n_steps = int(n_steps)
         self.horizon = int(horizon)
         total = self.n_steps + self.horizon + 1
-        self.w = disturbance_profile(total, config.weather, config.seed,
-                                     with_gains=config.scenario == "with_gains")
+        if config.weather_file:
+            from deepc_ros.sim.weather import file_disturbances  # pvlib only for a weather file
+            self.w = file_disturbances(config.weather_file, config.weather_start, total, config.weather,
+                                       with_gains=config.scenario == "with_gains")
+        else:
+            self.w = disturbance_profile(total, config.weather, config.seed,
+                                         with_gains=config.scenario == "with_gains")
         self.noise = measurement_noise(total, config.noise_amplitude, config.seed)
         self._B = B / float(config.size)
         self.reset()
