@@ -6,6 +6,7 @@ from typing import Any, Dict, List, Sequence
 
 from deepc_ros.config import METHODS, ControllerConfig, PlantConfig
 from deepc_ros import methods
+from deepc_ros.control.controller import build_qp
 from deepc_ros.control.model import DataModel
 from deepc_ros.sim.loop import run_closed_loop
 
@@ -62,7 +63,7 @@ def steps_section(reps: int, days_steps: int, lifted_steps: int, ident_steps: in
 def build_s(data, cfg: ControllerConfig, method: str) -> float:
     """One-off build time of a method: DataModel from the identification data plus its QP."""
     t0 = time.perf_counter()
-    DataModel(data, cfg).qp(method)
+    build_qp(DataModel(data, cfg), method)
     return time.perf_counter() - t0
 
 

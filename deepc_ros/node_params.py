@@ -34,6 +34,7 @@ import yaml
 
 from deepc_ros.config import (STEPS_PER_DAY, ConfigError, ControllerConfig, PlantConfig, _type_ok,
                               build, check_method)
+from deepc_ros import wire
 from deepc_ros.params import ROS_PARAMETERS, nest
 
 __all__ = [
@@ -474,7 +475,7 @@ class PlantNodeParams:
     """s after matching, for the remote ends of discovery"""
     ack_timeout: float = 60.0
     """s at the end to wait for every subscriber (recorder) to acknowledge"""
-    qos_depth: int = 1000
+    qos_depth: int = wire.LOOP_QOS_DEPTH
     """history depth of the loop's publishers and subscription"""
 
     def __post_init__(self) -> None:
@@ -512,7 +513,7 @@ class ControllerNodeParams:
     """e.g. "arx,op,bl,iv": one method per closed-loop day"""
     ident_bag: str = ""
     """a recorded bag: Hankel data from its identification phase"""
-    qos_depth: int = 1000
+    qos_depth: int = wire.LOOP_QOS_DEPTH
     """history depth of publishers and subscriptions"""
     ack_timeout: float = 60.0
     """s on stop to wait for every subscriber (recorder) to acknowledge"""
@@ -542,7 +543,7 @@ class RecorderNodeParams:
     """unset = every topic except /rosout, /parameter_events"""
     discovery_period: float = 0.2
     """s"""
-    qos_depth: int = 10000
+    qos_depth: int = wire.RECORDER_QOS_DEPTH
     """per topic: a recorder this far behind loses the oldest samples"""
     chunk_size: int = 64 * 1024
     """bytes"""

@@ -266,11 +266,11 @@ def test_every_node_refuses_a_bad_params_file_naming_key_type_and_file(tmp_path:
                   [f"params file '{wrong_float}'", "key 'lam' has 'big' of type str; expected float"]))
     plant_wrong = write_params(tmp_path / "plant_wrong.yaml", "    n_steps: many\n")
     cases.append(("plant", ["--params-file", str(plant_wrong)],
-                  [f"params file '{plant_wrong}'", "'n_steps'", "INTEGER"]))
+                  [f"params file '{plant_wrong}'", "key 'n_steps' has 'many' of type str; expected int"]))
     rec_wrong = write_params(tmp_path / "rec_wrong.yaml",
                              f"    out: {tmp_path / 'never2'}\n    chunk_size: large\n")
     cases.append(("recorder", ["--params-file", str(rec_wrong)],
-                  [f"params file '{rec_wrong}'", "'chunk_size'", "INTEGER"]))
+                  [f"params file '{rec_wrong}'", "key 'chunk_size' has 'large' of type str; expected int"]))
     cli = ("controller", ["-p", "u_maxx:=3.0"], ["the command line", "unknown key 'u_maxx'"])
     cases.append(cli)
     procs = [(name, fragments, subprocess.Popen(
