@@ -32,6 +32,10 @@
       gains_start_hour: 8.0      # h
       gains_end_hour: 18.0       # h
       gains_weekend: false       # office hours on Saturday and Sunday too
+    # TMY3 (.csv) or EPW (.epw) file for ambient and solar (GHI); "" = generated
+    weather_file: ""
+    # day of the weather file at step 0, "MM-DD" or "YYYY-MM-DD" (year ignored)
+    weather_start: 01-01
     # -- the node
     # Total steps, identification included (720 + 4 days x 144). A longer run extends the
     # disturbance and noise realisation of a shorter one with the same seed.

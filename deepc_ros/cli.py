@@ -63,6 +63,14 @@ def _study(args: argparse.Namespace) -> int:
             return 2
         ctrl = replace(ctrl, ident_steps=ident.T)
     cfg = replace(cfg, controller=ctrl)
+    if args.weather or args.start:
+        if not args.weather:
+            raise ConfigError("--start needs --weather FILE (the day of the weather file at step 0)")
+        cfg = replace(cfg, plant=replace(cfg.plant, weather_file=args.weather,
+                                         weather_start=args.start or cfg.plant.weather_start))
+    if args.season:
+        from deepc_ros.studies.season import cli_run as season_run
+        return season_run(args, cfg)
     if args.seeds is not None:  # the Monte-Carlo study
         from deepc_ros.studies.montecarlo import cli_run
         if ident is not None:
@@ -130,6 +138,14 @@ def build_parser() -> argparse.ArgumentParser:
                         "instead of exciting the plant (the loop starts with Tini warm-up steps)")
     s.add_argument("--config", default=None, help="YAML file with StudyConfig keys (see config/study.yaml)")
     s.add_argument("--quiet", action="store_true", help="no progress lines")
+    s.add_argument("--weather", default=None, metavar="FILE",
+                   help="TMY3 (.csv) or EPW (.epw) file for ambient temperature and solar radiation "
+                        "(GHI); default: the generated weather")
+    s.add_argument("--start", default=None, metavar="DATE",
+                   help="day of the weather file at step 0 of the identification, MM-DD or YYYY-MM-DD "
+                        "(default 01-01)")
+    from deepc_ros.studies.season import add_arguments as season_arguments
+    season_arguments(s)  # --season and its options
     from deepc_ros.studies.montecarlo import add_arguments
     add_arguments(s)  # --seeds [N] and the Monte-Carlo options
     s.set_defaults(func=_study)

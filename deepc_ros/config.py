@@ -156,9 +156,8 @@ class PlantConfig:
     zone: str = "zone"  # frame_id of the temperature messages
     size: float = 1.0  # zone size relative to eq. buildEq (capacities and conductances x size)
     weather: WeatherConfig = field(default_factory=WeatherConfig)  # disturbance profiles
-    # A TMY3 (.csv) or EPW (.epw) file for ambient and solar (deepc_ros/sim/weather.py); "" = the
-    # generated profiles of `weather`. Internal gains keep weather's office schedule either way.
-    weather_file: str = ""
+    # Internal gains keep weather's office schedule with or without a weather file.
+    weather_file: str = ""  # TMY3 (.csv) or EPW (.epw) file for ambient and solar (GHI); "" = generated
     weather_start: str = "01-01"  # day of the weather file at step 0, "MM-DD" or "YYYY-MM-DD" (year ignored)
 
     def __post_init__(self) -> None:

@@ -37,9 +37,35 @@ def _strip_timing(obj: Any) -> Any:
     return obj
 
 
+# Keys added to kpi.json after the digest was written: each run's field KPIs (deepc_ros.metrics,
+# FIELD_KPI_KEYS) and the plant's weather-file settings. The digest covers exactly the keys that
+# existed before (rmse, rmse_measured, smoothness, solve_ms_*, fallbacks, steps, evaluated_steps,
+# steady_offset, u_min, u_max, iterations_median, arx_poles_abs_max per run; findings; config;
+# wall_s), and the new keys must be present, so neither an old value nor a new key can go unseen.
+NEW_RUN_KEYS = ("tdis_kh", "energy_kwh", "peak_w", "saturated_h", "saturated_max_h", "saturated_min_h",
+                "time_ratio")
+NEW_PLANT_KEYS = ("weather_file", "weather_start")
+
+
+def _pre_existing(data: Dict[str, Any]) -> Dict[str, Any]:
+    """kpi.json without the keys of NEW_RUN_KEYS / NEW_PLANT_KEYS, after checking they are there."""
+    for sc, by in data["scenarios"].items():
+        for m, k in by.items():
+            missing = [key for key in NEW_RUN_KEYS if key not in k]
+            assert not missing, f"kpi.json {sc}/{m} lacks {missing}"
+            for key in NEW_RUN_KEYS:
+                del k[key]
+    plant = data["config"]["plant"]
+    missing = [key for key in NEW_PLANT_KEYS if key not in plant]
+    assert not missing, f"kpi.json config.plant lacks {missing}"
+    for key in NEW_PLANT_KEYS:
+        del plant[key]
+    return data
+
+
 def study_digest(kpi_json: Path) -> str:
-    """sha256 of the study's kpi.json without its timing fields (keys sorted)."""
-    data = _strip_timing(json.loads(Path(kpi_json).read_text()))
+    """sha256 of the study's kpi.json without its timing fields and the new keys (keys sorted)."""
+    data = _strip_timing(_pre_existing(json.loads(Path(kpi_json).read_text())))
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
 
 

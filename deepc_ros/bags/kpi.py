@@ -23,7 +23,7 @@ import numpy as np
 from deepc_ros.bags.bagfile import BagError, BagTruncatedWarning
 from deepc_ros.config import DT_S
 from deepc_ros.wire import PHASE_CONTROL, PHASE_IDENTIFICATION, PHASE_WARMUP
-from deepc_ros.metrics import settle_steps, summarize
+from deepc_ros.metrics import COMFORT_BAND_K, FIELD_KPI_KEYS, settle_steps, summarize, time_ratio
 from deepc_ros.bags.recorded import (RecordedRun, bag_namespaces, check_output_outside, read_run,
                        write_json)
 
@@ -43,6 +43,13 @@ METRICS = (  # (key, label, format)
     ("solve_ms_max", "solve max [ms]", ".3f"),
     ("fallbacks", "fallbacks", "d"),
     ("held", "held", "d"),
+    # the field's KPIs (deepc_ros.metrics, BOPTEST's definitions)
+    ("tdis_kh", "discomfort [K h]", ".3f"),
+    ("energy_kwh", "heating energy [kWh]", ".3f"),
+    ("peak_w", "peak power [W]", ".1f"),
+    ("saturated_h", "saturated [h]", ".2f"),
+    ("saturated_max_h", "at u_max [h]", ".2f"),
+    ("time_ratio", "time ratio", ".2e"),
 )
 
 
@@ -181,9 +188,19 @@ def _closed_loop_samples(run: RecordedRun, settle_hours: float) -> Dict[str, np.
     return out
 
 
+def _field_kpis(part: Dict[str, np.ndarray]) -> Dict[str, float]:
+    """The field's KPIs of one zone's samples (evaluated steps), for pooling."""
+    ev = part["evaluated"]
+    d = _summarize(part["y_true"][ev], part["y_meas"][ev], part["u"][ev], part["r"][ev],
+                   part["solve_ms"], part["fallback"][ev], 0)
+    return {key: d[key] for key in FIELD_KPI_KEYS}
+
+
 def _pooled(parts: List[Dict[str, np.ndarray]], smooth: List[float], held: int) -> Dict[str, Any]:
     """KPIs over the samples of several zones: RMSE and solve times over all samples pooled,
     smoothness the mean of the zones' own values (a lag-1 autocorrelation does not pool)."""
+    parts_field = [_field_kpis(p) for p in parts if p["u"].size]
+
     def cat(key: str, evaluated: bool = False) -> np.ndarray:
         arrays = [p[key][p["evaluated"]] if evaluated else p[key] for p in parts]
         return np.concatenate(arrays) if arrays else np.zeros(0)
@@ -204,6 +221,11 @@ def _pooled(parts: List[Dict[str, np.ndarray]], smooth: List[float], held: int) 
         "solve_ms_max": float(np.max(solve)) if solve.size else float("nan"),
         "fallbacks": int(np.sum(cat("fallback"))), "steps": int(cat("u").size),
         "evaluated_steps": int(e_true.size), "held": int(held),
+        # the field's KPIs: totals over the zones (K h, kWh, zone-hours), the largest zone peak
+        **{key: float(np.sum([p[key] for p in parts_field])) if parts_field else float("nan")
+           for key in ("tdis_kh", "energy_kwh", "saturated_h", "saturated_max_h", "saturated_min_h")},
+        "peak_w": float(np.max([p["peak_w"] for p in parts_field])) if parts_field else float("nan"),
+        "time_ratio": time_ratio(solve),
     }
 
 
@@ -294,6 +316,7 @@ def format_zones_table(z: Dict[str, Any]) -> str:
                      f"{d['evaluated_steps']:>5d} {_fmt(d['rmse'], '.4f'):>9} "
                      f"{_fmt(d['rmse_measured'], '.4f'):>9} {_fmt(d['smoothness'], '.4f'):>7} "
                      f"{solve:>22} {d['fallbacks']:>9d} {d['held']:>5d}")
+    lines.append(_field_table(rows, width, "zone"))
     lines.append(f"(per zone as for one bag, without the first {z['settle_hours']:g} h after its "
                  "identification; total and per method: RMSE and solve times over all samples "
                  "of the zones, smoothness the mean of the zones' values, counts summed)")
@@ -351,6 +374,24 @@ def format_table(k: Dict[str, Any]) -> str:
     lines.append(f"(RMSE [K] of the true and the measured zone temperature against the reference "
                  f"and lag-1 autocorrelation of u, without the first {k['settle_hours']:g} h "
                  "after identification; solve times over all closed-loop steps)")
+    lines.append(_field_table(rows, width, "segment"))
+    return "\n".join(lines)
+
+
+def _field_table(rows: List[tuple], width: int, first: str) -> str:
+    """The field's KPIs (deepc_ros.metrics: BOPTEST's tdis_tot, energy, peak, saturation, time_rat)."""
+    lines = [f"{first:<{width}}  {'discomfort Kh':>13} {'energy kWh':>10} {'peak W':>7} "
+             f"{'sat. h':>7} {'at max h':>8} {'time ratio':>10}"]
+    for row in rows:
+        name, d = row[0], row[1]
+        if d is None:
+            continue
+        lines.append(f"{name:<{width}}  {_fmt(d.get('tdis_kh'), '.3f'):>13} {_fmt(d.get('energy_kwh'), '.3f'):>10} "
+                     f"{_fmt(d.get('peak_w'), '.1f'):>7} {_fmt(d.get('saturated_h'), '.2f'):>7} "
+                     f"{_fmt(d.get('saturated_max_h'), '.2f'):>8} {_fmt(d.get('time_ratio'), '.2e'):>10}")
+    lines.append(f"(discomfort: K h outside the reference +- {COMFORT_BAND_K:g} K, BOPTEST tdis_tot; energy "
+                 "and peak of the heating power; hours with u at a bound of [0, 600] W; time ratio: mean "
+                 "solve time / step length, BOPTEST time_rat)")
     return "\n".join(lines)
 
 

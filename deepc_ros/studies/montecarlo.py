@@ -191,7 +191,7 @@ def execute(spec: RunSpec) -> dict[str, Any]:
     mask = traj.control_mask()
     settle = min(settle_steps(spec.settle_hours), max(int(mask.sum()) - 2, 0))
     kpi = summarize(traj.y_true[mask], traj.y_measured[mask], traj.u[mask], traj.reference[mask],
-                    traj.solve_ms[mask], traj.fallback[mask], settle)
+                    traj.solve_ms[mask], traj.fallback[mask], settle, u_bounds=(cfg.u_min, cfg.u_max))
     kpi.update(offset_metrics(traj, spec.plant.weather, cfg.u_min, cfg.u_max, np.array(pred1),
                               spec.settle_hours, cfg.tini))
     kpi["u_min"], kpi["u_max"] = float(traj.u[mask].min()), float(traj.u[mask].max())

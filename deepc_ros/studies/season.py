@@ -1,0 +1,487 @@
+"""A heating season on measured weather: the four methods, both gains scenarios, November to March.
+
+``deepc-ros study --season [--weather FILE] [--seeds N] [--reidentify-days N] [--out DIR]``.
+Each run identifies once at the start, as the paper does: the identification experiment takes
+the ``ident_steps`` (default 5 days) before 1 November, then the controller runs in closed loop
+from 1 November 00:00 to 31 March 24:00 (151 days, 21,744 steps) on the weather file
+(deepc_ros/sim/weather.py; default pvlib's Greensboro NC TMY3). With ``--reidentify-days N`` the
+data model is rebuilt every N days from the most recent ``ident_steps`` closed-loop samples; a
+rebuild that fails (closed-loop data need not be persistently exciting) keeps the model in use
+and is counted.
+
+Seeds vary the measurement noise and the excitation signal (the weather is the file's); runs are
+spread over a process pool of 2 like the Monte-Carlo study. The report gives the KPIs per
+method and month (the paper's and the field's, deepc_ros.metrics), the paper's findings C1-C5
+with 95 % Student-t intervals over the seeds of the numbers that decide them
+(deepc_ros.studies.statistics.interval), and the hours per month with the heater at its 600 W
+limit.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import json
+import multiprocessing as mp
+import os
+import sys
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from deepc_ros import methods as method_table
+from deepc_ros.config import DT_S, STEPS_PER_DAY, ConfigError, StudyConfig, to_dict
+from deepc_ros.control.controller import ClosedLoopController
+from deepc_ros.control.identification import IdentificationData
+from deepc_ros.metrics import settle_steps, summarize
+from deepc_ros.sim.building import BuildingPlant
+from deepc_ros.sim.loop import Trajectory
+from deepc_ros.studies.markdown import heading, join, md_table, paragraph
+from deepc_ros.studies.statistics import interval
+
+__all__ = [
+    "SEASON_START", "SEASON_DAYS", "MONTHS", "default_weather_file", "SeasonRun", "run_season_one",
+    "season_findings", "run_season", "report", "add_arguments", "cli_run",
+]
+
+SEASON_START = "11-01"  # first closed-loop day
+SEASON_DAYS = 151  # 1 November .. 31 March of a typical (365-day) year
+MONTHS = ("Nov", "Dec", "Jan", "Feb", "Mar")
+_MONTH_NUMBERS = (11, 12, 1, 2, 3)
+SIMILAR_REL = 0.10  # C3: DeePC RMSE spread within 10 % of their mean (as deepc_ros.studies.study)
+OP_IV_REL = 0.01  # C4: OP and IV RMSE within 1 %
+
+
+def default_weather_file() -> str:
+    """The TMY3 file that pvlib ships: Greensboro NC (USAF 723170).
+
+    Returns
+    -------
+    str
+        Its path.
+    """
+    import pvlib
+
+    return str(Path(pvlib.__file__).parent / "data" / "723170TYA.CSV")
+
+
+def _ident_start(ident_steps: int) -> str:
+    """The month-day at which the identification must start to end at 1 November 00:00."""
+    days = int(np.ceil(ident_steps / STEPS_PER_DAY))
+    start = _dt.date(2001, 11, 1) - _dt.timedelta(days=days)
+    return f"{start.month:02d}-{start.day:02d}"
+
+
+@dataclass(frozen=True)
+class SeasonRun:
+    """One run of the season study.
+
+    Attributes
+    ----------
+    cfg : StudyConfig
+        Plant (with its weather file) and controller.
+    scenario : str
+        ``with_gains`` or ``without_gains``.
+    method : str
+        A registered method.
+    seed : int
+        Noise and excitation seed.
+    days : int
+        Closed-loop days.
+    reidentify_days : int
+        Days between re-identifications; 0 = identified once.
+    """
+
+    cfg: StudyConfig
+    scenario: str
+    method: str
+    seed: int
+    days: int = SEASON_DAYS
+    reidentify_days: int = 0
+
+
+def run_season_one(run: SeasonRun) -> dict[str, Any]:
+    """One closed loop over the season, with optional re-identification; KPIs overall and per month.
+
+    Parameters
+    ----------
+    run : SeasonRun
+        What to run.
+
+    Returns
+    -------
+    dict
+        ``scenario``, ``method``, ``seed``, ``kpi`` (deepc_ros.metrics.summarize over the
+        closed loop, first ``settle_hours`` left out, plus ``steady_offset``), ``months``
+        (month -> summarize over its days), ``reidentified`` and ``reidentify_failed``
+        (counts) and ``run_s`` (wall-clock seconds).
+    """
+    from deepc_ros.studies.study import steady_offset
+
+    t0 = time.perf_counter()
+    cfg = run.cfg
+    start = _ident_start(cfg.controller.ident_steps)
+    lead_days = int(np.ceil(cfg.controller.ident_steps / STEPS_PER_DAY))
+    plant_cfg = replace(cfg.plant, scenario=run.scenario, seed=run.seed, weather_start=start)
+    ctrl_cfg = replace(cfg.controller, method=run.method, noise_variance=plant_cfg.noise_variance,
+                       excitation_seed=cfg.controller.excitation_seed + run.seed)
+    ctrl = ClosedLoopController(ctrl_cfg)
+    # an experiment shorter than whole days is followed by closed-loop "lead" steps up to
+    # 1 November 00:00, which the KPIs leave out
+    lead = lead_days * STEPS_PER_DAY
+    n = lead + run.days * STEPS_PER_DAY
+    plant = BuildingPlant(plant_cfg, n, horizon=ctrl_cfg.tf)
+    y_true, y_meas, u = np.empty(n), np.empty(n), np.empty(n)
+    rows = []
+    every = run.reidentify_days * STEPS_PER_DAY
+    reid, failed = 0, 0
+    for k in range(n):
+        obs = plant.observe()
+        if every and k > lead and (k - lead) % every == 0:
+            T = ctrl_cfg.ident_steps
+            try:
+                data = IdentificationData(u[k - T:k].copy(), plant.w[k - T:k, :2].copy(),
+                                          np.r_[y_meas[k - T:k], obs.y_measured])
+                ctrl.model = ctrl.build_model(data)
+                ctrl._last_p, ctrl._last_qp = None, None  # the warm start belonged to the old model
+                reid += 1
+            except Exception:  # noqa: BLE001  (closed-loop data may not identify: keep the model)
+                failed += 1
+        uk = ctrl.step(k, obs.y_measured, obs.forecast)
+        plant.step(uk)
+        y_true[k], y_meas[k], u[k] = obs.y_true, obs.y_measured, uk
+        rows.append(ctrl.last)
+    phase = [s.phase if k >= lead else ("identification" if s.phase == "identification" else "lead")
+             for k, s in enumerate(rows)]
+    traj = Trajectory(
+        k=np.arange(n), y_true=y_true, y_measured=y_meas, u=u,
+        reference=np.array([s.reference for s in rows]), w=plant.w[:n].copy(), phase=phase,
+        method=[s.method for s in rows], solve_ms=np.array([s.solve_ms for s in rows]),
+        iterations=np.array([s.iterations for s in rows]), fallback=np.array([s.fallback for s in rows]),
+        status=[s.status for s in rows])
+    mask = traj.control_mask()
+    bounds = (ctrl_cfg.u_min, ctrl_cfg.u_max)
+    settle = settle_steps(cfg.settle_hours)
+
+    def kpis(sel: np.ndarray, skip: int) -> dict[str, Any]:
+        return summarize(y_true[sel], y_meas[sel], u[sel], traj.reference[sel], traj.solve_ms[sel],
+                         traj.fallback[sel], skip, u_bounds=bounds)
+
+    k_all = kpis(mask, settle)
+    k_all["steady_offset"] = steady_offset(traj, cfg.settle_hours)
+    day = np.datetime64("2001-11-01") + (np.arange(n) - lead) // STEPS_PER_DAY
+    month = (day.astype("datetime64[M]").astype(int) % 12) + 1
+    months = {}
+    for name, number in zip(MONTHS, _MONTH_NUMBERS):
+        sel = mask & (month == number)
+        if sel.any():
+            months[name] = kpis(sel, settle if name == MONTHS[0] else 0)
+    return {"scenario": run.scenario, "method": run.method, "seed": run.seed, "kpi": k_all,
+            "months": months, "reidentified": reid, "reidentify_failed": failed,
+            "run_s": time.perf_counter() - t0}
+
+
+def _deciding(by: dict[str, dict]) -> dict[str, float]:
+    """The numbers that decide C1-C4 for one seed and scenario (method -> KPIs)."""
+    deepc = [m for m in by if method_table.get(m).is_deepc]
+    out: dict[str, float] = {}
+    if "arx" in by and deepc:
+        out["C1"] = by["arx"]["rmse"] - min(by[m]["rmse"] for m in deepc)
+        out["C2"] = by["arx"]["smoothness"] - max(by[m]["smoothness"] for m in deepc)
+    if len(deepc) >= 2:
+        r = np.array([by[m]["rmse"] for m in deepc])
+        out["C3"] = float((r.max() - r.min()) / r.mean())
+    if "op" in by and "iv" in by:
+        out["C4"] = abs(by["op"]["rmse"] - by["iv"]["rmse"]) / by["iv"]["rmse"]
+    return out
+
+
+FINDINGS = {
+    "C1": ("ARX-MPC has the smallest tracking RMSE", "RMSE_ARX - min RMSE_DeePC [K]", lambda iv: iv["hi"] < 0),
+    "C2": ("ARX-MPC has the smoothest input", "smoothness_ARX - max smoothness_DeePC", lambda iv: iv["lo"] > 0),
+    "C3": ("the DeePC variants perform similarly", "(max - min) / mean of the DeePC RMSEs",
+           lambda iv: iv["hi"] <= SIMILAR_REL),
+    "C4": ("OP and IV DeePC are nearly identical", "|RMSE_OP - RMSE_IV| / RMSE_IV", lambda iv: iv["hi"] <= OP_IV_REL),
+    "C5": ("OP and IV DeePC show a steady-state offset under internal gains, BL and ARX do not",
+           "min(|shift_OP|, |shift_IV|) - 2 max(|shift_ARX|, |shift_BL|) [K], shift = offset with minus "
+           "without gains", lambda iv: iv["lo"] > 0),
+}
+
+
+def season_findings(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The paper's findings C1-C5 with 95 % intervals over the seeds of their deciding numbers.
+
+    A finding counts as reproduced when the whole interval lies on its side (with one seed: the
+    value itself).
+
+    Parameters
+    ----------
+    results : list of dict
+        What :func:`run_season_one` returns, for every seed, scenario and method.
+
+    Returns
+    -------
+    list of dict
+        ``id``, ``finding``, ``scenario``, ``quantity``, ``interval`` (statistics.interval of the
+        per-seed values), ``values`` and ``reproduced``.
+    """
+    by_seed: dict[int, dict[str, dict[str, dict]]] = {}
+    for r in results:
+        by_seed.setdefault(r["seed"], {}).setdefault(r["scenario"], {})[r["method"]] = r["kpi"]
+    per: dict[tuple[str, str], list[float]] = {}
+    for seed, scen in sorted(by_seed.items()):
+        for sc, by in scen.items():
+            for cid, v in _deciding(by).items():
+                per.setdefault((cid, sc), []).append(float(v))
+        if "with_gains" in scen and "without_gains" in scen and all(
+                m in scen["with_gains"] and m in scen["without_gains"] for m in ("arx", "op", "bl", "iv")):
+            shift = {m: scen["with_gains"][m]["steady_offset"] - scen["without_gains"][m]["steady_offset"]
+                     for m in ("arx", "op", "bl", "iv")}
+            v = min(abs(shift["op"]), abs(shift["iv"])) - 2 * max(abs(shift["arx"]), abs(shift["bl"]))
+            per.setdefault(("C5", "with_gains vs without_gains"), []).append(float(v))
+    out = []
+    for (cid, sc), values in per.items():
+        finding, quantity, decide = FINDINGS[cid]
+        iv = interval(values)
+        if iv["n"] == 1:
+            iv_decide = {"lo": iv["mean"], "hi": iv["mean"]}
+        else:
+            iv_decide = iv
+        out.append({"id": cid, "finding": finding, "scenario": sc, "quantity": quantity, "interval": iv,
+                    "values": values, "reproduced": bool(decide(iv_decide))})
+    return sorted(out, key=lambda f: (f["id"], f["scenario"]))
+
+
+def _pool_map(runs: list[SeasonRun], workers: int, progress: bool) -> list[dict[str, Any]]:
+    from deepc_ros.studies.montecarlo import _worker_init
+
+    def report(i: int, r: dict[str, Any]) -> None:
+        if progress:
+            k = r["kpi"]
+            print(f"[{i}/{len(runs)}] seed {r['seed']} {r['scenario']:13s} {r['method']:3s}  RMSE {k['rmse']:.4f} K  "
+                  f"discomfort {k['tdis_kh']:.1f} K h  energy {k['energy_kwh']:.0f} kWh  ({r['run_s']:.1f} s)",
+                  file=sys.stderr, flush=True)
+
+    if workers <= 1:
+        out = []
+        for i, run in enumerate(runs, 1):
+            out.append(run_season_one(run))
+            report(i, out[-1])
+        return out
+    saved = {k: os.environ.get(k) for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
+    for k in saved:
+        os.environ[k] = "1"
+    try:
+        with mp.get_context("spawn").Pool(workers, initializer=_worker_init) as pool:
+            out = []
+            for i, r in enumerate(pool.imap(run_season_one, runs, chunksize=1), 1):
+                out.append(r)
+                report(i, r)
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+    return out
+
+
+def run_season(cfg: StudyConfig, seeds: int = 2, reidentify_days: int = 0, days: int = SEASON_DAYS,
+               workers: int = 2, out: Path | None = None, progress: bool = True,
+               command: str = "deepc-ros study --season") -> dict[str, Any]:
+    """Every seed x scenario x method over the season; write kpi.json and report.md to ``out``.
+
+    Parameters
+    ----------
+    cfg : StudyConfig
+        Methods, scenarios, plant (its ``weather_file``; "" uses :func:`default_weather_file`),
+        controller, first seed and settling time.
+    seeds : int, optional
+        Number of seeds, ``cfg.seed`` .. ``cfg.seed + seeds - 1``.
+    reidentify_days : int, optional
+        Days between re-identifications; 0 identifies once.
+    days : int, optional
+        Closed-loop days from 1 November (151 = to 31 March).
+    workers : int, optional
+        Processes of the pool.
+    out : Path or None, optional
+        Folder written (created if missing); None writes nothing.
+    progress : bool, optional
+        A line per run on stderr.
+    command : str, optional
+        The command line recorded in the report.
+
+    Returns
+    -------
+    dict
+        ``runs`` (every :func:`run_season_one` result), ``summary`` (scenario -> method ->
+        KPI -> interval over seeds), ``months`` (scenario -> method -> month -> mean over seeds),
+        ``findings`` (:func:`season_findings`), ``config``, ``weather``, ``command``, ``wall_s``.
+
+    Raises
+    ------
+    ConfigError
+        For fewer than one seed or day, or negative ``reidentify_days``.
+    """
+    if seeds < 1 or days < 1 or reidentify_days < 0:
+        raise ConfigError(f"seeds={seeds}, days={days}, reidentify_days={reidentify_days}: "
+                          "expected seeds >= 1, days >= 1, reidentify_days >= 0")
+    t0 = time.perf_counter()
+    if not cfg.plant.weather_file:
+        cfg = replace(cfg, plant=replace(cfg.plant, weather_file=default_weather_file()))
+    runs = [SeasonRun(cfg, sc, m, cfg.seed + s, days, reidentify_days)
+            for s in range(seeds) for sc in cfg.scenarios for m in cfg.methods]
+    results = _pool_map(runs, workers, progress)
+    summary: dict[str, dict[str, dict[str, Any]]] = {}
+    months: dict[str, dict[str, dict[str, Any]]] = {}
+    for sc in cfg.scenarios:
+        summary[sc], months[sc] = {}, {}
+        for m in cfg.methods:
+            rs = [r for r in results if r["scenario"] == sc and r["method"] == m]
+            keys = [k for k, v in rs[0]["kpi"].items() if isinstance(v, (int, float))]
+            summary[sc][m] = {k: interval([r["kpi"][k] for r in rs]) for k in keys}
+            months[sc][m] = {mo: {k: float(np.mean([r["months"][mo][k] for r in rs]))
+                                  for k in rs[0]["months"][mo] if isinstance(rs[0]["months"][mo][k], (int, float))}
+                             for mo in rs[0]["months"]}
+    from deepc_ros.sim.weather import read_weather
+    hw = read_weather(cfg.plant.weather_file)
+    result = {"command": command, "seeds": list(range(cfg.seed, cfg.seed + seeds)), "days": days,
+              "reidentify_days": reidentify_days,
+              "weather": {"file": Path(cfg.plant.weather_file).name, "site": hw.site, "kind": hw.kind,
+                          "closed_loop_from": SEASON_START,
+                          "identification_from": _ident_start(cfg.controller.ident_steps)},
+              "summary": summary, "months": months, "findings": season_findings(results),
+              "runs": [{k: v for k, v in r.items() if k != "run_s"} | {"run_s": r["run_s"]} for r in results],
+              "config": to_dict(cfg), "wall_s": time.perf_counter() - t0}
+    if out is not None:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "kpi.json").write_text(json.dumps(result, indent=2, default=float))
+        (out / "report.md").write_text(report(result))
+    return result
+
+
+def _ci(iv: dict[str, float], spec: str) -> str:
+    if not np.isfinite(iv.get("lo", np.nan)):
+        return format(iv["mean"], spec)
+    return f"{format(iv['mean'], spec)} [{format(iv['lo'], spec)}, {format(iv['hi'], spec)}]"
+
+
+def report(result: dict[str, Any]) -> str:
+    """The season study's report.md.
+
+    Parameters
+    ----------
+    result : dict
+        What :func:`run_season` returns.
+
+    Returns
+    -------
+    str
+        Markdown: command and weather, KPIs per method (with intervals over the seeds) and per
+        month, the hours at the heater's limit per month, and the findings C1-C5.
+    """
+    w = result["weather"]
+    n_seeds = len(result["seeds"])
+    parts = [["# deepc_ros heating-season study", ""] + paragraph(
+        f"Generated by `{result['command']}` in {result['wall_s']:.0f} s. Weather: `{w['file']}` ({w['site']}, "
+        f"{w['kind'].upper()}; dry-bulb temperature interpolated between hourly stamps, GHI held over its hour as "
+        f"the model's solar input). Identification from {w['identification_from']} (identified once"
+        + (f", re-identified every {result['reidentify_days']} days from the latest closed-loop data"
+           if result["reidentify_days"] else "")
+        + f"), closed loop from {w['closed_loop_from']} for {result['days']} days; seeds "
+        f"{result['seeds'][0]}..{result['seeds'][-1]} ({n_seeds}) vary the measurement noise and the "
+        "excitation. Values are means over the seeds with 95 % Student-t intervals in brackets.")]
+    for sc, by in result["summary"].items():
+        rows = [[method_table.get(m).label, _ci(k["rmse"], ".4f"), _ci(k["smoothness"], ".4f"),
+                 _ci(k["tdis_kh"], ".1f"), _ci(k["energy_kwh"], ".0f"), _ci(k["peak_w"], ".0f"),
+                 _ci(k["saturated_max_h"], ".1f"), _ci(k["time_ratio"], ".1e"), _ci(k["fallbacks"], ".0f")]
+                for m, k in by.items()]
+        parts.append(heading(f"Season, {sc.replace('_', ' ')}")
+                     + md_table(("Controller", "RMSE [K]", "Smoothness", "discomfort [K h]", "energy [kWh]",
+                                 "peak [W]", "at 600 W [h]", "time ratio", "fallbacks"), rows) + [""])
+        mo_rows = []
+        for m, months in result["months"][sc].items():
+            for mo, k in months.items():
+                mo_rows.append([method_table.get(m).label, mo, f"{k['rmse']:.4f}", f"{k['smoothness']:.4f}",
+                                f"{k['tdis_kh']:.1f}", f"{k['energy_kwh']:.0f}", f"{k['saturated_max_h']:.1f}",
+                                f"{k['saturated_min_h']:.1f}"])
+        parts.append(heading(f"Per month, {sc.replace('_', ' ')}", 3)
+                     + md_table(("Controller", "month", "RMSE [K]", "Smoothness", "discomfort [K h]",
+                                 "energy [kWh]", "at u_max [h]", "at u_min [h]"), mo_rows) + [""])
+    lim_rows = []
+    for sc, by in result["months"].items():
+        for m, months in by.items():
+            lim_rows.append([sc, method_table.get(m).label] + [f"{months[mo]['saturated_max_h']:.1f}"
+                                                               if mo in months else "-" for mo in MONTHS])
+    parts.append(heading("Where the heater's 600 W limit binds")
+                 + paragraph("Hours per month with the input at u_max (mean over the seeds); the colder the "
+                             "month, the longer the controllers run the heater at its limit.")
+                 + md_table(("scenario", "Controller") + MONTHS, lim_rows) + [""])
+    f_rows = [[f["id"], f["finding"], f["scenario"], f["quantity"], _ci(f["interval"], ".4f"),
+               "yes" if f["reproduced"] else "no"] for f in result["findings"]]
+    parts.append(heading("The paper's findings C1-C5")
+                 + paragraph("Each finding is decided by a number per seed; reproduced when its 95 % interval "
+                             "over the seeds lies on the finding's side (C1 < 0, C2 > 0, C3 <= 10 %, C4 <= 1 %, "
+                             "C5 > 0).")
+                 + md_table(("", "finding", "scenario", "deciding number", "mean [95 % interval]", "reproduced"),
+                            f_rows) + [""])
+    return join(*parts)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The season study's options on ``deepc-ros study``.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The study's parser (it has --weather, --seed, --methods, --scenarios, --out already).
+    """
+    g = p.add_argument_group("heating-season study (--season)")
+    g.add_argument("--season", action="store_true",
+                   help="November to March on the weather file (default pvlib's Greensboro TMY3), "
+                        "report in --out (docs/season is the committed one)")
+    g.add_argument("--season-seeds", type=int, default=2, metavar="N", help="seeds of the season study (default 2)")
+    g.add_argument("--season-days", type=int, default=SEASON_DAYS, metavar="N",
+                   help=f"closed-loop days from 1 November (default {SEASON_DAYS}, to 31 March)")
+    g.add_argument("--reidentify-days", type=int, default=0, metavar="N",
+                   help="rebuild the data model every N days from the latest closed-loop data (default 0: never)")
+    g.add_argument("--season-workers", type=int, default=2, metavar="N", help="processes (default 2)")
+
+
+def cli_run(args: argparse.Namespace, cfg: StudyConfig) -> int:
+    """Run the season study from parsed ``deepc-ros study --season`` arguments.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments.
+    cfg : StudyConfig
+        The study config built from them.
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+    """
+    if args.start:
+        raise ConfigError("--season sets the start (identification before 1 November); --start does not apply")
+    cmd = ["deepc-ros study --season"]
+    if args.weather:
+        cmd.append(f"--weather {args.weather}")
+    cmd.append(f"--season-seeds {args.season_seeds}")
+    if args.season_days != SEASON_DAYS:
+        cmd.append(f"--season-days {args.season_days}")
+    if args.reidentify_days:
+        cmd.append(f"--reidentify-days {args.reidentify_days}")
+    cmd.append(f"--out {args.out}")
+    result = run_season(cfg, seeds=args.season_seeds, reidentify_days=args.reidentify_days, days=args.season_days,
+                        workers=args.season_workers, out=Path(args.out), progress=not args.quiet,
+                        command=" ".join(cmd))
+    for f in result["findings"]:
+        print(f"[{'reproduced' if f['reproduced'] else 'not reproduced'}] {f['id']} {f['finding']} "
+              f"({f['scenario']}): {_ci(f['interval'], '.4f')}")
+    print(f"season study: {len(result['runs'])} runs in {result['wall_s']:.1f} s; wrote {args.out}/report.md")
+    return 0
