@@ -749,7 +749,7 @@ def test_bad_input_truncated_file_of_a_killed_recorder(
     assert evaluate.main([str(killed), "--method", METHOD]) == 0
     assert "file ends early" in capsys.readouterr().err
     # The replay publishes what was recovered, and says so.
-    proc = run_player(killed, ros_env(fresh_domain_id()), "--rate", "0",
+    proc = run_player(killed, ros_env(fresh_domain_id()), "--rate", "0", "--no-wait",
                       "--topics", "/status", module=True)
     assert "file ends early" in proc.stderr and re.search(r"recovered \d+ messages", proc.stderr)
     assert f"replay: {BagReader(killed, warn=False).topics['/status'].message_count} messages" \

@@ -16,6 +16,7 @@ from deepc_ros.wire import CLOCK, LOOP_QOS_DEPTH
 
 __all__ = [
     "CLOCK_MODES", "ReplayQos", "replay_qos", "topic_qos", "ReplayPlan", "plan_replay",
+    "unmatched_topics",
 ]
 
 CLOCK_MODES = ("auto", "log", "off")
@@ -248,3 +249,45 @@ def plan_replay(reader: BagReader, topics: Optional[Sequence[str]] = None, start
                 if m.log_time_ns >= start_ns and (end_ns is None or m.log_time_ns <= end_ns)]
     return ReplayPlan(str(reader.path), {t: available[t] for t in chosen}, messages, start_ns,
                       end_ns, publish_clock)
+
+
+def unmatched_topics(matched: Mapping[str, int], discovered: Mapping[str, int],
+                     wanted: int) -> List[str]:
+    """The topics that still lack matched subscribers, each with what is known of it.
+
+    ``matched`` is what each replay publisher's writer has matched (its
+    ``get_subscription_count()``, the rmw matched status); ``discovered`` what the ROS graph
+    lists as subscriptions of the topic. A subscription that the graph lists but that never
+    matches usually asks for a QoS the recorded offer does not give (say, reliable from a
+    best-effort recording).
+
+    Parameters
+    ----------
+    matched : mapping of str to int
+        Matched subscriptions per replayed topic.
+    discovered : mapping of str to int
+        Subscriptions per topic in the graph (a topic missing here counts 0).
+    wanted : int
+        Matched subscriptions needed per topic (>= 1).
+
+    Returns
+    -------
+    list of str
+        ``"<topic> (<m> of <wanted> matched)"``, with the discovered count where it exceeds
+        the matched one, for every topic below ``wanted``, in the order of ``matched``.
+
+    Raises
+    ------
+    ValueError
+        If ``wanted`` is below 1.
+    """
+    if wanted < 1:
+        raise ValueError(f"wanted {wanted} subscribers per topic: expected >= 1")
+    out = []
+    for topic, n in matched.items():
+        if n >= wanted:
+            continue
+        seen = discovered.get(topic, 0)
+        extra = (f"; {seen} in the graph: incompatible QoS?" if seen > n else "")
+        out.append(f"{topic} ({n} of {wanted} matched{extra})")
+    return out

@@ -1,7 +1,8 @@
 """Replay node ``replay``: publishes a recorded bag again, like ``ros2 bag play``.
 
     replay_node BAG [--rate R] [--topics T ...] [--loop] [--start S] [--duration D]
-                    [--clock auto|log|off] [--wait-for NODE ...] [--qos-depth N]
+                    [--clock auto|log|off] [--wait-subscribers N | --no-wait]
+                    [--wait-for NODE ...] [--wait-timeout S] [--delay S] [--qos-depth N]
                     [--ros-args ...]
 
 (also ``deepc-ros replay ...``). The recorded messages (CDR bytes, unchanged) go out on their
@@ -11,8 +12,17 @@ gets every message as long as its own queue does not overflow), with the QoS pro
 in the bag (:mod:`deepc_ros.bags.replay`). ``/clock``: a recorded ``/clock`` topic (the plant's
 simulation time) is replayed as it is; without one, or with ``--clock log``, the node
 publishes ``/clock`` from the recorded log times, before every message and at ``--clock-hz``
-while it waits, so that ``use_sim_time`` nodes follow the recording. ``--wait-for recorder``
-waits until that node subscribes to every replayed topic.
+while it waits, so that ``use_sim_time`` nodes follow the recording.
+
+Before the first message the node waits until the writer of every replayed topic has matched
+``--wait-subscribers`` subscribers (default 1; the publisher's matched count, not the graph:
+what a writer publishes before it matched a volatile reader never reaches that reader), and,
+with ``--wait-for recorder``, until that node subscribes to every replayed topic; then
+``WAIT_SETTLE_S`` for the reader's side of the match, then ``--delay`` seconds (before every
+pass, as ``ros2 bag play --delay``). The log-time ``/clock`` is not waited for. After
+``--wait-timeout`` seconds (default 10) without a match it exits 1 with a message naming the
+topics and publishes nothing; ``--no-wait`` publishes at once (the first messages may then
+reach nobody).
 
 The window (``--start``, ``--duration`` in recorded seconds from the bag's first message) is
 read into memory before rclpy starts, so a bad bag fails before anything is published: exit 2
@@ -35,7 +45,8 @@ from typing import Any, Dict, List, Optional, Sequence
 
 from deepc_ros.bags.bagfile import BagError, BagReader, BagTruncatedWarning
 from deepc_ros import wire
-from deepc_ros.bags.replay import CLOCK_MODES, ReplayPlan, ReplayQos, plan_replay, topic_qos
+from deepc_ros.bags.replay import (CLOCK_MODES, ReplayPlan, ReplayQos, plan_replay, topic_qos,
+                                   unmatched_topics)
 
 NODE_NAME = "replay"
 WAIT_SETTLE_S = 0.5  # after the match: the remote end of discovery (as the plant's startup_delay)
@@ -59,8 +70,16 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     p.add_argument("--clock-hz", type=float, default=40.0,
                    help="/clock rate while waiting between messages (default 40)")
     p.add_argument("--wait-for", nargs="+", default=[], metavar="NODE",
-                   help="wait until these nodes subscribe to every replayed topic")
-    p.add_argument("--wait-timeout", type=float, default=30.0, help="seconds (default 30)")
+                   help="also wait until these nodes subscribe to every replayed topic")
+    p.add_argument("--wait-subscribers", type=int, default=None, metavar="N",
+                   help="before the first message, wait until every replayed topic has N "
+                        "matched subscribers (default 1)")
+    p.add_argument("--no-wait", action="store_true",
+                   help="publish at once, matched or not (subscribers may miss the start)")
+    p.add_argument("--wait-timeout", type=float, default=10.0, metavar="S",
+                   help="give up waiting after S seconds, exit 1 (default 10)")
+    p.add_argument("--delay", type=float, default=0.0, metavar="S",
+                   help="sleep S seconds before each pass, after the wait (as ros2 bag play)")
     p.add_argument("--qos-depth", type=int, default=wire.LOOP_QOS_DEPTH,
                    help="keep-last depth where the bag does not say (default 1000)")
     args = p.parse_args(list(argv))
@@ -70,6 +89,15 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
         p.error("--start must be >= 0 and --duration > 0")
     if args.qos_depth < 1 or not args.clock_hz > 0:
         p.error("--qos-depth must be >= 1 and --clock-hz > 0")
+    if args.no_wait and args.wait_subscribers is not None:
+        p.error("--no-wait and --wait-subscribers contradict each other: give one of them")
+    if args.wait_subscribers is None:
+        args.wait_subscribers = 0 if args.no_wait else 1
+    elif args.wait_subscribers < 1:
+        p.error(f"--wait-subscribers {args.wait_subscribers}: expected >= 1 (--no-wait: none)")
+    if not args.wait_timeout > 0 or not args.delay >= 0:
+        p.error(f"--wait-timeout {args.wait_timeout:g}, --delay {args.delay:g}: expected a "
+                "timeout > 0 and a delay >= 0")
     return args
 
 
@@ -140,6 +168,14 @@ class Player:
     def all_publishers(self) -> List[Any]:
         return list(self.publishers.values()) + ([self.clock_pub] if self.clock_pub else [])
 
+    def unmatched(self, wanted: int) -> List[str]:
+        """The replayed topics (a recorded /clock included, the log-time /clock not: it is the
+        replay's own time source) with fewer than ``wanted`` matched subscribers."""
+        matched = {t: pub.get_subscription_count() for t, pub in self.publishers.items()}
+        discovered = {t: len(self.node.get_subscriptions_info_by_topic(t))
+                      for t, n in matched.items() if n < wanted}
+        return unmatched_topics(matched, discovered, wanted)
+
     def missing(self, nodes: Sequence[str]) -> List[str]:
         """``node: topic`` for every awaited node that does not yet subscribe to a topic."""
         out = []
@@ -202,6 +238,16 @@ def _percentile(values: List[float], q: float) -> float:
     return s[min(len(s) - 1, int(round(q / 100.0 * (len(s) - 1))))]
 
 
+def _sleep_delay(executor: Any, delay_s: float, stop: Any) -> bool:
+    """``--delay``: spin (graph and matched events keep flowing) for ``delay_s`` seconds;
+    False if stopped meanwhile."""
+    if delay_s > 0:
+        from deepc_ros.nodes.common import wait_until
+
+        wait_until(executor, lambda: stop.is_set(), delay_s, stop)
+    return not stop.is_set()
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Replay a bag; returns the process exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -244,17 +290,38 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             return 2
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        if args.wait_for:
-            if not wait_until(executor, lambda: not player.missing(args.wait_for),
-                              args.wait_timeout, stop):
+        if args.wait_subscribers or args.wait_for:
+            # One timeout for both waits. The writers' matched counts are what decides: a
+            # node in the graph is not yet a matched reader, and what a writer publishes
+            # before it matched a volatile reader never reaches that reader.
+            def ready() -> bool:
+                return (not (args.wait_subscribers and player.unmatched(args.wait_subscribers))
+                        and not (args.wait_for and player.missing(args.wait_for)))
+
+            if not wait_until(executor, ready, args.wait_timeout, stop):
                 if not stop.is_set():
-                    print(f"{NODE_NAME}: not subscribed within {args.wait_timeout:g} s: "
-                          f"{', '.join(player.missing(args.wait_for))}", file=sys.stderr)
+                    unmatched = (player.unmatched(args.wait_subscribers)
+                                 if args.wait_subscribers else [])
+                    missing = player.missing(args.wait_for) if args.wait_for else []
+                    what = ([f"{len(unmatched)} of {len(player.publishers)} replayed topics "
+                             f"without {args.wait_subscribers} matched subscriber"
+                             f"{'s' if args.wait_subscribers > 1 else ''}: "
+                             f"{', '.join(unmatched)}"] if unmatched else [])
+                    what += [f"not subscribed by --wait-for: {', '.join(missing)}"] \
+                        if missing else []
+                    print(f"{NODE_NAME}: error: after {args.wait_timeout:g} s "
+                          f"(--wait-timeout): {'; '.join(what)}. Nothing was published "
+                          "(--no-wait publishes anyway)", file=sys.stderr)
                 return 1
+            # The writer has matched; the reader's side of the match may come a moment later.
+            # Reliable writers keep their history (at rate 0 the whole pass), so a reliable
+            # reader asks for what it missed on the writer's next heartbeat; the settle is for
+            # best-effort readers.
             wait_until(executor, lambda: False, WAIT_SETTLE_S, stop)
         started = time.monotonic()
         passes = 0
-        while not stop.is_set() and player.play_once(args.rate, stop.is_set):
+        while (not stop.is_set() and _sleep_delay(executor, args.delay, stop)
+               and player.play_once(args.rate, stop.is_set)):
             passes += 1
             if not args.loop:
                 break
