@@ -3,6 +3,7 @@
 # identification and then --days closed-loop days, recorded into a rosbag2 bag (MCAP).
 #
 #   scripts/run_demo.sh [--days N] [--method M] [--out DIR] [--ident-steps N]
+#                       [--weather FILE [--start DATE]]
 #                       [--zones N [--composed] [--zone-methods A,B,..] [--zone-sizes X,Y,..]]
 #
 #   --days N         closed-loop days after the identification (default 4)
@@ -12,6 +13,9 @@
 #                    `deepc-ros methods --schedule` (deterministic: driven by the step index)
 #   --out DIR        output folder (default out/demo-<timestamp>): DIR/bag, DIR/logs
 #   --ident-steps N  identification steps (default 720 from config/controller.yaml; >= 221)
+#   --weather FILE   the plants' ambient temperature and solar radiation (GHI) from a TMY3 (.csv)
+#                    or EPW (.epw) file (deepc_ros/sim/weather.py; plant parameter weather_file)
+#   --start DATE     with --weather: the file's day at step 0, MM-DD or YYYY-MM-DD (default 01-01)
 #   --zones N        N zones (1..99), each a plant/controller pair in namespace /zone_NN with
 #                    its own clock /zone_NN/clock and seeds (zone i: plant seed i-1, excitation
 #                    seed i), zone i's schedule starting at method i-1 (deepc_ros/zones.py; written to
@@ -45,6 +49,8 @@ ZONES=1
 COMPOSED=0
 ZONE_METHODS=""
 ZONE_SIZES=""
+WEATHER=""
+START=""
 usage() { sed -n '2,/^set -euo/p' "$0" | sed '$d' | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -56,10 +62,23 @@ while [ $# -gt 0 ]; do
     --composed) COMPOSED=1; shift ;;
     --zone-methods) ZONE_METHODS="${2:?--zone-methods needs a value}"; shift 2 ;;
     --zone-sizes) ZONE_SIZES="${2:?--zone-sizes needs a value}"; shift 2 ;;
+    --weather) WEATHER="${2:?--weather needs a value}"; shift 2 ;;
+    --start) START="${2:?--start needs a value}"; shift 2 ;;
     -h|--help) usage; exit 0 ;;
     *) echo "run_demo: unknown option $1" >&2; usage >&2; exit 2 ;;
   esac
 done
+PLANT_WEATHER=()  # plant parameters for --weather/--start
+if [ -n "$WEATHER" ]; then
+  case "$WEATHER" in /*) ;; *) WEATHER="$CALLER_PWD/$WEATHER" ;; esac
+  [ -f "$WEATHER" ] || { echo "run_demo: --weather $WEATHER: no such file (expected a TMY3 .csv or EPW .epw)" >&2; exit 2; }
+  PLANT_WEATHER=(-p "weather_file:=$WEATHER" -p "weather_start:=${START:-01-01}")
+elif [ -n "$START" ]; then
+  echo "run_demo: --start needs --weather FILE" >&2; exit 2
+fi
+if [ -n "$WEATHER" ] && [ "$COMPOSED" -eq 1 ]; then
+  echo "run_demo: --weather with --composed: not supported (zones_node takes no weather file); use separate processes" >&2; exit 2
+fi
 case "$DAYS" in ''|*[!0-9]*) echo "run_demo: --days $DAYS: expected a whole number >= 1" >&2; exit 2 ;; esac
 DAYS=$((10#$DAYS))  # 08 is eight, not an octal error
 [ "$DAYS" -ge 1 ] || { echo "run_demo: --days $DAYS: expected a whole number >= 1" >&2; exit 2; }
@@ -194,7 +213,7 @@ WAIT_FOR=()    # the processes that end by themselves (plants, or the composed p
 STOP_AFTER=()  # the processes stopped with SIGINT once those ended
 if [ "$ZONES" -eq 1 ]; then
   start plant plant_node --params-file config/plant.yaml -p "n_steps:=$N_STEPS" \
-    -p "wait_for_nodes:=[recorder]"
+    -p "wait_for_nodes:=[recorder]" ${PLANT_WEATHER[@]+"${PLANT_WEATHER[@]}"}
   WAIT_FOR=(plant); STOP_AFTER=(controller recorder)
 elif [ "$COMPOSED" -eq 1 ]; then
   WAIT_FOR=(zones); STOP_AFTER=(recorder)
@@ -203,7 +222,7 @@ else
     ns="$(printf 'zone_%02d' "$z")"
     start "plant_$z" plant_node --params-file config/plant.yaml --params-file "$OUT/zones.yaml" \
       -r "__ns:=/$ns" -r "/clock:=/$ns/clock" -p "n_steps:=$N_STEPS" \
-      -p "wait_for_nodes:=[recorder]"
+      -p "wait_for_nodes:=[recorder]" ${PLANT_WEATHER[@]+"${PLANT_WEATHER[@]}"}
     WAIT_FOR+=("plant_$z"); STOP_AFTER+=("controller_$z")
   done
   STOP_AFTER+=(recorder)

@@ -354,13 +354,19 @@ def run_season(cfg: StudyConfig, seeds: int = 2, reidentify_days: int = 0, days:
                           "identification_from": _ident_start(cfg.controller.ident_steps)},
               "summary": summary, "months": months, "findings": season_findings(results),
               "runs": [{k: v for k, v in r.items() if k != "run_s"} | {"run_s": r["run_s"]} for r in results],
-              "config": to_dict(cfg), "wall_s": time.perf_counter() - t0}
+              "config": _portable(to_dict(cfg)), "wall_s": time.perf_counter() - t0}
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
         (out / "kpi.json").write_text(json.dumps(result, indent=2, default=float))
         (out / "report.md").write_text(report(result))
     return result
+
+
+def _portable(config: dict[str, Any]) -> dict[str, Any]:
+    """The config with the weather file as its name: the report names no path of this machine."""
+    config["plant"]["weather_file"] = Path(config["plant"]["weather_file"]).name
+    return config
 
 
 def _ci(iv: dict[str, float], spec: str) -> str:
