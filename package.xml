@@ -7,6 +7,8 @@
   <maintainer email="deepc-ros@example.org">deepc_ros developers</maintainer>
   <license>BSD-3-Clause</license>
 
+  <!-- The messages (a package of its own in deepc_ros_interfaces/): colcon builds it first. -->
+  <depend>deepc_ros_interfaces</depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
