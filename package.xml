@@ -10,6 +10,8 @@
   <!-- The messages (a package of its own in deepc_ros_interfaces/): colcon builds it first. -->
   <depend>deepc_ros_interfaces</depend>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <!-- std_msgs: the message types of bags recorded in the previous format. -->
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
@@ -17,6 +19,11 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <!-- A pip key of rosdep; pip brings its dependency mcap with it. -->
+  <exec_depend>mcap-ros2-support</exec_depend>
+  <!-- No rosdep key exists for osqp (the QP solver) nor for pvlib (weather files): install
+       them with pip at the versions pinned in requirements.txt (docs/ros2_from_pip.md). -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -15,10 +15,9 @@ setup(
     packages=find_packages(exclude=["tests", "bench", "tools", "tools.*"]),
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
-        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}", ["package.xml", "LICENSE"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
     ],
-    package_data={PACKAGE: ["data/*.yaml"]},
     install_requires=["setuptools"],
     zip_safe=True,
     maintainer="deepc_ros developers",

@@ -21,8 +21,8 @@ import pytest
 from rosutil import fresh_domain_id, ros_env
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGE_FILES = ("setup.py", "setup.cfg", "package.xml", "resource", "deepc_ros", "config",
-                 "deepc_ros_interfaces")
+PACKAGE_FILES = ("setup.py", "setup.cfg", "package.xml", "LICENSE", "resource", "deepc_ros",
+                 "config", "deepc_ros_interfaces")
 EXECUTABLES = ("plant_node", "controller_node", "recorder_node", "set_method")
 INTERFACES = "deepc_ros_interfaces"
 MESSAGES = ("HeatingCommand", "ControllerStatus", "Plan", "Forecast", "Disturbance")
