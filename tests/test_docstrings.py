@@ -44,7 +44,7 @@ import pytest
 CORE_PACKAGES = ("deepc_ros.control", "deepc_ros.sim", "deepc_ros.bags", "deepc_ros.studies")
 CORE_MODULES = ("deepc_ros.config", "deepc_ros.metrics")
 OPTIONAL = ("deepc_ros.methods", "deepc_ros.params", "deepc_ros.wire", "deepc_ros.errors",
-            "deepc_ros.node_params", "deepc_ros.zones")
+            "deepc_ros.node_params", "deepc_ros.zones", "deepc_ros.interfaces")
 
 _HEADER = re.compile(r"^\s*-{3,}\s*$")
 

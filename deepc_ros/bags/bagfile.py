@@ -51,6 +51,7 @@ __all__ = [
     "TopicCounts",
     "TopicInfo",
     "message_definition",
+    "package_share_dir",
     "qos_profiles_yaml",
     "type_description_hash",
 ]
@@ -114,6 +115,26 @@ def _share_dir(package: str) -> Optional[Path]:
         if candidate.is_dir():
             return candidate
     return None
+
+
+def package_share_dir(package: str) -> Optional[Path]:
+    """The installed ``share/<package>`` folder of a ROS package, found without rclpy.
+
+    Looked up in the ament index when ``AMENT_PREFIX_PATH`` is set, else next to the package's
+    Python module (``<prefix>/lib/pythonX.Y/site-packages/<package>`` -> ``<prefix>/share``),
+    else below the interpreter's prefix (the venv, where the ROS wheels install).
+
+    Parameters
+    ----------
+    package : str
+        Package name, e.g. ``std_msgs``.
+
+    Returns
+    -------
+    pathlib.Path or None
+        The folder, or None if the package is not installed.
+    """
+    return _share_dir(package)
 
 
 def _interface_file(package: str, namespace: str, name: str, ext: str) -> Optional[Path]:
