@@ -13,15 +13,20 @@ Message types
     :data:`TOPIC_TYPES`, one table (topic -> ``package/msg/Type``); :func:`message_class`
     imports the class of a topic's type (the ROS message packages, not rclpy).
 Step convention (documented in docs/ros_nodes.md, "Topics")
-    Stamped messages (``sensor_msgs/Temperature``, ``rosgraph_msgs/Clock``) carry the
-    simulation time ``t = k * 600 s`` of their step ``k`` (step 0 = Monday 00:00 = time 0).
-    ``std_msgs/Float64MultiArray`` has no header, so every array of this package is laid out as
-    steps x columns and names its first step in the label of its first dimension:
-    ``layout.dim[0].label == "steps_from_k=<k>"`` (``dim[0].size`` rows, ``dim[1].label`` the
-    comma-separated column names with units, ``data_offset`` 0). The controller pairs a
-    temperature with the forecast whose label names the same step, whatever order they arrive
-    in. The controller's ``status`` (``std_msgs/String``) is a JSON object with the step in its
-    key ``"k"``.
+    Every message of the loop is stamped with the simulation time ``t = k * 600 s`` of the
+    step ``k`` it is published at (step 0 = Monday 00:00 = time 0; ``header.stamp``, or
+    ``Clock.clock``), and the package's own messages (``deepc_ros_interfaces``) also carry the
+    step as an integer: ``step`` (HeatingCommand, ControllerStatus, Disturbance) or
+    ``first_step`` (Plan, Forecast: the step of their first value, ``step_s`` apart). The
+    controller pairs a temperature with the forecast of the same step, whatever order they
+    arrive in.
+Previous format (bags recorded before the typed messages)
+    :data:`LEGACY_TOPIC_TYPES`: ``std_msgs/Float64`` commands, ``std_msgs/Float64MultiArray``
+    arrays that name their first step in the label of their first dimension
+    (``layout.dim[0].label == "steps_from_k=<k>"``, :func:`parse_step_label`), and the status
+    as a JSON object in ``std_msgs/String``. The bag tools still read them
+    (:mod:`deepc_ros.bags.recorded`); :func:`status_dict` turns a typed status into that JSON
+    object's keys, so both formats read alike.
 """
 from __future__ import annotations
 
@@ -38,13 +43,14 @@ __all__ = [
     "PLANT_TOPICS", "CONTROLLER_TOPICS", "LOOP_TOPICS", "TOPIC_TYPES",
     "FORECAST_COLUMNS", "PLANNED_OUTPUT_COLUMNS", "PLANNED_INPUT_COLUMNS",
     "LOOP_QOS_DEPTH", "RECORDER_QOS_DEPTH", "base_name", "zone_topic", "message_class",
-    # steps: stamps and array labels
-    "NS_PER_STEP", "STEP_LABEL", "step_label", "parse_step_label", "array_step",
+    "INTERFACES_PACKAGE", "LEGACY_TOPIC_TYPES",
+    # steps: stamps (and the previous format's array labels)
+    "NS_PER_STEP", "STEP_S", "STEP_LABEL", "step_label", "parse_step_label", "array_step",
     "step_stamp_ns", "step_stamp", "step_of_stamp_ns", "step_of_stamp",
     # the controller's status
     "STATUS_STEP", "STATUS_PHASE", "STATUS_METHOD", "STATUS_U", "STATUS_REFERENCE",
     "STATUS_SOLVE_MS", "STATUS_FALLBACK", "PHASE_IDENTIFICATION", "PHASE_WARMUP",
-    "PHASE_CONTROL", "STATUS_FAULT_COUNTS",
+    "PHASE_CONTROL", "STATUS_FAULT_COUNTS", "STATUS_FIELDS", "status_dict",
 ]
 
 # --------------------------------------------------------------------------------------------
@@ -68,23 +74,38 @@ CONTROLLER_TOPICS = (HEATING_POWER, REFERENCE, PLANNED_OUTPUT, PLANNED_INPUT, ST
 #: Every topic of the closed loop: one message of each per step.
 LOOP_TOPICS = PLANT_TOPICS + CONTROLLER_TOPICS
 
+#: The package of this project's own message types (deepc_ros_interfaces/msg/*.msg).
+INTERFACES_PACKAGE = "deepc_ros_interfaces"
+
 #: The ROS message type of every loop topic (``package/msg/Type``, as rosbag2 stores it).
 TOPIC_TYPES: Dict[str, str] = {
     CLOCK: "rosgraph_msgs/msg/Clock",
-    DISTURBANCE: "std_msgs/msg/Float64MultiArray",
-    FORECAST: "std_msgs/msg/Float64MultiArray",
+    DISTURBANCE: f"{INTERFACES_PACKAGE}/msg/Disturbance",
+    FORECAST: f"{INTERFACES_PACKAGE}/msg/Forecast",
     ZONE_TEMPERATURE_TRUE: "sensor_msgs/msg/Temperature",
     ZONE_TEMPERATURE: "sensor_msgs/msg/Temperature",
-    HEATING_POWER: "std_msgs/msg/Float64",
+    HEATING_POWER: f"{INTERFACES_PACKAGE}/msg/HeatingCommand",
     REFERENCE: "sensor_msgs/msg/Temperature",
+    PLANNED_OUTPUT: f"{INTERFACES_PACKAGE}/msg/Plan",
+    PLANNED_INPUT: f"{INTERFACES_PACKAGE}/msg/Plan",
+    STATUS: f"{INTERFACES_PACKAGE}/msg/ControllerStatus",
+}
+
+#: The types of the previous format (untyped, unstamped std_msgs; the step in array labels
+#: and in the JSON status), which the bag tools still read.
+LEGACY_TOPIC_TYPES: Dict[str, str] = {
+    **TOPIC_TYPES,
+    DISTURBANCE: "std_msgs/msg/Float64MultiArray",
+    FORECAST: "std_msgs/msg/Float64MultiArray",
+    HEATING_POWER: "std_msgs/msg/Float64",
     PLANNED_OUTPUT: "std_msgs/msg/Float64MultiArray",
     PLANNED_INPUT: "std_msgs/msg/Float64MultiArray",
     STATUS: "std_msgs/msg/String",
 }
 
-#: Column names (with units) of the disturbance and forecast arrays.
+#: Column names (with units) of the previous format's disturbance and forecast arrays.
 FORECAST_COLUMNS = "ambient_degC,solar_W_m2"
-#: Column name of the controller's planned output and planned input arrays.
+#: Column name of the previous format's planned output and planned input arrays.
 PLANNED_OUTPUT_COLUMNS = "zone_temperature_degC"
 PLANNED_INPUT_COLUMNS = "heating_power_W"
 
@@ -171,13 +192,15 @@ def message_class(topic: str) -> type:
 
 
 # --------------------------------------------------------------------------------------------
-# Steps: stamps and array labels
+# Steps: stamps (and the previous format's array labels)
 # --------------------------------------------------------------------------------------------
 
 #: Simulation time of one step, ns.
 NS_PER_STEP = int(round(DT_S * 1e9))
+#: Simulation time of one step, s (the ``step_s`` of Plan and Forecast).
+STEP_S = float(DT_S)
 _NS_PER_S = 1_000_000_000
-#: Prefix of the label of an array's first dimension; the step follows it.
+#: Previous format: prefix of the label of an array's first dimension; the step follows it.
 STEP_LABEL = "steps_from_k="
 STEP_LABEL_RE = re.compile(r"^steps_from_k=(\d+)$")
 
@@ -300,7 +323,7 @@ def step_of_stamp(sec: int, nanosec: int) -> Optional[int]:
 
 
 # --------------------------------------------------------------------------------------------
-# The controller's status (a JSON object per step on STATUS)
+# The controller's status (ControllerStatus; the previous format: a JSON object)
 # --------------------------------------------------------------------------------------------
 
 STATUS_STEP = "k"
@@ -320,3 +343,39 @@ STATUS_FAULT_COUNTS = ("bad_messages", "rejected_temperatures", "rejected_foreca
                        "duplicates", "out_of_order", "stale", "skipped_steps",
                        "substituted_temperatures", "substituted_forecasts", "filled_steps",
                        "fallbacks", "safe_inputs", "history_restarts", "failed_steps")
+
+#: ControllerStatus field -> the key of the previous format's JSON status (the keys above and
+#: the names of the counts), in the message's order; :func:`status_dict` maps with it.
+STATUS_FIELDS: Tuple[Tuple[str, str], ...] = (
+    ("step", STATUS_STEP), ("phase", STATUS_PHASE), ("method", STATUS_METHOD),
+    ("u_w", STATUS_U), ("reference_degc", STATUS_REFERENCE), ("solve_ms", STATUS_SOLVE_MS),
+    ("osqp_status", "status"), ("iterations", "iterations"), ("fallback", STATUS_FALLBACK),
+    ("safe_input", "safe_input"), ("substituted", "substituted"),
+    ("forecast_substituted", "forecast_substituted"), ("restarted", "restarted"),
+    ("skipped", "skipped"), ("filled", "filled"), ("fallbacks", "fallbacks"),
+    ("consecutive_fallbacks", "consecutive_fallbacks"), ("failed_steps", "failed_steps"),
+    ("bad_messages", "bad_messages"), ("rejected_temperatures", "rejected_temperatures"),
+    ("rejected_forecasts", "rejected_forecasts"), ("duplicates", "duplicates"),
+    ("out_of_order", "out_of_order"), ("stale", "stale"), ("skipped_steps", "skipped_steps"),
+    ("time_jumps", "time_jumps"), ("substituted_temperatures", "substituted_temperatures"),
+    ("substituted_forecasts", "substituted_forecasts"), ("filled_steps", "filled_steps"),
+    ("history_restarts", "history_restarts"), ("safe_inputs", "safe_inputs"),
+    ("nonfinite_commands", "nonfinite_commands"),
+)
+
+
+def status_dict(msg: Any) -> Dict[str, Any]:
+    """A ControllerStatus as the previous format's JSON object (keys of :data:`STATUS_FIELDS`).
+
+    Parameters
+    ----------
+    msg : ControllerStatus
+        An rclpy message or one decoded from a bag (anything with the fields).
+
+    Returns
+    -------
+    dict
+        The status by the JSON keys (``k``, ``phase``, ``u``, ...), without the planned
+        trajectories (they are on their own topics).
+    """
+    return {key: getattr(msg, name) for name, key in STATUS_FIELDS}

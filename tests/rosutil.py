@@ -21,8 +21,9 @@ if _ROOT not in sys.path:
 from tools.process import (DISCOVERY_RANGE, Process, fresh_domain_id, node_argv,  # noqa: E402
                            ros_env)
 
-__all__ = ["DISCOVERY_RANGE", "NodeProcess", "Process", "fresh_domain_id", "ros_context",
-           "ros_env", "start_recorder", "wait_for", "wait_for_file"]
+__all__ = ["DISCOVERY_RANGE", "NodeProcess", "Process", "capture_status", "forecast_msg",
+           "fresh_domain_id", "ros_context", "ros_env", "start_recorder", "wait_for",
+           "wait_for_file"]
 
 T = TypeVar("T")
 
@@ -43,6 +44,33 @@ def ros_context(domain_id: int) -> Iterator["object"]:
         yield context
     finally:
         rclpy.try_shutdown(context=context)
+
+
+def forecast_msg(k: int, values: "object", step_s: float = 600.0) -> "object":
+    """A ``deepc_ros_interfaces/Forecast`` for step ``k`` from a steps x (ambient, solar) array,
+    stamped k * 600 s, as the plant publishes it."""
+    import numpy as np
+    from deepc_ros_interfaces.msg import Forecast
+
+    from deepc_ros import wire
+
+    values = np.asarray(values, float).reshape(-1, 2)
+    msg = Forecast(first_step=int(k), step_s=float(step_s))
+    msg.header.stamp.sec, msg.header.stamp.nanosec = wire.step_stamp(k)
+    msg.ambient_degc, msg.solar_w_m2 = values[:, 0], values[:, 1]
+    return msg
+
+
+def capture_status(node: "object", sink: List[dict]) -> None:
+    """Make a controller node's status publisher append each status to ``sink`` as a dict
+    (:func:`deepc_ros.wire.status_dict`, keys ``k``, ``u``, ...) with the step's planned
+    trajectories as lists ``y_plan`` and ``u_plan`` (published just before the status)."""
+    from deepc_ros import wire
+
+    plans: Dict[str, list] = {"y_plan": [], "u_plan": []}
+    node._pub_y_plan.publish = lambda m: plans.__setitem__("y_plan", list(m.values))
+    node._pub_u_plan.publish = lambda m: plans.__setitem__("u_plan", list(m.values))
+    node._pub_status.publish = lambda m: sink.append({**wire.status_dict(m), **plans})
 
 
 def wait_for(predicate: Callable[[], T], timeout: float, what: str,

@@ -2,21 +2,18 @@
 runtime parameters. No other process; the node's publishers simply have no subscriber."""
 from __future__ import annotations
 
-import json
 from typing import Iterator, List
 
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
-from rosutil import fresh_domain_id, ros_context
+from rosutil import capture_status, forecast_msg, fresh_domain_id, ros_context
 from sensor_msgs.msg import Temperature
-from std_msgs.msg import Float64MultiArray
 
 from deepc_ros.sim.building import BuildingPlant
 from deepc_ros.config import ConfigError, ControllerConfig, PlantConfig
 from deepc_ros.control.controller import ClosedLoopController
 from deepc_ros import wire
-from deepc_ros.nodes import common
 from deepc_ros.nodes.controller_node import ControllerNode, parse_schedule, scheduled_method
 
 IDENT = 221
@@ -28,7 +25,7 @@ def node() -> Iterator[ControllerNode]:
         n = ControllerNode(context=context, parameter_overrides=[
             Parameter("ident_steps", value=IDENT), Parameter("method", value="bl")])
         sent: List[dict] = []
-        n._pub_status.publish = lambda msg: sent.append(json.loads(msg.data))  # type: ignore
+        capture_status(n, sent)
         n.sent = sent  # type: ignore[attr-defined]
         try:
             yield n
@@ -44,11 +41,7 @@ def temperature(k: int, y: float) -> Temperature:
     return msg
 
 
-def forecast(k: int, values: np.ndarray) -> Float64MultiArray:
-    msg = common.array_message(values.shape[0], wire.FORECAST_COLUMNS)
-    msg.data = values.ravel()
-    common.set_array_step(msg, k)
-    return msg
+forecast = forecast_msg
 
 
 def test_pairs_by_step_in_either_order_and_matches_the_core(node: ControllerNode) -> None:
@@ -80,11 +73,11 @@ def test_bad_messages_are_counted_and_skipped(node: ControllerNode) -> None:
     node._on_temperature(off_grid)
     node._on_forecast(forecast(0, np.zeros((47, 2))))
     bad = forecast(0, good.copy())
-    bad.data[3] = float("inf")
+    bad.solar_w_m2[3] = float("inf")
     node._on_forecast(bad)
-    unlabelled = forecast(0, good)
-    unlabelled.layout.dim[0].label = "steps"
-    node._on_forecast(unlabelled)
+    uneven = forecast(0, good)
+    uneven.solar_w_m2 = uneven.solar_w_m2[:47]
+    node._on_forecast(uneven)
     assert node.bad_messages == 5 and node.sent == []
     node._on_temperature(temperature(0, 20.0))
     node._on_forecast(forecast(0, good))
@@ -123,12 +116,29 @@ def test_schedule_switches_on_closed_loop_day_boundaries() -> None:
         parse_schedule("arx,mpc")
 
 
-def test_step_stamp_and_array_label_round_trip() -> None:
+def test_step_stamp_round_trips() -> None:
     for k in (0, 1, 143, 10**6):
         assert wire.step_of_stamp(*wire.step_stamp(k)) == k
     assert wire.step_of_stamp(0, 1) is None
-    msg = common.array_message(48, wire.FORECAST_COLUMNS)
-    common.set_array_step(msg, 1234)
-    assert wire.array_step(msg) == 1234
-    assert msg.layout.dim[0].label == "steps_from_k=1234"
-    assert [d.size for d in msg.layout.dim] == [48, 2] and msg.layout.dim[0].stride == 96
+
+
+def test_published_messages_carry_step_stamp_and_zone(node: ControllerNode) -> None:
+    """Each typed message of a step names that step, its simulated time and the zone."""
+    sent = {}
+    for name in ("_pub_u", "_pub_ref", "_pub_y_plan", "_pub_u_plan"):
+        getattr(node, name).publish = (lambda n: lambda m: sent.__setitem__(n, m))(name)
+    plant = BuildingPlant(PlantConfig(), 3, horizon=48)
+    for _ in range(3):
+        obs = plant.observe()
+        node._on_temperature(temperature(obs.k, obs.y_measured))
+        node._on_forecast(forecast(obs.k, obs.forecast))
+        plant.step(sent["_pub_u"].power_w)
+    k = 2
+    stamp = wire.step_stamp(k)
+    for name, m in sent.items():
+        assert (m.header.stamp.sec, m.header.stamp.nanosec) == stamp, name
+        assert m.header.frame_id == "zone", name
+    assert sent["_pub_u"].step == k and sent["_pub_u"].power_w == node.sent[-1]["u"]
+    assert (sent["_pub_y_plan"].first_step, sent["_pub_u_plan"].first_step) == (k + 1, k)
+    assert sent["_pub_y_plan"].step_s == 600.0 and len(sent["_pub_u_plan"].values) == 0
+    assert node.sent[-1]["k"] == k and node.sent[-1]["phase"] == "identification"

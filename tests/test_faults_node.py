@@ -3,7 +3,6 @@ what each bad message does to the published command and status, runtime paramete
 a reason, a plant restart seen on /clock; and every node refusing a bad params file."""
 from __future__ import annotations
 
-import json
 import math
 import subprocess
 import sys
@@ -14,14 +13,12 @@ import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
-from rosutil import fresh_domain_id, ros_context, ros_env
+from rosutil import capture_status, forecast_msg, fresh_domain_id, ros_context, ros_env
 from sensor_msgs.msg import Temperature
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from deepc_ros.sim.building import BuildingPlant
 from deepc_ros.config import PlantConfig
 from deepc_ros import wire
-from deepc_ros.nodes import common
 from deepc_ros.nodes.controller_node import ControllerNode
 
 IDENT = 221
@@ -36,9 +33,8 @@ class Harness:
         self.plant = BuildingPlant(PlantConfig(seed=seed), IDENT + 400, horizon=48)
         self.commands: List[float] = []
         self.status: List[dict] = []
-        node._pub_u.publish = lambda msg: self.commands.append(msg.data)  # type: ignore
-        node._pub_status.publish = (  # type: ignore
-            lambda msg: self.status.append(json.loads(msg.data)))
+        node._pub_u.publish = lambda msg: self.commands.append(msg.power_w)  # type: ignore
+        capture_status(node, self.status)
 
     def clock(self, k: int) -> None:
         msg = Clock()
@@ -76,13 +72,6 @@ def temperature_msg(k: int, y: float, nanosec_offset: int = 0) -> Temperature:
     msg.header.stamp.nanosec += nanosec_offset
     msg.header.frame_id = "zone"
     msg.temperature = y
-    return msg
-
-
-def forecast_msg(k: int, values: np.ndarray) -> Float64MultiArray:
-    msg = common.array_message(values.shape[0], wire.FORECAST_COLUMNS)
-    msg.data = np.asarray(values, float).ravel()
-    common.set_array_step(msg, k)
     return msg
 
 
@@ -127,19 +116,16 @@ def test_bad_forecasts_are_rejected_counted_and_replaced_by_the_last_one_shifted
     good = lambda: h.plant.observe().forecast  # noqa: E731
     short = forecast_msg(h.k, good()[:47])
     assert h.step(forecast=short) == 1
-    swapped = forecast_msg(h.k, good())
-    swapped.layout.dim = [MultiArrayDimension(label=wire.step_label(h.k), size=2, stride=96),
-                          MultiArrayDimension(label="x", size=48, stride=48)]
-    assert h.step(forecast=swapped) == 1
-    offset = forecast_msg(h.k, good())
-    offset.layout.data_offset = 2
-    assert h.step(forecast=offset) == 1
+    uneven = forecast_msg(h.k, good())
+    uneven.ambient_degc = uneven.ambient_degc[:47]
+    assert h.step(forecast=uneven) == 1
+    hourly = forecast_msg(h.k, good(), step_s=3600.0)  # not one value per step
+    assert h.step(forecast=hourly) == 1
     nan = good()
     nan[10, 1] = np.nan
     assert h.step(forecast=forecast_msg(h.k, nan)) == 1
-    unlabelled = forecast_msg(h.k, good())
-    unlabelled.layout.dim[0].label = "steps"
-    assert h.step(forecast=unlabelled) == 1  # counted for the step waiting for its forecast
+    empty = forecast_msg(h.k, np.zeros((0, 2)))
+    assert h.step(forecast=empty) == 1
     s = h.status[-1]
     assert s["forecast_substituted"] and s["rejected_forecasts"] == 5
     assert s["substituted_forecasts"] == 5 and s["phase"] == "control"
@@ -193,7 +179,7 @@ def test_plant_restart_seen_on_clock_restarts_the_history(harness: Harness) -> N
     assert [st["phase"] for st in s[:6]] == ["warmup"] * 6
     assert {st["phase"] for st in s[6:]} == {"control"}
     assert h.node.ctrl.model is model  # not identified again
-    assert all(v is not None for v in s[-1]["u_plan"] + s[-1]["y_plan"])  # no NaN
+    assert np.all(np.isfinite(s[-1]["u_plan"] + s[-1]["y_plan"]))  # no NaN
     assert_commands_ok(h)
 
 

@@ -1,8 +1,10 @@
 """The lockstep run's bag read by an independent rosbag2 implementation, and its KPIs recomputed.
 
 ``rosbags`` (a pure-Python rosbag2 reader, a test-only dependency) opens the bag folder through
-its metadata.yaml and decodes the CDR payloads with its own type store for ROS 2 Kilted: it must
-see the same topics, counts and values as the project's BagReader. From those decoded messages
+its metadata.yaml and decodes the CDR payloads with its own type store for ROS 2 Kilted, which
+does not know the package's own messages (deepc_ros_interfaces): it learns them from the
+definitions embedded in the bag (``get_types_from_msg``), as any reader without the interface
+package would. It must see the same topics, counts and values as the project's BagReader. From those decoded messages
 the closed loop's KPIs are recomputed here with plain numpy and compared with what
 ``deepc-ros kpi --json`` reports.
 """
@@ -16,7 +18,7 @@ import numpy as np
 import pytest
 from lockstep import IDENT, N_STEPS, LockstepRun
 from rosbags.rosbag2 import Reader
-from rosbags.typesys import Stores, get_typestore
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from deepc_ros.bags import kpi as bag_kpi
 from deepc_ros.bags.bagfile import BagReader
@@ -30,6 +32,12 @@ def rosbags_messages(bag: Path) -> Dict[str, List]:
     store = get_typestore(Stores.ROS2_KILTED)
     out: Dict[str, List] = {}
     with Reader(bag) as reader:
+        for conn in reader.connections:
+            if conn.msgtype not in store.types:  # ours: from the bag's embedded definition
+                assert conn.msgdef.data.startswith("# "), conn.msgtype
+                types = get_types_from_msg(conn.msgdef.data, conn.msgtype)
+                store.register({name: t for name, t in types.items()
+                                if name not in store.types})
         for conn, t, raw in reader.messages():
             out.setdefault(conn.topic, []).append((t, store.deserialize_cdr(raw, conn.msgtype)))
     return out
@@ -65,8 +73,15 @@ def test_rosbags_decodes_the_same_values(lockstep_run: LockstepRun,
         mine = [(m.log_time_ns, ours.decode(m)) for m in ours.messages([topic])]
         theirs = decoded[topic]
         assert [t for t, _ in theirs] == [t for t, _ in mine], topic
-        if topic == "/heating_power" or topic == "/status":
-            assert [m.data for _, m in theirs] == [m.data for _, m in mine], topic
+        if topic == "/heating_power":
+            assert [(m.step, m.power_w, m.header.frame_id) for _, m in theirs] == \
+                [(m.step, m.power_w, m.header.frame_id) for _, m in mine], topic
+        elif topic == "/status":
+            for (_, a), (_, b) in zip(theirs, mine, strict=True):
+                for name in ("step", "phase", "method", "u_w", "reference_degc", "solve_ms",
+                             "osqp_status", "iterations", "fallback", "bad_messages",
+                             "nonfinite_commands"):
+                    assert getattr(a, name) == getattr(b, name), (topic, name)
         else:
             assert [m.temperature for _, m in theirs] == [m.temperature for _, m in mine]
             stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, m in theirs]
@@ -84,8 +99,8 @@ def test_kpi_json_equals_numpy_recomputation_from_the_decoded_messages(
 
     status = {}
     for _, m in decoded["/status"]:
-        s = json.loads(m.data)
-        status[int(s["k"])] = s
+        status[int(m.step)] = {"phase": m.phase, "reference": m.reference_degc, "u": m.u_w,
+                               "solve_ms": m.solve_ms, "fallback": m.fallback}
     temp = {topic: {(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) // NS_PER_STEP:
                     m.temperature for _, m in decoded[topic]}
             for topic in ("/zone_temperature_true", "/zone_temperature")}

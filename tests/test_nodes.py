@@ -7,7 +7,6 @@ schema and one message per step.
 """
 from __future__ import annotations
 
-import json
 import re
 import signal
 from pathlib import Path
@@ -29,15 +28,15 @@ from deepc_ros.nodes import common
 
 EXPECTED_TYPES = {
     "/clock": "rosgraph_msgs/msg/Clock",
-    "/disturbance": "std_msgs/msg/Float64MultiArray",
-    "/forecast": "std_msgs/msg/Float64MultiArray",
+    "/disturbance": "deepc_ros_interfaces/msg/Disturbance",
+    "/forecast": "deepc_ros_interfaces/msg/Forecast",
     "/zone_temperature": "sensor_msgs/msg/Temperature",
     "/zone_temperature_true": "sensor_msgs/msg/Temperature",
-    "/heating_power": "std_msgs/msg/Float64",
+    "/heating_power": "deepc_ros_interfaces/msg/HeatingCommand",
     "/reference": "sensor_msgs/msg/Temperature",
-    "/planned_output": "std_msgs/msg/Float64MultiArray",
-    "/planned_input": "std_msgs/msg/Float64MultiArray",
-    "/status": "std_msgs/msg/String",
+    "/planned_output": "deepc_ros_interfaces/msg/Plan",
+    "/planned_input": "deepc_ros_interfaces/msg/Plan",
+    "/status": "deepc_ros_interfaces/msg/ControllerStatus",
 }
 
 
@@ -57,26 +56,39 @@ def test_distributed_lockstep_loop_equals_run_closed_loop(lockstep_run: Lockstep
     with BagReader(lockstep_run.bag) as reader:
         y_true = by_step(reader, "/zone_temperature_true")
         y_meas = by_step(reader, "/zone_temperature")
-        u = [m.data for _, m in reader.iter_decoded(["/heating_power"])]
-        status = [json.loads(m.data) for _, m in reader.iter_decoded(["/status"])]
-        forecasts = [m for _, m in reader.iter_decoded(["/forecast"])]
+        commands = by_step(reader, "/heating_power")
+        status = [wire.status_dict(m) for _, m in reader.iter_decoded(["/status"])]
+        forecasts = by_step(reader, "/forecast")
+        disturbances = by_step(reader, "/disturbance")
+        y_plans = by_step(reader, "/planned_output")
+        u_plans = by_step(reader, "/planned_input")
     assert sorted(y_true) == list(range(N_STEPS))
     np.testing.assert_allclose([y_true[k].temperature for k in range(N_STEPS)], ref.y_true,
                                rtol=0, atol=1e-9)
     np.testing.assert_allclose([y_meas[k].temperature for k in range(N_STEPS)], ref.y_measured,
                                rtol=0, atol=1e-9)
-    np.testing.assert_allclose(u, ref.u, rtol=0, atol=1e-9)
+    assert sorted(commands) == list(range(N_STEPS))
+    assert all(commands[k].step == k and commands[k].header.frame_id == "zone" for k in commands)
+    np.testing.assert_allclose([commands[k].power_w for k in range(N_STEPS)], ref.u, rtol=0,
+                               atol=1e-9)
     assert [s["k"] for s in status] == list(range(N_STEPS))
     assert [s["phase"] for s in status] == ref.phase
     assert {s["method"] for s in status} == {METHOD}
     np.testing.assert_allclose([s["reference"] for s in status], ref.reference, rtol=0, atol=0)
-    # The measurement carries the zone and the noise variance; the forecast names its step.
+    # The measurement carries the zone and the noise variance; the others their step too.
     assert y_meas[0].header.frame_id == "zone"
     assert y_meas[0].variance == pytest.approx(PlantConfig().noise_variance, rel=1e-12)
-    assert [wire.array_step(f) for f in forecasts] == list(range(N_STEPS))
-    assert forecasts[0].layout.dim[0].size == 48 and forecasts[0].layout.dim[1].size == 2
-    last = status[-1]
-    assert len(last["y_plan"]) == len(last["u_plan"]) == 48 and not last["fallback"]
+    assert sorted(forecasts) == sorted(disturbances) == list(range(N_STEPS))
+    assert all(forecasts[k].first_step == k == disturbances[k].step for k in forecasts)
+    assert len(forecasts[0].ambient_degc) == len(forecasts[0].solar_w_m2) == 48
+    assert forecasts[0].step_s == 600.0 and disturbances[0].header.frame_id == "zone"
+    assert disturbances[5].ambient_degc == forecasts[5].ambient_degc[0]
+    assert sorted(y_plans) == sorted(u_plans) == list(range(N_STEPS))
+    last = N_STEPS - 1
+    assert (y_plans[last].first_step, u_plans[last].first_step) == (last + 1, last)
+    assert len(y_plans[last].values) == len(u_plans[last].values) == 48
+    assert len(y_plans[IDENT - 1].values) == 0  # no plan during identification
+    assert not status[-1]["fallback"] and status[-1]["bad_messages"] == 0
 
 
 def test_bag_has_every_topic_with_schema_and_one_message_per_step(
@@ -129,7 +141,7 @@ def test_runtime_method_swap_through_the_parameter_service(
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from rosutil import ros_context, wait_for
-    from std_msgs.msg import String
+    from deepc_ros_interfaces.msg import ControllerStatus
 
     from deepc_ros.nodes import set_method
 
@@ -143,8 +155,8 @@ def test_runtime_method_swap_through_the_parameter_service(
         node = Node("swap_test_listener", context=context)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
-        node.create_subscription(String, "/status", lambda m: live.append(json.loads(m.data)),
-                                 common.loop_qos(1000))
+        node.create_subscription(ControllerStatus, "/status",
+                                 lambda m: live.append(wire.status_dict(m)), common.loop_qos(1000))
 
         def spin_until(predicate, timeout: float, what: str) -> None:
             def step():
@@ -187,7 +199,7 @@ def test_runtime_method_swap_through_the_parameter_service(
     k_swap = int(match[0])
     assert k_swap > k_at_swap  # the listener saw step k_at_swap before the request went out
     with BagReader(bag) as reader:
-        recorded = [json.loads(m.data) for _, m in reader.iter_decoded(["/status"])]
+        recorded = [wire.status_dict(m) for _, m in reader.iter_decoded(["/status"])]
     for statuses in (live, recorded):
         by_k = {s["k"]: s for s in statuses}
         assert all(by_k[k]["method"] == "arx" for k in by_k if k < k_swap)

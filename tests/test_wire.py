@@ -66,3 +66,29 @@ def test_the_zone_params_use_the_wire_namespace_rule() -> None:
 
     for spec in zone_specs(3):
         assert spec.clock == wire.zone_topic(wire.CLOCK, spec.namespace)
+
+
+def test_status_fields_cover_every_field_of_the_status_message() -> None:
+    from deepc_ros_interfaces.msg import ControllerStatus
+
+    fields = ControllerStatus.get_fields_and_field_types()
+    names = [name for name, _ in wire.STATUS_FIELDS]
+    assert names == [f for f in fields if f != "header"]
+    keys = [key for _, key in wire.STATUS_FIELDS]
+    assert len(set(keys)) == len(keys)
+    assert set(wire.STATUS_FAULT_COUNTS) <= set(keys)
+    msg = ControllerStatus(step=7, phase=wire.PHASE_CONTROL, u_w=123.5, fallback=True,
+                           osqp_status="solved", stale=3)
+    d = wire.status_dict(msg)
+    assert (d[wire.STATUS_STEP], d[wire.STATUS_PHASE], d[wire.STATUS_U]) == (7, "control", 123.5)
+    assert d[wire.STATUS_FALLBACK] is True and d["status"] == "solved" and d["stale"] == 3
+
+
+def test_every_loop_message_is_stamped_and_the_legacy_table_differs_only_in_std_msgs() -> None:
+    for topic in wire.LOOP_TOPICS:
+        fields = wire.message_class(topic).get_fields_and_field_types()
+        assert fields.get("header") == "std_msgs/Header" or topic == wire.CLOCK, topic
+    changed = {t for t in wire.LOOP_TOPICS if wire.LEGACY_TOPIC_TYPES[t] != wire.TOPIC_TYPES[t]}
+    assert changed == {wire.DISTURBANCE, wire.FORECAST, wire.HEATING_POWER, wire.PLANNED_OUTPUT,
+                       wire.PLANNED_INPUT, wire.STATUS}
+    assert all(wire.LEGACY_TOPIC_TYPES[t].startswith("std_msgs/") for t in changed)

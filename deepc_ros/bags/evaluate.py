@@ -335,7 +335,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         cfg = load_controller_config(args.params_file, args.overrides, node)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", BagTruncatedWarning)  # printed from notes below
-            run = read_run(args.bag, need=(STATUS, ZONE_TEMPERATURE), forecasts=True,
+            run = read_run(args.bag, need=(STATUS, ZONE_TEMPERATURE), forecasts=True, plans=True,
                            namespace=args.namespace)
             ident = (identification_from_bag(args.ident_bag, args.namespace) if args.ident_bag
                      else identification_from_run(run))

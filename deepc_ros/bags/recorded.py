@@ -2,8 +2,12 @@
 
 The recorder stores the loop's topics as CDR (docs/ros_nodes.md); this module decodes them with
 ``mcap_ros2`` (through :class:`deepc_ros.bags.bagfile.BagReader`) and lines them up by step k, using the
-package's step convention: stamped messages carry t = k * 600 s, arrays name their first step in
-``layout.dim[0].label == "steps_from_k=<k>"``, the status JSON carries ``k``. It is the common
+package's step convention: stamped messages carry t = k * 600 s and the package's own messages
+(``deepc_ros_interfaces``) their step. Bags of the previous format (``std_msgs`` types: arrays
+that name their first step in ``layout.dim[0].label == "steps_from_k=<k>"``, the status a JSON
+object with ``k``) are read as well, topic by topic by the type the bag stores, into the same
+:class:`RecordedRun` (a typed status becomes that JSON object's keys, :func:`deepc_ros.wire.status_dict`,
+with ``y_plan`` from ``planned_output`` when the plans are read). It is the common
 input of ``deepc-ros kpi``, ``deepc-ros evaluate`` and identification from a bag (the controller
 node's ``ident_bag``, the study's ``--ident-bag``).
 
@@ -22,10 +26,11 @@ from typing import Any, Dict, Iterable, List, Optional, Sequence, Union
 import numpy as np
 
 from deepc_ros.bags.bagfile import BagError, BagReader, BagTruncatedWarning
-from deepc_ros.wire import (FORECAST, HEATING_POWER, PHASE_IDENTIFICATION, STATUS, STATUS_FALLBACK,
-                            STATUS_METHOD, STATUS_PHASE, STATUS_REFERENCE, STATUS_SOLVE_MS,
-                            STATUS_STEP, STATUS_U, ZONE_TEMPERATURE, ZONE_TEMPERATURE_TRUE,
-                            base_name, parse_step_label, step_of_stamp_ns, zone_topic)
+from deepc_ros.wire import (FORECAST, HEATING_POWER, LEGACY_TOPIC_TYPES, PHASE_IDENTIFICATION,
+                            PLANNED_OUTPUT, STATUS, STATUS_FALLBACK, STATUS_METHOD, STATUS_PHASE,
+                            STATUS_REFERENCE, STATUS_SOLVE_MS, STATUS_STEP, STATUS_U,
+                            ZONE_TEMPERATURE, ZONE_TEMPERATURE_TRUE, base_name, parse_step_label,
+                            TOPIC_TYPES, status_dict, step_of_stamp_ns, zone_topic)
 from deepc_ros.control.identification import IdentificationData, IdentificationError
 
 __all__ = [
@@ -56,7 +61,9 @@ class RecordedRun:
     k : numpy.ndarray
         The steps that have a controller status, ascending.
     status : list of dict
-        The controller's status of each step of ``k`` (the JSON object, keys of deepc_ros.wire).
+        The controller's status of each step of ``k`` (the previous format's JSON object, keys
+        of deepc_ros.wire; from a typed bag :func:`deepc_ros.wire.status_dict`, plus ``y_plan``
+        from ``planned_output`` when read with ``plans``).
     y_true, y_measured : dict of int to float
         Step -> true and measured zone temperature [degC].
     forecast : dict of int to numpy.ndarray
@@ -156,7 +163,8 @@ def _stamp_ns(msg: Any) -> int:
 
 def read_run(path: PathLike, *, need: Sequence[str] = (STATUS, ZONE_TEMPERATURE_TRUE,
                                                        ZONE_TEMPERATURE),
-             forecasts: bool = False, namespace: Optional[str] = None) -> RecordedRun:
+             forecasts: bool = False, namespace: Optional[str] = None,
+             plans: bool = False) -> RecordedRun:
     """Read a recorder bag (folder or bare ``.mcap``) into a :class:`RecordedRun`.
 
     ``need`` names the topics (base names) without which the bag cannot serve; a bag without
@@ -172,6 +180,9 @@ def read_run(path: PathLike, *, need: Sequence[str] = (STATUS, ZONE_TEMPERATURE_
         Base names of the topics the caller cannot do without.
     forecasts : bool
         Also read the forecasts (and require the ``forecast`` topic).
+    plans : bool
+        Also read the planned outputs of a typed bag into each status' ``y_plan`` (the
+        previous format's JSON status holds them already).
     namespace : str or None
         The zone's namespace (e.g. ``/zone_02``); None: the bag's only loop, wherever it is.
 
@@ -192,6 +203,8 @@ def read_run(path: PathLike, *, need: Sequence[str] = (STATUS, ZONE_TEMPERATURE_
     wanted = set(need) | {STATUS, ZONE_TEMPERATURE, ZONE_TEMPERATURE_TRUE, HEATING_POWER}
     if forecasts:
         wanted.add(FORECAST)
+    if plans:
+        wanted.add(PLANNED_OUTPUT)
     for role in sorted(wanted):
         topic = _find_topic(reader, role, namespace)
         if topic is not None:
@@ -206,6 +219,11 @@ def read_run(path: PathLike, *, need: Sequence[str] = (STATUS, ZONE_TEMPERATURE_
                        f"{' / '.join(missing)} topic{where} (it holds {held})")
 
     by_topic = {topic: role for role, topic in roles.items()}
+    # The previous format, topic by topic: a std_msgs type where the typed one is now.
+    legacy = {topic for topic, role in by_topic.items()
+              if reader.topics[topic].type == LEGACY_TOPIC_TYPES[role]
+              and LEGACY_TOPIC_TYPES[role] != TOPIC_TYPES[role]}
+    y_plans: Dict[int, List[float]] = {}
     status: Dict[int, Dict[str, Any]] = {}
     status_pub: Dict[int, int] = {}
     y_true: Dict[int, float] = {}
@@ -218,7 +236,7 @@ def read_run(path: PathLike, *, need: Sequence[str] = (STATUS, ZONE_TEMPERATURE_
             role = by_topic[message.topic]
             if role == STATUS:
                 try:
-                    s = json.loads(msg.data)
+                    s = json.loads(msg.data) if message.topic in legacy else status_dict(msg)
                     k = int(s[STATUS_STEP])
                 except (ValueError, KeyError, TypeError) as exc:
                     raise BagError(f"{reader.path}: {message.topic} message at log time "
@@ -239,6 +257,17 @@ def read_run(path: PathLike, *, need: Sequence[str] = (STATUS, ZONE_TEMPERATURE_
                     meas_pub[k] = message.publish_time_ns
                 else:
                     y_true[k] = float(msg.temperature)
+            elif role == FORECAST and message.topic not in legacy:
+                fc[int(msg.first_step)] = np.column_stack(
+                    (np.asarray(msg.ambient_degc, dtype=float),
+                     np.asarray(msg.solar_w_m2, dtype=float)))
+            elif role == PLANNED_OUTPUT and message.topic not in legacy:
+                # (the previous format's JSON status holds the plans already)
+                k = step_of_stamp_ns(_stamp_ns(msg))
+                if k is None:
+                    raise BagError(f"{reader.path}: {message.topic} stamp {_stamp_ns(msg)} ns "
+                                   "is not on the 600 s step grid")
+                y_plans[k] = list(msg.values)
             elif role == FORECAST:
                 dims = msg.layout.dim
                 first = parse_step_label(dims[0].label) if len(dims) == 2 else None
@@ -254,6 +283,9 @@ def read_run(path: PathLike, *, need: Sequence[str] = (STATUS, ZONE_TEMPERATURE_
     except Exception as exc:  # a decoder failure means the schema or the data are not ours
         raise BagError(f"{reader.path}: cannot decode the recorded messages: {exc}") from exc
 
+    for k, values in y_plans.items():
+        if k in status:
+            status[k].setdefault("y_plan", values)
     ks = np.array(sorted(status), dtype=int)
     run = RecordedRun(path=Path(path), truncated=reader.truncated,
                       message_count=reader.message_count, topics=roles, k=ks,

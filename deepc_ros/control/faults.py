@@ -9,8 +9,9 @@ can be tested without a ROS graph:
 * a value that cannot be data (a temperature that is not finite or outside the physical range
   ``temperature_min`` .. ``temperature_max``; a forecast that is not finite, not tf x 2 or whose
   layout is not ours) is *rejected*: counted, and the step's sample is marked missing, so that the
-  controller substitutes it. A message whose step cannot be read (stamp off the 600 s grid, no
-  ``steps_from_k=`` label) counts for the next step still waiting for that kind of sample;
+  controller substitutes it. A message whose step cannot be read (a stamp off the 600 s grid;
+  the node reads a forecast's step from its ``first_step``) counts for the next step still
+  waiting for that kind of sample;
 * a second message for a step is a *duplicate* and ignored (a valid value may still replace a
   rejected one while its step waits);
 * a message for a step already run, or abandoned, is *out of order* and ignored: the history
@@ -279,7 +280,7 @@ class SyncCounts:
     rejected_temperatures : int
         Not finite, outside the physical range, or stamp off the step grid.
     rejected_forecasts : int
-        Wrong length or layout, not finite, or no step label.
+        Wrong length or layout, not finite, or no step.
     duplicates : int
         A second message for a step already received.
     out_of_order : int
@@ -293,7 +294,7 @@ class SyncCounts:
     """
 
     rejected_temperatures: int = 0  # not finite, outside the physical range, stamp off the grid
-    rejected_forecasts: int = 0  # wrong length or layout, not finite, no step label
+    rejected_forecasts: int = 0  # wrong length or layout, not finite, no step
     duplicates: int = 0  # a second message for a step already received
     out_of_order: int = 0  # for a step already run or abandoned
     stale: int = 0  # arrived after the plant's /clock of a later step
@@ -477,7 +478,7 @@ class StepSync:
         """
         if k is None:
             k = self._waiting_step(FORECAST)
-            problem = problem or "its layout does not name its step"
+            problem = problem or "its step cannot be read"
         if problem is None:
             if data is None:
                 problem = "no data"

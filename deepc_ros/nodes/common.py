@@ -1,8 +1,8 @@
-"""What the plant and controller nodes share: QoS, array messages, config dataclasses as ROS
+"""What the plant and controller nodes share: QoS, stamps and forecasts, config dataclasses as ROS
 parameters, and SIGINT/SIGTERM handling.
 
-Topic names, message types and the step convention (stamps ``k * 600 s``, array labels
-``steps_from_k=<k>``) are :mod:`deepc_ros.wire`'s, which the bag tools share without rclpy.
+Topic names, message types and the step convention (stamps ``k * 600 s``, the step in the
+package's own messages) are :mod:`deepc_ros.wire`'s, which the bag tools share without rclpy.
 """
 from __future__ import annotations
 
@@ -15,7 +15,6 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from rcl_interfaces.msg import ParameterDescriptor
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from deepc_ros import node_params, params, wire
 from deepc_ros.config import ConfigError
@@ -29,39 +28,27 @@ def loop_qos(depth: int) -> QoSProfile:
                       durability=QoSDurabilityPolicy.VOLATILE)
 
 
-def array_message(rows: int, columns: str) -> Float64MultiArray:
-    """A preallocated steps x columns array message (the step label is set per step)."""
-    n_cols = len(columns.split(","))
-    msg = Float64MultiArray()
-    msg.layout.dim = [MultiArrayDimension(label=wire.step_label(0), size=rows, stride=rows * n_cols),
-                      MultiArrayDimension(label=columns, size=n_cols, stride=n_cols)]
-    msg.layout.data_offset = 0
-    return msg
+def set_stamp(msg: Any, k: int) -> None:
+    """Stamp a message with the simulation time of step ``k`` (``header.stamp = k * 600 s``)."""
+    msg.header.stamp.sec, msg.header.stamp.nanosec = wire.step_stamp(k)
 
 
-def set_array_step(msg: Float64MultiArray, k: int) -> None:
-    """Name step ``k`` as the first row of an array message (:func:`deepc_ros.wire.step_label`)."""
-    msg.layout.dim[0].label = wire.step_label(k)
-
-
-def read_forecast(msg: Float64MultiArray, rows: int
+def read_forecast(msg: Any, rows: int
                   ) -> Tuple[Optional[int], Optional["np.ndarray"], Optional[str]]:
-    """(step, rows x 2 array, problem) of a forecast message: the step from the label of its first
-    dimension (None if there is none), the data (None and a problem naming the layout fault if
-    the layout is not rows x 2 of this package). Finiteness is checked by the core."""
+    """(step, rows x 2 array, problem) of a ``deepc_ros_interfaces/Forecast``: the step is its
+    ``first_step``; the data (columns ambient, solar) are None and a problem names the fault if
+    the message does not hold ``rows`` values of each, one step apart. Finiteness is checked by
+    the core."""
     import numpy as np
 
-    dims = msg.layout.dim
-    k = wire.parse_step_label(dims[0].label) if dims else None
-    if len(dims) != 2 or msg.layout.data_offset != 0:
-        return k, None, (f"layout with {len(dims)} dims and data_offset {msg.layout.data_offset}: "
-                         "expected 2 dims (steps, columns) and offset 0")
-    if dims[0].size != rows or dims[1].size != 2:
-        return k, None, f"layout {dims[0].size} x {dims[1].size}: expected {rows} x 2"
-    data = np.asarray(msg.data, dtype=float)
-    if data.size != 2 * rows:
-        return k, None, f"{data.size} values for a {rows} x 2 layout"
-    return k, data.reshape(rows, 2), None
+    k = int(msg.first_step)
+    n_amb, n_sol = len(msg.ambient_degc), len(msg.solar_w_m2)
+    if n_amb != rows or n_sol != rows:
+        return k, None, (f"{n_amb} ambient and {n_sol} solar values: expected {rows} of each")
+    if msg.step_s != wire.STEP_S:
+        return k, None, f"step_s {msg.step_s!r}: expected {wire.STEP_S:g} s"
+    return k, np.column_stack((np.asarray(msg.ambient_degc, dtype=float),
+                               np.asarray(msg.solar_w_m2, dtype=float))), None
 
 
 # --------------------------------------------------------------------------------------------

@@ -3,26 +3,31 @@
 Topics (relative names; QoS reliable, volatile, keep-last ``qos_depth``; one message per step,
 published in this order after the step's measurement and forecast have both arrived):
 
-=======================  ===========================  ==========================================
-topic                    type                         content
-=======================  ===========================  ==========================================
-``zone_temperature``     sensor_msgs/Temperature      (sub) measurement y_k, degC; the stamp
-                                                      gives k = stamp / 600 s
-``forecast``             std_msgs/Float64MultiArray   (sub) [ambient degC, solar W/m2] for steps
-                                                      k .. k+tf-1, ``dim[0].label`` names k
-``heating_power``        std_msgs/Float64             u_k, W, to apply over step k
-``reference``            sensor_msgs/Temperature      set-point in force at step k, degC (stamp
-                                                      k * 600 s, variance 0)
-``planned_output``       std_msgs/Float64MultiArray   predicted zone temperature for steps
-                                                      k+1 .. k+tf, degC (tf x 1; empty outside
-                                                      closed-loop control)
-``planned_input``        std_msgs/Float64MultiArray   planned heating power for steps
-                                                      k .. k+tf-1, W (tf x 1; empty likewise)
-``status``               std_msgs/String              JSON: k, phase, method, u, reference,
-                                                      solve_ms, status, iterations, fallback,
-                                                      safe_input, fallbacks, bad_messages,
-                                                      y_plan, u_plan (lists; NaN -> null)
-=======================  ===========================  ==========================================
+=======================  ===================================  ===================================
+topic                    type                                 content
+=======================  ===================================  ===================================
+``zone_temperature``     sensor_msgs/Temperature              (sub) measurement y_k, degC; the
+                                                              stamp gives k = stamp / 600 s
+``forecast``             deepc_ros_interfaces/Forecast        (sub) ambient degC and solar W/m2
+                                                              for steps k .. k+tf-1
+                                                              (``first_step`` k)
+``heating_power``        deepc_ros_interfaces/HeatingCommand  ``power_w`` u_k, W, to apply over
+                                                              step ``step`` k
+``reference``            sensor_msgs/Temperature              set-point in force at step k, degC
+                                                              (variance 0)
+``planned_output``       deepc_ros_interfaces/Plan            predicted zone temperature for
+                                                              steps k+1 .. k+tf, degC (empty
+                                                              outside closed-loop control)
+``planned_input``        deepc_ros_interfaces/Plan            planned heating power for steps
+                                                              k .. k+tf-1, W (empty likewise)
+``status``               deepc_ros_interfaces/                step, phase, method, u_w,
+                         ControllerStatus                     reference_degc, solve_ms,
+                                                              osqp_status, iterations, the
+                                                              step's flags and the fault counts
+=======================  ===================================  ===================================
+
+Every message is stamped with the simulation time k * 600 s of its step and ``frame_id`` = the
+zone (the measurement's ``frame_id``).
 
 Parameters: the fields of :class:`deepc_ros.node_params.ControllerNodeParams`, declared from
 them (``config/controller.yaml`` is generated from the same fields): every field of
@@ -78,8 +83,6 @@ summary to stdout, exits 0.
 """
 from __future__ import annotations
 
-import json
-import math
 import sys
 import warnings
 from dataclasses import replace
@@ -93,7 +96,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Temperature
-from std_msgs.msg import Float64, Float64MultiArray, String
+from deepc_ros_interfaces.msg import ControllerStatus, Forecast, HeatingCommand, Plan
 
 from deepc_ros.config import STEPS_PER_DAY, ConfigError, ControllerConfig, check_method
 from deepc_ros.node_params import ControllerNodeParams, parse_schedule  # noqa: F401  (re-exported)
@@ -119,10 +122,6 @@ def scheduled_method(schedule: List[str], ident_steps: int, k: int) -> Optional[
     if not schedule or k < ident_steps:
         return None
     return schedule[((k - ident_steps) // STEPS_PER_DAY) % len(schedule)]
-
-
-def _json_list(values: np.ndarray) -> List[Optional[float]]:
-    return [float(v) if math.isfinite(v) else None for v in np.asarray(values, float)]
 
 
 class ControllerNode(Node):
@@ -192,22 +191,22 @@ class ControllerNode(Node):
             self._prepared = True
 
         qos = c.loop_qos(depth)
-        self._pub_u = self.create_publisher(Float64, wire.HEATING_POWER, qos)
+        self._pub_u = self.create_publisher(HeatingCommand, wire.HEATING_POWER, qos)
         self._pub_ref = self.create_publisher(Temperature, wire.REFERENCE, qos)
-        self._pub_y_plan = self.create_publisher(Float64MultiArray, wire.PLANNED_OUTPUT, qos)
-        self._pub_u_plan = self.create_publisher(Float64MultiArray, wire.PLANNED_INPUT, qos)
-        self._pub_status = self.create_publisher(String, wire.STATUS, qos)
+        self._pub_y_plan = self.create_publisher(Plan, wire.PLANNED_OUTPUT, qos)
+        self._pub_u_plan = self.create_publisher(Plan, wire.PLANNED_INPUT, qos)
+        self._pub_status = self.create_publisher(ControllerStatus, wire.STATUS, qos)
         # With the middleware's receive times: a sample is stale if it came after a later /clock.
         self.create_subscription(Clock, wire.CLOCK, lambda m, i: self._on_clock(m, i), qos)
         self.create_subscription(Temperature, wire.ZONE_TEMPERATURE,
                                  lambda m, i: self._on_temperature(m, i), qos)
-        self.create_subscription(Float64MultiArray, wire.FORECAST,
+        self.create_subscription(Forecast, wire.FORECAST,
                                  lambda m, i: self._on_forecast(m, i), qos)
-        self._msg_u = Float64()
+        self._msg_u = HeatingCommand()
         self._msg_ref = Temperature()
-        self._msg_y_plan = c.array_message(self.config.tf, wire.PLANNED_OUTPUT_COLUMNS)
-        self._msg_u_plan = c.array_message(self.config.tf, wire.PLANNED_INPUT_COLUMNS)
-        self._msg_status = String()
+        self._msg_y_plan = Plan(step_s=wire.STEP_S)
+        self._msg_u_plan = Plan(step_s=wire.STEP_S)
+        self._msg_status = ControllerStatus()
         # Registered after declaring, so that it sees only changes made at run time.
         self.add_on_set_parameters_callback(self._on_set_parameters)
         c.check_overrides(self, files)  # an unknown key in a params file or -p: refuse to start
@@ -268,7 +267,7 @@ class ControllerNode(Node):
         self._handle(self.sync.temperature(k, msg.temperature, msg.header.frame_id,
                                            self._received(info)))
 
-    def _on_forecast(self, msg: Float64MultiArray,
+    def _on_forecast(self, msg: Forecast,
                      info: Optional[Dict[str, Any]] = None) -> None:
         k, data, problem = c.read_forecast(msg, self.config.tf)
         self._handle(self.sync.forecast(k, data, problem, self._received(info)))
@@ -326,9 +325,13 @@ class ControllerNode(Node):
                     self.get_logger().error(f"schedule: {result[0].reason}")
 
     def _publish(self, s: StepStatus, u: float, frame_id: str, skipped: int = 0) -> None:
-        self._msg_u.data = float(u)
-        self._pub_u.publish(self._msg_u)  # first: the plant is waiting for it
         sec, nanosec = wire.step_stamp(s.k)
+        cmd = self._msg_u
+        cmd.header.stamp.sec, cmd.header.stamp.nanosec = sec, nanosec
+        cmd.header.frame_id = frame_id
+        cmd.step = int(s.k)
+        cmd.power_w = float(u)
+        self._pub_u.publish(cmd)  # first: the plant is waiting for it
         ref = self._msg_ref
         ref.header.stamp.sec, ref.header.stamp.nanosec = sec, nanosec
         ref.header.frame_id = frame_id
@@ -336,26 +339,31 @@ class ControllerNode(Node):
         self._pub_ref.publish(ref)
         for msg, values, first, pub in ((self._msg_y_plan, s.y_plan, s.k + 1, self._pub_y_plan),
                                         (self._msg_u_plan, s.u_plan, s.k, self._pub_u_plan)):
-            values = np.asarray(values, float)
-            msg.data = values
-            msg.layout.dim[0].size = values.size
-            msg.layout.dim[0].stride = values.size
-            c.set_array_step(msg, first)
+            msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
+            msg.header.frame_id = frame_id
+            msg.first_step = int(first)
+            msg.values = np.asarray(values, float)
             pub.publish(msg)
-        self._msg_status.data = json.dumps({
-            "k": s.k, "phase": s.phase, "method": s.method, "u": s.u, "reference": s.reference,
-            "solve_ms": s.solve_ms, "status": s.status, "iterations": int(s.iterations),
-            "fallback": bool(s.fallback), "safe_input": bool(s.safe_input),
-            "fallbacks": int(self.ctrl.fallbacks), "bad_messages": self.bad_messages,
-            "substituted": self.guard.substituted,
-            "forecast_substituted": self.guard.forecast_substituted,
-            "skipped": int(skipped), "filled": int(self.guard.filled),
-            "restarted": self.guard.restarted,
-            "consecutive_fallbacks": int(self.ctrl.consecutive_fallbacks),
-            **self.sync.counts.as_dict(), **self.guard.counts.as_dict(),
-            "failed_steps": self.errors,
-            "y_plan": _json_list(s.y_plan), "u_plan": _json_list(s.u_plan)})
-        self._pub_status.publish(self._msg_status)
+        st = self._msg_status
+        st.header.stamp.sec, st.header.stamp.nanosec = sec, nanosec
+        st.header.frame_id = frame_id
+        st.step, st.phase, st.method = int(s.k), s.phase, s.method
+        st.u_w, st.reference_degc, st.solve_ms = float(s.u), float(s.reference), float(s.solve_ms)
+        st.osqp_status, st.iterations = str(s.status), int(s.iterations)
+        st.fallback, st.safe_input = bool(s.fallback), bool(s.safe_input)
+        st.substituted = bool(self.guard.substituted)
+        st.forecast_substituted = bool(self.guard.forecast_substituted)
+        st.restarted = bool(self.guard.restarted)
+        st.skipped, st.filled = int(skipped), int(self.guard.filled)
+        st.fallbacks = int(self.ctrl.fallbacks)
+        st.consecutive_fallbacks = int(self.ctrl.consecutive_fallbacks)
+        st.failed_steps = int(self.errors)
+        # The counts by name (bad_messages among them): the same fields as the message's.
+        for name, n in self.sync.counts.as_dict().items():
+            setattr(st, name, n)
+        for name, n in self.guard.counts.as_dict().items():
+            setattr(st, name, n)
+        self._pub_status.publish(st)
 
     def publishers(self) -> tuple:
         return (self._pub_u, self._pub_ref, self._pub_y_plan, self._pub_u_plan,

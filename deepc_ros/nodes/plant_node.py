@@ -3,24 +3,24 @@
 Topics (names relative to the node's namespace, except ``/clock``; QoS reliable, volatile,
 keep-last ``qos_depth``; one message per 10-minute step; published in this order):
 
-==========================  ===========================  =======================================
-topic                       type                         content
-==========================  ===========================  =======================================
-``/clock``                  rosgraph_msgs/Clock          simulation time k * 600 s
-``disturbance``             std_msgs/Float64MultiArray   measured [ambient degC, solar W/m2] at
-                                                         step k (1 x 2)
-``forecast``                std_msgs/Float64MultiArray   [ambient, solar] for steps
-                                                         k .. k+horizon-1 (horizon x 2)
-``zone_temperature_true``   sensor_msgs/Temperature      noise-free zone temperature, degC, for
-                                                         evaluation only (variance 0)
-``zone_temperature``        sensor_msgs/Temperature      measured zone temperature, degC; stamp =
-                                                         k * 600 s, frame_id = ``zone``, variance
-                                                         = noise variance (K^2)
-``heating_power`` (sub)     std_msgs/Float64             command, W, applied over step k
-==========================  ===========================  =======================================
+==========================  ================================  ==================================
+topic                       type                              content
+==========================  ================================  ==================================
+``/clock``                  rosgraph_msgs/Clock               simulation time k * 600 s
+``disturbance``             deepc_ros_interfaces/Disturbance  measured ambient degC and solar
+                                                              W/m2 at step k
+``forecast``                deepc_ros_interfaces/Forecast     ambient and solar for steps
+                                                              k .. k+horizon-1 (first_step k)
+``zone_temperature_true``   sensor_msgs/Temperature           noise-free zone temperature, degC,
+                                                              for evaluation only (variance 0)
+``zone_temperature``        sensor_msgs/Temperature           measured zone temperature, degC;
+                                                              variance = noise variance (K^2)
+``heating_power`` (sub)     deepc_ros_interfaces/             command ``power_w``, W, applied
+                            HeatingCommand                    over step k
+==========================  ================================  ==================================
 
-The arrays name their first step in ``layout.dim[0].label`` (``steps_from_k=<k>``, see
-:mod:`deepc_ros.nodes.common`); the stamped messages carry the step as their time.
+Every message is stamped with its step's simulation time k * 600 s and ``frame_id`` = ``zone``;
+the package's own messages also carry the step (``step``, ``first_step``).
 
 Parameters: the fields of :class:`deepc_ros.node_params.PlantNodeParams`, declared from them
 (``config/plant.yaml`` is generated from the same fields): the building's
@@ -64,7 +64,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Temperature
-from std_msgs.msg import Float64, Float64MultiArray
+from deepc_ros_interfaces.msg import Disturbance, Forecast, HeatingCommand
 
 from deepc_ros.sim.building import BuildingPlant
 from deepc_ros.config import PlantConfig
@@ -100,20 +100,21 @@ class PlantNode(Node):
         self.plant = BuildingPlant(self.config, self.n_steps, horizon=self.horizon)
         qos = c.loop_qos(depth)
         self._pub_clock = self.create_publisher(Clock, wire.CLOCK, qos)
-        self._pub_dist = self.create_publisher(Float64MultiArray, wire.DISTURBANCE, qos)
-        self._pub_forecast = self.create_publisher(Float64MultiArray, wire.FORECAST, qos)
+        self._pub_dist = self.create_publisher(Disturbance, wire.DISTURBANCE, qos)
+        self._pub_forecast = self.create_publisher(Forecast, wire.FORECAST, qos)
         self._pub_true = self.create_publisher(Temperature, wire.ZONE_TEMPERATURE_TRUE, qos)
         self._pub_meas = self.create_publisher(Temperature, wire.ZONE_TEMPERATURE, qos)
-        self.create_subscription(Float64, wire.HEATING_POWER, self._on_command, qos)
+        self.create_subscription(HeatingCommand, wire.HEATING_POWER, self._on_command, qos)
 
         # Preallocated messages: only the values change per step.
         self._msg_clock = Clock()
-        self._msg_dist = c.array_message(1, wire.FORECAST_COLUMNS)
-        self._msg_forecast = c.array_message(self.horizon, wire.FORECAST_COLUMNS)
+        self._msg_dist = Disturbance()
+        self._msg_forecast = Forecast(step_s=wire.STEP_S)
         self._msg_true = Temperature()
         self._msg_meas = Temperature()
-        for msg, variance in ((self._msg_true, 0.0), (self._msg_meas, self.config.noise_variance)):
+        for msg in (self._msg_dist, self._msg_forecast, self._msg_true, self._msg_meas):
             msg.header.frame_id = self.config.zone
+        for msg, variance in ((self._msg_true, 0.0), (self._msg_meas, self.config.noise_variance)):
             msg.variance = float(variance)
 
         self.u_last = float(self.config.initial_input)  # held until the first command
@@ -127,8 +128,8 @@ class PlantNode(Node):
         self.finished = False
 
     # -- messages -------------------------------------------------------------------------
-    def _on_command(self, msg: Float64) -> None:
-        u = float(msg.data)
+    def _on_command(self, msg: HeatingCommand) -> None:
+        u = float(msg.power_w)
         if not math.isfinite(u):
             self.invalid += 1
             self.get_logger().warning(f"heating_power {u!r} is not finite: ignored",
@@ -156,12 +157,16 @@ class PlantNode(Node):
         sec, nanosec = wire.step_stamp(obs.k)
         self._msg_clock.clock.sec, self._msg_clock.clock.nanosec = sec, nanosec
         self._pub_clock.publish(self._msg_clock)
-        self._msg_dist.data = obs.w_measured
-        c.set_array_step(self._msg_dist, obs.k)
-        self._pub_dist.publish(self._msg_dist)
-        self._msg_forecast.data = obs.forecast.ravel()
-        c.set_array_step(self._msg_forecast, obs.k)
-        self._pub_forecast.publish(self._msg_forecast)
+        dist = self._msg_dist
+        dist.header.stamp.sec, dist.header.stamp.nanosec = sec, nanosec
+        dist.step = int(obs.k)
+        dist.ambient_degc, dist.solar_w_m2 = float(obs.w_measured[0]), float(obs.w_measured[1])
+        self._pub_dist.publish(dist)
+        fc = self._msg_forecast
+        fc.header.stamp.sec, fc.header.stamp.nanosec = sec, nanosec
+        fc.first_step = int(obs.k)
+        fc.ambient_degc, fc.solar_w_m2 = obs.forecast[:, 0], obs.forecast[:, 1]
+        self._pub_forecast.publish(fc)
         for msg, value, pub in ((self._msg_true, obs.y_true, self._pub_true),
                                 (self._msg_meas, obs.y_measured, self._pub_meas)):
             msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
