@@ -203,7 +203,7 @@ FINDINGS = {
     "C2": ("ARX-MPC has the smoothest input", "smoothness_ARX - max smoothness_DeePC", lambda iv: iv["lo"] > 0),
     "C3": ("the DeePC variants perform similarly", "(max - min) / mean of the DeePC RMSEs",
            lambda iv: iv["hi"] <= SIMILAR_REL),
-    "C4": ("OP and IV DeePC are nearly identical", "|RMSE_OP - RMSE_IV| / RMSE_IV", lambda iv: iv["hi"] <= OP_IV_REL),
+    "C4": ("OP and IV DeePC are nearly identical", "abs(RMSE_OP - RMSE_IV) / RMSE_IV", lambda iv: iv["hi"] <= OP_IV_REL),
     "C5": ("OP and IV DeePC show a steady-state offset under internal gains, BL and ARX do not",
            "min(|shift_OP|, |shift_IV|) - 2 max(|shift_ARX|, |shift_BL|) [K], shift = offset with minus "
            "without gains", lambda iv: iv["lo"] > 0),
