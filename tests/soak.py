@@ -9,9 +9,9 @@ identification, driven by this process (node ``soak_driver``), which
 * relays the plant's measurement and forecast (remapped to ``zone_temperature_plant`` and
   ``forecast_plant``) to the controller and, at seeded steps, replaces one of them by a bad one:
   a temperature that is NaN, infinite, outside the physical range or stamped off the step grid; a
-  forecast of the wrong length, with NaN entries or without its step label; or sends it twice
-  (duplicate); or holds a temperature back until after the next step's (delayed: the step is
-  skipped, the late message is stale);
+  forecast of the wrong length, with NaN entries or with fewer solar than ambient values; or
+  sends it twice (duplicate); or holds a temperature back until after the next step's
+  (delayed: the step is skipped, the late message is stale);
 * SIGKILLs the controller once at a seeded closed-loop step and starts a new one, which
   identifies again (``--restart-from identify``, the default) or is built from the first bag's
   identification phase (``--restart-from ident_bag``; that needs a bag free of malformed
@@ -62,7 +62,7 @@ RAW = "heating_power_raw"
 PLANT_TEMPERATURE = "zone_temperature_plant"
 PLANT_FORECAST = "forecast_plant"
 BAD_TEMPERATURES = ("nan", "inf", "too_hot", "too_cold", "off_grid")
-BAD_FORECASTS = ("short", "nan_entries", "unlabelled")
+BAD_FORECASTS = ("short", "nan_entries", "uneven")
 TEMPERATURE_FAULTS = BAD_TEMPERATURES + ("duplicate_temperature", "delayed_temperature")
 FORECAST_FAULTS = BAD_FORECASTS + ("duplicate_forecast",)
 
@@ -153,7 +153,7 @@ class Driver:
         self.executor.add_node(self.node)
         qos = c.loop_qos(wire.LOOP_QOS_DEPTH)
         kind = wire.message_class
-        self.msg = {"Temperature": kind(wire.ZONE_TEMPERATURE), "Array": kind(wire.FORECAST)}
+        self.msg = {"Temperature": kind(wire.ZONE_TEMPERATURE), "Forecast": kind(wire.FORECAST)}
         self.pub_u = self.node.create_publisher(kind(wire.HEATING_POWER), wire.HEATING_POWER, qos)
         self.pub_t = self.node.create_publisher(kind(wire.ZONE_TEMPERATURE), wire.ZONE_TEMPERATURE,
                                                 qos)
@@ -224,20 +224,21 @@ class Driver:
 
     def _on_forecast(self, msg: Any) -> None:
         """Relay the plant's forecast of step k, or what the fault plan puts instead."""
-        k = wire.array_step(msg)
-        fault = self.plan.bad.get(k) if k is not None else None
+        k = int(msg.first_step)
+        fault = self.plan.bad.get(k)
         if fault in BAD_FORECASTS:
-            bad = self.msg["Array"]()
-            bad.layout = copy.deepcopy(msg.layout)
-            data = np.asarray(msg.data, dtype=float).reshape(msg.layout.dim[0].size, -1).copy()
+            bad = self.msg["Forecast"]()
+            bad.header = copy.deepcopy(msg.header)
+            bad.first_step, bad.step_s = msg.first_step, msg.step_s
+            ambient = np.asarray(msg.ambient_degc, dtype=float).copy()
+            solar = np.asarray(msg.solar_w_m2, dtype=float).copy()
             if fault == "short":
-                data = data[:-1]
-                bad.layout.dim[0].size = data.shape[0]
+                ambient, solar = ambient[:-1], solar[:-1]
             elif fault == "nan_entries":
-                data[3, 0] = np.nan
-            else:
-                bad.layout.dim[0].label = "steps"
-            bad.data = data.ravel()
+                ambient[3] = np.nan
+            else:  # uneven: one solar value missing
+                solar = solar[:-1]
+            bad.ambient_degc, bad.solar_w_m2 = ambient, solar
             self.pub_f.publish(bad)
             self._count(fault)
         else:
@@ -247,7 +248,7 @@ class Driver:
                 self._count(fault)
 
     def _on_status(self, msg: Any) -> None:
-        self.status_by_controller[self.controller_index] = json.loads(msg.data)
+        self.status_by_controller[self.controller_index] = wire.status_dict(msg)
 
     # -- processes ---------------------------------------------------------------------------
     def start(self, name: str, module: str, ros_args: Sequence[str], expected: str = "0 at its signal"
@@ -506,9 +507,10 @@ def check(driver: Driver, wall: Dict[str, Any]) -> Dict[str, Any]:
         for topic in (wire.zone_topic(wire.HEATING_POWER), wire.zone_topic(RAW)):
             for _, msg in reader.iter_decoded([topic]):
                 n_commands += 1
-                if not (math.isfinite(msg.data) and driver.args.u_min <= msg.data <= driver.args.u_max):
+                u = msg.power_w
+                if not (math.isfinite(u) and driver.args.u_min <= u <= driver.args.u_max):
                     commands_ok = False
-                    problems.append(f"{bag}: {topic} {msg.data!r} outside the bounds")
+                    problems.append(f"{bag}: {topic} step {msg.step}: {u!r} outside the bounds")
         bag_results.append(entry)
     result["bags"] = bag_results
     result["commands"] = {"recorded": n_commands, "all_finite_and_in_bounds": commands_ok}

@@ -713,7 +713,7 @@ def recovered_steps_independently(path: Path) -> int:
                         ch.message_encoding, schemas[ch.schema_id]))
                     msg = dec(record.data)
                     if ch.topic == "/status":
-                        steps[ch.topic].add(json.loads(msg.data)["k"])
+                        steps[ch.topic].add(msg.step)
                     else:
                         steps[ch.topic].add(msg.header.stamp.sec // 600)
         except Exception:  # the cut: the last chunk is incomplete

@@ -10,7 +10,6 @@ plant logged as held, the step the controller was killed at).
 """
 from __future__ import annotations
 
-import json
 import math
 import os
 import re
@@ -27,7 +26,8 @@ import pytest
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rosutil import NodeProcess, fresh_domain_id, ros_context, ros_env, start_recorder, wait_for
-from std_msgs.msg import Float64, String
+from deepc_ros_interfaces.msg import ControllerStatus, HeatingCommand
+from std_msgs.msg import String
 
 from deepc_ros.bags.bagfile import BagError, BagReader, BagTruncatedWarning
 from deepc_ros import wire
@@ -99,7 +99,7 @@ def steps_of(reader: BagReader, topic: str) -> List[int]:
 
 
 def status_steps(reader: BagReader) -> List[int]:
-    return [json.loads(m.data)["k"] for _, m in reader.iter_decoded(["/status"])]
+    return [m.step for _, m in reader.iter_decoded(["/status"])]
 
 
 def bag_on_disk(bag: Path) -> Optional[BagReader]:
@@ -167,9 +167,9 @@ def test_controller_killed_and_restarted_then_plant_restarted_recorder_killed(
         executor.add_node(listener)
         qos = common.loop_qos(1000)
         status_sub = listener.create_subscription(
-            String, "/status", lambda m: live.append(json.loads(m.data)), qos)
+            ControllerStatus, "/status", lambda m: live.append(wire.status_dict(m)), qos)
         command_sub = listener.create_subscription(
-            Float64, "/heating_power", lambda m: commands.append(m.data), qos)
+            HeatingCommand, "/heating_power", lambda m: commands.append(m.power_w), qos)
 
         def spin_until(predicate: Callable[[], object], timeout: float, what: str) -> None:
             """Wait for ``predicate`` while taking the listener's messages."""
@@ -295,7 +295,7 @@ def test_controller_killed_and_restarted_then_plant_restarted_recorder_killed(
         reader = BagReader(bag)
     assert reader.truncated
     assert steps_of(reader, "/zone_temperature_true") == list(range(n_steps))
-    recorded_status = [json.loads(m.data) for _, m in reader.iter_decoded(["/status"])]
+    recorded_status = [wire.status_dict(m) for _, m in reader.iter_decoded(["/status"])]
     recorded = [s["k"] for s in recorded_status]
     # (the last status before the SIGKILL may die in flight with its publisher)
     assert recorded[:killed_after] == list(range(killed_after))
@@ -305,7 +305,7 @@ def test_controller_killed_and_restarted_then_plant_restarted_recorder_killed(
     assert [s["k"] for s in in_bag] == list(range(in_bag[0]["k"], n_steps))
     for s in in_bag:
         assert s["phase"] == ("warmup" if s["k"] < first_answer + TINI else "control"), s["k"]
-    bag_commands = [m.data for _, m in reader.iter_decoded(["/heating_power"])]
+    bag_commands = [m.power_w for _, m in reader.iter_decoded(["/heating_power"])]
     assert len(bag_commands) <= n_steps - held  # none for the held steps
     assert all(math.isfinite(u) and 0.0 <= u <= 600.0 for u in bag_commands)
     proc = subprocess.run([sys.executable, "-m", "deepc_ros.cli", "kpi", str(bag)],

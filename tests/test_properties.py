@@ -1,5 +1,5 @@
 """Property test (hypothesis) of the controller node's message handlers: random floats
-(NaN, inf, huge, tiny), random lengths, layouts and stamps, random /clock jumps and runtime
+(NaN, inf, huge, tiny), random lengths, steps and stamps, random /clock jumps and runtime
 parameter changes, thousands of messages; every published command is finite and inside the
 bounds in force, and no handler raises."""
 from __future__ import annotations
@@ -14,11 +14,11 @@ from hypothesis import strategies as st
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from rosutil import fresh_domain_id, ros_context
+from rosutil import forecast_msg
 from sensor_msgs.msg import Temperature
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from deepc_ros_interfaces.msg import Forecast
 
 from deepc_ros import wire
-from deepc_ros.nodes import common
 from deepc_ros.nodes.controller_node import ControllerNode
 
 TINI, TF = 2, 8
@@ -60,14 +60,14 @@ def event(draw) -> tuple:
     if what == "temperature":
         return ("temperature", draw(step_ref()), draw(near_float))
     if what == "forecast":
-        rows = draw(st.sampled_from([TF, TF, TF, 0, 1, TF - 1, TF + 1, 2 * TF]))
-        cols = draw(st.sampled_from([2, 2, 2, 1, 3]))
-        n = draw(st.sampled_from([rows * cols, rows * cols, 0, rows * cols + 1]))
-        data = draw(st.lists(near_float, min_size=n, max_size=n))
-        label = draw(st.sampled_from(["ok", "ok", "ok", "none", "junk", "negative"]))
-        ndims = draw(st.sampled_from([2, 2, 2, 0, 1, 3]))
-        offset = draw(st.sampled_from([0, 0, 0, 1]))
-        return ("forecast", draw(step_ref()), rows, cols, data, label, ndims, offset)
+        n_amb = draw(st.sampled_from([TF, TF, TF, 0, 1, TF - 1, TF + 1, 2 * TF]))
+        n_sol = draw(st.sampled_from([n_amb, n_amb, n_amb, 0, n_amb + 1]))
+        ambient = draw(st.lists(near_float, min_size=n_amb, max_size=n_amb))
+        solar = draw(st.lists(near_float, min_size=n_sol, max_size=n_sol))
+        step_s = draw(st.sampled_from([600.0, 600.0, 600.0, 3600.0, 0.0, math.nan]))
+        # first_step: the stamp's step, or one that contradicts it (any uint64)
+        first = draw(st.one_of(st.just(None), st.just(None), st.integers(0, 2**64 - 1)))
+        return ("forecast", draw(step_ref()), ambient, solar, step_s, first)
     if what == "clock":
         return ("clock", draw(st.one_of(step_ref(), st.just(("rel", -10**5)))))
     name = draw(st.sampled_from(["u_min", "u_max", "method", "tf", "tini"]))
@@ -84,7 +84,7 @@ class Driver:
         rng = np.random.default_rng(0)
         self.forecast_rows = 5.0 + rng.normal(size=(4096, 2)) * [3.0, 100.0]
         node._pub_u.publish = lambda msg: self.published.append(  # type: ignore
-            (msg.data, node.ctrl.u_min, node.ctrl.u_max))
+            (msg.power_w, node.ctrl.u_min, node.ctrl.u_max))
         self.failing_solves = 0
 
     def break_solvers(self) -> None:
@@ -121,11 +121,8 @@ class Driver:
         msg.temperature = y
         self.node._on_temperature(msg)
 
-    def forecast(self, k: int, data: np.ndarray) -> Float64MultiArray:
-        msg = common.array_message(TF, wire.FORECAST_COLUMNS)
-        msg.data = np.asarray(data, float).ravel()
-        common.set_array_step(msg, k)
-        return msg
+    def forecast(self, k: int, data: np.ndarray) -> Forecast:
+        return forecast_msg(k, data)
 
     def good_step(self, y_offset: float = 0.0) -> None:
         k = self.k
@@ -145,18 +142,13 @@ class Driver:
         elif what == "temperature":
             self.temperature(*self.resolve(ev[1]), ev[2])
         elif what == "forecast":
-            _, ref, rows, cols, data, label, ndims, offset = ev
+            _, ref, ambient, solar, step_s, first = ev
             sec, nanosec = self.resolve(ref)
-            msg = Float64MultiArray()
-            msg.data = [float(v) for v in data]
             k = wire.step_of_stamp(sec, nanosec)
-            text = {"ok": f"steps_from_k={k if k is not None else 0}", "none": "",
-                    "junk": "steps_from_k=x", "negative": "steps_from_k=-3"}[label]
-            dims = [MultiArrayDimension(label=text, size=rows, stride=rows * cols),
-                    MultiArrayDimension(label=wire.FORECAST_COLUMNS, size=cols, stride=cols),
-                    MultiArrayDimension(label="extra", size=1, stride=1)]
-            msg.layout.dim = dims[:ndims]
-            msg.layout.data_offset = offset
+            msg = Forecast(step_s=step_s, ambient_degc=[float(v) for v in ambient],
+                           solar_w_m2=[float(v) for v in solar])
+            msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
+            msg.first_step = first if first is not None else (k if k is not None else 0)
             self.node._on_forecast(msg)
         elif what == "clock":
             self.clock(*self.resolve(ev[1]))

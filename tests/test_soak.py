@@ -37,7 +37,7 @@ def test_short_soak_two_days_with_faults(tmp_path: Path) -> None:
     assert f["injected_total"] >= 10 and f["dropped_commands"] >= 1
     kinds = set(f["injected"])
     assert kinds & {"nan", "inf", "too_hot", "too_cold", "off_grid"}
-    assert kinds & {"short", "nan_entries", "unlabelled"}
+    assert kinds & {"short", "nan_entries", "uneven"}
     # the controllers counted exactly what was injected
     counted = f["counted_by_controllers"]
     for key in ("rejected_temperatures", "rejected_forecasts", "duplicates", "skipped_steps",

@@ -44,6 +44,7 @@ import numpy as np
 import pytest
 from rosutil import fresh_domain_id, ros_env
 
+from deepc_ros import wire
 from deepc_ros.bags.bagfile import BagReader
 from deepc_ros.config import STEPS_PER_DAY, ControllerConfig, PlantConfig
 from deepc_ros.sim.loop import run_closed_loop
@@ -340,11 +341,15 @@ def test_plants_on_host_a_controllers_and_recorder_on_host_b(two_hosts: TwoHosts
     # -- the recorder on B holds both sides' topics of every zone, one message per step ------
     with BagReader(bag) as reader:
         counts = {t: info.message_count for t, info in reader.topics.items()}
+        types = {t: info.type for t, info in reader.topics.items()}
         payload: Dict[str, int] = {}
         for m in reader.messages():
             payload[m.topic] = payload.get(m.topic, 0) + len(m.data)
     want = {f"{z.namespace}/{t}": N_STEPS for z in specs for t in PLANT_TOPICS + CONTROLLER_TOPICS}
     assert counts == want, counts
+    # the typed messages crossed as such (the recorder on B learnt every type from A's offer)
+    assert types == {wire.zone_topic(t, z.namespace): wire.TOPIC_TYPES[t]
+                     for z in specs for t in wire.LOOP_TOPICS}, types
     total = sum(want.values())  # 2 zones x 10 topics x 365 steps
     assert f"total: received {total}, written {total}" in rec_err, rec_err
 

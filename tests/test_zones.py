@@ -249,8 +249,7 @@ def test_composed_zones_equal_single_zone_runs_with_a_runtime_swap_in_one_zone(
     import rclpy
     from rclpy.parameter import Parameter
     from rclpy.parameter_client import AsyncParameterClient
-    from std_msgs.msg import String
-    import json
+    from deepc_ros_interfaces.msg import ControllerStatus
 
     ident, days = 221, 2
     n_steps = ident + days * STEPS_PER_DAY
@@ -277,8 +276,8 @@ def test_composed_zones_equal_single_zone_runs_with_a_runtime_swap_in_one_zone(
             executor = rclpy.executors.SingleThreadedExecutor(context=context)
             executor.add_node(node)
             seen: Dict[str, int] = {"k": -1}
-            node.create_subscription(String, "/zone_02/status",
-                                     lambda m: seen.__setitem__("k", json.loads(m.data)["k"]), 100)
+            node.create_subscription(ControllerStatus, "/zone_02/status",
+                                     lambda m: seen.__setitem__("k", m.step), 100)
             client = AsyncParameterClient(node, "/zone_02/controller")
             deadline = time.monotonic() + 90
             while not client.services_are_ready() and time.monotonic() < deadline:
