@@ -10,6 +10,12 @@ loop
     ``run_closed_loop``: identification plus closed-loop steps of one controller and plant.
 forecast
     Seeded forecast errors and a plant whose forecasts carry them (Monte-Carlo study).
+weather
+    Ambient temperature and solar radiation from a TMY3 or EPW file (pvlib's readers).
+gains
+    The internal gains' office schedule, for both kinds of weather.
+commands
+    ``CommandGate``: which heating commands the plant applies, and why the others are not.
 """
 from __future__ import annotations
 
@@ -21,6 +27,8 @@ _EXPORTS = {
     **dict.fromkeys(['BuildingPlant', 'StepOutput', 'disturbance_profile', 'equilibrium'], 'building'),
     **dict.fromkeys(['Trajectory', 'run_closed_loop'], 'loop'),
     **dict.fromkeys(['ForecastErrorConfig', 'ForecastErrorPlant', 'forecast_errors'], 'forecast'),
+    **dict.fromkeys(['CommandGate'], 'commands'),
+    **dict.fromkeys(['internal_gains'], 'gains'),
 }
 
 __all__ = sorted(_EXPORTS)

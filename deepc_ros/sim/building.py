@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from deepc_ros.config import DT_S, STEPS_PER_DAY, PlantConfig, WeatherConfig
+from deepc_ros.sim.gains import internal_gains
 
 __all__ = [
     "A", "B", "E", "C", "N_MEASURED_W", "disturbance_profile", "internal_gains", "measurement_noise", "equilibrium",
@@ -93,38 +94,6 @@ def disturbance_profile(n: int, weather: WeatherConfig, seed: int, with_gains: b
 
     gains = internal_gains(n, weather, with_gains)
     return np.column_stack([ambient, solar, gains])
-
-
-def internal_gains(n: int, weather: WeatherConfig, with_gains: bool = True, dt_s: float = DT_S) -> np.ndarray:
-    """The office schedule of the internal gains from step 0 = Monday 00:00.
-
-    ``gains_on`` in office hours [gains_start_hour, gains_end_hour) on weekdays (every day with
-    ``gains_weekend``), ``gains_off`` otherwise; unit-less, as in the paper.
-
-    Parameters
-    ----------
-    n : int
-        Number of steps.
-    weather : WeatherConfig
-        The schedule.
-    with_gains : bool, optional
-        False gives zeros (the ``without_gains`` scenario).
-    dt_s : float, optional
-        Step length [s].
-
-    Returns
-    -------
-    numpy.ndarray
-        Shape (n,).
-    """
-    if not with_gains:
-        return np.zeros(n)
-    hod = (np.arange(n) / (3600.0 / dt_s)) % 24.0  # the same arithmetic as disturbance_profile
-    day = (np.arange(n) // int(round(86400.0 / dt_s))).astype(int)
-    occupied = (hod >= weather.gains_start_hour) & (hod < weather.gains_end_hour)
-    if not weather.gains_weekend:
-        occupied &= (day % 7) < 5
-    return np.where(occupied, weather.gains_on, weather.gains_off)
 
 
 def measurement_noise(n: int, amplitude: float, seed: int) -> np.ndarray:

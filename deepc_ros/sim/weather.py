@@ -2,7 +2,7 @@
 
 The paper's building (eq. buildEq) takes three disturbances: the ambient temperature [degC], one
 solar radiation [W/m2] and the internal gains. A weather file gives the first two; the internal
-gains keep the office schedule of :func:`deepc_ros.sim.building.internal_gains`.
+gains keep the office schedule of :func:`deepc_ros.sim.gains.internal_gains`.
 
 Files are read with pvlib's readers (``pvlib.iotools.read_tmy3``, ``pvlib.iotools.read_epw``) and
 must hold one typical year: 8760 contiguous hourly rows with finite ``temp_air`` and ``ghi``. A
@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from deepc_ros.config import DT_S, ConfigError, WeatherConfig, parse_weather_start
+from deepc_ros.sim.gains import internal_gains
 
 __all__ = [
     "HOURS_PER_YEAR", "HourlyWeather", "read_weather", "start_step", "file_disturbances",
@@ -196,7 +197,7 @@ def file_disturbances(path: str | Path, start: str, n: int, weather: WeatherConf
     """(n, 3) disturbances from a weather file, step 0 = 00:00 of ``start``.
 
     Ambient and solar come from the file as the module docstring states; the internal gains
-    keep the office schedule of ``weather`` (deepc_ros.sim.building.internal_gains), with step 0
+    keep the office schedule of ``weather`` (deepc_ros.sim.gains.internal_gains), with step 0
     counted as a Monday as in the generated profiles.
 
     Parameters
@@ -225,8 +226,6 @@ def file_disturbances(path: str | Path, start: str, n: int, weather: WeatherConf
         For a bad file (:func:`read_weather`), a bad start (:func:`start_step`) or a step
         that does not divide an hour.
     """
-    from deepc_ros.sim.building import internal_gains
-
     if 3600.0 % dt_s:
         raise ConfigError(f"dt_s={dt_s}: expected a step that divides an hour")
     hw = read_weather(path)
