@@ -26,7 +26,7 @@ import pytest
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rosutil import NodeProcess, fresh_domain_id, ros_context, ros_env, start_recorder, wait_for
-from deepc_ros_interfaces.msg import ControllerStatus, HeatingCommand
+from deepc_ros_interfaces.msg import ControllerStatus, HeatingCommand, Plan
 from std_msgs.msg import String
 
 from deepc_ros.bags.bagfile import BagError, BagReader, BagTruncatedWarning
@@ -170,6 +170,12 @@ def test_controller_killed_and_restarted_then_plant_restarted_recorder_killed(
             ControllerStatus, "/status", lambda m: live.append(wire.status_dict(m)), qos)
         command_sub = listener.create_subscription(
             HeatingCommand, "/heating_power", lambda m: commands.append(m.power_w), qos)
+        # The plans of each step, the last received for it (a restarted plant repeats steps).
+        plans: Dict[str, Dict[int, List[float]]] = {"/planned_output": {}, "/planned_input": {}}
+        for topic, by in plans.items():
+            listener.create_subscription(Plan, topic, lambda m, by=by: by.__setitem__(
+                wire.step_of_stamp(m.header.stamp.sec, m.header.stamp.nanosec), list(m.values)),
+                qos)
 
         def spin_until(predicate: Callable[[], object], timeout: float, what: str) -> None:
             """Wait for ``predicate`` while taking the listener's messages."""
@@ -286,7 +292,9 @@ def test_controller_killed_and_restarted_then_plant_restarted_recorder_killed(
     assert second[0]["restarted"] and second[-1]["time_jumps"] == 1
     assert [s["phase"] for s in second[:TINI]] == ["warmup"] * TINI
     assert {s["phase"] for s in second[TINI:]} == {"control"}
-    assert all(v is not None for s in second[TINI:] for v in s["u_plan"] + s["y_plan"])
+    for s in second[TINI:]:  # no NaN in the plans of the restarted history
+        for by in plans.values():
+            assert len(by[s["k"]]) == 48 and all(map(math.isfinite, by[s["k"]])), s["k"]
     assert "time jumps 1" in ctrl2_out and "jumped back from step" in ctrl2_err
     assert commands and all(math.isfinite(u) and 0.0 <= u <= 600.0 for u in commands)
 
