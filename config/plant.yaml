@@ -53,3 +53,9 @@
     # s at the end to wait for every subscriber (recorder) to acknowledge
     ack_timeout: 60.0
     qos_depth: 1000              # history depth of the loop's publishers and subscription
+    # W; the heater's lowest power: a command below it is rejected, never applied
+    actuator_min: 0.0
+    # W; the heater's highest power: a command above it is rejected, never applied
+    actuator_max: 600.0
+    # the node (in the plant's namespace) whose commands are applied; empty: any publisher
+    controller_name: controller

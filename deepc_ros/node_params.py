@@ -477,8 +477,21 @@ class PlantNodeParams:
     """s at the end to wait for every subscriber (recorder) to acknowledge"""
     qos_depth: int = wire.LOOP_QOS_DEPTH
     """history depth of the loop's publishers and subscription"""
+    actuator_min: float = 0.0
+    """W; the heater's lowest power: a command below it is rejected, never applied"""
+    actuator_max: float = 600.0
+    """W; the heater's highest power: a command above it is rejected, never applied"""
+    controller_name: str = "controller"
+    """the node (in the plant's namespace) whose commands are applied; empty: any publisher"""
 
     def __post_init__(self) -> None:
+        if not (math.isfinite(self.actuator_min) and math.isfinite(self.actuator_max)
+                and self.actuator_min < self.actuator_max):
+            raise ConfigError(f"actuator range [{self.actuator_min}, {self.actuator_max}] W: "
+                              "expected finite actuator_min < actuator_max")
+        if "/" in self.controller_name:
+            raise ConfigError(f"controller_name={self.controller_name!r}: expected a node name "
+                              "without namespace (the plant's own namespace is used)")
         if self.timing not in TIMINGS:
             raise ConfigError(f"timing={self.timing!r}: expected one of {', '.join(TIMINGS)}")
         for name in ("n_steps", "horizon", "qos_depth"):

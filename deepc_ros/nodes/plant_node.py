@@ -32,10 +32,17 @@ Timing (parameter ``timing``):
 ``lockstep``
     Publish step k, wait up to ``command_timeout`` s for one command, apply it and advance.
     Without one, the last input is held, a warning is logged and the step is counted as held.
-    Commands that arrive while no step is waiting are stale and dropped (counted).
 ``realtime``
     A wall-clock timer every ``seconds_per_step`` s applies the latest command received
     (zero-order hold; a step with no fresh command counts as held) and publishes the next step.
+
+Commands (:class:`deepc_ros.sim.commands.CommandGate`): the plant applies a ``heating_power``
+message only if its ``step`` is the step waiting for its command (lockstep: the published step
+while it waits; realtime: the step shown), its stamp is that step's time, its ``power_w`` is
+finite and inside [``actuator_min``, ``actuator_max``] W, and its publisher is the node
+``controller_name`` of the plant's namespace (by the publisher's endpoint id). Every other
+command is rejected, counted by reason and never applied to any step; another publisher on
+the topic is reported once by name.
 
 Before step 0 the plant waits (up to ``startup_timeout`` s) for the controller
 (``wait_for_controller``) and for every node in ``wait_for_nodes`` (e.g. ``[recorder]``) to
@@ -46,7 +53,8 @@ equals the in-process :func:`deepc_ros.sim.loop.run_closed_loop` only with ``n_s
 identification + closed-loop steps and ``horizon`` = the controller's ``tf``.
 
 It exits 0 after ``n_steps`` steps, printing ``plant: finished K of N steps (lockstep), held H,
-stale commands S, invalid commands I, latency ms median / p95 / max, T s loop`` to stdout (the
+stale commands S, invalid commands I (by reason: ...), latency ms median / p95 / max, T s loop``
+to stdout (stale: late or with no step waiting; invalid: every other reason; the
 name with its namespace in a zone: ``zone_02/plant: ...``; latency = publishing a step to
 receiving its command, in this process); 1 if stopped early (SIGINT/SIGTERM) or the controller
 never showed up.
@@ -67,6 +75,7 @@ from sensor_msgs.msg import Temperature
 from deepc_ros_interfaces.msg import Disturbance, Forecast, HeatingCommand
 
 from deepc_ros.sim.building import BuildingPlant
+from deepc_ros.sim.commands import CommandGate
 from deepc_ros.config import PlantConfig
 from deepc_ros.node_params import TIMINGS, PlantNodeParams  # noqa: F401  (TIMINGS re-exported)
 from deepc_ros import wire
@@ -123,22 +132,57 @@ class PlantNode(Node):
         self._published_at: Optional[float] = None  # monotonic time the waiting step went out
         self.latency_s: List[float] = []  # per step: publish to command received (this process)
         self.held = 0
-        self.stale = 0
-        self.invalid = 0
+        self.gate = CommandGate(p.actuator_min, p.actuator_max)
+        self._command_topic = self.resolve_topic_name(wire.HEATING_POWER)
+        self._paired: set = set()  # endpoint ids of the controller's command publishers
+        self._foreign_seen: set = set()  # other publishers on the command topic, reported once
         self.finished = False
 
     # -- messages -------------------------------------------------------------------------
-    def _on_command(self, msg: HeatingCommand) -> None:
-        u = float(msg.power_w)
-        if not math.isfinite(u):
-            self.invalid += 1
-            self.get_logger().warning(f"heating_power {u!r} is not finite: ignored",
-                                      throttle_duration_sec=5.0)
+    @property
+    def stale(self) -> int:
+        """Commands that came too late: for a step already done, or with no step waiting."""
+        return self.gate.rejected["late"] + self.gate.rejected["not_waiting"]
+
+    @property
+    def invalid(self) -> int:
+        """Commands rejected for any other reason (ahead, stamp, value, range, publisher)."""
+        return self.gate.rejected_total - self.stale
+
+    def _is_foreign(self, info: Dict[str, Any]) -> bool:
+        """True unless the command's publisher is this plant's controller (by endpoint id)."""
+        if not self.params.controller_name:
+            return False
+        gid = info.get("publisher_gid") if info else None
+        if not gid:
+            return False  # no endpoint id from this middleware: the step and value checks remain
+        key = bytes(gid["data"])
+        if key in self._paired:
+            return False
+        # A publisher not seen before: look it up in the graph (only then, not per message).
+        for pub in self.get_publishers_info_by_topic(self._command_topic):
+            ident = bytes(pub.endpoint_gid)
+            if pub.node_name == self.params.controller_name and pub.node_namespace == self.get_namespace():
+                self._paired.add(ident)
+            elif ident not in self._foreign_seen:
+                self._foreign_seen.add(ident)
+                self.get_logger().error(
+                    f"another publisher on {self._command_topic}: node "
+                    f"{pub.node_namespace.rstrip('/')}/{pub.node_name}; its commands are rejected")
+        return key not in self._paired
+
+    def _on_command(self, msg: HeatingCommand, info: Dict[str, Any]) -> None:
+        waiting = self.plant.k if (self._waiting or self.timing == "realtime") else None
+        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        reason = self.gate.problem(waiting, msg.step, stamp_ns, msg.power_w, self._is_foreign(info))
+        if reason is not None:
+            self.get_logger().warning(
+                f"heating_power for step {msg.step} ({msg.power_w!r} W) rejected: {reason} "
+                f"(waiting for step {waiting}; {self.gate.rejected_total} rejected so far)",
+                throttle_duration_sec=5.0)
             return
+        u = float(msg.power_w)
         if self.timing == "lockstep":
-            if not self._waiting:
-                self.stale += 1  # not an answer to a step that is waiting: never applied
-                return
             # The answer to the waiting step: apply it and publish the next step right here, so
             # that many plants can share one executor (zones_node) without a blocking loop.
             self._record_latency()
@@ -284,7 +328,9 @@ class PlantNode(Node):
         return (f"{self.get_fully_qualified_name().lstrip('/')}: "
                 f"{'finished' if self.finished else 'stopped after'} {self.plant.k} "
                 f"of {self.n_steps} steps ({self.timing}), held {self.held}, stale commands "
-                f"{self.stale}, invalid commands {self.invalid}, latency ms median "
+                f"{self.stale}, invalid commands {self.invalid} (by reason: "
+                + ", ".join(f"{r} {n}" for r, n in self.gate.rejected.items())
+                + f"), other publishers {len(self._foreign_seen)}, latency ms median "
                 f"{lat['median']:.3f} p95 {lat['p95']:.3f} max {lat['max']:.3f}")
 
 

@@ -57,6 +57,7 @@ from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
 from deepc_ros.bags.bagfile import BagError, BagWriter, qos_profiles_yaml
 from deepc_ros.node_params import RecorderNodeParams
+from deepc_ros import wire
 from deepc_ros.nodes import common as c
 
 NODE_NAME = "recorder"
@@ -154,11 +155,24 @@ class RecorderNode(Node):
             publishers = self.get_publishers_info_by_topic(topic)
             if not publishers:
                 continue  # QoS and type are taken from publishers: wait for one
-            if len(types) != 1:
+            type_name = types[0] if len(types) == 1 else self._loop_type(topic, types)
+            if type_name is None:
                 self.get_logger().warning(f"{topic} has several types {types}; not recorded")
                 self._skipped.add(topic)
                 continue
-            self._subscribe(topic, types[0], publishers)
+            if len(types) > 1:
+                # A foreign publisher of another type must not cost the loop's record.
+                self.get_logger().warning(
+                    f"{topic} has several types {types}: recording the loop's {type_name}; "
+                    "the others' publishers never match it")
+            self._subscribe(topic, type_name, [pub for pub in publishers
+                                               if pub.topic_type == type_name] or publishers)
+
+    @staticmethod
+    def _loop_type(topic: str, types: Sequence[str]) -> Optional[str]:
+        """The loop's own type of a loop topic (``wire.TOPIC_TYPES``) if it is among ``types``."""
+        want = wire.TOPIC_TYPES.get(wire.base_name(topic) if topic != wire.CLOCK else topic)
+        return want if want in types else None
 
     def _subscribe(self, topic: str, type_name: str,
                    publishers: List[TopicEndpointInfo]) -> None:
