@@ -82,3 +82,15 @@ def test_blocks_end_with_a_blank_line_and_join():
 def test_heading_level_out_of_range_is_an_error(level):
     with pytest.raises(ValueError, match=f"heading level {level}"):
         heading("T", level)
+
+
+def test_season_report_matches_committed_kpi_json():
+    from deepc_ros.studies.season import report
+
+    folder = ROOT / "docs" / "season"
+    result = json.loads((folder / "kpi.json").read_text())
+    text = report(result)
+    assert text == (folder / "report.md").read_text()
+    # the overheating section's hours at 0 W are the committed months' (ARX, March, with gains)
+    mar = result["months"]["with_gains"]["arx"]["Mar"]["saturated_min_h"]
+    assert "## Why the season's RMSE is large" in text and f"| {mar:.0f}" in text

@@ -375,6 +375,47 @@ def _ci(iv: dict[str, float], spec: str) -> str:
     return f"{format(iv['mean'], spec)} [{format(iv['lo'], spec)}, {format(iv['hi'], spec)}]"
 
 
+def _span(values: list[float], spec: str) -> str:
+    lo, hi = min(values), max(values)
+    return format(lo, spec) if format(lo, spec) == format(hi, spec) else f"{format(lo, spec)}-{format(hi, spec)}"
+
+
+def _overheating_section(result: dict[str, Any]) -> list[str]:
+    """Why the season's RMSE is large: the hours at 0 W per month beside discomfort and RMSE.
+
+    The plant can only heat (u_min = 0 W, no cooling): while solar and internal gains hold the
+    zone above its set point every controller can only switch the heater off, so the error of
+    those hours is the weather's, not the method's.
+    """
+    rows = []
+    for sc, by in result["months"].items():
+        for mo in MONTHS:
+            ks = [months[mo] for months in by.values() if mo in months]
+            if not ks:
+                continue
+            hours = ks[0]["evaluated_steps"] * DT_S / 3600.0
+            rows.append([sc, mo, f"{hours:.0f}", _span([k["saturated_min_h"] for k in ks], ".0f"),
+                         _span([100.0 * k["saturated_min_h"] / hours for k in ks], ".0f"),
+                         _span([k["tdis_kh"] for k in ks], ".0f"), _span([k["rmse"] for k in ks], ".2f")])
+    if not rows:
+        return []
+    return (heading("Why the season's RMSE is large: overheating without cooling")
+            + paragraph("The heater is the only actuator and it can only heat (u_min = 0 W); the building has "
+                        "no cooling. When the solar gains (and, in the with-gains scenario, the internal gains) "
+                        "hold the zone above its set point, the best any controller can do is switch the heater "
+                        "off and wait for the zone to cool, so the error of those hours belongs to the weather, "
+                        "not to the method. The table gives, per month, the hours with the input at 0 W and "
+                        "their share of the month's evaluated hours, beside the month's discomfort and RMSE "
+                        "(the range over the methods of the means over the seeds). The months with the most "
+                        "hours at 0 W (November, February and March, milder and with more sun per hour of heating "
+                        "demand) carry almost all of "
+                        "the discomfort and the large RMSE; in January, when the heater is needed almost all "
+                        "the time, every method tracks the set point to about 0.3-0.4 K. The season's RMSE "
+                        "therefore measures mostly the missing cooling, not the controllers.")
+            + md_table(("scenario", "month", "hours", "at 0 W [h]", "at 0 W [%]", "discomfort [K h]", "RMSE [K]"),
+                       rows) + [""])
+
+
 def report(result: dict[str, Any]) -> str:
     """The season study's report.md.
 
@@ -426,6 +467,7 @@ def report(result: dict[str, Any]) -> str:
                  + paragraph("Hours per month with the input at u_max (mean over the seeds); the colder the "
                              "month, the longer the controllers run the heater at its limit.")
                  + md_table(("scenario", "Controller") + MONTHS, lim_rows) + [""])
+    parts.append(_overheating_section(result))
     f_rows = [[f["id"], f["finding"], f["scenario"], f["quantity"], _ci(f["interval"], ".4f"),
                "yes" if f["reproduced"] else "no"] for f in result["findings"]]
     parts.append(heading("The paper's findings C1-C5")

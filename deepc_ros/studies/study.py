@@ -20,7 +20,7 @@ from deepc_ros import methods as method_table
 from deepc_ros.config import StudyConfig, to_dict
 from deepc_ros.control.controller import ClosedLoopController
 from deepc_ros.control.identification import IdentificationData
-from deepc_ros.metrics import COMFORT_BAND_K, settle_steps, summarize
+from deepc_ros.metrics import COMFORT_BAND_K, FIELD_KPI_KEYS, settle_steps, summarize
 from deepc_ros.sim.loop import Trajectory, run_closed_loop
 from deepc_ros.studies.markdown import heading, image, join, md_table, paragraph
 
@@ -303,9 +303,11 @@ def _weather_note(plant: dict[str, Any]) -> str:
 def _scenario_section(sc: str, kp: dict[str, dict]) -> list[str]:
     """One scenario: its KPI table beside the paper's and the steady-state offsets."""
     offs = ", ".join(f"{method_table.get(m).label} {k['steady_offset']:+.3f} K" for m, k in kp.items())
-    return (heading(SCENARIO_TITLES.get(sc, sc)) + paragraph(table(kp, sc))
-            + paragraph(f"Steady-state offset (mean y - r on flat reference, 3 h after each step): {offs}.")
-            + paragraph(field_table(kp))
+    head = (heading(SCENARIO_TITLES.get(sc, sc)) + paragraph(table(kp, sc))
+            + paragraph(f"Steady-state offset (mean y - r on flat reference, 3 h after each step): {offs}."))
+    if not all(key in k for k in kp.values() for key in FIELD_KPI_KEYS):
+        return head  # a kpi.json written before the field's KPIs: the report renders what it holds
+    return (head + paragraph(field_table(kp))
             + paragraph(f"The field's KPIs (deepc_ros.metrics): discomfort is BOPTEST's tdis_tot, K h outside "
                         f"the reference +- {COMFORT_BAND_K:g} K; heating energy and peak power of the input; hours "
                         "with the input at a bound; time ratio is BOPTEST's time_rat (mean QP solve time / "
