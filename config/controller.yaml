@@ -46,6 +46,10 @@
     safe_input: 300.0            # W, held when the controller cannot act
     temperature_min: -40.0       # degC
     temperature_max: 60.0        # degC
+    ambient_min: -60.0           # degC
+    ambient_max: 60.0            # degC
+    solar_min: 0.0               # W/m2
+    solar_max: 1500.0            # W/m2 (above the solar constant at ground level)
     # skipped steps refilled from predictions; a longer gap restarts the history
     max_gap_steps: 12
     # add the disturbance estimate d_k = y_k - yhat_{k|k-1} to the prediction

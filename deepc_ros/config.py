@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import datetime as _dt
+import math
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Mapping
@@ -242,6 +243,12 @@ class ControllerConfig:
     # substituted; up to max_gap_steps skipped steps are refilled, a longer gap restarts the history.
     temperature_min: float = -40.0  # degC
     temperature_max: float = 60.0  # degC
+    # A forecast with a value outside these ranges is rejected and substituted likewise: a finite
+    # but absurd value (1e5 degC, 1e300) would otherwise reach the QP and break the solve.
+    ambient_min: float = -60.0  # degC
+    ambient_max: float = 60.0  # degC
+    solar_min: float = 0.0  # W/m2
+    solar_max: float = 1500.0  # W/m2 (above the solar constant at ground level)
     max_gap_steps: int = 12  # skipped steps refilled from predictions; a longer gap restarts the history
     # Offset handling (deepc_ros/control/offset.py); both off reproduces the paper.
     offset_free: bool = False  # add the disturbance estimate d_k = y_k - yhat_{k|k-1} to the prediction
@@ -281,6 +288,11 @@ class ControllerConfig:
         if not self.temperature_min < self.temperature_max:
             raise ConfigError(f"temperature range [{self.temperature_min}, {self.temperature_max}] degC: "
                               "expected temperature_min < temperature_max")
+        for name, lo, hi, unit in (("ambient", self.ambient_min, self.ambient_max, "degC"),
+                                   ("solar", self.solar_min, self.solar_max, "W/m2")):
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+                raise ConfigError(f"{name} range [{lo}, {hi}] {unit}: expected finite "
+                                  f"{name}_min < {name}_max")
         if self.max_consecutive_fallbacks < 0 or self.max_gap_steps < 0:
             raise ConfigError(f"max_consecutive_fallbacks={self.max_consecutive_fallbacks}, max_gap_steps="
                               f"{self.max_gap_steps}: expected integers >= 0")

@@ -7,9 +7,10 @@ can be tested without a ROS graph:
 :class:`StepSync` pairs measurements and forecasts by step and decides which step runs:
 
 * a value that cannot be data (a temperature that is not finite or outside the physical range
-  ``temperature_min`` .. ``temperature_max``; a forecast that is not finite, not tf x 2 or whose
-  layout is not ours) is *rejected*: counted, and the step's sample is marked missing, so that the
-  controller substitutes it. A message whose step cannot be read (a stamp off the 600 s grid;
+  ``temperature_min`` .. ``temperature_max``; a forecast that is not finite, not tf x 2, whose
+  layout is not ours, or with an ambient temperature outside ``ambient_min`` .. ``ambient_max``
+  or a solar radiation outside ``solar_min`` .. ``solar_max``) is *rejected*: counted, and the
+  step's sample is marked missing, so that the controller substitutes it. A message whose step cannot be read (a stamp off the 600 s grid;
   the node reads a forecast's step from its ``first_step``) counts for the next step still
   waiting for that kind of sample;
 * a second message for a step is a *duplicate* and ignored (a valid value may still replace a
@@ -98,7 +99,9 @@ def temperature_problem(y: object, lo: float, hi: float) -> Optional[str]:
     return None
 
 
-def forecast_problem(data: np.ndarray, tf: int) -> Optional[str]:
+def forecast_problem(data: np.ndarray, tf: int, *,
+                     ambient_range: Optional[Tuple[float, float]] = None,
+                     solar_range: Optional[Tuple[float, float]] = None) -> Optional[str]:
     """Why ``data`` cannot be a forecast of tf steps x [ambient, solar], or None if it can.
 
     Parameters
@@ -107,17 +110,37 @@ def forecast_problem(data: np.ndarray, tf: int) -> Optional[str]:
         The received forecast.
     tf : int
         Expected number of rows.
+    ambient_range : tuple of float or None, optional
+        (min, max) degC of a plausible ambient temperature; None: any finite value.
+    solar_range : tuple of float or None, optional
+        (min, max) W/m2 of a plausible solar radiation; None: any finite value.
 
     Returns
     -------
     str or None
         The reason, or None for a valid forecast.
+
+    Notes
+    -----
+    A finite but absurd value (1e300 degC) would reach the QP's linear term and make OSQP
+    report non-convexity or fail; the ranges keep such values out like non-finite ones.
     """
     if data.shape != (tf, 2):
         return f"{data.size} values in {' x '.join(map(str, data.shape))}: expected {tf} x 2"
     bad = int(np.count_nonzero(~np.isfinite(data)))
     if bad:
         return f"{bad} of its {data.size} values are not finite"
+    for col, rng, what, unit in ((0, ambient_range, "ambient", "degC"),
+                                 (1, solar_range, "solar", "W/m2")):
+        if rng is None:
+            continue
+        lo, hi = rng
+        values = data[:, col]
+        outside = np.flatnonzero((values < lo) | (values > hi))
+        if outside.size:
+            i = int(outside[0])
+            return (f"{outside.size} {what} value(s) outside the physical range [{lo:g}, {hi:g}] "
+                    f"{unit} (first: {values[i]:g} {unit} at lead {i})")
     return None
 
 
@@ -280,7 +303,7 @@ class SyncCounts:
     rejected_temperatures : int
         Not finite, outside the physical range, or stamp off the step grid.
     rejected_forecasts : int
-        Wrong length or layout, not finite, or no step.
+        Wrong length or layout, not finite, outside the physical ranges, or no step.
     duplicates : int
         A second message for a step already received.
     out_of_order : int
@@ -294,7 +317,7 @@ class SyncCounts:
     """
 
     rejected_temperatures: int = 0  # not finite, outside the physical range, stamp off the grid
-    rejected_forecasts: int = 0  # wrong length or layout, not finite, no step
+    rejected_forecasts: int = 0  # wrong length or layout, not finite, implausible, no step
     duplicates: int = 0  # a second message for a step already received
     out_of_order: int = 0  # for a step already run or abandoned
     stale: int = 0  # arrived after the plant's /clock of a later step
@@ -394,6 +417,9 @@ class StepSync:
         Recent steps remembered per kind (to recognise duplicates).
     max_ahead : int, optional
         How many steps ahead of the plant's /clock a message may be.
+    forecast_ranges : tuple of two (min, max) tuples or None, optional
+        Plausible (ambient degC, solar W/m2) of a forecast (:func:`forecast_problem`); None:
+        any finite value.
 
     Notes
     -----
@@ -407,8 +433,11 @@ class StepSync:
                  log: Optional[BurstLog] = None,
                  can_run: Optional[Callable[[bool, bool], bool]] = None,
                  on_restart: Optional[Callable[[int, int], None]] = None,
-                 pending_limit: int = 64, memory: int = 512, max_ahead: int = 1) -> None:
+                 pending_limit: int = 64, memory: int = 512, max_ahead: int = 1,
+                 forecast_ranges: Optional[Tuple[Tuple[float, float], Tuple[float, float]]] = None
+                 ) -> None:
         self.tf = int(tf)
+        self.forecast_ranges = forecast_ranges
         self.lo, self.hi = (float(v) for v in temperature_range)
         self.log = log if log is not None else BurstLog()
         self._can_run = can_run or (lambda y_missing, f_missing: True)
@@ -486,7 +515,9 @@ class StepSync:
                 data = np.asarray(data, dtype=float)
                 if data.ndim == 1 and data.size == 2 * self.tf:
                     data = data.reshape(self.tf, 2)
-                problem = forecast_problem(data, self.tf)
+                ambient, solar = self.forecast_ranges or (None, None)
+                problem = forecast_problem(data, self.tf, ambient_range=ambient,
+                                           solar_range=solar)
         value = None if problem else np.array(data, dtype=float)
         return self._offer(FORECAST, k, value, "", problem, received_ns)
 
@@ -674,7 +705,7 @@ class FaultGuard:
     """Runs a :class:`ClosedLoopController` step from whatever arrived (module doc).
 
     ``step(k, y, forecast)`` accepts y None (or not finite, or outside the physical range) and
-    forecast None (or not finite); steps must increase. The last step's flags are in
+    forecast None (or not finite, or outside the physical ranges); steps must increase. The last step's flags are in
     ``substituted``, ``forecast_substituted``, ``filled``, ``restarted``.
 
     Parameters
@@ -776,7 +807,9 @@ class FaultGuard:
         f_valid = False
         if forecast is not None:
             forecast = np.asarray(forecast, dtype=float)
-            f_valid = forecast_problem(forecast, cfg.tf) is None
+            f_valid = forecast_problem(
+                forecast, cfg.tf, ambient_range=(cfg.ambient_min, cfg.ambient_max),
+                solar_range=(cfg.solar_min, cfg.solar_max)) is None
         self.filled = self._resync(k, float(y) if y_valid else None)  # type: ignore[arg-type]
 
         self.substituted = not y_valid

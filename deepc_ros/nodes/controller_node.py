@@ -68,7 +68,9 @@ equal Hankel matrices.
 
 Faults (the logic is in :mod:`deepc_ros.control.faults`, this node only parses messages): a temperature
 that is not finite or outside [``temperature_min``, ``temperature_max``], a forecast of the wrong
-length or layout or not finite, a stamp off the 600 s grid are *rejected*; the step still runs,
+length or layout, not finite, or with an ambient temperature outside [``ambient_min``,
+``ambient_max``] degC or a solar radiation outside [``solar_min``, ``solar_max``] W/m2 (a finite
+but absurd value would break the QP), a stamp off the 600 s grid are *rejected*; the step still runs,
 with the controller's one-step prediction for the temperature and the last valid forecast
 shifted for the forecast. Duplicates, messages for a past step or far ahead of /clock (out of
 order) and messages received after the /clock of a later step (stale, by the middleware's
@@ -182,7 +184,9 @@ class ControllerNode(Node):
         self.sync = StepSync(self.config.tf,
                              (self.config.temperature_min, self.config.temperature_max),
                              log=self.guard.log, can_run=self.guard.can_run,
-                             on_restart=self._on_plant_restart, pending_limit=_PENDING_LIMIT)
+                             on_restart=self._on_plant_restart, pending_limit=_PENDING_LIMIT,
+                             forecast_ranges=((self.config.ambient_min, self.config.ambient_max),
+                                              (self.config.solar_min, self.config.solar_max)))
         if self.ctrl.model is not None:
             # Identified before the loop starts (ident_bag): build all four controllers now, not
             # while a lockstep plant waits for a command (a restarted controller must answer
