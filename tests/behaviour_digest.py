@@ -70,7 +70,9 @@ def study_digest(kpi_json: Path) -> str:
 
 
 def bag_digests(bag: Path) -> Dict[str, str]:
-    """Per topic: sha256 over its message payloads in recorded order (status JSON without timing)."""
+    """Per topic: sha256 over its message payloads in recorded order (the status without its
+    solve time: a JSON status without the timing keys, a typed one as JSON of its fields with
+    ``solve_ms`` = 0)."""
     from mcap.reader import make_reader
 
     files = sorted(Path(bag).glob("*.mcap")) if Path(bag).is_dir() else [Path(bag)]
@@ -86,6 +88,19 @@ def bag_digests(bag: Path) -> Dict[str, str]:
                     from std_msgs.msg import String
                     text = deserialize_message(data, String).data
                     data = json.dumps(_strip_timing(json.loads(text)), sort_keys=True).encode()
+                elif (channel.topic.endswith("/status")
+                      and schema.name == "deepc_ros_interfaces/msg/ControllerStatus"):
+                    # The typed status: every field but the wall-clock solve time, as JSON.
+                    # (Not serialized again: rclpy leaves CDR alignment padding unset, so the
+                    # bytes of equal messages differ from process to process.)
+                    from deepc_ros_interfaces.msg import ControllerStatus
+                    from rclpy.serialization import deserialize_message
+                    from deepc_ros import wire
+                    status = deserialize_message(data, ControllerStatus)
+                    status.solve_ms = 0.0
+                    fields = {"stamp": [status.header.stamp.sec, status.header.stamp.nanosec],
+                              "frame_id": status.header.frame_id, **wire.status_dict(status)}
+                    data = json.dumps(fields, sort_keys=True).encode()
                 h.update(len(data).to_bytes(8, "little"))
                 h.update(data)
                 counts[channel.topic] = counts.get(channel.topic, 0) + 1
