@@ -53,7 +53,7 @@ import math
 import time
 from collections import deque
 from dataclasses import dataclass, fields
-from typing import TYPE_CHECKING, Callable, Deque, Dict, List, Optional, Tuple
+from typing import TYPE_CHECKING, Any, Callable, Deque, Dict, List, Optional, Tuple
 
 import numpy as np
 
@@ -61,12 +61,53 @@ if TYPE_CHECKING:  # pragma: no cover
     from deepc_ros.control.controller import ClosedLoopController
 
 __all__ = [
-    "TEMPERATURE", "FORECAST", "temperature_problem", "forecast_problem", "shifted_forecast",
+    "TEMPERATURE", "FORECAST", "Problem", "temperature_problem", "forecast_problem",
+    "forecast_of_message", "shifted_forecast", "MAX_AHEAD", "admission", "StepAdmission",
+    "NOT_A_NUMBER", "NOT_FINITE", "OUT_OF_RANGE", "WRONG_SHAPE", "OFF_GRID",
+    "ACCEPTED", "REPLACES", "REJECTED", "DUPLICATE", "PAST", "AHEAD", "STALE",
     "BurstLog", "SyncCounts", "Ready", "Event", "StepSync", "GuardCounts", "FaultGuard",
 ]
 
 TEMPERATURE = "temperature"
 FORECAST = "forecast"
+
+# Why a value cannot be data (Problem.reason).
+NOT_A_NUMBER = "not_a_number"
+NOT_FINITE = "not_finite"
+OUT_OF_RANGE = "out_of_range"
+WRONG_SHAPE = "wrong_shape"  # forecast: wrong length, layout or step_s
+OFF_GRID = "off_grid"  # stamp (or step) cannot be read as a step
+
+# What :func:`admission` decides for one message.
+ACCEPTED = "accepted"  # the step's sample (first valid message)
+REPLACES = "replaces"  # a valid message replacing a rejected one while its step waits
+REJECTED = "rejected"  # first message of its step, but not data: the step's sample is missing
+DUPLICATE = "duplicate"  # a second message for a step
+PAST = "out_of_order"  # for a step already run (not seen before): the history never goes back
+AHEAD = "ahead"  # more than max_ahead steps ahead of the plant's clock
+STALE = "stale"  # received after the plant's clock of a later step
+
+#: How many steps ahead of the plant's /clock a message may be (StepSync's default).
+MAX_AHEAD = 1
+
+
+class Problem(str):
+    """Why a value cannot be data: the text (the string itself) and a short ``reason`` code.
+
+    Parameters
+    ----------
+    text : str
+        The explanation, naming the value and what was expected.
+    reason : str
+        One of NOT_A_NUMBER, NOT_FINITE, OUT_OF_RANGE, WRONG_SHAPE, OFF_GRID (for counting).
+    """
+
+    reason: str
+
+    def __new__(cls, text: str, reason: str) -> "Problem":
+        obj = super().__new__(cls, text)
+        obj.reason = reason
+        return obj
 
 
 # --------------------------------------------------------------------------------------------
@@ -91,11 +132,12 @@ def temperature_problem(y: object, lo: float, hi: float) -> Optional[str]:
     try:
         v = float(y)  # type: ignore[arg-type]
     except (TypeError, ValueError):
-        return f"{y!r} is not a number"
+        return Problem(f"{y!r} is not a number", NOT_A_NUMBER)
     if not math.isfinite(v):
-        return f"{v!r} is not finite"
+        return Problem(f"{v!r} is not finite", NOT_FINITE)
     if not lo <= v <= hi:
-        return f"{v:g} degC is outside the physical range [{lo:g}, {hi:g}] degC"
+        return Problem(f"{v:g} degC is outside the physical range [{lo:g}, {hi:g}] degC",
+                       OUT_OF_RANGE)
     return None
 
 
@@ -126,10 +168,11 @@ def forecast_problem(data: np.ndarray, tf: int, *,
     report non-convexity or fail; the ranges keep such values out like non-finite ones.
     """
     if data.shape != (tf, 2):
-        return f"{data.size} values in {' x '.join(map(str, data.shape))}: expected {tf} x 2"
+        return Problem(f"{data.size} values in {' x '.join(map(str, data.shape))}: expected "
+                       f"{tf} x 2", WRONG_SHAPE)
     bad = int(np.count_nonzero(~np.isfinite(data)))
     if bad:
-        return f"{bad} of its {data.size} values are not finite"
+        return Problem(f"{bad} of its {data.size} values are not finite", NOT_FINITE)
     for col, rng, what, unit in ((0, ambient_range, "ambient", "degC"),
                                  (1, solar_range, "solar", "W/m2")):
         if rng is None:
@@ -139,9 +182,46 @@ def forecast_problem(data: np.ndarray, tf: int, *,
         outside = np.flatnonzero((values < lo) | (values > hi))
         if outside.size:
             i = int(outside[0])
-            return (f"{outside.size} {what} value(s) outside the physical range [{lo:g}, {hi:g}] "
-                    f"{unit} (first: {values[i]:g} {unit} at lead {i})")
+            return Problem(f"{outside.size} {what} value(s) outside the physical range "
+                           f"[{lo:g}, {hi:g}] {unit} (first: {values[i]:g} {unit} at lead {i})",
+                           OUT_OF_RANGE)
     return None
+
+
+def forecast_of_message(msg: object, rows: int
+                        ) -> Tuple[int, Optional[np.ndarray], Optional[Problem]]:
+    """(step, rows x 2 array, layout problem) of a ``deepc_ros_interfaces/Forecast``.
+
+    The controller node and the bag reader (:mod:`deepc_ros.bags.recorded`) both read a
+    forecast message with this function (rclpy's message class and mcap_ros2's decoded object
+    alike). The step is ``first_step``; the data (columns ambient, solar) are None and the
+    problem names the fault if the message does not hold ``rows`` values of each, ``step_s``
+    apart. The numbers are checked by :func:`forecast_problem` (in :meth:`StepSync.forecast`).
+
+    Parameters
+    ----------
+    msg : object
+        The message (fields ``first_step``, ``step_s``, ``ambient_degc``, ``solar_w_m2``).
+    rows : int
+        Rows expected (the controller's tf).
+
+    Returns
+    -------
+    tuple
+        (step, data or None, Problem or None).
+    """
+    from deepc_ros.wire import STEP_S  # (wire imports only config: no import cycle)
+
+    m: Any = msg
+    k = int(m.first_step)
+    n_amb, n_sol = len(m.ambient_degc), len(m.solar_w_m2)
+    if n_amb != rows or n_sol != rows:
+        return k, None, Problem(f"{n_amb} ambient and {n_sol} solar values: expected {rows} "
+                                "of each", WRONG_SHAPE)
+    if m.step_s != STEP_S:
+        return k, None, Problem(f"step_s {m.step_s!r}: expected {STEP_S:g} s", WRONG_SHAPE)
+    return k, np.column_stack((np.asarray(m.ambient_degc, dtype=float),
+                               np.asarray(m.solar_w_m2, dtype=float))), None
 
 
 def shifted_forecast(forecast: np.ndarray, shift: int) -> np.ndarray:
@@ -394,6 +474,141 @@ class _Recent:
         self._set.clear()
 
 
+def admission(k: int, valid: bool, *, seen: bool, pending: Optional[bool], last_run: int,
+              clock_k: Optional[int], max_ahead: int = MAX_AHEAD, stale: bool = False) -> str:
+    """What the controller does with one message of one kind for step k: the single rule.
+
+    :class:`StepSync` (the controller node) and :class:`StepAdmission` (the bag reader, which
+    sees the recorded messages afterwards) both decide with this function, so that a bag tool
+    uses, step by step, the sample the controller used.
+
+    Parameters
+    ----------
+    k : int
+        The message's step.
+    valid : bool
+        Whether its value can be data (:func:`temperature_problem`, :func:`forecast_problem`).
+    seen : bool
+        Whether a message of this kind for step k came before (valid or not).
+    pending : bool or None
+        The step's sample while the step waits: None: none yet (or the step ran), True: a valid
+        one, False: a rejected one.
+    last_run : int
+        The last step the controller ran (-1: none).
+    clock_k : int or None
+        The plant's step (/clock); None: unknown.
+    max_ahead : int, optional
+        How many steps ahead of ``clock_k`` a message may be.
+    stale : bool, optional
+        It was received after the plant's /clock of a later step (the controller's receive
+        times; a bag does not have them).
+
+    Returns
+    -------
+    str
+        ACCEPTED (the step's sample), REPLACES (a valid message replacing a rejected one while
+        the step waits), REJECTED (the step's sample is missing: substituted), or, ignored,
+        DUPLICATE (a second message for a step), PAST (for a step already run), STALE, AHEAD.
+    """
+    if k <= last_run:
+        return DUPLICATE if seen else PAST  # the history never moves backwards
+    if pending is not None:
+        return REPLACES if (valid and not pending) else DUPLICATE  # the first valid one wins
+    if stale:
+        return STALE
+    if clock_k is not None and k > clock_k + max_ahead:
+        return AHEAD  # a bogus stamp must not take the loop into the future
+    return ACCEPTED if valid else REJECTED
+
+
+class StepAdmission:
+    """The controller's choice of one message per step, for messages of one kind seen later.
+
+    The bag reader feeds the recorded messages of one topic, in receive (log-time) order,
+    through :meth:`offer`; each is decided by :func:`admission`, the controller's rule, and
+    what is not used is counted by reason in ``skipped``.
+
+    Parameters
+    ----------
+    max_ahead : int, optional
+        How many steps ahead of the plant's clock a message may be (the controller's).
+
+    Attributes
+    ----------
+    values : dict of int to object
+        Step -> the value used (None: only rejected messages came; the controller substituted).
+    skipped : dict of str to int
+        Reason -> messages not used: the :class:`Problem` reason of a value that cannot be
+        data (not_finite, out_of_range, wrong_shape, off_grid, ...), else why it came at the
+        wrong time (duplicate, out_of_order, ahead).
+    """
+
+    def __init__(self, max_ahead: int = MAX_AHEAD) -> None:
+        self.max_ahead = int(max_ahead)
+        self.values: Dict[int, object] = {}
+        self.skipped: Dict[str, int] = {}
+
+    def skip(self, reason: str) -> None:
+        """Count one message not used.
+
+        Parameters
+        ----------
+        reason : str
+            Why.
+        """
+        self.skipped[reason] = self.skipped.get(reason, 0) + 1
+
+    def offer(self, k: Optional[int], value: object, problem: Optional[str] = None, *,
+              last_run: int = -1, clock_k: Optional[int] = None) -> str:
+        """One message for step k, decided by :func:`admission`.
+
+        Parameters
+        ----------
+        k : int or None
+            Its step; None: it cannot be read (off the step grid): rejected. (The controller
+            counts such a message for the step still waiting, where the next valid message
+            replaces it; so the sample used is the same.)
+        value : object
+            The value.
+        problem : str or None, optional
+            Why the value cannot be data (a :class:`Problem` names its reason), or None.
+        last_run : int, optional
+            The last step the controller had run when the message came (-1: none).
+        clock_k : int or None, optional
+            The plant's step then; None: unknown.
+
+        Returns
+        -------
+        str
+            The verdict (see :func:`admission`).
+        """
+        reason = getattr(problem, "reason", None) or ("off_grid" if k is None else "rejected")
+        if k is None:
+            self.skip(reason)
+            return REJECTED
+        pending = (self.values[k] is not None) if k in self.values and k > last_run else None
+        verdict = admission(k, problem is None, seen=k in self.values, pending=pending,
+                            last_run=last_run, clock_k=clock_k, max_ahead=self.max_ahead)
+        if verdict in (ACCEPTED, REPLACES):
+            self.values[k] = value
+        elif verdict == REJECTED:
+            self.values[k] = None
+            self.skip(reason)
+        else:  # ignored; counted under its value's problem if it has one (more telling)
+            self.skip(reason if problem is not None else verdict)
+        return verdict
+
+    def used(self) -> Dict[int, object]:
+        """Step -> the value used, for the steps that had a valid one.
+
+        Returns
+        -------
+        dict of int to object
+            The accepted values.
+        """
+        return {k: v for k, v in self.values.items() if v is not None}
+
+
 class StepSync:
     """Pairs each step's measurement with its forecast and decides which step runs (module doc).
 
@@ -433,7 +648,7 @@ class StepSync:
                  log: Optional[BurstLog] = None,
                  can_run: Optional[Callable[[bool, bool], bool]] = None,
                  on_restart: Optional[Callable[[int, int], None]] = None,
-                 pending_limit: int = 64, memory: int = 512, max_ahead: int = 1,
+                 pending_limit: int = 64, memory: int = 512, max_ahead: int = MAX_AHEAD,
                  forecast_ranges: Optional[Tuple[Tuple[float, float], Tuple[float, float]]] = None
                  ) -> None:
         self.tf = int(tf)
@@ -479,7 +694,7 @@ class StepSync:
         problem = None
         if k is None:
             k = self._waiting_step(TEMPERATURE)
-            problem = "its stamp is not on the 600 s step grid"
+            problem = Problem("its stamp is not on the 600 s step grid", OFF_GRID)
         else:
             problem = temperature_problem(y, self.lo, self.hi)
         value = None if problem else float(y)  # type: ignore[arg-type]
@@ -507,10 +722,10 @@ class StepSync:
         """
         if k is None:
             k = self._waiting_step(FORECAST)
-            problem = problem or "its step cannot be read"
+            problem = problem or Problem("its step cannot be read", OFF_GRID)
         if problem is None:
             if data is None:
-                problem = "no data"
+                problem = Problem("no data", WRONG_SHAPE)
             else:
                 data = np.asarray(data, dtype=float)
                 if data.ndim == 1 and data.size == 2 * self.tf:
@@ -596,23 +811,28 @@ class StepSync:
                recount: bool = True) -> List[Event]:
         own = self._pending[kind]
         seen = self._seen[kind]
-        if k <= self.last_k:
-            if k in seen:
-                return self._ignore("duplicates", kind, k, "a second message for a step "
-                                    "already run", recount)
+        pending = None if k not in own else own[k][0] is not None
+        verdict = admission(k, value is not None, seen=k in seen, pending=pending,
+                            last_run=self.last_k, clock_k=self.clock_k, max_ahead=self.max_ahead,
+                            stale=(k > self.last_k and pending is None
+                                   and self._arrived_late(k, received_ns)))
+        if verdict == DUPLICATE and k <= self.last_k:
+            return self._ignore("duplicates", kind, k, "a second message for a step "
+                                "already run", recount)
+        if verdict == PAST:
             if recount:
                 self._late.append((kind, k, value, frame_id, received_ns))
             return self._ignore("out_of_order", kind, k, f"step {k} is past (last run "
                                 f"{self.last_k}); the history never moves backwards", recount)
-        if k in own:
-            if own[k][0] is None and value is not None:
-                own[k] = (value, frame_id, received_ns)  # a valid sample replaces a rejected one
-                return self._collect()
+        if verdict == REPLACES:
+            own[k] = (value, frame_id, received_ns)  # a valid sample replaces a rejected one
+            return self._collect()
+        if verdict == DUPLICATE:
             return self._ignore("duplicates", kind, k, "a second message for this step", recount)
-        if self._arrived_late(k, received_ns):
+        if verdict == STALE:
             return self._ignore("stale", kind, k, f"it came after the plant's /clock had moved "
                                 f"past step {k} (now {self.clock_k})", recount)
-        if self.clock_k is not None and k > self.clock_k + self.max_ahead:
+        if verdict == AHEAD:
             return self._ignore("out_of_order", kind, k, f"ahead of the plant's step "
                                 f"{self.clock_k} (/clock)", recount)
         if problem is not None and recount:

@@ -35,20 +35,11 @@ def set_stamp(msg: Any, k: int) -> None:
 
 def read_forecast(msg: Any, rows: int
                   ) -> Tuple[Optional[int], Optional["np.ndarray"], Optional[str]]:
-    """(step, rows x 2 array, problem) of a ``deepc_ros_interfaces/Forecast``: the step is its
-    ``first_step``; the data (columns ambient, solar) are None and a problem names the fault if
-    the message does not hold ``rows`` values of each, one step apart. Finiteness is checked by
-    the core."""
-    import numpy as np
+    """(step, rows x 2 array, problem) of a ``deepc_ros_interfaces/Forecast``: the core's
+    :func:`deepc_ros.control.faults.forecast_of_message`, which the bag reader uses too."""
+    from deepc_ros.control.faults import forecast_of_message
 
-    k = int(msg.first_step)
-    n_amb, n_sol = len(msg.ambient_degc), len(msg.solar_w_m2)
-    if n_amb != rows or n_sol != rows:
-        return k, None, (f"{n_amb} ambient and {n_sol} solar values: expected {rows} of each")
-    if msg.step_s != wire.STEP_S:
-        return k, None, f"step_s {msg.step_s!r}: expected {wire.STEP_S:g} s"
-    return k, np.column_stack((np.asarray(msg.ambient_degc, dtype=float),
-                               np.asarray(msg.solar_w_m2, dtype=float))), None
+    return forecast_of_message(msg, rows)
 
 
 # --------------------------------------------------------------------------------------------
