@@ -39,8 +39,8 @@ from deepc_ros.config import DT_S
 __all__ = [
     # topics and their message types
     "ZONE_TEMPERATURE", "ZONE_TEMPERATURE_TRUE", "DISTURBANCE", "FORECAST", "CLOCK",
-    "HEATING_POWER", "REFERENCE", "STATUS", "PLANNED_OUTPUT", "PLANNED_INPUT",
-    "PLANT_TOPICS", "CONTROLLER_TOPICS", "LOOP_TOPICS", "TOPIC_TYPES",
+    "HEATING_POWER", "REFERENCE", "STATUS", "PLANNED_OUTPUT", "PLANNED_INPUT", "WEATHER_SOURCE",
+    "PLANT_TOPICS", "CONTROLLER_TOPICS", "LOOP_TOPICS", "RUN_TOPICS", "TOPIC_TYPES",
     "FORECAST_COLUMNS", "PLANNED_OUTPUT_COLUMNS", "PLANNED_INPUT_COLUMNS",
     "LOOP_QOS_DEPTH", "RECORDER_QOS_DEPTH", "base_name", "zone_topic", "message_class",
     "INTERFACES_PACKAGE", "LEGACY_TOPIC_TYPES",
@@ -67,17 +67,21 @@ REFERENCE = "reference"
 STATUS = "status"
 PLANNED_OUTPUT = "planned_output"
 PLANNED_INPUT = "planned_input"
+WEATHER_SOURCE = "weather_source"  # latched, only with a weather file
 #: What the plant publishes, in the order it publishes them each step.
 PLANT_TOPICS = (CLOCK, DISTURBANCE, FORECAST, ZONE_TEMPERATURE_TRUE, ZONE_TEMPERATURE)
 #: What the controller publishes, in the order it publishes them each step.
 CONTROLLER_TOPICS = (HEATING_POWER, REFERENCE, PLANNED_OUTPUT, PLANNED_INPUT, STATUS)
 #: Every topic of the closed loop: one message of each per step.
 LOOP_TOPICS = PLANT_TOPICS + CONTROLLER_TOPICS
+#: Topics with one latched message per run (reliable, transient_local, depth 1): the plant's
+#: weather source, published only when it reads a weather file.
+RUN_TOPICS = (WEATHER_SOURCE,)
 
 #: The package of this project's own message types (deepc_ros_interfaces/msg/*.msg).
 INTERFACES_PACKAGE = "deepc_ros_interfaces"
 
-#: The ROS message type of every loop topic (``package/msg/Type``, as rosbag2 stores it).
+#: The ROS message type of every loop and run topic (``package/msg/Type``, as rosbag2 stores it).
 TOPIC_TYPES: Dict[str, str] = {
     CLOCK: "rosgraph_msgs/msg/Clock",
     DISTURBANCE: f"{INTERFACES_PACKAGE}/msg/Disturbance",
@@ -89,6 +93,7 @@ TOPIC_TYPES: Dict[str, str] = {
     PLANNED_OUTPUT: f"{INTERFACES_PACKAGE}/msg/Plan",
     PLANNED_INPUT: f"{INTERFACES_PACKAGE}/msg/Plan",
     STATUS: f"{INTERFACES_PACKAGE}/msg/ControllerStatus",
+    WEATHER_SOURCE: f"{INTERFACES_PACKAGE}/msg/WeatherSource",
 }
 
 #: The types of the previous format (untyped, unstamped std_msgs; the step in array labels

@@ -12,6 +12,7 @@ set(msg_files
   "msg/Plan.msg"
   "msg/Forecast.msg"
   "msg/Disturbance.msg"
+  "msg/WeatherSource.msg"
 )
 
 rosidl_generate_interfaces(${PROJECT_NAME}

@@ -50,7 +50,8 @@ def test_zone_topic_is_the_namespace_rule() -> None:
 
 
 def test_every_loop_topic_has_a_type_and_a_message_class() -> None:
-    assert set(wire.TOPIC_TYPES) == set(wire.LOOP_TOPICS)
+    assert set(wire.TOPIC_TYPES) == set(wire.LOOP_TOPICS) | set(wire.RUN_TOPICS)
+    assert not set(wire.RUN_TOPICS) & set(wire.LOOP_TOPICS)
     assert len(set(wire.LOOP_TOPICS)) == len(wire.LOOP_TOPICS) == 10
     for topic, type_name in wire.TOPIC_TYPES.items():
         cls = wire.message_class(topic)

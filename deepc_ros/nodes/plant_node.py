@@ -17,6 +17,10 @@ topic                       type                              content
                                                               variance = noise variance (K^2)
 ``heating_power`` (sub)     deepc_ros_interfaces/             command ``power_w``, W, applied
                             HeatingCommand                    over step k
+``weather_source``          deepc_ros_interfaces/             once, latched (transient_local,
+                            WeatherSource                     depth 1), only with weather_file:
+                                                              file basename and sha256, start,
+                                                              scenario, step_s
 ==========================  ================================  ==================================
 
 Every message is stamped with its step's simulation time k * 600 s and ``frame_id`` = ``zone``;
@@ -64,6 +68,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+from pathlib import Path
 from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
@@ -72,16 +77,43 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Temperature
-from deepc_ros_interfaces.msg import Disturbance, Forecast, HeatingCommand
+from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
+from deepc_ros_interfaces.msg import Disturbance, Forecast, HeatingCommand, WeatherSource
 
 from deepc_ros.sim.building import BuildingPlant
 from deepc_ros.sim.commands import CommandGate
+from deepc_ros.sim.weather import file_sha256
 from deepc_ros.config import PlantConfig
 from deepc_ros.node_params import TIMINGS, PlantNodeParams  # noqa: F401  (TIMINGS re-exported)
 from deepc_ros import wire
 from deepc_ros.nodes import common as c
 
 NODE_NAME = "plant"
+#: The latched profile of ``weather_source``: a late subscriber (the recorder) still gets it.
+WEATHER_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=1, reliability=QoSReliabilityPolicy.RELIABLE,
+                         durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def weather_source_msg(config: PlantConfig) -> WeatherSource:
+    """The ``weather_source`` message of a plant with a weather file.
+
+    Parameters
+    ----------
+    config : PlantConfig
+        The plant; its ``weather_file`` must be set.
+
+    Returns
+    -------
+    WeatherSource
+        The file's basename and sha256, the start day, the scenario and the step length,
+        stamped at step 0.
+    """
+    msg = WeatherSource(file=Path(config.weather_file).name, sha256=file_sha256(config.weather_file),
+                        start=str(config.weather_start), scenario=str(config.scenario), step_s=wire.STEP_S)
+    msg.header.frame_id = config.zone
+    c.set_stamp(msg, 0)
+    return msg
+
 
 
 class PlantNode(Node):
@@ -125,6 +157,12 @@ class PlantNode(Node):
             msg.header.frame_id = self.config.zone
         for msg, variance in ((self._msg_true, 0.0), (self._msg_meas, self.config.noise_variance)):
             msg.variance = float(variance)
+        # The weather's provenance, once and latched, only with a weather file: a run on the
+        # generated weather records exactly the topics it always did.
+        self._pub_weather = None
+        if self.config.weather_file:
+            self._pub_weather = self.create_publisher(WeatherSource, wire.WEATHER_SOURCE, WEATHER_QOS)
+            self._pub_weather.publish(weather_source_msg(self.config))
 
         self.u_last = float(self.config.initial_input)  # held until the first command
         self._command: Optional[float] = None

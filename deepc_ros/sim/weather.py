@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import functools
+import hashlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -38,7 +39,7 @@ from deepc_ros.config import DT_S, ConfigError, WeatherConfig, parse_weather_sta
 from deepc_ros.sim.gains import internal_gains
 
 __all__ = [
-    "HOURS_PER_YEAR", "HourlyWeather", "read_weather", "start_step", "file_disturbances",
+    "HOURS_PER_YEAR", "HourlyWeather", "read_weather", "start_step", "file_disturbances", "file_sha256",
 ]
 
 HOURS_PER_YEAR: int = 8760  # one typical (non-leap) year of hourly rows
@@ -238,3 +239,28 @@ def file_disturbances(path: str | Path, start: str, n: int, weather: WeatherConf
     solar = hw.ghi[s // per_hour]  # the hour ending at stamp floor(t) + 1 is row floor(t)
     gains = internal_gains(int(n), weather, with_gains, dt_s)
     return np.column_stack([ambient, solar, gains])
+
+
+def file_sha256(path: str | Path) -> str:
+    """The sha256 of a file's bytes, lowercase hex: names a weather file's content in a bag.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+
+    Returns
+    -------
+    str
+        64 hex digits.
+
+    Raises
+    ------
+    ConfigError
+        If the file does not exist.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"weather file {str(p)!r} does not exist: expected a TMY3 (.csv) or EPW (.epw) file")
+    with p.open("rb") as f:
+        return hashlib.file_digest(f, "sha256").hexdigest()
