@@ -10,6 +10,7 @@ from typing import Callable
 
 from deepc_ros import methods
 from deepc_ros.config import FORMULATIONS, SCENARIOS, ConfigError, load_study_config
+from deepc_ros.errors import os_error_text
 
 
 # Subcommands with their own argument parser: ``deepc-ros NAME ARGS`` runs ``module.main(ARGS)``.
@@ -40,6 +41,30 @@ def _csv(choices: tuple[str, ...] | Callable[[], tuple[str, ...]]):
     return parse
 
 
+def check_writable_folder(folder: Path) -> None:
+    """Create ``folder`` (and its parents) and write a probe file into it, so that an output
+    folder that cannot be written fails at start, not after the computation.
+
+    Parameters
+    ----------
+    folder : Path
+        The output folder.
+
+    Raises
+    ------
+    OSError
+        Naming the folder (or the parent that is in the way) and the reason.
+    """
+    import tempfile
+
+    folder.mkdir(parents=True, exist_ok=True)
+    try:
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as exc:  # name the folder, not the probe's random name
+        raise type(exc)(exc.errno, exc.strerror, str(folder)) from None
+
+
 def _study(args: argparse.Namespace) -> int:
     from deepc_ros.studies.study import run_study, table
     cfg = load_study_config(args.config, days=args.days, seed=args.seed, methods=args.methods,
@@ -68,6 +93,7 @@ def _study(args: argparse.Namespace) -> int:
             raise ConfigError("--start needs --weather FILE (the day of the weather file at step 0)")
         cfg = replace(cfg, plant=replace(cfg.plant, weather_file=args.weather,
                                          weather_start=args.start or cfg.plant.weather_start))
+    check_writable_folder(Path(args.out))  # every kind of study writes there
     if args.season:
         from deepc_ros.studies.season import cli_run as season_run
         return season_run(args, cfg)
@@ -162,18 +188,29 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run ``deepc-ros COMMAND ...``; returns the exit code.
+
+    A file that cannot be read or written (permission, a missing folder, a folder in the way)
+    ends any command with exit code 2 and ``deepc-ros COMMAND: error: PATH: REASON`` instead of
+    a traceback.
+    """
     argv = sys.argv[1:] if argv is None else list(argv)
-    if argv and argv[0] in PASSTHROUGH:
-        return int(importlib.import_module(PASSTHROUGH[argv[0]][0]).main(argv[1:]) or 0)
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if not getattr(args, "func", None):
-        parser.print_help()
-        return 2
+    command = argv[0] if argv else ""
     try:
-        return int(args.func(args) or 0)
-    except ConfigError as exc:
-        print(f"deepc-ros {args.command}: configuration error: {exc}", file=sys.stderr)
+        if command in PASSTHROUGH:
+            return int(importlib.import_module(PASSTHROUGH[command][0]).main(argv[1:]) or 0)
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if not getattr(args, "func", None):
+            parser.print_help()
+            return 2
+        try:
+            return int(args.func(args) or 0)
+        except ConfigError as exc:
+            print(f"deepc-ros {args.command}: configuration error: {exc}", file=sys.stderr)
+            return 2
+    except OSError as exc:
+        print(f"deepc-ros {command}: error: {os_error_text(exc)}", file=sys.stderr)
         return 2
 
 

@@ -6,10 +6,38 @@ it without an import circle.
 """
 from __future__ import annotations
 
+import os
+
 __all__ = [
-    "ConfigError",
+    "ConfigError", "os_error_text",
 ]
 
 
 class ConfigError(ValueError):
     """A configuration value is invalid; the message names the value and what is expected."""
+
+
+def os_error_text(exc: OSError) -> str:
+    """``PATH: REASON`` of an operating-system error (a file that cannot be read or written),
+    for a one-line message instead of a traceback.
+
+    Parameters
+    ----------
+    exc : OSError
+        The error (``PermissionError``, ``FileNotFoundError``, ``IsADirectoryError`` ...).
+
+    Returns
+    -------
+    str
+        The file it names (both for a rename), then the reason in lower case, e.g.
+        ``out/kpi.json: permission denied``.
+    """
+    reason = (exc.strerror or str(exc) or type(exc).__name__).lower()
+    if exc.filename is None:
+        return reason
+    where = str(exc.filename)
+    if isinstance(exc, FileExistsError) and not os.path.isdir(where):
+        reason += " (a file where a folder is expected)"  # mkdir of an output folder
+    if getattr(exc, "filename2", None) is not None:
+        where += f" -> {exc.filename2}"
+    return f"{where}: {reason}"

@@ -1007,11 +1007,21 @@ class BagReader:
         self.metadata: Optional[Dict[str, Any]] = None
         if not self.path.exists():
             raise BagError(f"{self.path}: no such file or directory")
-        if self.path.is_dir():
-            file_paths = self._files_of_folder()
-        else:
-            file_paths = [self.path]
-        self._files = [_McapFile(p) for p in file_paths]
+        try:
+            if self.path.is_dir():
+                os.listdir(self.path)  # an unreadable folder would look like "not a bag"
+                file_paths = self._files_of_folder()
+            else:
+                file_paths = [self.path]
+            self._files = [_McapFile(p) for p in file_paths]
+        except PermissionError as exc:  # also a folder without search permission
+            raise BagError(f"{exc.filename or self.path}: cannot read: "
+                           f"{(exc.strerror or str(exc)).lower()}") from None
+        except OSError as exc:
+            if exc.filename is None:
+                raise
+            raise BagError(f"{exc.filename}: cannot read: "
+                           f"{(exc.strerror or str(exc)).lower()}") from None
         self.truncated = any(f.truncated for f in self._files)
         self.topics: Dict[str, TopicInfo] = self._collect_topics()
         self.recovered: Dict[str, int] = {n: t.message_count for n, t in self.topics.items()}
@@ -1028,6 +1038,8 @@ class BagReader:
             try:
                 loaded = yaml.safe_load(meta_path.read_text(encoding="utf-8"))
                 info = loaded["rosbag2_bagfile_information"]
+            except OSError:
+                raise  # unreadable, not malformed: BagReader names the file and the reason
             except Exception as exc:
                 raise BagError(f"{meta_path}: not a rosbag2 metadata file: {exc}") from exc
             self.metadata = info
