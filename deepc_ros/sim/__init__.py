@@ -19,8 +19,7 @@ commands
 """
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from deepc_ros._lazy import lazy_loader
 
 # public name -> the module of this package that defines it
 _EXPORTS = {
@@ -32,17 +31,4 @@ _EXPORTS = {
 }
 
 __all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str) -> Any:
-    # PEP 562: import the defining module on first use, so that importing the package stays cheap.
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_loader(__name__, _EXPORTS)
