@@ -37,8 +37,9 @@ from deepc_ros.control.controller import ClosedLoopController
 from deepc_ros.control.identification import IdentificationData
 from deepc_ros.bags.recorded import (RecordedRun, check_output_outside, finite_list,
                                      identification_from_bag, identification_from_run, read_run,
-                                     write_json)
+                                     skipped_text, write_json)
 from deepc_ros.control.reference import setpoint
+from deepc_ros.bags.kpi import weather_text
 from deepc_ros.wire import PHASE_CONTROL, STATUS, ZONE_TEMPERATURE
 
 __all__ = [
@@ -127,7 +128,8 @@ def evaluate_run(run: RecordedRun, method: str, cfg: ControllerConfig,
     dict of str to Any
         JSON-ready: ``summary`` (input RMSE and largest difference against the recorded inputs,
         overall and per recorded method, predicted and recorded tracking RMSE, solve times,
-        fallbacks, skipped steps, the config) and ``steps``, one row per evaluated step.
+        fallbacks, skipped steps, ``skipped_messages`` (topic -> reason -> count), the
+        config) and ``steps``, one row per evaluated step.
 
     Raises
     ------
@@ -213,7 +215,10 @@ def evaluate_run(run: RecordedRun, method: str, cfg: ControllerConfig,
         "solve_ms_median": (float(np.median([r["solve_ms"] for r in rows])) if rows
                             else float("nan")),
         "fallbacks": sum(r["fallback"] for r in rows),
+        "skipped_messages": {t: dict(r) for t, r in run.skipped.items()},
         "identification_samples": ident.T,
+        # reported, not used: the evaluation replays the recorded forecasts, never the file
+        "weather_source": run.weather_source,
         "config": to_dict(cfg),
     }
     for m in dict.fromkeys(r["recorded_method"] for r in rows):
@@ -260,6 +265,8 @@ def format_summary(result: Dict[str, Any]) -> str:
     if s["skipped_steps"]:
         lines.append(f"  skipped {len(s['skipped_steps'])} steps without a complete recorded "
                      f"past (first {s['skipped_steps'][:5]})")
+    lines.append(f"  skipped messages: {skipped_text(s.get('skipped_messages') or {})}")
+    lines.append(f"  {weather_text(s.get('weather_source'))}")
     return "\n".join(lines)
 
 
@@ -336,7 +343,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", BagTruncatedWarning)  # printed from notes below
             run = read_run(args.bag, need=(STATUS, ZONE_TEMPERATURE), forecasts=True, plans=True,
-                           namespace=args.namespace)
+                           namespace=args.namespace, config=cfg)
             ident = (identification_from_bag(args.ident_bag, args.namespace) if args.ident_bag
                      else identification_from_run(run))
         for note in run.notes:

@@ -25,7 +25,7 @@ from deepc_ros.config import DT_S
 from deepc_ros.wire import PHASE_CONTROL, PHASE_IDENTIFICATION, PHASE_WARMUP
 from deepc_ros.metrics import COMFORT_BAND_K, FIELD_KPI_KEYS, settle_steps, summarize, time_ratio
 from deepc_ros.bags.recorded import (RecordedRun, bag_namespaces, check_output_outside, read_run,
-                       write_json)
+                                     skipped_text, write_json)
 
 __all__ = [
     "bag_kpis", "zones_kpis", "format_table", "format_comparison", "format_zones_table",
@@ -105,7 +105,8 @@ def bag_kpis(run: RecordedRun, settle_hours: float = 3.0) -> Dict[str, Any]:
     Returns
     -------
     dict of str to Any
-        ``bag``, ``truncated``, ``notes``, ``settle_hours``, ``steps`` (counts per phase),
+        ``bag``, ``truncated``, ``notes``, ``skipped`` (topic -> reason -> messages not used,
+        :attr:`RecordedRun.skipped`), ``settle_hours``, ``steps`` (counts per phase),
         ``closed_loop`` (the KPIs of deepc_ros.metrics.summarize with ``held``, ``k_first``,
         ``k_last`` and ``method``; None without closed-loop steps), ``segments`` (the same per
         method segment) and ``methods`` (the same per method over its segments).
@@ -118,6 +119,8 @@ def bag_kpis(run: RecordedRun, settle_hours: float = 3.0) -> Dict[str, Any]:
         "bag": str(run.path),
         "truncated": run.truncated,
         "notes": list(run.notes),
+        "skipped": {t: dict(r) for t, r in run.skipped.items()},
+        "weather_source": run.weather_source,
         "settle_hours": float(settle_hours),
         "steps": {
             "recorded": int(run.k.size),
@@ -331,6 +334,25 @@ def _fmt(value: Any, spec: str) -> str:
     if value is None or (isinstance(value, float) and not np.isfinite(value)):
         return "-"
     return format(value, spec)
+
+
+def weather_text(source: Optional[Dict[str, Any]]) -> str:
+    """One line naming a run's weather: ``weather: FILE from START (...)``.
+
+    Parameters
+    ----------
+    source : dict or None
+        A :attr:`RecordedRun.weather_source`; None for a plant on the generated weather.
+
+    Returns
+    -------
+    str
+        The line, without a newline.
+    """
+    if not source:
+        return "weather: generated (no weather_source in the bag: the plant had no weather file)"
+    return (f"weather: {source['file']} from {source['start']} ({source['scenario']}, "
+            f"step {source['step_s']:g} s, sha256 {source['sha256'][:12]})")
 
 
 def _header(k: Dict[str, Any]) -> str:
@@ -581,6 +603,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print(format_table(results[0]))
     else:
         print(format_comparison(*results))
+    for run in runs:  # the plant's weather, from its latched weather_source
+        print(f"{'' if len(runs) == 1 else str(run.path) + ': '}{weather_text(run.weather_source)}")
+    for run in runs:  # what the controller's rules left out (deepc_ros.bags.recorded.read_run)
+        print(f"skipped messages{'' if len(runs) == 1 else ' ' + str(run.path)}: "
+              f"{skipped_text(run.skipped)}")
     if args.json:
         doc = results[0] if len(results) == 1 else {"bags": results}
         print(f"wrote {write_json(args.json, doc)}")

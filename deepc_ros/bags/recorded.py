@@ -25,17 +25,22 @@ from typing import Any, Dict, Iterable, List, Optional, Sequence, Union
 
 import numpy as np
 
-from deepc_ros.bags.bagfile import BagError, BagReader, BagTruncatedWarning
-from deepc_ros.wire import (FORECAST, HEATING_POWER, LEGACY_TOPIC_TYPES, PHASE_IDENTIFICATION,
+from deepc_ros.bags.bagfile import BagError, BagMessage, BagReader, BagTruncatedWarning
+from deepc_ros.config import ControllerConfig
+from deepc_ros.control.faults import (ACCEPTED, MAX_AHEAD, NOT_FINITE, OFF_GRID, OUT_OF_RANGE,
+                                      REPLACES, WRONG_SHAPE, Problem, StepAdmission,
+                                      forecast_of_message, forecast_problem,
+                                      temperature_problem)
+from deepc_ros.wire import (CLOCK, FORECAST, HEATING_POWER, LEGACY_TOPIC_TYPES, PHASE_IDENTIFICATION,
                             PLANNED_OUTPUT, STATUS, STATUS_FALLBACK, STATUS_METHOD, STATUS_PHASE,
                             STATUS_REFERENCE, STATUS_SOLVE_MS, STATUS_STEP, STATUS_U,
                             ZONE_TEMPERATURE, ZONE_TEMPERATURE_TRUE, base_name, parse_step_label,
-                            TOPIC_TYPES, status_dict, step_of_stamp_ns, zone_topic)
+                            TOPIC_TYPES, WEATHER_SOURCE, status_dict, step_of_stamp_ns, zone_topic)
 from deepc_ros.control.identification import IdentificationData, IdentificationError
 
 __all__ = [
     "RecordedRun", "read_run", "identification_from_run", "identification_from_bag",
-    "bag_namespaces", "finite_list", "write_json", "check_output_outside",
+    "bag_namespaces", "finite_list", "write_json", "check_output_outside", "skipped_text",
 ]
 
 PathLike = Union[str, Path]
@@ -73,6 +78,15 @@ class RecordedRun:
         Plant step -> held (no timely command).
     notes : list of str
         What the reader noticed (a truncated file), for the user.
+    skipped : dict of str to dict of str to int
+        Topic -> reason -> messages the reader did not use because they do not belong to the
+        controller's loop, by the controller's own rules (see :func:`read_run`): off_grid,
+        not_finite, out_of_range, wrong_shape, not_a_number, duplicate, out_of_order, ahead,
+        foreign (a command that is not the one its status names), wrong_type, undecodable,
+        not_a_status.
+    weather_source : dict or None
+        The plant's latched ``weather_source`` (``file``, ``sha256``, ``start``, ``scenario``,
+        ``step_s``); None when the plant ran on the generated weather (or the bag predates it).
     """
 
     path: Path
@@ -86,6 +100,8 @@ class RecordedRun:
     forecast: Dict[int, np.ndarray] = field(default_factory=dict)
     held: Dict[int, bool] = field(default_factory=dict)  # plant step -> held (no timely command)
     notes: List[str] = field(default_factory=list)
+    skipped: Dict[str, Dict[str, int]] = field(default_factory=dict)
+    weather_source: Optional[Dict[str, Any]] = None  # the plant's weather file, if it had one
 
     # -- status fields as arrays ------------------------------------------------------------
     def _field(self, name: str, dtype: Any = float) -> np.ndarray:
@@ -164,7 +180,7 @@ def _stamp_ns(msg: Any) -> int:
 def read_run(path: PathLike, *, need: Sequence[str] = (STATUS, ZONE_TEMPERATURE_TRUE,
                                                        ZONE_TEMPERATURE),
              forecasts: bool = False, namespace: Optional[str] = None,
-             plans: bool = False) -> RecordedRun:
+             plans: bool = False, config: Optional[ControllerConfig] = None) -> RecordedRun:
     """Read a recorder bag (folder or bare ``.mcap``) into a :class:`RecordedRun`.
 
     ``need`` names the topics (base names) without which the bag cannot serve; a bag without
@@ -185,22 +201,43 @@ def read_run(path: PathLike, *, need: Sequence[str] = (STATUS, ZONE_TEMPERATURE_
         previous format's JSON status holds them already).
     namespace : str or None
         The zone's namespace (e.g. ``/zone_02``); None: the bag's only loop, wherever it is.
+    config : ControllerConfig or None
+        The run's controller parameters whose fault rules apply (temperature_min/max,
+        ambient/solar ranges); None: the core's defaults.
 
     Returns
     -------
     RecordedRun
-        The run, lined up by step.
+        The run, lined up by step, with what was skipped in ``skipped``.
 
     Raises
     ------
     BagError
         If the bag cannot be read, lacks a needed topic, holds several loops without a
-        ``namespace``, or holds messages that are not the package's (a status without ``k``,
-        a step twice, a stamp off the step grid, an array without a step label).
+        ``namespace``, or its status topic holds no usable status at all.
+
+    Notes
+    -----
+    Messages that do not belong never make the bag unreadable: each topic's messages are fed,
+    in receive (log-time) order, through the controller's own acceptance rule
+    (:func:`deepc_ros.control.faults.admission`, via :class:`~deepc_ros.control.faults.StepAdmission`;
+    the values checked by ``temperature_problem`` / ``forecast_problem`` /
+    ``forecast_of_message`` with ``config``'s ranges): per step the first valid message is
+    used; a rejected one (off the step grid, not finite, outside the physical range, wrong
+    length) leaves the step without a sample unless a valid one follows; duplicates, messages
+    for a step the controller had already answered (by the publish times: one host clock) and
+    messages more than ``MAX_AHEAD`` steps ahead of the plant's /clock are skipped. Forecasts
+    are expected with the length most of them have (the plant's tf). Statuses: the first valid
+    one per step (stamp on its step, ``u`` finite and inside [0, ``u_hardware_max``]).
+    Commands: the HeatingCommand whose step and power equal that step's status, else the first
+    valid one for the step; the others are ``foreign``. Messages of another type than the
+    topic's, or that do not decode, are skipped too. A bag does not record who published a
+    message: a plausible foreign message that comes *before* the loop's own is taken, as the
+    controller (for its inputs) takes it.
     """
     reader = BagReader(path, warn=False)  # our own warning below counts steps, not messages
     roles: Dict[str, str] = {}
-    wanted = set(need) | {STATUS, ZONE_TEMPERATURE, ZONE_TEMPERATURE_TRUE, HEATING_POWER}
+    wanted = set(need) | {STATUS, ZONE_TEMPERATURE, ZONE_TEMPERATURE_TRUE, HEATING_POWER, WEATHER_SOURCE}
     if forecasts:
         wanted.add(FORECAST)
     if plans:
@@ -219,80 +256,135 @@ def read_run(path: PathLike, *, need: Sequence[str] = (STATUS, ZONE_TEMPERATURE_
                        f"{' / '.join(missing)} topic{where} (it holds {held})")
 
     by_topic = {topic: role for role, topic in roles.items()}
+    clock_topic = _find_clock(reader, namespace)
+    if clock_topic is not None:
+        by_topic[clock_topic] = CLOCK
     # The previous format, topic by topic: a std_msgs type where the typed one is now.
     legacy = {topic for topic, role in by_topic.items()
               if reader.topics[topic].type == LEGACY_TOPIC_TYPES[role]
               and LEGACY_TOPIC_TYPES[role] != TOPIC_TYPES[role]}
-    y_plans: Dict[int, List[float]] = {}
-    status: Dict[int, Dict[str, Any]] = {}
-    status_pub: Dict[int, int] = {}
-    y_true: Dict[int, float] = {}
-    y_meas: Dict[int, float] = {}
-    meas_pub: Dict[int, int] = {}
-    fc: Dict[int, np.ndarray] = {}
-    command_pub: List[int] = []
-    try:
-        for message, msg in reader.iter_decoded(list(by_topic)):
-            role = by_topic[message.topic]
-            if role == STATUS:
-                try:
-                    s = json.loads(msg.data) if message.topic in legacy else status_dict(msg)
-                    k = int(s[STATUS_STEP])
-                except (ValueError, KeyError, TypeError) as exc:
-                    raise BagError(f"{reader.path}: {message.topic} message at log time "
-                                   f"{message.log_time_ns} is not a controller status: "
-                                   f"{exc}") from None
-                if k in status:
-                    raise BagError(f"{reader.path}: {message.topic} holds step {k} twice "
-                                   "(two runs in one bag?)")
-                status[k] = s
-                status_pub[k] = message.publish_time_ns
-            elif role in (ZONE_TEMPERATURE, ZONE_TEMPERATURE_TRUE):
-                k = step_of_stamp_ns(_stamp_ns(msg))
-                if k is None:
-                    raise BagError(f"{reader.path}: {message.topic} stamp {_stamp_ns(msg)} ns "
-                                   "is not on the 600 s step grid")
-                if role == ZONE_TEMPERATURE:
-                    y_meas[k] = float(msg.temperature)
-                    meas_pub[k] = message.publish_time_ns
-                else:
-                    y_true[k] = float(msg.temperature)
-            elif role == FORECAST and message.topic not in legacy:
-                fc[int(msg.first_step)] = np.column_stack(
-                    (np.asarray(msg.ambient_degc, dtype=float),
-                     np.asarray(msg.solar_w_m2, dtype=float)))
-            elif role == PLANNED_OUTPUT and message.topic not in legacy:
-                # (the previous format's JSON status holds the plans already)
-                k = step_of_stamp_ns(_stamp_ns(msg))
-                if k is None:
-                    raise BagError(f"{reader.path}: {message.topic} stamp {_stamp_ns(msg)} ns "
-                                   "is not on the 600 s step grid")
-                y_plans[k] = list(msg.values)
-            elif role == FORECAST:
-                dims = msg.layout.dim
-                first = parse_step_label(dims[0].label) if len(dims) == 2 else None
-                if first is None:
-                    raise BagError(f"{reader.path}: {message.topic} layout does not name its "
-                                   "step (dim[0].label steps_from_k=<k>, two dims)")
-                fc[first] = np.asarray(msg.data, dtype=float).reshape(
-                    int(dims[0].size), int(dims[1].size))
-            elif role == HEATING_POWER:
-                command_pub.append(message.publish_time_ns)
-    except BagError:
-        raise
-    except Exception as exc:  # a decoder failure means the schema or the data are not ours
-        raise BagError(f"{reader.path}: cannot decode the recorded messages: {exc}") from exc
+    skipped: Dict[str, Dict[str, int]] = {}
+    received = _received_by_role(reader, by_topic, skipped)
+    cfg = config if config is not None else ControllerConfig()
+    filters: Dict[str, StepAdmission] = {}
 
-    for k, values in y_plans.items():
-        if k in status:
-            status[k].setdefault("y_plan", values)
+    def admit(role: str) -> StepAdmission:
+        f = filters[role] = StepAdmission(MAX_AHEAD)
+        return f
+
+    # The plant's step when a message was published (the DDS source times: one host clock):
+    # what /clock said last, or one past the last step the controller had answered.
+    clock_pub = sorted((pub, k) for _, pub, k in
+                       ((lt, pub, _clock_step(msg)) for lt, pub, msg in received.get(CLOCK, []))
+                       if k is not None)
+    clock_t = [t for t, _ in clock_pub]
+
+    def clock_at(pub: int) -> Optional[int]:
+        i = bisect.bisect_right(clock_t, pub) - 1
+        return clock_pub[i][1] if i >= 0 else None
+
+    # -- the controller's status: the first valid one per step (statuses in log-time order)
+    stat = admit(STATUS)
+    status_pub: Dict[int, int] = {}
+    for _, pub, msg in received.get(STATUS, []):
+        try:
+            s = json.loads(msg.data) if roles.get(STATUS) in legacy else status_dict(msg)
+            k = int(s[STATUS_STEP])
+        except (ValueError, KeyError, TypeError, AttributeError):
+            stat.skip("not_a_status")
+            continue
+        problem = _status_problem(s, msg, roles.get(STATUS) in legacy, cfg)
+        if stat.offer(k, s, problem, clock_k=clock_at(pub)) in (ACCEPTED, REPLACES):
+            status_pub[k] = pub
+    status: Dict[int, Dict[str, Any]] = stat.used()  # type: ignore[assignment]
+    answered = sorted((t, k) for k, t in status_pub.items())
+    answered_t = [t for t, _ in answered]
+    answered_max = list(np.maximum.accumulate([k for _, k in answered])) if answered else []
+
+    def last_run_at(pub: int) -> int:
+        i = bisect.bisect_left(answered_t, pub) - 1  # answered before this was published
+        return int(answered_max[i]) if i >= 0 else -1
+
+    def plant_step_at(pub: int) -> Optional[int]:
+        c, last = clock_at(pub), last_run_at(pub)
+        if c is None and last < 0:
+            return None
+        return max(c if c is not None else -1, last + 1)
+
+    # -- measurements, forecasts, plans: the controller's rule (faults.admission), per topic
+    lo, hi = cfg.temperature_min, cfg.temperature_max
+    meas_pub: Dict[int, int] = {}
+    for role in (ZONE_TEMPERATURE, ZONE_TEMPERATURE_TRUE):
+        f = admit(role)
+        for _, pub, msg in received.get(role, []):
+            k = step_of_stamp_ns(_stamp_ns(msg))
+            problem = (Problem("its stamp is not on the 600 s step grid", OFF_GRID) if k is None
+                       else temperature_problem(msg.temperature, lo, hi))
+            verdict = f.offer(k, None if problem else float(msg.temperature), problem,
+                              last_run=last_run_at(pub), clock_k=plant_step_at(pub))
+            if role == ZONE_TEMPERATURE and verdict in (ACCEPTED, REPLACES):
+                meas_pub[k] = pub  # type: ignore[index]
+    y_meas: Dict[int, float] = filters[ZONE_TEMPERATURE].used()  # type: ignore[assignment]
+    y_true: Dict[int, float] = filters[ZONE_TEMPERATURE_TRUE].used()  # type: ignore[assignment]
+
+    fc: Dict[int, np.ndarray] = {}
+    if FORECAST in roles:
+        f = admit(FORECAST)
+        is_legacy = roles[FORECAST] in legacy
+        msgs = received.get(FORECAST, [])
+        tf = _forecast_rows(msgs, is_legacy)
+        ranges = dict(ambient_range=(cfg.ambient_min, cfg.ambient_max),
+                      solar_range=(cfg.solar_min, cfg.solar_max))
+        for _, pub, msg in msgs:
+            k, data, problem = (_legacy_forecast(msg, tf) if is_legacy
+                                else forecast_of_message(msg, tf))
+            if problem is None and data is not None:
+                problem = forecast_problem(data, tf, **ranges)
+            f.offer(k, data, problem, last_run=last_run_at(pub), clock_k=plant_step_at(pub))
+        fc = f.used()  # type: ignore[assignment]
+
+    if PLANNED_OUTPUT in roles and roles[PLANNED_OUTPUT] not in legacy:
+        # (the previous format's JSON status holds the plans already)
+        f = admit(PLANNED_OUTPUT)
+        for _, pub, msg in received.get(PLANNED_OUTPUT, []):
+            k = step_of_stamp_ns(_stamp_ns(msg))
+            f.offer(k, list(msg.values),
+                    Problem("its stamp is not on the 600 s step grid", OFF_GRID) if k is None
+                    else None, clock_k=plant_step_at(pub))
+        for k, values in f.used().items():
+            if k in status:
+                status[k].setdefault("y_plan", values)
+
+    # -- the controller's command of each step: the one its status names (step and power)
+    command_pub: Optional[List[int]] = None
+    command_at: Optional[Dict[int, int]] = None
+    if HEATING_POWER in roles:
+        if roles[HEATING_POWER] in legacy:  # no step: the one just before the status
+            command_pub = sorted(pub for _, pub, _ in received.get(HEATING_POWER, []))
+        else:
+            f = admit(HEATING_POWER)
+            command_at = _own_commands(received.get(HEATING_POWER, []), status, f)
+
+    for role, f in filters.items():
+        if f.skipped and role in by_topic.values():
+            topic = clock_topic if role == CLOCK else roles[role]
+            merged = skipped.setdefault(topic, {})
+            for reason, n in f.skipped.items():
+                merged[reason] = merged.get(reason, 0) + n
+    if STATUS in need and not status and received.get(STATUS):
+        raise BagError(f"{reader.path}: no usable controller status in "
+                       f"{roles[STATUS]}: every one of its {len(received[STATUS])} messages was "
+                       f"skipped ({_skipped_text(skipped.get(roles[STATUS], {}))}); there is no "
+                       "closed loop to read")
     ks = np.array(sorted(status), dtype=int)
     run = RecordedRun(path=Path(path), truncated=reader.truncated,
                       message_count=reader.message_count, topics=roles, k=ks,
                       status=[status[int(k)] for k in ks], y_true=y_true, y_measured=y_meas,
-                      forecast=fc)
-    run.held = _held_steps(meas_pub, status_pub, sorted(command_pub),
-                           have_commands=HEATING_POWER in roles, truncated=reader.truncated)
+                      forecast=fc, skipped=skipped,
+                      weather_source=_weather_source(received.get(WEATHER_SOURCE, [])))
+    run.held = _held_steps(meas_pub, status_pub, command_pub or [],
+                           have_commands=HEATING_POWER in roles, truncated=reader.truncated,
+                           command_at=command_at)
     if reader.truncated:
         done = run.k[run.complete()]
         span = f" (k {done[0]}..{done[-1]})" if done.size else ""
@@ -304,14 +396,170 @@ def read_run(path: PathLike, *, need: Sequence[str] = (STATUS, ZONE_TEMPERATURE_
     return run
 
 
+def _find_clock(reader: BagReader, namespace: Optional[str]) -> Optional[str]:
+    """The loop's /clock topic (``<namespace>/clock`` in a zone), or None."""
+    if namespace is not None:
+        wanted = zone_topic(CLOCK, namespace)
+        return wanted if wanted in reader.topics else None
+    matches = [t for t in reader.topics if base_name(t) == base_name(CLOCK)]
+    return matches[0] if len(matches) == 1 else None
+
+
+def _received_by_role(reader: BagReader, by_topic: Dict[str, str],
+                      skipped: Dict[str, Dict[str, int]]) -> Dict[str, List[Any]]:
+    """Role -> [(log time, publish time, decoded message)] in log-time order; a message of
+    another type than its topic's, or one that does not decode, is counted in ``skipped``."""
+    out: Dict[str, List[Any]] = {}
+    message: BagMessage
+    for message in reader.messages(list(by_topic)):
+        role = by_topic[message.topic]
+        want = reader.topics[message.topic].type
+        if message.type_name and want and message.type_name != want:
+            _count(skipped, message.topic, "wrong_type")
+            continue
+        try:
+            msg = reader.decode(message)
+        except BagError:
+            raise  # no schema for the topic: the bag's fault, not the message's
+        except Exception:  # noqa: BLE001 - one message that is not ours
+            _count(skipped, message.topic, "undecodable")
+            continue
+        out.setdefault(role, []).append((message.log_time_ns, message.publish_time_ns, msg))
+    return out
+
+
+def _weather_source(received: List[Any]) -> Optional[Dict[str, Any]]:
+    """The plant's ``weather_source`` (latched, one per run; the last one if a bag holds more)."""
+    if not received:
+        return None
+    msg = received[-1][2]
+    return {"file": str(msg.file), "sha256": str(msg.sha256), "start": str(msg.start),
+            "scenario": str(msg.scenario), "step_s": float(msg.step_s)}
+
+
+def _count(skipped: Dict[str, Dict[str, int]], topic: str, reason: str, n: int = 1) -> None:
+    per = skipped.setdefault(topic, {})
+    per[reason] = per.get(reason, 0) + n
+
+
+def _clock_step(msg: Any) -> Optional[int]:
+    c = msg.clock
+    return step_of_stamp_ns(int(c.sec) * 1_000_000_000 + int(c.nanosec))
+
+
+def _status_problem(s: Dict[str, Any], msg: Any, legacy: bool,
+                    cfg: ControllerConfig) -> Optional[Problem]:
+    """Why a decoded status cannot be the controller's, or None."""
+    if not legacy and step_of_stamp_ns(_stamp_ns(msg)) != int(s[STATUS_STEP]):
+        return Problem(f"stamp {_stamp_ns(msg)} ns is not step {s[STATUS_STEP]}'s", OFF_GRID)
+    try:
+        u = float(s.get(STATUS_U))  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        return Problem(f"u {s.get(STATUS_U)!r} is not a number", NOT_FINITE)
+    if not math.isfinite(u):
+        return Problem(f"u {u!r} is not finite", NOT_FINITE)
+    if not 0.0 <= u <= cfg.u_hardware_max:
+        return Problem(f"u {u:g} W outside the heater's range [0, {cfg.u_hardware_max:g}] W",
+                       OUT_OF_RANGE)
+    return None
+
+
+def _forecast_rows(msgs: List[Any], legacy: bool) -> int:
+    """The forecast length most recorded forecasts have (the plant's tf)."""
+    from collections import Counter
+
+    lengths: Counter = Counter()
+    for _, _, msg in msgs:
+        if legacy:
+            dims = msg.layout.dim
+            lengths[int(dims[0].size) if len(dims) == 2 else -1] += 1
+        else:
+            lengths[len(msg.ambient_degc)] += 1
+    return lengths.most_common(1)[0][0] if lengths else 0
+
+
+def _legacy_forecast(msg: Any, tf: int) -> Any:
+    """(step or None, data or None, problem) of a previous-format forecast array."""
+    dims = msg.layout.dim
+    first = parse_step_label(dims[0].label) if len(dims) == 2 else None
+    if first is None:
+        return None, None, Problem("its layout does not name its step (dim[0].label "
+                                   "steps_from_k=<k>, two dims)", OFF_GRID)
+    data = np.asarray(msg.data, dtype=float)
+    if data.size != int(dims[0].size) * int(dims[1].size):
+        return first, None, Problem(f"{data.size} values for a {dims[0].size} x "
+                                    f"{dims[1].size} layout", WRONG_SHAPE)
+    return first, data.reshape(int(dims[0].size), int(dims[1].size)), None
+
+
+def _own_commands(msgs: List[Any], status: Dict[int, Dict[str, Any]],
+                  f: StepAdmission) -> Dict[int, int]:
+    """Step -> publish time of the controller's own HeatingCommand for that step.
+
+    The one whose step and power equal the step's status (the controller publishes exactly
+    the status' u); without a status, the first valid one. Every other command is counted in
+    ``f.skipped``: ``foreign`` if it is not the status' power, else duplicate (or its
+    stamp/power problem).
+    """
+    chosen: Dict[int, int] = {}
+    candidates: Dict[int, List[Any]] = {}
+    for _, pub, msg in msgs:
+        k = int(msg.step)
+        power = float(msg.power_w)
+        if step_of_stamp_ns(_stamp_ns(msg)) != k:
+            f.skip(OFF_GRID)
+        elif not math.isfinite(power):
+            f.skip(NOT_FINITE)
+        else:
+            candidates.setdefault(k, []).append((pub, power))
+    for k, cands in candidates.items():
+        s = status.get(k)
+        u = None if s is None else float(s[STATUS_U])
+        match = [i for i, (_, power) in enumerate(cands) if u is not None and power == u]
+        pick = match[0] if match else (0 if u is None else None)
+        for i, (pub, power) in enumerate(cands):
+            if i == pick:
+                chosen[k] = pub
+            elif u is not None and power != u:
+                f.skip("foreign")
+            else:
+                f.skip("duplicate")
+    return chosen
+
+
+def skipped_text(skipped: Dict[str, Dict[str, int]]) -> str:
+    """``topic: reason n, ...; topic: ...`` of :attr:`RecordedRun.skipped` ("none" if empty).
+
+    Parameters
+    ----------
+    skipped : dict of str to dict of str to int
+        Topic -> reason -> count.
+
+    Returns
+    -------
+    str
+        One line.
+    """
+    parts = [f"{topic}: {_skipped_text(reasons)}" for topic, reasons in sorted(skipped.items())
+             if reasons]
+    return "; ".join(parts) if parts else "none"
+
+
+def _skipped_text(reasons: Dict[str, int]) -> str:
+    return ", ".join(f"{reason} {n}" for reason, n in sorted(reasons.items())) or "none"
+
+
 def _held_steps(meas_pub: Dict[int, int], status_pub: Dict[int, int], command_pub: List[int],
-                have_commands: bool, truncated: bool) -> Dict[int, bool]:
+                have_commands: bool, truncated: bool,
+                command_at: Optional[Dict[int, int]] = None) -> Dict[int, bool]:
     """Per plant step: True if its command did not reach the plant before the plant's next step.
 
     The plant publishes step k+1 only after it applied a command to step k (or held the last
     input after its timeout), so by the DDS source timestamps (the bags' publish times, one host
     clock) a step is held when the controller never answered it or its ``heating_power``, which
-    the controller publishes just before its status, came after the plant's step k+1.
+    the controller publishes just before its status, came after the plant's step k+1. With
+    ``command_at`` (typed commands: step -> publish time of the controller's own) that one
+    decides; else the command published last before the status.
     """
     held: Dict[int, bool] = {}
     last_answered = max(status_pub, default=-1)
@@ -324,6 +572,9 @@ def _held_steps(meas_pub: Dict[int, int], status_pub: Dict[int, int], command_pu
             continue
         if nxt is None or not have_commands:
             held[k] = False
+            continue
+        if command_at is not None:  # typed commands: the one the status names
+            held[k] = k not in command_at or command_at[k] > nxt
             continue
         j = bisect.bisect_right(command_pub, status_pub[k]) - 1  # its command, just before
         held[k] = j < 0 or command_pub[j] > nxt
