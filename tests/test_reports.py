@@ -94,3 +94,28 @@ def test_season_report_matches_committed_kpi_json():
     # the overheating section's hours at 0 W are the committed months' (ARX, March, with gains)
     mar = result["months"]["with_gains"]["arx"]["Mar"]["saturated_min_h"]
     assert "## Why the season's RMSE is large" in text and f"| {mar:.0f}" in text
+
+
+def test_montecarlo_report_shows_the_field_kpis_only_when_kpi_json_has_them():
+    from deepc_ros.metrics import FIELD_KPI_KEYS
+    from deepc_ros.studies.montecarlo_report import report
+
+    folder = ROOT / "docs" / "montecarlo"
+    result = _nulls_to_nan(json.loads((folder / "kpi.json").read_text()))
+    before = report(result, {})
+    assert "discomfort [K h]" not in before  # the committed kpi.json predates the field's KPIs
+    main = result["summary"]["main"]
+    for i, (sc, by) in enumerate(sorted(main.items())):
+        for j, m in enumerate(result["config"]["methods"]):
+            for n, key in enumerate(FIELD_KPI_KEYS):
+                v = 1.0 + i + 10 * j + 100 * n
+                by[m][key] = {"mean": v, "lo": v - 0.5, "hi": v + 0.5, "n": 20}
+    after = report(result, {})
+    assert after.count("| Controller | discomfort [K h] | energy [kWh] | peak [W] | saturated [h] | time ratio |") \
+        == len(main)
+    # ARX (j = 0) of the first scenario: value 1 + 100 n for the n-th key of FIELD_KPI_KEYS
+    ratio = 1.0 + 100 * FIELD_KPI_KEYS.index("time_ratio")
+    assert (f"| ARX-MPC | 1.000 [0.500, 1.500] | 101.00 [100.50, 101.50] | 201.0 [200.5, 201.5] | "
+            f"{301.0:.2f} [{300.5:.2f}, {301.5:.2f}] | {ratio:.2e} [{ratio - 0.5:.2e}, {ratio + 0.5:.2e}] |") in after
+    # everything else is the report as before
+    assert after.replace("\n", "").startswith(before.split("The field's KPIs")[0].replace("\n", "")[:200])

@@ -746,8 +746,10 @@ def _input_changes(res: Results, a: tuple[str, str, str], b: tuple[str, str, str
 
 
 def summary_tables(res: Results, cfg: StudyConfig) -> dict[str, Any]:
+    from deepc_ros.metrics import FIELD_KPI_KEYS
+
     keys = ("rmse", "smoothness", "solve_ms_median", "solve_ms_p95", "setup_ms", "fallbacks",
-            "offset_office", "offset_off_hours", "flat_saturated_share", "carry_over_48")
+            "offset_office", "offset_off_hours", "flat_saturated_share", "carry_over_48") + FIELD_KPI_KEYS
     out: dict[str, Any] = {}
     for exp in ("main", "offset_free"):
         out[exp] = {}

@@ -323,6 +323,7 @@ def _kpi_section(result: dict[str, Any], figs: dict[str, str]) -> list[str]:
     out = heading(f"KPIs over {result['montecarlo']['seeds']} seeds")
     for sc in result["config"]["scenarios"]:
         out += heading(TITLES.get(sc, sc).capitalize(), 3) + _kpi_table(result, sc) + [""]
+        out += _field_kpi_table(result, sc)
     return out + image("KPIs over seeds", figs.get("kpis")) + image("Paired differences vs ARX", figs.get("paired"))
 
 
@@ -338,6 +339,35 @@ def _kpi_table(result: dict[str, Any], sc: str) -> list[str]:
                      f"{k['setup_ms']['mean']:.0f}", f"{k['fallbacks']['mean']:.0f}"])
     return md_table(("Controller", "RMSE [K]", "smoothness", "RMSE - ARX [K]", "smoothness - ARX",
                      "solve median [ms]", "setup [ms]", "fallbacks"), rows)
+
+
+#: The field's KPIs in the Monte-Carlo tables: key, column, format of mean and interval.
+FIELD_COLUMNS = (("tdis_kh", "discomfort [K h]", ".3f"), ("energy_kwh", "energy [kWh]", ".2f"),
+                 ("peak_w", "peak [W]", ".1f"), ("saturated_h", "saturated [h]", ".2f"),
+                 ("time_ratio", "time ratio", ".2e"))
+
+
+def _field_kpi_table(result: dict[str, Any], sc: str) -> list[str]:
+    """One scenario's field KPIs (deepc_ros.metrics, BOPTEST) per method, mean [interval] over seeds.
+
+    Empty when the results predate them (a kpi.json without these keys renders as before).
+    """
+    t = result["summary"]["main"][sc]
+    methods = result["config"]["methods"]
+    if not all(key in t.get(m, {}) for m in methods for key, _, _ in FIELD_COLUMNS):
+        return []
+
+    def ci(c: dict[str, float], spec: str) -> str:
+        if not np.isfinite(c["mean"]):
+            return "n/a"
+        if not np.isfinite(c["lo"]):
+            return format(c["mean"], spec)
+        return f"{format(c['mean'], spec)} [{format(c['lo'], spec)}, {format(c['hi'], spec)}]"
+
+    rows = [[labels()[m]] + [ci(t[m][key], spec) for key, _, spec in FIELD_COLUMNS] for m in methods]
+    return (paragraph("The field's KPIs (deepc_ros.metrics; BOPTEST's tdis_tot, energy, peak power, hours with "
+                      "the input at a bound, time_rat), mean [interval] over the seeds:")
+            + md_table(("Controller",) + tuple(col for _, col, _ in FIELD_COLUMNS), rows) + [""])
 
 
 def _compute_section(result: dict[str, Any], figs: dict[str, str]) -> list[str]:
