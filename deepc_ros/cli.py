@@ -22,6 +22,8 @@ PASSTHROUGH: dict[str, tuple[str, str]] = {
     "replay": ("deepc_ros.nodes.replay_node", "publish a recorded bag again (like ros2 bag play)"),
     "evaluate": ("deepc_ros.bags.evaluate", "what method M would have commanded over a recorded bag"),
     "zones": ("deepc_ros.zones", "write the per-zone params file of an N-zone run"),
+    "live": ("deepc_ros.nodes.live_node", "serve the running loop's topics to Foxglove over its "
+             "WebSocket protocol on 127.0.0.1 (--port, default 8765)"),
     "params": ("deepc_ros.node_params", "generate config/{plant,controller,recorder}.yaml from the "
                "nodes' parameter dataclasses (--write DIR, --check DIR)"),
 }

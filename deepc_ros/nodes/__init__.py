@@ -13,6 +13,8 @@ recorder_node
     Writes topics into a rosbag2 bag folder with MCAP storage.
 replay_node
     Publishes a recorded bag again, like ``ros2 bag play``.
+live_node
+    ``deepc-ros live``: the loop's topics served to Foxglove over its WebSocket protocol.
 set_method
     ``set-method NAME``: switch a running controller's method.
 zones_node
@@ -21,4 +23,4 @@ common
     What the plant and controller nodes share: QoS, array messages, parameters, the node process.
 """
 
-__all__ = ["common", "controller_node", "plant_node", "recorder_node", "replay_node", "set_method", "zones_node"]
+__all__ = ["common", "controller_node", "live_node", "plant_node", "recorder_node", "replay_node", "set_method", "zones_node"]
