@@ -24,6 +24,8 @@
   <exec_depend>mcap-ros2-support</exec_depend>
   <!-- No rosdep key exists for osqp (the QP solver) nor for pvlib (weather files): install
        them with pip at the versions pinned in requirements.txt (docs/ros2_from_pip.md). -->
+  <!-- Nor for foxglove-sdk (the Foxglove WebSocket server of `deepc-ros live`): pip, at the
+       version pinned in requirements.txt (docs/ros2_from_pip.md). -->
 
   <test_depend>python3-pytest</test_depend>
 

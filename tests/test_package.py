@@ -43,7 +43,7 @@ MODULE_KEYS: Dict[str, str] = {
     "deepc_ros_interfaces": "deepc_ros_interfaces",
 }
 #: Modules that no rosdep key provides: installed with pip at requirements.txt's pin.
-PIP_ONLY: Dict[str, str] = {"osqp": "osqp", "pvlib": "pvlib"}  # module -> pip distribution
+PIP_ONLY: Dict[str, str] = {"osqp": "osqp", "pvlib": "pvlib", "foxglove": "foxglove-sdk"}  # module -> pip distribution
 #: The SPDX id of package.xml's <license> -> the first line of its LICENSE text.
 LICENSE_TITLES = {"BSD-3-Clause": "BSD 3-Clause License"}
 
