@@ -354,7 +354,7 @@ def run_season(cfg: StudyConfig, seeds: int = 2, reidentify_days: int = 0, days:
                           "identification_from": _ident_start(cfg.controller.ident_steps)},
               "summary": summary, "months": months, "findings": season_findings(results),
               "runs": [{k: v for k, v in r.items() if k != "run_s"} | {"run_s": r["run_s"]} for r in results],
-              "config": _portable(to_dict(cfg)), "wall_s": time.perf_counter() - t0}
+              "config": _portable(to_dict(cfg)), "workers": workers, "wall_s": time.perf_counter() - t0}
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
@@ -373,6 +373,31 @@ def _ci(iv: dict[str, float], spec: str) -> str:
     if not np.isfinite(iv.get("lo", np.nan)):
         return format(iv["mean"], spec)
     return f"{format(iv['mean'], spec)} [{format(iv['lo'], spec)}, {format(iv['hi'], spec)}]"
+
+
+SEASON_BUDGET_S = 60.0  # the wall time the study should take on the 2-core machine
+
+
+def _run_time_note(result: dict[str, Any]) -> list[str]:
+    """What the study cost per closed-loop step and how many seeds fit :data:`SEASON_BUDGET_S`."""
+    runs = result["runs"]
+    workers = int(result.get("workers", 2))
+    ident = int(result["config"]["controller"]["ident_steps"])
+    lead = int(np.ceil(ident / STEPS_PER_DAY)) * STEPS_PER_DAY
+    steps = len(runs) * (lead + result["days"] * STEPS_PER_DAY)  # the identification is in the lead
+    run_s = sum(r["run_s"] for r in runs)
+    per_seed = run_s / len(result["seeds"]) / workers  # one seed's 8 runs on the pool
+    fit = int(SEASON_BUDGET_S // per_seed) if per_seed > 0 else 0
+    verdict = (f"{fit} seed(s) fit {SEASON_BUDGET_S:.0f} s at this cost" if fit >= 1 else
+               f"not even one seed fits {SEASON_BUDGET_S:.0f} s at this cost, so the report keeps its "
+               f"{len(result['seeds'])} seeds")
+    return paragraph(
+        f"Run time: {result['wall_s']:.0f} s wall for {len(runs)} runs on {workers} worker processes, "
+        f"{run_s:.0f} s of run time for {steps:,} steps (the identification days included): "
+        f"{1e3 * run_s / steps:.2f} ms per step, about {per_seed:.0f} s of wall time per seed. Most of a "
+        "step is the OSQP solve and the controller's fixed per-step work (bench/README.md, section "
+        f"season, measures it against the plain closed loop); {verdict}. "
+        "`--season-days N` shortens the season for a quick look.")
 
 
 def _span(values: list[float], spec: str) -> str:
@@ -440,7 +465,8 @@ def report(result: dict[str, Any]) -> str:
            if result["reidentify_days"] else "")
         + f"), closed loop from {w['closed_loop_from']} for {result['days']} days; seeds "
         f"{result['seeds'][0]}..{result['seeds'][-1]} ({n_seeds}) vary the measurement noise and the "
-        "excitation. Values are means over the seeds with 95 % Student-t intervals in brackets.")]
+        "excitation. Values are means over the seeds with 95 % Student-t intervals in brackets.")
+        + _run_time_note(result)]
     for sc, by in result["summary"].items():
         rows = [[method_table.get(m).label, _ci(k["rmse"], ".4f"), _ci(k["smoothness"], ".4f"),
                  _ci(k["tdis_kh"], ".1f"), _ci(k["energy_kwh"], ".0f"), _ci(k["peak_w"], ".0f"),
