@@ -40,6 +40,7 @@ __all__ = [
     # topics and their message types
     "ZONE_TEMPERATURE", "ZONE_TEMPERATURE_TRUE", "DISTURBANCE", "FORECAST", "CLOCK",
     "HEATING_POWER", "REFERENCE", "STATUS", "PLANNED_OUTPUT", "PLANNED_INPUT", "WEATHER_SOURCE",
+    "DIAGNOSTICS",
     "PLANT_TOPICS", "CONTROLLER_TOPICS", "LOOP_TOPICS", "RUN_TOPICS", "TOPIC_TYPES",
     "FORECAST_COLUMNS", "PLANNED_OUTPUT_COLUMNS", "PLANNED_INPUT_COLUMNS",
     "LOOP_QOS_DEPTH", "RECORDER_QOS_DEPTH", "base_name", "zone_topic", "message_class",
@@ -50,7 +51,8 @@ __all__ = [
     # the controller's status
     "STATUS_STEP", "STATUS_PHASE", "STATUS_METHOD", "STATUS_U", "STATUS_REFERENCE",
     "STATUS_SOLVE_MS", "STATUS_FALLBACK", "PHASE_IDENTIFICATION", "PHASE_WARMUP",
-    "PHASE_CONTROL", "STATUS_FAULT_COUNTS", "STATUS_FIELDS", "status_dict",
+    "PHASE_CONTROL", "STATUS_FAULT_COUNTS", "STATUS_FIELDS", "STATUS_ADDED_FIELDS",
+    "status_dict",
 ]
 
 # --------------------------------------------------------------------------------------------
@@ -68,6 +70,9 @@ STATUS = "status"
 PLANNED_OUTPUT = "planned_output"
 PLANNED_INPUT = "planned_input"
 WEATHER_SOURCE = "weather_source"  # latched, only with a weather file
+#: Every node's health (diagnostic_msgs/DiagnosticArray, about 1 Hz of wall-clock time): not a
+#: loop topic, and not recorded by default (deepc_ros.diagnostics).
+DIAGNOSTICS = "/diagnostics"
 #: What the plant publishes, in the order it publishes them each step.
 PLANT_TOPICS = (CLOCK, DISTURBANCE, FORECAST, ZONE_TEMPERATURE_TRUE, ZONE_TEMPERATURE)
 #: What the controller publishes, in the order it publishes them each step.
@@ -365,8 +370,10 @@ STATUS_FIELDS: Tuple[Tuple[str, str], ...] = (
     ("time_jumps", "time_jumps"), ("substituted_temperatures", "substituted_temperatures"),
     ("substituted_forecasts", "substituted_forecasts"), ("filled_steps", "filled_steps"),
     ("history_restarts", "history_restarts"), ("safe_inputs", "safe_inputs"),
-    ("nonfinite_commands", "nonfinite_commands"),
+    ("nonfinite_commands", "nonfinite_commands"), ("lost_messages", "lost_messages"),
 )
+#: Fields added to ControllerStatus after bags were recorded without them -> their value there.
+STATUS_ADDED_FIELDS: Dict[str, Any] = {"lost_messages": 0}
 
 
 def status_dict(msg: Any) -> Dict[str, Any]:
@@ -383,4 +390,5 @@ def status_dict(msg: Any) -> Dict[str, Any]:
         The status by the JSON keys (``k``, ``phase``, ``u``, ...), without the planned
         trajectories (they are on their own topics).
     """
-    return {key: getattr(msg, name) for name, key in STATUS_FIELDS}
+    return {key: getattr(msg, name, STATUS_ADDED_FIELDS.get(name)) if name in STATUS_ADDED_FIELDS
+            else getattr(msg, name) for name, key in STATUS_FIELDS}

@@ -341,6 +341,57 @@ def wait_until(executor: Any, predicate: Callable[[], bool], timeout: float, sto
 
 
 # --------------------------------------------------------------------------------------------
+# /diagnostics
+# --------------------------------------------------------------------------------------------
+
+def diagnostics_timer(node: Node, report: Callable[[], Any], hardware_id: Callable[[], str],
+                      period_s: Optional[float] = None) -> Any:
+    """Publish ``report()`` (a :class:`deepc_ros.diagnostics.Report`) on ``/diagnostics`` as a
+    ``DiagnosticArray`` of one status (name: the node's fully qualified name) every
+    ``period_s`` s of wall-clock time.
+
+    Parameters
+    ----------
+    node : Node
+        The node.
+    report : callable
+        Builds the node's report (its rules: :mod:`deepc_ros.diagnostics`).
+    hardware_id : callable
+        The zone, at the time of the report.
+    period_s : float, optional
+        Default :data:`deepc_ros.diagnostics.PERIOD_S`.
+
+    Returns
+    -------
+    rclpy.timer.Timer
+        The timer (on the steady clock: the nodes use sim time, whose /clock jumps 600 s per
+        lockstep step and stops between runs).
+    """
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from rclpy.clock import Clock, ClockType
+
+    from deepc_ros import diagnostics
+
+    qos = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=10,
+                     reliability=QoSReliabilityPolicy.RELIABLE,
+                     durability=QoSDurabilityPolicy.VOLATILE)
+    pub = node.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, qos)
+    name = node.get_fully_qualified_name()
+
+    def publish() -> None:
+        r = report()
+        msg = DiagnosticArray()
+        msg.header.stamp = node.get_clock().now().to_msg()
+        msg.status = [DiagnosticStatus(level=bytes([r.level]), name=name, message=r.message,
+                                       hardware_id=hardware_id(),
+                                       values=[KeyValue(key=k, value=v) for k, v in r.values])]
+        pub.publish(msg)
+
+    return node.create_timer(diagnostics.PERIOD_S if period_s is None else period_s, publish,
+                             clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+
+# --------------------------------------------------------------------------------------------
 # The process around one node
 # --------------------------------------------------------------------------------------------
 
@@ -356,6 +407,8 @@ def run_node(name: str, args: Optional[Sequence[str]], make: Callable[[], Node],
     params file that set the parameter it names), spins it in a SingleThreadedExecutor through
     ``body(node, executor, stop)`` (its return value is the exit code), then ``finish(node)``
     (a non-None result replaces the exit code) and an orderly shutdown, also on an exception.
+    Another node of the node's name (:mod:`deepc_ros.nodes.collision`: refused at start, or
+    found by the node's ``collisions`` watch while it runs, which stops it) exits 3, named.
     """
     import sys
 
@@ -365,6 +418,7 @@ def run_node(name: str, args: Optional[Sequence[str]], make: Callable[[], Node],
     from rclpy.signals import SignalHandlerOptions
 
     from deepc_ros.config import ConfigError
+    from deepc_ros.nodes.collision import COLLISION_EXIT, Collision
 
     files = params_files(sys.argv if args is None else args)
     try:
@@ -380,12 +434,21 @@ def run_node(name: str, args: Optional[Sequence[str]], make: Callable[[], Node],
     try:
         try:
             node = make()
+        except Collision as exc:  # another node of this name: a second run on this domain
+            print(f"{name}: error: {exc}", file=sys.stderr)
+            return COLLISION_EXIT
         except (ConfigError, ParameterException, ValueError, *start_errors) as exc:
             print(f"{name}: {explain_start_error(exc, files)}", file=sys.stderr)
             return 2
+        watch = getattr(node, "collisions", None)
+        if watch is not None:  # another live node of this name: stop as on SIGTERM, exit 3
+            watch.on_collision = lambda _text: stop.event.set()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         code = body(node, executor, stop)
+        if watch is not None and watch.collision is not None:
+            print(f"{name}: error: {watch.collision}", file=sys.stderr)
+            code = COLLISION_EXIT
     finally:
         try:
             if node is not None and finish is not None:

@@ -104,7 +104,8 @@ from deepc_ros.config import STEPS_PER_DAY, ConfigError, ControllerConfig, check
 from deepc_ros.node_params import ControllerNodeParams, parse_schedule  # noqa: F401  (re-exported)
 from deepc_ros.control.controller import ClosedLoopController, StepStatus
 from deepc_ros.control.faults import FaultGuard, Ready, StepSync
-from deepc_ros import wire
+from deepc_ros import diagnostics, wire
+from deepc_ros.diagnostics import SequenceGaps, publisher_of
 from deepc_ros.nodes import common as c
 from deepc_ros.bags.bagfile import BagTruncatedWarning
 from deepc_ros.bags.recorded import bag_namespaces, identification_from_bag
@@ -181,6 +182,9 @@ class ControllerNode(Node):
         self._frame_id = ""
         # Fault handling (deepc_ros/faults.py): pairing by step, substitution, resynchronisation.
         self.guard = FaultGuard(self.ctrl)
+        #: Messages lost before a callback ran, per subscribed topic (publishers' sequence gaps).
+        self.gaps = SequenceGaps()
+        self._diag_before: Optional[Dict[str, int]] = None
         self.sync = StepSync(self.config.tf,
                              (self.config.temperature_min, self.config.temperature_max),
                              log=self.guard.log, can_run=self.guard.can_run,
@@ -213,6 +217,10 @@ class ControllerNode(Node):
         self._msg_status = ControllerStatus()
         # Registered after declaring, so that it sees only changes made at run time.
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        # Health on /diagnostics, every second of wall-clock time (deepc_ros/diagnostics.py).
+        self._diag_timer = c.diagnostics_timer(
+            self, self.diagnostic_report,
+            lambda: self._frame_id or self.get_namespace().strip("/") or "zone")
         c.check_overrides(self, files)  # an unknown key in a params file or -p: refuse to start
 
     # -- parameters at run time ------------------------------------------------------------
@@ -262,17 +270,20 @@ class ControllerNode(Node):
         return int(t) if t else None
 
     def _on_clock(self, msg: Clock, info: Optional[Dict[str, Any]] = None) -> None:
+        self.gaps.observe(wire.CLOCK, *publisher_of(info))
         ns = int(msg.clock.sec) * 1_000_000_000 + int(msg.clock.nanosec)
         self._handle(self.sync.clock(ns // wire.NS_PER_STEP if ns >= 0 else None,
                                      self._received(info)))
 
     def _on_temperature(self, msg: Temperature, info: Optional[Dict[str, Any]] = None) -> None:
+        self.gaps.observe(wire.ZONE_TEMPERATURE, *publisher_of(info))
         k = wire.step_of_stamp(msg.header.stamp.sec, msg.header.stamp.nanosec)
         self._handle(self.sync.temperature(k, msg.temperature, msg.header.frame_id,
                                            self._received(info)))
 
     def _on_forecast(self, msg: Forecast,
                      info: Optional[Dict[str, Any]] = None) -> None:
+        self.gaps.observe(wire.FORECAST, *publisher_of(info))
         k, data, problem = c.read_forecast(msg, self.config.tf)
         self._handle(self.sync.forecast(k, data, problem, self._received(info)))
 
@@ -367,7 +378,28 @@ class ControllerNode(Node):
             setattr(st, name, n)
         for name, n in self.guard.counts.as_dict().items():
             setattr(st, name, n)
+        st.lost_messages = int(self.gaps.total)
         self._pub_status.publish(st)
+
+    def diagnostic_counts(self) -> Dict[str, int]:
+        """The running totals that /diagnostics reports (:func:`deepc_ros.diagnostics.controller_report`)."""
+        return {"steps": int(self.ctrl.steps),
+                "fallbacks": int(self.ctrl.fallbacks), "failed_steps": int(self.errors),
+                **self.sync.counts.as_dict(), **self.guard.counts.as_dict(),
+                "lost_messages": int(self.gaps.total),
+                **{f"lost {t}": n for t, n in self.gaps.lost.items()}}
+
+    def diagnostic_report(self) -> diagnostics.Report:
+        """This period's health (levels: :mod:`deepc_ros.diagnostics`)."""
+        counts = self.diagnostic_counts()
+        last = self.ctrl.last
+        restarting = (self.guard.counts.history_restarts > 0
+                      and self.ctrl.phase == wire.PHASE_WARMUP)
+        report = diagnostics.controller_report(
+            counts, self._diag_before, safe_input=bool(last is not None and last.safe_input),
+            restarting=restarting)
+        self._diag_before = counts
+        return report
 
     def publishers(self) -> tuple:
         return (self._pub_u, self._pub_ref, self._pub_y_plan, self._pub_u_plan,
@@ -385,7 +417,9 @@ class ControllerNode(Node):
                 f"bad messages {self.bad_messages}, failed steps {self.errors}; "
                 + ", ".join(f"{name.replace('_', ' ')} {n}" for name, n in
                             {**self.sync.counts.as_dict(), **self.guard.counts.as_dict()}.items()
-                            if name != "bad_messages"))
+                            if name != "bad_messages")
+                + f", lost messages {self.gaps.total}"
+                + "".join(f", lost {t} {n}" for t, n in self.gaps.lost.items() if n))
 
 
 def _run(node: ControllerNode, executor: SingleThreadedExecutor, stop: c.StopFlag) -> int:

@@ -85,7 +85,7 @@ from deepc_ros.sim.commands import CommandGate
 from deepc_ros.sim.weather import file_sha256
 from deepc_ros.config import PlantConfig
 from deepc_ros.node_params import TIMINGS, PlantNodeParams  # noqa: F401  (TIMINGS re-exported)
-from deepc_ros import wire
+from deepc_ros import diagnostics, wire
 from deepc_ros.nodes import common as c
 
 NODE_NAME = "plant"
@@ -175,6 +175,10 @@ class PlantNode(Node):
         self._paired: set = set()  # endpoint ids of the controller's command publishers
         self._foreign_seen: set = set()  # other publishers on the command topic, reported once
         self.finished = False
+        # Health on /diagnostics, every second of wall-clock time (deepc_ros/diagnostics.py).
+        self._diag_before: Optional[Dict[str, int]] = None
+        self._diag_timer = c.diagnostics_timer(self, self.diagnostic_report,
+                                               lambda: self.config.zone)
 
     # -- messages -------------------------------------------------------------------------
     @property
@@ -341,6 +345,21 @@ class PlantNode(Node):
         self.apply(command)
         if not self.finished:
             self.publish_next()
+
+    def diagnostic_counts(self) -> Dict[str, int]:
+        """The running totals that /diagnostics reports (:func:`deepc_ros.diagnostics.plant_report`)."""
+        return {"steps": int(self.plant.k), "held": int(self.held),
+                "accepted_commands": int(self.gate.accepted),
+                "rejected_commands": int(self.gate.rejected_total),
+                **{f"rejected_{r}": int(n) for r, n in self.gate.rejected.items()},
+                "other_publishers": len(self._foreign_seen)}
+
+    def diagnostic_report(self) -> diagnostics.Report:
+        """This period's health (levels: :mod:`deepc_ros.diagnostics`)."""
+        counts = self.diagnostic_counts()
+        report = diagnostics.plant_report(counts, self._diag_before)
+        self._diag_before = counts
+        return report
 
     def publishers(self) -> Tuple[Any, ...]:
         return (self._pub_clock, self._pub_dist, self._pub_forecast, self._pub_true,

@@ -57,11 +57,14 @@ from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
 from deepc_ros.bags.bagfile import BagError, BagWriter, qos_profiles_yaml
 from deepc_ros.node_params import RecorderNodeParams
-from deepc_ros import wire
+from deepc_ros import diagnostics, wire
+from deepc_ros.diagnostics import SequenceGaps, publisher_of
 from deepc_ros.nodes import common as c
 
 NODE_NAME = "recorder"
-EXCLUDED_BY_DEFAULT = frozenset({"/rosout", "/parameter_events"})
+# /diagnostics is wall-clock timed, not per step: recording it by default would make the bags
+# of two equal runs differ. Name it in ``topics`` to record it.
+EXCLUDED_BY_DEFAULT = frozenset({"/rosout", "/parameter_events", wire.DIAGNOSTICS})
 
 
 def _import_message_type(type_name: str) -> Any:
@@ -121,6 +124,12 @@ class RecorderNode(Node):
         self._bag = BagWriter(out, chunk_size=chunk_size, flush_interval=flush_interval,
                               metadata_interval=metadata_interval)
         self._received: Dict[str, int] = {}
+        #: Messages lost before the callback ran, per topic (publishers' sequence gaps).
+        self.gaps = SequenceGaps()
+        self._latched: set = set()  # transient-local topics: no lag (their sample may be old)
+        self._lag_ns = 0  # the largest lag since the last report
+        self._diag_timer = c.diagnostics_timer(self, self.diagnostic_report,
+                                               lambda: self.get_namespace().strip("/") or "all")
         self._skipped: set = set()  # topics that cannot be recorded (warned once)
         self._recorded_subs: Dict[str, Any] = {}
         self.get_logger().info(
@@ -194,6 +203,8 @@ class RecorderNode(Node):
             raise
         qos = request_qos(publishers, self._depth)
         self._received[topic] = 0
+        if qos.durability == QoSDurabilityPolicy.TRANSIENT_LOCAL:
+            self._latched.add(topic)
 
         def on_message(data: bytes, info: Dict[str, Any]) -> None:
             self._on_message(topic, data, info)
@@ -208,9 +219,25 @@ class RecorderNode(Node):
         received_ns = time.time_ns()
         self._received[topic] += 1
         source_ns = int(info.get("source_timestamp") or 0)
-        sequence = int(info.get("publication_sequence_number") or 0) & 0xFFFFFFFF
+        gid, full_sequence = publisher_of(info)
+        self.gaps.observe(topic, gid, full_sequence)
+        sequence = (full_sequence or 0) & 0xFFFFFFFF
+        if source_ns > 0 and topic not in self._latched:
+            self._lag_ns = max(self._lag_ns, received_ns - source_ns)
         self._bag.write(topic, data, received_ns, source_ns if source_ns > 0 else received_ns,
                         sequence)
+
+    def diagnostic_report(self) -> diagnostics.Report:
+        """This period's health (levels: :mod:`deepc_ros.diagnostics`); resets the lag."""
+        counts = self._bag.counts
+        report = diagnostics.recorder_report(
+            {"topics": len(self._received), "received": self.total_received,
+             "written": sum(t.written for t in counts.values()), "lost": self.gaps.total,
+             **{f"lost {t}": n for t, n in self.gaps.lost.items() if n}},
+            lag_s=max(0, self._lag_ns) / 1e9,
+            write_error=None if self._bag.error is None else str(self._bag.error))
+        self._lag_ns = 0
+        return report
 
     def drain(self, executor: SingleThreadedExecutor, max_seconds: Optional[float] = None) -> bool:
         """Take every message that had already arrived when the stop was requested.
@@ -263,12 +290,19 @@ class RecorderNode(Node):
         counts = self._bag.counts
         lines = []
         for topic, received in self._received.items():
-            lines.append(f"{topic}: received {received}, written {counts[topic].written}")
+            # received/written: what is in the bag; lost: what the publishers' sequence numbers
+            # show was sent to this recorder and never reached its callback.
+            pubs = self.gaps.publishers(topic)
+            last = ", ".join(f"{first}..{seq}" for first, seq in sorted(pubs.values()))
+            lines.append(f"{topic}: received {received}, written {counts[topic].written}, "
+                         f"lost {self.gaps.lost.get(topic, 0)} (publishers {len(pubs)}"
+                         + (f", sequence numbers {last})" if pubs else ")"))
         for topic in self._wanted:
             if topic not in self._received:
                 lines.append(f"{topic}: received 0, written 0 (no publisher seen)")
         total_written = sum(c.written for c in counts.values())
-        lines.append(f"total: received {self.total_received}, written {total_written}")
+        lines.append(f"total: received {self.total_received}, written {total_written}, "
+                     f"lost {self.gaps.total}")
         return lines
 
 

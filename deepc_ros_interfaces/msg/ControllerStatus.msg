@@ -85,3 +85,6 @@ uint64 history_restarts
 uint64 safe_inputs
 # Commands that were not finite, replaced by safe_input.
 uint64 nonfinite_commands
+# Messages lost before their callback ran (gaps in each publisher's sequence numbers on the
+# subscribed topics: /clock, zone_temperature, forecast).
+uint64 lost_messages
