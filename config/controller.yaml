@@ -65,4 +65,6 @@
     ident_bag: ""                # a recorded bag: Hankel data from its identification phase
     qos_depth: 1000              # history depth of publishers and subscriptions
     ack_timeout: 60.0            # s on stop to wait for every subscriber (recorder) to acknowledge
+    # stop (exit 3) when another live node of this name publishes this controller's topics
+    collision_check: true
     use_sim_time: true           # the plant publishes /clock

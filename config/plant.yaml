@@ -59,3 +59,5 @@
     actuator_max: 600.0
     # the node (in the plant's namespace) whose commands are applied; empty: any publisher
     controller_name: controller
+    # stop (exit 3) when another live node of this name publishes this plant's topics
+    collision_check: true

@@ -16,3 +16,6 @@
     # s; at stop, keep taking what has already arrived until every queue is empty, at most
     # this long
     drain_timeout: 60.0
+    # s of discovery before the bag is created; another node of this name: exit 3 (0: no
+    # check)
+    collision_check: 1.0

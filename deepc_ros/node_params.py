@@ -483,6 +483,8 @@ class PlantNodeParams:
     """W; the heater's highest power: a command above it is rejected, never applied"""
     controller_name: str = "controller"
     """the node (in the plant's namespace) whose commands are applied; empty: any publisher"""
+    collision_check: bool = True
+    """stop (exit 3) when another live node of this name publishes this plant's topics"""
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.actuator_min) and math.isfinite(self.actuator_max)
@@ -530,6 +532,8 @@ class ControllerNodeParams:
     """history depth of publishers and subscriptions"""
     ack_timeout: float = 60.0
     """s on stop to wait for every subscriber (recorder) to acknowledge"""
+    collision_check: bool = True
+    """stop (exit 3) when another live node of this name publishes this controller's topics"""
 
     def __post_init__(self) -> None:
         # Parsed and checked once here; the node uses schedule_methods from then on.
@@ -566,10 +570,12 @@ class RecorderNodeParams:
     """s"""
     drain_timeout: float = 60.0
     """s; at stop, keep taking what has already arrived until every queue is empty, at most this long"""
+    collision_check: float = 1.0
+    """s of discovery before the bag is created; another node of this name: exit 3 (0: no check)"""
 
     def __post_init__(self) -> None:
         _check_at_least(self, 0.0, "discovery_period", "flush_interval", "drain_timeout", unit=" s", strict=True)
-        _check_at_least(self, 0.0, "metadata_interval", unit=" s")
+        _check_at_least(self, 0.0, "metadata_interval", "collision_check", unit=" s")
         for name in ("qos_depth", "chunk_size"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name}={getattr(self, name)}: expected an integer >= 1")

@@ -35,7 +35,8 @@
 # --composed while identification runs (the method set is the one in force: no change). DDS
 # discovery stays on this host; ROS_DOMAIN_ID is fresh unless given. Ends with the `deepc-ros
 # kpi` table of the new bag (closed loop and each method segment, or per zone); exits 0 with
-# no node left.
+# no node left. Exit 3: another run uses the same ROS_DOMAIN_ID (a node found another live node
+# of its name serving its topics, deepc_ros/nodes/collision.py); the message names it.
 set -euo pipefail
 CALLER_PWD="$PWD"
 source "$(dirname "${BASH_SOURCE[0]}")/_venv.sh"
@@ -148,6 +149,21 @@ stop_group() {  # stop_group PID SIGNAL TIMEOUT_S: signal the group, wait, escal
   echo "run_demo: pid $pid did not stop on SIG$sig within ${t}s; killing it" >&2
   kill -KILL -- "-$pid" 2>/dev/null || true
 }
+collision() {  # collision NAME: if node NAME exited 3 (another node of its name on this domain), say so
+  local log="$LOGS/$1.log"
+  if grep -q "error: another" "$log" 2>/dev/null; then
+    echo "run_demo: ROS_DOMAIN_ID=$ROS_DOMAIN_ID is in use by another run: $(grep -h -m1 "error: another" "$log")" >&2
+    return 0
+  fi
+  return 1
+}
+recorder_refused() {  # the recorder refuses to start (exit 3) when another recorder of its name is on the domain
+  if ! kill -0 "$PID_recorder" 2>/dev/null; then
+    set +e; wait "$PID_recorder"; local code=$?; set -e
+    if [ "$code" -eq 3 ] && collision recorder; then exit 3; fi
+    echo "run_demo: recorder exited $code at start (see $LOGS/recorder.log)" >&2; exit 1
+  fi
+}
 cleanup() {
   local pid
   for pid in "${PIDS[@]:-}"; do
@@ -195,6 +211,7 @@ fi
 
 # The parameter service, as `ros2 param set /controller method NAME` would use it.
 if ! "$VENV/bin/set_method" --node "$CONTROLLER" --timeout 60 "$FIRST"; then
+  recorder_refused
   for name in controller controller_1 zones; do  # whichever hosts $CONTROLLER: did it die?
     eval "pid=\${PID_$name:-}"
     if [ -n "$pid" ] && ! kill -0 "$pid" 2>/dev/null; then
@@ -208,6 +225,7 @@ if "$VENV/bin/set_method" --node "$CONTROLLER" --timeout 10 no_such_method 2>"$L
   echo "run_demo: the controller accepted an unknown method" >&2; exit 1
 fi
 echo "run_demo: rejected as expected: $(cat "$LOGS/set_method.err")"
+recorder_refused  # (it waited collision_check s for discovery meanwhile)
 
 WAIT_FOR=()    # the processes that end by themselves (plants, or the composed process)
 STOP_AFTER=()  # the processes stopped with SIGINT once those ended
@@ -231,14 +249,20 @@ RC=0
 for name in "${WAIT_FOR[@]}"; do
   eval "pid=\$PID_$name"
   set +e; wait "$pid"; code=$?; set -e
-  [ "$code" -eq 0 ] || { echo "run_demo: $name exited $code (see $LOGS/$name.log)" >&2; RC=1; }
+  [ "$code" -eq 3 ] && collision "$name" && RC=3
+  [ "$code" -eq 0 ] || { echo "run_demo: $name exited $code (see $LOGS/$name.log)" >&2; [ "$RC" -eq 3 ] || RC=1; }
 done
 for name in "${STOP_AFTER[@]}"; do
   eval "pid=\$PID_$name"
   stop_group "$pid" INT 75  # a controller waits up to ack_timeout (60 s) for the recorder
   set +e; wait "$pid"; code=$?; set -e
-  [ "$code" -eq 0 ] || { echo "run_demo: $name exited $code (see $LOGS/$name.log)" >&2; RC=1; }
+  [ "$code" -eq 3 ] && collision "$name" && RC=3
+  [ "$code" -eq 0 ] || { echo "run_demo: $name exited $code (see $LOGS/$name.log)" >&2; [ "$RC" -eq 3 ] || RC=1; }
 done
+if [ "$RC" -eq 3 ]; then  # another run crossed this one: its bag is not one loop's
+  echo "run_demo: stopped: another run shares ROS_DOMAIN_ID=$ROS_DOMAIN_ID; bag $BAG is not one loop's record" >&2
+  exit 3
+fi
 grep -h -E "^([a-z_0-9]+/)?plant: " "$LOGS"/plant*.log "$LOGS"/zones.log 2>/dev/null || true
 grep -h "^zones_node: .* steps/s" "$LOGS"/zones.log 2>/dev/null || true
 grep -h -E "^([a-z_0-9]+/)?controller:" "$LOGS"/controller*.log "$LOGS"/zones.log 2>/dev/null || true

@@ -107,6 +107,7 @@ from deepc_ros.control.faults import FaultGuard, Ready, StepSync
 from deepc_ros import diagnostics, wire
 from deepc_ros.diagnostics import SequenceGaps, publisher_of
 from deepc_ros.nodes import common as c
+from deepc_ros.nodes.collision import CollisionWatch
 from deepc_ros.bags.bagfile import BagTruncatedWarning
 from deepc_ros.bags.recorded import bag_namespaces, identification_from_bag
 
@@ -200,7 +201,12 @@ class ControllerNode(Node):
 
         qos = c.loop_qos(depth)
         self._pub_u = self.create_publisher(HeatingCommand, wire.HEATING_POWER, qos)
-        self._pub_ref = self.create_publisher(Temperature, wire.REFERENCE, qos)
+        # Another live controller of this name on the domain: deepc_ros/nodes/collision.py.
+        self.collisions = CollisionWatch(self, "controller")
+        self._pub_ref = self.collisions.own_publisher(
+            lambda: self.create_publisher(Temperature, wire.REFERENCE, qos), wire.REFERENCE)
+        if self.params.collision_check:
+            self.collisions.watch(Temperature, wire.REFERENCE, qos)
         self._pub_y_plan = self.create_publisher(Plan, wire.PLANNED_OUTPUT, qos)
         self._pub_u_plan = self.create_publisher(Plan, wire.PLANNED_INPUT, qos)
         self._pub_status = self.create_publisher(ControllerStatus, wire.STATUS, qos)

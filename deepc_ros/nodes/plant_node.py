@@ -87,6 +87,7 @@ from deepc_ros.config import PlantConfig
 from deepc_ros.node_params import TIMINGS, PlantNodeParams  # noqa: F401  (TIMINGS re-exported)
 from deepc_ros import diagnostics, wire
 from deepc_ros.nodes import common as c
+from deepc_ros.nodes.collision import CollisionWatch
 
 NODE_NAME = "plant"
 #: The latched profile of ``weather_source``: a late subscriber (the recorder) still gets it.
@@ -143,7 +144,13 @@ class PlantNode(Node):
         self._pub_clock = self.create_publisher(Clock, wire.CLOCK, qos)
         self._pub_dist = self.create_publisher(Disturbance, wire.DISTURBANCE, qos)
         self._pub_forecast = self.create_publisher(Forecast, wire.FORECAST, qos)
-        self._pub_true = self.create_publisher(Temperature, wire.ZONE_TEMPERATURE_TRUE, qos)
+        # Another live plant of this name on the domain (a second loop): deepc_ros/nodes/collision.py.
+        self.collisions = CollisionWatch(self, "plant")
+        self._pub_true = self.collisions.own_publisher(
+            lambda: self.create_publisher(Temperature, wire.ZONE_TEMPERATURE_TRUE, qos),
+            wire.ZONE_TEMPERATURE_TRUE)
+        if p.collision_check:
+            self.collisions.watch(Temperature, wire.ZONE_TEMPERATURE_TRUE, qos)
         self._pub_meas = self.create_publisher(Temperature, wire.ZONE_TEMPERATURE, qos)
         self.create_subscription(HeatingCommand, wire.HEATING_POWER, self._on_command, qos)
 

@@ -60,6 +60,7 @@ from deepc_ros.node_params import RecorderNodeParams
 from deepc_ros import diagnostics, wire
 from deepc_ros.diagnostics import SequenceGaps, publisher_of
 from deepc_ros.nodes import common as c
+from deepc_ros.nodes.collision import check_names
 
 NODE_NAME = "recorder"
 # /diagnostics is wall-clock timed, not per step: recording it by default would make the bags
@@ -121,6 +122,8 @@ class RecorderNode(Node):
         metadata_interval = p.metadata_interval
 
         self._wanted = [self.resolve_topic_name(t) for t in topics if t]
+        # Another recorder of this name (a second run on this domain): refuse before the bag.
+        check_names(self, p.collision_check)
         self._bag = BagWriter(out, chunk_size=chunk_size, flush_interval=flush_interval,
                               metadata_interval=metadata_interval)
         self._received: Dict[str, int] = {}

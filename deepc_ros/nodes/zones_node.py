@@ -23,7 +23,8 @@ the default per-zone rule of :func:`deepc_ros.zones.zone_specs` is used. ``--pla
 With plants, the process exits when every plant has finished (0) or on SIGINT/SIGTERM (1);
 controllers only: it runs until SIGINT/SIGTERM (0). Every node's summary goes to stdout
 (``zone_01/plant: finished ...``, ``controller: ...`` lines prefixed by the zone). Exit code 2:
-a bad option or parameter, named.
+a bad option or parameter, named; 3: another live node of a zone's name publishes its topics (a
+second run on this ROS domain, :mod:`deepc_ros.nodes.collision`), named.
 """
 from __future__ import annotations
 
@@ -39,6 +40,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from deepc_ros.config import ConfigError
 from deepc_ros.nodes import common as c
+from deepc_ros.nodes.collision import COLLISION_EXIT
 from deepc_ros.zones import MAX_ZONES, ZoneSpec, write_zones_params, zone_name, zone_specs
 
 if TYPE_CHECKING:
@@ -150,6 +152,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         executor = rclpy.executors.SingleThreadedExecutor()
         for node in controllers + plants:
             executor.add_node(node)
+            # Another live node of a zone's name (a second run on this domain): stop, exit 3.
+            node.collisions.on_collision = lambda _text: stop.event.set()
         print(f"zones_node: {len(plants)} plants and {len(controllers)} controllers in zones "
               f"{zone_name(specs[0].index)}..{zone_name(specs[-1].index)}, one "
               "executor", flush=True)
@@ -167,6 +171,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                 "ack_timeout")
         for node in controllers:
             print(node.summary(), flush=True)
+        collisions = [n.collisions.collision for n in controllers + plants
+                      if n.collisions.collision is not None]
+        if collisions:
+            for text in collisions:
+                print(f"zones_node: error: {text}", file=sys.stderr)
+            code = COLLISION_EXIT
     finally:
         if executor is not None:
             executor.shutdown()
