@@ -1,0 +1,249 @@
+"""The nodes' observability on ROS: /diagnostics of a lockstep run, lost messages counted from
+sequence gaps, a starved recorder that loses nothing, and what a SIGKILL costs."""
+from __future__ import annotations
+
+import re
+import signal
+import threading
+import time
+from pathlib import Path
+from typing import Dict, List, Optional, Tuple
+
+import pytest
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from rosutil import NodeProcess, fresh_domain_id, ros_context, ros_env, start_recorder, wait_for
+from lockstep import CONFIG, controller_args, plant_args, wait_exit
+
+from deepc_ros import diagnostics, wire
+from deepc_ros.bags.bagfile import BagReader
+
+#: (node name, level, values) of every DiagnosticStatus received.
+Seen = List[Tuple[str, int, Dict[str, str]]]
+
+
+class Listener:
+    """A node in this process spun by a thread: /diagnostics into ``seen``, the last /clock step."""
+
+    def __init__(self, context: object) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rosgraph_msgs.msg import Clock
+
+        self.node = Node("observability_test", context=context)
+        self.seen: Seen = []
+        self.last_step = -1
+        self._lock = threading.Lock()
+        self.node.create_subscription(DiagnosticArray, wire.DIAGNOSTICS, self._on_diag,
+                                      QoSProfile(depth=100))
+        self.node.create_subscription(Clock, wire.CLOCK, self._on_clock, QoSProfile(depth=1000))
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self._thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self._thread.start()
+
+    def _on_diag(self, msg: object) -> None:
+        with self._lock:
+            for st in msg.status:
+                self.seen.append((st.name, st.level[0] if isinstance(st.level, bytes)
+                                  else int(st.level), {kv.key: kv.value for kv in st.values}))
+
+    def _on_clock(self, msg: object) -> None:
+        self.last_step = (msg.clock.sec * 1_000_000_000 + msg.clock.nanosec) // wire.NS_PER_STEP
+
+    def levels(self, name: str) -> List[int]:
+        with self._lock:
+            return [level for n, level, _ in self.seen if n == name]
+
+    def last_values(self, name: str) -> Optional[Dict[str, str]]:
+        with self._lock:
+            got = [v for n, _, v in self.seen if n == name]
+        return got[-1] if got else None
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+def summary_counts(stderr: str, topic: str) -> Tuple[int, int, int]:
+    m = re.search(rf"^recorder: {re.escape(topic)}: received (\d+), written (\d+), lost (\d+)",
+                  stderr, re.M)
+    assert m, stderr
+    return int(m.group(1)), int(m.group(2)), int(m.group(3))
+
+
+def test_diagnostics_of_a_lockstep_run_ok_then_error_on_a_foreign_command(tmp_path: Path) -> None:
+    from deepc_ros_interfaces.msg import HeatingCommand
+
+    domain = fresh_domain_id()
+    env = ros_env(domain)
+    n_steps = 360
+    with ros_context(domain) as context:
+        listen = Listener(context)
+        intruder = listen.node.create_publisher(HeatingCommand, wire.HEATING_POWER,
+                                                QoSProfile(depth=10))
+        try:
+            with start_recorder(tmp_path / "bag", None, env, tmp_path,
+                                ["--params-file", str(CONFIG / "recorder.yaml")]) as recorder, \
+                    NodeProcess("deepc_ros.nodes.controller_node",
+                                controller_args("-p", "ident_steps:=300"), env, tmp_path,
+                                timeout=90) as controller, \
+                    NodeProcess("deepc_ros.nodes.plant_node",
+                                plant_args("-p", f"n_steps:={n_steps}",
+                                           "-p", "wait_for_nodes:=[recorder]"),
+                                env, tmp_path, timeout=90) as plant:
+                names = ("/plant", "/controller", "/recorder")
+                wait_for(lambda: all(diagnostics.OK in listen.levels(n) for n in names), 30.0,
+                         "an OK status of plant, controller and recorder")
+                # A command from another node: the plant rejects it and reports ERROR.
+                cmd = HeatingCommand(step=0, power_w=100.0)
+
+                def plant_error() -> bool:
+                    intruder.publish(cmd)
+                    return diagnostics.ERROR in listen.levels("/plant")
+
+                wait_for(plant_error, 30.0, "the plant's ERROR status", interval=0.2)
+                assert wait_exit(plant, 90) == 0, plant.stderr
+                plant_values = listen.last_values("/plant")
+                assert controller.stop(signal.SIGINT, timeout=15) == 0, controller.stderr
+                assert recorder.stop(signal.SIGINT, timeout=30) == 0, recorder.stderr
+                rec_err = recorder.stderr
+        finally:
+            listen.close()
+    assert int(plant_values["other_publishers"]) >= 1 and int(plant_values["rejected_foreign"]) >= 1
+    assert "other publishers 1" in plant.stdout
+    # Not in the default recording; every loop topic's message of every step is there, none
+    # lost (heating_power also holds the intruder's commands).
+    assert wire.DIAGNOSTICS not in BagReader(tmp_path / "bag").topics
+    for t in wire.LOOP_TOPICS:
+        received, written, lost = summary_counts(rec_err, wire.zone_topic(t))
+        assert lost == 0 and received == written >= n_steps, (t, received, written, lost)
+
+
+def test_flooded_recorder_received_plus_lost_is_what_was_sent(tmp_path: Path) -> None:
+    from std_msgs.msg import Float64
+
+    domain = fresh_domain_id()
+    topic = "/deepc_test/flood"
+    sent = 0
+    with ros_context(domain) as context:
+        listen = Listener(context)
+        pub = listen.node.create_publisher(Float64, topic, QoSProfile(depth=10))
+        try:
+            with start_recorder(tmp_path / "bag", [topic], ros_env(domain), tmp_path,
+                                ["-p", "qos_depth:=10"]) as recorder:
+                wait_for(lambda: pub.get_subscription_count() > 0 or not recorder.alive(),
+                         15.0, "the recorder to subscribe")
+                assert recorder.alive(), recorder.stderr
+                for _ in range(10):
+                    sent += 1
+                    pub.publish(Float64(data=float(sent)))
+                    time.sleep(0.01)
+                wait_for(lambda: int((listen.last_values("/recorder") or {}).get("received", 0))
+                         >= 10, 15.0, "the recorder to take the first messages")
+                recorder.signal(signal.SIGSTOP)
+                try:
+                    started = time.monotonic()
+                    while time.monotonic() - started < 2.0:  # ~2000 msg/s for 2 s
+                        for _ in range(20):
+                            sent += 1
+                            pub.publish(Float64(data=float(sent)))
+                        time.sleep(0.01)
+                finally:
+                    recorder.signal(signal.SIGCONT)
+                time.sleep(0.5)
+                for _ in range(10):
+                    sent += 1
+                    pub.publish(Float64(data=float(sent)))
+                    time.sleep(0.01)
+                from rclpy.duration import Duration
+
+                assert pub.wait_for_all_acked(Duration(seconds=15))
+                wait_for(lambda: diagnostics.ERROR in listen.levels("/recorder"), 10.0,
+                         "the recorder's ERROR status (lost messages)")
+                assert recorder.stop(signal.SIGINT, timeout=30) == 0, recorder.stderr
+                stderr = recorder.stderr
+        finally:
+            listen.close()
+    received, written, lost = summary_counts(stderr, topic)
+    assert lost > 0, stderr  # depth 10 cannot hold 2 s of the flood
+    assert received + lost == sent, (received, lost, sent)
+    assert written == received
+    assert sum(1 for _ in BagReader(tmp_path / "bag").messages([topic])) == received
+
+
+def test_starved_recorder_has_every_message_in_the_bag(tmp_path: Path) -> None:
+    domain = fresh_domain_id()
+    env = ros_env(domain)
+    n_steps = 340
+    with ros_context(domain) as context:
+        listen = Listener(context)
+        try:
+            with start_recorder(tmp_path / "bag", None, env, tmp_path,
+                                ["--params-file", str(CONFIG / "recorder.yaml")]) as recorder, \
+                    NodeProcess("deepc_ros.nodes.controller_node",
+                                controller_args("-p", "ident_steps:=300"), env, tmp_path,
+                                timeout=90) as controller, \
+                    NodeProcess("deepc_ros.nodes.plant_node",
+                                plant_args("-p", f"n_steps:={n_steps}",
+                                           "-p", "wait_for_nodes:=[recorder]"),
+                                env, tmp_path, timeout=90) as plant:
+                wait_for(lambda: listen.last_step >= 5 or plant.proc.poll() is not None, 60.0,
+                         "the loop to run")
+                recorder.signal(signal.SIGSTOP)  # the loop goes on without it
+                try:
+                    time.sleep(4.0)
+                finally:
+                    recorder.signal(signal.SIGCONT)
+                assert wait_exit(plant, 90) == 0, plant.stderr
+                assert controller.stop(signal.SIGINT, timeout=15) == 0, controller.stderr
+                assert recorder.stop(signal.SIGINT, timeout=60) == 0, recorder.stderr
+                rec_err = recorder.stderr
+        finally:
+            listen.close()
+    assert f"finished {n_steps} of {n_steps} steps" in plant.stdout
+    counts: Dict[str, int] = {}
+    for m in BagReader(tmp_path / "bag").messages():
+        counts[m.topic] = counts.get(m.topic, 0) + 1
+    assert counts == {wire.zone_topic(t): n_steps for t in wire.LOOP_TOPICS}, counts
+    for t in wire.LOOP_TOPICS:
+        assert summary_counts(rec_err, wire.zone_topic(t)) == (n_steps, n_steps, 0)
+
+
+def test_sigkilled_recorder_loses_about_one_flush_interval(tmp_path: Path) -> None:
+    domain = fresh_domain_id()
+    env = ros_env(domain)
+    step_s = 0.01  # 100 steps/s, 500 messages/s of the plant's five topics
+    flush_interval, flush_timer = 1.0, 0.2  # recorder.yaml; the timer: min(0.2, flush / 2)
+    with ros_context(domain) as context:
+        listen = Listener(context)
+        try:
+            with start_recorder(tmp_path / "bag", None, env, tmp_path,
+                                ["--params-file", str(CONFIG / "recorder.yaml"), "-p",
+                                 f"flush_interval:={flush_interval}"]) as recorder, \
+                    NodeProcess("deepc_ros.nodes.plant_node",
+                                ["--params-file", str(CONFIG / "plant.yaml"),
+                                 "-p", "timing:=realtime", "-p", f"seconds_per_step:={step_s}",
+                                 "-p", "n_steps:=100000", "-p", "wait_for_controller:=false",
+                                 "-p", "wait_for_nodes:=[recorder]",
+                                 "-p", "startup_timeout:=30.0", "-p", "ack_timeout:=1.0"],
+                                env, tmp_path, timeout=90) as plant:
+                wait_for(lambda: listen.last_step >= 300, 60.0, "300 steps")
+                lag = float((listen.last_values("/recorder") or {}).get("lag_s", "0"))
+                k_kill = listen.last_step
+                recorder.signal(signal.SIGKILL)
+                recorder.proc.wait(timeout=10)
+                plant.stop(signal.SIGINT, timeout=15)
+        finally:
+            listen.close()
+    reader = BagReader(tmp_path / "bag")
+    steps = [(m.log_time_ns, m) for m in reader.messages([wire.CLOCK])]
+    assert steps, "nothing of /clock in the killed recorder's bag"
+    last = reader.decode(max(steps, key=lambda s: s[0])[1]).clock
+    k_bag = (last.sec * 10**9 + last.nanosec) // wire.NS_PER_STEP
+    # What the bag lacks: the last flush interval, the flush timer's period and the recorder's
+    # lag (its last report), in steps of the loop's rate; plus this test's own /clock delay.
+    bound = (flush_interval + flush_timer + lag + 0.3) / step_s
+    print(f"SIGKILL at step {k_kill}, bag ends at step {k_bag}: {k_kill - k_bag} steps "
+          f"({(k_kill - k_bag) * step_s:.2f} s) lost; recorder lag {lag:.3f} s; bound {bound:.0f}")
+    assert 0 <= k_kill - k_bag <= bound, (k_kill, k_bag, bound, lag)
