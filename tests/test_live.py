@@ -72,16 +72,32 @@ async def _watch(url: str, start_plant, plant_done) -> Dict[str, Any]:
                 op = json.loads(raw)
                 if op["op"] == "advertise":
                     channels.update({c["topic"]: c for c in op["channels"]})
+                unknown = re.fullmatch(r"Unknown channel ID: (\d+)", op.get("message", ""))
+                if op["op"] == "status" and unknown:
+                    # The SDK may advertise a channel a moment before it accepts subscriptions
+                    # to it: subscribe again, as often as it says so.
+                    await subscribe([t for t in WATCHED
+                                     if channels[t]["id"] == int(unknown.group(1))])
+
+        async def subscribe(topics: List[str]) -> None:
+            subs = [{"id": len(sub_ids) + 1 + i, "channelId": channels[t]["id"]}
+                    for i, t in enumerate(topics)]
+            sub_ids.update({s["id"]: t for s, t in zip(subs, topics)})
+            await ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
 
         await receive_until(lambda: all(t in channels for t in WATCHED), BUDGET_S / 2)
-        subs = [{"id": i + 1, "channelId": channels[t]["id"]} for i, t in enumerate(WATCHED)]
-        sub_ids.update({s["id"]: t for s, t in zip(subs, WATCHED)})
-        await ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+        await subscribe(list(WATCHED))
         await asyncio.sleep(0.5)  # the server registers the subscription before the first step
         start_plant()
-        await receive_until(lambda: plant_done() and all(frames.get(s["id"]) for s in subs),
-                            BUDGET_S)
-    return {"channels": channels, "frames": {sub_ids[i]: f for i, f in frames.items()}}
+
+        def got(topic: str) -> bool:
+            return any(frames.get(i) for i, t in sub_ids.items() if t == topic)
+
+        await receive_until(lambda: plant_done() and all(got(t) for t in WATCHED), BUDGET_S)
+    by_topic: Dict[str, List[bytes]] = {}
+    for i, f in sorted(frames.items()):
+        by_topic.setdefault(sub_ids[i], []).extend(f)
+    return {"channels": channels, "frames": by_topic}
 
 
 def test_live_view_serves_the_loop_to_a_foxglove_websocket_client(tmp_path: Path) -> None:
@@ -113,8 +129,12 @@ def test_live_view_serves_the_loop_to_a_foxglove_websocket_client(tmp_path: Path
 
     channels = seen["channels"]
     # Only the loop's topics are served, each with the loop's type and the bag's schema text.
-    assert set(WATCHED) <= set(channels) <= set(wire.TOPIC_TYPES) | {"/" + t for t in wire.TOPIC_TYPES}
+    diagnostics = "/" + live_node.DIAGNOSTICS  # served whatever its type, when the loop has one
+    assert set(WATCHED) <= set(channels) <= \
+        {"/" + t.lstrip("/") for t in wire.TOPIC_TYPES} | {diagnostics}
     for topic, ch in channels.items():
+        if topic == diagnostics:
+            continue
         type_name = wire.TOPIC_TYPES[wire.CLOCK if topic == wire.CLOCK else wire.base_name(topic)]
         assert (ch["schemaName"], ch["schemaEncoding"], ch["encoding"]) == \
             (type_name, "ros2msg", "cdr"), ch
@@ -149,6 +169,9 @@ def test_live_view_serves_the_loop_to_a_foxglove_websocket_client(tmp_path: Path
     ("/heating_power", ["std_msgs/msg/Float64"], [], None),
     ("/diagnostics", ["diagnostic_msgs/msg/DiagnosticArray"], ["/zone_03"],
      "diagnostic_msgs/msg/DiagnosticArray"),
+    ("/zone_03/diagnostics", ["diagnostic_msgs/msg/DiagnosticArray"], ["/zone_03"],
+     "diagnostic_msgs/msg/DiagnosticArray"),
+    ("/zone_02/diagnostics", ["diagnostic_msgs/msg/DiagnosticArray"], ["/zone_03"], None),
     ("/rosout", ["rcl_interfaces/msg/Log"], [], None),
     ("/zone_02/other", ["std_msgs/msg/String"], [], None),
 ])

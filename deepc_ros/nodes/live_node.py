@@ -11,8 +11,8 @@ Which topics
     (:data:`deepc_ros.wire.TOPIC_TYPES`: ``zone_temperature`` ... ``status``, ``clock``,
     ``weather_source``) under any namespace, so every zone of a multi-zone run is served
     (``/zone_02/status``), and ``diagnostics``. With ``--namespace NS`` (repeatable): only
-    ``NS/<loop topic>`` (``wire.zone_topic``, the zone's clock included), the global ``/clock``
-    and ``/diagnostics``. A loop topic is served with the loop's own type when a foreign
+    ``NS/<loop topic>`` (``wire.zone_topic``, the zone's clock included) and ``NS/diagnostics``,
+    the global ``/clock`` and ``/diagnostics``. A loop topic is served with the loop's own type when a foreign
     publisher adds another type, as the recorder does.
 What a client receives
     One channel per topic, with the ROS type name as schema name (``pkg/msg/Type``), schema
