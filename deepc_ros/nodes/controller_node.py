@@ -78,8 +78,10 @@ receive times) are ignored. Steps that never ran are *skipped* and
 refilled (up to ``max_gap_steps``), a longer gap restarts the history; /clock going backwards
 (the plant restarted) restarts it too. Everything is counted in the status message (``bad_messages``
 and one field per reason, ``skipped_steps``, ``time_jumps``, ``substituted_*``, ``filled_steps``,
-``history_restarts``, ``safe_inputs``, ``fallbacks``) and in the exit summary; warnings come
-once per burst. ``tini`` and ``tf`` are rejected while running with a reason. Every command
+``history_restarts``, ``safe_inputs``, ``fallbacks``, ``lost_messages``: dropped before the
+callback ran, from gaps in each publisher's sequence numbers) and in the exit summary; warnings
+come once per burst. Health on ``/diagnostics`` every second of wall-clock time (levels in
+:mod:`deepc_ros.diagnostics`). ``tini`` and ``tf`` are rejected while running with a reason. Every command
 published is finite and inside [``u_min``, ``u_max``]. Stop with SIGINT or SIGTERM: prints a
 summary to stdout, exits 0.
 """

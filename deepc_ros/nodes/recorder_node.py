@@ -25,8 +25,15 @@ Parameters (the fields of :class:`deepc_ros.node_params.RecorderNodeParams`, dec
 ``chunk_size`` (int, bytes), ``flush_interval`` (double, s), ``metadata_interval`` (double, s)
     Passed to :class:`deepc_ros.bags.bagfile.BagWriter`; a SIGKILL loses about ``flush_interval``.
 
-Stop with SIGINT or SIGTERM: the bag is finished (MCAP summary, final ``metadata.yaml``) and
-``received N, written N`` is printed per topic and in total to stderr; the exit code is 0.
+Stop with SIGINT or SIGTERM: every queue is drained (``drain_timeout``), the bag is finished
+(MCAP summary, final ``metadata.yaml``) and ``received N, written N, lost L`` is printed per
+topic (with its publishers' ranges of sequence numbers) and in total to stderr; the exit code is
+0. ``received`` and ``written`` are what is in the bag; ``lost`` is what gaps in the publishers'
+sequence numbers show was dropped before the callback ran (a queue that overflowed).
+
+Health: a ``DiagnosticArray`` on ``/diagnostics`` every second of wall-clock time (received,
+written, lost, lag; levels in :mod:`deepc_ros.diagnostics`). ``/diagnostics`` itself is not
+recorded unless named in ``topics``.
 
 Failures: an output folder that cannot be written (or no space at all) stops the node at start
 with a message naming the folder (exit code 2, like a bad parameter: unknown key, wrong type or
