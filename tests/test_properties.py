@@ -82,7 +82,8 @@ class Driver:
         self.k = 0
         self.published: List[Tuple[float, float, float]] = []
         rng = np.random.default_rng(0)
-        self.forecast_rows = 5.0 + rng.normal(size=(4096, 2)) * [3.0, 100.0]
+        # Plausible weather (solar >= 0: a negative one is rejected as outside the physical range).
+        self.forecast_rows = np.abs(5.0 + rng.normal(size=(4096, 2)) * [3.0, 100.0])
         node._pub_u.publish = lambda msg: self.published.append(  # type: ignore
             (msg.power_w, node.ctrl.u_min, node.ctrl.u_max))
         self.failing_solves = 0
