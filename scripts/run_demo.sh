@@ -178,8 +178,11 @@ if [ "$ZONES" -eq 1 ]; then
   echo "run_demo: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, $IDENT identification + $DAYS x 144 closed-loop steps," \
        "method ${METHOD:-schedule $SCHEDULE}, out $OUT"
   start recorder recorder_node --params-file config/recorder.yaml -p "out:=$BAG"
+  # With --method no schedule is given: rcl refuses an empty `-p schedule:=` override.
+  SCHED_ARGS=()
+  [ -n "$SCHEDULE" ] && SCHED_ARGS=(-p "schedule:=$SCHEDULE")
   start controller controller_node --params-file config/controller.yaml \
-    -p "ident_steps:=$IDENT" -p "method:=$FIRST" -p "schedule:=$SCHEDULE"
+    -p "ident_steps:=$IDENT" -p "method:=$FIRST" ${SCHED_ARGS[@]+"${SCHED_ARGS[@]}"}
   CONTROLLER=/controller
 else
   # One namespace, clock and set of seeds per zone: deepc_ros/zones.py, written as a params file.
