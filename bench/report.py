@@ -44,6 +44,9 @@ def targets(res: Dict[str, Any]) -> List[Dict[str, Any]]:
     for m in METHODS:
         add(f"median step T=2880 / T=300, {LABEL[m]}", "<= 1.5x", sweep.get(m), lambda v: v <= 1.5, "x")
     add("default study, wall", "<= 15 s", _get(res, "study", "wall_s"), lambda v: v <= 15.0, "s")
+    if _get(res, "season", "days") == 151:  # the whole season only (--quick runs 3 days)
+        add(f"season study ({_get(res, 'season', 'seeds')} seeds), wall", "<= 60 s",
+            _get(res, "season", "wall_s"), lambda v: v <= 60.0, "s")
     add("ROS 2 lockstep loop with recorder, steps/s", ">= 300 steps/s", _get(res, "ros", "steps_per_s"),
         lambda v: v >= 300.0, "steps/s")
     lost = _get(res, "ros", "messages_lost")
@@ -91,6 +94,7 @@ def markdown(res: Dict[str, Any]) -> str:
     return join(_header(res.get("meta", {})), _provenance(res), _targets_section(res.get("targets")),
                 _steps_section(res.get("steps")), _baseline_section(res.get("baseline")),
                 _t_sweep_section(res.get("t_sweep")), _study_section(res.get("study")),
+                _season_section(res.get("season")),
                 _ros_section(res.get("ros")), scaling_markdown(res.get("scaling")),
                 _memory_section(res.get("memory")))
 
@@ -193,6 +197,22 @@ def _study_section(sd: Any) -> List[str]:
                         f"figures included), {sd['reps']} runs, as a subprocess.")
             + md_table(("wall s", "run_study's own wall_s", "CPU s", "peak RSS MiB"),
                        [[fmt(sd[k]) for k in ("wall_s", "study_wall_s", "cpu_s", "peak_rss_mb")]]) + [""])
+
+
+def _season_section(se: Any) -> List[str]:
+    """The heating-season study: wall time, steps/s and its cost per step against the plain loop."""
+    if not se:
+        return []
+    row = [fmt(se[k]) for k in ("wall_s", "steps_per_s", "ms_per_step_per_worker", "baseline_ms_per_step",
+                                "season_over_baseline")]
+    return (heading("Heating-season study")
+            + paragraph(f"`{se['command']}`: {se['runs']} runs ({se['seeds']} seed(s) x 2 scenarios x 4 methods) of "
+                        f"{se['days']} days on {se['workers']} worker processes, {se['steps']} steps in all "
+                        "(the identification days included). The baseline is the plain condensed closed loop "
+                        "(run_closed_loop, OP) over one run's closed-loop steps, in the same run; the ratio is "
+                        "the season's wall time x workers per step over the baseline's time per step.")
+            + md_table(("wall s", "steps/s", "ms/step/worker", "plain loop ms/step", "season / plain loop"),
+                       [row]) + [""])
 
 
 def _ros_section(ro: Any) -> List[str]:

@@ -18,13 +18,15 @@ from typing import Any, Dict, List, Optional
 from . import report
 from .common import all_finite
 
-SECTIONS = ("steps", "baseline", "t_sweep", "study", "ros", "scaling")
+SECTIONS = ("steps", "baseline", "t_sweep", "study", "season", "ros", "scaling")
 FULL = dict(reps=3, days_steps=7 * 144, lifted_steps=144, baseline_steps=100, rebuilt_steps=5,
             sweep_steps=7 * 144, study_days=None, ros_ident=720, ros_days=9,
-            scaling_zones="1,2,4,8,16", scaling_steps=2 * 144, scaling_reps=3)
+            scaling_zones="1,2,4,8,16", scaling_steps=2 * 144, scaling_reps=3,
+            season_days=151, season_seeds=2, season_reps=1)
 QUICK = dict(reps=2, days_steps=48, lifted_steps=2, baseline_steps=3, rebuilt_steps=1,
              sweep_steps=12, study_days=0.5, ros_ident=221, ros_days=1,
-             scaling_zones="1,2", scaling_steps=24, scaling_reps=1)
+             scaling_zones="1,2", scaling_steps=24, scaling_reps=1,
+             season_days=3, season_seeds=1, season_reps=1)
 SCALING_IDENT = 221  # the shortest identification for tini 6 / tf 48
 T_SWEEP = (300, 720, 1440, 2880)
 
@@ -56,6 +58,10 @@ def parse(argv: Optional[List[str]]) -> argparse.Namespace:
                         "(default 288 = 2 days; quick 24)")
     p.add_argument("--scaling-reps", type=int,
                    help="runs of each (N, layout) for N <= 4 (default 3, quick 1); N > 4: one run")
+    p.add_argument("--season-days", type=int, help="days of the season study (default 151; quick 3)")
+    p.add_argument("--season-seeds", type=int, help="seeds of the season study (default 2, the committed "
+                                                   "report's; quick 1)")
+    p.add_argument("--season-reps", type=int, help="runs of the season study (default 1: ~5 min each)")
     args = p.parse_args(argv)
     base = QUICK if args.quick else FULL
     for key, value in base.items():
@@ -155,6 +161,9 @@ def main(argv: Optional[List[str]] = None) -> int:
         elif sec == "study":
             from .procs import study_section
             res[sec] = study_section(args.reps, args.study_days, log=log)
+        elif sec == "season":
+            from .season import season_section
+            res[sec] = season_section(args.season_reps, args.season_days, args.season_seeds, log=log)
         elif sec == "ros":
             from .procs import ros_section
             res[sec] = ros_section(args.reps, args.ros_ident, args.ros_days, log=log)

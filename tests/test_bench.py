@@ -14,7 +14,7 @@ import pytest
 from rosutil import fresh_domain_id, ros_env
 
 ROOT = Path(__file__).resolve().parents[1]
-SECTIONS = ("steps", "baseline", "t_sweep", "study", "ros", "scaling", "memory", "targets")
+SECTIONS = ("steps", "baseline", "t_sweep", "study", "season", "ros", "scaling", "memory", "targets")
 
 
 def numbers(obj, path=""):
@@ -74,6 +74,10 @@ def test_quick_bench_has_each_figure_of_the_issue(quick_results) -> None:
             assert sw[str(T)][m]["build_s"]["median"] > 0
     assert set(sw["ratio_median_tmax_over_tmin"]) == set(methods)
     assert res["study"]["wall_s"]["median"] > 0 and res["study"]["peak_rss_mb"]["median"] > 0
+    se = res["season"]
+    assert se["days"] == 3 and se["runs"] == 8 * se["seeds"]  # quick: a shortened season
+    assert se["steps_per_s"]["median"] > 0 and se["baseline_ms_per_step"]["median"] > 0
+    assert se["season_over_baseline"]["median"] > 0
     ros = res["ros"]
     assert ros["steps_per_s"]["median"] > 0
     assert ros["recorder_written"]["median"] <= ros["messages_expected"]["median"]
@@ -81,7 +85,8 @@ def test_quick_bench_has_each_figure_of_the_issue(quick_results) -> None:
     assert set(ros["peak_rss_mb"]) == {"plant", "controller", "recorder"}
     assert {t["figure"] for t in res["targets"]} >= {"default study, wall", "slowest / fastest method, median"}
     for heading in ("## Targets", "## Per-step controller time", "## cvxpy baselines",
-                    "## Identification length T", "## Default study", "## ROS 2 lockstep loop",
+                    "## Identification length T", "## Default study", "## Heating-season study",
+                    "## ROS 2 lockstep loop",
                     "## Peak memory"):
         assert heading in md
 

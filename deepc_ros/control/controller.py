@@ -388,7 +388,7 @@ class ClosedLoopController:
         self._hist_u.append(float(u))
         self._hist_w.append(w.copy())
         if self._plan_n is not None:
-            self._plan_n = np.r_[self._plan_n[1:], self._plan_n[-1]]
+            self._plan_n = np.concatenate((self._plan_n[1:], self._plan_n[-1:]))
 
     def reset_history(self) -> None:
         """Forget the Tini history and the last plan (the next Tini steps warm up with
@@ -495,7 +495,7 @@ class ClosedLoopController:
         p = self.known(forecast)
         r_phys = setpoint(np.arange(k + 1, k + 1 + cfg.tf), cfg.reference)
         r = n.y(r_phys)
-        warm = None if self._plan_n is None else np.r_[self._plan_n[1:], self._plan_n[-1]]
+        warm = None if self._plan_n is None else np.concatenate((self._plan_n[1:], self._plan_n[-1:]))  # np.r_ costs ~10x
         sol = qp.solve(p, r, warm)
         lo, hi = float(n.u(self.u_min)), float(n.u(self.u_max))
         safe = False
