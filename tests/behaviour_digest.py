@@ -45,10 +45,13 @@ def _strip_timing(obj: Any) -> Any:
 NEW_RUN_KEYS = ("tdis_kh", "energy_kwh", "peak_w", "saturated_h", "saturated_max_h", "saturated_min_h",
                 "time_ratio")
 NEW_PLANT_KEYS = ("weather_file", "weather_start")
+# The controller's plausibility ranges of the forecast (ControllerConfig), added later as well.
+NEW_CONTROLLER_KEYS = ("ambient_min", "ambient_max", "solar_min", "solar_max")
 
 
 def _pre_existing(data: Dict[str, Any]) -> Dict[str, Any]:
-    """kpi.json without the keys of NEW_RUN_KEYS / NEW_PLANT_KEYS, after checking they are there."""
+    """kpi.json without the keys of NEW_RUN_KEYS / NEW_PLANT_KEYS / NEW_CONTROLLER_KEYS, after
+    checking they are there."""
     for sc, by in data["scenarios"].items():
         for m, k in by.items():
             missing = [key for key in NEW_RUN_KEYS if key not in k]
@@ -60,6 +63,11 @@ def _pre_existing(data: Dict[str, Any]) -> Dict[str, Any]:
     assert not missing, f"kpi.json config.plant lacks {missing}"
     for key in NEW_PLANT_KEYS:
         del plant[key]
+    controller = data["config"]["controller"]
+    missing = [key for key in NEW_CONTROLLER_KEYS if key not in controller]
+    assert not missing, f"kpi.json config.controller lacks {missing}"
+    for key in NEW_CONTROLLER_KEYS:
+        del controller[key]
     return data
 
 
