@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """ament_python package definition for deepc_ros.
 
 Console scripts land in ``lib/deepc_ros`` under colcon (see setup.cfg) so that

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """cvxpy baselines (the benchmark's only use of cvxpy), timed against the project in the same run.
 
 Two DeePC problems with g a decision variable, written the plain cvxpy way:

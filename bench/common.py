@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """What every section of the benchmark shares: statistics over repetitions (the processes and
 their /proc figures are tools/process.py's)."""
 from __future__ import annotations

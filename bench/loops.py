@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Per-step controller time in the closed loop (condensed vs lifted) and the sweep over T."""
 from __future__ import annotations
 

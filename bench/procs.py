@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Whole processes: the default study, and the ROS 2 lockstep loop with the recorder.
 
 Every process is started by this module as a :class:`tools.process.Process`, measured while

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """results.json -> targets and the Markdown table (bench/results.md)."""
 from __future__ import annotations
 

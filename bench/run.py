@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The benchmark: ``scripts/bench.sh [--quick] [options]`` (or ``python -m bench``).
 
 Writes ``results.json`` (every figure with its runs) and ``results.md`` (the tables) into

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Scaling: N zones in lockstep with the recorder, separate processes vs one composed one.
 
 For N zones (namespaces /zone_01.., deepc_ros/zones.py), three layouts:

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The heating-season study's wall time and throughput, against the plain closed loop's step.
 
 Each run: the season study (``deepc_ros.studies.season.run_season``: every seed x scenario x

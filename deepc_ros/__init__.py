@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """deepc_ros: data-driven predictive control of buildings (ARX-MPC and OP/BL/IV DeePC) with ROS 2 nodes."""
 import os as _os
 

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Lazy re-export for the subpackages' ``__init__`` (PEP 562), written once.
 
 A subpackage names its public names and the module defining each; importing the subpackage

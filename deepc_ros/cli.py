@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """``deepc-ros``: the project's command line (``deepc-ros --help`` lists the subcommands)."""
 from __future__ import annotations
 

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Configuration of the plant, the controllers and the study, with validation.
 
 Every setting has the paper's value as its default. Values are checked when a

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Health of the nodes for ``/diagnostics``: counters -> (level, message, key-values), no rclpy.
 
 Every node (plant, controller, recorder; composed ones too) publishes one

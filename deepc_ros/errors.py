@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The package's configuration error, in a module of its own so that every module can raise it.
 
 ``deepc_ros.config`` re-exports it (``from deepc_ros.config import ConfigError`` keeps working);

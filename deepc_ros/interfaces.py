@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The messages of the ``deepc_ros_interfaces`` package, as the bag tools need them (no rclpy).
 
 The package (``deepc_ros_interfaces/`` in the repository: ament_cmake + rosidl) is built into

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The method table: every predictive-control method the package runs, described in one place.
 
 Each :class:`Method` names what the rest of the package needs to know about a method: its label

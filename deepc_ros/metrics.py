@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Key performance indicators: the paper's (Tab. kpi) and the building-control field's.
 
 The paper judges a controller by the tracking RMSE and the input smoothness. Beside them,

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The parameters of the plant, controller and recorder nodes, as validated dataclasses.
 
 One home for every ROS parameter of a node (rclpy-free): the node declares its parameters from

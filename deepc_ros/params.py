@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Parameters of the nodes and the tools: one YAML loader, one params-file reader, one generator.
 
 Without rclpy, so that the nodes (``deepc_ros/nodes``), ``deepc-ros evaluate --params-file``,

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """What the nodes, the bag tools and the benchmarks agree on over the wire, without rclpy.
 
 One place for the loop's topic names, the message type of each topic, the step convention

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Many zones on one ROS 2 graph: one namespace per zone, its seeds, its methods, its params.
 
 A zone is one plant/controller pair under the namespace ``/zone_NN`` (``NN`` from 01). Its

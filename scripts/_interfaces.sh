@@ -1,4 +1,6 @@
 #!/usr/bin/env bash
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 # Build the deepc_ros_interfaces messages (ament_cmake + rosidl, from the pip wheels of
 # requirements-build.txt) and install them into the venv itself:
 #

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 # Sourced by the top-level scripts: create or refresh .venv at the repo root from the
 # pinned requirement files, then install this package into it (editable) and build the
 # deepc_ros_interfaces messages into it (scripts/_interfaces.sh).

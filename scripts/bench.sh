@@ -1,4 +1,6 @@
 #!/usr/bin/env bash
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 # The benchmark: per-step controller time (condensed vs lifted), cvxpy baselines, the
 # sweep over the identification length T, the default study's wall time, the ROS 2 lockstep loop
 # with the recorder, and peak memory; and the scaling over N zones (separate processes vs

@@ -1,4 +1,6 @@
 #!/usr/bin/env bash
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 # The main job: the closed loop as ROS 2 nodes (recorder, controller, plant) in lockstep,
 # identification and then --days closed-loop days, recorded into a rosbag2 bag (MCAP).
 #

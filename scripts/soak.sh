@@ -1,4 +1,6 @@
 #!/usr/bin/env bash
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 # Soak test: a lockstep run of recorder, controller and plant with seeded random faults (bad
 # messages, dropped commands, one controller SIGKILL + restart, one recorder SIGTERM + restart
 # into a new bag), then checks of every process, bag and command (tests/soak.py).

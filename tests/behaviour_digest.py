@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Digests of what the package computes, independent of how its code is laid out.
 
 Two artefacts stand for the package's behaviour: the default demo's bag (``scripts/run_demo.sh``)

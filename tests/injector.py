@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """A foreign node that sends, after each real loop message, messages that do not belong to the loop
 (tests/test_bag_injections.py).
 

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """A foreign node on the loop's ROS domain that floods the command topic (tests/test_foreign_commands.py).
 
 ``python tests/intruder.py NAME NAMESPACE MODE``; MODE ``typed``: on every /clock tick of step k,

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """One lockstep run of the three nodes, recorded once per test session (see conftest.py).
 
 Recorder, controller and plant as separate processes: 300 identification steps + one day with

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Shared helpers for tests that start rclpy, in this process or in subprocesses.
 
 Every rclpy process must keep DDS discovery on the local host and use its own domain id, so that

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Soak test of the three nodes with seeded random faults: ``python tests/soak.py`` (or ``scripts/soak.sh``).
 
 A lockstep run of recorder, controller and plant for ``--days`` closed-loop days after the

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """BagWriter / BagReader: rosbag2 layout, MCAP contents, kill-tolerance and error reporting.
 
 No ROS graph here: CDR bytes come from rclpy's serializer (no rclpy.init), and the files are

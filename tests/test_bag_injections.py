@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The bag tools skip what does not belong to the loop, by the controller's own rules.
 
 A lockstep run of tests/lockstep.py (same parameters and seeds) is recorded while a foreign node

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """KPIs of a recorded bag, replay, counterfactual evaluation, identification from a bag.
 
 Most tests read the session's lockstep bag (tests/lockstep.py: 300 identification steps + one

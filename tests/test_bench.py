@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The benchmark command runs (quick mode) and writes every section with finite numbers.
 
 No timing is asserted here: the figures are measured by ``scripts/bench.sh`` and judged in

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """`colcon build` of both packages in a temporary workspace, the way a ROS 2 user builds them.
 
 The repository root is the ``deepc_ros`` ament_python package and ``deepc_ros_interfaces/`` (its

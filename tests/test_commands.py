@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The plant's command gate (deepc_ros/sim/commands.py): only the waiting step's own command is applied."""
 from __future__ import annotations
 

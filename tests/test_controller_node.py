@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The controller node in this process, its callbacks called directly: pairing, bad messages,
 runtime parameters. No other process; the node's publishers simply have no subscriber."""
 from __future__ import annotations

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Unit tests of the numerical core: Hankel blocks, normalisation, predictors, QP, controller."""
 from __future__ import annotations
 

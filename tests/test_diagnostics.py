@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """deepc_ros.diagnostics without ROS: each node type's OK, WARN and ERROR, and sequence gaps."""
 from __future__ import annotations
 

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The documentation holds together: a short README with a working table of contents, relative
 links in README.md and docs/ that lead to existing files (and headings), and no project file
 that cites tracker numbers or paths outside the repository."""

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Docstrings of the public core API: present, numpydoc, and their Parameters match the signatures.
 
 Modelled on python-control's docstring test. The core modules are everything in

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Condensed == lifted: the fast forms solve exactly the paper's problems."""
 from __future__ import annotations
 

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Fault handling of the core (deepc_ros/faults.py), without ROS: each fault injected, each
 required behaviour asserted (the data faults of docs/failure_behaviour.md and the core of the
 solver, gap and restart faults)."""

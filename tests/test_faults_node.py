@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The controller node's fault handling, its callbacks called in this process (no other node):
 what each bad message does to the published command and status, runtime parameters rejected with
 a reason, a plant restart seen on /clock; and every node refusing a bad params file."""

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Node faults with real processes: a controller killed and restarted, a
 plant restarted, a recorder killed, an output folder that cannot be written, a disk that fills up
 while recording.

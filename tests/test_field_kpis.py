@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The building-control field's KPIs (deepc_ros/metrics.py) against values worked out by hand.
 
 Thermal discomfort is BOPTEST's ``tdis_tot`` (trapezoidal integral of the deviation outside the

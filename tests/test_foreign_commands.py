@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Foreign commands on the loop's domain never reach the building, and the lockstep pairing holds.
 
 Three foreign publishers flood ``/heating_power`` while a lockstep loop runs: a node named

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The Foxglove layout ``config/foxglove/deepc_ros.json`` names only topics and fields that exist.
 
 The layout is Foxglove's exported format (``configById``: panel id ``Type!name`` -> its

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The deepc_ros_interfaces messages as installed in the venv: import, MCAP schema text, type hash.
 
 scripts/_venv.sh builds the package into the venv; these tests read what it installed

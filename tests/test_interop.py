@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The lockstep run's bag read by an independent rosbag2 implementation, and its KPIs recomputed.
 
 ``rosbags`` (a pure-Python rosbag2 reader, a test-only dependency) opens the bag folder through

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The reported figures against expectations derived by hand, never from the code under test.
 
 RMSE, measured RMSE and smoothness (the paper's Tab. kpi: RMSE of the tracking error and the

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Bags of the previous format (std_msgs types, the step in array labels, the status as JSON)
 still read: the lockstep run's typed bag is rewritten message by message into that format with
 the project's BagWriter (the payloads built and serialized exactly as the nodes did before the

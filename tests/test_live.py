@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """``deepc-ros live``: the running loop's topics over the Foxglove WebSocket protocol.
 
 A lockstep loop (controller + plant processes) runs while ``deepc-ros live --port 0`` serves it;

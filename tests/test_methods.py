@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The method table (deepc_ros/methods.py): one registration makes a method known everywhere.
 
 A fifth, dummy method (IV DeePC's predictor with its input gain scaled) is registered in one place,

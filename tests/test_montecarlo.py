@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The Monte-Carlo study: statistics, verdict rules, and ``deepc-ros study --seeds`` end to end."""
 from __future__ import annotations
 

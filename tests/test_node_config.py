@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The --params-file YAMLs in config/ are generated from the node-params dataclasses, hold the
 core's defaults and parse the way rcl parses them."""
 from __future__ import annotations

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The three nodes as separate processes: the distributed loop is the in-process study loop.
 
 One lockstep run (recorder, controller, plant; 300 identification steps + one day with OP) is

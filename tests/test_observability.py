@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The nodes' observability on ROS: /diagnostics of a lockstep run, lost messages counted from
 sequence gaps, a starved recorder that loses nothing, and what a SIGKILL costs."""
 from __future__ import annotations

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The offset measurement (deepc_ros/studies/offset.py) and the offset variants (deepc_ros/control/offset.py)."""
 from __future__ import annotations
 

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The package's metadata matches its code: package.xml names every runtime dependency that
 ``deepc_ros/`` imports, LICENSE is the license package.xml and setup.py state, and setup.py
 installs files that exist.

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Unreadable inputs and unwritable outputs: every ``deepc-ros`` command that reads a bag or
 writes files ends with exit code 2 and one line naming the path and the reason, no traceback.
 

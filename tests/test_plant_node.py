@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The plant node alone: lockstep timeouts hold the input, signals stop nodes cleanly."""
 from __future__ import annotations
 

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Implausible but finite forecasts (hypothesis): values up to +-1e300 at any lead, any column
 and any step, fed to the controller core as the node runs it (ClosedLoopController behind
 FaultGuard, no ROS). Every applied input is finite and inside [u_min, u_max], every value

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """tools/process.py: the one process wrapper of the tests, the benchmarks and the soak harness."""
 from __future__ import annotations
 

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Property test (hypothesis) of the controller node's message handlers: random floats
 (NaN, inf, huge, tiny), random lengths, steps and stamps, random /clock jumps and runtime
 parameter changes, thousands of messages; every published command is finite and inside the

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The recorder node, run as a subprocess against publishers in this test process.
 
 Publishers are created before the recorder starts: a late-joining subscriber discovers them

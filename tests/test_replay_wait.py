@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The replay waits for matched subscribers before its first message, like a ``ros2 bag play``
 that is started after its subscribers (deepc_ros/nodes/replay_node.py).
 

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The committed reports are what their builders make of the committed results.
 
 docs/montecarlo/report.md, docs/study/report.md and bench/results.md are each rendered again

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Imperfect forecasts (deepc_ros/sim/forecast.py) and robust bi-level DeePC (deepc_ros/control/robust.py)."""
 from __future__ import annotations
 

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """metadata.yaml as rosbag2 writes version 9, checked against an independent writer.
 
 ``rosbags`` (a pure-Python rosbag2 implementation, a test-only dependency) writes a reference bag

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The soak test, shortened to 2.5 closed-loop days; ``scripts/soak.sh`` runs the full
 30 days. Seeded faults: bad and delayed messages, duplicates, dropped commands, one controller
 SIGKILL + restart, one recorder SIGTERM + restart into a new bag; the driver's own checks must all

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Structure of the installed package: no import cycle, rclpy only in deepc_ros.nodes, no test harness.
 
 The import graph is read from the source with ``ast`` (nothing is imported), so the tests see

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The offline study end to end (tables, figures, report) and its command line."""
 from __future__ import annotations
 

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Several hosts: plants on host A, controllers and the recorder on host B.
 
 The two hosts are two network namespaces made by this test and joined by a veth pair (one

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Weather from a TMY3 or EPW file (deepc_ros/sim/weather.py): reading, resampling, bad files.
 
 Expected values are derived by hand from the file's rows (the resampling rule of the module

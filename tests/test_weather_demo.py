@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The demo on measured weather: ``scripts/run_demo.sh --weather FILE --start DATE --days 1``.
 
 The plant node reads pvlib's Greensboro TMY3 file, publishes its provenance once on the latched

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """deepc_ros.wire: the names, types and step convention the nodes and the bag tools share."""
 from __future__ import annotations
 

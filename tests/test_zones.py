@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Many zones: namespaces, seeds and methods per zone; zones do not interfere.
 
 * the per-zone rule and its params file (no ROS);

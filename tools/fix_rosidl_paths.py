@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Point the ROS wheels' rosidl Python-generator CMake exports at this interpreter's headers.
 
 The message wheels (``ros-std-msgs`` ...) install

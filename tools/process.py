@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """One process wrapper for the tests, the benchmarks and the soak harness.
 
 :class:`Process` starts a node (``python -m MODULE --ros-args ...``) or any command as a

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """rosbag2 (MCAP) bags without rclpy: writing, reading, recorded runs, KPIs, replay and offline evaluation.
 
 Names are re-exported lazily (PEP 562); the ``kpi`` and ``evaluate`` command modules are used

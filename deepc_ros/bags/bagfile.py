@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """rosbag2-compatible MCAP bags: a writer for pre-serialized CDR messages and a tolerant reader.
 
 A bag is a folder holding ``metadata.yaml`` (rosbag2 ``rosbag2_bagfile_information``, version 9)

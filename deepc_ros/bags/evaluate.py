@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """``deepc-ros evaluate BAG --method M``: what method M would have commanded in a recorded run.
 
 Counterfactual evaluation without the plant: a controller of method M, built from the run's own

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """``deepc-ros kpi BAG [BAG_B] [--json FILE] [--plots DIR] [--settle-hours H]``: KPIs of a bag.
 
 Reads a bag written by the recorder (folder or bare ``.mcap``) with the ``mcap`` library and its

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """A recorded closed loop read back from a recorder bag, per step, without rclpy.
 
 The recorder stores the loop's topics as CDR (docs/ros_nodes.md); this module decodes them with

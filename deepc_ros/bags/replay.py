@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """What a replay publishes and when, without rclpy (the node, nodes/replay_node.py, is thin).
 
 A replay takes the messages of a time window of a bag, in recorded (log-time) order, and

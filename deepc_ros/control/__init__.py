@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Control core of deepc_ros: data model, predictors of ARX-MPC and OP/BL/IV DeePC, their QPs, the controller.
 
 No ROS, no plotting. Names are re-exported lazily (PEP 562): ``from deepc_ros.control import

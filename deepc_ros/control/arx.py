@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """ARX model and ARX-MPC predictor (paper eq. refmpc, eq. arx1 - arxBook).
 
     y_{t+1} = sum_{i=1}^{na} a_i y_{t+1-i} + sum_{i=0}^{nb-1} b_i u_{t-i}

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Bi-level DeePC (paper eq. bilevel - Kmatrix, after Lian and Jones).
 
 The inner problem identifies g from the past outputs,

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Controllers: a predictor plus the shared QP, and the closed-loop controller around them.
 
 ``ClosedLoopController`` is what both the offline study and the ROS 2

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Fault handling of the closed loop, without ROS: bad, missing, repeated, late and reordered data.
 
 Every step k needs the measurement y_k and the disturbance forecast of step k. The controller

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Block-Hankel matrices (paper eq. Hu, Hy, extH) and the index alignment of their blocks.
 
 Index alignment. The controller acts at step k knowing the measurement y_k, the

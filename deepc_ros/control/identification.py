@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Identification experiment: excitation signal, persistency-of-excitation check, normalisation.
 
 The paper normalises all input and output data (offset removed, scaled to unit

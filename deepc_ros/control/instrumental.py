@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Instrumental-variable DeePC (paper eq. ivorig and its reshaped form eq. iv2b).
 
 The constraints H-hat H-hat' g-hat = v-hat, Y_f H-hat' g-hat = y of eq. ivorig

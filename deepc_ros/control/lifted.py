@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Lifted formulations: the DeePC problems exactly as the paper writes them, g a decision variable.
 
 These are the faithful references that the condensed forms (qp.py with the

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The identification data, normalised, and everything built from it once (eq. Hu, Hy, extH).
 
 ``DataModel`` is what every method's predictor and QP is built from: the normaliser of the

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The offered offset variants: a constant column and the offset-free disturbance estimate.
 
 The paper (Sec. IV) sees a steady-state offset of OP and IV DeePC under the internal gains (an

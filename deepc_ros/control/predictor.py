@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Linear multi-step predictors: what every controller of the study reduces to.
 
 With no output constraints, each of the four methods eliminates its auxiliary

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Orthogonal-projection DeePC (paper, Method 1, after Doerfler et al.).
 
     min_{u,y,g} ||y - r||^2 + lam ||(I - Pi) g||^2   s.t.  H g = v,   Pi = H1^+ H1,  H1 = H-hat

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The one QP builder shared by all four controllers (condensed form), solved with OSQP.
 
 For a LinearPredictor the MPC problem of eq. refmpc / deepc with the cost

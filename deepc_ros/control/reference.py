@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Day/night set-point schedule of the zone temperature (the tracking reference)."""
 from __future__ import annotations
 

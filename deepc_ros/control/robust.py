@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Imperfect forecasts and the robust bi-level DeePC that uses them (paper eq. bilevel - Kmatrix).
 
 The paper forecasts perfectly, so its uncertainty set is W-tilde = 0 and "the robustness of BL is

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """ROS 2 nodes of deepc_ros (each node module has a ``main(args=None)`` entry point).
 
 The only subpackage that imports rclpy. This ``__init__`` imports nothing, so that

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Two loops on one ROS domain: a node that finds another node of its own name serving its topics
 stops (or refuses to start) with exit code :data:`COLLISION_EXIT`, naming the other node.
 

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """What the plant and controller nodes share: QoS, stamps and forecasts, config dataclasses as ROS
 parameters, and SIGINT/SIGTERM handling.
 

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Controller node ``controller``: the core's :class:`ClosedLoopController` on ROS 2.
 
 Topics (relative names; QoS reliable, volatile, keep-last ``qos_depth``; one message per step,

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """``deepc-ros live``: the running loop's topics, served to Foxglove over its WebSocket protocol.
 
 ``deepc-ros live [--port 8765] [--namespace NS ...] [--discovery-period S] [--ros-args ...]``

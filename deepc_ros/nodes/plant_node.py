@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Plant node ``plant``: the simulated building of the core (:class:`BuildingPlant`) on ROS 2.
 
 Topics (names relative to the node's namespace, except ``/clock``; QoS reliable, volatile,

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Recorder node: writes topics into a rosbag2 bag folder with MCAP storage.
 
 A small stand-in for ``ros2 bag record -s mcap`` where rosbag2 is not installed (pip wheels).

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Replay node ``replay``: publishes a recorded bag again, like ``ros2 bag play``.
 
     replay_node BAG [--rate R] [--topics T ...] [--loop] [--start S] [--duration D]

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """``set-method NAME [--node /controller] [--timeout S]``: switch a running controller's method.
 
 Goes through the node's standard parameter services (``<node>/set_parameters``), exactly what

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """``zones_node``: N zones (plant and/or controller nodes) composed into one process, one executor.
 
 The same :class:`~deepc_ros.nodes.plant_node.PlantNode` and

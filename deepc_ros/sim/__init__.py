@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Simulation of the paper's building and of the closed loop, without ROS.
 
 Names are re-exported lazily (PEP 562).

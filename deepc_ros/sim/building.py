@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The 3rd-order single-zone building (paper eq. buildEq-buildC) and its disturbances.
 
 States: zone air, internal wall, external wall temperature [degC]. Input: heating

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Which heating commands the plant applies: only the one meant for the step it is waiting for.
 
 Anyone on the ROS domain can publish on the command topic (docs/failure_behaviour.md states the

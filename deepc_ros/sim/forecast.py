@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Imperfect disturbance forecasts: seeded, bounded errors that grow with the lead time.
 
 The paper forecasts perfectly. ``ForecastErrorPlant`` is the building whose forecast of

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The internal gains of the paper's building (eq. buildEq, w_3): the office schedule.
 
 Shared by the seeded weather profiles (:mod:`deepc_ros.sim.building`) and the weather read

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The closed loop of plant and controller, in process: what the study and the tests run.
 
 The ROS 2 nodes run the same two objects (BuildingPlant, ClosedLoopController)

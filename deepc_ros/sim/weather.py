@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Measured weather from a TMY3 or EPW file as the plant's disturbances (paper, Sec. III).
 
 The paper's building (eq. buildEq) takes three disturbances: the ambient temperature [degC], one

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Offline studies: the paper's study, the Monte-Carlo fidelity study, offset experiments and figures.
 
 Names are re-exported lazily (PEP 562), so ``import deepc_ros.studies`` loads neither the

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Markdown building blocks shared by the report builders.
 
 The study's report (:func:`deepc_ros.studies.study.report`), the Monte-Carlo report

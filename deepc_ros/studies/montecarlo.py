@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Monte-Carlo study: the paper's findings with confidence intervals, the offset question,
 the robust bi-level form on imperfect forecasts, and the compute cost.
 

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The offset question of the Monte-Carlo study: how a steady-state offset is measured, and the
 experiment knobs that probe where it comes from.
 

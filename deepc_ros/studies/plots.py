@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Figures equivalent to the paper's Figs. 1-5 (matplotlib, Agg backend)."""
 from __future__ import annotations
 

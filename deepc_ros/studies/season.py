@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """A heating season on measured weather: the four methods, both gains scenarios, November to March.
 
 ``deepc-ros study --season [--weather FILE] [--seeds N] [--reidentify-days N] [--out DIR]``.

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """Statistics over seeds shared by the Monte-Carlo study and its report: Student-t intervals, the
 per-seed results addressed by (experiment, variant, label), paired differences and their formatting.
 

@@ -1,3 +1,5 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """The offline study: the paper's Tab. kpi and kpi_noin, Figs. 1-5, and a report.
 
 For each scenario (with and without internal gains) and each method, one
