@@ -119,7 +119,10 @@ class Proc(Process):
         super().__init__(argv, env=env, name=name, log_dir=logs, cwd=ROOT)
         self.role = role
         self.samples: List[Tuple[float, float, float]] = []  # (time.time(), cpu, main-thread cpu)
-        self.idle_cpus = 0.05  # start-up is over below this CPU use (cores)
+        # Start-up is over below this CPU use (cores). An idle node still works a little: the
+        # plant waiting for its gate polls the ROS graph (~0.05 cores measured), every node runs
+        # its 1 Hz diagnostics; start-up itself (imports, QP builds) takes a whole core.
+        self.idle_cpus = 0.15
 
     def sample(self, now: float, hwm: bool) -> None:
         if self.returncode is not None:
@@ -350,7 +353,7 @@ def scaling_once(n: int, layout: str, ident: int, closed_steps: int, tmp: Path,
                 argv += ["--controller-set", s]
             zp = sampler.add(Proc("zones", "zones_node", argv, env, tmp))
             # Waiting, one executor over 2N nodes polls the graph: ~1 % of a core per node.
-            zp.idle_cpus = 0.05 * max(1.0, n / 2)
+            zp.idle_cpus = 0.15 * max(1.0, n / 2)
             procs.append(zp)
             deadline = time.monotonic() + 300.0
             while "executor" not in zp.stdout and time.monotonic() < deadline and zp.alive():
