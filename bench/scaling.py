@@ -87,7 +87,7 @@ RECORDER_WAIT_S = 120.0
 _PLANT_LINE = re.compile(
     r"^(?P<zone>zone_\d+)/plant: (?P<state>finished|stopped after) (?P<done>\d+) of (?P<total>\d+) "
     r"steps \((?P<timing>\w+)\), held (?P<held>\d+), stale commands (?P<stale>\d+), invalid "
-    r"commands (?P<invalid>\d+), latency ms median (?P<med>[\d.naif]+) p95 (?P<p95>[\d.naif]+) "
+    r"commands (?P<invalid>\d+)(?: \(by reason: [^)]*\))?(?:, other publishers \d+)?, latency ms median (?P<med>[\d.naif]+) p95 (?P<p95>[\d.naif]+) "
     r"max (?P<max>[\d.naif]+), (?P<loop>[\d.]+) s loop(?:, (?P<ack>[\d.]+) s until acknowledged)?",
     re.M)
 _ZONES_LINE = re.compile(r"^zones_node: (\d+) plants, (\d+) steps in ([\d.]+) s", re.M)
