@@ -30,11 +30,10 @@ Runs until SIGINT/SIGTERM and prints ``sent N``.
 from __future__ import annotations
 
 import copy
-import signal
 import sys
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rosutil import spin_until_signalled
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Temperature
@@ -141,16 +140,7 @@ def main() -> int:
     node.create_subscription(Forecast, "/forecast", on_forecast, qos)
     node.create_subscription(ControllerStatus, "/status", on_status, qos)
     node.create_subscription(HeatingCommand, "/heating_power", on_command, qos)
-    stop = [False]
-    signal.signal(signal.SIGINT, lambda *_: stop.__setitem__(0, True))
-    signal.signal(signal.SIGTERM, lambda *_: stop.__setitem__(0, True))
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    try:
-        while not stop[0]:
-            executor.spin_once(timeout_sec=0.05)
-    except ExternalShutdownException:
-        pass
+    executor = spin_until_signalled(node)
     print(f"injector: sent {sent[0]}", flush=True)
     executor.shutdown()
     node.destroy_node()

@@ -10,11 +10,10 @@ node of the previous interface would send. Runs until SIGINT/SIGTERM and prints 
 """
 from __future__ import annotations
 
-import signal
 import sys
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rosutil import spin_until_signalled
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -52,16 +51,7 @@ def main() -> int:
                 sent[0] += 1
 
     node.create_subscription(Clock, "/clock", on_clock, qos)
-    stop = [False]
-    signal.signal(signal.SIGINT, lambda *_: stop.__setitem__(0, True))
-    signal.signal(signal.SIGTERM, lambda *_: stop.__setitem__(0, True))
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    try:
-        while not stop[0]:
-            executor.spin_once(timeout_sec=0.05)
-    except ExternalShutdownException:
-        pass
+    executor = spin_until_signalled(node)
     print(f"intruder {namespace.rstrip('/')}/{name} ({mode}): sent {sent[0]}", flush=True)
     executor.shutdown()
     node.destroy_node()

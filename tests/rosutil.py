@@ -110,3 +110,23 @@ def start_recorder(out: Path, topics: Optional[List[str]], env: Dict[str, str], 
     if topics is not None:
         args += ["-p", f"topics:=[{','.join(topics)}]"]
     return NodeProcess("deepc_ros.nodes.recorder_node", args + list(extra or []), env, log_dir)
+
+
+def spin_until_signalled(node: "object") -> "object":
+    """Spin ``node`` on a SingleThreadedExecutor until SIGINT/SIGTERM (the foreign-node scripts
+    tests/intruder.py and tests/injector.py); returns the executor, for the caller to shut down."""
+    import signal
+
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+    stop = [False]
+    signal.signal(signal.SIGINT, lambda *_: stop.__setitem__(0, True))
+    signal.signal(signal.SIGTERM, lambda *_: stop.__setitem__(0, True))
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        while not stop[0]:
+            executor.spin_once(timeout_sec=0.05)
+    except ExternalShutdownException:
+        pass
+    return executor
