@@ -338,6 +338,8 @@ class Driver:
                             "-p", f"n_steps:={self.plan.n_steps}", "-p", f"horizon:={a.tf}",
                             "-p", f"seed:={a.seed}", "-p", f"command_timeout:={a.command_timeout}",
                             "-p", "wait_for_nodes:=[recorder, soak_driver]",
+                            # the driver relays the controller's commands: it is their source
+                            "-p", "controller_name:=soak_driver",
                             "-p", "startup_timeout:=60.0"], expected="0 when finished")
         last_progress = last_check = time.monotonic()
         while plant.alive():

@@ -22,30 +22,65 @@ from __future__ import annotations
 
 import os
 import time
+import uuid
 from typing import Any, Callable, Dict, Optional, Set
 
 from rclpy.node import Node
+from std_msgs.msg import Empty
 
-__all__ = ["COLLISION_EXIT", "Collision", "CollisionWatch", "publisher_gids", "same_name_nodes"]
+__all__ = ["COLLISION_EXIT", "Collision", "CollisionWatch", "own_gid_prefix", "same_name_nodes"]
 
 #: Exit code of a node that stopped (or did not start) because of another node of its name
 #: (tests/soak.py uses the same code for "the domain is in use").
 COLLISION_EXIT = 3
+
+#: An endpoint id (the RTPS GUID, as rmw_fastrtps copies it) starts with the 12-byte prefix of
+#: its participant; every endpoint of a node (one participant per context) shares it. A node's
+#: own samples are told by this prefix, not by endpoint ids learned from the graph: the graph can
+#: hold an earlier instance of the same name (a restart) whose endpoints come and go meanwhile.
+GID_PREFIX_BYTES = 12
 
 
 class Collision(RuntimeError):
     """Another node of this node's fully qualified name is on the graph."""
 
 
-def publisher_gids(node: Node, topic: str) -> Set[bytes]:
-    """Endpoint ids of every publisher of the resolved ``topic`` that the graph knows."""
-    return {bytes(p.endpoint_gid) for p in node.get_publishers_info_by_topic(topic)}
-
-
 def same_name_nodes(node: Node) -> int:
     """How many other nodes of the graph have this node's name and namespace."""
     me = (node.get_name(), node.get_namespace())
     return sum(1 for entry in node.get_node_names_and_namespaces() if tuple(entry) == me) - 1
+
+
+def own_gid_prefix(node: Node, timeout_s: float = 2.0) -> Optional[bytes]:
+    """The participant prefix of ``node``'s endpoint ids, from a publisher on a hidden topic of
+    a unique name (so the only publisher of that topic is this node's own).
+
+    Parameters
+    ----------
+    node : Node
+        The node.
+    timeout_s : float
+        How long to wait for the node's own endpoint to appear in its graph (it is there at once
+        with Fast DDS; the wait is a bound, not a delay).
+
+    Returns
+    -------
+    bytes or None
+        The first :data:`GID_PREFIX_BYTES` bytes, or None if the endpoint did not appear.
+    """
+    topic = f"/_deepc_ros/self_{uuid.uuid4().hex}"
+    probe = node.create_publisher(Empty, topic, 1)
+    try:
+        deadline = time.monotonic() + timeout_s
+        while True:
+            found = node.get_publishers_info_by_topic(topic)
+            if found:
+                return bytes(found[0].endpoint_gid)[:GID_PREFIX_BYTES]
+            if time.monotonic() >= deadline:
+                return None
+            time.sleep(0.002)
+    finally:
+        node.destroy_publisher(probe)
 
 
 def _domain() -> str:
@@ -95,30 +130,8 @@ class CollisionWatch:
         self.collision: Optional[str] = None
         #: Called once with the message when a collision is found (run_node: stop the node).
         self.on_collision: Optional[Callable[[str], None]] = None
-        self._own: Dict[str, Set[bytes]] = {}
+        self._prefix: Optional[bytes] = None
         self._foreign: Set[bytes] = set()
-
-    def own_publisher(self, create: Callable[[], Any], topic: str) -> Any:
-        """Create the node's publisher of ``topic`` with ``create()`` and remember its endpoint id
-        (the graph's publishers before and after: a node's own endpoints are known at once).
-
-        Parameters
-        ----------
-        create : callable
-            Creates and returns the publisher.
-        topic : str
-            Its (relative) topic name.
-
-        Returns
-        -------
-        rclpy.publisher.Publisher
-            What ``create()`` returned.
-        """
-        resolved = self.node.resolve_topic_name(topic)
-        before = publisher_gids(self.node, resolved)
-        pub = create()
-        self._own[resolved] = publisher_gids(self.node, resolved) - before
-        return pub
 
     def watch(self, msg_type: type, topic: str, qos: Any) -> bool:
         """Subscribe (raw, nothing decoded) to the node's own ``topic`` to see who else publishes it.
@@ -128,20 +141,22 @@ class CollisionWatch:
         msg_type : type
             The topic's message class.
         topic : str
-            A topic created with :meth:`own_publisher`.
+            A topic this node publishes and no other node of its name should.
         qos : QoSProfile
             The subscription's QoS.
 
         Returns
         -------
         bool
-            False (and nothing watched) if the node's own endpoint id could not be told apart.
+            False (and nothing watched) if the node's own endpoint prefix could not be learned.
         """
         resolved = self.node.resolve_topic_name(topic)
-        if len(self._own.get(resolved, ())) != 1:
+        if self._prefix is None:
+            self._prefix = own_gid_prefix(self.node)
+        if self._prefix is None:
             self.node.get_logger().warning(
-                f"collision check off for {resolved}: this node's own publisher could not be "
-                "told apart in the graph")
+                f"collision check off for {resolved}: this node's own endpoints did not appear "
+                "in its graph")
             return False
         self.node.create_subscription(msg_type, resolved,
                                       lambda _data, info: self._on_message(resolved, info),
@@ -153,7 +168,7 @@ class CollisionWatch:
         if not gid_info or self.collision is not None:
             return
         gid = bytes(gid_info["data"])
-        if gid in self._own.get(topic, ()) or gid in self._foreign:
+        if gid[:GID_PREFIX_BYTES] == self._prefix or gid in self._foreign:
             return
         name, namespace = self.node.get_name(), self.node.get_namespace()
         for pub in self.node.get_publishers_info_by_topic(topic):

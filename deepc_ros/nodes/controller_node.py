@@ -207,8 +207,7 @@ class ControllerNode(Node):
         self._pub_u = self.create_publisher(HeatingCommand, wire.HEATING_POWER, qos)
         # Another live controller of this name on the domain: deepc_ros/nodes/collision.py.
         self.collisions = CollisionWatch(self, "controller")
-        self._pub_ref = self.collisions.own_publisher(
-            lambda: self.create_publisher(Temperature, wire.REFERENCE, qos), wire.REFERENCE)
+        self._pub_ref = self.create_publisher(Temperature, wire.REFERENCE, qos)
         if self.params.collision_check:
             self.collisions.watch(Temperature, wire.REFERENCE, qos)
         self._pub_y_plan = self.create_publisher(Plan, wire.PLANNED_OUTPUT, qos)

@@ -148,9 +148,7 @@ class PlantNode(Node):
         self._pub_forecast = self.create_publisher(Forecast, wire.FORECAST, qos)
         # Another live plant of this name on the domain (a second loop): deepc_ros/nodes/collision.py.
         self.collisions = CollisionWatch(self, "plant")
-        self._pub_true = self.collisions.own_publisher(
-            lambda: self.create_publisher(Temperature, wire.ZONE_TEMPERATURE_TRUE, qos),
-            wire.ZONE_TEMPERATURE_TRUE)
+        self._pub_true = self.create_publisher(Temperature, wire.ZONE_TEMPERATURE_TRUE, qos)
         if p.collision_check:
             self.collisions.watch(Temperature, wire.ZONE_TEMPERATURE_TRUE, qos)
         self._pub_meas = self.create_publisher(Temperature, wire.ZONE_TEMPERATURE, qos)
