@@ -26,7 +26,8 @@ __all__ = ["PACKAGE", "MESSAGES", "InterfacesNotFound", "type_name", "share_dir"
 #: The interface package's name.
 PACKAGE = "deepc_ros_interfaces"
 #: Its message types (deepc_ros_interfaces/msg/<name>).
-MESSAGES = ("HeatingCommand", "ControllerStatus", "Plan", "Forecast", "Disturbance", "WeatherSource")
+MESSAGES = ("HeatingCommand", "ControllerStatus", "Plan", "Forecast", "Disturbance", "WeatherSource",
+            "AppliedInput")
 
 _HOW_TO_INSTALL = ("built into the venv by scripts/_venv.sh (scripts/_interfaces.sh), or by "
                    "colcon in a workspace (docs/ros_nodes.md)")

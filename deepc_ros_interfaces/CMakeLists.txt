@@ -15,6 +15,7 @@ set(msg_files
   "msg/Forecast.msg"
   "msg/Disturbance.msg"
   "msg/WeatherSource.msg"
+  "msg/AppliedInput.msg"
 )
 
 rosidl_generate_interfaces(${PROJECT_NAME}

@@ -27,7 +27,8 @@ PACKAGE_FILES = ("setup.py", "setup.cfg", "package.xml", "LICENSE", "resource", 
                  "config", "deepc_ros_interfaces")
 EXECUTABLES = ("plant_node", "controller_node", "recorder_node", "set_method")
 INTERFACES = "deepc_ros_interfaces"
-MESSAGES = ("HeatingCommand", "ControllerStatus", "Plan", "Forecast", "Disturbance", "WeatherSource")
+MESSAGES = ("HeatingCommand", "ControllerStatus", "Plan", "Forecast", "Disturbance", "WeatherSource",
+            "AppliedInput")
 # Both packages, as a user names them in a workspace whose src/ holds this repository.
 BASE_PATHS = ["src/deepc_ros", f"src/deepc_ros/{INTERFACES}"]
 # A hang guard only: the C/C++ typesupport of five messages compiles in about a minute.
