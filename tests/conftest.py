@@ -31,6 +31,29 @@ NEEDLESS_SKIPS: List[Tuple[re.Pattern, Callable[[], bool], str]] = [
 _needless: List[str] = []
 
 
+def pytest_addoption(parser: pytest.Parser) -> None:
+    parser.addoption("--extended", action="store_true",
+                     help="also run the extended tier (tests marked 'extended': the long "
+                          "reference runs; `scripts/test.sh --extended`)")
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line(
+        "markers", "extended: a long reference run outside the default suite (run with "
+                   "--extended); docs/testing.md lists them and what the default suite checks "
+                   "in their place")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: List[pytest.Item]) -> None:
+    # Deselected, not skipped: the default suite is the suite without them, and says so.
+    if config.getoption("--extended"):
+        return
+    extended = [item for item in items if item.get_closest_marker("extended")]
+    if extended:
+        config.hook.pytest_deselected(items=extended)
+        items[:] = [item for item in items if not item.get_closest_marker("extended")]
+
+
 def pytest_runtest_logreport(report: pytest.TestReport) -> None:
     if not report.skipped or not isinstance(report.longrepr, tuple):
         return
