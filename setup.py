@@ -25,7 +25,8 @@ setup(
     zip_safe=True,
     maintainer="deepc_ros developers",
     maintainer_email="deepc-ros@example.org",
-    description="Data-driven predictive control of buildings (ARX-MPC, OP/BL/IV DeePC) with ROS 2 nodes",
+    description="Data-driven predictive control of buildings (ARX-MPC, OP/BL/IV DeePC) "
+                "with ROS 2 nodes",
     license="BSD-3-Clause",
     python_requires=">=3.10",
     entry_points={
