@@ -47,15 +47,31 @@ _MEMORY_POLL_S = 0.02
 # The ROS environment
 # --------------------------------------------------------------------------------------------
 
+#: Domain ids the tests and benchmarks draw from (1..100); a pytest-xdist worker draws from its
+#: own share of them, so that two workers never pick the same domain.
+DOMAIN_IDS = range(1, 101)
+_drawn: List[int] = []
+
+
 def fresh_domain_id() -> int:
-    """A random ROS domain id (1..100), so that parallel runs never cross-talk.
+    """A ROS domain id (1..100) this process has not used lately, so that parallel runs never
+    cross-talk: random, from this pytest-xdist worker's share of the ids when there are workers.
 
     Returns
     -------
     int
         The domain id.
     """
-    return random.randint(1, 100)
+    ids = list(DOMAIN_IDS)
+    worker, workers = os.environ.get("PYTEST_XDIST_WORKER", ""), os.environ.get(
+        "PYTEST_XDIST_WORKER_COUNT", "")
+    if worker.startswith("gw") and workers.isdigit() and int(workers) > 1:
+        ids = ids[int(worker[2:]) % int(workers)::int(workers)]
+    # Not one of the last few drawn: a node of the previous test may still be leaving the graph.
+    fresh = [d for d in ids if d not in _drawn[-(len(ids) // 2):]]
+    domain = random.choice(fresh)
+    _drawn.append(domain)
+    return domain
 
 
 def ros_env(domain_id: int, base: Optional[Mapping[str, str]] = None) -> Dict[str, str]:
