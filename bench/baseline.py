@@ -4,7 +4,8 @@
 
 Two DeePC problems with g a decision variable, written the plain cvxpy way:
 
-* OP (Method 1): min ||y - r||^2 + lam ||(I - Pi) g||^2  s.t.  H g = [u_ini; w_ini; y_ini; u; w_f; y],
+* OP (Method 1): min ||y - r||^2 + lam ||(I - Pi) g||^2
+  s.t.  H g = [u_ini; w_ini; y_ini; u; w_f; y],
   u_min <= u <= u_max, Pi = H-hat^+ H-hat; the project's OP solves exactly this problem.
 * regularized DeePC: min ||y - r||^2 + lam_g ||g||^2 + lam_y ||sigma_y||^2 with
   y_ini + sigma_y in place of y_ini (lam_y = rho, lam_g = rho eps_g, rho = 1e3). The project
@@ -30,10 +31,10 @@ import numpy as np
 
 from deepc_ros.config import ControllerConfig, PlantConfig
 from deepc_ros.control.controller import ClosedLoopController
-from deepc_ros.control.model import DataModel
 from deepc_ros.control.lifted import LIFTED_OSQP, _settings
-from deepc_ros.sim.loop import run_closed_loop
+from deepc_ros.control.model import DataModel
 from deepc_ros.control.predictor import pinv_rows
+from deepc_ros.sim.loop import run_closed_loop
 
 from .common import over_runs, ratio, step_stats
 
@@ -64,7 +65,8 @@ class CvxOP:
         self.p = cp.Parameter(b.known.shape[0]) if p is None else p
         self.r = cp.Parameter(tf) if r is None else r
         g, self.u, y = cp.Variable(ng), cp.Variable(tf), cp.Variable(tf)
-        cons = [b.known @ g == self.p, b.Uf @ g == self.u, b.Yf @ g == y, self.u >= lo, self.u <= hi]
+        cons = [b.known @ g == self.p, b.Uf @ g == self.u, b.Yf @ g == y, self.u >= lo,
+                self.u <= hi]
         IminusPi = 0.5 * (IminusPi + IminusPi.T)
         # lam g'(I - Pi)g = lam ||(I - Pi) g||^2 (a projector); as a quadratic form, the QP that
         # reaches OSQP is the project's lifted OP (P = 2 lam (I - Pi)), not a lifted copy of it.
@@ -133,16 +135,21 @@ PROJECT_METHOD = {"op": "op", "reg": "bl"}  # which project method each baseline
 
 
 def shadow_loop(method: str, shadows: Dict[str, int], control_steps: int, ident_steps: int = 720):
-    """The project's closed loop of ``method``; at each of the first n control steps the
-    baselines in ``shadows`` (name -> n) solve the same (p, r) right after the project's QP."""
+    """The project's closed loop of ``method``, shadowed by cvxpy baselines.
+
+    At each of the first n control steps the baselines in ``shadows`` (name -> n) solve the same
+    (p, r) right after the project's QP.
+    """
     cfg = ControllerConfig(method=method, ident_steps=ident_steps)
     ctrl = ClosedLoopController(cfg)
-    rec: Dict[str, Dict[str, List[float]]] = {name: {"ms": [], "du": [], "first_s": []} for name in shadows}
+    rec: Dict[str, Dict[str, List[float]]] = {name: {"ms": [], "du": [], "first_s": []}
+                                              for name in shadows}
     shadow_ms: List[float] = []
     built: Dict[str, Any] = {}
     project_qp = ClosedLoopController.qp
 
     class Shadowed:
+
         def __init__(self, qp) -> None:
             self.qp = qp
             self.predictor = getattr(qp, "predictor", None)
@@ -203,15 +210,18 @@ def baseline_section(reps: int, param_steps: int, rebuilt_steps: int, log=print)
             proj = step_stats(project_ms[:param_steps])
             for name, r in rec.items():
                 st = step_stats(r["ms"])
-                fam[name] = {**st, "first_solve_s": r["first_s"][0] if r["first_s"] else st["median_ms"] / 1e3,
-                             "du_max_W": float(np.max(r["du"])), "du_median_W": float(np.median(r["du"])),
+                fam[name] = {**st, "first_solve_s": r["first_s"][0] if r["first_s"]
+                             else st["median_ms"] / 1e3,
+                             "du_max_W": float(np.max(r["du"])),
+                             "du_median_W": float(np.median(r["du"])),
                              "project_median_ms": proj["median_ms"],
                              "baseline_over_project": ratio(st["median_ms"], proj["median_ms"])}
             run[family] = fam
             log(f"  baseline rep {rep + 1}/{reps} {family} (vs project {method}) in "
                 f"{time.perf_counter() - t0:.1f} s: " + ", ".join(
-                    f"{name} {fam[name]['median_ms']:.1f} ms (x{fam[name]['baseline_over_project']:.0f}, "
-                    f"|du| max {fam[name]['du_max_W']:.2g} W)" for name in rec))
+                    f"{name} {fam[name]['median_ms']:.1f} ms "
+                    f"(x{fam[name]['baseline_over_project']:.0f}, |du| max "
+                    f"{fam[name]['du_max_W']:.2g} W)" for name in rec))
         runs.append(run)
     out = over_runs(runs)
     out["steps"] = {"param": param_steps, "rebuilt": rebuilt_steps}

@@ -1,7 +1,9 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""What every section of the benchmark shares: statistics over repetitions (the processes and
-their /proc figures are tools/process.py's)."""
+"""What every section of the benchmark shares: statistics over repetitions.
+
+The processes and their /proc figures are tools/process.py's.
+"""
 from __future__ import annotations
 
 import math
@@ -10,7 +12,8 @@ from typing import Any, Dict, Iterable, List, Optional, Sequence
 import numpy as np
 
 
-def step_stats(ms: Sequence[float], iterations: Optional[Sequence[float]] = None) -> Dict[str, float]:
+def step_stats(ms: Sequence[float], iterations: Optional[Sequence[float]] = None) -> Dict[str,
+                                                                                          float]:
     """Median, p95 and max of per-step times (ms) of one run, and the median OSQP iterations."""
     a = np.asarray(ms, dtype=float)
     out = {"median_ms": float(np.median(a)), "p95_ms": float(np.percentile(a, 95)),
@@ -31,7 +34,7 @@ def spread(values: Iterable[float]) -> Dict[str, Any]:
 
 
 def over_runs(runs: List[Dict[str, Any]]) -> Dict[str, Any]:
-    """Per-run dicts of numbers (possibly nested) -> the same keys, each summarised by ``spread``."""
+    """Per-run dicts of numbers (possibly nested) -> the same keys, each summarised by spread."""
     first = runs[0]
     out: Dict[str, Any] = {}
     for key, value in first.items():

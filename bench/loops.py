@@ -6,14 +6,13 @@ from __future__ import annotations
 import time
 from typing import Any, Dict, List, Sequence
 
-from deepc_ros.config import METHODS, ControllerConfig, PlantConfig
 from deepc_ros import methods
+from deepc_ros.config import ControllerConfig, METHODS, PlantConfig
 from deepc_ros.control.controller import build_qp
 from deepc_ros.control.model import DataModel
 from deepc_ros.sim.loop import run_closed_loop
 
 from .common import over_runs, ratio, step_stats
-
 
 
 def closed_loop_steps(method: str, formulation: str, ident_steps: int, control_steps: int):
@@ -26,8 +25,11 @@ def closed_loop_steps(method: str, formulation: str, ident_steps: int, control_s
 
 def steps_section(reps: int, days_steps: int, lifted_steps: int, ident_steps: int = 720,
                   log=print) -> Dict[str, Any]:
-    """Per rep: every method condensed over ``days_steps``, the DeePC methods lifted over the
-    first ``lifted_steps`` of the same loop; condensed/lifted ratios on that same window."""
+    """Per rep: every method condensed over ``days_steps``, the DeePC methods lifted.
+
+    The DeePC methods are lifted over the first ``lifted_steps`` of the same loop; condensed/lifted
+    ratios on that same window.
+    """
     runs: List[Dict[str, Any]] = []
     fallbacks: Dict[str, int] = {}
     for rep in range(reps):
@@ -50,7 +52,8 @@ def steps_section(reps: int, days_steps: int, lifted_steps: int, ident_steps: in
                     "median": ratio(win["median_ms"], run["lifted"][m]["median_ms"]),
                     "p95": ratio(win["p95_ms"], run["lifted"][m]["p95_ms"])}
                 log(f"  steps rep {rep + 1}/{reps} {m} lifted {lifted_steps} steps in "
-                    f"{time.perf_counter() - t0:.1f} s (median {run['lifted'][m]['median_ms']:.1f} ms)")
+                    f"{time.perf_counter() - t0:.1f} s (median {run['lifted'][m]['median_ms']:.1f} "
+                    "ms)")
         run["slowest_over_fastest_median"] = ratio(max(medians.values()), min(medians.values()))
         log(f"  steps rep {rep + 1}/{reps}: condensed medians " +
             ", ".join(f"{m} {v:.3f} ms" for m, v in medians.items()))
@@ -82,14 +85,15 @@ def t_sweep_section(reps: int, ts: Sequence[int], control_steps: int, log=print)
                 st["build_s"] = build_s(ctrl.model.data, ctrl.cfg, m)
                 run[str(T)][m] = st
             log(f"  T sweep rep {rep + 1}/{reps} T={T}: " + ", ".join(
-                f"{m} {run[str(T)][m]['median_ms']:.3f} ms / build {run[str(T)][m]['build_s']:.2f} s"
+                f"{m} {run[str(T)][m]['median_ms']:.3f} ms / build {run[str(T)][m]['build_s']:.2f} "
+                "s"
                 for m in METHODS))
         lo, hi = str(min(ts)), str(max(ts))
         for m in METHODS:
-            run["ratio_median_tmax_over_tmin"][m] = ratio(run[hi][m]["median_ms"], run[lo][m]["median_ms"])
+            run["ratio_median_tmax_over_tmin"][m] = ratio(run[hi][m]["median_ms"],
+                                                          run[lo][m]["median_ms"])
         runs.append(run)
     out = over_runs(runs)
     out["T"] = list(ts)
     out["control_steps"] = control_steps
     return out
-

@@ -22,7 +22,7 @@ def _get(d: Dict[str, Any], *path: str) -> Any:
 
 
 def targets(res: Dict[str, Any]) -> List[Dict[str, Any]]:
-    """The performance targets (T = 720 on this machine), each with the measured median and spread."""
+    """The performance targets, T = 720 on this machine, with the measured medians and spreads."""
     out: List[Dict[str, Any]] = []
 
     def add(figure: str, target: str, fig: Any, ok, unit: str = "") -> None:
@@ -37,19 +37,23 @@ def targets(res: Dict[str, Any]) -> List[Dict[str, Any]]:
         add(f"median step, {LABEL[m]}, condensed", f"<= {limit} ms", _get(cond, m, "median_ms"),
             lambda v, lim=limit: v <= lim, "ms")
     for m in METHODS:
-        add(f"p95 step, {LABEL[m]}, condensed", "<= 3 ms", _get(cond, m, "p95_ms"), lambda v: v <= 3.0, "ms")
-    add("slowest / fastest method, median", "<= 3x", _get(res, "steps", "slowest_over_fastest_median"),
+        add(f"p95 step, {LABEL[m]}, condensed", "<= 3 ms", _get(cond, m, "p95_ms"),
+            lambda v: v <= 3.0, "ms")
+    add("slowest / fastest method, median", "<= 3x",
+        _get(res, "steps", "slowest_over_fastest_median"),
         lambda v: v <= 3.0, "x")
     add("cvxpy OP baseline / project OP, same run", ">= 100x",
         _get(res, "baseline", "op", "op_param", "baseline_over_project"), lambda v: v >= 100.0, "x")
     sweep = _get(res, "t_sweep", "ratio_median_tmax_over_tmin") or {}
     for m in METHODS:
-        add(f"median step T=2880 / T=300, {LABEL[m]}", "<= 1.5x", sweep.get(m), lambda v: v <= 1.5, "x")
+        add(f"median step T=2880 / T=300, {LABEL[m]}", "<= 1.5x", sweep.get(m), lambda v: v <= 1.5,
+            "x")
     add("default study, wall", "<= 15 s", _get(res, "study", "wall_s"), lambda v: v <= 15.0, "s")
     if _get(res, "season", "days") == 151:  # the whole season only (--quick runs 3 days)
         add(f"season study ({_get(res, 'season', 'seeds')} seeds), wall", "<= 60 s",
             _get(res, "season", "wall_s"), lambda v: v <= 60.0, "s")
-    add("ROS 2 lockstep loop with recorder, steps/s", ">= 300 steps/s", _get(res, "ros", "steps_per_s"),
+    add("ROS 2 lockstep loop with recorder, steps/s", ">= 300 steps/s",
+        _get(res, "ros", "steps_per_s"),
         lambda v: v >= 300.0, "steps/s")
     lost = _get(res, "ros", "messages_lost")
     if lost is not None:
@@ -93,7 +97,8 @@ def _num(v: float, digits: int) -> str:
 
 def markdown(res: Dict[str, Any]) -> str:
     """results.md: the run's provenance, the targets and one section per benchmark present."""
-    return join(_header(res.get("meta", {})), _provenance(res), _targets_section(res.get("targets")),
+    return join(_header(res.get("meta", {})), _provenance(res),
+                _targets_section(res.get("targets")),
                 _steps_section(res.get("steps")), _baseline_section(res.get("baseline")),
                 _t_sweep_section(res.get("t_sweep")), _study_section(res.get("study")),
                 _season_section(res.get("season")),
@@ -139,16 +144,20 @@ def _steps_section(st: Any) -> List[str]:
         keys = ("median_ms", "p95_ms", "max_ms", "iterations_median")
         r = _get(st, "condensed_over_lifted", m, "median")
         inv = _inverse(r) if r else None
-        rows.append([LABEL[m]] + [fmt(c[k]) for k in keys] + ([fmt(li[k]) for k in keys] if li else ["-"] * 4)
+        rows.append([LABEL[m]] + [fmt(c[k]) for k in keys]
+                    + ([fmt(li[k]) for k in keys] if li else ["-"] * 4)
                     + [fmt(r) if r else "-", fmt(inv) if inv else "-"])
-    return (heading(f"Per-step controller time, closed loop ({cs} condensed steps = {cs / 144:g} days; "
-                    f"lifted: the first {ls} steps)")
-            + paragraph(f"{st['reps']} runs. The whole step (update, solve, extract the input), ms. "
-                        "condensed/lifted is the ratio of medians over the same first "
-                        f"{ls} steps of the same run. ARX has no lifted form (its QP is the condensed one).")
-            + md_table(("method", "condensed median", "p95", "max", "OSQP iter.", "lifted median", "p95", "max",
+    return (heading(f"Per-step controller time, closed loop ({cs} condensed steps = {cs / 144:g} "
+                    f"days; lifted: the first {ls} steps)")
+            + paragraph(f"{st['reps']} runs. The whole step (update, solve, extract the input), "
+                        "ms. condensed/lifted is the ratio of medians over the same first "
+                        f"{ls} steps of the same run. ARX has no lifted form (its QP is the "
+                        "condensed one).")
+            + md_table(("method", "condensed median", "p95", "max", "OSQP iter.", "lifted median",
+                        "p95", "max",
                         "OSQP iter.", "condensed/lifted", "lifted/condensed"), rows) + [""]
-            + paragraph(f"Slowest / fastest method (condensed medians): {fmt(st['slowest_over_fastest_median'])}."))
+            + paragraph("Slowest / fastest method (condensed medians): "
+                        f"{fmt(st['slowest_over_fastest_median'])}."))
 
 
 def _baseline_section(bl: Any) -> List[str]:
@@ -164,29 +173,34 @@ def _baseline_section(bl: Any) -> List[str]:
         for name in (f"{fam}_param", f"{fam}_rebuilt"):
             b = f[name]
             rows.append([names[name], LABEL[f["project_method"]]] + [fmt(b[k]) for k in (
-                "median_ms", "p95_ms", "first_solve_s", "project_median_ms", "baseline_over_project", "du_max_W")])
+                "median_ms", "p95_ms", "first_solve_s", "project_median_ms",
+                "baseline_over_project", "du_max_W")])
     return (heading("cvxpy baselines (same closed loop, same (p, r) at every step)")
-            + paragraph(f"{bl['reps']} runs; parameters: first {bl['steps']['param']} control steps, rebuilt: "
-                        f"first {bl['steps']['rebuilt']}. Baseline time: parameter update + `Problem.solve` "
-                        "(OSQP, warm start) + reading u; project time: its whole step in the same run. "
-                        "|du|: difference of the applied input from the project's, W.")
-            + md_table(("baseline", "vs project", "baseline median ms", "p95", "first solve s", "project median ms",
+            + paragraph(f"{bl['reps']} runs; parameters: first {bl['steps']['param']} control "
+                        f"steps, rebuilt: first {bl['steps']['rebuilt']}. Baseline time: parameter "
+                        "update + `Problem.solve` (OSQP, warm start) + reading u; project time: "
+                        "its whole step in the same run. |du|: difference of the applied input "
+                        "from the project's, W.")
+            + md_table(("baseline", "vs project", "baseline median ms", "p95", "first solve s",
+                        "project median ms",
                         "baseline/project", "max abs du W"), rows) + [""])
 
 
 def _t_sweep_section(sw: Any) -> List[str]:
-    """Per-step and build time over the identification length T, and the ratio largest / smallest T."""
+    """Per-step and build time over the identification length T; the ratio largest / smallest T."""
     if not sw:
         return []
     header = ["T"] + [c for m in METHODS for c in (f"{LABEL[m]} step ms", "build s")]
-    rows = [[T] + [c for m in METHODS for c in (fmt(sw[str(T)][m]["median_ms"]), fmt(sw[str(T)][m]["build_s"]))]
+    rows = [[T]
+            + [c for m in METHODS
+               for c in (fmt(sw[str(T)][m]["median_ms"]), fmt(sw[str(T)][m]["build_s"]))]
             for T in sw["T"]]
     # the ratio row fills the step-time columns and leaves the build-time ones empty
     rows.append([f"T={max(sw['T'])} / T={min(sw['T'])} (median step)"]
                 + [c for m in METHODS for c in (fmt(sw["ratio_median_tmax_over_tmin"][m]), "")])
     return (heading(f"Identification length T (condensed, {sw['control_steps']} closed-loop steps)")
-            + paragraph(f"{sw['reps']} runs. Per-step median ms / one-off build s (DataModel from the "
-                        "identification data plus the method's QP).")
+            + paragraph(f"{sw['reps']} runs. Per-step median ms / one-off build s (DataModel from "
+                        "the identification data plus the method's QP).")
             + md_table(header, rows) + [""])
 
 
@@ -195,25 +209,31 @@ def _study_section(sd: Any) -> List[str]:
     if not sd:
         return []
     return (heading("Default study")
-            + paragraph(f"`{sd['command']}` (2 scenarios x 4 methods x {sd['days']:g} days, identification and "
-                        f"figures included), {sd['reps']} runs, as a subprocess.")
+            + paragraph(f"`{sd['command']}` (2 scenarios x 4 methods x {sd['days']:g} days, "
+                        f"identification and figures included), {sd['reps']} runs, as a "
+                        "subprocess.")
             + md_table(("wall s", "run_study's own wall_s", "CPU s", "peak RSS MiB"),
-                       [[fmt(sd[k]) for k in ("wall_s", "study_wall_s", "cpu_s", "peak_rss_mb")]]) + [""])
+                       [[fmt(sd[k]) for k in ("wall_s", "study_wall_s", "cpu_s", "peak_rss_mb")]])
+            + [""])
 
 
 def _season_section(se: Any) -> List[str]:
     """The heating-season study: wall time, steps/s and its cost per step against the plain loop."""
     if not se:
         return []
-    row = [fmt(se[k]) for k in ("wall_s", "steps_per_s", "ms_per_step_per_worker", "baseline_ms_per_step",
-                                "season_over_baseline")]
+    row = [fmt(se[k])
+           for k in ("wall_s", "steps_per_s", "ms_per_step_per_worker", "baseline_ms_per_step",
+                     "season_over_baseline")]
     return (heading("Heating-season study")
-            + paragraph(f"`{se['command']}`: {se['runs']} runs ({se['seeds']} seed(s) x 2 scenarios x 4 methods) of "
-                        f"{se['days']} days on {se['workers']} worker processes, {se['steps']} steps in all "
-                        "(the identification days included). The baseline is the plain condensed closed loop "
-                        "(run_closed_loop, OP) over one run's closed-loop steps, in the same run; the ratio is "
-                        "the season's wall time x workers per step over the baseline's time per step.")
-            + md_table(("wall s", "steps/s", "ms/step/worker", "plain loop ms/step", "season / plain loop"),
+            + paragraph(f"`{se['command']}`: {se['runs']} runs ({se['seeds']} seed(s) x 2 "
+                        f"scenarios x 4 methods) of {se['days']} days on {se['workers']} worker "
+                        f"processes, {se['steps']} steps in all (the identification days "
+                        "included). The baseline is the plain condensed closed loop "
+                        "(run_closed_loop, OP) over one run's closed-loop steps, in the same run; "
+                        "the ratio is the season's wall time x workers per step over the "
+                        "baseline's time per step.")
+            + md_table(("wall s", "steps/s", "ms/step/worker", "plain loop ms/step",
+                        "season / plain loop"),
                        [row]) + [""])
 
 
@@ -222,16 +242,20 @@ def _ros_section(ro: Any) -> List[str]:
     if not ro:
         return []
     rss = ro["peak_rss_mb"]
-    row = [fmt(ro[k]) for k in ("steps", "steps_per_s", "loop_s", "messages_expected", "recorder_received",
-                                "recorder_written", "bag_message_count", "messages_lost",
-                                "controller_cpu_ms_per_step")]
+    row = [fmt(ro[k])
+           for k in ("steps", "steps_per_s", "loop_s", "messages_expected", "recorder_received",
+                     "recorder_written", "bag_message_count", "messages_lost",
+                     "controller_cpu_ms_per_step")]
     row.append(f"{fmt(rss['plant'])} / {fmt(rss['controller'])} / {fmt(rss['recorder'])}")
     return (heading("ROS 2 lockstep loop with the recorder")
-            + paragraph(f"recorder, controller (schedule {ro['schedule']}) and plant as three processes, "
-                        f"{ro['ident_steps']} identification + {ro['days']} x 144 closed-loop steps, "
-                        f"{ro['reps']} runs, loopback discovery, a fresh domain per run.")
-            + md_table(("steps", "steps/s", "loop s", "messages expected", "received", "written", "in bag", "lost",
-                        "controller CPU ms/step", "peak RSS MiB plant / controller / recorder"), [row]) + [""])
+            + paragraph(f"recorder, controller (schedule {ro['schedule']}) and plant as three "
+                        f"processes, {ro['ident_steps']} identification + {ro['days']} x 144 "
+                        f"closed-loop steps, {ro['reps']} runs, loopback discovery, a fresh domain "
+                        "per run.")
+            + md_table(("steps", "steps/s", "loop s", "messages expected", "received", "written",
+                        "in bag", "lost",
+                        "controller CPU ms/step", "peak RSS MiB plant / controller / recorder"),
+                       [row]) + [""])
 
 
 def _memory_section(mem: Any) -> List[str]:
@@ -239,7 +263,8 @@ def _memory_section(mem: Any) -> List[str]:
     if not mem:
         return []
     return (heading("Peak memory (RSS, MiB)")
-            + md_table(("process", "peak RSS MiB"), [[name, fmt(fig)] for name, fig in mem.items()]) + [""])
+            + md_table(("process", "peak RSS MiB"),
+                       [[name, fmt(fig)] for name, fig in mem.items()]) + [""])
 
 
 def _provenance(res: Dict[str, Any]) -> List[str]:
@@ -277,7 +302,8 @@ def scaling_markdown(sc: Any) -> List[str]:
     res = sc.get("results") or {}
     order = [lay for lay in ("separate", "composed", "events") if lay in res]
     # (N, layout, figures) of every run present, N first
-    runs = [(n, lay, res[lay][str(n)]) for n in sc["zones"] for lay in order if res[lay].get(str(n))]
+    runs = [(n, lay, res[lay][str(n)]) for n in sc["zones"] for lay in order
+            if res[lay].get(str(n))]
     return (_scaling_intro(sc) + _scaling_table(runs) + [""] + _scaling_cpu_table(sc, runs) + [""]
             + _scaling_problems(res, order) + _scaling_failures(sc))
 
@@ -313,8 +339,10 @@ def _scaling_table(runs: List[tuple]) -> List[str]:
              f"{fmt(f['latency_ms_median_of_medians'])} / {fmt(f['latency_ms_max_p95'])}",
              f"{fmt(f['peak_rss_mb_per_zone'])} / {fmt(f['peak_rss_mb_per_zone_no_recorder'])}",
              fmt(f["messages_lost"]), fmt(f["held"])] for n, lay, f in runs]
-    return md_table(("N", "layout", "aggregate steps/s", "steps/s per zone", "latency median / p95 ms",
-                     "peak RSS MiB/zone with / without recorder", "lost messages", "held steps"), rows)
+    return md_table(("N", "layout", "aggregate steps/s", "steps/s per zone",
+                     "latency median / p95 ms",
+                     "peak RSS MiB/zone with / without recorder", "lost messages", "held steps"),
+                    rows)
 
 
 def _scaling_cpu_table(sc: Dict[str, Any], runs: List[tuple]) -> List[str]:
@@ -322,12 +350,16 @@ def _scaling_cpu_table(sc: Dict[str, Any], runs: List[tuple]) -> List[str]:
     rows = []
     for n, lay, f in runs:
         c = f["cpu"]
-        per = (f"{fmt(c['plant_cpus_each'])} / {fmt(c['controller_cpus_each'])}" if "plant_cpus_each" in c
+        per = (f"{fmt(c['plant_cpus_each'])} / {fmt(c['controller_cpus_each'])}"
+               if "plant_cpus_each" in c
                else f"{fmt(c['zones_node_cpus'])} ({fmt(c['zones_node_main_thread_cpus'])})")
-        rows.append([n, _layout(lay), fmt(f["window_s"]), fmt(c["total_cpus"]), fmt(c["machine_cpus"]),
-                     f"{fmt(c['recorder_cpus'])} ({fmt(c['recorder_share'], 2)})", per, fmt(c["cpu_ms_per_step"]),
+        rows.append([n, _layout(lay), fmt(f["window_s"]), fmt(c["total_cpus"]),
+                     fmt(c["machine_cpus"]),
+                     f"{fmt(c['recorder_cpus'])} ({fmt(c['recorder_share'], 2)})", per,
+                     fmt(c["cpu_ms_per_step"]),
                      fmt(f["start_spread_s"]), fmt(f["recorder_lag_ms_p95"]),
-                     fmt(f["ack_wait_s_max"]) if "ack_wait_s_max" in f else "-", fmt(f["overlap_steps_per_s"])])
+                     fmt(f["ack_wait_s_max"]) if "ack_wait_s_max" in f else "-",
+                     fmt(f["overlap_steps_per_s"])])
     return paragraph(
         "CPU over the loop window, in cores (CPU s per s; the machine has "
         f"{sc.get('cpus', '?')}): our processes in all, the whole machine (/proc/stat; "
@@ -336,7 +368,8 @@ def _scaling_cpu_table(sc: Dict[str, Any], runs: List[tuple]) -> List[str]:
         "the composed process and its main (executor) thread; CPU ms per step (all our "
         "processes); start spread = last plant start - first; recorder lag p95 = its "
         "receive time - the source timestamp; plants' wait for acks = the longest a separate "
-        "plant waited after its loop for the recorder's acknowledgements (its ack_timeout).") + md_table(
+        "plant waited after its loop for the recorder's acknowledgements (its "
+        "ack_timeout).") + md_table(
         ("N", "layout", "window s", "CPU ours", "machine", "recorder (share)",
          "plant / controller each, or composed (main thread)", "CPU ms/step", "start spread s",
          "recorder lag p95 ms", "plants' wait for acks s", "steps/s while all N run"), rows)
@@ -349,8 +382,8 @@ def _scaling_problems(res: Dict[str, Any], order: List[str]) -> List[str]:
              if d.get("topics_short_names") or d.get("exit_codes") or d.get("hangs")]
     if not short:
         return []
-    lines = paragraph("Runs with topics the recorder got short (fewer messages than steps) or processes "
-                      "that did not exit 0:")
+    lines = paragraph("Runs with topics the recorder got short (fewer messages than steps) or "
+                      "processes that did not exit 0:")
     for lay, n, d in short:
         per_zone: Dict[str, int] = {}
         for t in (d.get("topics_short_names") or "").split(","):
@@ -367,7 +400,8 @@ def _scaling_failures(sc: Dict[str, Any]) -> List[str]:
     """Runs that failed once and were run again, and runs that failed and are left out."""
     lines: List[str] = []
     retried = [f"- {_layout(r['layout'])}, N={r['zones']}, run {r['rep']}: "
-               f"failed once and was run again: `{_oneline(r['error'])}`" for r in sc.get("retried") or []]
+               f"failed once and was run again: `{_oneline(r['error'])}`"
+               for r in sc.get("retried") or []]
     if retried:
         lines += retried + [""]
     errors = []

@@ -21,14 +21,14 @@ from . import report
 from .common import all_finite
 
 SECTIONS = ("steps", "baseline", "t_sweep", "study", "season", "ros", "scaling")
-FULL = dict(reps=3, days_steps=7 * 144, lifted_steps=144, baseline_steps=100, rebuilt_steps=5,
-            sweep_steps=7 * 144, study_days=None, ros_ident=720, ros_days=9,
-            scaling_zones="1,2,4,8,16", scaling_steps=2 * 144, scaling_reps=3,
-            season_days=151, season_seeds=2, season_reps=1)
-QUICK = dict(reps=2, days_steps=48, lifted_steps=2, baseline_steps=3, rebuilt_steps=1,
-             sweep_steps=12, study_days=0.5, ros_ident=221, ros_days=1,
-             scaling_zones="1,2", scaling_steps=24, scaling_reps=1,
-             season_days=3, season_seeds=1, season_reps=1)
+FULL = {"reps": 3, "days_steps": 7 * 144, "lifted_steps": 144, "baseline_steps": 100,
+        "rebuilt_steps": 5, "sweep_steps": 7 * 144, "study_days": None, "ros_ident": 720,
+        "ros_days": 9, "scaling_zones": "1,2,4,8,16", "scaling_steps": 2 * 144, "scaling_reps": 3,
+        "season_days": 151, "season_seeds": 2, "season_reps": 1}
+QUICK = {"reps": 2, "days_steps": 48, "lifted_steps": 2, "baseline_steps": 3, "rebuilt_steps": 1,
+         "sweep_steps": 12, "study_days": 0.5, "ros_ident": 221, "ros_days": 1,
+         "scaling_zones": "1,2", "scaling_steps": 24, "scaling_reps": 1,
+         "season_days": 3, "season_seeds": 1, "season_reps": 1}
 SCALING_IDENT = 221  # the shortest identification for tini 6 / tf 48
 T_SWEEP = (300, 720, 1440, 2880)
 
@@ -37,33 +37,45 @@ def parse(argv: Optional[List[str]]) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="scripts/bench.sh", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--quick", action="store_true",
-                   help="smoke run: 2 repetitions, short loops (the test's mode; not figures of record)")
+                   help="smoke run: 2 repetitions, short loops (the test's mode; not figures of "
+                        "record)")
     p.add_argument("--out", default=str(Path(__file__).resolve().parent),
                    help="folder for results.json and results.md (default bench/)")
     p.add_argument("--sections", default=",".join(SECTIONS),
                    help=f"comma-separated subset of {','.join(SECTIONS)}; with a subset, the other "
                         "sections of an existing results.json in --out are kept")
     p.add_argument("--reps", type=int, help="repetitions of every figure (default 3, quick 2)")
-    p.add_argument("--days-steps", type=int, help="condensed closed-loop steps (default 1008 = 7 days)")
+    p.add_argument("--days-steps", type=int,
+                   help="condensed closed-loop steps (default 1008 = 7 days)")
     p.add_argument("--lifted-steps", type=int,
                    help="lifted closed-loop steps (default 144: the lifted BL takes ~0.3 s a step)")
-    p.add_argument("--baseline-steps", type=int, help="steps of the cvxpy parameter baselines (default 100)")
-    p.add_argument("--rebuilt-steps", type=int, help="steps of the rebuilt cvxpy baselines (default 5)")
-    p.add_argument("--sweep-steps", type=int, help="closed-loop steps per T of the sweep (default 1008)")
-    p.add_argument("--study-days", type=float, help="days of the study (default: the study's own, 7)")
-    p.add_argument("--ros-ident", type=int, help="identification steps of the ROS 2 loop (default 720)")
-    p.add_argument("--ros-days", type=int, help="closed-loop days of the ROS 2 loop (default 9: 2016 steps)")
-    p.add_argument("--scaling-zones", help="zone counts N of the scaling section (default 1,2,4,8,16; "
-                                           "quick 1,2)")
+    p.add_argument("--baseline-steps", type=int,
+                   help="steps of the cvxpy parameter baselines (default 100)")
+    p.add_argument("--rebuilt-steps", type=int,
+                   help="steps of the rebuilt cvxpy baselines (default 5)")
+    p.add_argument("--sweep-steps", type=int,
+                   help="closed-loop steps per T of the sweep (default 1008)")
+    p.add_argument("--study-days", type=float,
+                   help="days of the study (default: the study's own, 7)")
+    p.add_argument("--ros-ident", type=int,
+                   help="identification steps of the ROS 2 loop (default 720)")
+    p.add_argument("--ros-days", type=int,
+                   help="closed-loop days of the ROS 2 loop (default 9: 2016 steps)")
+    p.add_argument("--scaling-zones",
+                   help="zone counts N of the scaling section (default 1,2,4,8,16; "
+                        "quick 1,2)")
     p.add_argument("--scaling-steps", type=int,
                    help=f"closed-loop steps per zone after {SCALING_IDENT} identification steps "
                         "(default 288 = 2 days; quick 24)")
     p.add_argument("--scaling-reps", type=int,
                    help="runs of each (N, layout) for N <= 4 (default 3, quick 1); N > 4: one run")
-    p.add_argument("--season-days", type=int, help="days of the season study (default 151; quick 3)")
-    p.add_argument("--season-seeds", type=int, help="seeds of the season study (default 2, the committed "
-                                                   "report's; quick 1)")
-    p.add_argument("--season-reps", type=int, help="runs of the season study (default 1: ~5 min each)")
+    p.add_argument("--season-days", type=int,
+                   help="days of the season study (default 151; quick 3)")
+    p.add_argument("--season-seeds", type=int,
+                   help="seeds of the season study (default 2, the committed "
+                        "report's; quick 1)")
+    p.add_argument("--season-reps", type=int,
+                   help="runs of the season study (default 1: ~5 min each)")
     args = p.parse_args(argv)
     base = QUICK if args.quick else FULL
     for key, value in base.items():
@@ -165,14 +177,16 @@ def main(argv: Optional[List[str]] = None) -> int:
             res[sec] = study_section(args.reps, args.study_days, log=log)
         elif sec == "season":
             from .season import season_section
-            res[sec] = season_section(args.season_reps, args.season_days, args.season_seeds, log=log)
+            res[sec] = season_section(args.season_reps, args.season_days, args.season_seeds,
+                                      log=log)
         elif sec == "ros":
             from .procs import ros_section
             res[sec] = ros_section(args.reps, args.ros_ident, args.ros_days, log=log)
         elif sec == "scaling":
             from .scaling import LAYOUTS, scaling_section
             res[sec] = scaling_section(args.scaling_zone_list, LAYOUTS, [],
-                                       SCALING_IDENT, args.scaling_steps, args.scaling_reps, log=log)
+                                       SCALING_IDENT, args.scaling_steps, args.scaling_reps,
+                                       log=log)
         provenance[sec] = {"command": res["meta"]["command"], "started": started0,
                            "quick": bool(args.quick), "loadavg_start": load0,
                            "loadavg_end": " ".join(f"{x:.2f}" for x in os.getloadavg())}

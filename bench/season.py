@@ -15,7 +15,7 @@ import time
 from dataclasses import replace
 from typing import Any, Dict, List
 
-from deepc_ros.config import STEPS_PER_DAY, ControllerConfig, PlantConfig, StudyConfig
+from deepc_ros.config import ControllerConfig, PlantConfig, STEPS_PER_DAY, StudyConfig
 from deepc_ros.sim.loop import run_closed_loop
 from deepc_ros.studies.season import run_season
 
@@ -46,8 +46,8 @@ def season_section(reps: int, days: int, seeds: int, workers: int = 2, log=print
         runs.append({"wall_s": wall, "runs_s": run_s, "steps_per_s": steps / wall,
                      "ms_per_step_per_worker": per_step_worker_ms, "baseline_ms_per_step": base_ms,
                      "season_over_baseline": ratio(per_step_worker_ms, base_ms)})
-        log(f"  season rep {rep}: {n_runs} runs x {days} days in {wall:.1f} s, {steps / wall:.0f} steps/s, "
-            f"{per_step_worker_ms:.3f} ms/step/worker vs plain loop {base_ms:.3f} ms/step")
+        log(f"  season rep {rep}: {n_runs} runs x {days} days in {wall:.1f} s, {steps / wall:.0f} "
+            f"steps/s, {per_step_worker_ms:.3f} ms/step/worker vs plain loop {base_ms:.3f} ms/step")
     out = over_runs(runs)
     out.update(days=days, seeds=seeds, workers=workers, runs=n_runs, steps=steps,
                command=f"deepc-ros study --season --season-seeds {seeds} --season-days {days}")
