@@ -63,7 +63,9 @@ node = rclpy.create_node("twin")
 pub = node.create_publisher(Temperature, "reference", 10)
 seen = []
 if watch:
-    time.sleep(1.0)  # discovery: the other instance (alive or killed) is in the graph
+    end = time.monotonic() + 30.0  # discovery: the other instance is in the graph
+    while same_name_nodes(node) < 1 and time.monotonic() < end:
+        time.sleep(0.05)
     print("same-name nodes at start:", same_name_nodes(node), flush=True)
     cw = CollisionWatch(node, "controller")
     assert cw.watch(Temperature, "reference", 10)
