@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Callable
 
 from deepc_ros import methods
-from deepc_ros.config import FORMULATIONS, SCENARIOS, ConfigError, load_study_config
+from deepc_ros.config import ConfigError, FORMULATIONS, SCENARIOS, load_study_config
 from deepc_ros.errors import os_error_text
 
 
@@ -22,7 +22,8 @@ PASSTHROUGH: dict[str, tuple[str, str]] = {
     "kpi": ("deepc_ros.bags.kpi",
             "KPIs of a recorded bag, per method segment; two bags side by side"),
     "replay": ("deepc_ros.nodes.replay_node", "publish a recorded bag again (like ros2 bag play)"),
-    "evaluate": ("deepc_ros.bags.evaluate", "what method M would have commanded over a recorded bag"),
+    "evaluate": ("deepc_ros.bags.evaluate",
+                 "what method M would have commanded over a recorded bag"),
     "zones": ("deepc_ros.zones", "write the per-zone params file of an N-zone run"),
     "live": ("deepc_ros.nodes.live_node", "serve the running loop's topics to Foxglove over its "
              "WebSocket protocol on 127.0.0.1 (--port, default 8765)"),
@@ -32,8 +33,11 @@ PASSTHROUGH: dict[str, tuple[str, str]] = {
 
 
 def _csv(choices: tuple[str, ...] | Callable[[], tuple[str, ...]]):
-    """An argparse type: a comma-separated subset of ``choices`` (a tuple, or a function giving
-    it when the argument is parsed, e.g. the registered methods)."""
+    """An argparse type: a comma-separated subset of ``choices``.
+
+    ``choices`` is a tuple, or a function giving it when the argument is parsed (e.g. the
+    registered methods).
+    """
     def parse(text: str) -> tuple[str, ...]:
         allowed = choices() if callable(choices) else choices
         items = tuple(s.strip() for s in text.split(",") if s.strip())
@@ -46,8 +50,9 @@ def _csv(choices: tuple[str, ...] | Callable[[], tuple[str, ...]]):
 
 
 def check_writable_folder(folder: Path) -> None:
-    """Create ``folder`` (and its parents) and write a probe file into it, so that an output
-    folder that cannot be written fails at start, not after the computation.
+    """Create ``folder`` (and its parents) and write a probe file into it.
+
+    So an output folder that cannot be written fails at start, not after the computation.
 
     Parameters
     ----------
@@ -94,7 +99,8 @@ def _study(args: argparse.Namespace) -> int:
     cfg = replace(cfg, controller=ctrl)
     if args.weather or args.start:
         if not args.weather:
-            raise ConfigError("--start needs --weather FILE (the day of the weather file at step 0)")
+            raise ConfigError("--start needs --weather FILE (the day of the weather "
+                              "file at step 0)")
         cfg = replace(cfg, plant=replace(cfg.plant, weather_file=args.weather,
                                          weather_start=args.start or cfg.plant.weather_start))
     check_writable_folder(Path(args.out))  # every kind of study writes there
@@ -110,13 +116,15 @@ def _study(args: argparse.Namespace) -> int:
     out = Path(args.out)
     result = run_study(cfg, out, progress=not args.quiet, ident=ident)
     for sc, kp in result["scenarios"].items():
-        print(f"\nKey performance indicators, {sc.replace('_', ' ')} (this study beside the paper)\n")
+        print(f"\nKey performance indicators, {sc.replace('_', ' ')} (this study beside "
+              "the paper)\n")
         print(table(kp, sc))
     print("\nThe paper's findings:")
     for f in result["findings"]:
         print(f"  [{'reproduced' if f['reproduced'] else 'not reproduced'}] {f['finding']} "
               f"({f['scenario']}): {f['evidence']}")
-    bad = [(sc, m, k["u_min"], k["u_max"]) for sc, kp in result["scenarios"].items() for m, k in kp.items()
+    bad = [(sc, m, k["u_min"], k["u_max"]) for sc, kp in result["scenarios"].items()
+           for m, k in kp.items()
            if k["u_min"] < ctrl.u_min - 1e-9 or k["u_max"] > ctrl.u_max + 1e-9]
     if bad:
         print(f"error: inputs outside [{ctrl.u_min}, {ctrl.u_max}] W: {bad}", file=sys.stderr)
@@ -157,36 +165,42 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, default=None, help="seed of weather and noise (default 0)")
     s.add_argument("--out", default="out/study", help="output folder (default out/study)")
     s.add_argument("--methods", type=_csv(methods.names), default=None,
-                   help=f"comma-separated subset of {','.join(methods.names())} (`deepc-ros methods` lists them)")
+                   help=f"comma-separated subset of {','.join(methods.names())} (`deepc-ros "
+                        "methods` lists them)")
     s.add_argument("--scenarios", type=_csv(SCENARIOS), default=None,
                    help="comma-separated subset of with_gains,without_gains")
     s.add_argument("--formulation", choices=FORMULATIONS, default=None,
-                   help="condensed (default, fast) or lifted (g as decision variable, the paper's form)")
-    s.add_argument("--ident-steps", type=int, default=None, help="identification samples (default 720)")
+                   help="condensed (default, fast) or lifted (g as decision variable, the "
+                        "paper's form)")
+    s.add_argument("--ident-steps", type=int, default=None,
+                   help="identification samples (default 720)")
     s.add_argument("--ident-bag", default=None, metavar="BAG",
                    help="build the Hankel data from the identification phase of a recorded bag "
                         "instead of exciting the plant (the loop starts with Tini warm-up steps)")
-    s.add_argument("--config", default=None, help="YAML file with StudyConfig keys (see config/study.yaml)")
+    s.add_argument("--config", default=None,
+                   help="YAML file with StudyConfig keys (see config/study.yaml)")
     s.add_argument("--quiet", action="store_true", help="no progress lines")
     s.add_argument("--weather", default=None, metavar="FILE",
-                   help="TMY3 (.csv) or EPW (.epw) file for ambient temperature and solar radiation "
-                        "(GHI); default: the generated weather")
+                   help="TMY3 (.csv) or EPW (.epw) file for ambient temperature and "
+                        "solar radiation (GHI); default: the generated weather")
     s.add_argument("--start", default=None, metavar="DATE",
-                   help="day of the weather file at step 0 of the identification, MM-DD or YYYY-MM-DD "
-                        "(default 01-01)")
+                   help="day of the weather file at step 0 of the identification, MM-DD "
+                        "or YYYY-MM-DD (default 01-01)")
     from deepc_ros.studies.season import add_arguments as season_arguments
     season_arguments(s)  # --season and its options
     from deepc_ros.studies.montecarlo import add_arguments
     add_arguments(s)  # --seeds [N] and the Monte-Carlo options
     s.set_defaults(func=_study)
-    m = sub.add_parser("methods", help="list the registered methods (one name a line), check a name, "
-                                       "print the default per-day schedule")
+    m = sub.add_parser("methods",
+                       help="list the registered methods (one name a line), check a name, "
+                            "print the default per-day schedule")
     g = m.add_mutually_exclusive_group()
     g.add_argument("--check", metavar="NAME", default=None,
                    help="exit 0 if NAME is a registered method, else 2 with the registered names")
     g.add_argument("--schedule", action="store_true",
                    help="the default per-day schedule of the demo and the zones, comma-separated")
-    g.add_argument("--long", action="store_true", help="one line per method: label, kind, the paper's equation")
+    g.add_argument("--long", action="store_true",
+                   help="one line per method: label, kind, the paper's equation")
     m.set_defaults(func=_methods)
     return p
 

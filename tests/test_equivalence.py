@@ -23,11 +23,16 @@ TIGHT = OsqpConfig(eps_abs=1e-9, eps_rel=1e-9, max_iter=100000)
 STEPS = {300: 144, 1440: 60}
 
 
-# A short and a long identification (720 is the default). The lifted loops at T = 1440 take
-# 2-8 s a step for BL (a dense KKT factorisation of 1387 g entries), so they are in the extended
-# tier; the default suite checks T = 1440 per step below (test_lifted_equals_condensed_per_step).
-@pytest.mark.parametrize("ident_steps", [300, pytest.param(1440, marks=pytest.mark.extended)])
-@pytest.mark.parametrize("method", ["op", "bl"])
+# A short and a long identification (720 is the default). The lifted BL costs 0.3-0.7 s a step
+# at T = 300 and 2-8 s at T = 1440 (a KKT factorisation with dense blocks of T - L + 1 columns),
+# so its loops and OP's at T = 1440 are in the extended tier; the default suite runs OP's loop at
+# T = 300 and checks the other cases per step (test_lifted_equals_condensed_per_step).
+@pytest.mark.parametrize("method,ident_steps", [
+    ("op", 300),
+    pytest.param("bl", 300, marks=pytest.mark.extended),
+    pytest.param("op", 1440, marks=pytest.mark.extended),
+    pytest.param("bl", 1440, marks=pytest.mark.extended),
+])
 def test_lifted_equals_condensed_closed_loop(method, ident_steps):
     """Two independent closed loops, condensed and lifted: same input within 1e-2 W every step, for
     T = 300 (one day) and T = 1440 (midnight to 10:00, see STEPS) identification samples."""
@@ -51,19 +56,22 @@ def test_lifted_equals_condensed_closed_loop(method, ident_steps):
     assert np.isclose(cond.u[mask], 600.0).any() or np.isclose(cond.u[mask], 0.0).any()
 
 
-# Closed-loop steps of the T = 1440 window at which the lifted QP is solved with the condensed
-# loop's own data: night tracking (10), the steps around the 07:00 set-point change (41-43, the
-# input driven onto its bound) and tracking after it (50).
-PER_STEP = (10, 41, 42, 43, 50)
+# Closed-loop steps at which the lifted QP is solved with the condensed loop's own data: night
+# tracking (10), the steps around the 07:00 set-point change (41-43; at T = 1440 the input is on
+# its upper bound there) and tracking after it (50); over the whole day at T = 300 also the
+# pre-heating on the upper bound (29), the afternoon step on a bound (100), the 19:00 change
+# down (113-115) and the evening (130).
+PER_STEP = {1440: (10, 41, 42, 43, 50), 300: (10, 29, 41, 42, 43, 50, 100, 113, 114, 115, 130)}
 
 
-@pytest.mark.parametrize("method", ["op", "bl"])
-def test_lifted_equals_condensed_per_step(method):
-    """T = 1440: at the steps of PER_STEP the lifted QP, given the known vector and reference the
-    condensed closed loop solved with, applies the same input within 1e-2 W."""
+@pytest.mark.parametrize("method,ident_steps", [("op", 1440), ("bl", 1440), ("bl", 300)])
+def test_lifted_equals_condensed_per_step(method, ident_steps):
+    """At the steps of PER_STEP the lifted QP, given the known vector and reference the condensed
+    closed loop solved with, applies the same input within 1e-2 W."""
     from deepc_ros.control.controller import ClosedLoopController, build_qp
 
-    cfg = ControllerConfig(method=method, osqp=TIGHT, ident_steps=1440)
+    steps = PER_STEP[ident_steps]
+    cfg = ControllerConfig(method=method, osqp=TIGHT, ident_steps=ident_steps)
     ctrl = ClosedLoopController(cfg)
     solved = []  # (p, r, solution) of every closed-loop step, in order
 
@@ -78,14 +86,14 @@ def test_lifted_equals_condensed_per_step(method):
                 return sol
             qp.solve, qp._recorded = recorded, True
 
-    traj, _ = run_closed_loop(PlantConfig(), cfg, max(PER_STEP) + 1, controller=ctrl, on_step=record)
+    traj, _ = run_closed_loop(PlantConfig(), cfg, max(steps) + 1, controller=ctrl, on_step=record)
     cond_u = traj.u[traj.control_mask()]
     # the first closed-loop step is solved before the wrapper exists: solved[i] is step i + 1
     lifted = build_qp(ctrl.model, method, "lifted")
     n = ctrl.model.norm
     lo, hi = cfg.u_min, cfg.u_max
     at_bound = 0
-    for step in PER_STEP:
+    for step in steps:
         p, r, cond = solved[step - 1]
         assert cond.ok
         u_cond = float(np.clip(n.u_phys(cond.u[:1]), lo, hi)[0])
@@ -96,7 +104,7 @@ def test_lifted_equals_condensed_per_step(method):
         assert abs(u_cond - u_lift) < 1e-2, f"step {step}: {u_cond} vs {u_lift} W"
         at_bound += np.isclose(u_cond, hi) or np.isclose(u_cond, lo)
     assert at_bound > 0  # an active input bound is among the compared steps
-    assert np.ptp([cond_u[s] for s in PER_STEP]) > 250.0  # and inputs far apart (285 W here)
+    assert np.ptp([cond_u[s] for s in steps]) > 250.0  # and inputs far apart (285 W and more)
 
 
 def test_lifted_iv_matches_condensed_on_a_few_steps():
