@@ -16,12 +16,14 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from deepc_ros import methods as _methods
-from deepc_ros.errors import ConfigError  # noqa: F401  (re-exported: one class for the whole package)
+# re-exported: one class for the whole package
+from deepc_ros.errors import ConfigError  # noqa: F401
 from deepc_ros.params import load_yaml
 
 __all__ = [
     "ConfigError", "METHODS", "SCENARIOS", "FORMULATIONS", "DT_S", "STEPS_PER_DAY", "check_method",
-    "check_scenario", "parse_weather_start", "WeatherConfig", "PlantConfig", "ReferenceConfig", "OsqpConfig",
+    "check_scenario", "parse_weather_start", "WeatherConfig", "PlantConfig", "ReferenceConfig",
+    "OsqpConfig",
     "ControllerConfig", "StudyConfig", "build", "load_study_config", "to_dict",
 ]
 
@@ -110,7 +112,8 @@ class WeatherConfig:
     def __post_init__(self) -> None:
         if not 0.0 <= self.sunrise_hour < self.sunset_hour <= 24.0:
             raise ConfigError(
-                f"sunrise_hour={self.sunrise_hour}, sunset_hour={self.sunset_hour}: expected 0 <= sunrise < sunset <= 24")
+                f"sunrise_hour={self.sunrise_hour}, sunset_hour={self.sunset_hour}: expected 0 <= "
+                "sunrise < sunset <= 24")
         if self.solar_peak < 0:
             raise ConfigError(f"solar_peak={self.solar_peak}: expected >= 0 W/m2")
         if not 0.0 <= self.cloud_day_min <= 1.0:
@@ -139,12 +142,13 @@ def parse_weather_start(start: str) -> tuple[int, int]:
     if len(parts) == 3 and len(parts[0]) == 4 and parts[0].isdigit():
         parts = parts[1:]
     if len(parts) != 2 or not all(p.isdigit() and len(p) == 2 for p in parts):
-        raise ConfigError(f"weather_start={start!r}: expected a day as \"MM-DD\" or \"YYYY-MM-DD\"")
+        raise ConfigError(f'weather_start={start!r}: expected a day as "MM-DD" or "YYYY-MM-DD"')
     month, day = int(parts[0]), int(parts[1])
     try:
         _dt.date(2001, month, day)  # a non-leap year: typical years have no 29 February
     except ValueError:
-        raise ConfigError(f"weather_start={start!r}: not a day of a typical (365-day) year") from None
+        raise ConfigError(f"weather_start={start!r}: not a day of a typical "
+                          "(365-day) year") from None
     return month, day
 
 
@@ -160,15 +164,18 @@ class PlantConfig:
     size: float = 1.0  # zone size relative to eq. buildEq (capacities and conductances x size)
     weather: WeatherConfig = field(default_factory=WeatherConfig)  # disturbance profiles
     # Internal gains keep weather's office schedule with or without a weather file.
-    weather_file: str = ""  # TMY3 (.csv) or EPW (.epw) file for ambient and solar (GHI); "" = generated
-    weather_start: str = "01-01"  # day of the weather file at step 0, "MM-DD" or "YYYY-MM-DD" (year ignored)
+    # TMY3 (.csv) or EPW (.epw) file for ambient and solar (GHI); "" = generated
+    weather_file: str = ""
+    # day of the weather file at step 0, "MM-DD" or "YYYY-MM-DD" (year ignored)
+    weather_start: str = "01-01"
 
     def __post_init__(self) -> None:
         check_scenario(self.scenario)
         parse_weather_start(self.weather_start)
         if self.weather_file and not Path(self.weather_file).is_file():
             raise ConfigError(f"weather_file={self.weather_file!r} does not exist: "
-                              "expected a TMY3 (.csv) or EPW (.epw) file, or '' for the generated weather")
+                              "expected a TMY3 (.csv) or EPW (.epw) file, or '' for the "
+                              "generated weather")
         if self.noise_amplitude < 0:
             raise ConfigError(f"noise_amplitude={self.noise_amplitude}: expected >= 0 K")
         if not (isinstance(self.size, (int, float)) and 0.1 <= self.size <= 10.0):
@@ -208,11 +215,13 @@ class OsqpConfig:
     adaptive_rho: bool = True  # OSQP's step-size adaptation
     scaling: int = 10  # Ruiz equilibration iterations
     sigma: float = 1e-6  # OSQP's proximal regularisation of x; the lifted BL needs 1e-3 to converge
-    eps_dual_inf: float = 1e-4  # the lifted BL (cost 1e-10 on most variables) needs ~0 against false alarms
+    # the lifted BL (cost 1e-10 on most variables) needs ~0 against false alarms
+    eps_dual_inf: float = 1e-4
 
     def __post_init__(self) -> None:
         if self.eps_abs <= 0 or self.eps_rel < 0:
-            raise ConfigError(f"eps_abs={self.eps_abs}, eps_rel={self.eps_rel}: expected eps_abs > 0, eps_rel >= 0")
+            raise ConfigError(f"eps_abs={self.eps_abs}, eps_rel={self.eps_rel}: expected eps_abs > "
+                              "0, eps_rel >= 0")
         if self.max_iter < 1:
             raise ConfigError(f"max_iter={self.max_iter}: expected >= 1")
 
@@ -222,7 +231,8 @@ class ControllerConfig:
     """The four predictive controllers and their identification experiment."""
 
     method: str = "arx"  # a name of the method table (`deepc-ros methods` lists them)
-    formulation: str = "condensed"  # condensed | lifted (g as a decision variable, as the paper writes it)
+    # condensed | lifted (g as a decision variable, as the paper writes it)
+    formulation: str = "condensed"
     tini: int = 6  # initialisation length, steps (1 h)
     tf: int = 48  # prediction horizon, steps (8 h); must equal the plant's horizon
     lam: float = 1e5  # OP regularisation weight (paper, Sec. III)
@@ -237,12 +247,14 @@ class ControllerConfig:
     excitation_hold_min: int = 1  # steps an excitation level is held, at least
     excitation_hold_max: int = 6  # steps, at most
     pinv_rtol: float = 1e-10  # relative cut-off of the pseudo-inverses
-    reference: ReferenceConfig = field(default_factory=ReferenceConfig)  # day/night set-point schedule
+    # day/night set-point schedule
+    reference: ReferenceConfig = field(default_factory=ReferenceConfig)
     osqp: OsqpConfig = field(default_factory=OsqpConfig)  # OSQP settings
     max_consecutive_fallbacks: int = 6  # failed solves in a row before safe_input is applied
     safe_input: float = 300.0  # W, held when the controller cannot act
     # Fault handling (deepc_ros/faults.py): a measurement outside this range is rejected and
-    # substituted; up to max_gap_steps skipped steps are refilled, a longer gap restarts the history.
+    # substituted; up to max_gap_steps skipped steps are refilled, a longer gap restarts the
+    # history.
     temperature_min: float = -40.0  # degC
     temperature_max: float = 60.0  # degC
     # A forecast with a value outside these ranges is rejected and substituted likewise: a finite
@@ -251,13 +263,17 @@ class ControllerConfig:
     ambient_max: float = 60.0  # degC
     solar_min: float = 0.0  # W/m2
     solar_max: float = 1500.0  # W/m2 (above the solar constant at ground level)
-    max_gap_steps: int = 12  # skipped steps refilled from predictions; a longer gap restarts the history
+    # skipped steps refilled from predictions; a longer gap restarts the history
+    max_gap_steps: int = 12
     # Offset handling (deepc_ros/control/offset.py); both off reproduces the paper.
-    offset_free: bool = False  # add the disturbance estimate d_k = y_k - yhat_{k|k-1} to the prediction
-    offset_filter: float = 0.1  # gain of that estimate: d_k = d_{k-1} + offset_filter (e_k - d_{k-1})
+    # add the disturbance estimate d_k = y_k - yhat_{k|k-1} to the prediction
+    offset_free: bool = False
+    # gain of that estimate: d_k = d_{k-1} + offset_filter (e_k - d_{k-1})
+    offset_filter: float = 0.1
     affine: bool = False  # constant column in the data: 1'g = 1 (DeePC), a constant term (ARX)
     # Robust BL (deepc_ros/robust.py): box uncertainty of the forecast, bound at the last lead in
-    # physical units, growing linearly with the lead from 0 at lead 0 (the measured w_k). 0 = nominal BL.
+    # physical units, growing linearly with the lead from 0 at lead 0 (the measured w_k). 0 =
+    # nominal BL.
     bl_uncertainty_ambient: float = 0.0  # K
     bl_uncertainty_solar: float = 0.0  # W/m2
 
@@ -265,16 +281,19 @@ class ControllerConfig:
         check_method(self.method)
         if self.formulation not in FORMULATIONS:
             raise ConfigError(
-                f"unknown formulation {self.formulation!r}: expected one of {', '.join(FORMULATIONS)}")
+                f"unknown formulation {self.formulation!r}: expected one of "
+                f"{', '.join(FORMULATIONS)}")
         if int(self.tini) != self.tini or self.tini < 1:
             raise ConfigError(f"tini={self.tini}: expected an integer >= 1")
         if int(self.tf) != self.tf or self.tf < 1:
             raise ConfigError(f"tf={self.tf}: expected an integer >= 1")
         if not self.u_min < self.u_max:
-            raise ConfigError(f"bounds u_min={self.u_min}, u_max={self.u_max} reversed: expected u_min < u_max")
+            raise ConfigError(f"bounds u_min={self.u_min}, u_max={self.u_max} reversed: expected "
+                              "u_min < u_max")
         if self.u_min < 0 or self.u_max > self.u_hardware_max:
             raise ConfigError(
-                f"bounds [{self.u_min}, {self.u_max}] W outside the hardware range [0, {self.u_hardware_max}] W")
+                f"bounds [{self.u_min}, {self.u_max}] W outside the hardware range [0, "
+                f"{self.u_hardware_max}] W")
         if self.lam <= 0:
             raise ConfigError(f"lam={self.lam}: expected > 0")
         if self.eps_g is not None and self.eps_g < 0:
@@ -286,33 +305,38 @@ class ControllerConfig:
                 f"excitation hold [{self.excitation_hold_min}, {self.excitation_hold_max}] steps: "
                 "expected 1 <= min <= max")
         if not self.u_min <= self.safe_input <= self.u_max:
-            raise ConfigError(f"safe_input={self.safe_input}: expected within [{self.u_min}, {self.u_max}] W")
+            raise ConfigError(f"safe_input={self.safe_input}: expected within [{self.u_min}, "
+                              f"{self.u_max}] W")
         if not self.temperature_min < self.temperature_max:
-            raise ConfigError(f"temperature range [{self.temperature_min}, {self.temperature_max}] degC: "
-                              "expected temperature_min < temperature_max")
+            raise ConfigError(f"temperature range [{self.temperature_min}, "
+                              f"{self.temperature_max}] degC: expected temperature_min < "
+                              "temperature_max")
         for name, lo, hi, unit in (("ambient", self.ambient_min, self.ambient_max, "degC"),
                                    ("solar", self.solar_min, self.solar_max, "W/m2")):
             if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
                 raise ConfigError(f"{name} range [{lo}, {hi}] {unit}: expected finite "
                                   f"{name}_min < {name}_max")
         if self.max_consecutive_fallbacks < 0 or self.max_gap_steps < 0:
-            raise ConfigError(f"max_consecutive_fallbacks={self.max_consecutive_fallbacks}, max_gap_steps="
-                              f"{self.max_gap_steps}: expected integers >= 0")
+            raise ConfigError(f"max_consecutive_fallbacks={self.max_consecutive_fallbacks}, "
+                              f"max_gap_steps={self.max_gap_steps}: expected integers >= 0")
         if not 0.0 < self.offset_filter <= 1.0:
             raise ConfigError(f"offset_filter={self.offset_filter}: expected a gain in (0, 1]")
         if self.bl_uncertainty_ambient < 0 or self.bl_uncertainty_solar < 0:
-            raise ConfigError(f"bl_uncertainty_ambient={self.bl_uncertainty_ambient}, bl_uncertainty_solar="
-                              f"{self.bl_uncertainty_solar}: expected >= 0 (0 = the nominal, perfect-forecast BL)")
+            raise ConfigError(f"bl_uncertainty_ambient={self.bl_uncertainty_ambient}, "
+                              f"bl_uncertainty_solar={self.bl_uncertainty_solar}: expected >= 0 (0 "
+                              "= the nominal, perfect-forecast BL)")
         if (self.offset_free or self.affine) and self.formulation != "condensed":
-            raise ConfigError(f"offset_free/affine need formulation 'condensed', got {self.formulation!r}")
+            raise ConfigError("offset_free/affine need formulation 'condensed', got "
+                              f"{self.formulation!r}")
         if self.formulation == "lifted":
             # osqp.* reaches the lifted QPs too, except what a lifted form fixes (methods.py).
             _methods.check_lifted_osqp(self.osqp)
         needed = self.min_ident_steps
         if self.ident_steps < needed:
             raise ConfigError(
-                f"ident_steps={self.ident_steps} too short for Hankel depth L=tini+tf={self.tini + self.tf}: "
-                f"expected >= {needed} samples (as many Hankel columns as rows of [Up; Wp; Yp; Uf; Wf])")
+                f"ident_steps={self.ident_steps} too short for Hankel depth "
+                f"L=tini+tf={self.tini + self.tf}: expected >= {needed} samples (as many Hankel "
+                "columns as rows of [Up; Wp; Yp; Uf; Wf])")
 
     @property
     def depth(self) -> int:
@@ -376,7 +400,8 @@ class StudyConfig:
         if self.days <= 0:
             raise ConfigError(f"days={self.days}: expected > 0")
         if self.settle_hours < 0 or self.settle_hours >= self.days * 24:
-            raise ConfigError(f"settle_hours={self.settle_hours}: expected in [0, {self.days * 24}) h")
+            raise ConfigError(f"settle_hours={self.settle_hours}: expected in [0, "
+                              f"{self.days * 24}) h")
         for m in self.methods:
             check_method(m)
         for s in self.scenarios:
@@ -433,14 +458,16 @@ def build(cls: type, data: Mapping[str, Any], source: str = "<dict>", prefix: st
         the source, the key and what was expected.
     """
     if not isinstance(data, Mapping):
-        raise ConfigError(f"{source}: {prefix or 'top level'} must be a mapping, got {type(data).__name__}")
+        raise ConfigError(f"{source}: {prefix or 'top level'} must be a mapping, got "
+                          f"{type(data).__name__}")
     known = {f.name: f for f in fields(cls)}
     defaults = cls()
     kwargs: dict[str, Any] = {}
     for key, value in data.items():
         where = f"{prefix}{key}"
         if key not in known:
-            raise ConfigError(f"{source}: unknown key {where!r}; expected one of {', '.join(sorted(known))}")
+            raise ConfigError(f"{source}: unknown key {where!r}; expected one of "
+                              f"{', '.join(sorted(known))}")
         default = getattr(defaults, key)
         if key in _NESTED and dataclasses.is_dataclass(default):
             kwargs[key] = build(_NESTED[key], value, source, where + ".")
@@ -455,7 +482,8 @@ def build(cls: type, data: Mapping[str, Any], source: str = "<dict>", prefix: st
             ok = _type_ok(value, default)
             expected = type(default).__name__ if not isinstance(default, tuple) else "a list"
         if not ok:
-            raise ConfigError(f"{source}: key {where!r} has {value!r} of type {type(value).__name__}; expected {expected}")
+            raise ConfigError(f"{source}: key {where!r} has {value!r} of type "
+                              f"{type(value).__name__}; expected {expected}")
         if isinstance(default, float) and default is not None:
             value = float(value)
         if isinstance(default, tuple):

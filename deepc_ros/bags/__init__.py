@@ -1,6 +1,7 @@
-# SPDX-FileCopyrightText: 2026 deepc_ros developers
-# SPDX-License-Identifier: BSD-3-Clause
-"""rosbag2 (MCAP) bags without rclpy: writing, reading, recorded runs, KPIs, replay and offline evaluation.
+# SPDX-FileCopyrightText: 2026 deepc_ros developers # SPDX-License-Identifier: BSD-3-Clause
+"""rosbag2 (MCAP) bags without rclpy.
+
+Writing, reading, recorded runs, KPIs, replay and offline evaluation.
 
 Names are re-exported lazily (PEP 562); the ``kpi`` and ``evaluate`` command modules are used
 through their ``main`` functions (``deepc-ros kpi``, ``deepc-ros evaluate``).
@@ -24,9 +25,9 @@ from deepc_ros._lazy import lazy_loader
 
 # public name -> the module of this package that defines it
 _EXPORTS = {
-    **dict.fromkeys(['BagError', 'BagReader', 'BagTruncatedWarning', 'BagWriter'], 'bagfile'),
-    **dict.fromkeys(['RecordedRun', 'identification_from_bag', 'read_run'], 'recorded'),
-    **dict.fromkeys(['ReplayPlan', 'plan_replay'], 'replay'),
+    **dict.fromkeys(["BagError", "BagReader", "BagTruncatedWarning", "BagWriter"], "bagfile"),
+    **dict.fromkeys(["RecordedRun", "identification_from_bag", "read_run"], "recorded"),
+    **dict.fromkeys(["ReplayPlan", "plan_replay"], "replay"),
 }
 
 __all__ = sorted(_EXPORTS)

@@ -34,7 +34,7 @@ import time
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any, Callable, Dict, Iterable, Iterator, List, Mapping, NamedTuple
+from typing import Any, Callable, Dict, IO, Iterable, Iterator, List, Mapping, NamedTuple
 from typing import Optional, Sequence, Tuple, Union
 
 import yaml
@@ -197,10 +197,10 @@ def _full_definition(type_name: str, ext: str, tag: str) -> Optional[str]:
 
 @functools.lru_cache(maxsize=None)
 def message_definition(type_name: str) -> Tuple[str, str]:
-    """Return ``(schema_encoding, text)`` for a type such as ``sensor_msgs/msg/Temperature``.
+    r"""Return ``(schema_encoding, text)`` for a type such as ``sensor_msgs/msg/Temperature``.
 
     The text is the .msg file followed by every nested type's definition, recursively, separated
-    by ``====...\\nMSG: pkg/Type`` lines, as rosbag2 stores it. Falls back to the .idl files
+    by ``====...\nMSG: pkg/Type`` lines, as rosbag2 stores it. Falls back to the .idl files
     (``ros2idl``); returns ``("", "")`` when neither is installed.
 
     Parameters
@@ -331,8 +331,10 @@ def _qos_sequence(qos_yaml: str) -> List[Dict[str, Any]]:
 
 
 def _qos_text(value: Any) -> str:
-    """``offered_qos_profiles`` of a metadata.yaml as YAML text: version 9 stores a sequence
-    of maps, versions 4-8 one YAML string."""
+    """``offered_qos_profiles`` of a metadata.yaml as YAML text.
+
+    Version 9 stores a sequence of maps, versions 4-8 one YAML string.
+    """
     if isinstance(value, list):
         return yaml.safe_dump(value, sort_keys=False, default_flow_style=False) if value else ""
     return "" if value is None else str(value)
@@ -629,8 +631,10 @@ class BagWriter:
                 self._fail(exc)
 
     def maybe_flush(self) -> None:
-        """Flush and refresh ``metadata.yaml`` when their intervals have passed; call this
-        periodically so that a message followed by silence still reaches the file."""
+        """Flush and refresh ``metadata.yaml`` when their intervals have passed.
+
+        Call this periodically so that a message followed by silence still reaches the file.
+        """
         with self._lock:
             if not self.closed:
                 try:
@@ -685,8 +689,11 @@ class BagWriter:
                 self._fail(exc)
 
     def _fail(self, exc: OSError) -> None:
-        """A write failed (disk full, I/O error): stop writing and leave what was complete at
-        the last flush readable (the file cut back to it, metadata.yaml counting it)."""
+        """A write failed (disk full, I/O error): stop writing, keep the last flush readable.
+
+        What was complete at the last flush stays readable (the file cut back to it,
+        metadata.yaml counting it).
+        """
         if self.error is None:
             self.error = exc
         if not self.closed:
@@ -843,7 +850,7 @@ class TopicInfo:
     """
 
     name: str
-    type: str
+    type: str  # noqa: A003  (the field of rosbag2's topic metadata, which names it so)
     serialization_format: str
     offered_qos_profiles: str
     type_description_hash: str

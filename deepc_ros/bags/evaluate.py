@@ -30,18 +30,18 @@ from typing import Any, Dict, List, Optional, Sequence
 
 import numpy as np
 
-from deepc_ros.bags.bagfile import BagError, BagTruncatedWarning
 from deepc_ros import methods
 from deepc_ros import params
-from deepc_ros.config import ConfigError, ControllerConfig, to_dict
-from deepc_ros.node_params import ControllerNodeParams, from_flat
-from deepc_ros.control.controller import ClosedLoopController
-from deepc_ros.control.identification import IdentificationData
+from deepc_ros.bags.bagfile import BagError, BagTruncatedWarning
+from deepc_ros.bags.kpi import weather_text
 from deepc_ros.bags.recorded import (RecordedRun, check_output_outside, finite_list,
                                      identification_from_bag, identification_from_run, read_run,
                                      skipped_text, write_json)
+from deepc_ros.config import ConfigError, ControllerConfig, to_dict
+from deepc_ros.control.controller import ClosedLoopController
+from deepc_ros.control.identification import IdentificationData
 from deepc_ros.control.reference import setpoint
-from deepc_ros.bags.kpi import weather_text
+from deepc_ros.node_params import ControllerNodeParams, from_flat
 from deepc_ros.wire import PHASE_CONTROL, STATUS, ZONE_TEMPERATURE
 
 __all__ = [
@@ -50,14 +50,16 @@ __all__ = [
 
 #: The node whose parameters a params file gives here (``--namespace NS``: ``NS/controller``).
 DEFAULT_NODE = "/controller"
-# ROS's own parameters that a node's params file may set besides the node's (config/controller.yaml).
+# ROS's own parameters that a node's params file may set besides the node's
+# (config/controller.yaml).
 _ROS_BUILTINS = frozenset(ControllerNodeParams.ros_builtins)
 
 
 def load_controller_config(params_file: Optional[str] = None, overrides: Sequence[str] = (),
                            node: str = DEFAULT_NODE) -> ControllerConfig:
-    """The controller's config from a params file and ``NAME:=VALUE`` overrides, as the node
-    builds it.
+    """The controller's config from a params file and ``NAME:=VALUE`` overrides.
+
+    Built as the node builds it.
 
     Parameters
     ----------
@@ -92,7 +94,8 @@ def load_controller_config(params_file: Optional[str] = None, overrides: Sequenc
             flat = params.params_for_node(params_file, node)
             if not any(params.node_key_matches(key, node) for key, _ in sections):
                 raise ConfigError(f"params file {params_file!r}: no section for node {node} (it "
-                                  f"has {', '.join(key for key, _ in sections)}); pass the run's --namespace")
+                                  f"has {', '.join(key for key, _ in sections)}); pass the "
+                                  "run's --namespace")
         else:  # a plain mapping of parameters
             flat = params.flatten(data)
         flat = {k: v for k, v in flat.items() if k not in _ROS_BUILTINS}

@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Dict, List, Mapping, Optional, Sequence
 
-from deepc_ros.bags.bagfile import DURATION_INFINITE_NS, BagError, BagMessage, BagReader, TopicInfo
+from deepc_ros.bags.bagfile import BagError, BagMessage, BagReader, DURATION_INFINITE_NS, TopicInfo
 from deepc_ros.wire import CLOCK, LOOP_QOS_DEPTH
 
 __all__ = [
@@ -63,8 +63,9 @@ def _duration_ns(value: Any) -> Optional[int]:
 
 
 def replay_qos(profiles: Sequence[Mapping[str, Any]], depth: int) -> ReplayQos:
-    """One offer for all recorded publishers of a topic (rosbag2's rule for several offers):
-    reliable only if every recorded publisher was, transient-local likewise; the timing
+    """One offer for all recorded publishers of a topic (rosbag2's rule for several offers).
+
+    Reliable only if every recorded publisher was, transient-local likewise; the timing
     policies are taken when all publishers agree.
 
     Parameters
