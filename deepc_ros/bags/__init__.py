@@ -1,4 +1,5 @@
-# SPDX-FileCopyrightText: 2026 deepc_ros developers # SPDX-License-Identifier: BSD-3-Clause
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
 """rosbag2 (MCAP) bags without rclpy.
 
 Writing, reading, recorded runs, KPIs, replay and offline evaluation.
