@@ -1,6 +1,6 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""Control core of deepc_ros: data model, predictors of ARX-MPC and OP/BL/IV DeePC, their QPs, the controller.
+"""Control core of deepc_ros: data model, predictors of ARX-MPC and OP/BL/IV DeePC, QPs, controller.
 
 No ROS, no plotting. Names are re-exported lazily (PEP 562): ``from deepc_ros.control import
 ClosedLoopController`` imports only what that class needs.
@@ -44,21 +44,22 @@ from deepc_ros._lazy import lazy_loader
 
 # public name -> the module of this package that defines it
 _EXPORTS = {
-    **dict.fromkeys(['DataBlocks', 'hankel'], 'hankel'),
-    **dict.fromkeys(['IdentificationData', 'IdentificationError', 'Normalizer', 'excitation_signal'], 'identification'),
-    **dict.fromkeys(['ArxModel', 'fit_arx', 'arx_predictor'], 'arx'),
-    **dict.fromkeys(['iv_predictor'], 'instrumental'),
-    **dict.fromkeys(['op_predictor'], 'projection'),
-    **dict.fromkeys(['bl_predictor'], 'bilevel'),
-    **dict.fromkeys(['LinearPredictor'], 'predictor'),
-    **dict.fromkeys(['CondensedQP', 'QPSolution'], 'qp'),
-    **dict.fromkeys(['LiftedBL', 'LiftedIV', 'LiftedOP', 'lifted_qp'], 'lifted'),
-    **dict.fromkeys(['RobustBLQP'], 'robust'),
-    **dict.fromkeys(['OffsetQP', 'offset_qp'], 'offset'),
-    **dict.fromkeys(['DataModel'], 'model'),
-    **dict.fromkeys(['ClosedLoopController', 'QPSolver', 'StepStatus', 'build_qp'], 'controller'),
-    **dict.fromkeys(['setpoint'], 'reference'),
-    **dict.fromkeys(['BurstLog', 'FaultGuard', 'StepSync'], 'faults'),
+    **dict.fromkeys(["DataBlocks", "hankel"], "hankel"),
+    **dict.fromkeys(["IdentificationData", "IdentificationError", "Normalizer",
+                     "excitation_signal"], "identification"),
+    **dict.fromkeys(["ArxModel", "fit_arx", "arx_predictor"], "arx"),
+    **dict.fromkeys(["iv_predictor"], "instrumental"),
+    **dict.fromkeys(["op_predictor"], "projection"),
+    **dict.fromkeys(["bl_predictor"], "bilevel"),
+    **dict.fromkeys(["LinearPredictor"], "predictor"),
+    **dict.fromkeys(["CondensedQP", "QPSolution"], "qp"),
+    **dict.fromkeys(["LiftedBL", "LiftedIV", "LiftedOP", "lifted_qp"], "lifted"),
+    **dict.fromkeys(["RobustBLQP"], "robust"),
+    **dict.fromkeys(["OffsetQP", "offset_qp"], "offset"),
+    **dict.fromkeys(["DataModel"], "model"),
+    **dict.fromkeys(["ClosedLoopController", "QPSolver", "StepStatus", "build_qp"], "controller"),
+    **dict.fromkeys(["setpoint"], "reference"),
+    **dict.fromkeys(["BurstLog", "FaultGuard", "StepSync"], "faults"),
 }
 
 __all__ = sorted(_EXPORTS)

@@ -64,7 +64,8 @@ class ArxModel:
         return np.roots(np.concatenate([[1.0], -self.a]))
 
 
-def regressors(u: np.ndarray, w: np.ndarray, y: np.ndarray, na: int, nb: int) -> tuple[np.ndarray, np.ndarray]:
+def regressors(u: np.ndarray, w: np.ndarray, y: np.ndarray, na: int, nb: int) -> tuple[np.ndarray,
+                                                                                       np.ndarray]:
     """Regressor matrix and targets (Phi, Y) of eq. arxBook.
 
     Parameters
@@ -93,7 +94,8 @@ def regressors(u: np.ndarray, w: np.ndarray, y: np.ndarray, na: int, nb: int) ->
     return np.array(rows), y[start + 1:T + 1]
 
 
-def fit_arx(u: np.ndarray, w: np.ndarray, y: np.ndarray, na: int, nb: int, constant: bool = False) -> ArxModel:
+def fit_arx(u: np.ndarray, w: np.ndarray, y: np.ndarray, na: int, nb: int,
+            constant: bool = False) -> ArxModel:
     """Least-squares ARX fit, theta = Phi^+ Y (eq. arxBook).
 
     Parameters
@@ -128,7 +130,8 @@ def fit_arx(u: np.ndarray, w: np.ndarray, y: np.ndarray, na: int, nb: int, const
     if constant:
         Phi = np.hstack([Phi, np.ones((Phi.shape[0], 1))])
     if Phi.shape[0] < Phi.shape[1]:
-        raise ValueError(f"{Phi.shape[0]} regression rows for {Phi.shape[1]} ARX parameters: too few data")
+        raise ValueError(f"{Phi.shape[0]} regression rows for {Phi.shape[1]} ARX parameters: "
+                         "too few data")
     theta = np.linalg.lstsq(Phi, Y, rcond=None)[0]
     nw = w.shape[1]
     a, b = theta[:na], theta[na:na + nb]
@@ -162,9 +165,11 @@ def arx_predictor(model: ArxModel, tini: int, tf: int, nw: int = 2) -> LinearPre
         If the model has a constant term or orders the window cannot hold.
     """
     if model.const != 0.0:
-        raise ValueError("arx_predictor takes a model without constant term (the predictor has no offset)")
+        raise ValueError("arx_predictor takes a model without constant term (the predictor "
+                         "has no offset)")
     if model.na > tini or model.nb > tini + 1:
-        raise ValueError(f"ARX orders na={model.na}, nb={model.nb} need Tini >= na and Tini >= nb - 1 (Tini={tini})")
+        raise ValueError(f"ARX orders na={model.na}, nb={model.nb} need Tini >= na and Tini >= nb "
+                         f"- 1 (Tini={tini})")
     n_p = known_length(tini, tf, nw)
     n = n_p + tf
     o_u, o_w, o_y, o_wf, o_fu = 0, tini, tini + tini * nw, tini + tini * nw + tini, n_p

@@ -71,15 +71,15 @@ def _solve_kkt(M: np.ndarray, R: np.ndarray) -> np.ndarray:
     return scipy.linalg.lstsq(M, R, lapack_driver="gelsd")[0]
 
 
-def _solve_kkt_blocks(blocks: DataBlocks, H: np.ndarray, eps_g: float, R: np.ndarray) -> np.ndarray | None:
+def _solve_kkt_blocks(blocks: DataBlocks, H: np.ndarray, eps_g: float,
+                      R: np.ndarray) -> np.ndarray | None:
     """M^-1 R by block elimination, without forming or factorising the (ng + nh)^2 matrix M.
 
-    A = Y_p'Y_p + eps_g I is a rank-Tini update of eps_g I, so A^-1 X = (X - Y_p' C^-1 Y_p X) / eps_g
-    with C = eps_g I + Y_p Y_p' (Tini x Tini, Woodbury), and with the Schur complement
-    S = H A^-1 H' (nh x nh): kappa = S^-1 (H A^-1 R_1 - R_2), g = A^-1 (R_1 - H' kappa).
-    O(ng nh^2) instead of O((ng + nh)^3): milliseconds instead of seconds at T = 2880.
-    None where it does not apply (eps_g = 0, or S not positive definite): the caller then
-    solves with M.
+    A = Y_p'Y_p + eps_g I is a rank-Tini update of eps_g I, so A^-1 X = (X - Y_p' C^-1 Y_p X) /
+    eps_g with C = eps_g I + Y_p Y_p' (Tini x Tini, Woodbury), and with the Schur complement S = H
+    A^-1 H' (nh x nh): kappa = S^-1 (H A^-1 R_1 - R_2), g = A^-1 (R_1 - H' kappa). O(ng nh^2)
+    instead of O((ng + nh)^3): milliseconds instead of seconds at T = 2880. None where it does not
+    apply (eps_g = 0, or S not positive definite): the caller then solves with M.
     """
     if eps_g <= 0:
         return None
@@ -171,4 +171,5 @@ def bl_predictor(blocks: DataBlocks, eps_g: float, reg: float = 1e-10) -> Linear
     if reg > 0:
         # ||g||^2 + ||kappa||^2 = ||Zu u + Zp p||^2, and ||u_bar||^2 = ||u||^2.
         terms = [(reg, Zu, Zp), (reg, np.eye(tf), np.zeros((tf, Zp.shape[1])))]
-    return LinearPredictor("bl", F, G, reg=terms, meta={"Zp": Zp, "Zu": Zu, "eps_g": eps_g, "ng": ng})
+    return LinearPredictor("bl", F, G, reg=terms,
+                           meta={"Zp": Zp, "Zu": Zu, "eps_g": eps_g, "ng": ng})

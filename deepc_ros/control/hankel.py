@@ -86,7 +86,8 @@ class DataBlocks:
     Yf: np.ndarray
 
     @classmethod
-    def from_signals(cls, u: np.ndarray, w: np.ndarray, z: np.ndarray, tini: int, tf: int) -> "DataBlocks":
+    def from_signals(cls, u: np.ndarray, w: np.ndarray, z: np.ndarray, tini: int,
+                     tf: int) -> "DataBlocks":
         """Hankel matrices of depth tini + tf of the signals, split at tini (eq. extH).
 
         Parameters
@@ -160,7 +161,8 @@ class DataBlocks:
         return h.hexdigest()
 
 
-def known_vector(u_ini: np.ndarray, w_ini: np.ndarray, y_ini: np.ndarray, w_f: np.ndarray) -> np.ndarray:
+def known_vector(u_ini: np.ndarray, w_ini: np.ndarray, y_ini: np.ndarray,
+                 w_f: np.ndarray) -> np.ndarray:
     """The known vector p = [u_ini; w_ini; y_ini; w_f] of one step (all normalised).
 
     Parameters

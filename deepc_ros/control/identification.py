@@ -85,13 +85,14 @@ def check_persistent_excitation(u: np.ndarray, order: int, name: str = "u") -> N
     rows = order * u.shape[1]
     if cols < rows:
         raise IdentificationError(
-            f"{name} has {u.shape[0]} samples: too short to be persistently exciting of order {order} "
-            f"(needs at least {rows + order - 1})")
+            f"{name} has {u.shape[0]} samples: too short to be persistently exciting of "
+            f"order {order} (needs at least {rows + order - 1})")
     h = hankel(u, order)
     rank = np.linalg.matrix_rank(h)
     if rank < rows:
         raise IdentificationError(
-            f"{name} is not persistently exciting of order {order}: rank H_{order}[{name}] = {rank}, expected {rows}")
+            f"{name} is not persistently exciting of order {order}: rank H_{order}[{name}] = "
+            f"{rank}, expected {rows}")
 
 
 @dataclass(frozen=True)
@@ -141,7 +142,8 @@ class Normalizer:
         def std(x: np.ndarray, name: str) -> np.ndarray:
             s = np.std(x, axis=0)
             if np.any(s <= 0) or not np.all(np.isfinite(s)):
-                raise IdentificationError(f"identification signal {name} is constant or not finite (std {s})")
+                raise IdentificationError(f"identification signal {name} is constant or not "
+                                          f"finite (std {s})")
             return s
         return cls(float(np.mean(u)), float(std(u, "u")), np.mean(w, axis=0), std(w, "w"),
                    float(np.mean(y)), float(std(y, "y")))
@@ -258,7 +260,8 @@ class IdentificationData:
                 f"expected u(T,), w(T, 2), y(T+1,)")
         for name, x in (("u", self.u), ("w", self.w), ("y", self.y)):
             if not np.all(np.isfinite(x)):
-                raise IdentificationError(f"identification signal {name} contains non-finite values")
+                raise IdentificationError(f"identification signal {name} contains "
+                                          "non-finite values")
 
     @property
     def T(self) -> int:

@@ -37,7 +37,8 @@ def iv_gain(blocks: DataBlocks, rtol: float = 1e-10) -> np.ndarray:
     return blocks.Yf @ pinv_rows(blocks.hhat, rtol)
 
 
-def iv_predictor(blocks: DataBlocks, rtol: float = 1e-10, gain: np.ndarray | None = None) -> LinearPredictor:
+def iv_predictor(blocks: DataBlocks, rtol: float = 1e-10,
+                 gain: np.ndarray | None = None) -> LinearPredictor:
     """IV DeePC, eq. iv2b, as y = F p + G u.
 
     Parameters

@@ -38,12 +38,14 @@ __all__ = [
 # The per-method OSQP settings and POLISH_EPS of these forms are in the method table
 # (deepc_ros.methods: LiftedForm.osqp, .fixed, .polish_eps; see _settings for why). Read-only views
 # of the built-in methods' values under the default config, for the benchmarks:
-LIFTED_OSQP = {m: methods.get(m).lifted_settings(OsqpConfig()) for m in methods.BUILTIN if methods.get(m).lifted}
+LIFTED_OSQP = {m: methods.get(m).lifted_settings(OsqpConfig()) for m in methods.BUILTIN
+               if methods.get(m).lifted}
 _BASE = LIFTED_OSQP["op"]
 
 
-# Fast path of IV and BL (it keeps the lifted forms' step time down): ADMM only to POLISH_EPS, then OSQP's polishing (the KKT
-# system of the active set that ADMM found, solved directly), then an explicit check of the
+# Fast path of IV and BL (it keeps the lifted forms' step time down): ADMM only to POLISH_EPS, then
+# OSQP's polishing (the KKT system of the active set that ADMM found, solved directly), then an
+# explicit check of the
 # polished point against the KKT conditions of the unscaled problem (primal and dual residual,
 # complementarity) at the method's tight tolerance of LIFTED_OSQP. Only a verified point is
 # returned; otherwise the tight ADMM solve runs, warm-started, exactly as without the fast path
@@ -57,7 +59,7 @@ _BASE = LIFTED_OSQP["op"]
 # off, hence delta 1e-10 and 100 refinement steps. OP keeps the tight ADMM solve: its A is
 # fixed (no refactorisation per step) and polishing made it 3x slower (the dense (I - Pi) block).
 POLISH_EPS = {m: methods.get(m).lifted.polish_eps for m in LIFTED_OSQP}  # view of the method table
-POLISH_SETTINGS = dict(delta=1e-10, polish_refine_iter=100)
+POLISH_SETTINGS = {"delta": 1e-10, "polish_refine_iter": 100}
 
 
 def _settings(cfg: OsqpConfig) -> dict:
@@ -67,15 +69,17 @@ def _settings(cfg: OsqpConfig) -> dict:
     # steps unless sigma is raised to 1e-3 (sigma is a proximal term: the optimum
     # is unchanged), and its near-zero curvature trips OSQP's dual-infeasibility
     # test unless eps_dual_inf is ~0; the tight solves do not polish (POLISH_EPS below).
-    return dict(verbose=False, eps_abs=cfg.eps_abs, eps_rel=cfg.eps_rel, max_iter=cfg.max_iter,
-                polishing=cfg.polish, adaptive_rho=cfg.adaptive_rho, scaling=cfg.scaling, sigma=cfg.sigma,
-                eps_dual_inf=cfg.eps_dual_inf, warm_starting=True)
+    return {"verbose": False, "eps_abs": cfg.eps_abs, "eps_rel": cfg.eps_rel,
+            "max_iter": cfg.max_iter, "polishing": cfg.polish, "adaptive_rho": cfg.adaptive_rho,
+            "scaling": cfg.scaling, "sigma": cfg.sigma, "eps_dual_inf": cfg.eps_dual_inf,
+            "warm_starting": True}
 
 
 class _LiftedBase:
     """Shared bookkeeping: offsets of u and y in x, bounds rows, solve loop."""
 
-    def __init__(self, tf: int, settings: OsqpConfig | None, polish_eps: float | None = None) -> None:
+    def __init__(self, tf: int, settings: OsqpConfig | None,
+                 polish_eps: float | None = None) -> None:
         self.tf = tf
         self.settings = settings or _BASE
         self._solver = osqp.OSQP()
@@ -84,19 +88,23 @@ class _LiftedBase:
         self.polished = 0  # solves answered by a verified polished point
         self.tight_solves = 0  # solves that needed the tight ADMM run
 
-    def _setup(self, P: sp.spmatrix, A: sp.csc_matrix, l: np.ndarray, u: np.ndarray) -> None:
-        self._l, self._u = l, u
+    def _setup(self, P: sp.spmatrix, A: sp.csc_matrix, lo: np.ndarray, u: np.ndarray) -> None:
+        self._l, self._u = lo, u
         self._P, self._A = sp.csc_matrix(P), A  # kept for the KKT check (A's data tracks updates)
         opts = _settings(self.settings)
-        self._tight = dict(eps_abs=opts["eps_abs"], eps_rel=opts["eps_rel"], polishing=opts["polishing"])
+        self._tight = {"eps_abs": opts["eps_abs"], "eps_rel": opts["eps_rel"],
+                       "polishing": opts["polishing"]}
         if self._polish_eps is not None:
-            self._fast = dict(eps_abs=self._polish_eps, eps_rel=self._polish_eps, polishing=True)
+            self._fast = {"eps_abs": self._polish_eps, "eps_rel": self._polish_eps,
+                          "polishing": True}
             opts.update(self._fast, **POLISH_SETTINGS)
-        self._solver.setup(sp.triu(P, format="csc"), np.zeros(P.shape[0]), A, l, u, **opts)
+        self._solver.setup(sp.triu(P, format="csc"), np.zeros(P.shape[0]), A, lo, u, **opts)
 
     def _kkt_ok(self, x: np.ndarray, y: np.ndarray, q: np.ndarray) -> bool:
-        """x, y satisfy the KKT conditions to the tight tolerance (OSQP's unscaled criteria,
-        plus complementarity, which ADMM's criteria leave to convergence)."""
+        """x, y satisfy the KKT conditions to the tight tolerance.
+
+        OSQP's unscaled criteria, plus complementarity, which ADMM's criteria leave to convergence.
+        """
         eps_abs, eps_rel = self._tight["eps_abs"], self._tight["eps_rel"]
         Ax = self._A @ x
         z = np.clip(Ax, self._l, self._u)
@@ -120,7 +128,7 @@ class _LiftedBase:
         return x[self._iu:self._iu + self.tf]
 
     def solve(self, p: np.ndarray, r: np.ndarray, warm_u: np.ndarray | None = None) -> QPSolution:
-        """OP and IV: the first rows pin the known vector p; the cost is ||y - r||^2 (+ fixed terms)."""
+        """OP and IV: the first rows pin the known vector p; cost ||y - r||^2 (+ fixed terms)."""
         t0 = time.perf_counter()
         self._l[:self._nk] = p
         self._u[:self._nk] = p
@@ -156,7 +164,9 @@ class _LiftedBase:
 
 
 class LiftedOP(_LiftedBase):
-    """Method 1: min ||y - r||^2 + lam ||(I - Pi) g||^2 s.t. H g = v, Pi = H-hat^+ H-hat (eq. deepc).
+    """Method 1: min ||y - r||^2 + lam ||(I - Pi) g||^2 s.t. H g = v (eq. deepc).
+
+    Pi = H-hat^+ H-hat.
 
     Parameters
     ----------
@@ -192,12 +202,11 @@ class LiftedOP(_LiftedBase):
         ], format="csc")
         self._nk = nk
         self._box = slice(nk + 2 * tf, nk + 3 * tf)
-        l = np.zeros(A.shape[0])
+        lo = np.zeros(A.shape[0])
         u = np.zeros(A.shape[0])
-        l[self._box], u[self._box] = lower, upper
+        lo[self._box], u[self._box] = lower, upper
         self._lower, self._upper = np.asarray(lower, float), np.asarray(upper, float)
-        self._setup(P, A, l, u)
-
+        self._setup(P, A, lo, u)
 
 
 class LiftedIV(_LiftedBase):
@@ -235,12 +244,11 @@ class LiftedIV(_LiftedBase):
         ], format="csc")
         self._nk = rows_known.size
         self._box = slice(self._nk + 2 * tf, self._nk + 3 * tf)
-        l = np.zeros(A.shape[0])
+        lo = np.zeros(A.shape[0])
         u = np.zeros(A.shape[0])
-        l[self._box], u[self._box] = lower, upper
+        lo[self._box], u[self._box] = lower, upper
         self._lower, self._upper = np.asarray(lower, float), np.asarray(upper, float)
-        self._setup(P, A, l, u)
-
+        self._setup(P, A, lo, u)
 
 
 class LiftedBL(_LiftedBase):
@@ -275,10 +283,12 @@ class LiftedBL(_LiftedBase):
         H = np.vstack([b.Up, b.Wp, b.Uf, b.Wf])
         ng, nh = b.columns, H.shape[0]
         eps_g = c.eps_g_value
-        kij = [(i, j, ch) for i in range(tf) for j in range(i) for ch in range(nw)] if with_K else []
+        kij = [(i, j, ch) for i in range(tf) for j in range(i)
+               for ch in range(nw)] if with_K else []
         nK = len(kij)
         self._kij = np.array(kij, dtype=int).reshape(-1, 3)
-        i_g, i_k, i_e, i_ub = 0, ng, ng + nh, ng + nh + tini
+        # x = [g (from 0); kappa (from ng); e; u_bar; K; y]
+        i_e, i_ub = ng + nh, ng + nh + tini
         i_K = i_ub + tf
         i_y = i_K + nK
         n = i_y + tf
@@ -289,15 +299,17 @@ class LiftedBL(_LiftedBase):
         diag[i_e:i_e + tini] = 0.0
         diag[i_y:] = 2.0
         P = sp.diags(diag, format="csc")
-        # Rows: [stationarity (ng); e = Y_p g - y_ini (tini); H g = b (nh); Y_f g - y = 0 (tf); box (tf)].
-        r_stat, r_e, r_H = 0, ng, ng + tini
+        # Rows: [stationarity (ng); e = Y_p g - y_ini (tini); H g = b (nh); Y_f g - y = 0 (tf);
+        # box (tf)]; the stationarity rows start at 0.
+        r_e, r_H = ng, ng + tini
         r_y = r_H + nh
         r_box = r_y + tf
         i_uf = tini * (1 + nw)  # Uf rows inside H = [Up; Wp; Uf; Wf]
         eye = sp.identity
         Z = None
         A_static = sp.bmat([
-            [eps_g * eye(ng) if eps_g > 0 else sp.csc_matrix((ng, ng)), sp.csc_matrix(H.T), sp.csc_matrix(b.Yp.T), Z, Z, Z],
+            [eps_g * eye(ng) if eps_g > 0 else sp.csc_matrix((ng, ng)), sp.csc_matrix(H.T),
+             sp.csc_matrix(b.Yp.T), Z, Z, Z],
             [sp.csc_matrix(b.Yp), Z, -eye(tini), Z, Z, Z],
             [sp.csc_matrix(H), Z, Z, -sp.csc_matrix(np.eye(nh)[:, i_uf:i_uf + tf]), Z, Z],
             [sp.csc_matrix(b.Yf), Z, Z, Z, Z, -eye(tf)],
@@ -318,12 +330,12 @@ class LiftedBL(_LiftedBase):
         self._ng, self._nh, self._tini, self._nw = ng, nh, tini, nw
         self._r_e, self._r_H = r_e, r_H
         self._box = slice(r_box, r_box + tf)
-        l = np.zeros(A.shape[0])
+        lo = np.zeros(A.shape[0])
         u = np.zeros(A.shape[0])
-        l[self._box], u[self._box] = lower, upper
+        lo[self._box], u[self._box] = lower, upper
         self._lower, self._upper = np.asarray(lower, float), np.asarray(upper, float)
         self._w_f = np.zeros((tf, nw))
-        self._setup(P, A, l, u)
+        self._setup(P, A, lo, u)
 
     def solve(self, p: np.ndarray, r: np.ndarray, warm_u: np.ndarray | None = None) -> QPSolution:
         """Solve for one step.
@@ -363,7 +375,7 @@ class LiftedBL(_LiftedBase):
         return self._run(q, t0)
 
     def _inputs(self, x: np.ndarray) -> np.ndarray:
-        """u = u_bar + K w_f."""
+        """The inputs u = u_bar + K w_f."""
         u = x[self._iu:self._iu + self.tf].copy()
         if self._kij.size:
             K = x[self._iK:self._iK + self._kij.shape[0]]
@@ -416,6 +428,7 @@ def lifted_qp(method: str, model: "DataModel", lower: np.ndarray, upper: np.ndar
     Raises
     ------
     ConfigError
-        If the method is unknown, has no lifted form, or the config sets an OSQP field the form fixes.
+        If the method is unknown, has no lifted form, or the config sets an OSQP field the form
+        fixes.
     """
     return methods.get(method).build_lifted(model, lower, upper, settings, polish)

@@ -16,7 +16,8 @@ from deepc_ros.config import ConfigError, ControllerConfig
 from deepc_ros.control.arx import ArxModel, arx_predictor, fit_arx
 from deepc_ros.control.bilevel import bl_predictor
 from deepc_ros.control.hankel import DataBlocks
-from deepc_ros.control.identification import IdentificationData, Normalizer, check_persistent_excitation
+from deepc_ros.control.identification import (IdentificationData, Normalizer,
+                                              check_persistent_excitation)
 from deepc_ros.control.instrumental import iv_gain, iv_predictor
 from deepc_ros.control.predictor import LinearPredictor
 from deepc_ros.control.projection import op_predictor

@@ -25,9 +25,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from deepc_ros import methods
+from deepc_ros.config import OsqpConfig
 from deepc_ros.control.arx import arx_predictor, fit_arx
 from deepc_ros.control.bilevel import _solve_kkt
-from deepc_ros.config import OsqpConfig
 from deepc_ros.control.hankel import DataBlocks, known_length
 from deepc_ros.control.predictor import LinearPredictor, pinv_rows, split_columns
 from deepc_ros.control.qp import CondensedQP, QPSolution
@@ -55,14 +55,16 @@ def affine_arx(model: DataModel) -> tuple[LinearPredictor, np.ndarray]:
     Returns
     -------
     tuple
-        (LinearPredictor, c): the predictor of y - c and the constant c over the horizon, shape (tf,).
+        (LinearPredictor, c): the predictor of y - c and the constant c over the horizon, shape
+        (tf,).
     """
     c = model.cfg
     arx = fit_arx(model.un, model.wn, model.yn, c.tini, c.tini, constant=True)
     pred = arx_predictor(replace(arx, const=0.0), c.tini, c.tf, model.blocks.nw)
     const = np.zeros(c.tf + arx.na)  # leading na zeros: the measured past carries no constant
     for j in range(c.tf):
-        const[arx.na + j] = arx.const + sum(arx.a[i] * const[arx.na + j - 1 - i] for i in range(arx.na))
+        const[arx.na + j] = arx.const + sum(arx.a[i] * const[arx.na + j - 1 - i]
+                                            for i in range(arx.na))
     pred.meta["model"] = arx
     return pred, const[arx.na:]
 
@@ -98,7 +100,8 @@ def affine_iv(model: DataModel) -> tuple[LinearPredictor, np.ndarray]:
     Returns
     -------
     tuple
-        (LinearPredictor, c): the predictor of y - c and the constant c over the horizon, shape (tf,).
+        (LinearPredictor, c): the predictor of y - c and the constant c over the horizon, shape
+        (tf,).
     """
     b = model.blocks
     K, const, _ = affine_iv_gain(b, model.cfg.pinv_rtol)
@@ -107,7 +110,8 @@ def affine_iv(model: DataModel) -> tuple[LinearPredictor, np.ndarray]:
 
 
 def affine_op(model: DataModel) -> tuple[LinearPredictor, np.ndarray]:
-    """Method 1 with 1'g = 1 in H g = v: the affine IV predictor under the weight W of projection.py,
+    """Method 1 with 1'g = 1 in H g = v: the affine IV predictor under projection.py's weight W.
+
     W = (I + Y_f (I - Pi) Y_f' / lam)^-1 with Pi the projector of the augmented H-hat.
 
     Parameters
@@ -118,7 +122,8 @@ def affine_op(model: DataModel) -> tuple[LinearPredictor, np.ndarray]:
     Returns
     -------
     tuple
-        (LinearPredictor, c): the predictor of y - c and the constant c over the horizon, shape (tf,).
+        (LinearPredictor, c): the predictor of y - c and the constant c over the horizon, shape
+        (tf,).
     """
     b = model.blocks
     K, const, hh = affine_iv_gain(b, model.cfg.pinv_rtol)
@@ -130,15 +135,17 @@ def affine_op(model: DataModel) -> tuple[LinearPredictor, np.ndarray]:
     def plan_output(p: np.ndarray, u: np.ndarray, r: np.ndarray) -> np.ndarray:
         return r + W @ (F @ p + G @ u - r)  # r arrives already shifted by the constant (OffsetQP)
 
-    return LinearPredictor("op", F, G, W=W, plan_output=plan_output, meta={"gain": K, "affine": True}), const
+    return LinearPredictor("op", F, G, W=W, plan_output=plan_output,
+                           meta={"gain": K, "affine": True}), const
 
 
 def affine_bl(model: DataModel) -> tuple[LinearPredictor, np.ndarray]:
-    """Eq. bilevel with the row 1' appended to H and 1 to its right-hand side (1'g = 1 in the inner
-    problem), condensed as in bilevel.py: [g; kappa] = Zp p + Zu u + z1.
+    """Eq. bilevel with the row 1' appended to H and 1 to its right-hand side.
 
-    The paper's 1e-10 terms act on Zp p + Zu u (their constant part z1 is left out: at weight 1e-10 it
-    moves the optimum by far less than the solver tolerance).
+    That is 1'g = 1 in the inner problem, condensed as in bilevel.py: [g; kappa] = Zp p + Zu u + z1.
+
+    The paper's 1e-10 terms act on Zp p + Zu u (their constant part z1 is left out: at weight 1e-10
+    it moves the optimum by far less than the solver tolerance).
 
     Parameters
     ----------
@@ -148,7 +155,8 @@ def affine_bl(model: DataModel) -> tuple[LinearPredictor, np.ndarray]:
     Returns
     -------
     tuple
-        (LinearPredictor, c): the predictor of y - c and the constant c over the horizon, shape (tf,).
+        (LinearPredictor, c): the predictor of y - c and the constant c over the horizon, shape
+        (tf,).
     """
     b, c = model.blocks, model.cfg
     tini, tf, nw = b.tini, b.tf, b.nw
@@ -169,7 +177,8 @@ def affine_bl(model: DataModel) -> tuple[LinearPredictor, np.ndarray]:
     R[ng + nh - 1, -1] = 1.0
     X = _solve_kkt(M, R)
     Zp, Zu, z1 = X[:, :n_p], X[:, n_p:n_p + tf], X[:, -1]
-    terms = [(c.bl_reg, Zu, Zp), (c.bl_reg, np.eye(tf), np.zeros((tf, n_p)))] if c.bl_reg > 0 else []
+    terms = [(c.bl_reg, Zu, Zp), (c.bl_reg, np.eye(tf),
+                                  np.zeros((tf, n_p)))] if c.bl_reg > 0 else []
     pred = LinearPredictor("bl", b.Yf @ Zp[:ng], b.Yf @ Zu[:ng], reg=terms,
                            meta={"Zp": Zp, "Zu": Zu, "z1": z1, "affine": True})
     return pred, b.Yf @ z1[:ng]
@@ -217,7 +226,8 @@ class OffsetQP:
         OSQP settings; None uses the defaults.
     """
 
-    def __init__(self, base: LinearPredictor, c: np.ndarray | None, lower: np.ndarray, upper: np.ndarray,
+    def __init__(self, base: LinearPredictor, c: np.ndarray | None, lower: np.ndarray,
+                 upper: np.ndarray,
                  tini: int, nw: int, estimate: bool = False, gain: float = 1.0,
                  settings: OsqpConfig | None = None) -> None:
         self.base = base
@@ -241,7 +251,7 @@ class OffsetQP:
         self.inner.set_bounds(lower, upper)
 
     def _continues(self, p0: np.ndarray, p: np.ndarray) -> bool:
-        """p is the known vector of the step right after p0 (u_ini, w_ini, y_ini shifted by one)."""
+        """Whether p is the known vector of the step after p0 (u_ini, w_ini, y_ini shifted)."""
         t, nw = self.tini, self.nw
         oy = t + t * nw
         return (np.allclose(p0[1:t], p[:t - 1], atol=1e-12, rtol=0)
@@ -290,7 +300,8 @@ class OffsetQP:
         sol = self.inner.solve(p, r - shift, warm_u)
         if sol.ok:
             sol.y = sol.y + shift
-        self._prev = (np.array(p, float), sol.u.copy() if sol.ok else (None if warm_u is None else warm_u.copy()))
+        self._prev = (np.array(p, float),
+                      sol.u.copy() if sol.ok else (None if warm_u is None else warm_u.copy()))
         return sol
 
 

@@ -72,9 +72,10 @@ def osqp_settings(cfg: OsqpConfig) -> dict:
     dict
         Keyword arguments of ``osqp.OSQP.setup``.
     """
-    return dict(verbose=False, eps_abs=cfg.eps_abs, eps_rel=cfg.eps_rel, max_iter=cfg.max_iter,
-                polishing=cfg.polish, adaptive_rho=cfg.adaptive_rho, scaling=cfg.scaling, sigma=cfg.sigma,
-                eps_dual_inf=cfg.eps_dual_inf, warm_starting=True, check_termination=10)
+    return {"verbose": False, "eps_abs": cfg.eps_abs, "eps_rel": cfg.eps_rel,
+            "max_iter": cfg.max_iter, "polishing": cfg.polish, "adaptive_rho": cfg.adaptive_rho,
+            "scaling": cfg.scaling, "sigma": cfg.sigma, "eps_dual_inf": cfg.eps_dual_inf,
+            "warm_starting": True, "check_termination": 10}
 
 
 def solution_ok(status_val: int, x: np.ndarray | None) -> bool:
@@ -92,7 +93,8 @@ def solution_ok(status_val: int, x: np.ndarray | None) -> bool:
     bool
         True if solved and x is finite.
     """
-    return status_val == osqp.SolverStatus.OSQP_SOLVED and x is not None and bool(np.all(np.isfinite(x)))
+    return (status_val == osqp.SolverStatus.OSQP_SOLVED and x is not None
+            and bool(np.all(np.isfinite(x))))
 
 
 class CondensedQP:

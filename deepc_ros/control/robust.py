@@ -6,7 +6,8 @@ The paper forecasts perfectly, so its uncertainty set is W-tilde = 0 and "the ro
 not actively used". Here:
 
 * The imperfect forecasts themselves are simulated in ``deepc_ros.sim.forecast``.
-* ``RobustBLQP``: eq. bilevel with the box W-tilde = {delta : |delta_{j,c}| <= Delta_{j,c}} around the
+* ``RobustBLQP``: eq. bilevel with the box W-tilde = {delta : |delta_{j,c}| <= Delta_{j,c}} around
+  the
   nominal forecast w-bar and the causal disturbance feedback u = u-bar + K delta, K strictly lower
   block-triangular (eq. Kmatrix: u_i may react to the forecast errors of the steps j < i, which
   have been measured by then). It is the condensed BL of bilevel.py (y = F p + G u, the KKT map of
@@ -49,7 +50,7 @@ __all__ = [
 
 
 def lead_profile(tf: int) -> np.ndarray:
-    """Forecast-error bound per lead j = 0..tf-1 relative to the bound at the last lead: j / (tf - 1).
+    """Forecast-error bound per lead j = 0..tf-1 relative to the last lead's: j / (tf - 1).
 
     Parameters
     ----------
@@ -110,9 +111,11 @@ class RobustBLQP:
         tf, tini, nw = b.tf, b.tini, b.nw
         self.tf, self.nw = tf, nw
         self.predictor = model.predictor("bl")  # nominal BL: y = F p + G u plus the 1e-10 terms
-        self.delta = uncertainty_box(c, model.norm, nw) if delta is None else np.asarray(delta, float)
+        self.delta = uncertainty_box(c, model.norm, nw) if delta is None else np.asarray(delta,
+                                                                                         float)
         if self.delta.shape != (tf, nw) or np.any(self.delta < 0):
-            raise ConfigError(f"uncertainty box of shape {self.delta.shape}: expected ({tf}, {nw}) half-widths >= 0")
+            raise ConfigError(f"uncertainty box of shape {self.delta.shape}: expected ({tf}, {nw}) "
+                              "half-widths >= 0")
         H0, self._Qp, self._Qr = self.predictor.cost_matrices()
         G = self.predictor.G
         Fw = self.predictor.F[:, tini * (2 + nw):]  # columns j * nw + c (time-major, as w_f in p)
@@ -208,10 +211,13 @@ class RobustBLQP:
         self._y = np.array(res.y, dtype=float)
         ubar = np.clip(x[:tf], self.lower, self.upper)
         margin = self.margins(x)
-        tight = (margin > 1e-9) & ((ubar + margin >= self.upper - 1e-6) | (ubar - margin <= self.lower + 1e-6))
+        tight = (margin > 1e-9) & ((ubar
+                                    + margin >= self.upper - 1e-6) | (ubar - margin <= self.lower
+                                                                      + 1e-6))
         self.tightened_steps += int(tight.any())
         # Applied plan and planned output at the nominal forecast (delta = 0): u = u-bar.
-        return QPSolution(ubar, self.predictor.planned_output(p, ubar, r), str(res.info.status), True,
+        return QPSolution(ubar, self.predictor.planned_output(p, ubar, r), str(res.info.status),
+                          True,
                           int(res.info.iter), time.perf_counter() - t0)
 
     def margins(self, x: np.ndarray | None = None) -> np.ndarray:
@@ -230,7 +236,8 @@ class RobustBLQP:
         x = self._x if x is None else x
         if x is None:
             return np.zeros(self.tf)
-        return np.abs(self._margin_rows @ np.r_[np.zeros(self.tf + self.nK), np.abs(x[self.tf:self.tf + self.nK])])
+        return np.abs(self._margin_rows @ np.r_[np.zeros(self.tf + self.nK),
+                                                np.abs(x[self.tf:self.tf + self.nK])])
 
     def K_matrix(self, x: np.ndarray | None = None) -> np.ndarray:
         """K of eq. Kmatrix, (tf, tf * nw), of the last (or given) solution.
@@ -249,5 +256,6 @@ class RobustBLQP:
         K = np.zeros((self.tf, self.tf * self.nw))
         if x is None or self.nK == 0:
             return K
-        K[self._kij[:, 0], self._kij[:, 1] * self.nw + self._kij[:, 2]] = x[self.tf:self.tf + self.nK]
+        K[self._kij[:, 0], self._kij[:, 1] * self.nw + self._kij[:, 2]] = x[self.tf:self.tf
+                                                                            + self.nK]
         return K
