@@ -361,9 +361,11 @@ class ClosedLoopController:
         return np.asarray(y, dtype=float)[:n]
 
     def absorb(self, u: float, w: np.ndarray, y: float) -> None:
-        """Record a past step that never ran (the plant held input u; w and y made up by the
-        caller) as ``step`` would have recorded it, without deciding anything: identification
-        sample or Tini history; the last plan moves on by one step.
+        """Record a step whose input this controller did not decide, as ``step`` would have.
+
+        The plant held input u; w and y are measured, or made up by the caller for a step that
+        never ran. The step becomes an identification sample or Tini history; the last plan
+        moves on by one step, and nothing is predicted from the last control step any more.
 
         Parameters
         ----------
@@ -391,6 +393,8 @@ class ClosedLoopController:
         self._hist_w.append(w.copy())
         if self._plan_n is not None:
             self._plan_n = np.concatenate((self._plan_n[1:], self._plan_n[-1:]))
+        # The last control step's known vector no longer ends at the newest step (predict_held).
+        self._last_p, self._last_qp = None, None
 
     def reset_history(self) -> None:
         """Forget the Tini history and the last plan (the next Tini steps warm up with

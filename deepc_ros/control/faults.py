@@ -41,6 +41,9 @@ step out of whatever arrived:
   new measurement; so the Tini window is continuous and control resumes without a bump. A longer
   gap restarts the history (Tini warm-up steps with ``safe_input``; an unfinished identification
   starts over);
+* a step taken in without an answer (:meth:`FaultGuard.hold`: a managed controller that is
+  inactive) is recorded with the last command, which the plant holds, and the step's real
+  samples, so that control resumes later on a continuous history;
 * a solve that is not ``solved`` is already handled by the controller (previous plan shifted and
   clipped, ``safe_input`` after ``max_consecutive_fallbacks``); the guard adds the rate-limited
   warning and keeps the command finite and inside the bounds whatever happens.
@@ -1022,6 +1025,77 @@ class FaultGuard:
         """
         cfg = self.cfg
         ctrl = self.ctrl
+        y_k, f_k = self._samples(k, y, forecast)
+        u = ctrl.step(k, y_k, f_k)
+        status = ctrl.last
+        if status is not None and status.fallback:
+            self.log.fault("solver", f"step {k}: OSQP {status.status or 'failed'} ({status.method}); "
+                           + ("applying safe_input" if status.safe_input else
+                              "previous plan shifted by one step")
+                           + f" ({ctrl.consecutive_fallbacks} in a row)")
+        lo, hi = ctrl.u_min, ctrl.u_max
+        if not math.isfinite(u):  # never reached by the controller as built; a last line
+            self.counts.nonfinite_commands += 1
+            u = float(np.clip(cfg.safe_input, lo, hi))
+            self.log.fault("command", f"step {k}: command not finite, applying safe_input")
+        u = float(min(max(u, lo), hi))
+        if status is not None:
+            status.u = u
+            self.counts.safe_inputs += int(status.safe_input)
+        self.restarted, self._restart_pending = self._restart_pending, False
+        self._y_next = self._predict_next(u)
+        self.last_k = k
+        self.last_command = u
+        self.log.end_step()
+        return u
+
+    def hold(self, k: int, y: Optional[float], forecast: Optional[np.ndarray]) -> bool:
+        """Take in step k without deciding its input: the plant holds the last command over it.
+
+        A managed controller that is inactive does not answer its steps. The step is recorded
+        as :meth:`step` records one whose input was the last command (identification sample or
+        Tini history), with the same checks, substitutions and gap refill, so that a later
+        :meth:`step` continues on a continuous history.
+
+        Parameters
+        ----------
+        k : int
+            Step; must increase from call to call.
+        y : float or None
+            Measurement [degC], or None if missing.
+        forecast : numpy.ndarray or None
+            Forecast (tf, 2), or None if missing.
+
+        Returns
+        -------
+        bool
+            True if recorded; False (nothing changed) when no command was sent since the start
+            or since the last valid samples were forgotten: the input the plant holds is then
+            unknown, and the history starts with the next :meth:`step`.
+
+        Raises
+        ------
+        ValueError
+            If k does not increase, or a sample is missing with nothing to substitute.
+        """
+        if self.last_command is None:
+            return False
+        y_k, f_k = self._samples(k, y, forecast)
+        self.ctrl.absorb(self.last_command, f_k[0], y_k)
+        self.restarted, self._restart_pending = self._restart_pending, False
+        self._y_next = None  # no plan was made for this step: nothing predicts the next one
+        self.last_k = k
+        self.log.end_step()
+        return True
+
+    # -- internals ----------------------------------------------------------------------------
+    def _samples(self, k: int, y: Optional[float], forecast: Optional[np.ndarray]
+                 ) -> Tuple[float, np.ndarray]:
+        """Step k's measurement and forecast, checked and substituted where invalid or missing.
+
+        The steps skipped since the last one are refilled first (or the history restarts).
+        """
+        cfg = self.cfg
         if self.last_k is not None and k <= self.last_k:
             raise ValueError(f"step {k} after step {self.last_k}: steps must increase")
         y_valid = y is not None and temperature_problem(
@@ -1046,31 +1120,8 @@ class FaultGuard:
             self.last_forecast = (k, forecast.copy())  # type: ignore[union-attr]
         else:
             f_k = self._substitute_forecast(k)
+        return y_k, f_k  # type: ignore[return-value]
 
-        u = ctrl.step(k, y_k, f_k)
-        status = ctrl.last
-        if status is not None and status.fallback:
-            self.log.fault("solver", f"step {k}: OSQP {status.status or 'failed'} ({status.method}); "
-                           + ("applying safe_input" if status.safe_input else
-                              "previous plan shifted by one step")
-                           + f" ({ctrl.consecutive_fallbacks} in a row)")
-        lo, hi = ctrl.u_min, ctrl.u_max
-        if not math.isfinite(u):  # never reached by the controller as built; a last line
-            self.counts.nonfinite_commands += 1
-            u = float(np.clip(cfg.safe_input, lo, hi))
-            self.log.fault("command", f"step {k}: command not finite, applying safe_input")
-        u = float(min(max(u, lo), hi))
-        if status is not None:
-            status.u = u
-            self.counts.safe_inputs += int(status.safe_input)
-        self.restarted, self._restart_pending = self._restart_pending, False
-        self._y_next = self._predict_next(u)
-        self.last_k = k
-        self.last_command = u
-        self.log.end_step()
-        return u
-
-    # -- internals ----------------------------------------------------------------------------
     def _substitute_y(self, k: int, y: object) -> float:
         self.counts.substituted_temperatures += 1
         if self._y_next is not None:
