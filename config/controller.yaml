@@ -67,4 +67,7 @@
     ack_timeout: 60.0            # s on stop to wait for every subscriber (recorder) to acknowledge
     # stop (exit 3) when another live node of this name publishes this controller's topics
     collision_check: true
+    # configure and activate at start; false: a managed node that waits unconfigured for its
+    # lifecycle transitions (`deepc-ros lifecycle /controller configure`)
+    autostart: true
     use_sim_time: true           # the plant publishes /clock

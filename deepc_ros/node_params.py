@@ -536,6 +536,9 @@ class ControllerNodeParams:
     """s on stop to wait for every subscriber (recorder) to acknowledge"""
     collision_check: bool = True
     """stop (exit 3) when another live node of this name publishes this controller's topics"""
+    autostart: bool = True
+    """configure and activate at start; false: a managed node that waits unconfigured for its
+    lifecycle transitions (`deepc-ros lifecycle /controller configure`)"""
 
     def __post_init__(self) -> None:
         # Parsed and checked once here; the node uses schedule_methods from then on.

@@ -38,8 +38,9 @@ them (``config/controller.yaml`` is generated from the same fields): every field
 eq. bleps. All are read-only after start except:
 
 ``method`` (string)
-    A name of the method table (``deepc-ros methods``). Changeable at run time (``set-method``, ``ros2 param set``); takes
-    effect at the next step, without re-identification (all four QPs are built right after the
+    A name of the method table (``deepc-ros methods``). Changeable at run time
+    (``set-method``, ``ros2 param set``); takes effect at the next step, without
+    re-identification (all four QPs are built right after the
     identification) and with the input history kept. An unknown name is rejected with a reason
     that names the allowed values; the old method stays.
 ``u_min``, ``u_max`` (double, W)
@@ -62,64 +63,104 @@ and the node's own:
     holds ``safe_input`` for Tini warm-up steps and controls from there; a ``schedule`` counts
     its days from step 0. Empty (default): identify online. A bag of several zones
     (``/zone_NN/...``) serves the zone of the node's own namespace. A bag that cannot serve
-    stops the node at start with a message naming the file.
+    fails ``configure`` with a message naming the file (with ``autostart``: the node stops at
+    start).
 
-Once the data model is built (after the experiment, or at start from ``ident_bag``) the node
+Once the data model is built (after the experiment, or at configure from ``ident_bag``) the node
 logs ``identification data: T samples ...; Hankel sha256 <hex>``: equal digests mean bitwise
 equal Hankel matrices.
 
-Faults (the logic is in :mod:`deepc_ros.control.faults`, this node only parses messages): a temperature
-that is not finite or outside [``temperature_min``, ``temperature_max``], a forecast of the wrong
-length or layout, not finite, or with an ambient temperature outside [``ambient_min``,
-``ambient_max``] degC or a solar radiation outside [``solar_min``, ``solar_max``] W/m2 (a finite
-but absurd value would break the QP), a stamp off the 600 s grid are *rejected*; the step still runs,
-with the controller's one-step prediction for the temperature and the last valid forecast
-shifted for the forecast. Duplicates, messages for a past step or far ahead of /clock (out of
-order) and messages received after the /clock of a later step (stale, by the middleware's
-receive times) are ignored. Steps that never ran are *skipped* and
-refilled (up to ``max_gap_steps``), a longer gap restarts the history; /clock going backwards
-(the plant restarted) restarts it too. Everything is counted in the status message (``bad_messages``
-and one field per reason, ``skipped_steps``, ``time_jumps``, ``substituted_*``, ``filled_steps``,
-``history_restarts``, ``safe_inputs``, ``fallbacks``, ``lost_messages``: dropped before the
-callback ran, from gaps in each publisher's sequence numbers) and in the exit summary; warnings
-come once per burst. Health on ``/diagnostics`` every second of wall-clock time (levels in
-:mod:`deepc_ros.diagnostics`). ``tini`` and ``tf`` are rejected while running with a reason. Every command
-published is finite and inside [``u_min``, ``u_max``]. Stop with SIGINT or SIGTERM: prints a
-summary to stdout, exits 0.
+Faults (the logic is in :mod:`deepc_ros.control.faults`, this node only parses messages): a
+temperature that is not finite or outside [``temperature_min``, ``temperature_max``], a forecast
+of the wrong length or layout, not finite, or with an ambient temperature outside
+[``ambient_min``, ``ambient_max``] degC or a solar radiation outside [``solar_min``,
+``solar_max``] W/m2 (a finite but absurd value would break the QP), a stamp off the 600 s grid
+are *rejected*; the step still runs, with the controller's one-step prediction for the
+temperature and the last valid forecast shifted for the forecast. Duplicates, messages for a
+past step or far ahead of /clock (out of order) and messages received after the /clock of a
+later step (stale, by the middleware's receive times) are ignored. Steps that never ran are
+*skipped* and refilled (up to ``max_gap_steps``), a longer gap restarts the history; /clock
+going backwards (the plant restarted) restarts it too. Everything is counted in the status
+message (``bad_messages`` and one field per reason, ``skipped_steps``, ``time_jumps``,
+``substituted_*``, ``filled_steps``, ``history_restarts``, ``safe_inputs``, ``fallbacks``,
+``lost_messages``: dropped before the callback ran, from gaps in each publisher's sequence
+numbers) and in the exit summary; warnings come once per burst. Health on ``/diagnostics`` every
+second of wall-clock time (levels in :mod:`deepc_ros.diagnostics`). ``tini`` and ``tf`` are
+rejected while running with a reason. Every command published is finite and inside [``u_min``,
+``u_max``].
+
+Lifecycle: a managed node (``rclpy.lifecycle``) with the standard services
+``<node>/change_state``, ``<node>/get_state``, ``<node>/get_available_transitions`` (driven by
+``deepc-ros lifecycle``, :mod:`deepc_ros.nodes.lifecycle`):
+
+``configure`` (unconfigured -> inactive)
+    Reads and validates every parameter, sets up the identification experiment or loads
+    ``ident_bag`` (and then builds every QP), creates the loop's publishers and subscriptions.
+    A bad value fails the transition (FAILURE, the node stays unconfigured) with a logged
+    reason naming it.
+``activate`` (inactive -> active)
+    Controls: from the next step that arrives, each step is answered with command, reference,
+    plans and status.
+``deactivate`` (active -> inactive)
+    Stops answering: the lockstep plant holds its last input after ``command_timeout``. The
+    measurements and forecasts are still taken in and recorded with that held input
+    (:meth:`deepc_ros.control.faults.FaultGuard.hold`), so a later ``activate`` continues on a
+    consistent history (identification included); a plant restart is handled as when active.
+``cleanup`` (inactive -> unconfigured)
+    Drops the data model, the QPs and the loop's endpoints (the summary of that configuration
+    is logged).
+``shutdown`` (any state -> finalized)
+    Stops taking in; the process then waits for its subscribers' acknowledgements, prints its
+    summary and exits 0. SIGINT and SIGTERM shut down from whatever state the node is in.
+
+``autostart`` (default true) configures and activates in the constructor, so the node starts
+controlling as it always did; a configuration error is then raised (the process exits 2 naming
+it). An unexpected error in a transition returns ERROR and the node falls back to unconfigured.
 """
 from __future__ import annotations
 
 import sys
+import traceback
 import warnings
 from dataclasses import replace
-from typing import Any, Dict, List, Optional
+from typing import Any, Callable, Dict, List, Optional, Tuple
 
 import numpy as np
 import rclpy
+from deepc_ros_interfaces.msg import ControllerStatus, Forecast, HeatingCommand, Plan
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.exceptions import ParameterException
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Temperature
-from deepc_ros_interfaces.msg import ControllerStatus, Forecast, HeatingCommand, Plan
 
-from deepc_ros.config import STEPS_PER_DAY, ConfigError, ControllerConfig, check_method
-from deepc_ros.node_params import ControllerNodeParams, parse_schedule  # noqa: F401  (re-exported)
-from deepc_ros.control.controller import ClosedLoopController, StepStatus
-from deepc_ros.control.faults import FaultGuard, Ready, StepSync
 from deepc_ros import diagnostics, wire
-from deepc_ros.diagnostics import SequenceGaps, publisher_of
-from deepc_ros.nodes import common as c
-from deepc_ros.nodes.collision import CollisionWatch
 from deepc_ros.bags.bagfile import BagTruncatedWarning
 from deepc_ros.bags.recorded import bag_namespaces, identification_from_bag
+from deepc_ros.config import ConfigError, ControllerConfig, STEPS_PER_DAY, check_method
+from deepc_ros.control.controller import ClosedLoopController, StepStatus
+from deepc_ros.control.faults import FaultGuard, Ready, StepSync
+from deepc_ros.diagnostics import SequenceGaps, publisher_of
+from deepc_ros.node_params import ControllerNodeParams, parse_schedule  # noqa: F401 (re-exported)
+from deepc_ros.nodes import common as c
+from deepc_ros.nodes.collision import CollisionWatch
 
 NODE_NAME = "controller"
 RUNTIME_PARAMETERS = ControllerNodeParams.runtime_parameters
 # Declared writable only so that a change is rejected with a reason instead of "read-only".
 HORIZONS = ControllerNodeParams.guarded_parameters
 _PENDING_LIMIT = 64  # unpaired measurements/forecasts kept (a bound, not a queue)
+#: What a transition callback reports as FAILURE (the node stays in its state): a bad value or
+#: an unusable ident_bag, named in the message. Anything else is ERROR (back to unconfigured).
+CONFIGURATION_ERRORS: Tuple[type, ...] = (ConfigError, ParameterException, ValueError)
+#: s the process keeps serving its lifecycle services after a shutdown requested through them,
+#: so that the caller gets the answer (and a get_state right after it says finalized).
+FINALIZED_LINGER_S = 0.3
+SUCCESS = TransitionCallbackReturn.SUCCESS
+FAILURE = TransitionCallbackReturn.FAILURE
+ERROR = TransitionCallbackReturn.ERROR
 
 
 def scheduled_method(schedule: List[str], ident_steps: int, k: int) -> Optional[str]:
@@ -132,22 +173,191 @@ def scheduled_method(schedule: List[str], ident_steps: int, k: int) -> Optional[
     return schedule[((k - ident_steps) // STEPS_PER_DAY) % len(schedule)]
 
 
-class ControllerNode(Node):
-    """Pairs each measurement with its forecast, steps the core, publishes command and plan."""
+class ControllerNode(LifecycleNode):
+    """Pairs each measurement with its forecast, steps the core, publishes command and plan.
+
+    A managed node (module docstring: Lifecycle); with ``autostart`` (default) it is configured
+    and active when the constructor returns, and a configuration error is raised from it.
+    """
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        files = c.node_params_files(kwargs.get("cli_args"))
-        specs = c.declare_params(self, ControllerNodeParams, files)
-        #: Every parameter, validated once (deepc_ros/node_params.py).
-        self.params: ControllerNodeParams = c.params_from_node(self, ControllerNodeParams, specs)
-        self.config: ControllerConfig = self.params.controller
-        self.schedule: List[str] = list(self.params.schedule_methods)
-        depth = self.params.qos_depth
-        # On stop: wait this long for every subscriber (the recorder) to acknowledge all we
-        # published; a recorder far behind on a saturated machine loses the tail otherwise.
-        self.ack_timeout = self.params.ack_timeout
-        ident_bag = self.params.ident_bag
+        self._files = c.node_params_files(kwargs.get("cli_args"))
+        self._specs = c.declare_params(self, ControllerNodeParams, self._files)
+        #: Every parameter, validated once at configure (deepc_ros/node_params.py); None while
+        #: unconfigured, like everything built from it.
+        self.params: Optional[ControllerNodeParams] = None
+        self.config: Optional[ControllerConfig] = None
+        self.ctrl: Optional[ClosedLoopController] = None
+        self.guard: Optional[FaultGuard] = None
+        self.sync: Optional[StepSync] = None
+        self.schedule: List[str] = []
+        self._schedule_start = 0
+        self._schedule_day: Optional[int] = None
+        self._model_logged = False
+        self._prepared = False
+        self.last_k = -1
+        self.errors = 0
+        #: Steps taken in while inactive (recorded with the held input, not answered).
+        self.inactive_steps = 0
+        self._frame_id = ""
+        #: Messages lost before a callback ran, per subscribed topic (publishers' sequence gaps).
+        self.gaps = SequenceGaps()
+        self._diag_before: Optional[Dict[str, int]] = None
+        self._active = False  # answer the steps (state active)
+        self._stopped = False  # shut down: take nothing in any more
+        #: The reason the last transition failed (None after one that succeeded).
+        self.transition_error: Optional[str] = None
+        self._failure: Optional[BaseException] = None
+        self._raise_failures = False  # autostart: the constructor raises instead of logging
+        self._pub_u = self._pub_ref = self._pub_y_plan = self._pub_u_plan = None
+        self._pub_status = None
+        self._subscriptions_loop: List[Any] = []
+        # Another live controller of this name on the domain: deepc_ros/nodes/collision.py.
+        self.collisions = CollisionWatch(self, "controller")
+        self._watching = False
+        self._msg_u = HeatingCommand()
+        self._msg_ref = Temperature()
+        self._msg_y_plan = Plan(step_s=wire.STEP_S)
+        self._msg_u_plan = Plan(step_s=wire.STEP_S)
+        self._msg_status = ControllerStatus()
+        # Registered after declaring, so that it sees only changes made at run time.
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        # Health on /diagnostics, every second of wall-clock time (deepc_ros/diagnostics.py).
+        self._diag_timer = c.diagnostics_timer(
+            self, self.diagnostic_report,
+            lambda: self._frame_id or self.get_namespace().strip("/") or "zone")
+        # An unknown key in a params file or -p: refuse to start, whatever autostart says.
+        c.check_overrides(self, self._files)
+        if self.get_parameter("autostart").value:
+            self._autostart()
+
+    def _autostart(self) -> None:
+        """Configure and activate now.
+
+        If a transition fails, the node is destroyed and what made it fail is raised (the caller
+        never gets the node).
+        """
+        self._raise_failures = True
+        try:
+            for trigger in (self.trigger_configure, self.trigger_activate):
+                if trigger() != SUCCESS:
+                    failure = self._failure or RuntimeError(self.transition_error or "failed")
+                    self.destroy_node()
+                    raise failure
+        finally:
+            self._raise_failures = False
+
+    # -- the lifecycle ---------------------------------------------------------------------
+    @property
+    def lifecycle_state(self) -> str:
+        """The current state's label.
+
+        unconfigured, inactive, active, finalized (or a transition state while a callback runs).
+        """
+        return str(self._state_machine.current_state[1])
+
+    @property
+    def finalized(self) -> bool:
+        return self.lifecycle_state == "finalized"
+
+    def _transition(self, name: str, body: Callable[[], None]) -> TransitionCallbackReturn:
+        """Run a transition's work: SUCCESS, FAILURE (a bad value, named) or ERROR."""
+        try:
+            body()
+        except CONFIGURATION_ERRORS as exc:
+            return self._failed(name, exc, FAILURE)
+        except Exception as exc:  # noqa: BLE001 (reported, and the node falls back to unconfigured)
+            return self._failed(name, exc, ERROR)
+        self.transition_error = None
+        self._failure = None
+        return SUCCESS
+
+    def _failed(self, name: str, exc: BaseException,
+                code: TransitionCallbackReturn) -> TransitionCallbackReturn:
+        text = (c.explain_start_error(exc, self._files, self.get_fully_qualified_name())
+                if isinstance(exc, CONFIGURATION_ERRORS) else f"{type(exc).__name__}: {exc}")
+        self.transition_error = f"{name} failed: {text}"
+        self._failure = exc
+        if name == "configure":
+            self._release()  # what this configure had built so far
+        if not self._raise_failures:
+            log = self.get_logger()
+            log.error(self.transition_error)
+            if code == ERROR:
+                log.error("".join(traceback.format_exception(exc)).rstrip())
+        return code
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Read and validate the parameters and the identification data.
+
+        Builds the QPs when the data are there (``ident_bag``) and creates the loop's endpoints.
+        """
+        return self._transition("configure", self._configure)
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Answer every step from the next one on."""
+        def body() -> None:
+            if super(ControllerNode, self).on_activate(state) != SUCCESS:  # the publishers
+                raise RuntimeError("a lifecycle publisher refused to activate")
+            self._active = True
+            if not self._raise_failures:
+                self.get_logger().info(f"active: answering from step {self.last_k + 1}")
+        return self._transition("activate", body)
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Stop answering; keep taking the measurements in, with the held input."""
+        def body() -> None:
+            self._active = False
+            super(ControllerNode, self).on_deactivate(state)
+            self.get_logger().info(
+                f"inactive after step {self.last_k}: no commands (the plant holds its last "
+                "input); measurements are still taken in")
+        return self._transition("deactivate", body)
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Drop the data model, the QPs and the loop's endpoints."""
+        def body() -> None:
+            if self.ctrl is not None:
+                self.get_logger().info(f"cleanup: {self.summary()}")
+            self._release()
+        return self._transition("cleanup", body)
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Stop answering and taking in; the process ends after its subscribers' acks."""
+        def body() -> None:
+            self._active = False
+            self._stopped = True
+            super(ControllerNode, self).on_shutdown(state)
+            self.get_logger().info(f"shutdown from state {state.label}")
+        return self._transition("shutdown", body)
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """After an unexpected error in a transition: release everything, back to unconfigured."""
+        self._active = False
+        self._release()
+        self.get_logger().error(f"error processing after {self.transition_error}: back to "
+                                "unconfigured")
+        return SUCCESS
+
+    def destroy_node(self) -> None:
+        """Destroy the node and its lifecycle state machine.
+
+        The state machine holds the rcl node: without it the node would stay in the graph until
+        it is garbage collected.
+        """
+        super().destroy_node()
+        self._state_machine.destroy_when_not_in_use()
+
+    def shut_down(self) -> None:
+        """The shutdown transition from the current primary state (none once finalized)."""
+        if self.lifecycle_state in ("unconfigured", "inactive", "active"):
+            self.trigger_shutdown()
+
+    def _configure(self) -> None:
+        params: ControllerNodeParams = c.params_from_node(self, ControllerNodeParams, self._specs)
+        config = params.controller
+        ident_bag = params.ident_bag
         ident = None
         zone: Optional[str] = None  # the bag's namespace this controller identifies from
         if ident_bag:
@@ -169,78 +379,84 @@ class ControllerNode(Node):
             for w in caught:
                 self.get_logger().warning(f"ident_bag: {w.message}")
             try:
-                self.config = replace(self.config, ident_steps=ident.T)
-                self.ctrl = ClosedLoopController(self.config, ident=ident)
+                config = replace(config, ident_steps=ident.T)
+                ctrl = ClosedLoopController(config, ident=ident)
             except ValueError as exc:  # too short, not exciting: say which bag
                 raise ConfigError(f"ident_bag {ident_bag}: {exc}") from None
         else:
-            self.ctrl = ClosedLoopController(self.config)
+            ctrl = ClosedLoopController(config)
+        self.params, self.config, self.ctrl = params, config, ctrl
+        self.schedule = list(params.schedule_methods)
         # Schedule days count from the end of identification: step 0 when it came from a bag.
-        self._schedule_start = 0 if ident is not None else self.config.ident_steps
+        self._schedule_start = 0 if ident is not None else config.ident_steps
         self._model_logged = False
         if ident is not None:
             self._log_model(f"bag {ident_bag}" + (f", namespace {zone}" if zone else ""))
         self._prepared = False
-        self._schedule_day: Optional[int] = None
+        self._schedule_day = None
         self.last_k = -1
         self.errors = 0
+        self.inactive_steps = 0
         self._frame_id = ""
         # Fault handling (deepc_ros/faults.py): pairing by step, substitution, resynchronisation.
-        self.guard = FaultGuard(self.ctrl)
-        #: Messages lost before a callback ran, per subscribed topic (publishers' sequence gaps).
+        self.guard = FaultGuard(ctrl)
         self.gaps = SequenceGaps()
-        self._diag_before: Optional[Dict[str, int]] = None
-        self.sync = StepSync(self.config.tf,
-                             (self.config.temperature_min, self.config.temperature_max),
+        self._diag_before = None
+        self._stopped = False
+        self.sync = StepSync(config.tf, (config.temperature_min, config.temperature_max),
                              log=self.guard.log, can_run=self.guard.can_run,
                              on_restart=self._on_plant_restart, pending_limit=_PENDING_LIMIT,
-                             forecast_ranges=((self.config.ambient_min, self.config.ambient_max),
-                                              (self.config.solar_min, self.config.solar_max)))
-        if self.ctrl.model is not None:
+                             forecast_ranges=((config.ambient_min, config.ambient_max),
+                                              (config.solar_min, config.solar_max)))
+        if ctrl.model is not None:
             # Identified before the loop starts (ident_bag): build all four controllers now, not
             # while a lockstep plant waits for a command (a restarted controller must answer
             # within the plant's command_timeout, or its late answer is taken for the next step).
-            self.ctrl.prepare()
+            ctrl.prepare()
             self._prepared = True
+        self._create_endpoints(params)
 
-        qos = c.loop_qos(depth)
-        self._pub_u = self.create_publisher(HeatingCommand, wire.HEATING_POWER, qos)
-        # Another live controller of this name on the domain: deepc_ros/nodes/collision.py.
-        self.collisions = CollisionWatch(self, "controller")
-        self._pub_ref = self.create_publisher(Temperature, wire.REFERENCE, qos)
-        if self.params.collision_check:
-            self.collisions.watch(Temperature, wire.REFERENCE, qos)
-        self._pub_y_plan = self.create_publisher(Plan, wire.PLANNED_OUTPUT, qos)
-        self._pub_u_plan = self.create_publisher(Plan, wire.PLANNED_INPUT, qos)
-        self._pub_status = self.create_publisher(ControllerStatus, wire.STATUS, qos)
+    def _create_endpoints(self, params: ControllerNodeParams) -> None:
+        qos = c.loop_qos(params.qos_depth)
+        self._pub_u = self.create_lifecycle_publisher(HeatingCommand, wire.HEATING_POWER, qos)
+        self._pub_ref = self.create_lifecycle_publisher(Temperature, wire.REFERENCE, qos)
+        if params.collision_check and not self._watching:  # once: it outlives a cleanup
+            self._watching = self.collisions.watch(Temperature, wire.REFERENCE, qos)
+        self._pub_y_plan = self.create_lifecycle_publisher(Plan, wire.PLANNED_OUTPUT, qos)
+        self._pub_u_plan = self.create_lifecycle_publisher(Plan, wire.PLANNED_INPUT, qos)
+        self._pub_status = self.create_lifecycle_publisher(ControllerStatus, wire.STATUS, qos)
         # With the middleware's receive times: a sample is stale if it came after a later /clock.
-        self.create_subscription(Clock, wire.CLOCK, lambda m, i: self._on_clock(m, i), qos)
-        self.create_subscription(Temperature, wire.ZONE_TEMPERATURE,
-                                 lambda m, i: self._on_temperature(m, i), qos)
-        self.create_subscription(Forecast, wire.FORECAST,
-                                 lambda m, i: self._on_forecast(m, i), qos)
-        self._msg_u = HeatingCommand()
-        self._msg_ref = Temperature()
-        self._msg_y_plan = Plan(step_s=wire.STEP_S)
-        self._msg_u_plan = Plan(step_s=wire.STEP_S)
-        self._msg_status = ControllerStatus()
-        # Registered after declaring, so that it sees only changes made at run time.
-        self.add_on_set_parameters_callback(self._on_set_parameters)
-        # Health on /diagnostics, every second of wall-clock time (deepc_ros/diagnostics.py).
-        self._diag_timer = c.diagnostics_timer(
-            self, self.diagnostic_report,
-            lambda: self._frame_id or self.get_namespace().strip("/") or "zone")
-        c.check_overrides(self, files)  # an unknown key in a params file or -p: refuse to start
+        self._subscriptions_loop = [
+            self.create_subscription(Clock, wire.CLOCK, lambda m, i: self._on_clock(m, i), qos),
+            self.create_subscription(Temperature, wire.ZONE_TEMPERATURE,
+                                     lambda m, i: self._on_temperature(m, i), qos),
+            self.create_subscription(Forecast, wire.FORECAST,
+                                     lambda m, i: self._on_forecast(m, i), qos)]
+
+    def _release(self) -> None:
+        """Back to unconfigured: no endpoints of the loop, no model, no QPs."""
+        for pub in self.publishers():
+            self.destroy_lifecycle_publisher(pub)
+        for sub in self._subscriptions_loop:
+            self.destroy_subscription(sub)
+        self._subscriptions_loop = []
+        self._pub_u = self._pub_ref = self._pub_y_plan = self._pub_u_plan = None
+        self._pub_status = None
+        self.params = self.config = self.ctrl = self.guard = self.sync = None
+        self._active = False
 
     # -- parameters at run time ------------------------------------------------------------
     def _on_set_parameters(self, params: List[Parameter]) -> SetParametersResult:
         method: Optional[str] = None
-        u_min, u_max = self.ctrl.u_min, self.ctrl.u_max
+        ctrl = self.ctrl
+        u_min, u_max = (ctrl.u_min, ctrl.u_max) if ctrl is not None else (None, None)
         for p in params:
             if p.name in HORIZONS:
+                tini, tf = ((self.config.tini, self.config.tf) if self.config is not None else
+                            (self.get_parameter("tini").value, self.get_parameter("tf").value))
                 return SetParametersResult(successful=False, reason=(
                     f"{p.name}={p.value!r} rejected: the horizons are read-only while the "
-                    f"controller runs (tini={self.config.tini}, tf={self.config.tf} since start; "
+                    f"controller runs (tini={tini}, tf={tf} since start; "
                     "the data model and the plant's forecast depend on them); restart the node "
                     "to change them"))
             if p.name == "method":
@@ -249,42 +465,54 @@ class ControllerNode(Node):
                 except ConfigError as exc:
                     return SetParametersResult(successful=False, reason=str(exc))
             elif p.name in ("u_min", "u_max"):
+                hardware = (self.config.u_hardware_max if self.config is not None
+                            else self.get_parameter("u_hardware_max").value)
                 if not c.is_number(p.value):
                     return SetParametersResult(successful=False, reason=(
                         f"{p.name}={p.value!r}: expected a finite number of W in [0, "
-                        f"{self.config.u_hardware_max:g}]"))
+                        f"{hardware:g}]"))
                 if p.name == "u_min":
                     u_min = float(p.value)
                 else:
                     u_max = float(p.value)
-        if (u_min, u_max) != (self.ctrl.u_min, self.ctrl.u_max):
+        if ctrl is None:  # unconfigured: the values are read (and checked) at configure
+            return SetParametersResult(successful=True)
+        if (u_min, u_max) != (ctrl.u_min, ctrl.u_max):
             try:
-                self.ctrl.set_bounds(u_min, u_max)
+                ctrl.set_bounds(u_min, u_max)
             except ConfigError as exc:
                 return SetParametersResult(successful=False, reason=str(exc))
             self.get_logger().info(f"bounds [{u_min:g}, {u_max:g}] W from step {self.last_k + 1}")
-        if method is not None and method != self.ctrl.method:
-            self.ctrl.set_method(method)
+        if method is not None and method != ctrl.method:
+            ctrl.set_method(method)
             self.get_logger().info(f"method {method} from step {self.last_k + 1}")
         return SetParametersResult(successful=True)
 
     # -- messages --------------------------------------------------------------------------
     @property
     def bad_messages(self) -> int:
-        return self.sync.counts.bad_messages
+        return self.sync.counts.bad_messages if self.sync is not None else 0
 
     @staticmethod
     def _received(info: Optional[Dict[str, Any]]) -> Optional[int]:
         t = (info or {}).get("received_timestamp")
         return int(t) if t else None
 
+    @property
+    def _taking_in(self) -> bool:
+        return self.sync is not None and not self._stopped
+
     def _on_clock(self, msg: Clock, info: Optional[Dict[str, Any]] = None) -> None:
+        if not self._taking_in:
+            return
         self.gaps.observe(wire.CLOCK, *publisher_of(info))
         ns = int(msg.clock.sec) * 1_000_000_000 + int(msg.clock.nanosec)
         self._handle(self.sync.clock(ns // wire.NS_PER_STEP if ns >= 0 else None,
                                      self._received(info)))
 
     def _on_temperature(self, msg: Temperature, info: Optional[Dict[str, Any]] = None) -> None:
+        if not self._taking_in:
+            return
         self.gaps.observe(wire.ZONE_TEMPERATURE, *publisher_of(info))
         k = wire.step_of_stamp(msg.header.stamp.sec, msg.header.stamp.nanosec)
         self._handle(self.sync.temperature(k, msg.temperature, msg.header.frame_id,
@@ -292,6 +520,8 @@ class ControllerNode(Node):
 
     def _on_forecast(self, msg: Forecast,
                      info: Optional[Dict[str, Any]] = None) -> None:
+        if not self._taking_in:
+            return
         self.gaps.observe(wire.FORECAST, *publisher_of(info))
         k, data, problem = c.read_forecast(msg, self.config.tf)
         self._handle(self.sync.forecast(k, data, problem, self._received(info)))
@@ -303,7 +533,10 @@ class ControllerNode(Node):
 
     def _handle(self, events: List[Ready]) -> None:
         for ready in events:
-            self._run(ready)
+            if self._active:
+                self._run(ready)
+            else:
+                self._take_in(ready)
         log = self.get_logger()
         for level, text in self.guard.log.drain():
             if level == "warning":  # (rclpy fixes a logging call site's severity: two calls)
@@ -323,8 +556,27 @@ class ControllerNode(Node):
             return
         self.last_k = k
         self._publish(self.ctrl.last, u, self._frame_id, ready.skipped)
+        self._model_ready("this run's identification")
+
+    def _take_in(self, ready: Ready) -> None:
+        """Inactive: record the step with the input the plant holds, answer nothing."""
+        k = ready.k
+        self._frame_id = ready.frame_id or self._frame_id
+        try:
+            recorded = self.guard.hold(k, ready.y, ready.forecast)
+        except (ValueError, ConfigError, np.linalg.LinAlgError) as exc:
+            self.errors += 1
+            self.get_logger().error(f"step {k} (inactive) could not be taken in: {exc}")
+            return
+        if recorded:
+            self.last_k = k
+            self.inactive_steps += 1
+            # The experiment may end here: build the model's QPs while nobody waits for them.
+            self._model_ready("this run's identification")
+
+    def _model_ready(self, source: str) -> None:
         if self.ctrl.model is not None and not self._model_logged:
-            self._log_model("this run's identification")
+            self._log_model(source)
         if self.ctrl.model is not None and not self._prepared:
             # Build all four controllers now, so that a later swap costs nothing at its step.
             self.ctrl.prepare()
@@ -391,15 +643,28 @@ class ControllerNode(Node):
         self._pub_status.publish(st)
 
     def diagnostic_counts(self) -> Dict[str, int]:
-        """The running totals that /diagnostics reports (:func:`deepc_ros.diagnostics.controller_report`)."""
+        """The running totals that /diagnostics reports.
+
+        See :func:`deepc_ros.diagnostics.controller_report`.
+        """
+        if self.ctrl is None:
+            return {}
         return {"steps": int(self.ctrl.steps),
                 "fallbacks": int(self.ctrl.fallbacks), "failed_steps": int(self.errors),
                 **self.sync.counts.as_dict(), **self.guard.counts.as_dict(),
                 "lost_messages": int(self.gaps.total),
-                **{f"lost {t}": n for t, n in self.gaps.lost.items()}}
+                **{f"lost {t}": n for t, n in self.gaps.lost.items()},
+                "inactive_steps": int(self.inactive_steps)}
 
     def diagnostic_report(self) -> diagnostics.Report:
-        """This period's health (levels: :mod:`deepc_ros.diagnostics`)."""
+        """This period's health (levels: :mod:`deepc_ros.diagnostics`) and lifecycle state.
+
+        The state is the key-value ``lifecycle_state``; a node that is not active says so first
+        in the message.
+        """
+        state = self.lifecycle_state
+        if self.ctrl is None:
+            return diagnostics.Report(diagnostics.OK, state, (("lifecycle_state", state),))
         counts = self.diagnostic_counts()
         last = self.ctrl.last
         restarting = (self.guard.counts.history_restarts > 0
@@ -408,41 +673,64 @@ class ControllerNode(Node):
             counts, self._diag_before, safe_input=bool(last is not None and last.safe_input),
             restarting=restarting)
         self._diag_before = counts
-        return report
+        message = report.message if state == "active" else f"{state}: {report.message}"
+        return diagnostics.Report(report.level, message,
+                                  report.values + (("lifecycle_state", state),))
 
     def publishers(self) -> tuple:
-        return (self._pub_u, self._pub_ref, self._pub_y_plan, self._pub_u_plan,
-                self._pub_status)
+        return tuple(p for p in (self._pub_u, self._pub_ref, self._pub_y_plan, self._pub_u_plan,
+                                 self._pub_status) if p is not None)
+
+    @property
+    def ack_timeout(self) -> float:
+        """Seconds to wait on stop for every subscriber (the ``ack_timeout`` parameter)."""
+        if self.params is not None:
+            return self.params.ack_timeout
+        return float(self.get_parameter("ack_timeout").value)
 
     def wait_acked(self, timeout_s: Optional[float] = None) -> bool:
-        """Wait until every subscriber (e.g. a recorder that lags) has acknowledged everything,
-        at most ``timeout_s`` (default: the ``ack_timeout`` parameter)."""
+        """Wait until every subscriber (e.g. a recorder that lags) has acknowledged everything.
+
+        At most ``timeout_s`` (default: the ``ack_timeout`` parameter).
+        """
+        # On stop: a recorder far behind on a saturated machine loses the tail otherwise.
         return c.wait_all_acked(self.publishers(),
                                 self.ack_timeout if timeout_s is None else timeout_s)
 
     def summary(self) -> str:
-        return (f"{self.get_fully_qualified_name().lstrip('/')}: {self.ctrl.steps} steps (last k={self.last_k}, phase "
+        fqn = self.get_fully_qualified_name().lstrip("/")
+        if self.ctrl is None:
+            return f"{fqn}: not configured (state {self.lifecycle_state})"
+        return (f"{fqn}: {self.ctrl.steps} steps (last k={self.last_k}, phase "
                 f"{self.ctrl.phase}, method {self.ctrl.method}), fallbacks {self.ctrl.fallbacks}, "
                 f"bad messages {self.bad_messages}, failed steps {self.errors}; "
                 + ", ".join(f"{name.replace('_', ' ')} {n}" for name, n in
                             {**self.sync.counts.as_dict(), **self.guard.counts.as_dict()}.items()
                             if name != "bad_messages")
                 + f", lost messages {self.gaps.total}"
-                + "".join(f", lost {t} {n}" for t, n in self.gaps.lost.items() if n))
+                + "".join(f", lost {t} {n}" for t, n in self.gaps.lost.items() if n)
+                + (f", taken in while inactive {self.inactive_steps}" if self.inactive_steps
+                   else ""))
 
 
 def _run(node: ControllerNode, executor: SingleThreadedExecutor, stop: c.StopFlag) -> int:
-    while not stop.is_set() and rclpy.ok():
+    while not stop.is_set() and rclpy.ok() and not node.finalized:
         executor.spin_once(timeout_sec=0.1)
+    if node.finalized:
+        # Shut down through the lifecycle service: let its answer (and a get_state) go out.
+        c.wait_until(executor, lambda: False, FINALIZED_LINGER_S, stop)
+    else:  # SIGINT/SIGTERM (or a collision): the shutdown transition from where it stands
+        node.shut_down()
     if not node.wait_acked():
         node.get_logger().warning(f"not every subscriber acknowledged the last steps within "
                                   f"{node.ack_timeout:g} s (ack_timeout)")
+    node.get_logger().info(f"state {node.lifecycle_state}")
     print(node.summary(), flush=True)
     return 0
 
 
 def main(args: Optional[List[str]] = None) -> int:
-    """Run the controller until SIGINT/SIGTERM; returns the process exit code."""
+    """Run the controller until SIGINT/SIGTERM or its shutdown transition; returns the exit code."""
     return c.run_node(NODE_NAME, args, ControllerNode, _run)
 
 

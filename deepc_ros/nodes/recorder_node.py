@@ -13,7 +13,8 @@ Parameters (the fields of :class:`deepc_ros.node_params.RecorderNodeParams`, dec
     Bag folder to create; default ``rosbag2_YYYY_MM_DD-HH_MM_SS`` in the working directory.
 ``topics`` (string array)
     Topics to record; empty (default) records every topic except ``/rosout``,
-    ``/parameter_events`` and hidden topics. Each topic's type is discovered from the graph and
+    ``/parameter_events``, ``/diagnostics``, lifecycle events (``<node>/transition_event``)
+    and hidden topics. Each topic's type is discovered from the graph and
     the topic is subscribed as soon as a publisher shows up.
 ``discovery_period`` (double, s)
     How often the graph is polled for new topics and publishers (default 0.2).
@@ -75,6 +76,9 @@ NODE_NAME = "recorder"
 # /diagnostics is wall-clock timed, not per step: recording it by default would make the bags
 # of two equal runs differ. Name it in ``topics`` to record it.
 EXCLUDED_BY_DEFAULT = frozenset({"/rosout", "/parameter_events", wire.DIAGNOSTICS})
+# A managed node's lifecycle events (``<node>/transition_event``), like /parameter_events: when
+# they come depends on who drives the node and when, not on the steps.
+EXCLUDED_SUFFIX = "/transition_event"
 
 
 def _import_message_type(type_name: str) -> Any:
@@ -163,7 +167,8 @@ class RecorderNode(Node):
     def _is_wanted(self, topic: str) -> bool:
         if self._wanted:
             return topic in self._wanted
-        return topic not in EXCLUDED_BY_DEFAULT and not topic_or_service_is_hidden(topic)
+        return (topic not in EXCLUDED_BY_DEFAULT and not topic.endswith(EXCLUDED_SUFFIX)
+                and not topic_or_service_is_hidden(topic))
 
     def _discover(self) -> None:
         if self._bag.failed:
