@@ -19,6 +19,9 @@ from deepc_ros.errors import os_error_text
 PASSTHROUGH: dict[str, tuple[str, str]] = {
     "set-method": ("deepc_ros.nodes.set_method",
                    "change a running controller node's method through its parameter services"),
+    "lifecycle": ("deepc_ros.nodes.lifecycle",
+                  "drive a managed node (the controller) through its lifecycle services: get, "
+                  "list, configure, activate, deactivate, cleanup, shutdown"),
     "kpi": ("deepc_ros.bags.kpi",
             "KPIs of a recorded bag, per method segment; two bags side by side"),
     "replay": ("deepc_ros.nodes.replay_node", "publish a recorded bag again (like ros2 bag play)"),

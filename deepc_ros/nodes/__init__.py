@@ -19,10 +19,13 @@ live_node
     ``deepc-ros live``: the loop's topics served to Foxglove over its WebSocket protocol.
 set_method
     ``set-method NAME``: switch a running controller's method.
+lifecycle
+    ``deepc-ros lifecycle NODE COMMAND ...``: drive a managed node's lifecycle services.
 zones_node
     N zones (plant and/or controller nodes) composed into one process, one executor.
 common
     What the plant and controller nodes share: QoS, array messages, parameters, the node process.
 """
 
-__all__ = ["common", "controller_node", "live_node", "plant_node", "recorder_node", "replay_node", "set_method", "zones_node"]
+__all__ = ["common", "controller_node", "lifecycle", "live_node", "plant_node", "recorder_node",
+           "replay_node", "set_method", "zones_node"]
