@@ -4,7 +4,7 @@
 # The main job: the closed loop as ROS 2 nodes (recorder, controller, plant) in lockstep,
 # identification and then --days closed-loop days, recorded into a rosbag2 bag (MCAP).
 #
-#   scripts/run_demo.sh [--days N] [--method M] [--out DIR] [--ident-steps N]
+#   scripts/run_demo.sh [--days N] [--method M] [--out DIR] [--ident-steps N] [--managed]
 #                       [--weather FILE [--start DATE]]
 #                       [--zones N [--composed] [--zone-methods A,B,..] [--zone-sizes X,Y,..]]
 #
@@ -15,6 +15,9 @@
 #                    `deepc-ros methods --schedule` (deterministic: driven by the step index)
 #   --out DIR        output folder (default out/demo-<timestamp>): DIR/bag, DIR/logs
 #   --ident-steps N  identification steps (default 720 from config/controller.yaml; >= 221)
+#   --managed        the controllers start unconfigured (autostart:=false) and the script
+#                    configures and activates them through their lifecycle services
+#                    (`deepc-ros lifecycle NODE configure activate`) before the plants start
 #   --weather FILE   the plants' ambient temperature and solar radiation (GHI) from a TMY3 (.csv)
 #                    or EPW (.epw) file (deepc_ros/sim/weather.py; plant parameter weather_file)
 #   --start DATE     with --weather: the file's day at step 0, MM-DD or YYYY-MM-DD (default 01-01)
@@ -52,6 +55,7 @@ ZONES=1
 COMPOSED=0
 ZONE_METHODS=""
 ZONE_SIZES=""
+MANAGED=0
 WEATHER=""
 START=""
 usage() { sed -n '2,/^set -euo/p' "$0" | sed '$d' | sed 's/^# \{0,1\}//'; }
@@ -63,6 +67,7 @@ while [ $# -gt 0 ]; do
     --ident-steps) IDENT="${2:?--ident-steps needs a value}"; shift 2 ;;
     --zones) ZONES="${2:?--zones needs a value}"; shift 2 ;;
     --composed) COMPOSED=1; shift ;;
+    --managed) MANAGED=1; shift ;;
     --zone-methods) ZONE_METHODS="${2:?--zone-methods needs a value}"; shift 2 ;;
     --zone-sizes) ZONE_SIZES="${2:?--zone-sizes needs a value}"; shift 2 ;;
     --weather) WEATHER="${2:?--weather needs a value}"; shift 2 ;;
@@ -130,6 +135,10 @@ node_cmd() {
   if command -v ros2 >/dev/null 2>&1; then echo "ros2 run deepc_ros $1"; else resolve "$1"; fi
 }
 
+# --managed: the controllers wait unconfigured for their lifecycle transitions.
+MANAGED_ARGS=()
+[ "$MANAGED" -eq 1 ] && MANAGED_ARGS=(-p "autostart:=false")
+
 PIDS=()
 # Each node leads its own process group, so a signal reaches it even under `ros2 run`.
 start() {  # start NAME EXE ROS-ARGS... (logs to $LOGS/NAME.log)
@@ -184,8 +193,10 @@ if [ "$ZONES" -eq 1 ]; then
   SCHED_ARGS=()
   [ -n "$SCHEDULE" ] && SCHED_ARGS=(-p "schedule:=$SCHEDULE")
   start controller controller_node --params-file config/controller.yaml \
-    -p "ident_steps:=$IDENT" -p "method:=$FIRST" ${SCHED_ARGS[@]+"${SCHED_ARGS[@]}"}
+    -p "ident_steps:=$IDENT" -p "method:=$FIRST" ${SCHED_ARGS[@]+"${SCHED_ARGS[@]}"} \
+    ${MANAGED_ARGS[@]+"${MANAGED_ARGS[@]}"}
   CONTROLLER=/controller
+  CONTROLLERS=/controller
 else
   # One namespace, clock and set of seeds per zone: deepc_ros/zones.py, written as a params file.
   ZARGS=()
@@ -199,23 +210,28 @@ else
   start recorder recorder_node --params-file config/recorder.yaml -p "out:=$BAG"
   FIRST="$("$VENV/bin/python" -c 'import yaml,sys; print(yaml.safe_load(open(sys.argv[1]))["/zone_01/controller"]["ros__parameters"]["method"])' "$OUT/zones.yaml")"
   CONTROLLER=/zone_01/controller
+  CONTROLLERS="$(for ((z = 1; z <= ZONES; z++)); do printf '/zone_%02d/controller,' "$z"; done)"
+  CONTROLLERS="${CONTROLLERS%,}"
   if [ "$COMPOSED" -eq 1 ]; then
+    ZSET=()
+    [ "$MANAGED" -eq 1 ] && ZSET=(--controller-set "autostart:=false")
     start_exe zones zones_node --zones "$ZONES" \
       --plant-params config/plant.yaml --controller-params config/controller.yaml \
       --zones-params "$OUT/zones.yaml" --plant-set "n_steps:=$N_STEPS" \
-      --plant-set "wait_for_nodes:=[recorder]" --controller-set "ident_steps:=$IDENT"
+      --plant-set "wait_for_nodes:=[recorder]" --controller-set "ident_steps:=$IDENT" \
+      ${ZSET[@]+"${ZSET[@]}"}
   else
     for ((z = 1; z <= ZONES; z++)); do
       ns="$(printf 'zone_%02d' "$z")"
       start "controller_$z" controller_node --params-file config/controller.yaml \
         --params-file "$OUT/zones.yaml" -r "__ns:=/$ns" -r "/clock:=/$ns/clock" \
-        -p "ident_steps:=$IDENT"
+        -p "ident_steps:=$IDENT" ${MANAGED_ARGS[@]+"${MANAGED_ARGS[@]}"}
     done
   fi
 fi
 
-# The parameter service, as `ros2 param set /controller method NAME` would use it.
-if ! "$VENV/bin/set_method" --node "$CONTROLLER" --timeout 60 "$FIRST"; then
+controllers_died() {  # after a failed call to the controllers: which of them exited, and why
+  local name pid
   recorder_refused
   for name in controller controller_1 zones; do  # whichever hosts $CONTROLLER: did it die?
     eval "pid=\${PID_$name:-}"
@@ -224,7 +240,18 @@ if ! "$VENV/bin/set_method" --node "$CONTROLLER" --timeout 60 "$FIRST"; then
       tail -n 5 "$LOGS/$name.log" >&2
     fi
   done
-  exit 1
+}
+if [ "$MANAGED" -eq 1 ]; then
+  # The lifecycle services, as `ros2 lifecycle set /controller configure` would use them:
+  # configure every controller (parameters, identification set up), then activate every one.
+  if ! "$VENV/bin/deepc-ros" lifecycle "$CONTROLLERS" configure activate --timeout 60 \
+      | sed 's/^/run_demo: /'; then
+    controllers_died; exit 1
+  fi
+fi
+# The parameter service, as `ros2 param set /controller method NAME` would use it.
+if ! "$VENV/bin/set_method" --node "$CONTROLLER" --timeout 60 "$FIRST"; then
+  controllers_died; exit 1
 fi
 if "$VENV/bin/set_method" --node "$CONTROLLER" --timeout 10 no_such_method 2>"$LOGS/set_method.err"; then
   echo "run_demo: the controller accepted an unknown method" >&2; exit 1
