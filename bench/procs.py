@@ -26,7 +26,7 @@ from tools.process import ROOT, Process, executable, fresh_domain_id, proc_cpu_s
 
 from .common import over_runs
 
-LOOP_TOPICS = len(wire.LOOP_TOPICS)  # messages per step: 5 from the plant, 5 from the controller
+LOOP_TOPICS = len(wire.LOOP_TOPICS)  # messages per step: 6 from the plant, 5 from the controller
 _PLANT_RE = re.compile(r"finished (\d+) of (\d+) steps \(lockstep\), held (\d+).*?([\d.]+) s loop")
 _REC_RE = re.compile(r"total: received (\d+), written (\d+)")
 

@@ -579,11 +579,11 @@ def gate_main(n: int) -> int:
     """``python -m bench.scaling gate N``: the start barrier of the N plants.
 
     Every plant runs with ``wait_for_nodes:=[recorder, bench_gate]``, i.e. it waits until a node
-    of that name has a subscription on each of its 10 loop topics. This node subscribes with a
+    of that name has a subscription on each of its 11 loop topics. This node subscribes with a
     QoS that no publisher of the loop can serve (transient-local durability requested from
     volatile publishers): the subscriptions show in the graph, so the plants see them, but are
     never matched, so no message is ever sent to this process and it costs nothing during the
-    loop. It first subscribes to 9 of the 10 topics of every zone (no plant can start yet),
+    loop. It first subscribes to 10 of the 11 topics of every zone (no plant can start yet),
     waits ``ARM_S + 0.25 N`` s for that to be discovered everywhere, then subscribes to the last
     topic of every zone in one quick burst: all plants see their gate complete within
     milliseconds of each other, wait ``startup_delay`` (2 s) and start together.
@@ -613,7 +613,7 @@ def gate_main(n: int) -> int:
             for t in first:
                 subs.append(node.create_subscription(wire.message_class(t), wire.zone_topic(t, z),
                                                      lambda m: None, never))
-        # Let the other participants learn these first 9 N subscriptions (one discovery message
+        # Let the other participants learn these first 10 N subscriptions (one discovery message
         # each to every participant) before the burst, so that the burst's N are seen at once.
         halt.wait(ARM_S + 0.25 * n)
         t0 = time.time()

@@ -44,6 +44,9 @@
     timing: lockstep             # lockstep | realtime
     seconds_per_step: 1.0        # realtime: wall seconds per 10-minute step
     command_timeout: 10.0        # lockstep: s to wait for heating_power before holding
+    # realtime: s after a step is published by which its command must arrive; a later one is
+    # rejected as late and the step held; 0: the whole step (until the next tick)
+    command_deadline: 0.0
     wait_for_controller: true    # wait before step 0 until the controller is matched
     # also wait until these nodes (e.g. [recorder]; /ns/name for one namespace) subscribe to
     # every loop topic

@@ -466,6 +466,9 @@ class PlantNodeParams:
     """realtime: wall seconds per 10-minute step"""
     command_timeout: float = 10.0
     """lockstep: s to wait for heating_power before holding"""
+    command_deadline: float = 0.0
+    """realtime: s after a step is published by which its command must arrive; a later one is
+    rejected as late and the step held; 0: the whole step (until the next tick)"""
     wait_for_controller: bool = True
     """wait before step 0 until the controller is matched"""
     wait_for_nodes: Tuple[str, ...] = ()
@@ -502,7 +505,12 @@ class PlantNodeParams:
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name}={getattr(self, name)}: expected an integer >= 1")
         _check_at_least(self, 0.0, "seconds_per_step", "command_timeout", unit=" s", strict=True)
-        _check_at_least(self, 0.0, "startup_timeout", "startup_delay", "ack_timeout", unit=" s")
+        _check_at_least(self, 0.0, "startup_timeout", "startup_delay", "ack_timeout",
+                        "command_deadline", unit=" s")
+        if self.timing == "realtime" and self.command_deadline > self.seconds_per_step:
+            raise ConfigError(f"command_deadline={self.command_deadline:g} s: expected at most "
+                              f"seconds_per_step={self.seconds_per_step:g} s (a command is "
+                              "applied at the next tick anyway; 0: the whole step)")
         bad = [n for n in self.wait_for_nodes if not isinstance(n, str)]
         if bad:
             raise ConfigError(f"wait_for_nodes entry {bad[0]!r}: expected node names (strings)")

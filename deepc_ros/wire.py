@@ -18,7 +18,7 @@ Step convention (documented in docs/ros_nodes.md, "Topics")
     Every message of the loop is stamped with the simulation time ``t = k * 600 s`` of the
     step ``k`` it is published at (step 0 = Monday 00:00 = time 0; ``header.stamp``, or
     ``Clock.clock``), and the package's own messages (``deepc_ros_interfaces``) also carry the
-    step as an integer: ``step`` (HeatingCommand, ControllerStatus, Disturbance) or
+    step as an integer: ``step`` (HeatingCommand, ControllerStatus, Disturbance, AppliedInput) or
     ``first_step`` (Plan, Forecast: the step of their first value, ``step_s`` apart). The
     controller pairs a temperature with the forecast of the same step, whatever order they
     arrive in.
@@ -42,7 +42,7 @@ __all__ = [
     # topics and their message types
     "ZONE_TEMPERATURE", "ZONE_TEMPERATURE_TRUE", "DISTURBANCE", "FORECAST", "CLOCK",
     "HEATING_POWER", "REFERENCE", "STATUS", "PLANNED_OUTPUT", "PLANNED_INPUT", "WEATHER_SOURCE",
-    "DIAGNOSTICS",
+    "DIAGNOSTICS", "APPLIED_INPUT",
     "PLANT_TOPICS", "CONTROLLER_TOPICS", "LOOP_TOPICS", "RUN_TOPICS", "TOPIC_TYPES",
     "FORECAST_COLUMNS", "PLANNED_OUTPUT_COLUMNS", "PLANNED_INPUT_COLUMNS",
     "LOOP_QOS_DEPTH", "RECORDER_QOS_DEPTH", "base_name", "zone_topic", "message_class",
@@ -55,6 +55,8 @@ __all__ = [
     "STATUS_SOLVE_MS", "STATUS_FALLBACK", "PHASE_IDENTIFICATION", "PHASE_WARMUP",
     "PHASE_CONTROL", "STATUS_FAULT_COUNTS", "STATUS_FIELDS", "STATUS_ADDED_FIELDS",
     "status_dict",
+    # what the plant applied
+    "APPLIED_COMMAND", "HELD_NO_COMMAND", "HELD_PAST_DEADLINE", "APPLIED_REASONS",
 ]
 
 # --------------------------------------------------------------------------------------------
@@ -72,11 +74,16 @@ STATUS = "status"
 PLANNED_OUTPUT = "planned_output"
 PLANNED_INPUT = "planned_input"
 WEATHER_SOURCE = "weather_source"  # latched, only with a weather file
+#: What the plant applied over each step (AppliedInput: the power, held or not, why), published
+#: once the step's command was taken or given up on, before the next step's /clock.
+APPLIED_INPUT = "applied_input"
 #: Every node's health (diagnostic_msgs/DiagnosticArray, about 1 Hz of wall-clock time): not a
 #: loop topic, and not recorded by default (deepc_ros.diagnostics).
 DIAGNOSTICS = "/diagnostics"
-#: What the plant publishes, in the order it publishes them each step.
-PLANT_TOPICS = (CLOCK, DISTURBANCE, FORECAST, ZONE_TEMPERATURE_TRUE, ZONE_TEMPERATURE)
+#: What the plant publishes, in the order it publishes them each step (the applied input of
+#: step k after the step's command, before step k + 1's /clock).
+PLANT_TOPICS = (CLOCK, DISTURBANCE, FORECAST, ZONE_TEMPERATURE_TRUE, ZONE_TEMPERATURE,
+                APPLIED_INPUT)
 #: What the controller publishes, in the order it publishes them each step.
 CONTROLLER_TOPICS = (HEATING_POWER, REFERENCE, PLANNED_OUTPUT, PLANNED_INPUT, STATUS)
 #: Every topic of the closed loop: one message of each per step.
@@ -101,10 +108,12 @@ TOPIC_TYPES: Dict[str, str] = {
     PLANNED_INPUT: f"{INTERFACES_PACKAGE}/msg/Plan",
     STATUS: f"{INTERFACES_PACKAGE}/msg/ControllerStatus",
     WEATHER_SOURCE: f"{INTERFACES_PACKAGE}/msg/WeatherSource",
+    APPLIED_INPUT: f"{INTERFACES_PACKAGE}/msg/AppliedInput",
 }
 
 #: The types of the previous format (untyped, unstamped std_msgs; the step in array labels
-#: and in the JSON status), which the bag tools still read.
+#: and in the JSON status), which the bag tools still read. (Bags of that format have no
+#: ``applied_input``; the bag tools then infer the held steps from the publish times.)
 LEGACY_TOPIC_TYPES: Dict[str, str] = {
     **TOPIC_TYPES,
     DISTURBANCE: "std_msgs/msg/Float64MultiArray",
@@ -394,3 +403,19 @@ def status_dict(msg: Any) -> Dict[str, Any]:
     """
     return {key: getattr(msg, name, STATUS_ADDED_FIELDS.get(name)) if name in STATUS_ADDED_FIELDS
             else getattr(msg, name) for name, key in STATUS_FIELDS}
+
+
+# --------------------------------------------------------------------------------------------
+# What the plant applied (AppliedInput.reason; the message's REASON_* constants)
+# --------------------------------------------------------------------------------------------
+
+#: The controller's command for the step was applied (``held`` false).
+APPLIED_COMMAND = "command"
+#: No command came in time (lockstep: within ``command_timeout``; realtime: before the next
+#: tick): the last input was held.
+HELD_NO_COMMAND = "no_command"
+#: Realtime: the step's command came after ``command_deadline`` and was rejected as late: the
+#: last input was held.
+HELD_PAST_DEADLINE = "past_deadline"
+#: Every ``reason`` of an applied input.
+APPLIED_REASONS: Tuple[str, ...] = (APPLIED_COMMAND, HELD_NO_COMMAND, HELD_PAST_DEADLINE)

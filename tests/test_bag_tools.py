@@ -39,6 +39,7 @@ from deepc_ros.metrics import settle_steps, summarize
 from deepc_ros.sim.loop import Trajectory, run_closed_loop
 from deepc_ros.bags.recorded import RecordedRun, identification_from_bag, read_run
 from deepc_ros.bags.replay import ReplayQos, plan_replay, replay_qos
+from deepc_ros import wire
 
 SETTLE = settle_steps(3.0)
 
@@ -144,8 +145,6 @@ assert not loaded, loaded
 
 def test_recorded_topics_and_types_are_the_wire_table(lockstep_run: LockstepRun) -> None:
     """What the nodes published (and the recorder stored) is deepc_ros.wire's table."""
-    from deepc_ros import wire
-
     recorded_types = {t: i.type for t, i in BagReader(lockstep_run.bag).topics.items()}
     assert recorded_types == {wire.zone_topic(t): wire.TOPIC_TYPES[t] for t in wire.LOOP_TOPICS}
 
@@ -271,7 +270,8 @@ def test_replay_rate_0_into_a_fresh_recorder_gives_the_same_messages(
         lockstep_run: LockstepRun, tmp_path: Path, pristine: Dict[str, Dict[str, str]]) -> None:
     out = tmp_path / "replayed"
     proc, recorder_err = replay_into_recorder(lockstep_run.bag, out, tmp_path, "--rate", "0")
-    assert f"replay: {N_STEPS * 10} messages on 10 topics" in proc.stdout
+    n_topics = len(wire.LOOP_TOPICS)
+    assert f"replay: {N_STEPS * n_topics} messages on {n_topics} topics" in proc.stdout
     original, again = BagReader(lockstep_run.bag), BagReader(out)
     assert {t: i.type for t, i in again.topics.items()} == \
         {t: i.type for t, i in original.topics.items()}
@@ -291,7 +291,8 @@ def test_replay_rate_0_into_a_fresh_recorder_gives_the_same_messages(
     # the recorded order. (The recorder's own receive order may interleave simultaneous topics.)
     replayed = sorted(after, key=lambda m: m.publish_time_ns)
     assert [(m.topic, m.data) for m in replayed] == [(m.topic, m.data) for m in before]
-    assert f"total: received {N_STEPS * 10}, written {N_STEPS * 10}" in recorder_err
+    total = N_STEPS * n_topics
+    assert f"total: received {total}, written {total}" in recorder_err
     assert_untouched(lockstep_run, pristine)
 
 

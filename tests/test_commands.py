@@ -54,6 +54,17 @@ def test_counts_add_up_over_a_mixed_stream() -> None:
     assert gate.accepted == 2 and gate.rejected_total == 4
 
 
+def test_the_waiting_steps_command_after_its_deadline_is_late() -> None:
+    gate = CommandGate(0.0, 600.0)
+    assert gate.problem(5, 5, 5 * NS, 300.0, past_deadline=True) == "late"
+    # The other reasons keep their order: another publisher first, a later step is ahead.
+    assert gate.problem(5, 5, 5 * NS, 300.0, foreign=True, past_deadline=True) == "foreign"
+    assert gate.problem(5, 6, 6 * NS, 300.0, past_deadline=True) == "ahead"
+    assert gate.problem(5, 5, 5 * NS, 300.0) is None
+    assert gate.rejected == {**dict.fromkeys(REASONS, 0), "late": 1, "foreign": 1, "ahead": 1}
+    assert gate.accepted == 1
+
+
 def test_the_actuator_range_is_a_setting() -> None:
     gate = CommandGate(100.0, 200.0)
     assert gate.problem(1, 1, NS, 99.0) == "out_of_range"

@@ -39,6 +39,7 @@ EXPECTED_TYPES = {
     "/planned_output": "deepc_ros_interfaces/msg/Plan",
     "/planned_input": "deepc_ros_interfaces/msg/Plan",
     "/status": "deepc_ros_interfaces/msg/ControllerStatus",
+    "/applied_input": "deepc_ros_interfaces/msg/AppliedInput",
 }
 
 
@@ -125,7 +126,8 @@ def test_bag_has_every_topic_with_schema_and_one_message_per_step(
     listed = {t["topic_metadata"]["name"]: (t["topic_metadata"]["type"], t["message_count"])
               for t in info["topics_with_message_count"]}
     assert listed == {t: (ty, N_STEPS) for t, ty in EXPECTED_TYPES.items()}
-    assert f"total: received {N_STEPS * 10}, written {N_STEPS * 10}" in lockstep_run.recorder_err
+    total = N_STEPS * len(EXPECTED_TYPES)
+    assert f"total: received {total}, written {total}" in lockstep_run.recorder_err
     assert "bad messages 0, failed steps 0" in lockstep_run.controller_out
 
 

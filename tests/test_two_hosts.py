@@ -59,7 +59,8 @@ ZONES = 2
 IDENT = 221
 N_STEPS = IDENT + STEPS_PER_DAY  # 365: identification + one closed-loop day
 SUBNET = "10.231.0.{}/30"
-PLANT_TOPICS = ("clock", "disturbance", "forecast", "zone_temperature_true", "zone_temperature")
+PLANT_TOPICS = ("clock", "disturbance", "forecast", "zone_temperature_true", "zone_temperature",
+                "applied_input")
 CONTROLLER_TOPICS = ("heating_power", "reference", "planned_output", "planned_input", "status")
 # The XML route of docs/deployment.md (keep the two identical): UDPv4 only, initial peers.
 FASTDDS_PROFILE = """<?xml version="1.0" encoding="UTF-8"?>
@@ -352,7 +353,7 @@ def test_plants_on_host_a_controllers_and_recorder_on_host_b(two_hosts: TwoHosts
     # the typed messages crossed as such (the recorder on B learnt every type from A's offer)
     assert types == {wire.zone_topic(t, z.namespace): wire.TOPIC_TYPES[t]
                      for z in specs for t in wire.LOOP_TOPICS}, types
-    total = sum(want.values())  # 2 zones x 10 topics x 365 steps
+    total = sum(want.values())  # 2 zones x 11 topics x 365 steps
     assert f"total: received {total}, written {total}" in rec_err, rec_err
 
     # -- each zone is the in-process loop with its seeds and schedule: the link changes nothing

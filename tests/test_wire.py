@@ -54,7 +54,7 @@ def test_zone_topic_is_the_namespace_rule() -> None:
 def test_every_loop_topic_has_a_type_and_a_message_class() -> None:
     assert set(wire.TOPIC_TYPES) == set(wire.LOOP_TOPICS) | set(wire.RUN_TOPICS)
     assert not set(wire.RUN_TOPICS) & set(wire.LOOP_TOPICS)
-    assert len(set(wire.LOOP_TOPICS)) == len(wire.LOOP_TOPICS) == 10
+    assert len(set(wire.LOOP_TOPICS)) == len(wire.LOOP_TOPICS) == 11
     for topic, type_name in wire.TOPIC_TYPES.items():
         cls = wire.message_class(topic)
         package, _, name = type_name.split("/")
@@ -103,3 +103,13 @@ def test_the_typed_topics_use_every_message_of_the_interface_package() -> None:
     assert wire.INTERFACES_PACKAGE == interfaces.PACKAGE
     ours = {t for t in wire.TOPIC_TYPES.values() if t.startswith(interfaces.PACKAGE + "/")}
     assert ours == {interfaces.type_name(m) for m in interfaces.MESSAGES}
+
+
+def test_applied_input_reasons_are_the_message_constants() -> None:
+    from deepc_ros_interfaces.msg import AppliedInput
+
+    assert wire.APPLIED_REASONS == (AppliedInput.REASON_COMMAND, AppliedInput.REASON_NO_COMMAND,
+                                    AppliedInput.REASON_PAST_DEADLINE)
+    assert len(set(wire.APPLIED_REASONS)) == 3
+    assert wire.PLANT_TOPICS[-1] == wire.APPLIED_INPUT  # after the step's command
+    assert wire.message_class(wire.APPLIED_INPUT) is AppliedInput

@@ -19,6 +19,10 @@ topic                       type                              content
                                                               variance = noise variance (K^2)
 ``heating_power`` (sub)     deepc_ros_interfaces/             command ``power_w``, W, applied
                             HeatingCommand                    over step k
+``applied_input``           deepc_ros_interfaces/             what was applied over step k:
+                            AppliedInput                      ``power_w`` W, ``held``, ``reason``
+                                                              (after the step's command, before
+                                                              step k+1's /clock)
 ``weather_source``          deepc_ros_interfaces/             once, latched (transient_local,
                             WeatherSource                     depth 1), only with weather_file:
                                                               file basename and sha256, start,
@@ -41,6 +45,13 @@ Timing (parameter ``timing``):
 ``realtime``
     A wall-clock timer every ``seconds_per_step`` s applies the latest command received
     (zero-order hold; a step with no fresh command counts as held) and publishes the next step.
+    With ``command_deadline`` > 0 a command the plant takes more than that many seconds after
+    it published the step (by its executor, monotonic clock) is rejected as late and the step
+    is held; 0: until the tick.
+
+Every step, held or not, ends with its ``applied_input``: the power the building integrated,
+``held`` and the reason (``command``; held: ``no_command``, ``past_deadline``), so a bag holds
+the plant's own count of held steps (``deepc-ros kpi`` reads it; the summary's ``held H``).
 
 Commands (:class:`deepc_ros.sim.commands.CommandGate`): the plant applies a ``heating_power``
 message only if its ``step`` is the step waiting for its command (lockstep: the published step
@@ -80,7 +91,8 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Temperature
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
-from deepc_ros_interfaces.msg import Disturbance, Forecast, HeatingCommand, WeatherSource
+from deepc_ros_interfaces.msg import (AppliedInput, Disturbance, Forecast, HeatingCommand,
+                                      WeatherSource)
 
 from deepc_ros.sim.building import BuildingPlant
 from deepc_ros.sim.commands import CommandGate
@@ -133,6 +145,7 @@ class PlantNode(Node):
         self.config: PlantConfig = p.plant
         self.n_steps, self.horizon, self.timing = p.n_steps, p.horizon, p.timing
         self.seconds_per_step, self.command_timeout = p.seconds_per_step, p.command_timeout
+        self.command_deadline = p.command_deadline  # realtime; 0: until the tick
         self.wait_for_controller = p.wait_for_controller
         self.wait_for_nodes: List[str] = list(p.wait_for_nodes)
         self.startup_timeout, self.startup_delay = p.startup_timeout, p.startup_delay
@@ -152,6 +165,7 @@ class PlantNode(Node):
         if p.collision_check:
             self.collisions.watch(Temperature, wire.ZONE_TEMPERATURE_TRUE, qos)
         self._pub_meas = self.create_publisher(Temperature, wire.ZONE_TEMPERATURE, qos)
+        self._pub_applied = self.create_publisher(AppliedInput, wire.APPLIED_INPUT, qos)
         self.create_subscription(HeatingCommand, wire.HEATING_POWER, self._on_command, qos)
 
         # Preallocated messages: only the values change per step.
@@ -160,7 +174,9 @@ class PlantNode(Node):
         self._msg_forecast = Forecast(step_s=wire.STEP_S)
         self._msg_true = Temperature()
         self._msg_meas = Temperature()
-        for msg in (self._msg_dist, self._msg_forecast, self._msg_true, self._msg_meas):
+        self._msg_applied = AppliedInput()
+        for msg in (self._msg_dist, self._msg_forecast, self._msg_true, self._msg_meas,
+                    self._msg_applied):
             msg.header.frame_id = self.config.zone
         for msg, variance in ((self._msg_true, 0.0), (self._msg_meas, self.config.noise_variance)):
             msg.variance = float(variance)
@@ -175,6 +191,8 @@ class PlantNode(Node):
         self._command: Optional[float] = None
         self._waiting = False  # a published step waits for its command (lockstep)
         self._published_at: Optional[float] = None  # monotonic time the waiting step went out
+        self._step_out_at: Optional[float] = None  # the same, kept for the command deadline
+        self._missed_deadline = False  # realtime: this step's command came past the deadline
         self.latency_s: List[float] = []  # per step: publish to command received (this process)
         self.held = 0
         self.gate = CommandGate(p.actuator_min, p.actuator_max)
@@ -220,10 +238,20 @@ class PlantNode(Node):
                     f"{pub.node_namespace.rstrip('/')}/{pub.node_name}; its commands are rejected")
         return key not in self._paired
 
+    def _past_deadline(self) -> bool:
+        """Realtime: the step shown was published more than ``command_deadline`` s ago."""
+        return (self.timing == "realtime" and self.command_deadline > 0
+                and self._step_out_at is not None
+                and time.monotonic() - self._step_out_at > self.command_deadline)
+
     def _on_command(self, msg: HeatingCommand, info: Dict[str, Any]) -> None:
         waiting = self.plant.k if (self._waiting or self.timing == "realtime") else None
         stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        reason = self.gate.problem(waiting, msg.step, stamp_ns, msg.power_w, self._is_foreign(info))
+        foreign = self._is_foreign(info)
+        past = self._past_deadline()
+        reason = self.gate.problem(waiting, msg.step, stamp_ns, msg.power_w, foreign, past)
+        if reason == "late" and past and msg.step == waiting and self._command is None:
+            self._missed_deadline = True  # the step's own command, too late: held for it
         if reason is not None:
             self.get_logger().warning(
                 f"heating_power for step {msg.step} ({msg.power_w!r} W) rejected: {reason} "
@@ -266,19 +294,36 @@ class PlantNode(Node):
             msg.temperature = float(value)
             pub.publish(msg)
 
-    def apply(self, u: Optional[float]) -> None:
-        """Advance one step with command u, or hold the last input when there is none."""
+    def apply(self, u: Optional[float], held_reason: str = wire.HELD_NO_COMMAND) -> None:
+        """Advance one step with command u, or hold the last input when there is none.
+
+        Then publish what was applied (``applied_input``; ``held_reason`` when u is None).
+        """
+        k = self.plant.k
         if u is None:
             self.held += 1
+            reason = held_reason
             if self.timing == "lockstep":
                 self.get_logger().warning(
-                    f"no heating_power for step {self.plant.k} within {self.command_timeout:g} s: "
+                    f"no heating_power for step {k} within {self.command_timeout:g} s: "
                     f"holding {self.u_last:g} W ({self.held} held so far)")
         else:
             self.u_last = u
+            reason = wire.APPLIED_COMMAND
         self.plant.step(self.u_last)
+        self.publish_applied(k, self.u_last, reason)
         if self.plant.k >= self.n_steps:
             self.finished = True
+
+    def publish_applied(self, k: int, power_w: float, reason: str) -> None:
+        """Publish the plant's record of step k: the power integrated over it, held or not."""
+        msg = self._msg_applied
+        msg.header.stamp.sec, msg.header.stamp.nanosec = wire.step_stamp(k)
+        msg.step = int(k)
+        msg.power_w = float(power_w)
+        msg.held = reason != wire.APPLIED_COMMAND
+        msg.reason = reason
+        self._pub_applied.publish(msg)
 
     # -- start-up -------------------------------------------------------------------------
     def controller_ready(self) -> bool:
@@ -309,8 +354,9 @@ class PlantNode(Node):
     def publish_next(self) -> None:
         """Publish the current step; in lockstep it then waits for its command."""
         self._command = None
+        self._missed_deadline = False
         self._waiting = self.timing == "lockstep"
-        self._published_at = time.monotonic()
+        self._published_at = self._step_out_at = time.monotonic()
         self.publish_step()
 
     def _record_latency(self) -> None:
@@ -349,7 +395,8 @@ class PlantNode(Node):
             return
         command = self._command
         self._published_at = None  # a command later than the tick is no answer to this step
-        self.apply(command)
+        self.apply(command, wire.HELD_PAST_DEADLINE if self._missed_deadline
+                   else wire.HELD_NO_COMMAND)
         if not self.finished:
             self.publish_next()
 
@@ -370,7 +417,7 @@ class PlantNode(Node):
 
     def publishers(self) -> Tuple[Any, ...]:
         return (self._pub_clock, self._pub_dist, self._pub_forecast, self._pub_true,
-                self._pub_meas)
+                self._pub_meas, self._pub_applied)
 
     def wait_acked(self, timeout_s: Optional[float] = None) -> bool:
         """Wait until every subscriber (e.g. a recorder that lags) has acknowledged everything,

@@ -8,7 +8,8 @@ waits for and could have come from its controller:
 
 * its ``step`` is the waiting step (an earlier step is *late*, a later one *ahead*): a command
   is never applied to another step, so a stray or delayed message cannot shift the pairing of
-  steps and commands;
+  steps and commands; the waiting step's own command is *late* too when it comes after the
+  plant's deadline for it (realtime: ``command_deadline``, the node layer tells);
 * its stamp is that step's simulated time (``step * dt``), the stamp the controller writes;
 * its power is finite and inside the actuator's range ``[u_min, u_max]`` W (the heater's
   limits, plant parameters): a controller never commands outside them, so a value outside is
@@ -70,7 +71,7 @@ class CommandGate:
         return sum(self.rejected.values())
 
     def problem(self, waiting_step: Optional[int], step: int, stamp_ns: int, power_w: float,
-                foreign: bool = False) -> Optional[str]:
+                foreign: bool = False, past_deadline: bool = False) -> Optional[str]:
         """The reason a command is not applied, or None if it is; counts either way.
 
         Parameters
@@ -85,13 +86,17 @@ class CommandGate:
             The commanded power [W].
         foreign : bool
             True if the command came from a publisher other than the one the plant pairs with.
+        past_deadline : bool
+            True if it came after the waiting step's deadline: a command for that step is then
+            late.
 
         Returns
         -------
         str or None
             One of :data:`REASONS`, or None for a command to apply.
         """
-        reason = self._reason(waiting_step, int(step), int(stamp_ns), float(power_w), foreign)
+        reason = self._reason(waiting_step, int(step), int(stamp_ns), float(power_w), foreign,
+                              past_deadline)
         if reason is None:
             self.accepted += 1
         else:
@@ -99,12 +104,12 @@ class CommandGate:
         return reason
 
     def _reason(self, waiting: Optional[int], step: int, stamp_ns: int, power: float,
-                foreign: bool) -> Optional[str]:
+                foreign: bool, past_deadline: bool) -> Optional[str]:
         if foreign:
             return "foreign"
         if waiting is None:
             return "not_waiting"
-        if step < waiting:
+        if step < waiting or (step == waiting and past_deadline):
             return "late"
         if step > waiting:
             return "ahead"
