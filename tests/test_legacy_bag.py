@@ -3,7 +3,9 @@
 """Bags of the previous format (std_msgs types, the step in array labels, the status as JSON)
 still read: the lockstep run's typed bag is rewritten message by message into that format with
 the project's BagWriter (the payloads built and serialized exactly as the nodes did before the
-typed messages), and both bags must give the same run, KPIs, identification and evaluation."""
+typed messages), and both bags must give the same run, KPIs, identification and evaluation. The
+previous format had no ``applied_input`` (the plant's record of held steps): the rewritten bag
+leaves it out, so its held steps are inferred from the publish times, as for such bags."""
 from __future__ import annotations
 
 import json
@@ -55,10 +57,15 @@ def write_previous_format(source: Path, folder: Path) -> Path:
         plans[wire.base_name(message.topic)][msg.first_step - (
             1 if wire.base_name(message.topic) == wire.PLANNED_OUTPUT else 0)] = list(msg.values)
     writer = BagWriter(folder)
+    dropped = {wire.zone_topic(wire.APPLIED_INPUT)}  # newer than the previous format
     for topic, info in reader.topics.items():
+        if topic in dropped:
+            continue
         legacy = wire.LEGACY_TOPIC_TYPES[wire.base_name(topic) if topic != wire.CLOCK else topic]
         writer.add_topic(topic, legacy, info.offered_qos_profiles, type_description_hash(legacy))
     for message in reader.messages():
+        if message.topic in dropped:
+            continue
         name = wire.base_name(message.topic)
         old: Optional[Any] = None
         if message.topic == wire.CLOCK or name.startswith("zone_temperature") or name == wire.REFERENCE:
@@ -88,7 +95,8 @@ def same(a: Dict[str, Any], b: Dict[str, Any]) -> bool:
     solves (the recorded solve times are data and must be equal)."""
     def text(d: Dict[str, Any]) -> str:
         return json.dumps(recorded.json_safe({k: v for k, v in d.items()
-                                              if k != "bag" and not k.startswith("solve_ms")}),
+                                              if k not in ("bag", "held_from")
+                                              and not k.startswith("solve_ms")}),
                           sort_keys=True)
     return text(a) == text(b)
 
@@ -101,7 +109,8 @@ def bags(lockstep_run: LockstepRun, tmp_path_factory: pytest.TempPathFactory) ->
 
 def test_the_rewritten_bag_is_of_the_previous_format(bags: Dict[str, Path]) -> None:
     types = {t: i.type for t, i in BagReader(bags["old"]).topics.items()}
-    assert types == {wire.zone_topic(t): wire.LEGACY_TOPIC_TYPES[t] for t in wire.LOOP_TOPICS}
+    assert types == {wire.zone_topic(t): wire.LEGACY_TOPIC_TYPES[t] for t in wire.LOOP_TOPICS
+                     if t != wire.APPLIED_INPUT}
     reader = BagReader(bags["old"])
     first = next(reader.iter_decoded(["/forecast"]))[1]
     assert first.layout.dim[0].label == "steps_from_k=0"
@@ -115,7 +124,10 @@ def test_both_formats_read_into_the_same_run(bags: Dict[str, Path]) -> None:
     typed, old = runs["typed"], runs["old"]
     assert list(typed.k) == list(old.k) and typed.k.size > 0
     assert typed.y_true == old.y_true and typed.y_measured == old.y_measured
-    assert typed.held == old.held
+    # The plant's record (typed) and the inference (old) agree on this run's steps.
+    assert (typed.held_from, old.held_from) == ("applied_input", "publish_times")
+    assert typed.held == old.held and sorted(typed.held) == list(typed.k)
+    assert old.applied == {} and sorted(typed.applied) == list(typed.k)
     assert sorted(typed.forecast) == sorted(old.forecast)
     for k in typed.forecast:
         np.testing.assert_array_equal(typed.forecast[k], old.forecast[k])
@@ -136,6 +148,8 @@ def test_both_formats_give_the_same_kpis_identification_and_evaluation(
             for name, path in bags.items()}
     kpis = {name: bag_kpis(run) for name, run in runs.items()}
     assert same(kpis["typed"], kpis["old"]) and kpis["typed"]["closed_loop"]["steps"] > 0
+    assert (kpis["typed"]["held_from"], kpis["old"]["held_from"]) == ("applied_input",
+                                                                      "publish_times")
     ident = {name: recorded.identification_from_run(run) for name, run in runs.items()}
     for attr in ("u", "w", "y"):
         np.testing.assert_array_equal(getattr(ident["typed"], attr), getattr(ident["old"], attr))

@@ -7,9 +7,11 @@ ROS 2 decoder, no rclpy, and reports for the whole closed-loop part and for ever
 which one method was in force (from the ``status`` topic): the RMSE of the true and of the
 measured zone temperature against the reference, the smoothness (lag-1 autocorrelation of u),
 both without the first H hours after the identification phase (default 3, as in the study),
-the solve time median / p95 / max, the fallbacks, the held steps and the number of steps. These
-are the study's KPI functions (:func:`deepc_ros.metrics.summarize`, the paper's Tab. kpi) applied to
-the recorded trajectories. With two bags the table compares them side by side (per method).
+the solve time median / p95 / max, the fallbacks, the held steps (the plant's own record,
+``applied_input``, where the bag has it, so they equal the plant's summary; else inferred from
+the publish times) and the number of steps. These are the study's KPI functions
+(:func:`deepc_ros.metrics.summarize`, the paper's Tab. kpi) applied to the recorded
+trajectories. With two bags the table compares them side by side (per method).
 """
 from __future__ import annotations
 
@@ -108,7 +110,9 @@ def bag_kpis(run: RecordedRun, settle_hours: float = 3.0) -> Dict[str, Any]:
     -------
     dict of str to Any
         ``bag``, ``truncated``, ``notes``, ``skipped`` (topic -> reason -> messages not used,
-        :attr:`RecordedRun.skipped`), ``settle_hours``, ``steps`` (counts per phase),
+        :attr:`RecordedRun.skipped`), ``held_from`` (``applied_input``: the plant's record;
+        ``publish_times``: inferred, :attr:`RecordedRun.held_from`), ``settle_hours``,
+        ``steps`` (counts per phase, ``held`` the plant's held steps),
         ``closed_loop`` (the KPIs of deepc_ros.metrics.summarize with ``held``, ``k_first``,
         ``k_last`` and ``method``; None without closed-loop steps), ``segments`` (the same per
         method segment) and ``methods`` (the same per method over its segments).
@@ -122,6 +126,7 @@ def bag_kpis(run: RecordedRun, settle_hours: float = 3.0) -> Dict[str, Any]:
         "truncated": run.truncated,
         "notes": list(run.notes),
         "skipped": {t: dict(r) for t, r in run.skipped.items()},
+        "held_from": run.held_from,
         "weather_source": run.weather_source,
         "settle_hours": float(settle_hours),
         "steps": {
@@ -360,7 +365,8 @@ def weather_text(source: Optional[Dict[str, Any]]) -> str:
 def _header(k: Dict[str, Any]) -> str:
     s = k["steps"]
     return (f"{k['bag']}: {s['complete']} steps ({s['identification']} identification, "
-            f"{s['warmup']} warm-up, {s['control']} closed loop), held {s['held']}")
+            f"{s['warmup']} warm-up, {s['control']} closed loop), held {s['held']}"
+            + (" (inferred from publish times)" if k.get("held_from") == "publish_times" else ""))
 
 
 def format_table(k: Dict[str, Any]) -> str:

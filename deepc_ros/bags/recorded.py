@@ -13,6 +13,11 @@ with ``y_plan`` from ``planned_output`` when the plans are read). It is the comm
 input of ``deepc-ros kpi``, ``deepc-ros evaluate`` and identification from a bag (the controller
 node's ``ident_bag``, the study's ``--ident-bag``).
 
+Held steps (the plant held its last input: no timely command) come from the plant's own record
+where the bag has it (``applied_input``, one AppliedInput per step), so they are the plant's
+count; bags without that topic (recorded before it, or with a topic list that left it out) have
+them inferred from the publish times (:func:`_held_steps`).
+
 Only reading: nothing is ever written into the bag.
 """
 from __future__ import annotations
@@ -29,11 +34,13 @@ import numpy as np
 
 from deepc_ros.bags.bagfile import BagError, BagMessage, BagReader, BagTruncatedWarning
 from deepc_ros.config import ControllerConfig
-from deepc_ros.control.faults import (ACCEPTED, MAX_AHEAD, NOT_FINITE, OFF_GRID, OUT_OF_RANGE,
-                                      REPLACES, WRONG_SHAPE, Problem, StepAdmission,
+from deepc_ros.control.faults import (ACCEPTED, AHEAD, DUPLICATE, MAX_AHEAD, NOT_FINITE,
+                                      OFF_GRID, OUT_OF_RANGE, REPLACES, WRONG_SHAPE, Problem,
+                                      StepAdmission,
                                       forecast_of_message, forecast_problem,
                                       temperature_problem)
-from deepc_ros.wire import (CLOCK, FORECAST, HEATING_POWER, LEGACY_TOPIC_TYPES, PHASE_IDENTIFICATION,
+from deepc_ros.wire import (APPLIED_COMMAND, APPLIED_INPUT, APPLIED_REASONS, CLOCK, FORECAST,
+                            HEATING_POWER, LEGACY_TOPIC_TYPES, PHASE_IDENTIFICATION,
                             PLANNED_OUTPUT, STATUS, STATUS_FALLBACK, STATUS_METHOD, STATUS_PHASE,
                             STATUS_REFERENCE, STATUS_SOLVE_MS, STATUS_STEP, STATUS_U,
                             ZONE_TEMPERATURE, ZONE_TEMPERATURE_TRUE, base_name, parse_step_label,
@@ -77,15 +84,23 @@ class RecordedRun:
         Step -> the forecast published at that step (steps x (ambient, solar)); read only
         when asked for.
     held : dict of int to bool
-        Plant step -> held (no timely command).
+        Plant step -> held (no timely command): the plant's own record (``applied_input``)
+        where the bag has one for the step, else inferred from the publish times.
+    held_from : str
+        Where ``held`` came from: ``applied_input`` (the bag has the plant's records) or
+        ``publish_times`` (it has none: inferred).
+    applied : dict of int to float
+        Step -> the power the plant applied over it [W], from ``applied_input`` (empty
+        without that topic).
     notes : list of str
         What the reader noticed (a truncated file), for the user.
     skipped : dict of str to dict of str to int
         Topic -> reason -> messages the reader did not use because they do not belong to the
         controller's loop, by the controller's own rules (see :func:`read_run`): off_grid,
         not_finite, out_of_range, wrong_shape, not_a_number, duplicate, out_of_order, ahead,
-        foreign (a command that is not the one its status names), wrong_type, undecodable,
-        not_a_status.
+        foreign (a command that is not the one its status names; an applied input that
+        contradicts the loop), unknown_reason (an applied input whose reason and held flag are
+        not the plant's), wrong_type, undecodable, not_a_status.
     weather_source : dict or None
         The plant's latched ``weather_source`` (``file``, ``sha256``, ``start``, ``scenario``,
         ``step_s``); None when the plant ran on the generated weather (or the bag predates it).
@@ -101,6 +116,8 @@ class RecordedRun:
     y_measured: Dict[int, float]
     forecast: Dict[int, np.ndarray] = field(default_factory=dict)
     held: Dict[int, bool] = field(default_factory=dict)  # plant step -> held (no timely command)
+    held_from: str = "publish_times"  # or "applied_input": the plant's own record
+    applied: Dict[int, float] = field(default_factory=dict)  # step -> W, from applied_input
     notes: List[str] = field(default_factory=list)
     skipped: Dict[str, Dict[str, int]] = field(default_factory=dict)
     weather_source: Optional[Dict[str, Any]] = None  # the plant's weather file, if it had one
@@ -232,14 +249,20 @@ def read_run(path: PathLike, *, need: Sequence[str] = (STATUS, ZONE_TEMPERATURE_
     are expected with the length most of them have (the plant's tf). Statuses: the first valid
     one per step (stamp on its step, ``u`` finite and inside [0, ``u_hardware_max``]).
     Commands: the HeatingCommand whose step and power equal that step's status, else the first
-    valid one for the step; the others are ``foreign``. Messages of another type than the
-    topic's, or that do not decode, are skipped too. A bag does not record who published a
-    message: a plausible foreign message that comes *before* the loop's own is taken, as the
-    controller (for its inputs) takes it.
+    valid one for the step; the others are ``foreign``. Applied inputs (the plant's record of
+    each step; they give ``held``): stamped on their step, ``power_w`` finite and inside
+    [0, ``u_hardware_max``], a known reason that agrees with ``held``, not for a step the
+    plant's /clock had not shown yet (``ahead``); per step the first one that fits the loop
+    (not held: the power of the step's status; held: the power applied to the step before),
+    else the first; the others are ``foreign`` if they do not fit, else ``duplicate``.
+    Messages of another type than the topic's, or that do not decode, are skipped too. A bag
+    does not record who published a message: a plausible foreign message that comes *before*
+    the loop's own is taken, as the controller (for its inputs) takes it.
     """
     reader = BagReader(path, warn=False)  # our own warning below counts steps, not messages
     roles: Dict[str, str] = {}
-    wanted = set(need) | {STATUS, ZONE_TEMPERATURE, ZONE_TEMPERATURE_TRUE, HEATING_POWER, WEATHER_SOURCE}
+    wanted = set(need) | {STATUS, ZONE_TEMPERATURE, ZONE_TEMPERATURE_TRUE, HEATING_POWER,
+                          WEATHER_SOURCE, APPLIED_INPUT}
     if forecasts:
         wanted.add(FORECAST)
     if plans:
@@ -263,7 +286,7 @@ def read_run(path: PathLike, *, need: Sequence[str] = (STATUS, ZONE_TEMPERATURE_
         by_topic[clock_topic] = CLOCK
     # The previous format, topic by topic: a std_msgs type where the typed one is now.
     legacy = {topic for topic, role in by_topic.items()
-              if reader.topics[topic].type == LEGACY_TOPIC_TYPES[role]
+              if reader.topics[topic].type == LEGACY_TOPIC_TYPES.get(role)
               and LEGACY_TOPIC_TYPES[role] != TOPIC_TYPES[role]}
     skipped: Dict[str, Dict[str, int]] = {}
     received = _received_by_role(reader, by_topic, skipped)
@@ -367,6 +390,12 @@ def read_run(path: PathLike, *, need: Sequence[str] = (STATUS, ZONE_TEMPERATURE_
             f = admit(HEATING_POWER)
             command_at = _own_commands(received.get(HEATING_POWER, []), status, f)
 
+    # -- what the plant applied (its own record of held steps), where the bag has it
+    applied: Optional[Dict[int, Any]] = None
+    if APPLIED_INPUT in roles:
+        applied = _applied_inputs(received.get(APPLIED_INPUT, []), status, clock_at,
+                                  admit(APPLIED_INPUT), cfg)
+
     for role, f in filters.items():
         if f.skipped and role in by_topic.values():
             topic = clock_topic if role == CLOCK else roles[role]
@@ -387,6 +416,12 @@ def read_run(path: PathLike, *, need: Sequence[str] = (STATUS, ZONE_TEMPERATURE_
     run.held = _held_steps(meas_pub, status_pub, command_pub or [],
                            have_commands=HEATING_POWER in roles, truncated=reader.truncated,
                            command_at=command_at)
+    if applied is not None:
+        # The plant's own record decides; a step without one (lost, or cut off with a killed
+        # recorder's last chunk) keeps the inference.
+        run.held_from = "applied_input"
+        run.held.update({k: held for k, (_, held) in applied.items()})
+        run.applied = {k: power for k, (power, _) in applied.items()}
     if reader.truncated:
         done = run.k[run.complete()]
         span = f" (k {done[0]}..{done[-1]})" if done.size else ""
@@ -526,6 +561,61 @@ def _own_commands(msgs: List[Any], status: Dict[int, Dict[str, Any]],
                 f.skip("foreign")
             else:
                 f.skip("duplicate")
+    return chosen
+
+
+def _applied_inputs(msgs: List[Any], status: Dict[int, Dict[str, Any]],
+                    clock_at: Any, f: StepAdmission,
+                    cfg: ControllerConfig) -> Dict[int, Any]:
+    """Step -> (power applied, held) from the plant's ``applied_input`` records.
+
+    A record must be stamped on its step, carry a finite power inside [0, ``u_hardware_max``]
+    and a reason of the plant's that agrees with ``held``, and not be for a step the plant's
+    /clock had not shown when it was published (``clock_at``: publish time -> the last /clock
+    step, None without a clock). Of a step's records, the first that fits the loop is used: a
+    command applied has the power of the step's status (the controller publishes exactly the
+    status' u), a held input the power used for the step before; without a status or a step
+    before, any fits. If none fits, the first. The others are counted in ``f.skipped``:
+    ``foreign`` if they do not fit, else ``duplicate``.
+    """
+    candidates: Dict[int, List[Any]] = {}
+    for _, pub, msg in msgs:
+        k = int(msg.step)
+        power = float(msg.power_w)
+        reason = str(msg.reason)
+        if step_of_stamp_ns(_stamp_ns(msg)) != k:
+            f.skip(OFF_GRID)
+        elif not math.isfinite(power):
+            f.skip(NOT_FINITE)
+        elif not 0.0 <= power <= cfg.u_hardware_max:
+            f.skip(OUT_OF_RANGE)
+        elif reason not in APPLIED_REASONS or bool(msg.held) != (reason != APPLIED_COMMAND):
+            f.skip("unknown_reason")
+        else:
+            shown = clock_at(pub)
+            if shown is not None and k > shown:
+                f.skip(AHEAD)
+            else:
+                candidates.setdefault(k, []).append((power, bool(msg.held)))
+    chosen: Dict[int, Any] = {}
+    for k in sorted(candidates):
+        s = status.get(k)
+        u = None if s is None else float(s[STATUS_U])
+        before = chosen.get(k - 1)
+
+        def fits(power: float, held: bool) -> bool:
+            if held:
+                return before is None or power == before[0]
+            return u is None or power == u
+
+        cands = candidates[k]
+        fitting = [i for i, c in enumerate(cands) if fits(*c)]
+        pick = fitting[0] if fitting else 0
+        for i, c in enumerate(cands):
+            if i == pick:
+                chosen[k] = c
+            else:
+                f.skip(DUPLICATE if fits(*c) else "foreign")
     return chosen
 
 
