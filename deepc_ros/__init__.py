@@ -1,6 +1,6 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""deepc_ros: data-driven predictive control of buildings (ARX-MPC and OP/BL/IV DeePC) with ROS 2 nodes."""
+"""deepc_ros: data-driven predictive control of buildings (ARX-MPC, OP/BL/IV DeePC), ROS 2 nodes."""
 import os as _os
 
 __version__ = "0.1.0"

@@ -20,8 +20,9 @@ class ConfigError(ValueError):
 
 
 def os_error_text(exc: OSError) -> str:
-    """``PATH: REASON`` of an operating-system error (a file that cannot be read or written),
-    for a one-line message instead of a traceback.
+    """``PATH: REASON`` of an operating-system error (a file that cannot be read or written).
+
+    For a one-line message instead of a traceback.
 
     Parameters
     ----------

@@ -26,7 +26,8 @@ __all__ = ["PACKAGE", "MESSAGES", "InterfacesNotFound", "type_name", "share_dir"
 #: The interface package's name.
 PACKAGE = "deepc_ros_interfaces"
 #: Its message types (deepc_ros_interfaces/msg/<name>).
-MESSAGES = ("HeatingCommand", "ControllerStatus", "Plan", "Forecast", "Disturbance", "WeatherSource",
+MESSAGES = ("HeatingCommand", "ControllerStatus", "Plan", "Forecast", "Disturbance",
+            "WeatherSource",
             "AppliedInput")
 
 _HOW_TO_INSTALL = ("built into the venv by scripts/_venv.sh (scripts/_interfaces.sh), or by "
@@ -140,5 +141,6 @@ def type_hash(message: str) -> str:
     found = bagfile.type_description_hash(full)
     if not found:
         raise InterfacesNotFound(f"{full}: no type hash in share/{PACKAGE}/msg/"
-                                 f"{full.rsplit('/', 1)[-1]}.json; the package is " + _HOW_TO_INSTALL)
+                                 f"{full.rsplit('/', 1)[-1]}.json; the package is "
+                                 + _HOW_TO_INSTALL)
     return found

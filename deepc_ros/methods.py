@@ -24,10 +24,10 @@ OSQP settings of the QP forms (the rule):
 * The condensed QP (``qp.CondensedQP``, also the offset and robust variants) uses
   ``ControllerConfig.osqp`` as given.
 * A lifted form starts from ``ControllerConfig.osqp`` and puts its own tuned values
-  (:attr:`LiftedForm.osqp`) in place of the fields left at their :class:`~deepc_ros.config.OsqpConfig`
-  defaults; a field set to another value in the config applies to the lifted form too. So the
-  default configuration solves the lifted forms with their tuned settings, and e.g.
-  ``osqp.max_iter: 50000`` reaches every QP.
+  (:attr:`LiftedForm.osqp`) in place of the fields left at their
+  :class:`~deepc_ros.config.OsqpConfig` defaults; a field set to another value in the config applies
+  to the lifted form too. So the default configuration solves the lifted forms with their tuned
+  settings, and e.g. ``osqp.max_iter: 50000`` reaches every QP.
 * Fields a lifted form cannot take from the config (:attr:`LiftedForm.fixed`, e.g. the lifted BL's
   ``sigma`` and ``eps_dual_inf``) are rejected with the reason: a config with
   ``formulation: lifted`` that sets one of them fails to build (:class:`ConfigError`).
@@ -38,15 +38,9 @@ import argparse
 import dataclasses
 import importlib
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Callable, Dict, Mapping, Optional, Tuple, Union
+from typing import Any, Callable, Dict, Mapping, Optional, TYPE_CHECKING, Tuple, Union
 
 from deepc_ros.errors import ConfigError
-
-__all__ = [
-    "MODEL", "DEEPC", "Builder", "resolve", "LiftedForm", "Method", "register", "unregister",
-    "get", "check", "names", "labels", "colors", "deepc_names", "default_schedule",
-    "check_lifted_osqp", "BUILTIN", "cli_type",
-]
 
 if TYPE_CHECKING:
     import numpy as np
@@ -54,6 +48,12 @@ if TYPE_CHECKING:
     from deepc_ros.config import OsqpConfig
     from deepc_ros.control.model import DataModel
     from deepc_ros.control.predictor import LinearPredictor
+
+__all__ = [
+    "MODEL", "DEEPC", "Builder", "resolve", "LiftedForm", "Method", "register", "unregister",
+    "get", "check", "names", "labels", "colors", "deepc_names", "default_schedule",
+    "check_lifted_osqp", "BUILTIN", "cli_type",
+]
 
 MODEL = "model"
 """Kind of a model-based method (an identified model inside an MPC: ARX-MPC)."""
@@ -88,7 +88,8 @@ def resolve(builder: Builder) -> Callable[..., Any]:
     if callable(builder):
         return builder
     if not isinstance(builder, str) or builder.count(":") != 1:
-        raise ConfigError(f"builder {builder!r}: expected a callable or a 'module:attribute' string")
+        raise ConfigError(f"builder {builder!r}: expected a callable or a "
+                          "'module:attribute' string")
     if builder not in _resolved:
         module, attr = builder.split(":")
         try:
@@ -118,9 +119,11 @@ class LiftedForm:
         OsqpConfig fields the form must keep at its own value: field name -> why (a config that
         changes one is rejected with this reason).
     polish_eps : float or None
-        Tolerance of the verified polishing fast path (lifted.py), or None: the tight ADMM solve only.
+        Tolerance of the verified polishing fast path (lifted.py), or None: the tight ADMM solve
+        only.
     cost : float
-        Rough run time per step relative to the others (the Monte-Carlo study runs the long ones first).
+        Rough run time per step relative to the others (the Monte-Carlo study runs the long ones
+        first).
     """
 
     builder: Builder
@@ -146,13 +149,15 @@ class Method:
     predictor : Builder
         ``DataModel -> LinearPredictor``: the condensed predictor y = F p + G u.
     equation : str
-        The paper's equations (or section) of the method as its condensed form runs it (``"eq. iv2b"``).
+        The paper's equations (or section) of the method as its condensed form runs it
+        (``"eq. iv2b"``).
     color : str
         Matplotlib colour of the method in the figures.
     lifted : LiftedForm or None
         The lifted form, or None where the condensed form is the method's natural form (ARX).
     affine : Builder or None
-        ``DataModel -> (LinearPredictor, constant)``: the constant-column variant (offset.py), or None.
+        ``DataModel -> (LinearPredictor, constant)``: the constant-column variant (offset.py), or
+        None.
     paper_kpi : mapping of str to tuple of float
         The paper's (RMSE, smoothness) per scenario (Tab. kpi, kpi_noin), for the study report.
 
@@ -173,10 +178,13 @@ class Method:
     paper_kpi: Mapping[str, Tuple[float, float]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        if not isinstance(self.name, str) or not self.name.isidentifier() or self.name != self.name.lower():
-            raise ConfigError(f"method name {self.name!r}: expected a lower-case identifier, e.g. 'arx'")
+        if (not isinstance(self.name, str) or not self.name.isidentifier()
+                or self.name != self.name.lower()):
+            raise ConfigError(f"method name {self.name!r}: expected a lower-case "
+                              "identifier, e.g. 'arx'")
         if self.kind not in KINDS:
-            raise ConfigError(f"method {self.name!r}: kind {self.kind!r}, expected one of {', '.join(KINDS)}")
+            raise ConfigError(f"method {self.name!r}: kind {self.kind!r}, expected one of "
+                              f"{', '.join(KINDS)}")
 
     @property
     def is_deepc(self) -> bool:
@@ -217,7 +225,8 @@ class Method:
             If the method has no constant-column variant.
         """
         if self.affine is None:
-            raise ConfigError(f"method {self.name!r} has no constant-column variant: affine must be false")
+            raise ConfigError(f"method {self.name!r} has no constant-column variant: affine "
+                              "must be false")
         return resolve(self.affine)(model)
 
     def lifted_settings(self, osqp: "OsqpConfig") -> "OsqpConfig":
@@ -240,15 +249,18 @@ class Method:
         """
         form = self.lifted
         if form is None:
-            raise ConfigError(f"method {self.name!r} has no lifted form (its condensed form is its natural "
-                              f"form): expected one of {', '.join(n for n in names() if get(n).lifted)}")
+            raise ConfigError(f"method {self.name!r} has no lifted form (its condensed form is "
+                              "its natural form): expected one of "
+                              f"{', '.join(n for n in names() if get(n).lifted)}")
         default = type(osqp)()
-        changed = {f.name for f in dataclasses.fields(osqp) if getattr(osqp, f.name) != getattr(default, f.name)}
+        changed = {f.name for f in dataclasses.fields(osqp)
+                   if getattr(osqp, f.name) != getattr(default, f.name)}
         for key in sorted(changed & set(form.fixed)):
             raise ConfigError(
-                f"osqp.{key}={getattr(osqp, key)!r} cannot apply to the lifted {self.label} ({form.equation}): "
-                f"{form.fixed[key]}; expected osqp.{key} left at its default {getattr(default, key)!r} "
-                f"(the lifted form uses {form.osqp.get(key, getattr(default, key))!r})")
+                f"osqp.{key}={getattr(osqp, key)!r} cannot apply to the lifted {self.label} "
+                f"({form.equation}): {form.fixed[key]}; expected osqp.{key} left at its default "
+                f"{getattr(default, key)!r} (the lifted form uses "
+                f"{form.osqp.get(key, getattr(default, key))!r})")
         return dataclasses.replace(osqp, **{k: v for k, v in form.osqp.items() if k not in changed})
 
     def build_lifted(self, model: "DataModel", lower: "np.ndarray", upper: "np.ndarray",
@@ -309,7 +321,8 @@ def register(method: Method, replace: bool = False) -> Method:
     if not isinstance(method, Method):
         raise ConfigError(f"register({method!r}): expected a deepc_ros.methods.Method")
     if method.name in _REGISTRY and not replace:
-        raise ConfigError(f"method {method.name!r} is already registered: pass replace=True to replace it")
+        raise ConfigError(f"method {method.name!r} is already registered: pass replace=True "
+                          "to replace it")
     _REGISTRY[method.name] = method
     return method
 
@@ -357,11 +370,12 @@ def get(name: str) -> Method:
     try:
         return _REGISTRY[name]
     except (KeyError, TypeError):
-        raise ConfigError(f"unknown method {name!r}: expected one of {', '.join(_REGISTRY)}") from None
+        raise ConfigError(f"unknown method {name!r}: expected one of "
+                          f"{', '.join(_REGISTRY)}") from None
 
 
 def check(name: str) -> str:
-    """``name`` if it is a registered method (ConfigError naming it and the registered ones otherwise).
+    """``name`` if it is a registered method, else ConfigError naming it and the registered ones.
 
     Parameters
     ----------
@@ -452,8 +466,8 @@ def check_lifted_osqp(osqp: "OsqpConfig") -> None:
     Parameters
     ----------
     osqp : OsqpConfig
-        ``ControllerConfig.osqp`` of a config with ``formulation: lifted`` (the controller may switch
-        to any method at run time, so every lifted form is checked).
+        ``ControllerConfig.osqp`` of a config with ``formulation: lifted`` (the controller may
+        switch to any method at run time, so every lifted form is checked).
 
     Raises
     ------
@@ -465,41 +479,49 @@ def check_lifted_osqp(osqp: "OsqpConfig") -> None:
             m.lifted_settings(osqp)
 
 
-# -- the built-in methods: the paper's four ----------------------------------------------------------
+# -- the built-in methods: the paper's four
+# ----------------------------------------------------------
 
 # Settings of the lifted forms, measured (lifted.py): without scaling eq. ivorig (H-hat H-hat',
 # squared conditioning) and eq. bilevel stall at the iteration limit; OP and BL need tighter
 # tolerances than the condensed 1e-6 to match it; IV stalls at 1e-7.
-_LIFTED_BASE: Dict[str, Any] = dict(eps_abs=1e-7, eps_rel=1e-7, max_iter=20000, polish=False, adaptive_rho=True,
-                                    scaling=10)
+_LIFTED_BASE: Dict[str, Any] = {"eps_abs": 1e-7, "eps_rel": 1e-7, "max_iter": 20000,
+                                "polish": False, "adaptive_rho": True, "scaling": 10}
 _BL_FIXED = {
-    "sigma": "the bi-level form (cost 1e-10 on most variables) stalls at some steps unless OSQP's proximal "
-             "term sigma is 1e-3 (a proximal term: the optimum is unchanged)",
-    "eps_dual_inf": "its near-zero curvature trips OSQP's dual-infeasibility test unless eps_dual_inf is ~0 (1e-14)",
+    "sigma": "the bi-level form (cost 1e-10 on most variables) stalls at some steps unless "
+             "OSQP's proximal term sigma is 1e-3 (a proximal term: the optimum is unchanged)",
+    "eps_dual_inf": "its near-zero curvature trips OSQP's dual-infeasibility test unless "
+                    "eps_dual_inf is ~0 (1e-14)",
 }
 
 register(Method(
-    "arx", "ARX-MPC", MODEL, predictor="deepc_ros.control.model:build_arx", equation="eq. arxBook, eq. refmpc",
+    "arx", "ARX-MPC", MODEL, predictor="deepc_ros.control.model:build_arx",
+    equation="eq. arxBook, eq. refmpc",
     color="k", lifted=None, affine="deepc_ros.control.offset:affine_arx",
     paper_kpi={"with_gains": (0.2441, 0.9515), "without_gains": (0.2574, 0.9507)}))
 register(Method(
-    "op", "OP DeePC", DEEPC, predictor="deepc_ros.control.model:build_op", equation="Method 1 (projection), condensed",
+    "op", "OP DeePC", DEEPC, predictor="deepc_ros.control.model:build_op",
+    equation="Method 1 (projection), condensed",
     color="tab:blue", affine="deepc_ros.control.offset:affine_op",
-    lifted=LiftedForm("deepc_ros.control.lifted:LiftedOP", "Method 1", osqp=_LIFTED_BASE, polish_eps=None,
+    lifted=LiftedForm("deepc_ros.control.lifted:LiftedOP", "Method 1", osqp=_LIFTED_BASE,
+                      polish_eps=None,
                       cost=15.0),
     paper_kpi={"with_gains": (0.3329, 0.9301), "without_gains": (0.3174, 0.9290)}))
 register(Method(
-    "bl", "BL DeePC", DEEPC, predictor="deepc_ros.control.model:build_bl", equation="eq. bilevel, eq. bleps, eq. Kmatrix, condensed",
+    "bl", "BL DeePC", DEEPC, predictor="deepc_ros.control.model:build_bl",
+    equation="eq. bilevel, eq. bleps, eq. Kmatrix, condensed",
     color="tab:red", affine="deepc_ros.control.offset:affine_bl",
     lifted=LiftedForm("deepc_ros.control.lifted:LiftedBL", "eq. bilevel",
-                      osqp=dict(_LIFTED_BASE, eps_abs=1e-8, eps_rel=1e-8, sigma=1e-3, eps_dual_inf=1e-14),
+                      osqp=dict(_LIFTED_BASE, eps_abs=1e-8, eps_rel=1e-8, sigma=1e-3,
+                                eps_dual_inf=1e-14),
                       fixed=_BL_FIXED, polish_eps=1e-4, cost=25.0),
     paper_kpi={"with_gains": (0.3064, 0.9346), "without_gains": (0.3095, 0.9307)}))
 register(Method(
     "iv", "IV DeePC", DEEPC, predictor="deepc_ros.control.model:build_iv", equation="eq. iv2b",
     color="tab:green", affine="deepc_ros.control.offset:affine_iv",
     lifted=LiftedForm("deepc_ros.control.lifted:LiftedIV", "eq. ivorig",
-                      osqp=dict(_LIFTED_BASE, eps_abs=1e-6, eps_rel=1e-6), polish_eps=1e-4, cost=4.0),
+                      osqp=dict(_LIFTED_BASE, eps_abs=1e-6, eps_rel=1e-6), polish_eps=1e-4,
+                      cost=4.0),
     paper_kpi={"with_gains": (0.3328, 0.9303), "without_gains": (0.3174, 0.9289)}))
 
 BUILTIN: Tuple[str, ...] = names()
@@ -507,7 +529,7 @@ BUILTIN: Tuple[str, ...] = names()
 
 
 def cli_type(text: str) -> str:
-    """An ``argparse`` type: a registered method's name, or the error naming it and the registered ones.
+    """An ``argparse`` type: a registered method's name, else the error naming the registered ones.
 
     Parameters
     ----------

@@ -12,7 +12,8 @@ J. Building Performance Simulation 14(5), 2021; its ``kpis/kpi_calculator.py``):
   samples as BOPTEST integrates it (:func:`thermal_discomfort`). The comfort band here is the
   set-point schedule +- ``COMFORT_BAND_K``.
 * heating energy (BOPTEST ``ener_tot`` for one heater, without its per-area normalisation) [kWh]:
-  the input is held over each step (zero-order hold), so its integral is exact (:func:`heating_energy`).
+  the input is held over each step (zero-order hold), so its integral is exact
+  (:func:`heating_energy`).
 * peak power [W]: the largest input (BOPTEST's peak demand ``pele_tot``/``pdih_tot`` without the
   per-area normalisation; :func:`peak_power`).
 * saturated hours [h]: time with the input at a bound, u_min or u_max (:func:`saturated_hours`).
@@ -26,7 +27,8 @@ import numpy as np
 from deepc_ros.config import DT_S
 
 __all__ = [
-    "rmse", "smoothness", "settle_steps", "summarize", "COMFORT_BAND_K", "SATURATION_TOL", "FIELD_KPI_KEYS",
+    "rmse", "smoothness", "settle_steps", "summarize", "COMFORT_BAND_K", "SATURATION_TOL",
+    "FIELD_KPI_KEYS",
     "thermal_discomfort", "heating_energy", "peak_power", "saturated_hours", "time_ratio",
 ]
 
@@ -35,7 +37,8 @@ COMFORT_BAND_K: float = 1.0  # K: the comfort band is the set-point schedule +- 
 # bound only to its tolerances (eps 1e-6), so an exact comparison would miss most saturated steps.
 SATURATION_TOL: float = 1e-3
 # The keys :func:`summarize` adds for the field's KPIs (beside the paper's).
-FIELD_KPI_KEYS: tuple[str, ...] = ("tdis_kh", "energy_kwh", "peak_w", "saturated_h", "saturated_max_h",
+FIELD_KPI_KEYS: tuple[str, ...] = ("tdis_kh", "energy_kwh", "peak_w", "saturated_h",
+                                   "saturated_max_h",
                                    "saturated_min_h", "time_ratio")
 
 
@@ -96,7 +99,8 @@ def settle_steps(hours: float, dt_s: float = DT_S) -> int:
     return int(round(hours * 3600.0 / dt_s))
 
 
-def thermal_discomfort(y: np.ndarray, lower: np.ndarray, upper: np.ndarray, dt_s: float = DT_S) -> float:
+def thermal_discomfort(y: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                       dt_s: float = DT_S) -> float:
     """Thermal discomfort [K h], BOPTEST's ``tdis_tot`` for one zone.
 
     The integral over time of max(lower - y, 0) + max(y - upper, 0), by the trapezoidal rule
@@ -117,7 +121,8 @@ def thermal_discomfort(y: np.ndarray, lower: np.ndarray, upper: np.ndarray, dt_s
         The discomfort [K h]; 0 for fewer than two samples.
     """
     y = np.asarray(y, float)
-    dev = np.maximum(np.asarray(lower, float) - y, 0.0) + np.maximum(y - np.asarray(upper, float), 0.0)
+    dev = np.maximum(np.asarray(lower, float) - y, 0.0) + np.maximum(y - np.asarray(upper, float),
+                                                                     0.0)
     dev = np.broadcast_to(dev, y.shape)
     if dev.size < 2:
         return 0.0
@@ -195,7 +200,7 @@ def saturated_hours(u: np.ndarray, u_min: float, u_max: float, dt_s: float = DT_
 
 
 def time_ratio(compute_ms: np.ndarray, dt_s: float = DT_S) -> float:
-    """Computational time ratio, BOPTEST's ``time_rat``: mean computation time per step / step length.
+    """Computational time ratio, BOPTEST's ``time_rat``: mean computation time per step / step.
 
     Parameters
     ----------
@@ -217,7 +222,7 @@ def summarize(y_true: np.ndarray, y_meas: np.ndarray, u: np.ndarray, r: np.ndarr
               solve_ms: np.ndarray, fallbacks: np.ndarray, settle: int = 0,
               u_bounds: tuple[float, float] = (0.0, 600.0), dt_s: float = DT_S,
               comfort_band: float = COMFORT_BAND_K) -> dict:
-    """KPIs over the closed-loop samples after the first ``settle`` steps.
+    """The KPIs over the closed-loop samples after the first ``settle`` steps.
 
     Parameters
     ----------
@@ -253,7 +258,8 @@ def summarize(y_true: np.ndarray, y_meas: np.ndarray, u: np.ndarray, r: np.ndarr
     u_ev, r_ev = np.asarray(u, float)[sl], np.asarray(r, float)[sl]
     at_min, at_max = saturated_hours(u_ev, u_bounds[0], u_bounds[1], dt_s)
     field_kpis = {
-        "tdis_kh": thermal_discomfort(np.asarray(y_true, float)[sl], r_ev - comfort_band, r_ev + comfort_band, dt_s),
+        "tdis_kh": thermal_discomfort(np.asarray(y_true, float)[sl], r_ev - comfort_band,
+                                      r_ev + comfort_band, dt_s),
         "energy_kwh": heating_energy(u_ev, dt_s),
         "peak_w": peak_power(u_ev),
         "saturated_h": at_min + at_max,

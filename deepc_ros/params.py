@@ -22,7 +22,7 @@ import functools
 import re
 import sys
 from pathlib import Path
-from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, Iterable, List, Mapping, Optional, Tuple, Union
 
 import yaml
 
@@ -83,8 +83,9 @@ def load_yaml(path: PathLike, what: str = "config file", allow_empty: bool = Tru
 
 
 def check_params_file(path: PathLike) -> None:
-    """Raise ConfigError unless ``path`` is a YAML mapping (checked before rcl parses it, whose
-    error is obscure).
+    """Raise ConfigError unless ``path`` is a YAML mapping.
+
+    Checked before rcl parses it, whose error is obscure.
 
     Parameters
     ----------
@@ -346,8 +347,9 @@ def node_params_files(cli_args: Optional[Iterable[str]] = None) -> List[str]:
 
 
 def origin_of(name: str, files: Iterable[str], node: Optional[str] = None) -> str:
-    """Where parameter ``name`` of a node was set: the last params file that sets it, else the
-    command line.
+    """Where parameter ``name`` of a node was set.
+
+    The last params file that sets it, else the command line.
 
     Parameters
     ----------

@@ -49,7 +49,8 @@ class ZoneSpec:
 
     index: int  # 1-based
     seed: int  # the plant's seed (weather, noise): the run's seed + index - 1
-    excitation_seed: int  # the controller's identification excitation seed: the run's excitation_seed + index - 1
+    # the controller's identification excitation seed: the run's excitation_seed + index - 1
+    excitation_seed: int
     method: str  # in force at the start
     schedule: Tuple[str, ...]  # empty: the method stays (unless changed at run time)
     size: float = 1.0  # plant size factor (a scaled copy of the building)
@@ -132,7 +133,8 @@ def zone_specs(n: int, *, seed: int = 0, excitation_seed: int = 1, method: Optio
     if method is not None and zone_methods:
         raise ConfigError("give one method for all zones or one per zone, not both")
     fixed = [check_method(m) for m in zone_methods] if zone_methods else None
-    sched = tuple(check_method(m) for m in (method_table.default_schedule() if schedule is None else schedule))
+    sched = tuple(check_method(m)
+                  for m in (method_table.default_schedule() if schedule is None else schedule))
     if method is not None:
         method = check_method(method)
     sizes = [float(x) for x in (zone_sizes or [1.0])]
@@ -147,7 +149,8 @@ def zone_specs(n: int, *, seed: int = 0, excitation_seed: int = 1, method: Optio
             first, plan = fixed[(i - 1) % len(fixed)], ()
         else:
             if not sched:
-                raise ConfigError("schedule is empty: expected methods from " + ", ".join(method_table.names()))
+                raise ConfigError("schedule is empty: expected methods from "
+                                  + ", ".join(method_table.names()))
             plan = sched[(i - 1) % len(sched):] + sched[:(i - 1) % len(sched)]
             first = plan[0]
         out.append(ZoneSpec(i, int(seed) + i - 1, int(excitation_seed) + i - 1, first, plan,
@@ -227,8 +230,10 @@ def format_zones(specs: Sequence[ZoneSpec]) -> str:
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    """``deepc-ros zones N --out FILE [--method M | --zone-methods A,B] [--seed S]
-    [--excitation-seed E] [--schedule A,B,...] [--zone-sizes X,Y]``: write the params file.
+    """``deepc-ros zones N --out FILE [options]``: write the params file.
+
+    The options: ``[--method M | --zone-methods A,B] [--seed S] [--excitation-seed E]
+    [--schedule A,B,...] [--zone-sizes X,Y]``.
 
     Parameters
     ----------
@@ -250,7 +255,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     p.add_argument("--method", default=None, help="one fixed method for every zone")
     p.add_argument("--zone-methods", default=None, metavar="A,B,..",
                    help="a fixed method per zone, taken in turn (zone i gets entry (i-1) mod len)")
-    p.add_argument("--schedule", default=",".join(method_table.default_schedule()), metavar="A,B,..",
+    p.add_argument("--schedule", default=",".join(method_table.default_schedule()),
+                   metavar="A,B,..",
                    help="default: one method per day, zone i starting at entry i-1")
     p.add_argument("--zone-sizes", default=None, metavar="X,Y,..",
                    help="plant size factors, taken in turn (default 1: the paper's building)")

@@ -25,11 +25,12 @@ from deepc_ros._lazy import lazy_loader
 
 # public name -> the module of this package that defines it
 _EXPORTS = {
-    **dict.fromkeys(['BuildingPlant', 'StepOutput', 'disturbance_profile', 'equilibrium'], 'building'),
-    **dict.fromkeys(['Trajectory', 'run_closed_loop'], 'loop'),
-    **dict.fromkeys(['ForecastErrorConfig', 'ForecastErrorPlant', 'forecast_errors'], 'forecast'),
-    **dict.fromkeys(['CommandGate'], 'commands'),
-    **dict.fromkeys(['internal_gains'], 'gains'),
+    **dict.fromkeys(["BuildingPlant", "StepOutput", "disturbance_profile", "equilibrium"],
+                    "building"),
+    **dict.fromkeys(["Trajectory", "run_closed_loop"], "loop"),
+    **dict.fromkeys(["ForecastErrorConfig", "ForecastErrorPlant", "forecast_errors"], "forecast"),
+    **dict.fromkeys(["CommandGate"], "commands"),
+    **dict.fromkeys(["internal_gains"], "gains"),
 }
 
 __all__ = sorted(_EXPORTS)

@@ -14,11 +14,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from deepc_ros.config import DT_S, STEPS_PER_DAY, PlantConfig, WeatherConfig
+from deepc_ros.config import DT_S, PlantConfig, STEPS_PER_DAY, WeatherConfig
 from deepc_ros.sim.gains import internal_gains
 
 __all__ = [
-    "A", "B", "E", "C", "N_MEASURED_W", "disturbance_profile", "internal_gains", "measurement_noise", "equilibrium",
+    "A", "B", "E", "C", "N_MEASURED_W", "disturbance_profile", "internal_gains",
+    "measurement_noise", "equilibrium",
     "StepOutput", "BuildingPlant",
 ]
 
@@ -49,7 +50,8 @@ def _ar1(rng: np.random.Generator, n: int, std: float, corr_steps: float) -> np.
     return x
 
 
-def disturbance_profile(n: int, weather: WeatherConfig, seed: int, with_gains: bool = True) -> np.ndarray:
+def disturbance_profile(n: int, weather: WeatherConfig, seed: int,
+                        with_gains: bool = True) -> np.ndarray:
     """(n, 3) disturbances from step 0 = Monday 00:00, deterministic for a given seed.
 
     The random parts are drawn from the seed alone, so the ``with_gains`` and
@@ -82,8 +84,10 @@ def disturbance_profile(n: int, weather: WeatherConfig, seed: int, with_gains: b
     day = (np.arange(n) // STEPS_PER_DAY).astype(int)
 
     ambient = (weather.ambient_mean
-               - weather.ambient_daily_amplitude * np.cos(2 * np.pi * (hod - weather.ambient_min_hour) / 24.0)
-               + _ar1(rng(1), n, weather.ambient_slow_std, weather.ambient_slow_corr_h * steps_per_hour)
+               - weather.ambient_daily_amplitude
+               * np.cos(2 * np.pi * (hod - weather.ambient_min_hour) / 24.0)
+               + _ar1(rng(1), n, weather.ambient_slow_std,
+                      weather.ambient_slow_corr_h * steps_per_hour)
                + weather.ambient_fast_std * rng(2).standard_normal(n))
 
     daylight = (hod > weather.sunrise_hour) & (hod < weather.sunset_hour)
@@ -192,7 +196,8 @@ class BuildingPlant:
         total = self.n_steps + self.horizon + 1
         if config.weather_file:
             from deepc_ros.sim.weather import file_disturbances  # pvlib only for a weather file
-            self.w = file_disturbances(config.weather_file, config.weather_start, total, config.weather,
+            self.w = file_disturbances(config.weather_file, config.weather_start, total,
+                                       config.weather,
                                        with_gains=config.scenario == "with_gains")
         else:
             self.w = disturbance_profile(total, config.weather, config.seed,
@@ -245,6 +250,7 @@ class BuildingPlant:
         if not np.isfinite(u):
             raise ValueError(f"heating power {u!r} is not finite: expected a number of W")
         if self.k >= self.n_steps:
-            raise IndexError(f"plant was built for {self.n_steps} steps; step {self.k} is past its end")
+            raise IndexError(f"plant was built for {self.n_steps} steps; step {self.k} is "
+                             "past its end")
         self.x = A @ self.x + self._B * float(u) + E @ self.w[self.k]
         self.k += 1

@@ -58,7 +58,8 @@ class ForecastErrorConfig:
 
     def __post_init__(self) -> None:
         if self.ambient < 0 or self.solar < 0:
-            raise ConfigError(f"forecast error bounds ambient={self.ambient} K, solar={self.solar} W/m2: expected >= 0")
+            raise ConfigError(f"forecast error bounds ambient={self.ambient} K, solar={self.solar} "
+                              "W/m2: expected >= 0")
         if not 0.0 <= self.slow_share <= 1.0:
             raise ConfigError(f"slow_share={self.slow_share}: expected a fraction in [0, 1]")
         if self.slow_corr_h <= 0:
@@ -100,8 +101,9 @@ def forecast_errors(n: int, tf: int, cfg: ForecastErrorConfig, dt_s: float = 600
 
 
 class ForecastErrorPlant(BuildingPlant):
-    """The building of eq. buildEq with imperfect (ambient, solar) forecasts; the plant itself and
-    the measured w_k (lead 0) are unchanged.
+    """The building of eq. buildEq with imperfect (ambient, solar) forecasts.
+
+    The plant itself and the measured w_k (lead 0) are unchanged.
 
     Parameters
     ----------
@@ -131,6 +133,7 @@ class ForecastErrorPlant(BuildingPlant):
         obs = super().observe()
         true = obs.forecast
         f = true + self.forecast_error[obs.k, :true.shape[0]]
-        f[:, 1] = np.where(true[:, 1] > 0.0, np.maximum(f[:, 1], 0.0), 0.0)  # night is known, no negative sun
+        # night is known, no negative sun
+        f[:, 1] = np.where(true[:, 1] > 0.0, np.maximum(f[:, 1], 0.0), 0.0)
         f[0] = true[0]
         return replace(obs, forecast=f)

@@ -14,7 +14,8 @@ from deepc_ros.config import DT_S, WeatherConfig
 __all__ = ["internal_gains"]
 
 
-def internal_gains(n: int, weather: WeatherConfig, with_gains: bool = True, dt_s: float = DT_S) -> np.ndarray:
+def internal_gains(n: int, weather: WeatherConfig, with_gains: bool = True,
+                   dt_s: float = DT_S) -> np.ndarray:
     """The office schedule of the internal gains from step 0 = Monday 00:00.
 
     ``gains_on`` in office hours [gains_start_hour, gains_end_hour) on weekdays (every day with

@@ -12,9 +12,9 @@ from typing import Callable
 
 import numpy as np
 
-from deepc_ros.sim.building import BuildingPlant
 from deepc_ros.config import ControllerConfig, PlantConfig
 from deepc_ros.control.controller import ClosedLoopController, StepStatus
+from deepc_ros.sim.building import BuildingPlant
 
 __all__ = [
     "Trajectory", "run_closed_loop",
@@ -77,9 +77,10 @@ def run_closed_loop(plant_cfg: PlantConfig, ctrl_cfg: ControllerConfig, control_
                     ) -> tuple[Trajectory, ClosedLoopController]:
     """Identification plus ``control_steps`` closed-loop steps; ``schedule(k)`` may switch method.
 
-    A ``controller`` built from recorded identification data (``ident=``) skips the experiment:
-    its Tini warm-up steps come first instead. ``plant_factory(plant_cfg, n, horizon=tf)`` builds
-    a variant plant (a BuildingPlant subclass: changed gains, imperfect forecasts: the Monte-Carlo study).
+    A ``controller`` built from recorded identification data (``ident=``) skips the experiment: its
+    Tini warm-up steps come first instead. ``plant_factory(plant_cfg, n, horizon=tf)`` builds a
+    variant plant (a BuildingPlant subclass: changed gains, imperfect forecasts: the Monte-Carlo
+    study).
 
     Parameters
     ----------
@@ -129,6 +130,7 @@ def run_closed_loop(plant_cfg: PlantConfig, ctrl_cfg: ControllerConfig, control_
         k=np.arange(n), y_true=y_true, y_measured=y_meas,
         u=np.array([s.u for s in rows]), reference=np.array([s.reference for s in rows]),
         w=plant.w[:n].copy(), phase=[s.phase for s in rows], method=[s.method for s in rows],
-        solve_ms=np.array([s.solve_ms for s in rows]), iterations=np.array([s.iterations for s in rows]),
+        solve_ms=np.array([s.solve_ms for s in rows]),
+        iterations=np.array([s.iterations for s in rows]),
         fallback=np.array([s.fallback for s in rows]), status=[s.status for s in rows])
     return traj, ctrl

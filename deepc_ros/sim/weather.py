@@ -37,11 +37,12 @@ from pathlib import Path
 
 import numpy as np
 
-from deepc_ros.config import DT_S, ConfigError, WeatherConfig, parse_weather_start
+from deepc_ros.config import ConfigError, DT_S, WeatherConfig, parse_weather_start
 from deepc_ros.sim.gains import internal_gains
 
 __all__ = [
-    "HOURS_PER_YEAR", "HourlyWeather", "read_weather", "start_step", "file_disturbances", "file_sha256",
+    "HOURS_PER_YEAR", "HourlyWeather", "read_weather", "start_step", "file_disturbances",
+    "file_sha256",
 ]
 
 HOURS_PER_YEAR: int = 8760  # one typical (non-leap) year of hourly rows
@@ -101,44 +102,53 @@ def _read_cached(path: str, mtime_ns: int) -> HourlyWeather:
             site = str(meta.get("Name", "")).strip('"')
         else:
             data, meta = pvlib.iotools.read_epw(path, coerce_year=_COERCE_YEAR)
-            stamps = data.index + np.timedelta64(1, "h")  # pvlib labels EPW rows by the hour's start
+            # pvlib labels EPW rows by the hour's start
+            stamps = data.index + np.timedelta64(1, "h")
             site = str(meta.get("city", ""))
     except ConfigError:
         raise
     except Exception as exc:  # pvlib/pandas parse errors: name the file, keep the reason
-        raise ConfigError(f"weather file {path!r}: cannot be read as {kind.upper()} ({type(exc).__name__}: {exc})") from exc
+        raise ConfigError(f"weather file {path!r}: cannot be read as {kind.upper()} "
+                          f"({type(exc).__name__}: {exc})") from exc
     missing = [c for c in ("temp_air", "ghi") if c not in data.columns]
     if missing:
         raise ConfigError(f"weather file {path!r}: missing column(s) {', '.join(missing)} "
-                          f"(dry-bulb temperature and GHI); found {', '.join(map(str, data.columns[:12]))} ...")
+                          "(dry-bulb temperature and GHI); found "
+                          f"{', '.join(map(str, data.columns[:12]))} ...")
     n = len(data)
     if n < 2:
-        raise ConfigError(f"weather file {path!r}: {n} data rows; expected {HOURS_PER_YEAR} hourly rows")
+        raise ConfigError(f"weather file {path!r}: {n} data rows; expected "
+                          f"{HOURS_PER_YEAR} hourly rows")
     step_h = np.diff(stamps.as_unit("s").asi8) / 3600.0
     # pvlib moves the last row into the next year (for 31 December 24:00): in a file that does
     # not end there, only the length is wrong, so that is checked before the last step
     bad = np.flatnonzero(step_h[:-1] != 1.0)
     if not bad.size and n != HOURS_PER_YEAR:
-        raise ConfigError(f"weather file {path!r}: {n} hourly rows; expected one typical year of {HOURS_PER_YEAR}")
+        raise ConfigError(f"weather file {path!r}: {n} hourly rows; expected one typical year of "
+                          f"{HOURS_PER_YEAR}")
     bad = np.flatnonzero(step_h != 1.0)
     if bad.size:
         i = int(bad[0]) + 1
-        raise ConfigError(f"weather file {path!r}: {_row(kind, i)} is {step_h[i - 1]:g} h after the row before; "
-                          "expected contiguous hourly rows (a gap or a wrong time step)")
+        raise ConfigError(f"weather file {path!r}: {_row(kind, i)} is {step_h[i - 1]:g} h after "
+                          "the row before; expected contiguous hourly rows (a gap or a "
+                          "wrong time step)")
     if n != HOURS_PER_YEAR:
-        raise ConfigError(f"weather file {path!r}: {n} hourly rows; expected one typical year of {HOURS_PER_YEAR}")
+        raise ConfigError(f"weather file {path!r}: {n} hourly rows; expected one typical year of "
+                          f"{HOURS_PER_YEAR}")
     out = {}
     for col in ("temp_air", "ghi"):
         v = np.asarray(data[col].to_numpy(dtype=float, na_value=np.nan), float)
         nonfinite = np.flatnonzero(~np.isfinite(v))
         if nonfinite.size:
             i = int(nonfinite[0])
-            raise ConfigError(f"weather file {path!r}: {_row(kind, i)}: {col} = {float(v[i])!r}; expected a finite number")
+            raise ConfigError(f"weather file {path!r}: {_row(kind, i)}: {col} = {float(v[i])!r}; "
+                              "expected a finite number")
         out[col] = v
     neg = np.flatnonzero(out["ghi"] < 0)
     if neg.size:
         i = int(neg[0])
-        raise ConfigError(f"weather file {path!r}: {_row(kind, i)}: ghi = {float(out['ghi'][i])!r}; expected >= 0 W/m2")
+        raise ConfigError(f"weather file {path!r}: {_row(kind, i)}: ghi = "
+                          f"{float(out['ghi'][i])!r}; expected >= 0 W/m2")
     out["temp_air"].setflags(write=False)
     out["ghi"].setflags(write=False)
     return HourlyWeather(path=path, kind=kind, temp_air=out["temp_air"], ghi=out["ghi"], site=site)
@@ -166,7 +176,8 @@ def read_weather(path: str | Path) -> HourlyWeather:
     """
     p = Path(path)
     if not p.is_file():
-        raise ConfigError(f"weather file {str(p)!r} does not exist: expected a TMY3 (.csv) or EPW (.epw) file")
+        raise ConfigError(f"weather file {str(p)!r} does not exist: expected a TMY3 (.csv) or "
+                          "EPW (.epw) file")
     return _read_cached(str(p), p.stat().st_mtime_ns)
 
 
@@ -263,6 +274,7 @@ def file_sha256(path: str | Path) -> str:
     """
     p = Path(path)
     if not p.is_file():
-        raise ConfigError(f"weather file {str(p)!r} does not exist: expected a TMY3 (.csv) or EPW (.epw) file")
+        raise ConfigError(f"weather file {str(p)!r} does not exist: expected a TMY3 (.csv) or "
+                          "EPW (.epw) file")
     with p.open("rb") as f:
         return hashlib.file_digest(f, "sha256").hexdigest()
