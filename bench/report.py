@@ -60,7 +60,28 @@ def targets(res: Dict[str, Any]) -> List[Dict[str, Any]]:
         out.append({"figure": "ROS 2 lockstep loop, messages lost (recorder)", "target": "0",
                     "value": lost["max"], "min": lost["min"], "max": lost["max"], "unit": "",
                     "met": lost["max"] == 0})
+    mw = _get(res, "middleware", "loops", "current", "recorder")
+    if mw is not None:
+        ref = _get(res, "middleware", "reference_variant")
+        add("ROS 2 lockstep loop with recorder, closed-loop steps/s (middleware section)",
+            ">= 1000 steps/s", mw["steps_per_s"], lambda v: v >= 1000.0, "steps/s")
+        add(f"loop with recorder / {ref} ping-pong round trips/s, same run", ">= 55 %",
+            _percent(_get(mw, "fraction_of_pingpong", ref)), lambda v: v >= 55.0, "%")
+        cpu = mw["cpu_ms_per_step"]
+        add("loop with recorder, CPU per step, all processes", "<= 1.2 ms", cpu["total"],
+            lambda v: v <= 1.2, "ms")
+        add("loop with recorder, controller CPU per step", "<= 0.5 ms", cpu["controller"],
+            lambda v: v <= 0.5, "ms")
+        add("loop with recorder, recorder CPU per step", "<= 0.4 ms", cpu["recorder"],
+            lambda v: v <= 0.4, "ms")
     return out
+
+
+def _percent(fig: Any) -> Any:
+    """A fraction over runs (median, min, max) in percent; None stays None."""
+    if fig is None:
+        return None
+    return {k: 100.0 * fig[k] for k in ("median", "min", "max")}
 
 
 def _inverse(fig: Dict[str, Any]) -> Dict[str, Any]:
@@ -102,7 +123,8 @@ def markdown(res: Dict[str, Any]) -> str:
                 _steps_section(res.get("steps")), _baseline_section(res.get("baseline")),
                 _t_sweep_section(res.get("t_sweep")), _study_section(res.get("study")),
                 _season_section(res.get("season")),
-                _ros_section(res.get("ros")), scaling_markdown(res.get("scaling")),
+                _ros_section(res.get("ros")), middleware_markdown(res.get("middleware")),
+                scaling_markdown(res.get("scaling")),
                 _memory_section(res.get("memory")))
 
 
@@ -256,6 +278,63 @@ def _ros_section(ro: Any) -> List[str]:
                         "in bag", "lost",
                         "controller CPU ms/step", "peak RSS MiB plant / controller / recorder"),
                        [row]) + [""])
+
+
+def middleware_markdown(mw: Any) -> List[str]:
+    """The middleware section: the ping-pong limit, the loop against it, CPU per step."""
+    if not mw:
+        return []
+    ref = mw["reference_variant"]
+    pp_rows = [[name, fmt(pp["round_trips_per_s"]), fmt(pp["ping_cpu_ms_per_rt"]),
+                fmt(pp["pong_cpu_ms_per_rt"]), fmt(pp["total_cpu_ms_per_rt"])]
+               for name, pp in mw["pingpong"].items()]
+    other = [v for v in mw["pingpong"] if v != ref]
+    rows = []
+    for key, tree in mw["trees"].items():
+        for layout, label in (("no_recorder", "without recorder"), ("recorder", "with recorder")):
+            lp = _get(mw, "loops", key, layout)
+            if lp is None:
+                continue
+            cpu = lp["cpu_ms_per_step"]
+            ratios = lp["cpu_over_pingpong"][ref]
+            name = tree["label"] if tree["label"] == tree["commit"] \
+                else f"{tree['label']} ({tree['commit']})"
+            rows.append([name, label, fmt(lp["steps_per_s"]),
+                         fmt(lp["steps_per_s_bag"]) if "steps_per_s_bag" in lp else "-",
+                         fmt(_percent(lp["fraction_of_pingpong"][ref]))]
+                        + [fmt(_percent(lp["fraction_of_pingpong"][v])) for v in other]
+                        + [fmt(cpu["plant"]), fmt(cpu["controller"]),
+                           fmt(cpu["recorder"]) if "recorder" in cpu else "-", fmt(cpu["total"]),
+                           fmt(ratios["plant_over_ping"]), fmt(ratios["controller_over_pong"]),
+                           fmt(lp["watcher_cpu_ms_per_step"])])
+    errors = [f"- {t['label']}: **not measured**: `{_oneline(t['error'])}`"
+              for t in mw["trees"].values() if t.get("error")]
+    notes = [f"- {_oneline(n)}" for n in mw.get("notes", [])]
+    return (heading("Middleware limit and the lockstep loop")
+            + paragraph(
+                f"{mw['reps']} runs, each: the ping-pong, then each tree's loop without and with "
+                "the recorder. Ping-pong: two rclpy processes, one SingleThreadedExecutor each, "
+                "reliable QoS, loopback discovery; ping publishes, pong answers from its "
+                f"callback, ping sends the next from its callback; {mw['round_trips']} timed "
+                f"round trips per variant ({ref}: std_msgs/Float64 each way; typed: a Forecast "
+                "of 48 x 2 values, a HeatingCommand back). CPU: each process's own, per round "
+                "trip.")
+            + md_table(("variant", "round trips/s", "ping CPU ms/rt", "pong CPU ms/rt",
+                        "total CPU ms/rt"), pp_rows) + [""]
+            + paragraph(
+                f"The loop: controller (schedule {mw['schedule']}) and plant, and the recorder, "
+                f"as processes; {mw['ident_steps']} identification + {mw['closed_loop_steps']} "
+                "closed-loop steps, timed from the controller's first method switch (after the "
+                "first closed-loop day) to the end of the plant's loop; CPU per step of each "
+                "process (/proc) over that window. bag: the same rate from the recorded DDS "
+                f"source timestamps. % of ping-pong: loop steps/s / round trips/s, same run; "
+                f"plant / ping, controller / pong: CPU per step over CPU per round trip "
+                f"({ref}). watcher: the benchmark's own sampling thread.")
+            + md_table(("tree", "loop", "steps/s", "steps/s (bag)", f"% of {ref} ping-pong")
+                       + tuple(f"% of {v}" for v in other)
+                       + ("plant CPU ms/step", "controller", "recorder", "total",
+                          "plant / ping CPU", "controller / pong CPU", "watcher ms/step"), rows)
+            + [""] + ((errors + [""]) if errors else []) + ((notes + [""]) if notes else []))
 
 
 def _memory_section(mem: Any) -> List[str]:

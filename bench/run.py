@@ -20,15 +20,17 @@ from typing import Any, Dict, List, Optional
 from . import report
 from .common import all_finite
 
-SECTIONS = ("steps", "baseline", "t_sweep", "study", "season", "ros", "scaling")
+SECTIONS = ("steps", "baseline", "t_sweep", "study", "season", "ros", "middleware", "scaling")
 FULL = {"reps": 3, "days_steps": 7 * 144, "lifted_steps": 144, "baseline_steps": 100,
         "rebuilt_steps": 5, "sweep_steps": 7 * 144, "study_days": None, "ros_ident": 720,
         "ros_days": 9, "scaling_zones": "1,2,4,8,16", "scaling_steps": 2 * 144, "scaling_reps": 3,
-        "season_days": 151, "season_seeds": 2, "season_reps": 1}
+        "season_days": 151, "season_seeds": 2, "season_reps": 1,
+        "mw_round_trips": 20000, "mw_ident": 221, "mw_steps": 9 * 144}
 QUICK = {"reps": 2, "days_steps": 48, "lifted_steps": 2, "baseline_steps": 3, "rebuilt_steps": 1,
          "sweep_steps": 12, "study_days": 0.5, "ros_ident": 221, "ros_days": 1,
          "scaling_zones": "1,2", "scaling_steps": 24, "scaling_reps": 1,
-         "season_days": 3, "season_seeds": 1, "season_reps": 1}
+         "season_days": 3, "season_seeds": 1, "season_reps": 1,
+         "mw_round_trips": 500, "mw_ident": 221, "mw_steps": 144 + 48}
 SCALING_IDENT = 221  # the shortest identification for tini 6 / tf 48
 T_SWEEP = (300, 720, 1440, 2880)
 
@@ -76,6 +78,20 @@ def parse(argv: Optional[List[str]]) -> argparse.Namespace:
                         "report's; quick 1)")
     p.add_argument("--season-reps", type=int,
                    help="runs of the season study (default 1: ~5 min each)")
+    p.add_argument("--mw-round-trips", type=int,
+                   help="middleware: timed ping-pong round trips per variant (default 20000; "
+                        "quick 500)")
+    p.add_argument("--mw-ident", type=int,
+                   help="middleware: identification steps of the loop (default 221)")
+    p.add_argument("--mw-steps", type=int,
+                   help="middleware: closed-loop steps of the loop, > 144 (timed from the first "
+                        "method switch, after day 1; default 1296 = 9 days; quick 192)")
+    p.add_argument("--baseline-ref", metavar="GITREF",
+                   help="middleware: also measure the loop of this commit of the repository "
+                        "(a temporary git worktree), in the same run")
+    p.add_argument("--profile", metavar="DIR",
+                   help="middleware: run one more loop with controller and plant under cProfile; "
+                        "DIR/<node>.prof and the top 25 functions in DIR/<node>_*.txt")
     args = p.parse_args(argv)
     base = QUICK if args.quick else FULL
     for key, value in base.items():
@@ -94,6 +110,9 @@ def parse(argv: Optional[List[str]]) -> argparse.Namespace:
     if not args.scaling_zone_list or not all(1 <= n <= 99 for n in args.scaling_zone_list) \
             or args.scaling_reps < 1 or args.scaling_steps < 1:
         p.error("--scaling-zones: N in 1..99; --scaling-reps and --scaling-steps >= 1")
+    if args.mw_steps <= 144 or args.mw_round_trips < 1:
+        p.error("--mw-steps must be > 144 (the loop is timed from the schedule's first method "
+                "switch, after one closed-loop day); --mw-round-trips >= 1")
     return args
 
 
@@ -182,6 +201,11 @@ def main(argv: Optional[List[str]] = None) -> int:
         elif sec == "ros":
             from .procs import ros_section
             res[sec] = ros_section(args.reps, args.ros_ident, args.ros_days, log=log)
+        elif sec == "middleware":
+            from .middleware import middleware_section
+            res[sec] = middleware_section(args.reps, args.mw_round_trips, args.mw_ident,
+                                          args.mw_steps, baseline_ref=args.baseline_ref,
+                                          profile_dir=args.profile, log=log)
         elif sec == "scaling":
             from .scaling import LAYOUTS, scaling_section
             res[sec] = scaling_section(args.scaling_zone_list, LAYOUTS, [],

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -112,3 +113,90 @@ def test_quick_bench_has_the_scaling_section(quick_results) -> None:
             assert f["held"]["median"] >= 0 and f["messages_lost"]["median"] >= 0
             assert f["cpu"]["total_cpus"]["median"] > 0 and f["cpu"]["recorder_cpus"]["median"] > 0
     assert "## Scaling" in md
+
+
+# --------------------------------------------------------------------------------------------
+# The middleware section alone (--sections middleware), with the profile helper
+# --------------------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def quick_middleware(tmp_path_factory: pytest.TempPathFactory):
+    out = tmp_path_factory.mktemp("bench-middleware")
+    proc = subprocess.run([sys.executable, "-m", "bench", "--quick", "--sections", "middleware",
+                           "--out", str(out), "--profile", str(out / "profile")],
+                          env=ros_env(fresh_domain_id()), cwd=str(ROOT), capture_output=True,
+                          text=True, timeout=900)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-5000:]
+    return (json.loads((out / "results.json").read_text()), (out / "results.md").read_text(),
+            out / "profile")
+
+
+def test_quick_middleware_section_has_every_figure(quick_middleware) -> None:
+    """Ping-pong, the loop with and without the recorder, their ratios, the targets."""
+    res, md, _ = quick_middleware
+    mw = res["middleware"]
+    assert set(res) == {"meta", "middleware", "memory", "targets"}
+    bad = [(p, v) for p, v in numbers(mw) if not math.isfinite(v)]
+    assert not bad, bad
+    reps = res["meta"]["settings"]["reps"]
+    for variant in ("float64", "typed"):
+        pp = mw["pingpong"][variant]
+        assert len(pp["round_trips_per_s"]["runs"]) == reps
+        assert pp["round_trips_per_s"]["median"] > 0
+        for run, ping, pong in zip(pp["total_cpu_ms_per_rt"]["runs"],
+                                   pp["ping_cpu_ms_per_rt"]["runs"],
+                                   pp["pong_cpu_ms_per_rt"]["runs"]):
+            assert ping > 0 and pong > 0 and run == pytest.approx(ping + pong)
+    assert set(mw["loops"]) == {"current"} and "error" not in mw["trees"]["current"]
+    for layout, procs in (("no_recorder", {"plant", "controller"}),
+                          ("recorder", {"plant", "controller", "recorder"})):
+        lp = mw["loops"]["current"][layout]
+        # timed from the schedule's first method switch, one closed-loop day in
+        assert lp["steps"] == mw["closed_loop_steps"] - 144
+        cpu = lp["cpu_ms_per_step"]
+        assert set(cpu) == procs | {"total"}
+        for i in range(reps):
+            assert cpu["total"]["runs"][i] == pytest.approx(sum(cpu[p]["runs"][i] for p in procs))
+            for variant in ("float64", "typed"):
+                rate = mw["pingpong"][variant]["round_trips_per_s"]["runs"][i]
+                assert lp["fraction_of_pingpong"][variant]["runs"][i] == pytest.approx(
+                    lp["steps_per_s"]["runs"][i] / rate)
+        assert all(cpu[p]["median"] > 0 for p in procs) and lp["steps_per_s"]["median"] > 0
+        assert ("steps_per_s_bag" in lp) == (layout == "recorder")
+    assert {t["figure"] for t in res["targets"]} == {
+        "ROS 2 lockstep loop with recorder, closed-loop steps/s (middleware section)",
+        "loop with recorder / float64 ping-pong round trips/s, same run",
+        "loop with recorder, CPU per step, all processes",
+        "loop with recorder, controller CPU per step",
+        "loop with recorder, recorder CPU per step"}
+    assert "## Middleware limit and the lockstep loop" in md
+
+
+def test_quick_middleware_profile_names_the_nodes_functions(quick_middleware) -> None:
+    """--profile: each node's profile and its top functions by cumulative and by own time."""
+    _, _, prof = quick_middleware
+    for node in ("controller", "plant"):
+        assert (prof / f"{node}.prof").stat().st_size > 0
+        cumulative = (prof / f"{node}_cumulative.txt").read_text()
+        assert "Ordered by: cumulative time" in cumulative
+        assert f"deepc_ros/nodes/{node}_node.py" in cumulative
+        assert "Ordered by: internal time" in (prof / f"{node}_tottime.txt").read_text()
+
+
+def test_checkout_of_a_commit_imports_its_own_sources_and_is_removed() -> None:
+    """The baseline's tree: a git worktree whose deepc_ros the venv imports, gone afterwards."""
+    from bench.middleware import checkout, domain_id
+
+    with checkout("HEAD") as tree:
+        root = tree.root
+        assert (root / "deepc_ros" / "nodes" / "plant_node.py").is_file()
+        found = subprocess.run(
+            [sys.executable, "-c", "import deepc_ros; print(deepc_ros.__file__)"],
+            env=tree.env(domain_id()), cwd=str(root), capture_output=True, text=True,
+            check=True).stdout.strip()
+        assert Path(found).is_relative_to(root)
+        assert str(root) in subprocess.run(["git", "worktree", "list"], cwd=str(ROOT),
+                                           capture_output=True, text=True, check=True).stdout
+    assert not root.exists()
+    assert str(root) not in subprocess.run(["git", "worktree", "list"], cwd=str(ROOT),
+                                           capture_output=True, text=True, check=True).stdout
