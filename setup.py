@@ -15,6 +15,8 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(exclude=["tests", "bench", "tools", "tools.*"]),
+    # the nodes' Fast DDS profile (deepc_ros.nodes.common.DDS_PROFILE)
+    package_data={PACKAGE: ["nodes/fastdds_profile.xml"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml", "LICENSE"]),

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import signal
 import threading
+from pathlib import Path
 from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
 
 from rclpy.node import Node
@@ -24,7 +25,8 @@ from deepc_ros.config import ConfigError
 
 def loop_qos(depth: int) -> QoSProfile:
     """Reliable, volatile, keep-last ``depth``: deep enough that a recorder that lags behind
-    the lockstep loop for a while loses nothing, without KEEP_ALL back-pressure on the loop."""
+    the lockstep loop for a while loses nothing, without KEEP_ALL back-pressure on the loop.
+    """
     return QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=depth,
                       reliability=QoSReliabilityPolicy.RELIABLE,
                       durability=QoSDurabilityPolicy.VOLATILE)
@@ -38,7 +40,8 @@ def set_stamp(msg: Any, k: int) -> None:
 def read_forecast(msg: Any, rows: int
                   ) -> Tuple[Optional[int], Optional["np.ndarray"], Optional[str]]:
     """(step, rows x 2 array, problem) of a ``deepc_ros_interfaces/Forecast``: the core's
-    :func:`deepc_ros.control.faults.forecast_of_message`, which the bag reader uses too."""
+    :func:`deepc_ros.control.faults.forecast_of_message`, which the bag reader uses too.
+    """
     from deepc_ros.control.faults import forecast_of_message
 
     return forecast_of_message(msg, rows)
@@ -291,7 +294,8 @@ def is_number(value: Any) -> bool:
 class StopFlag:
     """SIGINT and SIGTERM set a flag instead of raising, so that a node leaves its spin loop,
     flushes what it published and shuts rclpy down in order (rclpy's own handler would shut the
-    context down under the executor)."""
+    context down under the executor).
+    """
 
     def __init__(self) -> None:
         self.event = threading.Event()
@@ -316,7 +320,8 @@ class StopFlag:
 
 def wait_all_acked(publishers: Iterable[Any], timeout_s: float) -> bool:
     """Wait until every subscriber acknowledged everything published, ``timeout_s`` in total
-    (a reliable reader that went away would otherwise hold each publisher up in turn)."""
+    (a reliable reader that went away would otherwise hold each publisher up in turn).
+    """
     import time
 
     from rclpy.duration import Duration
@@ -397,6 +402,26 @@ def diagnostics_timer(node: Node, report: Callable[[], Any], hardware_id: Callab
 # The process around one node
 # --------------------------------------------------------------------------------------------
 
+#: The nodes' Fast DDS profile (a reliable writer heartbeats every 100 ms; the file says why).
+DDS_PROFILE = Path(__file__).with_name("fastdds_profile.xml")
+
+
+def use_dds_profile() -> Optional[str]:
+    """Point Fast DDS at :data:`DDS_PROFILE` unless the user chose a profile file or another
+    middleware; call before ``rclpy.init`` (Fast DDS reads it when the participant is created).
+
+    Returns
+    -------
+    str or None
+        The profile file in effect for Fast DDS, or None for another middleware.
+    """
+    import os
+
+    if os.environ.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp") != "rmw_fastrtps_cpp":
+        return None
+    return os.environ.setdefault("FASTDDS_DEFAULT_PROFILES_FILE", str(DDS_PROFILE))
+
+
 def run_node(name: str, args: Optional[Sequence[str]], make: Callable[[], Node],
              body: Callable[[Any, Any, StopFlag], int],
              start_errors: Tuple[type, ...] = (),
@@ -428,6 +453,7 @@ def run_node(name: str, args: Optional[Sequence[str]], make: Callable[[], Node],
     except ConfigError as exc:
         print(f"{name}: {exc}", file=sys.stderr)
         return 2
+    use_dds_profile()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = StopFlag()
     node: Optional[Node] = None

@@ -172,7 +172,8 @@ class Player:
 
     def unmatched(self, wanted: int) -> List[str]:
         """The replayed topics (a recorded /clock included, the log-time /clock not: it is the
-        replay's own time source) with fewer than ``wanted`` matched subscribers."""
+        replay's own time source) with fewer than ``wanted`` matched subscribers.
+        """
         matched = {t: pub.get_subscription_count() for t, pub in self.publishers.items()}
         discovered = {t: len(self.node.get_subscriptions_info_by_topic(t))
                       for t, n in matched.items() if n < wanted}
@@ -242,7 +243,8 @@ def _percentile(values: List[float], q: float) -> float:
 
 def _sleep_delay(executor: Any, delay_s: float, stop: Any) -> bool:
     """``--delay``: spin (graph and matched events keep flowing) for ``delay_s`` seconds;
-    False if stopped meanwhile."""
+    False if stopped meanwhile.
+    """
     if delay_s > 0:
         from deepc_ros.nodes.common import wait_until
 
@@ -276,9 +278,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
               file=sys.stderr)
         return 2
 
-    from deepc_ros.nodes.common import StopFlag, shutdown, wait_all_acked, wait_until
+    from deepc_ros.nodes.common import StopFlag, shutdown, use_dds_profile, wait_all_acked, wait_until
 
     ros_args = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []
+    use_dds_profile()
     rclpy.init(args=["replay_node", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
     stop = StopFlag()
     node = None

@@ -122,6 +122,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     from deepc_ros.nodes.controller_node import ControllerNode
     from deepc_ros.nodes.plant_node import PlantNode
 
+    c.use_dds_profile()
     rclpy.init(args=[sys.argv[0]] + ros, signal_handler_options=SignalHandlerOptions.NO)
     stop = c.StopFlag()
     plants: List[PlantNode] = []
@@ -130,7 +131,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     code = 1
     try:
         specs = [ZoneSpec(i, 0, 0, "arx", ()) for i in
-                 range(args.first_zone, args.first_zone + args.zones)]  # names only: files set the rest
+                 # names only: files set the rest
+                 range(args.first_zone, args.first_zone + args.zones)]
         fqn, files = "", plant_files
         try:
             for spec in specs:
