@@ -7,7 +7,7 @@ import time
 from typing import Any, Dict, List, Sequence
 
 from deepc_ros import methods
-from deepc_ros.config import ControllerConfig, METHODS, PlantConfig
+from deepc_ros.config import METHODS, ControllerConfig, PlantConfig
 from deepc_ros.control.controller import build_qp
 from deepc_ros.control.model import DataModel
 from deepc_ros.sim.loop import run_closed_loop

@@ -15,7 +15,7 @@ import time
 from dataclasses import replace
 from typing import Any, Dict, List
 
-from deepc_ros.config import ControllerConfig, PlantConfig, STEPS_PER_DAY, StudyConfig
+from deepc_ros.config import STEPS_PER_DAY, ControllerConfig, PlantConfig, StudyConfig
 from deepc_ros.sim.loop import run_closed_loop
 from deepc_ros.studies.season import run_season
 

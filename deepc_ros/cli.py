@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Callable
 
 from deepc_ros import methods
-from deepc_ros.config import ConfigError, FORMULATIONS, SCENARIOS, load_study_config
+from deepc_ros.config import FORMULATIONS, SCENARIOS, ConfigError, load_study_config
 from deepc_ros.errors import os_error_text
 
 

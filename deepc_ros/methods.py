@@ -38,7 +38,7 @@ import argparse
 import dataclasses
 import importlib
 from dataclasses import dataclass, field
-from typing import Any, Callable, Dict, Mapping, Optional, TYPE_CHECKING, Tuple, Union
+from typing import TYPE_CHECKING, Any, Callable, Dict, Mapping, Optional, Tuple, Union
 
 from deepc_ros.errors import ConfigError
 

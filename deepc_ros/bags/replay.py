@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Dict, List, Mapping, Optional, Sequence
 
-from deepc_ros.bags.bagfile import BagError, BagMessage, BagReader, DURATION_INFINITE_NS, TopicInfo
+from deepc_ros.bags.bagfile import DURATION_INFINITE_NS, BagError, BagMessage, BagReader, TopicInfo
 from deepc_ros.wire import CLOCK, LOOP_QOS_DEPTH
 
 __all__ = [

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from deepc_ros.config import DT_S, PlantConfig, STEPS_PER_DAY, WeatherConfig
+from deepc_ros.config import DT_S, STEPS_PER_DAY, PlantConfig, WeatherConfig
 from deepc_ros.sim.gains import internal_gains
 
 __all__ = [

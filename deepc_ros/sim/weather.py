@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from deepc_ros.config import ConfigError, DT_S, WeatherConfig, parse_weather_start
+from deepc_ros.config import DT_S, ConfigError, WeatherConfig, parse_weather_start
 from deepc_ros.sim.gains import internal_gains
 
 __all__ = [
