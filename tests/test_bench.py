@@ -19,6 +19,9 @@ from rosutil import fresh_domain_id, ros_env
 from deepc_ros import wire
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+from bench.run import SECTIONS as BENCH_SECTIONS  # noqa: E402
+
 SECTIONS = ("steps", "baseline", "t_sweep", "study", "season", "ros", "scaling", "memory", "targets")
 
 
@@ -37,7 +40,10 @@ def numbers(obj, path=""):
 @pytest.fixture(scope="module")
 def quick_results(tmp_path_factory: pytest.TempPathFactory):
     out = tmp_path_factory.mktemp("bench")
-    proc = subprocess.run(["bash", str(ROOT / "scripts" / "bench.sh"), "--quick", "--out", str(out)],
+    # every section but middleware, which its own fixture below runs (with the profile helper)
+    sections = ",".join(s for s in BENCH_SECTIONS if s != "middleware")
+    proc = subprocess.run(["bash", str(ROOT / "scripts" / "bench.sh"), "--quick", "--sections",
+                           sections, "--out", str(out)],
                           env=ros_env(fresh_domain_id()), cwd=str(out), capture_output=True, text=True,
                           timeout=900)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-5000:]
