@@ -8,4 +8,7 @@ cd "$ROOT"
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 # A fresh domain id per run so parallel or left-over processes never cross-talk.
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( (RANDOM % 100) + 1 ))}"
-exec "$VENV/bin/python" -m pytest -q --durations=15 "$@" tests
+# Two workers (pytest-xdist), a test module each at a time (module fixtures run once); every
+# worker draws its own ROS domain ids (tools/process.py). --extended adds the long reference
+# runs (docs/testing.md).
+exec "$VENV/bin/python" -m pytest -q -n "${TEST_WORKERS:-2}" --dist loadfile --durations=40 "$@" tests

@@ -38,6 +38,10 @@ def pytest_addoption(parser: pytest.Parser) -> None:
 
 
 def pytest_configure(config: pytest.Config) -> None:
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        # A worker's default domain is one of its own ids (the other worker's are not).
+        from rosutil import fresh_domain_id
+        os.environ["ROS_DOMAIN_ID"] = str(fresh_domain_id())
     config.addinivalue_line(
         "markers", "extended: a long reference run outside the default suite (run with "
                    "--extended); docs/testing.md lists them and what the default suite checks "
