@@ -11,4 +11,9 @@ export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( (RANDOM % 100) + 1 ))}"
 # Two workers (pytest-xdist), a test module each at a time (module fixtures run once); every
 # worker draws its own ROS domain ids (tools/process.py). --extended adds the long reference
 # runs (docs/testing.md).
-exec "$VENV/bin/python" -m pytest -q -n "${TEST_WORKERS:-2}" --dist loadfile --durations=40 "$@" tests
+paths=(tests)
+for arg in "$@"; do
+  case "$arg" in tests/*|tests) paths=() ;; esac  # test paths given: only those
+done
+exec "$VENV/bin/python" -m pytest -q -n "${TEST_WORKERS:-2}" --dist loadfile --durations=40 "$@" \
+  "${paths[@]}"
