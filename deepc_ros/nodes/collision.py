@@ -1,7 +1,9 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""Two loops on one ROS domain: a node that finds another node of its own name serving its topics
-stops (or refuses to start) with exit code :data:`COLLISION_EXIT`, naming the other node.
+"""Two loops on one ROS domain.
+
+A node that finds another node of its own name serving its topics stops (or refuses to start) with
+exit code :data:`COLLISION_EXIT`, naming the other node.
 
 Two demos started with the same ``ROS_DOMAIN_ID`` (and the same, default, namespace) would
 otherwise cross their messages without a word: each controller sees both plants' steps as time
@@ -13,7 +15,10 @@ jumps and restarts its history, each plant takes whichever command comes, and bo
   not the graph, decides: a node that was SIGKILLed stays in the graph until its lease expires
   (~20 s with Fast DDS), and a restarted controller must not refuse to start because of it.
   A publisher of another name (a replay, a test's injector) is not a collision; the loop's own
-  checks (command gate, fault handling) deal with its data.
+  checks (command gate, fault handling) deal with its data. The node's own samples are told by
+  its participant's GUID prefix. The watch's subscription is in a callback group no executor
+  waits on; a timer reads its latest samples twice a second, so the node's own messages cost
+  no executor wake-up per step.
 * The recorder publishes nothing: it waits ``collision_check`` s for discovery before it creates
   its bag and refuses to start if the graph already holds a node of its fully qualified name.
   Two recorders of different names recording one loop are legitimate.
@@ -23,9 +28,12 @@ from __future__ import annotations
 import os
 import time
 import uuid
-from typing import Any, Callable, Dict, Optional, Set
+from typing import Any, Callable, Dict, List, Optional, Set, Tuple
 
+from rclpy.callback_groups import CallbackGroup
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from std_msgs.msg import Empty
 
 __all__ = ["COLLISION_EXIT", "Collision", "CollisionWatch", "own_gid_prefix", "same_name_nodes"]
@@ -40,6 +48,25 @@ COLLISION_EXIT = 3
 #: hold an earlier instance of the same name (a restart) whose endpoints come and go meanwhile.
 GID_PREFIX_BYTES = 12
 
+#: The watch reads its topic this often (s of wall-clock time), up to POLL_DEPTH samples each
+#: time: a second loop publishing at the same rate shows among them within a poll or two, and the
+#: node's own samples cost nothing per step (no executor wake-up).
+POLL_S = 0.5
+POLL_DEPTH = 16
+
+
+class _Polled(CallbackGroup):
+    """A callback group no executor waits on: its subscriptions are read by the watch's timer."""
+
+    def can_execute(self, entity: Any) -> bool:  # noqa: D102 (CallbackGroup's)
+        return False
+
+    def beginning_execution(self, entity: Any) -> bool:  # noqa: D102
+        return False
+
+    def ending_execution(self, entity: Any) -> None:  # noqa: D102
+        pass
+
 
 class Collision(RuntimeError):
     """Another node of this node's fully qualified name is on the graph."""
@@ -52,8 +79,10 @@ def same_name_nodes(node: Node) -> int:
 
 
 def own_gid_prefix(node: Node, timeout_s: float = 2.0) -> Optional[bytes]:
-    """The participant prefix of ``node``'s endpoint ids, from a publisher on a hidden topic of
-    a unique name (so the only publisher of that topic is this node's own).
+    """The participant prefix of ``node``'s endpoint ids.
+
+    Learned from a publisher on a hidden topic of a unique name (so the only publisher of that
+    topic is this node's own).
 
     Parameters
     ----------
@@ -88,8 +117,9 @@ def _domain() -> str:
 
 
 def check_names(node: Node, wait_s: float) -> None:
-    """Wait ``wait_s`` s for discovery, then raise :class:`Collision` if another node has this
-    node's fully qualified name.
+    """Raise :class:`Collision` if another node has this node's fully qualified name.
+
+    The check waits ``wait_s`` s for discovery first.
 
     Parameters
     ----------
@@ -132,9 +162,12 @@ class CollisionWatch:
         self.on_collision: Optional[Callable[[str], None]] = None
         self._prefix: Optional[bytes] = None
         self._foreign: Set[bytes] = set()
+        self._group = _Polled()
+        self._watched: List[Tuple[str, Any]] = []
+        self._timer: Any = None
 
     def watch(self, msg_type: type, topic: str, qos: Any) -> bool:
-        """Subscribe (raw, nothing decoded) to the node's own ``topic`` to see who else publishes it.
+        """Subscribe (raw, nothing decoded) to the node's ``topic`` to see who else publishes it.
 
         Parameters
         ----------
@@ -158,10 +191,34 @@ class CollisionWatch:
                 f"collision check off for {resolved}: this node's own endpoints did not appear "
                 "in its graph")
             return False
-        self.node.create_subscription(msg_type, resolved,
-                                      lambda _data, info: self._on_message(resolved, info),
-                                      qos, raw=True)
+        polled = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=POLL_DEPTH,
+                            reliability=getattr(qos, "reliability", QoSReliabilityPolicy.RELIABLE),
+                            durability=QoSDurabilityPolicy.VOLATILE)
+        sub = self.node.create_subscription(msg_type, resolved, lambda *_: None, polled, raw=True,
+                                            callback_group=self._group)
+        if not hasattr(sub.handle, "take_message"):  # an rclpy without it: a plain subscription
+            self.node.destroy_subscription(sub)
+            self.node.create_subscription(msg_type, resolved,
+                                          lambda _data, info: self._on_message(resolved, info),
+                                          qos, raw=True)
+            return True
+        self._watched.append((resolved, sub))
+        if self._timer is None:
+            self._timer = self.node.create_timer(POLL_S, self.poll,
+                                                 clock=Clock(clock_type=ClockType.STEADY_TIME))
         return True
+
+    def poll(self) -> None:
+        """Read what arrived on the watched topics since the last poll: the latest POLL_DEPTH."""
+        for topic, sub in self._watched:
+            for _ in range(POLL_DEPTH):
+                if self.collision is not None:
+                    return
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, True)
+                if taken is None:
+                    break
+                self._on_message(topic, taken[1])
 
     def _on_message(self, topic: str, info: Dict[str, Any]) -> None:
         gid_info = (info or {}).get("publisher_gid")
