@@ -1,5 +1,6 @@
-# Parameters of the controller node (deepc_ros/nodes/controller_node.py), ROS 2
-# --params-file format. The controller's fields are those of deepc_ros/config.py
+# Parameters of the controller node (deepc_ros/nodes/controller_node.py).
+#
+# ROS 2 --params-file format. The controller's fields are those of deepc_ros/config.py
 # (ControllerConfig, ReferenceConfig, OsqpConfig), with the core's defaults.
 # Changeable at run time: method, u_min, u_max. All others are read-only after start.
 #

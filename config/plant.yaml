@@ -1,6 +1,7 @@
 # Parameters of the plant node (deepc_ros/nodes/plant_node.py), ROS 2 --params-file format.
-# The building's fields are those of deepc_ros/config.py (PlantConfig, WeatherConfig), with
-# the core's defaults. All parameters are read-only after start.
+#
+# The building's fields are those of deepc_ros/config.py (PlantConfig, WeatherConfig), with the
+# core's defaults. All parameters are read-only after start.
 #
 # Generated from PlantNodeParams (deepc_ros/node_params.py) by
 # `deepc-ros params --write config/`: edit the dataclass, not this file.

@@ -1,5 +1,6 @@
-# Parameters of the recorder node (deepc_ros/nodes/recorder_node.py), ROS 2 --params-file
-# format. `out` is given on the command line (run_demo.sh: --out DIR).
+# Parameters of the recorder node (deepc_ros/nodes/recorder_node.py).
+#
+# ROS 2 --params-file format. `out` is given on the command line (run_demo.sh: --out DIR).
 #
 # Generated from RecorderNodeParams (deepc_ros/node_params.py) by
 # `deepc-ros params --write config/`: edit the dataclass, not this file.

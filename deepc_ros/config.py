@@ -164,10 +164,10 @@ class PlantConfig:
     size: float = 1.0  # zone size relative to eq. buildEq (capacities and conductances x size)
     weather: WeatherConfig = field(default_factory=WeatherConfig)  # disturbance profiles
     # Internal gains keep weather's office schedule with or without a weather file.
-    # TMY3 (.csv) or EPW (.epw) file for ambient and solar (GHI); "" = generated
     weather_file: str = ""
-    # day of the weather file at step 0, "MM-DD" or "YYYY-MM-DD" (year ignored)
+    """TMY3 (.csv) or EPW (.epw) file for ambient and solar (GHI); "" = generated"""
     weather_start: str = "01-01"
+    """day of the weather file at step 0, "MM-DD" or "YYYY-MM-DD" (year ignored)"""
 
     def __post_init__(self) -> None:
         check_scenario(self.scenario)
@@ -215,8 +215,8 @@ class OsqpConfig:
     adaptive_rho: bool = True  # OSQP's step-size adaptation
     scaling: int = 10  # Ruiz equilibration iterations
     sigma: float = 1e-6  # OSQP's proximal regularisation of x; the lifted BL needs 1e-3 to converge
-    # the lifted BL (cost 1e-10 on most variables) needs ~0 against false alarms
     eps_dual_inf: float = 1e-4
+    """the lifted BL (cost 1e-10 on most variables) needs ~0 against false alarms"""
 
     def __post_init__(self) -> None:
         if self.eps_abs <= 0 or self.eps_rel < 0:
@@ -231,8 +231,8 @@ class ControllerConfig:
     """The four predictive controllers and their identification experiment."""
 
     method: str = "arx"  # a name of the method table (`deepc-ros methods` lists them)
-    # condensed | lifted (g as a decision variable, as the paper writes it)
     formulation: str = "condensed"
+    """condensed | lifted (g as a decision variable, as the paper writes it)"""
     tini: int = 6  # initialisation length, steps (1 h)
     tf: int = 48  # prediction horizon, steps (8 h); must equal the plant's horizon
     lam: float = 1e5  # OP regularisation weight (paper, Sec. III)
@@ -247,8 +247,8 @@ class ControllerConfig:
     excitation_hold_min: int = 1  # steps an excitation level is held, at least
     excitation_hold_max: int = 6  # steps, at most
     pinv_rtol: float = 1e-10  # relative cut-off of the pseudo-inverses
-    # day/night set-point schedule
     reference: ReferenceConfig = field(default_factory=ReferenceConfig)
+    """day/night set-point schedule"""
     osqp: OsqpConfig = field(default_factory=OsqpConfig)  # OSQP settings
     max_consecutive_fallbacks: int = 6  # failed solves in a row before safe_input is applied
     safe_input: float = 300.0  # W, held when the controller cannot act
@@ -263,13 +263,13 @@ class ControllerConfig:
     ambient_max: float = 60.0  # degC
     solar_min: float = 0.0  # W/m2
     solar_max: float = 1500.0  # W/m2 (above the solar constant at ground level)
-    # skipped steps refilled from predictions; a longer gap restarts the history
     max_gap_steps: int = 12
+    """skipped steps refilled from predictions; a longer gap restarts the history"""
     # Offset handling (deepc_ros/control/offset.py); both off reproduces the paper.
-    # add the disturbance estimate d_k = y_k - yhat_{k|k-1} to the prediction
     offset_free: bool = False
-    # gain of that estimate: d_k = d_{k-1} + offset_filter (e_k - d_{k-1})
+    """add the disturbance estimate d_k = y_k - yhat_{k|k-1} to the prediction"""
     offset_filter: float = 0.1
+    """gain of that estimate: d_k = d_{k-1} + offset_filter (e_k - d_{k-1})"""
     affine: bool = False  # constant column in the data: 1'g = 1 (DeePC), a constant term (ARX)
     # Robust BL (deepc_ros/robust.py): box uncertainty of the forecast, bound at the last lead in
     # physical units, growing linearly with the lead from 0 at lead 0 (the measured w_k). 0 =

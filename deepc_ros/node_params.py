@@ -34,9 +34,9 @@ from typing import Any, ClassVar, Dict, Iterable, List, Mapping, Optional, Seque
 
 import yaml
 
+from deepc_ros import wire
 from deepc_ros.config import (STEPS_PER_DAY, ConfigError, ControllerConfig, PlantConfig, _type_ok,
                               build, check_method)
-from deepc_ros import wire
 from deepc_ros.params import ROS_PARAMETERS, nest
 
 __all__ = [
@@ -93,7 +93,8 @@ class ParamSpec:
     @property
     def expected(self) -> str:
         """What a value must be, for error messages."""
-        return {"optional_float": "a number (float)", "str_list": "a list"}.get(self.kind, self.kind)
+        return {"optional_float": "a number (float)", "str_list": "a list"}.get(self.kind,
+                                                                                self.kind)
 
     def accepts(self, value: Any) -> bool:
         """Whether ``value`` has this parameter's type (an int is a valid float).
@@ -449,8 +450,9 @@ def parse_schedule(text: str) -> Tuple[str, ...]:
 @dataclass(frozen=True)
 class PlantNodeParams:
     """Parameters of the plant node (deepc_ros/nodes/plant_node.py), ROS 2 --params-file format.
-    The building's fields are those of deepc_ros/config.py (PlantConfig, WeatherConfig), with
-    the core's defaults. All parameters are read-only after start.
+
+    The building's fields are those of deepc_ros/config.py (PlantConfig, WeatherConfig), with the
+    core's defaults. All parameters are read-only after start.
     """
 
     plant: PlantConfig = field(default_factory=PlantConfig, metadata=EMBED)
@@ -520,8 +522,9 @@ class PlantNodeParams:
 
 @dataclass(frozen=True)
 class ControllerNodeParams:
-    """Parameters of the controller node (deepc_ros/nodes/controller_node.py), ROS 2
-    --params-file format. The controller's fields are those of deepc_ros/config.py
+    """Parameters of the controller node (deepc_ros/nodes/controller_node.py).
+
+    ROS 2 --params-file format. The controller's fields are those of deepc_ros/config.py
     (ControllerConfig, ReferenceConfig, OsqpConfig), with the core's defaults.
     Changeable at run time: method, u_min, u_max. All others are read-only after start.
     """
@@ -563,8 +566,9 @@ class ControllerNodeParams:
 
 @dataclass(frozen=True)
 class RecorderNodeParams:
-    """Parameters of the recorder node (deepc_ros/nodes/recorder_node.py), ROS 2 --params-file
-    format. `out` is given on the command line (run_demo.sh: --out DIR).
+    """Parameters of the recorder node (deepc_ros/nodes/recorder_node.py).
+
+    ROS 2 --params-file format. `out` is given on the command line (run_demo.sh: --out DIR).
     """
 
     out: str = field(default="", metadata=NOT_IN_FILE)
@@ -582,12 +586,14 @@ class RecorderNodeParams:
     metadata_interval: float = 2.0
     """s"""
     drain_timeout: float = 60.0
-    """s; at stop, keep taking what has already arrived until every queue is empty, at most this long"""
+    """s; at stop, keep taking what has already arrived until every queue is empty, at most this
+    long"""
     collision_check: float = 1.0
     """s of discovery before the bag is created; another node of this name: exit 3 (0: no check)"""
 
     def __post_init__(self) -> None:
-        _check_at_least(self, 0.0, "discovery_period", "flush_interval", "drain_timeout", unit=" s", strict=True)
+        _check_at_least(self, 0.0, "discovery_period", "flush_interval", "drain_timeout", unit=" s",
+                        strict=True)
         _check_at_least(self, 0.0, "metadata_interval", "collision_check", unit=" s")
         for name in ("qos_depth", "chunk_size"):
             if getattr(self, name) < 1:

@@ -25,11 +25,11 @@ from typing import Any, Dict, List, Optional, Sequence
 import numpy as np
 
 from deepc_ros.bags.bagfile import BagError, BagTruncatedWarning
-from deepc_ros.config import DT_S
-from deepc_ros.wire import PHASE_CONTROL, PHASE_IDENTIFICATION, PHASE_WARMUP
-from deepc_ros.metrics import COMFORT_BAND_K, FIELD_KPI_KEYS, settle_steps, summarize, time_ratio
 from deepc_ros.bags.recorded import (RecordedRun, bag_namespaces, check_output_outside, read_run,
                                      skipped_text, write_json)
+from deepc_ros.config import DT_S
+from deepc_ros.metrics import COMFORT_BAND_K, FIELD_KPI_KEYS, settle_steps, summarize, time_ratio
+from deepc_ros.wire import PHASE_CONTROL, PHASE_IDENTIFICATION, PHASE_WARMUP
 
 __all__ = [
     "bag_kpis", "zones_kpis", "format_table", "format_comparison", "format_zones_table",
@@ -185,8 +185,11 @@ def bag_kpis(run: RecordedRun, settle_hours: float = 3.0) -> Dict[str, Any]:
 # --------------------------------------------------------------------------------------------
 
 def _closed_loop_samples(run: RecordedRun, settle_hours: float) -> Dict[str, np.ndarray]:
-    """The closed-loop steps of a run as arrays, with ``evaluated`` = after the settle window
-    (the same selection as :func:`bag_kpis`)."""
+    """The closed-loop steps of a run as arrays.
+
+    ``evaluated`` marks the steps after the settle window (the same selection as
+    :func:`bag_kpis`).
+    """
     ctrl = run.complete() & (np.array(run.phase, dtype=object) == PHASE_CONTROL)
     idx = np.flatnonzero(ctrl)
     out = {"y_true": run.series(run.y_true)[idx], "y_meas": run.series(run.y_measured)[idx],
@@ -207,8 +210,11 @@ def _field_kpis(part: Dict[str, np.ndarray]) -> Dict[str, float]:
 
 
 def _pooled(parts: List[Dict[str, np.ndarray]], smooth: List[float], held: int) -> Dict[str, Any]:
-    """KPIs over the samples of several zones: RMSE and solve times over all samples pooled,
-    smoothness the mean of the zones' own values (a lag-1 autocorrelation does not pool)."""
+    """The KPIs over the samples of several zones.
+
+    RMSE and solve times over all samples pooled, smoothness the mean of the zones' own values
+    (a lag-1 autocorrelation does not pool).
+    """
     parts_field = [_field_kpis(p) for p in parts if p["u"].size]
 
     def cat(key: str, evaluated: bool = False) -> np.ndarray:
@@ -233,15 +239,19 @@ def _pooled(parts: List[Dict[str, np.ndarray]], smooth: List[float], held: int) 
         "evaluated_steps": int(e_true.size), "held": int(held),
         # the field's KPIs: totals over the zones (K h, kWh, zone-hours), the largest zone peak
         **{key: float(np.sum([p[key] for p in parts_field])) if parts_field else float("nan")
-           for key in ("tdis_kh", "energy_kwh", "saturated_h", "saturated_max_h", "saturated_min_h")},
-        "peak_w": float(np.max([p["peak_w"] for p in parts_field])) if parts_field else float("nan"),
+           for key in ("tdis_kh", "energy_kwh", "saturated_h", "saturated_max_h",
+                       "saturated_min_h")},
+        "peak_w": float(np.max([p["peak_w"] for p in parts_field])) if parts_field
+        else float("nan"),
         "time_ratio": time_ratio(solve),
     }
 
 
 def zones_kpis(runs: Dict[str, RecordedRun], settle_hours: float = 3.0) -> Dict[str, Any]:
-    """Per zone (:func:`bag_kpis` of its namespace), the total over all zones and each method
-    over the zones and days it ran.
+    """The KPIs per zone, in total and per method.
+
+    Per zone: :func:`bag_kpis` of its namespace; the total over all zones; each method over the
+    zones and days it ran.
 
     Zones combine as pooled samples: RMSE and solve times over all samples of the zones,
     smoothness the mean of the zones' own values (a lag-1 autocorrelation does not pool),
@@ -409,19 +419,21 @@ def format_table(k: Dict[str, Any]) -> str:
 
 
 def _field_table(rows: List[tuple], width: int, first: str) -> str:
-    """The field's KPIs (deepc_ros.metrics: BOPTEST's tdis_tot, energy, peak, saturation, time_rat)."""
+    """The field's KPIs (deepc_ros.metrics: BOPTEST's tdis_tot, energy, peak, saturation, ...)."""
     lines = [f"{first:<{width}}  {'discomfort Kh':>13} {'energy kWh':>10} {'peak W':>7} "
              f"{'sat. h':>7} {'at max h':>8} {'time ratio':>10}"]
     for row in rows:
         name, d = row[0], row[1]
         if d is None:
             continue
-        lines.append(f"{name:<{width}}  {_fmt(d.get('tdis_kh'), '.3f'):>13} {_fmt(d.get('energy_kwh'), '.3f'):>10} "
-                     f"{_fmt(d.get('peak_w'), '.1f'):>7} {_fmt(d.get('saturated_h'), '.2f'):>7} "
-                     f"{_fmt(d.get('saturated_max_h'), '.2f'):>8} {_fmt(d.get('time_ratio'), '.2e'):>10}")
-    lines.append(f"(discomfort: K h outside the reference +- {COMFORT_BAND_K:g} K, BOPTEST tdis_tot; energy "
-                 "and peak of the heating power; hours with u at a bound of [0, 600] W; time ratio: mean "
-                 "solve time / step length, BOPTEST time_rat)")
+        lines.append(f"{name:<{width}}  {_fmt(d.get('tdis_kh'), '.3f'):>13} "
+                     f"{_fmt(d.get('energy_kwh'), '.3f'):>10} {_fmt(d.get('peak_w'), '.1f'):>7} "
+                     f"{_fmt(d.get('saturated_h'), '.2f'):>7} "
+                     f"{_fmt(d.get('saturated_max_h'), '.2f'):>8} "
+                     f"{_fmt(d.get('time_ratio'), '.2e'):>10}")
+    lines.append(f"(discomfort: K h outside the reference +- {COMFORT_BAND_K:g} K, BOPTEST "
+                 "tdis_tot; energy and peak of the heating power; hours with u at a bound of [0, "
+                 "600] W; time ratio: mean solve time / step length, BOPTEST time_rat)")
     return "\n".join(lines)
 
 
@@ -462,8 +474,9 @@ def format_comparison(a: Dict[str, Any], b: Dict[str, Any]) -> str:
 # --------------------------------------------------------------------------------------------
 
 def write_plots(run: RecordedRun, k: Dict[str, Any], out: Path, prefix: str = "") -> List[Path]:
-    """Figures of a recorded run: temperature (with reference, one panel per segment), heating
-    power, solve times.
+    """Figures of a recorded run.
+
+    Temperature (with reference, one panel per segment), heating power, solve times.
 
     Parameters
     ----------

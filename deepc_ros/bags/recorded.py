@@ -3,15 +3,15 @@
 """A recorded closed loop read back from a recorder bag, per step, without rclpy.
 
 The recorder stores the loop's topics as CDR (docs/ros_nodes.md); this module decodes them with
-``mcap_ros2`` (through :class:`deepc_ros.bags.bagfile.BagReader`) and lines them up by step k, using the
-package's step convention: stamped messages carry t = k * 600 s and the package's own messages
-(``deepc_ros_interfaces``) their step. Bags of the previous format (``std_msgs`` types: arrays
-that name their first step in ``layout.dim[0].label == "steps_from_k=<k>"``, the status a JSON
-object with ``k``) are read as well, topic by topic by the type the bag stores, into the same
-:class:`RecordedRun` (a typed status becomes that JSON object's keys, :func:`deepc_ros.wire.status_dict`,
-with ``y_plan`` from ``planned_output`` when the plans are read). It is the common
-input of ``deepc-ros kpi``, ``deepc-ros evaluate`` and identification from a bag (the controller
-node's ``ident_bag``, the study's ``--ident-bag``).
+``mcap_ros2`` (through :class:`deepc_ros.bags.bagfile.BagReader`) and lines them up by step k, using
+the package's step convention: stamped messages carry t = k * 600 s and the package's own messages
+(``deepc_ros_interfaces``) their step. Bags of the previous format (``std_msgs`` types: arrays that
+name their first step in ``layout.dim[0].label == "steps_from_k=<k>"``, the status a JSON object
+with ``k``) are read as well, topic by topic by the type the bag stores, into the same
+:class:`RecordedRun` (a typed status becomes that JSON object's keys,
+:func:`deepc_ros.wire.status_dict`, with ``y_plan`` from ``planned_output`` when the plans are
+read). It is the common input of ``deepc-ros kpi``, ``deepc-ros evaluate`` and identification from a
+bag (the controller node's ``ident_bag``, the study's ``--ident-bag``).
 
 Held steps (the plant held its last input: no timely command) come from the plant's own record
 where the bag has it (``applied_input``, one AppliedInput per step), so they are the plant's
@@ -39,13 +39,13 @@ from deepc_ros.control.faults import (ACCEPTED, AHEAD, DUPLICATE, MAX_AHEAD, NOT
                                       StepAdmission,
                                       forecast_of_message, forecast_problem,
                                       temperature_problem)
-from deepc_ros.wire import (APPLIED_COMMAND, APPLIED_INPUT, APPLIED_REASONS, CLOCK, FORECAST,
-                            HEATING_POWER, LEGACY_TOPIC_TYPES, PHASE_IDENTIFICATION,
-                            PLANNED_OUTPUT, STATUS, STATUS_FALLBACK, STATUS_METHOD, STATUS_PHASE,
-                            STATUS_REFERENCE, STATUS_SOLVE_MS, STATUS_STEP, STATUS_U,
-                            ZONE_TEMPERATURE, ZONE_TEMPERATURE_TRUE, base_name, parse_step_label,
-                            TOPIC_TYPES, WEATHER_SOURCE, status_dict, step_of_stamp_ns, zone_topic)
 from deepc_ros.control.identification import IdentificationData, IdentificationError
+from deepc_ros.wire import (APPLIED_COMMAND, APPLIED_INPUT, APPLIED_REASONS, CLOCK, FORECAST,
+                            HEATING_POWER, LEGACY_TOPIC_TYPES, PHASE_IDENTIFICATION, PLANNED_OUTPUT,
+                            STATUS, STATUS_FALLBACK, STATUS_METHOD, STATUS_PHASE, STATUS_REFERENCE,
+                            STATUS_SOLVE_MS, STATUS_STEP, STATUS_U, TOPIC_TYPES, WEATHER_SOURCE,
+                            ZONE_TEMPERATURE, ZONE_TEMPERATURE_TRUE, base_name, parse_step_label,
+                            status_dict, step_of_stamp_ns, zone_topic)
 
 __all__ = [
     "RecordedRun", "read_run", "identification_from_run", "identification_from_bag",
@@ -237,27 +237,27 @@ def read_run(path: PathLike, *, need: Sequence[str] = (STATUS, ZONE_TEMPERATURE_
 
     Notes
     -----
-    Messages that do not belong never make the bag unreadable: each topic's messages are fed,
-    in receive (log-time) order, through the controller's own acceptance rule
-    (:func:`deepc_ros.control.faults.admission`, via :class:`~deepc_ros.control.faults.StepAdmission`;
-    the values checked by ``temperature_problem`` / ``forecast_problem`` /
-    ``forecast_of_message`` with ``config``'s ranges): per step the first valid message is
-    used; a rejected one (off the step grid, not finite, outside the physical range, wrong
-    length) leaves the step without a sample unless a valid one follows; duplicates, messages
-    for a step the controller had already answered (by the publish times: one host clock) and
-    messages more than ``MAX_AHEAD`` steps ahead of the plant's /clock are skipped. Forecasts
-    are expected with the length most of them have (the plant's tf). Statuses: the first valid
-    one per step (stamp on its step, ``u`` finite and inside [0, ``u_hardware_max``]).
-    Commands: the HeatingCommand whose step and power equal that step's status, else the first
-    valid one for the step; the others are ``foreign``. Applied inputs (the plant's record of
-    each step; they give ``held``): stamped on their step, ``power_w`` finite and inside
-    [0, ``u_hardware_max``], a known reason that agrees with ``held``, not for a step the
-    plant's /clock had not shown yet (``ahead``); per step the first one that fits the loop
-    (not held: the power of the step's status; held: the power applied to the step before),
-    else the first; the others are ``foreign`` if they do not fit, else ``duplicate``.
-    Messages of another type than the topic's, or that do not decode, are skipped too. A bag
-    does not record who published a message: a plausible foreign message that comes *before*
-    the loop's own is taken, as the controller (for its inputs) takes it.
+    Messages that do not belong never make the bag unreadable: each topic's messages are fed, in
+    receive (log-time) order, through the controller's own acceptance rule
+    (:func:`deepc_ros.control.faults.admission`, via
+    :class:`~deepc_ros.control.faults.StepAdmission`; the values checked by ``temperature_problem``
+    / ``forecast_problem`` / ``forecast_of_message`` with ``config``'s ranges): per step the first
+    valid message is used; a rejected one (off the step grid, not finite, outside the physical
+    range, wrong length) leaves the step without a sample unless a valid one follows; duplicates,
+    messages for a step the controller had already answered (by the publish times: one host clock)
+    and messages more than ``MAX_AHEAD`` steps ahead of the plant's /clock are skipped. Forecasts
+    are expected with the length most of them have (the plant's tf). Statuses: the first valid one
+    per step (stamp on its step, ``u`` finite and inside [0, ``u_hardware_max``]). Commands: the
+    HeatingCommand whose step and power equal that step's status, else the first valid one for the
+    step; the others are ``foreign``. Applied inputs (the plant's record of each step; they give
+    ``held``): stamped on their step, ``power_w`` finite and inside [0, ``u_hardware_max``], a known
+    reason that agrees with ``held``, not for a step the plant's /clock had not shown yet
+    (``ahead``); per step the first one that fits the loop (not held: the power of the step's
+    status; held: the power applied to the step before), else the first; the others are ``foreign``
+    if they do not fit, else ``duplicate``. Messages of another type than the topic's, or that do
+    not decode, are skipped too. A bag does not record who published a message: a plausible foreign
+    message that comes *before* the loop's own is taken, as the controller (for its inputs) takes
+    it.
     """
     reader = BagReader(path, warn=False)  # our own warning below counts steps, not messages
     roles: Dict[str, str] = {}
@@ -358,8 +358,8 @@ def read_run(path: PathLike, *, need: Sequence[str] = (STATUS, ZONE_TEMPERATURE_
         is_legacy = roles[FORECAST] in legacy
         msgs = received.get(FORECAST, [])
         tf = _forecast_rows(msgs, is_legacy)
-        ranges = dict(ambient_range=(cfg.ambient_min, cfg.ambient_max),
-                      solar_range=(cfg.solar_min, cfg.solar_max))
+        ranges = {"ambient_range": (cfg.ambient_min, cfg.ambient_max),
+                  "solar_range": (cfg.solar_min, cfg.solar_max)}
         for _, pub, msg in msgs:
             k, data, problem = (_legacy_forecast(msg, tf) if is_legacy
                                 else forecast_of_message(msg, tf))
@@ -444,8 +444,11 @@ def _find_clock(reader: BagReader, namespace: Optional[str]) -> Optional[str]:
 
 def _received_by_role(reader: BagReader, by_topic: Dict[str, str],
                       skipped: Dict[str, Dict[str, int]]) -> Dict[str, List[Any]]:
-    """Role -> [(log time, publish time, decoded message)] in log-time order; a message of
-    another type than its topic's, or one that does not decode, is counted in ``skipped``."""
+    """Role -> [(log time, publish time, decoded message)] in log-time order.
+
+    A message of another type than its topic's, or one that does not decode, is counted in
+    ``skipped``.
+    """
     out: Dict[str, List[Any]] = {}
     message: BagMessage
     for message in reader.messages(list(by_topic)):
@@ -697,7 +700,8 @@ def identification_from_run(run: RecordedRun) -> IdentificationData:
         If the run has no identification phase, the phase has gaps, a step lacks its
         measurement or forecast, or the data are unusable (IdentificationError's message).
     """
-    ident = [(int(k), s) for k, s in zip(run.k, run.status) if s.get(STATUS_PHASE) == PHASE_IDENTIFICATION]
+    ident = [(int(k), s) for k, s in zip(run.k, run.status)
+             if s.get(STATUS_PHASE) == PHASE_IDENTIFICATION]
     if not ident:
         raise BagError(f"{run.path}: no identification phase recorded (status phase "
                        "'identification'); record a run that identifies, or pass its bag")
@@ -729,8 +733,9 @@ def identification_from_run(run: RecordedRun) -> IdentificationData:
 
 
 def bag_namespaces(path: PathLike) -> List[str]:
-    """The namespaces that hold a controller ``status`` topic (``/`` for the root), sorted:
-    one per zone of a multi-zone bag (deepc_ros/zones.py).
+    """The namespaces that hold a controller ``status`` topic (``/`` for the root), sorted.
+
+    One per zone of a multi-zone bag (deepc_ros/zones.py).
 
     Parameters
     ----------

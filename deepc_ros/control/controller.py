@@ -26,8 +26,8 @@ from deepc_ros.control.lifted import lifted_qp
 from deepc_ros.control.model import DataModel
 from deepc_ros.control.offset import offset_qp
 from deepc_ros.control.qp import CondensedQP, QPSolution
-from deepc_ros.control.robust import RobustBLQP
 from deepc_ros.control.reference import setpoint
+from deepc_ros.control.robust import RobustBLQP
 
 __all__ = [
     "QPSolver", "build_qp", "StepStatus", "ClosedLoopController",
@@ -67,8 +67,8 @@ class QPSolver(Protocol):
         ...
 
 
-def build_qp(model: DataModel, method: str, formulation: str | None = None, u_min: float | None = None,
-         u_max: float | None = None) -> QPSolver:
+def build_qp(model: DataModel, method: str, formulation: str | None = None,
+             u_min: float | None = None, u_max: float | None = None) -> QPSolver:
     """The QP of one method in the configured (or given) formulation.
 
     Robust BL (non-zero uncertainty set) and the offset-free/affine options have one form each;
@@ -107,7 +107,8 @@ def build_qp(model: DataModel, method: str, formulation: str | None = None, u_mi
         return offset_qp(model, method, lo, hi)
     entry = methods.get(method)
     if formulation == "condensed" or entry.lifted is None:
-        # No lifted form (ARX: no lifted variables): the condensed form is the method's natural form.
+        # No lifted form (ARX: no lifted variables): the condensed form is the method's natural
+        # form.
         return CondensedQP(entry.build_predictor(model), lo, hi, c.osqp)
     return lifted_qp(method, model, lo, hi)  # c.osqp under the method table's rule for lifted forms
 
@@ -175,7 +176,8 @@ class ClosedLoopController:
         self.cfg = cfg
         self.method = cfg.method
         self.u_min, self.u_max = cfg.u_min, cfg.u_max
-        self.excitation = excitation_signal(cfg.ident_steps, cfg.u_min, cfg.u_max, cfg.excitation_seed,
+        self.excitation = excitation_signal(cfg.ident_steps, cfg.u_min, cfg.u_max,
+                                            cfg.excitation_seed,
                                             cfg.excitation_hold_min, cfg.excitation_hold_max)
         self._ident_u: list[float] = []
         self._ident_w: list[np.ndarray] = []
@@ -241,7 +243,8 @@ class ClosedLoopController:
         """
         # Validate like the config (raises ConfigError with the reason); the safe
         # input is clipped into the new range where it is applied.
-        replace(self.cfg, u_min=u_min, u_max=u_max, safe_input=float(np.clip(self.cfg.safe_input, u_min, max(u_min, u_max))))
+        replace(self.cfg, u_min=u_min, u_max=u_max,
+                safe_input=float(np.clip(self.cfg.safe_input, u_min, max(u_min, u_max))))
         self.u_min, self.u_max = float(u_min), float(u_max)
         if self.model is not None:
             lo, hi = self.model.bounds(self.u_min, self.u_max)
@@ -292,9 +295,10 @@ class ClosedLoopController:
             self.qp(m)
 
     def preload_history(self, u: np.ndarray, w: np.ndarray, y: np.ndarray) -> None:
-        """Set the past Tini samples u_{k-Tini..k-1}, w_{k-Tini..k-1}, y_{k-Tini..k-1} from
-        recorded data, so that the next ``step(k, y_k, forecast_k)`` is a control step (no
-        warm-up) whose u_ini, w_ini, y_ini (hankel.py alignment) are the recorded ones.
+        """Set the past Tini samples u, w, y over k-Tini..k-1 from recorded data.
+
+        So the next ``step(k, y_k, forecast_k)`` is a control step (no warm-up) whose u_ini,
+        w_ini, y_ini (hankel.py alignment) are the recorded ones.
 
         Only for an identified controller (built with ``ident=`` or after its experiment); the
         last plan, used to warm-start the next solve, is kept.
@@ -331,9 +335,10 @@ class ClosedLoopController:
 
     # -- fault handling hooks (deepc_ros/faults.py: FaultGuard) -------------------------
     def predict_held(self, u: float, n: int) -> np.ndarray | None:
-        """Outputs y_{k+1..k+n} [degC] predicted at the last step k with the input u [W] held
-        from step k on; None unless step k was a closed-loop step whose QP has a linear
-        predictor (and n <= tf).
+        """Outputs y_{k+1..k+n} [degC] predicted at the last step k, the input u [W] held.
+
+        The input is held from step k on; None unless step k was a closed-loop step whose QP has
+        a linear predictor (and n <= tf).
 
         Parameters
         ----------
@@ -397,8 +402,10 @@ class ClosedLoopController:
         self._last_p, self._last_qp = None, None
 
     def reset_history(self) -> None:
-        """Forget the Tini history and the last plan (the next Tini steps warm up with
-        safe_input); an unfinished identification starts over; an identified model is kept."""
+        """Forget the Tini history and the last plan (the next Tini steps warm up with safe_input).
+
+        An unfinished identification starts over; an identified model is kept.
+        """
         self._hist_u.clear()
         self._hist_w.clear()
         self._hist_y.clear()
@@ -434,7 +441,8 @@ class ClosedLoopController:
         cfg = self.cfg
         forecast = np.asarray(forecast, dtype=float)
         if forecast.shape != (cfg.tf, 2):
-            raise ValueError(f"forecast shape {forecast.shape}: expected ({cfg.tf}, 2) steps x [ambient, solar]")
+            raise ValueError(f"forecast shape {forecast.shape}: expected ({cfg.tf}, 2) steps x "
+                             "[ambient, solar]")
         w_k = forecast[0]
         ref = float(setpoint(k, cfg.reference))
         if self.model is None:
@@ -501,7 +509,9 @@ class ClosedLoopController:
         p = self.known(forecast)
         r_phys = setpoint(np.arange(k + 1, k + 1 + cfg.tf), cfg.reference)
         r = n.y(r_phys)
-        warm = None if self._plan_n is None else np.concatenate((self._plan_n[1:], self._plan_n[-1:]))  # np.r_ costs ~10x
+        # np.r_ costs ~10x
+        warm = None if self._plan_n is None else np.concatenate((self._plan_n[1:],
+                                                                 self._plan_n[-1:]))
         sol = qp.solve(p, r, warm)
         lo, hi = float(n.u(self.u_min)), float(n.u(self.u_max))
         safe = False
@@ -516,9 +526,11 @@ class ClosedLoopController:
                 plan_n = np.clip(warm, lo, hi)
             else:
                 safe = True
-                plan_n = np.full(cfg.tf, float(n.u(np.clip(cfg.safe_input, self.u_min, self.u_max))))
+                plan_n = np.full(cfg.tf,
+                                 float(n.u(np.clip(cfg.safe_input, self.u_min, self.u_max))))
             pred = getattr(qp, "predictor", None)  # the plan's prediction, where the QP has one
-            y_plan = n.y_phys(pred.predict(p, plan_n)) if pred is not None else np.full(cfg.tf, np.nan)
+            y_plan = n.y_phys(pred.predict(p, plan_n)) if pred is not None else np.full(cfg.tf,
+                                                                                        np.nan)
         self._plan_n = plan_n
         self._last_p, self._last_qp = p, qp
         u_plan = np.clip(n.u_phys(plan_n), self.u_min, self.u_max)

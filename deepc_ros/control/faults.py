@@ -10,11 +10,11 @@ can be tested without a ROS graph:
 
 * a value that cannot be data (a temperature that is not finite or outside the physical range
   ``temperature_min`` .. ``temperature_max``; a forecast that is not finite, not tf x 2, whose
-  layout is not ours, or with an ambient temperature outside ``ambient_min`` .. ``ambient_max``
-  or a solar radiation outside ``solar_min`` .. ``solar_max``) is *rejected*: counted, and the
-  step's sample is marked missing, so that the controller substitutes it. A message whose step cannot be read (a stamp off the 600 s grid;
-  the node reads a forecast's step from its ``first_step``) counts for the next step still
-  waiting for that kind of sample;
+  layout is not ours, or with an ambient temperature outside ``ambient_min`` .. ``ambient_max`` or a
+  solar radiation outside ``solar_min`` .. ``solar_max``) is *rejected*: counted, and the step's
+  sample is marked missing, so that the controller substitutes it. A message whose step cannot be
+  read (a stamp off the 600 s grid; the node reads a forecast's step from its ``first_step``) counts
+  for the next step still waiting for that kind of sample;
 * a second message for a step is a *duplicate* and ignored (a valid value may still replace a
   rejected one while its step waits);
 * a message for a step already run, or abandoned, is *out of order* and ignored: the history
@@ -27,8 +27,8 @@ can be tested without a ROS graph:
   restarted: everything pending is dropped and ``on_restart`` is called (the node restarts the
   controller's history with it).
 
-:class:`FaultGuard` wraps a :class:`~deepc_ros.control.controller.ClosedLoopController` and makes each
-step out of whatever arrived:
+:class:`FaultGuard` wraps a :class:`~deepc_ros.control.controller.ClosedLoopController` and makes
+each step out of whatever arrived:
 
 * a rejected measurement is replaced by the controller's own one-step prediction of it (made at
   the previous closed-loop step with the input that was applied), or, where there is none
@@ -338,7 +338,7 @@ class BurstLog:
         return burst.count if burst else 0
 
     def warning(self, text: str) -> None:
-        """A one-off warning (not rate-limited: for events such as a restart).
+        """A one-off warning, not rate-limited: for events such as a restart.
 
         Parameters
         ----------
@@ -930,8 +930,8 @@ class FaultGuard:
     """Runs a :class:`ClosedLoopController` step from whatever arrived (module doc).
 
     ``step(k, y, forecast)`` accepts y None (or not finite, or outside the physical range) and
-    forecast None (or not finite, or outside the physical ranges); steps must increase. The last step's flags are in
-    ``substituted``, ``forecast_substituted``, ``filled``, ``restarted``.
+    forecast None (or not finite, or outside the physical ranges); steps must increase. The last
+    step's flags are in ``substituted``, ``forecast_substituted``, ``filled``, ``restarted``.
 
     Parameters
     ----------
@@ -1016,7 +1016,8 @@ class FaultGuard:
         Returns
         -------
         float
-            The heating power to apply [W] (``safe_input`` if the controller's command is not finite).
+            The heating power to apply [W] (``safe_input`` if the controller's command is not
+            finite).
 
         Raises
         ------
@@ -1029,7 +1030,8 @@ class FaultGuard:
         u = ctrl.step(k, y_k, f_k)
         status = ctrl.last
         if status is not None and status.fallback:
-            self.log.fault("solver", f"step {k}: OSQP {status.status or 'failed'} ({status.method}); "
+            self.log.fault("solver",
+                           f"step {k}: OSQP {status.status or 'failed'} ({status.method}); "
                            + ("applying safe_input" if status.safe_input else
                               "previous plan shifted by one step")
                            + f" ({ctrl.consecutive_fallbacks} in a row)")
@@ -1151,8 +1153,10 @@ class FaultGuard:
         return float(pred[0])
 
     def _resync(self, k: int, y_k: Optional[float]) -> int:
-        """Refill the steps skipped since the last one (or restart the history); returns how
-        many were filled."""
+        """Refill the steps skipped since the last one (or restart the history).
+
+        Returns how many were filled.
+        """
         j = self.last_k
         if j is None or k == j + 1:
             return 0

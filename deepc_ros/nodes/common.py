@@ -1,7 +1,8 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""What the plant and controller nodes share: QoS, stamps and forecasts, config dataclasses as ROS
-parameters, and SIGINT/SIGTERM handling.
+"""What the plant and controller nodes share.
+
+QoS, stamps and forecasts, config dataclasses as ROS parameters, and SIGINT/SIGTERM handling.
 
 Topic names, message types and the step convention (stamps ``k * 600 s``, the step in the
 package's own messages) are :mod:`deepc_ros.wire`'s, which the bag tools share without rclpy.
@@ -12,20 +13,26 @@ import math
 import signal
 import threading
 from pathlib import Path
-from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
+from typing import (TYPE_CHECKING, Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence,
+                    Tuple)
 
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
-from rcl_interfaces.msg import ParameterDescriptor
 
 from deepc_ros import node_params, params, wire
 from deepc_ros.config import ConfigError
 
+if TYPE_CHECKING:
+    import numpy as np
+
 
 def loop_qos(depth: int) -> QoSProfile:
-    """Reliable, volatile, keep-last ``depth``: deep enough that a recorder that lags behind
-    the lockstep loop for a while loses nothing, without KEEP_ALL back-pressure on the loop.
+    """Reliable, volatile, keep-last ``depth``.
+
+    Deep enough that a recorder that lags behind the lockstep loop for a while loses nothing,
+    without KEEP_ALL back-pressure on the loop.
     """
     return QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=depth,
                       reliability=QoSReliabilityPolicy.RELIABLE,
@@ -39,8 +46,9 @@ def set_stamp(msg: Any, k: int) -> None:
 
 def read_forecast(msg: Any, rows: int
                   ) -> Tuple[Optional[int], Optional["np.ndarray"], Optional[str]]:
-    """(step, rows x 2 array, problem) of a ``deepc_ros_interfaces/Forecast``: the core's
-    :func:`deepc_ros.control.faults.forecast_of_message`, which the bag reader uses too.
+    """(step, rows x 2 array, problem) of a ``deepc_ros_interfaces/Forecast``.
+
+    The core's :func:`deepc_ros.control.faults.forecast_of_message`, which the bag reader uses too.
     """
     from deepc_ros.control.faults import forecast_of_message
 
@@ -169,8 +177,9 @@ def _overrides(node: Node) -> Mapping[str, Parameter]:
 
 def check_override_type(node: Node, spec: node_params.ParamSpec,
                         files: Optional[Iterable[str]] = None) -> None:
-    """Raise ConfigError naming the key, the type expected and the file if the value given for
-    parameter ``spec`` does not have its type (an int is a valid float).
+    """Raise ConfigError if the value given for parameter ``spec`` does not have its type.
+
+    The error names the key, the type expected and the file (an int is a valid float).
 
     Parameters
     ----------
@@ -206,8 +215,10 @@ def check_override_type(node: Node, spec: node_params.ParamSpec,
 
 
 def check_overrides(node: Node, files: Optional[Iterable[str]] = None) -> None:
-    """Raise ConfigError if the node was given a parameter it does not declare (an unknown key
-    in a params file or a ``-p`` typo), naming the key, the closest known one and the file.
+    """Raise ConfigError if the node was given a parameter it does not declare.
+
+    That is an unknown key in a params file or a ``-p`` typo; the error names the key, the
+    closest known one and the file.
 
     Parameters
     ----------
@@ -224,7 +235,7 @@ def check_overrides(node: Node, files: Optional[Iterable[str]] = None) -> None:
     import difflib
 
     files = node_params_files() if files is None else list(files)
-    declared = [n for n in getattr(node, "_parameters", {})]
+    declared = list(getattr(node, "_parameters", {}))
     unknown = sorted(n for n in _overrides(node) if not node.has_parameter(n))
     if not unknown:
         check_file_types(node, files)
@@ -242,8 +253,9 @@ _TYPE_NAMES = {Parameter.Type.BOOL: "bool", Parameter.Type.INTEGER: "int",
 
 
 def check_file_types(node: Node, files: Iterable[str]) -> None:
-    """Every value a params file gives a declared parameter has that parameter's type (rcl keeps
-    an earlier file's value without a word when a later file has another type).
+    """Every value a params file gives a declared parameter has that parameter's type.
+
+    rcl keeps an earlier file's value without a word when a later file has another type.
 
     Parameters
     ----------
@@ -292,9 +304,10 @@ def is_number(value: Any) -> bool:
 # --------------------------------------------------------------------------------------------
 
 class StopFlag:
-    """SIGINT and SIGTERM set a flag instead of raising, so that a node leaves its spin loop,
-    flushes what it published and shuts rclpy down in order (rclpy's own handler would shut the
-    context down under the executor).
+    """SIGINT and SIGTERM set a flag instead of raising.
+
+    So a node leaves its spin loop, flushes what it published and shuts rclpy down in order
+    (rclpy's own handler would shut the context down under the executor).
     """
 
     def __init__(self) -> None:
@@ -319,8 +332,9 @@ class StopFlag:
 
 
 def wait_all_acked(publishers: Iterable[Any], timeout_s: float) -> bool:
-    """Wait until every subscriber acknowledged everything published, ``timeout_s`` in total
-    (a reliable reader that went away would otherwise hold each publisher up in turn).
+    """Wait until every subscriber acknowledged everything published, ``timeout_s`` in total.
+
+    A reliable reader that went away would otherwise hold each publisher up in turn.
     """
     import time
 
@@ -353,9 +367,10 @@ def wait_until(executor: Any, predicate: Callable[[], bool], timeout: float, sto
 
 def diagnostics_timer(node: Node, report: Callable[[], Any], hardware_id: Callable[[], str],
                       period_s: Optional[float] = None) -> Any:
-    """Publish ``report()`` (a :class:`deepc_ros.diagnostics.Report`) on ``/diagnostics`` as a
-    ``DiagnosticArray`` of one status (name: the node's fully qualified name) every
-    ``period_s`` s of wall-clock time.
+    """Publish ``report()`` on ``/diagnostics`` every ``period_s`` s of wall-clock time.
+
+    ``report()`` gives a :class:`deepc_ros.diagnostics.Report`, published as a
+    ``DiagnosticArray`` of one status (name: the node's fully qualified name).
 
     Parameters
     ----------
@@ -407,8 +422,9 @@ DDS_PROFILE = Path(__file__).with_name("fastdds_profile.xml")
 
 
 def use_dds_profile() -> Optional[str]:
-    """Point Fast DDS at :data:`DDS_PROFILE` unless the user chose a profile file or another
-    middleware; call before ``rclpy.init`` (Fast DDS reads it when the participant is created).
+    """Point Fast DDS at :data:`DDS_PROFILE` unless the user chose a profile or a middleware.
+
+    Call before ``rclpy.init`` (Fast DDS reads it when the participant is created).
 
     Returns
     -------

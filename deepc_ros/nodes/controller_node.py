@@ -139,7 +139,7 @@ from sensor_msgs.msg import Temperature
 from deepc_ros import diagnostics, wire
 from deepc_ros.bags.bagfile import BagTruncatedWarning
 from deepc_ros.bags.recorded import bag_namespaces, identification_from_bag
-from deepc_ros.config import ConfigError, ControllerConfig, STEPS_PER_DAY, check_method
+from deepc_ros.config import STEPS_PER_DAY, ConfigError, ControllerConfig, check_method
 from deepc_ros.control.controller import ClosedLoopController, StepStatus
 from deepc_ros.control.faults import FaultGuard, Ready, StepSync
 from deepc_ros.diagnostics import SequenceGaps, publisher_of

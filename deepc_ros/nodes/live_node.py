@@ -13,9 +13,9 @@ Which topics
     (:data:`deepc_ros.wire.TOPIC_TYPES`: ``zone_temperature`` ... ``status``, ``clock``,
     ``weather_source``) under any namespace, so every zone of a multi-zone run is served
     (``/zone_02/status``), and ``diagnostics``. With ``--namespace NS`` (repeatable): only
-    ``NS/<loop topic>`` (``wire.zone_topic``, the zone's clock included) and ``NS/diagnostics``,
-    the global ``/clock`` and ``/diagnostics``. A loop topic is served with the loop's own type when a foreign
-    publisher adds another type, as the recorder does.
+    ``NS/<loop topic>`` (``wire.zone_topic``, the zone's clock included) and ``NS/diagnostics``, the
+    global ``/clock`` and ``/diagnostics``. A loop topic is served with the loop's own type when a
+    foreign publisher adds another type, as the recorder does.
 What a client receives
     One channel per topic, with the ROS type name as schema name (``pkg/msg/Type``), schema
     encoding ``ros2msg`` and the same definition text the recorder embeds in its MCAP bags (the
@@ -191,8 +191,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
 
 class LiveView:
-    """Subscribes (raw) to the loop's topics as they appear and logs each message to the
-    Foxglove channel of its topic.
+    """Subscribes (raw) to the loop's topics as they appear, logging each message to Foxglove.
+
+    Each message goes to the Foxglove channel of its topic.
 
     Parameters
     ----------

@@ -86,26 +86,27 @@ from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import Temperature
-from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from deepc_ros_interfaces.msg import (AppliedInput, Disturbance, Forecast, HeatingCommand,
                                       WeatherSource)
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Temperature
 
+from deepc_ros import diagnostics, wire
+from deepc_ros.config import PlantConfig
+from deepc_ros.node_params import TIMINGS, PlantNodeParams  # noqa: F401  (TIMINGS re-exported)
+from deepc_ros.nodes import common as c
+from deepc_ros.nodes.collision import CollisionWatch
 from deepc_ros.sim.building import BuildingPlant
 from deepc_ros.sim.commands import CommandGate
 from deepc_ros.sim.weather import file_sha256
-from deepc_ros.config import PlantConfig
-from deepc_ros.node_params import TIMINGS, PlantNodeParams  # noqa: F401  (TIMINGS re-exported)
-from deepc_ros import diagnostics, wire
-from deepc_ros.nodes import common as c
-from deepc_ros.nodes.collision import CollisionWatch
 
 NODE_NAME = "plant"
 #: The latched profile of ``weather_source``: a late subscriber (the recorder) still gets it.
-WEATHER_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=1, reliability=QoSReliabilityPolicy.RELIABLE,
+WEATHER_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=1,
+                         reliability=QoSReliabilityPolicy.RELIABLE,
                          durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
 
 
@@ -123,12 +124,13 @@ def weather_source_msg(config: PlantConfig) -> WeatherSource:
         The file's basename and sha256, the start day, the scenario and the step length,
         stamped at step 0.
     """
-    msg = WeatherSource(file=Path(config.weather_file).name, sha256=file_sha256(config.weather_file),
-                        start=str(config.weather_start), scenario=str(config.scenario), step_s=wire.STEP_S)
+    msg = WeatherSource(file=Path(config.weather_file).name,
+                        sha256=file_sha256(config.weather_file),
+                        start=str(config.weather_start), scenario=str(config.scenario),
+                        step_s=wire.STEP_S)
     msg.header.frame_id = config.zone
     c.set_stamp(msg, 0)
     return msg
-
 
 
 class PlantNode(Node):
@@ -159,7 +161,8 @@ class PlantNode(Node):
         self._pub_clock = self.create_publisher(Clock, wire.CLOCK, qos)
         self._pub_dist = self.create_publisher(Disturbance, wire.DISTURBANCE, qos)
         self._pub_forecast = self.create_publisher(Forecast, wire.FORECAST, qos)
-        # Another live plant of this name on the domain (a second loop): deepc_ros/nodes/collision.py.
+        # Another live plant of this name on the domain (a second loop):
+        # deepc_ros/nodes/collision.py.
         self.collisions = CollisionWatch(self, "plant")
         self._pub_true = self.create_publisher(Temperature, wire.ZONE_TEMPERATURE_TRUE, qos)
         if p.collision_check:
@@ -184,7 +187,8 @@ class PlantNode(Node):
         # generated weather records exactly the topics it always did.
         self._pub_weather = None
         if self.config.weather_file:
-            self._pub_weather = self.create_publisher(WeatherSource, wire.WEATHER_SOURCE, WEATHER_QOS)
+            self._pub_weather = self.create_publisher(WeatherSource, wire.WEATHER_SOURCE,
+                                                      WEATHER_QOS)
             self._pub_weather.publish(weather_source_msg(self.config))
 
         self.u_last = float(self.config.initial_input)  # held until the first command
@@ -229,7 +233,8 @@ class PlantNode(Node):
         # A publisher not seen before: look it up in the graph (only then, not per message).
         for pub in self.get_publishers_info_by_topic(self._command_topic):
             ident = bytes(pub.endpoint_gid)
-            if pub.node_name == self.params.controller_name and pub.node_namespace == self.get_namespace():
+            if (pub.node_name == self.params.controller_name
+                    and pub.node_namespace == self.get_namespace()):
                 self._paired.add(ident)
             elif ident not in self._foreign_seen:
                 self._foreign_seen.add(ident)
@@ -327,8 +332,10 @@ class PlantNode(Node):
 
     # -- start-up -------------------------------------------------------------------------
     def controller_ready(self) -> bool:
-        """The zone's controller subscribes to the measurement and forecast and publishes the
-        command (matched as far as this node's graph knows)."""
+        """Whether the zone's controller takes the measurement and forecast and gives the command.
+
+        Matched as far as this node's graph knows.
+        """
         return (self.count_subscribers(wire.ZONE_TEMPERATURE) > 0
                 and self.count_subscribers(wire.FORECAST) > 0
                 and self.count_publishers(wire.HEATING_POWER) > 0)
@@ -345,7 +352,8 @@ class PlantNode(Node):
                 namespace = namespace or "/"
             for topic in wire.LOOP_TOPICS:
                 subs = self.get_subscriptions_info_by_topic(self.resolve_topic_name(topic))
-                if not any(s.node_name == name and (namespace is None or s.node_namespace == namespace)
+                if not any(s.node_name == name
+                           and (namespace is None or s.node_namespace == namespace)
                            for s in subs):
                     missing.append(f"{wanted}: {topic}")
         return missing
@@ -365,8 +373,11 @@ class PlantNode(Node):
             self._published_at = None
 
     def start(self) -> None:
-        """Publish step 0 (lockstep: then the command callback drives the loop; call
-        :meth:`check_timeout` while spinning; realtime: a timer drives it)."""
+        """Publish step 0.
+
+        Lockstep: then the command callback drives the loop; call :meth:`check_timeout` while
+        spinning. Realtime: a timer drives it.
+        """
         self.publish_next()
         if self.timing == "realtime":
             self.create_timer(self.seconds_per_step, self._tick)
@@ -401,7 +412,7 @@ class PlantNode(Node):
             self.publish_next()
 
     def diagnostic_counts(self) -> Dict[str, int]:
-        """The running totals that /diagnostics reports (:func:`deepc_ros.diagnostics.plant_report`)."""
+        """The running totals that /diagnostics reports (deepc_ros.diagnostics.plant_report)."""
         return {"steps": int(self.plant.k), "held": int(self.held),
                 "accepted_commands": int(self.gate.accepted),
                 "rejected_commands": int(self.gate.rejected_total),
@@ -420,8 +431,10 @@ class PlantNode(Node):
                 self._pub_meas, self._pub_applied)
 
     def wait_acked(self, timeout_s: Optional[float] = None) -> bool:
-        """Wait until every subscriber (e.g. a recorder that lags) has acknowledged everything,
-        at most ``timeout_s`` (default: the ``ack_timeout`` parameter)."""
+        """Wait until every subscriber (e.g. a recorder that lags) has acknowledged everything.
+
+        At most ``timeout_s`` (default: the ``ack_timeout`` parameter).
+        """
         return c.wait_all_acked(self.publishers(),
                                 self.ack_timeout if timeout_s is None else timeout_s)
 

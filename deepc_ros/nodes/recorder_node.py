@@ -65,10 +65,10 @@ from rclpy.qos import (QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile,
 from rclpy.topic_endpoint_info import TopicEndpointInfo
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
-from deepc_ros.bags.bagfile import BagError, BagWriter, qos_profiles_yaml
-from deepc_ros.node_params import RecorderNodeParams
 from deepc_ros import diagnostics, wire
+from deepc_ros.bags.bagfile import BagError, BagWriter, qos_profiles_yaml
 from deepc_ros.diagnostics import SequenceGaps, publisher_of
+from deepc_ros.node_params import RecorderNodeParams
 from deepc_ros.nodes import common as c
 from deepc_ros.nodes.collision import check_names
 
@@ -102,8 +102,10 @@ def _qos_as_dict(qos: QoSProfile) -> Dict[str, Any]:
 
 
 def request_qos(publishers: Sequence[TopicEndpointInfo], depth: int) -> QoSProfile:
-    """A subscription QoS that matches every current publisher (rosbag2's adaptation rule):
-    reliable only if all publishers are, transient-local only if all publishers are."""
+    """A subscription QoS that matches every current publisher (rosbag2's adaptation rule).
+
+    Reliable only if all publishers are, transient-local only if all publishers are.
+    """
     profiles = [p.qos_profile for p in publishers]
     reliable = bool(profiles) and all(
         p.reliability == QoSReliabilityPolicy.RELIABLE for p in profiles)

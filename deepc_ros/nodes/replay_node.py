@@ -45,8 +45,8 @@ from collections import Counter
 from dataclasses import replace
 from typing import Any, Dict, List, Optional, Sequence
 
-from deepc_ros.bags.bagfile import BagError, BagReader, BagTruncatedWarning
 from deepc_ros import wire
+from deepc_ros.bags.bagfile import BagError, BagReader, BagTruncatedWarning
 from deepc_ros.bags.replay import (CLOCK_MODES, ReplayPlan, ReplayQos, plan_replay, topic_qos,
                                    unmatched_topics)
 
@@ -171,8 +171,10 @@ class Player:
         return list(self.publishers.values()) + ([self.clock_pub] if self.clock_pub else [])
 
     def unmatched(self, wanted: int) -> List[str]:
-        """The replayed topics (a recorded /clock included, the log-time /clock not: it is the
-        replay's own time source) with fewer than ``wanted`` matched subscribers.
+        """The replayed topics with fewer than ``wanted`` matched subscribers.
+
+        A recorded /clock is included, the log-time /clock not: it is the replay's own time
+        source.
         """
         matched = {t: pub.get_subscription_count() for t, pub in self.publishers.items()}
         discovered = {t: len(self.node.get_subscriptions_info_by_topic(t))
@@ -242,7 +244,8 @@ def _percentile(values: List[float], q: float) -> float:
 
 
 def _sleep_delay(executor: Any, delay_s: float, stop: Any) -> bool:
-    """``--delay``: spin (graph and matched events keep flowing) for ``delay_s`` seconds;
+    """``--delay``: spin (graph and matched events keep flowing) for ``delay_s`` seconds.
+
     False if stopped meanwhile.
     """
     if delay_s > 0:
@@ -278,7 +281,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
               file=sys.stderr)
         return 2
 
-    from deepc_ros.nodes.common import StopFlag, shutdown, use_dds_profile, wait_all_acked, wait_until
+    from deepc_ros.nodes.common import (StopFlag, shutdown, use_dds_profile, wait_all_acked,
+                                        wait_until)
 
     ros_args = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []
     use_dds_profile()

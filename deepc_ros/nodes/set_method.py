@@ -27,7 +27,8 @@ def parse_args(argv: Optional[List[str]]) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
         prog="set-method", description="Change the method of a running controller node "
         "through its parameter services (like `ros2 param set /controller method NAME`).")
-    parser.add_argument("name", help="a method of the table (" + ", ".join(methods.names()) + "; the node checks and may reject it)")
+    parser.add_argument("name", help="a method of the table (" + ", ".join(methods.names())
+                        + "; the node checks and may reject it)")
     parser.add_argument("--node", default="/controller",
                         help="fully qualified name of the controller node (default /controller)")
     parser.add_argument("--timeout", type=float, default=10.0,
@@ -64,7 +65,8 @@ def main(argv: Optional[List[str]] = None) -> int:
                 return 2
             executor.spin_once(timeout_sec=0.05)
         future = client.set_parameters([Parameter(PARAMETER, Parameter.Type.STRING, args.name)])
-        executor.spin_until_future_complete(future, timeout_sec=max(0.1, deadline - time.monotonic()))
+        executor.spin_until_future_complete(future,
+                                            timeout_sec=max(0.1, deadline - time.monotonic()))
         if not future.done() or future.result() is None:
             print(f"set-method: {args.node}: no answer within {args.timeout:g} s", file=sys.stderr)
             return 2

@@ -61,7 +61,7 @@ class CommandGate:
         self.u_min, self.u_max = float(u_min), float(u_max)
         self._ns_per_step = int(round(dt_s * 1e9))
         #: Rejected commands by reason (every reason of :data:`REASONS`, zeros included).
-        self.rejected: Dict[str, int] = {r: 0 for r in REASONS}
+        self.rejected: Dict[str, int] = dict.fromkeys(REASONS, 0)
         #: Commands applied.
         self.accepted = 0
 
