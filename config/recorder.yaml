@@ -17,6 +17,9 @@
     # s; at stop, keep taking what has already arrived until every queue is empty, at most
     # this long
     drain_timeout: 60.0
+    # s between two reads of every topic's queue (taken in batches: no executor wake-up per
+    # message); 0: a callback per message
+    poll_period: 0.02
     # s of discovery before the bag is created; another node of this name: exit 3 (0: no
     # check)
     collision_check: 1.0

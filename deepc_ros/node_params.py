@@ -588,13 +588,17 @@ class RecorderNodeParams:
     drain_timeout: float = 60.0
     """s; at stop, keep taking what has already arrived until every queue is empty, at most this
     long"""
+    poll_period: float = 0.02
+    """s between two reads of every topic's queue (taken in batches: no executor wake-up per
+    message); 0: a callback per message"""
     collision_check: float = 1.0
     """s of discovery before the bag is created; another node of this name: exit 3 (0: no check)"""
 
     def __post_init__(self) -> None:
         _check_at_least(self, 0.0, "discovery_period", "flush_interval", "drain_timeout", unit=" s",
                         strict=True)
-        _check_at_least(self, 0.0, "metadata_interval", "collision_check", unit=" s")
+        _check_at_least(self, 0.0, "metadata_interval", "collision_check", "poll_period",
+                        unit=" s")
         for name in ("qos_depth", "chunk_size"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name}={getattr(self, name)}: expected an integer >= 1")

@@ -20,7 +20,8 @@ DEMO = ROOT / "scripts" / "run_demo.sh"
 def test_two_demos_on_one_domain_fail_clearly(tmp_path: Path) -> None:
     env = dict(os.environ, ROS_DOMAIN_ID=str(fresh_domain_id()),
                ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    args = ["--days", "1", "--ident-steps", "300"]
+    # Long enough that the first run is still going when the second one's nodes are up.
+    args = ["--days", "4", "--ident-steps", "300"]
     first = subprocess.Popen(["bash", str(DEMO), *args, "--out", str(tmp_path / "A")], env=env,
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:

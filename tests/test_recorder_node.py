@@ -59,7 +59,8 @@ def clock(i: int) -> Clock:
     return msg
 
 
-def test_sigint_bag_has_exactly_what_was_published(tmp_path: Path) -> None:
+@pytest.mark.parametrize("poll_period", ["0.02", "0.0"])  # batches from a timer; callbacks
+def test_sigint_bag_has_exactly_what_was_published(tmp_path: Path, poll_period: str) -> None:
     domain = fresh_domain_id()
     out = tmp_path / "bag"
     topics = {"/deepc_test/u": (Float64, lambda i: Float64(data=float(i))),
@@ -73,7 +74,8 @@ def test_sigint_bag_has_exactly_what_was_published(tmp_path: Path) -> None:
                     for name, (cls, _) in topics.items()}
             hashes = {name: str(node.get_publishers_info_by_topic(name)[0].topic_type_hash)
                       for name in topics}
-            with start_recorder(out, list(topics), ros_env(domain), tmp_path) as recorder:
+            with start_recorder(out, list(topics), ros_env(domain), tmp_path,
+                                ["-p", f"poll_period:={poll_period}"]) as recorder:
                 wait_matched(pubs.values(), recorder)
                 for i in range(N):
                     for name, (_, make) in topics.items():

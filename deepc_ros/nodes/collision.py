@@ -30,11 +30,12 @@ import time
 import uuid
 from typing import Any, Callable, Dict, List, Optional, Set, Tuple
 
-from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from std_msgs.msg import Empty
+
+from deepc_ros.nodes.common import PolledGroup, can_take, take
 
 __all__ = ["COLLISION_EXIT", "Collision", "CollisionWatch", "own_gid_prefix", "same_name_nodes"]
 
@@ -53,19 +54,6 @@ GID_PREFIX_BYTES = 12
 #: node's own samples cost nothing per step (no executor wake-up).
 POLL_S = 0.5
 POLL_DEPTH = 16
-
-
-class _Polled(CallbackGroup):
-    """A callback group no executor waits on: its subscriptions are read by the watch's timer."""
-
-    def can_execute(self, entity: Any) -> bool:  # noqa: D102 (CallbackGroup's)
-        return False
-
-    def beginning_execution(self, entity: Any) -> bool:  # noqa: D102
-        return False
-
-    def ending_execution(self, entity: Any) -> None:  # noqa: D102
-        pass
 
 
 class Collision(RuntimeError):
@@ -162,7 +150,7 @@ class CollisionWatch:
         self.on_collision: Optional[Callable[[str], None]] = None
         self._prefix: Optional[bytes] = None
         self._foreign: Set[bytes] = set()
-        self._group = _Polled()
+        self._group = PolledGroup()
         self._watched: List[Tuple[str, Any]] = []
         self._timer: Any = None
 
@@ -196,7 +184,7 @@ class CollisionWatch:
                             durability=QoSDurabilityPolicy.VOLATILE)
         sub = self.node.create_subscription(msg_type, resolved, lambda *_: None, polled, raw=True,
                                             callback_group=self._group)
-        if not hasattr(sub.handle, "take_message"):  # an rclpy without it: a plain subscription
+        if not can_take(sub):  # an rclpy without it: a plain subscription
             self.node.destroy_subscription(sub)
             self.node.create_subscription(msg_type, resolved,
                                           lambda _data, info: self._on_message(resolved, info),
@@ -214,8 +202,7 @@ class CollisionWatch:
             for _ in range(POLL_DEPTH):
                 if self.collision is not None:
                     return
-                with sub.handle:
-                    taken = sub.handle.take_message(sub.msg_type, True)
+                taken = take(sub)
                 if taken is None:
                     break
                 self._on_message(topic, taken[1])

@@ -25,6 +25,11 @@ Parameters (the fields of :class:`deepc_ros.node_params.RecorderNodeParams`, dec
     (on a saturated machine, N zones, or a replay at full speed: depth 1000 lost messages there);
     never blocking the publishers (no KEEP_ALL back-pressure on a control loop). The queues
     grow only as far as the recorder lags (a few hundred bytes per message).
+``poll_period`` (double, s)
+    Every topic's queue is read in batches this often (default 0.02) by a timer: the
+    subscriptions sit in a callback group no executor waits on, which saves rclpy's wake-up and
+    wait-set rebuild per message, most of what a message cost the recorder; the log time is the
+    middleware's receive time. 0: a callback per message.
 ``chunk_size`` (int, bytes), ``flush_interval`` (double, s), ``metadata_interval`` (double, s)
     Passed to :class:`deepc_ros.bags.bagfile.BagWriter`; a SIGKILL loses about ``flush_interval``.
 
@@ -79,6 +84,9 @@ EXCLUDED_BY_DEFAULT = frozenset({"/rosout", "/parameter_events", wire.DIAGNOSTIC
 # A managed node's lifecycle events (``<node>/transition_event``), like /parameter_events: when
 # they come depends on who drives the node and when, not on the steps.
 EXCLUDED_SUFFIX = "/transition_event"
+#: Messages taken per topic in one poll (poll_period): at 1000 lockstep steps/s a topic gets
+#: ~20 in a 20 ms poll; a backlog is worked off over the following polls.
+POLL_BATCH = 1000
 
 
 def _import_message_type(type_name: str) -> Any:
@@ -150,6 +158,10 @@ class RecorderNode(Node):
                                                lambda: self.get_namespace().strip("/") or "all")
         self._skipped: set = set()  # topics that cannot be recorded (warned once)
         self._recorded_subs: Dict[str, Any] = {}
+        # Read in batches by a timer (no executor wake-up per message), or a callback each.
+        self._polled = c.PolledGroup() if p.poll_period > 0 else None
+        if self._polled is not None:
+            self.create_timer(p.poll_period, self.poll)
         self.get_logger().info(
             f"recording {', '.join(self._wanted) if self._wanted else 'all topics'} "
             f"into {self._bag.folder}")
@@ -228,21 +240,48 @@ class RecorderNode(Node):
         def on_message(data: bytes, info: Dict[str, Any]) -> None:
             self._on_message(topic, data, info)
 
-        self._recorded_subs[topic] = self.create_subscription(
-            msg_type, topic, on_message, qos, raw=True)
+        sub = self.create_subscription(msg_type, topic, on_message, qos, raw=True,
+                                       callback_group=self._polled)
+        if self._polled is not None and not c.can_take(sub):  # this rclpy cannot: callbacks
+            self.destroy_subscription(sub)
+            self._polled = None
+            sub = self.create_subscription(msg_type, topic, on_message, qos, raw=True)
+        self._recorded_subs[topic] = sub
         self.get_logger().info(
             f"subscribed to {topic} [{type_name}] "
             f"({qos.reliability.name.lower()}, {qos.durability.name.lower()})")
 
+    def poll(self) -> int:
+        """Write what waits in every recorded topic's queue; returns how many messages.
+
+        At most :data:`POLL_BATCH` per topic and call, so that one flooded topic cannot hold the
+        others (and the flush timer) up; the next poll takes the rest.
+        """
+        if self._polled is None:
+            return 0
+        taken = 0
+        for topic, sub in list(self._recorded_subs.items()):
+            if sub.callback_group is not self._polled:
+                continue  # subscribed with a callback (this rclpy cannot take)
+            for _ in range(POLL_BATCH):
+                got = c.take(sub)
+                if got is None:
+                    break
+                self._on_message(topic, got[0], got[1])
+                taken += 1
+        return taken
+
     def _on_message(self, topic: str, data: bytes, info: Dict[str, Any]) -> None:
-        received_ns = time.time_ns()
+        now_ns = time.time_ns()
+        # The middleware's time of arrival (a batch is taken after it), else now.
+        received_ns = int(info.get("received_timestamp") or 0) or now_ns
         self._received[topic] += 1
         source_ns = int(info.get("source_timestamp") or 0)
         gid, full_sequence = publisher_of(info)
         self.gaps.observe(topic, gid, full_sequence)
         sequence = (full_sequence or 0) & 0xFFFFFFFF
         if source_ns > 0 and topic not in self._latched:
-            self._lag_ns = max(self._lag_ns, received_ns - source_ns)
+            self._lag_ns = max(self._lag_ns, now_ns - source_ns)  # until written
         self._bag.write(topic, data, received_ns, source_ns if source_ns > 0 else received_ns,
                         sequence)
 
@@ -290,6 +329,7 @@ class RecorderNode(Node):
                 return False
             before = self.total_received
             executor.spin_once(timeout_sec=0.02)
+            self.poll()
             idle = idle + 1 if self.total_received == before else 0
         return True
 
