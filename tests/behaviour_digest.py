@@ -33,7 +33,8 @@ TIMING_KEYS = ("solve_ms", "wall_s", "build_s", "run_s", "elapsed_s")
 def _strip_timing(obj: Any) -> Any:
     if isinstance(obj, dict):
         return {k: _strip_timing(v) for k, v in obj.items()
-                if not any(k == t or k.startswith(t) or k.startswith("solve_ms") for t in TIMING_KEYS)}
+                if not any(k == t or k.startswith(t) or k.startswith("solve_ms")
+                           for t in TIMING_KEYS)}
     if isinstance(obj, list):
         return [_strip_timing(v) for v in obj]
     return obj
@@ -44,7 +45,8 @@ def _strip_timing(obj: Any) -> Any:
 # existed before (rmse, rmse_measured, smoothness, solve_ms_*, fallbacks, steps, evaluated_steps,
 # steady_offset, u_min, u_max, iterations_median, arx_poles_abs_max per run; findings; config;
 # wall_s), and the new keys must be present, so neither an old value nor a new key can go unseen.
-NEW_RUN_KEYS = ("tdis_kh", "energy_kwh", "peak_w", "saturated_h", "saturated_max_h", "saturated_min_h",
+NEW_RUN_KEYS = ("tdis_kh", "energy_kwh", "peak_w", "saturated_h", "saturated_max_h",
+                "saturated_min_h",
                 "time_ratio")
 NEW_PLANT_KEYS = ("weather_file", "weather_start")
 # The controller's plausibility ranges of the forecast (ControllerConfig), added later as well.
@@ -52,8 +54,10 @@ NEW_CONTROLLER_KEYS = ("ambient_min", "ambient_max", "solar_min", "solar_max")
 
 
 def _pre_existing(data: Dict[str, Any]) -> Dict[str, Any]:
-    """kpi.json without the keys of NEW_RUN_KEYS / NEW_PLANT_KEYS / NEW_CONTROLLER_KEYS, after
-    checking they are there."""
+    """The kpi.json without the keys of NEW_RUN_KEYS / NEW_PLANT_KEYS / NEW_CONTROLLER_KEYS.
+
+    After checking they are there.
+    """
     for sc, by in data["scenarios"].items():
         for m, k in by.items():
             missing = [key for key in NEW_RUN_KEYS if key not in k]
@@ -80,9 +84,11 @@ def study_digest(kpi_json: Path) -> str:
 
 
 def bag_digests(bag: Path) -> Dict[str, str]:
-    """Per topic: sha256 over its message payloads in recorded order (the status without its
-    solve time: a JSON status without the timing keys, a typed one as JSON of its fields with
-    ``solve_ms`` = 0)."""
+    """Per topic.
+
+    Sha256 over its message payloads in recorded order (the status without its solve time: a JSON
+    status without the timing keys, a typed one as JSON of its fields with ``solve_ms`` = 0).
+    """
     from mcap.reader import make_reader
 
     files = sorted(Path(bag).glob("*.mcap")) if Path(bag).is_dir() else [Path(bag)]

@@ -1,7 +1,8 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""A foreign node that sends, after each real loop message, messages that do not belong to the loop
-(tests/test_bag_injections.py).
+"""A foreign node that sends messages that do not belong to the loop (tests/test_bag_injections.py).
+
+It sends them after each real loop message.
 
 ``python tests/injector.py TF``: once per step, when the controller's status of step k has come
 (so the controller has run step k - 1 and more: it ignores anything for that step, whatever the
@@ -33,11 +34,11 @@ import copy
 import sys
 
 import rclpy
-from rosutil import spin_until_signalled
+from deepc_ros_interfaces.msg import ControllerStatus, Forecast, HeatingCommand
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosutil import spin_until_signalled
 from sensor_msgs.msg import Temperature
-from deepc_ros_interfaces.msg import ControllerStatus, Forecast, HeatingCommand
 
 STEP_S = 600
 AHEAD = 1000

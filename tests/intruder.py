@@ -1,6 +1,8 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""A foreign node on the loop's ROS domain that floods the command topic (tests/test_foreign_commands.py).
+"""A foreign node on the loop's ROS domain that floods the command topic.
+
+Used by tests/test_foreign_commands.py.
 
 ``python tests/intruder.py NAME NAMESPACE MODE``; MODE ``typed``: on every /clock tick of step k,
 HeatingCommands for steps k - 1, k and k + 1 with the right stamps and the powers of a hostile or
@@ -13,10 +15,10 @@ from __future__ import annotations
 import sys
 
 import rclpy
-from rosutil import spin_until_signalled
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
+from rosutil import spin_until_signalled
 
 POWERS = (1e6, -1e6, 700.0, 1e308, 300.0, 123.0)
 

@@ -20,12 +20,13 @@ import sys
 import time
 from typing import Any, List, Tuple
 
-from deepc_ros import wire
-from deepc_ros.nodes.common import loop_qos
-from deepc_ros_interfaces.msg import HeatingCommand
 import rclpy
+from deepc_ros_interfaces.msg import HeatingCommand
 from rclpy.node import Node
 from rosutil import spin_until_signalled
+
+from deepc_ros import wire
+from deepc_ros.nodes.common import loop_qos
 
 RAW = "heating_power_raw"
 

@@ -49,8 +49,10 @@ def ros_context(domain_id: int) -> Iterator["object"]:
 
 
 def forecast_msg(k: int, values: "object", step_s: float = 600.0) -> "object":
-    """A ``deepc_ros_interfaces/Forecast`` for step ``k`` from a steps x (ambient, solar) array,
-    stamped k * 600 s, as the plant publishes it."""
+    """A ``deepc_ros_interfaces/Forecast`` for step ``k`` from a steps x (ambient, solar) array.
+
+    Stamped k * 600 s, as the plant publishes it.
+    """
     import numpy as np
     from deepc_ros_interfaces.msg import Forecast
 
@@ -64,9 +66,11 @@ def forecast_msg(k: int, values: "object", step_s: float = 600.0) -> "object":
 
 
 def capture_status(node: "object", sink: List[dict]) -> None:
-    """Make a controller node's status publisher append each status to ``sink`` as a dict
-    (:func:`deepc_ros.wire.status_dict`, keys ``k``, ``u``, ...) with the step's planned
-    trajectories as lists ``y_plan`` and ``u_plan`` (published just before the status)."""
+    """Make a controller node's status publisher append each status to ``sink`` as a dict.
+
+    The dict is :func:`deepc_ros.wire.status_dict` (keys ``k``, ``u``, ...) with the step's
+    planned trajectories as lists ``y_plan`` and ``u_plan`` (published just before the status).
+    """
     from deepc_ros import wire
 
     plans: Dict[str, list] = {"y_plan": [], "u_plan": []}
@@ -94,9 +98,12 @@ def wait_for_file(path: Path, timeout: float) -> Path:
 
 
 class NodeProcess(Process):
-    """A node module as the tests run it: ``python -m MODULE --ros-args ...``, its output in
-    ``log_dir/<module>.stdout|.stderr``, killed on exit, at most ``timeout`` s (:meth:`alive`
-    fails the test after that). See :class:`tools.process.Process`."""
+    """A node module as the tests run it.
+
+    ``python -m MODULE --ros-args ...``, its output in ``log_dir/<module>.stdout|.stderr``, killed
+    on exit, at most ``timeout`` s (:meth:`alive` fails the test after that). See
+    :class:`tools.process.Process`.
+    """
 
     def __init__(self, module: str, ros_args: List[str], env: Dict[str, str], log_dir: Path,
                  timeout: float = 30.0) -> None:
@@ -113,8 +120,11 @@ def start_recorder(out: Path, topics: Optional[List[str]], env: Dict[str, str], 
 
 
 def spin_until_signalled(node: "object") -> "object":
-    """Spin ``node`` on a SingleThreadedExecutor until SIGINT/SIGTERM (the foreign-node scripts
-    tests/intruder.py and tests/injector.py); returns the executor, for the caller to shut down."""
+    """Spin ``node`` on a SingleThreadedExecutor until SIGINT/SIGTERM.
+
+    For the foreign-node scripts tests/intruder.py and tests/injector.py; returns the executor,
+    for the caller to shut down.
+    """
     import signal
 
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor

@@ -1,6 +1,8 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""Soak test of the three nodes with seeded random faults: ``python tests/soak.py`` (or ``scripts/soak.sh``).
+"""Soak test of the three nodes with seeded random faults (``scripts/soak.sh``).
+
+Run as ``python tests/soak.py`` or through ``scripts/soak.sh``.
 
 A lockstep run of recorder, controller and plant for ``--days`` closed-loop days after the
 identification, driven by this process (node ``soak_driver``), which
@@ -56,10 +58,9 @@ _ROOT = str(Path(__file__).resolve().parents[1])  # for tools/, which is not ins
 if _ROOT not in sys.path:
     sys.path.insert(0, _ROOT)
 
-from tools.process import ROOT, Process, node_argv, ros_env  # noqa: E402
-
 from deepc_ros import wire  # noqa: E402
 from deepc_ros.config import STEPS_PER_DAY  # noqa: E402
+from tools.process import ROOT, Process, node_argv, ros_env  # noqa: E402
 RAW = "heating_power_raw"
 PLANT_TEMPERATURE = "zone_temperature_plant"
 PLANT_FORECAST = "forecast_plant"
@@ -204,7 +205,8 @@ class Driver:
         late, self.delayed = self.delayed, None
         if fault in BAD_TEMPERATURES:
             bad = self.msg["Temperature"]()
-            bad.header.stamp.sec, bad.header.stamp.nanosec = msg.header.stamp.sec, msg.header.stamp.nanosec
+            bad.header.stamp.sec, bad.header.stamp.nanosec = (msg.header.stamp.sec,
+                                                              msg.header.stamp.nanosec)
             bad.header.frame_id = msg.header.frame_id
             bad.variance = msg.variance
             bad.temperature = {"nan": math.nan, "inf": math.inf, "too_hot": 85.0,
@@ -253,7 +255,8 @@ class Driver:
         self.status_by_controller[self.controller_index] = wire.status_dict(msg)
 
     # -- processes ---------------------------------------------------------------------------
-    def start(self, name: str, module: str, ros_args: Sequence[str], expected: str = "0 at its signal"
+    def start(self, name: str, module: str, ros_args: Sequence[str],
+              expected: str = "0 at its signal"
               ) -> Proc:
         p = Proc(name, module, ros_args, self.logs, expected)
         self.procs.append(p)
@@ -263,7 +266,8 @@ class Driver:
         bag = self.out / f"bag_{len(self.bags)}"
         self.bags.append(bag)
         return self.start(f"recorder_{len(self.bags) - 1}", "deepc_ros.nodes.recorder_node",
-                          ["--params-file", str(ROOT / "config/recorder.yaml"), "-p", f"out:={bag}"])
+                          ["--params-file", str(ROOT / "config/recorder.yaml"), "-p",
+                           f"out:={bag}"])
 
     def start_controller(self, ident_bag: Optional[Path] = None) -> Proc:
         a = self.args
@@ -291,16 +295,20 @@ class Driver:
         return gids
 
     def recorder_subscribed(self, old: Optional[Set[str]] = None) -> bool:
-        """The (new) recorder subscribes to every loop topic that has a publisher now (and no
-        endpoint is the old recorder's)."""
+        """Whether the (new) recorder subscribes to every loop topic that has a publisher now.
+
+        And no endpoint is the old recorder's.
+        """
         topics = [t for t in wire.LOOP_TOPICS
                   if self.node.count_publishers(self.node.resolve_topic_name(t)) > 0]
         gids = self.subscriptions_of("recorder", topics)
         return gids is not None and not (old and gids & old)
 
     def foreign_publishers(self) -> Set[str]:
-        """Publishers on the topics this driver relays that are not this driver's: other nodes
-        on the same ROS_DOMAIN_ID (another run picked it too) would cross-talk."""
+        """Publishers on the topics this driver relays that are not this driver's.
+
+        Other nodes on the same ROS_DOMAIN_ID (another run picked it too) would cross-talk.
+        """
         found = set()
         for topic in (wire.ZONE_TEMPERATURE, wire.FORECAST, wire.HEATING_POWER):
             for info in self.node.get_publishers_info_by_topic(self.node.resolve_topic_name(topic)):
@@ -497,7 +505,8 @@ def check(driver: Driver, wall: Dict[str, Any]) -> Dict[str, Any]:
         if meta != counts or meta != written:
             problems.append(f"{bag}: metadata.yaml {meta}, file {counts}, recorder wrote {written}")
         steps = sorted(wire.step_of_stamp(m.header.stamp.sec, m.header.stamp.nanosec)
-                       for _, m in reader.iter_decoded([wire.zone_topic(wire.ZONE_TEMPERATURE_TRUE)]))
+                       for _, m in reader.iter_decoded(
+                           [wire.zone_topic(wire.ZONE_TEMPERATURE_TRUE)]))
         clock_steps = sorted(wire.step_of_stamp(m.clock.sec, m.clock.nanosec)
                              for _, m in reader.iter_decoded([wire.CLOCK]))
         # (a recorder subscribes topic by topic: at a bag's ends the topics' ranges may differ)
@@ -562,7 +571,8 @@ def summary_lines(r: Dict[str, Any]) -> List[str]:
              f"{r['days_closed_loop']:g} closed-loop days), seed {r['seed']}, {r['wall_s']:.0f} s",
              f"soak: faults injected {f['injected_total']} {f['injected']}, "
              f"commands dropped {f['dropped_commands']}, controller SIGKILLed at step "
-             f"{f['controller_kill_step']}, recorder SIGTERMed at step {f['recorder_restart_step']}",
+             f"{f['controller_kill_step']}, recorder SIGTERMed at step "
+             f"{f['recorder_restart_step']}",
              f"soak: plant held {r['plant']['held']} steps (= steps without a command), "
              f"stale commands {r['plant']['stale_commands']}; the new controller answered from "
              f"step {r['gaps']['controller_restart'].get('first_command_after')} (held "
@@ -572,7 +582,8 @@ def summary_lines(r: Dict[str, Any]) -> List[str]:
             f"{k} {v}" for k, v in counts.items()))
     for b in r["bags"]:
         lines.append(f"soak: {b['bag']}: steps {b.get('first_step')}..{b.get('last_step')} "
-                     f"({b.get('steps')}), {b.get('messages')} messages, metadata = file = written: "
+                     f"({b.get('steps')}), {b.get('messages')} messages, metadata = "
+                     "file = written: "
                      f"{b.get('metadata_equals_file') and b.get('metadata_equals_written')}")
     g = r["gaps"]["recorder_restart"]
     lines.append(f"soak: recorded steps {r['steps_recorded']} = {r['steps_simulated']} simulated - "

@@ -13,11 +13,16 @@ skipped and change no held step.
 """
 from __future__ import annotations
 
-from pathlib import Path
 import re
 import signal
 import sys
+from pathlib import Path
 from typing import Dict, List, Tuple
+
+import numpy as np
+import pytest
+from lockstep import CONFIG, controller_args, plant_args, wait_exit
+from rosutil import NodeProcess, Process, fresh_domain_id, ros_env, start_recorder
 
 from deepc_ros import wire
 from deepc_ros.bags import kpi as bag_kpi
@@ -25,10 +30,6 @@ from deepc_ros.bags import recorded
 from deepc_ros.bags.bagfile import BagReader, BagWriter
 from deepc_ros.config import PlantConfig
 from deepc_ros.sim.building import BuildingPlant
-from lockstep import CONFIG, controller_args, plant_args, wait_exit
-import numpy as np
-import pytest
-from rosutil import fresh_domain_id, NodeProcess, Process, ros_env, start_recorder
 
 RELAY = Path(__file__).with_name("relay.py")
 IDENT = 221  # the controller identifies over the whole run: it answers at once

@@ -26,7 +26,7 @@ from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64
 
 from deepc_ros.bags.bagfile import (BagError, BagMessage, BagReader, BagTruncatedWarning, BagWriter,
-                           message_definition, qos_profiles_yaml, type_description_hash)
+                                    message_definition, qos_profiles_yaml, type_description_hash)
 
 T0 = 1_700_000_000_000_000_000
 DELIM = "=" * 80 + "\n"
@@ -35,6 +35,7 @@ RELIABLE_QOS = qos_profiles_yaml([{"history": "unknown", "depth": 0, "reliabilit
 
 
 class FakeClock:
+
     def __init__(self) -> None:
         self.t = 100.0
 
@@ -197,8 +198,10 @@ def test_metadata_ros_distro_defaults_to_kilted(tmp_path: Path,
 @pytest.mark.parametrize("version", [8, 9])
 def test_unflushed_topic_qos_read_from_either_metadata_version(tmp_path: Path,
                                                                version: int) -> None:
-    """A topic that only metadata.yaml lists (never flushed into the file) keeps its QoS,
-    whether the metadata stores it as version 9's sequence or version 8's YAML string."""
+    """A topic that only metadata.yaml lists (never flushed into the file) keeps its QoS.
+
+    Whether the metadata stores it as version 9's sequence or version 8's YAML string.
+    """
     folder = tmp_path / "bag"
     write_sample_bag(folder).close()
     path = folder / "metadata.yaml"
@@ -360,8 +363,10 @@ def test_small_chunks_reach_the_file_without_a_flush(tmp_path: Path) -> None:
 # ---------------------------------------------------------------------------------------------
 
 def _chunk_layout(mcap_path: Path) -> Tuple[List[Tuple[int, int]], int, int]:
-    """(chunk end offset, messages in chunk) per chunk, the DataEnd offset and the header end,
-    found with mcap's own reader."""
+    """(chunk end offset, messages in chunk) per chunk, the DataEnd offset and the header end.
+
+    Found with mcap's own reader.
+    """
     with open(mcap_path, "rb") as f:
         summary = make_reader(f).get_summary()
         layout = []

@@ -51,7 +51,8 @@ def injected(tmp_path_factory: pytest.TempPathFactory) -> Path:
                 NodeProcess("deepc_ros.nodes.controller_node",
                             # the injector's traffic makes the recorder lag: the controller
                             # waits until it has acknowledged the last steps
-                            controller_args("-p", f"ident_steps:={IDENT}", "-p", f"method:={METHOD}",
+                            controller_args("-p", f"ident_steps:={IDENT}", "-p",
+                                            f"method:={METHOD}",
                                             "-p", "ack_timeout:=120.0"),
                             env, tmp, timeout=180.0) as controller, \
                 NodeProcess("deepc_ros.nodes.plant_node",
@@ -157,8 +158,10 @@ def test_injected_messages_change_no_figure_and_are_counted(
 
 def test_off_grid_temperatures_written_into_a_bag_change_no_figure(
         lockstep_run: LockstepRun, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
-    """After every recorded temperature, a copy stamped 1 ns off the grid (CDR: the header's
-    nanosec after the 4-byte encapsulation and the int32 sec)."""
+    """After every recorded temperature, a copy stamped 1 ns off the grid.
+
+    CDR: the header's nanosec after the 4-byte encapsulation and the int32 sec.
+    """
     reader = BagReader(lockstep_run.bag)
     writer = BagWriter(tmp_path / "bag")
     for topic, info in reader.topics.items():

@@ -26,20 +26,18 @@ from lockstep import CONFIG, DAYS, IDENT, METHOD, N_STEPS, LockstepRun, controll
     plant_args, wait_exit
 from rosutil import NodeProcess, fresh_domain_id, ros_env, start_recorder, wait_for
 
-from deepc_ros.bags import kpi as bag_kpi
-
+from deepc_ros import wire
 from deepc_ros.bags import evaluate
-
+from deepc_ros.bags import kpi as bag_kpi
 from deepc_ros.bags import recorded
 from deepc_ros.bags.bagfile import BagError, BagReader, BagTruncatedWarning, BagWriter
+from deepc_ros.bags.recorded import RecordedRun, identification_from_bag, read_run
+from deepc_ros.bags.replay import ReplayQos, plan_replay, replay_qos
 from deepc_ros.config import STEPS_PER_DAY, ControllerConfig, PlantConfig, StudyConfig
 from deepc_ros.control.controller import ClosedLoopController
 from deepc_ros.control.model import DataModel
 from deepc_ros.metrics import settle_steps, summarize
 from deepc_ros.sim.loop import Trajectory, run_closed_loop
-from deepc_ros.bags.recorded import RecordedRun, identification_from_bag, read_run
-from deepc_ros.bags.replay import ReplayQos, plan_replay, replay_qos
-from deepc_ros import wire
 
 SETTLE = settle_steps(3.0)
 
@@ -245,8 +243,8 @@ def test_held_steps_from_publish_times() -> None:
 
 
 def test_kpi_compares_two_bags_side_by_side(lockstep_run: LockstepRun, tmp_path: Path,
-                                           capsys: pytest.CaptureFixture,
-                                           pristine: Dict[str, Dict[str, str]]) -> None:
+                                            capsys: pytest.CaptureFixture,
+                                            pristine: Dict[str, Dict[str, str]]) -> None:
     assert bag_kpi.main([str(lockstep_run.bag), str(lockstep_run.killed_bag),
                          "--json", str(tmp_path / "ab.json"), "--plots", str(tmp_path)]) == 0
     captured = capsys.readouterr()
@@ -257,7 +255,7 @@ def test_kpi_compares_two_bags_side_by_side(lockstep_run: LockstepRun, tmp_path:
     assert "file ends early" in captured.err
     doc = json.loads((tmp_path / "ab.json").read_text())
     assert [b["bag"] for b in doc["bags"]] == [str(lockstep_run.bag),
-                                                str(lockstep_run.killed_bag)]
+                                               str(lockstep_run.killed_bag)]
     assert (tmp_path / "a_temperature.png").is_file() and (tmp_path / "b_solve_times.png").is_file()
     assert_untouched(lockstep_run, pristine)
 
@@ -298,9 +296,11 @@ def test_replay_rate_0_into_a_fresh_recorder_gives_the_same_messages(
 
 def retimed_bag(source: Path, folder: Path, first_step: int, steps: int,
                 period_s: float) -> BagWriter:
-    """The messages of ``steps`` steps of ``source`` as if recorded in realtime, one step per
-    ``period_s`` s with up to 30 % jitter (the lockstep bag is too fast to replay at rate 10:
-    ~2 ms per step). Payloads, topics and QoS are the source's."""
+    """The messages of ``steps`` steps of ``source`` as if recorded in realtime.
+
+    One step per ``period_s`` s with up to 30 % jitter (the lockstep bag is too fast to replay at
+    rate 10: ~2 ms per step). Payloads, topics and QoS are the source's.
+    """
     reader = BagReader(source)
     rng = np.random.default_rng(4)
     writer = BagWriter(folder)
@@ -321,10 +321,12 @@ def retimed_bag(source: Path, folder: Path, first_step: int, steps: int,
 
 
 def timing_errors(source: Path, replayed: Path, rate: float, field: str) -> np.ndarray:
-    """Per message: replayed relative time minus recorded relative time / rate, in s, matching
-    messages per topic in order (payloads checked equal). ``field``: ``publish_time_ns`` (the
-    DDS source timestamp: when the replay published) or ``log_time_ns`` (when the recorder got
-    it)."""
+    """Per message.
+
+    Replayed relative time minus recorded relative time / rate, in s, matching messages per topic in
+    order (payloads checked equal). ``field``: ``publish_time_ns`` (the DDS source timestamp: when
+    the replay published) or ``log_time_ns`` (when the recorder got it).
+    """
     src = list(BagReader(source).messages())
     new = list(BagReader(replayed).messages())
     pairs = []
@@ -340,8 +342,11 @@ def timing_errors(source: Path, replayed: Path, rate: float, field: str) -> np.n
 
 
 class _VirtualTime:
-    """``time`` for the replay loop: sleep advances a virtual clock, so the schedule the loop
-    follows is observable exactly, whatever the machine's load."""
+    """``time`` for the replay loop.
+
+    Sleep advances a virtual clock, so the schedule the loop follows is observable exactly, whatever
+    the machine's load.
+    """
 
     def __init__(self) -> None:
         self.now = 1000.0
@@ -364,6 +369,7 @@ class _RecordingNode:
         node = self
 
         class Pub:
+
             def publish(self, msg) -> None:
                 if topic == "/clock":
                     msg = msg.clock.sec * 10**9 + msg.clock.nanosec
@@ -373,8 +379,10 @@ class _RecordingNode:
 
 def test_replay_loop_publishes_on_the_planned_schedule_and_clock(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """The replay node's loop (Player) under a virtual clock: every message at
-    (log time - window start) / rate, /clock = the recorded time at that instant."""
+    """The replay node's loop (Player) under a virtual clock.
+
+    Every message at (log time - window start) / rate, /clock = the recorded time at that instant.
+    """
     from deepc_ros.nodes import replay_node
 
     folder = tmp_path / "bag"
@@ -414,8 +422,11 @@ def test_replay_loop_publishes_on_the_planned_schedule_and_clock(
 
 def test_replay_rate_10_keeps_the_recorded_order_payloads_and_clock(
         lockstep_run: LockstepRun, tmp_path: Path, pristine: Dict[str, Dict[str, str]]) -> None:
-    """The real node at rate 10 (its schedule is tested under a virtual clock above; the
-    wall-clock timing error is a measurement, printed here, not asserted)."""
+    """The real node at rate 10.
+
+    Its schedule is tested under a virtual clock above; the wall-clock timing error is a
+    measurement, printed here, not asserted.
+    """
     source = tmp_path / "realtime"
     retimed_bag(lockstep_run.bag, source, IDENT - 30, 60, period_s=0.2)  # 12 s -> 1.2 s
     out = tmp_path / "replayed"
@@ -478,7 +489,8 @@ def test_replay_plan_windows_topics_and_qos(tmp_path: Path) -> None:
     assert plan.clock_ns(1.0, 2.0) == 4 * 10**9 and plan.clock_ns(100.0, 1.0) == 5 * 10**9
     assert not plan_replay(reader).publish_clock  # the recorded /clock is replayed instead
     assert "/clock" not in plan_replay(reader, clock="log").topics
-    with pytest.raises(BagError, match=rf"{folder}: no topic /b in the bag \(it holds /a, /clock\)"):
+    with pytest.raises(BagError,
+                       match=rf"{folder}: no topic /b in the bag \(it holds /a, /clock\)"):
         plan_replay(reader, ["/b"])
     assert replay_qos([], 1000) == ReplayQos(depth=1000)
     mixed = [{"history": "unknown", "depth": 0, "reliability": "reliable",
@@ -692,8 +704,10 @@ def test_bad_input_mcap_with_other_topics(tmp_path: Path, capsys: pytest.Capture
 
 
 def recovered_steps_independently(path: Path) -> int:
-    """Complete steps (status and both temperatures) in the complete chunks of a cut file, read
-    with the mcap library's stream reader alone (not deepc_ros.bags.bagfile)."""
+    """Complete steps (status and both temperatures) in the complete chunks of a cut file.
+
+    Read with the mcap library's stream reader alone (not deepc_ros.bags.bagfile).
+    """
     from mcap.records import Channel, Message, Schema
     from mcap.stream_reader import StreamReader
     from mcap_ros2.decoder import DecoderFactory

@@ -1,6 +1,8 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""The default demo's bag and the default study's KPIs are what they were (tests/behaviour_digest.py).
+"""The default demo's bag and the default study's KPIs are what they were.
+
+The digests: tests/behaviour_digest.py.
 
 The committed digests were taken before the package was reorganised; a change of layout must
 leave every message payload and every KPI bit for bit as it was.

@@ -16,13 +16,13 @@ from pathlib import Path
 import pytest
 from rosutil import fresh_domain_id, ros_env
 
-from deepc_ros import wire
-
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from bench.run import SECTIONS as BENCH_SECTIONS  # noqa: E402
+from deepc_ros import wire  # noqa: E402
 
-SECTIONS = ("steps", "baseline", "t_sweep", "study", "season", "ros", "scaling", "memory", "targets")
+SECTIONS = ("steps", "baseline", "t_sweep", "study", "season", "ros", "scaling", "memory",
+            "targets")
 
 
 def numbers(obj, path=""):
@@ -44,7 +44,8 @@ def quick_results(tmp_path_factory: pytest.TempPathFactory):
     sections = ",".join(s for s in BENCH_SECTIONS if s != "middleware")
     proc = subprocess.run(["bash", str(ROOT / "scripts" / "bench.sh"), "--quick", "--sections",
                            sections, "--out", str(out)],
-                          env=ros_env(fresh_domain_id()), cwd=str(out), capture_output=True, text=True,
+                          env=ros_env(fresh_domain_id()), cwd=str(out), capture_output=True,
+                          text=True,
                           timeout=900)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-5000:]
     return json.loads((out / "results.json").read_text()), (out / "results.md").read_text()
@@ -66,7 +67,8 @@ def test_quick_bench_has_each_figure_of_the_issue(quick_results) -> None:
     for m in methods:
         for key in ("median_ms", "p95_ms", "max_ms", "iterations_median"):
             fig = st["condensed"][m][key]
-            assert fig["min"] <= fig["median"] <= fig["max"] and len(fig["runs"]) == res["steps"]["reps"]
+            assert (fig["min"] <= fig["median"] <= fig["max"]
+                    and len(fig["runs"]) == res["steps"]["reps"])
     for m in ("op", "bl", "iv"):  # ARX has no lifted form
         assert st["lifted"][m]["median_ms"]["median"] > 0
         assert st["condensed_over_lifted"][m]["median"]["median"] > 0
@@ -94,7 +96,8 @@ def test_quick_bench_has_each_figure_of_the_issue(quick_results) -> None:
     assert ros["recorder_written"]["median"] <= ros["messages_expected"]["median"]
     assert ros["controller_cpu_ms_per_step"]["median"] > 0
     assert set(ros["peak_rss_mb"]) == {"plant", "controller", "recorder"}
-    assert {t["figure"] for t in res["targets"]} >= {"default study, wall", "slowest / fastest method, median"}
+    assert {t["figure"] for t in res["targets"]} >= {"default study, wall",
+                                                     "slowest / fastest method, median"}
     for heading in ("## Targets", "## Per-step controller time", "## cvxpy baselines",
                     "## Identification length T", "## Default study", "## Heating-season study",
                     "## ROS 2 lockstep loop",
@@ -112,8 +115,10 @@ def test_quick_bench_has_the_scaling_section(quick_results) -> None:
             f = sc["results"][layout][str(n)]
             assert f["steps"] == n * sc["steps_per_zone"]
             assert f["steps_per_s"]["median"] > 0 and f["window_s"]["median"] > 0
-            assert f["latency_ms_max_p95"]["median"] >= f["latency_ms_median_of_medians"]["median"] > 0
-            assert f["peak_rss_mb_per_zone"]["median"] > f["peak_rss_mb_per_zone_no_recorder"]["median"] > 0
+            assert (f["latency_ms_max_p95"]["median"]
+                    >= f["latency_ms_median_of_medians"]["median"] > 0)
+            assert (f["peak_rss_mb_per_zone"]["median"]
+                    > f["peak_rss_mb_per_zone_no_recorder"]["median"] > 0)
             assert f["messages_expected"]["median"] == len(wire.LOOP_TOPICS) * f["steps"]
             assert 0 <= f["recorder_written"]["median"] <= f["messages_expected"]["median"]
             assert f["held"]["median"] >= 0 and f["messages_lost"]["median"] >= 0

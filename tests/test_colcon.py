@@ -27,7 +27,8 @@ PACKAGE_FILES = ("setup.py", "setup.cfg", "package.xml", "LICENSE", "resource", 
                  "config", "deepc_ros_interfaces")
 EXECUTABLES = ("plant_node", "controller_node", "recorder_node", "set_method")
 INTERFACES = "deepc_ros_interfaces"
-MESSAGES = ("HeatingCommand", "ControllerStatus", "Plan", "Forecast", "Disturbance", "WeatherSource",
+MESSAGES = ("HeatingCommand", "ControllerStatus", "Plan", "Forecast", "Disturbance",
+            "WeatherSource",
             "AppliedInput")
 # Both packages, as a user names them in a workspace whose src/ holds this repository.
 BASE_PATHS = ["src/deepc_ros", f"src/deepc_ros/{INTERFACES}"]
@@ -98,7 +99,8 @@ def test_colcon_build_installs_runnable_executables(workspace: Path, tmp_path: P
     lib = install / "lib" / "deepc_ros"
     for name in EXECUTABLES:
         assert (lib / name).is_file() and os.access(lib / name, os.X_OK), name
-    assert (install / "share" / "ament_index" / "resource_index" / "packages" / "deepc_ros").is_file()
+    assert (install / "share" / "ament_index" / "resource_index" / "packages"
+            / "deepc_ros").is_file()
     assert (install / "share" / "deepc_ros" / "config" / "controller.yaml").is_file()
 
     # What `source install/setup.bash` would put first on the module path.

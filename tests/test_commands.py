@@ -1,6 +1,6 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""The plant's command gate (deepc_ros/sim/commands.py): only the waiting step's own command is applied."""
+"""The plant's command gate (deepc_ros/sim/commands.py): only the waiting step's command applies."""
 from __future__ import annotations
 
 import math
@@ -37,8 +37,8 @@ def test_the_waiting_steps_command_is_applied() -> None:
     (5, 5, 5 * NS, 600.0 + 1e-9, False, "out_of_range"),
     (5, 5, 5 * NS, -1e-9, False, "out_of_range"),
 ])
-def test_a_command_that_does_not_belong_is_rejected_and_counted(waiting, step, stamp_ns, power, foreign,
-                                                                 reason) -> None:
+def test_a_command_that_does_not_belong_is_rejected_and_counted(waiting, step, stamp_ns, power,
+                                                                foreign, reason) -> None:
     gate = CommandGate(0.0, 600.0)
     assert gate.problem(waiting, step, stamp_ns, power, foreign=foreign) == reason
     assert gate.rejected == {r: int(r == reason) for r in REASONS}
@@ -47,7 +47,8 @@ def test_a_command_that_does_not_belong_is_rejected_and_counted(waiting, step, s
 
 def test_counts_add_up_over_a_mixed_stream() -> None:
     gate = CommandGate(0.0, 600.0)
-    stream = [(3, 3, 3 * NS, 100.0), (3, 2, 2 * NS, 100.0), (3, 3, 3 * NS, 1e6), (3, 3, 3 * NS, 200.0),
+    stream = [(3, 3, 3 * NS, 100.0), (3, 2, 2 * NS, 100.0), (3, 3, 3 * NS, 1e6),
+              (3, 3, 3 * NS, 200.0),
               (4, 9, 9 * NS, 1.0), (None, 4, 4 * NS, 1.0)]
     got = [gate.problem(*s) for s in stream]
     assert got == [None, "late", "out_of_range", None, "ahead", "not_waiting"]

@@ -1,7 +1,10 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""The controller node in this process, its callbacks called directly: pairing, bad messages,
-runtime parameters. No other process; the node's publishers simply have no subscriber."""
+"""The controller node in this process, its callbacks called directly.
+
+Pairing, bad messages, runtime parameters. No other process; the node's publishers simply have no
+subscriber.
+"""
 from __future__ import annotations
 
 from typing import Iterator, List
@@ -12,11 +15,11 @@ from rclpy.parameter import Parameter
 from rosutil import capture_status, forecast_msg, fresh_domain_id, ros_context
 from sensor_msgs.msg import Temperature
 
-from deepc_ros.sim.building import BuildingPlant
+from deepc_ros import wire
 from deepc_ros.config import ConfigError, ControllerConfig, PlantConfig
 from deepc_ros.control.controller import ClosedLoopController
-from deepc_ros import wire
 from deepc_ros.nodes.controller_node import ControllerNode, parse_schedule, scheduled_method
+from deepc_ros.sim.building import BuildingPlant
 
 IDENT = 221
 

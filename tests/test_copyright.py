@@ -23,8 +23,9 @@ COPYRIGHT = re.compile(r"^# SPDX-FileCopyrightText: \d{4} deepc_ros developers$"
 def source_files() -> list[Path]:
     files = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True,
                            check=True).stdout.split()
-    return [ROOT / f for f in files if (f.endswith((".py", ".sh")) or Path(f).name == "CMakeLists.txt"
-                                        or f == ".ci/run") and (ROOT / f).is_file()]
+    return [ROOT / f for f in files
+            if (f.endswith((".py", ".sh")) or Path(f).name == "CMakeLists.txt"
+                or f == ".ci/run") and (ROOT / f).is_file()]
 
 
 def test_every_source_file_has_the_spdx_header_of_the_package_licence() -> None:

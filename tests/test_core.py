@@ -8,24 +8,25 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from deepc_ros.control.arx import arx_predictor, fit_arx
-from deepc_ros.control.bilevel import bl_maps, bl_predictor, kkt_matrix
-from deepc_ros.sim.building import A, B, C, E, BuildingPlant, equilibrium
 from deepc_ros.config import ConfigError, ControllerConfig, OsqpConfig, PlantConfig, build
+from deepc_ros.control.arx import fit_arx
+from deepc_ros.control.bilevel import bl_maps, bl_predictor, kkt_matrix
 from deepc_ros.control.controller import ClosedLoopController
-from deepc_ros.control.model import DataModel
 from deepc_ros.control.hankel import DataBlocks, hankel, known_vector
 from deepc_ros.control.identification import (IdentificationData, IdentificationError, Normalizer,
-                                      check_persistent_excitation, excitation_signal)
+                                              check_persistent_excitation, excitation_signal)
 from deepc_ros.control.instrumental import iv_gain, iv_predictor
-from deepc_ros.sim.loop import run_closed_loop
+from deepc_ros.control.model import DataModel
 from deepc_ros.control.projection import op_predictor
 from deepc_ros.control.qp import CondensedQP
+from deepc_ros.sim.building import A, B, C, E, BuildingPlant, equilibrium
+from deepc_ros.sim.loop import run_closed_loop
 
 TINI, TF = 6, 48
 
 
-def ident_data(noise: float = 0.05, scenario: str = "with_gains", T: int = 720, seed: int = 0) -> IdentificationData:
+def ident_data(noise: float = 0.05, scenario: str = "with_gains", T: int = 720,
+               seed: int = 0) -> IdentificationData:
     """Run the identification experiment open loop on the plant."""
     cfg = ControllerConfig(ident_steps=T)
     plant = BuildingPlant(PlantConfig(scenario=scenario, seed=seed, noise_amplitude=noise), T + 1)
@@ -72,7 +73,8 @@ def test_normalizer_statistics_and_inverse():
 
 def test_normalizer_rejects_constant_signal():
     with pytest.raises(IdentificationError, match="constant"):
-        Normalizer.from_data(np.ones(10), np.random.default_rng(0).normal(size=(10, 2)), np.arange(10.0))
+        Normalizer.from_data(np.ones(10), np.random.default_rng(0).normal(size=(10, 2)),
+                             np.arange(10.0))
 
 
 def test_block_alignment_matches_online_known_vector():
@@ -149,7 +151,8 @@ def test_constant_input_rejected_by_model():
     ({"tini": 0}, "tini=0: expected an integer >= 1"),
     ({"u_min": 500.0, "u_max": 100.0}, "reversed"),
     ({"u_max": 900.0}, "outside the hardware range"),
-    ({"ident_steps": 100}, "ident_steps=100 too short for Hankel depth L=tini\\+tf=54: expected >= 221"),
+    ({"ident_steps": 100},
+     "ident_steps=100 too short for Hankel depth L=tini\\+tf=54: expected >= 221"),
     ({"formulation": "dense"}, "unknown formulation 'dense'"),
 ])
 def test_bad_controller_config(kwargs, match):
@@ -183,7 +186,8 @@ def test_arx_fit_recovers_coefficients_noise_free():
     for t in range(1, T):
         y[t + 1] = a @ y[[t, t - 1]] + b @ u[[t, t - 1]] + np.sum(c * w[[t, t - 1]])
     m = fit_arx(u, w, y, 2, 2)
-    assert np.allclose(m.a, a, atol=1e-8) and np.allclose(m.b, b, atol=1e-8) and np.allclose(m.c, c, atol=1e-8)
+    assert (np.allclose(m.a, a, atol=1e-8) and np.allclose(m.b, b, atol=1e-8)
+            and np.allclose(m.c, c, atol=1e-8))
 
 
 def _new_trajectory(seed: int = 9):
@@ -213,7 +217,8 @@ def test_fundamental_lemma_noise_free(method):
     u, w, y = _new_trajectory()
     n = model.norm
     k = TINI
-    p = known_vector(n.u(u[k - TINI:k]), n.w(w[k - TINI:k]), n.y(y[k - TINI + 1:k + 1]), n.w(w[k:k + TF]))
+    p = known_vector(n.u(u[k - TINI:k]), n.w(w[k - TINI:k]), n.y(y[k - TINI + 1:k + 1]),
+                     n.w(w[k:k + TF]))
     y_hat = n.y_phys(pred.predict(p, n.u(u[k:k + TF])))
     assert np.max(np.abs(y_hat - y[k + 1:k + 1 + TF])) < 1e-6
 
@@ -241,12 +246,14 @@ def test_op_approaches_iv_as_lambda_grows():
     p = b.known[:, 100]
     # A reference the predictor cannot follow exactly, so the weight W matters.
     r = iv.predict(p, np.zeros(TF)) + 0.3 * rng.normal(size=TF)
-    u_iv = CondensedQP(iv, lo, hi, OsqpConfig(eps_abs=1e-10, eps_rel=1e-10, max_iter=100000)).solve(p, r).u
+    u_iv = CondensedQP(iv, lo, hi, OsqpConfig(eps_abs=1e-10, eps_rel=1e-10,
+                                              max_iter=100000)).solve(p, r).u
     dist, wdist = [], []
     for lam in (1e-2, 1e0, 1e2, 1e4, 1e6):
         op = op_predictor(b, lam)
         wdist.append(np.linalg.norm(op.W - np.eye(TF)))
-        sol = CondensedQP(op, lo, hi, OsqpConfig(eps_abs=1e-10, eps_rel=1e-10, max_iter=100000)).solve(p, r)
+        sol = CondensedQP(op, lo, hi, OsqpConfig(eps_abs=1e-10, eps_rel=1e-10,
+                                                 max_iter=100000)).solve(p, r)
         assert sol.ok
         dist.append(np.max(np.abs(model.norm.u_phys(sol.u) - model.norm.u_phys(u_iv))))
     assert all(a > b_ for a, b_ in zip(wdist, wdist[1:]))
@@ -317,7 +324,8 @@ def test_method_swap_keeps_model_and_history():
         if k == K:
             seen["status"] = st
 
-    traj, _ = run_closed_loop(PlantConfig(), ctrl.cfg, 140, controller=ctrl, schedule=schedule, on_step=on_step)
+    traj, _ = run_closed_loop(PlantConfig(), ctrl.cfg, 140, controller=ctrl, schedule=schedule,
+                              on_step=on_step)
     assert ctrl.model is seen["model"]  # no re-identification
     assert seen["status"].method == "iv" and traj.method[K - 1] == "arx" and traj.method[K] == "iv"
     # Bumpless: IV's first command uses the real history (the ARX-controlled past), i.e. it
@@ -330,14 +338,16 @@ def test_method_swap_keeps_model_and_history():
     lo, hi = ctrl.model.bounds(0, 600)
     fresh = CondensedQP(DataModel(ctrl.model.data, ctrl.cfg).predictor("iv"), lo, hi,
                         OsqpConfig(eps_abs=1e-9, eps_rel=1e-9, max_iter=100000)).solve(p, r)
-    assert abs(float(n.u_phys(fresh.u[0])) - traj.u[K]) < 0.5  # W (the online solve runs at eps 1e-6)
+    # W (the online solve runs at eps 1e-6)
+    assert abs(float(n.u_phys(fresh.u[0])) - traj.u[K]) < 0.5
     with pytest.raises(ConfigError, match="unknown method 'pid'"):
         ctrl.set_method("pid")
     assert ctrl.method == "iv"
 
 
 def test_failed_solve_falls_back_within_bounds():
-    cfg = ControllerConfig(method="op", osqp=OsqpConfig(max_iter=1))  # OSQP cannot converge in 1 iteration
+    # OSQP cannot converge in 1 iteration
+    cfg = ControllerConfig(method="op", osqp=OsqpConfig(max_iter=1))
     traj, ctrl = run_closed_loop(PlantConfig(), cfg, 30)
     mask = traj.control_mask()
     assert ctrl.fallbacks == 30 and traj.fallback[mask].all()
@@ -360,7 +370,8 @@ def test_bound_change_takes_effect():
         plant.step(300.0)
     o = plant.observe()
     u = ctrl.step(740, o.y_measured, o.forecast)
-    assert 100.0 <= u <= 200.0 and np.all(ctrl.last.u_plan >= 100.0) and np.all(ctrl.last.u_plan <= 200.0)
+    assert (100.0 <= u <= 200.0 and np.all(ctrl.last.u_plan >= 100.0)
+            and np.all(ctrl.last.u_plan <= 200.0))
 
 
 def test_controller_from_recorded_identification_warms_up():

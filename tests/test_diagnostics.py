@@ -10,7 +10,7 @@ import pytest
 from deepc_ros import diagnostics as d
 from deepc_ros.sim.commands import REASONS
 
-CTRL_ZERO = {name: 0 for name in d.CONTROLLER_WARN_COUNTS + d.CONTROLLER_ERROR_COUNTS}
+CTRL_ZERO = dict.fromkeys(d.CONTROLLER_WARN_COUNTS + d.CONTROLLER_ERROR_COUNTS, 0)
 
 
 def test_the_module_runs_without_rclpy() -> None:

@@ -1,8 +1,11 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""The documentation holds together: a short README with a working table of contents, relative
-links in README.md and docs/ that lead to existing files (and headings), and no project file
-that cites tracker numbers or paths outside the repository."""
+"""The documentation holds together.
+
+A short README with a working table of contents, relative links in README.md and docs/ that lead to
+existing files (and headings), and no project file that cites tracker numbers or paths outside the
+repository.
+"""
 from __future__ import annotations
 
 import re
@@ -37,7 +40,7 @@ def _prose(text: str) -> str:
 
 
 def _slug(heading: str) -> str:
-    """GitHub's anchor of a heading: lower case, punctuation dropped, spaces to hyphens."""
+    """The GitHub anchor of a heading: lower case, punctuation dropped, spaces to hyphens."""
     text = re.sub(r"\[([^\]]*)\]\([^)]*\)", r"\1", heading).replace("`", "")
     return re.sub(r"[^\w\- ]", "", text.strip().lower()).replace(" ", "-")
 
@@ -56,7 +59,8 @@ def _anchors(path: Path) -> Set[str]:
 
 def _links(path: Path) -> List[str]:
     """Targets of the Markdown links and images of a file."""
-    return [m.group(2) or m.group(3) for m in _LINK.finditer(_prose(path.read_text(encoding="utf-8")))]
+    return [m.group(2) or m.group(3)
+            for m in _LINK.finditer(_prose(path.read_text(encoding="utf-8")))]
 
 
 def _doc_files() -> List[Path]:
@@ -79,7 +83,8 @@ def _broken_links(path: Path) -> List[str]:
 
 
 def _section(text: str, title: str) -> str:
-    match = re.search(rf"^##\s+{title}\s*$(.*?)(?=^##\s|\Z)", text, re.MULTILINE | re.DOTALL | re.IGNORECASE)
+    match = re.search(rf"^##\s+{title}\s*$(.*?)(?=^##\s|\Z)", text,
+                      re.MULTILINE | re.DOTALL | re.IGNORECASE)
     return match.group(1) if match else ""
 
 
@@ -93,14 +98,18 @@ def test_readme_table_of_contents_links_resolve_to_headings():
     toc = _section(text, "(?:Table of )?contents")
     assert toc, "README.md has no '## Contents' section"
     targets = [m.group(2) for m in _LINK.finditer(toc) if m.group(2)]
-    assert len(targets) >= 3, f"the table of contents lists {len(targets)} links; expected a list of sections"
+    assert len(targets) >= 3, (f"the table of contents lists {len(targets)} links; expected a "
+                               "list of sections")
     anchors = _anchors(README)
     missing = [t for t in targets if not t.startswith("#") or t[1:] not in anchors]
-    assert not missing, f"table-of-contents links without a heading: {missing}; headings: {sorted(anchors)}"
+    assert not missing, (f"table-of-contents links without a heading: {missing}; headings: "
+                         f"{sorted(anchors)}")
     # Every second-level section after the contents is listed in it.
-    sections = [_slug(m.group(2)) for m in _HEADING.finditer(_FENCE.sub("", text)) if len(m.group(1)) == 2]
+    sections = [_slug(m.group(2)) for m in _HEADING.finditer(_FENCE.sub("", text))
+                if len(m.group(1)) == 2]
     listed = {t[1:] for t in targets}
-    unlisted = [s for s in sections if s not in listed and s not in ("contents", "table-of-contents")]
+    unlisted = [s for s in sections if s not in listed
+                and s not in ("contents", "table-of-contents")]
     assert not unlisted, f"README sections missing from the table of contents: {unlisted}"
 
 
@@ -121,7 +130,8 @@ def test_link_checker_sees_a_broken_link(tmp_path):
 
 def _tracked_text_files() -> List[Tuple[str, str]]:
     try:
-        listing = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True, check=True)
+        listing = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True,
+                                 check=True)
     except (OSError, subprocess.CalledProcessError) as exc:
         pytest.skip(f"not a git checkout ({exc})")
     files = []

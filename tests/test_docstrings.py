@@ -19,10 +19,10 @@ Rules (numpydoc; sections are a title line underlined with dashes):
   section.
 - A class documents its constructor in its own docstring: a "Parameters" section for the
   ``__init__`` parameters (or in the ``__init__`` docstring). A dataclass (and a NamedTuple)
-  documents its fields instead, each either in an "Attributes" section of the class docstring
-  or by a comment on the field's line or on the comment line(s) just above it (the style of
-  the settings dataclasses in deepc_ros.config); an Attributes entry that is not a field fails. A constructor inherited from outside deepc_ros (an exception's,
-  a Protocol's) is not checked.
+  documents its fields instead, each either in an "Attributes" section of the class docstring or by
+  a comment on the field's line or on the comment line(s) just above it (the style of the settings
+  dataclasses in deepc_ros.config); an Attributes entry that is not a field fails. A constructor
+  inherited from outside deepc_ros (an exception's, a Protocol's) is not checked.
 - Public functions and methods carry type hints: every parameter (except ``self``/``cls``) and the
   return value are annotated.
 """
@@ -83,7 +83,7 @@ def parse_sections(doc: str) -> Dict[str, List[str]]:
 
 
 def documented_names(lines: List[str]) -> List[str]:
-    """Names of a Parameters/Attributes section: the unindented entry lines, before any ' : type'."""
+    """Names of a Parameters/Attributes section: the unindented entry lines, before ' : type'."""
     names: List[str] = []
     for line in lines:
         if not line.strip() or line[0].isspace():
@@ -116,7 +116,8 @@ def test_parser_reads_numpydoc_sections():
     assert documented_names(sections["Returns"]) == ["float"]
 
 
-def _signature_names(func: Callable[..., Any], drop_first: bool) -> List[Tuple[str, inspect.Parameter]]:
+def _signature_names(func: Callable[..., Any],
+                     drop_first: bool) -> List[Tuple[str, inspect.Parameter]]:
     params = list(inspect.signature(func).parameters.values())
     if drop_first and params and params[0].name in ("self", "cls"):
         params = params[1:]
@@ -157,9 +158,11 @@ def check_function(where: str, func: Callable[..., Any], is_method: bool) -> Lis
         return [f"{where}: no docstring"]
     sections = parse_sections(doc)
     params = _signature_names(func, drop_first=is_method)
-    errors = check_parameters(where, documented_names(sections.get("Parameters", [])), params, "Parameters")
+    errors = check_parameters(where, documented_names(sections.get("Parameters", [])), params,
+                              "Parameters")
     if _returns_something(func) and not ({"Returns", "Yields"} & set(sections)):
-        errors.append(f"{where}: returns {inspect.signature(func).return_annotation} but has no Returns section")
+        errors.append(f"{where}: returns {inspect.signature(func).return_annotation} but has no "
+                      "Returns section")
     for name, p in params:
         if p.annotation is inspect.Parameter.empty:
             errors.append(f"{where}: parameter {name!r} has no type hint")
@@ -169,10 +172,12 @@ def check_function(where: str, func: Callable[..., Any], is_method: bool) -> Lis
 
 
 def commented_fields(cls: type) -> List[str]:
-    """Fields of a class body documented by a comment on their line or on the line(s) just above,
-    or by an attribute docstring: a string statement right after the field (PEP 257's "attribute
-    docstrings", the style of do-mpc's settings dataclasses; deepc_ros.node_params writes them
-    into the generated config/*.yaml)."""
+    """Fields of a class body documented by a comment or by an attribute docstring.
+
+    A comment on their line or on the line(s) just above, or an attribute docstring: a string
+    statement right after the field (PEP 257's "attribute docstrings", the style of do-mpc's
+    settings dataclasses; deepc_ros.node_params writes them into the generated config/*.yaml).
+    """
     try:
         source, start = inspect.getsourcelines(cls)
     except (OSError, TypeError):
@@ -187,7 +192,8 @@ def commented_fields(cls: type) -> List[str]:
     body = tree.body[0].body
     for i, node in enumerate(body):
         if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
-            trailing = any(comment_lines.get(n) is False for n in range(node.lineno, node.end_lineno + 1))
+            trailing = any(comment_lines.get(n) is False
+                           for n in range(node.lineno, node.end_lineno + 1))
             nxt = body[i + 1] if i + 1 < len(body) else None
             docstring = (isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant)
                          and isinstance(nxt.value.value, str) and nxt.value.value.strip() != "")
@@ -218,9 +224,11 @@ def check_class(where: str, cls: type) -> List[str]:
             n for n in commented_fields(cls) if n in all_fields]
         errors += [f"{where}: Attributes documents {n!r}, which is not a field" for n in documented
                    if n not in all_fields]
-        errors += [f"{where}: Attributes section omits field {n!r}" for n in fields if n not in documented]
+        errors += [f"{where}: Attributes section omits field {n!r}" for n in fields
+                   if n not in documented]
         if "Parameters" in sections:
-            errors.append(f"{where}: a dataclass documents its fields under Attributes, not Parameters")
+            errors.append(f"{where}: a dataclass documents its fields under Attributes, "
+                          "not Parameters")
     else:
         init = cls.__dict__.get("__init__") or next(
             (c.__dict__["__init__"] for c in cls.__mro__[1:] if "__init__" in c.__dict__), None)
@@ -237,7 +245,8 @@ def check_class(where: str, cls: type) -> List[str]:
             continue
         if isinstance(member, (staticmethod, classmethod)):
             func = member.__func__
-            errors += check_function(f"{where}.{name}", func, is_method=isinstance(member, classmethod))
+            errors += check_function(f"{where}.{name}", func,
+                                     is_method=isinstance(member, classmethod))
         elif inspect.isfunction(member):
             errors += check_function(f"{where}.{name}", member, is_method=True)
     return errors
@@ -277,7 +286,7 @@ def test_public_api_docstrings(name):
 
 def test_checker_finds_a_wrong_parameter_list():
     # The checker itself: a docstring that names a non-parameter and omits one is reported twice.
-    def f(a: int, b: int) -> int:
+    def f(a: int, b: int) -> int:  # noqa: D417 (the checker's input: a wrong Parameters section)
         """Sum.
 
         Parameters

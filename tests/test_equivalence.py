@@ -34,20 +34,27 @@ STEPS = {300: 144, 1440: 60}
     pytest.param("bl", 1440, marks=pytest.mark.extended),
 ])
 def test_lifted_equals_condensed_closed_loop(method, ident_steps):
-    """Two independent closed loops, condensed and lifted: same input within 1e-2 W every step, for
-    T = 300 (one day) and T = 1440 (midnight to 10:00, see STEPS) identification samples."""
+    """Two independent closed loops, condensed and lifted.
+
+    Same input within 1e-2 W every step, for T = 300 (one day) and T = 1440 (midnight to 10:00, see
+    STEPS) identification samples.
+    """
     plant = PlantConfig()
     n = STEPS[ident_steps]
-    cond, _ = run_closed_loop(plant, ControllerConfig(method=method, osqp=TIGHT, ident_steps=ident_steps), n)
-    lift, ctrl = run_closed_loop(plant, ControllerConfig(method=method, formulation="lifted", osqp=TIGHT,
+    cond, _ = run_closed_loop(plant, ControllerConfig(method=method, osqp=TIGHT,
+                                                      ident_steps=ident_steps), n)
+    lift, ctrl = run_closed_loop(plant, ControllerConfig(method=method, formulation="lifted",
+                                                         osqp=TIGHT,
                                                          ident_steps=ident_steps), n)
     mask = cond.control_mask()
     assert ctrl.fallbacks == 0 and not lift.fallback.any()
-    if method == "bl":  # the verified polishing path (lifted.POLISH_EPS) answered steps of this loop
+    # the verified polishing path (lifted.POLISH_EPS) answered steps of this loop
+    if method == "bl":
         assert ctrl.qp("bl").polished > 0
     assert np.array_equal(cond.u[~mask], lift.u[~mask])  # identical identification phase
     diff = np.abs(cond.u[mask] - lift.u[mask])
-    assert diff.max() < 1e-2, f"max |u_condensed - u_lifted| = {diff.max():.3g} W at step {diff.argmax()}"
+    assert diff.max() < 1e-2, (f"max |u_condensed - u_lifted| = {diff.max():.3g} W at step "
+                               f"{diff.argmax()}")
     # the loop actually moves the input, so the comparison is not trivial: the 07:00 set-point
     # change is in the window and drives the input onto a bound
     assert np.ptp(cond.u[mask]) > 300.0
@@ -66,8 +73,10 @@ PER_STEP = {1440: (10, 41, 42, 43, 50), 300: (10, 29, 41, 42, 43, 50, 100, 113, 
 
 @pytest.mark.parametrize("method,ident_steps", [("op", 1440), ("bl", 1440), ("bl", 300)])
 def test_lifted_equals_condensed_per_step(method, ident_steps):
-    """At the steps of PER_STEP the lifted QP, given the known vector and reference the condensed
-    closed loop solved with, applies the same input within 1e-2 W."""
+    """At the steps of PER_STEP the lifted QP applies the condensed loop's input within 1e-2 W.
+
+    The lifted QP is given the known vector and reference the condensed closed loop solved with.
+    """
     from deepc_ros.control.controller import ClosedLoopController, build_qp
 
     steps = PER_STEP[ident_steps]
@@ -110,14 +119,16 @@ def test_lifted_equals_condensed_per_step(method, ident_steps):
 def test_lifted_iv_matches_condensed_on_a_few_steps():
     plant = PlantConfig()
     cond, _ = run_closed_loop(plant, ControllerConfig(method="iv", osqp=TIGHT), 12)
-    lift, _ = run_closed_loop(plant, ControllerConfig(method="iv", formulation="lifted", osqp=TIGHT), 12)
+    lift, _ = run_closed_loop(plant, ControllerConfig(method="iv", formulation="lifted",
+                                                      osqp=TIGHT), 12)
     mask = cond.control_mask()
     assert np.abs(cond.u[mask] - lift.u[mask]).max() < 5e-2
 
 
 def test_lifted_bl_feedback_gain_is_strictly_lower_block_triangular():
     from deepc_ros.control.lifted import LiftedBL
-    traj, ctrl = run_closed_loop(PlantConfig(), ControllerConfig(method="bl", formulation="lifted"), 3)
+    traj, ctrl = run_closed_loop(PlantConfig(), ControllerConfig(method="bl", formulation="lifted"),
+                                 3)
     qp = ctrl.qp("bl")
     assert isinstance(qp, LiftedBL)
     K = qp.K_matrix()

@@ -1,8 +1,10 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""Fault handling of the core (deepc_ros/faults.py), without ROS: each fault injected, each
-required behaviour asserted (the data faults of docs/failure_behaviour.md and the core of the
-solver, gap and restart faults)."""
+"""Fault handling of the core (deepc_ros/faults.py), without ROS.
+
+Each fault injected, each required behaviour asserted (the data faults of docs/failure_behaviour.md
+and the core of the solver, gap and restart faults).
+"""
 from __future__ import annotations
 
 import math
@@ -14,12 +16,12 @@ import numpy as np
 import osqp
 import pytest
 
-from deepc_ros.sim.building import BuildingPlant
 from deepc_ros.config import ConfigError, ControllerConfig, OsqpConfig, PlantConfig
 from deepc_ros.control.controller import ClosedLoopController
 from deepc_ros.control.faults import (BurstLog, FaultGuard, Ready, StepSync, forecast_problem,
-                              shifted_forecast, temperature_problem)
+                                      shifted_forecast, temperature_problem)
 from deepc_ros.metrics import rmse
+from deepc_ros.sim.building import BuildingPlant
 
 IDENT = 221
 CFG = ControllerConfig(ident_steps=IDENT, method="arx")
@@ -240,8 +242,11 @@ def test_stale_messages_and_skipped_steps_are_detected_from_the_stamps() -> None
 
 
 def test_staleness_goes_by_receive_times_not_by_processing_order() -> None:
-    """A slow controller processes a step's data after the plant's next /clock: if the data
-    came before that /clock they are used (a late answer beats none); if after, they are stale."""
+    """A slow controller processes a step's data after the plant's next /clock.
+
+    If the data came before that /clock they are used (a late answer beats none); if after, they are
+    stale.
+    """
     sync = StepSync(48)
     f = np.zeros((48, 2))
     sync.clock(0, received_ns=100)
@@ -256,8 +261,11 @@ def test_staleness_goes_by_receive_times_not_by_processing_order() -> None:
 
 
 def oracle_and_filled(gap: int) -> Tuple[Loop, Loop, List[int]]:
-    """Two identical loops; at the same step the controller misses ``gap`` steps (the plant
-    holds its input). One refills by itself (the guard); the other is told the true samples."""
+    """Two identical loops.
+
+    At the same step the controller misses ``gap`` steps (the plant holds its input). One refills by
+    itself (the guard); the other is told the true samples.
+    """
     filled, oracle = Loop(), Loop()
     for loop in (filled, oracle):
         loop.run(IDENT + 30)
@@ -367,8 +375,11 @@ def test_a_rejected_sample_is_replaced_by_a_valid_one_while_its_step_waits() -> 
 # --------------------------------------------------------------------------------------------
 
 class FailingOSQP:
-    """Stands in for the OSQP solver object inside a CondensedQP: while ``failing``, a solve
-    returns the given status and x (NaN or finite garbage); otherwise the real solver answers."""
+    """Stands in for the OSQP solver object inside a CondensedQP.
+
+    While ``failing``, a solve returns the given status and x (NaN or finite garbage); otherwise the
+    real solver answers.
+    """
 
     def __init__(self, solver, status_val: int, status: str, x: float) -> None:
         self.solver, self.status_val, self.status, self.x = solver, status_val, status, x
@@ -419,7 +430,8 @@ def test_solver_failure_shifts_the_previous_plan_then_applies_safe_input(
     fake.failing = False
     u = loop.step()
     assert not loop.ctrl.last.fallback and loop.ctrl.consecutive_fallbacks == 0
-    assert loop.guard.log.drain()[-1][1] == f"solver: back to normal after {n_max + 3} faults in a row"
+    assert (loop.guard.log.drain()[-1][1]
+            == f"solver: back to normal after {n_max + 3} faults in a row")
 
 
 def test_iteration_limit_of_the_real_solver_is_a_fallback_within_bounds() -> None:
@@ -477,8 +489,10 @@ def test_time_jump_restarts_the_history_and_control_resumes_without_nan() -> Non
 # --------------------------------------------------------------------------------------------
 
 class _FullDisk:
-    """A file whose writes fail with ENOSPC once ``budget`` bytes have gone to it (the bytes
-    of the failing write that still fit are written, as a real short write would)."""
+    """A file whose writes fail with ENOSPC once ``budget`` bytes have gone to it.
+
+    The bytes of the failing write that still fit are written, as a real short write would.
+    """
 
     def __init__(self, raw, budget: int) -> None:
         self._raw, self.budget = raw, budget

@@ -1,8 +1,10 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""The controller node's fault handling, its callbacks called in this process (no other node):
-what each bad message does to the published command and status, runtime parameters rejected with
-a reason, a plant restart seen on /clock; and every node refusing a bad params file."""
+"""The controller node's fault handling, its callbacks called in this process (no other node).
+
+What each bad message does to the published command and status, runtime parameters rejected with a
+reason, a plant restart seen on /clock; and every node refusing a bad params file.
+"""
 from __future__ import annotations
 
 import math
@@ -18,10 +20,10 @@ from rosgraph_msgs.msg import Clock
 from rosutil import capture_status, forecast_msg, fresh_domain_id, ros_context, ros_env
 from sensor_msgs.msg import Temperature
 
-from deepc_ros.sim.building import BuildingPlant
-from deepc_ros.config import PlantConfig
 from deepc_ros import wire
+from deepc_ros.config import PlantConfig
 from deepc_ros.nodes.controller_node import ControllerNode
+from deepc_ros.sim.building import BuildingPlant
 
 IDENT = 221
 ROOT = Path(__file__).resolve().parents[1]
@@ -44,11 +46,12 @@ class Harness:
         self.node._on_clock(msg)
 
     def step(self, temperature=None, forecast=None, advance: bool = True) -> int:
-        """Publish the plant's step (with the given replacements), apply what came back."""
+        """Publish the plant's step, with the given replacements; apply what came back."""
         obs = self.plant.observe()
         n = len(self.commands)
         self.clock(obs.k)
-        self.node._on_forecast(forecast if forecast is not None else forecast_msg(obs.k, obs.forecast))
+        self.node._on_forecast(forecast if forecast is not None
+                               else forecast_msg(obs.k, obs.forecast))
         self.node._on_temperature(temperature if temperature is not None
                                   else temperature_msg(obs.k, obs.y_measured))
         answered = len(self.commands) - n
@@ -251,19 +254,23 @@ def test_every_node_refuses_a_bad_params_file_naming_key_type_and_file(tmp_path:
     wrong_float = write_params(tmp_path / "wrong_float.yaml", "    lam: big\n")
     cases.append(("controller", ["--params-file", str(ROOT / "config/controller.yaml"),
                                  "--params-file", str(wrong_float)],
-                  [f"params file '{wrong_float}'", "key 'lam' has 'big' of type str; expected float"]))
+                  [f"params file '{wrong_float}'",
+                   "key 'lam' has 'big' of type str; expected float"]))
     plant_wrong = write_params(tmp_path / "plant_wrong.yaml", "    n_steps: many\n")
     cases.append(("plant", ["--params-file", str(plant_wrong)],
-                  [f"params file '{plant_wrong}'", "key 'n_steps' has 'many' of type str; expected int"]))
+                  [f"params file '{plant_wrong}'",
+                   "key 'n_steps' has 'many' of type str; expected int"]))
     rec_wrong = write_params(tmp_path / "rec_wrong.yaml",
                              f"    out: {tmp_path / 'never2'}\n    chunk_size: large\n")
     cases.append(("recorder", ["--params-file", str(rec_wrong)],
-                  [f"params file '{rec_wrong}'", "key 'chunk_size' has 'large' of type str; expected int"]))
+                  [f"params file '{rec_wrong}'",
+                   "key 'chunk_size' has 'large' of type str; expected int"]))
     cli = ("controller", ["-p", "u_maxx:=3.0"], ["the command line", "unknown key 'u_maxx'"])
     cases.append(cli)
     procs = [(name, fragments, subprocess.Popen(
         [sys.executable, "-m", NODES[name], "--ros-args", *args], env=env, cwd=tmp_path,
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)) for name, args, fragments in cases]
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
+             for name, args, fragments in cases]
     for name, fragments, proc in procs:
         out, err = proc.communicate(timeout=60)
         assert proc.returncode == 2, (name, fragments, out, err)

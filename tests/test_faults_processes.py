@@ -1,8 +1,9 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""Node faults with real processes: a controller killed and restarted, a
-plant restarted, a recorder killed, an output folder that cannot be written, a disk that fills up
-while recording.
+"""Node faults with real processes.
+
+A controller killed and restarted, a plant restarted, a recorder killed, an output folder that
+cannot be written, a disk that fills up while recording.
 
 Written to hold on a loaded machine: nothing here assumes how many steps or messages go by in
 some wall-clock time. Every wait is on an observable event (a status message, a process exit, what
@@ -25,16 +26,16 @@ from pathlib import Path
 from typing import Callable, Dict, List, Optional, TypeVar
 
 import pytest
+from deepc_ros_interfaces.msg import ControllerStatus, HeatingCommand, Plan
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rosutil import NodeProcess, fresh_domain_id, ros_context, ros_env, start_recorder, wait_for
-from deepc_ros_interfaces.msg import ControllerStatus, HeatingCommand, Plan
 from std_msgs.msg import String
 
-from deepc_ros.bags.bagfile import BagError, BagReader, BagTruncatedWarning
 from deepc_ros import wire
-from deepc_ros.nodes import common
+from deepc_ros.bags.bagfile import BagError, BagReader, BagTruncatedWarning
 from deepc_ros.bags.recorded import identification_from_bag
+from deepc_ros.nodes import common
 
 T = TypeVar("T")
 
@@ -61,8 +62,10 @@ def plant_args(*extra: str) -> List[str]:
 
 
 def quiet_domain_id(listen_s: float = 1.5, attempts: int = 5) -> int:
-    """A fresh domain id on which no other node shows up within ``listen_s`` s: another run
-    (tests run in parallel on this machine) that picked the same id would cross-talk."""
+    """A fresh domain id on which no other node shows up within ``listen_s`` s.
+
+    Another run (tests run in parallel on this machine) that picked the same id would cross-talk.
+    """
     busy = []
     for _ in range(attempts):
         domain = fresh_domain_id()
@@ -105,8 +108,10 @@ def status_steps(reader: BagReader) -> List[int]:
 
 
 def bag_on_disk(bag: Path) -> Optional[BagReader]:
-    """The bag that a recorder is writing, as far as it is on disk now (None: not readable
-    yet). Its last chunk may be cut: that is a truncated file, read up to there."""
+    """The bag that a recorder is writing, as far as it is on disk now (None: not readable yet).
+
+    Its last chunk may be cut: that is a truncated file, read up to there.
+    """
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", BagTruncatedWarning)
         try:
@@ -116,8 +121,10 @@ def bag_on_disk(bag: Path) -> Optional[BagReader]:
 
 
 def bag_identification_steps(bag: Path) -> int:
-    """T of the identification phase the bag on disk holds now (0 if none yet): what a
-    controller started with ``ident_bag`` would build its Hankel matrices from."""
+    """T of the identification phase the bag on disk holds now (0 if none yet).
+
+    What a controller started with ``ident_bag`` would build its Hankel matrices from.
+    """
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", BagTruncatedWarning)
         try:
@@ -140,9 +147,12 @@ def bag_holds_last_step(bag: Path, last: int) -> bool:
 
 def test_controller_killed_and_restarted_then_plant_restarted_recorder_killed(
         tmp_path: Path) -> None:
-    """One lockstep run through three faults: the controller is SIGKILLed in closed loop and
-    started again from ``ident_bag`` (the bag being recorded); after the plant's last step the
-    recorder is SIGKILLed (its bag is evaluated below) and a new plant starts at step 0."""
+    """One lockstep run through three faults.
+
+    The controller is SIGKILLed in closed loop and started again from ``ident_bag`` (the bag being
+    recorded); after the plant's last step the recorder is SIGKILLed (its bag is evaluated below)
+    and a new plant starts at step 0.
+    """
     from rclpy.executors import SingleThreadedExecutor
 
     domain = quiet_domain_id()
@@ -387,8 +397,10 @@ def test_recorder_refuses_a_read_only_output_folder(tmp_path: Path) -> None:
 
 def test_recorder_disk_full_reports_exits_nonzero_and_leaves_a_readable_bag(
         tmp_path: Path) -> None:
-    """A 1 MiB tmpfs where possible (a real ENOSPC), else a 1 MiB file-size limit on the
-    recorder process (EFBIG from the same write path)."""
+    """A 1 MiB tmpfs where possible (a real ENOSPC), else a 1 MiB file-size limit.
+
+    The limit is on the recorder process (EFBIG from the same write path).
+    """
     domain = quiet_domain_id()
     env = ros_env(domain)
     disk = tmp_path / "disk"

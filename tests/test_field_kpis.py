@@ -13,7 +13,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from deepc_ros.metrics import (FIELD_KPI_KEYS, heating_energy, peak_power, saturated_hours, summarize,
+from deepc_ros.metrics import (FIELD_KPI_KEYS, heating_energy, peak_power, saturated_hours,
+                               summarize,
                                thermal_discomfort, time_ratio)
 
 REL = 1e-12
@@ -21,16 +22,19 @@ REL = 1e-12
 
 def test_thermal_discomfort_by_hand() -> None:
     # band [20, 22]: y = [20, 19, 22.5, 21] -> deviation [0, 1, 0.5, 0]
-    # trapezoid, dx = 600 s = 1/6 h: ((0 + 1) / 2 + (1 + 0.5) / 2 + (0.5 + 0) / 2) / 6 = 1.5 / 6 = 0.25 K h
+    # trapezoid, dx = 600 s = 1/6 h: ((0 + 1) / 2 + (1 + 0.5) / 2 + (0.5 + 0) / 2) / 6 = 1.5 / 6 =
+    # 0.25 K h
     assert thermal_discomfort([20.0, 19.0, 22.5, 21.0], 20.0, 22.0) == pytest.approx(0.25, rel=REL)
     # a band that moves with the schedule: lower [18, 20], upper [20, 22], y = [17, 23]
     # deviation [1, 1]: (1 + 1) / 2 * (1/6) = 1/6 K h
-    assert thermal_discomfort([17.0, 23.0], [18.0, 20.0], [20.0, 22.0]) == pytest.approx(1 / 6, rel=REL)
+    assert thermal_discomfort([17.0, 23.0], [18.0, 20.0], [20.0, 22.0]) == pytest.approx(1 / 6,
+                                                                                         rel=REL)
     # inside the band: nothing; one sample has no duration
     assert thermal_discomfort([21.0, 21.5, 20.5], 20.0, 22.0) == 0.0
     assert thermal_discomfort([15.0], 20.0, 22.0) == 0.0
     # hourly samples (dt 3600 s): deviation [2, 0, 2] -> (2 + 0) / 2 + (0 + 2) / 2 = 2 K h
-    assert thermal_discomfort([18.0, 21.0, 24.0], 20.0, 22.0, dt_s=3600.0) == pytest.approx(2.0, rel=REL)
+    assert thermal_discomfort([18.0, 21.0, 24.0], 20.0, 22.0, dt_s=3600.0) == pytest.approx(2.0,
+                                                                                            rel=REL)
 
 
 def test_energy_peak_saturation_and_time_ratio_by_hand() -> None:
@@ -59,14 +63,18 @@ def test_summarize_adds_the_field_kpis_over_the_evaluated_steps() -> None:
     assert d["energy_kwh"] == pytest.approx(0.175, rel=REL)
     assert d["peak_w"] == 600.0  # the settled-out 600 W of step 0 does not count, step 1's does
     # at u_max: step 1 (1/6 h); at u_min: step 3 (1/6 h)
-    assert (d["saturated_max_h"], d["saturated_min_h"]) == (pytest.approx(1 / 6), pytest.approx(1 / 6))
+    assert (d["saturated_max_h"], d["saturated_min_h"]) == (pytest.approx(1 / 6),
+                                                            pytest.approx(1 / 6))
     assert d["saturated_h"] == pytest.approx(1 / 3, rel=REL)
     # time ratio over all 5 solves: mean (4 + 1 + 2 + 3 + 5) / 5 = 3 ms -> 0.003 / 600 = 5e-6
     assert d["time_ratio"] == pytest.approx(5e-6, rel=REL)
     # other bounds and band: u clipped to [0, 300] W is [300, 300, 0, 150] over the evaluated steps:
     # 3 saturated steps = 0.5 h;
-    # band +- 2 K -> [19, 23]: only 23.5 leaves it: ((0 + 0) + (0 + 0.5) + (0.5 + 0)) / 2 / 6 = 1/12 K h
-    d2 = summarize(y, y, np.minimum(u, 300.0), np.full(5, 21.0), [1.0] * 5, np.zeros(5, bool), settle=1,
+    # band +- 2 K -> [19, 23]: only 23.5 leaves it: ((0 + 0) + (0 + 0.5) + (0.5 + 0)) / 2 / 6 = 1/12
+    # K h
+    d2 = summarize(y, y, np.minimum(u, 300.0), np.full(5, 21.0), [1.0] * 5, np.zeros(5, bool),
+                   settle=1,
                    u_bounds=(0.0, 300.0), comfort_band=2.0)
-    assert d2["saturated_h"] == pytest.approx(0.5, rel=REL)  # steps 1, 2 at 300 and 3 at 0; 4 at 150 not
+    # steps 1, 2 at 300 and 3 at 0; 4 at 150 not
+    assert d2["saturated_h"] == pytest.approx(0.5, rel=REL)
     assert d2["tdis_kh"] == pytest.approx(1 / 12, rel=REL)

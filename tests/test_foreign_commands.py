@@ -31,7 +31,8 @@ IDENT, CONTROL = 240, 72  # identification, then half a day of closed loop with 
 INTRUDER = Path(__file__).with_name("intruder.py")
 
 
-def test_foreign_commands_are_rejected_and_the_loop_equals_the_undisturbed_one(tmp_path: Path) -> None:
+def test_foreign_commands_are_rejected_and_the_loop_equals_the_undisturbed_one(
+        tmp_path: Path) -> None:
     env = ros_env(fresh_domain_id())
     n = IDENT + CONTROL
     bag = tmp_path / "bag"
@@ -41,7 +42,8 @@ def test_foreign_commands_are_rejected_and_the_loop_equals_the_undisturbed_one(t
                      log_dir=tmp_path, budget_s=120.0) for i, spec in enumerate(intruders)]
     try:
         with start_recorder(bag, ["/zone_temperature_true", "/status", "/heating_power"], env,
-                            tmp_path, ["--params-file", str(CONFIG / "recorder.yaml")]) as recorder, \
+                            tmp_path, ["--params-file",
+                                       str(CONFIG / "recorder.yaml")]) as recorder, \
                 NodeProcess("deepc_ros.nodes.controller_node",
                             controller_args("-p", f"ident_steps:={IDENT}", "-p", "method:=op"),
                             env, tmp_path, timeout=120.0) as controller, \
@@ -59,7 +61,8 @@ def test_foreign_commands_are_rejected_and_the_loop_equals_the_undisturbed_one(t
             sent.append(int(re.search(r"sent (\d+)", p.stdout_path.read_text()).group(1)))
     assert min(sent) > 0, sent  # every intruder really sent while the loop ran
 
-    ref, _ = run_closed_loop(PlantConfig(), ControllerConfig(ident_steps=IDENT, method="op"), CONTROL)
+    ref, _ = run_closed_loop(PlantConfig(), ControllerConfig(ident_steps=IDENT, method="op"),
+                             CONTROL)
     with BagReader(bag) as reader:
         y_true = {wire.step_of_stamp(m.header.stamp.sec, m.header.stamp.nanosec): m.temperature
                   for _, m in reader.iter_decoded(["/zone_temperature_true"])}
@@ -72,7 +75,8 @@ def test_foreign_commands_are_rejected_and_the_loop_equals_the_undisturbed_one(t
     # The recorder saw the typed floods too (the plant got them): the bag is no proof of calm.
     assert len(commands) > n
 
-    m = re.search(r"held (\d+), stale commands (\d+), invalid commands (\d+) \(by reason: ([^)]*)\), "
+    m = re.search(r"held (\d+), stale commands (\d+), invalid commands (\d+) \(by "
+                  r"reason: ([^)]*)\), "
                   r"other publishers (\d+)", plant_out)
     assert m, plant_out
     held, stale, invalid, reasons, others = m.groups()

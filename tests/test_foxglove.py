@@ -144,8 +144,11 @@ def test_every_topic_and_message_path_of_the_layout_exists() -> None:
 
 
 def test_layout_shows_what_the_loop_is_judged_by() -> None:
-    """The panels the docs promise: temperatures vs reference with the plan, power with the
-    plan, solve time and iterations, method, the guard flags, diagnostics, the raw status."""
+    """The panels the docs promise.
+
+    Temperatures vs reference with the plan, power with the plan, solve time and iterations, method,
+    the guard flags, diagnostics, the raw status.
+    """
     layout = load_layout()
     by_kind: Dict[str, set] = {}
     for _, kind, path in message_paths(layout):

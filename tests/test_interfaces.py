@@ -40,7 +40,7 @@ def filled(name: str) -> Any:
 
 
 def plain(value: Any) -> Any:
-    """A sequence field as a list (rclpy gives array.array, mcap_ros2 a list); others as they are."""
+    """A sequence field as a list (rclpy gives array.array, mcap_ros2 a list); others as given."""
     return value if isinstance(value, (str, bytes, int, float, bool)) else list(value)
 
 

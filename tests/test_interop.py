@@ -2,13 +2,13 @@
 # SPDX-License-Identifier: BSD-3-Clause
 """The lockstep run's bag read by an independent rosbag2 implementation, and its KPIs recomputed.
 
-``rosbags`` (a pure-Python rosbag2 reader, a test-only dependency) opens the bag folder through
-its metadata.yaml and decodes the CDR payloads with its own type store for ROS 2 Kilted, which
-does not know the package's own messages (deepc_ros_interfaces): it learns them from the
-definitions embedded in the bag (``get_types_from_msg``), as any reader without the interface
-package would. It must see the same topics, counts and values as the project's BagReader. From those decoded messages
-the closed loop's KPIs are recomputed here with plain numpy and compared with what
-``deepc-ros kpi --json`` reports.
+``rosbags`` (a pure-Python rosbag2 reader, a test-only dependency) opens the bag folder through its
+metadata.yaml and decodes the CDR payloads with its own type store for ROS 2 Kilted, which does not
+know the package's own messages (deepc_ros_interfaces): it learns them from the definitions embedded
+in the bag (``get_types_from_msg``), as any reader without the interface package would. It must see
+the same topics, counts and values as the project's BagReader. From those decoded messages the
+closed loop's KPIs are recomputed here with plain numpy and compared with what ``deepc-ros kpi
+--json`` reports.
 """
 from __future__ import annotations
 
@@ -30,7 +30,7 @@ SETTLE_STEPS = 3 * 6  # deepc-ros kpi's default: the first 3 h (6 steps of 600 s
 
 
 def rosbags_messages(bag: Path) -> Dict[str, List]:
-    """topic -> [(log time, decoded message)] in rosbags' order, through rosbags alone."""
+    """Topic -> [(log time, decoded message)] in rosbags' order, through rosbags alone."""
     store = get_typestore(Stores.ROS2_KILTED)
     out: Dict[str, List] = {}
     with Reader(bag) as reader:
@@ -93,9 +93,11 @@ def test_rosbags_decodes_the_same_values(lockstep_run: LockstepRun,
 
 def test_kpi_json_equals_numpy_recomputation_from_the_decoded_messages(
         lockstep_run: LockstepRun, decoded: Dict[str, List], tmp_path: Path) -> None:
-    """RMSE = sqrt(mean((y - r)^2)), smoothness = lag-1 sample autocorrelation of u (both
-    after the settle steps), solve-time median / p95 / max over all closed-loop steps, written
-    out with numpy from rosbags' decoding; deepc-ros kpi must report the same."""
+    """The KPIs written out with numpy from rosbags' decoding; deepc-ros kpi must report the same.
+
+    RMSE = sqrt(mean((y - r)^2)), smoothness = lag-1 sample autocorrelation of u (both after the
+    settle steps), solve-time median / p95 / max over all closed-loop steps.
+    """
     assert bag_kpi.main([str(lockstep_run.bag), "--json", str(tmp_path / "kpi.json")]) == 0
     got = json.loads((tmp_path / "kpi.json").read_text())["closed_loop"]
 

@@ -35,8 +35,11 @@ def test_rmse_by_hand() -> None:
 
 
 def test_smoothness_is_the_lag_1_sample_autocorrelation_by_hand() -> None:
-    """r_1 = sum_t (u_t - mean)(u_{t+1} - mean) / sum_t (u_t - mean)^2 (the sample ACF at lag
-    1, both sums around the mean of the whole series; not Pearson's r of u[:-1], u[1:])."""
+    """The smoothness r_1 = sum_t (u_t - mean)(u_{t+1} - mean) / sum_t (u_t - mean)^2.
+
+    The sample ACF at lag 1, both sums around the mean of the whole series; not Pearson's r of
+    u[:-1], u[1:].
+    """
     # u = [1, 2, 3, 4]: mean 2.5, d = [-1.5, -0.5, 0.5, 1.5]
     # num = (-1.5)(-0.5) + (-0.5)(0.5) + (0.5)(1.5) = 0.75 - 0.25 + 0.75 = 1.25
     # den = 2.25 + 0.25 + 0.25 + 2.25 = 5  ->  r_1 = 0.25  (Pearson's r of the pairs: 1)
@@ -54,9 +57,11 @@ def test_smoothness_is_the_lag_1_sample_autocorrelation_by_hand() -> None:
 
 
 def test_solve_time_statistics_follow_numpys_linear_percentile() -> None:
-    """median / p95 / max of the solve times; p95 interpolates linearly between order
-    statistics at rank 0.95 (n - 1), numpy's default and ``statistics.quantiles``' inclusive
-    method."""
+    """The median / p95 / max of the solve times.
+
+    P95 interpolates linearly between order statistics at rank 0.95 (n - 1), numpy's default and
+    ``statistics.quantiles``' inclusive method.
+    """
     n = 5
     steps = summarize(np.zeros(n), np.zeros(n), np.arange(n, dtype=float), np.zeros(n),
                       [10.0, 1.0, 4.0, 2.0, 3.0], np.zeros(n, bool))
@@ -73,8 +78,11 @@ def test_solve_time_statistics_follow_numpys_linear_percentile() -> None:
 
 
 def test_summarize_leaves_out_the_settle_steps_by_hand() -> None:
-    """RMSE and smoothness over the steps after ``settle``; solve times, fallbacks and the
-    step count over all steps (as documented in deepc-ros kpi's table footer)."""
+    """RMSE and smoothness over the steps after ``settle``.
+
+    Solve times, fallbacks and the step count over all steps (as documented in deepc-ros kpi's table
+    footer).
+    """
     r = np.full(5, 20.0)
     y_true = np.array([30.0, 23.0, 16.0, 20.0, 20.0])   # step 0 (e = 10) is settling
     y_meas = np.array([-50.0, 21.0, 19.0, 22.0, 18.0])
@@ -92,8 +100,11 @@ def test_summarize_leaves_out_the_settle_steps_by_hand() -> None:
 
 def _zone_run(method: str, e: List[float], u: List[float], solve: List[float],
               fallback: List[bool]) -> RecordedRun:
-    """One zone: step 0 identification, then one control step per entry (the first of them
-    the settle step), reference 20, measured error twice the true error."""
+    """One zone.
+
+    Step 0 identification, then one control step per entry (the first of them the settle step),
+    reference 20, measured error twice the true error.
+    """
     status: List[Dict] = [{"k": 0, "phase": "identification", "method": method, "u": 0.0,
                            "reference": 20.0, "solve_ms": 0.0, "fallback": False}]
     y_true, y_meas = {0: 20.0}, {0: 20.0}
@@ -106,8 +117,10 @@ def _zone_run(method: str, e: List[float], u: List[float], solve: List[float],
 
 
 def test_pooled_zone_totals_by_hand() -> None:
-    """The multi-zone total pools the samples of all zones for RMSE and solve times (not the
-    mean of the zones' RMSEs) and averages the zones' smoothness."""
+    """The multi-zone total pools the zones' samples for RMSE, solve times; averages smoothness.
+
+    Not the mean of the zones' RMSEs; the smoothness is the mean of the zones' values.
+    """
     settle_hours = 600.0 / 3600.0  # one 600 s step
     assert settle_steps(settle_hours) == 1
     a = _zone_run("op", e=[100.0, 1.0, -1.0, 1.0, -1.0], u=[100.0, 1.0, 2.0, 3.0, 4.0],

@@ -1,11 +1,13 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""Bags of the previous format (std_msgs types, the step in array labels, the status as JSON)
-still read: the lockstep run's typed bag is rewritten message by message into that format with
+"""Bags of the previous format (std_msgs types, the step in array labels, the status as JSON).
+
+They still read: the lockstep run's typed bag is rewritten message by message into that format with
 the project's BagWriter (the payloads built and serialized exactly as the nodes did before the
 typed messages), and both bags must give the same run, KPIs, identification and evaluation. The
 previous format had no ``applied_input`` (the plant's record of held steps): the rewritten bag
-leaves it out, so its held steps are inferred from the publish times, as for such bags."""
+leaves it out, so its held steps are inferred from the publish times, as for such bags.
+"""
 from __future__ import annotations
 
 import json
@@ -68,7 +70,8 @@ def write_previous_format(source: Path, folder: Path) -> Path:
             continue
         name = wire.base_name(message.topic)
         old: Optional[Any] = None
-        if message.topic == wire.CLOCK or name.startswith("zone_temperature") or name == wire.REFERENCE:
+        if (message.topic == wire.CLOCK or name.startswith("zone_temperature")
+                or name == wire.REFERENCE):
             data = message.data  # unchanged types
         else:
             msg = reader.decode(message)
@@ -91,8 +94,10 @@ def write_previous_format(source: Path, folder: Path) -> Path:
 
 
 def same(a: Dict[str, Any], b: Dict[str, Any]) -> bool:
-    """Equal as JSON, but for the bag's path and the wall-clock times of an evaluation's own
-    solves (the recorded solve times are data and must be equal)."""
+    """Equal as JSON, but for the bag's path and the wall-clock times of an evaluation's solves.
+
+    The recorded solve times are data and must be equal.
+    """
     def text(d: Dict[str, Any]) -> str:
         return json.dumps(recorded.json_safe({k: v for k, v in d.items()
                                               if k not in ("bag", "held_from")

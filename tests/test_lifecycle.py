@@ -22,22 +22,22 @@ from pathlib import Path
 from typing import Any, Dict, Iterator, List, Tuple
 
 import pytest
+from lockstep import ROOT, controller_args, plant_args, wait_exit
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.lifecycle import TransitionCallbackReturn
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rosutil import (NodeProcess, capture_status, forecast_msg, fresh_domain_id, ros_context,
+                     ros_env, wait_for)
 from sensor_msgs.msg import Temperature
 
 from deepc_ros import wire
-from deepc_ros.config import ControllerConfig, PlantConfig, STEPS_PER_DAY
+from deepc_ros.config import STEPS_PER_DAY, ControllerConfig, PlantConfig
 from deepc_ros.control.controller import ClosedLoopController
 from deepc_ros.nodes.common import loop_qos
 from deepc_ros.nodes.controller_node import ControllerNode
 from deepc_ros.nodes.lifecycle import LifecycleClient
 from deepc_ros.sim.building import BuildingPlant
-from lockstep import ROOT, controller_args, plant_args, wait_exit
-from rosutil import (NodeProcess, capture_status, forecast_msg, fresh_domain_id, ros_context,
-                     ros_env, wait_for)
 
 IDENT = 221  # the shortest identification for tini 6, tf 48
 SUCCESS = TransitionCallbackReturn.SUCCESS

@@ -2,9 +2,9 @@
 # SPDX-License-Identifier: BSD-3-Clause
 """``deepc-ros live``: the running loop's topics over the Foxglove WebSocket protocol.
 
-A lockstep loop (controller + plant processes) runs while ``deepc-ros live --port 0`` serves it;
-a WebSocket client (subprotocol ``foxglove.sdk.v1``: the foxglove-sdk server's name for the
-protocol formerly offered as ``foxglove.websocket.v1``, same messages) reads the advertised channels,
+A lockstep loop (controller + plant processes) runs while ``deepc-ros live --port 0`` serves it; a
+WebSocket client (subprotocol ``foxglove.sdk.v1``: the foxglove-sdk server's name for the protocol
+formerly offered as ``foxglove.websocket.v1``, same messages) reads the advertised channels,
 subscribes to ``/heating_power`` and ``/status`` before the plant starts, and decodes the binary
 message frames (opcode 0x01, subscription id uint32 LE, log time uint64 LE, CDR payload) with
 mcap_ros2's dynamic decoder built from the advertised schema text alone, as Foxglove does.
@@ -22,14 +22,14 @@ from typing import Any, Dict, List
 
 import pytest
 from lockstep import controller_args, plant_args, wait_exit
+from mcap.records import Schema
+from mcap_ros2.decoder import DecoderFactory
 from rosutil import NodeProcess, Process, fresh_domain_id, ros_env
 
 from deepc_ros import interfaces, wire
 from deepc_ros.nodes import live_node
 
 websockets = pytest.importorskip("websockets")
-from mcap_ros2.decoder import DecoderFactory  # noqa: E402
-from mcap.records import Schema  # noqa: E402
 
 IDENT, CONTROL = 240, 6
 N_STEPS = IDENT + CONTROL
@@ -67,7 +67,8 @@ async def _watch(url: str, start_plant, plant_done) -> Dict[str, Any]:
                 except asyncio.TimeoutError:
                     continue
                 if isinstance(raw, bytes):
-                    assert raw[0] == 0x01, f"binary opcode {raw[0]:#x}: expected 0x01 (message data)"
+                    assert raw[0] == 0x01, (f"binary opcode {raw[0]:#x}: expected 0x01 "
+                                            "(message data)")
                     sub_id, = struct.unpack_from("<I", raw, 1)
                     frames.setdefault(sub_id, []).append(raw)
                     continue

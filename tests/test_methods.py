@@ -27,7 +27,7 @@ from deepc_ros.studies.study import run_study
 
 ROOT = Path(__file__).resolve().parents[1]
 GAIN_SCALE = 1.1  # the dummy's input gain relative to IV's
-SHORT = dict(ident_steps=300)  # the shortest identification the Hankel depth allows is 221 samples
+SHORT = {"ident_steps": 300}  # the shortest identification the Hankel depth allows is 221 samples
 
 
 def dummy_predictor(model) -> LinearPredictor:
@@ -39,7 +39,8 @@ def dummy_predictor(model) -> LinearPredictor:
 @pytest.fixture
 def dummy():
     """The dummy method, registered for one test and removed afterwards."""
-    entry = methods.register(methods.Method("dummy", "Dummy DeePC", methods.DEEPC, predictor=dummy_predictor,
+    entry = methods.register(methods.Method("dummy", "Dummy DeePC", methods.DEEPC,
+                                            predictor=dummy_predictor,
                                             equation="eq. iv2b, G scaled", color="tab:orange"))
     try:
         yield entry
@@ -68,7 +69,8 @@ def test_unknown_name_is_a_config_error_naming_it_and_the_registered_ones(dummy)
 
 def test_registration_refuses_a_taken_name_and_a_bad_one():
     with pytest.raises(ConfigError, match="already registered"):
-        methods.register(methods.Method("iv", "IV again", methods.DEEPC, predictor=dummy_predictor, equation="-"))
+        methods.register(methods.Method("iv", "IV again", methods.DEEPC, predictor=dummy_predictor,
+                                        equation="-"))
     with pytest.raises(ConfigError, match="lower-case identifier"):
         methods.Method("Bad Name", "x", methods.DEEPC, predictor=dummy_predictor, equation="-")
     with pytest.raises(ConfigError, match="kind"):
@@ -109,7 +111,8 @@ def test_dummy_runs_in_the_closed_loop(dummy):
     iv = ctrl.model.predictor("iv")
     assert pred.name == "dummy"
     assert np.allclose(pred.G, GAIN_SCALE * iv.G) and np.allclose(pred.F, iv.F)
-    # A method without a lifted form runs its condensed form under formulation "lifted" (as ARX does).
+    # A method without a lifted form runs its condensed form under formulation "lifted" (as ARX
+    # does).
     lifted = build_qp(ctrl.model, "dummy", formulation="lifted")
     assert lifted.predictor.name == "dummy"
 
@@ -123,7 +126,8 @@ def test_dummy_without_a_constant_column_variant_refuses_affine(dummy):
 
 
 def test_dummy_is_reported_by_the_study(dummy, tmp_path):
-    cfg = StudyConfig(days=0.5, methods=("arx", "dummy"), scenarios=("with_gains",), settle_hours=1.0,
+    cfg = StudyConfig(days=0.5, methods=("arx", "dummy"), scenarios=("with_gains",),
+                      settle_hours=1.0,
                       controller=ControllerConfig(**SHORT))
     result = run_study(cfg, tmp_path, progress=False)
     kpi = json.loads((tmp_path / "kpi.json").read_text())
@@ -133,7 +137,8 @@ def test_dummy_is_reported_by_the_study(dummy, tmp_path):
     report = (tmp_path / "report.md").read_text()
     assert "| Dummy DeePC |" in report and "| ARX-MPC |" in report
     # A DeePC-kind method counts as DeePC in the paper's findings (ARX against the DeePC variants).
-    evidence = [f["evidence"] for f in kpi["findings"] if f["finding"] == "ARX-MPC has the smallest tracking RMSE"]
+    evidence = [f["evidence"] for f in kpi["findings"]
+                if f["finding"] == "ARX-MPC has the smallest tracking RMSE"]
     assert evidence and f"{row['rmse']:.4f}" in evidence[0]
 
 
@@ -171,7 +176,8 @@ def test_methods_subcommand(capsys, dummy):
 
 def test_run_demo_refuses_an_unknown_method_before_starting_nodes(tmp_path):
     out = tmp_path / "demo"
-    proc = subprocess.run(["bash", str(ROOT / "scripts" / "run_demo.sh"), "--method", "nosuch", "--out", str(out)],
+    proc = subprocess.run(["bash", str(ROOT / "scripts" / "run_demo.sh"), "--method", "nosuch",
+                           "--out", str(out)],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
     assert "--method nosuch" in proc.stderr and "unknown method 'nosuch'" in proc.stderr

@@ -21,20 +21,23 @@ FINDINGS = ("ARX-MPC has the smallest tracking RMSE", "ARX-MPC has the smoothest
 def test_interval_is_the_student_t_interval():
     c = interval([1.0, 2.0, 3.0])
     h = 4.302652729911275 * 1.0 / math.sqrt(3)  # t_{0.975, 2} * sd / sqrt(n)
-    assert c["mean"] == pytest.approx(2.0) and c["lo"] == pytest.approx(2 - h) and c["hi"] == pytest.approx(2 + h)
+    assert (c["mean"] == pytest.approx(2.0) and c["lo"] == pytest.approx(2 - h)
+            and c["hi"] == pytest.approx(2 + h))
     assert interval([5.0])["n"] == 1 and math.isnan(interval([5.0])["lo"])
     assert interval([float("nan"), 1.0, 3.0])["n"] == 2
 
 
 def _runs(values: dict[str, list[float]], key: str = "rmse", sc: str = "with_gains") -> list[dict]:
-    return [{"experiment": "main", "variant": sc, "label": m, "seed": s, "kpi": {key: v, "smoothness": 0.9}}
+    return [{"experiment": "main", "variant": sc, "label": m, "seed": s,
+             "kpi": {key: v, "smoothness": 0.9}}
             for m, vs in values.items() for s, v in enumerate(vs)]
 
 
 def test_paired_differences_use_matching_seeds():
     res = Results(_runs({"arx": [1.0, 2.0, 3.0], "iv": [1.1, 2.1, 3.1]}), 0.95)
     d = res.paired(("main", "with_gains", "iv"), ("main", "with_gains", "arx"), "rmse")
-    assert d["mean"] == pytest.approx(0.1) and d["hi"] - d["lo"] < 1e-9  # paired: no seed-to-seed spread
+    # paired: no seed-to-seed spread
+    assert d["mean"] == pytest.approx(0.1) and d["hi"] - d["lo"] < 1e-9
 
 
 @pytest.mark.parametrize("deepc, verdict", [
@@ -46,14 +49,17 @@ def test_arx_best_rmse_verdict(deepc, verdict):
     arx = [0.2, 0.2, 0.2, 0.2]
     res = Results(_runs({"arx": arx, "op": deepc, "bl": deepc, "iv": deepc}), 0.95)
     cfg = StudyConfig(scenarios=("with_gains",))
-    f = [v for v in verdicts(res, cfg, MonteCarloConfig(seeds=4, offset_seeds=0, robust_seeds=0, lifted_seeds=0))
+    f = [v
+         for v in verdicts(res, cfg, MonteCarloConfig(seeds=4, offset_seeds=0, robust_seeds=0,
+                                                      lifted_seeds=0))
          if v["finding"] == "ARX-MPC has the smallest tracking RMSE"]
     assert f[0]["verdict"] == verdict
 
 
 MC4 = MonteCarloConfig(seeds=4, offset_seeds=0, robust_seeds=0, lifted_seeds=0)
 # Defaults the rules below are written against (the synthetic values are chosen around them).
-assert (MC4.similar_rel, MC4.op_iv_rel, MC4.offset_threshold, MC4.ratio_equiv) == (0.10, 0.01, 0.05, 2.0)
+assert (MC4.similar_rel, MC4.op_iv_rel, MC4.offset_threshold, MC4.ratio_equiv) == (0.10, 0.01, 0.05,
+                                                                                   2.0)
 
 
 def _seed_runs(table: dict, experiment: str = "main") -> list[dict]:
@@ -78,8 +84,11 @@ def _const(v: float) -> list[float]:
 
 
 def _alt(mean: float, half: float) -> list[float]:
-    """Per-seed values alternating mean +- half: a paired interval that straddles the mean
-    widely (t_{0.975,3} = 3.18: half-width 3.18 * half * 2 / sqrt(3) / 2 = 1.84 half)."""
+    """Per-seed values alternating mean +- half.
+
+    A paired interval that straddles the mean widely (t_{0.975,3} = 3.18: half-width 3.18 * half * 2
+    / sqrt(3) / 2 = 1.84 half).
+    """
     return [mean + half, mean - half, mean + half, mean - half]
 
 
@@ -169,8 +178,11 @@ def test_compute_cost_verdict(bl, verdict):
 
 
 def test_compute_cost_verdict_reads_the_lifted_runs():
-    """The paper's forms take OP and BL from the lifted runs: slow lifted OP/BL with a fast
-    condensed BL still reproduce the paper there, while the condensed reading refutes it."""
+    """The paper's forms take OP and BL from the lifted runs.
+
+    Slow lifted OP/BL with a fast condensed BL still reproduce the paper there, while the condensed
+    reading refutes it.
+    """
     solve = {"arx": _const(1.0), "op": _const(4.0), "bl": _const(4.0), "iv": _const(1.2)}
     runs = _seed_runs({("with_gains", m): {"rmse": _const(0.2), "smoothness": _const(0.9),
                                            "solve_ms_median": solve[m]} for m in solve})
@@ -182,6 +194,7 @@ def test_compute_cost_verdict_reads_the_lifted_runs():
                  "condensed (all four as deepc_ros runs them)": "not reproduced",
                  "lifted (IV as eq. ivorig)": "reproduced"}
 
+
 def test_montecarlo_config_validated():
     with pytest.raises(ConfigError, match="seeds=1: expected an integer >= 2"):
         MonteCarloConfig(seeds=1)
@@ -192,14 +205,17 @@ def test_montecarlo_config_validated():
 def test_seeds_flag_defaults_to_20_and_plan_varies_noise_weather_excitation():
     assert build_parser().parse_args(["study", "--seeds"]).seeds == 20
     assert build_parser().parse_args(["study"]).seeds is None  # the single-seed study is unchanged
-    specs = plan(StudyConfig(), MonteCarloConfig(seeds=3, offset_seeds=1, robust_seeds=1, lifted_seeds=1))
-    main_arx = [s for s in specs if s.experiment == "main" and s.label == "arx" and s.variant == "with_gains"]
+    specs = plan(StudyConfig(), MonteCarloConfig(seeds=3, offset_seeds=1, robust_seeds=1,
+                                                 lifted_seeds=1))
+    main_arx = [s for s in specs if s.experiment == "main" and s.label == "arx"
+                and s.variant == "with_gains"]
     assert [s.plant.seed for s in main_arx] == [0, 1, 2]
     assert [s.controller.excitation_seed for s in main_arx] == [1, 2, 3]
     rbl = [s for s in specs if s.label == "rbl"]
     assert len(rbl) == 1 and rbl[0].controller.robust_bl and rbl[0].forecast == (2.0, 100.0)
     assert {s.label for s in specs if s.experiment == "forecast"} == {"arx", "op", "bl", "iv"}
-    assert {s.label for s in specs if s.experiment == "forecast_robust"} == {"arx", "op", "bl", "iv", "rbl"}
+    assert {s.label for s in specs if s.experiment == "forecast_robust"} == {"arx", "op", "bl",
+                                                                             "iv", "rbl"}
     assert len({s.seed for s in specs if s.experiment == "forecast"}) == 3  # every seed
     assert {s.method for s in specs if s.experiment == "lifted"} == {"op", "bl", "iv"}
 
@@ -207,7 +223,8 @@ def test_seeds_flag_defaults_to_20_and_plan_varies_noise_weather_excitation():
 def test_cli_montecarlo_writes_intervals_verdicts_and_figures(tmp_path):
     out = tmp_path / "mc"
     argv = ["study", "--seeds", "2", "--days", "3", "--offset-seeds", "1", "--robust-seeds", "1",
-            "--robust-days", "0.1", "--lifted-seeds", "1", "--lifted-steps", "2", "--out", str(out), "--quiet"]
+            "--robust-days", "0.1", "--lifted-seeds", "1", "--lifted-steps", "2", "--out", str(out),
+            "--quiet"]
     assert main(argv) == 0
     kpi = json.loads((out / "kpi.json").read_text())
     assert {f["finding"] for f in kpi["findings"]} == set(FINDINGS)
@@ -231,7 +248,8 @@ def test_cli_montecarlo_writes_intervals_verdicts_and_figures(tmp_path):
         png = out / f"{name}.png"
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
         assert f"({name}.png)" in report
-    assert kpi["n_runs"] == len(kpi["runs"]) and all(r["kpi"]["fallbacks"] == 0 for r in kpi["runs"])
+    assert kpi["n_runs"] == len(kpi["runs"]) and all(r["kpi"]["fallbacks"] == 0
+                                                     for r in kpi["runs"])
 
 
 def test_cli_rejects_bad_montecarlo_values(capsys):

@@ -1,15 +1,17 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""The --params-file YAMLs in config/ are generated from the node-params dataclasses, hold the
-core's defaults and parse the way rcl parses them."""
+"""The --params-file YAMLs in config/ are generated from the node-params dataclasses.
+
+They hold the core's defaults and parse the way rcl parses them.
+"""
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any, Dict
 
 import pytest
 import yaml
-import re
 from rosutil import fresh_domain_id, ros_context
 
 from deepc_ros import node_params as N
@@ -129,8 +131,8 @@ def test_node_params_reject_bad_values_naming_them(cls: type, flat: Dict[str, An
 def test_node_params_embed_the_core_configs() -> None:
     p = N.from_flat(ControllerNodeParams, {"tini": 5, "reference.day_setpoint": 20.5,
                                            "schedule": "arx, op", "qos_depth": 10})
-    assert p.controller == ControllerConfig(tini=5, reference=ControllerConfig().reference.__class__(
-        day_setpoint=20.5))
+    assert p.controller == ControllerConfig(
+        tini=5, reference=ControllerConfig().reference.__class__(day_setpoint=20.5))
     assert (p.schedule_methods, p.qos_depth) == (("arx", "op"), 10)
     plant = N.from_flat(PlantNodeParams, {"seed": 3, "weather.solar_peak": 400, "n_steps": 10})
     assert plant.plant.seed == 3 and plant.plant.weather.solar_peak == 400.0 and plant.n_steps == 10
@@ -185,7 +187,8 @@ def test_nodes_built_from_the_params_files_have_the_core_defaults(tmp_path: Path
         text = (CONFIG / "controller.yaml").read_text()
         text = re.sub(r"^    tini: 6\b", "    tini: 5", text, count=1, flags=re.M)
         changed.write_text(text.replace("day_setpoint: 21.0", "day_setpoint: 20.5"))
-        node = ControllerNode(context=context, cli_args=["--ros-args", "--params-file", str(changed)])
+        node = ControllerNode(context=context,
+                              cli_args=["--ros-args", "--params-file", str(changed)])
         try:
             assert node.config.tini == 5 and node.config.reference.day_setpoint == 20.5
             assert node.get_parameter("use_sim_time").value is True

@@ -22,11 +22,11 @@ from lockstep import (CONFIG, DAYS, IDENT, METHOD, N_STEPS, ROOT, RUN_BUDGET_S, 
 from mcap.reader import make_reader
 from rosutil import NodeProcess, fresh_domain_id, ros_env, start_recorder
 
+from deepc_ros import wire
 from deepc_ros.bags.bagfile import BagReader
 from deepc_ros.config import STEPS_PER_DAY, ControllerConfig, PlantConfig
-from deepc_ros.sim.loop import run_closed_loop
-from deepc_ros import wire
 from deepc_ros.nodes import common
+from deepc_ros.sim.loop import run_closed_loop
 
 EXPECTED_TYPES = {
     "/clock": "rosgraph_msgs/msg/Clock",
@@ -266,8 +266,10 @@ def test_run_demo_switches_per_day_and_equals_run_closed_loop(tmp_path: Path) ->
 
     kpis = bag_kpis(read_run(out / "bag"))
     settle = settle_steps(3.0)
-    segments = [(ident, ident + STEPS_PER_DAY, "arx", settle), (ident + STEPS_PER_DAY, None, "op", 0)]
-    assert [(s["method"], s["k_first"]) for s in kpis["segments"]] == [(m, a) for a, _, m, _ in segments]
+    segments = [(ident, ident + STEPS_PER_DAY, "arx", settle),
+                (ident + STEPS_PER_DAY, None, "op", 0)]
+    assert [(s["method"], s["k_first"]) for s in kpis["segments"]] == [(m, a)
+                                                                       for a, _, m, _ in segments]
     for got, (a, b, _, excluded) in zip(kpis["segments"], segments):
         sl = slice(a, b)
         want = summarize(ref.y_true[sl], ref.y_measured[sl], ref.u[sl], ref.reference[sl],

@@ -1,7 +1,10 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""The nodes' observability on ROS: /diagnostics of a lockstep run, lost messages counted from
-sequence gaps, a starved recorder that loses nothing, and what a SIGKILL costs."""
+"""The nodes' observability on ROS.
+
+/diagnostics of a lockstep run, lost messages counted from sequence gaps, a starved recorder that
+loses nothing, and what a SIGKILL costs.
+"""
 from __future__ import annotations
 
 import re
@@ -11,12 +14,11 @@ import time
 from pathlib import Path
 from typing import Dict, List, Optional, Tuple
 
-import pytest
+from lockstep import CONFIG, controller_args, plant_args, wait_exit
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rosutil import NodeProcess, fresh_domain_id, ros_context, ros_env, start_recorder, wait_for
-from lockstep import CONFIG, controller_args, plant_args, wait_exit
 
 from deepc_ros import diagnostics, wire
 from deepc_ros.bags.bagfile import BagReader

@@ -1,6 +1,6 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""The offset measurement (deepc_ros/studies/offset.py) and the offset variants (deepc_ros/control/offset.py)."""
+"""The offset measurement (deepc_ros/studies/offset.py) and its variants (control/offset.py)."""
 from __future__ import annotations
 
 from dataclasses import replace
@@ -9,15 +9,16 @@ from functools import partial
 import numpy as np
 import pytest
 
-from deepc_ros.sim.building import disturbance_profile
+from deepc_ros import methods
 from deepc_ros.config import ConfigError, ControllerConfig, PlantConfig, WeatherConfig
 from deepc_ros.control.controller import ClosedLoopController
-from deepc_ros.sim.loop import run_closed_loop
-from deepc_ros import methods
 from deepc_ros.control.offset import OffsetQP
-from deepc_ros.studies.offset import (GainsProfilePlant, VariantController, VariantModel,
-                                      initial_condition_carry_over, office_hours, offset_metrics, unsaturated)
 from deepc_ros.control.qp import CondensedQP
+from deepc_ros.sim.building import disturbance_profile
+from deepc_ros.sim.loop import run_closed_loop
+from deepc_ros.studies.offset import (GainsProfilePlant, VariantController, VariantModel,
+                                      initial_condition_carry_over, office_hours, offset_metrics,
+                                      unsaturated)
 
 NO_GAINS = replace(WeatherConfig(), gains_on=0.0, gains_off=0.0)
 
@@ -38,7 +39,8 @@ def test_office_hours_is_the_gains_schedule():
 
 def test_unsaturated_needs_the_whole_window_inside():
     u = np.array([300, 300, 0, 300, 300, 300, 600, 300.0])
-    assert unsaturated(u, 0, 600, window=2).tolist() == [False, False, False, False, False, True, False, False]
+    assert unsaturated(u, 0, 600, window=2).tolist() == [False, False, False, False, False, True,
+                                                         False, False]
 
 
 def test_offset_metrics_split_regimes_and_exclude_saturation():
@@ -78,7 +80,8 @@ def test_disturbance_estimate_is_the_one_step_error_and_resets_on_a_gap(identifi
     rng = np.random.default_rng(2)
     p0 = rng.standard_normal(120) * 0.3
     sol = qp.solve(p0, np.zeros(48))
-    # The next known vector: histories shifted by one, the applied input and a new measurement appended.
+    # The next known vector: histories shifted by one, the applied input and a new measurement
+    # appended.
     p1 = p0.copy()
     p1[:5], p1[5] = p0[1:6], sol.u[0]
     p1[6:16], p1[16:18] = p0[8:18], [0.1, -0.2]
@@ -95,7 +98,8 @@ def test_affine_arx_constant_follows_the_recursion(identified):
     arx = pred.meta["model"]
     expected = np.zeros(48)
     for j in range(48):
-        expected[j] = arx.const + sum(arx.a[i] * expected[j - 1 - i] for i in range(arx.na) if j - 1 - i >= 0)
+        expected[j] = arx.const + sum(arx.a[i] * expected[j - 1 - i] for i in range(arx.na)
+                                      if j - 1 - i >= 0)
     assert np.allclose(c, expected)
 
 
@@ -121,7 +125,7 @@ def test_variant_model_knobs(identified):
 
 
 def test_offset_free_removes_the_offset_of_a_bias_change():
-    """A bias that appears after identification offsets the paper's controller; offset_free removes it."""
+    """A bias that appears after identification offsets the controller; offset_free removes it."""
     plant = PlantConfig(scenario="with_gains", weather=NO_GAINS)
     factory = partial(GainsProfilePlant, switch_step=720, before=0.0, after=1.0)
     out = {}
@@ -135,7 +139,8 @@ def test_offset_free_removes_the_offset_of_a_bias_change():
 
 
 def test_gains_profile_plant_adds_the_bias_at_the_switch():
-    base = GainsProfilePlant(PlantConfig(weather=NO_GAINS), 100, 48, switch_step=40, before=0.5, after=2.0)
+    base = GainsProfilePlant(PlantConfig(weather=NO_GAINS), 100, 48, switch_step=40, before=0.5,
+                             after=2.0)
     assert np.all(base.w[:40, 2] == 0.5) and np.all(base.w[40:, 2] == 2.0)
 
 

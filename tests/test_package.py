@@ -1,8 +1,9 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""The package's metadata matches its code: package.xml names every runtime dependency that
-``deepc_ros/`` imports, LICENSE is the license package.xml and setup.py state, and setup.py
-installs files that exist.
+"""The package's metadata matches its code.
+
+Package.xml names every runtime dependency that ``deepc_ros/`` imports, LICENSE is the license
+package.xml and setup.py state, and setup.py installs files that exist.
 
 The table below maps each third-party top-level module to the rosdep key that provides it.
 A module without a rosdep key is a documented exception: package.xml says so in a comment,
@@ -45,14 +46,17 @@ MODULE_KEYS: Dict[str, str] = {
     "deepc_ros_interfaces": "deepc_ros_interfaces",
 }
 #: Modules that no rosdep key provides: installed with pip at requirements.txt's pin.
-PIP_ONLY: Dict[str, str] = {"osqp": "osqp", "pvlib": "pvlib", "foxglove": "foxglove-sdk"}  # module -> pip distribution
+# module -> pip distribution
+PIP_ONLY: Dict[str, str] = {"osqp": "osqp", "pvlib": "pvlib", "foxglove": "foxglove-sdk"}
 #: The SPDX id of package.xml's <license> -> the first line of its LICENSE text.
 LICENSE_TITLES = {"BSD-3-Clause": "BSD 3-Clause License"}
 
 
 def imported_modules() -> Dict[str, Set[str]]:
-    """Third-party top-level modules that ``deepc_ros/`` imports -> the files importing them
-    (static imports, and the message packages the nodes import by name from deepc_ros.wire)."""
+    """Third-party top-level modules that ``deepc_ros/`` imports -> the files importing them.
+
+    Static imports, and the message packages the nodes import by name from deepc_ros.wire.
+    """
     found: Dict[str, Set[str]] = {}
     for path in sorted((ROOT / PACKAGE).rglob("*.py")):
         rel = str(path.relative_to(ROOT))

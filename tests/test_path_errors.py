@@ -1,11 +1,14 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""Unreadable inputs and unwritable outputs: every ``deepc-ros`` command that reads a bag or
-writes files ends with exit code 2 and one line naming the path and the reason, no traceback.
+"""Unreadable inputs and unwritable outputs.
+
+Every ``deepc-ros`` command that reads a bag or writes files ends with exit code 2 and one line
+naming the path and the reason, no traceback.
 
 The tests run as root, which reads and writes through any permission bits; the commands run
 under ``setpriv`` with CAP_DAC_OVERRIDE and CAP_DAC_READ_SEARCH dropped, so that ``chmod 000``
-really denies (a probe checks that it does, otherwise the tests are skipped with the reason)."""
+really denies (a probe checks that it does, otherwise the tests are skipped with the reason).
+"""
 from __future__ import annotations
 
 import os

@@ -1,11 +1,13 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""Implausible but finite forecasts (hypothesis): values up to +-1e300 at any lead, any column
-and any step, fed to the controller core as the node runs it (ClosedLoopController behind
-FaultGuard, no ROS). Every applied input is finite and inside [u_min, u_max], every value
-outside the configured physical ranges is rejected and substituted, and no solve falls back or
-reports non-convexity. A control run with the ranges opened up shows that the same values do
-break the QP, so the property tests the ranges and not luck."""
+"""Implausible but finite forecasts (hypothesis).
+
+Values up to +-1e300 at any lead, any column and any step, fed to the controller core as the node
+runs it (ClosedLoopController behind FaultGuard, no ROS). Every applied input is finite and inside
+[u_min, u_max], every value outside the configured physical ranges is rejected and substituted, and
+no solve falls back or reports non-convexity. A control run with the ranges opened up shows that the
+same values do break the QP, so the property tests the ranges and not luck.
+"""
 from __future__ import annotations
 
 import math
@@ -26,7 +28,8 @@ IDENT = 120  # long enough for the solar column to vary (the plant starts at mid
 CONTROL = 30
 N = IDENT + CONTROL
 METHODS = ("arx", "op", "bl", "iv")
-WIDE = dict(ambient_min=-1.7e308, ambient_max=1.7e308, solar_min=-1.7e308, solar_max=1.7e308)
+WIDE = {"ambient_min": -1.7e308, "ambient_max": 1.7e308, "solar_min": -1.7e308,
+        "solar_max": 1.7e308}
 
 # (step, lead, column, value): finite extremes, and values just outside the default ranges.
 extreme = st.one_of(
@@ -115,12 +118,13 @@ def test_step_sync_counts_an_implausible_forecast_as_rejected() -> None:
     assert [r.forecast for r in ready] in ([], [None])
 
 
-@pytest.mark.parametrize("ranges", [dict(ambient_min=10.0, ambient_max=-10.0),
-                                    dict(solar_min=0.0, solar_max=0.0),
-                                    dict(solar_max=math.inf), dict(ambient_min=math.nan)])
+@pytest.mark.parametrize("ranges", [{"ambient_min": 10.0, "ambient_max": -10.0},
+                                    {"solar_min": 0.0, "solar_max": 0.0},
+                                    {"solar_max": math.inf}, {"ambient_min": math.nan}])
 def test_bad_ranges_are_config_errors(ranges: Dict[str, float]) -> None:
     name = next(iter(ranges)).split("_")[0]
-    with pytest.raises(ConfigError, match=f"{name} range .*expected finite {name}_min < {name}_max"):
+    with pytest.raises(ConfigError,
+                       match=f"{name} range .*expected finite {name}_min < {name}_max"):
         ControllerConfig(**ranges)
 
 

@@ -1,9 +1,11 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""Property test (hypothesis) of the controller node's message handlers: random floats
-(NaN, inf, huge, tiny), random lengths, steps and stamps, random /clock jumps and runtime
-parameter changes, thousands of messages; every published command is finite and inside the
-bounds in force, and no handler raises."""
+"""Property test (hypothesis) of the controller node's message handlers.
+
+Random floats (NaN, inf, huge, tiny), random lengths, steps and stamps, random /clock jumps and
+runtime parameter changes, thousands of messages; every published command is finite and inside the
+bounds in force, and no handler raises.
+"""
 from __future__ import annotations
 
 import math
@@ -11,14 +13,14 @@ from typing import Iterator, List, Tuple
 
 import numpy as np
 import pytest
+from deepc_ros_interfaces.msg import Forecast
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
-from rosutil import fresh_domain_id, ros_context
 from rosutil import forecast_msg
+from rosutil import fresh_domain_id, ros_context
 from sensor_msgs.msg import Temperature
-from deepc_ros_interfaces.msg import Forecast
 
 from deepc_ros import wire
 from deepc_ros.nodes.controller_node import ControllerNode
@@ -79,6 +81,7 @@ def event(draw) -> tuple:
 
 
 class Driver:
+
     def __init__(self, node: ControllerNode) -> None:
         self.node = node
         self.k = 0

@@ -1,7 +1,8 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""The replay waits for matched subscribers before its first message, like a ``ros2 bag play``
-that is started after its subscribers (deepc_ros/nodes/replay_node.py).
+"""The replay waits for matched subscribers before its first message.
+
+Like a ``ros2 bag play`` that is started after its subscribers (deepc_ros/nodes/replay_node.py).
 
 The bag is the session's lockstep bag (tests/lockstep.py); it is only read. The subscriber is
 an rclpy node in this process, on the replay's domain, subscribing to one recorded topic with
@@ -32,8 +33,10 @@ def run_replay(bag: Path, env: Dict[str, str], *args: str) -> subprocess.Complet
 
 @contextmanager
 def counting_subscriber(domain_id: int, bag: Path, topic: str) -> Iterator[List[bytes]]:
-    """A node subscribed to ``topic`` with the bag's recorded QoS; yields the list of the
-    serialized messages it received, in arrival order."""
+    """A node subscribed to ``topic`` with the bag's recorded QoS.
+
+    Yields the list of the serialized messages it received, in arrival order.
+    """
     from rclpy.executors import SingleThreadedExecutor
 
     from deepc_ros.nodes.replay_node import _import_message_type, _qos_profile

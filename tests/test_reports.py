@@ -2,11 +2,11 @@
 # SPDX-License-Identifier: BSD-3-Clause
 """The committed reports are what their builders make of the committed results.
 
-docs/montecarlo/report.md, docs/study/report.md and bench/results.md are each rendered again
-from the JSON committed beside them (kpi.json, results.json) and compared byte for byte, so a
-change to a builder that alters a report fails here until the report is regenerated with the
-project's own command (``deepc-ros study --seeds N ...``, ``deepc-ros study``, ``scripts/bench.sh``).
-Also the shared Markdown blocks of deepc_ros.studies.markdown.
+docs/montecarlo/report.md, docs/study/report.md and bench/results.md are each rendered again from
+the JSON committed beside them (kpi.json, results.json) and compared byte for byte, so a change to a
+builder that alters a report fails here until the report is regenerated with the project's own
+command (``deepc-ros study --seeds N ...``, ``deepc-ros study``, ``scripts/bench.sh``). Also the
+shared Markdown blocks of deepc_ros.studies.markdown.
 """
 from __future__ import annotations
 
@@ -36,7 +36,8 @@ def test_montecarlo_report_matches_committed_kpi_json():
 
     folder = ROOT / "docs" / "montecarlo"
     result = _nulls_to_nan(json.loads((folder / "kpi.json").read_text()))
-    # figures() writes a figure only when its runs are present; the committed PNGs are the ones it wrote
+    # figures() writes a figure only when its runs are present; the committed PNGs are the ones it
+    # wrote
     figs = {key: name for key, name in FIGURE_FILES.items() if (folder / name).exists()}
     assert figs, f"no figure of {sorted(FIGURE_FILES.values())} in {folder}"
     assert report(result, figs) == (folder / "report.md").read_text()
@@ -113,11 +114,14 @@ def test_montecarlo_report_shows_the_field_kpis_only_when_kpi_json_has_them():
                 v = 1.0 + i + 10 * j + 100 * n
                 by[m][key] = {"mean": v, "lo": v - 0.5, "hi": v + 0.5, "n": 20}
     after = report(result, {})
-    assert after.count("| Controller | discomfort [K h] | energy [kWh] | peak [W] | saturated [h] | time ratio |") \
+    assert after.count("| Controller | discomfort [K h] | energy [kWh] | peak [W] | saturated [h] "
+                       "| time ratio |") \
         == len(main)
     # ARX (j = 0) of the first scenario: value 1 + 100 n for the n-th key of FIELD_KPI_KEYS
     ratio = 1.0 + 100 * FIELD_KPI_KEYS.index("time_ratio")
     assert (f"| ARX-MPC | 1.000 [0.500, 1.500] | 101.00 [100.50, 101.50] | 201.0 [200.5, 201.5] | "
-            f"{301.0:.2f} [{300.5:.2f}, {301.5:.2f}] | {ratio:.2e} [{ratio - 0.5:.2e}, {ratio + 0.5:.2e}] |") in after
+            f"{301.0:.2f} [{300.5:.2f}, {301.5:.2f}] | {ratio:.2e} [{ratio - 0.5:.2e}, "
+            f"{ratio + 0.5:.2e}] |") in after
     # everything else is the report as before
-    assert after.replace("\n", "").startswith(before.split("The field's KPIs")[0].replace("\n", "")[:200])
+    assert after.replace("\n", "").startswith(before.split("The field's KPIs")[0].replace("\n",
+                                                                                          "")[:200])

@@ -1,6 +1,6 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""Imperfect forecasts (deepc_ros/sim/forecast.py) and robust bi-level DeePC (deepc_ros/control/robust.py)."""
+"""Imperfect forecasts (deepc_ros/sim/forecast.py) and robust bi-level DeePC (control/robust.py)."""
 from __future__ import annotations
 
 from functools import partial
@@ -8,13 +8,13 @@ from functools import partial
 import numpy as np
 import pytest
 
-from deepc_ros.sim.building import BuildingPlant
 from deepc_ros.config import ControllerConfig, OsqpConfig, PlantConfig
 from deepc_ros.control.controller import ClosedLoopController
-from deepc_ros.sim.loop import run_closed_loop
 from deepc_ros.control.qp import CondensedQP
 from deepc_ros.control.robust import RobustBLQP, lead_profile, uncertainty_box
+from deepc_ros.sim.building import BuildingPlant
 from deepc_ros.sim.forecast import ForecastErrorConfig, ForecastErrorPlant, forecast_errors
+from deepc_ros.sim.loop import run_closed_loop
 
 TIGHT = OsqpConfig(eps_abs=1e-9, eps_rel=1e-9, max_iter=100000)
 ERRORS = ForecastErrorConfig(ambient=2.0, solar=100.0, seed=4)
@@ -95,7 +95,8 @@ def test_feedback_gain_is_strictly_lower_block_triangular_and_robust(identified)
     nw = 2
     assert K.shape == (48, 96)
     for i in range(48):
-        assert not K[i, i * nw:].any()  # u_i never reacts to forecast errors of steps j >= i (eq. Kmatrix)
+        # u_i never reacts to forecast errors of steps j >= i (eq. Kmatrix)
+        assert not K[i, i * nw:].any()
     assert np.abs(K).max() > 1e-3  # and the feedback is really used
     # Robust input constraints: u = u_bar + K delta stays in the bounds for box vertices.
     ubar = qp._x[:48]

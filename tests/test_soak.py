@@ -1,9 +1,11 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""The soak test, shortened to 2.5 closed-loop days; ``scripts/soak.sh`` runs the full
-30 days. Seeded faults: bad and delayed messages, duplicates, dropped commands, one controller
-SIGKILL + restart, one recorder SIGTERM + restart into a new bag; the driver's own checks must all
-pass, and the accounting they rest on is asserted here once more."""
+"""The soak test, shortened to 2.5 closed-loop days; ``scripts/soak.sh`` runs the full 30 days.
+
+Seeded faults: bad and delayed messages, duplicates, dropped commands, one controller SIGKILL +
+restart, one recorder SIGTERM + restart into a new bag; the driver's own checks must all pass, and
+the accounting they rest on is asserted here once more.
+"""
 from __future__ import annotations
 
 import json
@@ -18,7 +20,8 @@ def test_short_soak_two_days_with_faults(tmp_path: Path) -> None:
     out = tmp_path / "soak"
     for _ in range(3):  # exit code 3: another run uses the domain; nothing started, try another
         proc = subprocess.run(
-            [sys.executable, str(Path(__file__).with_name("soak.py")), "--days", "2.5", "--ident-steps",
+            [sys.executable, str(Path(__file__).with_name("soak.py")), "--days", "2.5",
+             "--ident-steps",
              "221", "--seed", "1", "--bad-rate", "0.05", "--drop-rate", "0.006", "--out",
              str(out), "--quiet", "--timeout", "240"],
             env=ros_env(fresh_domain_id()), capture_output=True, text=True, timeout=300)
@@ -52,6 +55,7 @@ def test_short_soak_two_days_with_faults(tmp_path: Path) -> None:
     gap = r["gaps"]["recorder_restart"]
     assert r["steps_recorded"] == r["steps_simulated"] - gap["count"]
     if gap["count"]:  # the steps published while no recorder was subscribed
-        assert gap["sigterm_at_step"] <= gap["first"] <= gap["last"] <= gap["new_recorder_at_step"] + 1
+        assert (gap["sigterm_at_step"] <= gap["first"] <= gap["last"]
+                <= gap["new_recorder_at_step"] + 1)
     assert r["commands"]["all_finite_and_in_bounds"] and r["commands"]["recorded"] > 700
     assert r["plant"]["held"] == r["plant"]["steps_without_command"] >= f["dropped_commands"]

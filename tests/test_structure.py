@@ -1,6 +1,6 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""Structure of the installed package: no import cycle, rclpy only in deepc_ros.nodes, no test harness.
+"""Structure of the installed package: no import cycle, rclpy only in deepc_ros.nodes, no harness.
 
 The import graph is read from the source with ``ast`` (nothing is imported), so the tests see
 every ``import`` / ``from ... import`` of a deepc_ros module, function-level ones included, and
@@ -53,7 +53,7 @@ MODULES = _module_files()
 
 @dataclass
 class Imports:
-    """The deepc_ros modules one module imports (all levels, and module level only) and its external imports."""
+    """The deepc_ros modules one module imports (all levels; module level only), and its others."""
 
     internal_all: Set[str] = field(default_factory=set)
     internal_top: Set[str] = field(default_factory=set)
@@ -107,8 +107,8 @@ def _imports(module: str) -> Imports:
                 targets.append(sub if sub in MODULES else base)
         for target in targets:
             if target == PACKAGE or target.startswith(PACKAGE + "."):
-                # ``import deepc_ros.x.y`` of a name that is not a module (e.g. a typo) still points at
-                # its deepest existing module.
+                # ``import deepc_ros.x.y`` of a name that is not a module (e.g. a typo) still points
+                # at its deepest existing module.
                 while target not in MODULES and "." in target:
                     target = target.rsplit(".", 1)[0]
                 out.internal_all.add(target)
@@ -180,7 +180,7 @@ def _parents(module: str) -> List[str]:
 
 
 def _loaded_at_import(module: str) -> Set[str]:
-    """The deepc_ros modules that ``import module`` executes: parents, then module-level imports, transitively."""
+    """The deepc_ros modules that ``import module`` runs: parents, then module-level ones, deep."""
     seen: Set[str] = set()
     todo = [module]
     while todo:
@@ -227,7 +227,8 @@ def test_packages_do_not_load_matplotlib_at_import():
 def test_no_test_harness_in_the_installed_package():
     # Helpers of the test suite (tests/*.py that are not test files) and anything named like a test
     # or soak harness belong in tests/, never in the installed package.
-    helpers = {p.stem for p in TESTS_DIR.glob("*.py") if not p.stem.startswith("test_")} - {"__init__"}
+    helpers = {p.stem for p in TESTS_DIR.glob("*.py")
+               if not p.stem.startswith("test_")} - {"__init__"}
     assert "soak" in helpers  # the soak harness lives in tests/
     bad = []
     for module in sorted(MODULES):

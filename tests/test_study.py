@@ -58,6 +58,7 @@ def test_cli_rejects_bad_values(capsys):
     assert "days=0.0: expected > 0" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["study", "--methods", "arx,pid"])
-    assert "'arx,pid': expected a comma-separated list of arx, op, bl, iv" in capsys.readouterr().err
+    assert ("'arx,pid': expected a comma-separated list of arx, op, bl, iv"
+            in capsys.readouterr().err)
     assert main(["study", "--ident-steps", "100", "--out", "/nonexistent/x"]) == 2
     assert "expected >= 221" in capsys.readouterr().err

@@ -48,9 +48,9 @@ from rosutil import fresh_domain_id, ros_env
 
 from deepc_ros import wire
 from deepc_ros.bags.bagfile import BagReader
+from deepc_ros.bags.recorded import read_run
 from deepc_ros.config import STEPS_PER_DAY, ControllerConfig, PlantConfig
 from deepc_ros.sim.loop import run_closed_loop
-from deepc_ros.bags.recorded import read_run
 from deepc_ros.zones import write_zones_params, zone_specs
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -274,7 +274,7 @@ def _reference(index: int) -> Any:
 
 @pytest.mark.parametrize("discovery", ["env", "xml"])
 def test_plants_on_host_a_controllers_and_recorder_on_host_b(two_hosts: TwoHosts, tmp_path: Path,
-                                                              discovery: str) -> None:
+                                                             discovery: str) -> None:
     a, b = two_hosts.a, two_hosts.b
     # -- topology: each namespace has lo and its veth end, nothing else; the veth's other end
     # is the other namespace's; no route leaves the /30 (so nothing can reach the host's net).

@@ -88,7 +88,8 @@ def test_the_sample_files_january_as_the_raw_csv_says() -> None:
 
 def test_epw_rows_are_hour_ending_too(tmp_path: Path) -> None:
     """An EPW file with the synthetic values gives the same 10-minute series as the TMY3."""
-    head = ["LOCATION,Synthetic,NC,USA,TMY3,723170,36.10,-79.95,-5.0,273.0"] + [f"HEADER{i}" for i in range(7)]
+    head = ["LOCATION,Synthetic,NC,USA,TMY3,723170,36.10,-79.95,-5.0,273.0"] + [f"HEADER{i}"
+                                                                                for i in range(7)]
     lines = []
     for i in range(8760):
         day = np.datetime64("2001-01-01") + np.timedelta64(i // 24, "D")
@@ -107,7 +108,8 @@ def test_epw_rows_are_hour_ending_too(tmp_path: Path) -> None:
     (lambda rows: rows[1].__setitem__(GHI_COL, "Global (W/m^2)"), r"missing column\(s\) ghi"),
     (lambda rows: rows.pop(2 + 99), r"data row 100 \(line 102\) is 2 h after"),
     (lambda rows: rows[2 + 9].__setitem__(1, "09:00"), r"data row 10 \(line 12\) is 0 h after"),
-    (lambda rows: rows[2 + 41].__setitem__(TEMP_COL, "nan"), r"data row 42 \(line 44\): temp_air = nan"),
+    (lambda rows: rows[2 + 41].__setitem__(TEMP_COL,
+                                           "nan"), r"data row 42 \(line 44\): temp_air = nan"),
     (lambda rows: rows[2 + 12].__setitem__(GHI_COL, "-5"), r"data row 13 \(line 15\): ghi = -5.0;"),
 ])
 def test_a_bad_file_is_named_with_its_row(tmp_path: Path, edit, match: str) -> None:

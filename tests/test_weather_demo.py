@@ -34,17 +34,21 @@ def test_run_demo_on_a_weather_file_records_and_reports_it(tmp_path: Path) -> No
     weather = default_weather_file()
     out = tmp_path / "demo"
     proc = subprocess.run(["bash", str(ROOT / "scripts" / "run_demo.sh"), "--weather", weather,
-                           "--start", START, "--days", "1", "--ident-steps", str(IDENT), "--out", str(out)],
-                          env=ros_env(fresh_domain_id()), cwd=tmp_path, capture_output=True, text=True,
+                           "--start", START, "--days", "1", "--ident-steps", str(IDENT), "--out",
+                           str(out)],
+                          env=ros_env(fresh_domain_id()), cwd=tmp_path, capture_output=True,
+                          text=True,
                           timeout=120)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     sha = file_sha256(weather)
     # the kpi table names the weather from the bag and shows the field's KPIs
-    assert f"weather: {Path(weather).name} from {START} (with_gains, step 600 s, sha256 {sha[:12]})" \
-        in proc.stdout, proc.stdout
-    assert re.search(r"^segment\s+discomfort Kh\s+energy kWh\s+peak W\s+sat\. h\s+at max h\s+time ratio$",
+    assert (f"weather: {Path(weather).name} from {START} (with_gains, step 600 s, "
+            f"sha256 {sha[:12]})" in proc.stdout), proc.stdout
+    assert re.search(r"^segment\s+discomfort Kh\s+energy kWh\s+peak W\s+sat\. h\s+at max "
+                     r"h\s+time ratio$",
                      proc.stdout, re.M), proc.stdout
-    assert re.search(r"^closed loop(\s+\d+\.\d+){5}\s+\d\.\d+e[-+]\d+$", proc.stdout, re.M), proc.stdout
+    assert re.search(r"^closed loop(\s+\d+\.\d+){5}\s+\d\.\d+e[-+]\d+$", proc.stdout,
+                     re.M), proc.stdout
 
     from deepc_ros.bags.kpi import bag_kpis
     from deepc_ros.bags.recorded import read_run
@@ -65,7 +69,8 @@ def test_run_demo_on_a_weather_file_records_and_reports_it(tmp_path: Path) -> No
     assert np.max(np.abs(gen.y_true - ref.y_true)) > 0.1
 
     # evaluate reports the weather from the bag (its replay needs no weather file)
-    ev = subprocess.run([sys.executable, "-m", "deepc_ros.cli", "evaluate", str(out / "bag"), "--method", "arx"],
+    ev = subprocess.run([sys.executable, "-m", "deepc_ros.cli", "evaluate", str(out / "bag"),
+                         "--method", "arx"],
                         capture_output=True, text=True, timeout=120)
     assert ev.returncode == 0, ev.stdout + ev.stderr
     assert f"weather: {Path(weather).name} from {START}" in ev.stdout, ev.stdout

@@ -22,13 +22,13 @@ from typing import Callable, Dict, Optional
 import numpy as np
 import pytest
 import yaml
-from rosutil import NodeProcess, fresh_domain_id, ros_context, ros_env, start_recorder
+from rosutil import fresh_domain_id, ros_context, ros_env, start_recorder
 
 from deepc_ros.bags.bagfile import BagReader
 from deepc_ros.bags.kpi import bag_kpis, bag_namespaces, zones_kpis
+from deepc_ros.bags.recorded import read_run
 from deepc_ros.config import STEPS_PER_DAY, ConfigError, ControllerConfig, PlantConfig
 from deepc_ros.sim.loop import run_closed_loop
-from deepc_ros.bags.recorded import read_run
 from deepc_ros.zones import ZoneSpec, zone_specs, zones_params
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -217,7 +217,6 @@ def test_run_demo_four_zones_each_equals_its_single_zone_run(four_zones) -> None
 def test_controller_in_a_zone_identifies_from_its_own_run_of_a_multizone_bag(four_zones) -> None:
     from rclpy.parameter import Parameter
 
-    from deepc_ros.control.model import DataModel
     from deepc_ros.nodes.controller_node import ControllerNode
 
     proc, out = four_zones

@@ -54,8 +54,10 @@ _drawn: List[int] = []
 
 
 def fresh_domain_id() -> int:
-    """A ROS domain id (1..100) this process has not used lately, so that parallel runs never
-    cross-talk: random, from this pytest-xdist worker's share of the ids when there are workers.
+    """A ROS domain id (1..100) this process has not used lately.
+
+    So parallel runs never cross-talk: random, from this pytest-xdist worker's share of the ids
+    when there are workers.
 
     Returns
     -------
@@ -512,6 +514,7 @@ class Process:
         Parameters
         ----------
         stream : {"stdout", "stderr"}
+            The stream read.
 
         Returns
         -------
