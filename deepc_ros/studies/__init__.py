@@ -1,6 +1,6 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""Offline studies: the paper's study, the Monte-Carlo fidelity study, offset experiments and figures.
+"""Offline studies: the paper's study, the Monte-Carlo study, offset experiments and figures.
 
 Names are re-exported lazily (PEP 562), so ``import deepc_ros.studies`` loads neither the
 simulation nor matplotlib. Only ``plots`` and ``montecarlo_report`` import matplotlib; the
@@ -29,8 +29,8 @@ from deepc_ros._lazy import lazy_loader
 
 # public name -> the module of this package that defines it
 _EXPORTS = {
-    **dict.fromkeys(['run_study'], 'study'),
-    **dict.fromkeys(['MonteCarloConfig', 'run_montecarlo'], 'montecarlo'),
+    **dict.fromkeys(["run_study"], "study"),
+    **dict.fromkeys(["MonteCarloConfig", "run_montecarlo"], "montecarlo"),
 }
 
 __all__ = sorted(_EXPORTS)

@@ -1,7 +1,8 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""The offset question of the Monte-Carlo study: how a steady-state offset is measured, and the
-experiment knobs that probe where it comes from.
+"""The offset question of the Monte-Carlo study.
+
+How a steady-state offset is measured, and the experiment knobs that probe where it comes from.
 
 The paper (Sec. IV) sees a steady-state offset of OP and IV DeePC under the internal gains (an
 unobserved, biased input noise, eq. buildEq with w_3 hidden) and none for BL and ARX, and has no
@@ -89,7 +90,8 @@ def office_hours(k: np.ndarray, weather: WeatherConfig) -> np.ndarray:
     return occupied
 
 
-def unsaturated(u: np.ndarray, u_min: float, u_max: float, window: int, tol: float = 1e-3) -> np.ndarray:
+def unsaturated(u: np.ndarray, u_min: float, u_max: float, window: int,
+                tol: float = 1e-3) -> np.ndarray:
     """True where u stayed strictly inside (u_min, u_max) over the last ``window`` + 1 samples.
 
     Parameters
@@ -158,9 +160,12 @@ def _mean(x: np.ndarray, sel: np.ndarray) -> float:
 
 
 def offset_metrics(traj: "Trajectory", weather: WeatherConfig, u_min: float, u_max: float,
-                   pred1: np.ndarray | None = None, settle_h: float = 3.0, window: int = 6) -> dict[str, float]:
-    """Steady-state offsets [K] per regime, the saturated share of the flat samples, and, given the
-    controller's one-step predictions ``pred1[k]`` of y_{k+1}, their bias per regime.
+                   pred1: np.ndarray | None = None, settle_h: float = 3.0,
+                   window: int = 6) -> dict[str, float]:
+    """Steady-state offsets [K] per regime, the saturated share of the flat samples, their bias.
+
+    The bias per regime is that of the controller's one-step predictions ``pred1[k]`` of y_{k+1},
+    when given.
 
     Parameters
     ----------
@@ -208,9 +213,9 @@ class VariantModel(DataModel):
     ``center=False``: normalise by the standard deviation only, without removing the means (the
     paper: "the offset removal implicitly performs an estimation and correction of the unobserved
     bias"); ``drop_latest_y=True``: the DeePC initial condition y_ini loses its latest sample y_k
-    (the last row of Y_p is zeroed, so no method can use it): the standard DeePC convention, in which
-    u_t is paired with y_t and the measurement of the current step is predicted, not used. ARX keeps
-    y_k (eq. refmpc initialises it with the measured values).
+    (the last row of Y_p is zeroed, so no method can use it): the standard DeePC convention, in
+    which u_t is paired with y_t and the measurement of the current step is predicted, not used. ARX
+    keeps y_k (eq. refmpc initialises it with the measured values).
 
     Parameters
     ----------
@@ -230,7 +235,8 @@ class VariantModel(DataModel):
         if not center:
             n = self.norm
             self.norm = Normalizer(0.0, n.u_std, np.zeros_like(n.w_mean), n.w_std, 0.0, n.y_std)
-            self.un, self.wn, self.yn = self.norm.u(data.u), self.norm.w(data.w), self.norm.y(data.y)
+            self.un, self.wn, self.yn = (self.norm.u(data.u), self.norm.w(data.w),
+                                         self.norm.y(data.y))
             self.blocks = DataBlocks.from_signals(self.un, self.wn, self.yn[1:], cfg.tini, cfg.tf)
         if drop_latest_y:
             Yp = self.blocks.Yp.copy()
@@ -275,7 +281,8 @@ class VariantController(ClosedLoopController):
 
 
 class GainsProfilePlant(BuildingPlant):
-    """The building with a constant bias added to the internal gains (unit-less, eq. buildEq w_3):
+    """The building with a constant bias added to the internal gains (unit-less, eq. buildEq w_3).
+
     ``before`` for steps < ``switch_step`` (the identification experiment), ``after`` from then on.
 
     Parameters
@@ -302,10 +309,11 @@ class GainsProfilePlant(BuildingPlant):
 
 
 def initial_condition_carry_over(pred: LinearPredictor, tini: int, nw: int) -> np.ndarray:
-    """Sum of the coefficients on y_ini for each predicted step (how a method treats the initial
-    condition): a shift of the whole measured past by 1 shifts yhat_{k+j} by this much. A stable
-    model forgets it (-> 0 over the horizon); ~1 means a shift persists: an implicit output
-    disturbance model, the mechanism of offset-free control.
+    """Sum of the coefficients on y_ini for each predicted step.
+
+    It tells how a method treats the initial condition: a shift of the whole measured past by 1
+    shifts yhat_{k+j} by this much. A stable model forgets it (-> 0 over the horizon); ~1 means a
+    shift persists: an implicit output disturbance model, the mechanism of offset-free control.
 
     Parameters
     ----------

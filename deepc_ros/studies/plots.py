@@ -21,7 +21,8 @@ if TYPE_CHECKING:
     from deepc_ros.sim.loop import Trajectory
 
 __all__ = [
-    "identification_figure", "tracking_figure", "input_figure", "study_figures", "study_figure_files",
+    "identification_figure", "tracking_figure", "input_figure", "study_figures",
+    "study_figure_files",
 ]
 
 
@@ -30,7 +31,7 @@ def _hours(k: np.ndarray) -> np.ndarray:
 
 
 def identification_figure(traj: "Trajectory", path: Path) -> None:
-    """Fig. 1 (the paper's fig. wea): inputs, disturbances and output of the identification experiment.
+    """Fig. 1 (the paper's fig. wea): inputs, disturbances and output of the identification run.
 
     Parameters
     ----------
@@ -59,8 +60,9 @@ def identification_figure(traj: "Trajectory", path: Path) -> None:
     plt.close(fig)
 
 
-def tracking_figure(trajs: dict[str, "Trajectory"], path: Path, title: str, settle_h: float) -> None:
-    """Figs. 2/4 (fig. allY / allYnoin): zone temperature (black) against the reference (gray) per controller.
+def tracking_figure(trajs: dict[str, "Trajectory"], path: Path, title: str,
+                    settle_h: float) -> None:
+    """Figs. 2/4 (fig. allY / allYnoin): zone temperature (black), reference (gray) per controller.
 
     Parameters
     ----------
@@ -73,7 +75,8 @@ def tracking_figure(trajs: dict[str, "Trajectory"], path: Path, title: str, sett
     settle_h : float
         Hours of control left out at the start of each run (the settling time).
     """
-    fig, ax = plt.subplots(len(trajs), 1, figsize=(8, 2.0 * len(trajs) + 0.8), sharex=True, squeeze=False)
+    fig, ax = plt.subplots(len(trajs), 1, figsize=(8, 2.0 * len(trajs) + 0.8), sharex=True,
+                           squeeze=False)
     for a, (m, tr) in zip(ax[:, 0], trajs.items()):
         sel = tr.control_mask()
         sel[np.flatnonzero(sel)[:settle_steps(settle_h)]] = False
@@ -103,7 +106,8 @@ def input_figure(trajs: dict[str, "Trajectory"], path: Path, title: str, settle_
     settle_h : float
         Hours of control left out at the start of each run (the settling time).
     """
-    fig, ax = plt.subplots(len(trajs), 1, figsize=(8, 2.0 * len(trajs) + 0.8), sharex=True, squeeze=False)
+    fig, ax = plt.subplots(len(trajs), 1, figsize=(8, 2.0 * len(trajs) + 0.8), sharex=True,
+                           squeeze=False)
     for a, (m, tr) in zip(ax[:, 0], trajs.items()):
         sel = tr.control_mask()
         sel[np.flatnonzero(sel)[:settle_steps(settle_h)]] = False
@@ -118,7 +122,8 @@ def input_figure(trajs: dict[str, "Trajectory"], path: Path, title: str, settle_
     plt.close(fig)
 
 
-def study_figures(trajs: dict[str, dict[str, "Trajectory"]], cfg: "StudyConfig", out: Path) -> dict[str, str]:
+def study_figures(trajs: dict[str, dict[str, "Trajectory"]], cfg: "StudyConfig",
+                  out: Path) -> dict[str, str]:
     """Write the figures of a study (Figs. 1-5) into a folder.
 
     Parameters
@@ -141,7 +146,8 @@ def study_figures(trajs: dict[str, dict[str, "Trajectory"]], cfg: "StudyConfig",
     identification_figure(next(iter(trajs[first_sc].values())), out / next(files))
     for sc, by in trajs.items():
         label = _FIGURE_NUMBERS.get(sc, ("x", "x", sc))[2]
-        tracking_figure(by, out / next(files), f"Reference tracking [°C], {label}", cfg.settle_hours)
+        tracking_figure(by, out / next(files), f"Reference tracking [°C], {label}",
+                        cfg.settle_hours)
         input_figure(by, out / next(files), f"Control inputs [W], {label}", cfg.settle_hours)
     return figs
 
@@ -170,7 +176,8 @@ def study_figure_files(scenarios: list[str]) -> dict[str, str]:
         If ``scenarios`` is empty.
     """
     if not scenarios:
-        raise ValueError("study_figure_files: no scenario; expected at least one (e.g. ['with_gains'])")
+        raise ValueError("study_figure_files: no scenario; expected at least one (e.g. "
+                         "['with_gains'])")
     figs = {f"Fig. 1: identification data ({scenarios[0]})": "fig1_identification.png"}
     for sc in scenarios:
         ny, nu, label = _FIGURE_NUMBERS.get(sc, ("x", "x", sc))

@@ -161,7 +161,8 @@ def run_season_one(run: SeasonRun) -> dict[str, Any]:
         k=np.arange(n), y_true=y_true, y_measured=y_meas, u=u,
         reference=np.array([s.reference for s in rows]), w=plant.w[:n].copy(), phase=phase,
         method=[s.method for s in rows], solve_ms=np.array([s.solve_ms for s in rows]),
-        iterations=np.array([s.iterations for s in rows]), fallback=np.array([s.fallback for s in rows]),
+        iterations=np.array([s.iterations for s in rows]),
+        fallback=np.array([s.fallback for s in rows]),
         status=[s.status for s in rows])
     mask = traj.control_mask()
     bounds = (ctrl_cfg.u_min, ctrl_cfg.u_max)
@@ -201,14 +202,17 @@ def _deciding(by: dict[str, dict]) -> dict[str, float]:
 
 
 FINDINGS = {
-    "C1": ("ARX-MPC has the smallest tracking RMSE", "RMSE_ARX - min RMSE_DeePC [K]", lambda iv: iv["hi"] < 0),
-    "C2": ("ARX-MPC has the smoothest input", "smoothness_ARX - max smoothness_DeePC", lambda iv: iv["lo"] > 0),
+    "C1": ("ARX-MPC has the smallest tracking RMSE", "RMSE_ARX - min RMSE_DeePC [K]",
+           lambda iv: iv["hi"] < 0),
+    "C2": ("ARX-MPC has the smoothest input", "smoothness_ARX - max smoothness_DeePC",
+           lambda iv: iv["lo"] > 0),
     "C3": ("the DeePC variants perform similarly", "(max - min) / mean of the DeePC RMSEs",
            lambda iv: iv["hi"] <= SIMILAR_REL),
-    "C4": ("OP and IV DeePC are nearly identical", "abs(RMSE_OP - RMSE_IV) / RMSE_IV", lambda iv: iv["hi"] <= OP_IV_REL),
+    "C4": ("OP and IV DeePC are nearly identical", "abs(RMSE_OP - RMSE_IV) / RMSE_IV",
+           lambda iv: iv["hi"] <= OP_IV_REL),
     "C5": ("OP and IV DeePC show a steady-state offset under internal gains, BL and ARX do not",
-           "min(|shift_OP|, |shift_IV|) - 2 max(|shift_ARX|, |shift_BL|) [K], shift = offset with minus "
-           "without gains", lambda iv: iv["lo"] > 0),
+           "min(|shift_OP|, |shift_IV|) - 2 max(|shift_ARX|, |shift_BL|) [K], shift = "
+           "offset with minus without gains", lambda iv: iv["lo"] > 0),
 }
 
 
@@ -238,10 +242,13 @@ def season_findings(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
             for cid, v in _deciding(by).items():
                 per.setdefault((cid, sc), []).append(float(v))
         if "with_gains" in scen and "without_gains" in scen and all(
-                m in scen["with_gains"] and m in scen["without_gains"] for m in ("arx", "op", "bl", "iv")):
-            shift = {m: scen["with_gains"][m]["steady_offset"] - scen["without_gains"][m]["steady_offset"]
+                m in scen["with_gains"] and m in scen["without_gains"]
+                for m in ("arx", "op", "bl", "iv")):
+            shift = {m: scen["with_gains"][m]["steady_offset"]
+                     - scen["without_gains"][m]["steady_offset"]
                      for m in ("arx", "op", "bl", "iv")}
-            v = min(abs(shift["op"]), abs(shift["iv"])) - 2 * max(abs(shift["arx"]), abs(shift["bl"]))
+            v = min(abs(shift["op"]), abs(shift["iv"])) - 2 * max(abs(shift["arx"]),
+                                                                  abs(shift["bl"]))
             per.setdefault(("C5", "with_gains vs without_gains"), []).append(float(v))
     out = []
     for (cid, sc), values in per.items():
@@ -251,7 +258,8 @@ def season_findings(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
             iv_decide = {"lo": iv["mean"], "hi": iv["mean"]}
         else:
             iv_decide = iv
-        out.append({"id": cid, "finding": finding, "scenario": sc, "quantity": quantity, "interval": iv,
+        out.append({"id": cid, "finding": finding, "scenario": sc, "quantity": quantity,
+                    "interval": iv,
                     "values": values, "reproduced": bool(decide(iv_decide))})
     return sorted(out, key=lambda f: (f["id"], f["scenario"]))
 
@@ -262,8 +270,9 @@ def _pool_map(runs: list[SeasonRun], workers: int, progress: bool) -> list[dict[
     def report(i: int, r: dict[str, Any]) -> None:
         if progress:
             k = r["kpi"]
-            print(f"[{i}/{len(runs)}] seed {r['seed']} {r['scenario']:13s} {r['method']:3s}  RMSE {k['rmse']:.4f} K  "
-                  f"discomfort {k['tdis_kh']:.1f} K h  energy {k['energy_kwh']:.0f} kWh  ({r['run_s']:.1f} s)",
+            print(f"[{i}/{len(runs)}] seed {r['seed']} {r['scenario']:13s} {r['method']:3s}  RMSE "
+                  f"{k['rmse']:.4f} K  discomfort {k['tdis_kh']:.1f} K h  energy "
+                  f"{k['energy_kwh']:.0f} kWh  ({r['run_s']:.1f} s)",
                   file=sys.stderr, flush=True)
 
     if workers <= 1:
@@ -272,7 +281,8 @@ def _pool_map(runs: list[SeasonRun], workers: int, progress: bool) -> list[dict[
             out.append(run_season_one(run))
             report(i, out[-1])
         return out
-    saved = {k: os.environ.get(k) for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
+    saved = {k: os.environ.get(k)
+             for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
     for k in saved:
         os.environ[k] = "1"
     try:
@@ -345,18 +355,22 @@ def run_season(cfg: StudyConfig, seeds: int = 2, reidentify_days: int = 0, days:
             keys = [k for k, v in rs[0]["kpi"].items() if isinstance(v, (int, float))]
             summary[sc][m] = {k: interval([r["kpi"][k] for r in rs]) for k in keys}
             months[sc][m] = {mo: {k: float(np.mean([r["months"][mo][k] for r in rs]))
-                                  for k in rs[0]["months"][mo] if isinstance(rs[0]["months"][mo][k], (int, float))}
+                                  for k in rs[0]["months"][mo]
+                                  if isinstance(rs[0]["months"][mo][k], (int, float))}
                              for mo in rs[0]["months"]}
     from deepc_ros.sim.weather import read_weather
     hw = read_weather(cfg.plant.weather_file)
     result = {"command": command, "seeds": list(range(cfg.seed, cfg.seed + seeds)), "days": days,
               "reidentify_days": reidentify_days,
-              "weather": {"file": Path(cfg.plant.weather_file).name, "site": hw.site, "kind": hw.kind,
+              "weather": {"file": Path(cfg.plant.weather_file).name, "site": hw.site,
+                          "kind": hw.kind,
                           "closed_loop_from": SEASON_START,
                           "identification_from": _ident_start(cfg.controller.ident_steps)},
               "summary": summary, "months": months, "findings": season_findings(results),
-              "runs": [{k: v for k, v in r.items() if k != "run_s"} | {"run_s": r["run_s"]} for r in results],
-              "config": _portable(to_dict(cfg)), "workers": workers, "wall_s": time.perf_counter() - t0}
+              "runs": [{k: v for k, v in r.items() if k != "run_s"} | {"run_s": r["run_s"]}
+                       for r in results],
+              "config": _portable(to_dict(cfg)), "workers": workers,
+              "wall_s": time.perf_counter() - t0}
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
@@ -391,20 +405,21 @@ def _run_time_note(result: dict[str, Any]) -> list[str]:
     per_seed = run_s / len(result["seeds"]) / workers  # one seed's 8 runs on the pool
     fit = int(SEASON_BUDGET_S // per_seed) if per_seed > 0 else 0
     verdict = (f"{fit} seed(s) fit {SEASON_BUDGET_S:.0f} s at this cost" if fit >= 1 else
-               f"not even one seed fits {SEASON_BUDGET_S:.0f} s at this cost, so the report keeps its "
-               f"{len(result['seeds'])} seeds")
+               f"not even one seed fits {SEASON_BUDGET_S:.0f} s at this cost, so the "
+               f"report keeps its {len(result['seeds'])} seeds")
     return paragraph(
-        f"Run time: {result['wall_s']:.0f} s wall for {len(runs)} runs on {workers} worker processes, "
-        f"{run_s:.0f} s of run time for {steps:,} steps (the identification days included): "
-        f"{1e3 * run_s / steps:.2f} ms per step, about {per_seed:.0f} s of wall time per seed. Most of a "
-        "step is the OSQP solve and the controller's fixed per-step work (bench/README.md, section "
-        f"season, measures it against the plain closed loop); {verdict}. "
+        f"Run time: {result['wall_s']:.0f} s wall for {len(runs)} runs on {workers} "
+        f"worker processes, {run_s:.0f} s of run time for {steps:,} steps (the identification "
+        f"days included): {1e3 * run_s / steps:.2f} ms per step, about {per_seed:.0f} s of wall "
+        "time per seed. Most of a step is the OSQP solve and the controller's fixed per-step work "
+        f"(bench/README.md, section season, measures it against the plain closed loop); {verdict}. "
         "`--season-days N` shortens the season for a quick look.")
 
 
 def _span(values: list[float], spec: str) -> str:
     lo, hi = min(values), max(values)
-    return format(lo, spec) if format(lo, spec) == format(hi, spec) else f"{format(lo, spec)}-{format(hi, spec)}"
+    return (format(lo, spec) if format(lo, spec) == format(hi, spec)
+            else f"{format(lo, spec)}-{format(hi, spec)}")
 
 
 def _overheating_section(result: dict[str, Any]) -> list[str]:
@@ -423,23 +438,27 @@ def _overheating_section(result: dict[str, Any]) -> list[str]:
             hours = ks[0]["evaluated_steps"] * DT_S / 3600.0
             rows.append([sc, mo, f"{hours:.0f}", _span([k["saturated_min_h"] for k in ks], ".0f"),
                          _span([100.0 * k["saturated_min_h"] / hours for k in ks], ".0f"),
-                         _span([k["tdis_kh"] for k in ks], ".0f"), _span([k["rmse"] for k in ks], ".2f")])
+                         _span([k["tdis_kh"] for k in ks], ".0f"),
+                         _span([k["rmse"] for k in ks], ".2f")])
     if not rows:
         return []
     return (heading("Why the season's RMSE is large: overheating without cooling")
-            + paragraph("The heater is the only actuator and it can only heat (u_min = 0 W); the building has "
-                        "no cooling. When the solar gains (and, in the with-gains scenario, the internal gains) "
-                        "hold the zone above its set point, the best any controller can do is switch the heater "
-                        "off and wait for the zone to cool, so the error of those hours belongs to the weather, "
-                        "not to the method. The table gives, per month, the hours with the input at 0 W and "
-                        "their share of the month's evaluated hours, beside the month's discomfort and RMSE "
-                        "(the range over the methods of the means over the seeds). The months with the most "
-                        "hours at 0 W (November, February and March, milder and with more sun per hour of heating "
-                        "demand) carry almost all of "
-                        "the discomfort and the large RMSE; in January, when the heater is needed almost all "
-                        "the time, every method tracks the set point to about 0.3-0.4 K. The season's RMSE "
-                        "therefore measures mostly the missing cooling, not the controllers.")
-            + md_table(("scenario", "month", "hours", "at 0 W [h]", "at 0 W [%]", "discomfort [K h]", "RMSE [K]"),
+            + paragraph("The heater is the only actuator and it can only heat (u_min = 0 W); the "
+                        "building has no cooling. When the solar gains (and, in the with-gains "
+                        "scenario, the internal gains) hold the zone above its set point, the best "
+                        "any controller can do is switch the heater off and wait for the zone to "
+                        "cool, so the error of those hours belongs to the weather, not to the "
+                        "method. The table gives, per month, the hours with the input at 0 W and "
+                        "their share of the month's evaluated hours, beside the month's discomfort "
+                        "and RMSE (the range over the methods of the means over the seeds). The "
+                        "months with the most hours at 0 W (November, February and March, milder "
+                        "and with more sun per hour of heating demand) carry almost all of the "
+                        "discomfort and the large RMSE; in January, when the heater is needed "
+                        "almost all the time, every method tracks the set point to about 0.3-0.4 "
+                        "K. The season's RMSE therefore measures mostly the missing cooling, not "
+                        "the controllers.")
+            + md_table(("scenario", "month", "hours", "at 0 W [h]", "at 0 W [%]",
+                        "discomfort [K h]", "RMSE [K]"),
                        rows) + [""])
 
 
@@ -460,49 +479,61 @@ def report(result: dict[str, Any]) -> str:
     w = result["weather"]
     n_seeds = len(result["seeds"])
     parts = [["# deepc_ros heating-season study", ""] + paragraph(
-        f"Generated by `{result['command']}` in {result['wall_s']:.0f} s. Weather: `{w['file']}` ({w['site']}, "
-        f"{w['kind'].upper()}; dry-bulb temperature interpolated between hourly stamps, GHI held over its hour as "
-        f"the model's solar input). Identification from {w['identification_from']} (identified once"
-        + (f", re-identified every {result['reidentify_days']} days from the latest closed-loop data"
+        f"Generated by `{result['command']}` in {result['wall_s']:.0f} s. Weather: `{w['file']}` "
+        f"({w['site']}, {w['kind'].upper()}; dry-bulb temperature interpolated between hourly "
+        "stamps, GHI held over its hour as the model's solar input). Identification from "
+        f"{w['identification_from']} (identified once"
+        + (f", re-identified every {result['reidentify_days']} days from the latest "
+           "closed-loop data"
            if result["reidentify_days"] else "")
         + f"), closed loop from {w['closed_loop_from']} for {result['days']} days; seeds "
-        f"{result['seeds'][0]}..{result['seeds'][-1]} ({n_seeds}) vary the measurement noise and the "
-        "excitation. Values are means over the seeds with 95 % Student-t intervals in brackets.")
+        f"{result['seeds'][0]}..{result['seeds'][-1]} ({n_seeds}) vary the measurement "
+        "noise and the excitation. Values are means over the seeds with 95 % Student-t intervals "
+        "in brackets.")
         + _run_time_note(result)]
     for sc, by in result["summary"].items():
         rows = [[method_table.get(m).label, _ci(k["rmse"], ".4f"), _ci(k["smoothness"], ".4f"),
                  _ci(k["tdis_kh"], ".1f"), _ci(k["energy_kwh"], ".0f"), _ci(k["peak_w"], ".0f"),
-                 _ci(k["saturated_max_h"], ".1f"), _ci(k["time_ratio"], ".1e"), _ci(k["fallbacks"], ".0f")]
+                 _ci(k["saturated_max_h"], ".1f"), _ci(k["time_ratio"], ".1e"),
+                 _ci(k["fallbacks"], ".0f")]
                 for m, k in by.items()]
         parts.append(heading(f"Season, {sc.replace('_', ' ')}")
-                     + md_table(("Controller", "RMSE [K]", "Smoothness", "discomfort [K h]", "energy [kWh]",
-                                 "peak [W]", "at 600 W [h]", "time ratio", "fallbacks"), rows) + [""])
+                     + md_table(("Controller", "RMSE [K]", "Smoothness", "discomfort [K h]",
+                                 "energy [kWh]",
+                                 "peak [W]", "at 600 W [h]", "time ratio", "fallbacks"), rows)
+                     + [""])
         mo_rows = []
         for m, months in result["months"][sc].items():
             for mo, k in months.items():
-                mo_rows.append([method_table.get(m).label, mo, f"{k['rmse']:.4f}", f"{k['smoothness']:.4f}",
-                                f"{k['tdis_kh']:.1f}", f"{k['energy_kwh']:.0f}", f"{k['saturated_max_h']:.1f}",
+                mo_rows.append([method_table.get(m).label, mo, f"{k['rmse']:.4f}",
+                                f"{k['smoothness']:.4f}",
+                                f"{k['tdis_kh']:.1f}", f"{k['energy_kwh']:.0f}",
+                                f"{k['saturated_max_h']:.1f}",
                                 f"{k['saturated_min_h']:.1f}"])
         parts.append(heading(f"Per month, {sc.replace('_', ' ')}", 3)
-                     + md_table(("Controller", "month", "RMSE [K]", "Smoothness", "discomfort [K h]",
+                     + md_table(("Controller", "month", "RMSE [K]", "Smoothness",
+                                 "discomfort [K h]",
                                  "energy [kWh]", "at u_max [h]", "at u_min [h]"), mo_rows) + [""])
     lim_rows = []
     for sc, by in result["months"].items():
         for m, months in by.items():
-            lim_rows.append([sc, method_table.get(m).label] + [f"{months[mo]['saturated_max_h']:.1f}"
-                                                               if mo in months else "-" for mo in MONTHS])
+            lim_rows.append([sc, method_table.get(m).label]
+                            + [f"{months[mo]['saturated_max_h']:.1f}"
+                               if mo in months else "-" for mo in MONTHS])
     parts.append(heading("Where the heater's 600 W limit binds")
-                 + paragraph("Hours per month with the input at u_max (mean over the seeds); the colder the "
-                             "month, the longer the controllers run the heater at its limit.")
+                 + paragraph("Hours per month with the input at u_max (mean over the seeds); "
+                             "the colder the month, the longer the controllers run the heater "
+                             "at its limit.")
                  + md_table(("scenario", "Controller") + MONTHS, lim_rows) + [""])
     parts.append(_overheating_section(result))
     f_rows = [[f["id"], f["finding"], f["scenario"], f["quantity"], _ci(f["interval"], ".4f"),
                "yes" if f["reproduced"] else "no"] for f in result["findings"]]
     parts.append(heading("The paper's findings C1-C5")
-                 + paragraph("Each finding is decided by a number per seed; reproduced when its 95 % interval "
-                             "over the seeds lies on the finding's side (C1 < 0, C2 > 0, C3 <= 10 %, C4 <= 1 %, "
-                             "C5 > 0).")
-                 + md_table(("", "finding", "scenario", "deciding number", "mean [95 % interval]", "reproduced"),
+                 + paragraph("Each finding is decided by a number per seed; reproduced when its "
+                             "95 % interval over the seeds lies on the finding's side (C1 < 0, C2 "
+                             "> 0, C3 <= 10 %, C4 <= 1 %, C5 > 0).")
+                 + md_table(("", "finding", "scenario", "deciding number", "mean [95 % interval]",
+                             "reproduced"),
                             f_rows) + [""])
     return join(*parts)
 
@@ -519,12 +550,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--season", action="store_true",
                    help="November to March on the weather file (default pvlib's Greensboro TMY3), "
                         "report in --out (docs/season is the committed one)")
-    g.add_argument("--season-seeds", type=int, default=2, metavar="N", help="seeds of the season study (default 2)")
+    g.add_argument("--season-seeds", type=int, default=2, metavar="N",
+                   help="seeds of the season study (default 2)")
     g.add_argument("--season-days", type=int, default=SEASON_DAYS, metavar="N",
                    help=f"closed-loop days from 1 November (default {SEASON_DAYS}, to 31 March)")
     g.add_argument("--reidentify-days", type=int, default=0, metavar="N",
-                   help="rebuild the data model every N days from the latest closed-loop data (default 0: never)")
-    g.add_argument("--season-workers", type=int, default=2, metavar="N", help="processes (default 2)")
+                   help="rebuild the data model every N days from the latest closed-loop data "
+                        "(default 0: never)")
+    g.add_argument("--season-workers", type=int, default=2, metavar="N",
+                   help="processes (default 2)")
 
 
 def cli_run(args: argparse.Namespace, cfg: StudyConfig) -> int:
@@ -543,7 +577,8 @@ def cli_run(args: argparse.Namespace, cfg: StudyConfig) -> int:
         The exit status, 0.
     """
     if args.start:
-        raise ConfigError("--season sets the start (identification before 1 November); --start does not apply")
+        raise ConfigError("--season sets the start (identification before 1 November); --start "
+                          "does not apply")
     cmd = ["deepc-ros study --season"]
     if args.weather:
         cmd.append(f"--weather {args.weather}")
@@ -553,11 +588,13 @@ def cli_run(args: argparse.Namespace, cfg: StudyConfig) -> int:
     if args.reidentify_days:
         cmd.append(f"--reidentify-days {args.reidentify_days}")
     cmd.append(f"--out {args.out}")
-    result = run_season(cfg, seeds=args.season_seeds, reidentify_days=args.reidentify_days, days=args.season_days,
+    result = run_season(cfg, seeds=args.season_seeds, reidentify_days=args.reidentify_days,
+                        days=args.season_days,
                         workers=args.season_workers, out=Path(args.out), progress=not args.quiet,
                         command=" ".join(cmd))
     for f in result["findings"]:
         print(f"[{'reproduced' if f['reproduced'] else 'not reproduced'}] {f['id']} {f['finding']} "
               f"({f['scenario']}): {_ci(f['interval'], '.4f')}")
-    print(f"season study: {len(result['runs'])} runs in {result['wall_s']:.1f} s; wrote {args.out}/report.md")
+    print(f"season study: {len(result['runs'])} runs in {result['wall_s']:.1f} s; wrote "
+          f"{args.out}/report.md")
     return 0

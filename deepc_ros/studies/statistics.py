@@ -1,7 +1,9 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""Statistics over seeds shared by the Monte-Carlo study and its report: Student-t intervals, the
-per-seed results addressed by (experiment, variant, label), paired differences and their formatting.
+"""Statistics over seeds shared by the Monte-Carlo study and its report.
+
+Student-t intervals, the per-seed results addressed by (experiment, variant, label), paired
+differences and their formatting.
 
 Kept apart from :mod:`deepc_ros.studies.montecarlo` (which runs the study) and
 :mod:`deepc_ros.studies.montecarlo_report` (figures and report.md) so that both import it and
@@ -146,7 +148,8 @@ class Results:
         dict of int to float
             Seed -> value (NaN where the run lacks the KPI); empty if the run is absent.
         """
-        return {s: float(k.get(key, math.nan)) for s, k in self._by.get((exp, variant, label), {}).items()}
+        return {s: float(k.get(key, math.nan)) for s,
+                k in self._by.get((exp, variant, label), {}).items()}
 
     def ci(self, exp: str, variant: str, label: str, key: str) -> dict[str, float]:
         """Mean and confidence interval of one KPI of a run over its seeds.
@@ -166,7 +169,8 @@ class Results:
         return interval(self.values(exp, variant, label, key).values(), self.conf)
 
     def paired(self, a: tuple[str, str, str], b: tuple[str, str, str], key: str,
-               key_b: str | None = None, transform: Callable[[float], float] | None = None) -> dict[str, float]:
+               key_b: str | None = None,
+               transform: Callable[[float], float] | None = None) -> dict[str, float]:
         """Interval of a - b over the seeds both have (optionally of transform(a) - transform(b)).
 
         Parameters
@@ -204,13 +208,14 @@ class Results:
             Signal name -> values; None if no seed of the run stored a trajectory.
         """
         for r in self.runs:
-            if (r["experiment"], r["variant"], r["label"]) == (exp, variant, label) and "trajectory" in r:
+            if (r["experiment"], r["variant"], r["label"]) == (exp, variant,
+                                                               label) and "trajectory" in r:
                 return r["trajectory"]
         return None
 
 
 def fmt_ci(c: dict[str, float], digits: int = 4, unit: str = "") -> str:
-    """``mean [lo, hi]`` of an interval (signed where it reaches below zero; ``n/a`` without values).
+    """``mean [lo, hi]`` of an interval: signed where it reaches below zero, ``n/a`` without values.
 
     Parameters
     ----------
@@ -230,8 +235,9 @@ def fmt_ci(c: dict[str, float], digits: int = 4, unit: str = "") -> str:
         return "n/a"
     if not np.isfinite(c["lo"]):
         return f"{c['mean']:.{digits}f}{unit}"
-    return f"{c['mean']:+.{digits}f} [{c['lo']:+.{digits}f}, {c['hi']:+.{digits}f}]{unit}" if c["mean"] < 0 or c["lo"] < 0 \
-        else f"{c['mean']:.{digits}f} [{c['lo']:.{digits}f}, {c['hi']:.{digits}f}]{unit}"
+    if c["mean"] < 0 or c["lo"] < 0:
+        return f"{c['mean']:+.{digits}f} [{c['lo']:+.{digits}f}, {c['hi']:+.{digits}f}]{unit}"
+    return f"{c['mean']:.{digits}f} [{c['lo']:.{digits}f}, {c['hi']:.{digits}f}]{unit}"
 
 
 def log_ratio(res: Results, a: tuple[str, str, str], b: tuple[str, str, str]) -> dict[str, float]:
@@ -251,7 +257,8 @@ def log_ratio(res: Results, a: tuple[str, str, str], b: tuple[str, str, str]) ->
         ``mean``, ``lo``, ``hi`` (ratios time_a / time_b; NaN without an interval) and ``n``.
     """
     d = res.paired(a, b, "solve_ms_median", transform=lambda v: math.log(v) if v > 0 else math.nan)
-    return {"mean": math.exp(d["mean"]), "lo": math.exp(d["lo"]) if np.isfinite(d["lo"]) else math.nan,
+    return {"mean": math.exp(d["mean"]),
+            "lo": math.exp(d["lo"]) if np.isfinite(d["lo"]) else math.nan,
             "hi": math.exp(d["hi"]) if np.isfinite(d["hi"]) else math.nan, "n": d["n"]}
 
 

@@ -30,12 +30,14 @@ __all__ = [
     "run_study", "run_one", "findings", "table", "field_table",
 ]
 
-# Labels and the paper's Tab. kpi / kpi_noin values come from the method table (Method.label, .paper_kpi).
+# Labels and the paper's Tab. kpi / kpi_noin values come from the method table (Method.label,
+# .paper_kpi).
 SIMILAR_REL = 0.10  # "DeePC variants similar": RMSE spread within 10 % of their mean
 OP_IV_REL = 0.01  # OP and IV RMSE within 1 %
 
 # report.md: the columns of the KPI tables (Tab. kpi / kpi_noin) and the scenarios' section titles
-TABLE_HEADER = ("Controller", "RMSE [K]", "paper", "Smoothness", "paper", "solve median [ms]", "p95 [ms]",
+TABLE_HEADER = ("Controller", "RMSE [K]", "paper", "Smoothness", "paper", "solve median [ms]",
+                "p95 [ms]",
                 "fallbacks")
 SCENARIO_TITLES = {"with_gains": "With internal gains", "without_gains": "Without internal gains"}
 
@@ -135,18 +137,21 @@ def findings(kpi: dict[str, dict[str, dict]]) -> list[dict[str, Any]]:
             smooth = max(by[m]["smoothness"] for m in deepc)
             out.append({"scenario": sc, "finding": "ARX-MPC has the smoothest input",
                         "reproduced": by["arx"]["smoothness"] > smooth,
-                        "evidence": f"ARX {by['arx']['smoothness']:.4f} vs smoothest DeePC {smooth:.4f}"})
+                        "evidence": f"ARX {by['arx']['smoothness']:.4f} vs smoothest DeePC "
+                                    f"{smooth:.4f}"})
         if len(deepc) >= 2:
             r = np.array([by[m]["rmse"] for m in deepc])
             spread = float((r.max() - r.min()) / r.mean())
             out.append({"scenario": sc, "finding": "the DeePC variants perform similarly",
                         "reproduced": spread <= SIMILAR_REL,
-                        "evidence": f"RMSE spread {100 * spread:.2f} % of their mean (threshold {100 * SIMILAR_REL:.0f} %)"})
+                        "evidence": f"RMSE spread {100 * spread:.2f} % of their mean (threshold "
+                                    f"{100 * SIMILAR_REL:.0f} %)"})
         if "op" in by and "iv" in by:
             rel = abs(by["op"]["rmse"] - by["iv"]["rmse"]) / by["iv"]["rmse"]
             out.append({"scenario": sc, "finding": "OP and IV DeePC are nearly identical",
                         "reproduced": rel <= OP_IV_REL,
-                        "evidence": f"|RMSE_OP - RMSE_IV| / RMSE_IV = {100 * rel:.3f} % (threshold 1 %)"})
+                        "evidence": f"|RMSE_OP - RMSE_IV| / RMSE_IV = {100 * rel:.3f} % "
+                                    "(threshold 1 %)"})
     if "with_gains" in kpi and "without_gains" in kpi:
         wg, ng = kpi["with_gains"], kpi["without_gains"]
         if all(m in wg and m in ng for m in ("arx", "op", "bl", "iv")):
@@ -158,16 +163,19 @@ def findings(kpi: dict[str, dict[str, dict]]) -> list[dict[str, Any]]:
             others = max(abs(shift["arx"]), abs(shift["bl"]))
             reproduced = op_iv > 0.05 and op_iv > 2 * others
             out.append({"scenario": "with_gains vs without_gains",
-                        "finding": "OP and IV DeePC show a steady-state offset under internal gains, BL and ARX do not",
+                        "finding": "OP and IV DeePC show a steady-state offset under internal "
+                                   "gains, BL and ARX do not",
                         "reproduced": bool(reproduced),
                         "evidence": "steady-state offset with gains minus without [K]: "
-                                    + ", ".join(f"{m.upper()} {shift[m]:+.3f}" for m in ("arx", "op", "bl", "iv"))
-                                    + " (reproduced if OP and IV exceed 0.05 K and twice ARX and BL)"})
+                                    + ", ".join(f"{m.upper()} {shift[m]:+.3f}"
+                                                for m in ("arx", "op", "bl", "iv"))
+                                    + " (reproduced if OP and IV exceed 0.05 K and "
+                                      "twice ARX and BL)"})
     return out
 
 
 def table(kpi_sc: dict[str, dict], scenario: str) -> str:
-    """One of the paper's KPI tables (Tab. kpi / kpi_noin) with the paper's values beside this study's.
+    """One of the paper's KPI tables (Tab. kpi / kpi_noin), the paper's values beside this study's.
 
     Parameters
     ----------
@@ -185,17 +193,19 @@ def table(kpi_sc: dict[str, dict], scenario: str) -> str:
     for m, k in kpi_sc.items():
         entry = method_table.get(m)
         pr, ps = entry.paper_kpi.get(scenario, (float("nan"), float("nan")))
-        rows.append([entry.label, f"{k['rmse']:.4f}", f"{pr:.4f}", f"{k['smoothness']:.4f}", f"{ps:.4f}",
+        rows.append([entry.label, f"{k['rmse']:.4f}", f"{pr:.4f}", f"{k['smoothness']:.4f}",
+                     f"{ps:.4f}",
                      f"{k['solve_ms_median']:.3f}", f"{k['solve_ms_p95']:.3f}", k["fallbacks"]])
     return "\n".join(md_table(TABLE_HEADER, rows))
 
 
-FIELD_HEADER = ("Controller", "discomfort [K h]", "energy [kWh]", "peak [W]", "saturated [h]", "at u_max [h]",
+FIELD_HEADER = ("Controller", "discomfort [K h]", "energy [kWh]", "peak [W]", "saturated [h]",
+                "at u_max [h]",
                 "time ratio")
 
 
 def field_table(kpi_sc: dict[str, dict]) -> str:
-    """The field's KPIs of one scenario (deepc_ros.metrics: BOPTEST's tdis_tot, energy, peak, time_rat).
+    """The field's KPIs of one scenario (deepc_ros.metrics: BOPTEST's tdis_tot, energy, peak, ...).
 
     Parameters
     ----------
@@ -207,7 +217,8 @@ def field_table(kpi_sc: dict[str, dict]) -> str:
     str
         A Markdown table, one row per method.
     """
-    rows = [[method_table.get(m).label, f"{k['tdis_kh']:.3f}", f"{k['energy_kwh']:.2f}", f"{k['peak_w']:.1f}",
+    rows = [[method_table.get(m).label, f"{k['tdis_kh']:.3f}", f"{k['energy_kwh']:.2f}",
+             f"{k['peak_w']:.1f}",
              f"{k['saturated_h']:.2f}", f"{k['saturated_max_h']:.2f}", f"{k['time_ratio']:.2e}"]
             for m, k in kpi_sc.items()]
     return "\n".join(md_table(FIELD_HEADER, rows))
@@ -247,15 +258,17 @@ def run_study(cfg: StudyConfig, out: Path | None = None, progress: bool = True,
             traj, k = run_one(cfg, sc, m, ident)
             kpi[sc][m], trajs[sc][m] = k, traj
             if progress:
-                print(f"[{i}/{total}] {sc:13s} {m:3s}  RMSE {k['rmse']:.4f} K  smoothness {k['smoothness']:.4f}  "
-                      f"solve {k['solve_ms_median']:.3f} ms  fallbacks {k['fallbacks']}  "
-                      f"({time.perf_counter() - t0:.1f} s)", file=sys.stderr, flush=True)
+                print(f"[{i}/{total}] {sc:13s} {m:3s}  RMSE {k['rmse']:.4f} K  smoothness "
+                      f"{k['smoothness']:.4f}  solve {k['solve_ms_median']:.3f} ms  fallbacks "
+                      f"{k['fallbacks']}  ({time.perf_counter() - t0:.1f} s)", file=sys.stderr,
+                      flush=True)
     result = {"scenarios": kpi, "findings": findings(kpi), "config": to_dict(cfg),
               "wall_s": time.perf_counter() - t_start}
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
-        from deepc_ros.studies.plots import study_figures  # matplotlib only when figures are written
+        # matplotlib only when figures are written
+        from deepc_ros.studies.plots import study_figures
         figs = study_figures(trajs, cfg, out)
         (out / "kpi.json").write_text(json.dumps(result, indent=2, default=float))
         (out / "report.md").write_text(report(result, figs))
@@ -288,8 +301,8 @@ def _header(cfg: dict[str, Any]) -> list[str]:
     c = cfg["controller"]
     return ["# deepc_ros study report", ""] + paragraph(
         f"Generated by `deepc-ros study --days {cfg['days']:g} --seed {cfg['seed']} "
-        f"--formulation {c['formulation']}`; {c['ident_steps']} identification samples, Tini = {c['tini']}, "
-        f"Tf = {c['tf']}, first {cfg['settle_hours']:g} h of control excluded. "
+        f"--formulation {c['formulation']}`; {c['ident_steps']} identification samples, Tini = "
+        f"{c['tini']}, Tf = {c['tf']}, first {cfg['settle_hours']:g} h of control excluded. "
         "Paper values from Koch and Jones, Tab. kpi and kpi_noin."
         + _weather_note(cfg["plant"]))
 
@@ -304,19 +317,23 @@ def _weather_note(plant: dict[str, Any]) -> str:
 
 def _scenario_section(sc: str, kp: dict[str, dict]) -> list[str]:
     """One scenario: its KPI table beside the paper's and the steady-state offsets."""
-    offs = ", ".join(f"{method_table.get(m).label} {k['steady_offset']:+.3f} K" for m, k in kp.items())
+    offs = ", ".join(f"{method_table.get(m).label} {k['steady_offset']:+.3f} K" for m,
+                     k in kp.items())
     head = (heading(SCENARIO_TITLES.get(sc, sc)) + paragraph(table(kp, sc))
-            + paragraph(f"Steady-state offset (mean y - r on flat reference, 3 h after each step): {offs}."))
+            + paragraph("Steady-state offset (mean y - r on flat reference, 3 h after each "
+                        f"step): {offs}."))
     if not all(key in k for k in kp.values() for key in FIELD_KPI_KEYS):
         return head  # a kpi.json written before the field's KPIs: the report renders what it holds
     return (head + paragraph(field_table(kp))
-            + paragraph(f"The field's KPIs (deepc_ros.metrics): discomfort is BOPTEST's tdis_tot, K h outside "
-                        f"the reference +- {COMFORT_BAND_K:g} K; heating energy and peak power of the input; hours "
-                        "with the input at a bound; time ratio is BOPTEST's time_rat (mean QP solve time / "
-                        "step length)."))
+            + paragraph("The field's KPIs (deepc_ros.metrics): discomfort is BOPTEST's tdis_tot, "
+                        f"K h outside the reference +- {COMFORT_BAND_K:g} K; heating energy and "
+                        "peak power of the input; hours with the input at a bound; time ratio is "
+                        "BOPTEST's time_rat (mean QP solve time / step length)."))
 
 
 def _findings_section(found: list[dict[str, Any]]) -> list[str]:
     """The paper's findings: reproduced or not, with the deciding numbers."""
-    rows = [[f["finding"], f["scenario"], "yes" if f["reproduced"] else "no", f["evidence"]] for f in found]
-    return heading("The paper's findings") + md_table(("finding", "scenario", "reproduced", "evidence"), rows) + [""]
+    rows = [[f["finding"], f["scenario"], "yes" if f["reproduced"] else "no", f["evidence"]]
+            for f in found]
+    return heading("The paper's findings") + md_table(("finding", "scenario", "reproduced",
+                                                       "evidence"), rows) + [""]
