@@ -70,7 +70,7 @@ from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Tupl
 
 import numpy as np
 
-from tools.process import CLK_TCK, Process, ROOT, proc_cpu_s, ros_env
+from tools.process import CLK_TCK, ROOT, Process, proc_cpu_s, ros_env
 
 from .common import over_runs, ratio
 

@@ -32,8 +32,10 @@ _REC_RE = re.compile(r"total: received (\d+), written (\d+)")
 
 
 def start(name: str, argv: List[str], env: Dict[str, str], logs: Path) -> Process:
-    """A benchmark process: own session, run from the repository root, logs in ``logs``,
-    its peak RSS polled while it lives."""
+    """A benchmark process.
+
+    Own session, run from the repository root, logs in ``logs``, its peak RSS polled while it lives.
+    """
     return Process(argv, env=env, name=name, log_dir=logs, cwd=ROOT, watch_memory=True)
 
 
@@ -78,7 +80,8 @@ def study_section(reps: int, days: Optional[float], log=print) -> Dict[str, Any]
     for rep in range(reps):
         with tempfile.TemporaryDirectory(prefix="deepc-bench-study-") as tmp:
             run = study_once(days, Path(tmp))
-        log(f"  study rep {rep + 1}/{reps}: {run['wall_s']:.1f} s wall, peak {run['peak_rss_mb']:.0f} MiB")
+        log(f"  study rep {rep + 1}/{reps}: {run['wall_s']:.1f} s wall, peak "
+            f"{run['peak_rss_mb']:.0f} MiB")
         runs.append(run)
     out = over_runs(runs)
     out["command"] = "deepc-ros study" + (f" --days {days:g}" if days is not None else "")
@@ -91,7 +94,7 @@ def study_section(reps: int, days: Optional[float], log=print) -> Dict[str, Any]
 # --------------------------------------------------------------------------------------------
 
 def ros_once(ident: int, days: int, tmp: Path, schedule: str = "arx,op,bl,iv") -> Dict[str, Any]:
-    """recorder + controller + plant in lockstep for ident + days * 144 steps."""
+    """The recorder + controller + plant in lockstep for ident + days * 144 steps."""
     n_steps = ident + days * 144
     env = ros_env(fresh_domain_id())
     cfg = ROOT / "config"
@@ -103,7 +106,8 @@ def ros_once(ident: int, days: int, tmp: Path, schedule: str = "arx,op,bl,iv") -
             "-p", f"out:={bag}"], env, tmp)
         first = schedule.split(",")[0] if schedule else "arx"
         children["controller"] = start("controller", [
-            executable("controller_node"), "--ros-args", "--params-file", str(cfg / "controller.yaml"),
+            executable("controller_node"), "--ros-args", "--params-file",
+            str(cfg / "controller.yaml"),
             "-p", f"ident_steps:={ident}", "-p", f"method:={first}", "-p", f"schedule:={schedule}"],
             env, tmp)
         for name in ("recorder", "controller"):
@@ -133,7 +137,7 @@ def ros_once(ident: int, days: int, tmp: Path, schedule: str = "arx,op,bl,iv") -
     m = _PLANT_RE.search(plant_out)
     if not m:
         raise RuntimeError(f"no plant summary in: {plant_out[-500:]}")
-    done, total, held, loop_s = int(m.group(1)), int(m.group(2)), int(m.group(3)), float(m.group(4))
+    done, _, held, loop_s = int(m.group(1)), int(m.group(2)), int(m.group(3)), float(m.group(4))
     rec = _REC_RE.search(children["recorder"].stderr)
     received, written = (int(rec.group(1)), int(rec.group(2))) if rec else (-1, -1)
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
@@ -155,8 +159,9 @@ def ros_section(reps: int, ident: int, days: int, log=print) -> Dict[str, Any]:
     for rep in range(reps):
         with tempfile.TemporaryDirectory(prefix="deepc-bench-ros-") as tmp:
             run = ros_once(ident, days, Path(tmp))
-        log(f"  ROS 2 rep {rep + 1}/{reps}: {run['steps']} steps at {run['steps_per_s']:.0f} steps/s, "
-            f"written {run['recorder_written']}/{run['messages_expected']}, controller "
+        log(f"  ROS 2 rep {rep + 1}/{reps}: {run['steps']} steps at "
+            f"{run['steps_per_s']:.0f} steps/s, written "
+            f"{run['recorder_written']}/{run['messages_expected']}, controller "
             f"{run['controller_cpu_ms_per_step']:.2f} ms CPU/step")
         runs.append(run)
     out = over_runs(runs)

@@ -76,7 +76,8 @@ from .procs import LOOP_TOPICS, _REC_RE
 _SUBSCRIBED = re.compile(r"subscribed to (\S+) \[")
 _TOPIC_RE = re.compile(r"^recorder: (/\S+): received (\d+), written (\d+)", re.M)
 
-LAYOUTS = ("separate", "composed")  # (zones_node does not offer rclpy's EventsExecutor: bench/README.md, "Scaling")
+# (zones_node does not offer rclpy's EventsExecutor: bench/README.md, "Scaling")
+LAYOUTS = ("separate", "composed")
 LAYOUT_LABEL = {"separate": "separate processes", "composed": "composed (single executor)",
                 "events": "composed (EventsExecutor)"}
 SAMPLE_S = 0.05
@@ -87,7 +88,8 @@ RECORDER_WAIT_S = 120.0
 _PLANT_LINE = re.compile(
     r"^(?P<zone>zone_\d+)/plant: (?P<state>finished|stopped after) (?P<done>\d+) of (?P<total>\d+) "
     r"steps \((?P<timing>\w+)\), held (?P<held>\d+), stale commands (?P<stale>\d+), invalid "
-    r"commands (?P<invalid>\d+)(?: \(by reason: [^)]*\))?(?:, other publishers \d+)?, latency ms median (?P<med>[\d.naif]+) p95 (?P<p95>[\d.naif]+) "
+    r"commands (?P<invalid>\d+)(?: \(by reason: [^)]*\))?(?:, other publishers \d+)?, latency ms "
+    r"median (?P<med>[\d.naif]+) p95 (?P<p95>[\d.naif]+) "
     r"max (?P<max>[\d.naif]+), (?P<loop>[\d.]+) s loop(?:, (?P<ack>[\d.]+) s until acknowledged)?",
     re.M)
 _ZONES_LINE = re.compile(r"^zones_node: (\d+) plants, (\d+) steps in ([\d.]+) s", re.M)
@@ -112,10 +114,13 @@ def _machine_busy() -> Tuple[float, float]:
 
 
 class Proc(Process):
-    """One started process of a run (own session, logs in a folder) with its role and its CPU
-    over time (sampled by :class:`Sampler`)."""
+    """One started process of a run (own session, logs in a folder), its role and its CPU.
 
-    def __init__(self, name: str, role: str, argv: List[str], env: Dict[str, str], logs: Path) -> None:
+    Its CPU over time is sampled by :class:`Sampler`.
+    """
+
+    def __init__(self, name: str, role: str, argv: List[str], env: Dict[str, str],
+                 logs: Path) -> None:
         super().__init__(argv, env=env, name=name, log_dir=logs, cwd=ROOT)
         self.role = role
         self.samples: List[Tuple[float, float, float]] = []  # (time.time(), cpu, main-thread cpu)
@@ -198,7 +203,7 @@ class Sampler(threading.Thread):
         self.join(timeout=2.0)
 
     def own_cpus(self, t0: float, t1: float) -> float:
-        """CPUs used by the benchmark process itself (sampling, polling) over [t0, t1]."""
+        """The CPUs used by the benchmark process itself (sampling, polling) over [t0, t1]."""
         times = [x[0] for x in self.own]
         if len(times) < 2 or t1 <= t0:
             return float("nan")
@@ -241,8 +246,10 @@ def _py_spy(pid: int, path: Path) -> str:
 
 
 def _settle_all(procs: Sequence[Proc], timeout: float, quiet_s: float = 0.5) -> float:
-    """Wait until every process uses less than its ``idle_cpus`` over ``quiet_s`` (start-up
-    over). Returns the seconds waited; raises if a process died."""
+    """Wait until every process uses less than its ``idle_cpus`` over ``quiet_s`` (start-up over).
+
+    Returns the seconds waited; raises if a process died.
+    """
     t0 = time.monotonic()
     deadline = t0 + timeout
 
@@ -322,7 +329,8 @@ def scaling_once(n: int, layout: str, ident: int, closed_steps: int, tmp: Path,
     # startup_delay 2 s: every plant sees the gate open (while the machine is idle) before the
     # first one starts and loads it.
     plant_sets = [f"n_steps:={n_steps}", f"wait_for_nodes:=[recorder,{GATE_NODE}]",
-                  "startup_timeout:=300.0", f"startup_delay:={START_DELAY_S}", "command_timeout:=60.0"]
+                  "startup_timeout:=300.0", f"startup_delay:={START_DELAY_S}",
+                  "command_timeout:=60.0"]
     ctrl_sets = [f"ident_steps:={ident}"]
     wanted = {wire.zone_topic(t, z) for z in names for t in wire.LOOP_TOPICS}
     sampler = Sampler()
@@ -334,17 +342,20 @@ def scaling_once(n: int, layout: str, ident: int, closed_steps: int, tmp: Path,
             for i, z in enumerate(names, 1):
                 ns = ["-r", f"__ns:=/{z}", "-r", f"/clock:=/{z}/clock"]
                 procs.append(sampler.add(Proc(f"controller_{i}", "controller", [
-                    executable("controller_node"), "--ros-args", "--params-file", str(cfg / "controller.yaml"),
+                    executable("controller_node"), "--ros-args", "--params-file",
+                    str(cfg / "controller.yaml"),
                     "--params-file", str(zones_yaml), *ns,
                     *[a for s in ctrl_sets for a in ("-p", s)]], env, tmp)))
             for i, z in enumerate(names, 1):
                 ns = ["-r", f"__ns:=/{z}", "-r", f"/clock:=/{z}/clock"]
                 procs.append(sampler.add(Proc(f"plant_{i}", "plant", [
-                    executable("plant_node"), "--ros-args", "--params-file", str(cfg / "plant.yaml"),
+                    executable("plant_node"), "--ros-args", "--params-file",
+                    str(cfg / "plant.yaml"),
                     "--params-file", str(zones_yaml), *ns,
                     *[a for s in plant_sets for a in ("-p", s)]], env, tmp)))
         else:
-            argv = [executable("zones_node"), "--zones", str(n), "--plant-params", str(cfg / "plant.yaml"),
+            argv = [executable("zones_node"), "--zones", str(n), "--plant-params",
+                    str(cfg / "plant.yaml"),
                     "--controller-params", str(cfg / "controller.yaml"), "--zones-params",
                     str(zones_yaml)]
             for s in plant_sets:
@@ -374,14 +385,16 @@ def scaling_once(n: int, layout: str, ident: int, closed_steps: int, tmp: Path,
             if dead or time.monotonic() > deadline:
                 raise RuntimeError("start-up failed: " + "; ".join(
                     f"{p.name} exited {p.reap(1)}: {_tail(p.stderr)}" for p in dead)
-                    if dead else f"the recorder did not subscribe to every topic within {RECORDER_WAIT_S:g} s "
+                    if dead else "the recorder did not subscribe to every topic within "
+                                 f"{RECORDER_WAIT_S:g} s "
                     f"(DDS discovery): missing "
                     f"{sorted(wanted - set(_SUBSCRIBED.findall(recorder.stderr)))}")
             time.sleep(0.2)
         settle_s = _settle_all(procs, timeout=300.0)
         startup_s = time.perf_counter() - t_start
         # The start gate (gate_main): all plants start together.
-        gate = Proc("gate", "gate", [sys.executable, "-m", "bench.scaling", "gate", str(n)], env, tmp)
+        gate = Proc("gate", "gate", [sys.executable, "-m", "bench.scaling", "gate", str(n)], env,
+                    tmp)
         procs.append(gate)
         ends = [p for p in procs if p.role in ("plant", "zones_node")]
         loop_deadline = time.monotonic() + 300.0 + 60.0 + n_steps * n * 0.05
@@ -481,7 +494,8 @@ def scaling_once(n: int, layout: str, ident: int, closed_steps: int, tmp: Path,
         "latency_ms_median_of_medians": float(np.median(med)),
         "latency_ms_max_p95": float(max(p95)), "latency_ms_median_p95": float(np.median(p95)),
         "latency_ms_max": float(max(mx)),
-        "peak_rss_mb_per_zone": rss_all / n, "peak_rss_mb_per_zone_no_recorder": (rss_all - rss_rec) / n,
+        "peak_rss_mb_per_zone": rss_all / n,
+        "peak_rss_mb_per_zone_no_recorder": (rss_all - rss_rec) / n,
         "peak_rss_mb_total": rss_all, "peak_rss_mb_recorder": rss_rec,
         "messages_expected": expected, "recorder_received": received, "recorder_written": written,
         "bag_message_count": in_bag, "messages_lost": expected - min(written, in_bag),
@@ -506,8 +520,10 @@ def scaling_once(n: int, layout: str, ident: int, closed_steps: int, tmp: Path,
 def scaling_section(zones: Sequence[int], layouts: Sequence[str], events_zones: Sequence[int],
                     ident: int, closed_steps: int, reps_small: int, reps_large: int = 1,
                     small_max: int = 4, log=print) -> Dict[str, Any]:
-    """Every (N, layout) pair, ``reps_small`` runs for N <= small_max, else ``reps_large``;
-    the runs interleaved (rep by rep, N by N, layout by layout)."""
+    """Every (N, layout) pair, ``reps_small`` runs for N <= small_max, else ``reps_large``.
+
+    The runs interleaved (rep by rep, N by N, layout by layout).
+    """
     t_section = time.perf_counter()
     load_start = " ".join(f"{x:.2f}" for x in os.getloadavg())
     pairs = [(n, lay) for n in zones for lay in layouts
@@ -524,13 +540,15 @@ def scaling_section(zones: Sequence[int], layouts: Sequence[str], events_zones: 
             run = None
             for attempt in (1, 2):
                 try:
-                    with tempfile.TemporaryDirectory(prefix=f"deepc-bench-scaling-{lay}{n}-") as tmp:
+                    with tempfile.TemporaryDirectory(
+                            prefix=f"deepc-bench-scaling-{lay}{n}-") as tmp:
                         run = scaling_once(n, lay, ident, closed_steps, Path(tmp), log=log)
                     break
                 except Exception as exc:  # reported; the other pairs go on
                     # Paths relative to the repository: results.json is committed.
                     msg = f"{type(exc).__name__}: {str(exc)[-600:]}".replace(f"{ROOT}{os.sep}", "")
-                    log(f"  scaling {lay} N={n} rep {rep + 1} attempt {attempt}: FAILED {msg[:400]}")
+                    log(f"  scaling {lay} N={n} rep {rep + 1} attempt {attempt}: "
+                        f"FAILED {msg[:400]}")
                     if lay == "events" or attempt == 2:
                         errors[f"{lay}/{n}"] = msg  # events: no retry (it crashes at once)
                         break
@@ -540,12 +558,14 @@ def scaling_section(zones: Sequence[int], layouts: Sequence[str], events_zones: 
                 continue
             runs[(n, lay)].append(run)
             c = run["cpu"]
-            log(f"  scaling {lay:8s} N={n:2d} rep {rep + 1}/{reps_of[n]}: {run['steps_per_s']:6.0f} steps/s "
-                f"({run['steps_per_s_per_zone']:5.0f}/zone), latency {run['latency_ms_median_of_medians']:.2f}"
-                f"/{run['latency_ms_max_p95']:.2f} ms, {run['peak_rss_mb_per_zone']:.0f} MiB/zone, lost "
-                f"{run['messages_lost']}, held {run['held']}, CPU {c['total_cpus']:.2f} of "
-                f"{os.cpu_count()} (machine {c['machine_cpus']:.2f}, recorder {c['recorder_cpus']:.2f}), "
-                f"window {run['window_s']:.2f} s, run {time.perf_counter() - t0:.0f} s")
+            log(f"  scaling {lay:8s} N={n:2d} rep {rep + 1}/{reps_of[n]}: "
+                f"{run['steps_per_s']:6.0f} steps/s ({run['steps_per_s_per_zone']:5.0f}/zone), "
+                "latency "
+                f"{run['latency_ms_median_of_medians']:.2f}/{run['latency_ms_max_p95']:.2f} ms, "
+                f"{run['peak_rss_mb_per_zone']:.0f} MiB/zone, lost {run['messages_lost']}, held "
+                f"{run['held']}, CPU {c['total_cpus']:.2f} of {os.cpu_count()} (machine "
+                f"{c['machine_cpus']:.2f}, recorder {c['recorder_cpus']:.2f}), window "
+                f"{run['window_s']:.2f} s, run {time.perf_counter() - t0:.0f} s")
     out: Dict[str, Any] = {
         "zones": list(zones), "layouts": [lay for lay in layouts if any(
             runs[p] for p in pairs if p[1] == lay)],
@@ -631,8 +651,6 @@ def gate_main(n: int) -> int:
 
 
 if __name__ == "__main__":
-    import sys
-
     if len(sys.argv) == 3 and sys.argv[1] == "gate":
         sys.exit(gate_main(int(sys.argv[2])))
     print("usage: python -m bench.scaling gate N", file=sys.stderr)

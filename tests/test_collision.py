@@ -1,8 +1,10 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""Two demos on one ROS_DOMAIN_ID: the second is started while the first runs. Neither may
-finish as if it had been alone; the nodes find the other run's nodes of their names
-(deepc_ros/nodes/collision.py) and the demo that hits one exits 3 naming the other node."""
+"""Two demos on one ROS_DOMAIN_ID: the second is started while the first runs.
+
+Neither may finish as if it had been alone; the nodes find the other run's nodes of their names
+(deepc_ros/nodes/collision.py) and the demo that hits one exits 3 naming the other node.
+"""
 from __future__ import annotations
 
 import os
