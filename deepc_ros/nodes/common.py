@@ -18,6 +18,7 @@ from typing import (TYPE_CHECKING, Any, Callable, Dict, Iterable, List, Mapping,
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import CallbackGroup
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
@@ -398,7 +399,8 @@ def diagnostics_timer(node: Node, report: Callable[[], Any], hardware_id: Callab
     qos = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=10,
                      reliability=QoSReliabilityPolicy.RELIABLE,
                      durability=QoSDurabilityPolicy.VOLATILE)
-    pub = node.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, qos)
+    pub = node.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, qos,
+                                event_callbacks=quiet_events())
     name = node.get_fully_qualified_name()
 
     def publish() -> None:
@@ -412,6 +414,17 @@ def diagnostics_timer(node: Node, report: Callable[[], Any], hardware_id: Callab
 
     return node.create_timer(diagnostics.PERIOD_S if period_s is None else period_s, publish,
                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+
+def quiet_events() -> PublisherEventCallbacks:
+    """Event callbacks for a loop publisher: none (no QoS event handler waitables).
+
+    rclpy gives every publisher default handlers (incompatible QoS, incompatible type), each a
+    waitable that the executor adds to its wait set at every wake-up: with the loop's five or six
+    publishers they were half of what a ``spin_once`` cost (385 vs 194 us measured here). The
+    subscribing side keeps its default handlers, so an incompatible pair is still reported there.
+    """
+    return PublisherEventCallbacks(use_default_callbacks=False)
 
 
 class PolledGroup(CallbackGroup):

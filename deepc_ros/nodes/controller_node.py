@@ -418,13 +418,18 @@ class ControllerNode(LifecycleNode):
 
     def _create_endpoints(self, params: ControllerNodeParams) -> None:
         qos = c.loop_qos(params.qos_depth)
-        self._pub_u = self.create_lifecycle_publisher(HeatingCommand, wire.HEATING_POWER, qos)
-        self._pub_ref = self.create_lifecycle_publisher(Temperature, wire.REFERENCE, qos)
+        self._pub_u = self.create_lifecycle_publisher(
+            HeatingCommand, wire.HEATING_POWER, qos, event_callbacks=c.quiet_events())
+        self._pub_ref = self.create_lifecycle_publisher(
+            Temperature, wire.REFERENCE, qos, event_callbacks=c.quiet_events())
         if params.collision_check and not self._watching:  # once: it outlives a cleanup
             self._watching = self.collisions.watch(Temperature, wire.REFERENCE, qos)
-        self._pub_y_plan = self.create_lifecycle_publisher(Plan, wire.PLANNED_OUTPUT, qos)
-        self._pub_u_plan = self.create_lifecycle_publisher(Plan, wire.PLANNED_INPUT, qos)
-        self._pub_status = self.create_lifecycle_publisher(ControllerStatus, wire.STATUS, qos)
+        self._pub_y_plan = self.create_lifecycle_publisher(
+            Plan, wire.PLANNED_OUTPUT, qos, event_callbacks=c.quiet_events())
+        self._pub_u_plan = self.create_lifecycle_publisher(
+            Plan, wire.PLANNED_INPUT, qos, event_callbacks=c.quiet_events())
+        self._pub_status = self.create_lifecycle_publisher(
+            ControllerStatus, wire.STATUS, qos, event_callbacks=c.quiet_events())
         # With the middleware's receive times: a sample is stale if it came after a later /clock.
         self._subscriptions_loop = [
             self.create_subscription(Clock, wire.CLOCK, lambda m, i: self._on_clock(m, i), qos),

@@ -104,6 +104,8 @@ from deepc_ros.sim.commands import CommandGate
 from deepc_ros.sim.weather import file_sha256
 
 NODE_NAME = "plant"
+#: At most one log line about rejected commands per this many seconds.
+REJECT_LOG_S = 5.0
 #: The latched profile of ``weather_source``: a late subscriber (the recorder) still gets it.
 WEATHER_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=1,
                          reliability=QoSReliabilityPolicy.RELIABLE,
@@ -158,17 +160,23 @@ class PlantNode(Node):
 
         self.plant = BuildingPlant(self.config, self.n_steps, horizon=self.horizon)
         qos = c.loop_qos(depth)
-        self._pub_clock = self.create_publisher(Clock, wire.CLOCK, qos)
-        self._pub_dist = self.create_publisher(Disturbance, wire.DISTURBANCE, qos)
-        self._pub_forecast = self.create_publisher(Forecast, wire.FORECAST, qos)
+        self._pub_clock = self.create_publisher(
+            Clock, wire.CLOCK, qos, event_callbacks=c.quiet_events())
+        self._pub_dist = self.create_publisher(
+            Disturbance, wire.DISTURBANCE, qos, event_callbacks=c.quiet_events())
+        self._pub_forecast = self.create_publisher(
+            Forecast, wire.FORECAST, qos, event_callbacks=c.quiet_events())
         # Another live plant of this name on the domain (a second loop):
         # deepc_ros/nodes/collision.py.
         self.collisions = CollisionWatch(self, "plant")
-        self._pub_true = self.create_publisher(Temperature, wire.ZONE_TEMPERATURE_TRUE, qos)
+        self._pub_true = self.create_publisher(
+            Temperature, wire.ZONE_TEMPERATURE_TRUE, qos, event_callbacks=c.quiet_events())
         if p.collision_check:
             self.collisions.watch(Temperature, wire.ZONE_TEMPERATURE_TRUE, qos)
-        self._pub_meas = self.create_publisher(Temperature, wire.ZONE_TEMPERATURE, qos)
-        self._pub_applied = self.create_publisher(AppliedInput, wire.APPLIED_INPUT, qos)
+        self._pub_meas = self.create_publisher(
+            Temperature, wire.ZONE_TEMPERATURE, qos, event_callbacks=c.quiet_events())
+        self._pub_applied = self.create_publisher(
+            AppliedInput, wire.APPLIED_INPUT, qos, event_callbacks=c.quiet_events())
         self.create_subscription(HeatingCommand, wire.HEATING_POWER, self._on_command, qos)
 
         # Preallocated messages: only the values change per step.
@@ -203,6 +211,7 @@ class PlantNode(Node):
         self._command_topic = self.resolve_topic_name(wire.HEATING_POWER)
         self._paired: set = set()  # endpoint ids of the controller's command publishers
         self._foreign_seen: set = set()  # other publishers on the command topic, reported once
+        self._reject_logged_at = -math.inf  # monotonic time of the last rejected-command line
         self.finished = False
         # Health on /diagnostics, every second of wall-clock time (deepc_ros/diagnostics.py).
         self._diag_before: Optional[Dict[str, int]] = None
@@ -230,6 +239,10 @@ class PlantNode(Node):
         key = bytes(gid["data"])
         if key in self._paired:
             return False
+        if key in self._foreign_seen:
+            # Known to be another node's: no graph query per message, so that a flood of them
+            # costs the executor little and the controller's command is taken in time.
+            return True
         # A publisher not seen before: look it up in the graph (only then, not per message).
         for pub in self.get_publishers_info_by_topic(self._command_topic):
             ident = bytes(pub.endpoint_gid)
@@ -258,10 +271,14 @@ class PlantNode(Node):
         if reason == "late" and past and msg.step == waiting and self._command is None:
             self._missed_deadline = True  # the step's own command, too late: held for it
         if reason is not None:
-            self.get_logger().warning(
-                f"heating_power for step {msg.step} ({msg.power_w!r} W) rejected: {reason} "
-                f"(waiting for step {waiting}; {self.gate.rejected_total} rejected so far)",
-                throttle_duration_sec=5.0)
+            # At most one line per REJECT_LOG_S, decided here: rclpy's own throttle inspects
+            # the caller's frame on every call (ms each), too slow for a flood of commands.
+            now = time.monotonic()
+            if now - self._reject_logged_at >= REJECT_LOG_S:
+                self._reject_logged_at = now
+                self.get_logger().warning(
+                    f"heating_power for step {msg.step} ({msg.power_w!r} W) rejected: {reason} "
+                    f"(waiting for step {waiting}; {self.gate.rejected_total} rejected so far)")
             return
         u = float(msg.power_w)
         if self.timing == "lockstep":
