@@ -28,6 +28,8 @@
   <!-- Nor for foxglove-sdk (the Foxglove WebSocket server of `deepc-ros live`): pip, at the
        version pinned in requirements.txt (docs/ros2_from_pip.md). -->
 
+  <test_depend>ament_flake8</test_depend>
+  <test_depend>ament_pep257</test_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -42,6 +42,8 @@ def pytest_configure(config: pytest.Config) -> None:
         # A worker's default domain is one of its own ids (the other worker's are not).
         from rosutil import fresh_domain_id
         os.environ["ROS_DOMAIN_ID"] = str(fresh_domain_id())
+    # ament_lint's pytest plugin registers this marker of the linter tests; no wheel of it exists
+    config.addinivalue_line("markers", "linter: a test that runs one of the ament linters")
     config.addinivalue_line(
         "markers", "extended: a long reference run outside the default suite (run with "
                    "--extended); docs/testing.md lists them and what the default suite checks "
