@@ -24,6 +24,8 @@ setup(
         (f"share/{PACKAGE}/config/foxglove", glob("config/foxglove/*.json")),
     ],
     install_requires=["setuptools"],
+    # `colcon test` runs tests/ with pytest only where the package names it as a test dependency
+    extras_require={"test": ["pytest"]},
     zip_safe=True,
     maintainer="deepc_ros developers",
     maintainer_email="deepc-ros@example.org",
