@@ -252,9 +252,9 @@ class ControllerConfig:
     osqp: OsqpConfig = field(default_factory=OsqpConfig)  # OSQP settings
     max_consecutive_fallbacks: int = 6  # failed solves in a row before safe_input is applied
     safe_input: float = 300.0  # W, held when the controller cannot act
-    # Fault handling (deepc_ros/faults.py): a measurement outside this range is rejected and
-    # substituted; up to max_gap_steps skipped steps are refilled, a longer gap restarts the
-    # history.
+    # Fault handling (deepc_ros/faults.py): a measurement outside
+    # this range is rejected and substituted; up to max_gap_steps
+    # skipped steps are refilled, a longer gap restarts the history.
     temperature_min: float = -40.0  # degC
     temperature_max: float = 60.0  # degC
     # A forecast with a value outside these ranges is rejected and substituted likewise: a finite
@@ -271,9 +271,9 @@ class ControllerConfig:
     offset_filter: float = 0.1
     """gain of that estimate: d_k = d_{k-1} + offset_filter (e_k - d_{k-1})"""
     affine: bool = False  # constant column in the data: 1'g = 1 (DeePC), a constant term (ARX)
-    # Robust BL (deepc_ros/robust.py): box uncertainty of the forecast, bound at the last lead in
-    # physical units, growing linearly with the lead from 0 at lead 0 (the measured w_k). 0 =
-    # nominal BL.
+    # Robust BL (deepc_ros/robust.py): box uncertainty of the forecast,
+    # bound at the last lead in physical units, growing linearly with
+    # the lead from 0 at lead 0 (the measured w_k). 0 = nominal BL.
     bl_uncertainty_ambient: float = 0.0  # K
     bl_uncertainty_solar: float = 0.0  # W/m2
 

@@ -21,9 +21,8 @@ REL = 1e-12
 
 
 def test_thermal_discomfort_by_hand() -> None:
-    # band [20, 22]: y = [20, 19, 22.5, 21] -> deviation [0, 1, 0.5, 0]
-    # trapezoid, dx = 600 s = 1/6 h: ((0 + 1) / 2 + (1 + 0.5) / 2 + (0.5 + 0) / 2) / 6 = 1.5 / 6 =
-    # 0.25 K h
+    # band [20, 22]: y = [20, 19, 22.5, 21] -> deviation [0, 1, 0.5, 0] trapezoid, dx = 600
+    # s = 1/6 h: ((0 + 1) / 2 + (1 + 0.5) / 2 + (0.5 + 0) / 2) / 6 = 1.5 / 6 = 0.25 K h
     assert thermal_discomfort([20.0, 19.0, 22.5, 21.0], 20.0, 22.0) == pytest.approx(0.25, rel=REL)
     # a band that moves with the schedule: lower [18, 20], upper [20, 22], y = [17, 23]
     # deviation [1, 1]: (1 + 1) / 2 * (1/6) = 1/6 K h
@@ -68,10 +67,9 @@ def test_summarize_adds_the_field_kpis_over_the_evaluated_steps() -> None:
     assert d["saturated_h"] == pytest.approx(1 / 3, rel=REL)
     # time ratio over all 5 solves: mean (4 + 1 + 2 + 3 + 5) / 5 = 3 ms -> 0.003 / 600 = 5e-6
     assert d["time_ratio"] == pytest.approx(5e-6, rel=REL)
-    # other bounds and band: u clipped to [0, 300] W is [300, 300, 0, 150] over the evaluated steps:
-    # 3 saturated steps = 0.5 h;
-    # band +- 2 K -> [19, 23]: only 23.5 leaves it: ((0 + 0) + (0 + 0.5) + (0.5 + 0)) / 2 / 6 = 1/12
-    # K h
+    # other bounds and band: u clipped to [0, 300] W is [300, 300, 0, 150] over
+    # the evaluated steps: 3 saturated steps = 0.5 h; band +- 2 K -> [19, 23]:
+    # only 23.5 leaves it: ((0 + 0) + (0 + 0.5) + (0.5 + 0)) / 2 / 6 = 1/12 K h
     d2 = summarize(y, y, np.minimum(u, 300.0), np.full(5, 21.0), [1.0] * 5, np.zeros(5, bool),
                    settle=1,
                    u_bounds=(0.0, 300.0), comfort_band=2.0)

@@ -111,8 +111,8 @@ def test_dummy_runs_in_the_closed_loop(dummy):
     iv = ctrl.model.predictor("iv")
     assert pred.name == "dummy"
     assert np.allclose(pred.G, GAIN_SCALE * iv.G) and np.allclose(pred.F, iv.F)
-    # A method without a lifted form runs its condensed form under formulation "lifted" (as ARX
-    # does).
+    # A method without a lifted form runs its condensed
+    # form under formulation "lifted" (as ARX does).
     lifted = build_qp(ctrl.model, "dummy", formulation="lifted")
     assert lifted.predictor.name == "dummy"
 

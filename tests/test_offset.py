@@ -80,8 +80,8 @@ def test_disturbance_estimate_is_the_one_step_error_and_resets_on_a_gap(identifi
     rng = np.random.default_rng(2)
     p0 = rng.standard_normal(120) * 0.3
     sol = qp.solve(p0, np.zeros(48))
-    # The next known vector: histories shifted by one, the applied input and a new measurement
-    # appended.
+    # The next known vector: histories shifted by one,
+    # the applied input and a new measurement appended.
     p1 = p0.copy()
     p1[:5], p1[5] = p0[1:6], sol.u[0]
     p1[6:16], p1[16:18] = p0[8:18], [0.1, -0.2]

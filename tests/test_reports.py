@@ -36,8 +36,8 @@ def test_montecarlo_report_matches_committed_kpi_json():
 
     folder = ROOT / "docs" / "montecarlo"
     result = _nulls_to_nan(json.loads((folder / "kpi.json").read_text()))
-    # figures() writes a figure only when its runs are present; the committed PNGs are the ones it
-    # wrote
+    # figures() writes a figure only when its runs are
+    # present; the committed PNGs are the ones it wrote
     figs = {key: name for key, name in FIGURE_FILES.items() if (folder / name).exists()}
     assert figs, f"no figure of {sorted(FIGURE_FILES.values())} in {folder}"
     assert report(result, figs) == (folder / "report.md").read_text()

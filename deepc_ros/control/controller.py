@@ -107,8 +107,8 @@ def build_qp(model: DataModel, method: str, formulation: str | None = None,
         return offset_qp(model, method, lo, hi)
     entry = methods.get(method)
     if formulation == "condensed" or entry.lifted is None:
-        # No lifted form (ARX: no lifted variables): the condensed form is the method's natural
-        # form.
+        # No lifted form (ARX: no lifted variables): the
+        # condensed form is the method's natural form.
         return CondensedQP(entry.build_predictor(model), lo, hi, c.osqp)
     return lifted_qp(method, model, lo, hi)  # c.osqp under the method table's rule for lifted forms
 

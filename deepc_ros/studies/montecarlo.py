@@ -384,8 +384,8 @@ def plan(cfg: StudyConfig, mc: MonteCarloConfig) -> list[RunSpec]:
             specs.append(spec("affine", "with_gains + constant column", m, s,
                               ctrl={"affine": True}))
             for sc in ("without_gains", "with_gains"):
-                # Noise-free identification and control: what is left of the offset is not
-                # errors-in-variables.
+                # Noise-free identification and control: what is
+                # left of the offset is not errors-in-variables.
                 r = spec("noise", f"{sc}, no measurement noise", m, s, sc)
                 specs.append(replace(r, plant=replace(r.plant, noise_amplitude=0.0),
                                      controller=replace(r.controller, noise_variance=0.0)))
@@ -670,8 +670,8 @@ def offset_analysis(res: Results, cfg: StudyConfig, mc: MonteCarloConfig) -> dic
                        "intervals": dict(intervals.items())})
 
     if all(res.has("main", sc, m) for sc in ("with_gains", "without_gains") for m in methods):
-        # 1. The offset is the one-step prediction bias (the controller is near dead-beat: no input
-        # weight).
+        # 1. The offset is the one-step prediction bias (the
+        # controller is near dead-beat: no input weight).
         gaps = {}
         for exp, var, _ in rows:
             for m in methods:
@@ -702,8 +702,8 @@ def offset_analysis(res: Results, cfg: StudyConfig, mc: MonteCarloConfig) -> dic
                 "a constant bias present in identification and control leaves no offset (vs no "
                 f"gains, within +-{th:g} K)",
                 iv, all(-th < c["lo"] and c["hi"] < th for c in iv.values()))
-        # 3. A bias that changes after identification produces the offset, the same for every
-        # method.
+        # 3. A bias that changes after identification
+        # produces the offset, the same for every method.
         if all(res.has("timing", v, m) for v in ("after_ident", "ident_only") for m in methods):
             after = {m: paired_sub(("timing", "after_ident", m), (*base, m), "offset_office")
                      for m in methods}
@@ -726,8 +726,8 @@ def offset_analysis(res: Results, cfg: StudyConfig, mc: MonteCarloConfig) -> dic
                                                                   for c in after.values()])),
                                            "lo": math.nan, "hi": math.nan, "n": len(after)}},
                 spread < abs(float(np.mean([c["mean"] for c in after.values()]))) / 3)
-        # 4. The mean removal is not needed to absorb a constant bias here (lagged y and u act as a
-        # constant).
+        # 4. The mean removal is not needed to absorb a constant
+        # bias here (lagged y and u act as a constant).
         if all(res.has("normalisation", "constant, no mean removal", m) for m in methods):
             iv = {m: paired_sub(("normalisation", "constant, no mean removal", m),
                                 ("timing", "constant", m),
@@ -746,8 +746,8 @@ def offset_analysis(res: Results, cfg: StudyConfig, mc: MonteCarloConfig) -> dic
                 "y_ini without the latest measurement changes the office-hours offset by less "
                 f"than {th:g} K",
                 ic, all(-th < c["lo"] and c["hi"] < th for c in ic.values()))
-        # 6. The offset-free augmentation removes the offset of a bias change (and the noise-induced
-        # one).
+        # 6. The offset-free augmentation removes the offset
+        # of a bias change (and the noise-induced one).
         if all(res.has("timing", "after_ident+offset_free", m) for m in methods):
             of = {m: ci_sub("timing", "after_ident+offset_free", m, "offset_office")
                   for m in methods}
@@ -755,8 +755,8 @@ def offset_analysis(res: Results, cfg: StudyConfig, mc: MonteCarloConfig) -> dic
                 "with the offset-free estimate a bias change after identification leaves no "
                 f"offset (office offset within +-{th / 5:g} K)", of,
                 all(-th / 5 < c["lo"] and c["hi"] < th / 5 for c in of.values()))
-        # 8. The offset without any gains is an errors-in-variables bias of least squares on noisy
-        # data.
+        # 8. The offset without any gains is an
+        # errors-in-variables bias of least squares on noisy data.
         if all(res.has("noise", "without_gains, no measurement noise", m) for m in methods):
             nf = {f"{m.upper()} no noise": ci_sub("noise", "without_gains, no measurement noise", m,
                                                   "offset_office")
@@ -769,8 +769,8 @@ def offset_analysis(res: Results, cfg: StudyConfig, mc: MonteCarloConfig) -> dic
                 "interval lies above 0",
                 {**wn, **nf}, all(abs(c["mean"]) < 0.003 for c in nf.values())
                 and all(c["lo"] > 0 for c in wn.values()))
-        # 9. Why the offset does not grow with the gains: the unmeasured gains are learnt as solar
-        # heat.
+        # 9. Why the offset does not grow with the gains:
+        # the unmeasured gains are learnt as solar heat.
         if "arx" in methods and len(mc.sweep_scales) > 1:
             scales = sorted(mc.sweep_scales)
             ratio = {f"x{sc:g}": sweep[f"{sc:g}"]["arx"]["arx_gain_ratio_solar"] for sc in scales}

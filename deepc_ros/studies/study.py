@@ -30,8 +30,8 @@ __all__ = [
     "run_study", "run_one", "findings", "table", "field_table",
 ]
 
-# Labels and the paper's Tab. kpi / kpi_noin values come from the method table (Method.label,
-# .paper_kpi).
+# Labels and the paper's Tab. kpi / kpi_noin values come
+# from the method table (Method.label, .paper_kpi).
 SIMILAR_REL = 0.10  # "DeePC variants similar": RMSE spread within 10 % of their mean
 OP_IV_REL = 0.01  # OP and IV RMSE within 1 %
 
