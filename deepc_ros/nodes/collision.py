@@ -35,7 +35,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from std_msgs.msg import Empty
 
-from deepc_ros.nodes.common import PolledGroup, can_take, take
+from deepc_ros.nodes.polled import PolledGroup, can_take, take
 
 __all__ = ["COLLISION_EXIT", "Collision", "CollisionWatch", "own_gid_prefix", "same_name_nodes"]
 

@@ -17,7 +17,6 @@ from typing import (TYPE_CHECKING, Any, Callable, Dict, Iterable, List, Mapping,
                     Tuple)
 
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.callback_groups import CallbackGroup
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -425,46 +424,6 @@ def quiet_events() -> PublisherEventCallbacks:
     subscribing side keeps its default handlers, so an incompatible pair is still reported there.
     """
     return PublisherEventCallbacks(use_default_callbacks=False)
-
-
-class PolledGroup(CallbackGroup):
-    """A callback group no executor waits on: its subscriptions are read with :func:`take`.
-
-    A node that reads a topic in batches from a timer (the recorder, the collision watch) saves
-    the executor's wait-set rebuild and wake-up per message, most of what a message costs
-    rclpy's SingleThreadedExecutor.
-    """
-
-    def can_execute(self, entity: Any) -> bool:  # noqa: D102 (CallbackGroup's)
-        return False
-
-    def beginning_execution(self, entity: Any) -> bool:  # noqa: D102
-        return False
-
-    def ending_execution(self, entity: Any) -> None:  # noqa: D102
-        pass
-
-
-def can_take(subscription: Any) -> bool:
-    """Whether this rclpy lets a subscription be read directly (:func:`take`)."""
-    return hasattr(subscription.handle, "take_message")
-
-
-def take(subscription: Any) -> Optional[Tuple[Any, Dict[str, Any]]]:
-    """The next (message, info) waiting in ``subscription``'s queue, or None if it is empty.
-
-    Parameters
-    ----------
-    subscription : rclpy.subscription.Subscription
-        A subscription of a :class:`PolledGroup` (raw: the message is its serialized bytes).
-
-    Returns
-    -------
-    tuple or None
-        ``(message, message_info)`` as the subscription's callback would get them.
-    """
-    with subscription.handle:
-        return subscription.handle.take_message(subscription.msg_type, subscription.raw)
 
 
 # --------------------------------------------------------------------------------------------

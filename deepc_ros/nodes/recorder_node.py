@@ -76,6 +76,7 @@ from deepc_ros.diagnostics import SequenceGaps, publisher_of
 from deepc_ros.node_params import RecorderNodeParams
 from deepc_ros.nodes import common as c
 from deepc_ros.nodes.collision import check_names
+from deepc_ros.nodes.polled import PolledGroup, can_take, take
 
 NODE_NAME = "recorder"
 # /diagnostics is wall-clock timed, not per step: recording it by default would make the bags
@@ -159,7 +160,7 @@ class RecorderNode(Node):
         self._skipped: set = set()  # topics that cannot be recorded (warned once)
         self._recorded_subs: Dict[str, Any] = {}
         # Read in batches by a timer (no executor wake-up per message), or a callback each.
-        self._polled = c.PolledGroup() if p.poll_period > 0 else None
+        self._polled = PolledGroup() if p.poll_period > 0 else None
         if self._polled is not None:
             self.create_timer(p.poll_period, self.poll)
         self.get_logger().info(
@@ -242,7 +243,7 @@ class RecorderNode(Node):
 
         sub = self.create_subscription(msg_type, topic, on_message, qos, raw=True,
                                        callback_group=self._polled)
-        if self._polled is not None and not c.can_take(sub):  # this rclpy cannot: callbacks
+        if self._polled is not None and not can_take(sub):  # this rclpy cannot: callbacks
             self.destroy_subscription(sub)
             self._polled = None
             sub = self.create_subscription(msg_type, topic, on_message, qos, raw=True)
@@ -264,7 +265,7 @@ class RecorderNode(Node):
             if sub.callback_group is not self._polled:
                 continue  # subscribed with a callback (this rclpy cannot take)
             for _ in range(POLL_BATCH):
-                got = c.take(sub)
+                got = take(sub)
                 if got is None:
                     break
                 self._on_message(topic, got[0], got[1])
