@@ -790,8 +790,13 @@ class StepSync:
         """Whether a sample of step k came after the plant had moved on to a later step."""
         if received_ns is None:
             return self.clock_k is not None and k < self.clock_k
-        return any(j > k and t is not None and t <= received_ns
-                   for j, t in self._clock_received.items())
+        clocks = self._clock_received
+        later = max(clocks, default=k) - k  # usually 0 or 1: look up those steps, not all 64
+        if later <= len(clocks):
+            steps = (clocks.get(j) for j in range(k + 1, k + 1 + later))
+        else:
+            steps = (t for j, t in clocks.items() if j > k)
+        return any(t is not None and t <= received_ns for t in steps)
 
     def _waiting_step(self, kind: str) -> int:
         """The next step still waiting for a sample of ``kind``."""
