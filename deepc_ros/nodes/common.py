@@ -9,12 +9,13 @@ package's own messages) are :mod:`deepc_ros.wire`'s, which the bag tools share w
 """
 from __future__ import annotations
 
+import contextlib
 import math
 import signal
 import threading
 from pathlib import Path
-from typing import (TYPE_CHECKING, Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence,
-                    Tuple)
+from typing import (TYPE_CHECKING, Any, Callable, Dict, Iterable, Iterator, List, Mapping,
+                    Optional, Sequence, Tuple)
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.event_handler import PublisherEventCallbacks
@@ -429,6 +430,49 @@ def quiet_events() -> PublisherEventCallbacks:
 # --------------------------------------------------------------------------------------------
 # The process around one node
 # --------------------------------------------------------------------------------------------
+
+@contextlib.contextmanager
+def client_node(prefix: str, **node_kwargs: Any) -> Iterator[Tuple[Node, Any]]:
+    """A short-lived node of a command-line client, with its own context and executor.
+
+    Discovery stays on this host unless the caller chose otherwise. The node is named
+    ``<prefix>_<pid>`` and has no parameter services; everything is shut down on exit.
+
+    Parameters
+    ----------
+    prefix : str
+        The start of the node's name.
+    **node_kwargs
+        More keyword arguments of ``rclpy.create_node`` (e.g. ``enable_rosout=False``).
+
+    Yields
+    ------
+    tuple
+        ``(node, executor)``: the node, spun by a SingleThreadedExecutor of its context.
+    """
+    import os
+
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    context = rclpy.Context()
+    rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
+    node = executor = None
+    try:
+        node = rclpy.create_node(f"{prefix}_{os.getpid()}", context=context,
+                                 start_parameter_services=False, **node_kwargs)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        yield node, executor
+    finally:
+        if executor is not None:
+            executor.shutdown()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
 
 #: The nodes' Fast DDS profile (a reliable writer heartbeats every 100 ms; the file says why).
 DDS_PROFILE = Path(__file__).with_name("fastdds_profile.xml")

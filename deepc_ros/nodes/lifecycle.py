@@ -29,7 +29,6 @@ nodes. :class:`LifecycleClient` is the same client for use in a process that has
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
 from dataclasses import dataclass
@@ -316,22 +315,11 @@ def _run_command(client: LifecycleClient, command: str, timeout: float, prog: st
 def main(argv: Optional[List[str]] = None) -> int:
     """Run ``deepc-ros lifecycle NODE[,NODE...] COMMAND ...``; returns the exit code."""
     args = parse_args(sys.argv[1:] if argv is None else argv)
-    # Discovery stays on this host unless the caller chose otherwise (docs/ros2_from_pip.md).
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
+    from deepc_ros.nodes.common import client_node
 
-    context = rclpy.Context()
-    rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
-    node = None
-    executor = None
     prog = "deepc-ros lifecycle"
-    try:
-        node = rclpy.create_node(f"lifecycle_{os.getpid()}", context=context,
-                                 start_parameter_services=False, enable_rosout=False)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
+    # Discovery stays on this host unless the caller chose otherwise (docs/ros2_from_pip.md).
+    with client_node("lifecycle", enable_rosout=False) as (node, executor):
         clients = [LifecycleClient(node, name, executor)
                    for name in args.node.split(",") if name.strip()]
         try:
@@ -343,12 +331,6 @@ def main(argv: Optional[List[str]] = None) -> int:
             print(f"{prog}: {exc}", file=sys.stderr)
             return 2
         return 0
-    finally:
-        if executor is not None:
-            executor.shutdown()
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown(context=context)
 
 
 if __name__ == "__main__":

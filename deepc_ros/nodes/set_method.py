@@ -13,7 +13,6 @@ nodes.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
 from typing import List, Optional
@@ -38,23 +37,13 @@ def parse_args(argv: Optional[List[str]]) -> argparse.Namespace:
 
 def main(argv: Optional[List[str]] = None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
-    # Discovery stays on this host unless the caller chose otherwise (docs/ros2_from_pip.md).
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
     from rclpy.parameter_client import AsyncParameterClient
-    from rclpy.signals import SignalHandlerOptions
 
-    context = rclpy.Context()
-    rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
-    node = None
-    executor = None
-    try:
-        node = rclpy.create_node(f"set_method_{os.getpid()}", context=context,
-                                 start_parameter_services=False)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
+    from deepc_ros.nodes.common import client_node
+
+    # Discovery stays on this host unless the caller chose otherwise (docs/ros2_from_pip.md).
+    with client_node("set_method") as (node, executor):
         client = AsyncParameterClient(node, args.node)
         deadline = time.monotonic() + args.timeout
         while not client.services_are_ready():
@@ -77,12 +66,6 @@ def main(argv: Optional[List[str]] = None) -> int:
             return 1
         print(f"{args.node}: {PARAMETER} = {args.name}")
         return 0
-    finally:
-        if executor is not None:
-            executor.shutdown()
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown(context=context)
 
 
 if __name__ == "__main__":
