@@ -240,9 +240,7 @@ class PlantNode(Node):
         if key in self._paired:
             return False
         if key in self._foreign_seen:
-            # Known to be another node's: no graph query per message, so that a flood of them
-            # costs the executor little and the controller's command is taken in time.
-            return True
+            return True  # known to be another node's: no graph query per message
         # A publisher not seen before: look it up in the graph (only then, not per message).
         for pub in self.get_publishers_info_by_topic(self._command_topic):
             ident = bytes(pub.endpoint_gid)
@@ -271,8 +269,9 @@ class PlantNode(Node):
         if reason == "late" and past and msg.step == waiting and self._command is None:
             self._missed_deadline = True  # the step's own command, too late: held for it
         if reason is not None:
-            # At most one line per REJECT_LOG_S, decided here: rclpy's own throttle inspects
-            # the caller's frame on every call (ms each), too slow for a flood of commands.
+            # At most one line per REJECT_LOG_S, decided here: a call with rclpy's own
+            # throttle costs about 3 ms of CPU here even when it prints nothing, 100 times the
+            # rest of this callback: under a flood of commands it would starve the executor.
             now = time.monotonic()
             if now - self._reject_logged_at >= REJECT_LOG_S:
                 self._reject_logged_at = now
