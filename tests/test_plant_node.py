@@ -59,3 +59,19 @@ def test_bad_plant_parameter_is_reported_by_name() -> None:
             PlantNode(context=context, parameter_overrides=[Parameter("timing", value="fast")])
         with pytest.raises(ConfigError, match="unknown scenario 'sunny'"):
             PlantNode(context=context, parameter_overrides=[Parameter("scenario", value="sunny")])
+
+
+def test_command_deadline_is_checked_against_the_step() -> None:
+    import pytest
+
+    from deepc_ros.config import ConfigError
+    from deepc_ros.node_params import PlantNodeParams
+
+    assert PlantNodeParams().command_deadline == 0.0  # the whole step, as before
+    assert PlantNodeParams(timing="realtime", seconds_per_step=0.5,
+                           command_deadline=0.5).command_deadline == 0.5
+    with pytest.raises(ConfigError, match=r"command_deadline=0.6 s: expected at most "
+                                          r"seconds_per_step=0.5 s"):
+        PlantNodeParams(timing="realtime", seconds_per_step=0.5, command_deadline=0.6)
+    with pytest.raises(ConfigError, match="command_deadline=-1"):
+        PlantNodeParams(command_deadline=-1.0)
