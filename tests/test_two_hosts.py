@@ -408,7 +408,9 @@ def test_plants_on_host_a_controllers_and_recorder_on_host_b(two_hosts: TwoHosts
     # A veth pair: what one end sends, the other receives (nothing else is on the link).
     assert va["tx_packets"] == vb["rx_packets"] and vb["tx_packets"] == va["rx_packets"], (va, vb)
     assert va["tx_bytes"] == vb["rx_bytes"] and vb["tx_bytes"] == va["rx_bytes"], (va, vb)
-    assert (msgs_ab, msgs_ba) == (ZONES * N_STEPS * 8, ZONES * N_STEPS)
+    # every plant topic to the recorder, and three of them to the controllers too
+    per_step = len(PLANT_TOPICS) + len(to_controllers)
+    assert (msgs_ab, msgs_ba) == (ZONES * N_STEPS * per_step, ZONES * N_STEPS)
     assert va["tx_bytes"] >= bytes_ab and vb["tx_bytes"] >= bytes_ba, report
     # Fast DDS sends each sample in its own datagram to each remote participant (synchronous
     # publication): at least one packet per cross-host delivery in each direction.
