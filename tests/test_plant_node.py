@@ -75,3 +75,46 @@ def test_command_deadline_is_checked_against_the_step() -> None:
         PlantNodeParams(timing="realtime", seconds_per_step=0.5, command_deadline=0.6)
     with pytest.raises(ConfigError, match="command_deadline=-1"):
         PlantNodeParams(command_deadline=-1.0)
+
+
+def test_commands_queued_behind_one_are_taken_in_the_same_wake_up() -> None:
+    """Drain a flood waiting in the command queue in one callback, not a wake-up per message.
+
+    The plant takes the queued commands itself (deepc_ros/nodes/polled.py ``take``).
+    """
+    from deepc_ros_interfaces.msg import HeatingCommand
+    from rclpy.duration import Duration
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rosutil import ros_context
+
+    from deepc_ros.nodes.common import loop_qos
+
+    with ros_context(fresh_domain_id()) as context:
+        plant = PlantNode(context=context, cli_args=["--ros-args", "-p",
+                                                     "wait_for_controller:=false"])
+        other = Node("intruder", context=context)
+        pub = other.create_publisher(HeatingCommand, "/heating_power", loop_qos(1000))
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(plant)
+        executor.add_node(other)
+        try:
+            wait_for(lambda: executor.spin_once(timeout_sec=0.05) or
+                     pub.get_subscription_count() > 0, 10, "the plant to match")
+            plant.publish_next()  # step 0 waits for its command
+            n = 500
+            for _ in range(n):
+                cmd = HeatingCommand(step=0, power_w=300.0)
+                cmd.header.frame_id = "zone"
+                pub.publish(cmd)
+            assert pub.wait_for_all_acked(Duration(seconds=10))  # all in the plant's queue
+            for _ in range(20):  # other callbacks (timers, graph) may come first
+                executor.spin_once(timeout_sec=0.5)
+                if plant.gate.rejected_total:
+                    break
+            assert plant.gate.rejected_total == plant.gate.rejected["foreign"] == n
+            assert plant.plant.k == 0 and plant.held == 0  # nothing applied, still waiting
+        finally:
+            executor.shutdown()
+            other.destroy_node()
+            plant.destroy_node()
