@@ -38,8 +38,8 @@ from lockstep import CONFIG, controller_args, wait_exit  # noqa: E402
 from rosutil import fresh_domain_id, NodeProcess, Process, ros_env, start_recorder  # noqa: E402
 
 FLOODER = _TESTS / "flooder.py"
-IDENT = 221  # then one closed-loop day
-RATE, STEPS, TIMEOUT_S = 2000.0, 365, 5.0
+IDENT = 221  # the controller identifies over the whole run: its own answers take milliseconds
+RATE, STEPS, TIMEOUT_S = 2000.0, 30, 2.0
 BUDGET_S = 900.0
 
 

@@ -99,7 +99,6 @@ from deepc_ros.config import PlantConfig
 from deepc_ros.node_params import TIMINGS, PlantNodeParams  # noqa: F401  (TIMINGS re-exported)
 from deepc_ros.nodes import common as c
 from deepc_ros.nodes.collision import CollisionWatch
-from deepc_ros.nodes.polled import can_take, take
 from deepc_ros.sim.building import BuildingPlant
 from deepc_ros.sim.commands import CommandGate
 from deepc_ros.sim.weather import file_sha256
@@ -178,14 +177,7 @@ class PlantNode(Node):
             Temperature, wire.ZONE_TEMPERATURE, qos, event_callbacks=c.quiet_events())
         self._pub_applied = self.create_publisher(
             AppliedInput, wire.APPLIED_INPUT, qos, event_callbacks=c.quiet_events())
-        self._command_sub = self.create_subscription(HeatingCommand, wire.HEATING_POWER,
-                                                     self._on_command, qos)
-        # Commands queued behind the one the executor hands over are taken in the same call
-        # (deepc_ros/nodes/polled.py): a message costs about 0.65 ms of CPU here through a
-        # wake-up of rclpy's executor, about 0.1 ms taken directly, so a flood of foreign
-        # commands is drained before it pushes the controller's out of the queue.
-        self._drain = can_take(self._command_sub)
-        self._drain_max = depth  # at most one queue's worth per wake-up: timers still run
+        self.create_subscription(HeatingCommand, wire.HEATING_POWER, self._on_command, qos)
 
         # Preallocated messages: only the values change per step.
         self._msg_clock = Clock()
@@ -269,15 +261,6 @@ class PlantNode(Node):
                 and time.monotonic() - self._step_out_at > self.command_deadline)
 
     def _on_command(self, msg: HeatingCommand, info: Dict[str, Any]) -> None:
-        self._take_command(msg, info)
-        for _ in range(self._drain_max if self._drain else 0):
-            got = take(self._command_sub)
-            if got is None:
-                break
-            self._take_command(*got)
-
-    def _take_command(self, msg: HeatingCommand, info: Dict[str, Any]) -> None:
-        """Apply (or reject and count) one heating command, in the order they were queued."""
         waiting = self.plant.k if (self._waiting or self.timing == "realtime") else None
         stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         foreign = self._is_foreign(info)
