@@ -19,13 +19,14 @@ import sys
 import time
 from typing import Any, Dict, List, Tuple
 
-from deepc_ros import wire
-from deepc_ros_interfaces.msg import HeatingCommand
 import rclpy
+from deepc_ros_interfaces.msg import HeatingCommand
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Temperature
+
+from deepc_ros import wire
 
 BURST_S = 0.01
 

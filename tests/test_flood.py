@@ -20,22 +20,23 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-from pathlib import Path
 import re
 import signal
 import sys
 import tempfile
 import time
+from pathlib import Path
 from typing import Any, Dict, List, Optional
 
 _TESTS = Path(__file__).resolve().parent
 if str(_TESTS) not in sys.path:  # run as a script
     sys.path.insert(0, str(_TESTS))
 
+from lockstep import CONFIG, controller_args, wait_exit  # noqa: E402
+from rosutil import NodeProcess, Process, fresh_domain_id, ros_env, start_recorder  # noqa: E402
+
 from deepc_ros import wire  # noqa: E402
 from deepc_ros.bags import recorded  # noqa: E402
-from lockstep import CONFIG, controller_args, wait_exit  # noqa: E402
-from rosutil import fresh_domain_id, NodeProcess, Process, ros_env, start_recorder  # noqa: E402
 
 FLOODER = _TESTS / "flooder.py"
 IDENT = 221  # the controller identifies over the whole run: its own answers take milliseconds
