@@ -5,8 +5,10 @@
 Two artefacts stand for the package's behaviour: the default demo's bag (``scripts/run_demo.sh``)
 and the offline study's ``kpi.json`` (``deepc-ros study``). Their digests leave out only what
 varies from run to run by nature (wall-clock solve and run times); everything else, every
-message payload of every topic in recorded order and every KPI, must stay bit for bit the same
-when code moves. ``tests/test_behaviour_unchanged.py`` compares them with the committed
+field of every message of every topic in recorded order and every KPI, must stay bit for bit
+the same when code moves, computed with the CPU kernels pinned (MACHINE_INDEPENDENT) so that
+the same code gives the same digests on any x86-64 machine.
+``tests/test_behaviour_unchanged.py`` compares them with the committed
 ``tests/data/behaviour_digests.json``; after a change that is meant to alter behaviour, write
 new digests with::
 
@@ -26,6 +28,13 @@ from typing import Any, Dict
 
 ROOT = Path(__file__).resolve().parents[1]
 DIGESTS = ROOT / "tests" / "data" / "behaviour_digests.json"
+# Bit-for-bit results depend on the CPU: OpenBLAS and numpy pick their kernels by the CPU's
+# features (an AVX-512 machine's matrix products and ufuncs round differently from an AVX2
+# one's, about 1e-12 relative in kpi.json). The digests are computed with the kernels every
+# x86-64 machine since Haswell / Zen has, on one BLAS thread (a threaded dot product sums in
+# an order that depends on the thread count).
+MACHINE_INDEPENDENT = {"OPENBLAS_CORETYPE": "Haswell", "OPENBLAS_NUM_THREADS": "1",
+                       "NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR"}
 # Keys whose values are wall-clock measurements, not results.
 TIMING_KEYS = ("solve_ms", "wall_s", "build_s", "run_s", "elapsed_s")
 
@@ -83,13 +92,36 @@ def study_digest(kpi_json: Path) -> str:
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
 
 
-def bag_digests(bag: Path) -> Dict[str, str]:
-    """Per topic.
+def _fields(msg: Any) -> Any:
+    """A message's field values as plain JSON-able values (nested messages and arrays too)."""
+    if hasattr(msg, "get_fields_and_field_types"):
+        return {name: _fields(getattr(msg, name)) for name in msg.get_fields_and_field_types()}
+    if isinstance(msg, (list, tuple)) or hasattr(msg, "tolist"):
+        return [_fields(v) for v in (msg.tolist() if hasattr(msg, "tolist") else msg)]
+    return msg
 
-    Sha256 over its message payloads in recorded order (the status without its solve time: a JSON
-    status without the timing keys, a typed one as JSON of its fields with ``solve_ms`` = 0).
+
+def bag_digests(bag: Path) -> Dict[str, str]:
+    """Per topic: sha256 over its decoded messages' field values, in recorded order.
+
+    Decoded, not the CDR bytes: rclpy leaves the alignment padding of a serialized message (after
+    a header's frame_id, before a float64) unset, so the bytes of equal messages can differ from
+    run to run. Every field enters as JSON (floats by their shortest exact repr); the status
+    enters without its wall-clock solve time (a JSON status without the timing keys, a typed one
+    with ``solve_ms`` = 0).
     """
+    import importlib
+
     from mcap.reader import make_reader
+    from rclpy.serialization import deserialize_message
+
+    types: Dict[str, Any] = {}
+
+    def msg_type(name: str) -> Any:
+        if name not in types:
+            pkg, _, cls = name.split("/")
+            types[name] = getattr(importlib.import_module(f"{pkg}.msg"), cls)
+        return types[name]
 
     files = sorted(Path(bag).glob("*.mcap")) if Path(bag).is_dir() else [Path(bag)]
     hashes: Dict[str, Any] = {}
@@ -98,25 +130,14 @@ def bag_digests(bag: Path) -> Dict[str, str]:
         with open(f, "rb") as fh:
             for schema, channel, message in make_reader(fh).iter_messages(log_time_order=False):
                 h = hashes.setdefault(channel.topic, hashlib.sha256())
-                data = message.data
+                msg = deserialize_message(message.data, msg_type(schema.name))
                 if channel.topic.endswith("/status") and schema.name == "std_msgs/msg/String":
-                    from rclpy.serialization import deserialize_message
-                    from std_msgs.msg import String
-                    text = deserialize_message(data, String).data
-                    data = json.dumps(_strip_timing(json.loads(text)), sort_keys=True).encode()
-                elif (channel.topic.endswith("/status")
-                      and schema.name == "deepc_ros_interfaces/msg/ControllerStatus"):
-                    # The typed status: every field but the wall-clock solve time, as JSON.
-                    # (Not serialized again: rclpy leaves CDR alignment padding unset, so the
-                    # bytes of equal messages differ from process to process.)
-                    from deepc_ros_interfaces.msg import ControllerStatus
-                    from rclpy.serialization import deserialize_message
-                    from deepc_ros import wire
-                    status = deserialize_message(data, ControllerStatus)
-                    status.solve_ms = 0.0
-                    fields = {"stamp": [status.header.stamp.sec, status.header.stamp.nanosec],
-                              "frame_id": status.header.frame_id, **wire.status_dict(status)}
-                    data = json.dumps(fields, sort_keys=True).encode()
+                    fields: Any = _strip_timing(json.loads(msg.data))
+                else:
+                    if schema.name == "deepc_ros_interfaces/msg/ControllerStatus":
+                        msg.solve_ms = 0.0
+                    fields = _fields(msg)
+                data = json.dumps(fields, sort_keys=True).encode()
                 h.update(len(data).to_bytes(8, "little"))
                 h.update(data)
                 counts[channel.topic] = counts.get(channel.topic, 0) + 1
@@ -125,7 +146,7 @@ def bag_digests(bag: Path) -> Dict[str, str]:
 
 def compute(workdir: Path) -> Dict[str, Any]:
     """Run the default demo and the default study into ``workdir`` and digest both."""
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", **MACHINE_INDEPENDENT)
     venv_bin = ROOT / ".venv" / "bin"
     demo_out = workdir / "demo"
     subprocess.run(["bash", str(ROOT / "scripts" / "run_demo.sh"), "--out", str(demo_out)],

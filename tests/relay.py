@@ -11,8 +11,9 @@ commands of the steps k with ``k % EVERY == EVERY - 1``: MODE ``delay`` sends th
 after they came, MODE ``drop`` never sends them. So those steps' commands reach the plant at
 least DELAY_S s after it published the step, or never, whatever the machine's load. Its
 ``heating_power`` publisher, which the plant waits for, is created only once the controller's
-publisher is in the graph, so the controller's first command does not go out before the relay
-can match it. Runs until SIGINT/SIGTERM and prints ``relay: forwarded F, delayed D, dropped X``.
+publisher has been in the graph for SETTLE_S, so the controller's first command does not go out
+before the controller's writer has matched the relay's reader (which only the controller could
+tell). Runs until SIGINT/SIGTERM and prints ``relay: forwarded F, delayed D, dropped X``.
 """
 from __future__ import annotations
 
@@ -29,6 +30,7 @@ from deepc_ros import wire
 from deepc_ros.nodes.common import loop_qos
 
 RAW = "heating_power_raw"
+SETTLE_S = 1.0  # s between seeing the controller's publisher and offering heating_power
 
 
 def main() -> int:
@@ -50,9 +52,16 @@ def main() -> int:
         else:
             pending.append((time.monotonic() + delay_s, msg))
 
+    seen_at: List[float] = []  # when the controller's publisher came into the graph
+
     def send_due() -> None:
         if not pubs:
-            if node.count_publishers(RAW) > 0:
+            # The controller's writer learns of this reader about when this node learns of the
+            # writer, not necessarily before: the plant waits for heating_power's publisher,
+            # so create it a settle time later, or a loaded machine can lose step 0's command.
+            if not seen_at and node.count_publishers(RAW) > 0:
+                seen_at.append(time.monotonic())
+            if seen_at and time.monotonic() - seen_at[0] >= SETTLE_S:
                 pubs.append(node.create_publisher(HeatingCommand, wire.HEATING_POWER, qos))
             return
         now = time.monotonic()

@@ -350,10 +350,13 @@ class PlantNode(Node):
     def controller_ready(self) -> bool:
         """Whether the zone's controller takes the measurement and forecast and gives the command.
 
-        Matched as far as this node's graph knows.
+        The measurement and forecast writers' own matched counts, not the graph's subscriber
+        counts: the graph can know a reader before this writer has matched it, and a sample
+        written in between is lost (volatile durability). The command side is this node's
+        graph (only the controller's writer can know that it matched this reader).
         """
-        return (self.count_subscribers(wire.ZONE_TEMPERATURE) > 0
-                and self.count_subscribers(wire.FORECAST) > 0
+        return (self._pub_meas.get_subscription_count() > 0
+                and self._pub_forecast.get_subscription_count() > 0
                 and self.count_publishers(wire.HEATING_POWER) > 0)
 
     def missing_subscriptions(self) -> List[str]:
