@@ -45,7 +45,7 @@ def reap(child: Process, timeout: float) -> tuple:
     return code, child.cpu_s_total, child.peak_rss_mb, child.wall_s
 
 
-def _settle(pid: int, quiet_s: float = 0.5, timeout: float = 60.0) -> None:
+def _settle(pid: int, quiet_s: float = 0.5, timeout: float = 15.0) -> None:
     """Wait until a started node stops using CPU (its start-up is over, it spins idle)."""
     deadline = time.monotonic() + timeout
     last = proc_cpu_s(pid)

@@ -18,7 +18,7 @@
     # this long
     drain_timeout: 60.0
     # s between two reads of every topic's queue (taken in batches: no executor wake-up per
-    # message); 0: a callback per message
+    # message; doubling while nothing arrives, up to 8 x); 0: a callback per message
     poll_period: 0.02
     # s of discovery before the bag is created; another node of this name: exit 3 (0: no
     # check)

@@ -590,7 +590,7 @@ class RecorderNodeParams:
     long"""
     poll_period: float = 0.02
     """s between two reads of every topic's queue (taken in batches: no executor wake-up per
-    message); 0: a callback per message"""
+    message; doubling while nothing arrives, up to 8 x); 0: a callback per message"""
     collision_check: float = 1.0
     """s of discovery before the bag is created; another node of this name: exit 3 (0: no check)"""
 

@@ -81,7 +81,9 @@ def test_diagnostics_of_a_lockstep_run_ok_then_error_on_a_foreign_command(tmp_pa
 
     domain = fresh_domain_id()
     env = ros_env(domain)
-    n_steps = 360
+    # Long enough (several seconds of loop at a few hundred steps/s) that the plant still runs
+    # when its first OK report (1 Hz) has been seen and the intruder starts.
+    n_steps = 1500
     with ros_context(domain) as context:
         listen = Listener(context)
         intruder = listen.node.create_publisher(HeatingCommand, wire.HEATING_POWER,
@@ -104,9 +106,13 @@ def test_diagnostics_of_a_lockstep_run_ok_then_error_on_a_foreign_command(tmp_pa
 
                 def plant_error() -> bool:
                     intruder.publish(cmd)
-                    return diagnostics.ERROR in listen.levels("/plant")
+                    values = listen.last_values("/plant") or {}
+                    # ERROR for the rejected command itself, not only for the graph's publisher
+                    return (diagnostics.ERROR in listen.levels("/plant")
+                            and int(values.get("rejected_foreign", 0)) >= 1)
 
-                wait_for(plant_error, 30.0, "the plant's ERROR status", interval=0.2)
+                wait_for(plant_error, 30.0, "the plant's ERROR status for a rejected foreign "
+                         "command", interval=0.2)
                 assert wait_exit(plant, 90) == 0, plant.stderr
                 plant_values = listen.last_values("/plant")
                 assert controller.stop(signal.SIGINT, timeout=15) == 0, controller.stderr

@@ -29,7 +29,9 @@ Parameters (the fields of :class:`deepc_ros.node_params.RecorderNodeParams`, dec
     Every topic's queue is read in batches this often (default 0.02) by a timer: the
     subscriptions sit in a callback group no executor waits on, which saves rclpy's wake-up and
     wait-set rebuild per message, most of what a message cost the recorder; the log time is the
-    middleware's receive time. 0: a callback per message.
+    middleware's receive time. While nothing arrives the period doubles per empty poll, up to
+    8 x ``poll_period``, and returns to ``poll_period`` at the first message. 0: a callback
+    per message.
 ``chunk_size`` (int, bytes), ``flush_interval`` (double, s), ``metadata_interval`` (double, s)
     Passed to :class:`deepc_ros.bags.bagfile.BagWriter`; a SIGKILL loses about ``flush_interval``.
 
@@ -88,6 +90,8 @@ EXCLUDED_SUFFIX = "/transition_event"
 #: Messages taken per topic in one poll (poll_period): at 1000 lockstep steps/s a topic gets
 #: ~20 in a 20 ms poll; a backlog is worked off over the following polls.
 POLL_BATCH = 1000
+#: An idle recorder polls at most this many times less often than ``poll_period``.
+POLL_IDLE_FACTOR = 8
 
 
 def _import_message_type(type_name: str) -> Any:
@@ -161,8 +165,9 @@ class RecorderNode(Node):
         self._recorded_subs: Dict[str, Any] = {}
         # Read in batches by a timer (no executor wake-up per message), or a callback each.
         self._polled = PolledGroup() if p.poll_period > 0 else None
+        self._poll_timer = None
         if self._polled is not None:
-            self.create_timer(p.poll_period, self.poll)
+            self._poll_timer = self.create_timer(p.poll_period, self._poll_tick)
         self.get_logger().info(
             f"recording {', '.join(self._wanted) if self._wanted else 'all topics'} "
             f"into {self._bag.folder}")
@@ -251,6 +256,21 @@ class RecorderNode(Node):
         self.get_logger().info(
             f"subscribed to {topic} [{type_name}] "
             f"({qos.reliability.name.lower()}, {qos.durability.name.lower()})")
+
+    def _poll_tick(self) -> None:
+        """The poll timer: back off while nothing comes, back to ``poll_period`` once it does.
+
+        Each wake-up of rclpy's executor costs about a millisecond of CPU here, so polling an
+        idle loop every 20 ms alone took ~5 % of a core. The period doubles after each empty
+        poll, up to :data:`POLL_IDLE_FACTOR` x ``poll_period``; what arrives meanwhile waits
+        in its queue (``qos_depth``), its log time the middleware's receive time.
+        """
+        base = int(self.params.poll_period * 1e9)
+        timer = self._poll_timer
+        period = base if self.poll() else min(timer.timer_period_ns * 2, base * POLL_IDLE_FACTOR)
+        if period != timer.timer_period_ns:
+            timer.timer_period_ns = period
+            timer.reset()  # the next poll one new period from now
 
     def poll(self) -> int:
         """Write what waits in every recorded topic's queue; returns how many messages.
