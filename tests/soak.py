@@ -168,10 +168,12 @@ class Driver:
                                       self._on_temperature, qos)
         self.node.create_subscription(kind(wire.FORECAST), PLANT_FORECAST, self._on_forecast, qos)
         self.node.create_subscription(kind(wire.STATUS), wire.STATUS, self._on_status, qos)
-        # So that the plant's wait_for_nodes sees this node on every loop topic:
-        for topic in (wire.DISTURBANCE, wire.ZONE_TEMPERATURE_TRUE, wire.HEATING_POWER,
-                      wire.REFERENCE, wire.PLANNED_OUTPUT, wire.PLANNED_INPUT):
-            self.node.create_subscription(kind(topic), topic, lambda _m: None, qos)
+        # So that the plant's wait_for_nodes sees this node on every loop topic (the plant
+        # waits startup_timeout for a missing one):
+        relayed = (wire.CLOCK, wire.ZONE_TEMPERATURE, wire.FORECAST, wire.STATUS)
+        for topic in wire.LOOP_TOPICS:
+            if topic not in relayed:
+                self.node.create_subscription(kind(topic), topic, lambda _m: None, qos)
 
     # -- callbacks --------------------------------------------------------------------------
     def _on_clock(self, msg: Any) -> None:
@@ -426,7 +428,10 @@ def check(driver: Driver, wall: Dict[str, Any]) -> Dict[str, Any]:
         if "Traceback" in p.stderr:
             problems.append(f"{p.name}: a traceback in its log")
     result["processes"] = procs
-    plant_out = next(p for p in driver.procs if p.name == "plant").stdout
+    plant = next(p for p in driver.procs if p.name == "plant")
+    if "starting without" in plant.stderr:  # a node it waits for was not on every loop topic
+        problems.append("plant: " + plant.stderr.split("starting without", 1)[1].splitlines()[0])
+    plant_out = plant.stdout
     m = re.search(r"finished (\d+) of (\d+) steps \(lockstep\), held (\d+), stale commands (\d+)",
                   plant_out)
     if not m:

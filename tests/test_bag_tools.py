@@ -655,14 +655,21 @@ def test_study_with_ident_bag(lockstep_run: LockstepRun, monkeypatch: pytest.Mon
 # Bad input
 # --------------------------------------------------------------------------------------------
 
-def run_tools(path: Path, capsys: pytest.CaptureFixture) -> List[Tuple[int, str]]:
-    """kpi, evaluate and replay on ``path`` (replay fails before rclpy starts)."""
+def run_tools(path: Path, capsys: pytest.CaptureFixture,
+              replay: bool = True) -> List[Tuple[int, str]]:
+    """kpi, evaluate and (unless not ``replay``) replay on ``path``.
+
+    Replay fails before rclpy starts on what is not a bag; a valid bag of other topics it
+    would replay.
+    """
     from deepc_ros.nodes import replay_node
 
     results = []
-    for call in (lambda: bag_kpi.main([str(path)]),
-                 lambda: evaluate.main([str(path), "--method", "op"]),
-                 lambda: replay_node.main([str(path)])):
+    calls = [lambda: bag_kpi.main([str(path)]),
+             lambda: evaluate.main([str(path), "--method", "op"])]
+    if replay:
+        calls.append(lambda: replay_node.main([str(path)]))
+    for call in calls:
         rc = call()
         results.append((rc, capsys.readouterr().err))
     return results
@@ -693,7 +700,7 @@ def test_bad_input_mcap_with_other_topics(tmp_path: Path, capsys: pytest.Capture
         w.write("/foo", b"\x00\x01\x00\x00" + bytes(8), 1, 1)
     before = snapshot(folder)
     for path in (folder, mcap_file(folder)):  # the folder and the bare .mcap file
-        results = run_tools(path, capsys)[:2]  # replay would replay it: any bag is fine there
+        results = run_tools(path, capsys, replay=False)  # replay plays any bag
         for rc, err in results:
             assert rc == 2, err
             assert f"{path}: not a deepc_ros closed-loop bag: no " in err
