@@ -40,6 +40,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosutil import spin_until_signalled
 from sensor_msgs.msg import Temperature
 
+from deepc_ros import wire
+
 STEP_S = 600
 AHEAD = 1000
 
@@ -141,6 +143,11 @@ def main() -> int:
     node.create_subscription(Forecast, "/forecast", on_forecast, qos)
     node.create_subscription(ControllerStatus, "/status", on_status, qos)
     node.create_subscription(HeatingCommand, "/heating_power", on_command, qos)
+    # The plant waits (wait_for_nodes) until this node is on every loop topic.
+    taken = ("zone_temperature", "forecast", "status", "heating_power")
+    for topic in wire.LOOP_TOPICS:
+        if topic not in taken:
+            node.create_subscription(wire.message_class(topic), topic, lambda _m: None, qos)
     executor = spin_until_signalled(node)
     print(f"injector: sent {sent[0]}", flush=True)
     executor.shutdown()
