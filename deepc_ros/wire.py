@@ -80,6 +80,9 @@ APPLIED_INPUT = "applied_input"
 #: Every node's health (diagnostic_msgs/DiagnosticArray, about 1 Hz of wall-clock time): not a
 #: loop topic, and not recorded by default (deepc_ros.diagnostics).
 DIAGNOSTICS = "/diagnostics"
+#: The node name the ROS graph gives an endpoint whose node is not known yet (rmw's placeholder:
+#: the names come in a message of their own, after the endpoints' discovery).
+NODE_NAME_UNKNOWN = "_NODE_NAME_UNKNOWN_"
 #: What the plant publishes, in the order it publishes them each step (the applied input of
 #: step k after the step's command, before step k + 1's /clock).
 PLANT_TOPICS = (CLOCK, DISTURBANCE, FORECAST, ZONE_TEMPERATURE_TRUE, ZONE_TEMPERATURE,

@@ -75,3 +75,38 @@ def test_command_deadline_is_checked_against_the_step() -> None:
         PlantNodeParams(timing="realtime", seconds_per_step=0.5, command_deadline=0.6)
     with pytest.raises(ConfigError, match="command_deadline=-1"):
         PlantNodeParams(command_deadline=-1.0)
+
+
+def test_a_publisher_whose_node_name_has_not_come_is_asked_again() -> None:
+    """An endpoint the graph knows before its node's name is rejected, not cached as foreign.
+
+    The graph is replaced by a list the test changes: the command publisher first under rmw's
+    placeholder name, then under the controller's name; another node's stays foreign.
+    """
+    from types import SimpleNamespace
+
+    from rosutil import ros_context
+
+    from deepc_ros import wire
+
+    def endpoint(gid: int, name: str) -> SimpleNamespace:
+        return SimpleNamespace(endpoint_gid=bytes([gid] * 16), node_name=name,
+                               node_namespace="/")
+
+    def info(gid: int) -> dict:
+        return {"publisher_gid": {"data": [gid] * 16}}
+
+    with ros_context(fresh_domain_id()) as context:
+        node = PlantNode(context=context)
+        try:
+            graph = [endpoint(1, wire.NODE_NAME_UNKNOWN), endpoint(2, "intruder")]
+            node.get_publishers_info_by_topic = lambda _topic: list(graph)
+            assert not node.controller_ready()  # (no subscribers either)
+            assert node._is_foreign(info(1))  # not known to be the controller: rejected ...
+            assert node._is_foreign(info(2))
+            assert node._foreign_seen == {bytes([2] * 16)}  # ... but only 2 is judged for good
+            graph[0] = endpoint(1, "controller")  # the name has come
+            assert not node._is_foreign(info(1))
+            assert node._is_foreign(info(2)) and not node._is_foreign(info(1))
+        finally:
+            node.destroy_node()

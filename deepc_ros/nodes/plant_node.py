@@ -244,15 +244,24 @@ class PlantNode(Node):
         # A publisher not seen before: look it up in the graph (only then, not per message).
         for pub in self.get_publishers_info_by_topic(self._command_topic):
             ident = bytes(pub.endpoint_gid)
-            if (pub.node_name == self.params.controller_name
-                    and pub.node_namespace == self.get_namespace()):
+            if self._is_controller(pub):
                 self._paired.add(ident)
+            elif pub.node_name == wire.NODE_NAME_UNKNOWN:
+                # Its node's name has not come yet (it follows the endpoint's discovery): not
+                # judged, asked again at its next command, so a new controller is not
+                # taken for another node for good.
+                continue
             elif ident not in self._foreign_seen:
                 self._foreign_seen.add(ident)
                 self.get_logger().error(
                     f"another publisher on {self._command_topic}: node "
                     f"{pub.node_namespace.rstrip('/')}/{pub.node_name}; its commands are rejected")
         return key not in self._paired
+
+    def _is_controller(self, pub: Any) -> bool:
+        """Whether a graph endpoint is this plant's controller (``controller_name``, namespace)."""
+        return (pub.node_name == self.params.controller_name
+                and pub.node_namespace == self.get_namespace())
 
     def _past_deadline(self) -> bool:
         """Realtime: the step shown was published more than ``command_deadline`` s ago."""
@@ -353,11 +362,18 @@ class PlantNode(Node):
         The measurement and forecast writers' own matched counts, not the graph's subscriber
         counts: the graph can know a reader before this writer has matched it, and a sample
         written in between is lost (volatile durability). The command side is this node's
-        graph (only the controller's writer can know that it matched this reader).
+        graph (only the controller's writer can know that it matched this reader): a publisher
+        of the node ``controller_name`` by name, whose commands the plant then accepts.
         """
-        return (self._pub_meas.get_subscription_count() > 0
-                and self._pub_forecast.get_subscription_count() > 0
-                and self.count_publishers(wire.HEATING_POWER) > 0)
+        if not (self._pub_meas.get_subscription_count() > 0
+                and self._pub_forecast.get_subscription_count() > 0):
+            return False
+        if not self.params.controller_name:
+            return self.count_publishers(wire.HEATING_POWER) > 0
+        # The controller by name: its commands are judged by it (an endpoint whose node name
+        # has not come yet would be rejected).
+        return any(self._is_controller(pub)
+                   for pub in self.get_publishers_info_by_topic(self._command_topic))
 
     def missing_subscriptions(self) -> List[str]:
         """``node: topic`` for every awaited node not yet subscribed to a loop topic."""
