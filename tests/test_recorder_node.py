@@ -184,3 +184,40 @@ def test_sigterm_records_all_topics_and_adapts_to_best_effort(tmp_path: Path) ->
     assert f"recorder: /deepc_test/sensor: received {got}, written {got}" in stderr
     assert f"recorder: total: received {n + got}, written {n + got}" in stderr
     assert "subscribed to /deepc_test/sensor [sensor_msgs/msg/Temperature] (best_effort" in stderr
+
+
+def test_a_repaired_sample_received_late_keeps_its_topics_order(tmp_path: Path) -> None:
+    """Log times never go back within a topic: the bag read in log-time order is taken order.
+
+    A reliable reader delivers in publication order; a sample lost in transit and repaired
+    arrives after the ones behind it, so its middleware receive time is later than theirs.
+    Fed to the recorder directly (in process), three samples taken in order with receive times
+    5, 3, 4 s and one of another topic at 3.5 s read back in the order they were taken.
+    """
+    from rclpy.parameter import Parameter
+    from rclpy.serialization import serialize_message
+
+    from deepc_ros.nodes.recorder_node import RecorderNode
+
+    with ros_context(fresh_domain_id()) as context:
+        node = RecorderNode(context=context, parameter_overrides=[
+            Parameter("out", value=str(tmp_path / "bag")),
+            Parameter("collision_check", value=0.0)])
+        try:
+            for topic in ("/a", "/b"):
+                node._bag.add_topic(topic, "std_msgs/msg/Float64")
+                node._received[topic] = 0
+            for topic, value, received_s in (("/a", 1.0, 5), ("/a", 2.0, 3), ("/b", 9.0, 3.5),
+                                             ("/a", 3.0, 4)):
+                node._on_message(topic, serialize_message(Float64(data=value)),
+                                 {"received_timestamp": int(received_s * 1e9)})
+            node.finish()
+        finally:
+            node.destroy_node()
+    reader = BagReader(tmp_path / "bag")
+    got = [(m.topic, m.log_time_ns) for m in reader.messages()]
+    assert [t for t, _ in got if t == "/a"] == ["/a"] * 3
+    a = [reader.decode(m).data for m in reader.messages() if m.topic == "/a"]
+    assert a == [1.0, 2.0, 3.0]  # taken order, though received 5, 3, 4 s
+    assert [ns for t, ns in got if t == "/a"] == [5_000_000_000] * 3
+    assert [ns for t, ns in got if t == "/b"] == [3_500_000_000]  # its own receive time

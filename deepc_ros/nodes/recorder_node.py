@@ -29,9 +29,10 @@ Parameters (the fields of :class:`deepc_ros.node_params.RecorderNodeParams`, dec
     Every topic's queue is read in batches this often (default 0.02) by a timer: the
     subscriptions sit in a callback group no executor waits on, which saves rclpy's wake-up and
     wait-set rebuild per message, most of what a message cost the recorder; the log time is the
-    middleware's receive time. While nothing arrives the period doubles per empty poll, up to
-    8 x ``poll_period``, and returns to ``poll_period`` at the first message. 0: a callback
-    per message.
+    middleware's receive time (never before the topic's previous message's: a sample repaired
+    by a retransmission arrives after later ones but is delivered first). While nothing
+    arrives the period doubles per empty poll, up to 8 x ``poll_period``, and returns to
+    ``poll_period`` at the first message. 0: a callback per message.
 ``chunk_size`` (int, bytes), ``flush_interval`` (double, s), ``metadata_interval`` (double, s)
     Passed to :class:`deepc_ros.bags.bagfile.BagWriter`; a SIGKILL loses about ``flush_interval``.
 
@@ -155,6 +156,7 @@ class RecorderNode(Node):
         self._bag = BagWriter(out, chunk_size=chunk_size, flush_interval=flush_interval,
                               metadata_interval=metadata_interval)
         self._received: Dict[str, int] = {}
+        self._last_log_ns: Dict[str, int] = {}  # per topic: the last message's log time
         #: Messages lost before the callback ran, per topic (publishers' sequence gaps).
         self.gaps = SequenceGaps()
         self._latched: set = set()  # transient-local topics: no lag (their sample may be old)
@@ -296,6 +298,11 @@ class RecorderNode(Node):
         now_ns = time.time_ns()
         # The middleware's time of arrival (a batch is taken after it), else now.
         received_ns = int(info.get("received_timestamp") or 0) or now_ns
+        # A sample repaired by a reliable retransmission is received after the ones behind it
+        # yet delivered before them: the log time never goes back within a topic, so that the
+        # bag, read in log-time order, keeps each topic's delivery (= publication) order.
+        received_ns = max(received_ns, self._last_log_ns.get(topic, 0))
+        self._last_log_ns[topic] = received_ns
         self._received[topic] += 1
         source_ns = int(info.get("source_timestamp") or 0)
         gid, full_sequence = publisher_of(info)
