@@ -105,9 +105,19 @@ def test_montecarlo_report_shows_the_field_kpis_only_when_kpi_json_has_them():
 
     folder = ROOT / "docs" / "montecarlo"
     result = _nulls_to_nan(json.loads((folder / "kpi.json").read_text()))
-    before = report(result, {})
-    assert "discomfort [K h]" not in before  # the committed kpi.json predates the field's KPIs
     main = result["summary"]["main"]
+    methods = result["config"]["methods"]
+    # The committed kpi.json has them, and the committed report shows them per scenario.
+    assert all(key in by[m] for by in main.values() for m in methods for key in FIELD_KPI_KEYS)
+    assert (folder / "report.md").read_text().count("| Controller | discomfort [K h] |") \
+        == len(main)
+    # A kpi.json written before the field's KPIs (the keys taken out): no such table.
+    for by in main.values():
+        for m in methods:
+            for key in FIELD_KPI_KEYS:
+                del by[m][key]
+    before = report(result, {})
+    assert "discomfort [K h]" not in before
     for i, (sc, by) in enumerate(sorted(main.items())):
         for j, m in enumerate(result["config"]["methods"]):
             for n, key in enumerate(FIELD_KPI_KEYS):

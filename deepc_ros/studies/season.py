@@ -394,6 +394,15 @@ def _ci(iv: dict[str, float], spec: str) -> str:
 SEASON_BUDGET_S = 60.0  # the wall time the study should take on the 2-core machine
 
 
+def _reidentifications(runs: list[dict[str, Any]]) -> str:
+    """How often the runs re-identified, and how often the closed-loop data did not identify."""
+    done = sorted({int(r["reidentified"]) for r in runs})
+    failed = sum(int(r["reidentify_failed"]) for r in runs)
+    each = "/".join(str(n) for n in done)
+    return (f"{each} times per run, {failed} attempt{'s' if failed != 1 else ''} over all runs "
+            "kept the model because the data did not identify")
+
+
 def _run_time_note(result: dict[str, Any]) -> list[str]:
     """What the study cost per closed-loop step and how many seeds fit :data:`SEASON_BUDGET_S`."""
     runs = result["runs"]
@@ -484,7 +493,7 @@ def report(result: dict[str, Any]) -> str:
         "stamps, GHI held over its hour as the model's solar input). Identification from "
         f"{w['identification_from']} (identified once"
         + (f", re-identified every {result['reidentify_days']} days from the latest "
-           "closed-loop data"
+           f"closed-loop data: {_reidentifications(result['runs'])}"
            if result["reidentify_days"] else "")
         + f"), closed loop from {w['closed_loop_from']} for {result['days']} days; seeds "
         f"{result['seeds'][0]}..{result['seeds'][-1]} ({n_seeds}) vary the measurement "
