@@ -277,6 +277,26 @@ else
   done
   STOP_AFTER+=(recorder)
 fi
+# Until the loop's processes end; a controller or the recorder that stops meanwhile (another
+# run on this domain: exit 3) ends the run, or the plants would hold every step to the end.
+loop_alive() {
+  local name pid
+  for name in "${WAIT_FOR[@]}"; do
+    eval "pid=\$PID_$name"; kill -0 "$pid" 2>/dev/null && return 0
+  done
+  return 1
+}
+while loop_alive; do
+  for name in "${STOP_AFTER[@]}"; do
+    eval "pid=\$PID_$name"
+    if ! kill -0 "$pid" 2>/dev/null; then
+      echo "run_demo: $name stopped while the loop ran; stopping the loop" >&2
+      for w in "${WAIT_FOR[@]}"; do eval "wpid=\$PID_$w"; stop_group "$wpid" INT 30; done
+      break 2
+    fi
+  done
+  sleep 0.5
+done
 RC=0
 for name in "${WAIT_FOR[@]}"; do
   eval "pid=\$PID_$name"

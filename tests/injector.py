@@ -63,7 +63,9 @@ def main() -> int:
     real = {"t": {}, "f": {}, "s": {}, "u": {}}  # kind -> step -> the loop's own message
 
     def new_step(kind: str, k: int, msg) -> bool:
-        if k != last[kind] + 1:  # a copy of ours, or one far ahead
+        # The first of a kind starts the count (it may come after step 0: the plant starts once
+        # this node is in the graph, not once every writer has matched it); then one at a time.
+        if last[kind] >= 0 and k != last[kind] + 1:  # a copy of ours, or one far ahead
             return False
         last[kind] = k
         real[kind][k] = copy.deepcopy(msg)
