@@ -21,6 +21,8 @@ from deepc_ros.studies.markdown import heading, image, join, md_table, paragraph
 from deepc_ros.studies.statistics import colors, fmt_ci, labels  # noqa: E402
 
 if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
     from deepc_ros.config import StudyConfig
     from deepc_ros.studies.montecarlo import MonteCarloConfig
     from deepc_ros.studies.statistics import Results
@@ -43,6 +45,227 @@ def _err(c: dict[str, float]) -> tuple[float, list[list[float]]]:
     lo = m - c["lo"] if np.isfinite(c["lo"]) else 0.0
     hi = c["hi"] - m if np.isfinite(c["hi"]) else 0.0
     return m, [[lo], [hi]]
+
+
+def _fig_kpis(res: "Results", result: dict[str, Any], cfg: "StudyConfig",
+              mc: "MonteCarloConfig") -> "Figure":
+    """Box plots of RMSE and smoothness over seeds."""
+    methods = list(cfg.methods)
+    scen = list(cfg.scenarios)
+    fig, ax = plt.subplots(2, len(scen), figsize=(4.2 * len(scen), 6.5), squeeze=False)
+    for j, sc in enumerate(scen):
+        for i, key in enumerate(("rmse", "smoothness")):
+            data = [list(res.values("main", sc, m, key).values()) for m in methods]
+            a = ax[i, j]
+            a.boxplot(data, tick_labels=[m.upper() for m in methods], showmeans=True)
+            a.set_title(f"{'RMSE [K]' if key == 'rmse' else 'smoothness'}, {TITLES.get(sc, sc)}",
+                        fontsize=9)
+    fig.suptitle(f"KPIs over {mc.seeds} seeds (noise, weather, excitation)")
+    fig.tight_layout()
+    return fig
+
+
+def _fig_paired(res: "Results", result: dict[str, Any], cfg: "StudyConfig",
+                mc: "MonteCarloConfig") -> "Figure | None":
+    """Paired differences against ARX with their intervals (None without ARX)."""
+    methods = list(cfg.methods)
+    scen = list(cfg.scenarios)
+    if not ("arx" in methods):
+        return None
+    fig, ax = plt.subplots(1, 2, figsize=(9, 3.6))
+    others = [m for m in methods if m != "arx"]
+    for a, key, text in ((ax[0], "rmse", "RMSE_m - RMSE_ARX [K]"),
+                         (ax[1], "smoothness", "smoothness_m - smoothness_ARX")):
+        for j, sc in enumerate(scen):
+            for i, m in enumerate(others):
+                c = res.paired(("main", sc, m), ("main", sc, "arx"), key)
+                y, e = _err(c)
+                a.errorbar([i + 0.15 * (j - 0.5)], [y], yerr=e, fmt="o" if j == 0 else "s",
+                           color=colors()[m],
+                           capsize=3, label=TITLES.get(sc, sc) if i == 0 else None,
+                           mfc="none" if j else None)
+        a.axhline(0.0, color="0.5", lw=0.8)
+        a.set_xticks(range(len(others)), [m.upper() for m in others])
+        a.set_title(text, fontsize=9)
+    ax[0].legend(fontsize=7)
+    fig.suptitle(f"Paired differences vs ARX-MPC, {100 * mc.confidence:g} % "
+                 "intervals over seeds")
+    fig.tight_layout()
+    return fig
+
+
+def _fig_sweep(res: "Results", result: dict[str, Any], cfg: "StudyConfig",
+               mc: "MonteCarloConfig") -> "Figure":
+    """The offset sweep."""
+    methods = list(cfg.methods)
+    sweep = result["offset"]["sweep"]
+    scales = [float(s) for s in sweep]
+    fig, ax = plt.subplots(1, 3, figsize=(12, 3.6))
+    for m in methods:
+        for a, key in zip(ax, ("offset_office", "offset_off_hours", "flat_saturated_share")):
+            cs = [sweep[f"{s:g}"][m][key] for s in scales]
+            ys = [c["mean"] for c in cs]
+            lo = [c["mean"] - c["lo"] if np.isfinite(c["lo"]) else 0 for c in cs]
+            hi = [c["hi"] - c["mean"] if np.isfinite(c["hi"]) else 0 for c in cs]
+            off = 0.04 * (methods.index(m) - 1.5)
+            a.errorbar(np.array(scales) + off, ys, yerr=[lo, hi], color=colors()[m], marker="o",
+                       capsize=2,
+                       label=labels()[m], lw=1)
+    for a, t in zip(ax, ("offset, office hours [K]", "offset, off hours [K]",
+                         "saturated share of flat samples")):
+        a.set_title(t, fontsize=9)
+        a.set_xlabel("internal gains scale")
+    for a in ax[:2]:
+        a.axhline(0.0, color="0.5", lw=0.8)
+        for s in (-mc.offset_threshold, mc.offset_threshold):
+            a.axhline(s, color="0.7", lw=0.6, ls="--")
+    ax[0].legend(fontsize=7)
+    fig.suptitle("Offset vs magnitude of the internal gains (unsaturated flat samples, "
+                 f"{mc.offset_seeds} seeds)")
+    fig.tight_layout()
+    return fig
+
+
+def _fig_experiments(res: "Results", result: dict[str, Any], cfg: "StudyConfig",
+                     mc: "MonteCarloConfig") -> "Figure | None":
+    """The offset experiments (None where none was run)."""
+    methods = list(cfg.methods)
+    exps = result["offset"]["experiments"]
+    if not (exps):
+        return None
+    fig, ax = plt.subplots(figsize=(9, 0.42 * len(exps) + 1.4))
+    for i, e in enumerate(exps):
+        for j, m in enumerate(methods):
+            if m not in e["by_method"]:
+                continue
+            c = e["by_method"][m]["offset_office"]
+            x, err = _err(c)
+            ax.errorbar([x], [i + 0.15 * (j - 1.5)], xerr=err, fmt="o", color=colors()[m],
+                        capsize=2, ms=4,
+                        label=labels()[m] if i == 0 else None)
+    ax.set_yticks(range(len(exps)), [e["text"] for e in exps], fontsize=7)
+    ax.invert_yaxis()
+    ax.axvline(0.0, color="0.5", lw=0.8)
+    for s in (-mc.offset_threshold, mc.offset_threshold):
+        ax.axvline(s, color="0.7", lw=0.6, ls="--")
+    ax.set_xlabel("offset in office hours, mean(y - r) [K]")
+    ax.legend(fontsize=7, loc="lower right")
+    fig.suptitle("Offset experiments (unsaturated flat samples, office hours)", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def _fig_trace(res: "Results", result: dict[str, Any], cfg: "StudyConfig",
+               mc: "MonteCarloConfig") -> "Figure | None":
+    """A trace: the bias step after identification, without and with the offset-free estimate.
+
+    None where that run was not kept.
+    """
+    methods = list(cfg.methods)
+    show = [m for m in ("arx", "iv") if m in methods]
+    if not (show and res.trajectory("timing", "after_ident", show[0]) is not None):
+        return None
+    fig, ax = plt.subplots(len(show), 1, figsize=(9, 2.4 * len(show) + 0.6), sharex=True,
+                           squeeze=False)
+    for a, m in zip(ax[:, 0], show):
+        for var, col, text in (("after_ident", "0.55", "paper's controller"),
+                               ("after_ident+offset_free", "k", "offset_free")):
+            tr = res.trajectory("timing", var, m)
+            if tr is None:
+                continue
+            k = np.asarray(tr["k"])
+            e = np.asarray(tr["y_true"]) - np.asarray(tr["reference"])
+            a.plot((k - k[0]) / 144.0, e, color=col, lw=0.6, label=text)
+        a.axhline(0.0, color="tab:orange", lw=0.8)
+        # the offset is a few hundredths of a K; the spikes are the set-point steps
+        a.set_ylim(-0.3, 0.3)
+        a.set_ylabel(f"{labels()[m]}\ny - r [K]")
+    ax[0, 0].legend(fontsize=7, loc="upper right")
+    ax[-1, 0].set_xlabel("closed-loop time [days]")
+    fig.suptitle(f"Bias of {mc.bias:g} (internal-gains units) appearing after identification, "
+                 f"seed {cfg.seed}",
+                 fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def _fig_robust(res: "Results", result: dict[str, Any], cfg: "StudyConfig",
+                mc: "MonteCarloConfig") -> "Figure | None":
+    """Imperfect forecasts: every method vs its perfect-forecast run, and the robust BL sample.
+
+    None where neither was run.
+    """
+    rob = result["robust"]
+    if not (rob["full"] or rob["table"]):
+        return None
+    fig, ax = plt.subplots(1, 3, figsize=(12, 3.5))
+    for i, m in enumerate(rob["full"]):
+        for dx, exp, mk in ((-0.12, "main", "o"), (0.12, "forecast", "s")):
+            var = "with_gains" if exp == "main" else "imperfect"
+            if res.has(exp, var, m):
+                y, e = _err(res.ci(exp, var, m, "rmse"))
+                ax[0].errorbar([i + dx], [y], yerr=e, fmt=mk, color=colors()[m], capsize=3,
+                               mfc="none" if exp == "forecast" else None)
+    ax[0].set_xticks(range(len(rob["full"])), [m.upper() for m in rob["full"]])
+    ax[0].set_title("RMSE [K]: perfect (o) / imperfect (s) forecast, "
+                    f"{rob['full_seeds']} seeds", fontsize=8)
+    labs = list(rob["table"])
+    for i, lab in enumerate(labs):
+        y, e = _err(rob["table"][lab]["rmse"])
+        ax[1].errorbar([i], [y], yerr=e, fmt="o", color=colors().get(lab, "k"), capsize=3)
+        d = rob["paired"].get("bl", {}).get(lab)
+        if d:
+            y, e = _err(d["rmse"])
+            ax[2].errorbar([i], [y], yerr=e, fmt="o", color=colors().get(lab, "k"), capsize=3)
+    names = [("R-BL" if lab == "rbl" else lab.upper()) for lab in labs]
+    for a in ax[1:]:
+        a.set_xticks(range(len(labs)), names)
+    ax[2].axhline(0.0, color="0.5", lw=0.8)
+    ax[1].set_title(f"RMSE [K], robust sample ({rob['seeds']} seeds x {rob['days']:g} d)",
+                    fontsize=8)
+    ax[2].set_title("RMSE - RMSE of nominal BL [K], same forecasts", fontsize=8)
+    fe = rob["forecast_error"]
+    fig.suptitle(f"Imperfect forecasts (+-{fe['ambient_K']:g} K, +-{fe['solar_W_m2']:g} "
+                 "W/m2 at 8 h)", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def _fig_compute(res: "Results", result: dict[str, Any], cfg: "StudyConfig",
+                 mc: "MonteCarloConfig") -> "Figure":
+    """Compute cost: condensed (every run) and the lifted sample."""
+    methods = list(cfg.methods)
+    scen = list(cfg.scenarios)
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    for i, m in enumerate(methods):
+        c = res.ci("main", "with_gains", m, "solve_ms_median") if "with_gains" in scen else None
+        if c is not None:
+            y, e = _err(c)
+            ax.errorbar([i - 0.1], [y], yerr=e, fmt="o", color=colors()[m], capsize=3,
+                        label="condensed" if i == 0 else None)
+        if res.has("lifted", "with_gains", m):
+            y, e = _err(res.ci("lifted", "with_gains", m, "solve_ms_median"))
+            ax.errorbar([i + 0.1], [y], yerr=e, fmt="s", mfc="none", color=colors()[m], capsize=3,
+                        label="lifted" if m == "op" else None)
+    ax.set_yscale("log")
+    ax.set_xticks(range(len(methods)), [m.upper() for m in methods])
+    ax.set_ylabel("per-step solve time, median [ms]")
+    ax.legend(fontsize=7)
+    fig.suptitle("Compute cost per MPC step (with internal gains)", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+#: The figures in the order they are drawn: key of FIGURE_FILES, drawing function.
+_FIGURES = (
+    ("kpis", _fig_kpis),
+    ("paired", _fig_paired),
+    ("sweep", _fig_sweep),
+    ("experiments", _fig_experiments),
+    ("trace", _fig_trace),
+    ("robust", _fig_robust),
+    ("compute", _fig_compute),
+)
 
 
 def figures(res: "Results", result: dict[str, Any], cfg: "StudyConfig", mc: "MonteCarloConfig",
@@ -70,191 +293,13 @@ def figures(res: "Results", result: dict[str, Any], cfg: "StudyConfig", mc: "Mon
         ``trace``, ``robust`` where their runs are present) -> file name in ``out``.
     """
     figs: dict[str, str] = {}
-    methods = list(cfg.methods)
-    scen = list(cfg.scenarios)
-
-    # 1. Box plots of RMSE and smoothness over seeds.
-    fig, ax = plt.subplots(2, len(scen), figsize=(4.2 * len(scen), 6.5), squeeze=False)
-    for j, sc in enumerate(scen):
-        for i, key in enumerate(("rmse", "smoothness")):
-            data = [list(res.values("main", sc, m, key).values()) for m in methods]
-            a = ax[i, j]
-            a.boxplot(data, tick_labels=[m.upper() for m in methods], showmeans=True)
-            a.set_title(f"{'RMSE [K]' if key == 'rmse' else 'smoothness'}, {TITLES.get(sc, sc)}",
-                        fontsize=9)
-    fig.suptitle(f"KPIs over {mc.seeds} seeds (noise, weather, excitation)")
-    fig.tight_layout()
-    fig.savefig(out / FIGURE_FILES["kpis"], dpi=110)
-    plt.close(fig)
-    figs["kpis"] = FIGURE_FILES["kpis"]
-
-    # 2. Paired differences against ARX with their intervals.
-    if "arx" in methods:
-        fig, ax = plt.subplots(1, 2, figsize=(9, 3.6))
-        others = [m for m in methods if m != "arx"]
-        for a, key, text in ((ax[0], "rmse", "RMSE_m - RMSE_ARX [K]"),
-                             (ax[1], "smoothness", "smoothness_m - smoothness_ARX")):
-            for j, sc in enumerate(scen):
-                for i, m in enumerate(others):
-                    c = res.paired(("main", sc, m), ("main", sc, "arx"), key)
-                    y, e = _err(c)
-                    a.errorbar([i + 0.15 * (j - 0.5)], [y], yerr=e, fmt="o" if j == 0 else "s",
-                               color=colors()[m],
-                               capsize=3, label=TITLES.get(sc, sc) if i == 0 else None,
-                               mfc="none" if j else None)
-            a.axhline(0.0, color="0.5", lw=0.8)
-            a.set_xticks(range(len(others)), [m.upper() for m in others])
-            a.set_title(text, fontsize=9)
-        ax[0].legend(fontsize=7)
-        fig.suptitle(f"Paired differences vs ARX-MPC, {100 * mc.confidence:g} % "
-                     "intervals over seeds")
-        fig.tight_layout()
-        fig.savefig(out / FIGURE_FILES["paired"], dpi=110)
+    for key, draw in _FIGURES:
+        fig = draw(res, result, cfg, mc)
+        if fig is None:
+            continue
+        fig.savefig(out / FIGURE_FILES[key], dpi=110)
         plt.close(fig)
-        figs["paired"] = FIGURE_FILES["paired"]
-
-    # 3. The offset sweep.
-    sweep = result["offset"]["sweep"]
-    scales = [float(s) for s in sweep]
-    fig, ax = plt.subplots(1, 3, figsize=(12, 3.6))
-    for m in methods:
-        for a, key in zip(ax, ("offset_office", "offset_off_hours", "flat_saturated_share")):
-            cs = [sweep[f"{s:g}"][m][key] for s in scales]
-            ys = [c["mean"] for c in cs]
-            lo = [c["mean"] - c["lo"] if np.isfinite(c["lo"]) else 0 for c in cs]
-            hi = [c["hi"] - c["mean"] if np.isfinite(c["hi"]) else 0 for c in cs]
-            off = 0.04 * (methods.index(m) - 1.5)
-            a.errorbar(np.array(scales) + off, ys, yerr=[lo, hi], color=colors()[m], marker="o",
-                       capsize=2,
-                       label=labels()[m], lw=1)
-    for a, t in zip(ax, ("offset, office hours [K]", "offset, off hours [K]",
-                         "saturated share of flat samples")):
-        a.set_title(t, fontsize=9)
-        a.set_xlabel("internal gains scale")
-    for a in ax[:2]:
-        a.axhline(0.0, color="0.5", lw=0.8)
-        for s in (-mc.offset_threshold, mc.offset_threshold):
-            a.axhline(s, color="0.7", lw=0.6, ls="--")
-    ax[0].legend(fontsize=7)
-    fig.suptitle("Offset vs magnitude of the internal gains (unsaturated flat samples, "
-                 f"{mc.offset_seeds} seeds)")
-    fig.tight_layout()
-    fig.savefig(out / FIGURE_FILES["sweep"], dpi=110)
-    plt.close(fig)
-    figs["sweep"] = FIGURE_FILES["sweep"]
-
-    # 4. The offset experiments.
-    exps = result["offset"]["experiments"]
-    if exps:
-        fig, ax = plt.subplots(figsize=(9, 0.42 * len(exps) + 1.4))
-        for i, e in enumerate(exps):
-            for j, m in enumerate(methods):
-                if m not in e["by_method"]:
-                    continue
-                c = e["by_method"][m]["offset_office"]
-                x, err = _err(c)
-                ax.errorbar([x], [i + 0.15 * (j - 1.5)], xerr=err, fmt="o", color=colors()[m],
-                            capsize=2, ms=4,
-                            label=labels()[m] if i == 0 else None)
-        ax.set_yticks(range(len(exps)), [e["text"] for e in exps], fontsize=7)
-        ax.invert_yaxis()
-        ax.axvline(0.0, color="0.5", lw=0.8)
-        for s in (-mc.offset_threshold, mc.offset_threshold):
-            ax.axvline(s, color="0.7", lw=0.6, ls="--")
-        ax.set_xlabel("offset in office hours, mean(y - r) [K]")
-        ax.legend(fontsize=7, loc="lower right")
-        fig.suptitle("Offset experiments (unsaturated flat samples, office hours)", fontsize=10)
-        fig.tight_layout()
-        fig.savefig(out / FIGURE_FILES["experiments"], dpi=110)
-        plt.close(fig)
-        figs["experiments"] = FIGURE_FILES["experiments"]
-
-    # 5. A trace: the bias step after identification, without and with the offset-free estimate.
-    show = [m for m in ("arx", "iv") if m in methods]
-    if show and res.trajectory("timing", "after_ident", show[0]) is not None:
-        fig, ax = plt.subplots(len(show), 1, figsize=(9, 2.4 * len(show) + 0.6), sharex=True,
-                               squeeze=False)
-        for a, m in zip(ax[:, 0], show):
-            for var, col, text in (("after_ident", "0.55", "paper's controller"),
-                                   ("after_ident+offset_free", "k", "offset_free")):
-                tr = res.trajectory("timing", var, m)
-                if tr is None:
-                    continue
-                k = np.asarray(tr["k"])
-                e = np.asarray(tr["y_true"]) - np.asarray(tr["reference"])
-                a.plot((k - k[0]) / 144.0, e, color=col, lw=0.6, label=text)
-            a.axhline(0.0, color="tab:orange", lw=0.8)
-            # the offset is a few hundredths of a K; the spikes are the set-point steps
-            a.set_ylim(-0.3, 0.3)
-            a.set_ylabel(f"{labels()[m]}\ny - r [K]")
-        ax[0, 0].legend(fontsize=7, loc="upper right")
-        ax[-1, 0].set_xlabel("closed-loop time [days]")
-        fig.suptitle(f"Bias of {mc.bias:g} (internal-gains units) appearing after identification, "
-                     f"seed {cfg.seed}",
-                     fontsize=10)
-        fig.tight_layout()
-        fig.savefig(out / FIGURE_FILES["trace"], dpi=110)
-        plt.close(fig)
-        figs["trace"] = FIGURE_FILES["trace"]
-
-    # 6. Imperfect forecasts: every method vs its perfect-forecast run, and the robust BL sample.
-    rob = result["robust"]
-    if rob["full"] or rob["table"]:
-        fig, ax = plt.subplots(1, 3, figsize=(12, 3.5))
-        for i, m in enumerate(rob["full"]):
-            for dx, exp, mk in ((-0.12, "main", "o"), (0.12, "forecast", "s")):
-                var = "with_gains" if exp == "main" else "imperfect"
-                if res.has(exp, var, m):
-                    y, e = _err(res.ci(exp, var, m, "rmse"))
-                    ax[0].errorbar([i + dx], [y], yerr=e, fmt=mk, color=colors()[m], capsize=3,
-                                   mfc="none" if exp == "forecast" else None)
-        ax[0].set_xticks(range(len(rob["full"])), [m.upper() for m in rob["full"]])
-        ax[0].set_title("RMSE [K]: perfect (o) / imperfect (s) forecast, "
-                        f"{rob['full_seeds']} seeds", fontsize=8)
-        labs = list(rob["table"])
-        for i, lab in enumerate(labs):
-            y, e = _err(rob["table"][lab]["rmse"])
-            ax[1].errorbar([i], [y], yerr=e, fmt="o", color=colors().get(lab, "k"), capsize=3)
-            d = rob["paired"].get("bl", {}).get(lab)
-            if d:
-                y, e = _err(d["rmse"])
-                ax[2].errorbar([i], [y], yerr=e, fmt="o", color=colors().get(lab, "k"), capsize=3)
-        names = [("R-BL" if lab == "rbl" else lab.upper()) for lab in labs]
-        for a in ax[1:]:
-            a.set_xticks(range(len(labs)), names)
-        ax[2].axhline(0.0, color="0.5", lw=0.8)
-        ax[1].set_title(f"RMSE [K], robust sample ({rob['seeds']} seeds x {rob['days']:g} d)",
-                        fontsize=8)
-        ax[2].set_title("RMSE - RMSE of nominal BL [K], same forecasts", fontsize=8)
-        fe = rob["forecast_error"]
-        fig.suptitle(f"Imperfect forecasts (+-{fe['ambient_K']:g} K, +-{fe['solar_W_m2']:g} "
-                     "W/m2 at 8 h)", fontsize=10)
-        fig.tight_layout()
-        fig.savefig(out / FIGURE_FILES["robust"], dpi=110)
-        plt.close(fig)
-        figs["robust"] = FIGURE_FILES["robust"]
-
-    # 7. Compute cost: condensed (every run) and the lifted sample.
-    fig, ax = plt.subplots(figsize=(7, 3.6))
-    for i, m in enumerate(methods):
-        c = res.ci("main", "with_gains", m, "solve_ms_median") if "with_gains" in scen else None
-        if c is not None:
-            y, e = _err(c)
-            ax.errorbar([i - 0.1], [y], yerr=e, fmt="o", color=colors()[m], capsize=3,
-                        label="condensed" if i == 0 else None)
-        if res.has("lifted", "with_gains", m):
-            y, e = _err(res.ci("lifted", "with_gains", m, "solve_ms_median"))
-            ax.errorbar([i + 0.1], [y], yerr=e, fmt="s", mfc="none", color=colors()[m], capsize=3,
-                        label="lifted" if m == "op" else None)
-    ax.set_yscale("log")
-    ax.set_xticks(range(len(methods)), [m.upper() for m in methods])
-    ax.set_ylabel("per-step solve time, median [ms]")
-    ax.legend(fontsize=7)
-    fig.suptitle("Compute cost per MPC step (with internal gains)", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(out / FIGURE_FILES["compute"], dpi=110)
-    plt.close(fig)
-    figs["compute"] = FIGURE_FILES["compute"]
+        figs[key] = FIGURE_FILES[key]
     return figs
 
 
