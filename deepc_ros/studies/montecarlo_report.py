@@ -70,7 +70,7 @@ def _fig_paired(res: "Results", result: dict[str, Any], cfg: "StudyConfig",
     """Paired differences against ARX with their intervals (None without ARX)."""
     methods = list(cfg.methods)
     scen = list(cfg.scenarios)
-    if not ("arx" in methods):
+    if "arx" not in methods:
         return None
     fig, ax = plt.subplots(1, 2, figsize=(9, 3.6))
     others = [m for m in methods if m != "arx"]
@@ -131,7 +131,7 @@ def _fig_experiments(res: "Results", result: dict[str, Any], cfg: "StudyConfig",
     """The offset experiments (None where none was run)."""
     methods = list(cfg.methods)
     exps = result["offset"]["experiments"]
-    if not (exps):
+    if not exps:
         return None
     fig, ax = plt.subplots(figsize=(9, 0.42 * len(exps) + 1.4))
     for i, e in enumerate(exps):
@@ -163,7 +163,7 @@ def _fig_trace(res: "Results", result: dict[str, Any], cfg: "StudyConfig",
     """
     methods = list(cfg.methods)
     show = [m for m in ("arx", "iv") if m in methods]
-    if not (show and res.trajectory("timing", "after_ident", show[0]) is not None):
+    if not show or res.trajectory("timing", "after_ident", show[0]) is None:
         return None
     fig, ax = plt.subplots(len(show), 1, figsize=(9, 2.4 * len(show) + 0.6), sharex=True,
                            squeeze=False)
