@@ -19,6 +19,16 @@ ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "scripts" / "run_demo.sh"
 
 
+def stop(demo: subprocess.Popen) -> None:
+    """End a demo that is still running with SIGTERM: its trap stops the nodes it started.
+
+    (SIGKILL would leave them running on the test's domain: they are in sessions of their own.)
+    """
+    if demo.poll() is None:
+        demo.terminate()
+        demo.wait(120)
+
+
 def test_two_demos_on_one_domain_fail_clearly(tmp_path: Path) -> None:
     env = dict(os.environ, ROS_DOMAIN_ID=str(fresh_domain_id()),
                ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
@@ -32,20 +42,22 @@ def test_two_demos_on_one_domain_fail_clearly(tmp_path: Path) -> None:
         while not plant_log.exists() and first.poll() is None and time.monotonic() < deadline:
             time.sleep(0.2)
         assert first.poll() is None, first.communicate()
-        second = subprocess.run(["bash", str(DEMO), *args, "--out", str(tmp_path / "B")],
-                                env=env, capture_output=True, text=True, timeout=400)
+        second = subprocess.Popen(["bash", str(DEMO), *args, "--out", str(tmp_path / "B")],
+                                  env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                  text=True)
+        try:
+            out_b, err_b = second.communicate(timeout=400)
+        finally:
+            stop(second)
         out_a, err_a = first.communicate(timeout=400)
     finally:
-        if first.poll() is None:
-            first.terminate()
-            first.wait(60)
-    assert second.returncode != 0, second.stdout[-3000:]
-    assert second.returncode == 3, second.stderr[-3000:]
-    assert f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']} is in use by another run" in second.stderr
-    assert "error: another " in second.stderr and ("/recorder" in second.stderr
-                                                   or "/plant" in second.stderr
-                                                   or "/controller" in second.stderr)
-    assert "Traceback" not in second.stderr
+        stop(first)
+    assert second.returncode != 0, out_b[-3000:]
+    assert second.returncode == 3, err_b[-3000:]
+    assert f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']} is in use by another run" in err_b
+    assert "error: another " in err_b and ("/recorder" in err_b or "/plant" in err_b
+                                           or "/controller" in err_b)
+    assert "Traceback" not in err_b
     # Never both as if alone: the first run saw the second one's nodes too, or finished alone.
     assert not (first.returncode == 0 and second.returncode == 0)
     if first.returncode != 0:

@@ -65,9 +65,9 @@ def test_a_controller_killed_while_the_loop_runs_ends_the_demo(tmp_path: Path) -
         os.kill(pid, signal.SIGKILL)
         stdout, stderr = demo.communicate(timeout=150)  # it would hold 10 s per step for hours
     finally:
-        if demo.poll() is None:
-            demo.kill()
-            demo.wait(30)
+        if demo.poll() is None:  # SIGTERM: the script's trap stops the nodes it started
+            demo.terminate()
+            demo.wait(120)
     assert demo.returncode == 1, stderr[-3000:]
     assert "run_demo: controller stopped while the loop ran; stopping the loop" in stderr
     assert "run_demo: controller exited 137" in stderr, stderr[-3000:]
