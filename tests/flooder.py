@@ -45,6 +45,11 @@ def main() -> int:
         step[0] = wire.step_of_stamp(msg.clock.sec, msg.clock.nanosec) or 0
 
     node.create_subscription(Clock, wire.CLOCK, on_clock, qos)
+    # On every loop topic, so that a plant can wait for this node (wait_for_nodes) and its
+    # commands reach the plant from the first step on.
+    for topic in wire.LOOP_TOPICS:
+        if topic != wire.CLOCK:
+            node.create_subscription(wire.message_class(topic), topic, lambda _m: None, qos)
     stop = [False]
     signal.signal(signal.SIGINT, lambda *_: stop.__setitem__(0, True))
     signal.signal(signal.SIGTERM, lambda *_: stop.__setitem__(0, True))

@@ -87,7 +87,8 @@ def flooded_run(tmp: Path, rate: float, n_steps: int, timeout_s: float,
         plant = stack.enter_context(NodeProcess(
             "deepc_ros.nodes.plant_node",
             ["--params-file", str(CONFIG / "plant.yaml"), "-p", f"n_steps:={n_steps}",
-             "-p", f"command_timeout:={timeout_s}", "-p", "wait_for_nodes:=[recorder]"],
+             "-p", f"command_timeout:={timeout_s}",
+             "-p", f"wait_for_nodes:=[recorder{',flooder' if rate > 0 else ''}]"],
             env, tmp, timeout=BUDGET_S))
         assert wait_exit(plant, BUDGET_S) == 0, plant.stderr
         wall_s = time.monotonic() - started
