@@ -33,9 +33,6 @@ __all__ = [
     "QPSolver", "build_qp", "StepStatus", "ClosedLoopController",
 ]
 
-#: Steps of set points computed at once beyond those asked for (a week of 10-minute steps).
-REFERENCE_BLOCK = 1008
-
 
 class QPSolver(Protocol):
     """What the controller needs of a QP form: condensed, lifted, offset or robust."""
@@ -197,10 +194,6 @@ class ClosedLoopController:
         self.fallbacks = 0
         self.consecutive_fallbacks = 0
         self.last: StepStatus | None = None
-        # The set points of steps [_ref_k0, _ref_k0 + len(_ref)): computed a block at a time,
-        # elementwise by the same function, so each value is the one setpoint(k) gives.
-        self._ref_k0 = 0
-        self._ref = np.empty(0)
         if ident is not None:
             self.model = self.build_model(ident)
 
@@ -451,7 +444,7 @@ class ClosedLoopController:
             raise ValueError(f"forecast shape {forecast.shape}: expected ({cfg.tf}, 2) steps x "
                              "[ambient, solar]")
         w_k = forecast[0]
-        ref = float(self._setpoints(k, 1)[0])
+        ref = float(setpoint(k, cfg.reference))
         if self.model is None:
             n = len(self._ident_u)
             if n < cfg.ident_steps:
@@ -485,14 +478,6 @@ class ClosedLoopController:
         self.steps += 1
         return u
 
-    def _setpoints(self, k0: int, n: int) -> np.ndarray:
-        """The set points of steps k0 .. k0 + n - 1 (a view of the cached block)."""
-        i = k0 - self._ref_k0
-        if i < 0 or i + n > len(self._ref):
-            self._ref_k0, i = k0, 0
-            self._ref = setpoint(np.arange(k0, k0 + n + REFERENCE_BLOCK), self.cfg.reference)
-        return self._ref[i:i + n]
-
     def _record(self, u: float, w_k: np.ndarray, y: float) -> None:
         self._hist_u.append(u)
         self._hist_w.append(w_k.copy())
@@ -522,7 +507,7 @@ class ClosedLoopController:
         qp = self.qp(method)  # built once, outside the timed step
         t0 = time.perf_counter()
         p = self.known(forecast)
-        r_phys = self._setpoints(k + 1, cfg.tf)
+        r_phys = setpoint(np.arange(k + 1, k + 1 + cfg.tf), cfg.reference)
         r = n.y(r_phys)
         # np.r_ costs ~10x
         warm = None if self._plan_n is None else np.concatenate((self._plan_n[1:],
