@@ -46,6 +46,7 @@ __all__ = [
     "PLANT_TOPICS", "CONTROLLER_TOPICS", "LOOP_TOPICS", "RUN_TOPICS", "TOPIC_TYPES",
     "FORECAST_COLUMNS", "PLANNED_OUTPUT_COLUMNS", "PLANNED_INPUT_COLUMNS",
     "LOOP_QOS_DEPTH", "RECORDER_QOS_DEPTH", "base_name", "zone_topic", "message_class",
+    "message_type",
     "INTERFACES_PACKAGE", "LEGACY_TOPIC_TYPES",
     # steps: stamps (and the previous format's array labels)
     "NS_PER_STEP", "STEP_S", "STEP_LABEL", "step_label", "parse_step_label", "array_step",
@@ -211,8 +212,31 @@ def message_class(topic: str) -> type:
     if name not in TOPIC_TYPES:
         raise KeyError(f"topic {topic!r}: not a loop topic (expected one of "
                        f"{', '.join(LOOP_TOPICS)})")
-    package, _, type_name = TOPIC_TYPES[name].split("/")
-    return getattr(importlib.import_module(f"{package}.msg"), type_name)
+    return message_type(TOPIC_TYPES[name])
+
+
+def message_type(type_name: str) -> type:
+    """The generated Python class of a ROS 2 type name.
+
+    Parameters
+    ----------
+    type_name : str
+        ``package/msg/Type``, as in a bag's schema or the ROS graph.
+
+    Returns
+    -------
+    type
+        E.g. ``sensor_msgs.msg.Temperature`` for ``sensor_msgs/msg/Temperature``.
+
+    Raises
+    ------
+    ValueError
+        If the name is not of three parts.
+    ImportError, AttributeError
+        If the package or the type is not installed.
+    """
+    package, namespace, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{package}.{namespace}"), name)
 
 
 # --------------------------------------------------------------------------------------------

@@ -110,18 +110,10 @@ def bag_digests(bag: Path) -> Dict[str, str]:
     enters without its wall-clock solve time (a JSON status without the timing keys, a typed one
     with ``solve_ms`` = 0).
     """
-    import importlib
-
     from mcap.reader import make_reader
     from rclpy.serialization import deserialize_message
 
-    types: Dict[str, Any] = {}
-
-    def msg_type(name: str) -> Any:
-        if name not in types:
-            pkg, _, cls = name.split("/")
-            types[name] = getattr(importlib.import_module(f"{pkg}.msg"), cls)
-        return types[name]
+    from deepc_ros.wire import message_type
 
     files = sorted(Path(bag).glob("*.mcap")) if Path(bag).is_dir() else [Path(bag)]
     hashes: Dict[str, Any] = {}
@@ -130,7 +122,7 @@ def bag_digests(bag: Path) -> Dict[str, str]:
         with open(f, "rb") as fh:
             for schema, channel, message in make_reader(fh).iter_messages(log_time_order=False):
                 h = hashes.setdefault(channel.topic, hashlib.sha256())
-                msg = deserialize_message(message.data, msg_type(schema.name))
+                msg = deserialize_message(message.data, message_type(schema.name))
                 if channel.topic.endswith("/status") and schema.name == "std_msgs/msg/String":
                     fields: Any = _strip_timing(json.loads(msg.data))
                 else:

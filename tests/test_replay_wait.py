@@ -39,7 +39,8 @@ def counting_subscriber(domain_id: int, bag: Path, topic: str) -> Iterator[List[
     """
     from rclpy.executors import SingleThreadedExecutor
 
-    from deepc_ros.nodes.replay_node import _import_message_type, _qos_profile
+    from deepc_ros import wire
+    from deepc_ros.nodes.replay_node import _qos_profile
 
     info = BagReader(bag).topics[topic]
     qos = topic_qos(info, 1000)
@@ -51,7 +52,7 @@ def counting_subscriber(domain_id: int, bag: Path, topic: str) -> Iterator[List[
         import rclpy
 
         node = rclpy.create_node("replay_counter", context=context)
-        node.create_subscription(_import_message_type(info.type), topic, received.append,
+        node.create_subscription(wire.message_type(info.type), topic, received.append,
                                  _qos_profile(qos), raw=True)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)

@@ -34,7 +34,6 @@ in use exits 2 naming it. Run it with the loop's ``ROS_DOMAIN_ID`` and
 from __future__ import annotations
 
 import argparse
-import importlib
 import os
 import sys
 import time
@@ -237,8 +236,7 @@ class LiveView:
 
         encoding, text = message_definition(type_name)
         try:  # rclpy needs the class even for raw subscriptions
-            package, namespace, name = type_name.split("/")
-            msg_type = getattr(importlib.import_module(f"{package}.{namespace}"), name)
+            msg_type = wire.message_type(type_name)
         except (ImportError, AttributeError, ValueError) as exc:
             encoding, text = "", f"{exc}"
         if encoding != "ros2msg":

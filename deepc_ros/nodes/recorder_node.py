@@ -59,7 +59,6 @@ deliberate ``SUBNET``/Fast DDS profile on multi-host deployments) and an explici
 """
 from __future__ import annotations
 
-import importlib
 import sys
 import time
 from datetime import datetime
@@ -93,12 +92,6 @@ EXCLUDED_SUFFIX = "/transition_event"
 POLL_BATCH = 1000
 #: An idle recorder polls at most this many times less often than ``poll_period``.
 POLL_IDLE_FACTOR = 8
-
-
-def _import_message_type(type_name: str) -> Any:
-    """``pkg/msg/Type`` -> the generated Python class (needed by rclpy even for raw data)."""
-    package, namespace, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{package}.{namespace}"), name)
 
 
 def _qos_as_dict(qos: QoSProfile) -> Dict[str, Any]:
@@ -225,7 +218,7 @@ class RecorderNode(Node):
     def _subscribe(self, topic: str, type_name: str,
                    publishers: List[TopicEndpointInfo]) -> None:
         try:
-            msg_type = _import_message_type(type_name)
+            msg_type = wire.message_type(type_name)
         except (ImportError, AttributeError, ValueError) as exc:
             self.get_logger().warning(f"{topic}: type {type_name} is not installed ({exc}); "
                                       "not recorded")

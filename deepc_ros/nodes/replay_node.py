@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import argparse
 import gc
-import importlib
 import os
 import sys
 import time
@@ -103,12 +102,6 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     return args
 
 
-def _import_message_type(type_name: str) -> Any:
-    """``pkg/msg/Type`` -> the generated class (rclpy needs it even to publish bytes)."""
-    package, namespace, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{package}.{namespace}"), name)
-
-
 def _qos_profile(q: ReplayQos) -> Any:
     from rclpy.duration import Duration
     from rclpy.qos import (QoSDurabilityPolicy, QoSHistoryPolicy, QoSLivelinessPolicy,
@@ -144,7 +137,7 @@ class Player:
         counts = Counter(m.topic for m in plan.messages)
         for topic, info in plan.topics.items():
             try:
-                msg_type = _import_message_type(info.type)
+                msg_type = wire.message_type(info.type)
             except (ImportError, AttributeError, ValueError) as exc:
                 raise BagError(f"{plan.bag}: topic {topic} has type {info.type!r}, which is not "
                                f"installed here ({exc})") from None
