@@ -24,6 +24,7 @@ from deepc_ros_interfaces.msg import HeatingCommand
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
+from rosutil import subscribe_loop_topics
 from sensor_msgs.msg import Temperature
 
 from deepc_ros import wire
@@ -47,9 +48,7 @@ def main() -> int:
     node.create_subscription(Clock, wire.CLOCK, on_clock, qos)
     # On every loop topic, so that a plant can wait for this node (wait_for_nodes) and its
     # commands reach the plant from the first step on.
-    for topic in wire.LOOP_TOPICS:
-        if topic != wire.CLOCK:
-            node.create_subscription(wire.message_class(topic), topic, lambda _m: None, qos)
+    subscribe_loop_topics(node, qos, skip=(wire.CLOCK,))
     stop = [False]
     signal.signal(signal.SIGINT, lambda *_: stop.__setitem__(0, True))
     signal.signal(signal.SIGTERM, lambda *_: stop.__setitem__(0, True))

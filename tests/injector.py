@@ -37,7 +37,7 @@ import rclpy
 from deepc_ros_interfaces.msg import ControllerStatus, Forecast, HeatingCommand
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rosutil import spin_until_signalled
+from rosutil import spin_until_signalled, subscribe_loop_topics
 from sensor_msgs.msg import Temperature
 
 from deepc_ros import wire
@@ -146,10 +146,8 @@ def main() -> int:
     node.create_subscription(ControllerStatus, "/status", on_status, qos)
     node.create_subscription(HeatingCommand, "/heating_power", on_command, qos)
     # The plant waits (wait_for_nodes) until this node is on every loop topic.
-    taken = ("zone_temperature", "forecast", "status", "heating_power")
-    for topic in wire.LOOP_TOPICS:
-        if topic not in taken:
-            node.create_subscription(wire.message_class(topic), topic, lambda _m: None, qos)
+    subscribe_loop_topics(node, qos, skip=(wire.ZONE_TEMPERATURE, wire.FORECAST, wire.STATUS,
+                                           wire.HEATING_POWER))
     executor = spin_until_signalled(node)
     print(f"injector: sent {sent[0]}", flush=True)
     executor.shutdown()

@@ -24,8 +24,8 @@ from tools.process import (DISCOVERY_RANGE, Process, fresh_domain_id, node_argv,
                            ros_env)
 
 __all__ = ["DISCOVERY_RANGE", "NodeProcess", "Process", "capture_status", "forecast_msg",
-           "fresh_domain_id", "ros_context", "ros_env", "start_recorder", "wait_for",
-           "wait_for_file"]
+           "fresh_domain_id", "metadata_counts", "ros_context", "ros_env", "start_recorder",
+           "subscribe_loop_topics", "wait_for", "wait_for_file"]
 
 T = TypeVar("T")
 
@@ -140,3 +140,31 @@ def spin_until_signalled(node: "object") -> "object":
     except ExternalShutdownException:
         pass
     return executor
+
+
+def subscribe_loop_topics(node: "object", qos: "object",
+                          callbacks: Optional[Dict[str, Callable[[object], None]]] = None,
+                          skip: tuple = ()) -> None:
+    """Subscribe ``node`` to every loop topic (deepc_ros.wire.LOOP_TOPICS) but those in ``skip``.
+
+    A plant that waits for a node (``wait_for_nodes``) starts only once that node is on every
+    loop topic; a topic without a callback in ``callbacks`` gets one that drops the message.
+    """
+    from deepc_ros import wire
+
+    for topic in wire.LOOP_TOPICS:
+        if topic not in skip:
+            node.create_subscription(wire.message_class(topic), topic,
+                                     (callbacks or {}).get(topic, lambda _m: None), qos)
+
+
+def metadata_counts(folder: Path) -> Optional[Dict[str, int]]:
+    """Per-topic counts of a bag's metadata.yaml as it is right now (None before it is readable)."""
+    import yaml
+
+    try:
+        info = yaml.safe_load((folder / "metadata.yaml").read_text())
+    except (FileNotFoundError, yaml.YAMLError):
+        return None
+    return {t["topic_metadata"]["name"]: t["message_count"]
+            for t in info["rosbag2_bagfile_information"]["topics_with_message_count"]}

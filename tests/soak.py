@@ -58,9 +58,12 @@ _ROOT = str(Path(__file__).resolve().parents[1])  # for tools/, which is not ins
 if _ROOT not in sys.path:
     sys.path.insert(0, _ROOT)
 
+from rosutil import subscribe_loop_topics  # noqa: E402
+
 from deepc_ros import wire  # noqa: E402
 from deepc_ros.config import STEPS_PER_DAY  # noqa: E402
 from tools.process import ROOT, Process, node_argv, ros_env  # noqa: E402
+
 RAW = "heating_power_raw"
 PLANT_TEMPERATURE = "zone_temperature_plant"
 PLANT_FORECAST = "forecast_plant"
@@ -170,10 +173,8 @@ class Driver:
         self.node.create_subscription(kind(wire.STATUS), wire.STATUS, self._on_status, qos)
         # So that the plant's wait_for_nodes sees this node on every loop topic (the plant
         # waits startup_timeout for a missing one):
-        relayed = (wire.CLOCK, wire.ZONE_TEMPERATURE, wire.FORECAST, wire.STATUS)
-        for topic in wire.LOOP_TOPICS:
-            if topic not in relayed:
-                self.node.create_subscription(kind(topic), topic, lambda _m: None, qos)
+        subscribe_loop_topics(self.node, qos, skip=(wire.CLOCK, wire.ZONE_TEMPERATURE,
+                                                    wire.FORECAST, wire.STATUS))
 
     # -- callbacks --------------------------------------------------------------------------
     def _on_clock(self, msg: Any) -> None:

@@ -21,10 +21,10 @@ from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 import pytest
-import yaml
 from lockstep import CONFIG, DAYS, IDENT, METHOD, N_STEPS, LockstepRun, controller_args, \
     plant_args, wait_exit
-from rosutil import NodeProcess, fresh_domain_id, ros_env, start_recorder, wait_for
+from rosutil import (NodeProcess, fresh_domain_id, metadata_counts, ros_env, start_recorder,
+                     wait_for)
 
 from deepc_ros import wire
 from deepc_ros.bags import evaluate
@@ -69,15 +69,6 @@ def reference() -> Tuple[Trajectory, ClosedLoopController]:
                            DAYS * STEPS_PER_DAY)
 
 
-def metadata_counts(folder: Path) -> Dict[str, int]:
-    try:
-        info = yaml.safe_load((folder / "metadata.yaml").read_text())
-    except (FileNotFoundError, yaml.YAMLError):
-        return {}
-    return {t["topic_metadata"]["name"]: t["message_count"]
-            for t in info["rosbag2_bagfile_information"]["topics_with_message_count"]}
-
-
 def run_player(bag: Path, env: Dict[str, str], *args: str, module: bool = False,
                timeout: float = 40.0) -> subprocess.CompletedProcess:
     """The replay as its own process: ``deepc-ros replay`` or ``python -m ...replay_node``."""
@@ -102,7 +93,8 @@ def replay_into_recorder(bag: Path, out: Path, tmp: Path, *args: str, module: bo
         expect = {t: info.message_count for t, info in BagReader(bag).topics.items()}
     with start_recorder(out, None, env, tmp) as recorder:
         proc = run_player(bag, env, *args, "--wait-for", "recorder", module=module)
-        wait_for(lambda: all(metadata_counts(out).get(t) == n for t, n in expect.items()),
+        wait_for(lambda: all((metadata_counts(out) or {}).get(t) == n
+                             for t, n in expect.items()),
                  15.0, "the recorder to write every replayed message")
         assert recorder.stop(signal.SIGINT, timeout=15) == 0, recorder.stderr
         return proc, recorder.stderr

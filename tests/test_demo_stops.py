@@ -15,8 +15,7 @@ import time
 from pathlib import Path
 from typing import Optional
 
-import yaml
-from rosutil import fresh_domain_id, ros_env
+from rosutil import fresh_domain_id, metadata_counts, ros_env
 
 from deepc_ros.bags.bagfile import BagReader
 
@@ -40,15 +39,6 @@ def node_pid(exe: str, domain: int) -> Optional[int]:
     return None
 
 
-def recorded(bag: Path) -> int:
-    """Messages the recorder's metadata.yaml counts so far (0 before it is written)."""
-    try:
-        meta = yaml.safe_load((bag / "metadata.yaml").read_text())
-    except (OSError, yaml.YAMLError):
-        return 0
-    return int((meta or {}).get("rosbag2_bagfile_information", {}).get("message_count", 0))
-
-
 def test_a_controller_killed_while_the_loop_runs_ends_the_demo(tmp_path: Path) -> None:
     domain = fresh_domain_id()
     out = tmp_path / "demo"
@@ -58,7 +48,8 @@ def test_a_controller_killed_while_the_loop_runs_ends_the_demo(tmp_path: Path) -
     try:
         deadline = time.monotonic() + 120
         # the loop runs: the recorder's metadata.yaml (rewritten every 2 s) counts messages
-        while demo.poll() is None and time.monotonic() < deadline and not recorded(out / "bag"):
+        while demo.poll() is None and time.monotonic() < deadline and not any(
+                (metadata_counts(out / "bag") or {}).values()):
             time.sleep(0.2)
         pid = node_pid("controller_node", domain)
         assert pid is not None, demo.communicate()

@@ -28,7 +28,7 @@ from rclpy.lifecycle import TransitionCallbackReturn
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosutil import (NodeProcess, capture_status, forecast_msg, fresh_domain_id, ros_context,
-                     ros_env, wait_for)
+                     ros_env, subscribe_loop_topics, wait_for)
 from sensor_msgs.msg import Temperature
 
 from deepc_ros import wire
@@ -180,10 +180,8 @@ class Loop:
         self.plant_diag: Dict[str, str] = {}
         self._lock = threading.Lock()
         qos = loop_qos(wire.LOOP_QOS_DEPTH)
-        callbacks = {wire.HEATING_POWER: self._on_command, wire.STATUS: self._on_status}
-        for topic in wire.LOOP_TOPICS:
-            self.node.create_subscription(wire.message_class(topic), topic,
-                                          callbacks.get(topic, lambda _m: None), qos)
+        subscribe_loop_topics(self.node, qos, callbacks={wire.HEATING_POWER: self._on_command,
+                                                         wire.STATUS: self._on_status})
         self.node.create_subscription(DiagnosticArray, wire.DIAGNOSTICS, self._on_diag, 100)
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)

@@ -10,14 +10,13 @@ from __future__ import annotations
 import signal
 import time
 from pathlib import Path
-from typing import Dict, Optional
 
 import pytest
-import yaml
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
-from rosutil import fresh_domain_id, ros_context, ros_env, start_recorder, wait_for
+from rosutil import (fresh_domain_id, metadata_counts, ros_context, ros_env, start_recorder,
+                     wait_for)
 from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64
 
@@ -25,17 +24,6 @@ from deepc_ros.bags.bagfile import BagReader, BagTruncatedWarning, type_descript
 
 N = 150
 MATCH_TIMEOUT = 12.0
-
-
-def metadata_counts(folder: Path) -> Optional[Dict[str, int]]:
-    """Per-topic counts from metadata.yaml as it is right now (None before it exists)."""
-    try:
-        info = yaml.safe_load((folder / "metadata.yaml").read_text())
-    except FileNotFoundError:
-        return None
-    info = info["rosbag2_bagfile_information"]
-    return {t["topic_metadata"]["name"]: t["message_count"]
-            for t in info["topics_with_message_count"]}
 
 
 def wait_matched(publishers, recorder) -> None:
