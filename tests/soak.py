@@ -106,7 +106,8 @@ def make_plan(seed: int, ident: int, days: float, bad_rate: float, drop_rate: fl
     plan = Plan(n)
     # early enough that the restarted controller identifies again and controls for a while
     plan.controller_kill = int(ident + rng.integers(max(20, control // 8), max(21, control // 4)))
-    plan.recorder_restart = int(ident + rng.integers(control // 2 + 20, 3 * control // 4))
+    # early enough that the loop still runs when the new recorder has subscribed (~1-2 s)
+    plan.recorder_restart = int(ident + rng.integers(3 * control // 8, control // 2))
     quiet = set()
     for k in (plan.controller_kill, plan.recorder_restart):
         quiet.update(range(k - 5, k + 30))  # keep the restarts' accounting clear of other faults
@@ -521,6 +522,9 @@ def check(driver: Driver, wall: Dict[str, Any]) -> Dict[str, Any]:
             if ks and ks != list(range(ks[0], ks[-1] + 1)):
                 problems.append(f"{bag}: {topic} steps are not one contiguous range, each once")
         steps_per_bag.append(steps)
+        if not steps and steps_per_bag[:-1]:
+            problems.append(f"{bag}: no step recorded: the recorder started after the SIGTERM "
+                            "was not recording (or the one stopped did not stop)")
         entry["steps"] = len(steps)
         entry["first_step"], entry["last_step"] = (steps[0], steps[-1]) if steps else (None, None)
         for topic in (wire.zone_topic(wire.HEATING_POWER), wire.zone_topic(RAW)):

@@ -241,6 +241,40 @@ def test_stale_messages_and_skipped_steps_are_detected_from_the_stamps() -> None
     assert sync.counts.bad_messages == 2
 
 
+def test_a_clock_stream_matched_late_catches_up_without_a_restart() -> None:
+    """A controller started mid-run gets the loop's data before its first /clock.
+
+    Discovery is per topic: steps 288..298 run from measurement and forecast alone, then the
+    /clock of steps 290..298 arrives in a burst (repaired samples), step 299's data among it.
+    That is this plant's clock catching up: no time jump, nothing ignored, step 299 runs once
+    the /clock is one step short of it. A /clock far behind the steps run (a plant that
+    restarted) still restarts.
+    """
+    restarts = []
+    sync = StepSync(48, on_restart=lambda k, previous: restarts.append((k, previous)))
+    f = np.zeros((48, 2))
+    ran = []
+    for k in range(288, 299):
+        sync.forecast(k, f)
+        ran += [r.k for r in sync.temperature(k, 20.0)]
+    assert ran == list(range(288, 299)) and sync.clock_k is None
+    sync.clock(290)
+    assert sync.temperature(299, 20.0) == [] and sync.forecast(299, f) == []  # not yet: /clock 290
+    for k in range(291, 298):
+        assert sync.clock(k) == []
+    (ready,) = sync.clock(298)  # a step's data may come one step ahead of its /clock
+    assert ready.k == 299 and ready.skipped == 0
+    assert sync.clock(299) == []
+    assert restarts == [] and sync.counts.time_jumps == 0 and sync.counts.bad_messages == 0
+
+    far = StepSync(48, on_restart=lambda k, previous: restarts.append((k, previous)))
+    for k in range(100, 200):
+        far.forecast(k, f)
+        far.temperature(k, 20.0)
+    far.clock(100)  # 99 steps behind the last one run: more than pending_limit (64)
+    assert restarts == [(100, 199)] and far.counts.time_jumps == 1
+
+
 def test_staleness_goes_by_receive_times_not_by_processing_order() -> None:
     """A slow controller processes a step's data after the plant's next /clock.
 

@@ -104,6 +104,48 @@ def test_sigint_bag_has_exactly_what_was_published(tmp_path: Path, poll_period: 
         assert 0 <= message.log_time_ns - message.publish_time_ns < 5_000_000_000
 
 
+def test_sigterm_while_the_publisher_goes_on_stops_with_what_came_before(tmp_path: Path) -> None:
+    """A loop that keeps publishing does not keep a stopped recorder alive (drain_timeout 60 s).
+
+    The bag holds one run of values from the first: every message published before the
+    signal, and what came after it while the queues were emptied.
+    """
+    domain = fresh_domain_id()
+    out = tmp_path / "bag"
+    name = "/deepc_test/u"
+    with ros_context(domain) as context:
+        node = Node("recorder_test_publisher", context=context)
+        try:
+            pub = node.create_publisher(Float64, name, QoSProfile(depth=1000))
+            with start_recorder(out, [name], ros_env(domain), tmp_path) as recorder:
+                wait_matched([pub], recorder)
+                i = 0
+                for _ in range(100):  # ~0.5 s before the signal
+                    pub.publish(Float64(data=float(i)))
+                    i += 1
+                    time.sleep(0.005)
+                before_signal = i
+                recorder.signal(signal.SIGTERM)
+                # (the drain ends ~0.1 s after the signal here; drain_timeout is 60 s)
+                end = time.monotonic() + 5.0
+                while recorder.proc.poll() is None and time.monotonic() < end:
+                    pub.publish(Float64(data=float(i)))  # ~500/s: never 60 ms without one
+                    i += 1
+                    time.sleep(0.002)
+                assert recorder.proc.poll() is not None, (
+                    f"the recorder still ran 5 s after SIGTERM while {i} messages were "
+                    f"published: {recorder.stderr[-2000:]}")
+                assert recorder.wait(5.0) == 0, recorder.stderr
+                stderr = recorder.stderr
+        finally:
+            node.destroy_node()
+    values = [d.data for _, d in BagReader(out).iter_decoded()]
+    assert values == list(map(float, range(len(values))))
+    assert before_signal <= len(values) < i, (before_signal, len(values), i)
+    n = len(values)
+    assert f"recorder: {name}: received {n}, written {n}, lost 0" in stderr
+
+
 def test_sigkill_leaves_a_bag_missing_at_most_the_last_second(tmp_path: Path) -> None:
     domain = fresh_domain_id()
     out = tmp_path / "killed"

@@ -503,7 +503,7 @@ def admission(k: int, valid: bool, *, seen: bool, pending: Optional[bool], last_
     clock_k : int or None
         The plant's step (/clock); None: unknown.
     max_ahead : int, optional
-        How many steps ahead of ``clock_k`` a message may be.
+        How many steps ahead of ``clock_k`` (or of ``last_run``, if later) a message may be.
     stale : bool, optional
         It was received after the plant's /clock of a later step (the controller's receive
         times; a bag does not have them).
@@ -521,8 +521,10 @@ def admission(k: int, valid: bool, *, seen: bool, pending: Optional[bool], last_
         return REPLACES if (valid and not pending) else DUPLICATE  # the first valid one wins
     if stale:
         return STALE
-    if clock_k is not None and k > clock_k + max_ahead:
-        return AHEAD  # a bogus stamp must not take the loop into the future
+    # A bogus stamp must not take the loop into the future. (Measured from the last step run
+    # too: a /clock stream matched after the loop's other topics catches up from behind.)
+    if clock_k is not None and k > max(clock_k, last_run) + max_ahead:
+        return AHEAD
     return ACCEPTED if valid else REJECTED
 
 
@@ -744,6 +746,11 @@ class StepSync:
     def clock(self, k: Optional[int], received_ns: Optional[int] = None) -> List[Event]:
         """Simulation time of the plant (its step); backwards means the plant restarted.
 
+        Backwards: before the last /clock, or, if none came yet, more than ``pending_limit``
+        steps before the last step run. A controller started while the loop runs may match
+        the measurement's publisher before the /clock's and run a few steps before its first
+        /clock arrives (repaired, in a burst): that /clock catches up and is no restart.
+
         Parameters
         ----------
         k : int or None
@@ -758,7 +765,10 @@ class StepSync:
         """
         if k is None:
             return []
-        behind = self.last_k > k + self.max_ahead  # steps were run that the plant never reached
+        # Before any /clock: steps run far beyond it were a run the plant never reached (it
+        # restarted). A few steps beyond it are this plant's /clock, whose subscription matched
+        # after the measurement's (discovery is per topic): it catches up, as later ones do.
+        behind = self.clock_k is None and self.last_k > k + self._pending_limit
         if (self.clock_k is not None and k < self.clock_k) or behind:
             previous = max(self.clock_k if self.clock_k is not None else -1, self.last_k)
             self.counts.time_jumps += 1
@@ -783,7 +793,7 @@ class StepSync:
         self._clock_received.setdefault(k, received_ns)
         while len(self._clock_received) > 64:
             self._clock_received.pop(min(self._clock_received))
-        return []
+        return self._collect()  # a step whose data came ahead of its /clock may run now
 
     # -- internals ----------------------------------------------------------------------------
     def _arrived_late(self, k: int, received_ns: Optional[int]) -> bool:

@@ -36,7 +36,8 @@ Parameters (the fields of :class:`deepc_ros.node_params.RecorderNodeParams`, dec
 ``chunk_size`` (int, bytes), ``flush_interval`` (double, s), ``metadata_interval`` (double, s)
     Passed to :class:`deepc_ros.bags.bagfile.BagWriter`; a SIGKILL loses about ``flush_interval``.
 
-Stop with SIGINT or SIGTERM: every queue is drained (``drain_timeout``), the bag is finished
+Stop with SIGINT or SIGTERM: every queue is drained of what was published before the signal
+(``drain_timeout``; a loop that goes on publishing does not keep the recorder), the bag is finished
 (MCAP summary, final ``metadata.yaml``) and ``received N, written N, lost L`` is printed per
 topic (with its publishers' ranges of sequence numbers) and in total to stderr; the exit code is
 0. ``received`` and ``written`` are what is in the bag; ``lost`` is what gaps in the publishers'
@@ -154,6 +155,8 @@ class RecorderNode(Node):
         self.gaps = SequenceGaps()
         self._latched: set = set()  # transient-local topics: no lag (their sample may be old)
         self._lag_ns = 0  # the largest lag since the last report
+        self._stop_ns: Optional[int] = None  # wall time of the stop request, while draining
+        self._taken_before_stop = 0  # messages published before it, taken while draining
         self._diag_timer = c.diagnostics_timer(self, self.diagnostic_report,
                                                lambda: self.get_namespace().strip("/") or "all")
         self._skipped: set = set()  # topics that cannot be recorded (warned once)
@@ -305,6 +308,8 @@ class RecorderNode(Node):
             self._lag_ns = max(self._lag_ns, now_ns - source_ns)  # until written
         self._bag.write(topic, data, received_ns, source_ns if source_ns > 0 else received_ns,
                         sequence)
+        if self._stop_ns is not None and (source_ns <= 0 or source_ns <= self._stop_ns):
+            self._taken_before_stop += 1  # (no source time: taken as published before the stop)
 
     def diagnostic_report(self) -> diagnostics.Report:
         """This period's health (levels: :mod:`deepc_ros.diagnostics`); resets the lag."""
@@ -319,12 +324,16 @@ class RecorderNode(Node):
         return report
 
     def drain(self, executor: SingleThreadedExecutor, max_seconds: Optional[float] = None) -> bool:
-        """Take every message that had already arrived when the stop was requested.
+        """Take every message that was published before the stop was requested.
 
         DDS acknowledges a sample when it reaches this node's queue, so publishers that waited
         for their acknowledgements may be gone while a lagging recorder still holds thousands of
-        their samples. Draining ends when three spins in a row find nothing to take (every queue
-        empty), or after ``max_seconds`` (default: the ``drain_timeout`` parameter).
+        their samples, and a starved recorder may still be receiving retransmissions of them.
+        A message counts as published before the stop if its source time (the publisher's
+        clock) is not later than the stop request. Draining ends when three spins in a row
+        bring no such message: what a loop that goes on running publishes after the stop is
+        written while the queues are emptied, but does not keep the recorder alive. Bounded by
+        ``max_seconds`` (default: the ``drain_timeout`` parameter).
 
         Parameters
         ----------
@@ -336,10 +345,12 @@ class RecorderNode(Node):
         Returns
         -------
         bool
-            True if every queue was emptied, False if the bound was reached first.
+            True if every message published before the stop that reached this node was taken,
+            False if the bound was reached first.
         """
         limit = self.params.drain_timeout if max_seconds is None else max_seconds
         deadline = time.monotonic() + limit
+        self._stop_ns = time.time_ns()
         idle = 0
         while idle < 3:
             if time.monotonic() >= deadline:
@@ -348,10 +359,10 @@ class RecorderNode(Node):
                     f"lacks what had arrived but was not yet taken (received and written: "
                     f"{self.total_received})")
                 return False
-            before = self.total_received
+            before = self._taken_before_stop
             executor.spin_once(timeout_sec=0.02)
             self.poll()
-            idle = idle + 1 if self.total_received == before else 0
+            idle = idle + 1 if self._taken_before_stop == before else 0
         return True
 
     def write_error(self) -> Optional[str]:
