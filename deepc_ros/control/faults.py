@@ -795,6 +795,16 @@ class StepSync:
             self._clock_received.pop(min(self._clock_received))
         return self._collect()  # a step whose data came ahead of its /clock may run now
 
+    def waiting(self) -> bool:
+        """Whether a step that has not run yet has its measurement (it waits for the rest).
+
+        Returns
+        -------
+        bool
+            True while such a step is pending.
+        """
+        return any(j > self.last_k for j in self._pending[TEMPERATURE])
+
     # -- internals ----------------------------------------------------------------------------
     def _arrived_late(self, k: int, received_ns: Optional[int]) -> bool:
         """Whether a sample of step k came after the plant had moved on to a later step."""

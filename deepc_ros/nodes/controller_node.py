@@ -120,6 +120,7 @@ it). An unexpected error in a transition returns ERROR and the node falls back t
 from __future__ import annotations
 
 import sys
+import time
 import traceback
 import warnings
 from dataclasses import replace
@@ -129,6 +130,8 @@ import numpy as np
 import rclpy
 from deepc_ros_interfaces.msg import ControllerStatus, Forecast, HeatingCommand, Plan
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
@@ -146,12 +149,20 @@ from deepc_ros.diagnostics import SequenceGaps, publisher_of
 from deepc_ros.node_params import ControllerNodeParams, parse_schedule  # noqa: F401 (re-exported)
 from deepc_ros.nodes import common as c
 from deepc_ros.nodes.collision import CollisionWatch
+from deepc_ros.nodes.polled import PolledGroup, can_take, take
 
 NODE_NAME = "controller"
 RUNTIME_PARAMETERS = ControllerNodeParams.runtime_parameters
 # Declared writable only so that a change is rejected with a reason instead of "read-only".
 HORIZONS = ControllerNodeParams.guarded_parameters
 _PENDING_LIMIT = 64  # unpaired measurements/forecasts kept (a bound, not a queue)
+#: Period [s] of the timer that takes /clock and forecasts when no measurement comes after them
+#: (usually they are taken with the measurement, which the plant publishes last) ...
+POLL_IDLE_S = 0.05
+#: ... and while a step has a measurement but still waits for its forecast (or /clock),
+POLL_WAITING_S = 0.002
+#: at most this long after the measurement.
+POLL_WAITING_FOR_S = 0.1
 #: What a transition callback reports as FAILURE (the node stays in its state): a bad value or
 #: an unusable ident_bag, named in the message. Anything else is ERROR (back to unconfigured).
 CONFIGURATION_ERRORS: Tuple[type, ...] = (ConfigError, ParameterException, ValueError)
@@ -203,6 +214,7 @@ class ControllerNode(LifecycleNode):
         self._frame_id = ""
         #: Messages lost before a callback ran, per subscribed topic (publishers' sequence gaps).
         self.gaps = SequenceGaps()
+        self._sim_time_feed = self._own_sim_time()
         self._diag_before: Optional[Dict[str, int]] = None
         self._active = False  # answer the steps (state active)
         self._stopped = False  # shut down: take nothing in any more
@@ -213,6 +225,9 @@ class ControllerNode(LifecycleNode):
         self._pub_u = self._pub_ref = self._pub_y_plan = self._pub_u_plan = None
         self._pub_status = None
         self._subscriptions_loop: List[Any] = []
+        self._polled_loop: List[Tuple[Any, Callable[[Any, Dict[str, Any]], None]]] = []
+        self._poll_timer: Any = None
+        self._waiting_since = 0.0  # monotonic time of the last measurement
         # Another live controller of this name on the domain: deepc_ros/nodes/collision.py.
         self.collisions = CollisionWatch(self, "controller")
         self._watching = False
@@ -431,12 +446,29 @@ class ControllerNode(LifecycleNode):
         self._pub_status = self.create_lifecycle_publisher(
             ControllerStatus, wire.STATUS, qos, event_callbacks=c.quiet_events())
         # With the middleware's receive times: a sample is stale if it came after a later /clock.
-        self._subscriptions_loop = [
-            self.create_subscription(Clock, wire.CLOCK, lambda m, i: self._on_clock(m, i), qos),
-            self.create_subscription(Temperature, wire.ZONE_TEMPERATURE,
-                                     lambda m, i: self._on_temperature(m, i), qos),
-            self.create_subscription(Forecast, wire.FORECAST,
-                                     lambda m, i: self._on_forecast(m, i), qos)]
+        # One executor wake-up per step: the plant publishes /clock and the forecast before the
+        # measurement, so /clock and forecast wait in their queues (a polled group) and are
+        # taken when the measurement comes, or by a timer if it does not. A wake-up of rclpy's
+        # executor costs this node more than the step's control (the wait set is rebuilt).
+        group = PolledGroup()
+        self._polled_loop = []
+        clock_sub = self.create_subscription(Clock, wire.CLOCK, self._on_clock, qos,
+                                             callback_group=group)
+        forecast_sub = self.create_subscription(Forecast, wire.FORECAST, self._on_forecast, qos,
+                                                callback_group=group)
+        self._subscriptions_loop = []
+        for sub, handler in ((clock_sub, self._on_clock), (forecast_sub, self._on_forecast)):
+            if can_take(sub):
+                self._polled_loop.append((sub, handler))
+            else:  # an rclpy that cannot take: a callback each, as any subscription
+                msg_type, topic = sub.msg_type, sub.topic_name
+                self.destroy_subscription(sub)
+                sub = self.create_subscription(msg_type, topic, handler, qos)
+            self._subscriptions_loop.append(sub)
+        self._subscriptions_loop.append(self.create_subscription(
+            Temperature, wire.ZONE_TEMPERATURE, self._on_temperature_message, qos))
+        self._poll_timer = self.create_timer(POLL_IDLE_S, self._poll_tick,
+                                             clock=RosClock(clock_type=ClockType.STEADY_TIME))
 
     def _release(self) -> None:
         """Back to unconfigured: no endpoints of the loop, no model, no QPs."""
@@ -445,6 +477,10 @@ class ControllerNode(LifecycleNode):
         for sub in self._subscriptions_loop:
             self.destroy_subscription(sub)
         self._subscriptions_loop = []
+        self._polled_loop = []
+        if self._poll_timer is not None:
+            self.destroy_timer(self._poll_timer)
+            self._poll_timer = None
         self._pub_u = self._pub_ref = self._pub_y_plan = self._pub_u_plan = None
         self._pub_status = None
         self.params = self.config = self.ctrl = self.guard = self.sync = None
@@ -507,7 +543,75 @@ class ControllerNode(LifecycleNode):
     def _taking_in(self) -> bool:
         return self.sync is not None and not self._stopped
 
+    def poll_loop_topics(self) -> int:
+        """Take the /clock and forecast messages waiting in their queues, in receive order.
+
+        Returns
+        -------
+        int
+            How many were taken.
+        """
+        taken: List[Tuple[int, int, Callable[[Any, Dict[str, Any]], None], Any, Dict[str, Any]]]
+        taken = []
+        for order, (sub, handler) in enumerate(self._polled_loop):
+            while True:
+                got = take(sub)
+                if got is None:
+                    break
+                msg, info = got
+                taken.append((self._received(info) or 0, order, handler, msg, info))
+        taken.sort(key=lambda t: (t[0], t[1]))  # (/clock first at equal times)
+        for _, _, handler, msg, info in taken:
+            handler(msg, info)
+        return len(taken)
+
+    def _on_temperature_message(self, msg: Temperature, info: Dict[str, Any]) -> None:
+        """The measurement, after what /clock and forecast brought before it."""
+        self.poll_loop_topics()
+        self._on_temperature(msg, info)
+        self._waiting_since = time.monotonic()
+        self._poll_soon()
+
+    def _poll_tick(self) -> None:
+        """The timer: /clock and forecasts that came without a measurement after them."""
+        self.poll_loop_topics()
+        self._poll_soon()
+
+    def _poll_soon(self) -> None:
+        """Poll every POLL_WAITING_S while a measured step waits for its data, else POLL_IDLE_S.
+
+        For at most POLL_WAITING_FOR_S after the measurement: a forecast that never comes is
+        the plant's loss; the step is skipped and counted once a later one runs.
+        """
+        timer = self._poll_timer
+        if timer is None:
+            return
+        waiting = (self.sync is not None and self.sync.waiting()
+                   and time.monotonic() - self._waiting_since < POLL_WAITING_FOR_S)
+        period = int((POLL_WAITING_S if waiting else POLL_IDLE_S) * 1e9)
+        if period != timer.timer_period_ns:
+            timer.timer_period_ns = period
+            timer.reset()
+
+    def _own_sim_time(self) -> Optional[Callable[[Clock], None]]:
+        """Feed ROS time (``use_sim_time``) from the loop's /clock subscription.
+
+        Under ``use_sim_time`` rclpy's TimeSource subscribes to /clock on its own: a second
+        executor wake-up per step for a message this node takes anyway. That subscription is
+        removed and the TimeSource's ``clock_callback`` is called with each /clock taken (while
+        the node is configured). Another rclpy without that attribute keeps its own.
+        """
+        source = getattr(self, "_time_source", None)
+        sub = getattr(source, "_clock_sub", None)
+        if sub is None or not hasattr(source, "clock_callback"):
+            return None
+        self.destroy_subscription(sub)
+        source._clock_sub = None
+        return source.clock_callback
+
     def _on_clock(self, msg: Clock, info: Optional[Dict[str, Any]] = None) -> None:
+        if self._sim_time_feed is not None:
+            self._sim_time_feed(msg)
         if not self._taking_in:
             return
         self.gaps.observe(wire.CLOCK, *publisher_of(info))
