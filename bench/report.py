@@ -74,6 +74,21 @@ def targets(res: Dict[str, Any]) -> List[Dict[str, Any]]:
             lambda v: v <= 0.5, "ms")
         add("loop with recorder, recorder CPU per step", "<= 0.4 ms", cpu["recorder"],
             lambda v: v <= 0.4, "ms")
+    # 16 zones, spread over processes as the cores allow: the best layout measured
+    best = None
+    for lay, by_n in (_get(res, "scaling", "results") or {}).items():
+        fig = by_n.get("16")
+        if fig is not None and (best is None
+                                or fig["steps_per_s"]["median"] > best[1]["steps_per_s"]["median"]):
+            best = (lay, fig)
+    if best is not None:
+        lay, fig = best
+        add(f"16 zones, aggregate steps/s ({_layout(lay)}, the fastest layout)",
+            ">= 1200 steps/s", fig["steps_per_s"], lambda v: v >= 1200.0, "steps/s")
+        add(f"16 zones, messages lost ({_layout(lay)})", "0", fig["messages_lost"],
+            lambda v: v == 0)
+        add(f"16 zones, recorder lag p95 ({_layout(lay)})", "< 1000 ms",
+            fig["recorder_lag_ms_p95"], lambda v: v < 1000.0, "ms")
     return out
 
 
@@ -379,7 +394,7 @@ def scaling_markdown(sc: Any) -> List[str]:
     if not sc:
         return []
     res = sc.get("results") or {}
-    order = [lay for lay in ("separate", "composed", "events") if lay in res]
+    order = [lay for lay in ("separate", "composed", "per-core", "events") if lay in res]
     # (N, layout, figures) of every run present, N first
     runs = [(n, lay, res[lay][str(n)]) for n in sc["zones"] for lay in order
             if res[lay].get(str(n))]
@@ -400,7 +415,8 @@ def _scaling_intro(sc: Dict[str, Any]) -> List[str]:
         f"N zones in lockstep ({sc['ident_steps']} identification + {sc['closed_loop_steps']} "
         f"closed-loop steps per zone, the per-zone method schedule of `deepc-ros zones`), "
         "the recorder recording everything; separate processes (N plant_node + N "
-        "controller_node) vs one composed `zones_node` process; recorder included in every "
+        "controller_node) vs one composed `zones_node` process vs one `zones_node` per CPU "
+        "(each a contiguous block of the zones); recorder included in every "
         f"figure. {sc['reps_small']} run(s) for N <= {sc['small_max']}, {sc['reps_large']} "
         f"for larger N; load average at start {sc.get('loadavg_start', '?')}, at end "
         f"{sc.get('loadavg_end', '?')}; {sc.get('wall_s', 0):.0f} s for the section.",

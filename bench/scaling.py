@@ -9,6 +9,9 @@ For N zones (namespaces /zone_01.., deepc_ros/zones.py), three layouts:
 ``composed``
     one ``zones_node --zones N`` process (all plants and controllers, one SingleThreadedExecutor;
     ``run_demo.sh --zones N --composed``);
+``per-core``
+    one ``zones_node`` process per CPU (at most N), each hosting a contiguous block of the
+    zones (``--first-zone``): the zones spread over processes as the machine's cores allow;
 
 each with one ``recorder_node`` process recording everything. Every rclpy process runs with
 ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a fresh ROS_DOMAIN_ID per run (tools.process.ros_env).
@@ -77,8 +80,9 @@ _SUBSCRIBED = re.compile(r"subscribed to (\S+) \[")
 _TOPIC_RE = re.compile(r"^recorder: (/\S+): received (\d+), written (\d+)", re.M)
 
 # (zones_node does not offer rclpy's EventsExecutor: bench/README.md, "Scaling")
-LAYOUTS = ("separate", "composed")
+LAYOUTS = ("separate", "composed", "per-core")
 LAYOUT_LABEL = {"separate": "separate processes", "composed": "composed (single executor)",
+                "per-core": "composed, one process per CPU",
                 "events": "composed (EventsExecutor)"}
 SAMPLE_S = 0.05
 START_DELAY_S = 2.0
@@ -315,6 +319,18 @@ def _bag_window(bag: Path, zones: Sequence[str]) -> Dict[str, Any]:
             "recorder_lag_ms_max": float(lag_ms.max()), "zones_not_in_window": len(missing)}
 
 
+def zone_blocks(n: int, layout: str) -> List[Tuple[int, int]]:
+    """(first zone, count) of each zones_node process of a composed layout.
+
+    ``composed``: one process; ``per-core``: one per CPU (at most N), the zones split into
+    contiguous blocks whose sizes differ by at most one.
+    """
+    k = 1 if layout == "composed" else max(1, min(n, os.cpu_count() or 1))
+    sizes = [n // k + (1 if i < n % k else 0) for i in range(k)]
+    firsts = [1 + sum(sizes[:i]) for i in range(k)]
+    return list(zip(firsts, sizes))
+
+
 def scaling_once(n: int, layout: str, ident: int, closed_steps: int, tmp: Path,
                  log=print) -> Dict[str, Any]:
     """N zones in one layout, recorder on; the figures of one run (see the module docstring)."""
@@ -354,21 +370,23 @@ def scaling_once(n: int, layout: str, ident: int, closed_steps: int, tmp: Path,
                     "--params-file", str(zones_yaml), *ns,
                     *[a for s in plant_sets for a in ("-p", s)]], env, tmp)))
         else:
-            argv = [executable("zones_node"), "--zones", str(n), "--plant-params",
-                    str(cfg / "plant.yaml"),
-                    "--controller-params", str(cfg / "controller.yaml"), "--zones-params",
-                    str(zones_yaml)]
-            for s in plant_sets:
-                argv += ["--plant-set", s]
-            for s in ctrl_sets:
-                argv += ["--controller-set", s]
-            zp = sampler.add(Proc("zones", "zones_node", argv, env, tmp))
-            # Waiting, one executor over 2N nodes polls the graph: ~1 % of a core per node.
-            zp.idle_cpus = 0.15 * max(1.0, n / 2)
-            procs.append(zp)
+            for i, (first, count) in enumerate(zone_blocks(n, layout)):
+                argv = [executable("zones_node"), "--zones", str(count), "--first-zone",
+                        str(first), "--plant-params", str(cfg / "plant.yaml"),
+                        "--controller-params", str(cfg / "controller.yaml"), "--zones-params",
+                        str(zones_yaml)]
+                for s in plant_sets:
+                    argv += ["--plant-set", s]
+                for s in ctrl_sets:
+                    argv += ["--controller-set", s]
+                zp = sampler.add(Proc(f"zones_{i + 1}", "zones_node", argv, env, tmp))
+                # Waiting, one executor over 2N nodes polls the graph: ~1 % of a core per node.
+                zp.idle_cpus = 0.15 * max(1.0, count / 2)
+                procs.append(zp)
             deadline = time.monotonic() + 300.0
-            while "executor" not in zp.stdout and time.monotonic() < deadline and zp.alive():
-                time.sleep(0.2)
+            for zp in [p for p in procs if p.role == "zones_node"]:
+                while "executor" not in zp.stdout and time.monotonic() < deadline and zp.alive():
+                    time.sleep(0.2)
         # Start-up: every node up and idle; then the recorder, until it has subscribed to every
         # loop topic (started last: see the module docstring); then the gate.
         _settle_all(procs, timeout=300.0)
@@ -477,14 +495,15 @@ def scaling_once(n: int, layout: str, ident: int, closed_steps: int, tmp: Path,
     if layout == "separate":
         cpu["plant_cpus_each"] = by_role["plant"] / window / n
         cpu["controller_cpus_each"] = by_role["controller"] / window / n
-    else:
-        zp = next(p for p in procs if p.role == "zones_node")
-        cpu["zones_node_main_thread_cpus"] = cpu_s(zp, True) / window
+    else:  # (per-core: summed over the processes)
+        zps = [p for p in procs if p.role == "zones_node"]
+        cpu["zones_node_main_thread_cpus"] = sum(cpu_s(zp, True) for zp in zps) / window
+        cpu["zones_node_processes"] = len(zps)
 
     hwm = {p.name: p.peak_rss_mb for p in procs if p.role != "gate"}
     rss_all = sum(hwm.values())
     rss_rec = hwm["recorder"]
-    zl = _ZONES_LINE.search(text)
+    zl = _ZONES_LINE.search(text) if layout == "composed" else None
     out = {
         "zones": n, "steps": steps, "steps_per_zone": n_steps,
         "steps_per_s": steps / window, "steps_per_s_per_zone": steps / window / n,
@@ -526,8 +545,10 @@ def scaling_section(zones: Sequence[int], layouts: Sequence[str], events_zones: 
     """
     t_section = time.perf_counter()
     load_start = " ".join(f"{x:.2f}" for x in os.getloadavg())
+    # (per-core with one block is the composed layout: not run twice)
     pairs = [(n, lay) for n in zones for lay in layouts
-             if lay != "events" or n in events_zones]
+             if (lay != "events" or n in events_zones)
+             and (lay != "per-core" or len(zone_blocks(n, lay)) > 1)]
     reps_of = {n: (reps_small if n <= small_max else reps_large) for n in zones}
     runs: Dict[Tuple[int, str], List[Dict[str, Any]]] = {p: [] for p in pairs}
     errors: Dict[str, str] = {}

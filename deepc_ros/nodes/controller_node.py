@@ -157,8 +157,10 @@ RUNTIME_PARAMETERS = ControllerNodeParams.runtime_parameters
 HORIZONS = ControllerNodeParams.guarded_parameters
 _PENDING_LIMIT = 64  # unpaired measurements/forecasts kept (a bound, not a queue)
 #: Period [s] of the timer that takes /clock and forecasts when no measurement comes after them
-#: (usually they are taken with the measurement, which the plant publishes last) ...
-POLL_IDLE_S = 0.05
+#: (usually they are taken with the measurement, which the plant publishes last; a step that
+#: cannot run without its measurement waits for it anyway, and receive times decide what was
+#: stale, so this is not urgent: a wake-up of a composed process costs every node in it) ...
+POLL_IDLE_S = 0.5
 #: ... and while a step has a measurement but still waits for its forecast (or /clock),
 POLL_WAITING_S = 0.002
 #: at most this long after the measurement.
