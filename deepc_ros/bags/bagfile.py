@@ -22,6 +22,7 @@ recovers every complete chunk of such a truncated file and says so (:class:`BagT
 """
 from __future__ import annotations
 
+import copy
 import functools
 import heapq
 import importlib.util
@@ -327,7 +328,13 @@ def qos_profiles_yaml(profiles: Sequence[Mapping[str, Any]]) -> str:
 
 def _qos_sequence(qos_yaml: str) -> List[Dict[str, Any]]:
     """The QoS profiles of :func:`qos_profiles_yaml` text as the list metadata version 9 stores."""
-    return list(yaml.safe_load(qos_yaml) or []) if qos_yaml else []
+    return copy.deepcopy(_parsed_qos(qos_yaml)) if qos_yaml else []
+
+
+@functools.lru_cache(maxsize=256)
+def _parsed_qos(qos_yaml: str) -> List[Dict[str, Any]]:
+    # Parsed once per text: metadata.yaml is rewritten every metadata_interval.
+    return list(yaml.load(qos_yaml, Loader=_SafeLoader) or [])
 
 
 def _qos_text(value: Any) -> str:
@@ -340,8 +347,15 @@ def _qos_text(value: Any) -> str:
     return "" if value is None else str(value)
 
 
-class _MetadataDumper(yaml.SafeDumper):
+# libyaml's emitter and parser where PyYAML has them (a metadata.yaml costs ~10 times less).
+_SafeLoader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+class _MetadataDumper(getattr(yaml, "CSafeDumper", yaml.SafeDumper)):  # type: ignore[misc]
     """Writes multi-line strings (the QoS YAML) as literal blocks, as readable as rosbag2's."""
+
+    def ignore_aliases(self, data: Any) -> bool:  # noqa: D102 - no &anchors: plain YAML
+        return True
 
 
 def _represent_str(dumper: yaml.SafeDumper, value: str) -> yaml.Node:
