@@ -241,7 +241,8 @@ def publisher_of(info: Optional[Mapping[str, Any]]) -> Tuple[Optional[bytes], Op
     if not info:
         return None, None
     gid = info.get("publisher_gid")
-    data = gid.get("data") if isinstance(gid, Mapping) else gid
+    # (rclpy gives a dict; the exact type test first: an ABC isinstance costs per message)
+    data = gid.get("data") if type(gid) is dict or isinstance(gid, Mapping) else gid
     seq = info.get("publication_sequence_number")
     return (bytes(data) if data else None), (int(seq) if seq else None)
 

@@ -621,10 +621,10 @@ class BagWriter:
                 return False
             topic.counts.written += 1
             self._pending += 1
-            self._start_ns = log_time_ns if self._start_ns is None else min(self._start_ns,
-                                                                            log_time_ns)
-            self._end_ns = log_time_ns if self._end_ns is None else max(self._end_ns,
-                                                                        log_time_ns)
+            if self._start_ns is None or log_time_ns < self._start_ns:
+                self._start_ns = log_time_ns
+            if self._end_ns is None or log_time_ns > self._end_ns:
+                self._end_ns = log_time_ns
             try:
                 self._maybe_flush_locked(self._clock())
             except OSError as exc:
