@@ -79,3 +79,30 @@ def test_an_exit_without_the_line_and_a_budget_are_reported(tmp_path: Path) -> N
     assert slow.returncode == -signal.SIGKILL
     with pytest.raises(ValueError, match="'both'"):
         p.text("both")
+
+
+TEARDOWN = """
+import sys, time
+from deepc_ros.nodes import common as c
+code = 5
+print("job done", flush=True)
+with c.teardown_watchdog("demo_node", lambda: code, timeout_s=float(sys.argv[1])):
+    time.sleep(float(sys.argv[2]))  # the teardown (a DDS participant that does not let go)
+print("teardown finished", flush=True)
+sys.exit(0)
+"""
+
+
+@pytest.mark.parametrize("timeout_s, teardown_s, code, finished", [(0.5, 30.0, 5, False),
+                                                                   (5.0, 0.1, 0, True)])
+def test_a_teardown_that_hangs_exits_with_the_process_code(timeout_s: float, teardown_s: float,
+                                                           code: int, finished: bool) -> None:
+    import subprocess
+
+    proc = subprocess.run([sys.executable, "-c", TEARDOWN, str(timeout_s), str(teardown_s)],
+                          capture_output=True, text=True, timeout=20)
+    assert proc.returncode == code, proc.stderr
+    assert proc.stdout.startswith("job done")
+    assert ("teardown finished" in proc.stdout) == finished
+    assert ("demo_node: the teardown of rclpy and DDS took more than 0.5 s" in proc.stderr) \
+        == (not finished)

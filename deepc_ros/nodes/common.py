@@ -557,17 +557,55 @@ def run_node(name: str, args: Optional[Sequence[str]], make: Callable[[], Node],
                 if override is not None:
                     code = override
         finally:
-            shutdown(executor, node, stop)
+            shutdown(executor, node, stop, name, lambda: code)
     return code
 
 
-def shutdown(executor: Any, node: Any, stop: StopFlag) -> None:
-    """The orderly end of a node process: executor, node, rclpy, then the signal handlers."""
+#: Seconds the teardown of a process's nodes may take before it exits without finishing it.
+TEARDOWN_TIMEOUT_S = 15.0
+
+
+@contextlib.contextmanager
+def teardown_watchdog(name: str, code: Callable[[], int],
+                      timeout_s: float = TEARDOWN_TIMEOUT_S) -> Iterator[None]:
+    """Exit with ``code()`` if the teardown inside does not finish within ``timeout_s``.
+
+    Destroying the last node destroys the DDS participant; Fast DDS then waits (spinning, a core
+    busy) until its listener is not in use, and was seen waiting for minutes in a composed
+    process whose job was done and whose summary was printed. What the process had to do is
+    done by then; it says so and exits with its code instead of hanging.
+    """
+    import os
+    import sys
+
+    def expire() -> None:
+        print(f"{name}: the teardown of rclpy and DDS took more than {timeout_s:g} s; exiting "
+              "without it (peers see this process leave when its discovery lease ends)",
+              file=sys.stderr, flush=True)
+        sys.stdout.flush()
+        os._exit(code())
+
+    timer = threading.Timer(timeout_s, expire)
+    timer.daemon = True
+    timer.start()
+    try:
+        yield
+    finally:
+        timer.cancel()
+
+
+def shutdown(executor: Any, node: Any, stop: StopFlag, name: str = "node",
+             code: Callable[[], int] = lambda: 0) -> None:
+    """The orderly end of a node process: executor, node, rclpy, then the signal handlers.
+
+    Under :func:`teardown_watchdog` (``name`` and ``code()`` for its message and exit code).
+    """
     import rclpy
 
-    if executor is not None:
-        executor.shutdown()
-    if node is not None:
-        node.destroy_node()
-    rclpy.try_shutdown()
+    with teardown_watchdog(name, code):
+        if executor is not None:
+            executor.shutdown()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
     stop.restore()
