@@ -7,9 +7,11 @@ within a few hundred milliseconds, whereas a publisher joining later can take ~3
 """
 from __future__ import annotations
 
+import contextlib
 import signal
 import time
 from pathlib import Path
+from typing import Iterator
 
 import pytest
 from rclpy.node import Node
@@ -31,6 +33,21 @@ def wait_matched(publishers, recorder) -> None:
              or all(p.get_subscription_count() > 0 for p in publishers),
              MATCH_TIMEOUT, "the recorder to subscribe")
     assert recorder.alive(), recorder.stderr
+
+
+@contextlib.contextmanager
+def float64_into_recorder(tmp_path: Path, out: Path, topic: str) -> Iterator[tuple]:
+    """A Float64 publisher on ``topic`` (depth 1000) and a recorder of it into ``out``, matched."""
+    domain = fresh_domain_id()
+    with ros_context(domain) as context:
+        node = Node("recorder_test_publisher", context=context)
+        try:
+            pub = node.create_publisher(Float64, topic, QoSProfile(depth=1000))
+            with start_recorder(out, [topic], ros_env(domain), tmp_path) as recorder:
+                wait_matched([pub], recorder)
+                yield pub, recorder
+        finally:
+            node.destroy_node()
 
 
 def temperature(i: int) -> Temperature:
@@ -110,35 +127,27 @@ def test_sigterm_while_the_publisher_goes_on_stops_with_what_came_before(tmp_pat
     The bag holds one run of values from the first: every message published before the
     signal, and what came after it while the queues were emptied.
     """
-    domain = fresh_domain_id()
     out = tmp_path / "bag"
     name = "/deepc_test/u"
-    with ros_context(domain) as context:
-        node = Node("recorder_test_publisher", context=context)
-        try:
-            pub = node.create_publisher(Float64, name, QoSProfile(depth=1000))
-            with start_recorder(out, [name], ros_env(domain), tmp_path) as recorder:
-                wait_matched([pub], recorder)
-                i = 0
-                for _ in range(100):  # ~0.5 s before the signal
-                    pub.publish(Float64(data=float(i)))
-                    i += 1
-                    time.sleep(0.005)
-                before_signal = i
-                recorder.signal(signal.SIGTERM)
-                # (the drain ends ~0.1 s after the signal here; drain_timeout is 60 s)
-                end = time.monotonic() + 5.0
-                while recorder.proc.poll() is None and time.monotonic() < end:
-                    pub.publish(Float64(data=float(i)))  # ~500/s: never 60 ms without one
-                    i += 1
-                    time.sleep(0.002)
-                assert recorder.proc.poll() is not None, (
-                    f"the recorder still ran 5 s after SIGTERM while {i} messages were "
-                    f"published: {recorder.stderr[-2000:]}")
-                assert recorder.wait(5.0) == 0, recorder.stderr
-                stderr = recorder.stderr
-        finally:
-            node.destroy_node()
+    with float64_into_recorder(tmp_path, out, name) as (pub, recorder):
+        i = 0
+        for _ in range(100):  # ~0.5 s before the signal
+            pub.publish(Float64(data=float(i)))
+            i += 1
+            time.sleep(0.005)
+        before_signal = i
+        recorder.signal(signal.SIGTERM)
+        # (the drain ends ~0.1 s after the signal here; drain_timeout is 60 s)
+        end = time.monotonic() + 5.0
+        while recorder.proc.poll() is None and time.monotonic() < end:
+            pub.publish(Float64(data=float(i)))  # ~500/s: never 60 ms without one
+            i += 1
+            time.sleep(0.002)
+        assert recorder.proc.poll() is not None, (
+            f"the recorder still ran 5 s after SIGTERM while {i} messages were "
+            f"published: {recorder.stderr[-2000:]}")
+        assert recorder.wait(5.0) == 0, recorder.stderr
+        stderr = recorder.stderr
     values = [d.data for _, d in BagReader(out).iter_decoded()]
     assert values == list(map(float, range(len(values))))
     assert before_signal <= len(values) < i, (before_signal, len(values), i)
@@ -147,26 +156,18 @@ def test_sigterm_while_the_publisher_goes_on_stops_with_what_came_before(tmp_pat
 
 
 def test_sigkill_leaves_a_bag_missing_at_most_the_last_second(tmp_path: Path) -> None:
-    domain = fresh_domain_id()
     out = tmp_path / "killed"
     topic = "/deepc_test/fast"
-    with ros_context(domain) as context:
-        node = Node("recorder_kill_publisher", context=context)
-        try:
-            pub = node.create_publisher(Float64, topic, QoSProfile(depth=1000))
-            with start_recorder(out, [topic], ros_env(domain), tmp_path) as recorder:
-                wait_matched([pub], recorder)
-                sent_at = []
-                stop_at = time.monotonic() + 3.0
-                while time.monotonic() < stop_at:
-                    pub.publish(Float64(data=float(len(sent_at))))
-                    sent_at.append(time.monotonic())
-                    time.sleep(0.005)
-                killed_at = time.monotonic()
-                recorder.proc.kill()
-                recorder.proc.wait(timeout=10)
-        finally:
-            node.destroy_node()
+    with float64_into_recorder(tmp_path, out, topic) as (pub, recorder):
+        sent_at = []
+        stop_at = time.monotonic() + 3.0
+        while time.monotonic() < stop_at:
+            pub.publish(Float64(data=float(len(sent_at))))
+            sent_at.append(time.monotonic())
+            time.sleep(0.005)
+        killed_at = time.monotonic()
+        recorder.proc.kill()
+        recorder.proc.wait(timeout=10)
 
     with pytest.warns(BagTruncatedWarning, match="file ends early"):
         reader = BagReader(out)
