@@ -325,7 +325,8 @@ def zone_blocks(n: int, layout: str) -> List[Tuple[int, int]]:
     ``composed``: one process; ``per-core``: one per CPU (at most N), the zones split into
     contiguous blocks whose sizes differ by at most one.
     """
-    k = 1 if layout == "composed" else max(1, min(n, os.cpu_count() or 1))
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    k = 1 if layout == "composed" else max(1, min(n, cpus or 1))
     sizes = [n // k + (1 if i < n % k else 0) for i in range(k)]
     firsts = [1 + sum(sizes[:i]) for i in range(k)]
     return list(zip(firsts, sizes))
@@ -567,7 +568,9 @@ def scaling_section(zones: Sequence[int], layouts: Sequence[str], events_zones: 
                     break
                 except Exception as exc:  # reported; the other pairs go on
                     # Paths relative to the repository: results.json is committed.
-                    msg = f"{type(exc).__name__}: {str(exc)[-600:]}".replace(f"{ROOT}{os.sep}", "")
+                    text = str(exc)  # its head names the process, its tail the last output
+                    text = text if len(text) <= 600 else f"{text[:200]} ... {text[-400:]}"
+                    msg = f"{type(exc).__name__}: {text}".replace(f"{ROOT}{os.sep}", "")
                     log(f"  scaling {lay} N={n} rep {rep + 1} attempt {attempt}: "
                         f"FAILED {msg[:400]}")
                     if lay == "events" or attempt == 2:

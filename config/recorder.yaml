@@ -14,7 +14,7 @@
     chunk_size: 65536            # bytes
     flush_interval: 1.0          # s; a SIGKILL loses about this much
     metadata_interval: 2.0       # s
-    # s; at stop, keep taking what has already arrived until every queue is empty, at most
+    # s; at stop, keep taking what had arrived before the signal until none is left, at most
     # this long
     drain_timeout: 60.0
     # s between two reads of every topic's queue (taken in batches: no executor wake-up per

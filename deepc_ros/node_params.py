@@ -586,8 +586,8 @@ class RecorderNodeParams:
     metadata_interval: float = 2.0
     """s"""
     drain_timeout: float = 60.0
-    """s; at stop, keep taking what has already arrived until every queue is empty, at most this
-    long"""
+    """s; at stop, keep taking what had arrived before the signal until none is left, at most
+    this long"""
     poll_period: float = 0.02
     """s between two reads of every topic's queue (taken in batches: no executor wake-up per
     message; doubling while nothing arrives, up to 8 x); 0: a callback per message"""

@@ -82,27 +82,37 @@ def test_an_exit_without_the_line_and_a_budget_are_reported(tmp_path: Path) -> N
 
 
 TEARDOWN = """
-import sys, time
+import ctypes, sys, time
 from deepc_ros.nodes import common as c
 code = 5
 print("job done", flush=True)
-with c.teardown_watchdog("demo_node", lambda: code, timeout_s=float(sys.argv[1])):
-    time.sleep(float(sys.argv[2]))  # the teardown (a DDS participant that does not let go)
+timeout_s, teardown_s, hold_gil = float(sys.argv[1]), float(sys.argv[2]), sys.argv[3] == "gil"
+with c.teardown_watchdog("demo_node", lambda: code, timeout_s=timeout_s, backstop_s=0.5):
+    # the teardown: a DDS participant that does not let go, in a call that keeps the GIL or not
+    if hold_gil:
+        ctypes.PyDLL(None).sleep(int(teardown_s))
+    else:
+        time.sleep(teardown_s)
 print("teardown finished", flush=True)
 sys.exit(0)
 """
 
 
-@pytest.mark.parametrize("timeout_s, teardown_s, code, finished", [(0.5, 30.0, 5, False),
-                                                                   (5.0, 0.1, 0, True)])
-def test_a_teardown_that_hangs_exits_with_the_process_code(timeout_s: float, teardown_s: float,
-                                                           code: int, finished: bool) -> None:
+@pytest.mark.parametrize("timeout_s, teardown_s, how, code, finished, says", [
+    (0.5, 30, "sleep", 5, False, "demo_node: the teardown of rclpy and DDS took more than 0.5 s"),
+    (0.5, 30, "gil", 1, False, "Timeout (0:00:01)!"),  # faulthandler's stacks, then exit 1
+    (5.0, 0, "sleep", 0, True, None)])
+def test_a_teardown_that_hangs_exits(timeout_s: float, teardown_s: int, how: str, code: int,
+                                     finished: bool, says: str) -> None:
+    """With the process's code, or, if the hang holds the GIL, through faulthandler with 1."""
     import subprocess
 
-    proc = subprocess.run([sys.executable, "-c", TEARDOWN, str(timeout_s), str(teardown_s)],
+    proc = subprocess.run([sys.executable, "-c", TEARDOWN, str(timeout_s), str(teardown_s), how],
                           capture_output=True, text=True, timeout=20)
     assert proc.returncode == code, proc.stderr
     assert proc.stdout.startswith("job done")
     assert ("teardown finished" in proc.stdout) == finished
-    assert ("demo_node: the teardown of rclpy and DDS took more than 0.5 s" in proc.stderr) \
-        == (not finished)
+    if says is None:
+        assert "teardown" not in proc.stderr and "Timeout" not in proc.stderr, proc.stderr
+    else:
+        assert says in proc.stderr, proc.stderr

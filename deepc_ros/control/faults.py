@@ -19,11 +19,13 @@ can be tested without a ROS graph:
   rejected one while its step waits);
 * a message for a step already run, or abandoned, is *out of order* and ignored: the history
   never moves backwards; so is one for a step more than ``max_ahead`` steps ahead of the plant's
-  /clock (a bogus stamp must not take the loop into the future);
+  /clock and of the last step run (a bogus stamp must not take the loop into the future);
 * a message that arrived after the plant's /clock of a later step (by receive times) is *stale*
   and ignored: the plant had moved on. Steps that never ran between two that did are
   *skipped*; the controller resynchronises over them (:class:`FaultGuard`);
-* time going backwards on /clock (or a /clock far behind the last step run) means the plant
+* time going backwards on /clock (or, before any /clock, one more than ``pending_limit`` steps
+  behind the last step run: a controller started mid-run may get its first /clock a few steps
+  late; a plant restarted within that many steps of it goes unnoticed) means the plant
   restarted: everything pending is dropped and ``on_restart`` is called (the node restarts the
   controller's history with it).
 

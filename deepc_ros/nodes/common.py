@@ -315,12 +315,18 @@ class StopFlag:
     def __init__(self) -> None:
         self.event = threading.Event()
         self.signal: Optional[int] = None
+        #: Wall time [ns] of the first SIGINT/SIGTERM (None before one).
+        self.at_ns: Optional[int] = None
         self._previous: Dict[int, Any] = {}
         if threading.current_thread() is threading.main_thread():
             for signum in (signal.SIGINT, signal.SIGTERM):
                 self._previous[signum] = signal.signal(signum, self._handle)
 
     def _handle(self, signum: int, _frame: Any) -> None:
+        import time
+
+        if self.at_ns is None:
+            self.at_ns = time.time_ns()
         self.signal = signum
         self.event.set()
 
@@ -537,10 +543,12 @@ def run_node(name: str, args: Optional[Sequence[str]], make: Callable[[], Node],
             node = make()
         except Collision as exc:  # another node of this name: a second run on this domain
             print(f"{name}: error: {exc}", file=sys.stderr)
-            return COLLISION_EXIT
+            code = COLLISION_EXIT  # (also the teardown watchdog's)
+            return code
         except (ConfigError, ParameterException, ValueError, *start_errors) as exc:
             print(f"{name}: {explain_start_error(exc, files)}", file=sys.stderr)
-            return 2
+            code = 2
+            return code
         watch = getattr(node, "collisions", None)
         if watch is not None:  # another live node of this name: stop as on SIGTERM, exit 3
             watch.on_collision = lambda _text: stop.event.set()
@@ -561,20 +569,26 @@ def run_node(name: str, args: Optional[Sequence[str]], make: Callable[[], Node],
     return code
 
 
-#: Seconds the teardown of a process's nodes may take before it exits without finishing it.
+#: Seconds the teardown of a process's nodes may take before it exits without finishing it ...
 TEARDOWN_TIMEOUT_S = 15.0
+#: ... and, if the hang holds Python's GIL (a call into rclpy's C++ that does not release it),
+#: after this many more seconds faulthandler's C thread prints every thread's stack and exits 1.
+TEARDOWN_BACKSTOP_S = 5.0
 
 
 @contextlib.contextmanager
-def teardown_watchdog(name: str, code: Callable[[], int],
-                      timeout_s: float = TEARDOWN_TIMEOUT_S) -> Iterator[None]:
+def teardown_watchdog(name: str, code: Callable[[], int], timeout_s: float = TEARDOWN_TIMEOUT_S,
+                      backstop_s: float = TEARDOWN_BACKSTOP_S) -> Iterator[None]:
     """Exit with ``code()`` if the teardown inside does not finish within ``timeout_s``.
 
     Destroying the last node destroys the DDS participant; Fast DDS then waits (spinning, a core
     busy) until its listener is not in use, and was seen waiting for minutes in a composed
     process whose job was done and whose summary was printed. What the process had to do is
-    done by then; it says so and exits with its code instead of hanging.
+    done by then: it says so and exits with its code instead of hanging. A Python timer needs
+    the GIL, which rclpy's C++ may hold through such a call: ``backstop_s`` later,
+    :func:`faulthandler.dump_traceback_later` (a C thread) dumps the stacks and exits 1.
     """
+    import faulthandler
     import os
     import sys
 
@@ -588,9 +602,11 @@ def teardown_watchdog(name: str, code: Callable[[], int],
     timer = threading.Timer(timeout_s, expire)
     timer.daemon = True
     timer.start()
+    faulthandler.dump_traceback_later(timeout_s + backstop_s, exit=True)
     try:
         yield
     finally:
+        faulthandler.cancel_dump_traceback_later()
         timer.cancel()
 
 

@@ -36,7 +36,7 @@ Parameters (the fields of :class:`deepc_ros.node_params.RecorderNodeParams`, dec
 ``chunk_size`` (int, bytes), ``flush_interval`` (double, s), ``metadata_interval`` (double, s)
     Passed to :class:`deepc_ros.bags.bagfile.BagWriter`; a SIGKILL loses about ``flush_interval``.
 
-Stop with SIGINT or SIGTERM: every queue is drained of what was published before the signal
+Stop with SIGINT or SIGTERM: every queue is drained of what had arrived before the signal
 (``drain_timeout``; a loop that goes on publishing does not keep the recorder), the bag is finished
 (MCAP summary, final ``metadata.yaml``) and ``received N, written N, lost L`` is printed per
 topic (with its publishers' ranges of sequence numbers) and in total to stderr; the exit code is
@@ -93,6 +93,9 @@ EXCLUDED_SUFFIX = "/transition_event"
 POLL_BATCH = 1000
 #: An idle recorder polls at most this many times less often than ``poll_period``.
 POLL_IDLE_FACTOR = 8
+#: The drain ends after at least this long [s] (and three spins) with nothing that had arrived
+#: before the stop.
+DRAIN_QUIET_S = 0.06
 
 
 def _qos_as_dict(qos: QoSProfile) -> Dict[str, Any]:
@@ -308,8 +311,8 @@ class RecorderNode(Node):
             self._lag_ns = max(self._lag_ns, now_ns - source_ns)  # until written
         self._bag.write(topic, data, received_ns, source_ns if source_ns > 0 else received_ns,
                         sequence)
-        if self._stop_ns is not None and (source_ns <= 0 or source_ns <= self._stop_ns):
-            self._taken_before_stop += 1  # (no source time: taken as published before the stop)
+        if self._stop_ns is not None and received_ns <= self._stop_ns:
+            self._taken_before_stop += 1
 
     def diagnostic_report(self) -> diagnostics.Report:
         """This period's health (levels: :mod:`deepc_ros.diagnostics`); resets the lag."""
@@ -323,15 +326,16 @@ class RecorderNode(Node):
         self._lag_ns = 0
         return report
 
-    def drain(self, executor: SingleThreadedExecutor, max_seconds: Optional[float] = None) -> bool:
-        """Take every message that was published before the stop was requested.
+    def drain(self, executor: SingleThreadedExecutor, max_seconds: Optional[float] = None,
+              stop_ns: Optional[int] = None) -> bool:
+        """Take every message that had reached this node when the stop was requested.
 
         DDS acknowledges a sample when it reaches this node's queue, so publishers that waited
         for their acknowledgements may be gone while a lagging recorder still holds thousands of
-        their samples, and a starved recorder may still be receiving retransmissions of them.
-        A message counts as published before the stop if its source time (the publisher's
-        clock) is not later than the stop request. Draining ends when three spins in a row
-        bring no such message: what a loop that goes on running publishes after the stop is
+        their samples. A message had arrived before the stop if the middleware received it
+        (its receive time, this host's clock; the time it is taken if the middleware gives
+        none) no later than the stop request. Draining ends once no such message came for three
+        spins in a row and 60 ms: what a loop that goes on running publishes after the stop is
         written while the queues are emptied, but does not keep the recorder alive. Bounded by
         ``max_seconds`` (default: the ``drain_timeout`` parameter).
 
@@ -341,18 +345,20 @@ class RecorderNode(Node):
             The executor that spins this node.
         max_seconds : float, optional
             Upper bound of the drain; None takes ``drain_timeout``.
+        stop_ns : int, optional
+            Wall time [ns] of the stop request (the signal's); None: now.
 
         Returns
         -------
         bool
-            True if every message published before the stop that reached this node was taken,
-            False if the bound was reached first.
+            True if every message that had arrived before the stop was taken, False if the
+            bound was reached first.
         """
         limit = self.params.drain_timeout if max_seconds is None else max_seconds
         deadline = time.monotonic() + limit
-        self._stop_ns = time.time_ns()
-        idle = 0
-        while idle < 3:
+        self._stop_ns = time.time_ns() if stop_ns is None else int(stop_ns)
+        idle, quiet_since = 0, time.monotonic()
+        while idle < 3 or time.monotonic() - quiet_since < DRAIN_QUIET_S:
             if time.monotonic() >= deadline:
                 self.get_logger().error(
                     f"drain_timeout ({limit:g} s) reached with messages still queued: the bag "
@@ -362,7 +368,10 @@ class RecorderNode(Node):
             before = self._taken_before_stop
             executor.spin_once(timeout_sec=0.02)
             self.poll()
-            idle = idle + 1 if self._taken_before_stop == before else 0
+            if self._taken_before_stop == before:
+                idle += 1
+            else:  # (a spin runs one callback: a round over many topics takes several spins)
+                idle, quiet_since = 0, time.monotonic()
         return True
 
     def write_error(self) -> Optional[str]:
@@ -400,7 +409,7 @@ class RecorderNode(Node):
 def _run(node: RecorderNode, executor: SingleThreadedExecutor, stop: c.StopFlag) -> int:
     while not stop.is_set() and rclpy.ok() and not node.bag.failed:
         executor.spin_once(timeout_sec=0.1)
-    if not node.bag.failed and not node.drain(executor):
+    if not node.bag.failed and not node.drain(executor, stop_ns=stop.at_ns):
         return 1
     return 0
 

@@ -149,7 +149,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         except (ConfigError, ParameterException, ValueError) as exc:
             print(f"zones_node: {fqn}: {c.explain_start_error(exc, files, fqn)}",
                   file=sys.stderr)
-            return 2
+            code = 2  # (also the teardown watchdog's)
+            return code
         # rclpy's SingleThreadedExecutor. (rclpy 9.1.2's experimental EventsExecutor stops at the
         # first spin with "SystemError: null argument to internal routine" on subscriptions
         # whose callback takes the message info, as the controller's do: not offered.)
