@@ -35,7 +35,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from std_msgs.msg import Empty
 
-from deepc_ros.nodes.polled import PolledGroup, can_take, take
+from deepc_ros.nodes.polled import PolledGroup, subscribe, take
 
 __all__ = ["COLLISION_EXIT", "Collision", "CollisionWatch", "own_gid_prefix", "same_name_nodes"]
 
@@ -182,13 +182,10 @@ class CollisionWatch:
         polled = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=POLL_DEPTH,
                             reliability=getattr(qos, "reliability", QoSReliabilityPolicy.RELIABLE),
                             durability=QoSDurabilityPolicy.VOLATILE)
-        sub = self.node.create_subscription(msg_type, resolved, lambda *_: None, polled, raw=True,
-                                            callback_group=self._group)
-        if not can_take(sub):  # an rclpy without it: a plain subscription
-            self.node.destroy_subscription(sub)
-            self.node.create_subscription(msg_type, resolved,
-                                          lambda _data, info: self._on_message(resolved, info),
-                                          qos, raw=True)
+        sub, taken = subscribe(self.node, msg_type, resolved,
+                               lambda _data, info: self._on_message(resolved, info), polled,
+                               self._group, raw=True, fallback_qos=qos)
+        if not taken:  # an rclpy without take: a plain subscription
             return True
         self._watched.append((resolved, sub))
         if self._timer is None:

@@ -13,6 +13,7 @@ import contextlib
 import math
 import signal
 import threading
+import time
 from pathlib import Path
 from typing import (TYPE_CHECKING, Any, Callable, Dict, Iterable, Iterator, List, Mapping,
                     Optional, Sequence, Tuple)
@@ -323,8 +324,6 @@ class StopFlag:
                 self._previous[signum] = signal.signal(signum, self._handle)
 
     def _handle(self, signum: int, _frame: Any) -> None:
-        import time
-
         if self.at_ns is None:
             self.at_ns = time.time_ns()
         self.signal = signum
@@ -344,8 +343,6 @@ def wait_all_acked(publishers: Iterable[Any], timeout_s: float) -> bool:
 
     A reliable reader that went away would otherwise hold each publisher up in turn.
     """
-    import time
-
     from rclpy.duration import Duration
 
     deadline = time.monotonic() + timeout_s
@@ -359,8 +356,6 @@ def wait_all_acked(publishers: Iterable[Any], timeout_s: float) -> bool:
 def wait_until(executor: Any, predicate: Callable[[], bool], timeout: float, stop: StopFlag,
                poll: float = 0.05) -> bool:
     """Spin ``executor`` until ``predicate()`` holds, ``timeout`` s pass or a stop is requested."""
-    import time
-
     deadline = time.monotonic() + timeout
     while not predicate():
         if stop.is_set() or time.monotonic() > deadline:
@@ -610,18 +605,20 @@ def teardown_watchdog(name: str, code: Callable[[], int], timeout_s: float = TEA
         timer.cancel()
 
 
-def shutdown(executor: Any, node: Any, stop: StopFlag, name: str = "node",
+def shutdown(executor: Any, nodes: Any, stop: StopFlag, name: str = "node",
              code: Callable[[], int] = lambda: 0) -> None:
-    """The orderly end of a node process: executor, node, rclpy, then the signal handlers.
+    """The orderly end of a node process: executor, node(s), rclpy, then the signal handlers.
 
-    Under :func:`teardown_watchdog` (``name`` and ``code()`` for its message and exit code).
+    ``nodes``: a node, a sequence of nodes (a composed process) or None. Under
+    :func:`teardown_watchdog` (``name`` and ``code()`` for its message and exit code).
     """
     import rclpy
 
     with teardown_watchdog(name, code):
         if executor is not None:
             executor.shutdown()
-        if node is not None:
-            node.destroy_node()
+        for node in (nodes if isinstance(nodes, (list, tuple)) else [nodes]):
+            if node is not None:
+                node.destroy_node()
         rclpy.try_shutdown()
     stop.restore()

@@ -149,7 +149,7 @@ from deepc_ros.diagnostics import SequenceGaps, publisher_of
 from deepc_ros.node_params import ControllerNodeParams, parse_schedule  # noqa: F401 (re-exported)
 from deepc_ros.nodes import common as c
 from deepc_ros.nodes.collision import CollisionWatch
-from deepc_ros.nodes.polled import PolledGroup, can_take, take
+from deepc_ros.nodes.polled import PolledGroup, subscribe, take
 
 NODE_NAME = "controller"
 RUNTIME_PARAMETERS = ControllerNodeParams.runtime_parameters
@@ -454,18 +454,12 @@ class ControllerNode(LifecycleNode):
         # executor costs this node more than the step's control (the wait set is rebuilt).
         group = PolledGroup()
         self._polled_loop = []
-        clock_sub = self.create_subscription(Clock, wire.CLOCK, self._on_clock, qos,
-                                             callback_group=group)
-        forecast_sub = self.create_subscription(Forecast, wire.FORECAST, self._on_forecast, qos,
-                                                callback_group=group)
         self._subscriptions_loop = []
-        for sub, handler in ((clock_sub, self._on_clock), (forecast_sub, self._on_forecast)):
-            if can_take(sub):
+        for msg_type, topic, handler in ((Clock, wire.CLOCK, self._on_clock),
+                                         (Forecast, wire.FORECAST, self._on_forecast)):
+            sub, polled = subscribe(self, msg_type, topic, handler, qos, group)
+            if polled:  # (else an rclpy that cannot take: a callback each)
                 self._polled_loop.append((sub, handler))
-            else:  # an rclpy that cannot take: a callback each, as any subscription
-                msg_type, topic = sub.msg_type, sub.topic_name
-                self.destroy_subscription(sub)
-                sub = self.create_subscription(msg_type, topic, handler, qos)
             self._subscriptions_loop.append(sub)
         self._subscriptions_loop.append(self.create_subscription(
             Temperature, wire.ZONE_TEMPERATURE, self._on_temperature_message, qos))

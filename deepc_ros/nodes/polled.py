@@ -9,11 +9,11 @@ watch twice a second).
 """
 from __future__ import annotations
 
-from typing import Any, Dict, Optional, Tuple
+from typing import Any, Callable, Dict, Optional, Tuple
 
 from rclpy.callback_groups import CallbackGroup
 
-__all__ = ["PolledGroup", "can_take", "take"]
+__all__ = ["PolledGroup", "can_take", "subscribe", "take"]
 
 
 class PolledGroup(CallbackGroup):
@@ -37,6 +37,38 @@ class PolledGroup(CallbackGroup):
 def can_take(subscription: Any) -> bool:
     """Whether this rclpy lets a subscription be read directly (:func:`take`)."""
     return hasattr(subscription.handle, "take_message")
+
+
+def subscribe(node: Any, msg_type: Any, topic: str, callback: Callable[..., None], qos: Any,
+              group: PolledGroup, *, raw: bool = False,
+              fallback_qos: Any = None) -> Tuple[Any, bool]:
+    """A subscription in ``group``, read with :func:`take`; a plain one where rclpy cannot take.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        The node that subscribes.
+    msg_type, topic, qos, raw
+        As for ``Node.create_subscription``.
+    callback : callable
+        Called per message by the executor, only on the fallback subscription (the polled one's
+        messages are read with :func:`take`).
+    group : PolledGroup
+        The group no executor waits on.
+    fallback_qos : QoSProfile, optional
+        The fallback subscription's QoS (default ``qos``).
+
+    Returns
+    -------
+    tuple
+        ``(subscription, polled)``: polled is False for the fallback (a callback per message).
+    """
+    sub = node.create_subscription(msg_type, topic, callback, qos, raw=raw, callback_group=group)
+    if can_take(sub):
+        return sub, True
+    node.destroy_subscription(sub)
+    return node.create_subscription(msg_type, topic, callback,
+                                    qos if fallback_qos is None else fallback_qos, raw=raw), False
 
 
 def take(subscription: Any) -> Optional[Tuple[Any, Dict[str, Any]]]:

@@ -79,7 +79,7 @@ from deepc_ros.diagnostics import SequenceGaps, publisher_of
 from deepc_ros.node_params import RecorderNodeParams
 from deepc_ros.nodes import common as c
 from deepc_ros.nodes.collision import check_names
-from deepc_ros.nodes.polled import PolledGroup, can_take, take
+from deepc_ros.nodes.polled import PolledGroup, subscribe, take
 
 NODE_NAME = "recorder"
 # /diagnostics is wall-clock timed, not per step: recording it by default would make the bags
@@ -159,7 +159,7 @@ class RecorderNode(Node):
         self._latched: set = set()  # transient-local topics: no lag (their sample may be old)
         self._lag_ns = 0  # the largest lag since the last report
         self._stop_ns: Optional[int] = None  # wall time of the stop request, while draining
-        self._taken_before_stop = 0  # messages published before it, taken while draining
+        self._taken_before_stop = 0  # messages received before it, taken while draining
         self._diag_timer = c.diagnostics_timer(self, self.diagnostic_report,
                                                lambda: self.get_namespace().strip("/") or "all")
         self._skipped: set = set()  # topics that cannot be recorded (warned once)
@@ -247,12 +247,13 @@ class RecorderNode(Node):
         def on_message(data: bytes, info: Dict[str, Any]) -> None:
             self._on_message(topic, data, info)
 
-        sub = self.create_subscription(msg_type, topic, on_message, qos, raw=True,
-                                       callback_group=self._polled)
-        if self._polled is not None and not can_take(sub):  # this rclpy cannot: callbacks
-            self.destroy_subscription(sub)
-            self._polled = None
+        if self._polled is None:
             sub = self.create_subscription(msg_type, topic, on_message, qos, raw=True)
+        else:
+            sub, polled = subscribe(self, msg_type, topic, on_message, qos, self._polled,
+                                    raw=True)
+            if not polled:  # this rclpy cannot take: callbacks from now on
+                self._polled = None
         self._recorded_subs[topic] = sub
         self.get_logger().info(
             f"subscribed to {topic} [{type_name}] "

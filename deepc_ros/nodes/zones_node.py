@@ -183,13 +183,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                 print(f"zones_node: error: {text}", file=sys.stderr)
             code = COLLISION_EXIT
     finally:
-        with c.teardown_watchdog("zones_node", lambda: code):
-            if executor is not None:
-                executor.shutdown()
-            for node in plants + controllers:
-                node.destroy_node()
-            rclpy.try_shutdown()
-        stop.restore()
+        c.shutdown(executor, plants + controllers, stop, "zones_node", lambda: code)
     return code
 
 
