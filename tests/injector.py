@@ -141,13 +141,22 @@ def main() -> int:
             m.power_w = power
             send("u", m)
 
-    node.create_subscription(Temperature, "/zone_temperature", on_temperature, qos)
-    node.create_subscription(Forecast, "/forecast", on_forecast, qos)
-    node.create_subscription(ControllerStatus, "/status", on_status, qos)
+    driving = [node.create_subscription(Temperature, "/zone_temperature", on_temperature, qos),
+               node.create_subscription(Forecast, "/forecast", on_forecast, qos),
+               node.create_subscription(ControllerStatus, "/status", on_status, qos)]
     node.create_subscription(HeatingCommand, "/heating_power", on_command, qos)
-    # The plant waits (wait_for_nodes) until this node is on every loop topic.
-    subscribe_loop_topics(node, qos, skip=(wire.ZONE_TEMPERATURE, wire.FORECAST, wire.STATUS,
-                                           wire.HEATING_POWER))
+
+    # The plant waits (wait_for_nodes) until this node is on every loop topic: the rest of them
+    # only once the readers this node is driven by have matched their publishers (the plant's
+    # and the controller's), so that the plant cannot run its loop before this node sees it.
+    def when_matched() -> None:
+        # (each also matches this node's own publisher on its topic)
+        if all(sub.get_publisher_count() > 1 for sub in driving):
+            node.destroy_timer(timer)
+            subscribe_loop_topics(node, qos, skip=(wire.ZONE_TEMPERATURE, wire.FORECAST,
+                                                   wire.STATUS, wire.HEATING_POWER))
+
+    timer = node.create_timer(0.05, when_matched)
     executor = spin_until_signalled(node)
     print(f"injector: sent {sent[0]}", flush=True)
     executor.shutdown()
