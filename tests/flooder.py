@@ -45,10 +45,18 @@ def main() -> int:
     def on_clock(msg: Clock) -> None:
         step[0] = wire.step_of_stamp(msg.clock.sec, msg.clock.nanosec) or 0
 
-    node.create_subscription(Clock, wire.CLOCK, on_clock, qos)
+    clock_sub = node.create_subscription(Clock, wire.CLOCK, on_clock, qos)
     # On every loop topic, so that a plant can wait for this node (wait_for_nodes) and its
-    # commands reach the plant from the first step on.
-    subscribe_loop_topics(node, qos, skip=(wire.CLOCK,))
+    # commands reach the plant from the first step on: only once its /clock reader and its
+    # writers have matched the loop's (the plant starts when this node is on every topic).
+    subscribed = [False]
+
+    def when_matched() -> None:
+        if not subscribed[0] and clock_sub.get_publisher_count() > 0 and all(
+                pub.get_subscription_count() > 0 for _, pub in pubs):
+            subscribed[0] = True
+            subscribe_loop_topics(node, qos, skip=(wire.CLOCK,))
+
     stop = [False]
     signal.signal(signal.SIGINT, lambda *_: stop.__setitem__(0, True))
     signal.signal(signal.SIGTERM, lambda *_: stop.__setitem__(0, True))
@@ -57,6 +65,7 @@ def main() -> int:
     first = None
     while not stop[0]:
         rclpy.spin_once(node, timeout_sec=0.0)
+        when_matched()
         now = time.monotonic()
         if now < next_burst:
             time.sleep(min(next_burst - now, 0.002))
