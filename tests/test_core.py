@@ -93,6 +93,22 @@ def test_block_alignment_matches_online_known_vector():
         assert np.array_equal(b.Yf[:, j], yn[k + 1:k + 1 + TF])  # y_{k+1..k+Tf}
 
 
+def test_controller_known_vector_is_the_normalised_parts_bit_for_bit():
+    """ClosedLoopController.known normalises in one pass what known_vector joins part by part."""
+    ctrl = ClosedLoopController(ControllerConfig(), ident=ident_data())
+    rng = np.random.default_rng(3)
+    u, w, y = rng.uniform(0, 600, TINI), rng.normal(5, 3, (TINI, 2)), rng.normal(20, 1, TINI)
+    ctrl.preload_history(u, w, y)
+    forecast = np.column_stack([rng.normal(5, 3, TF), rng.uniform(0, 600, TF)])
+    n = ctrl.model.norm
+    expected = known_vector(n.u(u), n.w(w), n.y(y), n.w(forecast))
+    assert np.array_equal(ctrl.known(forecast), expected)
+    ctrl.model = DataModel(ident_data(seed=1), ctrl.cfg)  # another model: another normalisation
+    n = ctrl.model.norm
+    assert np.array_equal(ctrl.known(forecast), known_vector(n.u(u), n.w(w), n.y(y),
+                                                             n.w(forecast)))
+
+
 def test_plant_matches_printed_model():
     assert A.shape == (3, 3) and A[0, 0] == 0.8511 and A[2, 2] == 0.7541
     assert B[0] == 0.0035 and E[2, 2] == pytest.approx(0.1960444) and C[0] == 1
@@ -298,6 +314,33 @@ def test_condensed_qp_minimises_the_predictor_cost():
     for _ in range(20):  # no feasible perturbation does better
         v = np.clip(sol.u + 0.05 * rng.normal(size=TF), lo, hi)
         assert pred.cost(p, v, r) >= j_opt - 1e-9
+
+
+def test_condensed_qp_answers_alike_through_osqps_wrapper():
+    """Direct calls to the solver object osqp.OSQP wraps give the wrapper's plans bit for bit.
+
+    The same OSQP calls either way, so the same plans, statuses and failures.
+    """
+    d = ident_data()
+    model = DataModel(d, ControllerConfig())
+    lo, hi = model.bounds(0, 600)
+    direct, wrapped = (CondensedQP(model.predictor("op"), lo, hi) for _ in range(2))
+    assert direct._core is not None
+    wrapped._core = None
+    r = np.full(TF, float(model.norm.y(21.0)))
+    warm = None
+    for j in (10, 11, 12, 200):
+        p = model.blocks.known[:, j]
+        a, b = direct.solve(p, r, warm), wrapped.solve(p, r, warm)
+        assert a.ok and b.ok and a.status == b.status and a.iterations == b.iterations
+        assert np.array_equal(a.u, b.u) and np.array_equal(a.y, b.y)
+        warm = np.concatenate((a.u[1:], a.u[-1:]))
+    direct, wrapped = (CondensedQP(model.predictor("op"), lo, hi, OsqpConfig(max_iter=1))
+                       for _ in range(2))
+    wrapped._core = None
+    a, b = direct.solve(p, r), wrapped.solve(p, r)
+    assert not a.ok and not b.ok and a.status == b.status == "maximum iterations reached"
+    assert np.isnan(a.u).all() and np.isnan(b.y).all()
 
 
 # -- closed loop -------------------------------------------------------------------------------

@@ -409,28 +409,36 @@ def test_a_rejected_sample_is_replaced_by_a_valid_one_while_its_step_waits() -> 
 # --------------------------------------------------------------------------------------------
 
 class FailingOSQP:
-    """Stands in for the OSQP solver object inside a CondensedQP.
+    """Stands in for the OSQP solver object a CondensedQP calls (the one ``osqp.OSQP`` wraps).
 
-    While ``failing``, a solve returns the given status and x (NaN or finite garbage); otherwise the
-    real solver answers.
+    While ``failing``, a solve reports the given status and x (NaN or finite garbage); otherwise
+    the real solver answers.
     """
 
-    def __init__(self, solver, status_val: int, status: str, x: float) -> None:
-        self.solver, self.status_val, self.status, self.x = solver, status_val, status, x
+    def __init__(self, core, status_val: int, status: str, x: float) -> None:
+        self.core, self.status_val, self.status, self.x = core, status_val, status, x
         self.failing = False
 
-    def update(self, **kw) -> None:
-        self.solver.update(**kw)
+    def update_data_vec(self, q, l, u) -> int:  # noqa: E741  (OSQP's names)
+        return self.core.update_data_vec(q, l, u)
 
-    def warm_start(self, **kw) -> None:
-        self.solver.warm_start(**kw)
+    def warm_start(self, x, y) -> int:
+        return self.core.warm_start(x, y)
 
-    def solve(self, raise_error: bool = False):
-        res = self.solver.solve(raise_error=raise_error)
+    def solve(self) -> int:
+        return self.core.solve()
+
+    @property
+    def info(self):
         if not self.failing:
-            return res
-        info = SimpleNamespace(status_val=self.status_val, status=self.status, iter=4000)
-        return SimpleNamespace(x=np.full(len(res.x), self.x), info=info)
+            return self.core.info
+        return SimpleNamespace(status_val=self.status_val, status=self.status, iter=4000)
+
+    @property
+    def solution(self):
+        if not self.failing:
+            return self.core.solution
+        return SimpleNamespace(x=np.full(len(self.core.solution.x), self.x))
 
 
 @pytest.mark.parametrize("status_val, status, x", [
@@ -442,8 +450,9 @@ def test_solver_failure_shifts_the_previous_plan_then_applies_safe_input(
     loop = Loop()
     loop.run(IDENT + 10)
     qp = loop.ctrl.qp("arx")
-    fake = FailingOSQP(qp._solver, status_val, status, x)
-    qp._solver = fake
+    assert qp._core is not None  # the solver object the per-step calls go to
+    fake = FailingOSQP(qp._core, status_val, status, x)
+    qp._core = fake
     fake.failing = True
     loop.guard.log.drain()
     plan = loop.ctrl.last.u_plan.copy()

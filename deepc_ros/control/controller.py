@@ -33,6 +33,8 @@ __all__ = [
     "QPSolver", "build_qp", "StepStatus", "ClosedLoopController",
 ]
 
+_REF_BLOCK = 1024  # steps of the set-point schedule computed at a time (setpoint is ~12 us a call)
+
 
 class QPSolver(Protocol):
     """What the controller needs of a QP form: condensed, lifted, offset or robust."""
@@ -157,6 +159,18 @@ class StepStatus:
     u_plan: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
+@dataclass(frozen=True)
+class _Scale:
+    """Normalisation of the known vector and the normalised input bounds of one model."""
+
+    model: DataModel
+    bounds: tuple[float, float]
+    mean: np.ndarray
+    std: np.ndarray
+    lo: float
+    hi: float
+
+
 class ClosedLoopController:
     """Identification, then receding-horizon control with a switchable method.
 
@@ -194,6 +208,8 @@ class ClosedLoopController:
         self.fallbacks = 0
         self.consecutive_fallbacks = 0
         self.last: StepStatus | None = None
+        self._ref_block: tuple[int, np.ndarray] = (0, np.zeros(0))  # see _references
+        self._scale_cache: _Scale | None = None
         if ident is not None:
             self.model = self.build_model(ident)
 
@@ -444,7 +460,7 @@ class ClosedLoopController:
             raise ValueError(f"forecast shape {forecast.shape}: expected ({cfg.tf}, 2) steps x "
                              "[ambient, solar]")
         w_k = forecast[0]
-        ref = float(setpoint(k, cfg.reference))
+        ref = float(self._references(k)[0])
         if self.model is None:
             n = len(self._ident_u)
             if n < cfg.ident_steps:
@@ -478,6 +494,17 @@ class ClosedLoopController:
         self.steps += 1
         return u
 
+    def _references(self, k: int) -> np.ndarray:
+        """The set points of steps k..k+Tf, from a block of the schedule computed ahead."""
+        k0, block = self._ref_block
+        i = k - k0
+        n = self.cfg.tf + 1
+        if i < 0 or i + n > len(block):
+            k0, i = k, 0
+            block = setpoint(np.arange(k, k + _REF_BLOCK + n), self.cfg.reference)
+            self._ref_block = (k0, block)
+        return block[i:i + n]
+
     def _record(self, u: float, w_k: np.ndarray, y: float) -> None:
         self._hist_u.append(u)
         self._hist_w.append(w_k.copy())
@@ -496,9 +523,29 @@ class ClosedLoopController:
         numpy.ndarray
             p from the current Tini history and the forecast.
         """
-        n = self.model.norm
-        return known_vector(n.u(np.array(self._hist_u)), n.w(np.array(self._hist_w)),
-                            n.y(np.array(self._hist_y)), n.w(forecast))
+        t = self.cfg.tini
+        scale = self._scale()
+        raw = np.empty(scale.mean.shape[0])
+        raw[:t] = self._hist_u
+        raw[t:3 * t] = np.concatenate(self._hist_w)  # time-major, as known_vector
+        raw[3 * t:4 * t] = self._hist_y
+        raw[4 * t:] = np.ravel(forecast)
+        # element by element the same arithmetic as normalising each part (Normalizer)
+        return (raw - scale.mean) / scale.std
+
+    def _scale(self) -> _Scale:
+        """The known vector's normalisation and the normalised bounds, per model and bounds."""
+        sc = self._scale_cache
+        if sc is None or sc.model is not self.model or sc.bounds != (self.u_min, self.u_max):
+            n, t, tf = self.model.norm, self.cfg.tini, self.cfg.tf
+            mean = known_vector(np.full(t, n.u_mean), np.tile(n.w_mean, (t, 1)),
+                                np.full(t, n.y_mean), np.tile(n.w_mean, (tf, 1)))
+            std = known_vector(np.full(t, n.u_std), np.tile(n.w_std, (t, 1)),
+                               np.full(t, n.y_std), np.tile(n.w_std, (tf, 1)))
+            sc = _Scale(self.model, (self.u_min, self.u_max), mean, std,
+                        float(n.u(self.u_min)), float(n.u(self.u_max)))
+            self._scale_cache = sc
+        return sc
 
     def _control(self, k: int, forecast: np.ndarray, ref: float) -> tuple[float, StepStatus]:
         cfg = self.cfg
@@ -507,16 +554,16 @@ class ClosedLoopController:
         qp = self.qp(method)  # built once, outside the timed step
         t0 = time.perf_counter()
         p = self.known(forecast)
-        r_phys = setpoint(np.arange(k + 1, k + 1 + cfg.tf), cfg.reference)
-        r = n.y(r_phys)
+        r = n.y(self._references(k)[1:])
         # np.r_ costs ~10x
         warm = None if self._plan_n is None else np.concatenate((self._plan_n[1:],
                                                                  self._plan_n[-1:]))
         sol = qp.solve(p, r, warm)
-        lo, hi = float(n.u(self.u_min)), float(n.u(self.u_max))
+        sc = self._scale()
+        lo, hi = sc.lo, sc.hi
         safe = False
         if sol.ok:
-            plan_n = np.clip(sol.u, lo, hi)
+            plan_n = np.minimum(np.maximum(sol.u, lo), hi)  # = np.clip, without its dispatch
             y_plan = n.y_phys(sol.y)
             self.consecutive_fallbacks = 0
         else:
@@ -533,7 +580,7 @@ class ClosedLoopController:
                                                                                         np.nan)
         self._plan_n = plan_n
         self._last_p, self._last_qp = p, qp
-        u_plan = np.clip(n.u_phys(plan_n), self.u_min, self.u_max)
+        u_plan = np.minimum(np.maximum(n.u_phys(plan_n), self.u_min), self.u_max)
         u = float(u_plan[0])
         status = StepStatus(k, "control", method, u, ref, solve_ms=1e3 * (time.perf_counter() - t0),
                             status=sol.status, iterations=sol.iterations, fallback=not sol.ok,

@@ -11,6 +11,11 @@ For a LinearPredictor the MPC problem of eq. refmpc / deepc with the cost
 over the Tf future inputs. OSQP is set up once; each step only q (and, after a
 bound change, l and u) is updated and the solver is warm-started from the
 previous plan shifted by one step.
+
+The per-step calls go to the solver object that ``osqp.OSQP`` wraps (its ``update`` and ``solve``
+cost ~55 us of Python per step on top of a ~250 us solve: bound checks for q, a namespace of
+every info field); the setup goes through ``osqp.OSQP`` as usual, and an osqp without that
+object is called through the wrapper.
 """
 from __future__ import annotations
 
@@ -29,6 +34,7 @@ __all__ = [
 ]
 
 SOLVED = "solved"
+_SOLVED_VAL = int(osqp.SolverStatus.OSQP_SOLVED)
 
 
 @dataclass
@@ -93,8 +99,15 @@ def solution_ok(status_val: int, x: np.ndarray | None) -> bool:
     bool
         True if solved and x is finite.
     """
-    return (status_val == osqp.SolverStatus.OSQP_SOLVED and x is not None
-            and bool(np.all(np.isfinite(x))))
+    return (status_val == _SOLVED_VAL and x is not None
+            and bool(np.isfinite(x).all()))
+
+
+def _core(solver: osqp.OSQP):
+    """The extension's solver object behind an ``osqp.OSQP`` (osqp 1.x), or None."""
+    core = getattr(solver, "_solver", None)
+    needed = ("update_data_vec", "warm_start", "solve", "info", "solution")
+    return core if core is not None and all(hasattr(core, a) for a in needed) else None
 
 
 class CondensedQP:
@@ -123,6 +136,7 @@ class CondensedQP:
         self._solver = osqp.OSQP()
         self._solver.setup(self._P, self._q, self._A, self.lower, self.upper,
                            **osqp_settings(settings or OsqpConfig()))
+        self._core = _core(self._solver)
 
     def set_bounds(self, lower: np.ndarray, upper: np.ndarray) -> None:
         """Change the input bounds (normalised).
@@ -156,16 +170,26 @@ class CondensedQP:
         t0 = time.perf_counter()
         np.subtract(self._Qp @ p, self._Qr @ r, out=self._q)
         self._q *= 2.0
-        self._solver.update(q=self._q)
-        if warm_u is not None:
-            self._solver.warm_start(x=warm_u)
-        res = self._solver.solve(raise_error=False)  # a failed solve is handled by the caller
-        x = None if res.x is None else np.array(res.x, dtype=float)
-        ok = solution_ok(res.info.status_val, x)
+        core = self._core
+        if core is not None:
+            core.update_data_vec(self._q, None, None)
+            if warm_u is not None:
+                core.warm_start(warm_u, None)
+            core.solve()  # a failed solve is handled by the caller
+            info = core.info
+            x = core.solution.x  # a new array per call
+        else:
+            self._solver.update(q=self._q)
+            if warm_u is not None:
+                self._solver.warm_start(x=warm_u)
+            res = self._solver.solve(raise_error=False)
+            info, x = res.info, res.x
+        x = None if x is None else np.asarray(x, dtype=float)
+        ok = solution_ok(info.status_val, x)
         if ok:
-            x = np.clip(x, self.lower, self.upper)  # OSQP meets the box only to eps_abs
+            # OSQP meets the box only to eps_abs (np.clip's dispatch costs more than the ufuncs)
+            x = np.minimum(np.maximum(x, self.lower), self.upper)
             y = self.predictor.planned_output(p, x, r)
         else:
-            y = np.full(self.tf, np.nan)
-        return QPSolution(x if ok else np.full(self.tf, np.nan), y, str(res.info.status), ok,
-                          int(res.info.iter), time.perf_counter() - t0)
+            x, y = np.full(self.tf, np.nan), np.full(self.tf, np.nan)
+        return QPSolution(x, y, str(info.status), ok, int(info.iter), time.perf_counter() - t0)

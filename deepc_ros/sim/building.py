@@ -10,6 +10,7 @@ reach a controller.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -224,10 +225,11 @@ class BuildingPlant:
             What the controller sees at this step (and the true temperature).
         """
         k = self.k
+        y = self.y_true
         return StepOutput(
             k=k,
-            y_true=self.y_true,
-            y_measured=self.y_true + float(self.noise[k]),
+            y_true=y,
+            y_measured=y + float(self.noise[k]),
             w_measured=self.w[k, :N_MEASURED_W].copy(),
             forecast=self.w[k:k + self.horizon, :N_MEASURED_W].copy(),
         )
@@ -247,7 +249,7 @@ class BuildingPlant:
         IndexError
             If the plant is past its ``n_steps``.
         """
-        if not np.isfinite(u):
+        if not math.isfinite(u):
             raise ValueError(f"heating power {u!r} is not finite: expected a number of W")
         if self.k >= self.n_steps:
             raise IndexError(f"plant was built for {self.n_steps} steps; step {self.k} is "

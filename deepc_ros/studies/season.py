@@ -118,7 +118,8 @@ def run_season_one(run: SeasonRun) -> dict[str, Any]:
         ``scenario``, ``method``, ``seed``, ``kpi`` (deepc_ros.metrics.summarize over the
         closed loop, first ``settle_hours`` left out, plus ``steady_offset``), ``months``
         (month -> summarize over its days), ``reidentified`` and ``reidentify_failed``
-        (counts) and ``run_s`` (wall-clock seconds).
+        (counts), ``weather`` (the file's ``site`` and ``kind``) and ``run_s`` (wall-clock
+        seconds).
     """
     from deepc_ros.studies.study import steady_offset
 
@@ -181,9 +182,12 @@ def run_season_one(run: SeasonRun) -> dict[str, Any]:
         sel = mask & (month == number)
         if sel.any():
             months[name] = kpis(sel, settle if name == MONTHS[0] else 0)
+    from deepc_ros.sim.weather import read_weather  # read by the plant already: cached
+
+    hw = read_weather(plant_cfg.weather_file)
     return {"scenario": run.scenario, "method": run.method, "seed": run.seed, "kpi": k_all,
             "months": months, "reidentified": reid, "reidentify_failed": failed,
-            "run_s": time.perf_counter() - t0}
+            "weather": {"site": hw.site, "kind": hw.kind}, "run_s": time.perf_counter() - t0}
 
 
 def _deciding(by: dict[str, dict]) -> dict[str, float]:
@@ -265,6 +269,7 @@ def season_findings(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def _pool_map(runs: list[SeasonRun], workers: int, progress: bool) -> list[dict[str, Any]]:
+    """Every run, in the order given; on a pool they start longest first (DeePC before ARX)."""
     from deepc_ros.studies.montecarlo import _worker_init
 
     def report(i: int, r: dict[str, Any]) -> None:
@@ -286,11 +291,17 @@ def _pool_map(runs: list[SeasonRun], workers: int, progress: bool) -> list[dict[
     for k in saved:
         os.environ[k] = "1"
     try:
+        # The DeePC methods' QPs take more OSQP iterations per step than ARX's (about 75
+        # against 50): starting them first leaves the short runs for the end, where one worker
+        # would otherwise wait for the other's last long one.
+        order = sorted(range(len(runs)),
+                       key=lambda i: not method_table.get(runs[i].method).is_deepc)
+        out: list[dict[str, Any]] = [None] * len(runs)  # type: ignore[list-item]
         with mp.get_context("spawn").Pool(workers, initializer=_worker_init) as pool:
-            out = []
-            for i, r in enumerate(pool.imap(run_season_one, runs, chunksize=1), 1):
-                out.append(r)
-                report(i, r)
+            done = pool.imap(run_season_one, [runs[i] for i in order], chunksize=1)
+            for n, (i, r) in enumerate(zip(order, done), 1):
+                out[i] = r
+                report(n, r)
     finally:
         for k, v in saved.items():
             if v is None:
@@ -358,17 +369,16 @@ def run_season(cfg: StudyConfig, seeds: int = 2, reidentify_days: int = 0, days:
                                   for k in rs[0]["months"][mo]
                                   if isinstance(rs[0]["months"][mo][k], (int, float))}
                              for mo in rs[0]["months"]}
-    from deepc_ros.sim.weather import read_weather
-    hw = read_weather(cfg.plant.weather_file)
+    hw = results[0]["weather"]  # read in the workers: the main process needs no pvlib
     result = {"command": command, "seeds": list(range(cfg.seed, cfg.seed + seeds)), "days": days,
               "reidentify_days": reidentify_days,
-              "weather": {"file": Path(cfg.plant.weather_file).name, "site": hw.site,
-                          "kind": hw.kind,
+              "weather": {"file": Path(cfg.plant.weather_file).name, "site": hw["site"],
+                          "kind": hw["kind"],
                           "closed_loop_from": SEASON_START,
                           "identification_from": _ident_start(cfg.controller.ident_steps)},
               "summary": summary, "months": months, "findings": season_findings(results),
-              "runs": [{k: v for k, v in r.items() if k != "run_s"} | {"run_s": r["run_s"]}
-                       for r in results],
+              "runs": [{k: v for k, v in r.items() if k not in ("run_s", "weather")}
+                       | {"run_s": r["run_s"]} for r in results],
               "config": _portable(to_dict(cfg)), "workers": workers,
               "wall_s": time.perf_counter() - t0}
     if out is not None:
