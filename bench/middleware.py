@@ -9,10 +9,16 @@ The limit: ping-pong
     SingleThreadedExecutor spun with ``spin_once`` as the loop's nodes spin, reliable volatile
     keep-last QoS of the loop's depth, loopback discovery. ``ping`` publishes message i,
     ``pong`` answers it from its subscription callback, ``ping`` publishes i + 1 from its own
-    callback. Two variants, one after the other in the same pair of processes: ``float64``
-    (std_msgs/Float64 each way) and ``typed`` (the loop's sizes: a deepc_ros_interfaces Forecast
-    of 48 x 2 values one way, a HeatingCommand back). The messages are built once; only their
-    index changes. Each process times the same ``round_trips`` round trips after a warm-up of
+    callback. Three variants, one after the other in the same pair of processes: ``float64``
+    (std_msgs/Float64 each way), ``typed`` (the loop's sizes: a deepc_ros_interfaces Forecast
+    of 48 x 2 values one way, a HeatingCommand back) and ``controlled``: the typed exchange with
+    the controller's real step in ``pong``'s callback (an OP DeePC ClosedLoopController,
+    identified before the exchange on a BuildingPlant of its own, steps on that plant's
+    measurement and the forecast it decodes from the message with the controller node's
+    ``forecast_of_message``; ``ping`` sends the generated weather's forecast of each step and
+    ``pong`` answers with the input): the fastest a lockstep loop with one message each way and
+    no recorder could go. The messages are built once; only their index (and in
+    ``controlled`` the forecast) changes. Each process times the same ``round_trips`` round trips after a warm-up of
     ``WARMUP`` with its own clocks (``perf_counter``; ``process_time``: the CPU of all its threads,
     what /proc's utime + stime count): round trips/s and CPU ms per round trip.
 The loop
@@ -64,7 +70,7 @@ import tempfile
 import threading
 import time
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Tuple
 
@@ -74,7 +80,7 @@ from tools.process import CLK_TCK, ROOT, Process, proc_cpu_s, ros_env
 
 from .common import over_runs, ratio
 
-VARIANTS = ("float64", "typed")
+VARIANTS = ("float64", "typed", "controlled")
 #: The ping-pong variant the loop is judged against (the bare middleware round trip).
 REFERENCE_VARIANT = "float64"
 FORECAST_ROWS = 48  # the controller's tf: the loop's forecast is 48 x 2 values
@@ -120,7 +126,7 @@ def _messages(variant: str) -> Tuple[Any, Any, Callable[[Any, int], None], Calla
         def put(msg: Any, i: int) -> None:
             msg.data = float(i)
         return Float64(), Float64(), put, lambda msg: int(msg.data)
-    if variant == "typed":
+    if variant in ("typed", "controlled"):
         from deepc_ros_interfaces.msg import Forecast, HeatingCommand
 
         ping = Forecast(step_s=600.0, ambient_degc=[0.5 * j for j in range(FORECAST_ROWS)],
@@ -137,6 +143,68 @@ def _messages(variant: str) -> Tuple[Any, Any, Callable[[Any, int], None], Calla
             return int(msg.first_step if hasattr(msg, "first_step") else msg.step)
         return ping, pong, put, get
     raise ValueError(f"unknown variant {variant!r}: expected one of {VARIANTS}")
+
+
+def _first_exchanged_step() -> int:
+    """The plant step of exchange 0 in ``controlled``: the identification and one step more
+    (the step that builds the model) run in ``pong`` before the exchange."""
+    from deepc_ros.config import ControllerConfig
+
+    return ControllerConfig().ident_steps + 1
+
+
+def _weather(n: int) -> np.ndarray:
+    """Ambient and solar of the default generated weather for ``n`` exchanges and a horizon."""
+    from deepc_ros.config import ControllerConfig, PlantConfig
+    from deepc_ros.sim.building import BuildingPlant
+
+    k0 = _first_exchanged_step()
+    return BuildingPlant(PlantConfig(), k0 + n, horizon=ControllerConfig().tf).w[k0:, :2]
+
+
+def _forecasting(put: Callable[[Any, int], None], last: int) -> Callable[[Any, int], None]:
+    """``put`` that also writes the forecast of exchange i into the Forecast (``controlled``)."""
+    from deepc_ros.config import ControllerConfig
+
+    tf = ControllerConfig().tf
+    w = _weather(last + 1)
+
+    def put_forecast(msg: Any, i: int) -> None:
+        put(msg, i)
+        if hasattr(msg, "ambient_degc"):
+            msg.ambient_degc, msg.solar_w_m2 = w[i:i + tf, 0], w[i:i + tf, 1]
+    return put_forecast
+
+
+def _controlling(last: int) -> Callable[[int, Any], float]:
+    """The controller's step on its own plant, for exchange i and its Forecast (``controlled``).
+
+    The controller (OP DeePC, the default config) is identified before the exchange, on the
+    plant's first steps with the plant's own forecasts; exchange i is then the closed-loop step
+    ``_first_exchanged_step() + i``, with the forecast of the message.
+    """
+    from deepc_ros.config import ControllerConfig, PlantConfig
+    from deepc_ros.control.controller import ClosedLoopController
+    from deepc_ros.control.faults import forecast_of_message
+    from deepc_ros.sim.building import BuildingPlant
+
+    cfg = replace(ControllerConfig(), method="op")
+    ctrl = ClosedLoopController(cfg)
+    k0 = _first_exchanged_step()
+    plant = BuildingPlant(PlantConfig(), k0 + last + 1, horizon=cfg.tf)
+    for k in range(k0):
+        obs = plant.observe()
+        plant.step(ctrl.step(k, obs.y_measured, obs.forecast))
+    assert ctrl.phase == "control", ctrl.phase
+
+    def control(i: int, msg: Any) -> float:
+        _, forecast, problem = forecast_of_message(msg, cfg.tf)
+        if problem is not None:
+            raise ValueError(f"controlled ping-pong: forecast of exchange {i}: {problem}")
+        u = ctrl.step(k0 + i, plant.observe().y_measured, forecast)
+        plant.step(u)
+        return u
+    return control
 
 
 def _qos() -> Any:
@@ -165,6 +233,8 @@ def _ping(variants: Sequence[str], round_trips: int, timeout_s: float) -> Dict[s
     try:
         for variant in variants:
             ping, pong, put, get = _messages(variant)
+            if variant == "controlled":
+                put = _forecasting(put, last)
             pub = node.create_publisher(type(ping), f"mw_ping_{variant}", _qos())
             state: Dict[str, Any] = {"expect": 0, "done": False}
 
@@ -230,10 +300,14 @@ def _pong(variants: Sequence[str], round_trips: int, timeout_s: float) -> Dict[s
         pubs.append(pub)
         state: Dict[str, Any] = {"done": False}
         states[variant] = state
+        control = _controlling(last) if variant == "controlled" else None
 
-        def on_ping(msg: Any, pub=pub, pong=pong, put=put, get=get, state=state) -> None:
+        def on_ping(msg: Any, pub=pub, pong=pong, put=put, get=get, state=state,
+                    control=control) -> None:
             i = get(msg)
             put(pong, i)
+            if control is not None:
+                pong.power_w = control(i, msg)
             pub.publish(pong)
             if i == WARMUP and "c0" not in state:
                 state["t0"], state["c0"] = time.perf_counter(), time.process_time()

@@ -150,7 +150,7 @@ def test_quick_middleware_section_has_every_figure(quick_middleware) -> None:
     bad = [(p, v) for p, v in numbers(mw) if not math.isfinite(v)]
     assert not bad, bad
     reps = res["meta"]["settings"]["reps"]
-    for variant in ("float64", "typed"):
+    for variant in ("float64", "typed", "controlled"):
         pp = mw["pingpong"][variant]
         assert len(pp["round_trips_per_s"]["runs"]) == reps
         assert pp["round_trips_per_s"]["median"] > 0
@@ -168,7 +168,7 @@ def test_quick_middleware_section_has_every_figure(quick_middleware) -> None:
         assert set(cpu) == procs | {"total"}
         for i in range(reps):
             assert cpu["total"]["runs"][i] == pytest.approx(sum(cpu[p]["runs"][i] for p in procs))
-            for variant in ("float64", "typed"):
+            for variant in ("float64", "typed", "controlled"):
                 rate = mw["pingpong"][variant]["round_trips_per_s"]["runs"][i]
                 assert lp["fraction_of_pingpong"][variant]["runs"][i] == pytest.approx(
                     lp["steps_per_s"]["runs"][i] / rate)
