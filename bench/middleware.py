@@ -18,9 +18,10 @@ The limit: ping-pong
     ``forecast_of_message``; ``ping`` sends the generated weather's forecast of each step and
     ``pong`` answers with the input): the fastest a lockstep loop with one message each way and
     no recorder could go. The messages are built once; only their index (and in
-    ``controlled`` the forecast) changes. Each process times the same ``round_trips`` round trips after a warm-up of
-    ``WARMUP`` with its own clocks (``perf_counter``; ``process_time``: the CPU of all its threads,
-    what /proc's utime + stime count): round trips/s and CPU ms per round trip.
+    ``controlled`` the forecast) changes. Each process times the same ``round_trips`` round
+    trips after a warm-up of ``WARMUP`` with its own clocks (``perf_counter``;
+    ``process_time``: the CPU of all its threads, what /proc's utime + stime count): round
+    trips/s and CPU ms per round trip.
 The loop
     The single-zone lockstep loop as ``bench/procs.py`` starts it (controller with the schedule
     arx, op, bl, iv, one method per closed-loop day; plant; with the recorder, the plant waits
@@ -146,8 +147,11 @@ def _messages(variant: str) -> Tuple[Any, Any, Callable[[Any, int], None], Calla
 
 
 def _first_exchanged_step() -> int:
-    """The plant step of exchange 0 in ``controlled``: the identification and one step more
-    (the step that builds the model) run in ``pong`` before the exchange."""
+    """The plant step of exchange 0 in ``controlled``.
+
+    The identification and one step more (the step that builds the model) run in ``pong``
+    before the exchange.
+    """
     from deepc_ros.config import ControllerConfig
 
     return ControllerConfig().ident_steps + 1
