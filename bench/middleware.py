@@ -16,12 +16,12 @@ The limit: ping-pong
     identified before the exchange on a BuildingPlant of its own, steps on that plant's
     measurement and the forecast it decodes from the message with the controller node's
     ``forecast_of_message``; ``ping`` sends the generated weather's forecast of each step and
-    ``pong`` answers with the input): the fastest a lockstep loop with one message each way and
-    no recorder could go. The messages are built once; only their index (and in
-    ``controlled`` the forecast) changes. Each process times the same ``round_trips`` round
-    trips after a warm-up of ``WARMUP`` with its own clocks (``perf_counter``;
-    ``process_time``: the CPU of all its threads, what /proc's utime + stime count): round
-    trips/s and CPU ms per round trip.
+    ``pong`` answers with the input, once per step): the fastest a two-process lockstep loop
+    with one message each way and no recorder could go. The messages are built once; only
+    their index (and in ``controlled`` the forecast) changes. Each process times the same
+    ``round_trips`` round trips after a warm-up of ``WARMUP`` with its own clocks
+    (``perf_counter``; ``process_time``: the CPU of all its threads, what /proc's utime +
+    stime count): round trips/s and CPU ms per round trip.
 The loop
     The single-zone lockstep loop as ``bench/procs.py`` starts it (controller with the schedule
     arx, op, bl, iv, one method per closed-loop day; plant; with the recorder, the plant waits
@@ -201,12 +201,21 @@ def _controlling(last: int) -> Callable[[int, Any], float]:
         plant.step(ctrl.step(k, obs.y_measured, obs.forecast))
     assert ctrl.phase == "control", ctrl.phase
 
+    done: Dict[str, Any] = {"i": -1, "u": 0.0}
+
     def control(i: int, msg: Any) -> float:
+        # ping sends a ping of the warm-up again when its answer is late: the step is not run
+        # twice (the plant would run ahead of the exchange), its input is sent again
+        if i == done["i"]:
+            return done["u"]
+        if i != done["i"] + 1:
+            raise ValueError(f"controlled ping-pong: exchange {i} after {done['i']}")
         _, forecast, problem = forecast_of_message(msg, cfg.tf)
         if problem is not None:
             raise ValueError(f"controlled ping-pong: forecast of exchange {i}: {problem}")
         u = ctrl.step(k0 + i, plant.observe().y_measured, forecast)
         plant.step(u)
+        done["i"], done["u"] = i, u
         return u
     return control
 

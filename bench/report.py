@@ -334,8 +334,8 @@ def middleware_markdown(mw: Any) -> List[str]:
                 f"round trips per variant ({ref}: std_msgs/Float64 each way; typed: a Forecast "
                 "of 48 x 2 values, a HeatingCommand back; controlled: the typed exchange with "
                 "the controller's real step (OP DeePC on a plant of its own) in pong's callback, "
-                "the fastest a lockstep loop with one message each way and no recorder could "
-                "go). CPU: each process's own, per round trip.")
+                "the fastest a two-process lockstep loop with one message each way and no "
+                "recorder could go). CPU: each process's own, per round trip.")
             + md_table(("variant", "round trips/s", "ping CPU ms/rt", "pong CPU ms/rt",
                         "total CPU ms/rt"), pp_rows) + [""]
             + paragraph(

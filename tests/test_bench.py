@@ -211,3 +211,34 @@ def test_checkout_of_a_commit_imports_its_own_sources_and_is_removed() -> None:
     assert not root.exists()
     assert str(root) not in subprocess.run(["git", "worktree", "list"], cwd=str(ROOT),
                                            capture_output=True, text=True, check=True).stdout
+
+
+def test_controlled_pingpong_is_the_closed_loop_and_runs_a_repeated_ping_once() -> None:
+    """The controlled variant's pong answers with the offline closed loop's inputs, step for step.
+
+    Ping fills each Forecast from the generated weather, pong steps its controller and plant on
+    it; a ping sent again during the warm-up (its answer was late) gets the same input without
+    running the step twice; an exchange out of order is an error.
+    """
+    from types import SimpleNamespace
+
+    from bench.middleware import _controlling, _first_exchanged_step, _forecasting
+    from deepc_ros.config import ControllerConfig, PlantConfig
+    from deepc_ros.sim.loop import run_closed_loop
+
+    last = 12
+    put = _forecasting(lambda m, i: setattr(m, "first_step", i), last)
+    control = _controlling(last)
+    msg = SimpleNamespace(first_step=0, step_s=wire.STEP_S, ambient_degc=[], solar_w_m2=[])
+    answers = {}
+    for i in [0, 0, 1, 2, 2, 3] + list(range(4, last + 1)):
+        put(msg, i)
+        u = control(i, msg)
+        assert answers.setdefault(i, u) == u
+    k0 = _first_exchanged_step()
+    cfg = ControllerConfig(method="op")
+    traj, _ = run_closed_loop(PlantConfig(), cfg, k0 - cfg.ident_steps + last + 1)
+    assert [answers[i] for i in range(last + 1)] == list(traj.u[k0:k0 + last + 1])
+    with pytest.raises(ValueError, match="exchange 14 after 12"):
+        put(msg, 14)
+        control(14, msg)

@@ -32,8 +32,11 @@ def stop(demo: subprocess.Popen) -> None:
 def test_two_demos_on_one_domain_fail_clearly(tmp_path: Path) -> None:
     env = dict(os.environ, ROS_DOMAIN_ID=str(fresh_domain_id()),
                ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    # Long enough that the first run is still going when the second one's nodes are up.
-    args = ["--days", "4", "--ident-steps", "300"]
+    # Long enough that the first run is still going when the second one's nodes are up, a few
+    # seconds after its plant's log appears: at 500-800 steps/s, 6,060 steps last 8-12 s (4 days
+    # were done before the second run's nodes were up once the loop got faster); a run that sees
+    # the other ends at once.
+    args = ["--days", "40", "--ident-steps", "300"]
     first = subprocess.Popen(["bash", str(DEMO), *args, "--out", str(tmp_path / "A")], env=env,
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:

@@ -103,10 +103,45 @@ def test_controller_known_vector_is_the_normalised_parts_bit_for_bit():
     n = ctrl.model.norm
     expected = known_vector(n.u(u), n.w(w), n.y(y), n.w(forecast))
     assert np.array_equal(ctrl.known(forecast), expected)
-    ctrl.model = DataModel(ident_data(seed=1), ctrl.cfg)  # another model: another normalisation
+    ctrl.set_model(DataModel(ident_data(seed=1), ctrl.cfg))  # another normalisation
     n = ctrl.model.norm
     assert np.array_equal(ctrl.known(forecast), known_vector(n.u(u), n.w(w), n.y(y),
                                                              n.w(forecast)))
+
+
+def test_set_model_rebuilds_the_qps_and_keeps_the_plan():
+    """A model set at run time is the one the QPs are built from; the last plan carries over."""
+    traj, ctrl = run_closed_loop(PlantConfig(), ControllerConfig(method="op"), 20)
+    old_model, old_qp = ctrl.model, ctrl.qp("op")
+    plan_w = old_model.norm.u_phys(ctrl._plan_n)
+    new_model = DataModel(ident_data(seed=2), ctrl.cfg)
+    ctrl.set_model(new_model)
+    qp = ctrl.qp("op")
+    assert ctrl.model is new_model and qp is not old_qp
+    expected = new_model.predictor("op")
+    assert np.array_equal(qp.predictor.F, expected.F) and np.array_equal(qp.predictor.G,
+                                                                         expected.G)
+    assert not np.allclose(qp.predictor.F, old_qp.predictor.F)
+    assert np.allclose(new_model.norm.u_phys(ctrl._plan_n), plan_w, rtol=0, atol=1e-9)  # W
+    plant = BuildingPlant(PlantConfig(), 800, horizon=TF)
+    obs = plant.observe()
+    u = ctrl.step(len(traj.u), obs.y_measured, obs.forecast)
+    assert ctrl.last.phase == "control" and not ctrl.last.fallback and 0.0 <= u <= 600.0
+
+
+def test_bounds_widened_at_run_time_reach_the_plan():
+    """After narrowing and widening the bounds, plans use the wide range again (no stale clip)."""
+    traj, ctrl = run_closed_loop(PlantConfig(), ControllerConfig(method="arx"), 0)
+    k = len(traj.u)  # the identification is over: the next step builds the model and controls
+    cold = np.column_stack([np.full(TF, -10.0), np.zeros(TF)])  # ambient degC, solar W/m2
+    ctrl.set_bounds(0.0, 50.0)
+    for _ in range(3):
+        u = ctrl.step(k, 17.0, cold)
+        k += 1
+        assert u == pytest.approx(50.0, abs=1e-3) and ctrl.last.u_plan.max() <= 50.0
+    ctrl.set_bounds(0.0, 600.0)
+    u = ctrl.step(k, 17.0, cold)
+    assert u > 100.0 and ctrl.last.u_plan.max() > 100.0
 
 
 def test_plant_matches_printed_model():

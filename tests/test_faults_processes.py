@@ -325,8 +325,14 @@ def test_controller_killed_and_restarted_then_plant_restarted_recorder_killed(
     assert [s["k"] for s in in_bag] == list(range(in_bag[0]["k"], n_steps))
     for s in in_bag:
         assert s["phase"] == ("warmup" if s["k"] < first_answer + TINI else "control"), s["k"]
-    bag_commands = [m.power_w for _, m in reader.iter_decoded(["/heating_power"])]
-    assert len(bag_commands) <= n_steps - held  # none for the held steps
+    recorded_commands = [m for _, m in reader.iter_decoded(["/heating_power"])]
+    bag_commands = [m.power_w for m in recorded_commands]
+    command_steps = [int(m.step) for m in recorded_commands]
+    assert len(set(command_steps)) == len(command_steps)  # one command per step
+    # None for the held steps, but for the first: the SIGKILL may cut the killed controller's
+    # last command off between its delivery to the recorder and to the plant (the command is
+    # published first, its status after it, so that step has no status).
+    assert set(command_steps) & set(held_steps) <= {held_steps[0]}, (command_steps, held_steps)
     assert all(math.isfinite(u) and 0.0 <= u <= 600.0 for u in bag_commands)
     proc = subprocess.run([sys.executable, "-m", "deepc_ros.cli", "kpi", str(bag)],
                           capture_output=True, text=True, timeout=WAIT_S, env=env)

@@ -21,7 +21,8 @@ import numpy as np
 from deepc_ros import methods
 from deepc_ros.config import ControllerConfig, check_method
 from deepc_ros.control.hankel import known_vector
-from deepc_ros.control.identification import IdentificationData, excitation_signal
+from deepc_ros.control.identification import (IdentificationData, Normalizer,
+                                              excitation_signal)
 from deepc_ros.control.lifted import lifted_qp
 from deepc_ros.control.model import DataModel
 from deepc_ros.control.offset import offset_qp
@@ -165,8 +166,8 @@ class _Scale:
 
     model: DataModel
     bounds: tuple[float, float]
-    mean: np.ndarray
-    std: np.ndarray
+    mean: np.ndarray | None  # None: the model's normaliser is not a Normalizer
+    std: np.ndarray | None
     lo: float
     hi: float
 
@@ -227,6 +228,24 @@ class ClosedLoopController:
             Built with this controller's config.
         """
         return DataModel(data, self.cfg)
+
+    def set_model(self, model: DataModel) -> None:
+        """Control with another data model from the next step on (e.g. one identified anew).
+
+        Every method's QP is built from the new model at its next use; the last plan (the next
+        warm start, and the fallback of a failed solve) is carried over in the new model's
+        units. The Tini history is kept (it is in physical units).
+
+        Parameters
+        ----------
+        model : DataModel
+            The model to control with.
+        """
+        if self.model is not None and self._plan_n is not None:
+            self._plan_n = model.norm.u(self.model.norm.u_phys(self._plan_n))
+        self.model = model
+        self._qps = {}
+        self._last_p, self._last_qp = None, None
 
     # -- configuration at run time -------------------------------------------------
     def set_method(self, method: str) -> None:
@@ -496,6 +515,7 @@ class ClosedLoopController:
 
     def _references(self, k: int) -> np.ndarray:
         """The set points of steps k..k+Tf, from a block of the schedule computed ahead."""
+        k = int(k)
         k0, block = self._ref_block
         i = k - k0
         n = self.cfg.tf + 1
@@ -522,15 +542,41 @@ class ClosedLoopController:
         -------
         numpy.ndarray
             p from the current Tini history and the forecast.
+
+        Raises
+        ------
+        ValueError
+            If the forecast is not of shape (Tf, 2).
+        RuntimeError
+            Before the identification has ended, or while the history holds fewer than Tini
+            steps (warm-up).
         """
+        cfg = self.cfg
+        forecast = np.asarray(forecast, dtype=float)
+        if forecast.shape != (cfg.tf, 2):
+            raise ValueError(f"forecast shape {forecast.shape}: expected ({cfg.tf}, 2) steps x "
+                             "[ambient, solar]")
+        if self.model is None:
+            raise RuntimeError("the known vector needs the model: the identification has not "
+                               "ended")
+        held = min(len(self._hist_u), len(self._hist_w), len(self._hist_y))
+        if held < cfg.tini:
+            raise RuntimeError(f"the history holds {held} of the Tini = {cfg.tini} steps the "
+                               "known vector needs (warm-up)")
+        return self._known(forecast, self._scale())
+
+    def _known(self, forecast: np.ndarray, scale: _Scale) -> np.ndarray:
+        if scale.mean is None:  # a normaliser of another kind: its own methods, part by part
+            n = self.model.norm
+            return known_vector(n.u(np.array(self._hist_u)), n.w(np.array(self._hist_w)),
+                                n.y(np.array(self._hist_y)), n.w(forecast))
         t = self.cfg.tini
-        scale = self._scale()
         raw = np.empty(scale.mean.shape[0])
         raw[:t] = self._hist_u
         raw[t:3 * t] = np.concatenate(self._hist_w)  # time-major, as known_vector
         raw[3 * t:4 * t] = self._hist_y
-        raw[4 * t:] = np.ravel(forecast)
-        # element by element the same arithmetic as normalising each part (Normalizer)
+        raw[4 * t:] = forecast.ravel()
+        # element by element the same arithmetic as Normalizer's u, w and y on each part
         return (raw - scale.mean) / scale.std
 
     def _scale(self) -> _Scale:
@@ -538,10 +584,12 @@ class ClosedLoopController:
         sc = self._scale_cache
         if sc is None or sc.model is not self.model or sc.bounds != (self.u_min, self.u_max):
             n, t, tf = self.model.norm, self.cfg.tini, self.cfg.tf
-            mean = known_vector(np.full(t, n.u_mean), np.tile(n.w_mean, (t, 1)),
-                                np.full(t, n.y_mean), np.tile(n.w_mean, (tf, 1)))
-            std = known_vector(np.full(t, n.u_std), np.tile(n.w_std, (t, 1)),
-                               np.full(t, n.y_std), np.tile(n.w_std, (tf, 1)))
+            mean = std = None
+            if type(n) is Normalizer:  # (x - mean) / std per element: one pass over p
+                mean = known_vector(np.full(t, n.u_mean), np.tile(n.w_mean, (t, 1)),
+                                    np.full(t, n.y_mean), np.tile(n.w_mean, (tf, 1)))
+                std = known_vector(np.full(t, n.u_std), np.tile(n.w_std, (t, 1)),
+                                   np.full(t, n.y_std), np.tile(n.w_std, (tf, 1)))
             sc = _Scale(self.model, (self.u_min, self.u_max), mean, std,
                         float(n.u(self.u_min)), float(n.u(self.u_max)))
             self._scale_cache = sc
@@ -553,17 +601,17 @@ class ClosedLoopController:
         method = self.method
         qp = self.qp(method)  # built once, outside the timed step
         t0 = time.perf_counter()
-        p = self.known(forecast)
+        sc = self._scale()
+        p = self._known(forecast, sc)  # (step checked the forecast; the history is full)
         r = n.y(self._references(k)[1:])
         # np.r_ costs ~10x
         warm = None if self._plan_n is None else np.concatenate((self._plan_n[1:],
                                                                  self._plan_n[-1:]))
         sol = qp.solve(p, r, warm)
-        sc = self._scale()
         lo, hi = sc.lo, sc.hi
         safe = False
         if sol.ok:
-            plan_n = np.minimum(np.maximum(sol.u, lo), hi)  # = np.clip, without its dispatch
+            plan_n = np.minimum(np.maximum(sol.u, lo), hi)  # np.clip without its dispatch
             y_plan = n.y_phys(sol.y)
             self.consecutive_fallbacks = 0
         else:

@@ -12,10 +12,11 @@ over the Tf future inputs. OSQP is set up once; each step only q (and, after a
 bound change, l and u) is updated and the solver is warm-started from the
 previous plan shifted by one step.
 
-The per-step calls go to the solver object that ``osqp.OSQP`` wraps (its ``update`` and ``solve``
-cost ~55 us of Python per step on top of a ~250 us solve: bound checks for q, a namespace of
-every info field); the setup goes through ``osqp.OSQP`` as usual, and an osqp without that
-object is called through the wrapper.
+The per-step calls go to the solver object that ``osqp.OSQP`` wraps, in the osqp versions this
+was checked with (1.1): the wrapper's ``update`` keeps every vector for derivatives and its
+``solve`` builds a namespace of every info field, 20-35 us of Python per step in the season
+study's loop on top of a ~270 us solve. The setup goes through ``osqp.OSQP`` as usual; another
+osqp is called through the wrapper.
 """
 from __future__ import annotations
 
@@ -103,8 +104,13 @@ def solution_ok(status_val: int, x: np.ndarray | None) -> bool:
             and bool(np.isfinite(x).all()))
 
 
+_DIRECT_OSQP = ("1.1.",)  # the osqp versions whose wrapper only forwards these calls
+
+
 def _core(solver: osqp.OSQP):
-    """The extension's solver object behind an ``osqp.OSQP`` (osqp 1.x), or None."""
+    """The extension's solver object behind an ``osqp.OSQP`` of a checked version, or None."""
+    if not str(getattr(osqp, "__version__", "")).startswith(_DIRECT_OSQP):
+        return None
     core = getattr(solver, "_solver", None)
     needed = ("update_data_vec", "warm_start", "solve", "info", "solution")
     return core if core is not None and all(hasattr(core, a) for a in needed) else None
@@ -176,7 +182,7 @@ class CondensedQP:
             if warm_u is not None:
                 core.warm_start(warm_u, None)
             core.solve()  # a failed solve is handled by the caller
-            info = core.info
+            info = core.info  # the solver's own: read before the next solve
             x = core.solution.x  # a new array per call
         else:
             self._solver.update(q=self._q)
@@ -187,7 +193,7 @@ class CondensedQP:
         x = None if x is None else np.asarray(x, dtype=float)
         ok = solution_ok(info.status_val, x)
         if ok:
-            # OSQP meets the box only to eps_abs (np.clip's dispatch costs more than the ufuncs)
+            # OSQP meets the box only to eps_abs (np.clip without its dispatch)
             x = np.minimum(np.maximum(x, self.lower), self.upper)
             y = self.predictor.planned_output(p, x, r)
         else:

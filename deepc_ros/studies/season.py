@@ -64,9 +64,13 @@ def default_weather_file() -> str:
     str
         Its path.
     """
-    import pvlib
+    import importlib.util
 
-    return str(Path(pvlib.__file__).parent / "data" / "723170TYA.CSV")
+    spec = importlib.util.find_spec("pvlib")  # found, not imported (pandas and pvlib take ~1 s)
+    if spec is None or spec.origin is None:
+        raise ConfigError("pvlib is not installed: it ships the default weather file; give "
+                          "--weather FILE")
+    return str(Path(spec.origin).parent / "data" / "723170TYA.CSV")
 
 
 def _ident_start(ident_steps: int) -> str:
@@ -118,8 +122,8 @@ def run_season_one(run: SeasonRun) -> dict[str, Any]:
         ``scenario``, ``method``, ``seed``, ``kpi`` (deepc_ros.metrics.summarize over the
         closed loop, first ``settle_hours`` left out, plus ``steady_offset``), ``months``
         (month -> summarize over its days), ``reidentified`` and ``reidentify_failed``
-        (counts), ``weather`` (the file's ``site`` and ``kind``) and ``run_s`` (wall-clock
-        seconds).
+        (counts), ``weather`` (the file's ``site`` and ``kind``; None for generated weather) and
+        ``run_s`` (wall-clock seconds).
     """
     from deepc_ros.studies.study import steady_offset
 
@@ -147,8 +151,7 @@ def run_season_one(run: SeasonRun) -> dict[str, Any]:
             try:
                 data = IdentificationData(u[k - T:k].copy(), plant.w[k - T:k, :2].copy(),
                                           np.r_[y_meas[k - T:k], obs.y_measured])
-                ctrl.model = ctrl.build_model(data)
-                ctrl._last_p, ctrl._last_qp = None, None  # the warm start belonged to the old model
+                ctrl.set_model(ctrl.build_model(data))
                 reid += 1
             except Exception:  # noqa: BLE001  (closed-loop data may not identify: keep the model)
                 failed += 1
@@ -182,12 +185,15 @@ def run_season_one(run: SeasonRun) -> dict[str, Any]:
         sel = mask & (month == number)
         if sel.any():
             months[name] = kpis(sel, settle if name == MONTHS[0] else 0)
-    from deepc_ros.sim.weather import read_weather  # read by the plant already: cached
+    weather = None
+    if plant_cfg.weather_file:
+        from deepc_ros.sim.weather import read_weather  # read by the plant already: cached
 
-    hw = read_weather(plant_cfg.weather_file)
+        hw = read_weather(plant_cfg.weather_file)
+        weather = {"site": hw.site, "kind": hw.kind}
     return {"scenario": run.scenario, "method": run.method, "seed": run.seed, "kpi": k_all,
             "months": months, "reidentified": reid, "reidentify_failed": failed,
-            "weather": {"site": hw.site, "kind": hw.kind}, "run_s": time.perf_counter() - t0}
+            "weather": weather, "run_s": time.perf_counter() - t0}
 
 
 def _deciding(by: dict[str, dict]) -> dict[str, float]:
