@@ -474,10 +474,7 @@ class ClosedLoopController:
             If the forecast is not of shape (Tf, 2).
         """
         cfg = self.cfg
-        forecast = np.asarray(forecast, dtype=float)
-        if forecast.shape != (cfg.tf, 2):
-            raise ValueError(f"forecast shape {forecast.shape}: expected ({cfg.tf}, 2) steps x "
-                             "[ambient, solar]")
+        forecast = self._forecast_array(forecast)
         w_k = forecast[0]
         ref = float(self._references(k)[0])
         if self.model is None:
@@ -512,6 +509,14 @@ class ClosedLoopController:
         self.last = status
         self.steps += 1
         return u
+
+    def _forecast_array(self, forecast: np.ndarray) -> np.ndarray:
+        """The forecast as a float array, checked to be of shape (Tf, 2)."""
+        forecast = np.asarray(forecast, dtype=float)
+        if forecast.shape != (self.cfg.tf, 2):
+            raise ValueError(f"forecast shape {forecast.shape}: expected ({self.cfg.tf}, 2) "
+                             "steps x [ambient, solar]")
+        return forecast
 
     def _references(self, k: int) -> np.ndarray:
         """The set points of steps k..k+Tf, from a block of the schedule computed ahead."""
@@ -552,10 +557,7 @@ class ClosedLoopController:
             steps (warm-up).
         """
         cfg = self.cfg
-        forecast = np.asarray(forecast, dtype=float)
-        if forecast.shape != (cfg.tf, 2):
-            raise ValueError(f"forecast shape {forecast.shape}: expected ({cfg.tf}, 2) steps x "
-                             "[ambient, solar]")
+        forecast = self._forecast_array(forecast)
         if self.model is None:
             raise RuntimeError("the known vector needs the model: the identification has not "
                                "ended")
