@@ -47,9 +47,26 @@ _MEMORY_POLL_S = 0.02
 # The ROS environment
 # --------------------------------------------------------------------------------------------
 
-#: Domain ids the tests and benchmarks draw from (1..100); a pytest-xdist worker draws from its
-#: own share of them, so that two workers never pick the same domain.
-DOMAIN_IDS = range(1, 101)
+def _domain_ids() -> range:
+    """The domain ids to draw from: ``DEEPC_ROS_TEST_DOMAINS=FIRST-LAST`` or 1..100.
+
+    Two suites that run side by side on one host give each other disjoint ranges.
+    """
+    text = os.environ.get("DEEPC_ROS_TEST_DOMAINS", "").strip()
+    if not text:
+        return range(1, 101)
+    match = re.fullmatch(r"(\d+)-(\d+)", text)
+    if not match or not 0 <= int(match[1]) <= int(match[2]) <= 232 \
+            or int(match[2]) - int(match[1]) < 7:
+        raise ValueError(f"DEEPC_ROS_TEST_DOMAINS={text!r}: expected FIRST-LAST with "
+                         f"0 <= FIRST, LAST <= 232 and at least 8 ids")
+    return range(int(match[1]), int(match[2]) + 1)
+
+
+#: Domain ids the tests and benchmarks draw from (1..100 unless ``DEEPC_ROS_TEST_DOMAINS``
+#: names others); a pytest-xdist worker draws from its own share of them, so that two workers
+#: never pick the same domain.
+DOMAIN_IDS = _domain_ids()
 _drawn: List[int] = []
 
 
