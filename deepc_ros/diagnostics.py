@@ -58,7 +58,7 @@ CONTROLLER_ERROR_COUNTS: Tuple[str, ...] = ("history_restarts", "failed_steps",
 CONTROLLER_WARN_COUNTS: Tuple[str, ...] = (
     "fallbacks", "bad_messages", "rejected_temperatures", "rejected_forecasts", "duplicates",
     "out_of_order", "stale", "skipped_steps", "time_jumps", "substituted_temperatures",
-    "substituted_forecasts", "lost_messages")
+    "substituted_forecasts", "lost_messages", "foreign", "timed_out")
 #: Plant counts whose increase in a period is a WARN (``rejected_<reason>`` besides these).
 PLANT_WARN_COUNTS: Tuple[str, ...] = ("held", "rejected_commands")
 

@@ -547,6 +547,12 @@ class ControllerNodeParams:
     """s on stop to wait for every subscriber (recorder) to acknowledge"""
     collision_check: bool = True
     """stop (exit 3) when another live node of this name publishes this controller's topics"""
+    plant_name: str = "plant"
+    """the node (in the controller's namespace) whose /clock, measurements and forecasts are
+    used; empty: any publisher"""
+    sample_timeout: float = 2.0
+    """s a step waits, after its /clock, for a valid sample of its plant before substituting
+    (keep it below the plant's command_timeout)"""
     autostart: bool = True
     """configure and activate at start; false: a managed node that waits unconfigured for its
     lifecycle transitions (`deepc-ros lifecycle /controller configure`)"""
@@ -557,6 +563,10 @@ class ControllerNodeParams:
         if self.qos_depth < 1:
             raise ConfigError(f"qos_depth={self.qos_depth}: expected an integer >= 1")
         _check_at_least(self, 0.0, "ack_timeout", unit=" s")
+        _check_at_least(self, 0.0, "sample_timeout", unit=" s", strict=True)
+        if "/" in self.plant_name:
+            raise ConfigError(f"plant_name={self.plant_name!r}: expected a node name without "
+                              "namespace (the controller's own namespace is used)")
 
     @property
     def schedule_methods(self) -> Tuple[str, ...]:

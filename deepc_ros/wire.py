@@ -409,9 +409,10 @@ STATUS_FIELDS: Tuple[Tuple[str, str], ...] = (
     ("substituted_forecasts", "substituted_forecasts"), ("filled_steps", "filled_steps"),
     ("history_restarts", "history_restarts"), ("safe_inputs", "safe_inputs"),
     ("nonfinite_commands", "nonfinite_commands"), ("lost_messages", "lost_messages"),
+    ("foreign", "foreign"), ("timed_out", "timed_out"),
 )
 #: Fields added to ControllerStatus after bags were recorded without them -> their value there.
-STATUS_ADDED_FIELDS: Dict[str, Any] = {"lost_messages": 0}
+STATUS_ADDED_FIELDS: Dict[str, Any] = {"lost_messages": 0, "foreign": 0, "timed_out": 0}
 
 
 def status_dict(msg: Any) -> Dict[str, Any]:

@@ -51,6 +51,8 @@ __all__ = [
     "BagReader",
     "BagTruncatedWarning",
     "BagWriter",
+    "PUBLISHER_KEY",
+    "PUBLISHER_GID_KEY",
     "TopicCounts",
     "TopicInfo",
     "message_definition",
@@ -62,6 +64,10 @@ __all__ = [
 METADATA_FILE = "metadata.yaml"
 METADATA_VERSION = 9
 STORAGE_ID = "mcap"
+#: Channel metadata of a channel per publisher (BagWriter.add_publisher): the publishing node's
+#: fully qualified name ("" if the graph never named it) and its endpoint id (hex).
+PUBLISHER_KEY = "publisher"
+PUBLISHER_GID_KEY = "publisher_gid"
 # The ROS 2 release whose message packages requirements.txt pins (rclpy 9.1); stored in the
 # metadata when $ROS_DISTRO is not set (the pip-installed ROS 2 sets no environment).
 DEFAULT_ROS_DISTRO = "kilted"
@@ -574,6 +580,51 @@ class BagWriter:
         self._write_metadata_file()  # the topic shows up even if the writer is killed now
         return channel_id
 
+    def add_publisher(self, name: str, publisher: str, gid: str = "") -> int:
+        """Register a channel of topic ``name`` for the messages of one publisher.
+
+        The channel has the topic's schema and metadata plus ``publisher`` (the node's fully
+        qualified name, "" if the graph never named it) and ``publisher_gid`` (its endpoint
+        id, hex): so a bag tells which node sent each message (:attr:`BagMessage.publisher`).
+        ``metadata.yaml`` still lists the topic once, with all its channels' messages.
+
+        Parameters
+        ----------
+        name : str
+            A topic added with :meth:`add_topic`.
+        publisher : str
+            The publishing node, e.g. ``/zone_02/plant``.
+        gid : str, optional
+            Its endpoint id (hex).
+
+        Returns
+        -------
+        int
+            The channel id.
+
+        Raises
+        ------
+        BagError
+            For a topic not added, or if the file cannot be written.
+        """
+        with self._lock:
+            self._check_open()
+            topic = self._topics.get(name)
+            if topic is None:
+                raise BagError(f"{self.mcap_path}: unknown topic {name!r}; call add_topic first")
+            try:
+                channel_id = self._mcap.register_channel(
+                    topic=name, message_encoding=topic.serialization_format,
+                    schema_id=self._schemas[topic.type_name],
+                    metadata={"offered_qos_profiles": topic.qos_yaml,
+                              "topic_type_hash": topic.type_hash,
+                              PUBLISHER_KEY: publisher, PUBLISHER_GID_KEY: gid})
+            except OSError as exc:
+                self._fail(exc)
+                raise BagError(f"{self.mcap_path}: write failed: {exc.strerror or exc}") from None
+            self._by_channel[channel_id] = topic
+            return channel_id
+
     def write(self, channel_or_topic: Union[int, str], data: bytes, log_time_ns: int,
               publish_time_ns: int, sequence: int = 0) -> bool:
         """Append one serialized message.
@@ -830,6 +881,10 @@ class BagMessage(NamedTuple):
         Receive and publish times [ns].
     data : bytes
         The serialized message.
+    publisher : str or None
+        The node that published it (fully qualified, e.g. ``/plant``) where the recorder
+        recorded it (a channel per publisher, :meth:`BagWriter.add_publisher`); "" for a
+        publisher the graph never named; None where the bag does not say.
     """
 
     topic: str
@@ -837,6 +892,12 @@ class BagMessage(NamedTuple):
     log_time_ns: int
     publish_time_ns: int
     data: bytes
+    publisher: Optional[str] = None
+
+
+def _publisher(channel: Channel) -> Optional[str]:
+    """The publishing node a channel records (None: a channel of any publisher)."""
+    return channel.metadata.get(PUBLISHER_KEY) if channel.metadata else None
 
 
 @dataclass
@@ -982,7 +1043,8 @@ class _McapFile:
                     for schema, channel, msg in SeekingReader(f, validate_crcs=True).iter_messages(
                             topics=topics, log_time_order=True):
                         yield BagMessage(channel.topic, schema.name if schema else "",
-                                         msg.log_time, msg.publish_time, msg.data)
+                                         msg.log_time, msg.publish_time, msg.data,
+                                         _publisher(channel))
                 except BagError:
                     raise
                 except Exception as exc:
@@ -1000,7 +1062,7 @@ class _McapFile:
             channel = self.channels[msg.channel_id]
             schema = self.schemas.get(channel.schema_id)
             yield BagMessage(channel.topic, schema.name if schema else "", msg.log_time,
-                             msg.publish_time, msg.data)
+                             msg.publish_time, msg.data, _publisher(channel))
 
 
 class BagReader:

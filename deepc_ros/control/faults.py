@@ -397,10 +397,15 @@ class SyncCounts:
         For a step already run or abandoned.
     stale : int
         Arrived after the plant's /clock of a later step.
+    foreign : int
+        /clock, measurements and forecasts from a publisher other than the paired plant.
     skipped_steps : int
         Steps never run between two that were.
     time_jumps : int
         /clock went backwards (the plant restarted).
+    timed_out : int
+        Steps run at their deadline (``sample_timeout``) without a valid sample of each kind
+        from the plant (the missing one substituted).
     """
 
     rejected_temperatures: int = 0  # not finite, outside the physical range, stamp off the grid
@@ -408,13 +413,15 @@ class SyncCounts:
     duplicates: int = 0  # a second message for a step already received
     out_of_order: int = 0  # for a step already run or abandoned
     stale: int = 0  # arrived after the plant's /clock of a later step
+    foreign: int = 0  # not from the paired plant: never used
     skipped_steps: int = 0  # steps never run between two that were
     time_jumps: int = 0  # /clock went backwards (the plant restarted)
+    timed_out: int = 0  # steps run at their deadline (sample_timeout), a sample substituted
 
     @property
     def bad_messages(self) -> int:
         return (self.rejected_temperatures + self.rejected_forecasts + self.duplicates
-                + self.out_of_order + self.stale)
+                + self.out_of_order + self.stale + self.foreign)
 
     def as_dict(self) -> Dict[str, int]:
         """The counts by name, plus their total ``bad_messages``.
@@ -644,6 +651,12 @@ class StepSync:
     forecast_ranges : tuple of two (min, max) tuples or None, optional
         Plausible (ambient degC, solar W/m2) of a forecast (:func:`forecast_problem`); None:
         any finite value.
+    sample_timeout : float or None, optional
+        The step's deadline [s] from its /clock (or its first sample): a step still waiting then
+        for a valid sample runs with the missing one substituted (:meth:`expire`). None: no
+        deadline (a step waits until a later one runs).
+    clock : callable, optional
+        Monotonic time in seconds (a test passes a fake one).
 
     Notes
     -----
@@ -651,6 +664,12 @@ class StepSync:
     is stale if it was received after the /clock of a later step was, whenever it is processed;
     so a controller that is merely slow still answers every step whose data came in time.
     Without receive times the /clock processed so far decides.
+
+    A rejected sample is *final* when it is known to be the plant's one sample of its step (the
+    node knows its publisher: the plant publishes one per step and topic): the step runs at once
+    with it substituted. A rejected sample that is not final never takes the step's slot: the
+    step waits for a valid sample until its deadline (``sample_timeout``, :meth:`expire`), a
+    final one, or a known loss (:meth:`lost`), and substitutes only then.
     """
 
     def __init__(self, tf: int, temperature_range: Tuple[float, float] = (-40.0, 60.0),
@@ -658,8 +677,9 @@ class StepSync:
                  can_run: Optional[Callable[[bool, bool], bool]] = None,
                  on_restart: Optional[Callable[[int, int], None]] = None,
                  pending_limit: int = 64, memory: int = 512, max_ahead: int = MAX_AHEAD,
-                 forecast_ranges: Optional[Tuple[Tuple[float, float], Tuple[float, float]]] = None
-                 ) -> None:
+                 forecast_ranges: Optional[Tuple[Tuple[float, float], Tuple[float, float]]] = None,
+                 sample_timeout: Optional[float] = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         self.tf = int(tf)
         self.forecast_ranges = forecast_ranges
         self.lo, self.hi = (float(v) for v in temperature_range)
@@ -678,10 +698,16 @@ class StepSync:
         # Messages taken for old ones just before a restart of the plant became visible on /clock.
         self._late: Deque[Tuple[str, int, Optional[object], str, Optional[int]]] = deque(maxlen=16)
         self.counts = SyncCounts()
+        self.sample_timeout = None if sample_timeout is None else float(sample_timeout)
+        self._now = clock
+        # Steps whose rejected sample of a kind is not final (a valid one may still come).
+        self._tentative: Dict[str, set] = {TEMPERATURE: set(), FORECAST: set()}
+        self._due: Dict[int, float] = {}  # step -> when its deadline started (monotonic)
+        self._expired: set = set()  # steps past their deadline: run with what they have
 
     # -- messages ---------------------------------------------------------------------------
     def temperature(self, k: Optional[int], y: object, frame_id: str = "",
-                    received_ns: Optional[int] = None) -> List[Event]:
+                    received_ns: Optional[int] = None, final: bool = True) -> List[Event]:
         """A measurement for step k.
 
         Parameters
@@ -694,6 +720,9 @@ class StepSync:
             Frame id of the message.
         received_ns : int or None, optional
             The middleware's receive time [ns].
+        final : bool, optional
+            It is the plant's one sample of its step (class doc); False: a rejected one waits
+            for a valid one until the step's deadline.
 
         Returns
         -------
@@ -707,10 +736,11 @@ class StepSync:
         else:
             problem = temperature_problem(y, self.lo, self.hi)
         value = None if problem else float(y)  # type: ignore[arg-type]
-        return self._offer(TEMPERATURE, k, value, frame_id, problem, received_ns)
+        return self._offer(TEMPERATURE, k, value, frame_id, problem, received_ns, final=final)
 
     def forecast(self, k: Optional[int], data: Optional[np.ndarray],
-                 problem: Optional[str] = None, received_ns: Optional[int] = None) -> List[Event]:
+                 problem: Optional[str] = None, received_ns: Optional[int] = None,
+                 final: bool = True) -> List[Event]:
         """A forecast for step k; the numbers are checked here.
 
         Parameters
@@ -723,6 +753,8 @@ class StepSync:
             A layout fault found by the caller.
         received_ns : int or None, optional
             The middleware's receive time [ns].
+        final : bool, optional
+            As for :meth:`temperature`.
 
         Returns
         -------
@@ -743,7 +775,7 @@ class StepSync:
                 problem = forecast_problem(data, self.tf, ambient_range=ambient,
                                            solar_range=solar)
         value = None if problem else np.array(data, dtype=float)
-        return self._offer(FORECAST, k, value, "", problem, received_ns)
+        return self._offer(FORECAST, k, value, "", problem, received_ns, final=final)
 
     def clock(self, k: Optional[int], received_ns: Optional[int] = None) -> List[Event]:
         """Simulation time of the plant (its step); backwards means the plant restarted.
@@ -781,6 +813,7 @@ class StepSync:
             for seen in self._seen.values():
                 seen.clear()
             self._clock_received = {k: received_ns}
+            self._forget_waits()
             self.last_k = -1
             self.clock_k = k
             if self._on_restart is not None:
@@ -793,6 +826,10 @@ class StepSync:
             return events
         self.clock_k = k
         self._clock_received.setdefault(k, received_ns)
+        if k > self.last_k:
+            self._due.setdefault(k, self._now())
+            while len(self._due) > self._pending_limit:
+                self._due.pop(min(self._due))
         while len(self._clock_received) > 64:
             self._clock_received.pop(min(self._clock_received))
         return self._collect()  # a step whose data came ahead of its /clock may run now
@@ -806,6 +843,93 @@ class StepSync:
             True while such a step is pending.
         """
         return any(j > self.last_k for j in self._pending[TEMPERATURE])
+
+    def foreign(self, kind: str, text: str) -> None:
+        """Count one message that is not from the paired plant (never used).
+
+        Parameters
+        ----------
+        kind : str
+            TEMPERATURE, FORECAST or ``"clock"``.
+        text : str
+            Who sent it, for the (rate-limited) warning.
+        """
+        self.counts.foreign += 1
+        self.log.fault("foreign", f"{kind} from {text} ignored: not the paired plant")
+
+    def next_deadline(self) -> Optional[float]:
+        """When the earliest waiting step's deadline passes (monotonic s), or None.
+
+        Returns
+        -------
+        float or None
+            The time :meth:`expire` should be called at; None while no step waits for one.
+        """
+        if self.sample_timeout is None:
+            return None
+        waiting = [t for j, t in self._due.items() if j > self.last_k and j not in self._expired
+                   and self._incomplete(j)]
+        return min(waiting) + self.sample_timeout if waiting else None
+
+    def expire(self, now: Optional[float] = None) -> List[Event]:
+        """Run the steps whose deadline has passed with what they have, substituting the rest.
+
+        A step past its deadline (``sample_timeout`` after its /clock or first sample) that has
+        at least one sample but lacks a valid one of a kind from the plant (only a rejected one
+        that is not final, or none at all) runs with that one substituted; counted in
+        ``timed_out``. A step for which nothing came waits (a later step resynchronises).
+
+        Parameters
+        ----------
+        now : float or None, optional
+            Monotonic time [s]; None: the clock's.
+
+        Returns
+        -------
+        list of Ready
+            The steps that can run now.
+        """
+        if self.sample_timeout is None:
+            return []
+        now = self._now() if now is None else now
+        expired = [j for j, t in self._due.items()
+                   if j > self.last_k and j not in self._expired
+                   and now - t >= self.sample_timeout and self._incomplete(j)
+                   and any(j in p for p in self._pending.values())
+                   and (self.clock_k is None or j >= self.clock_k)]
+        for j in expired:
+            self._give_up(j, f"no valid sample from the plant within sample_timeout="
+                             f"{self.sample_timeout:g} s")
+        return self._collect() if expired else []
+
+    def lost(self, kind: str, k: int) -> List[Event]:
+        """The plant's sample of ``kind`` for step k is known lost: do not wait for it.
+
+        The node knows it from a gap in the plant publisher's sequence numbers, or its queue
+        overflowing after the step's /clock came. The step runs as soon as it has its other
+        sample, with this one substituted.
+
+        Parameters
+        ----------
+        kind : str
+            TEMPERATURE or FORECAST.
+        k : int
+            The step.
+
+        Returns
+        -------
+        list of Ready
+            The steps that can run now.
+        """
+        own = self._pending[kind]
+        if k <= self.last_k or (k in own and own[k][0] is not None):
+            return []
+        own.setdefault(k, (None, "", None))
+        self._tentative[kind].discard(k)
+        self._seen[kind].add(k)
+        self.log.fault("lost", f"{kind} for step {k} lost before it was taken; the controller "
+                       "substitutes it")
+        return self._collect()
 
     # -- internals ----------------------------------------------------------------------------
     def _arrived_late(self, k: int, received_ns: Optional[int]) -> bool:
@@ -832,6 +956,59 @@ class StepSync:
             nxt = max(nxt, self.clock_k)
         return nxt
 
+    def overflowed(self, kind: str, received_ns: Optional[int]) -> List[Event]:
+        """A queue of ``kind`` dropped messages (a gap in another publisher's sequence numbers).
+
+        If the plant's current step (its last /clock) still lacks its sample of ``kind`` and a
+        message received after that /clock came behind the gap, the plant's sample, published
+        right after its /clock, was among those dropped: it is :meth:`lost`.
+
+        Parameters
+        ----------
+        kind : str
+            TEMPERATURE or FORECAST.
+        received_ns : int or None
+            Receive time of the first message after the gap [ns] (None or 0: unknown).
+
+        Returns
+        -------
+        list of Ready
+            The steps that can run now.
+        """
+        k = self.clock_k
+        if k is None or k <= self.last_k:
+            return []
+        own = self._pending[kind]
+        if k in own and k not in self._tentative[kind]:
+            return []  # the step has the plant's sample
+        clock_ns = self._clock_received.get(k)
+        if received_ns and clock_ns is not None and received_ns < clock_ns:
+            return []  # dropped before the step's /clock: not its sample
+        return self.lost(kind, k)
+
+    def _incomplete(self, j: int) -> bool:
+        """Step j still lacks a sample of a kind (none, or a rejected one that is not final)."""
+        return any(j not in self._pending[kind] or j in self._tentative[kind]
+                   for kind in (TEMPERATURE, FORECAST))
+
+    def _give_up(self, j: int, why: str) -> None:
+        """Stop waiting for step j's missing samples: they are substituted."""
+        missing = [kind for kind in (TEMPERATURE, FORECAST)
+                   if j not in self._pending[kind] or j in self._tentative[kind]]
+        for kind in missing:
+            self._pending[kind].setdefault(j, (None, "", None))
+            self._tentative[kind].discard(j)
+            self._seen[kind].add(j)
+        self._expired.add(j)
+        self.counts.timed_out += 1
+        self.log.fault("deadline", f"step {j}: {why}; {' and '.join(missing)} substituted")
+
+    def _forget_waits(self) -> None:
+        for waiting in self._tentative.values():
+            waiting.clear()
+        self._due.clear()
+        self._expired.clear()
+
     def _ignore(self, reason: str, kind: str, k: int, text: str, recount: bool) -> List[Event]:
         if recount:
             setattr(self.counts, reason, getattr(self.counts, reason) + 1)
@@ -840,7 +1017,7 @@ class StepSync:
 
     def _offer(self, kind: str, k: int, value: Optional[object], frame_id: str,
                problem: Optional[str], received_ns: Optional[int] = None,
-               recount: bool = True) -> List[Event]:
+               recount: bool = True, final: bool = True) -> List[Event]:
         own = self._pending[kind]
         seen = self._seen[kind]
         pending = None if k not in own else own[k][0] is not None
@@ -858,9 +1035,16 @@ class StepSync:
                                 f"{self.last_k}); the history never moves backwards", recount)
         if verdict == REPLACES:
             own[k] = (value, frame_id, received_ns)  # a valid sample replaces a rejected one
+            self._tentative[kind].discard(k)
             return self._collect()
         if verdict == DUPLICATE:
-            return self._ignore("duplicates", kind, k, "a second message for this step", recount)
+            events = self._ignore("duplicates", kind, k, "a second message for this step",
+                                  recount)
+            if pending is False and final and k in self._tentative[kind]:
+                # The plant's own sample, rejected too: no valid one will come.
+                self._tentative[kind].discard(k)
+                events += self._collect()
+            return events
         if verdict == STALE:
             return self._ignore("stale", kind, k, f"it came after the plant's /clock had moved "
                                 f"past step {k} (now {self.clock_k})", recount)
@@ -876,6 +1060,10 @@ class StepSync:
                            "substitutes it")
         own[k] = (value, frame_id, received_ns)
         seen.add(k)
+        if value is None and not final:
+            self._tentative[kind].add(k)  # the slot stays open for a valid sample
+        if k > self.last_k:
+            self._due.setdefault(k, self._now())
         while len(own) > self._pending_limit:
             own.pop(min(own))
         return self._collect()
@@ -885,6 +1073,9 @@ class StepSync:
         t, f = self._pending[TEMPERATURE].get(j), self._pending[FORECAST].get(j)
         if t is None or f is None:
             return False
+        if j not in self._expired and (j in self._tentative[TEMPERATURE]
+                                       or j in self._tentative[FORECAST]):
+            return False  # a rejected sample does not take the slot: wait for a valid one
         if self.clock_k is not None and j > self.clock_k + self.max_ahead:
             return False
         # without receive times, what the /clock processed so far says
@@ -903,6 +1094,11 @@ class StepSync:
         for pending in (temps, fcs):
             for j in [j for j in pending if j <= k]:
                 del pending[j]
+        for waiting in self._tentative.values():
+            waiting.difference_update([j for j in waiting if j <= k])
+        for j in [j for j in self._due if j <= k]:
+            del self._due[j]
+        self._expired.difference_update([j for j in self._expired if j <= k])
         skipped = k - self.last_k - 1 if self.last_k >= 0 else 0
         if skipped:
             self.counts.skipped_steps += skipped

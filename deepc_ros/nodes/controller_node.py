@@ -144,12 +144,12 @@ from deepc_ros.bags.bagfile import BagTruncatedWarning
 from deepc_ros.bags.recorded import bag_namespaces, identification_from_bag
 from deepc_ros.config import STEPS_PER_DAY, ConfigError, ControllerConfig, check_method
 from deepc_ros.control.controller import ClosedLoopController, StepStatus
-from deepc_ros.control.faults import FaultGuard, Ready, StepSync
+from deepc_ros.control.faults import FORECAST, TEMPERATURE, FaultGuard, Ready, StepSync
 from deepc_ros.diagnostics import SequenceGaps, publisher_of
 from deepc_ros.node_params import ControllerNodeParams, parse_schedule  # noqa: F401 (re-exported)
 from deepc_ros.nodes import common as c
 from deepc_ros.nodes.collision import CollisionWatch
-from deepc_ros.nodes.polled import PolledGroup, subscribe, take
+from deepc_ros.nodes.polled import PolledGroup, can_take, subscribe, take
 
 NODE_NAME = "controller"
 RUNTIME_PARAMETERS = ControllerNodeParams.runtime_parameters
@@ -165,6 +165,12 @@ POLL_IDLE_S = 0.5
 POLL_WAITING_S = 0.002
 #: at most this long after the measurement.
 POLL_WAITING_FOR_S = 0.1
+#: A publisher whose node name the graph does not know yet is asked again at its next message,
+#: at most this often [s] (a flood from such a publisher must not cost a graph query each).
+GRAPH_RETRY_S = 0.05
+#: Measurements taken from the queue per wake-up (the rest at the next one): a flood of
+#: foreign ones is drained at take() speed, so the plant's own sample is not pushed out.
+DRAIN_BATCH = 5000
 #: What a transition callback reports as FAILURE (the node stays in its state): a bad value or
 #: an unusable ident_bag, named in the message. Anything else is ERROR (back to unconfigured).
 CONFIGURATION_ERRORS: Tuple[type, ...] = (ConfigError, ParameterException, ValueError)
@@ -216,6 +222,14 @@ class ControllerNode(LifecycleNode):
         self._frame_id = ""
         #: Messages lost before a callback ran, per subscribed topic (publishers' sequence gaps).
         self.gaps = SequenceGaps()
+        #: The same for the other publishers: a gap there shows the queue overflowed.
+        self.foreign_gaps = SequenceGaps()
+        self._paired: set = set()  # endpoint ids of the paired plant's publishers
+        self._others: Dict[bytes, str] = {}  # other publishers' endpoint ids -> node (reported once)
+        self._asked: Dict[bytes, float] = {}  # unnamed publishers -> when the graph was asked
+        self._resolved: Dict[str, str] = {}  # topic -> its fully qualified name
+        self._temperature_sub: Any = None
+        self._overflow: Dict[str, int] = {}  # kind -> receive time after a foreign gap
         self._sim_time_feed = self._own_sim_time()
         self._diag_before: Optional[Dict[str, int]] = None
         self._active = False  # answer the steps (state active)
@@ -418,13 +432,15 @@ class ControllerNode(LifecycleNode):
         # Fault handling (deepc_ros/faults.py): pairing by step, substitution, resynchronisation.
         self.guard = FaultGuard(ctrl)
         self.gaps = SequenceGaps()
+        self.foreign_gaps = SequenceGaps()
         self._diag_before = None
         self._stopped = False
         self.sync = StepSync(config.tf, (config.temperature_min, config.temperature_max),
                              log=self.guard.log, can_run=self.guard.can_run,
                              on_restart=self._on_plant_restart, pending_limit=_PENDING_LIMIT,
                              forecast_ranges=((config.ambient_min, config.ambient_max),
-                                              (config.solar_min, config.solar_max)))
+                                              (config.solar_min, config.solar_max)),
+                             sample_timeout=params.sample_timeout)
         if ctrl.model is not None:
             # Identified before the loop starts (ident_bag): build all four controllers now, not
             # while a lockstep plant waits for a command (a restarted controller must answer
@@ -461,8 +477,11 @@ class ControllerNode(LifecycleNode):
             if polled:  # (else an rclpy that cannot take: a callback each)
                 self._polled_loop.append((sub, handler))
             self._subscriptions_loop.append(sub)
-        self._subscriptions_loop.append(self.create_subscription(
-            Temperature, wire.ZONE_TEMPERATURE, self._on_temperature_message, qos))
+        self._temperature_sub = self.create_subscription(
+            Temperature, wire.ZONE_TEMPERATURE, self._on_temperature_message, qos)
+        self._subscriptions_loop.append(self._temperature_sub)
+        self._resolved = {t: self.resolve_topic_name(t)
+                          for t in (wire.CLOCK, wire.FORECAST, wire.ZONE_TEMPERATURE)}
         self._poll_timer = self.create_timer(POLL_IDLE_S, self._poll_tick,
                                              clock=RosClock(clock_type=ClockType.STEADY_TIME))
 
@@ -473,6 +492,7 @@ class ControllerNode(LifecycleNode):
         for sub in self._subscriptions_loop:
             self.destroy_subscription(sub)
         self._subscriptions_loop = []
+        self._temperature_sub = None
         self._polled_loop = []
         if self._poll_timer is not None:
             self.destroy_timer(self._poll_timer)
@@ -559,18 +579,38 @@ class ControllerNode(LifecycleNode):
         taken.sort(key=lambda t: (t[0], t[1]))  # (/clock first at equal times)
         for _, _, handler, msg, info in taken:
             handler(msg, info)
+        self._check_overflow()
         return len(taken)
 
     def _on_temperature_message(self, msg: Temperature, info: Dict[str, Any]) -> None:
-        """The measurement, after what /clock and forecast brought before it."""
+        """The measurement, after what /clock and forecast brought before it.
+
+        Then every measurement waiting behind it (up to DRAIN_BATCH): a flood of foreign ones
+        costs a take() each, not an executor wake-up each, so the plant's sample stays in the
+        queue; if the queue overflowed anyway after the step's /clock, the plant's sample is
+        known lost (:meth:`StepSync.lost`).
+        """
         self.poll_loop_topics()
         self._on_temperature(msg, info)
+        sub = self._temperature_sub
+        if sub is not None and can_take(sub):
+            for _ in range(DRAIN_BATCH):
+                got = take(sub)
+                if got is None:
+                    break
+                self._on_temperature(*got)
+        self._check_overflow()
         self._waiting_since = time.monotonic()
         self._poll_soon()
 
     def _poll_tick(self) -> None:
-        """The timer: /clock and forecasts that came without a measurement after them."""
+        """The timer: /clock and forecasts that came without a measurement after them.
+
+        And the deadline of a step that waits for a valid sample (``sample_timeout``).
+        """
         self.poll_loop_topics()
+        if self._taking_in:
+            self._handle(self.sync.expire())
         self._poll_soon()
 
     def _poll_soon(self) -> None:
@@ -582,9 +622,14 @@ class ControllerNode(LifecycleNode):
         timer = self._poll_timer
         if timer is None:
             return
+        now = time.monotonic()
         waiting = (self.sync is not None and self.sync.waiting()
-                   and time.monotonic() - self._waiting_since < POLL_WAITING_FOR_S)
-        period = int((POLL_WAITING_S if waiting else POLL_IDLE_S) * 1e9)
+                   and now - self._waiting_since < POLL_WAITING_FOR_S)
+        period_s = POLL_WAITING_S if waiting else POLL_IDLE_S
+        deadline = self.sync.next_deadline() if self.sync is not None else None
+        if deadline is not None:  # wake up at a waiting step's deadline
+            period_s = min(period_s, max(deadline - now, POLL_WAITING_S))
+        period = int(period_s * 1e9)
         if period != timer.timer_period_ns:
             timer.timer_period_ns = period
             timer.reset()
@@ -605,12 +650,77 @@ class ControllerNode(LifecycleNode):
         source._clock_sub = None
         return source.clock_callback
 
+    # -- the source check: only the paired plant's messages are used ------------------------
+    def _paired_with(self, topic: str, info: Optional[Dict[str, Any]]
+                     ) -> Tuple[Optional[bool], Optional[bytes], Optional[int]]:
+        """(from the paired plant?, publisher gid, sequence number) of one message.
+
+        True: a publisher of the node ``plant_name`` in this node's namespace (by its endpoint
+        id, looked up in the graph once per publisher); False: any other, or one whose node
+        name the graph does not know yet (asked again at its next message, at most every
+        GRAPH_RETRY_S); None: no endpoint id from this middleware, or ``plant_name`` empty
+        (the step and value checks remain, as the plant does for commands).
+        """
+        gid, seq = publisher_of(info)
+        name = self.params.plant_name if self.params is not None else ""
+        if gid is None or not name:
+            return None, gid, seq
+        if gid in self._paired:
+            return True, gid, seq
+        if gid in self._others:
+            return False, gid, seq
+        now = time.monotonic()
+        if now - self._asked.get(gid, -GRAPH_RETRY_S) < GRAPH_RETRY_S:
+            return False, gid, seq
+        self._asked[gid] = now
+        own = self.get_namespace()
+        for pub in self.get_publishers_info_by_topic(self._resolved.get(topic, topic)):
+            ident = bytes(pub.endpoint_gid)
+            if pub.node_name == name and pub.node_namespace == own:
+                self._paired.add(ident)
+            elif pub.node_name == wire.NODE_NAME_UNKNOWN:
+                continue  # its name follows the endpoint's discovery: not judged yet
+            elif ident not in self._others:
+                who = f"{pub.node_namespace.rstrip('/')}/{pub.node_name}"
+                self._others[ident] = who
+                self.get_logger().warning(
+                    f"another publisher on {self._resolved.get(topic, topic)}: node {who}; its "
+                    f"messages are ignored (the paired plant is {own.rstrip('/')}/{name})")
+        if gid in self._paired:
+            self._asked.pop(gid, None)
+            return True, gid, seq
+        return False, gid, seq
+
+    def _foreign(self, kind: str, topic: str, gid: Optional[bytes], seq: Optional[int],
+                 info: Optional[Dict[str, Any]]) -> None:
+        """Count a message that is not the paired plant's; note a gap in its sequence."""
+        self.sync.foreign(kind, self._others.get(gid, "a publisher not (yet) named in the graph")
+                          if gid is not None else "an unknown publisher")
+        if self.foreign_gaps.observe(topic, gid, seq) > 0:
+            # The queue dropped messages: the plant's sample may have been among them.
+            self._overflow[kind] = self._received(info) or 0
+
+    def _check_overflow(self) -> None:
+        """After a queue was drained: a plant sample missing behind an overflow is lost."""
+        while self._overflow and self._taking_in:
+            kind, received_ns = self._overflow.popitem()
+            self._handle(self.sync.overflowed(kind, received_ns))
+
     def _on_clock(self, msg: Clock, info: Optional[Dict[str, Any]] = None) -> None:
+        if self.sync is None:  # unconfigured: /clock only feeds the sim time
+            if self._sim_time_feed is not None:
+                self._sim_time_feed(msg)
+            return
+        paired, gid, seq = self._paired_with(wire.CLOCK, info)
+        if paired is False:
+            if self._taking_in:
+                self._foreign("/clock", wire.CLOCK, gid, seq, info)
+            return  # another node's time never moves this node's
         if self._sim_time_feed is not None:
             self._sim_time_feed(msg)
         if not self._taking_in:
             return
-        self.gaps.observe(wire.CLOCK, *publisher_of(info))
+        self.gaps.observe(wire.CLOCK, gid, seq)
         ns = int(msg.clock.sec) * 1_000_000_000 + int(msg.clock.nanosec)
         self._handle(self.sync.clock(ns // wire.NS_PER_STEP if ns >= 0 else None,
                                      self._received(info)))
@@ -618,18 +728,27 @@ class ControllerNode(LifecycleNode):
     def _on_temperature(self, msg: Temperature, info: Optional[Dict[str, Any]] = None) -> None:
         if not self._taking_in:
             return
-        self.gaps.observe(wire.ZONE_TEMPERATURE, *publisher_of(info))
+        paired, gid, seq = self._paired_with(wire.ZONE_TEMPERATURE, info)
+        if paired is False:
+            self._foreign(TEMPERATURE, wire.ZONE_TEMPERATURE, gid, seq, info)
+            return
+        self.gaps.observe(wire.ZONE_TEMPERATURE, gid, seq)
         k = wire.step_of_stamp(msg.header.stamp.sec, msg.header.stamp.nanosec)
         self._handle(self.sync.temperature(k, msg.temperature, msg.header.frame_id,
-                                           self._received(info)))
+                                           self._received(info), final=bool(paired)))
 
     def _on_forecast(self, msg: Forecast,
                      info: Optional[Dict[str, Any]] = None) -> None:
         if not self._taking_in:
             return
-        self.gaps.observe(wire.FORECAST, *publisher_of(info))
+        paired, gid, seq = self._paired_with(wire.FORECAST, info)
+        if paired is False:
+            self._foreign(FORECAST, wire.FORECAST, gid, seq, info)
+            return
+        self.gaps.observe(wire.FORECAST, gid, seq)
         k, data, problem = c.read_forecast(msg, self.config.tf)
-        self._handle(self.sync.forecast(k, data, problem, self._received(info)))
+        self._handle(self.sync.forecast(k, data, problem, self._received(info),
+                                        final=bool(paired)))
 
     def _on_plant_restart(self, k: int, previous: int) -> None:
         self.last_k = -1

@@ -36,6 +36,16 @@ Parameters (the fields of :class:`deepc_ros.node_params.RecorderNodeParams`, dec
 ``chunk_size`` (int, bytes), ``flush_interval`` (double, s), ``metadata_interval`` (double, s)
     Passed to :class:`deepc_ros.bags.bagfile.BagWriter`; a SIGKILL loses about ``flush_interval``.
 
+Who sent each message: every message goes into the MCAP channel of its publisher (one channel
+per topic and publishing node, :meth:`deepc_ros.bags.bagfile.BagWriter.add_publisher`; the
+channel's metadata ``publisher`` is the node's fully qualified name, ``publisher_gid`` its
+endpoint id), so the bag keeps everything on the wire and the bag tools can tell the loop's own
+messages from anyone else's (:attr:`deepc_ros.bags.bagfile.BagMessage.publisher`). A publisher
+whose node name the graph does not know yet is asked again (at most every ``NAME_RETRY_S``);
+its messages wait meanwhile, at most ``NAME_WAIT_S`` (then, and at the stop, they are written
+on a channel with an empty ``publisher``). A message without a publisher id goes to the topic's
+first channel (no ``publisher``). ``metadata.yaml`` lists each topic once.
+
 Stop with SIGINT or SIGTERM: every queue is drained of what had arrived before the signal
 (``drain_timeout``; a loop that goes on publishing does not keep the recorder), the bag is finished
 (MCAP summary, final ``metadata.yaml``) and ``received N, written N, lost L`` is printed per
@@ -63,7 +73,7 @@ from __future__ import annotations
 import sys
 import time
 from datetime import datetime
-from typing import Any, Dict, List, Optional, Sequence
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -96,6 +106,10 @@ POLL_IDLE_FACTOR = 8
 #: The drain ends after at least this long [s] (and three spins) with nothing that had arrived
 #: before the stop.
 DRAIN_QUIET_S = 0.06
+#: A publisher the graph has not named yet is looked up again at most this often [s] ...
+NAME_RETRY_S = 0.05
+#: ... and its messages wait at most this long [s] for its name (then: written unnamed).
+NAME_WAIT_S = 2.0
 
 
 def _qos_as_dict(qos: QoSProfile) -> Dict[str, Any]:
@@ -164,6 +178,11 @@ class RecorderNode(Node):
                                                lambda: self.get_namespace().strip("/") or "all")
         self._skipped: set = set()  # topics that cannot be recorded (warned once)
         self._recorded_subs: Dict[str, Any] = {}
+        # (topic, publisher gid) -> its channel; publishers not named yet -> their messages
+        self._channels: Dict[Tuple[str, bytes], int] = {}
+        self._unnamed: Dict[Tuple[str, bytes], List[Tuple[bytes, int, int, int]]] = {}
+        self._unnamed_since: Dict[Tuple[str, bytes], float] = {}
+        self._asked: Dict[Tuple[str, bytes], float] = {}
         # Read in batches by a timer (no executor wake-up per message), or a callback each.
         self._polled = PolledGroup() if p.poll_period > 0 else None
         self._poll_timer = None
@@ -194,6 +213,8 @@ class RecorderNode(Node):
     def _discover(self) -> None:
         if self._bag.failed:
             return  # the bag stopped on a write error; main() reports it and exits
+        if self._unnamed:
+            self._write_unnamed()
         for topic, types in self.get_topic_names_and_types():
             if topic in self._recorded_subs or topic in self._skipped:
                 continue
@@ -280,6 +301,8 @@ class RecorderNode(Node):
         At most :data:`POLL_BATCH` per topic and call, so that one flooded topic cannot hold the
         others (and the flush timer) up; the next poll takes the rest.
         """
+        if self._unnamed:
+            self._write_unnamed()
         if self._polled is None:
             return 0
         taken = 0
@@ -310,10 +333,60 @@ class RecorderNode(Node):
         sequence = (full_sequence or 0) & 0xFFFFFFFF
         if source_ns > 0 and topic not in self._latched:
             self._lag_ns = max(self._lag_ns, now_ns - source_ns)  # until written
-        self._bag.write(topic, data, received_ns, source_ns if source_ns > 0 else received_ns,
-                        sequence)
         if self._stop_ns is not None and received_ns <= self._stop_ns:
             self._taken_before_stop += 1
+        record = (data, received_ns, source_ns if source_ns > 0 else received_ns, sequence)
+        if gid is None:  # no publisher id from the middleware: the topic's channel
+            self._bag.write(topic, *record)
+            return
+        key = (topic, gid)
+        channel = self._channels.get(key)
+        if channel is None and key not in self._unnamed:
+            channel = self._channel_of(key)
+        if channel is None:  # its node has no name in the graph yet: the message waits
+            self._unnamed.setdefault(key, []).append(record)
+            self._unnamed_since.setdefault(key, time.monotonic())
+            return
+        self._bag.write(channel, *record)
+
+    def _channel_of(self, key: Tuple[str, bytes], final: bool = False) -> Optional[int]:
+        """The channel of a publisher (registered once its node is named), or None: not yet.
+
+        The graph is asked at most every NAME_RETRY_S per publisher; after NAME_WAIT_S, or with
+        ``final``, a publisher still unnamed gets a channel with an empty name.
+        """
+        topic, gid = key
+        now = time.monotonic()
+        name: Optional[str] = None
+        if final or now - self._asked.get(key, -NAME_RETRY_S) >= NAME_RETRY_S:
+            self._asked[key] = now
+            for pub in self.get_publishers_info_by_topic(topic):
+                if bytes(pub.endpoint_gid) == gid and pub.node_name != wire.NODE_NAME_UNKNOWN:
+                    name = f"{pub.node_namespace.rstrip('/')}/{pub.node_name}"
+                    break
+        if name is None:
+            if not final and now - self._unnamed_since.get(key, now) < NAME_WAIT_S:
+                return None
+            name = ""
+        try:
+            channel = self._bag.add_publisher(topic, name, gid.hex())
+        except BagError:
+            if self._bag.failed:
+                return None  # a write error (disk full): main() reports it and exits
+            raise
+        self._channels[key] = channel
+        self._asked.pop(key, None)
+        return channel
+
+    def _write_unnamed(self, final: bool = False) -> None:
+        """Write the waiting messages of every publisher that has a name now (all, ``final``)."""
+        for key in list(self._unnamed):
+            channel = self._channel_of(key, final)
+            if channel is None:
+                continue
+            for record in self._unnamed.pop(key):
+                self._bag.write(channel, *record)
+            self._unnamed_since.pop(key, None)
 
     def diagnostic_report(self) -> diagnostics.Report:
         """This period's health (levels: :mod:`deepc_ros.diagnostics`); resets the lag."""
@@ -387,6 +460,11 @@ class RecorderNode(Node):
 
     def finish(self) -> List[str]:
         """Close the bag and return the summary lines (per topic, then the total)."""
+        if self._unnamed and not self._bag.failed:
+            try:
+                self._write_unnamed(final=True)
+            except BagError:
+                pass  # a write error: reported by write_error() like any other
         self._bag.close()
         counts = self._bag.counts
         lines = []

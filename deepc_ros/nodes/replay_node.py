@@ -3,7 +3,7 @@
 """Replay node ``replay``: publishes a recorded bag again, like ``ros2 bag play``.
 
     replay_node BAG [--rate R] [--topics T ...] [--loop] [--start S] [--duration D]
-                    [--clock auto|log|off] [--wait-subscribers N | --no-wait]
+                    [--clock auto|log|off] [--wait-subscribers N | --no-wait] [--wait-all]
                     [--wait-for NODE ...] [--wait-timeout S] [--delay S] [--qos-depth N]
                     [--ros-args ...]
 
@@ -16,15 +16,18 @@ simulation time) is replayed as it is; without one, or with ``--clock log``, the
 publishes ``/clock`` from the recorded log times, before every message and at ``--clock-hz``
 while it waits, so that ``use_sim_time`` nodes follow the recording.
 
-Before the first message the node waits until the writer of every replayed topic has matched
-``--wait-subscribers`` subscribers (default 1; the publisher's matched count, not the graph:
-what a writer publishes before it matched a volatile reader never reaches that reader), and,
-with ``--wait-for recorder``, until that node subscribes to every replayed topic; then
-``WAIT_SETTLE_S`` for the reader's side of the match, then ``--delay`` seconds (before every
-pass, as ``ros2 bag play --delay``). The log-time ``/clock`` is not waited for. After
-``--wait-timeout`` seconds (default 10) without a match it exits 1 with a message naming the
-topics and publishes nothing; ``--no-wait`` publishes at once (the first messages may then
-reach nobody).
+Before the first message the node waits until the writer of at least one replayed topic (of
+the ``--topics`` named, if given: only those are replayed) has matched ``--wait-subscribers``
+subscribers (default 1; the publisher's matched count, not the graph: what a writer publishes
+before it matched a volatile reader never reaches that reader), then plays every replayed
+topic, those without a subscriber too, as ``ros2 bag play`` plays to whoever listens; with
+``--wait-all``, until every replayed topic has (the strict wait: a subscriber of a few topics
+only keeps it waiting). With ``--wait-for recorder`` it also waits until that node subscribes
+to every replayed topic; then ``WAIT_SETTLE_S`` for the reader's side of the match, then
+``--delay`` seconds (before every pass, as ``ros2 bag play --delay``). The log-time ``/clock``
+is not waited for. After ``--wait-timeout`` seconds (default 10) without the match it exits 1
+with a message naming the topics and publishes nothing; ``--no-wait`` publishes at once (the
+first messages may then reach nobody).
 
 The window (``--start``, ``--duration`` in recorded seconds from the bag's first message) is
 read into memory before rclpy starts, so a bad bag fails before anything is published: exit 2
@@ -73,8 +76,10 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     p.add_argument("--wait-for", nargs="+", default=[], metavar="NODE",
                    help="also wait until these nodes subscribe to every replayed topic")
     p.add_argument("--wait-subscribers", type=int, default=None, metavar="N",
-                   help="before the first message, wait until every replayed topic has N "
-                        "matched subscribers (default 1)")
+                   help="before the first message, wait until a replayed topic (with "
+                        "--wait-all: every one) has N matched subscribers (default 1)")
+    p.add_argument("--wait-all", action="store_true",
+                   help="wait until every replayed topic has its matched subscribers, not one")
     p.add_argument("--no-wait", action="store_true",
                    help="publish at once, matched or not (subscribers may miss the start)")
     p.add_argument("--wait-timeout", type=float, default=10.0, metavar="S",
@@ -92,6 +97,8 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
         p.error("--qos-depth must be >= 1 and --clock-hz > 0")
     if args.no_wait and args.wait_subscribers is not None:
         p.error("--no-wait and --wait-subscribers contradict each other: give one of them")
+    if args.no_wait and args.wait_all:
+        p.error("--no-wait and --wait-all contradict each other: give one of them")
     if args.wait_subscribers is None:
         args.wait_subscribers = 0 if args.no_wait else 1
     elif args.wait_subscribers < 1:
@@ -173,6 +180,10 @@ class Player:
         discovered = {t: len(self.node.get_subscriptions_info_by_topic(t))
                       for t, n in matched.items() if n < wanted}
         return unmatched_topics(matched, discovered, wanted)
+
+    def any_matched(self, wanted: int) -> bool:
+        """Whether at least one replayed topic has ``wanted`` matched subscribers."""
+        return any(pub.get_subscription_count() >= wanted for pub in self.publishers.values())
 
     def missing(self, nodes: Sequence[str]) -> List[str]:
         """``node: topic`` for every awaited node that does not yet subscribe to a topic."""
@@ -296,18 +307,25 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             # One timeout for both waits. The writers' matched counts are what decides: a
             # node in the graph is not yet a matched reader, and what a writer publishes
             # before it matched a volatile reader never reaches that reader.
+            def matched() -> bool:
+                if not args.wait_subscribers:
+                    return True
+                if args.wait_all:
+                    return not player.unmatched(args.wait_subscribers)
+                return player.any_matched(args.wait_subscribers)
+
             def ready() -> bool:
-                return (not (args.wait_subscribers and player.unmatched(args.wait_subscribers))
-                        and not (args.wait_for and player.missing(args.wait_for)))
+                return matched() and not (args.wait_for and player.missing(args.wait_for))
 
             if not wait_until(executor, ready, args.wait_timeout, stop):
                 if not stop.is_set():
                     unmatched = (player.unmatched(args.wait_subscribers)
-                                 if args.wait_subscribers else [])
+                                 if not matched() else [])
                     missing = player.missing(args.wait_for) if args.wait_for else []
                     what = ([f"{len(unmatched)} of {len(player.publishers)} replayed topics "
                              f"without {args.wait_subscribers} matched subscriber"
-                             f"{'s' if args.wait_subscribers > 1 else ''}: "
+                             f"{'s' if args.wait_subscribers > 1 else ''}"
+                             f"{' (--wait-all)' if args.wait_all else ''}: "
                              f"{', '.join(unmatched)}"] if unmatched else [])
                     what += [f"not subscribed by --wait-for: {', '.join(missing)}"] \
                         if missing else []

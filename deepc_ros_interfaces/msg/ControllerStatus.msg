@@ -57,7 +57,7 @@ uint64 fallbacks
 uint64 consecutive_fallbacks
 # Steps that raised an error (no command was sent for them).
 uint64 failed_steps
-# Messages not used as they came: the sum of the five reasons below.
+# Messages not used as they came: the sum of the five reasons below and foreign.
 uint64 bad_messages
 # Temperatures not finite, outside the physical range, or stamped off the 600 s grid.
 uint64 rejected_temperatures
@@ -88,3 +88,9 @@ uint64 nonfinite_commands
 # Messages lost before their callback ran (gaps in each publisher's sequence numbers on the
 # subscribed topics: /clock, zone_temperature, forecast).
 uint64 lost_messages
+# /clock, measurements and forecasts from a publisher other than the paired plant (the node
+# plant_name of the controller's namespace): never used.
+uint64 foreign
+# Steps run at their deadline (sample_timeout after their /clock) without a valid measurement
+# or forecast from the plant: the missing sample was substituted.
+uint64 timed_out
