@@ -68,6 +68,12 @@
     ack_timeout: 60.0            # s on stop to wait for every subscriber (recorder) to acknowledge
     # stop (exit 3) when another live node of this name publishes this controller's topics
     collision_check: true
+    # the node (in the controller's namespace) whose /clock, measurements and forecasts are
+    # used; empty: any publisher
+    plant_name: plant
+    # s a step waits, after its /clock, for a valid sample of its plant before substituting
+    # (keep it below the plant's command_timeout)
+    sample_timeout: 2.0
     # configure and activate at start; false: a managed node that waits unconfigured for its
     # lifecycle transitions (`deepc-ros lifecycle /controller configure`)
     autostart: true

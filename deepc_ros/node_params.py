@@ -488,7 +488,7 @@ class PlantNodeParams:
     """W; the heater's lowest power: a command below it is rejected, never applied"""
     actuator_max: float = 600.0
     """W; the heater's highest power: a command above it is rejected, never applied"""
-    controller_name: str = "controller"
+    controller_name: str = wire.CONTROLLER_NODE
     """the node (in the plant's namespace) whose commands are applied; empty: any publisher"""
     collision_check: bool = True
     """stop (exit 3) when another live node of this name publishes this plant's topics"""
@@ -547,7 +547,7 @@ class ControllerNodeParams:
     """s on stop to wait for every subscriber (recorder) to acknowledge"""
     collision_check: bool = True
     """stop (exit 3) when another live node of this name publishes this controller's topics"""
-    plant_name: str = "plant"
+    plant_name: str = wire.PLANT_NODE
     """the node (in the controller's namespace) whose /clock, measurements and forecasts are
     used; empty: any publisher"""
     sample_timeout: float = 2.0

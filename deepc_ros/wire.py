@@ -43,7 +43,7 @@ __all__ = [
     "ZONE_TEMPERATURE", "ZONE_TEMPERATURE_TRUE", "DISTURBANCE", "FORECAST", "CLOCK",
     "HEATING_POWER", "REFERENCE", "STATUS", "PLANNED_OUTPUT", "PLANNED_INPUT", "WEATHER_SOURCE",
     "DIAGNOSTICS", "APPLIED_INPUT",
-    "PLANT_TOPICS", "CONTROLLER_TOPICS", "LOOP_TOPICS", "RUN_TOPICS", "TOPIC_TYPES",
+    "PLANT_NODE", "CONTROLLER_NODE", "PLANT_TOPICS", "CONTROLLER_TOPICS", "LOOP_TOPICS", "RUN_TOPICS", "TOPIC_TYPES",
     "FORECAST_COLUMNS", "PLANNED_OUTPUT_COLUMNS", "PLANNED_INPUT_COLUMNS",
     "LOOP_QOS_DEPTH", "RECORDER_QOS_DEPTH", "base_name", "zone_topic", "message_class",
     "message_type",
@@ -84,6 +84,10 @@ DIAGNOSTICS = "/diagnostics"
 #: The node name the ROS graph gives an endpoint whose node is not known yet (rmw's placeholder:
 #: the names come in a message of their own, after the endpoints' discovery).
 NODE_NAME_UNKNOWN = "_NODE_NAME_UNKNOWN_"
+#: The loop's node names (each node's default; the plant's ``controller_name`` and the
+#: controller's ``plant_name`` default to the other's).
+PLANT_NODE = "plant"
+CONTROLLER_NODE = "controller"
 #: What the plant publishes, in the order it publishes them each step (the applied input of
 #: step k after the step's command, before step k + 1's /clock).
 PLANT_TOPICS = (CLOCK, DISTURBANCE, FORECAST, ZONE_TEMPERATURE_TRUE, ZONE_TEMPERATURE,

@@ -34,7 +34,8 @@ from deepc_ros import methods
 from deepc_ros import params
 from deepc_ros.bags.bagfile import BagError, BagTruncatedWarning
 from deepc_ros.bags.kpi import weather_text
-from deepc_ros.bags.recorded import (RecordedRun, check_output_outside, finite_list,
+from deepc_ros.bags.recorded import (RecordedRun, add_loop_node_arguments, check_output_outside,
+                                     finite_list,
                                      identification_from_bag, identification_from_run, read_run,
                                      skipped_text, write_json)
 from deepc_ros.config import ConfigError, ControllerConfig, to_dict
@@ -316,6 +317,7 @@ def parse_args(argv: Optional[Sequence[str]]) -> argparse.Namespace:
     p.add_argument("--steps", action="store_true", help="print every step")
     p.add_argument("--namespace", default=None, help="the run's namespace if the bag holds "
                    "several (its params-file sections are those of NAMESPACE/controller)")
+    add_loop_node_arguments(p)
     return p.parse_args(argv)
 
 
@@ -348,8 +350,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", BagTruncatedWarning)  # printed from notes below
             run = read_run(args.bag, need=(STATUS, ZONE_TEMPERATURE), forecasts=True, plans=True,
-                           namespace=args.namespace, config=cfg)
-            ident = (identification_from_bag(args.ident_bag, args.namespace) if args.ident_bag
+                           namespace=args.namespace, config=cfg, plant_name=args.plant_name,
+                           controller_name=args.controller_name)
+            ident = (identification_from_bag(args.ident_bag, args.namespace, args.plant_name,
+                                             args.controller_name) if args.ident_bag
                      else identification_from_run(run))
         for note in run.notes:
             print(f"deepc-ros evaluate: warning: {note}", file=sys.stderr)

@@ -25,7 +25,8 @@ from typing import Any, Dict, List, Optional, Sequence
 import numpy as np
 
 from deepc_ros.bags.bagfile import BagError, BagTruncatedWarning
-from deepc_ros.bags.recorded import (RecordedRun, bag_namespaces, check_output_outside, read_run,
+from deepc_ros.bags.recorded import (RecordedRun, add_loop_node_arguments, bag_namespaces,
+                                     check_output_outside, read_run,
                                      skipped_text, write_json)
 from deepc_ros.config import DT_S
 from deepc_ros.metrics import COMFORT_BAND_K, FIELD_KPI_KEYS, settle_steps, summarize, time_ratio
@@ -573,6 +574,7 @@ def parse_args(argv: Optional[Sequence[str]]) -> argparse.Namespace:
                         "(default 3)")
     p.add_argument("--namespace", default=None, help="one zone's namespace (e.g. /zone_02); "
                    "default: a bag with several zones gets a row per zone and the total")
+    add_loop_node_arguments(p)
     args = p.parse_args(argv)
     if len(args.bags) > 2:
         p.error("give one bag, or two to compare")
@@ -612,7 +614,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         for bag in args.bags:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", BagTruncatedWarning)  # printed from notes below
-                run = read_run(bag, namespace=args.namespace)
+                run = read_run(bag, namespace=args.namespace, plant_name=args.plant_name,
+                               controller_name=args.controller_name)
             for note in run.notes:
                 print(f"deepc-ros kpi: warning: {note}", file=sys.stderr)
             runs.append(run)
@@ -647,7 +650,8 @@ def _main_zones(args: argparse.Namespace, spaces: List[str]) -> int:
         for ns in spaces:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", BagTruncatedWarning)
-                runs[ns] = read_run(args.bags[0], namespace=ns)
+                runs[ns] = read_run(args.bags[0], namespace=ns, plant_name=args.plant_name,
+                                    controller_name=args.controller_name)
             for note in runs[ns].notes:
                 print(f"deepc-ros kpi: warning: {ns}: {note}", file=sys.stderr)
     except BagError as exc:

@@ -40,16 +40,18 @@ from deepc_ros.control.faults import (ACCEPTED, AHEAD, DUPLICATE, MAX_AHEAD, NOT
                                       forecast_of_message, forecast_problem,
                                       temperature_problem)
 from deepc_ros.control.identification import IdentificationData, IdentificationError
-from deepc_ros.wire import (APPLIED_COMMAND, APPLIED_INPUT, APPLIED_REASONS, CLOCK, FORECAST,
-                            HEATING_POWER, LEGACY_TOPIC_TYPES, PHASE_IDENTIFICATION, PLANNED_OUTPUT,
-                            STATUS, STATUS_FALLBACK, STATUS_METHOD, STATUS_PHASE, STATUS_REFERENCE,
-                            STATUS_SOLVE_MS, STATUS_STEP, STATUS_U, TOPIC_TYPES, WEATHER_SOURCE,
-                            ZONE_TEMPERATURE, ZONE_TEMPERATURE_TRUE, base_name, parse_step_label,
-                            status_dict, step_of_stamp_ns, zone_topic)
+from deepc_ros.wire import (APPLIED_COMMAND, APPLIED_INPUT, APPLIED_REASONS, CLOCK,
+                            CONTROLLER_NODE, FORECAST, HEATING_POWER, LEGACY_TOPIC_TYPES,
+                            PHASE_IDENTIFICATION, PLANNED_OUTPUT, PLANT_NODE, PLANT_TOPICS,
+                            RUN_TOPICS, STATUS, STATUS_FALLBACK, STATUS_METHOD, STATUS_PHASE,
+                            STATUS_REFERENCE, STATUS_SOLVE_MS, STATUS_STEP, STATUS_U, TOPIC_TYPES,
+                            WEATHER_SOURCE, ZONE_TEMPERATURE, ZONE_TEMPERATURE_TRUE, base_name,
+                            parse_step_label, status_dict, step_of_stamp_ns, zone_topic)
 
 __all__ = [
     "RecordedRun", "read_run", "identification_from_run", "identification_from_bag",
-    "bag_namespaces", "finite_list", "write_json", "check_output_outside", "skipped_text",
+    "bag_namespaces", "add_loop_node_arguments", "finite_list", "write_json",
+    "check_output_outside", "skipped_text",
 ]
 
 PathLike = Union[str, Path]
@@ -199,7 +201,9 @@ def _stamp_ns(msg: Any) -> int:
 def read_run(path: PathLike, *, need: Sequence[str] = (STATUS, ZONE_TEMPERATURE_TRUE,
                                                        ZONE_TEMPERATURE),
              forecasts: bool = False, namespace: Optional[str] = None,
-             plans: bool = False, config: Optional[ControllerConfig] = None) -> RecordedRun:
+             plans: bool = False, config: Optional[ControllerConfig] = None,
+             plant_name: str = PLANT_NODE,
+             controller_name: str = CONTROLLER_NODE) -> RecordedRun:
     """Read a recorder bag (folder or bare ``.mcap``) into a :class:`RecordedRun`.
 
     ``need`` names the topics (base names) without which the bag cannot serve; a bag without
@@ -223,6 +227,10 @@ def read_run(path: PathLike, *, need: Sequence[str] = (STATUS, ZONE_TEMPERATURE_
     config : ControllerConfig or None
         The run's controller parameters whose fault rules apply (temperature_min/max,
         ambient/solar ranges); None: the core's defaults.
+    plant_name, controller_name : str
+        The loop's nodes (the controller's ``plant_name``, the plant's ``controller_name``),
+        in the namespace of the loop's topics: in a bag that records who published each message,
+        only theirs are used (see Notes).
 
     Returns
     -------
@@ -255,9 +263,17 @@ def read_run(path: PathLike, *, need: Sequence[str] = (STATUS, ZONE_TEMPERATURE_
     (``ahead``); per step the first one that fits the loop (not held: the power of the step's
     status; held: the power applied to the step before), else the first; the others are ``foreign``
     if they do not fit, else ``duplicate``. Messages of another type than the topic's, or that do
-    not decode, are skipped too. A bag does not record who published a message: a plausible foreign
-    message that comes *before* the loop's own is taken, as the controller (for its inputs) takes
-    it.
+    not decode, are skipped too.
+
+    Who published: where the bag records each message's publisher (the recorder's channel per
+    publisher, :attr:`~deepc_ros.bags.bagfile.BagMessage.publisher`), the plant's topics are read
+    only from the node ``<namespace>/<plant_name>`` and the controller's from
+    ``<namespace>/<controller_name>``, as the controller and the plant use only each other's
+    messages; every other publisher's messages are skipped as ``foreign`` (those of a publisher
+    the recorder never saw named too), so foreign traffic on the wire does not change a figure.
+    A topic none of whose messages comes from the expected node (other node names, or a bag
+    that does not record publishers) is read from every publisher, with a note where publishers
+    are recorded: a plausible foreign message that comes *before* the loop's own is then taken.
     """
     reader = BagReader(path, warn=False)  # our own warning below counts steps, not messages
     roles: Dict[str, str] = {}
@@ -289,7 +305,9 @@ def read_run(path: PathLike, *, need: Sequence[str] = (STATUS, ZONE_TEMPERATURE_
               if reader.topics[topic].type == LEGACY_TOPIC_TYPES.get(role)
               and LEGACY_TOPIC_TYPES[role] != TOPIC_TYPES[role]}
     skipped: Dict[str, Dict[str, int]] = {}
-    received = _received_by_role(reader, by_topic, skipped)
+    notes: List[str] = []
+    received = _received_by_role(reader, by_topic, skipped,
+                                 _loop_publishers(by_topic, plant_name, controller_name), notes)
     cfg = config if config is not None else ControllerConfig()
     filters: Dict[str, StepAdmission] = {}
 
@@ -411,7 +429,7 @@ def read_run(path: PathLike, *, need: Sequence[str] = (STATUS, ZONE_TEMPERATURE_
     run = RecordedRun(path=Path(path), truncated=reader.truncated,
                       message_count=reader.message_count, topics=roles, k=ks,
                       status=[status[int(k)] for k in ks], y_true=y_true, y_measured=y_meas,
-                      forecast=fc, skipped=skipped,
+                      forecast=fc, skipped=skipped, notes=notes,
                       weather_source=_weather_source(received.get(WEATHER_SOURCE, [])))
     run.held = _held_steps(meas_pub, status_pub, command_pub or [],
                            have_commands=HEATING_POWER in roles, truncated=reader.truncated,
@@ -442,16 +460,63 @@ def _find_clock(reader: BagReader, namespace: Optional[str]) -> Optional[str]:
     return matches[0] if len(matches) == 1 else None
 
 
+def add_loop_node_arguments(parser: Any) -> None:
+    """The ``--plant-name`` and ``--controller-name`` options of the bag tools (:func:`read_run`).
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The tool's parser.
+    """
+    parser.add_argument("--plant-name", default=PLANT_NODE, metavar="NODE",
+                        help="the loop's plant node (the controller's plant_name); only its "
+                             f"messages are read where the bag names publishers (default "
+                             f"{PLANT_NODE})")
+    parser.add_argument("--controller-name", default=CONTROLLER_NODE, metavar="NODE",
+                        help="the loop's controller node (the plant's controller_name; default "
+                             f"{CONTROLLER_NODE})")
+
+
+def _loop_publishers(by_topic: Dict[str, str], plant_name: str,
+                     controller_name: str) -> Dict[str, str]:
+    """Topic -> the fully qualified node that publishes it in the loop (its namespace's)."""
+    plant_roles = {base_name(t) for t in PLANT_TOPICS + RUN_TOPICS}
+    out = {}
+    for topic, role in by_topic.items():
+        name = plant_name if base_name(role) in plant_roles else controller_name
+        if name:
+            out[topic] = f"{topic.rsplit('/', 1)[0]}/{name}"
+    return out
+
+
 def _received_by_role(reader: BagReader, by_topic: Dict[str, str],
-                      skipped: Dict[str, Dict[str, int]]) -> Dict[str, List[Any]]:
+                      skipped: Dict[str, Dict[str, int]],
+                      publishers: Optional[Dict[str, str]] = None,
+                      notes: Optional[List[str]] = None) -> Dict[str, List[Any]]:
     """Role -> [(log time, publish time, decoded message)] in log-time order.
 
     A message of another type than its topic's, or one that does not decode, is counted in
-    ``skipped``.
+    ``skipped``; so is one whose recorded publisher is not the topic's node in ``publishers``
+    (``foreign``), on a topic where that node's messages are recorded (see :func:`read_run`).
     """
+    publishers = publishers or {}
+    # Topics whose expected node published something here: only its messages count there.
+    messages: List[BagMessage] = list(reader.messages(list(by_topic)))
+    named: Dict[str, set] = {}
+    for message in messages:
+        named.setdefault(message.topic, set()).add(message.publisher)
+    checked = {t for t, who in publishers.items() if who in named.get(t, ())}
+    if notes is not None:
+        for topic in sorted(set(publishers) - checked):
+            others = sorted(p for p in named.get(topic, ()) if p)
+            if others:
+                notes.append(f"{topic}: no message from {publishers[topic]} (published by "
+                             f"{', '.join(others)}); every publisher's messages are read")
     out: Dict[str, List[Any]] = {}
-    message: BagMessage
-    for message in reader.messages(list(by_topic)):
+    for message in messages:
+        if message.topic in checked and message.publisher != publishers[message.topic]:
+            _count(skipped, message.topic, "foreign")
+            continue
         role = by_topic[message.topic]
         want = reader.topics[message.topic].type
         if message.type_name and want and message.type_name != want:
@@ -752,8 +817,9 @@ def bag_namespaces(path: PathLike) -> List[str]:
                    if base_name(t) == STATUS})
 
 
-def identification_from_bag(path: PathLike, namespace: Optional[str] = None
-                            ) -> IdentificationData:
+def identification_from_bag(path: PathLike, namespace: Optional[str] = None,
+                            plant_name: str = PLANT_NODE,
+                            controller_name: str = CONTROLLER_NODE) -> IdentificationData:
     """:func:`identification_from_run` of the bag at ``path`` (see :func:`read_run`).
 
     Parameters
@@ -762,6 +828,8 @@ def identification_from_bag(path: PathLike, namespace: Optional[str] = None
         The bag folder or ``.mcap`` file.
     namespace : str or None
         The zone's namespace; None: the bag's only loop.
+    plant_name, controller_name : str
+        The loop's nodes, as for :func:`read_run`.
 
     Returns
     -------
@@ -773,7 +841,8 @@ def identification_from_bag(path: PathLike, namespace: Optional[str] = None
     BagError
         As :func:`read_run` and :func:`identification_from_run`.
     """
-    run = read_run(path, need=(STATUS, ZONE_TEMPERATURE), forecasts=True, namespace=namespace)
+    run = read_run(path, need=(STATUS, ZONE_TEMPERATURE), forecasts=True, namespace=namespace,
+                   plant_name=plant_name, controller_name=controller_name)
     return identification_from_run(run)
 
 

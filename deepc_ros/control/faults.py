@@ -68,7 +68,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from deepc_ros.control.controller import ClosedLoopController
 
 __all__ = [
-    "TEMPERATURE", "FORECAST", "Problem", "temperature_problem", "forecast_problem",
+    "TEMPERATURE", "FORECAST", "CLOCK", "Problem", "temperature_problem", "forecast_problem",
     "forecast_of_message", "shifted_forecast", "MAX_AHEAD", "admission", "StepAdmission",
     "NOT_A_NUMBER", "NOT_FINITE", "OUT_OF_RANGE", "WRONG_SHAPE", "OFF_GRID",
     "ACCEPTED", "REPLACES", "REJECTED", "DUPLICATE", "PAST", "AHEAD", "STALE",
@@ -77,6 +77,7 @@ __all__ = [
 
 TEMPERATURE = "temperature"
 FORECAST = "forecast"
+CLOCK = "clock"  # /clock (only counted: foreign)
 
 # Why a value cannot be data (Problem.reason).
 NOT_A_NUMBER = "not_a_number"

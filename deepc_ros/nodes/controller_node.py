@@ -84,10 +84,29 @@ going backwards (the plant restarted) restarts it too. Everything is counted in 
 message (``bad_messages`` and one field per reason, ``skipped_steps``, ``time_jumps``,
 ``substituted_*``, ``filled_steps``, ``history_restarts``, ``safe_inputs``, ``fallbacks``,
 ``lost_messages``: dropped before the callback ran, from gaps in each publisher's sequence
-numbers) and in the exit summary; warnings come once per burst. Health on ``/diagnostics`` every
-second of wall-clock time (levels in :mod:`deepc_ros.diagnostics`). ``tini`` and ``tf`` are
+numbers; ``foreign``, ``timed_out``: below) and in the exit summary; warnings come once per
+burst. Health on ``/diagnostics`` every second of wall-clock time (levels in :mod:`deepc_ros.diagnostics`). ``tini`` and ``tf`` are
 rejected while running with a reason. Every command published is finite and inside [``u_min``,
 ``u_max``].
+
+Source check (the plant's rule for commands, the other way round): /clock, measurements and
+forecasts are used only from the node ``plant_name`` (default ``plant``) in this node's
+namespace, by each publisher's endpoint id, looked up in the graph once per publisher. Every
+other publisher's messages are counted ``foreign`` (status, summary, ``/diagnostics`` WARN) and
+never used; another node's /clock never moves this node's time. A publisher whose node name
+the graph does not know yet is asked again (at most every ``GRAPH_RETRY_S``); its messages are
+kept meanwhile (at most ``UNNAMED_KEEP``) and then used in order if it is the plant, counted
+``foreign`` otherwise. ``plant_name`` empty, or a middleware without endpoint ids: no source
+check (the value and step checks remain).
+
+A rejected sample never takes its step's slot unless it is the plant's one sample of that step
+(the plant publishes one per step and topic): a rejected sample of an unchecked source leaves
+the step waiting for a valid one until its deadline, ``sample_timeout`` s after the step's
+/clock (lockstep: the plant's /clock of the next step comes first if the plant moves on); only
+then is it substituted (``timed_out``). A sample known lost (a gap in the plant publisher's
+sequence numbers, or a queue that overflowed after the step's /clock) is substituted at once:
+the step is answered without waiting for a timeout. A flood on the measurement topic is drained
+``DRAIN_BATCH`` messages per wake-up, so the plant's own sample is not pushed out of the queue.
 
 Lifecycle: a managed node (``rclpy.lifecycle``) with the standard services
 ``<node>/change_state``, ``<node>/get_state``, ``<node>/get_available_transitions`` (driven by
@@ -121,10 +140,11 @@ from __future__ import annotations
 
 import sys
 import time
+from collections import deque
 import traceback
 import warnings
 from dataclasses import replace
-from typing import Any, Callable, Dict, List, Optional, Tuple
+from typing import Any, Callable, Deque, Dict, List, Optional, Tuple
 
 import numpy as np
 import rclpy
@@ -144,14 +164,14 @@ from deepc_ros.bags.bagfile import BagTruncatedWarning
 from deepc_ros.bags.recorded import bag_namespaces, identification_from_bag
 from deepc_ros.config import STEPS_PER_DAY, ConfigError, ControllerConfig, check_method
 from deepc_ros.control.controller import ClosedLoopController, StepStatus
-from deepc_ros.control.faults import FORECAST, TEMPERATURE, FaultGuard, Ready, StepSync
+from deepc_ros.control.faults import CLOCK, FORECAST, TEMPERATURE, FaultGuard, Ready, StepSync
 from deepc_ros.diagnostics import SequenceGaps, publisher_of
 from deepc_ros.node_params import ControllerNodeParams, parse_schedule  # noqa: F401 (re-exported)
 from deepc_ros.nodes import common as c
 from deepc_ros.nodes.collision import CollisionWatch
 from deepc_ros.nodes.polled import PolledGroup, can_take, subscribe, take
 
-NODE_NAME = "controller"
+NODE_NAME = wire.CONTROLLER_NODE
 RUNTIME_PARAMETERS = ControllerNodeParams.runtime_parameters
 # Declared writable only so that a change is rejected with a reason instead of "read-only".
 HORIZONS = ControllerNodeParams.guarded_parameters
@@ -168,6 +188,10 @@ POLL_WAITING_FOR_S = 0.1
 #: A publisher whose node name the graph does not know yet is asked again at its next message,
 #: at most this often [s] (a flood from such a publisher must not cost a graph query each).
 GRAPH_RETRY_S = 0.05
+#: Messages of a publisher the graph has not named yet, kept per publisher until it is named.
+UNNAMED_KEEP = 256
+#: The source check's verdicts (:meth:`ControllerNode._judge`).
+PAIRED, FOREIGN, UNNAMED = "paired", "foreign", "unnamed"
 #: Measurements taken from the queue per wake-up (the rest at the next one): a flood of
 #: foreign ones is drained at take() speed, so the plant's own sample is not pushed out.
 DRAIN_BATCH = 5000
@@ -230,6 +254,7 @@ class ControllerNode(LifecycleNode):
         self._resolved: Dict[str, str] = {}  # topic -> its fully qualified name
         self._temperature_sub: Any = None
         self._overflow: Dict[str, int] = {}  # kind -> receive time after a foreign gap
+        self._unnamed: Dict[bytes, Deque[tuple]] = {}  # kept until the graph names them
         self._sim_time_feed = self._own_sim_time()
         self._diag_before: Optional[Dict[str, int]] = None
         self._active = False  # answer the steps (state active)
@@ -401,7 +426,8 @@ class ControllerNode(LifecycleNode):
                 if zone is not None and zone not in spaces:
                     raise ConfigError(f"ident_bag {ident_bag}: no run of namespace {own} in it "
                                       f"(it holds {', '.join(spaces)})")
-                ident = identification_from_bag(ident_bag, namespace=zone)
+                ident = identification_from_bag(ident_bag, namespace=zone,
+                                                plant_name=params.plant_name or wire.PLANT_NODE)
                 if zone is None and own != "/":
                     self.get_logger().warning(
                         f"ident_bag {ident_bag} holds one run, at the root namespace: {own} "
@@ -433,6 +459,8 @@ class ControllerNode(LifecycleNode):
         self.guard = FaultGuard(ctrl)
         self.gaps = SequenceGaps()
         self.foreign_gaps = SequenceGaps()
+        self._overflow = {}
+        self._unnamed = {}
         self._diag_before = None
         self._stopped = False
         self.sync = StepSync(config.tf, (config.temperature_min, config.temperature_max),
@@ -609,6 +637,8 @@ class ControllerNode(LifecycleNode):
         And the deadline of a step that waits for a valid sample (``sample_timeout``).
         """
         self.poll_loop_topics()
+        if self._unnamed:
+            self._judge_unnamed()
         if self._taking_in:
             self._handle(self.sync.expire())
         self._poll_soon()
@@ -626,6 +656,8 @@ class ControllerNode(LifecycleNode):
         waiting = (self.sync is not None and self.sync.waiting()
                    and now - self._waiting_since < POLL_WAITING_FOR_S)
         period_s = POLL_WAITING_S if waiting else POLL_IDLE_S
+        if self._unnamed:  # messages wait for the graph to name their publisher
+            period_s = min(period_s, GRAPH_RETRY_S)
         deadline = self.sync.next_deadline() if self.sync is not None else None
         if deadline is not None:  # wake up at a waiting step's deadline
             period_s = min(period_s, max(deadline - now, POLL_WAITING_S))
@@ -651,50 +683,95 @@ class ControllerNode(LifecycleNode):
         return source.clock_callback
 
     # -- the source check: only the paired plant's messages are used ------------------------
-    def _paired_with(self, topic: str, info: Optional[Dict[str, Any]]
-                     ) -> Tuple[Optional[bool], Optional[bytes], Optional[int]]:
-        """(from the paired plant?, publisher gid, sequence number) of one message.
+    def _judge(self, topic: str, gid: Optional[bytes]) -> Optional[str]:
+        """Whose message this is: PAIRED, FOREIGN, UNNAMED, or None (no check possible).
 
-        True: a publisher of the node ``plant_name`` in this node's namespace (by its endpoint
-        id, looked up in the graph once per publisher); False: any other, or one whose node
-        name the graph does not know yet (asked again at its next message, at most every
-        GRAPH_RETRY_S); None: no endpoint id from this middleware, or ``plant_name`` empty
-        (the step and value checks remain, as the plant does for commands).
+        PAIRED: a publisher of the node ``plant_name`` in this node's namespace (by its endpoint
+        id, looked up in the graph once per publisher). FOREIGN: any other node's. UNNAMED: a
+        publisher whose node name the graph does not know yet (its name follows the endpoint's
+        discovery; asked again at its next message or poll, at most every GRAPH_RETRY_S). None:
+        no endpoint id from this middleware, or ``plant_name`` empty (the step and value checks
+        remain, as the plant's for commands).
         """
-        gid, seq = publisher_of(info)
         name = self.params.plant_name if self.params is not None else ""
         if gid is None or not name:
-            return None, gid, seq
+            return None
         if gid in self._paired:
-            return True, gid, seq
+            return PAIRED
         if gid in self._others:
-            return False, gid, seq
+            return FOREIGN
         now = time.monotonic()
         if now - self._asked.get(gid, -GRAPH_RETRY_S) < GRAPH_RETRY_S:
-            return False, gid, seq
+            return UNNAMED
         self._asked[gid] = now
         own = self.get_namespace()
-        for pub in self.get_publishers_info_by_topic(self._resolved.get(topic, topic)):
+        resolved = self._resolved.get(topic, topic)
+        for pub in self.get_publishers_info_by_topic(resolved):
             ident = bytes(pub.endpoint_gid)
             if pub.node_name == name and pub.node_namespace == own:
                 self._paired.add(ident)
             elif pub.node_name == wire.NODE_NAME_UNKNOWN:
-                continue  # its name follows the endpoint's discovery: not judged yet
+                continue  # not judged yet
             elif ident not in self._others:
                 who = f"{pub.node_namespace.rstrip('/')}/{pub.node_name}"
                 self._others[ident] = who
                 self.get_logger().warning(
-                    f"another publisher on {self._resolved.get(topic, topic)}: node {who}; its "
-                    f"messages are ignored (the paired plant is {own.rstrip('/')}/{name})")
+                    f"another publisher on {resolved}: node {who}; its messages are ignored "
+                    f"(the paired plant is {own.rstrip('/')}/{name})")
         if gid in self._paired:
             self._asked.pop(gid, None)
-            return True, gid, seq
-        return False, gid, seq
+            return PAIRED
+        if gid in self._others:
+            self._asked.pop(gid, None)
+            return FOREIGN
+        return UNNAMED
+
+    def _source(self, kind: str, topic: str, msg: Any,
+                info: Optional[Dict[str, Any]]) -> Tuple[bool, Optional[str], Optional[bytes],
+                                                         Optional[int]]:
+        """(use it?, verdict, gid, sequence number) of one message; a foreign one is counted.
+
+        A message of a publisher whose name is not known yet is kept aside (at most
+        UNNAMED_KEEP per publisher) until the graph names it: then it is used in its order if
+        the publisher is the plant's, counted ``foreign`` otherwise. So the plant's first
+        samples are not lost to discovery order, and another node's never count.
+        """
+        gid, seq = publisher_of(info)
+        verdict = self._judge(topic, gid)
+        if verdict == UNNAMED:
+            kept = self._unnamed.setdefault(gid, deque())
+            if len(kept) >= UNNAMED_KEEP:
+                kept.popleft()
+                self.sync.foreign(kind, "a publisher not named in the graph (kept too long)")
+            kept.append((kind, topic, msg, info))
+            return False, verdict, gid, seq
+        if gid in self._unnamed:
+            self._release_unnamed(gid, verdict)
+        if verdict == FOREIGN:
+            self._foreign(kind, topic, gid, seq, info)
+            return False, verdict, gid, seq
+        return True, verdict, gid, seq
+
+    def _release_unnamed(self, gid: bytes, verdict: Optional[str]) -> None:
+        """The kept messages of a publisher now named: used (the plant's) or counted foreign."""
+        for kind, topic, msg, info in self._unnamed.pop(gid, ()):
+            if verdict == FOREIGN:
+                self._foreign(kind, topic, gid, publisher_of(info)[1], info)
+            else:
+                self._use(kind, msg, info, verdict)
+
+    def _judge_unnamed(self) -> None:
+        """Ask the graph again about publishers whose messages are kept aside (poll timer)."""
+        for gid in list(self._unnamed):
+            kind, topic = self._unnamed[gid][0][:2]
+            verdict = self._judge(topic, gid)
+            if verdict != UNNAMED and gid in self._unnamed:
+                self._release_unnamed(gid, verdict)
 
     def _foreign(self, kind: str, topic: str, gid: Optional[bytes], seq: Optional[int],
                  info: Optional[Dict[str, Any]]) -> None:
         """Count a message that is not the paired plant's; note a gap in its sequence."""
-        self.sync.foreign(kind, self._others.get(gid, "a publisher not (yet) named in the graph")
+        self.sync.foreign(kind, self._others.get(gid, "a publisher not named in the graph")
                           if gid is not None else "an unknown publisher")
         if self.foreign_gaps.observe(topic, gid, seq) > 0:
             # The queue dropped messages: the plant's sample may have been among them.
@@ -711,44 +788,60 @@ class ControllerNode(LifecycleNode):
             if self._sim_time_feed is not None:
                 self._sim_time_feed(msg)
             return
-        paired, gid, seq = self._paired_with(wire.CLOCK, info)
-        if paired is False:
-            if self._taking_in:
-                self._foreign("/clock", wire.CLOCK, gid, seq, info)
-            return  # another node's time never moves this node's
-        if self._sim_time_feed is not None:
-            self._sim_time_feed(msg)
-        if not self._taking_in:
-            return
-        self.gaps.observe(wire.CLOCK, gid, seq)
-        ns = int(msg.clock.sec) * 1_000_000_000 + int(msg.clock.nanosec)
-        self._handle(self.sync.clock(ns // wire.NS_PER_STEP if ns >= 0 else None,
-                                     self._received(info)))
+        use, verdict, _, _ = self._source(CLOCK, wire.CLOCK, msg, info)
+        if use:
+            self._use(CLOCK, msg, info, verdict)
 
     def _on_temperature(self, msg: Temperature, info: Optional[Dict[str, Any]] = None) -> None:
         if not self._taking_in:
             return
-        paired, gid, seq = self._paired_with(wire.ZONE_TEMPERATURE, info)
-        if paired is False:
-            self._foreign(TEMPERATURE, wire.ZONE_TEMPERATURE, gid, seq, info)
-            return
-        self.gaps.observe(wire.ZONE_TEMPERATURE, gid, seq)
-        k = wire.step_of_stamp(msg.header.stamp.sec, msg.header.stamp.nanosec)
-        self._handle(self.sync.temperature(k, msg.temperature, msg.header.frame_id,
-                                           self._received(info), final=bool(paired)))
+        use, verdict, _, _ = self._source(TEMPERATURE, wire.ZONE_TEMPERATURE, msg, info)
+        if use:
+            self._use(TEMPERATURE, msg, info, verdict)
 
     def _on_forecast(self, msg: Forecast,
                      info: Optional[Dict[str, Any]] = None) -> None:
         if not self._taking_in:
             return
-        paired, gid, seq = self._paired_with(wire.FORECAST, info)
-        if paired is False:
-            self._foreign(FORECAST, wire.FORECAST, gid, seq, info)
-            return
-        self.gaps.observe(wire.FORECAST, gid, seq)
-        k, data, problem = c.read_forecast(msg, self.config.tf)
-        self._handle(self.sync.forecast(k, data, problem, self._received(info),
-                                        final=bool(paired)))
+        use, verdict, _, _ = self._source(FORECAST, wire.FORECAST, msg, info)
+        if use:
+            self._use(FORECAST, msg, info, verdict)
+
+    def _use(self, kind: str, msg: Any, info: Optional[Dict[str, Any]],
+             verdict: Optional[str]) -> None:
+        """A message of the paired plant (or of an unchecked source) into the step sync.
+
+        Only the plant's own samples are *final* (:class:`StepSync`): it publishes one per step
+        and topic, so a rejected one of them is substituted at once; a rejected sample of an
+        unchecked source waits for a valid one until the step's deadline.
+        """
+        final = verdict == PAIRED
+        gid, seq = publisher_of(info)
+        if kind == CLOCK:
+            if self._sim_time_feed is not None:  # only the plant's time moves this node's
+                self._sim_time_feed(msg)
+            if not self._taking_in:
+                return
+            self.gaps.observe(wire.CLOCK, gid, seq)
+            ns = int(msg.clock.sec) * 1_000_000_000 + int(msg.clock.nanosec)
+            self._handle(self.sync.clock(ns // wire.NS_PER_STEP if ns >= 0 else None,
+                                         self._received(info)))
+        elif kind == TEMPERATURE:
+            self._note_gap(TEMPERATURE, wire.ZONE_TEMPERATURE, gid, seq, final)
+            k = wire.step_of_stamp(msg.header.stamp.sec, msg.header.stamp.nanosec)
+            self._handle(self.sync.temperature(k, msg.temperature, msg.header.frame_id,
+                                               self._received(info), final=final))
+        else:
+            self._note_gap(FORECAST, wire.FORECAST, gid, seq, final)
+            k, data, problem = c.read_forecast(msg, self.config.tf)
+            self._handle(self.sync.forecast(k, data, problem, self._received(info),
+                                            final=final))
+
+    def _note_gap(self, kind: str, topic: str, gid: Optional[bytes], seq: Optional[int],
+                  final: bool) -> None:
+        """A gap in the plant's own sequence: its sample of the current step may be lost."""
+        if self.gaps.observe(topic, gid, seq) > 0 and final:
+            self._overflow[kind] = 0  # checked once this message is in (_check_overflow)
 
     def _on_plant_restart(self, k: int, previous: int) -> None:
         self.last_k = -1

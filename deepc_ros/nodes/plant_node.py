@@ -103,7 +103,7 @@ from deepc_ros.sim.building import BuildingPlant
 from deepc_ros.sim.commands import CommandGate
 from deepc_ros.sim.weather import file_sha256
 
-NODE_NAME = "plant"
+NODE_NAME = wire.PLANT_NODE
 #: At most one log line about rejected commands per this many seconds.
 REJECT_LOG_S = 5.0
 #: The latched profile of ``weather_source``: a late subscriber (the recorder) still gets it.
