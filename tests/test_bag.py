@@ -219,6 +219,30 @@ def test_unflushed_topic_qos_read_from_either_metadata_version(tmp_path: Path,
     assert info.qos_profiles() == yaml.safe_load(RELIABLE_QOS)
 
 
+def test_a_channel_per_publisher_keeps_who_sent_each_message(tmp_path: Path) -> None:
+    folder = tmp_path / "pubs"
+    with BagWriter(folder) as writer:
+        writer.add_topic("/u", "std_msgs/msg/Float64", RELIABLE_QOS)
+        plant = writer.add_publisher("/u", "/plant", "01ab")
+        other = writer.add_publisher("/u", "/intruder", "02cd")
+        for i in range(6):
+            writer.write([plant, other, "/u"][i % 3], float_cdr(float(i)), T0 + i, T0 + i)
+        with pytest.raises(BagError, match="unknown topic '/v'"):
+            writer.add_publisher("/v", "/plant")
+    with BagReader(folder) as reader:
+        got = [(m.publisher, reader.decode(m).data) for m in reader.messages()]
+        assert reader.topics["/u"].message_count == 6  # one topic, its channels' messages
+        # Read linearly too (a truncated file has no index): the same publishers.
+        f = reader._files[0]
+        f._indexed = False
+        assert [(m.publisher, reader.decode(m).data) for m in reader.messages()] == got
+    assert got == [("/plant", 0.0), ("/intruder", 1.0), (None, 2.0),
+                   ("/plant", 3.0), ("/intruder", 4.0), (None, 5.0)]
+    meta = read_metadata(folder)
+    assert [t["topic_metadata"]["name"] for t in meta["topics_with_message_count"]] == ["/u"]
+    assert meta["topics_with_message_count"][0]["message_count"] == 6
+
+
 def test_out_of_order_log_times_are_sorted_and_bare_mcap_opens(tmp_path: Path) -> None:
     folder = tmp_path / "ooo"
     with BagWriter(folder) as writer:

@@ -654,6 +654,8 @@ class BagWriter:
         """
         topic = (self._by_channel.get(channel_or_topic) if isinstance(channel_or_topic, int)
                  else self._topics.get(channel_or_topic))
+        channel_id = (channel_or_topic if isinstance(channel_or_topic, int) or topic is None
+                      else topic.channel_id)
         if topic is None:
             raise BagError(f"{self.mcap_path}: unknown topic or channel {channel_or_topic!r}; "
                            "call add_topic first")
@@ -665,7 +667,7 @@ class BagWriter:
             if self.closed:
                 return False
             try:
-                self._mcap.add_message(channel_id=topic.channel_id, log_time=log_time_ns,
+                self._mcap.add_message(channel_id=channel_id, log_time=log_time_ns,
                                        data=data, publish_time=publish_time_ns, sequence=sequence)
             except OSError as exc:
                 self._fail(exc)
