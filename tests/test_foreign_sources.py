@@ -31,6 +31,7 @@ from rosutil import NodeProcess, Process, fresh_domain_id, ros_env, start_record
 from deepc_ros import wire
 from deepc_ros.bags import kpi
 from deepc_ros.bags.bagfile import BagReader
+from deepc_ros.bags.recorded import read_run
 from deepc_ros.config import ControllerConfig, PlantConfig
 from deepc_ros.sim.loop import run_closed_loop
 
@@ -102,7 +103,8 @@ def counts(summary: str) -> Dict[str, int]:
 
 
 def kpi_figures(bag: Path, tmp: Path, name: str) -> Dict[str, Any]:
-    """``deepc-ros kpi BAG --json``: the figures (not the bag's name, what it skipped, timings)."""
+    """``deepc-ros kpi BAG --json``: the figures, without the bag's name, what it skipped and the
+    timings (solve times and their ratio to the step differ between any two runs)."""
     out = tmp / f"{name}.json"
     assert kpi.main([str(bag), "--json", str(out)]) == 0
     doc = json.loads(out.read_text())
@@ -110,7 +112,8 @@ def kpi_figures(bag: Path, tmp: Path, name: str) -> Dict[str, Any]:
     def figures(d: Any) -> Any:
         if isinstance(d, dict):
             return {k: figures(v) for k, v in d.items()
-                    if k not in ("bag", "skipped", "notes") and not k.startswith("solve")}
+                    if k not in ("bag", "skipped", "notes", "time_ratio")
+                    and not k.startswith("solve_ms")}
         if isinstance(d, list):
             return [figures(v) for v in d]
         return d
@@ -153,8 +156,12 @@ def test_foreign_plant_messages_change_nothing(mode: str, topics: list, tmp_path
     clean_run = kpi_figures(lockstep_run.bag, tmp_path, "undisturbed")
     assert disturbed["figures"]["closed_loop"] is not None
     assert disturbed["figures"] == clean_run["figures"]
+    # (kpi does not read forecasts; the bag reader, with them, skips the foreign ones too)
+    skipped = read_run(got["bag"], forecasts=True).skipped
     for topic in topics:
-        assert disturbed["skipped"][topic]["foreign"] > 0, disturbed["skipped"]
+        assert skipped[topic]["foreign"] > 0, skipped
+        assert disturbed["skipped"].get(topic, {}) == (
+            {} if topic == "/forecast" else skipped[topic]), disturbed["skipped"]
     assert not any("foreign" in r for r in clean_run["skipped"].values()), clean_run["skipped"]
 
 
@@ -166,7 +173,12 @@ def test_a_burst_of_foreign_temperatures_does_not_stall_the_loop(tmp_path: Path,
     assert got["sent"] == 20_000
     assert re.search(r"held 0,", got["plant"]), got["plant"]
     c = counts(got["controller"])
-    assert c["foreign"] + c.get("lost_messages", 0) >= 20_000 - 1000, got["controller"]
+    # The plant's measurement of the burst's step may be pushed out of the queue (keep-last
+    # qos_depth): then the controller knows it lost (a sequence gap), substitutes it and answers
+    # at once, without a timeout; else it used it. Nothing else is lost or substituted.
+    assert c["foreign"] > 0, got["controller"]
+    assert c["lost_messages"] == c["substituted_temperatures"] <= 1, got["controller"]
+    assert c["timed_out"] == 0 and c["substituted_forecasts"] == 0, got["controller"]
     series = plant_series(got["bag"])
     assert sorted(series["u"]) == list(range(N_STEPS))
     lat = re.search(r"latency ms median ([\d.]+) p95 ([\d.]+) max ([\d.]+)", got["plant"])
