@@ -99,15 +99,27 @@ def test_injected_messages_change_no_figure_and_are_counted(
                   ("/zone_temperature", "/forecast", "/status", "/heating_power")}
     assert all(n > 2 * N_STEPS for n in counts.values()), counts
 
-    # Every injected reason is counted, on its topic.
+    # The recorder named the injector as their publisher: the reader skips them all as
+    # foreign, whatever they hold ...
     sk = run.skipped
+    for topic in ("/zone_temperature", "/forecast", "/status", "/heating_power"):
+        assert set(sk.get(topic, {})) == {"foreign"}, (topic, sk)
+    # ... and without the publisher check (a bag of an older recorder, other node names) the
+    # controller's own rules still skip every one, each counted by its reason, on its topic.
+    unchecked = recorded.read_run(injected, forecasts=True, plans=True, plant_name="",
+                                  controller_name="")
+    np.testing.assert_allclose(unchecked.u, ref.u, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(unchecked.series(unchecked.y_true), ref.y_true, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(unchecked.series(unchecked.y_measured), ref.y_measured, rtol=0,
+                               atol=1e-9)
     for topic, reasons in {
             "/zone_temperature": ("not_finite", "duplicate", "out_of_range", "ahead"),
             "/forecast": ("wrong_shape", "not_finite", "duplicate", "ahead"),
             "/status": ("duplicate", "not_finite", "off_grid", "ahead"),
             "/heating_power": ("foreign", "not_finite")}.items():
         for reason in reasons:
-            assert sk.get(topic, {}).get(reason, 0) > 0, (topic, reason, sk)
+            assert unchecked.skipped.get(topic, {}).get(reason, 0) > 0, (topic, reason,
+                                                                         unchecked.skipped)
     # (The clean bag is not asserted to skip nothing: a test of another loop sharing its
     # domain may have published into it; its figures are compared below.)
     clean = recorded.read_run(lockstep_run.bag, forecasts=True, plans=True)

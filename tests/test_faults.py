@@ -622,3 +622,91 @@ def test_bag_writer_reports_a_folder_it_cannot_create(tmp_path) -> None:
     blocker.write_text("not a folder")
     with pytest.raises(BagError, match=r"cannot create the bag folder: .*(writable\?)"):
         BagWriter(blocker / "bag")
+
+
+# --------------------------------------------------------------------------------------------
+# A rejected sample does not take its step's slot; a known loss is substituted at once
+# --------------------------------------------------------------------------------------------
+
+class FakeClock:
+    def __init__(self) -> None:
+        self.t = 0.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def test_a_rejected_sample_of_an_unchecked_source_waits_for_a_valid_one() -> None:
+    clock = FakeClock()
+    sync = StepSync(48, sample_timeout=2.0, clock=clock)
+    f_ok = np.ones((48, 2))
+    assert sync.clock(0) == []
+    assert sync.forecast(0, f_ok, final=False) == []
+    # A NaN copy first (not final: maybe not the plant's): the step keeps waiting.
+    assert sync.temperature(0, float("nan"), final=False) == []
+    assert sync.counts.rejected_temperatures == 1 and sync.waiting()
+    assert sync.next_deadline() == pytest.approx(2.0)
+    clock.t = 1.0
+    assert sync.expire() == []  # not yet past the deadline
+    # The plant's valid sample then runs the step with it, and the NaN is not a duplicate.
+    (ready,) = sync.temperature(0, 21.5, final=False)
+    assert ready.k == 0 and ready.y == 21.5 and ready.forecast is not None
+    assert sync.counts.duplicates == 0 and sync.counts.timed_out == 0
+    assert sync.next_deadline() is None
+
+
+def test_a_step_without_a_valid_sample_runs_substituted_at_its_deadline() -> None:
+    clock = FakeClock()
+    sync = StepSync(48, sample_timeout=2.0, clock=clock)
+    sync.clock(0)
+    sync.forecast(0, np.ones((48, 2)), final=False)
+    assert sync.temperature(0, 1000.0, final=False) == []  # out of range, not final
+    clock.t = 1.999
+    assert sync.expire() == []
+    clock.t = 2.0
+    (ready,) = sync.expire()
+    assert ready.k == 0 and ready.y is None  # the controller substitutes it
+    assert sync.counts.timed_out == 1
+    # A valid one after the step ran is ignored (a second one for the step), never a second
+    # run of the step.
+    bad = sync.counts.bad_messages
+    assert sync.temperature(0, 21.0, final=False) == []
+    assert sync.counts.duplicates == 1 and sync.counts.bad_messages == bad + 1
+
+
+def test_the_plants_own_rejected_sample_is_substituted_at_once() -> None:
+    sync = StepSync(48, sample_timeout=2.0, clock=FakeClock())
+    sync.clock(0)
+    sync.forecast(0, np.ones((48, 2)))
+    (ready,) = sync.temperature(0, float("nan"))  # final: the plant sends one per step
+    assert ready.k == 0 and ready.y is None and sync.counts.timed_out == 0
+
+
+def test_a_lost_plant_sample_is_substituted_without_waiting() -> None:
+    sync = StepSync(48, sample_timeout=None)  # no deadline at all: only the loss frees it
+    sync.clock(0, received_ns=100)
+    sync.forecast(0, np.ones((48, 2)), received_ns=110)
+    (ready,) = sync.lost("temperature", 0)
+    assert ready.k == 0 and ready.y is None
+    # A queue that dropped messages received before the step's /clock: not its sample.
+    sync.clock(1, received_ns=200)
+    sync.forecast(1, np.ones((48, 2)), received_ns=210)
+    assert sync.overflowed("temperature", 150) == []
+    # After it: the plant's sample, published right after its /clock, was among them.
+    (ready,) = sync.overflowed("temperature", 250)
+    assert ready.k == 1 and ready.y is None
+    # A step that has its sample is not touched by an overflow.
+    sync.clock(2, received_ns=300)
+    sync.temperature(2, 20.0, received_ns=305)
+    assert sync.overflowed("temperature", 400) == []
+    (ready,) = sync.forecast(2, np.ones((48, 2)), received_ns=310)
+    assert ready.k == 2 and ready.y == 20.0
+
+
+def test_foreign_messages_are_counted_among_the_bad_ones() -> None:
+    sync = StepSync(48)
+    sync.foreign("temperature", "/sensor")
+    sync.foreign("clock", "/sensor")
+    counts = sync.counts.as_dict()
+    assert counts["foreign"] == 2 and counts["bad_messages"] == 2
+    assert sync.waiting() is False and sync.last_k == -1

@@ -29,6 +29,10 @@ IDENT = 221
 ROOT = Path(__file__).resolve().parents[1]
 
 
+PLANT_GIDS = {wire.CLOCK: bytes(16 * [1]), wire.FORECAST: bytes(16 * [2]),
+              wire.ZONE_TEMPERATURE: bytes(16 * [3])}
+
+
 class Harness:
     """A controller node fed from a simulated plant through its message callbacks."""
 
@@ -39,11 +43,21 @@ class Harness:
         self.status: List[dict] = []
         node._pub_u.publish = lambda msg: self.commands.append(msg.power_w)  # type: ignore
         capture_status(node, self.status)
+        # The messages come from the paired plant's publishers (one endpoint id per topic, as
+        # the middleware gives them), with their sequence numbers.
+        node._paired.update(PLANT_GIDS.values())
+        self._sequence = {topic: 0 for topic in PLANT_GIDS}
+
+    def info(self, topic: str) -> dict:
+        """The message info of the plant's next message on ``topic``."""
+        self._sequence[topic] += 1
+        return {"publisher_gid": {"data": PLANT_GIDS[topic]},
+                "publication_sequence_number": self._sequence[topic]}
 
     def clock(self, k: int) -> None:
         msg = Clock()
         msg.clock.sec, msg.clock.nanosec = wire.step_stamp(k)
-        self.node._on_clock(msg)
+        self.node._on_clock(msg, self.info(wire.CLOCK))
 
     def step(self, temperature=None, forecast=None, advance: bool = True) -> int:
         """Publish the plant's step, with the given replacements; apply what came back."""
@@ -51,9 +65,10 @@ class Harness:
         n = len(self.commands)
         self.clock(obs.k)
         self.node._on_forecast(forecast if forecast is not None
-                               else forecast_msg(obs.k, obs.forecast))
+                               else forecast_msg(obs.k, obs.forecast), self.info(wire.FORECAST))
         self.node._on_temperature(temperature if temperature is not None
-                                  else temperature_msg(obs.k, obs.y_measured))
+                                  else temperature_msg(obs.k, obs.y_measured),
+                                  self.info(wire.ZONE_TEMPERATURE))
         answered = len(self.commands) - n
         if advance:
             self.plant.step(self.commands[-1] if answered else self.plant_u())

@@ -103,17 +103,26 @@ def test_bag_has_every_topic_with_schema_and_one_message_per_step(
         header = reader.get_header()
         summary = reader.get_summary()
         assert header.profile == "ros2"
+        # A channel per topic (registered when the topic is found) and one per publisher of
+        # it (its messages, with the publishing node in the metadata).
         channels = {ch.topic: ch for ch in summary.channels.values()}
         assert set(channels) == set(EXPECTED_TYPES)
-        for topic, ch in channels.items():
+        for ch in summary.channels.values():
+            topic = ch.topic
             schema = summary.schemas[ch.schema_id]
             assert schema.name == EXPECTED_TYPES[topic] and schema.encoding == "ros2msg"
             assert schema.data, topic
             assert ch.message_encoding == "cdr"
             assert "reliability: reliable" in ch.metadata["offered_qos_profiles"]
             assert ch.metadata["topic_type_hash"].startswith("RIHS01_")
-        counts = {channels_by_id.topic: summary.statistics.channel_message_counts[cid]
-                  for cid, channels_by_id in summary.channels.items()}
+        counts: Dict[str, int] = {}
+        for cid, ch in summary.channels.items():
+            counts[ch.topic] = (counts.get(ch.topic, 0)
+                                + summary.statistics.channel_message_counts.get(cid, 0))
+            if summary.statistics.channel_message_counts.get(cid, 0):
+                # Every message is on the channel of the node that published it.
+                assert ch.metadata["publisher"] == (
+                    "/controller" if ch.topic[1:] in wire.CONTROLLER_TOPICS else "/plant"), ch
         assert counts == {t: N_STEPS for t in EXPECTED_TYPES}
         seen: Dict[str, int] = {}
         for _, channel, _ in reader.iter_messages():

@@ -104,6 +104,30 @@ def test_replay_started_after_its_subscriber_delivers_every_message(
         assert received == recorded  # every message, in order, byte for byte
 
 
+def test_replay_of_every_topic_plays_to_a_subscriber_of_one(lockstep_run: LockstepRun) -> None:
+    # The usual case: one node (or a Foxglove panel) listens to a few topics of the bag.
+    bag = lockstep_run.bag
+    topic = busiest_topic(bag)
+    reader = BagReader(bag)
+    recorded = [m.data for m in reader.messages([topic])]
+    domain = fresh_domain_id()
+    env = ros_env(domain)
+    with counting_subscriber(domain, bag, topic) as received:
+        # The strict wait (every replayed topic matched) gives up and publishes nothing ...
+        proc = run_replay(bag, env, "--rate", "0", "--wait-all", "--wait-timeout", "1")
+        assert proc.returncode == 1, proc.stdout + proc.stderr
+        assert "(--wait-all)" in proc.stderr and "Nothing was published" in proc.stderr
+        assert received == []
+        # ... the default plays every topic once one has its subscriber.
+        proc = run_replay(bag, env, "--rate", "0", "--delay", "0.2")
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+        assert (f"replay: {reader.message_count} messages on {len(reader.topics)} topics"
+                in proc.stdout), proc.stdout
+        wait_for(lambda: len(received) >= len(recorded), 15.0,
+                 f"{len(recorded)} messages on {topic} (got {len(received)})")
+        assert received == recorded
+
+
 def test_replay_without_subscribers_times_out_naming_the_topics(
         lockstep_run: LockstepRun) -> None:
     bag = lockstep_run.bag
