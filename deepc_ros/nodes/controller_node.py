@@ -85,9 +85,9 @@ message (``bad_messages`` and one field per reason, ``skipped_steps``, ``time_ju
 ``substituted_*``, ``filled_steps``, ``history_restarts``, ``safe_inputs``, ``fallbacks``,
 ``lost_messages``: dropped before the callback ran, from gaps in each publisher's sequence
 numbers; ``foreign``, ``timed_out``: below) and in the exit summary; warnings come once per
-burst. Health on ``/diagnostics`` every second of wall-clock time (levels in :mod:`deepc_ros.diagnostics`). ``tini`` and ``tf`` are
-rejected while running with a reason. Every command published is finite and inside [``u_min``,
-``u_max``].
+burst. Health on ``/diagnostics`` every second of wall-clock time (levels in
+:mod:`deepc_ros.diagnostics`). ``tini`` and ``tf`` are rejected while running with a reason.
+Every command published is finite and inside [``u_min``, ``u_max``].
 
 Source check (the plant's rule for commands, the other way round): /clock, measurements and
 forecasts are used only from the node ``plant_name`` (default ``plant``) in this node's
@@ -140,9 +140,9 @@ from __future__ import annotations
 
 import sys
 import time
-from collections import deque
 import traceback
 import warnings
+from collections import deque
 from dataclasses import replace
 from typing import Any, Callable, Deque, Dict, List, Optional, Tuple
 
@@ -249,7 +249,7 @@ class ControllerNode(LifecycleNode):
         #: The same for the other publishers: a gap there shows the queue overflowed.
         self.foreign_gaps = SequenceGaps()
         self._paired: set = set()  # endpoint ids of the paired plant's publishers
-        self._others: Dict[bytes, str] = {}  # other publishers' endpoint ids -> node (reported once)
+        self._others: Dict[bytes, str] = {}  # other publishers' endpoint ids -> node (logged once)
         self._asked: Dict[bytes, float] = {}  # unnamed publishers -> when the graph was asked
         self._resolved: Dict[str, str] = {}  # topic -> its fully qualified name
         self._temperature_sub: Any = None
@@ -1026,6 +1026,9 @@ class ControllerNode(LifecycleNode):
                             if name != "bad_messages")
                 + f", lost messages {self.gaps.total}"
                 + "".join(f", lost {t} {n}" for t, n in self.gaps.lost.items() if n)
+                # (other publishers' messages dropped from a full queue: never used anyway)
+                + (f", foreign lost in the queue {self.foreign_gaps.total}"
+                   if self.foreign_gaps.total else "")
                 + (f", taken in while inactive {self.inactive_steps}" if self.inactive_steps
                    else ""))
 
