@@ -629,6 +629,7 @@ def test_bag_writer_reports_a_folder_it_cannot_create(tmp_path) -> None:
 # --------------------------------------------------------------------------------------------
 
 class FakeClock:
+
     def __init__(self) -> None:
         self.t = 0.0
 
