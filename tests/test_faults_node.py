@@ -46,7 +46,7 @@ class Harness:
         # The messages come from the paired plant's publishers (one endpoint id per topic, as
         # the middleware gives them), with their sequence numbers.
         node._paired.update(PLANT_GIDS.values())
-        self._sequence = {topic: 0 for topic in PLANT_GIDS}
+        self._sequence = dict.fromkeys(PLANT_GIDS, 0)
 
     def info(self, topic: str) -> dict:
         """The message info of the plant's next message on ``topic``."""
