@@ -1,6 +1,6 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""The controller believes only its own plant: foreign measurements, forecasts, /clock change nothing.
+"""The controller believes only its own plant: foreign samples and /clock change nothing.
 
 A foreign node (tests/sensor_intruder.py) publishes on the plant's topics during a lockstep run
 (the run of tests/lockstep.py: 300 identification steps and a day of OP), stamped exactly on the
