@@ -25,7 +25,8 @@ from typing import Any, Dict
 
 import numpy as np
 import pytest
-from lockstep import CONFIG, IDENT, METHOD, N_STEPS, LockstepRun, controller_args, plant_args, wait_exit
+from lockstep import (CONFIG, IDENT, METHOD, N_STEPS, LockstepRun, controller_args, plant_args,
+                      wait_exit)
 from rosutil import NodeProcess, Process, fresh_domain_id, ros_env, start_recorder
 
 from deepc_ros import wire
@@ -103,8 +104,11 @@ def counts(summary: str) -> Dict[str, int]:
 
 
 def kpi_figures(bag: Path, tmp: Path, name: str) -> Dict[str, Any]:
-    """``deepc-ros kpi BAG --json``: the figures, without the bag's name, what it skipped and the
-    timings (solve times and their ratio to the step differ between any two runs)."""
+    """``deepc-ros kpi BAG --json``: the figures and what it skipped.
+
+    Not the bag's name and the timings (solve times and their ratio to the step differ between
+    any two runs).
+    """
     out = tmp / f"{name}.json"
     assert kpi.main([str(bag), "--json", str(out)]) == 0
     doc = json.loads(out.read_text())
