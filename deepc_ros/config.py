@@ -22,8 +22,8 @@ from deepc_ros.params import load_yaml
 
 __all__ = [
     "ConfigError", "METHODS", "SCENARIOS", "FORMULATIONS", "DT_S", "STEPS_PER_DAY", "check_method",
-    "check_scenario", "parse_weather_start", "WeatherConfig", "PlantConfig", "ReferenceConfig",
-    "OsqpConfig",
+    "check_scenario", "check_weight", "parse_weather_start", "WeatherConfig", "PlantConfig",
+    "ReferenceConfig", "OsqpConfig",
     "ControllerConfig", "StudyConfig", "build", "load_study_config", "to_dict",
 ]
 
@@ -226,6 +226,48 @@ class OsqpConfig:
             raise ConfigError(f"max_iter={self.max_iter}: expected >= 1")
 
 
+def check_weight(name: str, value: Any, positive: bool, what: str) -> float:
+    """A method's weight as a float, or ConfigError naming it and its range.
+
+    Parameters
+    ----------
+    name : str
+        The parameter's name (``reg_lam``).
+    value : Any
+        The value given.
+    positive : bool
+        True: the range is (0, inf); False: [0, inf).
+    what : str
+        What the weight is, for the message.
+
+    Returns
+    -------
+    float
+        The value.
+
+    Raises
+    ------
+    ConfigError
+        If the value is not a finite number in the range.
+    """
+    ok = (isinstance(value, (int, float)) and not isinstance(value, bool)
+          and math.isfinite(value) and (value > 0 if positive else value >= 0))
+    if not ok:
+        rng = "(0, inf): a finite number > 0" if positive else "[0, inf): a finite number >= 0"
+        raise ConfigError(f"{name}={value!r}: expected {rng} ({what})")
+    return float(value)
+
+
+def _family_weights(cfg: "ControllerConfig") -> tuple[tuple[str, Any, bool, str], ...]:
+    """(name, value, positive, what) of each weight of the family methods that is set."""
+    out = (("reg_lam", cfg.reg_lam, True, "regularized DeePC's weight on ||g||^2"),
+           ("gddpc_beta2", cfg.gddpc_beta2, False, "gamma-DDPC's weight on ||gamma_2||^2"))
+    if cfg.gddpc_beta3 is not None:
+        out += (("gddpc_beta3", cfg.gddpc_beta3, True, "gamma-DDPC's weight on ||gamma_3||^2; "
+                 "unset: gamma_3 = 0"),)
+    return out
+
+
 @dataclass(frozen=True)
 class ControllerConfig:
     """The four predictive controllers and their identification experiment."""
@@ -239,6 +281,15 @@ class ControllerConfig:
     eps_g: float | None = None  # BL relaxation; None derives eq. bleps from tini and the noise
     noise_variance: float = 0.1 ** 2 / 12.0  # measurement-noise variance that eq. bleps uses
     bl_reg: float = 1e-10  # the paper's small quadratic cost on g, kappa, u_bar, K
+    # Parameters of the DeePC family beyond the paper's methods (deepc_ros/control/family.py).
+    reg_lam: float = 10.0  # regularized DeePC's weight lambda on ||g||^2 (eq. deepc), finite > 0
+    reg_lam_cv: bool = False
+    """regularized DeePC: lambda by k-fold cross-validation of the multi-step prediction error
+    on the identification data (reg_lam is then unused)"""
+    reg_cv_folds: int = 5  # folds of that cross-validation, >= 2
+    gddpc_beta2: float = 1.0  # gamma-DDPC's weight on ||gamma_2||^2, finite >= 0
+    gddpc_beta3: float | None = None
+    """gamma-DDPC's weight on ||gamma_3||^2, finite > 0; unset: gamma_3 = 0"""
     u_min: float = 0.0  # W
     u_max: float = 600.0  # W
     u_hardware_max: float = 600.0  # W, the heater's range [0, u_hardware_max]
@@ -296,6 +347,11 @@ class ControllerConfig:
                 f"{self.u_hardware_max}] W")
         if self.lam <= 0:
             raise ConfigError(f"lam={self.lam}: expected > 0")
+        for name, value, positive, what in _family_weights(self):
+            check_weight(name, value, positive, what)
+        if int(self.reg_cv_folds) != self.reg_cv_folds or self.reg_cv_folds < 2:
+            raise ConfigError(f"reg_cv_folds={self.reg_cv_folds!r}: expected an integer >= 2 "
+                              "(folds of the cross-validation of reg_lam)")
         if self.eps_g is not None and self.eps_g < 0:
             raise ConfigError(f"eps_g={self.eps_g}: expected >= 0 or None (derived from eq. bleps)")
         if self.noise_variance < 0:

@@ -11,7 +11,10 @@ Configuration validation (:mod:`deepc_ros.config`), the data model, the QP dispa
 the command line (``deepc-ros methods``) and ``scripts/run_demo.sh`` all read this table.
 
 The built-in methods are the paper's four: ARX-MPC (eq. arxBook, eq. refmpc), OP DeePC (Method 1),
-BL DeePC (eq. bilevel) and IV DeePC (eq. iv2b). A new method is one :func:`register` call::
+BL DeePC (eq. bilevel) and IV DeePC (eq. iv2b), then the rest of the family (:data:`FAMILY`):
+regularized DeePC (eq. deepc with lambda ||g||^2), SPC and gamma-DDPC, whose parameters are
+ControllerConfig fields named in :attr:`Method.params`. A new method is one :func:`register`
+call::
 
     register(Method("mine", "My DeePC", DEEPC, predictor="mypkg.mine:predictor", equation="..."))
 
@@ -52,7 +55,7 @@ if TYPE_CHECKING:
 __all__ = [
     "MODEL", "DEEPC", "Builder", "resolve", "LiftedForm", "Method", "register", "unregister",
     "get", "check", "names", "labels", "colors", "deepc_names", "default_schedule",
-    "check_lifted_osqp", "BUILTIN", "cli_type",
+    "method_params", "check_lifted_osqp", "BUILTIN", "FAMILY", "cli_type",
 ]
 
 MODEL = "model"
@@ -160,6 +163,12 @@ class Method:
         None.
     paper_kpi : mapping of str to tuple of float
         The paper's (RMSE, smoothness) per scenario (Tab. kpi, kpi_noin), for the study report.
+    params : tuple of str
+        The :class:`~deepc_ros.config.ControllerConfig` fields that are this method's own
+        parameters: a change of one at run time rebuilds this method's QP only
+        (``ClosedLoopController.set_method_params``).
+    scheduled : bool
+        In the default per-day schedule of the demo and the zones (:func:`default_schedule`).
 
     Raises
     ------
@@ -176,6 +185,8 @@ class Method:
     lifted: Optional[LiftedForm] = None
     affine: Optional[Builder] = None
     paper_kpi: Mapping[str, Tuple[float, float]] = field(default_factory=dict)
+    params: Tuple[str, ...] = ()
+    scheduled: bool = True
 
     def __post_init__(self) -> None:
         if (not isinstance(self.name, str) or not self.name.isidentifier()
@@ -450,14 +461,28 @@ def deepc_names(among: Optional[Tuple[str, ...]] = None) -> Tuple[str, ...]:
 
 
 def default_schedule() -> Tuple[str, ...]:
-    """The default per-day method schedule of the demo and the zones: every registered method.
+    """The default per-day method schedule of the demo and the zones.
+
+    Every registered method with ``scheduled`` (the paper's four and plug-ins; the family
+    methods beyond the paper are run by name).
 
     Returns
     -------
     tuple of str
-        :func:`names`.
+        Those of :func:`names` that are scheduled.
     """
-    return names()
+    return tuple(n for n, m in _REGISTRY.items() if m.scheduled)
+
+
+def method_params() -> Tuple[str, ...]:
+    """Every ControllerConfig field that is some registered method's own parameter.
+
+    Returns
+    -------
+    tuple of str
+        The union of :attr:`Method.params`, in registration order.
+    """
+    return tuple(dict.fromkeys(p for m in _REGISTRY.values() for p in m.params))
 
 
 def check_lifted_osqp(osqp: "OsqpConfig") -> None:
@@ -526,6 +551,29 @@ register(Method(
 
 BUILTIN: Tuple[str, ...] = names()
 """The built-in methods (the paper's four): the default method set of a study."""
+
+# -- the rest of the DeePC family (deepc_ros/control/family.py), run by name
+# ------------------------------------------------------------------------------
+
+register(Method(
+    "reg", "regularized DeePC", DEEPC, predictor="deepc_ros.control.model:build_reg",
+    equation="eq. deepc (lambda ||g||^2), condensed",
+    color="tab:orange",
+    lifted=LiftedForm("deepc_ros.control.lifted:LiftedReg", "eq. deepc", osqp=_LIFTED_BASE,
+                      polish_eps=None, cost=15.0),
+    params=("reg_lam", "reg_lam_cv", "reg_cv_folds"), scheduled=False))
+register(Method(
+    "spc", "SPC", MODEL, predictor="deepc_ros.control.model:build_spc",
+    equation="least-squares multi-step predictor (SPC)",
+    color="tab:brown", lifted=None, scheduled=False))
+register(Method(
+    "gddpc", "gamma-DDPC", DEEPC, predictor="deepc_ros.control.model:build_gddpc",
+    equation="LQ form (Breschi, Chiuso, Formentin 2023), condensed",
+    color="tab:cyan", lifted=None,
+    params=("gddpc_beta2", "gddpc_beta3"), scheduled=False))
+
+FAMILY: Tuple[str, ...] = tuple(n for n in names() if n not in BUILTIN)
+"""The family beyond the paper: regularized DeePC, SPC and gamma-DDPC."""
 
 
 def cli_type(text: str) -> str:

@@ -19,7 +19,7 @@ from typing import Protocol
 import numpy as np
 
 from deepc_ros import methods
-from deepc_ros.config import ControllerConfig, check_method
+from deepc_ros.config import ConfigError, ControllerConfig, check_method
 from deepc_ros.control.hankel import known_vector
 from deepc_ros.control.identification import (IdentificationData, Normalizer,
                                               excitation_signal)
@@ -262,6 +262,47 @@ class ClosedLoopController:
             If the method is not registered.
         """
         self.method = check_method(method)
+
+    def set_method_params(self, **values: object) -> tuple[str, ...]:
+        """Change method parameters (``reg_lam``, ``gddpc_beta2``, ...); effective at the next step.
+
+        The values are validated like the config; on an error nothing changes (the method, its
+        parameters and every built QP are kept). Otherwise the QPs of the methods whose
+        parameters (:attr:`deepc_ros.methods.Method.params`) changed are rebuilt at their next
+        use; the active method, the history and the last plan are kept.
+
+        Parameters
+        ----------
+        **values
+            ControllerConfig fields that are some method's parameter, and their new values.
+
+        Returns
+        -------
+        tuple of str
+            The methods whose QP is rebuilt.
+
+        Raises
+        ------
+        ConfigError
+            For a field that is no method's parameter, or a value out of its range (the message
+            names the parameter and the range).
+        """
+        known = methods.method_params()
+        for name in values:
+            if name not in known:
+                raise ConfigError(f"{name!r} is not a method parameter: expected one of "
+                                  f"{', '.join(known)}")
+        cfg = replace(self.cfg, **values)  # validated: ConfigError names the value and its range
+        changed = {k for k in values if getattr(cfg, k) != getattr(self.cfg, k)}
+        stale = tuple(m for m in methods.names() if changed & set(methods.get(m).params))
+        self.cfg = cfg
+        if self.model is not None:
+            self.model.cfg = replace(self.model.cfg, **{k: getattr(cfg, k) for k in changed})
+        for m in stale:
+            self._qps.pop(m, None)
+        if self._last_qp is not None and self._last_qp not in self._qps.values():
+            self._last_p, self._last_qp = None, None
+        return stale
 
     def set_bounds(self, u_min: float, u_max: float) -> None:
         """New input bounds, validated like the config; effective at the next step.

@@ -10,6 +10,7 @@ are updated, and the solver is warm-started.
 
 Variable orders:
     OP (Method 1):        x = [g; u; y]
+    regularized (deepc):  x = [g; u; y]
     IV (eq. ivorig):      x = [g_hat; u; y]
     BL (eq. bilevel):     x = [g; kappa; u_bar; K; y],  u = u_bar + K w_f
 """
@@ -29,10 +30,11 @@ from deepc_ros.control.qp import QPSolution, solution_ok
 
 if TYPE_CHECKING:
     from deepc_ros.control.controller import QPSolver
+    from deepc_ros.control.hankel import DataBlocks
     from deepc_ros.control.model import DataModel
 
 __all__ = [
-    "LiftedOP", "LiftedIV", "LiftedBL", "lifted_qp",
+    "LiftedOP", "LiftedReg", "LiftedIV", "LiftedBL", "lifted_qp",
 ]
 
 # The per-method OSQP settings and POLISH_EPS of these forms are in the method table
@@ -185,13 +187,17 @@ class LiftedOP(_LiftedBase):
         b, c = model.blocks, model.cfg
         super().__init__(b.tf, settings, polish_eps)
         Hh = b.hhat
-        ng, tf = b.columns, b.tf
         Pi = pinv_rows(Hh, c.pinv_rtol) @ Hh
-        IminusPi = np.eye(ng) - Pi
+        IminusPi = np.eye(b.columns) - Pi
         IminusPi = 0.5 * (IminusPi + IminusPi.T)
+        self._setup_g(b, sp.csc_matrix(2.0 * c.lam * IminusPi), lower, upper)
+
+    def _setup_g(self, b: "DataBlocks", Pg: sp.spmatrix, lower: np.ndarray,
+                 upper: np.ndarray) -> None:
+        """x = [g; u; y], cost ||y - r||^2 + g' Pg g / 2, H g = v and the box on u."""
+        ng, tf = b.columns, b.tf
         self._iu, self._iy = ng, ng + tf
-        P = sp.block_diag([sp.csc_matrix(2.0 * c.lam * IminusPi), sp.csc_matrix((tf, tf)),
-                           2.0 * sp.identity(tf)], format="csc")
+        P = sp.block_diag([Pg, sp.csc_matrix((tf, tf)), 2.0 * sp.identity(tf)], format="csc")
         known = b.known
         nk = known.shape[0]
         A = sp.bmat([
@@ -207,6 +213,32 @@ class LiftedOP(_LiftedBase):
         lo[self._box], u[self._box] = lower, upper
         self._lower, self._upper = np.asarray(lower, float), np.asarray(upper, float)
         self._setup(P, A, lo, u)
+
+
+class LiftedReg(LiftedOP):
+    """Eq. deepc with lam ||g||^2: min ||y - r||^2 + lam ||g||^2 s.t. H g = v (regularized DeePC).
+
+    The same constraints as :class:`LiftedOP`; lam is the model's ``reg_lambda`` (the config's
+    ``reg_lam`` or its cross-validated value).
+
+    Parameters
+    ----------
+    model : DataModel
+        The identification data.
+    lower, upper : numpy.ndarray
+        Normalised input bounds over the horizon.
+    settings : OsqpConfig or None, optional
+        OSQP settings; None uses the defaults.
+    polish_eps : float or None, optional
+        ADMM tolerance of the fast path (then polishing and a KKT check); None: tight ADMM only.
+    """
+
+    def __init__(self, model: "DataModel", lower: np.ndarray, upper: np.ndarray,
+                 settings: OsqpConfig | None = None, polish_eps: float | None = None) -> None:
+        b = model.blocks
+        _LiftedBase.__init__(self, b.tf, settings, polish_eps)
+        self._setup_g(b, 2.0 * model.reg_lambda * sp.identity(b.columns, format="csc"), lower,
+                      upper)
 
 
 class LiftedIV(_LiftedBase):

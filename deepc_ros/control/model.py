@@ -15,6 +15,8 @@ from deepc_ros import methods
 from deepc_ros.config import ConfigError, ControllerConfig
 from deepc_ros.control.arx import ArxModel, arx_predictor, fit_arx
 from deepc_ros.control.bilevel import bl_predictor
+from deepc_ros.control.family import (cv_lambda, gamma_ddpc_predictor, regularized_predictor,
+                                      spc_predictor)
 from deepc_ros.control.hankel import DataBlocks
 from deepc_ros.control.identification import (IdentificationData, Normalizer,
                                               check_persistent_excitation)
@@ -23,7 +25,8 @@ from deepc_ros.control.predictor import LinearPredictor
 from deepc_ros.control.projection import op_predictor
 
 __all__ = [
-    "DataModel", "build_arx", "build_iv", "build_op", "build_bl",
+    "DataModel", "build_arx", "build_iv", "build_op", "build_bl", "build_reg", "build_spc",
+    "build_gddpc",
 ]
 
 
@@ -60,6 +63,7 @@ class DataModel:
         self.blocks = DataBlocks.from_signals(self.un, self.wn, self.yn[1:], cfg.tini, cfg.tf)
         self._iv_gain: np.ndarray | None = None
         self._arx: ArxModel | None = None
+        self._cv_lam: dict[int, float] = {}
 
     @property
     def iv_gain(self) -> np.ndarray:
@@ -72,6 +76,20 @@ class DataModel:
         if self._arx is None:
             self._arx = fit_arx(self.un, self.wn, self.yn, self.cfg.tini, self.cfg.tini)
         return self._arx
+
+    @property
+    def reg_lambda(self) -> float:
+        """Regularized DeePC's lambda: ``cfg.reg_lam``, or cross-validated (``cfg.reg_lam_cv``).
+
+        The cross-validation (:func:`deepc_ros.control.family.cv_lambda`) runs once per fold
+        count and is cached.
+        """
+        c = self.cfg
+        if not c.reg_lam_cv:
+            return float(c.reg_lam)
+        if c.reg_cv_folds not in self._cv_lam:
+            self._cv_lam[c.reg_cv_folds] = cv_lambda(self.blocks, folds=c.reg_cv_folds)
+        return self._cv_lam[c.reg_cv_folds]
 
     def predictor(self, method: str) -> LinearPredictor:
         """The condensed predictor of a registered method (the method table's builder).
@@ -178,3 +196,53 @@ def build_bl(model: DataModel) -> LinearPredictor:
     """
     c = model.cfg
     return bl_predictor(model.blocks, c.eps_g_value, c.bl_reg)
+
+
+def build_reg(model: DataModel) -> LinearPredictor:
+    """Regularized DeePC: eq. deepc with lambda ||g||^2, condensed (family.py).
+
+    Parameters
+    ----------
+    model : DataModel
+        The identification data and its shared derived quantities.
+
+    Returns
+    -------
+    LinearPredictor
+        The condensed predictor, lambda from :attr:`DataModel.reg_lambda`.
+    """
+    return regularized_predictor(model.blocks, model.reg_lambda, model.cfg.pinv_rtol,
+                                 gain=model.iv_gain)
+
+
+def build_spc(model: DataModel) -> LinearPredictor:
+    """SPC: the least-squares multi-step predictor (family.py).
+
+    Parameters
+    ----------
+    model : DataModel
+        The identification data.
+
+    Returns
+    -------
+    LinearPredictor
+        The condensed predictor.
+    """
+    return spc_predictor(model.blocks, model.cfg.pinv_rtol)
+
+
+def build_gddpc(model: DataModel) -> LinearPredictor:
+    """gamma-DDPC in the LQ form with the config's weights beta2, beta3 (family.py).
+
+    Parameters
+    ----------
+    model : DataModel
+        The identification data.
+
+    Returns
+    -------
+    LinearPredictor
+        The condensed predictor.
+    """
+    c = model.cfg
+    return gamma_ddpc_predictor(model.blocks, c.gddpc_beta2, c.gddpc_beta3, c.pinv_rtol)
