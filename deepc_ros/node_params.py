@@ -34,7 +34,7 @@ from typing import Any, ClassVar, Dict, Iterable, List, Mapping, Optional, Seque
 
 import yaml
 
-from deepc_ros import wire
+from deepc_ros import methods, wire
 from deepc_ros.config import (STEPS_PER_DAY, ConfigError, ControllerConfig, PlantConfig, _type_ok,
                               build, check_method)
 from deepc_ros.params import ROS_PARAMETERS, nest
@@ -526,10 +526,12 @@ class ControllerNodeParams:
 
     ROS 2 --params-file format. The controller's fields are those of deepc_ros/config.py
     (ControllerConfig, ReferenceConfig, OsqpConfig), with the core's defaults.
-    Changeable at run time: method, u_min, u_max. All others are read-only after start.
+    Changeable at run time: method, u_min, u_max and the methods' own weights (reg_lam,
+    reg_lam_cv, reg_cv_folds, gddpc_beta2, gddpc_beta3). All others are read-only after start.
     """
 
-    runtime_parameters: ClassVar[Tuple[str, ...]] = ("method", "u_min", "u_max")
+    runtime_parameters: ClassVar[Tuple[str, ...]] = (
+        ("method", "u_min", "u_max") + methods.method_params())
     # Declared writable only so that a change is rejected with a reason instead of "read-only".
     guarded_parameters: ClassVar[Tuple[str, ...]] = ("tini", "tf")
     ros_builtins: ClassVar[Dict[str, Tuple[object, str]]] = {

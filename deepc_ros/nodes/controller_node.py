@@ -45,6 +45,11 @@ eq. bleps. All are read-only after start except:
     that names the allowed values; the old method stays.
 ``u_min``, ``u_max`` (double, W)
     Input bounds, changeable at run time; validated by the core (``set_bounds``).
+``reg_lam``, ``reg_lam_cv``, ``reg_cv_folds``, ``gddpc_beta2``, ``gddpc_beta3``
+    The methods' own weights (:attr:`deepc_ros.methods.Method.params`), changeable at run time
+    (``ros2 param set``): validated like the config (a value out of range is rejected with a
+    reason naming the parameter and its range, and nothing changes); otherwise the QP of the
+    method they belong to is rebuilt at its next step, the active method and history kept.
 
 and the node's own:
 
@@ -139,7 +144,7 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Temperature
 
-from deepc_ros import diagnostics, wire
+from deepc_ros import diagnostics, methods, wire
 from deepc_ros.bags.bagfile import BagTruncatedWarning
 from deepc_ros.bags.recorded import bag_namespaces, identification_from_bag
 from deepc_ros.config import STEPS_PER_DAY, ConfigError, ControllerConfig, check_method
@@ -155,6 +160,7 @@ NODE_NAME = "controller"
 RUNTIME_PARAMETERS = ControllerNodeParams.runtime_parameters
 # Declared writable only so that a change is rejected with a reason instead of "read-only".
 HORIZONS = ControllerNodeParams.guarded_parameters
+METHOD_PARAMETERS = frozenset(methods.method_params())
 _PENDING_LIMIT = 64  # unpaired measurements/forecasts kept (a bound, not a queue)
 #: Period [s] of the timer that takes /clock and forecasts when no measurement comes after them
 #: (usually they are taken with the measurement, which the plant publishes last; a step that
@@ -485,6 +491,7 @@ class ControllerNode(LifecycleNode):
     # -- parameters at run time ------------------------------------------------------------
     def _on_set_parameters(self, params: List[Parameter]) -> SetParametersResult:
         method: Optional[str] = None
+        weights: Dict[str, Any] = {}  # the methods' own parameters (reg_lam, gddpc_beta2, ...)
         ctrl = self.ctrl
         u_min, u_max = (ctrl.u_min, ctrl.u_max) if ctrl is not None else (None, None)
         for p in params:
@@ -501,6 +508,8 @@ class ControllerNode(LifecycleNode):
                     method = check_method(p.value if isinstance(p.value, str) else repr(p.value))
                 except ConfigError as exc:
                     return SetParametersResult(successful=False, reason=str(exc))
+            elif p.name in METHOD_PARAMETERS:
+                weights[p.name] = None if p.type_ == Parameter.Type.NOT_SET else p.value
             elif p.name in ("u_min", "u_max"):
                 hardware = (self.config.u_hardware_max if self.config is not None
                             else self.get_parameter("u_hardware_max").value)
@@ -512,6 +521,11 @@ class ControllerNode(LifecycleNode):
                     u_min = float(p.value)
                 else:
                     u_max = float(p.value)
+        if weights:  # checked before anything changes: a bad weight keeps every value
+            try:
+                replace(ctrl.cfg if ctrl is not None else ControllerConfig(), **weights)
+            except ConfigError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
         if ctrl is None:  # unconfigured: the values are read (and checked) at configure
             return SetParametersResult(successful=True)
         if (u_min, u_max) != (ctrl.u_min, ctrl.u_max):
@@ -520,6 +534,11 @@ class ControllerNode(LifecycleNode):
             except ConfigError as exc:
                 return SetParametersResult(successful=False, reason=str(exc))
             self.get_logger().info(f"bounds [{u_min:g}, {u_max:g}] W from step {self.last_k + 1}")
+        if weights:
+            rebuilt = ctrl.set_method_params(**weights)
+            self.get_logger().info(
+                f"{', '.join(f'{k}={v!r}' for k, v in weights.items())} from step "
+                f"{self.last_k + 1} (QP rebuilt: {', '.join(rebuilt) or 'none'})")
         if method is not None and method != ctrl.method:
             ctrl.set_method(method)
             self.get_logger().info(f"method {method} from step {self.last_k + 1}")
