@@ -110,6 +110,12 @@ def _study(args: argparse.Namespace) -> int:
     if args.season:
         from deepc_ros.studies.season import cli_run as season_run
         return season_run(args, cfg)
+    if args.lambda_sweep:  # regularized DeePC's lambda over seeds (Monte-Carlo machinery)
+        from deepc_ros.studies.tuning import cli_run as tuning_run
+        if ident is not None:
+            raise ConfigError("--lambda-sweep and --ident-bag exclude each other (every seed "
+                              "runs its own identification experiment)")
+        return tuning_run(args, cfg)
     if args.seeds is not None:  # the Monte-Carlo study
         from deepc_ros.studies.montecarlo import cli_run
         if ident is not None:
@@ -193,6 +199,8 @@ def build_parser() -> argparse.ArgumentParser:
     season_arguments(s)  # --season and its options
     from deepc_ros.studies.montecarlo import add_arguments
     add_arguments(s)  # --seeds [N] and the Monte-Carlo options
+    from deepc_ros.studies.tuning import add_arguments as tuning_arguments
+    tuning_arguments(s)  # --lambda-sweep and its options
     s.set_defaults(func=_study)
     m = sub.add_parser("methods",
                        help="list the registered methods (one name a line), check a name, "

@@ -394,6 +394,25 @@ class ControllerConfig:
                 f"L=tini+tf={self.tini + self.tf}: expected >= {needed} samples (as many Hankel "
                 "columns as rows of [Up; Wp; Yp; Uf; Wf])")
 
+        if self.reg_lam_cv and self.cv_min_train_columns < needed - self.depth + 1:
+            raise ConfigError(
+                f"reg_cv_folds={self.reg_cv_folds} with ident_steps={self.ident_steps}: a "
+                f"training set of the cross-validation of reg_lam keeps "
+                f"{self.cv_min_train_columns} Hankel columns, expected >= "
+                f"{needed - self.depth + 1} (the rows of [Up; Wp; Yp; Uf; Wf]): more folds or "
+                "more identification samples")
+
+    @property
+    def cv_min_train_columns(self) -> int:
+        """Hankel columns left to the smallest training set of the cross-validated reg_lam.
+
+        A held-out block of at most ceil(n / folds) of the n = ident_steps - L + 1 columns, and
+        the L - 1 columns either side that share samples with it, are not trained on
+        (:func:`deepc_ros.control.family.cv_errors`).
+        """
+        n = self.ident_steps - self.depth + 1
+        return n - math.ceil(n / self.reg_cv_folds) - 2 * (self.depth - 1)
+
     @property
     def depth(self) -> int:
         return self.tini + self.tf

@@ -312,10 +312,16 @@ def test_cv_lambda_is_the_models_lambda_and_a_grid_value(model):
     assert m2.reg_lambda == 123.0
 
 
-def test_cv_with_too_many_folds_for_the_data_names_the_fold():
-    _, ctrl = run_closed_loop(PlantConfig(), ControllerConfig(ident_steps=300), 1)
-    with pytest.raises(ValueError, match="no training column"):
-        family.cv_errors(ctrl.model.blocks, folds=40)
+def test_cv_with_too_little_data_for_its_folds_is_refused():
+    """Each training set needs as many Hankel columns as H-hat has rows; the config says so."""
+    cfg = ControllerConfig(ident_steps=300)
+    _, ctrl = run_closed_loop(PlantConfig(), cfg, 1)
+    with pytest.raises(ValueError, match=r"training columns .*expected >= 168"):
+        family.cv_errors(ctrl.model.blocks, folds=5)
+    with pytest.raises(ConfigError, match=r"reg_cv_folds=5 with ident_steps=300.*expected >= 168"):
+        ControllerConfig(ident_steps=300, reg_lam_cv=True)
+    assert ControllerConfig(ident_steps=300, reg_cv_folds=5).reg_cv_folds == 5  # CV off: fine
+    assert ControllerConfig(reg_lam_cv=True).cv_min_train_columns >= 168
 
 
 # -- bad input ------------------------------------------------------------------------------------
@@ -326,7 +332,7 @@ def test_cv_with_too_many_folds_for_the_data_names_the_fold():
     ("reg_lam", "ten", r"\(0, inf\)"), ("reg_lam", True, r"\(0, inf\)"),
     ("gddpc_beta2", -0.5, r"\[0, inf\)"), ("gddpc_beta2", math.nan, r"\[0, inf\)"),
     ("gddpc_beta3", 0.0, r"\(0, inf\)"), ("gddpc_beta3", -math.inf, r"\(0, inf\)"),
-    ("reg_cv_folds", 1, "integer >= 2"), ("reg_cv_folds", 2.5, "integer >= 2"),
+    ("reg_cv_folds", 1, "an integer >= 2"), ("reg_cv_folds", 2.5, "an integer >= 2"),
 ])
 def test_bad_weights_are_rejected_naming_the_parameter_and_range(field, value, rng):
     with pytest.raises(ConfigError, match=rf"{field}=.*expected {rng}"):

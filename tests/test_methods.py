@@ -49,11 +49,12 @@ def dummy():
     assert "dummy" not in methods.names()
 
 
-def test_builtin_table_is_the_papers_four():
-    assert methods.names() == ("arx", "op", "bl", "iv")
+def test_builtin_table_is_the_papers_four_then_the_family():
+    assert methods.BUILTIN == ("arx", "op", "bl", "iv")
+    assert methods.names() == methods.BUILTIN + methods.FAMILY
     assert methods.get("arx").kind == methods.MODEL and methods.get("arx").lifted is None
-    assert methods.deepc_names() == ("op", "bl", "iv")
-    assert all(methods.get(m).lifted is not None for m in methods.deepc_names())
+    assert methods.deepc_names(methods.BUILTIN) == ("op", "bl", "iv")
+    assert all(methods.get(m).lifted is not None for m in methods.deepc_names(methods.BUILTIN))
 
 
 def test_unknown_name_is_a_config_error_naming_it_and_the_registered_ones(dummy):
@@ -75,7 +76,7 @@ def test_registration_refuses_a_taken_name_and_a_bad_one():
         methods.Method("Bad Name", "x", methods.DEEPC, predictor=dummy_predictor, equation="-")
     with pytest.raises(ConfigError, match="kind"):
         methods.Method("odd", "x", "neural", predictor=dummy_predictor, equation="-")
-    assert methods.names() == methods.BUILTIN
+    assert methods.names() == methods.BUILTIN + methods.FAMILY
 
 
 def test_a_string_builder_names_an_importable_callable():
@@ -146,7 +147,8 @@ def test_config_osqp_reaches_the_lifted_qps_and_fixed_fields_are_refused():
     _, ctrl = run_closed_loop(PlantConfig(), ControllerConfig(**SHORT), 1)
     model = copy.copy(ctrl.model)
     # The default config: each lifted form solves with its own tuned settings.
-    for m in methods.deepc_names():
+    lifted = [m for m in methods.deepc_names() if methods.get(m).lifted is not None]
+    for m in lifted:
         qp = build_qp(model, m, formulation="lifted")
         for key, value in methods.get(m).lifted.osqp.items():
             assert getattr(qp.settings, key) == value, (m, key)
@@ -154,7 +156,7 @@ def test_config_osqp_reaches_the_lifted_qps_and_fixed_fields_are_refused():
     osqp = OsqpConfig(max_iter=12345, eps_rel=2e-6)
     cfg = replace(model.cfg, formulation="lifted", osqp=osqp)
     model.cfg = cfg
-    for m in methods.deepc_names():
+    for m in lifted:
         qp = build_qp(model, m)
         assert qp.settings.max_iter == 12345 and qp.settings.eps_rel == 2e-6, m
     # What the lifted BL fixes cannot be set: rejected when the config is built, with the reason.
@@ -171,7 +173,7 @@ def test_methods_subcommand(capsys, dummy):
     assert cli_main(["methods", "--check", "dummy"]) == 0
     assert cli_main(["methods", "--check", "nosuch"]) == 2
     err = capsys.readouterr().err
-    assert "'nosuch'" in err and "arx, op, bl, iv, dummy" in err
+    assert "'nosuch'" in err and f"{', '.join(methods.BUILTIN + methods.FAMILY)}, dummy" in err
 
 
 def test_run_demo_refuses_an_unknown_method_before_starting_nodes(tmp_path):

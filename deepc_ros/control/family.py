@@ -258,7 +258,8 @@ def cv_errors(blocks: DataBlocks, lams: np.ndarray = CV_GRID, folds: int = 5) ->
     Raises
     ------
     ValueError
-        If a fold leaves no training column (too little data for ``folds``).
+        If a fold leaves fewer training columns than H-hat has rows (too little data for
+        ``folds``; ``ControllerConfig`` checks the same for its ``reg_cv_folds``).
     """
     lams = np.asarray(lams, dtype=float)
     Hh, Yf = blocks.hhat, blocks.Yf
@@ -269,10 +270,11 @@ def cv_errors(blocks: DataBlocks, lams: np.ndarray = CV_GRID, folds: int = 5) ->
     count = 0
     for a, b in zip(edges[:-1], edges[1:]):
         train = np.r_[0:max(a - gap, 0), min(b + gap, n):n]
-        if train.size == 0:
-            raise ValueError(f"fold of columns {a}..{b - 1} of {n}: no training column left "
-                             f"outside it and its {gap} overlapping neighbours; expected fewer "
-                             f"than {folds} folds or more data")
+        if train.size < Hh.shape[0]:
+            raise ValueError(f"fold of columns {a}..{b - 1} of {n}: {train.size} training "
+                             f"columns left outside it and its {gap} overlapping neighbours, "
+                             f"expected >= {Hh.shape[0]} (the rows of H-hat): fewer than "
+                             f"{folds} folds or more data")
         U, s, Vt = np.linalg.svd(Hh[:, train], full_matrices=False)
         A = Yf[:, train] @ Vt.T  # (tf, r)
         B = U.T @ Hh[:, a:b]  # (r, test)

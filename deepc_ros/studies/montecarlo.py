@@ -228,6 +228,9 @@ def execute(spec: RunSpec) -> dict[str, Any]:
     if spec.method == "arx" and ctrl.model is not None:
         kpi["arx_pole_max"] = float(np.max(np.abs(ctrl.model.arx_model.poles())))
         kpi.update(arx_gain_ratios(ctrl.model))
+    if spec.method == "reg" and ctrl.model is not None:
+        # the lambda regularized DeePC ran with (the config's, or the cross-validated one)
+        kpi["reg_lambda"] = float(ctrl.model.reg_lambda)
     if isinstance(qp, RobustBLQP):
         K = qp.K_matrix()
         kpi["robust_tightened_share"] = qp.tightened_steps / max(qp.steps, 1)
