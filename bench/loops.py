@@ -7,12 +7,16 @@ import time
 from typing import Any, Dict, List, Sequence
 
 from deepc_ros import methods
-from deepc_ros.config import METHODS, ControllerConfig, PlantConfig
+from deepc_ros.config import ControllerConfig, PlantConfig
 from deepc_ros.control.controller import build_qp
 from deepc_ros.control.model import DataModel
 from deepc_ros.sim.loop import run_closed_loop
 
 from .common import over_runs, ratio, step_stats
+
+# Every registered method: the paper's four and the rest of the DeePC family (regularized DeePC,
+# SPC, gamma-DDPC), each in its condensed form.
+METHODS = methods.names()
 
 
 def closed_loop_steps(method: str, formulation: str, ident_steps: int, control_steps: int):
@@ -25,7 +29,7 @@ def closed_loop_steps(method: str, formulation: str, ident_steps: int, control_s
 
 def steps_section(reps: int, days_steps: int, lifted_steps: int, ident_steps: int = 720,
                   log=print) -> Dict[str, Any]:
-    """Per rep: every method condensed over ``days_steps``, the DeePC methods lifted.
+    """Per rep: every method condensed over ``days_steps``, those with a lifted form lifted.
 
     The DeePC methods are lifted over the first ``lifted_steps`` of the same loop; condensed/lifted
     ratios on that same window.

@@ -8,8 +8,15 @@ from typing import Any, Dict, List
 from deepc_ros import methods
 from deepc_ros.studies.markdown import heading, join, md_table, paragraph
 
-METHODS = methods.BUILTIN  # the methods the benchmarks measure (bench/loops.py runs the built-ins)
+METHODS = methods.names()  # the methods the benchmarks measure (bench/loops.py runs them all)
 LABEL = {m: methods.get(m).label for m in METHODS}
+
+
+def _present(section: Any, key: str = "condensed") -> List[str]:
+    """The methods of METHODS that a section measured (a results.json of an older run may have
+    only the paper's four)."""
+    have = (section or {}).get(key) or {}
+    return [m for m in METHODS if m in have]
 
 
 def _get(d: Dict[str, Any], *path: str) -> Any:
@@ -176,7 +183,7 @@ def _steps_section(st: Any) -> List[str]:
         return []
     cs, ls = st["control_steps"]["condensed"], st["control_steps"]["lifted"]
     rows = []
-    for m in METHODS:
+    for m in _present(st):
         c, li = st["condensed"][m], _get(st, "lifted", m)
         keys = ("median_ms", "p95_ms", "max_ms", "iterations_median")
         r = _get(st, "condensed_over_lifted", m, "median")
@@ -188,8 +195,8 @@ def _steps_section(st: Any) -> List[str]:
                     f"days; lifted: the first {ls} steps)")
             + paragraph(f"{st['reps']} runs. The whole step (update, solve, extract the input), "
                         "ms. condensed/lifted is the ratio of medians over the same first "
-                        f"{ls} steps of the same run. ARX has no lifted form (its QP is the "
-                        "condensed one).")
+                        f"{ls} steps of the same run. ARX, SPC and gamma-DDPC have no lifted "
+                        "form (their QP is the condensed one).")
             + md_table(("method", "condensed median", "p95", "max", "OSQP iter.", "lifted median",
                         "p95", "max",
                         "OSQP iter.", "condensed/lifted", "lifted/condensed"), rows) + [""]
@@ -227,14 +234,15 @@ def _t_sweep_section(sw: Any) -> List[str]:
     """Per-step and build time over the identification length T; the ratio largest / smallest T."""
     if not sw:
         return []
-    header = ["T"] + [c for m in METHODS for c in (f"{LABEL[m]} step ms", "build s")]
+    ms = _present(sw, "ratio_median_tmax_over_tmin")
+    header = ["T"] + [c for m in ms for c in (f"{LABEL[m]} step ms", "build s")]
     rows = [[T]
-            + [c for m in METHODS
+            + [c for m in ms
                for c in (fmt(sw[str(T)][m]["median_ms"]), fmt(sw[str(T)][m]["build_s"]))]
             for T in sw["T"]]
     # the ratio row fills the step-time columns and leaves the build-time ones empty
     rows.append([f"T={max(sw['T'])} / T={min(sw['T'])} (median step)"]
-                + [c for m in METHODS for c in (fmt(sw["ratio_median_tmax_over_tmin"][m]), "")])
+                + [c for m in ms for c in (fmt(sw["ratio_median_tmax_over_tmin"][m]), "")])
     return (heading(f"Identification length T (condensed, {sw['control_steps']} closed-loop steps)")
             + paragraph(f"{sw['reps']} runs. Per-step median ms / one-off build s (DataModel from "
                         "the identification data plus the method's QP).")

@@ -287,7 +287,9 @@ class ControllerConfig:
     """regularized DeePC: lambda by k-fold cross-validation of the multi-step prediction error
     on the identification data (reg_lam is then unused)"""
     reg_cv_folds: int = 5  # folds of that cross-validation, >= 2
-    gddpc_beta2: float = 1.0  # gamma-DDPC's weight on ||gamma_2||^2, finite >= 0
+    gddpc_beta2: float = 1e-3
+    """gamma-DDPC's weight on ||gamma_2||^2, finite >= 0 (0: the SPC plan; it pulls the input
+    toward the data's mean input given p: one day's RMSE 0.20 K at 1e-3, 0.76 K at 1)"""
     gddpc_beta3: float | None = None
     """gamma-DDPC's weight on ||gamma_3||^2, finite > 0; unset: gamma_3 = 0"""
     u_min: float = 0.0  # W

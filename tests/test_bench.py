@@ -19,6 +19,7 @@ from rosutil import fresh_domain_id, ros_env
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from bench.run import SECTIONS as BENCH_SECTIONS  # noqa: E402
+from deepc_ros import methods as method_table  # noqa: E402
 from deepc_ros import wire  # noqa: E402
 
 SECTIONS = ("steps", "baseline", "t_sweep", "study", "season", "ros", "scaling", "memory",
@@ -62,14 +63,14 @@ def test_quick_bench_writes_every_section_with_finite_numbers(quick_results) -> 
 
 def test_quick_bench_has_each_figure_of_the_issue(quick_results) -> None:
     res, md = quick_results
-    methods = ("arx", "op", "bl", "iv")
+    methods = method_table.names()  # the paper's four and the rest of the family
     st = res["steps"]
     for m in methods:
         for key in ("median_ms", "p95_ms", "max_ms", "iterations_median"):
             fig = st["condensed"][m][key]
             assert (fig["min"] <= fig["median"] <= fig["max"]
                     and len(fig["runs"]) == res["steps"]["reps"])
-    for m in ("op", "bl", "iv"):  # ARX has no lifted form
+    for m in ("op", "bl", "iv", "reg"):  # ARX, SPC and gamma-DDPC have no lifted form
         assert st["lifted"][m]["median_ms"]["median"] > 0
         assert st["condensed_over_lifted"][m]["median"]["median"] > 0
     assert st["slowest_over_fastest_median"]["median"] >= 1.0

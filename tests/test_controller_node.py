@@ -15,7 +15,7 @@ from rclpy.parameter import Parameter
 from rosutil import capture_status, forecast_msg, fresh_domain_id, ros_context
 from sensor_msgs.msg import Temperature
 
-from deepc_ros import wire
+from deepc_ros import methods, wire
 from deepc_ros.config import ConfigError, ControllerConfig, PlantConfig
 from deepc_ros.control.controller import ClosedLoopController
 from deepc_ros.nodes.controller_node import ControllerNode, parse_schedule, scheduled_method
@@ -65,7 +65,7 @@ def test_pairs_by_step_in_either_order_and_matches_the_core(node: ControllerNode
         assert node.sent[-1]["u"] == u
         plant.step(u)
     assert node.bad_messages == 0 and node.ctrl.model is not None
-    assert node._prepared and set(node.ctrl._qps) == {"arx", "op", "bl", "iv"}
+    assert node._prepared and set(node.ctrl._qps) == set(methods.names())
     assert node.sent[-1]["phase"] == "control" and node.sent[-1]["method"] == "bl"
     assert len(node.sent[-1]["y_plan"]) == 48
 
@@ -95,7 +95,8 @@ def test_bad_messages_are_counted_and_skipped(node: ControllerNode) -> None:
 def test_runtime_parameters_validated_and_applied(node: ControllerNode) -> None:
     result = node.set_parameters([Parameter("method", value="mpc")])[0]
     assert not result.successful
-    assert result.reason == "unknown method 'mpc': expected one of arx, op, bl, iv"
+    assert result.reason == ("unknown method 'mpc': expected one of "
+                             f"{', '.join(methods.names())}")
     assert node.ctrl.method == "bl" and node.get_parameter("method").value == "bl"
     assert node.set_parameters([Parameter("method", value="iv")])[0].successful
     assert node.ctrl.method == "iv"
@@ -147,3 +148,23 @@ def test_published_messages_carry_step_stamp_and_zone(node: ControllerNode) -> N
     assert (sent["_pub_y_plan"].first_step, sent["_pub_u_plan"].first_step) == (k + 1, k)
     assert sent["_pub_y_plan"].step_s == 600.0 and len(sent["_pub_u_plan"].values) == 0
     assert node.sent[-1]["k"] == k and node.sent[-1]["phase"] == "identification"
+
+
+def test_method_weights_at_run_time_are_validated_and_keep_the_method(node: ControllerNode) -> None:
+    default = ControllerConfig()
+    for name, value, rng in (("reg_lam", -1.0, "(0, inf)"), ("reg_lam", 0.0, "(0, inf)"),
+                             ("reg_lam", float("nan"), "(0, inf)"),
+                             ("gddpc_beta2", -0.5, "[0, inf)"), ("gddpc_beta3", 0.0, "(0, inf)")):
+        result = node.set_parameters([Parameter(name, value=value)])[0]
+        assert not result.successful
+        assert f"{name}={value!r}" in result.reason and f"expected {rng}" in result.reason
+        assert node.ctrl.method == "bl"
+        assert getattr(node.ctrl.cfg, name) == getattr(default, name)
+    # a bad weight beside a good bound change in one request: nothing changes
+    result = node.set_parameters_atomically([Parameter("u_max", value=400.0),
+                                             Parameter("reg_lam", value=-2.0)])
+    assert not result.successful and node.ctrl.u_max == 600.0
+    assert node.set_parameters([Parameter("reg_lam", value=250.0)])[0].successful
+    assert node.ctrl.cfg.reg_lam == 250.0 and node.ctrl.method == "bl"
+    assert node.set_parameters([Parameter("gddpc_beta3", value=0.5)])[0].successful
+    assert node.ctrl.cfg.gddpc_beta3 == 0.5

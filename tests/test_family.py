@@ -357,7 +357,7 @@ def test_a_new_lambda_at_run_time_rebuilds_only_that_methods_qp():
     assert ctrl.method == "reg" and ctrl.cfg.reg_lam == 1e3
     new = ctrl.qp("reg")
     assert new is not old_reg and ctrl.qp("iv") is old_iv
-    assert new.predictor.meta["lam"] == 1e3 and old_reg.predictor.meta["lam"] == 10.0
+    assert new.predictor.meta["lam"] == 1e3 and old_reg.predictor.meta["lam"] == ControllerConfig().reg_lam
     assert ctrl.set_method_params(reg_lam=1e3) == ()  # unchanged: nothing rebuilt
     assert ctrl.qp("reg") is new
 
