@@ -21,7 +21,7 @@ from deepc_ros.errors import ConfigError  # noqa: F401
 from deepc_ros.params import load_yaml
 
 __all__ = [
-    "ConfigError", "METHODS", "SCENARIOS", "FORMULATIONS", "DT_S", "STEPS_PER_DAY", "check_method",
+    "ConfigError", "METHODS", "SCENARIOS", "FORMULATIONS", "CV_RULES", "DT_S", "STEPS_PER_DAY", "check_method",
     "check_scenario", "check_weight", "parse_weather_start", "WeatherConfig", "PlantConfig",
     "ReferenceConfig", "OsqpConfig",
     "ControllerConfig", "StudyConfig", "build", "load_study_config", "to_dict",
@@ -32,6 +32,7 @@ __all__ = [
 METHODS: tuple[str, ...] = _methods.BUILTIN
 SCENARIOS: tuple[str, ...] = ("with_gains", "without_gains")
 FORMULATIONS: tuple[str, ...] = ("condensed", "lifted")
+CV_RULES: tuple[str, ...] = ("1se", "min")  # reg_cv_rule (deepc_ros.control.family.cv_lambda)
 DT_S: float = 600.0  # the paper's 10-minute step
 STEPS_PER_DAY: int = int(86400 / DT_S)
 
@@ -287,6 +288,9 @@ class ControllerConfig:
     """regularized DeePC: lambda by k-fold cross-validation of the multi-step prediction error
     on the identification data (reg_lam is then unused)"""
     reg_cv_folds: int = 5  # folds of that cross-validation, >= 2
+    reg_cv_rule: str = "1se"
+    """how the cross-validation picks lambda: "1se" (the largest within one standard error of the
+    smallest error) or "min" (the smallest error)"""
     gddpc_beta2: float = 1e-3
     """gamma-DDPC's weight on ||gamma_2||^2, finite >= 0 (0: the SPC plan; it pulls the input
     toward the data's mean input given p: one day's RMSE 0.20 K at 1e-3, 0.76 K at 1)"""
@@ -351,6 +355,9 @@ class ControllerConfig:
             raise ConfigError(f"lam={self.lam}: expected > 0")
         for name, value, positive, what in _family_weights(self):
             check_weight(name, value, positive, what)
+        if self.reg_cv_rule not in CV_RULES:
+            raise ConfigError(f"reg_cv_rule={self.reg_cv_rule!r}: expected one of "
+                              f"{', '.join(CV_RULES)} (how the cross-validation picks reg_lam)")
         if int(self.reg_cv_folds) != self.reg_cv_folds or self.reg_cv_folds < 2:
             raise ConfigError(f"reg_cv_folds={self.reg_cv_folds!r}: expected an integer >= 2 "
                               "(folds of the cross-validation of reg_lam)")

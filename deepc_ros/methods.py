@@ -561,7 +561,7 @@ register(Method(
     color="tab:orange",
     lifted=LiftedForm("deepc_ros.control.lifted:LiftedReg", "eq. deepc", osqp=_LIFTED_BASE,
                       polish_eps=None, cost=15.0),
-    params=("reg_lam", "reg_lam_cv", "reg_cv_folds"), scheduled=False))
+    params=("reg_lam", "reg_lam_cv", "reg_cv_folds", "reg_cv_rule"), scheduled=False))
 register(Method(
     "spc", "SPC", MODEL, predictor="deepc_ros.control.model:build_spc",
     equation="least-squares multi-step predictor (SPC)",

@@ -298,15 +298,31 @@ def test_cv_errors_are_the_held_out_ridge_errors(model):
             sse += float(np.sum((theta @ b.hhat[:, a:c] - b.Yf[:, a:c]) ** 2))
         ref[i] = sse / (n * b.tf)
     np.testing.assert_allclose(err, ref, rtol=1e-8)
-    lam = family.cv_lambda(b, lams, folds)
-    assert lam == lams[np.argmin(ref)]
+    assert family.cv_lambda(b, lams, folds, rule="min") == lams[np.argmin(ref)]
+
+
+def test_cv_one_standard_error_rule_takes_the_largest_lambda_within_one_se(model):
+    b = model.blocks
+    lams = family.CV_GRID
+    sse, count = family.cv_fold_errors(b, lams, 5)
+    per_fold = sse / count[:, None]  # (folds, lams)
+    mean = sse.sum(axis=0) / count.sum()
+    i0 = int(np.argmin(mean))
+    se = per_fold[:, i0].std(ddof=1) / np.sqrt(5)
+    chosen = family.cv_lambda(b, lams, 5)  # the default rule
+    assert chosen == max(lam for lam, e in zip(lams, mean) if e <= mean[i0] + se)
+    assert chosen >= family.cv_lambda(b, lams, 5, rule="min")
+    with pytest.raises(ValueError, match="rule='median': expected one of 1se, min"):
+        family.cv_lambda(b, lams, 5, rule="median")
 
 
 def test_cv_lambda_is_the_models_lambda_and_a_grid_value(model):
     m = DataModel(model.data, replace(model.cfg, reg_lam_cv=True, reg_cv_folds=4))
     lam = m.reg_lambda
     assert lam in family.CV_GRID
-    assert lam == family.cv_lambda(m.blocks, folds=4)
+    assert lam == family.cv_lambda(m.blocks, folds=4, rule="1se")
+    m3 = DataModel(model.data, replace(model.cfg, reg_lam_cv=True, reg_cv_rule="min"))
+    assert m3.reg_lambda == family.cv_lambda(m3.blocks, rule="min")
     assert m.predictor("reg").meta["lam"] == lam
     m2 = DataModel(model.data, replace(model.cfg, reg_lam=123.0))
     assert m2.reg_lambda == 123.0
@@ -333,6 +349,7 @@ def test_cv_with_too_little_data_for_its_folds_is_refused():
     ("gddpc_beta2", -0.5, r"\[0, inf\)"), ("gddpc_beta2", math.nan, r"\[0, inf\)"),
     ("gddpc_beta3", 0.0, r"\(0, inf\)"), ("gddpc_beta3", -math.inf, r"\(0, inf\)"),
     ("reg_cv_folds", 1, "an integer >= 2"), ("reg_cv_folds", 2.5, "an integer >= 2"),
+    ("reg_cv_rule", "median", "one of 1se, min"),
 ])
 def test_bad_weights_are_rejected_naming_the_parameter_and_range(field, value, rng):
     with pytest.raises(ConfigError, match=rf"{field}=.*expected {rng}"):

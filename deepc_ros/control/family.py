@@ -67,7 +67,12 @@ Choosing lam without closed-loop experiments
 and Friedman, Elements of Statistical Learning, 2nd ed., Sec. 7.10) of the multi-step prediction
 error of the ridge-regression predictor y = Y_f g, g = argmin ||H-hat g - v-hat||^2 + lam ||g||^2
 (the data equations of eq. deepc in least squares), on contiguous blocks of Hankel columns with
-the L - 1 columns that share samples with a held-out block left out of its training set.
+the L - 1 columns that share samples with a held-out block left out of its training set. The
+pick is the smallest error or, by default, the one-standard-error rule of the same section (the
+largest lam within one standard error of the smallest error). This ridge predictor weighs lam
+against the data equations, regularized DeePC against the tracking error under hard data
+equations, so the chosen lam is a data-driven guess of the scale, not the closed-loop optimum;
+``deepc-ros study --lambda-sweep`` measures how far it is from the best-tuned lam.
 """
 from __future__ import annotations
 
@@ -75,13 +80,14 @@ import math
 
 import numpy as np
 
+from deepc_ros.config import CV_RULES  # how cv_lambda picks (ControllerConfig.reg_cv_rule)
 from deepc_ros.control.hankel import DataBlocks
 from deepc_ros.control.predictor import LinearPredictor, pinv_rows, split_columns
 from deepc_ros.control.projection import op_weight
 
 __all__ = [
     "CV_GRID", "regularized_predictor", "spc_gain", "spc_predictor", "lq_blocks",
-    "gamma_ddpc_predictor", "cv_errors", "cv_lambda",
+    "gamma_ddpc_predictor", "cv_fold_errors", "cv_errors", "CV_RULES", "cv_lambda",
 ]
 
 CV_GRID: np.ndarray = np.logspace(-4, 6, 41)
@@ -238,6 +244,56 @@ def gamma_ddpc_predictor(blocks: DataBlocks, beta2: float, beta3: float | None,
     return LinearPredictor("gddpc", F, G, W=W, reg=reg, plan_output=plan_output, meta=meta)
 
 
+def cv_fold_errors(blocks: DataBlocks, lams: np.ndarray = CV_GRID,
+                   folds: int = 5) -> tuple[np.ndarray, np.ndarray]:
+    """Held-out multi-step prediction errors of the ridge predictor, per fold and lambda.
+
+    Parameters
+    ----------
+    blocks : DataBlocks
+        Hankel blocks of the identification data.
+    lams : numpy.ndarray, optional
+        Candidate lambdas (> 0).
+    folds : int, optional
+        Number of contiguous blocks of Hankel columns (>= 2).
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray)
+        The sum of squared held-out errors, shape (folds, len(lams)), and the number of
+        held-out values (columns x leads) of each fold, shape (folds,).
+
+    Raises
+    ------
+    ValueError
+        If a fold leaves fewer training columns than H-hat has rows (too little data for
+        ``folds``; ``ControllerConfig`` checks the same for its ``reg_cv_folds``).
+    """
+    lams = np.asarray(lams, dtype=float)
+    Hh, Yf = blocks.hhat, blocks.Yf
+    n = blocks.columns
+    gap = blocks.tini + blocks.tf - 1  # columns that share a sample with a neighbouring column
+    edges = np.linspace(0, n, folds + 1).round().astype(int)
+    sse = np.zeros((folds, lams.size))
+    count = np.zeros(folds)
+    for k, (a, b) in enumerate(zip(edges[:-1], edges[1:])):
+        train = np.r_[0:max(a - gap, 0), min(b + gap, n):n]
+        if train.size < Hh.shape[0]:
+            raise ValueError(f"fold of columns {a}..{b - 1} of {n}: {train.size} training "
+                             f"columns left outside it and its {gap} overlapping neighbours, "
+                             f"expected >= {Hh.shape[0]} (the rows of H-hat): fewer than "
+                             f"{folds} folds or more data")
+        U, s, Vt = np.linalg.svd(Hh[:, train], full_matrices=False)
+        A = Yf[:, train] @ Vt.T  # (tf, r)
+        B = U.T @ Hh[:, a:b]  # (r, test)
+        for i, lam in enumerate(lams):
+            # Y_f H' (H H' + lam I)^-1 v = Y_f V diag(s / (s^2 + lam)) U' v
+            pred = (A * (s / (s ** 2 + lam))) @ B
+            sse[k, i] = float(np.sum((pred - Yf[:, a:b]) ** 2))
+        count[k] = (b - a) * blocks.tf
+    return sse, count
+
+
 def cv_errors(blocks: DataBlocks, lams: np.ndarray = CV_GRID, folds: int = 5) -> np.ndarray:
     """K-fold cross-validated multi-step prediction error of the ridge predictor, per lambda.
 
@@ -258,36 +314,15 @@ def cv_errors(blocks: DataBlocks, lams: np.ndarray = CV_GRID, folds: int = 5) ->
     Raises
     ------
     ValueError
-        If a fold leaves fewer training columns than H-hat has rows (too little data for
-        ``folds``; ``ControllerConfig`` checks the same for its ``reg_cv_folds``).
+        As :func:`cv_fold_errors`.
     """
-    lams = np.asarray(lams, dtype=float)
-    Hh, Yf = blocks.hhat, blocks.Yf
-    n = blocks.columns
-    gap = blocks.tini + blocks.tf - 1  # columns that share a sample with a neighbouring column
-    edges = np.linspace(0, n, folds + 1).round().astype(int)
-    sse = np.zeros(lams.size)
-    count = 0
-    for a, b in zip(edges[:-1], edges[1:]):
-        train = np.r_[0:max(a - gap, 0), min(b + gap, n):n]
-        if train.size < Hh.shape[0]:
-            raise ValueError(f"fold of columns {a}..{b - 1} of {n}: {train.size} training "
-                             f"columns left outside it and its {gap} overlapping neighbours, "
-                             f"expected >= {Hh.shape[0]} (the rows of H-hat): fewer than "
-                             f"{folds} folds or more data")
-        U, s, Vt = np.linalg.svd(Hh[:, train], full_matrices=False)
-        A = Yf[:, train] @ Vt.T  # (tf, r)
-        B = U.T @ Hh[:, a:b]  # (r, test)
-        for i, lam in enumerate(lams):
-            # Y_f H' (H H' + lam I)^-1 v = Y_f V diag(s / (s^2 + lam)) U' v
-            pred = (A * (s / (s ** 2 + lam))) @ B
-            sse[i] += float(np.sum((pred - Yf[:, a:b]) ** 2))
-        count += (b - a) * blocks.tf
-    return sse / count
+    sse, count = cv_fold_errors(blocks, lams, folds)
+    return sse.sum(axis=0) / count.sum()
 
 
-def cv_lambda(blocks: DataBlocks, lams: np.ndarray = CV_GRID, folds: int = 5) -> float:
-    """The lambda of ``lams`` with the smallest cross-validated prediction error (:func:`cv_errors`).
+def cv_lambda(blocks: DataBlocks, lams: np.ndarray = CV_GRID, folds: int = 5,
+              rule: str = "1se") -> float:
+    """Regularized DeePC's lambda from the cross-validated prediction error (:func:`cv_errors`).
 
     Parameters
     ----------
@@ -297,12 +332,31 @@ def cv_lambda(blocks: DataBlocks, lams: np.ndarray = CV_GRID, folds: int = 5) ->
         Candidate lambdas.
     folds : int, optional
         Number of folds.
+    rule : str, optional
+        ``"min"``: the lambda of the smallest error (the largest of equal minima). ``"1se"``:
+        the one-standard-error rule (Hastie, Tibshirani and Friedman, Sec. 7.10): the largest
+        lambda whose error is at most the smallest error plus the standard error of that
+        smallest error over the folds; the ridge error is flat at small lambda on long data, and
+        the rule takes the most regularised of the equally good.
 
     Returns
     -------
     float
-        The chosen lambda (the largest of equal minima).
+        The chosen lambda.
+
+    Raises
+    ------
+    ValueError
+        If ``rule`` is not one of :data:`CV_RULES`, or as :func:`cv_fold_errors`.
     """
-    err = cv_errors(blocks, lams, folds)
-    best = np.flatnonzero(err <= err.min() * (1.0 + 1e-12))
-    return float(np.asarray(lams, dtype=float)[best[-1]])
+    if rule not in CV_RULES:
+        raise ValueError(f"rule={rule!r}: expected one of {', '.join(CV_RULES)}")
+    lams = np.asarray(lams, dtype=float)
+    sse, count = cv_fold_errors(blocks, lams, folds)
+    err = sse.sum(axis=0) / count.sum()
+    i0 = int(np.flatnonzero(err <= err.min() * (1.0 + 1e-12))[-1])
+    if rule == "min":
+        return float(lams[i0])
+    per_fold = sse[:, i0] / count
+    se = float(per_fold.std(ddof=1) / math.sqrt(per_fold.size))
+    return float(lams[np.flatnonzero(err <= err[i0] + se)[-1]])

@@ -63,7 +63,7 @@ class DataModel:
         self.blocks = DataBlocks.from_signals(self.un, self.wn, self.yn[1:], cfg.tini, cfg.tf)
         self._iv_gain: np.ndarray | None = None
         self._arx: ArxModel | None = None
-        self._cv_lam: dict[int, float] = {}
+        self._cv_lam: dict[tuple[int, str], float] = {}
 
     @property
     def iv_gain(self) -> np.ndarray:
@@ -82,14 +82,15 @@ class DataModel:
         """Regularized DeePC's lambda: ``cfg.reg_lam``, or cross-validated (``cfg.reg_lam_cv``).
 
         The cross-validation (:func:`deepc_ros.control.family.cv_lambda`) runs once per fold
-        count and is cached.
+        count and rule, and is cached.
         """
         c = self.cfg
         if not c.reg_lam_cv:
             return float(c.reg_lam)
-        if c.reg_cv_folds not in self._cv_lam:
-            self._cv_lam[c.reg_cv_folds] = cv_lambda(self.blocks, folds=c.reg_cv_folds)
-        return self._cv_lam[c.reg_cv_folds]
+        key = (int(c.reg_cv_folds), c.reg_cv_rule)
+        if key not in self._cv_lam:
+            self._cv_lam[key] = cv_lambda(self.blocks, folds=key[0], rule=key[1])
+        return self._cv_lam[key]
 
     def predictor(self, method: str) -> LinearPredictor:
         """The condensed predictor of a registered method (the method table's builder).

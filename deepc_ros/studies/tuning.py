@@ -13,7 +13,8 @@ excitation_seed + s) it runs, in one scenario,
   the grid);
 * regularized DeePC with lambda chosen from the identification data alone
   (``reg_lam_cv``: cross-validation of the multi-step prediction error,
-  :func:`deepc_ros.control.family.cv_lambda`), no closed-loop experiment;
+  :func:`deepc_ros.control.family.cv_lambda`, by the one-standard-error rule and by the smallest
+  error), no closed-loop experiment;
 * the baselines (default ARX-MPC, OP, BL, IV DeePC, SPC and gamma-DDPC) on the same seeds.
 
 It reports RMSE, smoothness and thermal discomfort against lambda with Student-t intervals over
@@ -51,7 +52,7 @@ LAMBDAS: tuple[float, ...] = tuple(10.0 ** e for e in range(-4, 7))
 KPIS: tuple[str, ...] = ("rmse", "smoothness", "tdis_kh")
 """The KPIs swept: RMSE [K], smoothness (the paper's), thermal discomfort [K h]."""
 EXPERIMENT = "tuning"
-CV = "cv"
+CV = {"cv_1se": "1se", "cv_min": "min"}  # variant -> reg_cv_rule of the cross-validated runs
 BASELINE = "baseline"
 
 
@@ -132,7 +133,9 @@ def plan(cfg: StudyConfig, tc: TuningConfig) -> list[RunSpec]:
 
         for lam in tc.lambdas:
             specs.append(spec(_variant(lam), "reg", reg_lam=lam, reg_lam_cv=False))
-        specs.append(spec(CV, "reg", reg_lam_cv=True, reg_cv_folds=tc.cv_folds))
+        for variant, rule in CV.items():
+            specs.append(spec(variant, "reg", reg_lam_cv=True, reg_cv_folds=tc.cv_folds,
+                              reg_cv_rule=rule))
         for m in tc.baselines:
             specs.append(spec(BASELINE, m))
     return specs
@@ -158,8 +161,9 @@ def analyse(res: Results, tc: TuningConfig) -> dict[str, Any]:
         ``sweep`` (lambda -> KPI -> interval), ``best`` / ``worst`` (lambda and its intervals),
         ``spread`` (worst - best mean RMSE [K] and their ratio), ``off`` (factor -> the worse
         direction's paired RMSE difference to the best), ``baselines`` (method -> KPI intervals,
-        the paired RMSE difference to the best-tuned and ``within``), ``cv`` (the chosen lambdas
-        per seed, its intervals and the paired difference to the best-tuned) and ``claim``.
+        the paired RMSE difference to the best-tuned and ``within``), ``cv`` (per rule of the
+        cross-validated lambda: the chosen lambdas per seed, its intervals and the paired
+        difference to the best-tuned) and ``claim``.
     """
     lams = tc.lambdas
     sweep = {f"{lam:g}": {k: res.ci(EXPERIMENT, _variant(lam), "reg", k) for k in KPIS}
@@ -191,11 +195,14 @@ def analyse(res: Results, tc: TuningConfig) -> dict[str, Any]:
         # within (or below) the best-tuned interval: its mean RMSE is at most the interval's top
         within = bool(_finite(best_rmse) and cis["rmse"]["mean"] <= best_rmse["hi"])
         baselines[m] = {**cis, "minus_best": d, "within": within}
-    cv_lams = res.values(EXPERIMENT, CV, "reg", "reg_lambda")
-    cv = {"lambdas": {str(s): v for s, v in sorted(cv_lams.items())},
-          **{k: res.ci(EXPERIMENT, CV, "reg", k) for k in KPIS},
-          "minus_best": res.paired((EXPERIMENT, CV, "reg"), best_run, "rmse")}
-    cv["within"] = bool(_finite(best_rmse) and cv["rmse"]["mean"] <= best_rmse["hi"])
+    cv: dict[str, Any] = {}
+    for variant, rule in CV.items():
+        lam_by_seed = res.values(EXPERIMENT, variant, "reg", "reg_lambda")
+        c = {"rule": rule, "lambdas": {str(s): v for s, v in sorted(lam_by_seed.items())},
+             **{k: res.ci(EXPERIMENT, variant, "reg", k) for k in KPIS},
+             "minus_best": res.paired((EXPERIMENT, variant, "reg"), best_run, "rmse")}
+        c["within"] = bool(_finite(best_rmse) and c["rmse"]["mean"] <= best_rmse["hi"])
+        cv[rule] = c
     paper = [m for m in ("op", "bl", "iv") if m in baselines]
     claim = {"methods": paper, "holds": bool(paper) and all(baselines[m]["within"]
                                                             for m in paper)}
@@ -338,7 +345,8 @@ def cli_run(args: Any, cfg: StudyConfig) -> int:
     a = result["analysis"]
     print(f"best-tuned lambda {a['best']['lambda']:g}: RMSE {a['best']['rmse']['mean']:.4f} K; "
           f"worst {a['worst']['lambda']:g}: {a['worst']['rmse']['mean']:.4f} K; "
-          f"cross-validated: RMSE {a['cv']['rmse']['mean']:.4f} K")
+          "cross-validated: " + ", ".join(f"{r} RMSE {c['rmse']['mean']:.4f} K"
+                                          for r, c in a["cv"].items()))
     print(f"OP/BL/IV within the best-tuned interval: {'yes' if a['claim']['holds'] else 'no'}")
     bad = [(r["variant"], r["label"], r["seed"]) for r in result["runs"]
            if r["kpi"]["u_min"] < cfg.controller.u_min - 1e-9
