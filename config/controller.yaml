@@ -2,7 +2,9 @@
 #
 # ROS 2 --params-file format. The controller's fields are those of deepc_ros/config.py
 # (ControllerConfig, ReferenceConfig, OsqpConfig), with the core's defaults.
-# Changeable at run time: method, u_min, u_max. All others are read-only after start.
+# Changeable at run time: method, u_min, u_max and the methods' own parameters (reg_lam,
+# reg_lam_cv, reg_cv_folds, reg_cv_rule, gddpc_beta2, gddpc_beta3). All others are read-only
+# after start.
 #
 # Generated from ControllerNodeParams (deepc_ros/node_params.py) by
 # `deepc-ros params --write config/`: edit the dataclass, not this file.
@@ -19,6 +21,23 @@
     # eps_g:                     # BL relaxation; None derives eq. bleps from tini and the noise
     noise_variance: 0.0008333333333333335  # measurement-noise variance that eq. bleps uses
     bl_reg: 1.0e-10              # the paper's small quadratic cost on g, kappa, u_bar, K
+    # regularized DeePC's weight lambda on ||g||^2 (eq. deepc), finite > 0 (the best of the
+    # sweep in docs/tuning/report.md); changeable at run time
+    reg_lam: 1.0
+    # regularized DeePC: lambda by k-fold cross-validation of the multi-step prediction error
+    # on the identification data (reg_lam is then unused); changeable at run time
+    reg_lam_cv: false
+    reg_cv_folds: 5              # folds of that cross-validation, >= 2; changeable at run time
+    # how the cross-validation picks lambda: "1se" (the largest within one standard error of
+    # the smallest error) or "min" (the smallest error); changeable at run time
+    reg_cv_rule: 1se
+    # gamma-DDPC's weight on ||gamma_2||^2, finite >= 0 (0: the SPC plan; it pulls the input
+    # toward the data's mean input given p: one day's RMSE 0.20 K at 1e-3, 0.76 K at 1);
+    # changeable at run time
+    gddpc_beta2: 0.001
+    # gamma-DDPC's weight on ||gamma_3||^2, finite > 0; unset: gamma_3 = 0; changeable at run
+    # time
+    # gddpc_beta3:
     u_min: 0.0                   # W; changeable at run time
     u_max: 600.0                 # W; changeable at run time
     u_hardware_max: 600.0        # W, the heater's range [0, u_hardware_max]

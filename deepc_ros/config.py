@@ -283,7 +283,9 @@ class ControllerConfig:
     noise_variance: float = 0.1 ** 2 / 12.0  # measurement-noise variance that eq. bleps uses
     bl_reg: float = 1e-10  # the paper's small quadratic cost on g, kappa, u_bar, K
     # Parameters of the DeePC family beyond the paper's methods (deepc_ros/control/family.py).
-    reg_lam: float = 10.0  # regularized DeePC's weight lambda on ||g||^2 (eq. deepc), finite > 0
+    reg_lam: float = 1.0
+    """regularized DeePC's weight lambda on ||g||^2 (eq. deepc), finite > 0 (the best of the
+    sweep in docs/tuning/report.md)"""
     reg_lam_cv: bool = False
     """regularized DeePC: lambda by k-fold cross-validation of the multi-step prediction error
     on the identification data (reg_lam is then unused)"""

@@ -526,8 +526,9 @@ class ControllerNodeParams:
 
     ROS 2 --params-file format. The controller's fields are those of deepc_ros/config.py
     (ControllerConfig, ReferenceConfig, OsqpConfig), with the core's defaults.
-    Changeable at run time: method, u_min, u_max and the methods' own weights (reg_lam,
-    reg_lam_cv, reg_cv_folds, gddpc_beta2, gddpc_beta3). All others are read-only after start.
+    Changeable at run time: method, u_min, u_max and the methods' own parameters (reg_lam,
+    reg_lam_cv, reg_cv_folds, reg_cv_rule, gddpc_beta2, gddpc_beta3). All others are read-only
+    after start.
     """
 
     runtime_parameters: ClassVar[Tuple[str, ...]] = (

@@ -392,3 +392,15 @@ def test_family_method_runs_the_closed_loop_in_bounds(name):
     mask = traj.control_mask()
     assert ctrl.fallbacks == 0 and set(np.array(traj.method)[mask]) == {name}
     assert traj.u[mask].min() >= 0.0 and traj.u[mask].max() <= 600.0
+
+
+def test_lifted_regularized_deepc_applies_the_condensed_input(model, steps):
+    """The lifted form (eq. deepc, g a decision variable, OSQP) against the condensed one."""
+    m = DataModel(model.data, replace(model.cfg, osqp=TIGHT, reg_lam=1.0))
+    cond = build_qp(m, "reg", "condensed")
+    lifted = build_qp(m, "reg", "lifted")
+    assert not isinstance(lifted, CondensedQP)
+    for p, r in steps[:4]:
+        a, b = cond.solve(p, r), lifted.solve(p, r)
+        assert a.ok and b.ok, b.status
+        assert abs(first_input_w(m, a.u) - first_input_w(m, b.u)) < 1e-2

@@ -45,7 +45,7 @@ eq. bleps. All are read-only after start except:
     that names the allowed values; the old method stays.
 ``u_min``, ``u_max`` (double, W)
     Input bounds, changeable at run time; validated by the core (``set_bounds``).
-``reg_lam``, ``reg_lam_cv``, ``reg_cv_folds``, ``gddpc_beta2``, ``gddpc_beta3``
+``reg_lam``, ``reg_lam_cv``, ``reg_cv_folds``, ``reg_cv_rule``, ``gddpc_beta2``, ``gddpc_beta3``
     The methods' own weights (:attr:`deepc_ros.methods.Method.params`), changeable at run time
     (``ros2 param set``): validated like the config (a value out of range is rejected with a
     reason naming the parameter and its range, and nothing changes); otherwise the QP of the

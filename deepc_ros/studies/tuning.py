@@ -158,7 +158,8 @@ def analyse(res: Results, tc: TuningConfig) -> dict[str, Any]:
     Returns
     -------
     dict of str to Any
-        ``sweep`` (lambda -> KPI -> interval), ``best`` / ``worst`` (lambda and its intervals),
+        ``sweep`` (lambda -> KPI -> interval, and ``minus_best``: the paired RMSE difference to
+        the best-tuned lambda), ``best`` / ``worst`` (lambda and its intervals),
         ``spread`` (worst - best mean RMSE [K] and their ratio), ``off`` (factor -> the worse
         direction's paired RMSE difference to the best), ``baselines`` (method -> KPI intervals,
         the paired RMSE difference to the best-tuned and ``within``), ``cv`` (per rule of the
@@ -173,6 +174,9 @@ def analyse(res: Results, tc: TuningConfig) -> dict[str, Any]:
     best, worst = lams[ib], lams[iw]
     best_run = (EXPERIMENT, _variant(best), "reg")
     best_rmse = sweep[f"{best:g}"]["rmse"]
+    for lam in lams:
+        sweep[f"{lam:g}"]["minus_best"] = res.paired((EXPERIMENT, _variant(lam), "reg"), best_run,
+                                                     "rmse")
     off: dict[str, Any] = {}
     for factor in (10.0, 100.0):
         sides = {}

@@ -131,9 +131,9 @@ def report(result: dict[str, Any], figs: dict[str, str]) -> str:
         "the paper's eq. deepc with lambda ||g||^2 (condensed, `deepc_ros/control/family.py`) at "
         f"{len(tc['lambdas'])} values of lambda, one per decade from {tc['lambdas'][0]:g} to "
         f"{tc['lambdas'][-1]:g}. Intervals are {100 * tc['confidence']:g} % Student-t intervals "
-        "over seeds; differences are paired by seed. The committed sweep runs few seeds so that "
-        "it finishes in minutes on two shared cores: its intervals are wide, and a run with "
-        "more seeds (`--seeds 20`) narrows them.")
+        "over seeds; differences are paired by seed. The sweep runs "
+        f"{n} seeds (the Monte-Carlo study runs 20) so that it finishes in minutes on two "
+        "shared cores; more seeds (`--seeds 20`) narrow the intervals.")
     verdict = heading("Does the paper's claim hold?") + paragraph(_verdict(a))
     fig = heading("The sweep") + image("KPIs against lambda", figs.get("sweep")) + paragraph(
         "Solid: regularized DeePC at each lambda (shaded: its interval); horizontal lines: the "
@@ -144,15 +144,12 @@ def report(result: dict[str, Any], figs: dict[str, str]) -> str:
     best_run = f"{best['lambda']:g}"
     for v in tc["lambdas"]:
         s = a["sweep"][f"{v:g}"]
-        d = "0 (best)" if f"{v:g}" == best_run else "—"
-        for factor in a["off"].values():
-            if f"{v:g}" in factor["sides"]:
-                d = fmt_ci(factor["sides"][f"{v:g}"]["minus_best"], 4)
+        d = "0 (best)" if f"{v:g}" == best_run else fmt_ci(s["minus_best"], 4)
         rows.append([f"{v:g}", fmt_ci(s["rmse"], 4), fmt_ci(s["smoothness"], 3),
                      fmt_ci(s["tdis_kh"], 2), d])
     sweep = heading("Regularized DeePC per lambda") + md_table(
         ["lambda", "RMSE [K]", "smoothness", "discomfort [K h]", "RMSE - best-tuned [K]"],
-        rows)
+        rows) + [""]
     brows = []
     for name, b in a["baselines"].items():
         brows.append([labels()[name], fmt_ci(b["rmse"], 4), fmt_ci(b["smoothness"], 3),
@@ -166,7 +163,7 @@ def report(result: dict[str, Any], figs: dict[str, str]) -> str:
         f"Best-tuned: lambda = {best['lambda']:g}, RMSE {fmt_ci(best['rmse'], 4)} K. 'Within': "
         "the method's mean RMSE is at most the upper end of the best-tuned interval.") + md_table(
         ["method", "RMSE [K]", "smoothness", "discomfort [K h]", "RMSE - best-tuned [K]",
-         "within"], brows)
+         "within"], brows) + [""]
     cvs = heading("A lambda from the identification data alone") + paragraph(
         "Option `reg_lam_cv` of regularized DeePC picks lambda without a closed-loop experiment: "
         f"{tc['cv_folds']}-fold cross-validation (Stone 1974; Hastie, Tibshirani and Friedman, "
@@ -189,9 +186,10 @@ def report(result: dict[str, Any], figs: dict[str, str]) -> str:
         "difference above is what that guess costs.")
     caveat = heading("Caveats") + paragraph(
         "The best-tuned lambda is chosen on the same seeds it is evaluated on, which favours it "
-        f"(an optimistic baseline for OP, BL and IV to meet). With {n} seeds the t quantile is "
-        "large and the intervals wide; the grid has one value per decade, so the best-tuned "
-        "lambda is known to within a factor of about 3.",
+        f"(an optimistic baseline for OP, BL and IV to meet). The grid has one value per decade, "
+        "so the best-tuned lambda is known to within a factor of about 3; a finer grid near it "
+        "(`--lambdas`) could find a slightly smaller RMSE. One scenario (with internal gains) "
+        "is swept.",
         f"Worst lambda: {worst['lambda']:g}, RMSE {fmt_ci(worst['rmse'], 4)} K.")
     return join(intro, verdict, fig, sweep, base, cvs, caveat)
 
@@ -203,9 +201,12 @@ def _verdict(a: dict[str, Any]) -> str:
     parts = []
     for m in paper:
         b = a["baselines"][m]
+        d = b["minus_best"]
+        rel = ("better than the best-tuned" if d["hi"] < 0 else
+               "worse than the best-tuned" if d["lo"] > 0 else "indistinguishable from it")
         parts.append(f"{labels()[m]} {b['rmse']['mean']:.4f} K "
-                     f"({'within' if b['within'] else 'outside'}; paired "
-                     f"{fmt_ci(b['minus_best'], 4)} K)")
+                     f"({'within' if b['within'] else 'outside'}; paired difference "
+                     f"{fmt_ci(d, 4)} K, {rel})")
     off = []
     for factor, o in a["off"].items():
         s = o["sides"][o["worse"]]
