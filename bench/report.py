@@ -13,8 +13,10 @@ LABEL = {m: methods.get(m).label for m in METHODS}
 
 
 def _present(section: Any, key: str = "condensed") -> List[str]:
-    """The methods of METHODS that a section measured (a results.json of an older run may have
-    only the paper's four)."""
+    """The methods of METHODS that a section measured.
+
+    A results.json of an older run may have only the paper's four.
+    """
     have = (section or {}).get(key) or {}
     return [m for m in METHODS if m in have]
 

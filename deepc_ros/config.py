@@ -21,7 +21,8 @@ from deepc_ros.errors import ConfigError  # noqa: F401
 from deepc_ros.params import load_yaml
 
 __all__ = [
-    "ConfigError", "METHODS", "SCENARIOS", "FORMULATIONS", "CV_RULES", "DT_S", "STEPS_PER_DAY", "check_method",
+    "ConfigError", "METHODS", "SCENARIOS", "FORMULATIONS", "CV_RULES", "DT_S", "STEPS_PER_DAY",
+    "check_method",
     "check_scenario", "check_weight", "parse_weather_start", "WeatherConfig", "PlantConfig",
     "ReferenceConfig", "OsqpConfig",
     "ControllerConfig", "StudyConfig", "build", "load_study_config", "to_dict",

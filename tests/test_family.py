@@ -34,7 +34,7 @@ TOL_W = 1e-5  # W on the first input
 
 def box_qp(P: np.ndarray, q: np.ndarray, A: np.ndarray, b: np.ndarray, idx: np.ndarray,
            lo: np.ndarray, hi: np.ndarray, max_iter: int = 200) -> np.ndarray:
-    """min 1/2 x'Px + q'x s.t. A x = b, lo <= x[idx] <= hi, by a primal-dual active set.
+    """Solve min 1/2 x'Px + q'x s.t. A x = b, lo <= x[idx] <= hi by a primal-dual active set.
 
     Each iterate is a dense KKT solve with the active bounds as equalities; the result is
     returned only if it is certified optimal (feasible, every active bound's multiplier of the
@@ -62,7 +62,8 @@ def box_qp(P: np.ndarray, q: np.ndarray, A: np.ndarray, b: np.ndarray, idx: np.n
         new_hi = (at_hi & (nu >= -tol)) | (~(at_lo | at_hi) & (x[idx] > hi))
         if np.array_equal(new_lo, at_lo) and np.array_equal(new_hi, at_hi):
             free = ~(at_lo | at_hi)
-            assert np.all(x[idx][free] >= lo[free] - 1e-9) and np.all(x[idx][free] <= hi[free] + 1e-9)
+            xi = x[idx][free]
+            assert np.all(xi >= lo[free] - 1e-9) and np.all(xi <= hi[free] + 1e-9)
             assert np.abs(A @ x - b).max() < 1e-8 * max(1.0, np.abs(b).max())
             return x
         at_lo, at_hi = new_lo, new_hi
@@ -243,8 +244,8 @@ def test_op_tends_to_spc_as_lambda_grows(model, steps):
     gaps = []
     for lam in (1e0, 1e2, 1e4, 1e6):
         op = CondensedQP(op_predictor(m.blocks, lam), lo, hi, TIGHT)
-        gaps.append(max(abs(first_input_w(m, op.solve(p, r).u) - first_input_w(m, spc.solve(p, r).u))
-                        for p, r in steps))
+        gaps.append(max(abs(first_input_w(m, op.solve(p, r).u)
+                            - first_input_w(m, spc.solve(p, r).u)) for p, r in steps))
     assert all(b < a for a, b in zip(gaps, gaps[1:])), gaps
     assert gaps[0] > 1.0 and gaps[-1] < 1e-2, gaps
 
@@ -374,7 +375,8 @@ def test_a_new_lambda_at_run_time_rebuilds_only_that_methods_qp():
     assert ctrl.method == "reg" and ctrl.cfg.reg_lam == 1e3
     new = ctrl.qp("reg")
     assert new is not old_reg and ctrl.qp("iv") is old_iv
-    assert new.predictor.meta["lam"] == 1e3 and old_reg.predictor.meta["lam"] == ControllerConfig().reg_lam
+    assert new.predictor.meta["lam"] == 1e3
+    assert old_reg.predictor.meta["lam"] == ControllerConfig().reg_lam
     assert ctrl.set_method_params(reg_lam=1e3) == ()  # unchanged: nothing rebuilt
     assert ctrl.qp("reg") is new
 

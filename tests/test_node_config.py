@@ -14,6 +14,7 @@ import pytest
 import yaml
 from rosutil import fresh_domain_id, ros_context
 
+from deepc_ros import methods
 from deepc_ros import node_params as N
 from deepc_ros import params as P
 from deepc_ros.config import ConfigError, ControllerConfig, PlantConfig
@@ -104,7 +105,10 @@ def test_every_parameter_is_documented_and_the_doc_is_its_yaml_comment() -> None
                 or spec.doc in text, spec.name
     assert "tini" in N.field_docs(ControllerConfig)
     spec = {s.name: s for s in N.parameters(ControllerNodeParams)}
-    assert {n for n, s in spec.items() if s.writable} == {"method", "u_min", "u_max", "tini", "tf"}
+    assert {n for n, s in spec.items() if s.writable} == {"method", "u_min", "u_max", "tini", "tf",
+                                                          *methods.method_params()}
+    assert set(methods.method_params()) == {"reg_lam", "reg_lam_cv", "reg_cv_folds",
+                                            "reg_cv_rule", "gddpc_beta2", "gddpc_beta3"}
     assert spec["osqp.eps_abs"].default == ControllerConfig().osqp.eps_abs
     assert spec["eps_g"].kind == "optional_float" and not spec["eps_g"].in_file
 

@@ -194,7 +194,7 @@ class LiftedOP(_LiftedBase):
 
     def _setup_g(self, b: "DataBlocks", Pg: sp.spmatrix, lower: np.ndarray,
                  upper: np.ndarray) -> None:
-        """x = [g; u; y], cost ||y - r||^2 + g' Pg g / 2, H g = v and the box on u."""
+        """Set up x = [g; u; y]: cost ||y - r||^2 + g' Pg g / 2, H g = v and the box on u."""
         ng, tf = b.columns, b.tf
         self._iu, self._iy = ng, ng + tf
         P = sp.block_diag([Pg, sp.csc_matrix((tf, tf)), 2.0 * sp.identity(tf)], format="csc")

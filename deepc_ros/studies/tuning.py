@@ -64,6 +64,23 @@ def _variant(lam: float) -> str:
 class TuningConfig:
     """What ``deepc-ros study --lambda-sweep`` runs on top of the StudyConfig (validated here).
 
+    Attributes
+    ----------
+    lambdas : tuple of float
+        The swept lambdas of regularized DeePC, increasing, each finite and > 0.
+    seeds : int
+        Seeds s = seed .. seed + seeds - 1 (>= 2).
+    scenario : str
+        The plant scenario of every run.
+    baselines : tuple of str
+        The methods run beside the sweep (not ``reg``).
+    cv_folds : int
+        Folds of the cross-validated lambda (>= 2).
+    workers : int
+        Worker processes (1: in this process).
+    confidence : float
+        Of every Student-t interval.
+
     Raises
     ------
     ConfigError

@@ -186,7 +186,7 @@ def report(result: dict[str, Any], figs: dict[str, str]) -> str:
         "difference above is what that guess costs.")
     caveat = heading("Caveats") + paragraph(
         "The best-tuned lambda is chosen on the same seeds it is evaluated on, which favours it "
-        f"(an optimistic baseline for OP, BL and IV to meet). The grid has one value per decade, "
+        "(an optimistic baseline for OP, BL and IV to meet). The grid has one value per decade, "
         "so the best-tuned lambda is known to within a factor of about 3; a finer grid near it "
         "(`--lambdas`) could find a slightly smaller RMSE. One scenario (with internal gains) "
         "is swept.",
@@ -214,10 +214,12 @@ def _verdict(a: dict[str, Any]) -> str:
                    f"K, {_x(s['ratio'])} the best (paired difference "
                    f"{fmt_ci(s['minus_best'], 4)} K)")
     holds = a["claim"]["holds"]
+    so = ("So OP, BL and IV match a well-tuned regularized DeePC without its tuning. " if holds
+          else "So not every one of OP, BL and IV matches a well-tuned regularized DeePC. ")
     text = (f"{'Yes' if holds else 'Not entirely'}: the best-tuned regularized DeePC (lambda = "
             f"{best['lambda']:g}) has RMSE {fmt_ci(best['rmse'], 4)} K, and "
             + "; ".join(parts) + ". "
-            f"{'So OP, BL and IV match a well-tuned regularized DeePC without its tuning. ' if holds else 'So not every one of OP, BL and IV matches a well-tuned regularized DeePC. '}"
+            + so +
             "Mistuning costs: " + ("; ".join(off) if off else "n/a (the best lambda is at the "
                                    "grid's end)") + f". Between the best and the worst lambda "
             f"of the grid the RMSE grows by {a['spread']['rmse_K']:.4f} K "
