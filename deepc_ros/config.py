@@ -393,6 +393,11 @@ class ControllerConfig:
             raise ConfigError(f"bl_uncertainty_ambient={self.bl_uncertainty_ambient}, "
                               f"bl_uncertainty_solar={self.bl_uncertainty_solar}: expected >= 0 (0 "
                               "= the nominal, perfect-forecast BL)")
+        if self.affine and _methods.get(self.method).affine is None:
+            raise ConfigError(f"method={self.method!r} with affine=true: the method has no "
+                              "constant-column variant; expected one of "
+                              f"{', '.join(n for n in _methods.names() if _methods.get(n).affine)}"
+                              " or affine=false")
         if (self.offset_free or self.affine) and self.formulation != "condensed":
             raise ConfigError("offset_free/affine need formulation 'condensed', got "
                               f"{self.formulation!r}")

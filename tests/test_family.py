@@ -406,3 +406,20 @@ def test_lifted_regularized_deepc_applies_the_condensed_input(model, steps):
         a, b = cond.solve(p, r), lifted.solve(p, r)
         assert a.ok and b.ok, b.status
         assert abs(first_input_w(m, a.u) - first_input_w(m, b.u)) < 1e-2
+
+
+def test_affine_runs_only_the_methods_with_a_constant_column_variant():
+    """The family has no constant-column variant: refused with affine, the method kept."""
+    with pytest.raises(ConfigError, match=r"method='reg' with affine=true: .*expected one of "
+                                          r"arx, op, bl, iv or affine=false"):
+        ControllerConfig(method="reg", affine=True)
+    cfg = ControllerConfig(method="op", affine=True, ident_steps=300)
+    _, ctrl = run_closed_loop(PlantConfig(), cfg, 2)
+    assert ctrl.runnable() == methods.BUILTIN
+    with pytest.raises(ConfigError, match="'gddpc' has no constant-column variant"):
+        ctrl.set_method("gddpc")
+    assert ctrl.method == "op"
+    ctrl.prepare()
+    assert set(ctrl._qps) == set(methods.BUILTIN)
+    _, plain = run_closed_loop(PlantConfig(), ControllerConfig(ident_steps=300), 1)
+    assert plain.runnable() == methods.names()

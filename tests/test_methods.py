@@ -121,7 +121,9 @@ def test_dummy_runs_in_the_closed_loop(dummy):
 def test_dummy_without_a_constant_column_variant_refuses_affine(dummy):
     _, ctrl = run_closed_loop(PlantConfig(), ControllerConfig(method="dummy", **SHORT), 1)
     model = copy.copy(ctrl.model)  # a shallow copy whose cfg asks for the constant column
-    model.cfg = replace(ctrl.model.cfg, affine=True)
+    with pytest.raises(ConfigError, match="method='dummy' with affine=true"):
+        replace(ctrl.model.cfg, affine=True)  # refused when the config is built
+    model.cfg = replace(ctrl.model.cfg, method="iv", affine=True)
     with pytest.raises(ConfigError, match="'dummy' has no constant-column variant"):
         build_qp(model, "dummy")
 

@@ -259,9 +259,49 @@ class ClosedLoopController:
         Raises
         ------
         ConfigError
-            If the method is not registered.
+            If the method is not registered, or the config asks for the constant column
+            (``affine``) and the method has none; the method is kept.
         """
-        self.method = check_method(method)
+        self.method = self.check_runnable(method)
+
+    def check_runnable(self, method: str) -> str:
+        """``method`` if this controller's config can run it, else ConfigError saying why.
+
+        Parameters
+        ----------
+        method : str
+            A method name.
+
+        Returns
+        -------
+        str
+            ``method``.
+
+        Raises
+        ------
+        ConfigError
+            If the method is not registered, or the config asks for the constant column
+            (``affine``) and the method has none.
+        """
+        method = check_method(method)
+        if method not in self.runnable():
+            raise ConfigError(f"method {method!r} has no constant-column variant and this "
+                              f"controller runs with affine=true: expected one of "
+                              f"{', '.join(self.runnable())}")
+        return method
+
+    def runnable(self) -> tuple[str, ...]:
+        """The registered methods this controller's config can run.
+
+        All of them, except those without a constant-column variant when ``affine`` is set.
+
+        Returns
+        -------
+        tuple of str
+            In registration order.
+        """
+        return tuple(m for m in methods.names()
+                     if not (self.cfg.affine and methods.get(m).affine is None))
 
     def set_method_params(self, **values: object) -> tuple[str, ...]:
         """Change method parameters (``reg_lam``, ``gddpc_beta2``, ...); effective at the next step.
@@ -365,9 +405,9 @@ class ClosedLoopController:
         Parameters
         ----------
         names : tuple of str or None, optional
-            Methods; None means every registered method.
+            Methods; None means every method the config can run (:meth:`runnable`).
         """
-        for m in methods.names() if names is None else names:
+        for m in self.runnable() if names is None else names:
             self.qp(m)
 
     def preload_history(self, u: np.ndarray, w: np.ndarray, y: np.ndarray) -> None:

@@ -506,6 +506,8 @@ class ControllerNode(LifecycleNode):
             if p.name == "method":
                 try:
                     method = check_method(p.value if isinstance(p.value, str) else repr(p.value))
+                    if ctrl is not None:  # the config may exclude it (affine: a constant column)
+                        ctrl.check_runnable(method)
                 except ConfigError as exc:
                     return SetParametersResult(successful=False, reason=str(exc))
             elif p.name in METHOD_PARAMETERS:
