@@ -59,7 +59,10 @@ NEW_RUN_KEYS = ("tdis_kh", "energy_kwh", "peak_w", "saturated_h", "saturated_max
                 "time_ratio")
 NEW_PLANT_KEYS = ("weather_file", "weather_start")
 # The controller's plausibility ranges of the forecast (ControllerConfig), added later as well.
-NEW_CONTROLLER_KEYS = ("ambient_min", "ambient_max", "solar_min", "solar_max")
+NEW_CONTROLLER_KEYS = ("ambient_min", "ambient_max", "solar_min", "solar_max",
+                       # the parameters of the DeePC family beyond the paper's methods
+                       "reg_lam", "reg_lam_cv", "reg_cv_folds", "reg_cv_rule", "gddpc_beta2",
+                       "gddpc_beta3")
 
 
 def _pre_existing(data: Dict[str, Any]) -> Dict[str, Any]:
