@@ -21,9 +21,10 @@ from deepc_ros.errors import ConfigError  # noqa: F401
 from deepc_ros.params import load_yaml
 
 __all__ = [
-    "ConfigError", "METHODS", "SCENARIOS", "FORMULATIONS", "DT_S", "STEPS_PER_DAY", "check_method",
-    "check_scenario", "parse_weather_start", "WeatherConfig", "PlantConfig", "ReferenceConfig",
-    "OsqpConfig",
+    "ConfigError", "METHODS", "SCENARIOS", "FORMULATIONS", "CV_RULES", "DT_S", "STEPS_PER_DAY",
+    "check_method",
+    "check_scenario", "check_weight", "parse_weather_start", "WeatherConfig", "PlantConfig",
+    "ReferenceConfig", "OsqpConfig",
     "ControllerConfig", "StudyConfig", "build", "load_study_config", "to_dict",
 ]
 
@@ -32,6 +33,7 @@ __all__ = [
 METHODS: tuple[str, ...] = _methods.BUILTIN
 SCENARIOS: tuple[str, ...] = ("with_gains", "without_gains")
 FORMULATIONS: tuple[str, ...] = ("condensed", "lifted")
+CV_RULES: tuple[str, ...] = ("1se", "min")  # reg_cv_rule (deepc_ros.control.family.cv_lambda)
 DT_S: float = 600.0  # the paper's 10-minute step
 STEPS_PER_DAY: int = int(86400 / DT_S)
 
@@ -226,6 +228,48 @@ class OsqpConfig:
             raise ConfigError(f"max_iter={self.max_iter}: expected >= 1")
 
 
+def check_weight(name: str, value: Any, positive: bool, what: str) -> float:
+    """A method's weight as a float, or ConfigError naming it and its range.
+
+    Parameters
+    ----------
+    name : str
+        The parameter's name (``reg_lam``).
+    value : Any
+        The value given.
+    positive : bool
+        True: the range is (0, inf); False: [0, inf).
+    what : str
+        What the weight is, for the message.
+
+    Returns
+    -------
+    float
+        The value.
+
+    Raises
+    ------
+    ConfigError
+        If the value is not a finite number in the range.
+    """
+    ok = (isinstance(value, (int, float)) and not isinstance(value, bool)
+          and math.isfinite(value) and (value > 0 if positive else value >= 0))
+    if not ok:
+        rng = "(0, inf): a finite number > 0" if positive else "[0, inf): a finite number >= 0"
+        raise ConfigError(f"{name}={value!r}: expected {rng} ({what})")
+    return float(value)
+
+
+def _family_weights(cfg: "ControllerConfig") -> tuple[tuple[str, Any, bool, str], ...]:
+    """(name, value, positive, what) of each weight of the family methods that is set."""
+    out = (("reg_lam", cfg.reg_lam, True, "regularized DeePC's weight on ||g||^2"),
+           ("gddpc_beta2", cfg.gddpc_beta2, False, "gamma-DDPC's weight on ||gamma_2||^2"))
+    if cfg.gddpc_beta3 is not None:
+        out += (("gddpc_beta3", cfg.gddpc_beta3, True, "gamma-DDPC's weight on ||gamma_3||^2; "
+                 "unset: gamma_3 = 0"),)
+    return out
+
+
 @dataclass(frozen=True)
 class ControllerConfig:
     """The four predictive controllers and their identification experiment."""
@@ -239,6 +283,22 @@ class ControllerConfig:
     eps_g: float | None = None  # BL relaxation; None derives eq. bleps from tini and the noise
     noise_variance: float = 0.1 ** 2 / 12.0  # measurement-noise variance that eq. bleps uses
     bl_reg: float = 1e-10  # the paper's small quadratic cost on g, kappa, u_bar, K
+    # Parameters of the DeePC family beyond the paper's methods (deepc_ros/control/family.py).
+    reg_lam: float = 1.0
+    """regularized DeePC's weight lambda on ||g||^2 (eq. deepc), finite > 0 (the best of the
+    sweep in docs/tuning/report.md)"""
+    reg_lam_cv: bool = False
+    """regularized DeePC: lambda by k-fold cross-validation of the multi-step prediction error
+    on the identification data (reg_lam is then unused)"""
+    reg_cv_folds: int = 5  # folds of that cross-validation, >= 2
+    reg_cv_rule: str = "1se"
+    """how the cross-validation picks lambda: "1se" (the largest within one standard error of the
+    smallest error) or "min" (the smallest error)"""
+    gddpc_beta2: float = 1e-3
+    """gamma-DDPC's weight on ||gamma_2||^2, finite >= 0 (0: the SPC plan; it pulls the input
+    toward the data's mean input given p: one day's RMSE 0.20 K at 1e-3, 0.76 K at 1)"""
+    gddpc_beta3: float | None = None
+    """gamma-DDPC's weight on ||gamma_3||^2, finite > 0; unset: gamma_3 = 0"""
     u_min: float = 0.0  # W
     u_max: float = 600.0  # W
     u_hardware_max: float = 600.0  # W, the heater's range [0, u_hardware_max]
@@ -296,6 +356,14 @@ class ControllerConfig:
                 f"{self.u_hardware_max}] W")
         if self.lam <= 0:
             raise ConfigError(f"lam={self.lam}: expected > 0")
+        for name, value, positive, what in _family_weights(self):
+            check_weight(name, value, positive, what)
+        if self.reg_cv_rule not in CV_RULES:
+            raise ConfigError(f"reg_cv_rule={self.reg_cv_rule!r}: expected one of "
+                              f"{', '.join(CV_RULES)} (how the cross-validation picks reg_lam)")
+        if int(self.reg_cv_folds) != self.reg_cv_folds or self.reg_cv_folds < 2:
+            raise ConfigError(f"reg_cv_folds={self.reg_cv_folds!r}: expected an integer >= 2 "
+                              "(folds of the cross-validation of reg_lam)")
         if self.eps_g is not None and self.eps_g < 0:
             raise ConfigError(f"eps_g={self.eps_g}: expected >= 0 or None (derived from eq. bleps)")
         if self.noise_variance < 0:
@@ -325,6 +393,11 @@ class ControllerConfig:
             raise ConfigError(f"bl_uncertainty_ambient={self.bl_uncertainty_ambient}, "
                               f"bl_uncertainty_solar={self.bl_uncertainty_solar}: expected >= 0 (0 "
                               "= the nominal, perfect-forecast BL)")
+        if self.affine and _methods.get(self.method).affine is None:
+            raise ConfigError(f"method={self.method!r} with affine=true: the method has no "
+                              "constant-column variant; expected one of "
+                              f"{', '.join(n for n in _methods.names() if _methods.get(n).affine)}"
+                              " or affine=false")
         if (self.offset_free or self.affine) and self.formulation != "condensed":
             raise ConfigError("offset_free/affine need formulation 'condensed', got "
                               f"{self.formulation!r}")
@@ -337,6 +410,25 @@ class ControllerConfig:
                 f"ident_steps={self.ident_steps} too short for Hankel depth "
                 f"L=tini+tf={self.tini + self.tf}: expected >= {needed} samples (as many Hankel "
                 "columns as rows of [Up; Wp; Yp; Uf; Wf])")
+
+        if self.reg_lam_cv and self.cv_min_train_columns < needed - self.depth + 1:
+            raise ConfigError(
+                f"reg_cv_folds={self.reg_cv_folds} with ident_steps={self.ident_steps}: a "
+                f"training set of the cross-validation of reg_lam keeps "
+                f"{self.cv_min_train_columns} Hankel columns, expected >= "
+                f"{needed - self.depth + 1} (the rows of [Up; Wp; Yp; Uf; Wf]): more folds or "
+                "more identification samples")
+
+    @property
+    def cv_min_train_columns(self) -> int:
+        """Hankel columns left to the smallest training set of the cross-validated reg_lam.
+
+        A held-out block of at most ceil(n / folds) of the n = ident_steps - L + 1 columns, and
+        the L - 1 columns either side that share samples with it, are not trained on
+        (:func:`deepc_ros.control.family.cv_errors`).
+        """
+        n = self.ident_steps - self.depth + 1
+        return n - math.ceil(n / self.reg_cv_folds) - 2 * (self.depth - 1)
 
     @property
     def depth(self) -> int:
