@@ -65,6 +65,10 @@ NEW_CONTROLLER_KEYS = ("ambient_min", "ambient_max", "solar_min", "solar_max",
                        "gddpc_beta3")
 
 
+# Counts added to ControllerStatus later (the source check, the step deadline).
+NEW_STATUS_FIELDS = ("foreign", "timed_out")
+
+
 def _pre_existing(data: Dict[str, Any]) -> Dict[str, Any]:
     """The kpi.json without the keys of NEW_RUN_KEYS / NEW_PLANT_KEYS / NEW_CONTROLLER_KEYS.
 
@@ -132,6 +136,9 @@ def bag_digests(bag: Path) -> Dict[str, str]:
                     if schema.name == "deepc_ros_interfaces/msg/ControllerStatus":
                         msg.solve_ms = 0.0
                     fields = _fields(msg)
+                    if schema.name == "deepc_ros_interfaces/msg/ControllerStatus":
+                        for key in NEW_STATUS_FIELDS:  # 0 in the demo: nothing foreign, late
+                            assert fields.pop(key) == 0, (key, fields)
                 data = json.dumps(fields, sort_keys=True).encode()
                 h.update(len(data).to_bytes(8, "little"))
                 h.update(data)
