@@ -101,7 +101,7 @@ LOOP_TOPICS = PLANT_TOPICS + CONTROLLER_TOPICS
 #: weather source, published only when it reads a weather file.
 RUN_TOPICS = (WEATHER_SOURCE,)
 
-#: The package of this project's own message types (deepc_ros_interfaces/msg/*.msg).
+#: The package of this project's own message types (``deepc_ros_interfaces/msg/*.msg``).
 INTERFACES_PACKAGE = "deepc_ros_interfaces"
 
 #: The ROS message type of every loop and run topic (``package/msg/Type``, as rosbag2 stores it).

@@ -16,9 +16,15 @@ set -euo pipefail
 VENV="${1:?usage: _interfaces.sh VENV}"
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 WORK="$VENV/var/deepc_ros_interfaces"
-for tool in cmake cc c++; do
+# cmake is the venv's own (the cmake wheel pinned in requirements-build.txt): the machine needs
+# only Python and a C/C++ compiler.
+[ -x "$VENV/bin/cmake" ] || {
+  echo "[interfaces] $VENV/bin/cmake not found: install requirements-build.txt into the venv (it pins the cmake wheel)" >&2
+  exit 1
+}
+for tool in cc c++; do
   command -v "$tool" >/dev/null 2>&1 || {
-    echo "[interfaces] $tool not found: building deepc_ros_interfaces needs cmake and a C/C++ compiler (e.g. apt-get install cmake g++)" >&2
+    echo "[interfaces] $tool not found: building deepc_ros_interfaces needs a C/C++ compiler (e.g. apt-get install g++, or dnf install gcc-c++)" >&2
     exit 1
   }
 done

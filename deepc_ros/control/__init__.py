@@ -3,7 +3,8 @@
 """Control core of deepc_ros: data model, predictors of ARX-MPC and OP/BL/IV DeePC, QPs, controller.
 
 No ROS, no plotting. Names are re-exported lazily (PEP 562): ``from deepc_ros.control import
-ClosedLoopController`` imports only what that class needs.
+ClosedLoopController`` imports only what that class needs. ``__all__`` lists what a user of the
+core needs; the predictors, lifted forms and helpers are in their modules below.
 
 Modules
 -------
@@ -62,5 +63,9 @@ _EXPORTS = {
     **dict.fromkeys(["BurstLog", "FaultGuard", "StepSync"], "faults"),
 }
 
-__all__ = sorted(_EXPORTS)
+# What a user of the core needs; the other names above stay importable from here (and from their
+# modules) for the package's own layers and tests.
+__all__ = ["ClosedLoopController", "StepStatus", "DataModel", "IdentificationData",
+           "IdentificationError", "excitation_signal", "LinearPredictor", "CondensedQP",
+           "QPSolution", "setpoint", "FaultGuard", "StepSync"]
 __getattr__, __dir__ = lazy_loader(__name__, _EXPORTS)

@@ -7,6 +7,7 @@ unobserved, biased input noise, eq. buildEq with w_3 hidden) and none for BL and
 explanation. This module holds what the study (montecarlo.py) needs to answer that:
 
 * **Offered variants** (ControllerConfig fields, default off):
+
   - ``affine``: a constant column in the data. DeePC: the row 1' appended to H-hat (and to H of
     eq. bilevel) with the entry 1 appended to v-hat, i.e. the affine constraint 1'g = 1; ARX: a
     constant term in eq. arxBook. The predictor becomes y = F p + G u + c.
@@ -14,6 +15,7 @@ explanation. This module holds what the study (montecarlo.py) needs to answer th
     error of the method's own predictor, filtered with gain ``offset_filter``) added to every
     predicted output, y = F p + G u + c + 1 d_k. Both enter the condensed QP (qp.py) as a shift
     of the reference, r - c - 1 d_k, so the Hessian is unchanged.
+
 The measurement of the offset and the experiment knobs of the offset study are in
 ``deepc_ros.studies.offset``.
 """

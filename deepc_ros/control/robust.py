@@ -6,9 +6,8 @@ The paper forecasts perfectly, so its uncertainty set is W-tilde = 0 and "the ro
 not actively used". Here:
 
 * The imperfect forecasts themselves are simulated in ``deepc_ros.sim.forecast``.
-* ``RobustBLQP``: eq. bilevel with the box W-tilde = {delta : |delta_{j,c}| <= Delta_{j,c}} around
-  the
-  nominal forecast w-bar and the causal disturbance feedback u = u-bar + K delta, K strictly lower
+* ``RobustBLQP``: eq. bilevel with the box ``W-tilde = {delta : |delta_{j,c}| <= Delta_{j,c}}``
+  around the nominal forecast w-bar and the causal disturbance feedback u = u-bar + K delta, K strictly lower
   block-triangular (eq. Kmatrix: u_i may react to the forecast errors of the steps j < i, which
   have been measured by then). It is the condensed BL of bilevel.py (y = F p + G u, the KKT map of
   the inner problem) with w_f = w-bar + delta, so y = F p-bar + G u-bar + (F_w + G K) delta.
@@ -21,8 +20,8 @@ Design choices (the paper leaves them to Lian and Jones):
   plus sum_c Delta_c^2 / 3 ||(F_w + G K)_c||^2. With a purely nominal cost and no output
   constraints, K could only tighten the input constraints, so K = 0 would be optimal and robust BL
   would be nominal BL by construction;
-* the input constraints hold for every delta in the box: u-bar_i + sum_c |K_ic| Delta_c <= u_max and
-  u-bar_i - sum_c |K_ic| Delta_c >= u_min, with auxiliary t >= |K| (linear constraints).
+* the input constraints hold for every delta in the box: ``u-bar_i + sum_c |K_ic| Delta_c <= u_max`` and
+  ``u-bar_i - sum_c |K_ic| Delta_c >= u_min``, with auxiliary ``t >= |K|`` (linear constraints).
 
 With Delta = 0 the problem is the nominal condensed BL QP (K = 0, t = 0); tests/test_robust.py
 checks that. The QP is solved with OSQP directly, set up once; only the linear term of u-bar
@@ -221,7 +220,7 @@ class RobustBLQP:
                           int(res.info.iter), time.perf_counter() - t0)
 
     def margins(self, x: np.ndarray | None = None) -> np.ndarray:
-        """How far the uncertainty box can move each u_i from u-bar_i: sum_c |K_ic| Delta_c.
+        """How far the uncertainty box can move each u_i from u-bar_i: ``sum_c |K_ic| Delta_c``.
 
         Parameters
         ----------

@@ -28,7 +28,7 @@ class ForecastErrorConfig:
 
     e_{k,j,c} = bound_c * j/(tf-1) * (slow_share * s_{k,c} + (1 - slow_share) * f_{k,j,c}), with s a
     slowly varying AR(1) level (correlation time ``slow_corr_h`` across forecast issues, clipped to
-    [-1, 1]) and f uniform on [-1, 1], so |e| never exceeds the bound: the box is the true set.
+    [-1, 1]) and f uniform on [-1, 1], so ``|e|`` never exceeds the bound: the box is the true set.
     Solar forecasts stay >= 0 and are exact at night.
 
     Attributes
