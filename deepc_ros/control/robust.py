@@ -8,9 +8,10 @@ not actively used". Here:
 * The imperfect forecasts themselves are simulated in ``deepc_ros.sim.forecast``.
 * ``RobustBLQP``: eq. bilevel with the box ``W-tilde = {delta : |delta_{j,c}| <= Delta_{j,c}}``
   around the nominal forecast w-bar and the causal disturbance feedback u = u-bar + K delta, K
-  strictly lower block-triangular (eq. Kmatrix: u_i may react to the forecast errors of the steps j < i, which
-  have been measured by then). It is the condensed BL of bilevel.py (y = F p + G u, the KKT map of
-  the inner problem) with w_f = w-bar + delta, so y = F p-bar + G u-bar + (F_w + G K) delta.
+  strictly lower block-triangular (eq. Kmatrix: u_i may react to the forecast errors of the
+  steps j < i, which have been measured by then). It is the condensed BL of bilevel.py
+  (y = F p + G u, the KKT map of the inner problem) with w_f = w-bar + delta, so
+  y = F p-bar + G u-bar + (F_w + G K) delta.
 
 Design choices (the paper leaves them to Lian and Jones):
 
