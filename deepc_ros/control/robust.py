@@ -21,8 +21,9 @@ Design choices (the paper leaves them to Lian and Jones):
   plus sum_c Delta_c^2 / 3 ||(F_w + G K)_c||^2. With a purely nominal cost and no output
   constraints, K could only tighten the input constraints, so K = 0 would be optimal and robust BL
   would be nominal BL by construction;
-* the input constraints hold for every delta in the box: ``u-bar_i + sum_c |K_ic| Delta_c <= u_max`` and
-  ``u-bar_i - sum_c |K_ic| Delta_c >= u_min``, with auxiliary ``t >= |K|`` (linear constraints).
+* the input constraints hold for every delta in the box:
+  ``u-bar_i + sum_c |K_ic| Delta_c <= u_max`` and ``u-bar_i - sum_c |K_ic| Delta_c >= u_min``,
+  with auxiliary ``t >= |K|`` (linear constraints).
 
 With Delta = 0 the problem is the nominal condensed BL QP (K = 0, t = 0); tests/test_robust.py
 checks that. The QP is solved with OSQP directly, set up once; only the linear term of u-bar
