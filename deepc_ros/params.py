@@ -385,7 +385,8 @@ def explain_start_error(exc: BaseException, files: Iterable[str],
     Returns
     -------
     str
-        The message, prefixed with ``params file 'FILE':`` (and a space) when a file set a named key.
+        The message, prefixed with ``params file 'FILE':`` (and a space) when a file set a
+        named key.
     """
     text = str(exc)
     if "params file" in text or text.startswith("the command line:"):
