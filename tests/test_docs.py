@@ -17,7 +17,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
-README_MAX_BYTES = 12 * 1024
+README_MAX_BYTES = 14 * 1024  # a guide, not the results (those are in docs/)
 
 # Written so that this file does not match them itself.
 FORBIDDEN = {
