@@ -89,3 +89,29 @@ def test_the_api_reference_builds_without_a_warning(tmp_path: Path) -> None:
     assert proc.stderr.strip() == "", proc.stderr
     page = (tmp_path / "html" / "control.html").read_text()
     assert "ClosedLoopController" in page and "eq. bleps" in page
+
+
+def test_the_interface_build_names_what_is_missing(tmp_path: Path) -> None:
+    # cmake is the venv's own (its wheel); a machine without a C/C++ compiler is told so.
+    tools = tmp_path / "tools"
+    tools.mkdir()
+    for tool in ("dirname",):  # what the script runs before its checks
+        (tools / tool).symlink_to(subprocess.run(["which", tool], capture_output=True,
+                                                 text=True, check=True).stdout.strip())
+    venv = tmp_path / "venv"
+    (venv / "bin").mkdir(parents=True)
+    script = ROOT / "scripts" / "_interfaces.sh"
+
+    def run() -> subprocess.CompletedProcess:
+        return subprocess.run(["/bin/bash", str(script), str(venv)], capture_output=True,
+                              text=True, env={"PATH": str(tools)}, timeout=60)
+
+    proc = run()
+    assert proc.returncode == 1
+    assert f"{venv}/bin/cmake not found" in proc.stderr and "requirements-build.txt" in proc.stderr
+    cmake = venv / "bin" / "cmake"
+    cmake.write_text("#!/bin/sh\n")
+    cmake.chmod(0o755)
+    proc = run()
+    assert proc.returncode == 1
+    assert "cc not found" in proc.stderr and "C/C++ compiler" in proc.stderr, proc.stderr
