@@ -100,7 +100,7 @@ def test_every_loop_message_is_stamped_and_the_legacy_table_differs_only_in_std_
 def test_the_typed_topics_use_every_message_of_the_interface_package() -> None:
     from deepc_ros import interfaces
 
-    assert wire.INTERFACES_PACKAGE == interfaces.PACKAGE
+    assert interfaces.PACKAGE is wire.INTERFACES_PACKAGE  # one home: wire
     ours = {t for t in wire.TOPIC_TYPES.values() if t.startswith(interfaces.PACKAGE + "/")}
     assert ours == {interfaces.type_name(m) for m in interfaces.MESSAGES}
 
