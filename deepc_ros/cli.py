@@ -13,6 +13,7 @@ from typing import Callable
 from deepc_ros import methods
 from deepc_ros.config import FORMULATIONS, SCENARIOS, ConfigError, load_study_config
 from deepc_ros.errors import os_error_text
+from deepc_ros.studies.runner import RunError
 
 
 # Subcommands with their own argument parser: ``deepc-ros NAME ARGS`` runs ``module.main(ARGS)``.
@@ -193,6 +194,8 @@ def build_parser() -> argparse.ArgumentParser:
     season_arguments(s)  # --season and its options
     from deepc_ros.studies.montecarlo import add_arguments
     add_arguments(s)  # --seeds [N] and the Monte-Carlo options
+    from deepc_ros.studies.runner import add_arguments as runner_arguments
+    runner_arguments(s)  # --scheduler ADDRESS, --dask-local N
     s.set_defaults(func=_study)
     m = sub.add_parser("methods",
                        help="list the registered methods (one name a line), check a name, "
@@ -230,6 +233,13 @@ def main(argv: list[str] | None = None) -> int:
         except ConfigError as exc:
             print(f"deepc-ros {args.command}: configuration error: {exc}", file=sys.stderr)
             return 2
+        except KeyboardInterrupt:  # the runner has stopped its workers already
+            print(f"deepc-ros {args.command}: interrupted", file=sys.stderr)
+            return 130
+        except RunError as exc:  # a study's run raised: its traceback, then which run
+            print(f"{exc.remote_traceback}deepc-ros {args.command}: error: {exc}",
+                  file=sys.stderr)
+            return 1
     except OSError as exc:
         print(f"deepc-ros {command}: error: {os_error_text(exc)}", file=sys.stderr)
         return 2

@@ -18,15 +18,14 @@ excitation_seed + s), every method in both scenarios of the paper, and on top:
   ``robust_days`` days: the robust QP carries K and costs ~50 ms a step);
 * ``lifted``: a short sample of the lifted forms (lifted.py) for the compute-cost finding.
 
-Runs are independent and go to a process pool (spawned workers with one BLAS thread each: two
-workers on two cores, no oversubscription). Statistics are over seeds: mean and a Student-t
+Runs are independent and go to the studies' runner (runner.py: local worker processes with one
+BLAS thread each by default, two workers on two cores; or a Dask cluster). Statistics are over seeds: mean and a Student-t
 confidence interval; differences are paired by seed (same noise, weather and excitation).
 """
 from __future__ import annotations
 
 import json
 import math
-import multiprocessing as mp
 import os
 import sys
 import time
@@ -167,6 +166,11 @@ class RunSpec:
     def method(self) -> str:
         return self.controller.method
 
+    def describe(self) -> str:
+        """The run in words, for a message: experiment, variant, method, seed and scenario."""
+        return (f"{self.experiment}/{self.variant} {self.label}: seed {self.seed}, method "
+                f"{self.method}, scenario {self.plant.scenario}")
+
 
 def execute(spec: RunSpec) -> dict[str, Any]:
     """Run one closed loop and return its KPIs (physical units)."""
@@ -269,48 +273,6 @@ def arx_gain_ratios(model: Any) -> dict[str, float]:
                                                      for ch in range(2)]
     return {f"arx_gain_ratio_{name}": float(e / t) for name, e,
             t in zip(("u", "ambient", "solar"), est, true)}
-
-
-def _worker_init() -> None:
-    # One BLAS thread per worker: the pool already fills the cores, and OpenBLAS threads that
-    # compete for a busy core spin (measured here: a 829x829 solve 0.2 s alone, 7 s contended).
-    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-
-
-def run_specs(specs: list[RunSpec], workers: int, progress: bool = True) -> list[dict[str, Any]]:
-    """Execute the runs, longest first, on ``workers`` spawned processes (in-process for 1)."""
-    order = sorted(range(len(specs)), key=lambda i: -specs[i].cost)
-    results: list[dict[str, Any]] = [None] * len(specs)  # type: ignore[list-item]
-    t0 = time.perf_counter()
-
-    def report(done: int) -> None:
-        if progress and (done % 50 == 0 or done == len(specs)):
-            print(f"[montecarlo] {done}/{len(specs)} runs ({time.perf_counter() - t0:.0f} s)",
-                  file=sys.stderr, flush=True)
-
-    if workers <= 1:
-        for n, i in enumerate(order, 1):
-            results[i] = execute(specs[i])
-            report(n)
-        return results
-    # Spawned workers read the BLAS thread count from the environment at import time.
-    saved = {k: os.environ.get(k)
-             for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
-    for k in saved:
-        os.environ[k] = "1"
-    try:
-        with mp.get_context("spawn").Pool(workers, initializer=_worker_init) as pool:
-            it = pool.imap(execute, [specs[i] for i in order], chunksize=1)
-            for n, (i, res) in enumerate(zip(order, it), 1):
-                results[i] = res
-                report(n)
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-    return results
 
 
 # -- the plan -----------------------------------------------------------------------------------
@@ -901,7 +863,7 @@ def summary_tables(res: Results, cfg: StudyConfig) -> dict[str, Any]:
 
 
 def run_montecarlo(cfg: StudyConfig, mc: MonteCarloConfig, out: Path | None = None,
-                   progress: bool = True) -> dict[str, Any]:
+                   progress: bool = True, executor: Any = None) -> dict[str, Any]:
     """Run the whole study and write kpi.json, report.md and the figures to ``out``.
 
     Parameters
@@ -914,6 +876,9 @@ def run_montecarlo(cfg: StudyConfig, mc: MonteCarloConfig, out: Path | None = No
         The folder written (created if missing); None writes nothing.
     progress : bool
         Print the progress of the runs to stderr.
+    executor : runner.Executor or None
+        Where the runs execute (:mod:`deepc_ros.studies.runner`); None: ``mc.workers`` local
+        processes (this process for one).
 
     Returns
     -------
@@ -923,8 +888,14 @@ def run_montecarlo(cfg: StudyConfig, mc: MonteCarloConfig, out: Path | None = No
         ``wall_s``, ``cpu_s``, ``workers`` and ``wall_s_total``.
     """
     t0 = time.perf_counter()
+    from deepc_ros.studies import runner
+
     specs = plan(cfg, mc)
-    runs = run_specs(specs, mc.workers, progress)
+    if executor is None:
+        executor = runner.executor_from_options(mc.workers)
+    runs = runner.run(specs, execute, executor, progress=progress,
+                      line=partial(_count_line, time.perf_counter()), label="montecarlo")
+    mc = replace(mc, workers=executor.workers or mc.workers)
     wall = time.perf_counter() - t0
     res = Results(runs, mc.confidence)
     result: dict[str, Any] = {
@@ -951,6 +922,14 @@ def run_montecarlo(cfg: StudyConfig, mc: MonteCarloConfig, out: Path | None = No
     else:
         result["wall_s_total"] = time.perf_counter() - t0
     return result
+
+
+def _count_line(t0: float, done: int, total: int, spec: RunSpec,
+                result: dict[str, Any]) -> str | None:
+    """The progress line every 50 runs (when stderr is not a terminal)."""
+    if done % 50 == 0 or done == total:
+        return f"[montecarlo] {done}/{total} runs ({time.perf_counter() - t0:.0f} s)"
+    return None
 
 
 def _clean(o: Any) -> Any:
@@ -1027,8 +1006,7 @@ def config_from_args(args: Any) -> MonteCarloConfig:
                           else args.robust_seeds,
                           "lifted_seeds": min(d.lifted_seeds, n) if args.lifted_seeds is None
                           else args.lifted_seeds,
-                          "workers": min(2, os.cpu_count() or 1) if args.workers is None
-                          else args.workers}
+                          "workers": _workers(args)}
     if args.robust_days is not None:
         kw["robust_days"] = args.robust_days
     if args.lifted_steps is not None:
@@ -1041,6 +1019,13 @@ def config_from_args(args: Any) -> MonteCarloConfig:
                               "AMB,SOL, e.g. 2,100") from None
         kw["forecast_ambient"], kw["forecast_solar"] = a, s
     return MonteCarloConfig(**kw)
+
+
+def _workers(args: Any) -> int:
+    """Workers of the study: ``--dask-local N``, else ``--workers P`` (default min(2, CPUs))."""
+    if getattr(args, "dask_local", None) is not None:
+        return int(args.dask_local)
+    return min(2, os.cpu_count() or 1) if args.workers is None else int(args.workers)
 
 
 def cli_run(args: Any, cfg: StudyConfig) -> int:
@@ -1063,9 +1048,13 @@ def cli_run(args: Any, cfg: StudyConfig) -> int:
     ConfigError
         If an option is invalid (e.g. ``--seeds 1``, a malformed ``--forecast-error``).
     """
+    from deepc_ros.studies import runner
+
     mc = config_from_args(args)
+    executor = runner.executor_from_options(mc.workers, getattr(args, "scheduler", None),
+                                            getattr(args, "dask_local", None))
     out = Path(args.out)
-    result = run_montecarlo(cfg, mc, out, progress=not args.quiet)
+    result = run_montecarlo(cfg, mc, out, progress=not args.quiet, executor=executor)
     print(f"\nThe paper's findings over {mc.seeds} seeds ({100 * mc.confidence:g} % intervals, "
           "paired by seed):")
     for f in result["findings"]:
@@ -1078,5 +1067,5 @@ def cli_run(args: Any, cfg: StudyConfig) -> int:
               f"{bad[:5]}", file=sys.stderr)
         return 1
     print(f"\nwrote {out / 'kpi.json'}, {out / 'report.md'} and figures: "
-          f"{result['n_runs']} runs in {result['wall_s_total']:.0f} s on {mc.workers} workers")
+          f"{result['n_runs']} runs in {result['wall_s_total']:.0f} s on {executor}")
     return 0

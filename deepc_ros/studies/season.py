@@ -12,7 +12,8 @@ rebuild that fails (closed-loop data need not be persistently exciting) keeps th
 and is counted.
 
 Seeds vary the measurement noise and the excitation signal (the weather is the file's); runs are
-spread over a process pool of 2 like the Monte-Carlo study. The report gives the KPIs per
+spread over the studies' runner (runner.py: 2 local processes, or a Dask cluster) like the
+Monte-Carlo study. The report gives the KPIs per
 method and month (the paper's and the field's, deepc_ros.metrics), the paper's findings C1-C5
 with 95 % Student-t intervals over the seeds of the numbers that decide them
 (deepc_ros.studies.statistics.interval), and the hours per month with the heater at its 600 W
@@ -23,7 +24,6 @@ from __future__ import annotations
 import argparse
 import datetime as _dt
 import json
-import multiprocessing as mp
 import os
 import sys
 import time
@@ -106,6 +106,20 @@ class SeasonRun:
     seed: int
     days: int = SEASON_DAYS
     reidentify_days: int = 0
+
+    @property
+    def cost(self) -> float:
+        """Expected run time (relative), for starting the longest first.
+
+        The DeePC methods' QPs take more OSQP iterations per step than ARX's (about 75 against
+        50): starting them first leaves the short runs for the end, where one worker would
+        otherwise wait for the other's last long one.
+        """
+        return 1.5 if method_table.get(self.method).is_deepc else 1.0
+
+    def describe(self) -> str:
+        """The run in words, for a message: seed, method and scenario."""
+        return f"season: seed {self.seed}, method {self.method}, scenario {self.scenario}"
 
 
 def run_season_one(run: SeasonRun) -> dict[str, Any]:
@@ -274,52 +288,18 @@ def season_findings(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return sorted(out, key=lambda f: (f["id"], f["scenario"]))
 
 
-def _pool_map(runs: list[SeasonRun], workers: int, progress: bool) -> list[dict[str, Any]]:
-    """Every run, in the order given; on a pool they start longest first (DeePC before ARX)."""
-    from deepc_ros.studies.montecarlo import _worker_init
-
-    def report(i: int, r: dict[str, Any]) -> None:
-        if progress:
-            k = r["kpi"]
-            print(f"[{i}/{len(runs)}] seed {r['seed']} {r['scenario']:13s} {r['method']:3s}  RMSE "
-                  f"{k['rmse']:.4f} K  discomfort {k['tdis_kh']:.1f} K h  energy "
-                  f"{k['energy_kwh']:.0f} kWh  ({r['run_s']:.1f} s)",
-                  file=sys.stderr, flush=True)
-
-    if workers <= 1:
-        out = []
-        for i, run in enumerate(runs, 1):
-            out.append(run_season_one(run))
-            report(i, out[-1])
-        return out
-    saved = {k: os.environ.get(k)
-             for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
-    for k in saved:
-        os.environ[k] = "1"
-    try:
-        # The DeePC methods' QPs take more OSQP iterations per step than ARX's (about 75
-        # against 50): starting them first leaves the short runs for the end, where one worker
-        # would otherwise wait for the other's last long one.
-        order = sorted(range(len(runs)),
-                       key=lambda i: not method_table.get(runs[i].method).is_deepc)
-        out: list[dict[str, Any]] = [None] * len(runs)  # type: ignore[list-item]
-        with mp.get_context("spawn").Pool(workers, initializer=_worker_init) as pool:
-            done = pool.imap(run_season_one, [runs[i] for i in order], chunksize=1)
-            for n, (i, r) in enumerate(zip(order, done), 1):
-                out[i] = r
-                report(n, r)
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-    return out
+def _run_line(done: int, total: int, run: SeasonRun, r: dict[str, Any]) -> str:
+    """The progress line of a finished run (when stderr is not a terminal)."""
+    k = r["kpi"]
+    return (f"[{done}/{total}] seed {r['seed']} {r['scenario']:13s} {r['method']:3s}  RMSE "
+            f"{k['rmse']:.4f} K  discomfort {k['tdis_kh']:.1f} K h  energy "
+            f"{k['energy_kwh']:.0f} kWh  ({r['run_s']:.1f} s)")
 
 
 def run_season(cfg: StudyConfig, seeds: int = 2, reidentify_days: int = 0, days: int = SEASON_DAYS,
                workers: int = 2, out: Path | None = None, progress: bool = True,
-               command: str = "deepc-ros study --season") -> dict[str, Any]:
+               command: str = "deepc-ros study --season",
+               executor: Any = None) -> dict[str, Any]:
     """Every seed x scenario x method over the season; write kpi.json and report.md to ``out``.
 
     Parameters
@@ -341,6 +321,9 @@ def run_season(cfg: StudyConfig, seeds: int = 2, reidentify_days: int = 0, days:
         A line per run on stderr.
     command : str, optional
         The command line recorded in the report.
+    executor : runner.Executor or None, optional
+        Where the runs execute (:mod:`deepc_ros.studies.runner`); None: ``workers`` local
+        processes (this process for one).
 
     Returns
     -------
@@ -362,7 +345,13 @@ def run_season(cfg: StudyConfig, seeds: int = 2, reidentify_days: int = 0, days:
         cfg = replace(cfg, plant=replace(cfg.plant, weather_file=default_weather_file()))
     runs = [SeasonRun(cfg, sc, m, cfg.seed + s, days, reidentify_days)
             for s in range(seeds) for sc in cfg.scenarios for m in cfg.methods]
-    results = _pool_map(runs, workers, progress)
+    from deepc_ros.studies import runner
+
+    if executor is None:
+        executor = runner.executor_from_options(workers)
+    results = runner.run(runs, run_season_one, executor, progress=progress, line=_run_line,
+                         label="season")
+    workers = executor.workers or workers
     summary: dict[str, dict[str, dict[str, Any]]] = {}
     months: dict[str, dict[str, dict[str, Any]]] = {}
     for sc in cfg.scenarios:
@@ -613,10 +602,13 @@ def cli_run(args: argparse.Namespace, cfg: StudyConfig) -> int:
     if args.reidentify_days:
         cmd.append(f"--reidentify-days {args.reidentify_days}")
     cmd.append(f"--out {args.out}")
+    from deepc_ros.studies import runner
+
+    workers = args.season_workers if args.dask_local is None else args.dask_local
+    executor = runner.executor_from_options(workers, args.scheduler, args.dask_local)
     result = run_season(cfg, seeds=args.season_seeds, reidentify_days=args.reidentify_days,
-                        days=args.season_days,
-                        workers=args.season_workers, out=Path(args.out), progress=not args.quiet,
-                        command=" ".join(cmd))
+                        days=args.season_days, workers=workers, out=Path(args.out),
+                        progress=not args.quiet, command=" ".join(cmd), executor=executor)
     for f in result["findings"]:
         print(f"[{'reproduced' if f['reproduced'] else 'not reproduced'}] {f['id']} {f['finding']} "
               f"({f['scenario']}): {_ci(f['interval'], '.4f')}")
