@@ -118,7 +118,9 @@ def _study(args: argparse.Namespace) -> int:
                               "identification experiment)")
         return cli_run(args, cfg)
     out = Path(args.out)
-    result = run_study(cfg, out, progress=not args.quiet, ident=ident)
+    from deepc_ros.studies import runner
+    executor = runner.executor_from_options(args.workers or 1, args.scheduler, args.dask_local)
+    result = run_study(cfg, out, progress=not args.quiet, ident=ident, executor=executor)
     for sc, kp in result["scenarios"].items():
         print(f"\nKey performance indicators, {sc.replace('_', ' ')} (this study beside "
               "the paper)\n")

@@ -49,6 +49,7 @@ def work(job: Job) -> Dict[str, Any]:
         time.sleep(job.sleep)
     if job.seed == job.fail_seed:
         raise ValueError(f"seed {job.seed} refuses")
+    import numpy  # noqa: F401  (a study's runs load numpy's BLAS)
     from threadpoolctl import threadpool_info
 
     blas = [p["num_threads"] for p in threadpool_info() if p.get("user_api") == "blas"]

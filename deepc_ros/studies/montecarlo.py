@@ -19,8 +19,9 @@ excitation_seed + s), every method in both scenarios of the paper, and on top:
 * ``lifted``: a short sample of the lifted forms (lifted.py) for the compute-cost finding.
 
 Runs are independent and go to the studies' runner (runner.py: local worker processes with one
-BLAS thread each by default, two workers on two cores; or a Dask cluster). Statistics are over seeds: mean and a Student-t
-confidence interval; differences are paired by seed (same noise, weather and excitation).
+BLAS thread each by default, two workers on two cores; or a Dask cluster). Statistics are over
+seeds: mean and a Student-t confidence interval; differences are paired by seed (same noise,
+weather and excitation).
 """
 from __future__ import annotations
 
@@ -507,6 +508,10 @@ def verdicts(res: Results, cfg: StudyConfig, mc: MonteCarloConfig) -> list[dict[
     return out
 
 
+#: The finding decided by solve times (compute_verdicts): its verdict depends on the machine.
+COMPUTE_FINDING = "compute cost BL > OP > ARX ~ IV"
+
+
 def compute_verdicts(res: Results, cfg: StudyConfig, mc: MonteCarloConfig) -> list[dict[str, str]]:
     """The finding 'Compute cost BL > OP > ARX ~ IV' (the paper's Tab. cmpr) in three readings.
 
@@ -547,7 +552,7 @@ def compute_verdicts(res: Results, cfg: StudyConfig, mc: MonteCarloConfig) -> li
         decide = (f"IV/ARX {fmt_ratio(r_iv_arx)}" if iv_fail
                   else f"{weakest[0]} {fmt_ratio(weakest[1])}")
         out.append(_finding(
-            "compute cost BL > OP > ARX ~ IV", reading, _verdict(ok, bad), decide,
+            COMPUTE_FINDING, reading, _verdict(ok, bad), decide,
             "per-step solve time ratios (median per run, paired by seed): reproduced if the "
             f"BL/OP, OP/ARX, OP/IV intervals lie above 1 and IV/ARX within [1/{q:g}, {q:g}]; not "
             f"reproduced if a '>' ratio lies below 1 or inside [1/{q:g}, {q:g}] (equal cost), or "
@@ -922,6 +927,32 @@ def run_montecarlo(cfg: StudyConfig, mc: MonteCarloConfig, out: Path | None = No
     else:
         result["wall_s_total"] = time.perf_counter() - t0
     return result
+
+
+def comparable(kpi: dict[str, Any]) -> dict[str, Any]:
+    """kpi.json without what depends on where and how fast the runs executed.
+
+    Drops :data:`deepc_ros.studies.runner.EXECUTION_KEYS` at any depth (wall and CPU times,
+    per-run and per-solve times, workers), the table of the lifted forms' solve times
+    (``summary.lifted``) and the compute-cost findings (:data:`COMPUTE_FINDING`: decided by
+    solve times). What is left is the same on every executor.
+
+    Parameters
+    ----------
+    kpi : dict
+        A Monte-Carlo study's kpi.json, loaded.
+
+    Returns
+    -------
+    dict
+        Its executor-independent part.
+    """
+    from deepc_ros.studies.runner import without_execution
+
+    out = without_execution(kpi)
+    out["findings"] = [f for f in out.get("findings", []) if f.get("finding") != COMPUTE_FINDING]
+    out.get("summary", {}).pop("lifted", None)
+    return out
 
 
 def _count_line(t0: float, done: int, total: int, spec: RunSpec,

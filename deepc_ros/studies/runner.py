@@ -52,7 +52,7 @@ from typing import Any, Callable, Iterator, Protocol, Sequence, TypeVar
 from deepc_ros.errors import ConfigError
 
 __all__ = ["RunError", "InProcess", "LocalProcesses", "Dask", "Executor", "run", "describe",
-           "add_arguments", "executor_from_options"]
+           "add_arguments", "executor_from_options", "EXECUTION_KEYS", "without_execution"]
 
 S = TypeVar("S")
 R = TypeVar("R")
@@ -60,7 +60,36 @@ R = TypeVar("R")
 #: The variables a BLAS (OpenBLAS, MKL, OpenMP) reads its thread count from when it loads.
 BLAS_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
+#: The keys of a study's results that say how and how fast its runs executed: timings (wall,
+#: CPU, per-run and per-solve times, the solve time over the step) and the workers they ran on.
+#: Everything else a study writes is the same whatever the executor (tests/test_runner.py).
+EXECUTION_KEYS = frozenset({"wall_s", "wall_s_total", "cpu_s", "run_wall_s", "run_s",
+                            "setup_ms", "solve_ms_median", "solve_ms_p95", "solve_ms_max",
+                            "time_ratio", "workers", "section_wall_s"})
+
 _limited = False  # this process has set its BLAS to one thread (a worker, once)
+
+
+def without_execution(obj: Any, keys: frozenset = EXECUTION_KEYS) -> Any:
+    """A copy of ``obj`` (JSON-like: dicts, lists, values) without the ``keys`` at any depth.
+
+    Parameters
+    ----------
+    obj : object
+        A study's results, e.g. its kpi.json loaded.
+    keys : frozenset of str, optional
+        The keys dropped; default :data:`EXECUTION_KEYS`.
+
+    Returns
+    -------
+    object
+        The same structure without those keys.
+    """
+    if isinstance(obj, dict):
+        return {k: without_execution(v, keys) for k, v in obj.items() if k not in keys}
+    if isinstance(obj, (list, tuple)):
+        return [without_execution(v, keys) for v in obj]
+    return obj
 
 
 class RunError(RuntimeError):
@@ -114,6 +143,18 @@ def limit_blas_threads() -> None:
 
     threadpool_limits(limits=1)  # the BLAS already loaded (numpy's OpenBLAS); never restored
     _limited = True
+
+
+def _local_worker_init() -> None:
+    """A local worker process: one BLAS thread, and Ctrl-C left to the parent.
+
+    The terminal sends SIGINT to the whole foreground process group; the parent cancels the
+    study and ends its workers, so a worker ignores it (no traceback from every worker).
+    """
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    limit_blas_threads()
 
 
 def _in_worker(fn: Callable[[Any], Any], spec: Any) -> Any:
@@ -208,7 +249,7 @@ class LocalProcesses:
         for attempt in range(self.retries + 1):
             with _blas_env():
                 pool = cf.ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"),
-                                              initializer=limit_blas_threads)
+                                              initializer=_local_worker_init)
             futures: dict[Any, int] = {}
             broken = False
             try:

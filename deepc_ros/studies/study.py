@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 import sys
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -27,7 +27,7 @@ from deepc_ros.sim.loop import Trajectory, run_closed_loop
 from deepc_ros.studies.markdown import heading, image, join, md_table, paragraph
 
 __all__ = [
-    "run_study", "run_one", "findings", "table", "field_table",
+    "run_study", "run_one", "StudyRun", "run_study_one", "findings", "table", "field_table",
 ]
 
 # Labels and the paper's Tab. kpi / kpi_noin values come
@@ -224,8 +224,37 @@ def field_table(kpi_sc: dict[str, dict]) -> str:
     return "\n".join(md_table(FIELD_HEADER, rows))
 
 
+@dataclass(frozen=True)
+class StudyRun:
+    """One run of the study (a picklable spec for the runner): scenario x method."""
+
+    cfg: StudyConfig
+    scenario: str
+    method: str
+    ident: IdentificationData | None = None
+
+    def describe(self) -> str:
+        """The run in words, for a message: seed, method and scenario."""
+        return f"study: seed {self.cfg.seed}, method {self.method}, scenario {self.scenario}"
+
+
+def run_study_one(run: StudyRun) -> tuple[Trajectory, dict, float]:
+    """:func:`run_one` of a spec, and its wall time in seconds (for the progress line)."""
+    t0 = time.perf_counter()
+    traj, k = run_one(run.cfg, run.scenario, run.method, run.ident)
+    return traj, k, time.perf_counter() - t0
+
+
+def _run_line(done: int, total: int, run: StudyRun, r: tuple[Trajectory, dict, float]) -> str:
+    """The progress line of a finished run (when stderr is not a terminal)."""
+    k = r[1]
+    return (f"[{done}/{total}] {run.scenario:13s} {run.method:3s}  RMSE {k['rmse']:.4f} K  "
+            f"smoothness {k['smoothness']:.4f}  solve {k['solve_ms_median']:.3f} ms  fallbacks "
+            f"{k['fallbacks']}  ({r[2]:.1f} s)")
+
+
 def run_study(cfg: StudyConfig, out: Path | None = None, progress: bool = True,
-              ident: IdentificationData | None = None) -> dict:
+              ident: IdentificationData | None = None, executor: Any = None) -> dict:
     """Run every scenario x method, write kpi.json, figures and report.md to ``out``.
 
     Parameters
@@ -235,9 +264,11 @@ def run_study(cfg: StudyConfig, out: Path | None = None, progress: bool = True,
     out : Path or None
         The folder written (created if missing); None writes nothing.
     progress : bool
-        Print a line per run to stderr.
+        Print a line per run to stderr (a progress bar on a terminal).
     ident : IdentificationData or None
         Identification data for every run (see :func:`run_one`); None runs the experiment.
+    executor : runner.Executor or None
+        Where the runs execute (:mod:`deepc_ros.studies.runner`); None: this process.
 
     Returns
     -------
@@ -245,23 +276,16 @@ def run_study(cfg: StudyConfig, out: Path | None = None, progress: bool = True,
         ``scenarios`` (scenario -> method -> KPIs), ``findings`` (:func:`findings`),
         ``config`` (the settings as a dict) and ``wall_s``: what kpi.json holds.
     """
+    from deepc_ros.studies import runner
+
     t_start = time.perf_counter()
-    kpi: dict[str, dict[str, dict]] = {}
-    trajs: dict[str, dict[str, Trajectory]] = {}
-    total = len(cfg.scenarios) * len(cfg.methods)
-    i = 0
-    for sc in cfg.scenarios:
-        kpi[sc], trajs[sc] = {}, {}
-        for m in cfg.methods:
-            i += 1
-            t0 = time.perf_counter()
-            traj, k = run_one(cfg, sc, m, ident)
-            kpi[sc][m], trajs[sc][m] = k, traj
-            if progress:
-                print(f"[{i}/{total}] {sc:13s} {m:3s}  RMSE {k['rmse']:.4f} K  smoothness "
-                      f"{k['smoothness']:.4f}  solve {k['solve_ms_median']:.3f} ms  fallbacks "
-                      f"{k['fallbacks']}  ({time.perf_counter() - t0:.1f} s)", file=sys.stderr,
-                      flush=True)
+    runs = [StudyRun(cfg, sc, m, ident) for sc in cfg.scenarios for m in cfg.methods]
+    done = runner.run(runs, run_study_one, executor or runner.InProcess(), progress=progress,
+                      line=_run_line, label="study")
+    kpi: dict[str, dict[str, dict]] = {sc: {} for sc in cfg.scenarios}
+    trajs: dict[str, dict[str, Trajectory]] = {sc: {} for sc in cfg.scenarios}
+    for run, (traj, k, _) in zip(runs, done):
+        kpi[run.scenario][run.method], trajs[run.scenario][run.method] = k, traj
     result = {"scenarios": kpi, "findings": findings(kpi), "config": to_dict(cfg),
               "wall_s": time.perf_counter() - t_start}
     if out is not None:
