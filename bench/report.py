@@ -74,6 +74,8 @@ def targets(res: Dict[str, Any]) -> List[Dict[str, Any]]:
             lambda v: v <= 0.5, "ms")
         add("loop with recorder, recorder CPU per step", "<= 0.4 ms", cpu["recorder"],
             lambda v: v <= 0.4, "ms")
+    add("Dask LocalCluster overhead vs local processes, 2 workers, same run", "<= 5 %",
+        _get(res, "executors", "dask2_overhead_pct"), lambda v: v <= 5.0, "%")
     # 16 zones, spread over processes as the cores allow: the best layout measured
     best = None
     for lay, by_n in (_get(res, "scaling", "results") or {}).items():
@@ -137,7 +139,7 @@ def markdown(res: Dict[str, Any]) -> str:
                 _targets_section(res.get("targets")),
                 _steps_section(res.get("steps")), _baseline_section(res.get("baseline")),
                 _t_sweep_section(res.get("t_sweep")), _study_section(res.get("study")),
-                _season_section(res.get("season")),
+                _season_section(res.get("season")), _executors_section(res.get("executors")),
                 _ros_section(res.get("ros")), middleware_markdown(res.get("middleware")),
                 scaling_markdown(res.get("scaling")),
                 _memory_section(res.get("memory")))
@@ -272,6 +274,35 @@ def _season_section(se: Any) -> List[str]:
             + md_table(("wall s", "steps/s", "ms/step/worker", "plain loop ms/step",
                         "season / plain loop"),
                        [row]) + [""])
+
+
+def _executors_section(ex: Any) -> List[str]:
+    """The studies' runner on each executor: wall time, runs/s, Dask's overhead, scaling."""
+    if not ex:
+        return []
+    names = {"in-process": ("this process", 1), "local-2": ("local processes", 2),
+             "dask-1": ("Dask LocalCluster", 1), "dask-2": ("Dask LocalCluster", 2)}
+    rows = [[names[k][0], str(names[k][1]), fmt(ex["wall_s"][k]), fmt(ex["runs_per_s"][k]),
+             fmt(_get(ex, "paper_runs_per_s", str(names[k][1])))] for k in ex["executors"]]
+    paper = [[str(w), fmt(ex["paper_runs_per_s"][str(w)])] for w in ex["paper_workers"]]
+    return (heading("Studies on each executor")
+            + paragraph(f"`{ex['command']}`: {ex['runs']} closed loops through every executor "
+                        "of the studies' runner (deepc_ros/studies/runner.py), one after the "
+                        "other in each of "
+                        f"{ex['reps']} run(s); wall = run_montecarlo's wall_s (the executor's "
+                        "start-up included, no figures). Dask's overhead = wall(Dask, 2 workers) "
+                        "/ wall(local processes, 2 workers) - 1, per run: "
+                        f"{fmt(ex['dask2_overhead_pct'])} % (target <= 5 %). Speed-up at 2 "
+                        f"workers: local processes {fmt(ex['local2_speedup'])}x over this "
+                        f"process, Dask {fmt(ex['dask2_speedup'])}x over Dask with 1 worker.")
+            + md_table(("executor", "workers", "wall s", "runs/s", "runs/s on paper"), rows)
+            + paragraph("On paper (bench/executors.py): wall(W) = max(sum of the run times / W, "
+                        "the longest run, runs x the scheduler's time per task), from the run "
+                        f"times of the in-process pass (mean {fmt(ex['run_s_mean'])} s, longest "
+                        f"{fmt(ex['run_s_max'])} s) and the time per task of a LocalCluster of 2 "
+                        f"on {ex['task_probe']} empty tasks ({fmt(ex['task_overhead_ms'])} ms); "
+                        "no start-up, no network between hosts.")
+            + md_table(("workers", "runs/s on paper"), paper) + [""])
 
 
 def _ros_section(ro: Any) -> List[str]:

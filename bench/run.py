@@ -20,17 +20,20 @@ from typing import Any, Dict, List, Optional
 from . import report
 from .common import all_finite
 
-SECTIONS = ("steps", "baseline", "t_sweep", "study", "season", "ros", "middleware", "scaling")
+SECTIONS = ("steps", "baseline", "t_sweep", "study", "season", "ros", "middleware", "scaling",
+            "executors")
 FULL = {"reps": 3, "days_steps": 7 * 144, "lifted_steps": 144, "baseline_steps": 100,
         "rebuilt_steps": 5, "sweep_steps": 7 * 144, "study_days": None, "ros_ident": 720,
         "ros_days": 9, "scaling_zones": "1,2,4,8,16", "scaling_steps": 2 * 144, "scaling_reps": 3,
         "season_days": 151, "season_seeds": 2, "season_reps": 1,
-        "mw_round_trips": 20000, "mw_ident": 221, "mw_steps": 9 * 144}
+        "mw_round_trips": 20000, "mw_ident": 221, "mw_steps": 9 * 144,
+        "executors_reps": 1, "executors_study": None, "task_probe": 2000}
 QUICK = {"reps": 2, "days_steps": 48, "lifted_steps": 2, "baseline_steps": 3, "rebuilt_steps": 1,
          "sweep_steps": 12, "study_days": 0.5, "ros_ident": 221, "ros_days": 1,
          "scaling_zones": "1,2", "scaling_steps": 24, "scaling_reps": 1,
          "season_days": 3, "season_seeds": 1, "season_reps": 1,
-         "mw_round_trips": 500, "mw_ident": 221, "mw_steps": 144 + 48}
+         "mw_round_trips": 500, "mw_ident": 221, "mw_steps": 144 + 48,
+         "executors_reps": 1, "executors_study": None, "task_probe": 200}
 SCALING_IDENT = 221  # the shortest identification for tini 6 / tf 48
 T_SWEEP = (300, 720, 1440, 2880)
 
@@ -78,6 +81,15 @@ def parse(argv: Optional[List[str]]) -> argparse.Namespace:
                         "report's; quick 1)")
     p.add_argument("--season-reps", type=int,
                    help="runs of the season study (default 1: ~5 min each)")
+    p.add_argument("--executors-reps", type=int,
+                   help="executors: runs of the Monte-Carlo study through every executor "
+                        "(default 1: ~30 min each for the study of record)")
+    p.add_argument("--executors-study", metavar="OPTIONS",
+                   help="executors: the study's `deepc-ros study` options (default the study of "
+                        "record, quick a 2-seed half-day study)")
+    p.add_argument("--task-probe", type=int,
+                   help="executors: empty Dask tasks timed for the per-task overhead (default "
+                        "2000; quick 200)")
     p.add_argument("--mw-round-trips", type=int,
                    help="middleware: timed ping-pong round trips per variant (default 20000; "
                         "quick 500)")
@@ -97,6 +109,9 @@ def parse(argv: Optional[List[str]]) -> argparse.Namespace:
     for key, value in base.items():
         if getattr(args, key) is None:
             setattr(args, key, value)
+    if args.executors_study is None:
+        from .executors import QUICK_STUDY, RECORD
+        args.executors_study = QUICK_STUDY if args.quick else RECORD
     args.sections = [s.strip() for s in args.sections.split(",") if s.strip()]
     bad = [s for s in args.sections if s not in SECTIONS]
     if bad:
@@ -110,6 +125,8 @@ def parse(argv: Optional[List[str]]) -> argparse.Namespace:
     if not args.scaling_zone_list or not all(1 <= n <= 99 for n in args.scaling_zone_list) \
             or args.scaling_reps < 1 or args.scaling_steps < 1:
         p.error("--scaling-zones: N in 1..99; --scaling-reps and --scaling-steps >= 1")
+    if args.executors_reps < 1 or args.task_probe < 1:
+        p.error("--executors-reps and --task-probe: expected >= 1")
     if args.mw_steps <= 144 or args.mw_round_trips < 1:
         p.error("--mw-steps must be > 144 (the loop is timed from the schedule's first method "
                 "switch, after one closed-loop day); --mw-round-trips >= 1")
@@ -211,6 +228,10 @@ def main(argv: Optional[List[str]] = None) -> int:
             res[sec] = scaling_section(args.scaling_zone_list, LAYOUTS, [],
                                        SCALING_IDENT, args.scaling_steps, args.scaling_reps,
                                        log=log)
+        elif sec == "executors":
+            from .executors import executors_section
+            res[sec] = executors_section(args.executors_reps, args.executors_study,
+                                         args.task_probe, log=log)
         provenance[sec] = {"command": res["meta"]["command"], "started": started0,
                            "quick": bool(args.quick), "loadavg_start": load0,
                            "loadavg_end": " ".join(f"{x:.2f}" for x in os.getloadavg())}

@@ -1,0 +1,123 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
+"""The studies' runner on each executor: the Monte-Carlo study of record, same run, and scaling.
+
+Per rep, one after the other (interleaved, so that a change of the machine's load hits every
+executor alike), the Monte-Carlo study (``run_montecarlo``, no files written) through:
+
+``in-process``
+    :class:`~deepc_ros.studies.runner.InProcess` (1 worker);
+``local-2``
+    :class:`~deepc_ros.studies.runner.LocalProcesses` of 2 spawned workers (the default);
+``dask-1``, ``dask-2``
+    :class:`~deepc_ros.studies.runner.Dask` on a ``LocalCluster`` of 1 and 2 workers that the
+    runner starts and closes (its start-up counted: what ``--dask-local N`` costs a user).
+
+Each wall time is ``run_montecarlo``'s ``wall_s`` (the plan, the executor's start, every run, the
+statistics; no figures). The overhead of Dask is per rep: wall(dask-2) / wall(local-2) - 1, in
+percent (the target: <= 5 %). Runs/s = runs / wall.
+
+The scheduler's per-task overhead: a LocalCluster of 2 workers, ``task_probe`` tasks that do
+nothing (``client.map``, ``pure=False``), timed from submission to the last result: seconds per
+task. With it and the runs' own times (``run_wall_s`` of every run of the in-process pass), the
+wall time on W workers is estimated on paper as ``max(sum(t) / W, max(t), runs x task_s)``
+(the work spread evenly, but never below the longest run nor the scheduler's rate); the
+scaling table gives it for W = 1, 2, 8, 64 beside the measured 1 and 2. It ignores start-up and
+the network between hosts.
+"""
+from __future__ import annotations
+
+import time
+from typing import Any, Callable, Dict, List, Sequence
+
+from deepc_ros.studies import runner
+from deepc_ros.studies.montecarlo import config_from_args, plan, run_montecarlo
+
+from .common import over_runs
+
+#: The Monte-Carlo study of record (docs/montecarlo/report.md), as its command's options.
+RECORD = ("--seeds 20 --seed 0 --days 7 --offset-seeds 8 --robust-seeds 4 --robust-days 1 "
+          "--lifted-seeds 3 --lifted-steps 12 --forecast-error 2,100")
+#: The quick run's study: 2 seeds, half a day, no offset, robust or lifted extras.
+QUICK_STUDY = ("--seeds 2 --seed 0 --days 0.5 --offset-seeds 0 --robust-seeds 0 "
+               "--lifted-seeds 0")
+EXECUTORS = ("in-process", "local-2", "dask-1", "dask-2")
+PAPER_WORKERS = (1, 2, 8, 64)
+
+
+def _noop(i: int) -> int:
+    return i
+
+
+def _executor(name: str) -> runner.Executor:
+    if name == "in-process":
+        return runner.InProcess()
+    if name == "local-2":
+        return runner.LocalProcesses(2)
+    return runner.Dask(n_workers=int(name.split("-")[1]), dashboard_address="127.0.0.1:0")
+
+
+def _study(options: str) -> tuple[Any, Any]:
+    """(StudyConfig, MonteCarloConfig) exactly as ``deepc-ros study OPTIONS`` builds them."""
+    from deepc_ros.cli import build_parser
+    from deepc_ros.config import load_study_config
+
+    args = build_parser().parse_args(["study", *options.split()])
+    cfg = load_study_config(args.config, days=args.days, seed=args.seed, methods=args.methods,
+                            scenarios=args.scenarios)
+    return cfg, config_from_args(args)
+
+
+def task_overhead_s(tasks: int) -> float:
+    """Seconds per task of a LocalCluster of 2 workers on tasks that do nothing."""
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1",
+                      dashboard_address="127.0.0.1:0") as cluster, Client(cluster) as client:
+        client.gather(client.map(_noop, range(20), pure=False))  # warm: connections, imports
+        t0 = time.perf_counter()
+        client.gather(client.map(_noop, range(tasks), pure=False))
+        return (time.perf_counter() - t0) / tasks
+
+
+def on_paper(run_s: Sequence[float], task_s: float, workers: int) -> float:
+    """Estimated wall time of runs of these durations on ``workers`` workers (no start-up)."""
+    return max(sum(run_s) / workers, max(run_s), len(run_s) * task_s)
+
+
+def executors_section(reps: int, options: str, task_probe: int,
+                      log: Callable[[str], None] = print) -> Dict[str, Any]:
+    """Per rep: the study through every executor, then the scheduler's per-task overhead."""
+    cfg, mc = _study(options)
+    n_runs = len(plan(cfg, mc))
+    reps_out: List[Dict[str, Any]] = []
+    run_s: List[float] = []
+    for rep in range(reps):
+        walls: Dict[str, float] = {}
+        for name in EXECUTORS:
+            result = run_montecarlo(cfg, mc, None, progress=False, executor=_executor(name))
+            walls[name] = result["wall_s"]
+            if name == "in-process":
+                run_s = [r["kpi"]["run_wall_s"] for r in result["runs"]]
+            log(f"  executors rep {rep}: {name}: {n_runs} runs in {walls[name]:.1f} s")
+        task_s = task_overhead_s(task_probe)
+        row: Dict[str, Any] = {"wall_s": walls,
+                               "runs_per_s": {k: n_runs / v for k, v in walls.items()},
+                               "dask2_overhead_pct": 100.0 * (walls["dask-2"] / walls["local-2"]
+                                                              - 1.0),
+                               "dask1_over_in_process": walls["dask-1"] / walls["in-process"],
+                               "local2_speedup": walls["in-process"] / walls["local-2"],
+                               "dask2_speedup": walls["dask-1"] / walls["dask-2"],
+                               "task_overhead_ms": 1e3 * task_s,
+                               "run_s_mean": sum(run_s) / len(run_s),
+                               "run_s_max": max(run_s),
+                               "paper_runs_per_s": {str(w): n_runs / on_paper(run_s, task_s, w)
+                                                    for w in PAPER_WORKERS}}
+        reps_out.append(row)
+        log(f"  executors rep {rep}: Dask overhead at 2 workers "
+            f"{row['dask2_overhead_pct']:+.1f} %, {1e3 * task_s:.2f} ms/task")
+    out = over_runs(reps_out)
+    out.update(runs=n_runs, options=options, command=f"deepc-ros study {options}",
+               executors=list(EXECUTORS), paper_workers=list(PAPER_WORKERS),
+               task_probe=task_probe, reps=reps)
+    return out
