@@ -295,7 +295,7 @@ def _executors_section(ex: Any) -> List[str]:
                         f"{fmt(ex['dask2_overhead_pct'])} % (target <= 5 %). Speed-up at 2 "
                         f"workers: local processes {fmt(ex['local2_speedup'])}x over this "
                         f"process, Dask {fmt(ex['dask2_speedup'])}x over Dask with 1 worker.")
-            + md_table(("executor", "workers", "wall s", "runs/s", "runs/s on paper"), rows)
+            + md_table(("executor", "workers", "wall s", "runs/s", "runs/s on paper"), rows) + [""]
             + paragraph("On paper (bench/executors.py): wall(W) = max(sum of the run times / W, "
                         "the longest run, runs x the scheduler's time per task), from the run "
                         f"times of the in-process pass (mean {fmt(ex['run_s_mean'])} s, longest "
