@@ -630,7 +630,7 @@ def test_study_with_ident_bag(lockstep_run: LockstepRun, monkeypatch: pytest.Mon
     # The command line hands the bag's identification data to the study.
     seen = {}
 
-    def fake_run_study(c, out, progress=True, ident=None):
+    def fake_run_study(c, out, progress=True, ident=None, executor=None):
         seen.update(cfg=c, ident=ident)
         return {"scenarios": {}, "findings": [], "wall_s": 0.0}
 

@@ -355,7 +355,9 @@ class Dask:
             else:
                 client = Client(self.address)
             self.workers = len(client.scheduler_info().get("workers", {})) or self.workers
-            log(f"Dask dashboard: {client.dashboard_link} ({self}, {self.workers} workers)")
+            where = (f"a LocalCluster of {self.workers} workers" if cluster is not None
+                     else f"scheduler {self.address}, {self.workers} workers now")
+            log(f"Dask dashboard: {client.dashboard_link} ({where})")
             token = uuid.uuid4().hex[:8]
             for rank, i in enumerate(order):
                 # higher priority starts first; pure=False: a run is never taken from a cache
