@@ -153,7 +153,7 @@ def test_a_killed_worker_costs_its_run_a_retry_never_a_result(kind, tmp_path):
 
 
 class _ChildPids:
-    """``pid in _ChildPids()``: is pid a child process of this one (now)?"""
+    """Tell whether a pid is a child process of this one (now): ``pid in _ChildPids()``."""
 
     def __contains__(self, pid: int) -> bool:
         return pid in {p.pid for p in psutil.Process().children(recursive=True)}
@@ -226,6 +226,7 @@ def test_ctrl_c_stops_the_study_and_leaves_no_process_behind(kind, tmp_path):
 
 
 class _Terminal(io.StringIO):
+
     def isatty(self) -> bool:
         return True
 

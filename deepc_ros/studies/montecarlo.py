@@ -168,7 +168,13 @@ class RunSpec:
         return self.controller.method
 
     def describe(self) -> str:
-        """The run in words, for a message: experiment, variant, method, seed and scenario."""
+        """The run in words, for a message.
+
+        Returns
+        -------
+        str
+            Experiment, variant, label, seed, method and scenario.
+        """
         return (f"{self.experiment}/{self.variant} {self.label}: seed {self.seed}, method "
                 f"{self.method}, scenario {self.plant.scenario}")
 

@@ -95,14 +95,19 @@ def without_execution(obj: Any, keys: frozenset = EXECUTION_KEYS) -> Any:
 class RunError(RuntimeError):
     """A run of a study raised: the study stops, naming the run.
 
-    Attributes
+    Parameters
     ----------
     index : int
-        The run's position in the spec list.
+        The run's position in the spec list (also an attribute).
+    total : int
+        How many runs the study has.
     spec : object
-        The spec of the run.
-    remote_traceback : str
-        The traceback of the exception where the run executed (a worker's, or this process's).
+        The spec of the run (also an attribute).
+    cause : BaseException
+        What the run raised.
+    remote_traceback : str, optional
+        The traceback of the exception where the run executed (a worker's, or this process's;
+        also an attribute).
     """
 
     def __init__(self, index: int, total: int, spec: Any, cause: BaseException,
@@ -113,7 +118,9 @@ class RunError(RuntimeError):
 
 
 def describe(spec: Any) -> str:
-    """What a spec is, for a message: its ``describe()``, else its seed, method and scenario.
+    """Say what a spec is, for a message: its own description, else seed, method, scenario.
+
+    The spec's own description is what its ``describe`` method returns.
 
     Parameters
     ----------
@@ -189,12 +196,32 @@ class Executor(Protocol):
 
     def execute(self, fn: Callable[[Any], Any], specs: Sequence[Any], order: Sequence[int],
                 done: Callable[[int, Any], None], log: Callable[[str], None]) -> None:
-        """Run ``fn(specs[i])`` for every i of ``order`` (start in that order), ``done(i, r)``."""
+        """Run ``fn(specs[i])`` for every i of ``order`` (start in that order), ``done(i, r)``.
+
+        Parameters
+        ----------
+        fn : callable
+            ``fn(spec) -> result``, module-level (picklable by reference).
+        specs : sequence
+            The specs of the study.
+        order : sequence of int
+            Indices into ``specs``: the order the runs start in.
+        done : callable
+            ``done(i, result)``, called in this process for each finished run.
+        log : callable
+            ``log(text)`` for a note to the user (a retry, the dashboard's address).
+        """
 
 
 @dataclass
 class InProcess:
-    """Every run in this process, one after the other (BLAS held at one thread meanwhile)."""
+    """Every run in this process, one after the other (BLAS held at one thread meanwhile).
+
+    Attributes
+    ----------
+    workers : int
+        Always 1: one run at a time.
+    """
 
     workers: int = 1
 
@@ -203,7 +230,21 @@ class InProcess:
 
     def execute(self, fn: Callable[[Any], Any], specs: Sequence[Any], order: Sequence[int],
                 done: Callable[[int, Any], None], log: Callable[[str], None]) -> None:
-        """Run the specs in ``order``; the first that raises stops the study (RunError)."""
+        """Run the specs in ``order``; the first that raises stops the study (RunError).
+
+        Parameters
+        ----------
+        fn : callable
+            ``fn(spec) -> result``, module-level (picklable by reference).
+        specs : sequence
+            The specs of the study.
+        order : sequence of int
+            Indices into ``specs``: the order the runs start in.
+        done : callable
+            ``done(i, result)``, called in this process for each finished run.
+        log : callable
+            ``log(text)`` for a note to the user (a retry, the dashboard's address).
+        """
         from threadpoolctl import threadpool_limits
 
         with threadpool_limits(limits=1):
@@ -232,15 +273,29 @@ class LocalProcesses:
 
     def __post_init__(self) -> None:
         if self.workers < 1 or self.retries < 0:
-            raise ConfigError(f"workers={self.workers}, retries={self.retries}: expected workers "
-                             ">= 1 and retries >= 0")
+            raise ConfigError(f"workers={self.workers}, retries={self.retries}: expected "
+                              "workers >= 1 and retries >= 0")
 
     def __str__(self) -> str:
         return f"{self.workers} local processes"
 
     def execute(self, fn: Callable[[Any], Any], specs: Sequence[Any], order: Sequence[int],
                 done: Callable[[int, Any], None], log: Callable[[str], None]) -> None:
-        """Run the specs on the pool, starting in ``order``; rebuild it when a worker dies."""
+        """Run the specs on the pool, starting in ``order``; rebuild it when a worker dies.
+
+        Parameters
+        ----------
+        fn : callable
+            ``fn(spec) -> result``, module-level (picklable by reference).
+        specs : sequence
+            The specs of the study.
+        order : sequence of int
+            Indices into ``specs``: the order the runs start in.
+        done : callable
+            ``done(i, result)``, called in this process for each finished run.
+        log : callable
+            ``log(text)`` for a note to the user (a retry, the dashboard's address).
+        """
         import concurrent.futures as cf
         import multiprocessing as mp
         from concurrent.futures.process import BrokenProcessPool
@@ -336,7 +391,21 @@ class Dask:
 
     def execute(self, fn: Callable[[Any], Any], specs: Sequence[Any], order: Sequence[int],
                 done: Callable[[int, Any], None], log: Callable[[str], None]) -> None:
-        """Submit every run (priority by ``order``), collect them as they finish."""
+        """Submit every run (priority by ``order``), collect them as they finish.
+
+        Parameters
+        ----------
+        fn : callable
+            ``fn(spec) -> result``, module-level (picklable by reference).
+        specs : sequence
+            The specs of the study.
+        order : sequence of int
+            Indices into ``specs``: the order the runs start in.
+        done : callable
+            ``done(i, result)``, called in this process for each finished run.
+        log : callable
+            ``log(text)`` for a note to the user (a retry, the dashboard's address).
+        """
         try:
             from distributed import Client, LocalCluster, as_completed
         except ImportError as exc:  # pragma: no cover - a pinned dependency
@@ -530,8 +599,8 @@ def executor_from_options(workers: int, scheduler: str | None = None,
     """
     if scheduler is not None:
         if ":" not in scheduler:
-            raise ConfigError(f"--scheduler {scheduler!r}: expected a scheduler address such as "
-                             "tcp://HOST:8786")
+            raise ConfigError(f"--scheduler {scheduler!r}: expected a scheduler address such "
+                              "as tcp://HOST:8786")
         return Dask(address=scheduler)
     if dask_local is not None:
         if dask_local < 1:

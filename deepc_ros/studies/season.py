@@ -24,8 +24,6 @@ from __future__ import annotations
 import argparse
 import datetime as _dt
 import json
-import os
-import sys
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -118,7 +116,13 @@ class SeasonRun:
         return 1.5 if method_table.get(self.method).is_deepc else 1.0
 
     def describe(self) -> str:
-        """The run in words, for a message: seed, method and scenario."""
+        """The run in words, for a message.
+
+        Returns
+        -------
+        str
+            Seed, method and scenario.
+        """
         return f"season: seed {self.seed}, method {self.method}, scenario {self.scenario}"
 
 

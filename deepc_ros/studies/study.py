@@ -10,7 +10,6 @@ in the paper.
 from __future__ import annotations
 
 import json
-import sys
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -226,7 +225,19 @@ def field_table(kpi_sc: dict[str, dict]) -> str:
 
 @dataclass(frozen=True)
 class StudyRun:
-    """One run of the study (a picklable spec for the runner): scenario x method."""
+    """One run of the study (a picklable spec for the runner): scenario x method.
+
+    Attributes
+    ----------
+    cfg : StudyConfig
+        The study's settings.
+    scenario : str
+        ``with_gains`` or ``without_gains``.
+    method : str
+        A registered method.
+    ident : IdentificationData or None
+        Identification data for the run (see :func:`run_one`).
+    """
 
     cfg: StudyConfig
     scenario: str
@@ -234,12 +245,29 @@ class StudyRun:
     ident: IdentificationData | None = None
 
     def describe(self) -> str:
-        """The run in words, for a message: seed, method and scenario."""
+        """The run in words, for a message.
+
+        Returns
+        -------
+        str
+            Seed, method and scenario.
+        """
         return f"study: seed {self.cfg.seed}, method {self.method}, scenario {self.scenario}"
 
 
 def run_study_one(run: StudyRun) -> tuple[Trajectory, dict, float]:
-    """:func:`run_one` of a spec, and its wall time in seconds (for the progress line)."""
+    """Run :func:`run_one` on a spec, and time it.
+
+    Parameters
+    ----------
+    run : StudyRun
+        The run.
+
+    Returns
+    -------
+    tuple
+        The trajectory, the KPIs and the run's wall time in seconds (for the progress line).
+    """
     t0 = time.perf_counter()
     traj, k = run_one(run.cfg, run.scenario, run.method, run.ident)
     return traj, k, time.perf_counter() - t0
