@@ -21,8 +21,8 @@ sys.path.insert(0, str(ROOT))
 from bench.run import SECTIONS as BENCH_SECTIONS  # noqa: E402
 from deepc_ros import wire  # noqa: E402
 
-SECTIONS = ("steps", "baseline", "t_sweep", "study", "season", "ros", "scaling", "memory",
-            "targets")
+SECTIONS = ("steps", "baseline", "t_sweep", "study", "season", "ros", "scaling", "executors",
+            "memory", "targets")
 
 
 def numbers(obj, path=""):
@@ -103,6 +103,23 @@ def test_quick_bench_has_each_figure_of_the_issue(quick_results) -> None:
                     "## ROS 2 lockstep loop",
                     "## Peak memory"):
         assert heading in md
+
+
+def test_quick_bench_has_the_executors_section(quick_results) -> None:
+    """Executors: the study through each of them, Dask's overhead, runs/s measured and on paper."""
+    res, md = quick_results
+    ex = res["executors"]
+    assert ex["executors"] == ["in-process", "local-2", "dask-1", "dask-2"]
+    for name in ex["executors"]:
+        assert ex["wall_s"][name]["median"] > 0
+        assert ex["runs_per_s"][name]["median"] > 0
+    assert set(ex["paper_runs_per_s"]) == {"1", "2", "8", "64"}
+    # on paper, more workers never give fewer runs/s
+    paper = [ex["paper_runs_per_s"][w]["median"] for w in ("1", "2", "8", "64")]
+    assert paper == sorted(paper) and ex["task_overhead_ms"]["median"] > 0
+    assert "Dask LocalCluster overhead vs local processes, 2 workers, same run" in {
+        t["figure"] for t in res["targets"]}
+    assert "## Studies on each executor" in md
 
 
 def test_quick_bench_has_the_scaling_section(quick_results) -> None:

@@ -4,8 +4,7 @@
 
 Run on the login node, from the project's venv, with ``pip install dask-jobqueue==0.9.0``::
 
-    .venv/bin/python docs/cluster/slurm_study.py --jobs 4 --cores 32 --partition short \\
-        --walltime 02:00:00 -- --seeds 100 --out out/mc100
+    .venv/bin/python docs/cluster/slurm_study.py --jobs 4 --cores 32 -- --seeds 100 --out out/mc
 
 Everything after ``--`` is passed to ``deepc-ros study``, with ``--scheduler`` set to the
 scheduler this script starts. Each SLURM job runs ``--cores`` single-threaded worker processes
