@@ -435,10 +435,14 @@ class Dask:
                 futures[f] = i
             for f in as_completed(list(futures)):
                 i = futures[f]
-                if f.status == "error":
+                if f.status == "error":  # the run raised, or its workers died too often
                     exc = f.exception()
                     tb = "".join(traceback.format_tb(f.traceback())) if f.traceback() else ""
                     raise RunError(i, len(specs), specs[i], exc, tb) from exc
+                if f.status != "finished":  # cancelled by someone else, scheduler lost
+                    lost = RuntimeError(f"its Dask task was {f.status} (the scheduler restarted, "
+                                        "or another client cancelled it)")
+                    raise RunError(i, len(specs), specs[i], lost)
                 done(i, f.result())
                 f.release()
         finally:
