@@ -75,16 +75,19 @@ def test_every_executor_returns_every_result_in_spec_order_with_one_blas_thread(
         assert os.getpid() not in {r["pid"] for r in results}
 
 
-def test_executors_give_identical_kpi_json_except_execution_keys(cluster, tmp_path, capsys):
-    """The same Monte-Carlo study on each executor: kpi.json equal byte for byte, timings aside."""
+def test_executors_give_identical_kpi_json_except_execution_keys(cluster, capsys):
+    """The same Monte-Carlo study on each executor: kpi.json equal byte for byte, timings aside.
+
+    kpi.json's text is montecarlo.kpi_json of the study's result (what run_montecarlo writes;
+    the figures are left out here to keep the test short).
+    """
     cfg = StudyConfig(days=0.5, scenarios=("with_gains",))
     mc = montecarlo.MonteCarloConfig(seeds=2, offset_seeds=0, robust_seeds=0, lifted_seeds=0)
     texts = {}
     for kind in KINDS:
-        out = tmp_path / kind
-        montecarlo.run_montecarlo(cfg, mc, out, progress=False,
-                                  executor=_executor(kind, cluster))
-        kpi = json.loads((out / "kpi.json").read_text())
+        result = montecarlo.run_montecarlo(cfg, mc, None, progress=False,
+                                           executor=_executor(kind, cluster))
+        kpi = json.loads(montecarlo.kpi_json(result))
         assert kpi["n_runs"] == len(montecarlo.plan(cfg, mc)) and kpi["wall_s"] > 0
         texts[kind] = json.dumps(montecarlo.comparable(kpi), indent=1, sort_keys=True)
     assert texts["local"] == texts["in-process"]

@@ -927,12 +927,27 @@ def run_montecarlo(cfg: StudyConfig, mc: MonteCarloConfig, out: Path | None = No
         out.mkdir(parents=True, exist_ok=True)
         figs = figures(res, result, cfg, mc, out)
         result["wall_s_total"] = time.perf_counter() - t0
-        (out / "kpi.json").write_text(json.dumps(_clean(result), indent=1, default=_json_default,
-                                                 allow_nan=False))
+        (out / "kpi.json").write_text(kpi_json(result))
         (out / "report.md").write_text(report(result, figs))
     else:
         result["wall_s_total"] = time.perf_counter() - t0
     return result
+
+
+def kpi_json(result: dict[str, Any]) -> str:
+    """The text of kpi.json: the study's result, JSON-safe (NaN as null), 7 significant digits.
+
+    Parameters
+    ----------
+    result : dict
+        What :func:`run_montecarlo` returns.
+
+    Returns
+    -------
+    str
+        The file's text, as :func:`run_montecarlo` writes it.
+    """
+    return json.dumps(_clean(result), indent=1, default=_json_default, allow_nan=False)
 
 
 def comparable(kpi: dict[str, Any]) -> dict[str, Any]:
