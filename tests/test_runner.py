@@ -282,3 +282,13 @@ def test_one_runner_no_study_has_a_pool_of_its_own():
             assert word not in text, f"{f.name} uses {word}: runs go through runner.run"
     for name in ("montecarlo.py", "season.py"):
         assert "runner.run(" in (studies / name).read_text()
+
+
+def test_a_scheduler_that_cannot_be_reached_is_named(capsys, tmp_path):
+    import dask
+
+    with dask.config.set({"distributed.comm.timeouts.connect": "1s"}):
+        assert main(["study", "--seeds", "2", "--days", "0.5", "--scheduler", "tcp://127.0.0.1:1",
+                     "--out", str(tmp_path)]) == 2
+    assert ("deepc-ros study: error: timed out trying to connect to tcp://127.0.0.1:1"
+            in capsys.readouterr().err)
