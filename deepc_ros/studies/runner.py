@@ -368,6 +368,11 @@ class Dask:
         Where the LocalCluster listens (loopback by default: nothing leaves this machine).
     dashboard_address : str
         The LocalCluster's dashboard (port 0: any free port; its address is printed).
+    profile : bool
+        The LocalCluster workers' statistical profiler (the dashboard's Profile page). Off by
+        default: it samples the running run's Python stack every 10 ms, in the run's own
+        process, and a study needs no profile. A remote cluster's workers have their own
+        setting (docs/cluster.md).
     workers : int
         Filled in when connected: the workers the scheduler has.
     """
@@ -376,6 +381,7 @@ class Dask:
     n_workers: int = 2
     host: str = "127.0.0.1"
     dashboard_address: str = "127.0.0.1:8787"
+    profile: bool = False
     workers: int = 0
 
     def __post_init__(self) -> None:
@@ -407,6 +413,7 @@ class Dask:
             ``log(text)`` for a note to the user (a retry, the dashboard's address).
         """
         try:
+            import dask
             from distributed import Client, LocalCluster, as_completed
         except ImportError as exc:  # pragma: no cover - a pinned dependency
             raise RuntimeError("the Dask executor needs dask.distributed (requirements.txt "
@@ -416,7 +423,9 @@ class Dask:
         futures: dict[Any, int] = {}
         try:
             if self.address is None:
-                with _blas_env():
+                # the nannies hand this configuration to the worker processes they start
+                with _blas_env(), dask.config.set({"distributed.worker.profile.enabled":
+                                                   self.profile}):
                     cluster = LocalCluster(n_workers=self.n_workers, threads_per_worker=1,
                                            processes=True, host=self.host,
                                            dashboard_address=self.dashboard_address)

@@ -46,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
         memory=args.memory, walltime=args.walltime, queue=args.partition, account=args.account,
         python=sys.executable,  # the venv's Python on the compute nodes too
         job_script_prologue=["export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 "
-                             "MKL_NUM_THREADS=1"])
+                             "MKL_NUM_THREADS=1 DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False"])
     try:
         cluster.scale(jobs=args.jobs)
         print(f"SLURM job script:\n{cluster.job_script()}", file=sys.stderr)
