@@ -473,8 +473,15 @@ class _Progress:
         if enabled and sys.stderr.isatty():
             from tqdm import tqdm
 
+            # a terminal without a size (a pty of 0 x 0) would hide the bar: 80 x 24 there
+            try:
+                cols, rows = os.get_terminal_size(sys.stderr.fileno())
+            except (OSError, ValueError):
+                cols = rows = 0
+            sized = cols > 0 and rows > 0
             self.bar = tqdm(total=total, desc=label, unit="run", file=sys.stderr,
-                            dynamic_ncols=True)
+                            dynamic_ncols=sized, ncols=None if sized else 80,
+                            nrows=None if sized else 24)
 
     def log(self, text: str) -> None:
         if self.bar is not None:
