@@ -97,6 +97,23 @@ def test_executors_give_identical_kpi_json_except_execution_keys(cluster, capsys
     assert "Dask dashboard: http://127.0.0.1:" in capsys.readouterr().err
 
 
+def test_season_on_every_executor_writes_the_same_kpi_json(cluster, tmp_path):
+    """The season study too: its kpi.json equal through each executor, execution keys aside."""
+    from deepc_ros.studies.season import run_season
+
+    cfg = StudyConfig(methods=("arx", "op"), scenarios=("with_gains",))
+    texts = {}
+    for kind in KINDS:
+        out = tmp_path / kind
+        run_season(cfg, seeds=2, days=1, out=out, progress=False,
+                   executor=_executor(kind, cluster))
+        kpi = json.loads((out / "kpi.json").read_text())
+        assert len(kpi["runs"]) == 4 and all(r["run_s"] > 0 for r in kpi["runs"])
+        texts[kind] = json.dumps(runner.without_execution(kpi), indent=1, sort_keys=True)
+    assert texts["local"] == texts["in-process"] and texts["dask"] == texts["in-process"]
+    assert '"rmse"' in texts["dask"] and '"months"' in texts["dask"]
+
+
 def _marks(folder: Path) -> list[tuple[int, int, str]]:
     """(seed, pid, state) of every marker work() left."""
     out = []
