@@ -18,15 +18,15 @@ excitation_seed + s), every method in both scenarios of the paper, and on top:
   ``robust_days`` days: the robust QP carries K and costs ~50 ms a step);
 * ``lifted``: a short sample of the lifted forms (lifted.py) for the compute-cost finding.
 
-Runs are independent and go to a process pool (spawned workers with one BLAS thread each: two
-workers on two cores, no oversubscription). Statistics are over seeds: mean and a Student-t
-confidence interval; differences are paired by seed (same noise, weather and excitation).
+Runs are independent and go to the studies' runner (runner.py: local worker processes with one
+BLAS thread each by default, two workers on two cores; or a Dask cluster). Statistics are over
+seeds: mean and a Student-t confidence interval; differences are paired by seed (same noise,
+weather and excitation).
 """
 from __future__ import annotations
 
 import json
 import math
-import multiprocessing as mp
 import os
 import sys
 import time
@@ -167,6 +167,17 @@ class RunSpec:
     def method(self) -> str:
         return self.controller.method
 
+    def describe(self) -> str:
+        """The run in words, for a message.
+
+        Returns
+        -------
+        str
+            Experiment, variant, label, seed, method and scenario.
+        """
+        return (f"{self.experiment}/{self.variant} {self.label}: seed {self.seed}, method "
+                f"{self.method}, scenario {self.plant.scenario}")
+
 
 def execute(spec: RunSpec) -> dict[str, Any]:
     """Run one closed loop and return its KPIs (physical units)."""
@@ -272,48 +283,6 @@ def arx_gain_ratios(model: Any) -> dict[str, float]:
                                                      for ch in range(2)]
     return {f"arx_gain_ratio_{name}": float(e / t) for name, e,
             t in zip(("u", "ambient", "solar"), est, true)}
-
-
-def _worker_init() -> None:
-    # One BLAS thread per worker: the pool already fills the cores, and OpenBLAS threads that
-    # compete for a busy core spin (measured here: a 829x829 solve 0.2 s alone, 7 s contended).
-    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-
-
-def run_specs(specs: list[RunSpec], workers: int, progress: bool = True) -> list[dict[str, Any]]:
-    """Execute the runs, longest first, on ``workers`` spawned processes (in-process for 1)."""
-    order = sorted(range(len(specs)), key=lambda i: -specs[i].cost)
-    results: list[dict[str, Any]] = [None] * len(specs)  # type: ignore[list-item]
-    t0 = time.perf_counter()
-
-    def report(done: int) -> None:
-        if progress and (done % 50 == 0 or done == len(specs)):
-            print(f"[montecarlo] {done}/{len(specs)} runs ({time.perf_counter() - t0:.0f} s)",
-                  file=sys.stderr, flush=True)
-
-    if workers <= 1:
-        for n, i in enumerate(order, 1):
-            results[i] = execute(specs[i])
-            report(n)
-        return results
-    # Spawned workers read the BLAS thread count from the environment at import time.
-    saved = {k: os.environ.get(k)
-             for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
-    for k in saved:
-        os.environ[k] = "1"
-    try:
-        with mp.get_context("spawn").Pool(workers, initializer=_worker_init) as pool:
-            it = pool.imap(execute, [specs[i] for i in order], chunksize=1)
-            for n, (i, res) in enumerate(zip(order, it), 1):
-                results[i] = res
-                report(n)
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-    return results
 
 
 # -- the plan -----------------------------------------------------------------------------------
@@ -548,6 +517,10 @@ def verdicts(res: Results, cfg: StudyConfig, mc: MonteCarloConfig) -> list[dict[
     return out
 
 
+#: The finding decided by solve times (compute_verdicts): its verdict depends on the machine.
+COMPUTE_FINDING = "compute cost BL > OP > ARX ~ IV"
+
+
 def compute_verdicts(res: Results, cfg: StudyConfig, mc: MonteCarloConfig) -> list[dict[str, str]]:
     """The finding 'Compute cost BL > OP > ARX ~ IV' (the paper's Tab. cmpr) in three readings.
 
@@ -588,7 +561,7 @@ def compute_verdicts(res: Results, cfg: StudyConfig, mc: MonteCarloConfig) -> li
         decide = (f"IV/ARX {fmt_ratio(r_iv_arx)}" if iv_fail
                   else f"{weakest[0]} {fmt_ratio(weakest[1])}")
         out.append(_finding(
-            "compute cost BL > OP > ARX ~ IV", reading, _verdict(ok, bad), decide,
+            COMPUTE_FINDING, reading, _verdict(ok, bad), decide,
             "per-step solve time ratios (median per run, paired by seed): reproduced if the "
             f"BL/OP, OP/ARX, OP/IV intervals lie above 1 and IV/ARX within [1/{q:g}, {q:g}]; not "
             f"reproduced if a '>' ratio lies below 1 or inside [1/{q:g}, {q:g}] (equal cost), or "
@@ -904,7 +877,7 @@ def summary_tables(res: Results, cfg: StudyConfig) -> dict[str, Any]:
 
 
 def run_montecarlo(cfg: StudyConfig, mc: MonteCarloConfig, out: Path | None = None,
-                   progress: bool = True) -> dict[str, Any]:
+                   progress: bool = True, executor: Any = None) -> dict[str, Any]:
     """Run the whole study and write kpi.json, report.md and the figures to ``out``.
 
     Parameters
@@ -917,6 +890,9 @@ def run_montecarlo(cfg: StudyConfig, mc: MonteCarloConfig, out: Path | None = No
         The folder written (created if missing); None writes nothing.
     progress : bool
         Print the progress of the runs to stderr.
+    executor : runner.Executor or None
+        Where the runs execute (:mod:`deepc_ros.studies.runner`); None: ``mc.workers`` local
+        processes (this process for one).
 
     Returns
     -------
@@ -926,8 +902,14 @@ def run_montecarlo(cfg: StudyConfig, mc: MonteCarloConfig, out: Path | None = No
         ``wall_s``, ``cpu_s``, ``workers`` and ``wall_s_total``.
     """
     t0 = time.perf_counter()
+    from deepc_ros.studies import runner
+
     specs = plan(cfg, mc)
-    runs = run_specs(specs, mc.workers, progress)
+    if executor is None:
+        executor = runner.executor_from_options(mc.workers)
+    runs = runner.run(specs, execute, executor, progress=progress,
+                      line=partial(_count_line, time.perf_counter()), label="montecarlo")
+    mc = replace(mc, workers=executor.workers or mc.workers)
     wall = time.perf_counter() - t0
     res = Results(runs, mc.confidence)
     result: dict[str, Any] = {
@@ -948,12 +930,61 @@ def run_montecarlo(cfg: StudyConfig, mc: MonteCarloConfig, out: Path | None = No
         out.mkdir(parents=True, exist_ok=True)
         figs = figures(res, result, cfg, mc, out)
         result["wall_s_total"] = time.perf_counter() - t0
-        (out / "kpi.json").write_text(json.dumps(_clean(result), indent=1, default=_json_default,
-                                                 allow_nan=False))
+        (out / "kpi.json").write_text(kpi_json(result))
         (out / "report.md").write_text(report(result, figs))
     else:
         result["wall_s_total"] = time.perf_counter() - t0
     return result
+
+
+def kpi_json(result: dict[str, Any]) -> str:
+    """The text of kpi.json: the study's result, JSON-safe (NaN as null), 7 significant digits.
+
+    Parameters
+    ----------
+    result : dict
+        What :func:`run_montecarlo` returns.
+
+    Returns
+    -------
+    str
+        The file's text, as :func:`run_montecarlo` writes it.
+    """
+    return json.dumps(_clean(result), indent=1, default=_json_default, allow_nan=False)
+
+
+def comparable(kpi: dict[str, Any]) -> dict[str, Any]:
+    """kpi.json without what depends on where and how fast the runs executed.
+
+    Drops :data:`deepc_ros.studies.runner.EXECUTION_KEYS` at any depth (wall and CPU times,
+    per-run and per-solve times, workers), the table of the lifted forms' solve times
+    (``summary.lifted``) and the compute-cost findings (:data:`COMPUTE_FINDING`: decided by
+    solve times). What is left is the same on every executor.
+
+    Parameters
+    ----------
+    kpi : dict
+        A Monte-Carlo study's kpi.json, loaded.
+
+    Returns
+    -------
+    dict
+        Its executor-independent part.
+    """
+    from deepc_ros.studies.runner import without_execution
+
+    out = without_execution(kpi)
+    out["findings"] = [f for f in out.get("findings", []) if f.get("finding") != COMPUTE_FINDING]
+    out.get("summary", {}).pop("lifted", None)
+    return out
+
+
+def _count_line(t0: float, done: int, total: int, spec: RunSpec,
+                result: dict[str, Any]) -> str | None:
+    """The progress line every 50 runs (when stderr is not a terminal)."""
+    if done % 50 == 0 or done == total:
+        return f"[montecarlo] {done}/{total} runs ({time.perf_counter() - t0:.0f} s)"
+    return None
 
 
 def _clean(o: Any) -> Any:
@@ -1030,8 +1061,7 @@ def config_from_args(args: Any) -> MonteCarloConfig:
                           else args.robust_seeds,
                           "lifted_seeds": min(d.lifted_seeds, n) if args.lifted_seeds is None
                           else args.lifted_seeds,
-                          "workers": min(2, os.cpu_count() or 1) if args.workers is None
-                          else args.workers}
+                          "workers": _workers(args)}
     if args.robust_days is not None:
         kw["robust_days"] = args.robust_days
     if args.lifted_steps is not None:
@@ -1044,6 +1074,13 @@ def config_from_args(args: Any) -> MonteCarloConfig:
                               "AMB,SOL, e.g. 2,100") from None
         kw["forecast_ambient"], kw["forecast_solar"] = a, s
     return MonteCarloConfig(**kw)
+
+
+def _workers(args: Any) -> int:
+    """Workers of the study: ``--dask-local N``, else ``--workers P`` (default min(2, CPUs))."""
+    if getattr(args, "dask_local", None) is not None:
+        return int(args.dask_local)
+    return min(2, os.cpu_count() or 1) if args.workers is None else int(args.workers)
 
 
 def cli_run(args: Any, cfg: StudyConfig) -> int:
@@ -1066,9 +1103,13 @@ def cli_run(args: Any, cfg: StudyConfig) -> int:
     ConfigError
         If an option is invalid (e.g. ``--seeds 1``, a malformed ``--forecast-error``).
     """
+    from deepc_ros.studies import runner
+
     mc = config_from_args(args)
+    executor = runner.executor_from_options(mc.workers, getattr(args, "scheduler", None),
+                                            getattr(args, "dask_local", None))
     out = Path(args.out)
-    result = run_montecarlo(cfg, mc, out, progress=not args.quiet)
+    result = run_montecarlo(cfg, mc, out, progress=not args.quiet, executor=executor)
     print(f"\nThe paper's findings over {mc.seeds} seeds ({100 * mc.confidence:g} % intervals, "
           "paired by seed):")
     for f in result["findings"]:
@@ -1081,5 +1122,5 @@ def cli_run(args: Any, cfg: StudyConfig) -> int:
               f"{bad[:5]}", file=sys.stderr)
         return 1
     print(f"\nwrote {out / 'kpi.json'}, {out / 'report.md'} and figures: "
-          f"{result['n_runs']} runs in {result['wall_s_total']:.0f} s on {mc.workers} workers")
+          f"{result['n_runs']} runs in {result['wall_s_total']:.0f} s on {executor}")
     return 0
