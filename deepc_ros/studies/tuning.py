@@ -22,7 +22,7 @@ seeds, the best-tuned lambda (smallest mean RMSE over the seeds), the spread bet
 worst, how much worse lambda off by 10x and 100x is (paired by seed), whether each baseline lies
 within the interval of the best-tuned regularized DeePC, and how the cross-validated lambda
 compares with the best-tuned one. The runs go through the Monte-Carlo study's executor and
-process pool (:func:`deepc_ros.studies.montecarlo.run_specs`).
+runner (:func:`deepc_ros.studies.runner.run`: local processes, this process or Dask).
 """
 from __future__ import annotations
 
@@ -32,6 +32,7 @@ import os
 import sys
 import time
 from dataclasses import asdict, dataclass, replace
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -39,7 +40,7 @@ import numpy as np
 
 from deepc_ros import methods as method_table
 from deepc_ros.config import SCENARIOS, ConfigError, StudyConfig, check_weight, to_dict
-from deepc_ros.studies.montecarlo import RunSpec, run_specs
+from deepc_ros.studies.montecarlo import RunSpec, execute
 from deepc_ros.studies.statistics import Results
 
 __all__ = [
@@ -234,8 +235,16 @@ def analyse(res: Results, tc: TuningConfig) -> dict[str, Any]:
             "off": off, "baselines": baselines, "cv": cv, "claim": claim}
 
 
+def _count_line(t0: float, done: int, total: int, spec: RunSpec,
+                result: dict[str, Any]) -> str | None:
+    """The progress line every 50 runs (when stderr is not a terminal)."""
+    if done % 50 == 0 or done == total:
+        return f"[tuning] {done}/{total} runs ({time.perf_counter() - t0:.0f} s)"
+    return None
+
+
 def run_tuning(cfg: StudyConfig, tc: TuningConfig, out: Path | None = None,
-               progress: bool = True) -> dict[str, Any]:
+               progress: bool = True, executor: Any = None) -> dict[str, Any]:
     """Run the sweep; with ``out`` write kpi.json, the figure and report.md there.
 
     Parameters
@@ -248,6 +257,9 @@ def run_tuning(cfg: StudyConfig, tc: TuningConfig, out: Path | None = None,
         Output folder (created); None writes nothing.
     progress : bool, optional
         Progress lines on stderr.
+    executor : runner.Executor or None, optional
+        Where the runs execute (:mod:`deepc_ros.studies.runner`); None: ``tc.workers`` local
+        processes (this process for one).
 
     Returns
     -------
@@ -256,8 +268,13 @@ def run_tuning(cfg: StudyConfig, tc: TuningConfig, out: Path | None = None,
         ``wall_s`` and ``workers``.
     """
     t0 = time.perf_counter()
+    from deepc_ros.studies import runner
+
     specs = plan(cfg, tc)
-    runs = run_specs(specs, tc.workers, progress)
+    if executor is None:
+        executor = runner.executor_from_options(tc.workers)
+    runs = runner.run(specs, execute, executor, progress=progress,
+                      line=partial(_count_line, time.perf_counter()), label="tuning")
     res = Results(runs, tc.confidence)
     result: dict[str, Any] = {
         "config": to_dict(cfg), "tuning": asdict(tc), "analysis": analyse(res, tc),
@@ -362,7 +379,11 @@ def cli_run(args: Any, cfg: StudyConfig) -> int:
     """
     tc = config_from_args(args, cfg)
     out = Path(args.out)
-    result = run_tuning(cfg, tc, out, progress=not args.quiet)
+    from deepc_ros.studies import runner
+
+    executor = runner.executor_from_options(tc.workers, getattr(args, "scheduler", None),
+                                            getattr(args, "dask_local", None))
+    result = run_tuning(cfg, tc, out, progress=not args.quiet, executor=executor)
     a = result["analysis"]
     print(f"best-tuned lambda {a['best']['lambda']:g}: RMSE {a['best']['rmse']['mean']:.4f} K; "
           f"worst {a['worst']['lambda']:g}: {a['worst']['rmse']['mean']:.4f} K; "
