@@ -20,7 +20,7 @@ from deepc_ros.control.hankel import known_length
 from deepc_ros.control.predictor import LinearPredictor
 
 __all__ = [
-    "ArxModel", "regressors", "fit_arx", "arx_predictor",
+    "ArxModel", "regressors", "fit_arx", "arx_predictor", "MimoArxModel", "fit_arx_mimo",
 ]
 
 
@@ -139,16 +139,17 @@ def fit_arx(u: np.ndarray, w: np.ndarray, y: np.ndarray, na: int, nb: int,
     return ArxModel(a, b, c, float(theta[-1]) if constant else 0.0)
 
 
-def arx_predictor(model: ArxModel, tini: int, tf: int, nw: int = 2) -> LinearPredictor:
+def arx_predictor(model: ArxModel | MimoArxModel, tini: int, tf: int,
+                  nw: int = 2) -> LinearPredictor:
     """Iterate the ARX model over the horizon into y = F p + G u (eq. refmpc).
 
     Each output is tracked as a row vector of coefficients over [p; u];
-    p = [u_ini; w_ini; y_ini; w_f] as in hankel.py.
+    p = [u_ini; w_ini; y_ini; w_f] as in hankel.py (time-major for several channels).
 
     Parameters
     ----------
-    model : ArxModel
-        A model without constant term.
+    model : ArxModel or MimoArxModel
+        A model without constant term (a MimoArxModel: several inputs and outputs).
     tini, tf : int
         Past window and horizon; Tini >= na and Tini >= nb - 1.
     nw : int, optional
@@ -164,6 +165,8 @@ def arx_predictor(model: ArxModel, tini: int, tf: int, nw: int = 2) -> LinearPre
     ValueError
         If the model has a constant term or orders the window cannot hold.
     """
+    if isinstance(model, MimoArxModel):
+        return _mimo_arx_predictor(model, tini, tf)
     if model.const != 0.0:
         raise ValueError("arx_predictor takes a model without constant term (the predictor "
                          "has no offset)")
@@ -200,3 +203,114 @@ def arx_predictor(model: ArxModel, tini: int, tf: int, nw: int = 2) -> LinearPre
     F = rows[:, :n_p]
     G = rows[:, o_fu:o_fu + tf]
     return LinearPredictor("arx", F, G, meta={"model": model})
+
+
+@dataclass(frozen=True)
+class MimoArxModel:
+    """ARX coefficients of eq. arx1 for several inputs and outputs (normalised units).
+
+    y_{t+1} = sum_i A_i y_{t+1-i} + sum_i (B_i u_{t-i} + C_i w_{t-i}), one least-squares fit
+    per output channel on the regressors of every channel (eq. arxBook).
+
+    Attributes
+    ----------
+    a : numpy.ndarray
+        Output coefficients A_1..A_na, shape (na, ny, ny).
+    b : numpy.ndarray
+        Input coefficients B_0..B_{nb-1}, shape (nb, ny, nu).
+    c : numpy.ndarray
+        Disturbance coefficients C_0..C_{nb-1}, shape (nb, ny, nw).
+    """
+
+    a: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+
+    @property
+    def na(self) -> int:
+        return int(self.a.shape[0])
+
+    @property
+    def nb(self) -> int:
+        return int(self.b.shape[0])
+
+
+def fit_arx_mimo(u: np.ndarray, w: np.ndarray, y: np.ndarray, na: int, nb: int) -> MimoArxModel:
+    """Least-squares multi-output ARX fit, theta = Phi^+ Y (eq. arxBook, one column per output).
+
+    Parameters
+    ----------
+    u : numpy.ndarray
+        Inputs, shape (T, nu).
+    w : numpy.ndarray
+        Disturbances, shape (T, nw).
+    y : numpy.ndarray
+        Outputs, one sample more than u: shape (T + 1, ny).
+
+    na, nb : int
+        Output and input orders.
+
+    Returns
+    -------
+    MimoArxModel
+        The fitted coefficients.
+
+    Raises
+    ------
+    ValueError
+        If y does not have len(u) + 1 samples or there are fewer rows than parameters.
+    """
+    u = np.asarray(u, float)
+    T = u.shape[0]
+    u = u.reshape(T, -1)
+    w = np.asarray(w, float).reshape(T, -1)
+    y = np.asarray(y, float)
+    y = y.reshape(y.shape[0], -1)
+    if y.shape[0] != T + 1:
+        raise ValueError(f"y has {y.shape[0]} samples: expected len(u) + 1 = {T + 1}")
+    nu, nw, ny = u.shape[1], w.shape[1], y.shape[1]
+    start = max(na, nb) - 1
+    rows = [np.concatenate([y[t - na + 1:t + 1][::-1].ravel(), u[t - nb + 1:t + 1][::-1].ravel(),
+                            w[t - nb + 1:t + 1][::-1].ravel()]) for t in range(start, T)]
+    Phi, Y = np.array(rows), y[start + 1:T + 1]
+    if Phi.shape[0] < Phi.shape[1]:
+        raise ValueError(f"{Phi.shape[0]} regression rows for {Phi.shape[1]} ARX parameters: "
+                         "too few data")
+    theta = np.linalg.lstsq(Phi, Y, rcond=None)[0]  # (regressors, ny)
+    a = theta[:na * ny].reshape(na, ny, ny).transpose(0, 2, 1)
+    b = theta[na * ny:na * ny + nb * nu].reshape(nb, nu, ny).transpose(0, 2, 1)
+    c = theta[na * ny + nb * nu:].reshape(nb, nw, ny).transpose(0, 2, 1)
+    return MimoArxModel(a, b, c)
+
+
+def _mimo_arx_predictor(model: MimoArxModel, tini: int, tf: int) -> LinearPredictor:
+    """:func:`arx_predictor` of a MimoArxModel: every output a block of coefficient rows."""
+    if model.na > tini or model.nb > tini + 1:
+        raise ValueError(f"ARX orders na={model.na}, nb={model.nb} need Tini >= na and Tini >= nb "
+                         f"- 1 (Tini={tini})")
+    ny, nu, nw = model.b.shape[1], model.b.shape[2], model.c.shape[2]
+    n_p = known_length(tini, tf, nw, nu, ny)
+    n = n_p + tf * nu
+    o_u, o_w = 0, tini * nu
+    o_y = o_w + tini * nw
+    o_wf = o_y + tini * ny
+    eye = np.eye(n)
+
+    def u_at(t: int) -> np.ndarray:  # (nu, n), t relative to k
+        i0 = o_u + (tini + t) * nu if t < 0 else n_p + t * nu
+        return eye[i0:i0 + nu]
+
+    def w_at(t: int) -> np.ndarray:
+        i0 = o_w + (tini + t) * nw if t < 0 else o_wf + t * nw
+        return eye[i0:i0 + nw]
+
+    ys = {t: eye[o_y + (tini - 1 + t) * ny:o_y + (tini + t) * ny] for t in range(-tini + 1, 1)}
+    for t in range(tf):
+        row = np.zeros((ny, n))
+        for i in range(model.na):
+            row += model.a[i] @ ys[t - i]
+        for i in range(model.nb):
+            row += model.b[i] @ u_at(t - i) + model.c[i] @ w_at(t - i)
+        ys[t + 1] = row
+    rows = np.vstack([ys[t] for t in range(1, tf + 1)])
+    return LinearPredictor("arx", rows[:, :n_p], rows[:, n_p:], meta={"model": model})

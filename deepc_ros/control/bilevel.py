@@ -126,18 +126,20 @@ def bl_maps(blocks: DataBlocks, eps_g: float) -> tuple[np.ndarray, np.ndarray]:
         (Zp, Zu), the maps over p = [u_ini; w_ini; y_ini; w_f] and over u.
     """
     tini, tf, nw = blocks.tini, blocks.tf, blocks.nw
+    nu, ny = blocks.nu, blocks.ny
     H = np.vstack([blocks.Up, blocks.Wp, blocks.Uf, blocks.Wf])  # as in kkt_matrix
     ng, nh = blocks.columns, H.shape[0]
-    n_p = known_length(tini, tf, nw)
+    n_p = known_length(tini, tf, nw, nu, ny)
     # Right-hand side [Y_p' y_ini; u_ini; w_ini; u; w_f] written as R_p p + R_u u.
     Rp = np.zeros((ng + nh, n_p))
-    Ru = np.zeros((ng + nh, tf))
-    o_u, o_w, o_y, o_wf = 0, tini, tini + tini * nw, tini + tini * nw + tini
-    Rp[:ng, o_y:o_y + tini] = blocks.Yp.T
-    Rp[ng:ng + tini, o_u:o_u + tini] = np.eye(tini)
-    Rp[ng + tini:ng + tini + tini * nw, o_w:o_w + tini * nw] = np.eye(tini * nw)
-    Ru[ng + tini + tini * nw:ng + tini + tini * nw + tf, :] = np.eye(tf)
-    Rp[ng + tini + tini * nw + tf:, o_wf:o_wf + tf * nw] = np.eye(tf * nw)
+    Ru = np.zeros((ng + nh, tf * nu))
+    tu, tw, ty, fu = tini * nu, tini * nw, tini * ny, tf * nu
+    o_u, o_w, o_y, o_wf = 0, tu, tu + tw, tu + tw + ty
+    Rp[:ng, o_y:o_y + ty] = blocks.Yp.T
+    Rp[ng:ng + tu, o_u:o_u + tu] = np.eye(tu)
+    Rp[ng + tu:ng + tu + tw, o_w:o_w + tw] = np.eye(tw)
+    Ru[ng + tu + tw:ng + tu + tw + fu, :] = np.eye(fu)
+    Rp[ng + tu + tw + fu:, o_wf:o_wf + tf * nw] = np.eye(tf * nw)
     R = np.hstack([Rp, Ru])
     X = _solve_kkt_blocks(blocks, H, eps_g, R)
     if X is None:
@@ -166,10 +168,10 @@ def bl_predictor(blocks: DataBlocks, eps_g: float, reg: float = 1e-10) -> Linear
     ng = blocks.columns
     F = blocks.Yf @ Zp[:ng]
     G = blocks.Yf @ Zu[:ng]
-    tf = blocks.tf
+    nf = blocks.tf * blocks.nu  # the planned inputs
     terms: list[tuple[float, np.ndarray, np.ndarray]] = []
     if reg > 0:
         # ||g||^2 + ||kappa||^2 = ||Zu u + Zp p||^2, and ||u_bar||^2 = ||u||^2.
-        terms = [(reg, Zu, Zp), (reg, np.eye(tf), np.zeros((tf, Zp.shape[1])))]
+        terms = [(reg, Zu, Zp), (reg, np.eye(nf), np.zeros((nf, Zp.shape[1])))]
     return LinearPredictor("bl", F, G, reg=terms,
                            meta={"Zp": Zp, "Zu": Zu, "eps_g": eps_g, "ng": ng})

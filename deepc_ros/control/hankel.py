@@ -65,10 +65,13 @@ def hankel(x: np.ndarray, depth: int) -> np.ndarray:
 class DataBlocks:
     """The split Hankel blocks of eq. extH, in normalised units.
 
-    Built from normalised u (T,), w (T, nw) and z (T,), z_t = y_{t+1}. The window lengths
-    are not stored beside the blocks: :attr:`tini` and :attr:`tf` are the block rows of the one
-    input (the config's ``tini``/``tf`` that :meth:`from_signals` was given), so they cannot
-    disagree with the matrices.
+    Built from normalised u (T,), w (T, nw) and z (T,), z_t = y_{t+1}; or, for a
+    multi-input multi-output system (a building's zones controlled together), u (T, nu) and
+    z (T, ny), every block time-major as in eq. Hu. The window lengths are not stored beside the
+    blocks: :attr:`tini` and :attr:`tf` are the block rows of the input (the config's
+    ``tini``/``tf`` that :meth:`from_signals` was given), so they cannot disagree with the
+    matrices. Measured inputs beyond ambient and solar (a neighbour zone's temperature) are more
+    channels of w.
 
     Attributes
     ----------
@@ -76,6 +79,8 @@ class DataBlocks:
         Past blocks of input, disturbance and output (Tini block rows each).
     Uf, Wf, Yf : numpy.ndarray
         Future blocks of input, disturbance and output (Tf block rows each).
+    nu, ny : int
+        Channels of the input and of the output (1 and 1 for one zone).
     """
 
     Up: np.ndarray
@@ -84,6 +89,8 @@ class DataBlocks:
     Uf: np.ndarray
     Wf: np.ndarray
     Yf: np.ndarray
+    nu: int = 1
+    ny: int = 1
 
     @classmethod
     def from_signals(cls, u: np.ndarray, w: np.ndarray, z: np.ndarray, tini: int,
@@ -93,11 +100,11 @@ class DataBlocks:
         Parameters
         ----------
         u : numpy.ndarray
-            Normalised input, shape (T,).
+            Normalised input, shape (T,) or (T, nu).
         w : numpy.ndarray
             Normalised disturbances, shape (T,) or (T, nw).
         z : numpy.ndarray
-            Normalised shifted output z_t = y_{t+1}, shape (T,).
+            Normalised shifted output z_t = y_{t+1}, shape (T,) or (T, ny).
         tini, tf : int
             Past and future window lengths.
 
@@ -105,24 +112,35 @@ class DataBlocks:
         -------
         DataBlocks
             The six blocks.
+
+        Raises
+        ------
+        ValueError
+            If u or z is neither a signal (T,) nor a channel matrix (T, m).
         """
-        if np.ndim(u) != 1 or np.ndim(z) != 1:
-            raise ValueError(f"u of shape {np.shape(u)}, z of shape {np.shape(z)}: expected one "
-                             "input and one output, shape (T,)")
+        if np.ndim(u) not in (1, 2) or np.ndim(z) not in (1, 2):
+            raise ValueError(f"u of shape {np.shape(u)}, z of shape {np.shape(z)}: expected "
+                             "shape (T,) or (T, channels)")
         L = tini + tf
         nw = 1 if np.ndim(w) == 1 else np.shape(w)[1]
+        nu = 1 if np.ndim(u) == 1 else np.shape(u)[1]
+        ny = 1 if np.ndim(z) == 1 else np.shape(z)[1]
         Hu, Hw, Hz = hankel(u, L), hankel(w, L), hankel(z, L)
-        return cls(Hu[:tini], Hw[:tini * nw], Hz[:tini], Hu[tini:], Hw[tini * nw:], Hz[tini:])
+        if nu == 1 and ny == 1:
+            return cls(Hu[:tini], Hw[:tini * nw], Hz[:tini], Hu[tini:], Hw[tini * nw:],
+                       Hz[tini:])
+        return cls(Hu[:tini * nu], Hw[:tini * nw], Hz[:tini * ny], Hu[tini * nu:],
+                   Hw[tini * nw:], Hz[tini * ny:], nu, ny)
 
     @property
     def tini(self) -> int:
-        """Past window length Tini: the rows of Up (one input)."""
-        return int(self.Up.shape[0])
+        """Past window length Tini: the block rows of Up."""
+        return int(self.Up.shape[0] // self.nu)
 
     @property
     def tf(self) -> int:
-        """Future window length Tf: the rows of Uf (one input)."""
-        return int(self.Uf.shape[0])
+        """Future window length Tf: the block rows of Uf."""
+        return int(self.Uf.shape[0] // self.nu)
 
     @property
     def columns(self) -> int:
@@ -184,7 +202,7 @@ def known_vector(u_ini: np.ndarray, w_ini: np.ndarray, y_ini: np.ndarray,
     return np.concatenate([np.ravel(u_ini), np.ravel(w_ini), np.ravel(y_ini), np.ravel(w_f)])
 
 
-def known_length(tini: int, tf: int, nw: int = 2) -> int:
+def known_length(tini: int, tf: int, nw: int = 2, nu: int = 1, ny: int = 1) -> int:
     """Length of the known vector p of :func:`known_vector`.
 
     Parameters
@@ -193,10 +211,12 @@ def known_length(tini: int, tf: int, nw: int = 2) -> int:
         Past and future window lengths.
     nw : int, optional
         Number of disturbance channels (ambient temperature and solar radiation by default).
+    nu, ny : int, optional
+        Number of input and output channels.
 
     Returns
     -------
     int
-        tini * (2 + nw) + tf * nw.
+        tini * (nu + nw + ny) + tf * nw.
     """
-    return tini * (2 + nw) + tf * nw
+    return tini * (nu + nw + ny) + tf * nw

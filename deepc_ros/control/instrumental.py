@@ -56,5 +56,5 @@ def iv_predictor(blocks: DataBlocks, rtol: float = 1e-10,
         The IV predictor.
     """
     K = iv_gain(blocks, rtol) if gain is None else gain
-    F, G = split_columns(K, blocks.tini, blocks.tf, blocks.nw)
+    F, G = split_columns(K, blocks.tini, blocks.tf, blocks.nw, blocks.nu, blocks.ny)
     return LinearPredictor("iv", F, G, meta={"gain": K})

@@ -144,27 +144,30 @@ class LinearPredictor:
         return j
 
 
-def split_columns(K: np.ndarray, tini: int, tf: int, nw: int) -> tuple[np.ndarray, np.ndarray]:
+def split_columns(K: np.ndarray, tini: int, tf: int, nw: int, nu: int = 1,
+                  ny: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """Split a map over v-hat = [u_ini; w_ini; y_ini; u; w_f] into (F over p, G over u).
 
     Parameters
     ----------
     K : numpy.ndarray
-        Map over v-hat, shape (rows, tini (2 + nw) + tf (1 + nw)).
+        Map over v-hat, shape (rows, tini (nu + nw + ny) + tf (nu + nw)).
     tini, tf : int
         Past window and horizon.
     nw : int
         Number of disturbance channels.
+    nu, ny : int, optional
+        Number of input and output channels.
 
     Returns
     -------
     tuple of numpy.ndarray
         F (columns of p = [u_ini; w_ini; y_ini; w_f]) and G (columns of u).
     """
-    n_u_ini, n_w_ini, n_y_ini = tini, tini * nw, tini
+    n_u_ini, n_w_ini, n_y_ini = tini * nu, tini * nw, tini * ny
     i0 = n_u_ini + n_w_ini + n_y_ini
-    G = K[:, i0:i0 + tf]
-    F = np.hstack([K[:, :i0], K[:, i0 + tf:]])
+    G = K[:, i0:i0 + tf * nu]
+    F = np.hstack([K[:, :i0], K[:, i0 + tf * nu:]])
     return F, G
 
 

@@ -71,7 +71,7 @@ def op_predictor(blocks: DataBlocks, lam: float, rtol: float = 1e-10,
         The OP predictor; its planned output is r + W (F p + G u - r).
     """
     K = iv_gain(blocks, rtol) if gain is None else gain
-    F, G = split_columns(K, blocks.tini, blocks.tf, blocks.nw)
+    F, G = split_columns(K, blocks.tini, blocks.tf, blocks.nw, blocks.nu, blocks.ny)
     W = op_weight(blocks, K, lam)
 
     def plan_output(p: np.ndarray, u: np.ndarray, r: np.ndarray) -> np.ndarray:

@@ -134,11 +134,12 @@ class CondensedQP:
         self.predictor = predictor
         H, self._Qp, self._Qr = predictor.cost_matrices()
         self.tf = predictor.tf
+        self.n_u = int(predictor.G.shape[1])  # planned inputs: tf per input channel
         self._P = sp.triu(sp.csc_matrix(2.0 * H), format="csc")
-        self._A = sp.identity(self.tf, format="csc")
+        self._A = sp.identity(self.n_u, format="csc")
         self.lower = np.asarray(lower, float).copy()
         self.upper = np.asarray(upper, float).copy()
-        self._q = np.zeros(self.tf)
+        self._q = np.zeros(self.n_u)
         self._solver = osqp.OSQP()
         self._solver.setup(self._P, self._q, self._A, self.lower, self.upper,
                            **osqp_settings(settings or OsqpConfig()))
@@ -197,5 +198,5 @@ class CondensedQP:
             x = np.minimum(np.maximum(x, self.lower), self.upper)
             y = self.predictor.planned_output(p, x, r)
         else:
-            x, y = np.full(self.tf, np.nan), np.full(self.tf, np.nan)
+            x, y = np.full(self.n_u, np.nan), np.full(self.tf, np.nan)
         return QPSolution(x, y, str(info.status), ok, int(info.iter), time.perf_counter() - t0)

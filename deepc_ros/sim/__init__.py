@@ -16,6 +16,8 @@ weather
     Ambient temperature and solar radiation from a TMY3 or EPW file (pvlib's readers).
 gains
     The internal gains' office schedule, for both kinds of weather.
+coupled
+    The building of N thermally coupled zones (exact zero-order hold of the stacked system).
 commands
     ``CommandGate``: which heating commands the plant applies, and why the others are not.
 """
@@ -30,6 +32,7 @@ _EXPORTS = {
     **dict.fromkeys(["Trajectory", "run_closed_loop"], "loop"),
     **dict.fromkeys(["ForecastErrorConfig", "ForecastErrorPlant", "forecast_errors"], "forecast"),
     **dict.fromkeys(["CommandGate"], "commands"),
+    **dict.fromkeys(["CoupledBuilding", "CoupledConfig", "coupled_matrices"], "coupled"),
     **dict.fromkeys(["internal_gains"], "gains"),
 }
 
