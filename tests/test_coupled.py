@@ -35,8 +35,14 @@ def test_continuous_zone_round_trip_and_rc_structure():
     X = scipy.linalg.expm(M * 600.0)
     assert np.max(np.abs(X[:3, 3] - B)) < 1e-15
     assert np.max(np.abs(X[:3, 4:] - E)) < 1e-15
-    # the heater heats the air node; the walls get ~nothing
-    assert abs(Bc[1]) < 1e-3 * Bc[0] and abs(Bc[2]) < 1e-3 * Bc[0]
+    # the heater heats the air node only: the zero-order hold of a heater entering the air node
+    # alone, rounded to the 4 decimals the paper prints, is the printed B (whose wall entries
+    # 0.0003 and 0.0002 are the heat the air passes on within the step), and the continuous
+    # wall entries are no larger than what a change of B by half its last digit makes of them
+    M[:3, 3] = [Bc[0], 0.0, 0.0]
+    assert np.array_equal(np.round(scipy.linalg.expm(M * 600.0)[:3, 3], 4), B)
+    half_digit = np.abs(np.linalg.solve(A - np.eye(3), Ac)) @ np.full(3, 0.5e-4)
+    assert abs(Bc[1]) < half_digit[1] and abs(Bc[2]) < half_digit[2]
     # the air node is tied to both walls (positive off-diagonal coupling)
     assert Ac[0, 1] > 0 and Ac[0, 2] > 0 and Ac[1, 0] > 0 and Ac[2, 0] > 0
     assert zone_air_capacity() == pytest.approx(158.1e3, rel=1e-3)  # J/K
