@@ -107,6 +107,9 @@ def _study(args: argparse.Namespace) -> int:
         cfg = replace(cfg, plant=replace(cfg.plant, weather_file=args.weather,
                                          weather_start=args.start or cfg.plant.weather_start))
     check_writable_folder(Path(args.out))  # every kind of study writes there
+    if args.coupled:
+        from deepc_ros.studies.coupled import cli_run as coupled_run
+        return coupled_run(args)
     if args.season:
         from deepc_ros.studies.season import cli_run as season_run
         return season_run(args, cfg)
@@ -189,6 +192,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--start", default=None, metavar="DATE",
                    help="day of the weather file at step 0 of the identification, MM-DD "
                         "or YYYY-MM-DD (default 01-01)")
+    from deepc_ros.studies.coupled import add_arguments as coupled_arguments
+    coupled_arguments(s)  # --coupled and its options
     from deepc_ros.studies.season import add_arguments as season_arguments
     season_arguments(s)  # --season and its options
     from deepc_ros.studies.montecarlo import add_arguments

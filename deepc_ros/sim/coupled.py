@@ -53,8 +53,8 @@ from deepc_ros.sim.building import A, B, E, N_MEASURED_W, disturbance_profile, m
 
 __all__ = [
     "TOPOLOGIES", "MAX_ZONES", "continuous_zone", "zone_air_capacity", "zone_ua", "edges",
-    "check_edges", "neighbours", "laplacian", "CoupledConfig", "coupled_matrices", "CoupledObservation",
-    "CoupledBuilding",
+    "check_edges", "neighbours", "laplacian", "CoupledConfig", "coupled_matrices",
+    "CoupledObservation", "CoupledBuilding",
 ]
 
 TOPOLOGIES: tuple[str, ...] = ("chain", "four_room")
@@ -190,7 +190,7 @@ def check_edges(pairs: tuple[tuple[int, int], ...], n: int) -> tuple[tuple[int, 
 
 
 def neighbours(pairs: tuple[tuple[int, int], ...], n: int) -> tuple[tuple[int, ...], ...]:
-    """Each zone's neighbours (0-based, ascending) from the partitions.
+    """The zones next to each zone (0-based, ascending), from the partitions.
 
     Parameters
     ----------

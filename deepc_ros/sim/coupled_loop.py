@@ -142,7 +142,7 @@ def run_controller(exp: Experiment, method: str, arch: ArchitectureConfig,
     """
     b = copy.deepcopy(exp.building)
     cfg = b.cfg
-    n, T, t, tf = cfg.zones, ctrl.ident_steps, ctrl.tini, ctrl.tf
+    T, t, tf = ctrl.ident_steps, ctrl.tini, ctrl.tf
     if method == ORACLE:
         ctl = OracleController(b.Ad, b.Bd, b.Ed, b.C, ctrl)
         hankel: dict = {}
