@@ -71,17 +71,27 @@ class ArchitectureConfig:
         neighbours' previous plans shifted; > 1: Jacobi iterations within the step).
     tolerance : float
         Distributed: the rounds stop once no zone's plan changes by more than this [K].
+    cooperative : bool
+        Distributed: each agent minimises its own and its neighbours' tracking costs (the
+        neighbours' temperatures moved through their predictors' sensitivity to its own
+        temperature) instead of its own cost alone.
+    damping : float
+        Distributed, from the second round: the share of a round's new input plan taken (the
+        rest is the round before's; 1: the new plan as it is).
 
     Raises
     ------
     ConfigError
-        On construction, for an unknown architecture, rounds < 1 or a tolerance that is not a
-        finite number > 0.
+        On construction, for an unknown architecture, rounds < 1, a tolerance that is not a
+        finite number > 0, cooperation outside the distributed architecture or a damping outside
+        (0, 1].
     """
 
     architecture: str = "distributed"
     rounds: int = 1
     tolerance: float = 1e-3
+    cooperative: bool = False
+    damping: float = 1.0
 
     def __post_init__(self) -> None:
         if self.architecture not in ARCHITECTURES:
@@ -92,6 +102,16 @@ class ArchitectureConfig:
         if not (isinstance(self.tolerance, (int, float)) and math.isfinite(self.tolerance)
                 and self.tolerance > 0):
             raise ConfigError(f"tolerance={self.tolerance!r}: expected a finite number > 0 K")
+        if not isinstance(self.cooperative, bool):
+            raise ConfigError(f"cooperative={self.cooperative!r}: expected true or false")
+        if self.cooperative and self.architecture != "distributed":
+            raise ConfigError(f"cooperative=True with architecture {self.architecture!r}: "
+                              "expected architecture 'distributed' (only its agents exchange "
+                              "plans)")
+        if not (isinstance(self.damping, (int, float)) and not isinstance(self.damping, bool)
+                and 0.0 < self.damping <= 1.0):
+            raise ConfigError(f"damping={self.damping!r}: expected a share in (0, 1] of the new "
+                              "plan taken in each Jacobi round")
 
 
 @dataclass(frozen=True)
@@ -349,6 +369,86 @@ class _Agent:
         self.lo = np.asarray(n.u(np.full(self.nu, cfg.u_min)), float).ravel()
         self.hi = np.asarray(n.u(np.full(self.nu, cfg.u_max)), float).ravel()
         self.plan_n: np.ndarray | None = None
+        self.base = self.qp.predictor  # the agent's own predictor (its planned temperatures)
+        self.sens: list[np.ndarray] = []  # cooperative: d y_j / d y_own per neighbour [K/K]
+
+    def scale(self) -> tuple[float, float]:
+        """Mean and scale of the agent's (one) output normalisation [degC], [K]."""
+        n = self.model.norm
+        return float(np.ravel(n.y_mean)[0]), float(np.ravel(n.y_std)[0])
+
+
+def sensitivity(agent: _Agent, zone: int, cfg: ControllerConfig) -> np.ndarray:
+    """How an agent's planned temperature moves with a coupled zone's planned temperature.
+
+    The agent's predictor has the zone's temperature among its measured inputs; the columns of F
+    over that input's future values, in physical units, map the zone's plan y_{k+1..k+Tf} to the
+    agent's predicted y_{k+1..k+Tf} (the zone's y_k is measured, its y_{k+Tf} is not used).
+
+    Parameters
+    ----------
+    agent : _Agent
+        A one-zone agent with ``zone`` among its coupled zones.
+    zone : int
+        The coupled zone (0-based).
+    cfg : ControllerConfig
+        ``tini`` and ``tf``.
+
+    Returns
+    -------
+    numpy.ndarray
+        S, shape (tf, tf) [K/K].
+    """
+    s = agent.spec
+    ch = 2 + s.coupled.index(zone)  # w = [ambient, solar, coupled zones' temperatures]
+    nw = 2 + len(s.coupled)
+    tini, tf = cfg.tini, cfg.tf
+    o_wf = tini * (agent.nu + nw + len(s.zones))
+    F = agent.base.F
+    n = agent.model.norm
+    w_std = float(np.ravel(n.w_std)[ch])
+    S = np.zeros((tf, tf))
+    for t in range(1, tf):  # the zone's y_{k+t} is entry t-1 of its plan
+        S[:, t - 1] = F[:, o_wf + t * nw + ch]
+    return S * agent.scale()[1] / w_std
+
+
+def cooperative_predictor(agent: _Agent, n_neighbours: int) -> LinearPredictor:
+    """The agent's predictor extended by its neighbours' tracking errors (cooperative cost).
+
+    Outputs: the agent's y (normalised), then per neighbour j its tracking error e_j =
+    S_j y + d_j in the agent's output scale, d_j = (Y_j - R_j) / sigma - S_j y_plan carried as
+    extra known entries after p. The cost is the agent's own plus the neighbours' squared errors.
+
+    Parameters
+    ----------
+    agent : _Agent
+        A one-zone agent with its :attr:`_Agent.sens` filled.
+    n_neighbours : int
+        Its neighbours.
+
+    Returns
+    -------
+    LinearPredictor
+        y_aug = F_aug [p; d] + G_aug u, with the agent's W and regularisation extended.
+    """
+    b = agent.base
+    tf, n_p = b.G.shape[0], b.F.shape[1]
+    m = n_neighbours
+    F = np.zeros((tf * (1 + m), n_p + tf * m))
+    G = np.zeros((tf * (1 + m), b.G.shape[1]))
+    F[:tf, :n_p], G[:tf] = b.F, b.G
+    for j, S in enumerate(agent.sens):
+        rows = slice(tf * (1 + j), tf * (2 + j))
+        F[rows, :n_p] = S @ b.F
+        F[rows, n_p + tf * j:n_p + tf * (j + 1)] = np.eye(tf)
+        G[rows] = S @ b.G
+    W = None
+    if b.W is not None:
+        W = np.eye(tf * (1 + m))
+        W[:tf, :tf] = b.W
+    reg = [(wt, Ku, np.hstack([Kp, np.zeros((Kp.shape[0], tf * m))])) for wt, Ku, Kp in b.reg]
+    return LinearPredictor(b.name, F, G, W=W, reg=reg)
 
 
 class CoupledController:
@@ -388,6 +488,13 @@ class CoupledController:
         self.agents = [_Agent(s, agent_model(s, u, w, y, cfg), method, cfg)
                        for s in agents_of(arch.architecture, neighbours)]
         self._prev_plan: np.ndarray | None = None  # (N, tf) each zone's last planned output
+        if arch.cooperative:
+            by_zone = {a.spec.zones[0]: a for a in self.agents}
+            for a in self.agents:
+                a.sens = [sensitivity(by_zone[j], a.spec.zones[0], cfg) for j in a.spec.coupled]
+            for a in self.agents:
+                a.qp = CondensedQP(cooperative_predictor(a, len(a.spec.coupled)),
+                                   *a.model.bounds(cfg.u_min, cfg.u_max), cfg.osqp)
 
     def hankel_data(self) -> dict[str, int]:
         """The Hankel data the agents need.
@@ -473,13 +580,23 @@ class CoupledController:
                 p = self._known(a, hist_u, hist_w, hist_y, forecast, coupled_f)
                 z = list(a.spec.zones)
                 rn = np.asarray(a.model.norm.y(references[:, z]), float).ravel()
+                pq, rq = p, rn
+                if a.sens:  # cooperative: the neighbours' errors around the plans of this round
+                    mu, sd = a.scale()
+                    own = (plans[z[0]] - mu) / sd
+                    d = [(plans[j] - references[:, j]) / sd - S @ own
+                         for j, S in zip(a.spec.coupled, a.sens)]
+                    pq = np.concatenate([p, *d])
+                    rq = np.concatenate([rn, np.zeros(tf * len(d))])
                 # warm start: the previous step's plan shifted, then the round before's
-                sol = a.qp.solve(p, rn, round_plans[ai])
+                sol = a.qp.solve(pq, rq, round_plans[ai])
                 solve_ms[ai] += 1e3 * sol.solve_s
                 iters += sol.iterations
                 if sol.ok:
                     plan_n = np.minimum(np.maximum(sol.u, np.tile(a.lo, tf)), np.tile(a.hi, tf))
-                    y_plan = sol.y
+                    if r > 0 and arch.damping < 1.0 and round_plans[ai] is not None:
+                        plan_n = arch.damping * plan_n + (1.0 - arch.damping) * round_plans[ai]
+                    y_plan = a.base.planned_output(p, plan_n, rn)
                 else:
                     fallbacks += 1
                     if shifted[ai] is not None:
@@ -487,16 +604,17 @@ class CoupledController:
                     else:
                         plan_n = np.tile(np.asarray(a.model.norm.u(
                             np.full(a.nu, cfg.safe_input)), float).ravel(), tf)
-                    y_plan = a.qp.predictor.predict(p, plan_n)
+                    y_plan = a.base.predict(p, plan_n)
                 round_plans[ai] = plan_n
                 y_phys = np.asarray(a.model.norm.y_phys(np.asarray(y_plan).reshape(tf, len(z))))
                 new[z, :] = y_phys.T
                 u_phys = np.asarray(a.model.norm.u_phys(plan_n.reshape(tf, a.nu)[0]))
                 u[z] = np.clip(u_phys, cfg.u_min, cfg.u_max)
             messages += sent
-            change = float(np.max(np.abs(new - plans)))
+            # what a further round would change: the planned temperatures the neighbours use
+            change = float(np.max(np.abs(new[:, :tf - 1] - plans[:, :tf - 1])))
             plans = new
-            if r > 0 and change < arch.tolerance:
+            if change < arch.tolerance:  # the plans a further round would start from
                 break
         for a, plan_n in zip(self.agents, round_plans):
             a.plan_n = plan_n

@@ -10,6 +10,8 @@ from the building's state at its end, one closed loop per method and *variant*:
 * ``distributed``: the neighbours' temperatures as measured inputs, their previous plans (shifted)
   as the forecast of them: one exchange of plans per step;
 * ``jacobi``: the same agents, up to ``rounds`` Jacobi rounds of plan exchange per step;
+* ``cooperative``, ``cooperative_jacobi``: the same two with cooperative agents, each minimising
+  its own and its neighbours' tracking costs (the Jacobi rounds take half of each new plan);
 * ``centralized``: one multi-input multi-output controller of all zones (the reference);
 * ``oracle``: MPC with the true coupled model, state and disturbances (the best these heaters
   can do; one run per seed, not per method).
@@ -46,7 +48,9 @@ __all__ = [
     "run_coupled_study", "report", "add_arguments", "cli_run",
 ]
 
-VARIANTS: tuple[str, ...] = ("decentralized", "distributed", "jacobi", "centralized")
+VARIANTS: tuple[str, ...] = ("decentralized", "distributed", "jacobi", "cooperative",
+                             "cooperative_jacobi", "centralized")
+DISTRIBUTED: tuple[str, ...] = ("distributed", "jacobi", "cooperative", "cooperative_jacobi")
 SETTLE_STEPS = 18  # the first 3 h of every closed loop are left out (as in the paper's study)
 
 
@@ -158,6 +162,9 @@ def variants(cfg: CoupledStudyConfig) -> dict[str, ArchitectureConfig]:
     return {"decentralized": ArchitectureConfig("decentralized"),
             "distributed": ArchitectureConfig("distributed", 1, cfg.tolerance),
             "jacobi": ArchitectureConfig("distributed", cfg.rounds, cfg.tolerance),
+            "cooperative": ArchitectureConfig("distributed", 1, cfg.tolerance, cooperative=True),
+            "cooperative_jacobi": ArchitectureConfig("distributed", cfg.rounds, cfg.tolerance,
+                                                     cooperative=True, damping=0.5),
             "centralized": ArchitectureConfig("centralized")}
 
 
@@ -355,7 +362,7 @@ def summarise(records: list[dict[str, Any]], cfg: CoupledStudyConfig) -> dict[st
                 dec = _by_seed(records, n, k, m, "decentralized", "J")
                 cen = _by_seed(records, n, k, m, "centralized", "J")
                 gap = _paired(dec, cen)
-                for v in ("distributed", "jacobi", "centralized"):
+                for v in (*DISTRIBUTED, "centralized"):
                     var = _by_seed(records, n, k, m, v, "J")
                     gain = _paired(dec, var)
                     d_gap, d_gain = interval(gap), interval(gain)
@@ -389,7 +396,10 @@ def checks(pairs: list[dict[str, Any]], cells: list[dict[str, Any]],
       an interval containing 0, or is below 1 % of J;
     * at kappa >= 0.3 decentralized is measurably worse: J_dec - J_cen has an interval above 0;
     * the distributed variants reach GC >= 0.8 (at kappa >= 0.3, where the gap is measurable);
-    * the per-zone QP does not grow with N: its number of decision variables is Tf.
+    * the per-zone QP does not grow with N: Tf decision variables for every N, and the median
+      solve time per agent and round of the one-exchange variant at the largest N is at most
+      1.2 times that at the smallest (a loaded machine makes this a rough figure; bench/ measures
+      it in isolation).
 
     Parameters
     ----------
@@ -408,7 +418,7 @@ def checks(pairs: list[dict[str, Any]], cells: list[dict[str, Any]],
         bad = []
         for n in cfg.zones:
             for m in cfg.methods:
-                for v in ("distributed", "jacobi", "centralized"):
+                for v in (*DISTRIBUTED, "centralized"):
                     d = _pair(pairs, n, 0.0, m, v)["dec_minus_variant"]
                     j = _cell(cells, n, 0.0, m, "decentralized")["J"]["mean"]
                     if not (d["lo"] <= 0 <= d["hi"] or abs(d["mean"]) < 0.01 * j):
@@ -433,7 +443,7 @@ def checks(pairs: list[dict[str, Any]], cells: list[dict[str, Any]],
                     "holds": not not_worse,
                     "evidence": f"{len(worse)} of {len(worse) + len(not_worse)} cells; not: "
                                 + ("; ".join(not_worse) if not_worse else "none")})
-        for v in ("distributed", "jacobi"):
+        for v in DISTRIBUTED:
             gcs = [(n, k, m, _pair(pairs, n, k, m, v)["gc"]) for n in cfg.zones
                    for k in strong for m in cfg.methods]
             fin = [g for g in gcs if math.isfinite(g[3])]
@@ -446,12 +456,26 @@ def checks(pairs: list[dict[str, Any]], cells: list[dict[str, Any]],
                                      f"{max(g[3] for g in fin):.2f}" if fin else "no cell with a "
                                      "measurable gap")})
     tf = ControllerConfig().tf
-    sizes = {n: tf for n in cfg.zones}
-    out.append({"statement": "the distributed per-zone QP does not grow with N",
-                "holds": True,
-                "evidence": f"decision variables per zone: Tf = {tf} for every N "
-                            f"({', '.join(f'N={n}' for n in sizes)}); the centralized QP has "
-                            f"N Tf ({', '.join(str(n * tf) for n in cfg.zones)})"})
+    rows = {n: _cell(cells, n, cfg.kappas[0], cfg.methods[0], "distributed")["hankel_rows_max"]
+            ["mean"] for n in cfg.zones}
+    ms = {v: {n: float(np.median([_cell(cells, n, k, m, v)["solve_ms_zone"]["mean"]
+                                  for k in cfg.kappas for m in cfg.methods]))
+              for n in cfg.zones} for v in ("distributed", "cooperative", "centralized")}
+    lo, hi = min(cfg.zones), max(cfg.zones)
+    out.append({"statement": "the distributed per-zone QP does not grow with N (solve time per "
+                             "agent and round at the largest N at most 1.2 times the smallest's)",
+                "holds": ms["distributed"][hi] <= 1.2 * ms["distributed"][lo],
+                "evidence": f"decision variables per zone: Tf = {tf} for every N; the largest "
+                            "agent's Hankel rows (its predictor's size): "
+                            + ", ".join(f"N={n}: {int(r)}" for n, r in rows.items())
+                            + " (they grow with a zone's neighbours, not with N); median "
+                            "solve time per agent and round [ms] "
+                            + "; ".join(f"{LABELS[v]}: "
+                                        + ", ".join(f"N={n} {t:.2f}" for n, t in d.items())
+                                        for v, d in ms.items())
+                            + f" (N={hi} over N={lo}: distributed "
+                            f"{ms['distributed'][hi] / ms['distributed'][lo]:.2f}x, centralized "
+                            f"{ms['centralized'][hi] / ms['centralized'][lo]:.2f}x)"})
     return out
 
 
@@ -526,9 +550,12 @@ def command(cfg: CoupledStudyConfig, out: Path | None) -> str:
 # -- figures and report -----------------------------------------------------------------------
 
 LABELS = {"decentralized": "decentralized", "distributed": "distributed (1 exchange)",
-          "jacobi": "distributed (Jacobi)", "centralized": "centralized", ORACLE: "oracle"}
+          "jacobi": "distributed (Jacobi)", "cooperative": "cooperative (1 exchange)",
+          "cooperative_jacobi": "cooperative (Jacobi)", "centralized": "centralized",
+          ORACLE: "oracle"}
 COLORS = {"decentralized": "tab:red", "distributed": "tab:blue", "jacobi": "tab:cyan",
-          "centralized": "k", ORACLE: "tab:gray"}
+          "cooperative": "tab:green", "cooperative_jacobi": "tab:olive", "centralized": "k",
+          ORACLE: "tab:gray"}
 
 
 def figures(result: dict[str, Any], cfg: CoupledStudyConfig, out: Path) -> dict[str, str]:
@@ -635,14 +662,13 @@ def report(result: dict[str, Any], cfg: CoupledStudyConfig, figs: dict[str, str]
                     row.append(f"{_cell(cells, n, k, m, v)['J']['mean']:.4f}")
                 row.append(f"{_cell(cells, n, k, ORACLE, ORACLE)['J']['mean']:.4f}")
                 row.append(_ci(_pair(pairs, n, k, m, "centralized")["dec_minus_cen"], 4))
-                row.append(_ci(_pair(pairs, n, k, m, "distributed")["dec_minus_variant"], 4))
-                for v in ("distributed", "jacobi"):
+                for v in DISTRIBUTED:
                     g = _pair(pairs, n, k, m, v)["gc"]
                     row.append(f"{g:.2f}" if math.isfinite(g) else "n/a")
                 rows.append(row)
     blocks.append(_table(["N", "kappa", "method", *(f"J {LABELS[v]}" for v in VARIANTS),
-                          "J oracle", "J_dec - J_cen", "J_dec - J_distributed",
-                          "GC distributed", "GC Jacobi"], rows))
+                          "J oracle", "J_dec - J_cen", *(f"GC {LABELS[v]}" for v in DISTRIBUTED)],
+                         rows))
     blocks.append(heading("Discomfort, energy and RMSE (totals over zones)"))
     rows = []
     for n in cfg.zones:
