@@ -37,6 +37,9 @@ reference
     Day/night set-point schedule.
 faults
     Fault handling without ROS: ``StepSync`` and ``FaultGuard``.
+multizone
+    Controllers of coupled zones: centralized, decentralized, distributed (one exchange of plans
+    or Jacobi rounds, optionally cooperative) and the true-model oracle.
 """
 from __future__ import annotations
 
@@ -60,6 +63,7 @@ _EXPORTS = {
     **dict.fromkeys(["ClosedLoopController", "QPSolver", "StepStatus", "build_qp"], "controller"),
     **dict.fromkeys(["setpoint"], "reference"),
     **dict.fromkeys(["BurstLog", "FaultGuard", "StepSync"], "faults"),
+    **dict.fromkeys(["ArchitectureConfig", "CoupledController", "OracleController"], "multizone"),
 }
 
 __all__ = sorted(_EXPORTS)

@@ -18,6 +18,8 @@ gains
     The internal gains' office schedule, for both kinds of weather.
 coupled
     The building of N thermally coupled zones (exact zero-order hold of the stacked system).
+coupled_loop
+    The coupled building's identification experiment, closed loop and KPIs.
 commands
     ``CommandGate``: which heating commands the plant applies, and why the others are not.
 """
@@ -33,6 +35,7 @@ _EXPORTS = {
     **dict.fromkeys(["ForecastErrorConfig", "ForecastErrorPlant", "forecast_errors"], "forecast"),
     **dict.fromkeys(["CommandGate"], "commands"),
     **dict.fromkeys(["CoupledBuilding", "CoupledConfig", "coupled_matrices"], "coupled"),
+    **dict.fromkeys(["coupled_kpis", "identify", "run_controller"], "coupled_loop"),
     **dict.fromkeys(["internal_gains"], "gains"),
 }
 

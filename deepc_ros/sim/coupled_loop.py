@@ -101,6 +101,9 @@ class CoupledTrajectory:
         failed solves.
     solve_ms : numpy.ndarray
         Per step and agent: solve time summed over the rounds [ms], shape (n, agents).
+    y_next : numpy.ndarray
+        Per step: each zone's planned temperature of the next step (the controllers' one-step
+        prediction at the applied input) [degC], shape (n, N).
     hankel : dict
         The agents' Hankel data (:meth:`CoupledController.hankel_data`; empty for the oracle).
     """
@@ -115,6 +118,7 @@ class CoupledTrajectory:
     iterations: np.ndarray
     fallbacks: np.ndarray
     solve_ms: np.ndarray
+    y_next: np.ndarray
     hankel: dict
 
 
@@ -177,7 +181,8 @@ def run_controller(exp: Experiment, method: str, arch: ArchitectureConfig,
         rounds=np.array([s.rounds for s in steps]), messages=np.array([s.messages for s in steps]),
         iterations=np.array([s.iterations for s in steps]),
         fallbacks=np.array([s.fallbacks for s in steps]),
-        solve_ms=np.array([s.solve_ms for s in steps]), hankel=hankel)
+        solve_ms=np.array([s.solve_ms for s in steps]),
+        y_next=np.array([s.y_plan[:, 0] for s in steps]), hankel=hankel)
 
 
 def coupled_kpis(tr: CoupledTrajectory, settle: int, tf: int, dt_s: float = DT_S) -> dict:

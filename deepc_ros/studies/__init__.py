@@ -20,6 +20,9 @@ offset
     Steady-state offset experiments (variant models, controllers and plants).
 plots
     Figures of a study (matplotlib).
+coupled
+    ``run_coupled_study``: centralized / decentralized / distributed control of coupled zones
+    over the coupling, with gap closures and the expected-shape checks.
 markdown
     Markdown blocks (tables, headings, paragraphs, images) of the reports, also used by bench/.
 """
@@ -31,6 +34,7 @@ from deepc_ros._lazy import lazy_loader
 _EXPORTS = {
     **dict.fromkeys(["run_study"], "study"),
     **dict.fromkeys(["MonteCarloConfig", "run_montecarlo"], "montecarlo"),
+    **dict.fromkeys(["CoupledStudyConfig", "run_coupled_study"], "coupled"),
 }
 
 __all__ = sorted(_EXPORTS)
