@@ -149,16 +149,16 @@ def test_topologies():
 
 
 @pytest.mark.parametrize("kwargs,match", [
-    (dict(topology="ring"), "unknown topology 'ring'"),
-    (dict(zones=1), "zones=1 for a chain: expected 2..16"),
-    (dict(zones=17), "zones=17 for a chain"),
-    (dict(zones=3, topology="four_room"), "exactly 4 rooms"),
-    (dict(zones=3, partitions=((1, 4),)), "names zone 4, which does not exist"),
-    (dict(zones=3, partitions=((2, 2),)), "joins zone 2 to itself"),
-    (dict(kappa=-0.1), "kappa=-0.1: expected a finite coupling >= 0"),
-    (dict(kappa=math.inf), "kappa=inf"),
-    (dict(kappa=math.nan), "kappa=nan"),
-    (dict(apertures=(1.2,)), "aperture 1.2"),
+    ({"topology": "ring"}, "unknown topology 'ring'"),
+    ({"zones": 1}, "zones=1 for a chain: expected 2..16"),
+    ({"zones": 17}, "zones=17 for a chain"),
+    ({"zones": 3, "topology": "four_room"}, "exactly 4 rooms"),
+    ({"zones": 3, "partitions": ((1, 4),)}, "names zone 4, which does not exist"),
+    ({"zones": 3, "partitions": ((2, 2),)}, "joins zone 2 to itself"),
+    ({"kappa": -0.1}, "kappa=-0.1: expected a finite coupling >= 0"),
+    ({"kappa": math.inf}, "kappa=inf"),
+    ({"kappa": math.nan}, "kappa=nan"),
+    ({"apertures": (1.2,)}, "aperture 1.2"),
 ])
 def test_bad_building_is_refused_by_name(kwargs, match):
     with pytest.raises(ConfigError, match=match):

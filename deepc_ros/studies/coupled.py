@@ -170,7 +170,19 @@ def variants(cfg: CoupledStudyConfig) -> dict[str, ArchitectureConfig]:
 
 @dataclass(frozen=True)
 class Task:
-    """One (zones, kappa, seed): its identification experiment and every run from it."""
+    """One (zones, kappa, seed): its identification experiment and every run from it.
+
+    Attributes
+    ----------
+    zones : int
+        Zones of the building.
+    kappa : float
+        Coupling.
+    seed : int
+        Weather, noise and excitation seed.
+    study : CoupledStudyConfig
+        The study (methods, days, identification length, rounds).
+    """
 
     zones: int
     kappa: float
