@@ -517,7 +517,7 @@ def run_coupled_study(cfg: CoupledStudyConfig, out: Path | None = None,
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
-        (out / "kpi.json").write_text(json.dumps(_clean(result), indent=1) + "\n")
+        (out / "kpi.json").write_text(json.dumps(_clean(result), separators=(",", ":")) + "\n")
         figs = figures(result, cfg, out)
         (out / "report.md").write_text(report(result, cfg, figs))
     return result
@@ -610,7 +610,8 @@ def figures(result: dict[str, Any], cfg: CoupledStudyConfig, out: Path) -> dict[
                 ax.set_xlabel("kappa")
             ax.grid(alpha=0.3)
     axes[0][0].legend(fontsize=7)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.03, 1, 1))
+    fig.text(0.01, 0.005, result["command"], fontsize=7, color="0.4")
     name = "fig_coupled_J.png"
     fig.savefig(out / name, dpi=110)
     plt.close(fig)
