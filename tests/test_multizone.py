@@ -8,7 +8,9 @@
   the distributed one (given the neighbours' true temperatures) by the inter-sample part only;
 * the decentralized architecture is the package's per-zone controller, bit for bit;
 * the oracle's one-step prediction is the building's next temperature;
-* the plan exchange: rounds, messages, the Jacobi stop, the cooperative agents' sensitivity;
+* the plan exchange: rounds, messages, the Jacobi stop, the cooperative agents' sensitivity; a
+  zone's inbox takes only good plans of its neighbours, keeps the last good one, shifts a late
+  one, and a foreign plan does not change its commands;
 * without coupling, a zone's decentralized loop does not depend on the other zones;
 * bad architecture settings: clear errors.
 """
@@ -23,8 +25,8 @@ from deepc_ros.config import ConfigError, ControllerConfig, PlantConfig
 from deepc_ros.control.arx import arx_predictor, fit_arx_mimo
 from deepc_ros.control.controller import ClosedLoopController
 from deepc_ros.control.identification import IdentificationData
-from deepc_ros.control.multizone import (ArchitectureConfig, CoupledController, agents_of,
-                                         excitations, hankel_rows, sensitivity)
+from deepc_ros.control.multizone import (ArchitectureConfig, CoupledController, NeighbourPlans,
+                                         agents_of, excitations, hankel_rows, sensitivity)
 from deepc_ros.sim.coupled import CoupledBuilding, CoupledConfig
 from deepc_ros.sim.coupled_loop import coupled_kpis, identify, run_controller
 
@@ -219,3 +221,49 @@ def test_agents_and_their_data():
 def test_bad_architecture_is_refused_by_name(kwargs, match):
     with pytest.raises(ConfigError, match=match):
         ArchitectureConfig(**kwargs)
+
+
+def test_neighbour_plans_take_only_good_plans_of_neighbours_and_keep_the_last_good_one():
+    tf = 5
+    box = NeighbourPlans(1, (0, 2), tf)
+    measured = np.array([20.0, 21.0])
+    assert np.array_equal(box.view(10, measured), np.array([[20.0, 21.0]] * tf))  # none yet
+    good = np.arange(tf, dtype=float)
+    assert box.offer(0, 10, good)
+    # a zone that is not a neighbour, a wrong length, a NaN, an older plan: counted, ignored
+    assert not box.offer(3, 10, good + 100)
+    assert not box.offer(1, 10, good + 100)  # its own zone is not a neighbour either
+    assert not box.offer(2, 10, np.ones(tf + 1))
+    assert not box.offer(0, 11, np.full(tf, np.nan))
+    assert box.offer(0, 11, good + 1)
+    assert not box.offer(0, 9, good + 100)
+    assert box.rejected == {"foreign": 2, "length": 1, "non_finite": 1, "old": 1}
+    v = box.view(11, measured)
+    assert np.array_equal(v[:, 0], good + 1) and np.all(v[:, 1] == 21.0)
+    # a plan of step 11 seen at 12: shifted by one (last value held); at 14 a late exchange
+    assert np.array_equal(box.view(12, measured)[:, 0], np.array([2, 3, 4, 5, 5.0]))
+    assert box.stale == 0
+    assert np.array_equal(box.view(14, measured)[:, 0], np.array([4, 5, 5, 5, 5.0]))
+    assert box.stale == 1
+    assert np.all(box.view(30, measured)[:, 0] == 5.0)
+
+
+def test_a_foreign_plan_does_not_change_a_zones_commands(chain3):
+    cfg, ctrl, exp = chain3
+    arch = ArchitectureConfig("distributed")
+    runs = []
+    for intrude in (False, True, "neighbour"):
+        ctl = CoupledController("iv", arch, cfg.neighbours, ctrl, exp.u, exp.w, exp.y)
+        b = exp.building
+        T, t, tf = ctrl.ident_steps, ctrl.tini, ctrl.tf
+        refs = cfg.setpoints(np.arange(T, T + tf + 2))
+        hist = (exp.u[-t:], exp.w[-t:], exp.y[-t - 1:])
+        ctl.step(T, *hist, b.w[T:T + tf, :2], refs[1:tf + 1])
+        if intrude is True:  # zone 3 is no neighbour of zone 1: its "plan" must not reach it
+            assert not ctl.agents[0].inbox.offer(2, T, np.full(tf, 40.0))
+        elif intrude:  # the same plan from zone 2, its neighbour, is used
+            assert ctl.agents[0].inbox.offer(1, T, np.full(tf, 40.0))
+        s = ctl.step(T + 1, *hist, b.w[T + 1:T + 1 + tf, :2], refs[2:tf + 2])
+        runs.append(s.u)
+    assert np.array_equal(runs[0], runs[1])
+    assert runs[2][0] != runs[0][0]

@@ -49,6 +49,7 @@ from deepc_ros.control.qp import CondensedQP
 
 __all__ = [
     "ARCHITECTURES", "ORACLE", "ArchitectureConfig", "AgentSpec", "agents_of", "excitations",
+    "NeighbourPlans", "sensitivity", "cooperative_predictor",
     "MultiDataModel", "agent_model", "hankel_rows", "CoupledStep", "CoupledController",
     "OracleController",
 ]
@@ -355,6 +356,108 @@ class CoupledStep:
     y_plan: np.ndarray
 
 
+class NeighbourPlans:
+    """A zone's inbox of its neighbours' planned temperatures: what its predictor may use.
+
+    A plan is accepted only from one of the zone's neighbours, of length Tf, finite, and not older
+    than the last plan accepted from that neighbour; anything else is counted (by reason) and
+    ignored, so the plan of the last good exchange is kept. Nothing that does not come from a
+    neighbour reaches the zone's predictor.
+
+    Parameters
+    ----------
+    zone : int
+        The receiving zone (0-based).
+    neighbours : tuple of int
+        Its neighbours (0-based).
+    tf : int
+        Plan length (the horizon).
+
+    Attributes
+    ----------
+    rejected : dict of str to int
+        Ignored plans by reason: ``foreign``, ``length``, ``non_finite``, ``old``.
+    stale : int
+        Views in which a neighbour's latest plan was older than the step before (a late or lost
+        exchange: the previous plan, shifted further, is used).
+    """
+
+    def __init__(self, zone: int, neighbours: tuple[int, ...], tf: int) -> None:
+        self.zone = int(zone)
+        self.neighbours = tuple(int(j) for j in neighbours)
+        self.tf = int(tf)
+        self._plans: dict[int, tuple[int, np.ndarray]] = {}
+        self.rejected = {"foreign": 0, "length": 0, "non_finite": 0, "old": 0}
+        self.stale = 0
+
+    def offer(self, sender: int, step: int, plan: np.ndarray) -> bool:
+        """Take a neighbour's plan y_{step+1..step+Tf} [degC], if it is one the zone may use.
+
+        Parameters
+        ----------
+        sender : int
+            The zone that planned it (0-based).
+        step : int
+            The step it was planned at.
+        plan : numpy.ndarray
+            Its planned temperatures, shape (Tf,).
+
+        Returns
+        -------
+        bool
+            True if accepted; False if ignored (and counted in :attr:`rejected`).
+        """
+        plan = np.asarray(plan, dtype=float)
+        if sender not in self.neighbours:
+            reason = "foreign"
+        elif plan.shape != (self.tf,):
+            reason = "length"
+        elif not np.all(np.isfinite(plan)):
+            reason = "non_finite"
+        elif sender in self._plans and step < self._plans[sender][0]:
+            reason = "old"
+        else:
+            self._plans[sender] = (int(step), plan.copy())
+            return True
+        self.rejected[reason] += 1
+        return False
+
+    def view(self, step: int, measured: np.ndarray) -> np.ndarray:
+        """Each neighbour's temperatures y_{step+1..step+Tf} as the zone knows them at ``step``.
+
+        A plan made at step s is shifted by step - s (its last value held); without any plan the
+        neighbour's measured temperature is held.
+
+        Parameters
+        ----------
+        step : int
+            The current step.
+        measured : numpy.ndarray
+            The neighbours' measured temperatures at ``step``, in the order of ``neighbours``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (Tf, number of neighbours) [degC].
+        """
+        out = np.empty((self.tf, len(self.neighbours)))
+        for c, j in enumerate(self.neighbours):
+            if j not in self._plans:
+                out[:, c] = measured[c]
+                continue
+            s, plan = self._plans[j]
+            shift = step - s
+            if shift > 1:
+                self.stale += 1
+            if shift <= 0:
+                out[:, c] = plan
+            elif shift >= self.tf:
+                out[:, c] = plan[-1]
+            else:
+                out[:, c] = np.concatenate((plan[shift:], np.repeat(plan[-1], shift)))
+        return out
+
+
 class _Agent:
     """One agent's model, QP, and last plan (normalised)."""
 
@@ -370,6 +473,8 @@ class _Agent:
         self.hi = np.asarray(n.u(np.full(self.nu, cfg.u_max)), float).ravel()
         self.plan_n: np.ndarray | None = None
         self.base = self.qp.predictor  # the agent's own predictor (its planned temperatures)
+        # the coupled zones' plans it has received (one-zone agents; distributed architecture)
+        self.inbox = NeighbourPlans(spec.zones[0], spec.coupled, cfg.tf) if spec.coupled else None
         self.sens: list[np.ndarray] = []  # cooperative: d y_j / d y_own per neighbour [K/K]
 
     def scale(self) -> tuple[float, float]:
@@ -562,7 +667,8 @@ class CoupledController:
         solve_ms = np.zeros(len(self.agents))
         iters = fallbacks = messages = 0
         u = np.zeros(self.n)
-        sent = sum(len(a.spec.coupled) for a in self.agents)  # one plan per neighbour and round
+        receivers = [[b for b in self.agents if b.inbox is not None and a.spec.zones[0]
+                      in b.spec.coupled] for a in self.agents] if distributed else []
         shifted = [None if a.plan_n is None else np.concatenate((a.plan_n[a.nu:],
                                                                  a.plan_n[-a.nu:]))
                    for a in self.agents]
@@ -572,11 +678,12 @@ class CoupledController:
             rounds += 1
             new = plans.copy()
             for ai, a in enumerate(self.agents):
-                coupled_f = None
-                if a.spec.coupled:
+                coupled_f = view = None
+                if a.inbox is not None:
                     # y_{j,k} measured, then the neighbours' plans for k+1..k+Tf-1
-                    coupled_f = np.column_stack([np.concatenate(([y_k[j]], plans[j, :tf - 1]))
-                                                 for j in a.spec.coupled])
+                    c = list(a.spec.coupled)
+                    view = a.inbox.view(k, y_k[c])
+                    coupled_f = np.vstack([y_k[c][None, :], view[:tf - 1]])
                 p = self._known(a, hist_u, hist_w, hist_y, forecast, coupled_f)
                 z = list(a.spec.zones)
                 rn = np.asarray(a.model.norm.y(references[:, z]), float).ravel()
@@ -584,8 +691,8 @@ class CoupledController:
                 if a.sens:  # cooperative: the neighbours' errors around the plans of this round
                     mu, sd = a.scale()
                     own = (plans[z[0]] - mu) / sd
-                    d = [(plans[j] - references[:, j]) / sd - S @ own
-                         for j, S in zip(a.spec.coupled, a.sens)]
+                    d = [(view[:, c] - references[:, j]) / sd - S @ own
+                         for c, (j, S) in enumerate(zip(a.spec.coupled, a.sens))]
                     pq = np.concatenate([p, *d])
                     rq = np.concatenate([rn, np.zeros(tf * len(d))])
                 # warm start: the previous step's plan shifted, then the round before's
@@ -610,7 +717,9 @@ class CoupledController:
                 new[z, :] = y_phys.T
                 u_phys = np.asarray(a.model.norm.u_phys(plan_n.reshape(tf, a.nu)[0]))
                 u[z] = np.clip(u_phys, cfg.u_min, cfg.u_max)
-            messages += sent
+            for a, to in zip(self.agents, receivers):  # each zone sends its plan to its neighbours
+                i = a.spec.zones[0]
+                messages += sum(b.inbox.offer(i, k, new[i]) for b in to)
             # what a further round would change: the planned temperatures the neighbours use
             change = float(np.max(np.abs(new[:, :tf - 1] - plans[:, :tf - 1])))
             plans = new
