@@ -38,6 +38,9 @@ reference
     Day/night set-point schedule.
 faults
     Fault handling without ROS: ``StepSync`` and ``FaultGuard``.
+multizone
+    Controllers of coupled zones: centralized, decentralized, distributed (one exchange of plans
+    or Jacobi rounds, optionally cooperative) and the true-model oracle.
 """
 from __future__ import annotations
 
@@ -61,6 +64,7 @@ _EXPORTS = {
     **dict.fromkeys(["ClosedLoopController", "QPSolver", "StepStatus", "build_qp"], "controller"),
     **dict.fromkeys(["setpoint"], "reference"),
     **dict.fromkeys(["BurstLog", "FaultGuard", "StepSync"], "faults"),
+    **dict.fromkeys(["ArchitectureConfig", "CoupledController", "OracleController"], "multizone"),
 }
 
 # What a user of the core needs; the other names above stay importable from here (and from their
