@@ -29,7 +29,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
 import time
 from dataclasses import asdict, dataclass, field, replace
@@ -264,58 +263,41 @@ def execute(task: Task) -> list[dict[str, Any]]:
     return out
 
 
-def _worker_init() -> None:
-    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-
-
-def run_tasks(tasks: list[Task], workers: int, progress: bool = True) -> list[dict[str, Any]]:
-    """Execute the tasks, largest first, on ``workers`` spawned processes (in-process for 1).
+def run_tasks(tasks: list[Task], workers: int, progress: bool = True,
+              executor: Any = None) -> list[dict[str, Any]]:
+    """Execute the tasks, largest first, through the studies' runner.
 
     Parameters
     ----------
     tasks : list of Task
         The tasks.
     workers : int
-        Processes.
+        Local worker processes when no ``executor`` is given (1: this process).
     progress : bool
-        Print a line per finished task on stderr.
+        A progress bar (a terminal) or a line per finished task on stderr.
+    executor : runner.Executor or None
+        Where the tasks execute (:mod:`deepc_ros.studies.runner`: this process, local
+        processes or Dask); None: ``workers`` local processes.
 
     Returns
     -------
     list of dict
-        Every run record of every task.
+        Every run record of every task, tasks in decreasing cost.
     """
-    import multiprocessing as mp
+    from deepc_ros.studies import runner
+
     order = sorted(tasks, key=lambda t: -t.cost)
-    records: list[dict[str, Any]] = []
+    if executor is None:
+        executor = runner.executor_from_options(workers)
     t0 = time.perf_counter()
 
-    def done(i: int, t: Task) -> None:
-        if progress:
-            print(f"[coupled] {i}/{len(tasks)} N={t.zones} kappa={t.kappa:g} seed={t.seed} "
-                  f"({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
+    def line(i: int, total: int, t: Task, _: Any) -> str:
+        return (f"[coupled] {i}/{total} N={t.zones} kappa={t.kappa:g} seed={t.seed} "
+                f"({time.perf_counter() - t0:.0f} s)")
 
-    if workers <= 1:
-        for i, t in enumerate(order, 1):
-            records += execute(t)
-            done(i, t)
-        return records
-    saved = {k: os.environ.get(k)
-             for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
-    for k in saved:
-        os.environ[k] = "1"
-    try:
-        with mp.get_context("spawn").Pool(workers, initializer=_worker_init) as pool:
-            for i, (t, recs) in enumerate(zip(order, pool.imap(execute, order, chunksize=1)), 1):
-                records += recs
-                done(i, t)
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-    return records
+    results = runner.run(order, execute, executor, progress=progress, line=line,
+                         label="coupled")
+    return [record for records in results for record in records]
 
 
 # -- summary ----------------------------------------------------------------------------------
@@ -492,7 +474,7 @@ def checks(pairs: list[dict[str, Any]], cells: list[dict[str, Any]],
 
 
 def run_coupled_study(cfg: CoupledStudyConfig, out: Path | None = None,
-                      progress: bool = True) -> dict[str, Any]:
+                      progress: bool = True, executor: Any = None) -> dict[str, Any]:
     """Run the study and (with ``out``) write kpi.json, the figure and report.md.
 
     Parameters
@@ -503,6 +485,8 @@ def run_coupled_study(cfg: CoupledStudyConfig, out: Path | None = None,
         Output folder.
     progress : bool
         Progress lines on stderr.
+    executor : runner.Executor or None
+        Where the runs execute (:func:`run_tasks`).
 
     Returns
     -------
@@ -510,7 +494,7 @@ def run_coupled_study(cfg: CoupledStudyConfig, out: Path | None = None,
         ``config``, ``records``, the :func:`summarise` result, ``wall_s``.
     """
     t0 = time.perf_counter()
-    records = run_tasks(plan(cfg), cfg.workers, progress)
+    records = run_tasks(plan(cfg), cfg.workers, progress, executor)
     result = {"config": asdict(cfg), "records": records, **summarise(records, cfg),
               "wall_s": time.perf_counter() - t0,
               "command": command(cfg, out)}
@@ -814,9 +798,13 @@ def cli_run(args: argparse.Namespace) -> int:
     int
         0, or 1 if a run applied an input outside the bounds.
     """
+    from deepc_ros.studies import runner
+
     cfg = config_from_args(args)
     out = Path(args.out)
-    result = run_coupled_study(cfg, out, progress=not args.quiet)
+    executor = runner.executor_from_options(cfg.workers, getattr(args, "scheduler", None),
+                                            getattr(args, "dask_local", None))
+    result = run_coupled_study(cfg, out, progress=not args.quiet, executor=executor)
     for c in result["checks"]:
         print(f"  [{'holds' if c['holds'] else 'does not hold'}] {c['statement']}: "
               f"{c['evidence']}")
