@@ -19,16 +19,35 @@ def _colcon_present() -> bool:
                                        f"{os.environ.get('PATH', '')}") is not None
 
 
-# Skips that only a machine lacking root, iproute2, mount or colcon may report. Where the
-# thing is present here, such a skip means a test was cut for another reason: the session
+# Skips that only a machine lacking root, iproute2, mount, setpriv or colcon may report. Where
+# the thing is present here, such a skip means a test was cut for another reason: the session
 # fails (a case that cannot run is reported, never silently dropped or wrongly excused).
 NEEDLESS_SKIPS: List[Tuple[re.Pattern, Callable[[], bool], str]] = [
     (re.compile(r"needs root", re.I), lambda: os.geteuid() == 0, "running as root"),
     (re.compile(r"iproute2|`ip` is not installed", re.I), lambda: shutil.which("ip") is not None,
      "`ip` is installed"),
     (re.compile(r"colcon is not installed", re.I), _colcon_present, "colcon is installed"),
+    (re.compile(r"setpriv .*is not installed", re.I), lambda: shutil.which("setpriv") is not None,
+     "setpriv is installed"),
+    (re.compile(r"need Linux", re.I), lambda: sys.platform.startswith("linux"), "this is Linux"),
+]
+
+#: The only skips a CI run (``CI=true``) accepts, each with why it may skip there. Every other
+#: skip - a missing dependency (colcon, setpriv, a Python package), privilege (root for a
+#: tmpfs or network namespaces) or kernel feature (network namespaces, veth, tmpfs mounts,
+#: capabilities that can be dropped) - fails a CI run: the case it stands for would be missing
+#: from the run while the run reports success. docs/testing.md ("What may skip") lists them.
+ALLOWED_SKIPS: List[Tuple[re.Pattern, str]] = [
+    (re.compile(r"^not a git checkout"),
+     "tests/test_docs.py lists the tracked files with git: a source archive has none to list "
+     "(the links of docs/ and README are checked all the same)"),
 ]
 _needless: List[str] = []
+_ci_skips: List[str] = []
+
+
+def _on_ci() -> bool:
+    return os.environ.get("CI", "").strip().lower() in ("true", "1", "yes")
 
 
 def pytest_addoption(parser: pytest.Parser) -> None:
@@ -60,13 +79,26 @@ def pytest_collection_modifyitems(config: pytest.Config, items: List[pytest.Item
         items[:] = [item for item in items if not item.get_closest_marker("extended")]
 
 
-def pytest_runtest_logreport(report: pytest.TestReport) -> None:
+def _check_skip(report: "pytest.TestReport | pytest.CollectReport") -> None:
+    """Note a skip this machine should not need, and under ``CI=true`` any skip not allowed."""
     if not report.skipped or not isinstance(report.longrepr, tuple):
         return
     reason = str(report.longrepr[2])
     for pattern, present, fact in NEEDLESS_SKIPS:
         if pattern.search(reason) and present():
             _needless.append(f"{report.nodeid}: skipped ({reason}) although {fact}")
+    if _on_ci() and not any(pattern.search(reason.removeprefix("Skipped: "))
+                            for pattern, _ in ALLOWED_SKIPS):
+        _ci_skips.append(f"{report.nodeid}: skipped ({reason}): not an allowed skip "
+                         "(tests/conftest.py ALLOWED_SKIPS)")
+
+
+def pytest_runtest_logreport(report: pytest.TestReport) -> None:
+    _check_skip(report)
+
+
+def pytest_collectreport(report: pytest.CollectReport) -> None:
+    _check_skip(report)  # a module skipped whole (pytest.skip at module level)
 
 
 def pytest_terminal_summary(terminalreporter, exitstatus: int, config: pytest.Config) -> None:
@@ -74,10 +106,14 @@ def pytest_terminal_summary(terminalreporter, exitstatus: int, config: pytest.Co
         terminalreporter.section("skips this machine should not need")
         for line in _needless:
             terminalreporter.line(line)
+    if _ci_skips:
+        terminalreporter.section("skips a CI run (CI=true) does not accept")
+        for line in _ci_skips:
+            terminalreporter.line(line)
 
 
 def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
-    if _needless and exitstatus == 0:
+    if (_needless or _ci_skips) and exitstatus == 0:
         session.exitstatus = pytest.ExitCode.TESTS_FAILED
 
 

@@ -24,8 +24,8 @@ from tools.process import (DISCOVERY_RANGE, Process, fresh_domain_id, node_argv,
                            ros_env)
 
 __all__ = ["DISCOVERY_RANGE", "NodeProcess", "Process", "capture_status", "forecast_msg",
-           "fresh_domain_id", "metadata_counts", "ros_context", "ros_env", "start_recorder",
-           "subscribe_loop_topics", "wait_for", "wait_for_file"]
+           "fresh_domain_id", "metadata_counts", "node_pid", "ros_context", "ros_env",
+           "start_recorder", "subscribe_loop_topics", "wait_for", "wait_for_file"]
 
 T = TypeVar("T")
 
@@ -90,6 +90,22 @@ def wait_for(predicate: Callable[[], T], timeout: float, what: str,
         if time.monotonic() > deadline:
             raise AssertionError(f"timed out after {timeout:.1f} s waiting for {what}")
         time.sleep(interval)
+
+
+def node_pid(exe: str, domain: int) -> Optional[int]:
+    """The pid of the process running ``exe`` with ROS_DOMAIN_ID = ``domain``, if any."""
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            cmd = (d / "cmdline").read_bytes().split(b"\0")
+            env = (d / "environ").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if any(exe.encode() in part for part in cmd[:3]) and \
+                f"ROS_DOMAIN_ID={domain}".encode() in env:
+            return int(d.name)
+    return None
 
 
 def wait_for_file(path: Path, timeout: float) -> Path:

@@ -5,52 +5,41 @@
 Without its controller the plant would hold every step for ``command_timeout`` (10 s in
 config/plant.yaml) to the last one; the script stops the plant, names the process that stopped
 and exits non-zero, and the recorder still closes a readable bag.
+
+The run is far longer than the test lasts (DAYS: minutes at any speed the loop reaches), so the
+controller is killed while the loop runs whatever the machine's load; the test waits on events
+(the bag's metadata.yaml counting messages, the script's exit), each with a generous timeout.
 """
 from __future__ import annotations
 
 import os
 import signal
 import subprocess
-import time
 from pathlib import Path
-from typing import Optional
 
-from rosutil import fresh_domain_id, metadata_counts, ros_env
+from rosutil import fresh_domain_id, metadata_counts, node_pid, ros_env, wait_for
 
 from deepc_ros.bags.bagfile import BagReader
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "scripts" / "run_demo.sh"
-
-
-def node_pid(exe: str, domain: int) -> Optional[int]:
-    """The pid of the process running ``exe`` with ROS_DOMAIN_ID = ``domain``, if any."""
-    for d in Path("/proc").iterdir():
-        if not d.name.isdigit():
-            continue
-        try:
-            cmd = (d / "cmdline").read_bytes().split(b"\0")
-            env = (d / "environ").read_bytes().split(b"\0")
-        except OSError:
-            continue
-        if any(exe.encode() in part for part in cmd[:3]) and \
-                f"ROS_DOMAIN_ID={domain}".encode() in env:
-            return int(d.name)
-    return None
+#: Closed-loop days of the demo: 288,000 steps, several minutes even at 1000 steps/s; the test
+#: ends it within seconds of its loop's start.
+DAYS = 2000
 
 
 def test_a_controller_killed_while_the_loop_runs_ends_the_demo(tmp_path: Path) -> None:
     domain = fresh_domain_id()
     out = tmp_path / "demo"
-    demo = subprocess.Popen(["bash", str(DEMO), "--days", "4", "--ident-steps", "300", "--out",
-                             str(out)], env=ros_env(domain), stdout=subprocess.PIPE,
+    demo = subprocess.Popen(["bash", str(DEMO), "--days", str(DAYS), "--ident-steps", "300",
+                             "--out", str(out)], env=ros_env(domain), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     try:
-        deadline = time.monotonic() + 120
         # the loop runs: the recorder's metadata.yaml (rewritten every 2 s) counts messages
-        while demo.poll() is None and time.monotonic() < deadline and not any(
-                (metadata_counts(out / "bag") or {}).values()):
-            time.sleep(0.2)
+        wait_for(lambda: demo.poll() is not None
+                 or any((metadata_counts(out / "bag") or {}).values()), 120,
+                 "the demo's bag to count messages", interval=0.2)
+        assert demo.poll() is None, demo.communicate()  # (it cannot have finished its days)
         pid = node_pid("controller_node", domain)
         assert pid is not None, demo.communicate()
         os.kill(pid, signal.SIGKILL)

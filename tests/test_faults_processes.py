@@ -61,29 +61,6 @@ def plant_args(*extra: str) -> List[str]:
             "-p", "startup_delay:=1.0", *extra]
 
 
-def quiet_domain_id(listen_s: float = 1.5, attempts: int = 5) -> int:
-    """A fresh domain id on which no other node shows up within ``listen_s`` s.
-
-    Another run (tests run in parallel on this machine) that picked the same id would cross-talk.
-    """
-    busy = []
-    for _ in range(attempts):
-        domain = fresh_domain_id()
-        with ros_context(domain) as context:
-            probe = Node("fault_test_probe", context=context)
-            try:
-                time.sleep(listen_s)  # (the graph is discovered in the background)
-                others = sorted({f"{ns.rstrip('/')}/{name}"
-                                 for name, ns in probe.get_node_names_and_namespaces()}
-                                - {"/fault_test_probe"})
-            finally:
-                probe.destroy_node()
-        if not others:
-            return domain
-        busy.append(f"{domain}: {', '.join(others)}")
-    raise AssertionError("no quiet ROS domain found: " + "; ".join(busy))
-
-
 def every(period_s: float, predicate: Callable[[], T]) -> Callable[[], Optional[T]]:
     """``predicate``, evaluated at most once per ``period_s`` (the last value in between)."""
     state = {"due": 0.0, "value": None}
@@ -155,7 +132,7 @@ def test_controller_killed_and_restarted_then_plant_restarted_recorder_killed(
     """
     from rclpy.executors import SingleThreadedExecutor
 
-    domain = quiet_domain_id()
+    domain = fresh_domain_id()  # this suite's own ids (DEEPC_ROS_TEST_DOMAINS), unused lately
     env = ros_env(domain)
     # Long enough after the restart that the listener and the recorder, which discover the new
     # controller while the loop runs at full speed, see its last steps.
@@ -356,11 +333,6 @@ def _tmpfs_unavailable(path: Path, options: str) -> Optional[str]:
     return None
 
 
-def _mount_tmpfs(path: Path, options: str) -> bool:
-    """Mount a tmpfs (root only); False where that is not possible."""
-    return _tmpfs_unavailable(path, options) is None
-
-
 def _umount(path: Path) -> None:
     subprocess.run(["umount", "-l", str(path)], capture_output=True)
 
@@ -401,21 +373,28 @@ def test_recorder_refuses_a_read_only_output_folder(tmp_path: Path) -> None:
         _umount(readonly)
 
 
+@pytest.mark.parametrize("limit", ["tmpfs", "file_size"])
 def test_recorder_disk_full_reports_exits_nonzero_and_leaves_a_readable_bag(
-        tmp_path: Path) -> None:
-    """A 1 MiB tmpfs where possible (a real ENOSPC), else a 1 MiB file-size limit.
+        tmp_path: Path, limit: str) -> None:
+    """A full 1 MiB tmpfs (a real ENOSPC), and a 1 MiB file-size limit (EFBIG).
 
-    The limit is on the recorder process (EFBIG from the same write path).
+    The file-size limit is on the recorder process (the same write path). The tmpfs needs root
+    and mount: where it cannot be mounted the case is skipped with the reason (a CI run fails on
+    it, tests/conftest.py), never silently replaced by the file-size limit.
     """
-    domain = quiet_domain_id()
+    domain = fresh_domain_id()  # this suite's own ids (DEEPC_ROS_TEST_DOMAINS), unused lately
     env = ros_env(domain)
     disk = tmp_path / "disk"
-    mounted = _mount_tmpfs(disk, "size=1m")
+    mounted = limit == "tmpfs"
     preexec = None
-    if not mounted:
+    if mounted:
+        why_not = _tmpfs_unavailable(disk, "size=1m")
+        if why_not:
+            pytest.skip(f"tmpfs for a full disk: {why_not}")
+    else:
         disk.mkdir()
 
-        def preexec() -> None:  # noqa: F811 - the file-size limit instead of a small disk
+        def preexec() -> None:  # the file-size limit instead of a small disk
             resource.setrlimit(resource.RLIMIT_FSIZE, (1 << 20, 1 << 20))
     out = disk / "bag"
     mcap = out / "bag_0.mcap"  # (BagWriter: <folder name>_0.mcap)
@@ -451,12 +430,12 @@ def test_recorder_disk_full_reports_exits_nonzero_and_leaves_a_readable_bag(
                     deadline = time.monotonic() + PROCESS_BUDGET_S
                     while rec.poll() is None:
                         assert time.monotonic() < deadline, "the recorder never hit the limit"
-                        if sent - on_disk() >= in_flight_max:
-                            time.sleep(0.01)  # let the recorder catch up
-                            continue
-                        pub.publish(String(data=f"{sent:06d}{payload}"))
-                        sent += 1
-                        time.sleep(0.004)  # at most ~250 kB/s: a few seconds to fill the disk
+                        # the recorder's file grows (or it stops) before more go out
+                        wait_for(lambda: sent - on_disk() < in_flight_max or rec.poll() is not None,
+                                 WAIT_S, "the recorder's file to grow", interval=0.01)
+                        if rec.poll() is None:
+                            pub.publish(String(data=f"{sent:06d}{payload}"))
+                            sent += 1
                     code = rec.wait(timeout=WAIT_S)
                 finally:
                     if rec.poll() is None:

@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any, Dict, List
 
 import pytest
+import websockets  # pinned in requirements-dev.txt: missing, the module fails
 from lockstep import controller_args, plant_args, wait_exit
 from mcap.records import Schema
 from mcap_ros2.decoder import DecoderFactory
@@ -29,12 +30,13 @@ from rosutil import NodeProcess, Process, fresh_domain_id, ros_env
 from deepc_ros import interfaces, wire
 from deepc_ros.nodes import live_node
 
-websockets = pytest.importorskip("websockets")
-
 IDENT, CONTROL = 240, 6
 N_STEPS = IDENT + CONTROL
 SUBPROTOCOL = "foxglove.sdk.v1"  # foxglove-sdk refuses the former name foxglove.websocket.v1
 WATCHED = ("/heating_power", "/status")
+#: Subscribed last, with WATCHED: the controller publishes it every second from its start, so its
+#: first frame shows that the server has taken the subscriptions before the plant starts.
+TOKEN = "/" + live_node.DIAGNOSTICS
 BUDGET_S = 120.0
 
 
@@ -79,7 +81,7 @@ async def _watch(url: str, start_plant, plant_done) -> Dict[str, Any]:
                 if op["op"] == "status" and unknown:
                     # The SDK may advertise a channel a moment before it accepts subscriptions
                     # to it: subscribe again, as often as it says so.
-                    await subscribe([t for t in WATCHED
+                    await subscribe([t for t in (*WATCHED, TOKEN)
                                      if channels[t]["id"] == int(unknown.group(1))])
 
         async def subscribe(topics: List[str]) -> None:
@@ -88,13 +90,14 @@ async def _watch(url: str, start_plant, plant_done) -> Dict[str, Any]:
             sub_ids.update({s["id"]: t for s, t in zip(subs, topics)})
             await ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
 
-        await receive_until(lambda: all(t in channels for t in WATCHED), BUDGET_S / 2)
-        await subscribe(list(WATCHED))
-        await asyncio.sleep(0.5)  # the server registers the subscription before the first step
-        start_plant()
-
         def got(topic: str) -> bool:
             return any(frames.get(i) for i, t in sub_ids.items() if t == topic)
+
+        await receive_until(lambda: all(t in channels for t in (*WATCHED, TOKEN)), BUDGET_S / 2)
+        await subscribe([*WATCHED, TOKEN])  # one request, in this order
+        # The server has registered the subscriptions: a frame of the last one came.
+        await receive_until(lambda: got(TOKEN), BUDGET_S / 2)
+        start_plant()
 
         await receive_until(lambda: plant_done() and all(got(t) for t in WATCHED), BUDGET_S)
     by_topic: Dict[str, List[bytes]] = {}

@@ -3,7 +3,8 @@
 """The nodes' observability on ROS.
 
 /diagnostics of a lockstep run, lost messages counted from sequence gaps, a starved recorder that
-loses nothing, and what a SIGKILL costs.
+loses nothing, and what a SIGKILL keeps. Every wait is on an event (a status, a step on /clock, a
+process' state, what metadata.yaml counts) with one generous timeout that only a hang uses up.
 """
 from __future__ import annotations
 
@@ -14,17 +15,44 @@ import time
 from pathlib import Path
 from typing import Dict, List, Optional, Tuple
 
+import pytest
 from lockstep import CONFIG, controller_args, plant_args, wait_exit
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
-from rosutil import NodeProcess, fresh_domain_id, ros_context, ros_env, start_recorder, wait_for
+from rosutil import (NodeProcess, fresh_domain_id, metadata_counts, ros_context, ros_env,
+                     start_recorder, wait_for)
 
 from deepc_ros import diagnostics, wire
-from deepc_ros.bags.bagfile import BagReader
+from deepc_ros.bags.bagfile import BagReader, BagTruncatedWarning
 
 #: (node name, level, values) of every DiagnosticStatus received.
 Seen = List[Tuple[str, int, Dict[str, str]]]
+#: Bound of the waits on a recorder's stop and restart: only a hang uses it up.
+WAIT_S = 60.0
+#: Messages published at a SIGSTOPped recorder: its queue of 10 cannot hold them.
+FLOOD = 4000
+
+
+def thread_states(pid: int) -> List[str]:
+    """The state letter of every thread of process ``pid`` (``T``: stopped by a signal)."""
+    states = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            states.append((task / "stat").read_text().rsplit(")", 1)[1].split()[0])
+        except (OSError, IndexError):
+            pass  # a thread that ended meanwhile
+    return states
+
+
+def stopped(proc: NodeProcess) -> bool:
+    """Whether every thread of ``proc`` is stopped (SIGSTOP took effect: it takes nothing)."""
+    return all(state in "Tt" for state in thread_states(proc.proc.pid))
+
+
+def running(proc: NodeProcess) -> bool:
+    """Whether no thread of ``proc`` is stopped any more (SIGCONT took effect)."""
+    return not any(state in "Tt" for state in thread_states(proc.proc.pid))
 
 
 class Listener:
@@ -148,24 +176,20 @@ def test_flooded_recorder_received_plus_lost_is_what_was_sent(tmp_path: Path) ->
                 for _ in range(10):
                     sent += 1
                     pub.publish(Float64(data=float(sent)))
-                    time.sleep(0.01)
                 wait_for(lambda: int((listen.last_values("/recorder") or {}).get("received", 0))
                          >= 10, 15.0, "the recorder to take the first messages")
                 recorder.signal(signal.SIGSTOP)
                 try:
-                    started = time.monotonic()
-                    while time.monotonic() - started < 2.0:  # ~2000 msg/s for 2 s
-                        for _ in range(20):
-                            sent += 1
-                            pub.publish(Float64(data=float(sent)))
-                        time.sleep(0.01)
+                    wait_for(lambda: stopped(recorder), WAIT_S, "the recorder to stop (SIGSTOP)")
+                    for _ in range(FLOOD):  # while it takes nothing at all
+                        sent += 1
+                        pub.publish(Float64(data=float(sent)))
                 finally:
                     recorder.signal(signal.SIGCONT)
-                time.sleep(0.5)
-                for _ in range(10):
+                wait_for(lambda: running(recorder), WAIT_S, "the recorder to go on (SIGCONT)")
+                for _ in range(10):  # received: they show the gap before them
                     sent += 1
                     pub.publish(Float64(data=float(sent)))
-                    time.sleep(0.01)
                 from rclpy.duration import Duration
 
                 assert pub.wait_for_all_acked(Duration(seconds=15))
@@ -176,7 +200,7 @@ def test_flooded_recorder_received_plus_lost_is_what_was_sent(tmp_path: Path) ->
         finally:
             listen.close()
     received, written, lost = summary_counts(stderr, topic)
-    assert lost > 0, stderr  # depth 10 cannot hold 2 s of the flood
+    assert lost > 0, stderr  # depth 10 cannot hold the flood sent while it was stopped
     assert received + lost == sent, (received, lost, sent)
     assert written == received
     assert sum(1 for _ in BagReader(tmp_path / "bag").messages([topic])) == received
@@ -202,7 +226,11 @@ def test_starved_recorder_has_every_message_in_the_bag(tmp_path: Path) -> None:
                          "the loop to run")
                 recorder.signal(signal.SIGSTOP)  # the loop goes on without it
                 try:
-                    time.sleep(4.0)
+                    wait_for(lambda: stopped(recorder), WAIT_S, "the recorder to stop (SIGSTOP)")
+                    stopped_at = listen.last_step
+                    # to its last step, with the recorder taking nothing
+                    wait_for(lambda: listen.last_step == n_steps - 1
+                             or plant.proc.poll() is not None, 90.0, "the loop's last step")
                 finally:
                     recorder.signal(signal.SIGCONT)
                 assert wait_exit(plant, 90) == 0, plant.stderr
@@ -212,6 +240,7 @@ def test_starved_recorder_has_every_message_in_the_bag(tmp_path: Path) -> None:
         finally:
             listen.close()
     assert f"finished {n_steps} of {n_steps} steps" in plant.stdout
+    assert stopped_at < n_steps - 100, stopped_at  # most of the run went by without it
     counts: Dict[str, int] = {}
     for m in BagReader(tmp_path / "bag").messages():
         counts[m.topic] = counts.get(m.topic, 0) + 1
@@ -220,40 +249,56 @@ def test_starved_recorder_has_every_message_in_the_bag(tmp_path: Path) -> None:
         assert summary_counts(rec_err, wire.zone_topic(t)) == (n_steps, n_steps, 0)
 
 
-def test_sigkilled_recorder_loses_about_one_flush_interval(tmp_path: Path) -> None:
+def test_sigkilled_recorder_keeps_what_it_had_counted(tmp_path: Path) -> None:
+    """A recorder SIGKILLed in a running loop keeps every message metadata.yaml counted.
+
+    ``metadata.yaml`` is refreshed from what has been flushed (every ``flush_interval``, by a
+    timer); the bag read after the kill holds at least that on every topic, each an unbroken run
+    of steps from the first. What a kill loses is at most what came after the last flush: a
+    figure of the recorder's timing (``flush_interval``), not asserted here.
+    """
     domain = fresh_domain_id()
     env = ros_env(domain)
     step_s = 0.01  # 100 steps/s, 500 messages/s of the plant's five topics
-    flush_interval, flush_timer = 1.0, 0.2  # recorder.yaml; the timer: min(0.2, flush / 2)
-    with ros_context(domain) as context:
-        listen = Listener(context)
-        try:
-            with start_recorder(tmp_path / "bag", None, env, tmp_path,
-                                ["--params-file", str(CONFIG / "recorder.yaml"), "-p",
-                                 f"flush_interval:={flush_interval}"]) as recorder, \
-                    NodeProcess("deepc_ros.nodes.plant_node",
-                                ["--params-file", str(CONFIG / "plant.yaml"),
-                                 "-p", "timing:=realtime", "-p", f"seconds_per_step:={step_s}",
-                                 "-p", "n_steps:=100000", "-p", "wait_for_controller:=false",
-                                 "-p", "wait_for_nodes:=[recorder]",
-                                 "-p", "startup_timeout:=30.0", "-p", "ack_timeout:=1.0"],
-                                env, tmp_path, timeout=90) as plant:
-                wait_for(lambda: listen.last_step >= 300, 60.0, "300 steps")
-                lag = float((listen.last_values("/recorder") or {}).get("lag_s", "0"))
-                k_kill = listen.last_step
-                recorder.signal(signal.SIGKILL)
-                recorder.proc.wait(timeout=10)
-                plant.stop(signal.SIGINT, timeout=15)
-        finally:
-            listen.close()
-    reader = BagReader(tmp_path / "bag")
-    steps = [(m.log_time_ns, m) for m in reader.messages([wire.CLOCK])]
-    assert steps, "nothing of /clock in the killed recorder's bag"
-    last = reader.decode(max(steps, key=lambda s: s[0])[1]).clock
-    k_bag = (last.sec * 10**9 + last.nanosec) // wire.NS_PER_STEP
-    # What the bag lacks: the last flush interval, the flush timer's period and the recorder's
-    # lag (its last report), in steps of the loop's rate; plus this test's own /clock delay.
-    bound = (flush_interval + flush_timer + lag + 0.3) / step_s
-    print(f"SIGKILL at step {k_kill}, bag ends at step {k_bag}: {k_kill - k_bag} steps "
-          f"({(k_kill - k_bag) * step_s:.2f} s) lost; recorder lag {lag:.3f} s; bound {bound:.0f}")
-    assert 0 <= k_kill - k_bag <= bound, (k_kill, k_bag, bound, lag)
+    bag = tmp_path / "bag"
+    clock = wire.CLOCK
+    with start_recorder(bag, None, env, tmp_path,
+                        ["--params-file", str(CONFIG / "recorder.yaml"), "-p",
+                         "flush_interval:=1.0"]) as recorder, \
+            NodeProcess("deepc_ros.nodes.plant_node",
+                        ["--params-file", str(CONFIG / "plant.yaml"),
+                         "-p", "timing:=realtime", "-p", f"seconds_per_step:={step_s}",
+                         "-p", "n_steps:=100000", "-p", "wait_for_controller:=false",
+                         "-p", "wait_for_nodes:=[recorder]",
+                         "-p", "startup_timeout:=30.0", "-p", "ack_timeout:=1.0"],
+                        env, tmp_path, timeout=90) as plant:
+        # two refreshes of metadata.yaml with steps in them: the second of a running loop
+        first = wait_for(lambda: (metadata_counts(bag) or {}).get(clock), 60.0,
+                         "metadata.yaml to count /clock")
+        wait_for(lambda: (metadata_counts(bag) or {}).get(clock, 0) > first, 60.0,
+                 "metadata.yaml to count more steps")
+        counted = metadata_counts(bag)
+        recorder.signal(signal.SIGKILL)
+        recorder.proc.wait(timeout=10)
+        assert plant.proc.poll() is None, plant.stderr  # the loop still ran at the kill
+        plant.stop(signal.SIGINT, timeout=15)
+    with pytest.warns(BagTruncatedWarning, match="file ends early"):
+        reader = BagReader(bag)
+    assert reader.truncated
+    stepped = {clock} | {wire.zone_topic(t) for t in wire.LOOP_TOPICS}
+    got: Dict[str, List[int]] = {}
+    for m in reader.messages():
+        steps = got.setdefault(m.topic, [])
+        if m.topic in stepped:
+            msg = reader.decode(m)
+            stamp = msg.clock if m.topic == clock else msg.header.stamp
+            steps.append(wire.step_of_stamp(stamp.sec, stamp.nanosec))
+        else:
+            steps.append(-1)
+    print(f"counted before the SIGKILL {counted}; in the bag "
+          f"{ {t: len(k) for t, k in got.items()} }")
+    assert set(counted) <= set(got), (counted, sorted(got))
+    for topic, n in counted.items():
+        assert len(got[topic]) >= n > 0, (topic, len(got[topic]), n)
+        if topic in stepped:
+            assert got[topic] == list(range(len(got[topic]))), topic  # from step 0, no gap

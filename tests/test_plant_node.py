@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import signal
-import time
 from pathlib import Path
 
 from rosutil import NodeProcess, fresh_domain_id, ros_env, wait_for
@@ -36,7 +35,9 @@ def test_sigterm_stops_plant_and_controller_cleanly(tmp_path: Path) -> None:
         # Started without waiting for the controller: its steps either time out or get answers.
         wait_for(lambda: plant.stderr.count("holding") >= 1 or not plant.alive(), 20,
                  "the plant to run")
-        time.sleep(0.5)
+        # and the controller in its loop (the signal then stops it, not its start-up)
+        wait_for(lambda: "active: answering from step" in controller.stderr
+                 or not controller.alive(), 20, "the controller to answer")
         assert plant.stop(signal.SIGTERM) == 1  # stopped before its last step
         assert controller.stop(signal.SIGTERM) == 0
         plant_out = plant.stdout_path.read_text()

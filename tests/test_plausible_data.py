@@ -135,10 +135,10 @@ def test_the_default_weather_stays_inside_the_default_ranges() -> None:
     w = np.asarray(plant.w, dtype=float)
     assert cfg.ambient_min <= w[:, 0].min() and w[:, 0].max() <= cfg.ambient_max
     assert cfg.solar_min <= w[:, 1].min() and w[:, 1].max() <= cfg.solar_max
-    pytest.importorskip("pvlib")
+    import pvlib  # a runtime dependency (requirements.txt): missing, the test fails
+
     from deepc_ros.studies.season import default_weather_file
 
-    import pvlib
     data, _ = pvlib.iotools.read_tmy3(default_weather_file(), map_variables=True)
     assert cfg.ambient_min <= data["temp_air"].min() and data["temp_air"].max() <= cfg.ambient_max
     assert cfg.solar_min <= data["ghi"].min() and data["ghi"].max() <= cfg.solar_max

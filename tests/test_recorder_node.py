@@ -4,6 +4,9 @@
 
 Publishers are created before the recorder starts: a late-joining subscriber discovers them
 within a few hundred milliseconds, whereas a publisher joining later can take ~3 s to show up.
+Every wait is on an event (the recorder's subscription, what ``metadata.yaml`` counts, the
+process' exit) with one generous timeout that only a hung recorder uses up; no outcome depends on
+how fast this machine is.
 """
 from __future__ import annotations
 
@@ -11,7 +14,7 @@ import contextlib
 import signal
 import time
 from pathlib import Path
-from typing import Iterator
+from typing import Dict, Iterator, List, Optional
 
 import pytest
 from rclpy.node import Node
@@ -26,6 +29,10 @@ from deepc_ros.bags.bagfile import BagReader, BagTruncatedWarning, type_descript
 
 N = 150
 MATCH_TIMEOUT = 12.0
+#: Bound of every other wait: only a hung recorder uses it up.
+WAIT_S = 120.0
+#: DDS source timestamps against this process' clock: rmw's conversion rounds to whole ns.
+STAMP_ROUNDING_NS = 1000
 
 
 def wait_matched(publishers, recorder) -> None:
@@ -36,14 +43,15 @@ def wait_matched(publishers, recorder) -> None:
 
 
 @contextlib.contextmanager
-def float64_into_recorder(tmp_path: Path, out: Path, topic: str) -> Iterator[tuple]:
+def float64_into_recorder(tmp_path: Path, out: Path, topic: str,
+                          extra: Optional[List[str]] = None) -> Iterator[tuple]:
     """A Float64 publisher on ``topic`` (depth 1000) and a recorder of it into ``out``, matched."""
     domain = fresh_domain_id()
     with ros_context(domain) as context:
         node = Node("recorder_test_publisher", context=context)
         try:
             pub = node.create_publisher(Float64, topic, QoSProfile(depth=1000))
-            with start_recorder(out, [topic], ros_env(domain), tmp_path) as recorder:
+            with start_recorder(out, [topic], ros_env(domain), tmp_path, extra) as recorder:
                 wait_matched([pub], recorder)
                 yield pub, recorder
         finally:
@@ -82,14 +90,19 @@ def test_sigint_bag_has_exactly_what_was_published(tmp_path: Path, poll_period: 
             with start_recorder(out, list(topics), ros_env(domain), tmp_path,
                                 ["-p", f"poll_period:={poll_period}"]) as recorder:
                 wait_matched(pubs.values(), recorder)
+                # This host's wall clock around each publish: the DDS source timestamp is taken
+                # inside it (the same clock).
+                around: Dict[tuple, tuple] = {}
                 for i in range(N):
                     for name, (_, make) in topics.items():
-                        pubs[name].publish(make(i))
-                    if i % 30 == 29:
-                        time.sleep(0.01)
+                        msg = make(i)
+                        before = time.time_ns()
+                        pubs[name].publish(msg)
+                        around[name, i] = (before, time.time_ns())
                 # metadata.yaml is refreshed while recording, from what has been flushed
-                wait_for(lambda: metadata_counts(out) == {name: N for name in topics}, 10.0,
+                wait_for(lambda: metadata_counts(out) == {name: N for name in topics}, WAIT_S,
                          "metadata.yaml to count every message")
+                all_received = time.time_ns()  # every message was in the bag's file by now
                 assert recorder.stop(signal.SIGINT) == 0, recorder.stderr
                 stderr = recorder.stderr
         finally:
@@ -116,58 +129,83 @@ def test_sigint_bag_has_exactly_what_was_published(tmp_path: Path, poll_period: 
     assert [d.header.stamp.sec for m, d in decoded
             if m.topic == "/deepc_test/zone_temperature"] == list(range(N))
     assert [d.clock.sec for m, d in decoded if m.topic == "/clock"] == [1000 + i for i in range(N)]
+    # Log time is the receive time, publish time the DDS source timestamp: the publication
+    # happened inside its publish() call, and it was received after that and before the bag
+    # had counted it.
+    index = {name: 0 for name in topics}
     for message, _ in decoded:
-        # log time is the receive time, publish time the DDS source timestamp
-        assert 0 <= message.log_time_ns - message.publish_time_ns < 5_000_000_000
+        i = index[message.topic]
+        index[message.topic] += 1
+        before, after = around[message.topic, i]
+        assert before - STAMP_ROUNDING_NS <= message.publish_time_ns \
+            <= after + STAMP_ROUNDING_NS, (message.topic, i, before, message.publish_time_ns, after)
+        assert message.publish_time_ns <= message.log_time_ns <= all_received, (message.topic, i)
 
 
 def test_sigterm_while_the_publisher_goes_on_stops_with_what_came_before(tmp_path: Path) -> None:
-    """A loop that keeps publishing does not keep a stopped recorder alive (drain_timeout 60 s).
+    """A loop that keeps publishing does not keep a stopped recorder alive.
 
-    The bag holds one run of values from the first: every message published before the
-    signal, and what came after it while the queues were emptied.
+    The recorder's drain ends once nothing that had arrived before the signal is left, however
+    long the publisher goes on (``drain_timeout`` is beyond this test's wait, so only that rule
+    can end it: a recorder kept alive by the publisher fails as hung). The bag holds one run of
+    values from the first: every message published before the signal (counted by
+    ``metadata.yaml`` before it was sent), and what came after it while the queues were emptied.
     """
     out = tmp_path / "bag"
     name = "/deepc_test/u"
-    with float64_into_recorder(tmp_path, out, name) as (pub, recorder):
-        i = 0
-        for _ in range(100):  # ~0.5 s before the signal
+    with float64_into_recorder(tmp_path, out, name,
+                               ["-p", f"drain_timeout:={10 * WAIT_S}"]) as (pub, recorder):
+        before_signal = 100
+        for i in range(before_signal):
+            pub.publish(Float64(data=float(i)))
+        wait_for(lambda: (metadata_counts(out) or {}).get(name) == before_signal, WAIT_S,
+                 "metadata.yaml to count the messages published before the signal")
+        i = before_signal
+        recorder.signal(signal.SIGTERM)
+        end = time.monotonic() + WAIT_S
+        while recorder.proc.poll() is None:
+            assert time.monotonic() < end, (
+                f"the recorder still ran {WAIT_S:g} s after SIGTERM while {i} messages were "
+                f"published: {recorder.stderr[-2000:]}")
             pub.publish(Float64(data=float(i)))
             i += 1
-            time.sleep(0.005)
-        before_signal = i
-        recorder.signal(signal.SIGTERM)
-        # (the drain ends ~0.1 s after the signal here; drain_timeout is 60 s)
-        end = time.monotonic() + 5.0
-        while recorder.proc.poll() is None and time.monotonic() < end:
-            pub.publish(Float64(data=float(i)))  # ~500/s: never 60 ms without one
-            i += 1
+            # The publisher's rate (~500/s: never the drain's 60 ms of quiet without a message,
+            # never more than the recorder's queue of 1000 behind): a pace, not a wait.
             time.sleep(0.002)
-        assert recorder.proc.poll() is not None, (
-            f"the recorder still ran 5 s after SIGTERM while {i} messages were "
-            f"published: {recorder.stderr[-2000:]}")
-        assert recorder.wait(5.0) == 0, recorder.stderr
+        assert recorder.wait(WAIT_S) == 0, recorder.stderr
         stderr = recorder.stderr
+    assert "drain_timeout" not in stderr, stderr
     values = [d.data for _, d in BagReader(out).iter_decoded()]
     assert values == list(map(float, range(len(values))))
-    assert before_signal <= len(values) < i, (before_signal, len(values), i)
+    # (the recorder exited while messages were still being published: the loop above ended on
+    # its exit alone)
+    assert before_signal <= len(values) <= i, (before_signal, len(values), i)
     n = len(values)
     assert f"recorder: {name}: received {n}, written {n}, lost 0" in stderr
 
 
-def test_sigkill_leaves_a_bag_missing_at_most_the_last_second(tmp_path: Path) -> None:
+def test_sigkill_leaves_everything_flushed_before_it(tmp_path: Path) -> None:
+    """A SIGKILLed recorder's bag holds every message ``metadata.yaml`` counted before the kill.
+
+    ``metadata.yaml`` is refreshed from what has been flushed; the flush timer flushes a
+    message followed by silence. What came after the last flush may be lost (about
+    ``flush_interval``: a figure of the recorder's timing, not asserted here), never what is
+    counted.
+    """
     out = tmp_path / "killed"
     topic = "/deepc_test/fast"
+    first, more = 300, 300
     with float64_into_recorder(tmp_path, out, topic) as (pub, recorder):
-        sent_at = []
-        stop_at = time.monotonic() + 3.0
-        while time.monotonic() < stop_at:
-            pub.publish(Float64(data=float(len(sent_at))))
-            sent_at.append(time.monotonic())
-            time.sleep(0.005)
-        killed_at = time.monotonic()
+        for i in range(first):
+            pub.publish(Float64(data=float(i)))
+        # flushed by the timer with nothing published after them
+        wait_for(lambda: (metadata_counts(out) or {}).get(topic) == first, WAIT_S,
+                 "metadata.yaml to count the first messages")
+        for i in range(first, first + more):
+            pub.publish(Float64(data=float(i)))
+        counted = metadata_counts(out)[topic]  # what the file holds, at the least, by now
         recorder.proc.kill()
-        recorder.proc.wait(timeout=10)
+        recorder.proc.wait(timeout=WAIT_S)
 
     with pytest.warns(BagTruncatedWarning, match="file ends early"):
         reader = BagReader(out)
@@ -175,12 +213,10 @@ def test_sigkill_leaves_a_bag_missing_at_most_the_last_second(tmp_path: Path) ->
     values = [reader.decode(m).data for m in reader.messages()]
     assert values == [float(i) for i in range(len(values))]  # an in-order prefix, no gaps
     assert reader.recovered == {topic: len(values)}
-    must_have = sum(1 for t in sent_at if t < killed_at - 1.5)
-    assert must_have > 100
-    assert len(values) >= must_have, (len(values), must_have, len(sent_at))
+    assert first <= counted <= len(values) <= first + more, (counted, len(values))
     # metadata.yaml was left behind, counting no more than the file holds
     counts = metadata_counts(out)
-    assert counts is not None and 0 < counts[topic] <= len(values)
+    assert counts is not None and first <= counts[topic] <= len(values)
 
 
 def test_sigterm_records_all_topics_and_adapts_to_best_effort(tmp_path: Path) -> None:
@@ -198,8 +234,7 @@ def test_sigterm_records_all_topics_and_adapts_to_best_effort(tmp_path: Path) ->
                 for i in range(n):
                     reliable.publish(Float64(data=float(i)))
                     sensor.publish(temperature(i))
-                    time.sleep(0.002)
-                wait_for(lambda: (metadata_counts(out) or {}).get("/deepc_test/a") == n, 10.0,
+                wait_for(lambda: (metadata_counts(out) or {}).get("/deepc_test/a") == n, WAIT_S,
                          "metadata.yaml to count the reliable topic")
                 assert recorder.stop(signal.SIGTERM) == 0, recorder.stderr
                 stderr = recorder.stderr

@@ -14,13 +14,12 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import pvlib  # a runtime dependency (requirements.txt): missing, the module fails
 import pytest
 
-pvlib = pytest.importorskip("pvlib")
-
-from deepc_ros.config import ConfigError, PlantConfig, WeatherConfig  # noqa: E402
-from deepc_ros.sim.building import BuildingPlant, disturbance_profile  # noqa: E402
-from deepc_ros.sim.weather import file_disturbances, read_weather, start_step  # noqa: E402
+from deepc_ros.config import ConfigError, PlantConfig, WeatherConfig
+from deepc_ros.sim.building import BuildingPlant, disturbance_profile
+from deepc_ros.sim.weather import file_disturbances, read_weather, start_step
 
 TMY3 = Path(pvlib.__file__).parent / "data" / "723170TYA.CSV"
 GHI_COL, TEMP_COL = 4, 31  # 0-based columns of "GHI (W/m^2)" and "Dry-bulb (C)" in a TMY3 file

@@ -14,17 +14,15 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pvlib  # noqa: F401 - a runtime dependency (requirements.txt): missing, the module fails
 import pytest
+from lockstep import ROOT
+from rosutil import fresh_domain_id, ros_env
 
-pytest.importorskip("pvlib")
-
-from lockstep import ROOT  # noqa: E402
-from rosutil import fresh_domain_id, ros_env  # noqa: E402
-
-from deepc_ros.config import STEPS_PER_DAY, ControllerConfig, PlantConfig  # noqa: E402
-from deepc_ros.sim.loop import run_closed_loop  # noqa: E402
-from deepc_ros.sim.weather import file_sha256  # noqa: E402
-from deepc_ros.studies.season import default_weather_file  # noqa: E402
+from deepc_ros.config import STEPS_PER_DAY, ControllerConfig, PlantConfig
+from deepc_ros.sim.loop import run_closed_loop
+from deepc_ros.sim.weather import file_sha256
+from deepc_ros.studies.season import default_weather_file
 
 IDENT = 221  # a short identification: the test is about the weather, not the model
 START = "11-01"
