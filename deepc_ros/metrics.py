@@ -13,10 +13,12 @@ J. Building Performance Simulation 14(5), 2021; its ``kpis/kpi_calculator.py``):
   set-point schedule +- ``COMFORT_BAND_K``.
 * heating energy (BOPTEST ``ener_tot`` for one heater, without its per-area normalisation) [kWh]:
   the input is held over each step (zero-order hold), so its integral is exact
-  (:func:`heating_energy`).
+  (:func:`heating_energy`); of the power the plant applied (on a step where no command came in
+  time, the input it held), where that is known.
 * peak power [W]: the largest input (BOPTEST's peak demand ``pele_tot``/``pdih_tot`` without the
   per-area normalisation; :func:`peak_power`).
-* saturated hours [h]: time with the input at a bound, u_min or u_max (:func:`saturated_hours`).
+* saturated hours [h]: time with the input at a bound, u_min or u_max, each step against the
+  bounds in force at that step (:func:`saturated_hours`).
 * computational time ratio (BOPTEST ``time_rat``): the mean controller computation time per step
   divided by the step length (:func:`time_ratio`).
 """
@@ -164,18 +166,20 @@ def peak_power(u: np.ndarray) -> float:
     return float(np.max(u)) if u.size else float("nan")
 
 
-def saturated_hours(u: np.ndarray, u_min: float, u_max: float, dt_s: float = DT_S,
-                    tol: float = SATURATION_TOL) -> tuple[float, float]:
+def saturated_hours(u: np.ndarray, u_min: float | np.ndarray, u_max: float | np.ndarray,
+                    dt_s: float = DT_S, tol: float = SATURATION_TOL) -> tuple[float, float]:
     """Hours with the input at its lower and at its upper bound.
 
-    A step counts when u is within ``tol * (u_max - u_min)`` of the bound.
+    A step counts when u is within ``tol * (u_max - u_min)`` of the bound. The bounds may change
+    from step to step (changed at run time): then each step is judged against its own.
 
     Parameters
     ----------
     u : numpy.ndarray
         Heating power per step [W].
-    u_min, u_max : float
-        The input bounds [W].
+    u_min, u_max : float or numpy.ndarray
+        The input bounds [W]: one pair for all steps, or the bounds in force at each step (same
+        shape as ``u``).
     dt_s : float, optional
         Step length [s].
     tol : float, optional
@@ -189,14 +193,19 @@ def saturated_hours(u: np.ndarray, u_min: float, u_max: float, dt_s: float = DT_
     Raises
     ------
     ValueError
-        If u_min >= u_max.
+        If u_min >= u_max (at any step).
     """
-    if not u_min < u_max:
-        raise ValueError(f"bounds u_min={u_min}, u_max={u_max}: expected u_min < u_max")
+    lo, hi = np.broadcast_arrays(np.asarray(u_min, float), np.asarray(u_max, float))
+    bad = np.flatnonzero(~(lo < hi))
+    if bad.size:
+        i = int(bad[0])
+        at = f" at step {i}" if lo.ndim else ""
+        raise ValueError(f"bounds u_min={float(lo.flat[i])!r}, u_max={float(hi.flat[i])!r}{at}: "
+                         "expected u_min < u_max")
     u = np.asarray(u, float)
-    band = tol * (u_max - u_min)
+    band = tol * (hi - lo)
     h = dt_s / 3600.0
-    return float(np.sum(u <= u_min + band) * h), float(np.sum(u >= u_max - band) * h)
+    return float(np.sum(u <= lo + band) * h), float(np.sum(u >= hi - band) * h)
 
 
 def time_ratio(compute_ms: np.ndarray, dt_s: float = DT_S) -> float:
@@ -220,8 +229,9 @@ def time_ratio(compute_ms: np.ndarray, dt_s: float = DT_S) -> float:
 
 def summarize(y_true: np.ndarray, y_meas: np.ndarray, u: np.ndarray, r: np.ndarray,
               solve_ms: np.ndarray, fallbacks: np.ndarray, settle: int = 0,
-              u_bounds: tuple[float, float] = (0.0, 600.0), dt_s: float = DT_S,
-              comfort_band: float = COMFORT_BAND_K) -> dict:
+              u_bounds: tuple[float | np.ndarray, float | np.ndarray] = (0.0, 600.0),
+              dt_s: float = DT_S, comfort_band: float = COMFORT_BAND_K,
+              u_applied: np.ndarray | None = None) -> dict:
     """The KPIs over the closed-loop samples after the first ``settle`` steps.
 
     Parameters
@@ -238,12 +248,17 @@ def summarize(y_true: np.ndarray, y_meas: np.ndarray, u: np.ndarray, r: np.ndarr
         Fallback flags per step.
     settle : int, optional
         Steps left out at the start of the tracking KPIs.
-    u_bounds : tuple of (float, float), optional
-        The input bounds (u_min, u_max) [W] that saturation is counted against.
+    u_bounds : tuple of (float or numpy.ndarray, float or numpy.ndarray), optional
+        The input bounds (u_min, u_max) [W] that saturation is counted against: one pair, or
+        the bounds in force at each step (arrays like ``u``).
     dt_s : float, optional
         Step length [s].
     comfort_band : float, optional
         Half-width of the comfort band around the reference [K].
+    u_applied : numpy.ndarray or None, optional
+        The heating power the plant applied at each step [W] (where it held its last input, not
+        the command); None: ``u``. Energy and peak are of the applied power; smoothness and
+        saturation of the controller's input ``u``.
 
     Returns
     -------
@@ -256,12 +271,14 @@ def summarize(y_true: np.ndarray, y_meas: np.ndarray, u: np.ndarray, r: np.ndarr
     sl = slice(settle, None)
     s = np.asarray(solve_ms, float)
     u_ev, r_ev = np.asarray(u, float)[sl], np.asarray(r, float)[sl]
-    at_min, at_max = saturated_hours(u_ev, u_bounds[0], u_bounds[1], dt_s)
+    applied_ev = u_ev if u_applied is None else np.asarray(u_applied, float)[sl]
+    lo, hi = (b if np.ndim(b) == 0 else np.asarray(b, float)[sl] for b in u_bounds)
+    at_min, at_max = saturated_hours(u_ev, lo, hi, dt_s)
     field_kpis = {
         "tdis_kh": thermal_discomfort(np.asarray(y_true, float)[sl], r_ev - comfort_band,
                                       r_ev + comfort_band, dt_s),
-        "energy_kwh": heating_energy(u_ev, dt_s),
-        "peak_w": peak_power(u_ev),
+        "energy_kwh": heating_energy(applied_ev, dt_s),
+        "peak_w": peak_power(applied_ev),
         "saturated_h": at_min + at_max,
         "saturated_max_h": at_max,
         "saturated_min_h": at_min,

@@ -52,7 +52,8 @@ __all__ = [
     "NS_PER_STEP", "STEP_S", "STEP_LABEL", "step_label", "parse_step_label", "array_step",
     "step_stamp_ns", "step_stamp", "step_of_stamp_ns", "step_of_stamp",
     # the controller's status
-    "STATUS_STEP", "STATUS_PHASE", "STATUS_METHOD", "STATUS_U", "STATUS_REFERENCE",
+    "STATUS_STEP", "STATUS_PHASE", "STATUS_METHOD", "STATUS_U", "STATUS_U_MIN", "STATUS_U_MAX",
+    "STATUS_REFERENCE",
     "STATUS_SOLVE_MS", "STATUS_FALLBACK", "PHASE_IDENTIFICATION", "PHASE_WARMUP",
     "PHASE_CONTROL", "STATUS_FAULT_COUNTS", "STATUS_FIELDS", "STATUS_ADDED_FIELDS",
     "status_dict",
@@ -378,6 +379,8 @@ STATUS_STEP = "k"
 STATUS_PHASE = "phase"
 STATUS_METHOD = "method"
 STATUS_U = "u"
+STATUS_U_MIN = "u_min"  # the input bounds in force at the step [W]
+STATUS_U_MAX = "u_max"
 STATUS_REFERENCE = "reference"
 STATUS_SOLVE_MS = "solve_ms"
 STATUS_FALLBACK = "fallback"
@@ -396,7 +399,8 @@ STATUS_FAULT_COUNTS = ("bad_messages", "rejected_temperatures", "rejected_foreca
 #: the names of the counts), in the message's order; :func:`status_dict` maps with it.
 STATUS_FIELDS: Tuple[Tuple[str, str], ...] = (
     ("step", STATUS_STEP), ("phase", STATUS_PHASE), ("method", STATUS_METHOD),
-    ("u_w", STATUS_U), ("reference_degc", STATUS_REFERENCE), ("solve_ms", STATUS_SOLVE_MS),
+    ("u_w", STATUS_U), ("u_min_w", STATUS_U_MIN), ("u_max_w", STATUS_U_MAX),
+    ("reference_degc", STATUS_REFERENCE), ("solve_ms", STATUS_SOLVE_MS),
     ("osqp_status", "status"), ("iterations", "iterations"), ("fallback", STATUS_FALLBACK),
     ("safe_input", "safe_input"), ("substituted", "substituted"),
     ("forecast_substituted", "forecast_substituted"), ("restarted", "restarted"),
@@ -410,8 +414,9 @@ STATUS_FIELDS: Tuple[Tuple[str, str], ...] = (
     ("history_restarts", "history_restarts"), ("safe_inputs", "safe_inputs"),
     ("nonfinite_commands", "nonfinite_commands"), ("lost_messages", "lost_messages"),
 )
-#: Fields added to ControllerStatus after bags were recorded without them -> their value there.
-STATUS_ADDED_FIELDS: Dict[str, Any] = {"lost_messages": 0}
+#: Fields added to ControllerStatus after bags were recorded without them -> their value there
+#: (None: not known; the bounds of such a bag are the controller's defaults, deepc-ros kpi).
+STATUS_ADDED_FIELDS: Dict[str, Any] = {"lost_messages": 0, "u_min_w": None, "u_max_w": None}
 
 
 def status_dict(msg: Any) -> Dict[str, Any]:

@@ -11,7 +11,11 @@ the solve time median / p95 / max, the fallbacks, the held steps (the plant's ow
 ``applied_input``, where the bag has it, so they equal the plant's summary; else inferred from
 the publish times) and the number of steps. These are the study's KPI functions
 (:func:`deepc_ros.metrics.summarize`, the paper's Tab. kpi) applied to the recorded
-trajectories. With two bags the table compares them side by side (per method).
+trajectories, with two choices of what a recorded step means: saturation counts the command against
+the input bounds in force at its step (the status records them, so bounds changed at run time
+count from the step they took effect), and energy and peak are of the power the plant applied
+(on a held step the input it held, not the late command). With two bags the table compares them
+side by side (per method).
 """
 from __future__ import annotations
 
@@ -27,13 +31,14 @@ import numpy as np
 from deepc_ros.bags.bagfile import BagError, BagTruncatedWarning
 from deepc_ros.bags.recorded import (RecordedRun, bag_namespaces, check_output_outside, read_run,
                                      skipped_text, write_json)
-from deepc_ros.config import DT_S
+from deepc_ros.config import DT_S, ControllerConfig
 from deepc_ros.metrics import COMFORT_BAND_K, FIELD_KPI_KEYS, settle_steps, summarize, time_ratio
-from deepc_ros.wire import PHASE_CONTROL, PHASE_IDENTIFICATION, PHASE_WARMUP
+from deepc_ros.wire import (PHASE_CONTROL, PHASE_IDENTIFICATION, PHASE_WARMUP, STATUS_U_MAX,
+                            STATUS_U_MIN)
 
 __all__ = [
-    "bag_kpis", "zones_kpis", "format_table", "format_comparison", "format_zones_table",
-    "write_plots", "main",
+    "bag_kpis", "zones_kpis", "input_bounds", "applied_power", "format_table", "format_comparison",
+    "format_zones_table", "write_plots", "main",
 ]
 
 METRICS = (  # (key, label, format)
@@ -84,11 +89,73 @@ def segments(run: RecordedRun, mask: np.ndarray) -> List[Segment]:
 
 
 def _summarize(y_true: np.ndarray, y_meas: np.ndarray, u: np.ndarray, r: np.ndarray,
-               solve_ms: np.ndarray, fallback: np.ndarray, settle: int) -> Dict[str, Any]:
+               solve_ms: np.ndarray, fallback: np.ndarray, settle: int,
+               applied: np.ndarray, bounds: tuple[np.ndarray, np.ndarray]) -> Dict[str, Any]:
     with warnings.catch_warnings():  # an all-settling segment has no samples: NaN, not noise
         warnings.simplefilter("ignore", RuntimeWarning)
         with np.errstate(invalid="ignore", divide="ignore"):
-            return summarize(y_true, y_meas, u, r, solve_ms, fallback, settle)
+            return summarize(y_true, y_meas, u, r, solve_ms, fallback, settle, u_bounds=bounds,
+                             u_applied=applied)
+
+
+def input_bounds(run: RecordedRun) -> tuple[np.ndarray, np.ndarray, str]:
+    """The input bounds in force at each status step (indexed like ``run.k``).
+
+    The status carries them (``u_min_w``, ``u_max_w``: changed at run time, they change there);
+    a status of a bag recorded before it did has the controller's default bounds.
+
+    Parameters
+    ----------
+    run : RecordedRun
+        The recorded run.
+
+    Returns
+    -------
+    tuple of (numpy.ndarray, numpy.ndarray, str)
+        u_min and u_max per step [W], and where they came from: ``status`` (every status carries
+        them) or ``defaults`` (some or all are the defaults).
+    """
+    default = ControllerConfig()
+    pairs = [(s.get(STATUS_U_MIN), s.get(STATUS_U_MAX)) for s in run.status]
+    known = [lo is not None and hi is not None for lo, hi in pairs]
+    lo = np.array([float(p[0]) if ok else default.u_min for p, ok in zip(pairs, known)])
+    hi = np.array([float(p[1]) if ok else default.u_max for p, ok in zip(pairs, known)])
+    return lo, hi, "status" if all(known) else "defaults"
+
+
+def applied_power(run: RecordedRun) -> np.ndarray:
+    """The power the plant applied at each status step [W] (indexed like ``run.k``).
+
+    The plant's record (``applied_input``) where the bag has one for the step; on a held step
+    without one (held inferred from the publish times) the power applied at the step before;
+    else the step's command (the status' ``u``).
+
+    Parameters
+    ----------
+    run : RecordedRun
+        The recorded run.
+
+    Returns
+    -------
+    numpy.ndarray
+        The applied power per status step.
+    """
+    if not run.k.size:
+        return np.zeros(0)
+    command = {int(k): float(u) for k, u in zip(run.k, run.u)}
+    power: Dict[int, float] = {}
+    before = float("nan")  # the power applied at the step before
+    for k in range(int(run.k[0]), int(run.k[-1]) + 1):
+        if k in run.applied:
+            p = float(run.applied[k])
+        elif run.held.get(k, False) and np.isfinite(before):
+            p = before
+        else:
+            p = command.get(k, float("nan"))
+        power[k] = p
+        if np.isfinite(p):
+            before = p
+    return np.array([power[int(k)] for k in run.k])
 
 
 def bag_kpis(run: RecordedRun, settle_hours: float = 3.0) -> Dict[str, Any]:
@@ -111,7 +178,9 @@ def bag_kpis(run: RecordedRun, settle_hours: float = 3.0) -> Dict[str, Any]:
     dict of str to Any
         ``bag``, ``truncated``, ``notes``, ``skipped`` (topic -> reason -> messages not used,
         :attr:`RecordedRun.skipped`), ``held_from`` (``applied_input``: the plant's record;
-        ``publish_times``: inferred, :attr:`RecordedRun.held_from`), ``settle_hours``,
+        ``publish_times``: inferred, :attr:`RecordedRun.held_from`), ``bounds_from`` (the
+        saturation's bounds: ``status``, those in force at each step, or ``defaults``, see
+        :func:`input_bounds`), ``settle_hours``,
         ``steps`` (counts per phase, ``held`` the plant's held steps),
         ``closed_loop`` (the KPIs of deepc_ros.metrics.summarize with ``held``, ``k_first``,
         ``k_last`` and ``method``; None without closed-loop steps), ``segments`` (the same per
@@ -121,12 +190,14 @@ def bag_kpis(run: RecordedRun, settle_hours: float = 3.0) -> Dict[str, Any]:
     phase = np.array(run.phase, dtype=object)
     ctrl = ok & (phase == PHASE_CONTROL)
     held_steps = sorted(k for k, h in run.held.items() if h)
+    u_min, u_max, bounds_from = input_bounds(run)
     result: Dict[str, Any] = {
         "bag": str(run.path),
         "truncated": run.truncated,
         "notes": list(run.notes),
         "skipped": {t: dict(r) for t, r in run.skipped.items()},
         "held_from": run.held_from,
+        "bounds_from": bounds_from,
         "weather_source": run.weather_source,
         "settle_hours": float(settle_hours),
         "steps": {
@@ -146,6 +217,7 @@ def bag_kpis(run: RecordedRun, settle_hours: float = 3.0) -> Dict[str, Any]:
         return result
     y_true, y_meas = run.series(run.y_true), run.series(run.y_measured)
     u, r, solve, fb = run.u, run.reference, run.solve_ms, run.fallback
+    applied = applied_power(run)
     k0 = int(run.k[np.flatnonzero(ctrl)[0]])
     cutoff = k0 + settle_steps(settle_hours)
     segs = segments(run, ctrl)
@@ -157,7 +229,8 @@ def bag_kpis(run: RecordedRun, settle_hours: float = 3.0) -> Dict[str, Any]:
 
     def kpis(idx: np.ndarray, held: int) -> Dict[str, Any]:
         settle = int(np.sum(run.k[idx] < cutoff))  # a prefix: idx ascends
-        d = _summarize(y_true[idx], y_meas[idx], u[idx], r[idx], solve[idx], fb[idx], settle)
+        d = _summarize(y_true[idx], y_meas[idx], u[idx], r[idx], solve[idx], fb[idx], settle,
+                       applied[idx], (u_min[idx], u_max[idx]))
         d["held"] = held
         d["k_first"], d["k_last"] = int(run.k[idx[0]]), int(run.k[idx[-1]])
         return d
@@ -192,8 +265,10 @@ def _closed_loop_samples(run: RecordedRun, settle_hours: float) -> Dict[str, np.
     """
     ctrl = run.complete() & (np.array(run.phase, dtype=object) == PHASE_CONTROL)
     idx = np.flatnonzero(ctrl)
+    u_min, u_max, _ = input_bounds(run)
     out = {"y_true": run.series(run.y_true)[idx], "y_meas": run.series(run.y_measured)[idx],
-           "u": run.u[idx], "r": run.reference[idx], "solve_ms": run.solve_ms[idx],
+           "u": run.u[idx], "applied": applied_power(run)[idx], "u_min": u_min[idx],
+           "u_max": u_max[idx], "r": run.reference[idx], "solve_ms": run.solve_ms[idx],
            "fallback": run.fallback[idx], "method": np.array(run.method, dtype=object)[idx],
            "k": run.k[idx]}
     cutoff = (int(run.k[idx[0]]) + settle_steps(settle_hours)) if idx.size else 0
@@ -205,7 +280,8 @@ def _field_kpis(part: Dict[str, np.ndarray]) -> Dict[str, float]:
     """The field's KPIs of one zone's samples (evaluated steps), for pooling."""
     ev = part["evaluated"]
     d = _summarize(part["y_true"][ev], part["y_meas"][ev], part["u"][ev], part["r"][ev],
-                   part["solve_ms"], part["fallback"][ev], 0)
+                   part["solve_ms"], part["fallback"][ev], 0, part["applied"][ev],
+                   (part["u_min"][ev], part["u_max"][ev]))
     return {key: d[key] for key in FIELD_KPI_KEYS}
 
 
@@ -432,8 +508,10 @@ def _field_table(rows: List[tuple], width: int, first: str) -> str:
                      f"{_fmt(d.get('saturated_max_h'), '.2f'):>8} "
                      f"{_fmt(d.get('time_ratio'), '.2e'):>10}")
     lines.append(f"(discomfort: K h outside the reference +- {COMFORT_BAND_K:g} K, BOPTEST "
-                 "tdis_tot; energy and peak of the heating power; hours with u at a bound of [0, "
-                 "600] W; time ratio: mean solve time / step length, BOPTEST time_rat)")
+                 "tdis_tot; energy and peak of the heating power the plant applied (held steps: "
+                 "the input it held); hours with u at a bound in force at its step (the status' "
+                 "u_min_w / u_max_w; [0, 600] W for a bag without them); time ratio: mean solve "
+                 "time / step length, BOPTEST time_rat)")
     return "\n".join(lines)
 
 

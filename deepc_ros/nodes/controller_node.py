@@ -22,8 +22,9 @@ topic                    type                                 content
                                                               outside closed-loop control)
 ``planned_input``        deepc_ros_interfaces/Plan            planned heating power for steps
                                                               k .. k+tf-1, W (empty likewise)
-``status``               deepc_ros_interfaces/                step, phase, method, u_w,
-                         ControllerStatus                     reference_degc, solve_ms,
+``status``               deepc_ros_interfaces/                step, phase, method, u_w, the
+                         ControllerStatus                     bounds u_min_w / u_max_w in force,
+                                                              reference_degc, solve_ms,
                                                               osqp_status, iterations, the
                                                               step's flags and the fault counts
 =======================  ===================================  ===================================
@@ -44,7 +45,9 @@ eq. bleps. All are read-only after start except:
     identification) and with the input history kept. An unknown name is rejected with a reason
     that names the allowed values; the old method stays.
 ``u_min``, ``u_max`` (double, W)
-    Input bounds, changeable at run time; validated by the core (``set_bounds``).
+    Input bounds, changeable at run time; validated by the core (``set_bounds``). Every
+    status carries the bounds in force at its step (``u_min_w``, ``u_max_w``), so a bag records
+    when they changed.
 
 and the node's own:
 
@@ -730,6 +733,7 @@ class ControllerNode(LifecycleNode):
         st.header.frame_id = frame_id
         st.step, st.phase, st.method = int(s.k), s.phase, s.method
         st.u_w, st.reference_degc, st.solve_ms = float(s.u), float(s.reference), float(s.solve_ms)
+        st.u_min_w, st.u_max_w = float(self.ctrl.u_min), float(self.ctrl.u_max)
         st.osqp_status, st.iterations = str(s.status), int(s.iterations)
         st.fallback, st.safe_input = bool(s.fallback), bool(s.safe_input)
         st.substituted = bool(self.guard.substituted)

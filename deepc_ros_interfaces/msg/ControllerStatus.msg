@@ -20,6 +20,11 @@ string method
 # The command published for step k, W.
 float64 u_w
 
+# The input bounds in force at step k, W (u_min, u_max: changeable at run time). u_w lies inside
+# them.
+float64 u_min_w
+float64 u_max_w
+
 # The set-point in force at step k, degC.
 float64 reference_degc
 
