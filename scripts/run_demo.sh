@@ -175,6 +175,16 @@ recorder_refused() {  # the recorder refuses to start (exit 3) when another reco
     echo "run_demo: recorder exited $code at start (see $LOGS/recorder.log)" >&2; exit 1
   fi
 }
+recorder_started() {  # wait until the recorder passed its name check and opened its bag, or exited
+  local i
+  for ((i = 0; i < 1200; i++)); do  # 120 s: only a hung recorder uses it up
+    grep -q "recording .* into " "$LOGS/recorder.log" 2>/dev/null && return 0
+    recorder_refused
+    sleep 0.1
+  done
+  echo "run_demo: the recorder did not open its bag within 120 s (see $LOGS/recorder.log)" >&2
+  exit 1
+}
 cleanup() {
   local pid
   for pid in "${PIDS[@]:-}"; do
@@ -189,6 +199,9 @@ if [ "$ZONES" -eq 1 ]; then
   echo "run_demo: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, $IDENT identification + $DAYS x 144 closed-loop steps," \
        "method ${METHOD:-schedule $SCHEDULE}, out $OUT"
   start recorder recorder_node --params-file config/recorder.yaml -p "out:=$BAG"
+  # A second run on this domain stops here, at its recorder's name check, before any node of
+  # its loop exists: the run already there goes on undisturbed.
+  recorder_started
   # With --method no schedule is given: rcl refuses an empty `-p schedule:=` override.
   SCHED_ARGS=()
   [ -n "$SCHEDULE" ] && SCHED_ARGS=(-p "schedule:=$SCHEDULE")
@@ -208,6 +221,7 @@ else
   echo "run_demo: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, $ZONES zones ($([ "$COMPOSED" -eq 1 ] && echo "one composed process" || echo "$((2 * ZONES)) processes")), $IDENT identification + $DAYS x 144 closed-loop steps each, out $OUT"
   cat "$LOGS/zones.txt"
   start recorder recorder_node --params-file config/recorder.yaml -p "out:=$BAG"
+  recorder_started  # (as above: a second run stops before its loop's nodes)
   FIRST="$("$VENV/bin/python" -c 'import yaml,sys; print(yaml.safe_load(open(sys.argv[1]))["/zone_01/controller"]["ros__parameters"]["method"])' "$OUT/zones.yaml")"
   CONTROLLER=/zone_01/controller
   CONTROLLERS="$(for ((z = 1; z <= ZONES; z++)); do printf '/zone_%02d/controller,' "$z"; done)"

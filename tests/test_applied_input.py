@@ -36,17 +36,21 @@ IDENT = 221  # the controller identifies over the whole run: it answers at once
 EVERY = 10  # steps 9, 19, ... are held back by the relay
 BUDGET_S = 120.0
 # Realtime: 0.3 s per step; a command must reach the plant within 0.1 s of its step; the
-# relay sends the held-back ones 0.18 s after they came (after the deadline, before the tick).
+# relay sends the held-back ones 0.18 s after they came, so after the deadline whatever the
+# load (they came after the step was published). Whether one still comes before the tick
+# (held past_deadline) or after it (held no_command) is the machine's load: the test accepts
+# either and checks that the records and the plant's counts agree; which reason a command at
+# which time gives is pinned with the plant's clock in hand (tests/test_plant_node.py).
 RT_STEPS, RT_STEP_S, RT_DEADLINE_S, RT_DELAY_S = 60, 0.3, 0.1, 0.18
 # Lockstep: a dropped command holds its step after 2 s.
 LS_STEPS, LS_TIMEOUT_S = 40, 2.0
 
 
 def run_with_relay(tmp: Path, n_steps: int, relay: List[str],
-                   plant: List[str]) -> Tuple[Path, str]:
+                   plant: List[str]) -> Tuple[Path, str, str]:
     """Run recorder, controller (commands on heating_power_raw), relay and plant.
 
-    Returns the bag and the plant's stdout.
+    Returns the bag, the plant's stdout and the relay's.
     """
     env = ros_env(fresh_domain_id())
     bag = tmp / "bag"
@@ -66,7 +70,7 @@ def run_with_relay(tmp: Path, n_steps: int, relay: List[str],
         assert controller.stop(signal.SIGINT, timeout=15) == 0, controller.stderr
         relay_proc.stop(signal.SIGINT, timeout=10)
         assert recorder.stop(signal.SIGINT, timeout=30) == 0, recorder.stderr
-        return bag, plant_proc.stdout_path.read_text()
+        return bag, plant_proc.stdout_path.read_text(), relay_proc.stdout_path.read_text()
 
 
 def plant_held(out: str, n_steps: int, timing: str) -> int:
@@ -116,7 +120,7 @@ def check_bag(bag: Path, n_steps: int, held: int, tmp: Path) -> recorded.Recorde
 
 
 def test_realtime_commands_past_the_deadline_are_held_and_counted_alike(tmp_path: Path) -> None:
-    bag, out = run_with_relay(
+    bag, out, relay_out = run_with_relay(
         tmp_path, RT_STEPS, ["delay", str(RT_DELAY_S)],
         ["-p", "timing:=realtime", "-p", f"seconds_per_step:={RT_STEP_S}",
          "-p", f"command_deadline:={RT_DEADLINE_S}"])
@@ -127,16 +131,23 @@ def test_realtime_commands_past_the_deadline_are_held_and_counted_alike(tmp_path
     assert all(run.held[k] for k in held_back), {k: run.held[k] for k in held_back}
     reasons = [r.reason for r in applied_records(bag).values() if r.held]
     assert set(reasons) <= {wire.HELD_PAST_DEADLINE, wire.HELD_NO_COMMAND}
-    assert wire.HELD_PAST_DEADLINE in reasons  # a held-back command came before the tick
+    # every step held past its deadline had its own command rejected as late (one each)
     late = re.search(r"by reason: [^)]*late (\d+)", out)
     assert late and int(late.group(1)) >= reasons.count(wire.HELD_PAST_DEADLINE), out
+    # the relay sent every held-back command it took (all but, perhaps, the last step's, which
+    # may come after the plant finished); each reached a plant that no longer waited for it
+    relayed = re.search(r"delayed (\d+)", relay_out)
+    assert relayed and len(held_back) - 1 <= int(relayed.group(1)) <= len(held_back), relay_out
+    assert int(late.group(1)) >= int(relayed.group(1)) - 1, (out, relay_out)
 
 
 @pytest.fixture(scope="module")
 def lockstep_bag(tmp_path_factory: pytest.TempPathFactory) -> Tuple[Path, str]:
     """Run lockstep with a relay that drops the commands of steps 9, 19, 29, 39."""
     tmp = tmp_path_factory.mktemp("applied_lockstep")
-    return run_with_relay(tmp, LS_STEPS, ["drop"], ["-p", f"command_timeout:={LS_TIMEOUT_S}"])
+    bag, out, _ = run_with_relay(tmp, LS_STEPS, ["drop"],
+                                 ["-p", f"command_timeout:={LS_TIMEOUT_S}"])
+    return bag, out
 
 
 def test_lockstep_dropped_commands_are_held_and_counted_alike(

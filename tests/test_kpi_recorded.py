@@ -96,9 +96,8 @@ def write_bag(folder: Path, steps: List[Dict], applied_topic: bool = True) -> Pa
             continue
         controller_answers(s)
         plant_applies(s)
-    last = steps[-1]["k"] + 1
-    plant_shows(last)  # the plant's next step: it tells the last step's fate
-    if late is not None:
+    if late is not None:  # the last step's late answer, after the plant's next step
+        plant_shows(steps[-1]["k"] + 1)
         controller_answers(late)
     w.close()
     return folder

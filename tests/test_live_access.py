@@ -22,6 +22,7 @@ from typing import Iterator, List, Tuple
 
 import pytest
 import websockets
+import websockets.exceptions
 from rosutil import Process, fresh_domain_id, ros_env
 
 from deepc_ros.nodes import live_node

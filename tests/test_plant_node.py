@@ -25,7 +25,11 @@ def test_lockstep_without_controller_holds_and_counts(tmp_path: Path) -> None:
 
 
 def test_sigterm_stops_plant_and_controller_cleanly(tmp_path: Path) -> None:
-    env = ros_env(fresh_domain_id())
+    from rclpy.node import Node as rclpy_node
+    from rosutil import ros_context
+
+    domain = fresh_domain_id()
+    env = ros_env(domain)
     with NodeProcess("deepc_ros.nodes.plant_node",
                      ["-p", "n_steps:=100000", "-p", "wait_for_controller:=false",
                       "-p", "command_timeout:=0.05", "-p", "startup_delay:=0.0"],
@@ -35,9 +39,28 @@ def test_sigterm_stops_plant_and_controller_cleanly(tmp_path: Path) -> None:
         # Started without waiting for the controller: its steps either time out or get answers.
         wait_for(lambda: plant.stderr.count("holding") >= 1 or not plant.alive(), 20,
                  "the plant to run")
-        # and the controller in its loop (the signal then stops it, not its start-up)
-        wait_for(lambda: "active: answering from step" in controller.stderr
-                 or not controller.alive(), 20, "the controller to answer")
+        # and the controller in its loop (the signal then stops it, not its start-up): a
+        # status of its comes in
+        with ros_context(domain) as context:
+            from deepc_ros_interfaces.msg import ControllerStatus
+            from rclpy.executors import SingleThreadedExecutor
+
+            from deepc_ros import wire
+            from deepc_ros.nodes.common import loop_qos
+
+            listener = rclpy_node("plant_test_listener", context=context)
+            statuses = []
+            listener.create_subscription(ControllerStatus, wire.STATUS, statuses.append,
+                                         loop_qos(wire.LOOP_QOS_DEPTH))
+            executor = SingleThreadedExecutor(context=context)
+            executor.add_node(listener)
+            try:
+                wait_for(lambda: executor.spin_once(timeout_sec=0.05) or statuses
+                         or not controller.alive(), 60, "a status of the controller")
+            finally:
+                executor.shutdown()
+                listener.destroy_node()
+        assert controller.alive(), controller.stderr
         assert plant.stop(signal.SIGTERM) == 1  # stopped before its last step
         assert controller.stop(signal.SIGTERM) == 0
         plant_out = plant.stdout_path.read_text()
@@ -109,5 +132,61 @@ def test_a_publisher_whose_node_name_has_not_come_is_asked_again() -> None:
             graph[0] = endpoint(1, "controller")  # the name has come
             assert not node._is_foreign(info(1))
             assert node._is_foreign(info(2)) and not node._is_foreign(info(1))
+        finally:
+            node.destroy_node()
+
+
+def test_realtime_reasons_for_a_held_step_follow_the_deadline_and_the_tick(
+        monkeypatch) -> None:
+    """Realtime, with the plant's clock in the test's hand: why a step was held.
+
+    Each step is published, a command (or none) comes at a chosen time after it, then the tick
+    runs: a command within ``command_deadline`` is applied; the step's own command after the
+    deadline (before the tick) holds the step as ``past_deadline``; no command by the tick holds
+    it as ``no_command``. The process test with a relay (tests/test_applied_input.py) shows the
+    same records on ROS, whichever of the two its load gives a late command.
+    """
+    from types import SimpleNamespace
+
+    from deepc_ros_interfaces.msg import HeatingCommand
+    from rclpy.parameter import Parameter
+    from rosutil import ros_context
+
+    from deepc_ros import wire
+    from deepc_ros.nodes import plant_node
+
+    now = [1000.0]
+    monkeypatch.setattr(plant_node, "time", SimpleNamespace(monotonic=lambda: now[0]))
+    with ros_context(fresh_domain_id()) as context:
+        node = PlantNode(context=context, parameter_overrides=[
+            Parameter("timing", value="realtime"), Parameter("seconds_per_step", value=0.3),
+            Parameter("command_deadline", value=0.1), Parameter("controller_name", value=""),
+            Parameter("n_steps", value=10)])
+        try:
+            records = []
+            node.publish_applied = lambda k, p, reason: records.append((k, p, reason))
+
+            def command(k: int, power: float) -> HeatingCommand:
+                msg = HeatingCommand()
+                msg.header.stamp.sec, msg.header.stamp.nanosec = wire.step_stamp(k)
+                msg.step, msg.power_w = k, power
+                return msg
+
+            node.publish_next()  # step 0 out at t = 1000.0
+            for k, (after_s, power) in enumerate([(0.05, 100.0), (0.2, 200.0), (None, 0.0),
+                                                  (0.099, 400.0), (0.101, 500.0)]):
+                start = now[0]
+                if after_s is not None:
+                    now[0] = start + after_s
+                    node._on_command(command(k, power), {})
+                now[0] = start + 0.3
+                node._tick()  # applies step k, publishes step k + 1
+            assert [r[0] for r in records] == [0, 1, 2, 3, 4]
+            assert records[0][2] == wire.APPLIED_COMMAND and records[0][1] == 100.0
+            assert records[1][2] == wire.HELD_PAST_DEADLINE and records[1][1] == 100.0
+            assert records[2][2] == wire.HELD_NO_COMMAND and records[2][1] == 100.0
+            assert records[3][2] == wire.APPLIED_COMMAND and records[3][1] == 400.0
+            assert records[4][2] == wire.HELD_PAST_DEADLINE and records[4][1] == 400.0
+            assert node.held == 3 and node.gate.rejected["late"] == 2
         finally:
             node.destroy_node()
