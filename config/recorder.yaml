@@ -20,6 +20,6 @@
     # s between two reads of every topic's queue (taken in batches: no executor wake-up per
     # message; doubling while nothing arrives, up to 8 x); 0: a callback per message
     poll_period: 0.02
-    # s of discovery before the bag is created; another node of this name: exit 3 (0: no
-    # check)
-    collision_check: 1.0
+    # s, at most, of discovery before the bag is created (a node's name can take over 2 s to
+    # be seen); another node of this name seen meanwhile: exit 3 at once (0: no check)
+    collision_check: 5.0

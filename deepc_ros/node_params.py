@@ -591,8 +591,9 @@ class RecorderNodeParams:
     poll_period: float = 0.02
     """s between two reads of every topic's queue (taken in batches: no executor wake-up per
     message; doubling while nothing arrives, up to 8 x); 0: a callback per message"""
-    collision_check: float = 1.0
-    """s of discovery before the bag is created; another node of this name: exit 3 (0: no check)"""
+    collision_check: float = 5.0
+    """s, at most, of discovery before the bag is created (a node's name can take over 2 s to be
+    seen); another node of this name seen meanwhile: exit 3 at once (0: no check)"""
 
     def __post_init__(self) -> None:
         _check_at_least(self, 0.0, "discovery_period", "flush_interval", "drain_timeout", unit=" s",

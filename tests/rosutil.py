@@ -129,10 +129,18 @@ class NodeProcess(Process):
 
 def start_recorder(out: Path, topics: Optional[List[str]], env: Dict[str, str], log_dir: Path,
                    extra: Optional[List[str]] = None) -> NodeProcess:
+    """A recorder of ``topics`` (None: all) into ``out``.
+
+    Its name check (``collision_check``, up to 5 s of discovery alone) is off unless ``extra``
+    sets it: each test has its own domain ids (tools/process.fresh_domain_id).
+    """
     args = ["-p", f"out:={out}"]
     if topics is not None:
         args += ["-p", f"topics:=[{','.join(topics)}]"]
-    return NodeProcess("deepc_ros.nodes.recorder_node", args + list(extra or []), env, log_dir)
+    extra = list(extra or [])
+    if not any("collision_check" in a for a in extra):
+        extra += ["-p", "collision_check:=0.0"]
+    return NodeProcess("deepc_ros.nodes.recorder_node", args + extra, env, log_dir)
 
 
 def spin_until_signalled(node: "object") -> "object":

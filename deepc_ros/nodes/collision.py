@@ -19,8 +19,9 @@ jumps and restarts its history, each plant takes whichever command comes, and bo
   its participant's GUID prefix. The watch's subscription is in a callback group no executor
   waits on; a timer reads its latest samples twice a second, so the node's own messages cost
   no executor wake-up per step.
-* The recorder publishes nothing: it waits ``collision_check`` s for discovery before it creates
-  its bag and refuses to start if the graph already holds a node of its fully qualified name.
+* The recorder publishes nothing: before it creates its bag it watches the graph for up to
+  ``collision_check`` s and refuses to start as soon as a node of its fully qualified name shows
+  up in it.
   Two recorders of different names recording one loop are legitimate.
 """
 from __future__ import annotations
@@ -104,17 +105,24 @@ def _domain() -> str:
     return os.environ.get("ROS_DOMAIN_ID", "0")
 
 
+#: s between two looks at the graph while :func:`check_names` waits for discovery.
+CHECK_POLL_S = 0.05
+
+
 def check_names(node: Node, wait_s: float) -> None:
     """Raise :class:`Collision` if another node has this node's fully qualified name.
 
-    The check waits ``wait_s`` s for discovery first.
+    The graph is looked at every :data:`CHECK_POLL_S` s for up to ``wait_s`` s: another node of
+    the name ends the wait as soon as it shows up; a node alone waits all of it. Discovery of a
+    node's name on one host takes from a few tens of ms to more than 2 s (Fast DDS, localhost),
+    so ``wait_s`` bounds how late another run may be seen (the recorder's default: 5 s).
 
     Parameters
     ----------
     node : Node
         The node (its graph is discovered in the background; no spinning needed).
     wait_s : float
-        Seconds to wait; 0 checks nothing.
+        Seconds to wait at most; 0 checks nothing.
 
     Raises
     ------
@@ -123,12 +131,15 @@ def check_names(node: Node, wait_s: float) -> None:
     """
     if wait_s <= 0:
         return
-    time.sleep(wait_s)
-    if same_name_nodes(node) > 0:
-        raise Collision(
-            f"another node {node.get_fully_qualified_name()} is already on ROS_DOMAIN_ID "
-            f"{_domain()} (another run on this domain?); nothing was started: pick another "
-            "ROS_DOMAIN_ID, namespace or node name")
+    end = time.monotonic() + wait_s
+    while same_name_nodes(node) == 0:
+        if time.monotonic() >= end:
+            return
+        time.sleep(min(CHECK_POLL_S, max(0.0, end - time.monotonic())))
+    raise Collision(
+        f"another node {node.get_fully_qualified_name()} is already on ROS_DOMAIN_ID "
+        f"{_domain()} (another run on this domain?); nothing was started: pick another "
+        "ROS_DOMAIN_ID, namespace or node name")
 
 
 class CollisionWatch:
