@@ -2,8 +2,10 @@
 # SPDX-License-Identifier: BSD-3-Clause
 """The benchmark command runs (quick mode) and writes every section with finite numbers.
 
-No timing is asserted here: the figures are measured by ``scripts/bench.sh`` and judged in
-bench/results.md; this test only checks that the command works and its output is complete.
+No timing bound is asserted here: the figures are measured by ``scripts/bench.sh`` and judged in
+bench/results.md. This test checks that the command works, its output is complete, and the
+figures keep their relations: each ratio is of the same run's figures, a median is at most its
+p95, the loop with the recorder costs more CPU per step and is not faster than the loop without.
 """
 from __future__ import annotations
 
@@ -69,10 +71,22 @@ def test_quick_bench_has_each_figure_of_the_issue(quick_results) -> None:
             fig = st["condensed"][m][key]
             assert (fig["min"] <= fig["median"] <= fig["max"]
                     and len(fig["runs"]) == res["steps"]["reps"])
+    reps = st["reps"]
+    for m in methods:  # per run: median <= p95 <= max of the same steps
+        for i in range(reps):
+            c = st["condensed"][m]
+            assert 0 < c["median_ms"]["runs"][i] <= c["p95_ms"]["runs"][i] <= c["max_ms"]["runs"][i]
     for m in ("op", "bl", "iv"):  # ARX has no lifted form
         assert st["lifted"][m]["median_ms"]["median"] > 0
-        assert st["condensed_over_lifted"][m]["median"]["median"] > 0
-    assert st["slowest_over_fastest_median"]["median"] >= 1.0
+        for i in range(reps):  # the ratio is of the same run's figures (same window)
+            assert st["condensed_over_lifted"][m]["median"]["runs"][i] == pytest.approx(
+                st["condensed_window"][m]["median_ms"]["runs"][i]
+                / st["lifted"][m]["median_ms"]["runs"][i], rel=1e-12)
+    for i in range(reps):
+        medians = [st["condensed"][m]["median_ms"]["runs"][i] for m in methods]
+        assert st["slowest_over_fastest_median"]["runs"][i] == pytest.approx(
+            max(medians) / min(medians), rel=1e-12)
+    assert st["slowest_over_fastest_median"]["min"] >= 1.0
     bl = res["baseline"]
     for fam, names in (("op", ("op_param", "op_rebuilt")), ("reg", ("reg_param", "reg_rebuilt"))):
         for name in names:
@@ -86,6 +100,11 @@ def test_quick_bench_has_each_figure_of_the_issue(quick_results) -> None:
         for m in methods:
             assert sw[str(T)][m]["build_s"]["median"] > 0
     assert set(sw["ratio_median_tmax_over_tmin"]) == set(methods)
+    for m in methods:
+        for i, r in enumerate(sw["ratio_median_tmax_over_tmin"][m]["runs"]):
+            assert r == pytest.approx(sw[str(max(sw["T"]))][m]["median_ms"]["runs"][i]
+                                      / sw[str(min(sw["T"]))][m]["median_ms"]["runs"][i],
+                                      rel=1e-12)
     assert res["study"]["wall_s"]["median"] > 0 and res["study"]["peak_rss_mb"]["median"] > 0
     se = res["season"]
     assert se["days"] == 3 and se["runs"] == 8 * se["seeds"]  # quick: a shortened season
@@ -174,6 +193,13 @@ def test_quick_middleware_section_has_every_figure(quick_middleware) -> None:
                     lp["steps_per_s"]["runs"][i] / rate)
         assert all(cpu[p]["median"] > 0 for p in procs) and lp["steps_per_s"]["median"] > 0
         assert ("steps_per_s_bag" in lp) == (layout == "recorder")
+    # The recorder takes every message too: the loop with it costs more CPU per step (the
+    # recorder's own, about as much as plant and controller together) and is not faster.
+    loops = mw["loops"]["current"]
+    assert (loops["recorder"]["cpu_ms_per_step"]["total"]["median"]
+            > loops["no_recorder"]["cpu_ms_per_step"]["total"]["median"])
+    assert (loops["recorder"]["steps_per_s"]["median"]
+            <= loops["no_recorder"]["steps_per_s"]["median"])
     assert {t["figure"] for t in res["targets"]} == {
         "ROS 2 lockstep loop with recorder, closed-loop steps/s (middleware section)",
         "loop with recorder / float64 ping-pong round trips/s, same run",

@@ -228,12 +228,10 @@ def test_cli_montecarlo_writes_intervals_verdicts_and_figures(tmp_path):
     assert main(argv) == 0
     kpi = json.loads((out / "kpi.json").read_text())
     assert {f["finding"] for f in kpi["findings"]} == set(FINDINGS)
-    # The written verdicts are the rules (tested one by one above) applied to the written runs.
-    mc = MonteCarloConfig(seeds=2, offset_seeds=1, robust_seeds=1, robust_days=0.1, lifted_seeds=1,
-                          lifted_steps=2)
-    again = verdicts(Results(kpi["runs"], mc.confidence), StudyConfig(days=3), mc)
-    assert [(f["finding"], f["scenario"], f["verdict"]) for f in kpi["findings"]] == \
-        [(f["finding"], f["scenario"], f["verdict"]) for f in again]
+    # The written verdicts of two findings, worked out here from the written runs by hand
+    # (paired differences by seed, the Student-t interval with scipy's quantile), not by the
+    # study's functions; the rules themselves are tested one by one on hand-made runs above.
+    _check_rmse_verdicts_by_hand(kpi)
     main_t = kpi["summary"]["main"]["with_gains"]
     for m in ("arx", "op", "bl", "iv"):
         assert main_t[m]["rmse"]["n"] == 2 and main_t[m]["rmse"]["lo"] < main_t[m]["rmse"]["hi"]
@@ -250,6 +248,46 @@ def test_cli_montecarlo_writes_intervals_verdicts_and_figures(tmp_path):
         assert f"({name}.png)" in report
     assert kpi["n_runs"] == len(kpi["runs"]) and all(r["kpi"]["fallbacks"] == 0
                                                      for r in kpi["runs"])
+
+
+def _paired_by_hand(runs: list, scenario: str, a: str, b: str, key: str) -> tuple[float, float]:
+    """The 95 % interval of KPI_a - KPI_b over the seeds both have (main experiment)."""
+    from scipy import stats
+
+    def by_seed(label: str) -> dict:
+        return {r["seed"]: r["kpi"][key] for r in runs
+                if r["experiment"] == "main" and r["variant"] == scenario and r["label"] == label}
+
+    ka, kb = by_seed(a), by_seed(b)
+    d = [ka[s] - kb[s] for s in sorted(set(ka) & set(kb))]
+    n = len(d)
+    mean = sum(d) / n
+    sd = math.sqrt(sum((x - mean) ** 2 for x in d) / (n - 1))
+    h = float(stats.t.ppf(0.975, n - 1)) * sd / math.sqrt(n)
+    return mean - h, mean + h
+
+
+def _check_rmse_verdicts_by_hand(kpi: dict) -> None:
+    """ARX-best-RMSE and OP-IV-identical verdicts of a written study, recomputed by hand."""
+    runs = kpi["runs"]
+    found = {(f["finding"], f["scenario"]): f["verdict"] for f in kpi["findings"]}
+    scenarios = sorted({r["variant"] for r in runs if r["experiment"] == "main"})
+    assert scenarios, runs[:1]
+    for sc in scenarios:
+        # ARX best: RMSE_m - RMSE_ARX > 0 for every DeePC variant (interval above 0)
+        ci = {m: _paired_by_hand(runs, sc, m, "arx", "rmse") for m in ("op", "bl", "iv")}
+        want = ("reproduced" if all(lo > 0 for lo, _ in ci.values())
+                else "not reproduced" if any(hi < 0 for _, hi in ci.values())
+                else "inconclusive")
+        assert found[("ARX-MPC has the smallest tracking RMSE", sc)] == want, (sc, ci)
+        # OP and IV: the interval of RMSE_OP - RMSE_IV within +-op_iv_rel of IV's mean RMSE
+        iv = [r["kpi"]["rmse"] for r in runs
+              if r["experiment"] == "main" and r["variant"] == sc and r["label"] == "iv"]
+        margin = MonteCarloConfig().op_iv_rel * sum(iv) / len(iv)
+        lo, hi = _paired_by_hand(runs, sc, "op", "iv", "rmse")
+        want = ("reproduced" if -margin < lo and hi < margin
+                else "not reproduced" if lo > margin or hi < -margin else "inconclusive")
+        assert found[("OP and IV DeePC are nearly identical", sc)] == want, (sc, lo, hi, margin)
 
 
 def test_cli_rejects_bad_montecarlo_values(capsys):
