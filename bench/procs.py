@@ -101,9 +101,10 @@ def ros_once(ident: int, days: int, tmp: Path, schedule: str = "arx,op,bl,iv") -
     bag = tmp / "bag"
     children: Dict[str, Process] = {}
     try:
+        # (the bench's own domain: the recorder's name check, up to 5 s alone, is off)
         children["recorder"] = start("recorder", [
             executable("recorder_node"), "--ros-args", "--params-file", str(cfg / "recorder.yaml"),
-            "-p", f"out:={bag}"], env, tmp)
+            "-p", f"out:={bag}", "-p", "collision_check:=0.0"], env, tmp)
         first = schedule.split(",")[0] if schedule else "arx"
         children["controller"] = start("controller", [
             executable("controller_node"), "--ros-args", "--params-file",

@@ -391,9 +391,10 @@ def scaling_once(n: int, layout: str, ident: int, closed_steps: int, tmp: Path,
         # Start-up: every node up and idle; then the recorder, until it has subscribed to every
         # loop topic (started last: see the module docstring); then the gate.
         _settle_all(procs, timeout=300.0)
+        # (the bench's own domain: the recorder's name check, up to 5 s alone, is off)
         recorder = sampler.add(Proc("recorder", "recorder", [
             executable("recorder_node"), "--ros-args", "--params-file", str(cfg / "recorder.yaml"),
-            "-p", f"out:={bag}"], env, tmp))
+            "-p", f"out:={bag}", "-p", "collision_check:=0.0"], env, tmp))
         procs.append(recorder)
         if os.environ.get("BENCH_SCALING_RECORDER_NICE"):  # an experiment: favour the recorder
             with open(f"/proc/{recorder.pid}/autogroup", "w") as f:  # its session's CPU weight

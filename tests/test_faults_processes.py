@@ -29,7 +29,8 @@ import pytest
 from deepc_ros_interfaces.msg import ControllerStatus, HeatingCommand, Plan
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
-from rosutil import NodeProcess, fresh_domain_id, ros_context, ros_env, start_recorder, wait_for
+from rosutil import (NodeProcess, fresh_domain_id, metadata_counts, ros_context, ros_env,
+                     start_recorder, wait_for)
 from std_msgs.msg import String
 
 from deepc_ros import wire
@@ -354,7 +355,7 @@ def test_recorder_refuses_an_output_folder_it_cannot_write(tmp_path: Path) -> No
 def _assert_recorder_refuses(out: Path, reason: str, env: Dict[str, str]) -> None:
     proc = subprocess.run(
         [sys.executable, "-m", "deepc_ros.nodes.recorder_node", "--ros-args",
-         "-p", f"out:={out}"], env=env, capture_output=True, text=True, timeout=WAIT_S)
+         "-p", f"out:={out}", "-p", "collision_check:=0.0"], env=env, capture_output=True, text=True, timeout=WAIT_S)
     assert proc.returncode == 2, proc.stderr
     assert f"recorder: {out}: cannot create the bag folder: {reason}" in proc.stderr
     assert "Traceback" not in proc.stderr
@@ -397,15 +398,14 @@ def test_recorder_disk_full_reports_exits_nonzero_and_leaves_a_readable_bag(
         def preexec() -> None:  # the file-size limit instead of a small disk
             resource.setrlimit(resource.RLIMIT_FSIZE, (1 << 20, 1 << 20))
     out = disk / "bag"
-    mcap = out / "bag_0.mcap"  # (BagWriter: <folder name>_0.mcap)
     topic = "/deepc_test/big"
     payload = "x" * 1000  # ~1 kB a message: about a thousand fill the disk, over several flushes
-    # Flow control on what the recorder has written: the publisher's and the recorder's
-    # histories are 1000 messages deep, so a recorder that fell further behind (a busy machine)
-    # would lose messages, and the "in order, nothing missing" prefix below could not hold.
-    # Lower bound of the messages in the file: its size over (record + chunk overhead).
+    # Flow control on what the recorder has flushed (what metadata.yaml counts): at most
+    # in_flight_max (about 330 kB) beyond it, so the 1 MiB fill up over several flushes whatever
+    # the machine's speed (the bag keeps what was complete at its last flush: one that filled
+    # before its first flush would keep nothing), and the publisher's and the recorder's
+    # histories (1000 messages) never overflow.
     in_flight_max = 300
-    bytes_per_message = 1100
     try:
         with ros_context(domain) as context:
             node = Node("disk_full_publisher", context=context)
@@ -415,14 +415,12 @@ def test_recorder_disk_full_reports_exits_nonzero_and_leaves_a_readable_bag(
                 log_err = open(tmp_path / "rec.err", "wb")
                 rec = subprocess.Popen(
                     [sys.executable, "-m", "deepc_ros.nodes.recorder_node", "--ros-args",
-                     "-p", f"out:={out}", "-p", f"topics:=[{topic}]", "-p", "chunk_size:=16384"],
+                     "-p", f"out:={out}", "-p", f"topics:=[{topic}]", "-p", "chunk_size:=16384",
+                     "-p", "collision_check:=0.0"],
                     env=env, stdout=log_out, stderr=log_err, preexec_fn=preexec)
 
-                def on_disk() -> int:
-                    try:
-                        return mcap.stat().st_size // bytes_per_message
-                    except OSError:
-                        return 0
+                def flushed() -> int:
+                    return (metadata_counts(out) or {}).get(topic, 0)
                 try:
                     wait_for(lambda: rec.poll() is not None or pub.get_subscription_count() > 0,
                              WAIT_S, "the recorder to subscribe")
@@ -430,9 +428,9 @@ def test_recorder_disk_full_reports_exits_nonzero_and_leaves_a_readable_bag(
                     deadline = time.monotonic() + PROCESS_BUDGET_S
                     while rec.poll() is None:
                         assert time.monotonic() < deadline, "the recorder never hit the limit"
-                        # the recorder's file grows (or it stops) before more go out
-                        wait_for(lambda: sent - on_disk() < in_flight_max or rec.poll() is not None,
-                                 WAIT_S, "the recorder's file to grow", interval=0.01)
+                        # the recorder flushes (or it stops) before more go out
+                        wait_for(lambda: sent - flushed() < in_flight_max or rec.poll() is not None,
+                                 WAIT_S, "the recorder to flush", interval=0.01)
                         if rec.poll() is None:
                             pub.publish(String(data=f"{sent:06d}{payload}"))
                             sent += 1

@@ -1,6 +1,6 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""The suite's skip policy (tests/conftest.py): under ``CI=true`` only the allowed skips pass.
+"""The suite's skip and retry policy: under ``CI=true`` only the allowed skips pass; no reruns.
 
 A small test module of skips is run by pytest in a subprocess with this suite's conftest as a
 plugin: once as CI (``CI=true``), once as a developer's run. A skip for a missing dependency,
@@ -99,3 +99,10 @@ def test_a_needs_root_skip_fails_a_run_as_root(tmp_path: Path) -> None:
     assert got.returncode == (int(pytest.ExitCode.TESTS_FAILED) if root else 0), \
         got.stdout + got.stderr
     assert ("skips this machine should not need" in got.stdout) == root, got.stdout
+
+
+def test_no_rerun_or_repeat_plugin_is_loaded(pytestconfig: pytest.Config) -> None:
+    """colcon-core brings pytest-rerunfailures and pytest-repeat; setup.cfg keeps them unloaded."""
+    pm = pytestconfig.pluginmanager
+    assert not pm.has_plugin("rerunfailures") and not pm.has_plugin("repeat")
+    assert not pytestconfig.getoption("reruns", None)
