@@ -63,8 +63,10 @@ def test_each_printed_coefficient(name, idx):
 
 
 def _zone_gains(A: np.ndarray, B: np.ndarray, E: np.ndarray, C: np.ndarray) -> np.ndarray:
-    """C (I - A)^-1 [B E]: the zone temperature's steady-state gains (heating, ambient, solar,
-    internal gains)."""
+    """The zone temperature's steady-state gains C (I - A)^-1 [B E].
+
+    In the order heating, ambient, solar, internal gains.
+    """
     M = np.linalg.inv(np.eye(3) - A)
     return C @ M @ np.column_stack([B, E])
 

@@ -355,7 +355,8 @@ def test_recorder_refuses_an_output_folder_it_cannot_write(tmp_path: Path) -> No
 def _assert_recorder_refuses(out: Path, reason: str, env: Dict[str, str]) -> None:
     proc = subprocess.run(
         [sys.executable, "-m", "deepc_ros.nodes.recorder_node", "--ros-args",
-         "-p", f"out:={out}", "-p", "collision_check:=0.0"], env=env, capture_output=True, text=True, timeout=WAIT_S)
+         "-p", f"out:={out}", "-p", "collision_check:=0.0"], env=env, capture_output=True,
+        text=True, timeout=WAIT_S)
     assert proc.returncode == 2, proc.stderr
     assert f"recorder: {out}: cannot create the bag folder: {reason}" in proc.stderr
     assert "Traceback" not in proc.stderr
@@ -387,7 +388,7 @@ def test_recorder_disk_full_reports_exits_nonzero_and_leaves_a_readable_bag(
     env = ros_env(domain)
     disk = tmp_path / "disk"
     mounted = limit == "tmpfs"
-    preexec = None
+    preexec: Optional[Callable[[], None]] = None
     if mounted:
         why_not = _tmpfs_unavailable(disk, "size=1m")
         if why_not:
@@ -395,8 +396,9 @@ def test_recorder_disk_full_reports_exits_nonzero_and_leaves_a_readable_bag(
     else:
         disk.mkdir()
 
-        def preexec() -> None:  # the file-size limit instead of a small disk
+        def file_size_limit() -> None:  # the file-size limit instead of a small disk
             resource.setrlimit(resource.RLIMIT_FSIZE, (1 << 20, 1 << 20))
+        preexec = file_size_limit
     out = disk / "bag"
     topic = "/deepc_test/big"
     payload = "x" * 1000  # ~1 kB a message: about a thousand fill the disk, over several flushes

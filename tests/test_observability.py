@@ -11,7 +11,6 @@ from __future__ import annotations
 import re
 import signal
 import threading
-import time
 from pathlib import Path
 from typing import Dict, List, Optional, Tuple
 
@@ -46,7 +45,7 @@ def thread_states(pid: int) -> List[str]:
 
 
 def stopped(proc: NodeProcess) -> bool:
-    """Whether every thread of ``proc`` is stopped (SIGSTOP took effect: it takes nothing)."""
+    """Tell whether every thread of ``proc`` is stopped: SIGSTOP took effect, it takes nothing."""
     return all(state in "Tt" for state in thread_states(proc.proc.pid))
 
 

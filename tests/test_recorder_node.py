@@ -132,7 +132,7 @@ def test_sigint_bag_has_exactly_what_was_published(tmp_path: Path, poll_period: 
     # Log time is the receive time, publish time the DDS source timestamp: the publication
     # happened inside its publish() call, and it was received after that and before the bag
     # had counted it.
-    index = {name: 0 for name in topics}
+    index = dict.fromkeys(topics, 0)
     for message, _ in decoded:
         i = index[message.topic]
         index[message.topic] += 1

@@ -57,6 +57,7 @@ class _Watch:
         base = season.BuildingPlant
 
         class WatchedPlant(base):
+
             def __init__(self, *args, **kwargs) -> None:
                 super().__init__(*args, **kwargs)
                 watch.plants.append(self)

@@ -20,7 +20,7 @@ import pytest
 
 TESTS = Path(__file__).resolve().parent
 
-MODULE = '''
+MODULE = """
 import pytest
 
 def test_a_missing_package():
@@ -34,28 +34,29 @@ def test_a_source_archive():
 
 def test_that_runs():
     assert True
-'''
-WHOLE_MODULE = '''
+"""
+WHOLE_MODULE = """
 import pytest
 
 pytest.skip("pvlib is not installed", allow_module_level=True)
 
 def test_never():
     assert False
-'''
-ALLOWED_ONLY = '''
+"""
+ALLOWED_ONLY = """
 import pytest
 
 def test_a_source_archive():
     pytest.skip("not a git checkout (fatal: not a git repository)")
-'''
+"""
 
 
-def _pytest(tmp_path: Path, files: Dict[str, str], ci: Optional[str]) -> subprocess.CompletedProcess:
+def _pytest(tmp_path: Path, files: Dict[str, str],
+            ci: Optional[str]) -> subprocess.CompletedProcess:
     for name, text in files.items():
         (tmp_path / name).write_text(text)
-    env = {k: v for k, v in os.environ.items() if k not in ("CI", "PYTEST_XDIST_WORKER",
-                                                             "PYTEST_ADDOPTS")}
+    drop = ("CI", "PYTEST_XDIST_WORKER", "PYTEST_ADDOPTS")
+    env = {k: v for k, v in os.environ.items() if k not in drop}
     if ci is not None:
         env["CI"] = ci
     env["PYTHONPATH"] = os.pathsep.join([str(TESTS), env.get("PYTHONPATH", "")])

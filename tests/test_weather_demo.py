@@ -15,7 +15,6 @@ from pathlib import Path
 
 import numpy as np
 import pvlib  # noqa: F401 - a runtime dependency (requirements.txt): missing, the module fails
-import pytest
 from lockstep import ROOT
 from rosutil import fresh_domain_id, ros_env
 
