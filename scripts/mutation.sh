@@ -5,7 +5,8 @@
 # requirements-dev.txt, configured in setup.cfg [mutmut]) mutates deepc_ros/metrics.py,
 # deepc_ros/sim/building.py and the KPI functions of deepc_ros/bags/kpi.py (not its tables,
 # plots and command line) and runs the fast test selection of setup.cfg against each mutant.
-# Prints the score and every surviving mutant; exits 1 below the target.
+# Prints the score and every surviving mutant, writes them with their diffs to docs/mutation.md;
+# exits 1 below the target.
 #   bash scripts/mutation.sh [--target PERCENT] [--max-children N]
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/_venv.sh"
@@ -28,4 +29,5 @@ PATTERNS=("deepc_ros.metrics.*" "deepc_ros.sim.building.*")
 for f in "${KPI_FUNCTIONS[@]}"; do PATTERNS+=("deepc_ros.bags.kpi.x_${f}__mutmut_*"); done
 rm -rf mutants
 "$VENV/bin/mutmut" run --max-children "$CHILDREN" "${PATTERNS[@]}" >/dev/null
-"$VENV/bin/python" tools/mutation_score.py --target "$TARGET" "${PATTERNS[@]}"
+"$VENV/bin/python" tools/mutation_score.py --target "$TARGET" --markdown docs/mutation.md \
+  "${PATTERNS[@]}"
