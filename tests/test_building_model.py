@@ -110,6 +110,19 @@ def test_random_parts_are_their_definitions() -> None:
     assert ((cfg.cloud_day_min <= cloud_day) & (cloud_day <= 1.0)).all()
 
 
+def test_profile_edges() -> None:
+    """No steps: an empty profile; the gains are in by default; strong cloud noise: solar >= 0."""
+    assert building.disturbance_profile(0, WeatherConfig(), seed=1).shape == (0, 3)
+    w = building.disturbance_profile(300, PLAIN, seed=3)
+    np.testing.assert_array_equal(w[:, 2], internal_gains(300, PLAIN, True))
+    cloudy = replace(WeatherConfig(), cloud_fast_std=2.0)
+    sol = building.disturbance_profile(3 * 144, cloudy, seed=2)[:, 1]
+    assert sol.min() == 0.0 and sol.max() <= cloudy.solar_peak
+    hod = (np.arange(3 * 144) / PER_HOUR) % 24.0
+    daylight = (hod > cloudy.sunrise_hour) & (hod < cloudy.sunset_hour)
+    assert (sol[daylight] == 0.0).any() and (sol[daylight] > 0.0).any()  # clipped, not negative
+
+
 def test_a_longer_profile_starts_with_the_shorter_one() -> None:
     cfg = WeatherConfig()
     short = building.disturbance_profile(200, cfg, seed=5)
@@ -122,9 +135,10 @@ def test_ar1_edge_cases() -> None:
     rng = np.random.default_rng(0)
     assert building._ar1(rng, 5, 0.0, 10.0).tolist() == [0.0] * 5
     assert building._ar1(rng, 0, 1.0, 10.0).size == 0
-    got = building._ar1(np.random.default_rng(4), 50, 2.0, 6.0)
-    np.testing.assert_allclose(got, _ar1_by_hand(np.random.default_rng(4), 50, 2.0, 6.0),
-                               rtol=0, atol=1e-12)
+    for std, tau in ((2.0, 6.0), (1.0, 6.0), (1.0, 0.5)):  # (a correlation under one step too)
+        got = building._ar1(np.random.default_rng(4), 50, std, tau)
+        np.testing.assert_allclose(got, _ar1_by_hand(np.random.default_rng(4), 50, std, tau),
+                                   rtol=0, atol=1e-12)
     # stationary: a long run has the marginal spread (100 000 samples, correlation 6 steps)
     long = building._ar1(np.random.default_rng(9), 100_000, 2.0, 6.0)
     assert long.std() == pytest.approx(2.0, rel=0.05)
@@ -143,10 +157,11 @@ def test_measurement_noise_is_the_seeded_uniform_draw() -> None:
 
 def test_plant_state_observation_and_step_by_hand() -> None:
     cfg = PlantConfig(initial_input=250.0, size=2.0, noise_amplitude=0.05)
-    plant = building.BuildingPlant(cfg, n_steps=3, horizon=4)
-    # disturbances for every step and the last forecast: 3 + 4 + 1 rows
-    assert plant.w.shape == (8, 3) and plant.noise.shape == (8,)
-    np.testing.assert_array_equal(plant.noise, building.measurement_noise(8, 0.05, cfg.seed))
+    assert building.BuildingPlant(cfg, n_steps=3).w.shape == (3 + 48 + 1, 3)  # horizon 48
+    plant = building.BuildingPlant(cfg, n_steps=10, horizon=4)
+    # disturbances for every step and the last forecast: 10 + 4 + 1 rows
+    assert plant.w.shape == (15, 3) and plant.noise.shape == (15,)
+    np.testing.assert_array_equal(plant.noise, building.measurement_noise(15, 0.05, cfg.seed))
     # step 0 at the equilibrium of the initial input, the zone twice as large: B / 2
     x0 = np.linalg.solve(np.eye(3) - building.A, building.B * 250.0 / 2 + building.E @ plant.w[0])
     np.testing.assert_allclose(plant.x, x0, rtol=1e-12, atol=0)
@@ -166,10 +181,12 @@ def test_plant_state_observation_and_step_by_hand() -> None:
     obs = plant.observe()
     assert obs.k == 1 and obs.y_measured == pytest.approx(x1[0] + plant.noise[1], abs=1e-15)
     np.testing.assert_array_equal(obs.forecast, plant.w[1:5, :2])
-    plant.step(0.0)
-    plant.step(600.0)
-    assert plant.k == 3
-    with pytest.raises(IndexError, match=r"^plant was built for 3 steps; step 3 is past its end$"):
+    for u in (0.0, 600.0) + (300.0,) * 7:
+        plant.step(u)
+    assert plant.k == 10
+    np.testing.assert_array_equal(plant.observe().forecast, plant.w[10:14, :2])
+    with pytest.raises(IndexError, match=r"^plant was built for 10 steps; step 10 is past its "
+                                         r"end$"):
         plant.step(100.0)
     plant.reset()
     assert plant.k == 0
@@ -191,3 +208,21 @@ def test_the_scenario_without_gains_has_none() -> None:
     assert not plant.w[:, 2].any()
     with_gains = building.BuildingPlant(PlantConfig(scenario="with_gains"), n_steps=5, horizon=2)
     np.testing.assert_array_equal(with_gains.w[:, :2], plant.w[:, :2])
+    np.testing.assert_array_equal(with_gains.w[:, 2], internal_gains(8, PlantConfig().weather,
+                                                                     True))
+    assert with_gains.w[:, 2].any()
+
+
+@pytest.mark.parametrize("scenario", ["with_gains", "without_gains"])
+def test_a_weather_file_plant_takes_the_files_disturbances(scenario: str) -> None:
+    """With a weather file: its disturbances from the start day, for every step and forecast."""
+    from deepc_ros.sim.weather import file_disturbances
+    from deepc_ros.studies.season import default_weather_file
+
+    cfg = PlantConfig(scenario=scenario, weather_file=default_weather_file(),
+                      weather_start="11-01")
+    plant = building.BuildingPlant(cfg, n_steps=6, horizon=3)
+    want = file_disturbances(cfg.weather_file, "11-01", 10, cfg.weather,
+                             with_gains=scenario == "with_gains")
+    np.testing.assert_array_equal(plant.w, want)
+    assert plant.w[:, 2].any() == (scenario == "with_gains")
