@@ -23,8 +23,8 @@ def test_an_empty_series_gives_nan() -> None:
     assert math.isnan(metrics.time_ratio(np.array([])))
     k = metrics.summarize(np.array([20.0]), np.array([20.0]), np.array([100.0]), np.array([20.0]),
                           np.array([]), np.array([False]))
-    assert all(math.isnan(k[key]) for key in ("solve_ms_median", "solve_ms_p95",
-                                                 "solve_ms_max", "time_ratio"))
+    keys = ("solve_ms_median", "solve_ms_p95", "solve_ms_max", "time_ratio")
+    assert all(math.isnan(k[key]) for key in keys)
 
 
 def test_equal_bounds_are_refused_naming_them() -> None:
