@@ -71,7 +71,8 @@ def write_bag(folder: Path, steps: List[Dict], applied_topic: bool = True) -> Pa
         cmd = HeatingCommand(step=s["k"], power_w=s["u"])
         _stamp(cmd, s["k"])
         put(wire.HEATING_POWER, cmd)
-        st = ControllerStatus(step=s["k"], phase=s["phase"], method="op", u_w=s["u"],
+        st = ControllerStatus(step=s["k"], phase=s["phase"], method=s.get("method", "op"),
+                              u_w=s["u"],
                               u_min_w=s["u_min"], u_max_w=s["u_max"], reference_degc=20.0,
                               solve_ms=1.0, osqp_status="solved")
         _stamp(st, s["k"])
@@ -104,9 +105,11 @@ def write_bag(folder: Path, steps: List[Dict], applied_topic: bool = True) -> Pa
 
 
 def _step(k: int, u: float, lo: float = 0.0, hi: float = 600.0, phase: str = "control",
-          applied: Optional[float] = None, held: bool = False, late: bool = False) -> Dict:
+          applied: Optional[float] = None, held: bool = False, late: bool = False,
+          method: str = "op") -> Dict:
     return {"k": k, "phase": phase, "u": u, "u_min": lo, "u_max": hi,
-            "applied": u if applied is None else applied, "held": held, "late": late}
+            "applied": u if applied is None else applied, "held": held, "late": late,
+            "method": method}
 
 
 def _ident() -> List[Dict]:
@@ -278,3 +281,54 @@ def test_pooled_energy_takes_each_zones_applied_input() -> None:
     total = bag_kpi.zones_kpis({"/zone_a": a, "/zone_b": b}, settle_hours=0.0)["total"]
     assert total["energy_kwh"] == pytest.approx(2000.0 * 600.0 / 3.6e6, rel=REL)
     assert total["peak_w"] == 600.0
+
+
+def test_a_bag_of_segments_by_hand(tmp_path: Path) -> None:
+    """Two identification steps, one warm-up step, then 22 closed-loop steps in three segments.
+
+    OP for steps 3-10, ARX for 11-16 (its first and last step held: the command came late), OP
+    for 17-24. Default settle_hours = 3 h = 18 steps from step 3: steps 21-24 are evaluated.
+    """
+    steps = [_step(0, 100.0, phase=wire.PHASE_IDENTIFICATION),
+             _step(1, 200.0, phase=wire.PHASE_IDENTIFICATION),
+             _step(2, 150.0, phase=wire.PHASE_WARMUP)]
+    u = {k: 100.0 + 10 * k for k in range(3, 25)}  # 130 .. 340 W
+    for k in range(3, 25):
+        method = "arx" if 11 <= k <= 16 else "op"
+        if k in (11, 16):  # held: the input applied at the step before stays (200 W, 250 W)
+            steps.append(_step(k, u[k], applied=u[k - 1], held=True, late=True, method=method))
+        else:
+            steps.append(_step(k, u[k], method=method))
+    path = write_bag(tmp_path / "segments", steps)
+    doc = bag_kpi.bag_kpis(read_run(path))
+    assert set(doc) == {"bag", "truncated", "notes", "skipped", "held_from", "bounds_from",
+                        "weather_source", "settle_hours", "steps", "closed_loop", "segments",
+                        "methods"}
+    assert doc["bag"] == str(path) and doc["truncated"] is False and doc["notes"] == []
+    assert doc["skipped"] == {} and doc["held_from"] == "applied_input"
+    assert doc["bounds_from"] == "status" and doc["weather_source"] is None
+    assert doc["settle_hours"] == 3.0
+    assert doc["steps"] == {"recorded": 25, "complete": 25, "identification": 2, "warmup": 1,
+                            "control": 22, "plant": 25, "held": 2}
+    cl = doc["closed_loop"]
+    assert (cl["method"], cl["k_first"], cl["k_last"], cl["held"]) == ("op+arx", 3, 24, 2)
+    assert (cl["steps"], cl["evaluated_steps"]) == (22, 4)
+    # energy of the evaluated steps 21-24 (none held): 310 + 320 + 330 + 340 W, 10 min each
+    assert cl["energy_kwh"] == pytest.approx(1300.0 * 600.0 / 3.6e6, rel=REL)
+    assert [(s["method"], s["k_first"], s["k_last"], s["held"]) for s in doc["segments"]] == \
+        [("op", 3, 10, 0), ("arx", 11, 16, 2), ("op", 17, 24, 0)]
+    assert [s["steps"] for s in doc["segments"]] == [8, 6, 8]
+    assert set(doc["methods"]) == {"op", "arx"}
+    op, arx = doc["methods"]["op"], doc["methods"]["arx"]
+    assert (op["segments"], op["held"], op["k_first"], op["k_last"], op["steps"]) == \
+        (2, 0, 3, 24, 16)
+    assert (arx["segments"], arx["held"], arx["k_first"], arx["k_last"], arx["steps"]) == \
+        (1, 2, 11, 16, 6)
+    # ARX's steps all lie in the settling time: nothing of it is evaluated
+    assert arx["evaluated_steps"] == 0 and op["evaluated_steps"] == 4
+    # held steps: energy of the applied input; the ARX segment's applied power
+    applied = bag_kpi.applied_power(read_run(path))
+    assert list(applied[11:17]) == [200.0, 220.0, 230.0, 240.0, 250.0, 250.0]
+    assert bag_kpi.bag_kpis(read_run(path), settle_hours=0.0)["methods"]["arx"][
+        "energy_kwh"] == pytest.approx((200 + 220 + 230 + 240 + 250 + 250) * 600.0 / 3.6e6,
+                                       rel=REL)
