@@ -24,8 +24,8 @@ from tools.process import (DISCOVERY_RANGE, Process, fresh_domain_id, node_argv,
                            ros_env)
 
 __all__ = ["DISCOVERY_RANGE", "NodeProcess", "Process", "capture_status", "forecast_msg",
-           "fresh_domain_id", "metadata_counts", "ros_context", "ros_env", "start_recorder",
-           "subscribe_loop_topics", "wait_for", "wait_for_file"]
+           "fresh_domain_id", "metadata_counts", "node_pid", "ros_context", "ros_env",
+           "start_recorder", "subscribe_loop_topics", "wait_for", "wait_for_file"]
 
 T = TypeVar("T")
 
@@ -92,6 +92,22 @@ def wait_for(predicate: Callable[[], T], timeout: float, what: str,
         time.sleep(interval)
 
 
+def node_pid(exe: str, domain: int) -> Optional[int]:
+    """The pid of the process running ``exe`` with ROS_DOMAIN_ID = ``domain``, if any."""
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            cmd = (d / "cmdline").read_bytes().split(b"\0")
+            env = (d / "environ").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if any(exe.encode() in part for part in cmd[:3]) and \
+                f"ROS_DOMAIN_ID={domain}".encode() in env:
+            return int(d.name)
+    return None
+
+
 def wait_for_file(path: Path, timeout: float) -> Path:
     wait_for(path.is_file, timeout, f"file {path}")
     return path
@@ -113,10 +129,18 @@ class NodeProcess(Process):
 
 def start_recorder(out: Path, topics: Optional[List[str]], env: Dict[str, str], log_dir: Path,
                    extra: Optional[List[str]] = None) -> NodeProcess:
+    """A recorder of ``topics`` (None: all) into ``out``.
+
+    Its name check (``collision_check``, up to 5 s of discovery alone) is off unless ``extra``
+    sets it: each test has its own domain ids (tools/process.fresh_domain_id).
+    """
     args = ["-p", f"out:={out}"]
     if topics is not None:
         args += ["-p", f"topics:=[{','.join(topics)}]"]
-    return NodeProcess("deepc_ros.nodes.recorder_node", args + list(extra or []), env, log_dir)
+    extra = list(extra or [])
+    if not any("collision_check" in a for a in extra):
+        extra += ["-p", "collision_check:=0.0"]
+    return NodeProcess("deepc_ros.nodes.recorder_node", args + extra, env, log_dir)
 
 
 def spin_until_signalled(node: "object") -> "object":

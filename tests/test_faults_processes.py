@@ -29,7 +29,8 @@ import pytest
 from deepc_ros_interfaces.msg import ControllerStatus, HeatingCommand, Plan
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
-from rosutil import NodeProcess, fresh_domain_id, ros_context, ros_env, start_recorder, wait_for
+from rosutil import (NodeProcess, fresh_domain_id, metadata_counts, ros_context, ros_env,
+                     start_recorder, wait_for)
 from std_msgs.msg import String
 
 from deepc_ros import wire
@@ -59,29 +60,6 @@ def plant_args(*extra: str) -> List[str]:
     # (volatile topics: a subscriber that matches late misses step 0).
     return ["--params-file", str(CONFIG / "plant.yaml"), "-p", f"startup_timeout:={WAIT_S}",
             "-p", "startup_delay:=1.0", *extra]
-
-
-def quiet_domain_id(listen_s: float = 1.5, attempts: int = 5) -> int:
-    """A fresh domain id on which no other node shows up within ``listen_s`` s.
-
-    Another run (tests run in parallel on this machine) that picked the same id would cross-talk.
-    """
-    busy = []
-    for _ in range(attempts):
-        domain = fresh_domain_id()
-        with ros_context(domain) as context:
-            probe = Node("fault_test_probe", context=context)
-            try:
-                time.sleep(listen_s)  # (the graph is discovered in the background)
-                others = sorted({f"{ns.rstrip('/')}/{name}"
-                                 for name, ns in probe.get_node_names_and_namespaces()}
-                                - {"/fault_test_probe"})
-            finally:
-                probe.destroy_node()
-        if not others:
-            return domain
-        busy.append(f"{domain}: {', '.join(others)}")
-    raise AssertionError("no quiet ROS domain found: " + "; ".join(busy))
 
 
 def every(period_s: float, predicate: Callable[[], T]) -> Callable[[], Optional[T]]:
@@ -155,7 +133,7 @@ def test_controller_killed_and_restarted_then_plant_restarted_recorder_killed(
     """
     from rclpy.executors import SingleThreadedExecutor
 
-    domain = quiet_domain_id()
+    domain = fresh_domain_id()  # this suite's own ids (DEEPC_ROS_TEST_DOMAINS), unused lately
     env = ros_env(domain)
     # Long enough after the restart that the listener and the recorder, which discover the new
     # controller while the loop runs at full speed, see its last steps.
@@ -356,11 +334,6 @@ def _tmpfs_unavailable(path: Path, options: str) -> Optional[str]:
     return None
 
 
-def _mount_tmpfs(path: Path, options: str) -> bool:
-    """Mount a tmpfs (root only); False where that is not possible."""
-    return _tmpfs_unavailable(path, options) is None
-
-
 def _umount(path: Path) -> None:
     subprocess.run(["umount", "-l", str(path)], capture_output=True)
 
@@ -382,7 +355,8 @@ def test_recorder_refuses_an_output_folder_it_cannot_write(tmp_path: Path) -> No
 def _assert_recorder_refuses(out: Path, reason: str, env: Dict[str, str]) -> None:
     proc = subprocess.run(
         [sys.executable, "-m", "deepc_ros.nodes.recorder_node", "--ros-args",
-         "-p", f"out:={out}"], env=env, capture_output=True, text=True, timeout=WAIT_S)
+         "-p", f"out:={out}", "-p", "collision_check:=0.0"], env=env, capture_output=True,
+        text=True, timeout=WAIT_S)
     assert proc.returncode == 2, proc.stderr
     assert f"recorder: {out}: cannot create the bag folder: {reason}" in proc.stderr
     assert "Traceback" not in proc.stderr
@@ -401,32 +375,39 @@ def test_recorder_refuses_a_read_only_output_folder(tmp_path: Path) -> None:
         _umount(readonly)
 
 
+@pytest.mark.parametrize("limit", ["tmpfs", "file_size"])
 def test_recorder_disk_full_reports_exits_nonzero_and_leaves_a_readable_bag(
-        tmp_path: Path) -> None:
-    """A 1 MiB tmpfs where possible (a real ENOSPC), else a 1 MiB file-size limit.
+        tmp_path: Path, limit: str) -> None:
+    """A full 1 MiB tmpfs (a real ENOSPC), and a 1 MiB file-size limit (EFBIG).
 
-    The limit is on the recorder process (EFBIG from the same write path).
+    The file-size limit is on the recorder process (the same write path). The tmpfs needs root
+    and mount: where it cannot be mounted the case is skipped with the reason (a CI run fails on
+    it, tests/conftest.py), never silently replaced by the file-size limit.
     """
-    domain = quiet_domain_id()
+    domain = fresh_domain_id()  # this suite's own ids (DEEPC_ROS_TEST_DOMAINS), unused lately
     env = ros_env(domain)
     disk = tmp_path / "disk"
-    mounted = _mount_tmpfs(disk, "size=1m")
-    preexec = None
-    if not mounted:
+    mounted = limit == "tmpfs"
+    preexec: Optional[Callable[[], None]] = None
+    if mounted:
+        why_not = _tmpfs_unavailable(disk, "size=1m")
+        if why_not:
+            pytest.skip(f"tmpfs for a full disk: {why_not}")
+    else:
         disk.mkdir()
 
-        def preexec() -> None:  # noqa: F811 - the file-size limit instead of a small disk
+        def file_size_limit() -> None:  # the file-size limit instead of a small disk
             resource.setrlimit(resource.RLIMIT_FSIZE, (1 << 20, 1 << 20))
+        preexec = file_size_limit
     out = disk / "bag"
-    mcap = out / "bag_0.mcap"  # (BagWriter: <folder name>_0.mcap)
     topic = "/deepc_test/big"
     payload = "x" * 1000  # ~1 kB a message: about a thousand fill the disk, over several flushes
-    # Flow control on what the recorder has written: the publisher's and the recorder's
-    # histories are 1000 messages deep, so a recorder that fell further behind (a busy machine)
-    # would lose messages, and the "in order, nothing missing" prefix below could not hold.
-    # Lower bound of the messages in the file: its size over (record + chunk overhead).
+    # Flow control on what the recorder has flushed (what metadata.yaml counts): at most
+    # in_flight_max (about 330 kB) beyond it, so the 1 MiB fill up over several flushes whatever
+    # the machine's speed (the bag keeps what was complete at its last flush: one that filled
+    # before its first flush would keep nothing), and the publisher's and the recorder's
+    # histories (1000 messages) never overflow.
     in_flight_max = 300
-    bytes_per_message = 1100
     try:
         with ros_context(domain) as context:
             node = Node("disk_full_publisher", context=context)
@@ -436,14 +417,12 @@ def test_recorder_disk_full_reports_exits_nonzero_and_leaves_a_readable_bag(
                 log_err = open(tmp_path / "rec.err", "wb")
                 rec = subprocess.Popen(
                     [sys.executable, "-m", "deepc_ros.nodes.recorder_node", "--ros-args",
-                     "-p", f"out:={out}", "-p", f"topics:=[{topic}]", "-p", "chunk_size:=16384"],
+                     "-p", f"out:={out}", "-p", f"topics:=[{topic}]", "-p", "chunk_size:=16384",
+                     "-p", "collision_check:=0.0"],
                     env=env, stdout=log_out, stderr=log_err, preexec_fn=preexec)
 
-                def on_disk() -> int:
-                    try:
-                        return mcap.stat().st_size // bytes_per_message
-                    except OSError:
-                        return 0
+                def flushed() -> int:
+                    return (metadata_counts(out) or {}).get(topic, 0)
                 try:
                     wait_for(lambda: rec.poll() is not None or pub.get_subscription_count() > 0,
                              WAIT_S, "the recorder to subscribe")
@@ -451,12 +430,12 @@ def test_recorder_disk_full_reports_exits_nonzero_and_leaves_a_readable_bag(
                     deadline = time.monotonic() + PROCESS_BUDGET_S
                     while rec.poll() is None:
                         assert time.monotonic() < deadline, "the recorder never hit the limit"
-                        if sent - on_disk() >= in_flight_max:
-                            time.sleep(0.01)  # let the recorder catch up
-                            continue
-                        pub.publish(String(data=f"{sent:06d}{payload}"))
-                        sent += 1
-                        time.sleep(0.004)  # at most ~250 kB/s: a few seconds to fill the disk
+                        # the recorder flushes (or it stops) before more go out
+                        wait_for(lambda: sent - flushed() < in_flight_max or rec.poll() is not None,
+                                 WAIT_S, "the recorder to flush", interval=0.01)
+                        if rec.poll() is None:
+                            pub.publish(String(data=f"{sent:06d}{payload}"))
+                            sent += 1
                     code = rec.wait(timeout=WAIT_S)
                 finally:
                     if rec.poll() is None:

@@ -1,0 +1,124 @@
+# SPDX-FileCopyrightText: 2026 deepc_ros developers
+# SPDX-License-Identifier: BSD-3-Clause
+"""The mutation score of a finished ``mutmut run`` (scripts/mutation.sh).
+
+``python tools/mutation_score.py [--target PERCENT] [--diffs] PATTERN ...`` reads
+``mutmut results --all true`` in the repository root, keeps the mutants whose names match one of
+the fnmatch PATTERNs, and prints per file the mutants killed (a test failed, or the mutant hung
+past mutmut's timeout) out of those run, the total score, and each mutant not killed (with its
+diff under ``--diffs``). ``--markdown PATH`` writes the same as a document (docs/mutation.md):
+the score table and every surviving mutant's diff. Exit status 1 if the score is below
+``--target``.
+"""
+from __future__ import annotations
+
+import argparse
+import fnmatch
+import subprocess
+import sys
+from collections import Counter
+from pathlib import Path
+from typing import Dict, List, Sequence
+
+ROOT = Path(__file__).resolve().parents[1]
+#: mutmut's statuses that count as killed: a test failed, or the mutant ran past the timeout.
+KILLED = ("killed", "timeout", "segfault", "caught by type check")
+
+
+def results(mutmut: str) -> Dict[str, str]:
+    """Mutant name -> status, from ``mutmut results --all true``."""
+    out = subprocess.run([mutmut, "results", "--all", "true"], cwd=ROOT, capture_output=True,
+                         text=True, check=True).stdout
+    found = {}
+    for line in out.splitlines():
+        name, sep, status = line.strip().partition(": ")
+        if sep:
+            found[name] = status
+    return found
+
+
+def module_of(name: str) -> str:
+    """``deepc_ros.bags.kpi.x_bag_kpis__mutmut_3`` -> ``deepc_ros.bags.kpi``."""
+    head = name.split("__mutmut_")[0]
+    parts = head.split(".")
+    while parts and (parts[-1].startswith("x_") or parts[-1].startswith("xǁ")):
+        parts.pop()
+    return ".".join(parts)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Print the score of the mutants matching the patterns; 1 below the target."""
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("patterns", nargs="+", help="fnmatch patterns of mutant names")
+    p.add_argument("--target", type=float, default=90.0, help="percent killed required")
+    p.add_argument("--diffs", action="store_true", help="print each surviving mutant's diff")
+    p.add_argument("--markdown", type=Path, help="write the score and the survivors' diffs here")
+    p.add_argument("--mutmut", default=str(Path(sys.executable).with_name("mutmut")))
+    args = p.parse_args(argv)
+    found = {n: s for n, s in results(args.mutmut).items()
+             if any(fnmatch.fnmatch(n, pat) for pat in args.patterns)}
+    ran = {n: s for n, s in found.items() if s not in ("not checked", "skipped")}
+    if not ran:
+        print("mutation_score: no mutant of the patterns was run", file=sys.stderr)
+        return 1
+    by_module: Dict[str, Counter] = {}
+    for n, s in ran.items():
+        by_module.setdefault(module_of(n), Counter())["killed" if s in KILLED else "alive"] += 1
+    for mod, c in sorted(by_module.items()):
+        total = c["killed"] + c["alive"]
+        print(f"{mod}: {c['killed']} of {total} killed ({100.0 * c['killed'] / total:.1f} %)")
+    killed = sum(c["killed"] for c in by_module.values())
+    score = 100.0 * killed / len(ran)
+    print(f"total: {killed} of {len(ran)} killed ({score:.1f} %), target {args.target:g} %")
+    alive: List[str] = sorted(n for n, s in ran.items() if s not in KILLED)
+    if alive:
+        print("not killed:")
+    diffs: Dict[str, str] = {}
+    for n in alive:
+        print(f"  {n}: {ran[n]}")
+        if args.diffs or args.markdown:
+            diffs[n] = diff_of(n, args.mutmut)
+        if args.diffs:
+            print("\n".join("    " + line for line in diffs[n].splitlines()))
+    if args.markdown:
+        args.markdown.write_text(markdown(by_module, killed, len(ran), args.target, alive, ran,
+                                          diffs))
+    return 0 if score >= args.target else 1
+
+
+def diff_of(name: str, mutmut: str) -> str:
+    """The diff of one mutant (mutmut's own, read in this process; else ``mutmut show``)."""
+    import os
+
+    here = os.getcwd()
+    try:
+        os.chdir(ROOT)
+        from mutmut.mutation.diff_apply import get_diff_for_mutant
+        return get_diff_for_mutant(name)
+    except Exception:  # noqa: BLE001 - another mutmut version: its command line
+        return subprocess.run([mutmut, "show", name], cwd=ROOT, capture_output=True,
+                              text=True).stdout
+    finally:
+        os.chdir(here)
+
+
+def markdown(by_module: Dict[str, Counter], killed: int, total: int, target: float,
+             alive: List[str], status: Dict[str, str], diffs: Dict[str, str]) -> str:
+    """The score table and the survivors' diffs as a Markdown document."""
+    lines = ["# Mutation score: the surviving mutants", "",
+             "Generated by `bash scripts/mutation.sh` (mutmut, setup.cfg `[mutmut]`; "
+             "docs/testing.md, 'Mutation score'). Every mutant of the selected code that no "
+             "test of the fast selection killed, with its diff.", "",
+             "| module | killed | run | score |", "|---|---|---|---|"]
+    for mod, c in sorted(by_module.items()):
+        run = c["killed"] + c["alive"]
+        lines.append(f"| `{mod}` | {c['killed']} | {run} | {100.0 * c['killed'] / run:.1f} % |")
+    lines += [f"| total | {killed} | {total} | {100.0 * killed / total:.1f} % (target "
+              f"{target:g} %) |", ""]
+    for n in alive:
+        lines += [f"## `{n}` ({status[n]})", "", "```diff", diffs.get(n, "").strip(), "```", ""]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
