@@ -17,7 +17,7 @@ from typing import Any, Mapping
 
 from deepc_ros import methods as _methods
 # re-exported: one class for the whole package
-from deepc_ros.errors import ConfigError  # noqa: F401
+from deepc_ros.errors import ConfigError, unknown_key  # noqa: F401
 from deepc_ros.params import load_yaml
 
 __all__ = [
@@ -558,8 +558,7 @@ def build(cls: type, data: Mapping[str, Any], source: str = "<dict>", prefix: st
     for key, value in data.items():
         where = f"{prefix}{key}"
         if key not in known:
-            raise ConfigError(f"{source}: unknown key {where!r}; expected one of "
-                              f"{', '.join(sorted(known))}")
+            raise unknown_key(source, where, known)
         default = getattr(defaults, key)
         if key in _NESTED and dataclasses.is_dataclass(default):
             kwargs[key] = build(_NESTED[key], value, source, where + ".")

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import ast
 import dataclasses
-import difflib
 import functools
 import inspect
 import io
@@ -37,6 +36,7 @@ import yaml
 from deepc_ros import methods, wire
 from deepc_ros.config import (STEPS_PER_DAY, ConfigError, ControllerConfig, PlantConfig, _type_ok,
                               build, check_method)
+from deepc_ros.errors import unknown_key
 from deepc_ros.params import ROS_PARAMETERS, nest
 
 __all__ = [
@@ -224,9 +224,7 @@ def from_flat(cls: type, flat: Mapping[str, Any], source: str = "<parameters>") 
     known = [s.name for s in parameters(cls)]
     for name in flat:
         if name not in known:
-            close = difflib.get_close_matches(name, known, n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
-            raise ConfigError(f"{source}: unknown key {name!r}{hint}")
+            raise unknown_key(source, name, known, list_known=False)
     return _build(cls, nest(flat), source)
 
 

@@ -65,8 +65,9 @@ NEW_CONTROLLER_KEYS = ("ambient_min", "ambient_max", "solar_min", "solar_max",
                        "gddpc_beta3")
 
 
-# Counts added to ControllerStatus later (the source check, the step deadline).
-NEW_STATUS_FIELDS = ("foreign", "timed_out")
+# Fields added to ControllerStatus later -> their value in the demo: the source check's and the
+# step deadline's counts, and the input bounds in force (the demo keeps the defaults).
+NEW_STATUS_FIELDS = {"foreign": 0, "timed_out": 0, "u_min_w": 0.0, "u_max_w": 600.0}
 
 
 def _pre_existing(data: Dict[str, Any]) -> Dict[str, Any]:
@@ -137,8 +138,8 @@ def bag_digests(bag: Path) -> Dict[str, str]:
                         msg.solve_ms = 0.0
                     fields = _fields(msg)
                     if schema.name == "deepc_ros_interfaces/msg/ControllerStatus":
-                        for key in NEW_STATUS_FIELDS:  # 0 in the demo: nothing foreign, late
-                            assert fields.pop(key) == 0, (key, fields)
+                        for key, value in NEW_STATUS_FIELDS.items():
+                            assert fields.pop(key) == value, (key, fields)
                 data = json.dumps(fields, sort_keys=True).encode()
                 h.update(len(data).to_bytes(8, "little"))
                 h.update(data)

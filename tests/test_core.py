@@ -212,8 +212,13 @@ def test_bad_controller_config(kwargs, match):
 
 
 def test_build_rejects_unknown_key_and_wrong_type():
-    with pytest.raises(ConfigError, match="unknown key 'tinni'"):
+    # The one unknown-key error of config files and node parameters: the closest known key.
+    with pytest.raises(ConfigError, match=r"^x.yaml: unknown key 'tinni'; did you mean 'tini'\? "
+                                          r"\(expected one of .*\btf\b"):
         build(ControllerConfig, {"tinni": 3}, "x.yaml")
+    with pytest.raises(ConfigError, match=r"unknown key 'reference.day_setpont'; did you mean "
+                                          r"'day_setpoint'\?"):
+        build(ControllerConfig, {"reference": {"day_setpont": 21.0}}, "x.yaml")
     with pytest.raises(ConfigError, match="x.yaml: key 'tf' has '48' of type str; expected int"):
         build(ControllerConfig, {"tf": "48"}, "x.yaml")
     with pytest.raises(ConfigError, match="key 'reference.day_setpoint'"):

@@ -289,16 +289,26 @@ def test_executor_options_build_the_executor_or_name_the_bad_value():
 
 def test_one_runner_no_study_has_a_pool_of_its_own():
     """Only runner.py starts worker processes; the studies hand it their runs."""
+    import ast
+
     studies = ROOT / "deepc_ros" / "studies"
+    pools = {"multiprocessing", "concurrent", "distributed", "dask"}
     for f in sorted(studies.glob("*.py")):
         if f.name == "runner.py":
             continue
         text = f.read_text()
-        for word in ("multiprocessing", "ProcessPoolExecutor", "concurrent.futures",
-                     "distributed", "_worker_init"):
+        for node in ast.walk(ast.parse(text)):  # imports, not words (a docstring may say
+            if isinstance(node, ast.Import):    # "distributed control")
+                roots = {a.name.split(".")[0] for a in node.names}
+            elif isinstance(node, ast.ImportFrom):
+                roots = {(node.module or "").split(".")[0]}
+            else:
+                continue
+            assert not roots & pools, f"{f.name} imports {roots & pools}: use runner.run"
+        for word in ("ProcessPoolExecutor", "_worker_init", ".Pool("):
             assert word not in text, f"{f.name} uses {word}: runs go through runner.run"
-    for name in ("montecarlo.py", "season.py"):
-        assert "runner.run(" in (studies / name).read_text()
+    for name in ("montecarlo.py", "season.py", "study.py", "tuning.py", "coupled.py"):
+        assert "runner.run(" in (studies / name).read_text(), name
 
 
 def test_a_scheduler_that_cannot_be_reached_is_named(capsys, tmp_path):

@@ -40,6 +40,7 @@ from deepc_ros.control.faults import (ACCEPTED, AHEAD, DUPLICATE, MAX_AHEAD, NOT
                                       forecast_of_message, forecast_problem,
                                       temperature_problem)
 from deepc_ros.control.identification import IdentificationData, IdentificationError
+from deepc_ros.jsonio import json_safe, write_json  # noqa: F401 (the bag tools' writer)
 from deepc_ros.wire import (APPLIED_COMMAND, APPLIED_INPUT, APPLIED_REASONS, CLOCK,
                             CONTROLLER_NODE, FORECAST, HEATING_POWER, LEGACY_TOPIC_TYPES,
                             PHASE_IDENTIFICATION, PLANNED_OUTPUT, PLANT_NODE, PLANT_TOPICS,
@@ -860,44 +861,6 @@ def finite_list(values: Iterable[Any]) -> np.ndarray:
         Float array, NaN for None.
     """
     return np.array([np.nan if v is None else float(v) for v in values], dtype=float)
-
-
-def json_safe(obj: Any) -> Any:
-    """Replace NaN/inf by None and numpy scalars by Python ones, recursively (strict JSON)."""
-    if isinstance(obj, dict):
-        return {str(k): json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [json_safe(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return [json_safe(v) for v in obj.tolist()]
-    if isinstance(obj, (np.floating, float)):
-        return float(obj) if math.isfinite(obj) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    return obj
-
-
-def write_json(path: PathLike, doc: Any) -> Path:
-    """Write ``doc`` as strict JSON (:func:`json_safe`), parents created; returns the path.
-
-    Parameters
-    ----------
-    path : str or Path
-        The file written.
-    doc : Any
-        Dicts, lists, numbers (numpy's too; NaN and infinities become null), strings.
-
-    Returns
-    -------
-    Path
-        ``path``.
-    """
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(json_safe(doc), indent=2) + "\n")
-    return out
 
 
 def check_output_outside(output: PathLike, bags: Sequence[PathLike], what: str) -> None:

@@ -26,6 +26,7 @@ from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReli
 
 from deepc_ros import node_params, params, wire
 from deepc_ros.config import ConfigError
+from deepc_ros.errors import unknown_key
 
 if TYPE_CHECKING:
     import numpy as np
@@ -235,8 +236,6 @@ def check_overrides(node: Node, files: Optional[Iterable[str]] = None) -> None:
     ConfigError
         Naming the first unknown key.
     """
-    import difflib
-
     files = node_params_files() if files is None else list(files)
     declared = list(getattr(node, "_parameters", {}))
     unknown = sorted(n for n in _overrides(node) if not node.has_parameter(n))
@@ -244,11 +243,10 @@ def check_overrides(node: Node, files: Optional[Iterable[str]] = None) -> None:
         check_file_types(node, files)
         return
     name = unknown[0]
-    close = difflib.get_close_matches(name, declared, n=1)
-    hint = f"; did you mean {close[0]!r}?" if close else ""
     where = origin_of(name, files, node.get_fully_qualified_name())
-    more = f" (and {len(unknown) - 1} more: {', '.join(unknown[1:])})" if len(unknown) > 1 else ""
-    raise ConfigError(f"{where}: unknown key {name!r} for node {node.get_name()}{hint}{more}")
+    more = f"and {len(unknown) - 1} more: {', '.join(unknown[1:])}" if len(unknown) > 1 else ""
+    raise unknown_key(where, name, declared, f"for node {node.get_name()}", more,
+                      list_known=False)
 
 
 _TYPE_NAMES = {Parameter.Type.BOOL: "bool", Parameter.Type.INTEGER: "int",

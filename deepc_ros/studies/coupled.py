@@ -27,7 +27,6 @@ chain. ``deepc-ros study --coupled`` runs it; :func:`report` writes report.md.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import time
@@ -40,6 +39,7 @@ import numpy as np
 from deepc_ros import methods
 from deepc_ros.config import ConfigError, ControllerConfig, PlantConfig
 from deepc_ros.control.multizone import ORACLE, ArchitectureConfig
+from deepc_ros.jsonio import write_json
 from deepc_ros.studies.statistics import interval
 
 __all__ = [
@@ -501,22 +501,10 @@ def run_coupled_study(cfg: CoupledStudyConfig, out: Path | None = None,
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
-        (out / "kpi.json").write_text(json.dumps(_clean(result), separators=(",", ":")) + "\n")
+        write_json(out / "kpi.json", result, indent=None, separators=(",", ":"))
         figs = figures(result, cfg, out)
         (out / "report.md").write_text(report(result, cfg, figs))
     return result
-
-
-def _clean(o: Any) -> Any:
-    if isinstance(o, dict):
-        return {str(k): _clean(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_clean(v) for v in o]
-    if isinstance(o, float) and not math.isfinite(o):
-        return None
-    if isinstance(o, (np.floating, np.integer)):
-        return _clean(o.item())
-    return o
 
 
 def command(cfg: CoupledStudyConfig, out: Path | None) -> str:

@@ -25,7 +25,6 @@ weather and excitation).
 """
 from __future__ import annotations
 
-import json
 import math
 import os
 import sys
@@ -40,6 +39,7 @@ import numpy as np
 from deepc_ros import methods as method_table
 from deepc_ros.config import (STEPS_PER_DAY, ConfigError, ControllerConfig, PlantConfig,
                               StudyConfig, WeatherConfig, to_dict)
+from deepc_ros.jsonio import dumps
 from deepc_ros.studies.statistics import (STUDY_LABELS, Results, fmt_ci, fmt_ratio,  # noqa: F401
                                           interval, labels, log_ratio, t_quantile)
 
@@ -950,7 +950,7 @@ def kpi_json(result: dict[str, Any]) -> str:
     str
         The file's text, as :func:`run_montecarlo` writes it.
     """
-    return json.dumps(_clean(result), indent=1, default=_json_default, allow_nan=False)
+    return dumps(result, indent=1, digits=7)
 
 
 def comparable(kpi: dict[str, Any]) -> dict[str, Any]:
@@ -985,28 +985,6 @@ def _count_line(t0: float, done: int, total: int, spec: RunSpec,
     if done % 50 == 0 or done == total:
         return f"[montecarlo] {done}/{total} runs ({time.perf_counter() - t0:.0f} s)"
     return None
-
-
-def _clean(o: Any) -> Any:
-    """JSON-safe copy: NaN and infinities (an interval of one value) become null."""
-    if isinstance(o, dict):
-        return {str(k): _clean(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_clean(v) for v in o]
-    if isinstance(o, (float, np.floating)):
-        # 7 digits: a smaller, still exact-enough file
-        return float(f"{float(o):.7g}") if math.isfinite(o) else None
-    if isinstance(o, np.integer):
-        return int(o)
-    return o
-
-
-def _json_default(o: Any) -> Any:
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    return str(o)
 
 
 # -- command line

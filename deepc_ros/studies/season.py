@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
-import json
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -35,6 +34,7 @@ from deepc_ros import methods as method_table
 from deepc_ros.config import DT_S, STEPS_PER_DAY, ConfigError, StudyConfig, to_dict
 from deepc_ros.control.controller import ClosedLoopController
 from deepc_ros.control.identification import IdentificationData
+from deepc_ros.jsonio import write_json
 from deepc_ros.metrics import settle_steps, summarize
 from deepc_ros.sim.building import BuildingPlant
 from deepc_ros.sim.loop import Trajectory
@@ -383,7 +383,7 @@ def run_season(cfg: StudyConfig, seeds: int = 2, reidentify_days: int = 0, days:
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
-        (out / "kpi.json").write_text(json.dumps(result, indent=2, default=float))
+        write_json(out / "kpi.json", result)
         (out / "report.md").write_text(report(result))
     return result
 

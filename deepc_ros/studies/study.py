@@ -9,7 +9,6 @@ in the paper.
 """
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -21,6 +20,7 @@ from deepc_ros import methods as method_table
 from deepc_ros.config import StudyConfig, to_dict
 from deepc_ros.control.controller import ClosedLoopController
 from deepc_ros.control.identification import IdentificationData
+from deepc_ros.jsonio import write_json
 from deepc_ros.metrics import COMFORT_BAND_K, FIELD_KPI_KEYS, settle_steps, summarize
 from deepc_ros.sim.loop import Trajectory, run_closed_loop
 from deepc_ros.studies.markdown import heading, image, join, md_table, paragraph
@@ -322,7 +322,7 @@ def run_study(cfg: StudyConfig, out: Path | None = None, progress: bool = True,
         # matplotlib only when figures are written
         from deepc_ros.studies.plots import study_figures
         figs = study_figures(trajs, cfg, out)
-        (out / "kpi.json").write_text(json.dumps(result, indent=2, default=float))
+        write_json(out / "kpi.json", result)
         (out / "report.md").write_text(report(result, figs))
     return result
 

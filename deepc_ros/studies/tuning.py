@@ -26,7 +26,6 @@ runner (:func:`deepc_ros.studies.runner.run`: local processes, this process or D
 """
 from __future__ import annotations
 
-import json
 import math
 import os
 import sys
@@ -40,6 +39,7 @@ import numpy as np
 
 from deepc_ros import methods as method_table
 from deepc_ros.config import SCENARIOS, ConfigError, StudyConfig, check_weight, to_dict
+from deepc_ros.jsonio import write_json
 from deepc_ros.studies.montecarlo import RunSpec, execute
 from deepc_ros.studies.statistics import Results
 
@@ -288,21 +288,8 @@ def run_tuning(cfg: StudyConfig, tc: TuningConfig, out: Path | None = None,
         out.mkdir(parents=True, exist_ok=True)
         figs = figures(result, out)
         (out / "report.md").write_text(report(result, figs))
-        (out / "kpi.json").write_text(json.dumps(_clean(result), indent=1, sort_keys=True) + "\n")
+        write_json(out / "kpi.json", result, indent=1, sort_keys=True)
     return result
-
-
-def _clean(o: Any) -> Any:
-    """JSON-safe: NaN and infinities as None, tuples as lists, numpy scalars as floats."""
-    if isinstance(o, dict):
-        return {str(k): _clean(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_clean(v) for v in o]
-    if isinstance(o, (float, np.floating)):
-        return float(o) if math.isfinite(o) else None
-    if isinstance(o, np.integer):
-        return int(o)
-    return o
 
 
 def add_arguments(parser: Any) -> None:
