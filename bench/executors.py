@@ -86,15 +86,23 @@ def on_paper(run_s: Sequence[float], task_s: float, workers: int) -> float:
 
 
 def executors_section(reps: int, options: str, task_probe: int,
-                      log: Callable[[str], None] = print) -> Dict[str, Any]:
-    """Per rep: the study through every executor, then the scheduler's per-task overhead."""
+                      log: Callable[[str], None] = print,
+                      names: Sequence[str] = EXECUTORS) -> Dict[str, Any]:
+    """Per rep: the study through every executor, then the scheduler's per-task overhead.
+
+    ``names`` a subset of :data:`EXECUTORS` (``--executors-only``) measures only those; the
+    figures that need the others are left out (the runs on paper need ``in-process``).
+    """
+    bad = [n for n in names if n not in EXECUTORS]
+    if bad or not names:
+        raise ValueError(f"executors {list(names)}: expected a subset of {list(EXECUTORS)}")
     cfg, mc = _study(options)
     n_runs = len(plan(cfg, mc))
     reps_out: List[Dict[str, Any]] = []
     run_s: List[float] = []
     for rep in range(reps):
         walls: Dict[str, float] = {}
-        for name in EXECUTORS:
+        for name in names:
             result = run_montecarlo(cfg, mc, None, progress=False, executor=_executor(name))
             walls[name] = result["wall_s"]
             if name == "in-process":
@@ -103,21 +111,26 @@ def executors_section(reps: int, options: str, task_probe: int,
         task_s = task_overhead_s(task_probe)
         row: Dict[str, Any] = {"wall_s": walls,
                                "runs_per_s": {k: n_runs / v for k, v in walls.items()},
-                               "dask2_overhead_pct": 100.0 * (walls["dask-2"] / walls["local-2"]
-                                                              - 1.0),
-                               "dask1_over_in_process": walls["dask-1"] / walls["in-process"],
-                               "local2_speedup": walls["in-process"] / walls["local-2"],
-                               "dask2_speedup": walls["dask-1"] / walls["dask-2"],
-                               "task_overhead_ms": 1e3 * task_s,
-                               "run_s_mean": sum(run_s) / len(run_s),
-                               "run_s_max": max(run_s),
-                               "paper_runs_per_s": {str(w): n_runs / on_paper(run_s, task_s, w)
-                                                    for w in PAPER_WORKERS}}
+                               "task_overhead_ms": 1e3 * task_s}
+        pairs = {"dask2_overhead_pct": ("dask-2", "local-2"),
+                 "dask1_over_in_process": ("dask-1", "in-process"),
+                 "local2_speedup": ("in-process", "local-2"),
+                 "dask2_speedup": ("dask-1", "dask-2")}
+        for key, (a, b) in pairs.items():
+            if a in walls and b in walls:
+                row[key] = walls[a] / walls[b]
+        if "dask2_overhead_pct" in row:
+            row["dask2_overhead_pct"] = 100.0 * (row["dask2_overhead_pct"] - 1.0)
+            log(f"  executors rep {rep}: Dask overhead at 2 workers "
+                f"{row['dask2_overhead_pct']:+.1f} %")
+        if run_s:
+            row.update(run_s_mean=sum(run_s) / len(run_s), run_s_max=max(run_s),
+                       paper_runs_per_s={str(w): n_runs / on_paper(run_s, task_s, w)
+                                         for w in PAPER_WORKERS})
         reps_out.append(row)
-        log(f"  executors rep {rep}: Dask overhead at 2 workers "
-            f"{row['dask2_overhead_pct']:+.1f} %, {1e3 * task_s:.2f} ms/task")
+        log(f"  executors rep {rep}: {1e3 * task_s:.2f} ms/task")
     out = over_runs(reps_out)
     out.update(runs=n_runs, options=options, command=f"deepc-ros study {options}",
-               executors=list(EXECUTORS), paper_workers=list(PAPER_WORKERS),
+               executors=list(names), paper_workers=list(PAPER_WORKERS),
                task_probe=task_probe, reps=reps)
     return out

@@ -284,7 +284,7 @@ def _executors_section(ex: Any) -> List[str]:
              "dask-1": ("Dask LocalCluster", 1), "dask-2": ("Dask LocalCluster", 2)}
     rows = [[names[k][0], str(names[k][1]), fmt(ex["wall_s"][k]), fmt(ex["runs_per_s"][k]),
              fmt(_get(ex, "paper_runs_per_s", str(names[k][1])))] for k in ex["executors"]]
-    paper = [[str(w), fmt(ex["paper_runs_per_s"][str(w)])] for w in ex["paper_workers"]]
+    paper = [[str(w), fmt(_get(ex, "paper_runs_per_s", str(w)))] for w in ex["paper_workers"]]
     return (heading("Studies on each executor")
             + paragraph(f"`{ex['command']}`: {ex['runs']} closed loops through every executor "
                         "of the studies' runner (deepc_ros/studies/runner.py), one after the "
@@ -292,14 +292,16 @@ def _executors_section(ex: Any) -> List[str]:
                         f"{ex['reps']} run(s); wall = run_montecarlo's wall_s (the executor's "
                         "start-up included, no figures). Dask's overhead = wall(Dask, 2 workers) "
                         "/ wall(local processes, 2 workers) - 1, per run: "
-                        f"{fmt(ex['dask2_overhead_pct'])} % (target <= 5 %). Speed-up at 2 "
-                        f"workers: local processes {fmt(ex['local2_speedup'])}x over this "
-                        f"process, Dask {fmt(ex['dask2_speedup'])}x over Dask with 1 worker.")
+                        f"{fmt(ex.get('dask2_overhead_pct'))} % (target <= 5 %). Speed-up at 2 "
+                        f"workers: local processes {fmt(ex.get('local2_speedup'))}x over this "
+                        f"process, Dask {fmt(ex.get('dask2_speedup'))}x over Dask with 1 "
+                        "worker.")
             + md_table(("executor", "workers", "wall s", "runs/s", "runs/s on paper"), rows) + [""]
             + paragraph("On paper (bench/executors.py): wall(W) = max(sum of the run times / W, "
                         "the longest run, runs x the scheduler's time per task), from the run "
-                        f"times of the in-process pass (mean {fmt(ex['run_s_mean'])} s, longest "
-                        f"{fmt(ex['run_s_max'])} s) and the time per task of a LocalCluster of 2 "
+                        f"times of the in-process pass (mean {fmt(ex.get('run_s_mean'))} s, "
+                        f"longest {fmt(ex.get('run_s_max'))} s) and the time per task of a "
+                        "LocalCluster of 2 "
                         f"on {ex['task_probe']} empty tasks ({fmt(ex['task_overhead_ms'])} ms); "
                         "no start-up, no network between hosts.")
             + md_table(("workers", "runs/s on paper"), paper) + [""])

@@ -87,6 +87,9 @@ def parse(argv: Optional[List[str]]) -> argparse.Namespace:
     p.add_argument("--executors-study", metavar="OPTIONS",
                    help="executors: the study's `deepc-ros study` options (default the study of "
                         "record, quick a 2-seed half-day study)")
+    p.add_argument("--executors-only", metavar="NAMES",
+                   help="executors: a comma-separated subset of in-process,local-2,dask-1,dask-2 "
+                        "(default all; the runs on paper need in-process)")
     p.add_argument("--task-probe", type=int,
                    help="executors: empty Dask tasks timed for the per-task overhead (default "
                         "2000; quick 200)")
@@ -230,8 +233,11 @@ def main(argv: Optional[List[str]] = None) -> int:
                                        log=log)
         elif sec == "executors":
             from .executors import executors_section
+            from .executors import EXECUTORS
+            names = (EXECUTORS if not args.executors_only
+                     else [n.strip() for n in args.executors_only.split(",") if n.strip()])
             res[sec] = executors_section(args.executors_reps, args.executors_study,
-                                         args.task_probe, log=log)
+                                         args.task_probe, log=log, names=names)
         provenance[sec] = {"command": res["meta"]["command"], "started": started0,
                            "quick": bool(args.quick), "loadavg_start": load0,
                            "loadavg_end": " ".join(f"{x:.2f}" for x in os.getloadavg())}
