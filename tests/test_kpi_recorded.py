@@ -332,3 +332,28 @@ def test_a_bag_of_segments_by_hand(tmp_path: Path) -> None:
     assert bag_kpi.bag_kpis(read_run(path), settle_hours=0.0)["methods"]["arx"][
         "energy_kwh"] == pytest.approx((200 + 220 + 230 + 240 + 250 + 250) * 600.0 / 3.6e6,
                                        rel=REL)
+
+
+def test_zones_kpis_name_the_bag_settling_held_and_methods() -> None:
+    """The zones' table: the first zone's bag, the settling it used, the held steps pooled.
+
+    No zone at all: no bag, no total. Two zones (as above) with the default settling, 3 h: none
+    of their three closed-loop steps is evaluated, yet the steps and the held step are counted.
+    """
+    empty = bag_kpi.zones_kpis({})
+    assert empty == {"bag": "", "settle_hours": 3.0, "zones": {}, "total": None, "methods": {}}
+    a = _zone([600.0, 300.0, 0.0], [0.0, 2.0, -3.0], [1.0, 2.0, 3.0])
+    b = _zone([450.0, 450.0, 200.0], [1.5, 0.0, 0.0], [4.0, 5.0, 6.0], bounds=(50.0, 450.0),
+              applied={2: 450.0})
+    a.path = Path("zone_a.bag")
+    z = bag_kpi.zones_kpis({"/zone_a": a, "/zone_b": b})
+    assert z["bag"] == "zone_a.bag" and z["settle_hours"] == 3.0
+    assert set(z["zones"]) == {"/zone_a", "/zone_b"}
+    total = z["total"]
+    assert (total["zones"], total["steps"], total["evaluated_steps"], total["held"]) == (2, 6, 0, 1)
+    (method,) = z["methods"]
+    pooled = z["methods"][method]
+    assert (pooled["zones"], pooled["steps"], pooled["held"]) == (2, 6, 1)
+    # per zone: bag_kpis with the same settling
+    assert z["zones"]["/zone_b"]["settle_hours"] == 3.0
+    assert z["zones"]["/zone_b"]["closed_loop"]["held"] == 1
