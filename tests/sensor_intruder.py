@@ -32,6 +32,8 @@ from rosgraph_msgs.msg import Clock
 from rosutil import spin_until_signalled
 from sensor_msgs.msg import Temperature
 
+from deepc_ros import wire
+
 STEP_S = 600
 TF = 48
 BURST = 20_000
@@ -87,7 +89,12 @@ def main() -> int:
                 clock.publish(tick)
                 sent[0] += 1
 
-    node.create_subscription(Disturbance, "/disturbance", on_disturbance, qos)
+    # Subscribed to every loop topic, so that the plant's wait_for_nodes can wait for it; only
+    # the plant's /disturbance starts anything.
+    for topic in wire.LOOP_TOPICS:
+        node.create_subscription(wire.message_type(wire.TOPIC_TYPES[topic]), topic,
+                                 on_disturbance if topic == wire.DISTURBANCE else lambda _: None,
+                                 qos)
     print(f"sensor_{mode}: ready", flush=True)
     executor = spin_until_signalled(node)
     print(f"sensor_{mode}: sent {sent[0]}", flush=True)

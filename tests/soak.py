@@ -280,7 +280,9 @@ class Driver:
         return self.start(name, "deepc_ros.nodes.controller_node",
                           ["--params-file", str(ROOT / "config/controller.yaml"),
                            "-p", f"ident_steps:={a.ident_steps}", "-p", f"tf:={a.tf}",
-                           "-p", f"schedule:={a.schedule}", "-r", f"heating_power:={RAW}", *extra])
+                           "-p", f"schedule:={a.schedule}", "-r", f"heating_power:={RAW}",
+                           # its plant is this driver, which relays the plant's messages
+                           "-p", "plant_name:=soak_driver", *extra])
 
     def spin(self, seconds: float) -> None:
         end = time.monotonic() + seconds

@@ -154,6 +154,10 @@ def test_injected_messages_change_no_figure_and_are_counted(
     assert b["summary"]["skipped_messages"] == sk
     # The command line says what it skipped.
     assert evaluate.main([str(injected), "--method", METHOD]) == 0
+    assert re.search(r"skipped messages: .*/forecast: foreign \d+", capsys.readouterr().out)
+    # ... and by reason when told the loop's nodes are not named (no publisher check).
+    assert evaluate.main([str(injected), "--method", METHOD, "--plant-name", "",
+                          "--controller-name", ""]) == 0
     assert re.search(r"skipped messages: .*/forecast: .*wrong_shape", capsys.readouterr().out)
 
     # ident_bag: the same identification data.

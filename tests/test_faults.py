@@ -704,6 +704,26 @@ def test_a_lost_plant_sample_is_substituted_without_waiting() -> None:
     assert ready.k == 2 and ready.y == 20.0
 
 
+def test_an_overflow_seen_before_its_steps_clock_is_judged_at_the_clock() -> None:
+    sync = StepSync(48, sample_timeout=None)
+    sync.clock(0, received_ns=100)
+    sync.forecast(0, np.ones((48, 2)), received_ns=110)
+    (ready,) = sync.temperature(0, 20.0, received_ns=120)
+    assert ready.k == 0
+    # The measurement queue overflowed (a message received at 500 came behind a gap) while
+    # step 1's /clock (received at 400) still waited in its own queue.
+    sync.forecast(1, np.ones((48, 2)), received_ns=410)
+    assert sync.overflowed("temperature", 500) == []
+    (ready,) = sync.clock(1, received_ns=400)
+    assert ready.k == 1 and ready.y is None  # substituted at once, no deadline needed
+    # An overflow of messages received before a step's /clock is not that step's loss.
+    sync.forecast(2, np.ones((48, 2)), received_ns=610)
+    assert sync.overflowed("temperature", 550) == []
+    assert sync.clock(2, received_ns=600) == []
+    (ready,) = sync.temperature(2, 21.0, received_ns=620)
+    assert ready.k == 2 and ready.y == 21.0
+
+
 def test_foreign_messages_are_counted_among_the_bad_ones() -> None:
     sync = StepSync(48)
     sync.foreign("temperature", "/sensor")

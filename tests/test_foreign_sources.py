@@ -68,7 +68,7 @@ def run_with(tmp: Path, *intruder: str, command_timeout: float = 30.0) -> Dict[s
                 NodeProcess("deepc_ros.nodes.plant_node",
                             plant_args("-p", f"n_steps:={N_STEPS}",
                                        "-p", f"command_timeout:={command_timeout}",
-                                       "-p", "wait_for_nodes:=[recorder]"),
+                                       "-p", f"wait_for_nodes:=[recorder,sensor_{intruder[0]}]"),
                             env, tmp, timeout=BUDGET_S) as plant:
             assert wait_exit(plant, BUDGET_S) == 0, plant.stderr
             assert controller.stop(signal.SIGINT, timeout=15) == 0, controller.stderr

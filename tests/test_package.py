@@ -47,7 +47,10 @@ MODULE_KEYS: Dict[str, str] = {
 }
 #: Modules that no rosdep key provides: installed with pip at requirements.txt's pin.
 # module -> pip distribution
-PIP_ONLY: Dict[str, str] = {"osqp": "osqp", "pvlib": "pvlib", "foxglove": "foxglove-sdk"}
+PIP_ONLY: Dict[str, str] = {"osqp": "osqp", "pvlib": "pvlib", "foxglove": "foxglove-sdk",
+                            # the studies' runner (deepc_ros/studies/runner.py)
+                            "dask": "dask", "distributed": "distributed", "tqdm": "tqdm",
+                            "threadpoolctl": "threadpoolctl"}
 #: The SPDX id of package.xml's <license> -> the first line of its LICENSE text.
 LICENSE_TITLES = {"BSD-3-Clause": "BSD 3-Clause License"}
 

@@ -705,6 +705,8 @@ class StepSync:
         self._tentative: Dict[str, set] = {TEMPERATURE: set(), FORECAST: set()}
         self._due: Dict[int, float] = {}  # step -> when its deadline started (monotonic)
         self._expired: set = set()  # steps past their deadline: run with what they have
+        # kind -> receive time of a message behind a queue overflow seen before the next /clock
+        self._overflow_after: Dict[str, int] = {}
 
     # -- messages ---------------------------------------------------------------------------
     def temperature(self, k: Optional[int], y: object, frame_id: str = "",
@@ -833,6 +835,17 @@ class StepSync:
                 self._due.pop(min(self._due))
         while len(self._clock_received) > 64:
             self._clock_received.pop(min(self._clock_received))
+        # A queue that overflowed before this /clock was processed, with messages received
+        # after it: the plant's sample of this step, published right after it, was dropped.
+        notes, self._overflow_after = self._overflow_after, {}
+        clock_ns = self._clock_received.get(k)
+        if k > self.last_k and clock_ns:
+            events: List[Event] = []
+            for kind, after_ns in notes.items():
+                if after_ns >= clock_ns:
+                    events += self.lost(kind, k)
+            if events:
+                return events + self._collect()
         return self._collect()  # a step whose data came ahead of its /clock may run now
 
     def waiting(self) -> bool:
@@ -962,7 +975,8 @@ class StepSync:
 
         If the plant's current step (its last /clock) still lacks its sample of ``kind`` and a
         message received after that /clock came behind the gap, the plant's sample, published
-        right after its /clock, was among those dropped: it is :meth:`lost`.
+        right after its /clock, was among those dropped: it is :meth:`lost`. If that /clock is
+        not processed yet (its queue is drained after this one), the note waits for it.
 
         Parameters
         ----------
@@ -978,6 +992,10 @@ class StepSync:
         """
         k = self.clock_k
         if k is None or k <= self.last_k:
+            # The step's /clock is not processed yet (its queue is drained after this one):
+            # judged when it is (:meth:`clock`).
+            if received_ns:
+                self._overflow_after[kind] = max(received_ns, self._overflow_after.get(kind, 0))
             return []
         own = self._pending[kind]
         if k in own and k not in self._tentative[kind]:
@@ -1009,6 +1027,7 @@ class StepSync:
             waiting.clear()
         self._due.clear()
         self._expired.clear()
+        self._overflow_after.clear()
 
     def _ignore(self, reason: str, kind: str, k: int, text: str, recount: bool) -> List[Event]:
         if recount:
