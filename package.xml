@@ -28,6 +28,9 @@
        them with pip at the versions pinned in requirements.txt (docs/ros2_from_pip.md). -->
   <!-- Nor for foxglove-sdk (the Foxglove WebSocket server of `deepc-ros live`): pip, at the
        version pinned in requirements.txt (docs/ros2_from_pip.md). -->
+  <!-- Nor, at these pins, for dask, distributed, tqdm and threadpoolctl (the studies' runner:
+       executors, progress bar, one BLAS thread per worker): pip, at the versions pinned in
+       requirements.txt (docs/cluster.md). -->
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>

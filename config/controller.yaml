@@ -88,7 +88,8 @@
     # stop (exit 3) when another live node of this name publishes this controller's topics
     collision_check: true
     # the node (in the controller's namespace) whose /clock, measurements and forecasts are
-    # used; empty: any publisher
+    # used, or several comma-separated (a gateway that relays the plant's measurements);
+    # empty: any publisher
     plant_name: plant
     # s a step waits, after its /clock, for a valid sample of its plant before substituting
     # (keep it below the plant's command_timeout)

@@ -550,7 +550,8 @@ class ControllerNodeParams:
     """stop (exit 3) when another live node of this name publishes this controller's topics"""
     plant_name: str = wire.PLANT_NODE
     """the node (in the controller's namespace) whose /clock, measurements and forecasts are
-    used; empty: any publisher"""
+    used, or several comma-separated (a gateway that relays the plant's measurements); empty:
+    any publisher"""
     sample_timeout: float = 2.0
     """s a step waits, after its /clock, for a valid sample of its plant before substituting
     (keep it below the plant's command_timeout)"""
@@ -566,8 +567,13 @@ class ControllerNodeParams:
         _check_at_least(self, 0.0, "ack_timeout", unit=" s")
         _check_at_least(self, 0.0, "sample_timeout", unit=" s", strict=True)
         if "/" in self.plant_name:
-            raise ConfigError(f"plant_name={self.plant_name!r}: expected a node name without "
+            raise ConfigError(f"plant_name={self.plant_name!r}: expected node names without "
                               "namespace (the controller's own namespace is used)")
+
+    @property
+    def plant_nodes(self) -> Tuple[str, ...]:
+        """The names of ``plant_name`` (comma-separated), empty for no source check."""
+        return tuple(n.strip() for n in self.plant_name.split(",") if n.strip())
 
     @property
     def schedule_methods(self) -> Tuple[str, ...]:

@@ -15,7 +15,7 @@ identification, driven by this process (node ``soak_driver``), which
   a temperature that is NaN, infinite, outside the physical range or stamped off the step grid; a
   forecast of the wrong length, with NaN entries or with fewer solar than ambient values; or
   sends it twice (duplicate); or holds a temperature back until after the next step's
-  (delayed: the step is skipped, the late message is stale);
+  (delayed: the step waits `sample_timeout`, then runs substituted; the late one is a duplicate);
 * SIGKILLs the controller once at a seeded closed-loop step and starts a new one, which
   identifies again (``--restart-from identify``, the default) or is built from the first bag's
   identification phase (``--restart-from ident_bag``; that needs a bag free of malformed
@@ -220,7 +220,7 @@ class Driver:
             self.pub_t.publish(bad)
             self._count(fault)
         elif fault == "delayed_temperature":
-            self.delayed = msg  # step k cannot run: the plant holds; sent after step k+1's
+            self.delayed = msg  # step k waits, then runs substituted; sent after step k+1's
             self._count(fault)
         else:
             self.pub_t.publish(msg)
@@ -281,8 +281,8 @@ class Driver:
                           ["--params-file", str(ROOT / "config/controller.yaml"),
                            "-p", f"ident_steps:={a.ident_steps}", "-p", f"tf:={a.tf}",
                            "-p", f"schedule:={a.schedule}", "-r", f"heating_power:={RAW}",
-                           # its plant is this driver, which relays the plant's messages
-                           "-p", "plant_name:=soak_driver", *extra])
+                           # its plant: the plant's /clock and this driver's relayed samples
+                           "-p", "plant_name:=plant,soak_driver", *extra])
 
     def spin(self, seconds: float) -> None:
         end = time.monotonic() + seconds
@@ -457,7 +457,8 @@ def check(driver: Driver, wall: Dict[str, Any]) -> Dict[str, Any]:
                                          "rejected_forecasts", "duplicates", "out_of_order",
                                          "stale", "skipped_steps", "substituted_temperatures",
                                          "substituted_forecasts", "filled_steps", "fallbacks",
-                                         "safe_inputs", "history_restarts", "failed_steps")}
+                                         "safe_inputs", "history_restarts", "failed_steps",
+                                         "timed_out")}
                for i, s in statuses.items()}
     n_injected = sum(driver.injected.values())
     total = {key: sum(int(v[key] or 0) for v in counted.values()) for key in next(
@@ -467,10 +468,14 @@ def check(driver: Driver, wall: Dict[str, Any]) -> Dict[str, Any]:
     bad_f = sum(inj.get(f, 0) for f in BAD_FORECASTS)
     dups = inj.get("duplicate_temperature", 0) + inj.get("duplicate_forecast", 0)
     delayed = inj.get("delayed_temperature", 0)
+    # A delayed measurement: its step waits sample_timeout (2 s, below the plant's
+    # command_timeout) for it, then runs with it substituted (timed_out); when it comes, after
+    # the next step's /clock, it is a second message for a step already run.
     expected = {  # what each injected fault must have done, summed over both controllers
-        "rejected_temperatures": bad_t, "substituted_temperatures": bad_t,
-        "rejected_forecasts": bad_f, "substituted_forecasts": bad_f, "duplicates": dups,
-        "stale + out_of_order": delayed, "skipped_steps": delayed, "filled_steps": delayed,
+        "rejected_temperatures": bad_t, "substituted_temperatures": bad_t + delayed,
+        "rejected_forecasts": bad_f, "substituted_forecasts": bad_f,
+        "duplicates": dups + delayed, "timed_out": delayed,
+        "stale + out_of_order": 0, "skipped_steps": 0, "filled_steps": 0,
         "bad_messages": bad_t + bad_f + dups + delayed, "failed_steps": 0}
     got = dict(total)
     got["stale + out_of_order"] = total.get("stale", 0) + total.get("out_of_order", 0)

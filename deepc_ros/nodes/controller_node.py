@@ -435,8 +435,9 @@ class ControllerNode(LifecycleNode):
                 if zone is not None and zone not in spaces:
                     raise ConfigError(f"ident_bag {ident_bag}: no run of namespace {own} in it "
                                       f"(it holds {', '.join(spaces)})")
-                ident = identification_from_bag(ident_bag, namespace=zone,
-                                                plant_name=params.plant_name or wire.PLANT_NODE)
+                ident = identification_from_bag(
+                    ident_bag, namespace=zone,
+                    plant_name=(params.plant_nodes or (wire.PLANT_NODE,))[0])
                 if zone is None and own != "/":
                     self.get_logger().warning(
                         f"ident_bag {ident_bag} holds one run, at the root namespace: {own} "
@@ -717,8 +718,8 @@ class ControllerNode(LifecycleNode):
         no endpoint id from this middleware, or ``plant_name`` empty (the step and value checks
         remain, as the plant's for commands).
         """
-        name = self.params.plant_name if self.params is not None else ""
-        if gid is None or not name:
+        names = self.params.plant_nodes if self.params is not None else ()
+        if gid is None or not names:
             return None
         if gid in self._paired:
             return PAIRED
@@ -732,7 +733,7 @@ class ControllerNode(LifecycleNode):
         resolved = self._resolved.get(topic, topic)
         for pub in self.get_publishers_info_by_topic(resolved):
             ident = bytes(pub.endpoint_gid)
-            if pub.node_name == name and pub.node_namespace == own:
+            if pub.node_name in names and pub.node_namespace == own:
                 self._paired.add(ident)
             elif pub.node_name == wire.NODE_NAME_UNKNOWN:
                 continue  # not judged yet
@@ -741,7 +742,7 @@ class ControllerNode(LifecycleNode):
                 self._others[ident] = who
                 self.get_logger().warning(
                     f"another publisher on {resolved}: node {who}; its messages are ignored "
-                    f"(the paired plant is {own.rstrip('/')}/{name})")
+                    f"(the paired plant is {', '.join(own.rstrip('/') + '/' + n for n in names)})")
         if gid in self._paired:
             self._asked.pop(gid, None)
             return PAIRED
