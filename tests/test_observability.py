@@ -126,8 +126,12 @@ def test_diagnostics_of_a_lockstep_run_ok_then_error_on_a_foreign_command(tmp_pa
                                            "-p", "wait_for_nodes:=[recorder]"),
                                 env, tmp_path, timeout=90) as plant:
                 names = ("/plant", "/controller", "/recorder")
-                wait_for(lambda: all(diagnostics.OK in listen.levels(n) for n in names), 30.0,
-                         "an OK status of plant, controller and recorder")
+                try:
+                    wait_for(lambda: all(diagnostics.OK in listen.levels(n) for n in names),
+                             30.0, "an OK status of plant, controller and recorder")
+                except AssertionError as exc:  # say what they reported instead
+                    seen = {n: (listen.levels(n)[-5:], listen.last_values(n)) for n in names}
+                    raise AssertionError(f"{exc}; seen: {seen}") from None
                 # A command from another node: the plant rejects it and reports ERROR.
                 cmd = HeatingCommand(step=0, power_w=100.0)
 
