@@ -842,6 +842,8 @@ class ControllerNode(LifecycleNode):
         """
         final = verdict == PAIRED
         gid, seq = publisher_of(info)
+        if kind != CLOCK and not self._taking_in:
+            return  # (a kept message released after the stop)
         if kind == CLOCK:
             if self._sim_time_feed is not None:  # only the plant's time moves this node's
                 self._sim_time_feed(msg)

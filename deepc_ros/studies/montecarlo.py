@@ -908,7 +908,7 @@ def run_montecarlo(cfg: StudyConfig, mc: MonteCarloConfig, out: Path | None = No
     if executor is None:
         executor = runner.executor_from_options(mc.workers)
     runs = runner.run(specs, execute, executor, progress=progress,
-                      line=partial(_count_line, time.perf_counter()), label="montecarlo")
+                      line=runner.count_lines("montecarlo"), label="montecarlo")
     mc = replace(mc, workers=executor.workers or mc.workers)
     wall = time.perf_counter() - t0
     res = Results(runs, mc.confidence)
@@ -977,14 +977,6 @@ def comparable(kpi: dict[str, Any]) -> dict[str, Any]:
     out["findings"] = [f for f in out.get("findings", []) if f.get("finding") != COMPUTE_FINDING]
     out.get("summary", {}).pop("lifted", None)
     return out
-
-
-def _count_line(t0: float, done: int, total: int, spec: RunSpec,
-                result: dict[str, Any]) -> str | None:
-    """The progress line every 50 runs (when stderr is not a terminal)."""
-    if done % 50 == 0 or done == total:
-        return f"[montecarlo] {done}/{total} runs ({time.perf_counter() - t0:.0f} s)"
-    return None
 
 
 # -- command line

@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import os
 import sys
+import time
 import traceback
 import uuid
 from contextlib import contextmanager
@@ -52,7 +53,8 @@ from typing import Any, Callable, Iterator, Protocol, Sequence, TypeVar
 from deepc_ros.errors import ConfigError
 
 __all__ = ["RunError", "InProcess", "LocalProcesses", "Dask", "Executor", "run", "describe",
-           "add_arguments", "executor_from_options", "EXECUTION_KEYS", "without_execution"]
+           "add_arguments", "executor_from_options", "EXECUTION_KEYS", "without_execution",
+           "count_lines"]
 
 S = TypeVar("S")
 R = TypeVar("R")
@@ -115,6 +117,31 @@ class RunError(RuntimeError):
         self.index, self.spec, self.remote_traceback = index, spec, remote_traceback
         super().__init__(f"run {index + 1} of {total} failed ({describe(spec)}): "
                          f"{type(cause).__name__}: {cause}")
+
+
+def count_lines(label: str, every: int = 50) -> Callable[[int, int, Any, Any], str | None]:
+    """A study's ``line`` for :func:`run`: ``[label] done/total runs (T s)`` every ``every`` runs.
+
+    Parameters
+    ----------
+    label : str
+        The study's name in the line.
+    every : int, optional
+        Runs between two lines (and the last run).
+
+    Returns
+    -------
+    callable
+        ``line(done, total, spec, result)``, timed from this call.
+    """
+    t0 = time.perf_counter()
+
+    def line(done: int, total: int, spec: Any, result: Any) -> str | None:
+        if done % every == 0 or done == total:
+            return f"[{label}] {done}/{total} runs ({time.perf_counter() - t0:.0f} s)"
+        return None
+
+    return line
 
 
 def describe(spec: Any) -> str:

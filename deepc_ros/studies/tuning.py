@@ -31,7 +31,6 @@ import os
 import sys
 import time
 from dataclasses import asdict, dataclass, replace
-from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -235,14 +234,6 @@ def analyse(res: Results, tc: TuningConfig) -> dict[str, Any]:
             "off": off, "baselines": baselines, "cv": cv, "claim": claim}
 
 
-def _count_line(t0: float, done: int, total: int, spec: RunSpec,
-                result: dict[str, Any]) -> str | None:
-    """The progress line every 50 runs (when stderr is not a terminal)."""
-    if done % 50 == 0 or done == total:
-        return f"[tuning] {done}/{total} runs ({time.perf_counter() - t0:.0f} s)"
-    return None
-
-
 def run_tuning(cfg: StudyConfig, tc: TuningConfig, out: Path | None = None,
                progress: bool = True, executor: Any = None) -> dict[str, Any]:
     """Run the sweep; with ``out`` write kpi.json, the figure and report.md there.
@@ -274,7 +265,7 @@ def run_tuning(cfg: StudyConfig, tc: TuningConfig, out: Path | None = None,
     if executor is None:
         executor = runner.executor_from_options(tc.workers)
     runs = runner.run(specs, execute, executor, progress=progress,
-                      line=partial(_count_line, time.perf_counter()), label="tuning")
+                      line=runner.count_lines("tuning"), label="tuning")
     res = Results(runs, tc.confidence)
     result: dict[str, Any] = {
         "config": to_dict(cfg), "tuning": asdict(tc), "analysis": analyse(res, tc),
