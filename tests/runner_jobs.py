@@ -4,7 +4,8 @@
 
 :func:`work` is what a study's ``fn`` is: a module-level function of a frozen spec. It can
 leave a marker file when it starts (``Job.marks``: ``<seed>-<pid>-<n>.started``, renamed
-``.done`` when it returns), sleep, and raise for one seed; it returns a value computed from the
+``.done`` when it returns), hold its first attempt of one seed (``hold_seed``: a run to kill
+that cannot finish first), sleep, and raise for one seed; it returns a value computed from the
 seed, the worker's pid and its BLAS thread count.
 
 ``python tests/runner_jobs.py EXECUTOR MARKS``: a study of 8 runs of 60 s each on the executor
@@ -36,6 +37,7 @@ class Job:
     sleep: float = 0.0
     marks: str = ""
     fail_seed: int = -1
+    hold_seed: int = -1
 
 
 def work(job: Job) -> Dict[str, Any]:
@@ -43,8 +45,11 @@ def work(job: Job) -> Dict[str, Any]:
     CALLS.append(job.seed)
     mark = None
     if job.marks:
+        first = not any(Path(job.marks).glob(f"{job.seed}-*"))
         mark = Path(job.marks) / f"{job.seed}-{os.getpid()}-{next(_count)}.started"
         mark.write_text("")
+        if job.seed == job.hold_seed and first:
+            time.sleep(600.0)  # the first attempt waits to be killed (never returns in a test)
     if job.sleep:
         time.sleep(job.sleep)
     if job.seed == job.fail_seed:

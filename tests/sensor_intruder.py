@@ -17,7 +17,9 @@ delivery order), with stamps exactly on those steps:
 * ``burst``: once, at the first step >= ``BURST_STEP`` (argv[2]), 20,000 plausible
   ``/zone_temperature`` messages of that step as fast as it can publish.
 
-Runs until SIGINT/SIGTERM and prints ``sent N``.
+Prints ``ready`` once its publishers exist and ``matched`` once they reach the recorder and the
+controller (then it subscribes, which the plant's ``wait_for_nodes`` waits for). Runs until
+SIGINT/SIGTERM and prints ``sent N``.
 """
 from __future__ import annotations
 
@@ -90,11 +92,34 @@ def main() -> int:
                 sent[0] += 1
 
     # Subscribed to every loop topic, so that the plant's wait_for_nodes can wait for it; only
-    # the plant's /disturbance starts anything.
-    for topic in wire.LOOP_TOPICS:
-        node.create_subscription(wire.message_type(wire.TOPIC_TYPES[topic]), topic,
-                                 on_disturbance if topic == wire.DISTURBANCE else lambda _: None,
-                                 qos)
+    # the plant's /disturbance starts anything. The subscriptions come once every publisher here
+    # has matched the recorder's and every other subscription the graph lists on its topic: the
+    # plant then starts only when this node's samples reach everyone from the first step (a
+    # writer matched late drops what was sent before, and the discovery's resend can take
+    # seconds, as long as a lockstep run).
+    publishers = {"/zone_temperature": meas, "/zone_temperature_true": true,
+                  "/forecast": forecast, "/clock": clock}
+
+    def matched() -> bool:
+        for topic, pub in publishers.items():
+            subs = node.get_subscriptions_info_by_topic(topic)
+            if (not any(s.node_name == "recorder" for s in subs)
+                    or pub.get_subscription_count() < len(subs)):
+                return False
+        return any(s.node_name == "controller"
+                   for s in node.get_subscriptions_info_by_topic("/zone_temperature"))
+
+    def gate() -> None:
+        if not matched():
+            return
+        timer.cancel()
+        for topic in wire.LOOP_TOPICS:
+            node.create_subscription(
+                wire.message_type(wire.TOPIC_TYPES[topic]), topic,
+                on_disturbance if topic == wire.DISTURBANCE else lambda _: None, qos)
+        print(f"sensor_{mode}: matched", flush=True)
+
+    timer = node.create_timer(0.02, gate)
     print(f"sensor_{mode}: ready", flush=True)
     executor = spin_until_signalled(node)
     print(f"sensor_{mode}: sent {sent[0]}", flush=True)

@@ -177,11 +177,15 @@ def test_a_burst_of_foreign_temperatures_does_not_stall_the_loop(tmp_path: Path,
     assert got["sent"] == 20_000
     assert re.search(r"held 0,", got["plant"]), got["plant"]
     c = counts(got["controller"])
-    # The plant's measurement of the burst's step may be pushed out of the queue (keep-last
-    # qos_depth): then the controller knows it lost (a sequence gap), substitutes it and answers
-    # at once, without a timeout; else it used it. Nothing else is lost or substituted.
+    # The plant's measurement of a step the burst spans may be pushed out of the queue
+    # (keep-last qos_depth): then the controller knows it lost (a sequence gap), substitutes it
+    # and answers at once, without a timeout; else it used it. How many steps the burst spans
+    # is the machine's pace (one when idle, two seen under load); each lost sample is one
+    # substituted, nothing else is lost or substituted.
     assert c["foreign"] > 0, got["controller"]
-    assert c["lost_messages"] == c["substituted_temperatures"] <= 1, got["controller"]
+    lost_temperatures = re.search(r"lost zone_temperature (\d+)", got["controller"])
+    assert c["lost_messages"] == c["substituted_temperatures"] == (
+        int(lost_temperatures.group(1)) if lost_temperatures else 0), got["controller"]
     assert c["timed_out"] == 0 and c["substituted_forecasts"] == 0, got["controller"]
     series = plant_series(got["bag"])
     assert sorted(series["u"]) == list(range(N_STEPS))

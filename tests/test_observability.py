@@ -113,8 +113,6 @@ def test_diagnostics_of_a_lockstep_run_ok_then_error_on_a_foreign_command(tmp_pa
     n_steps = 1500
     with ros_context(domain) as context:
         listen = Listener(context)
-        intruder = listen.node.create_publisher(HeatingCommand, wire.HEATING_POWER,
-                                                QoSProfile(depth=10))
         try:
             with start_recorder(tmp_path / "bag", None, env, tmp_path,
                                 ["--params-file", str(CONFIG / "recorder.yaml")]) as recorder, \
@@ -132,7 +130,11 @@ def test_diagnostics_of_a_lockstep_run_ok_then_error_on_a_foreign_command(tmp_pa
                 except AssertionError as exc:  # say what they reported instead
                     seen = {n: (listen.levels(n)[-5:], listen.last_values(n)) for n in names}
                     raise AssertionError(f"{exc}; seen: {seen}") from None
-                # A command from another node: the plant rejects it and reports ERROR.
+                # A command from another node: the plant rejects it and reports ERROR. (Its
+                # publisher comes only now: a publisher on the command topic that is not the
+                # controller is an ERROR of the plant as soon as the graph shows it.)
+                intruder = listen.node.create_publisher(HeatingCommand, wire.HEATING_POWER,
+                                                        QoSProfile(depth=10))
                 cmd = HeatingCommand(step=0, power_w=100.0)
 
                 def plant_error() -> bool:

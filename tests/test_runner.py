@@ -124,16 +124,19 @@ def _marks(folder: Path) -> list[tuple[int, int, str]]:
 
 
 def _kill_a_busy_worker(folder: Path, pids: set[int], killed: dict) -> None:
-    """Once 3 runs have started, SIGKILL a worker in the middle of a run."""
+    """Once the held run (seed HOLD) has started on a worker, SIGKILL that worker."""
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
-        marks = _marks(folder)
-        busy = [(s, p) for s, p, state in marks if state == "started" and p in pids]
-        if len(marks) >= 3 and busy:
+        busy = [(s, p) for s, p, state in _marks(folder)
+                if s == HOLD and state == "started" and p in pids]
+        if busy:
             killed["seed"], killed["pid"] = busy[0]
             os.kill(busy[0][1], signal.SIGKILL)
             return
         time.sleep(0.01)
+
+
+HOLD = 2  # its first attempt waits until killed: the kill always lands in the middle of a run
 
 
 @pytest.mark.parametrize("kind", ("local", "dask"))
@@ -141,7 +144,7 @@ def test_a_killed_worker_costs_its_run_a_retry_never_a_result(kind, tmp_path):
     """A worker SIGKILLed in the middle of a run: the run starts again elsewhere, none is lost."""
     marks = tmp_path / "marks"
     marks.mkdir()
-    jobs = [Job(seed=i, sleep=0.5, marks=str(marks)) for i in range(10)]
+    jobs = [Job(seed=i, sleep=0.5, marks=str(marks), hold_seed=HOLD) for i in range(10)]
     killed: dict = {}
     if kind == "dask":
         with _cluster() as c:

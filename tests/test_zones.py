@@ -288,8 +288,14 @@ def test_composed_zones_equal_single_zone_runs_with_a_runtime_swap_in_one_zone(
             while seen["k"] < ident + 20 and composed.poll() is None:
                 assert time.monotonic() < deadline, f"zone_02 at step {seen['k']}"
                 executor.spin_once(timeout_sec=0.05)
-            future = client.set_parameters([Parameter("method", Parameter.Type.STRING, "bl")])
-            executor.spin_until_future_complete(future, timeout_sec=30)
+            # A service's reply can be lost while its writer has not yet matched this client's
+            # reader (ready means the request side): asked again, the same value is no change.
+            for _ in range(3):
+                future = client.set_parameters([Parameter("method", Parameter.Type.STRING,
+                                                          "bl")])
+                executor.spin_until_future_complete(future, timeout_sec=10)
+                if future.done():
+                    break
             assert future.done() and future.result().results[0].successful
             node.destroy_node()
         assert composed.wait(timeout=120) == 0, (logs / "zones.err").read_text()
