@@ -60,7 +60,7 @@ def _executor(name: str) -> runner.Executor:
 def _study(options: str) -> tuple[Any, Any]:
     """(StudyConfig, MonteCarloConfig) exactly as ``deepc-ros study OPTIONS`` builds them."""
     from deepc_ros.cli import build_parser
-    from deepc_ros.config import load_study_config
+    from deepc_ros.studies.settings import load_study_config
 
     args = build_parser().parse_args(["study", *options.split()])
     cfg = load_study_config(args.config, days=args.days, seed=args.seed, methods=args.methods,

@@ -6,10 +6,11 @@ from __future__ import annotations
 import time
 from typing import Any, Dict, List, Sequence
 
-from deepc_ros import methods
-from deepc_ros.config import ControllerConfig, PlantConfig
+from deepc_ros.config import PlantConfig
+from deepc_ros.control import methods
 from deepc_ros.control.controller import build_qp
 from deepc_ros.control.model import DataModel
+from deepc_ros.control.settings import ControllerConfig
 from deepc_ros.sim.loop import run_closed_loop
 
 from .common import over_runs, ratio, step_stats

@@ -152,14 +152,15 @@ def _first_exchanged_step() -> int:
     The identification and one step more (the step that builds the model) run in ``pong``
     before the exchange.
     """
-    from deepc_ros.config import ControllerConfig
+    from deepc_ros.control.settings import ControllerConfig
 
     return ControllerConfig().ident_steps + 1
 
 
 def _weather(n: int) -> np.ndarray:
     """Ambient and solar of the default generated weather for ``n`` exchanges and a horizon."""
-    from deepc_ros.config import ControllerConfig, PlantConfig
+    from deepc_ros.control.settings import ControllerConfig
+    from deepc_ros.config import PlantConfig
     from deepc_ros.sim.building import BuildingPlant
 
     k0 = _first_exchanged_step()
@@ -168,7 +169,7 @@ def _weather(n: int) -> np.ndarray:
 
 def _forecasting(put: Callable[[Any, int], None], last: int) -> Callable[[Any, int], None]:
     """``put`` that also writes the forecast of exchange i into the Forecast (``controlled``)."""
-    from deepc_ros.config import ControllerConfig
+    from deepc_ros.control.settings import ControllerConfig
 
     tf = ControllerConfig().tf
     w = _weather(last + 1)
@@ -187,7 +188,8 @@ def _controlling(last: int) -> Callable[[int, Any], float]:
     plant's first steps with the plant's own forecasts; exchange i is then the closed-loop step
     ``_first_exchanged_step() + i``, with the forecast of the message.
     """
-    from deepc_ros.config import ControllerConfig, PlantConfig
+    from deepc_ros.control.settings import ControllerConfig
+    from deepc_ros.config import PlantConfig
     from deepc_ros.control.controller import ClosedLoopController
     from deepc_ros.control.faults import forecast_of_message
     from deepc_ros.sim.building import BuildingPlant
@@ -225,7 +227,7 @@ def _qos() -> Any:
     from rclpy.qos import (QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile,
                            QoSReliabilityPolicy)
 
-    from deepc_ros import wire
+    from deepc_ros.ros import wire
     return QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=wire.LOOP_QOS_DEPTH,
                       reliability=QoSReliabilityPolicy.RELIABLE,
                       durability=QoSDurabilityPolicy.VOLATILE)

@@ -21,7 +21,7 @@ from typing import Any, Dict, List, Optional
 
 import yaml
 
-from deepc_ros import wire
+from deepc_ros.ros import wire
 from tools.process import ROOT, Process, executable, fresh_domain_id, proc_cpu_s, ros_env
 
 from .common import over_runs

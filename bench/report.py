@@ -5,11 +5,12 @@ from __future__ import annotations
 
 from typing import Any, Dict, List
 
-from deepc_ros import methods
+from deepc_ros.control import methods
+from deepc_ros.studies import presentation
 from deepc_ros.studies.markdown import heading, join, md_table, paragraph
 
 METHODS = methods.names()  # the methods the benchmarks measure (bench/loops.py runs them all)
-LABEL = {m: methods.get(m).label for m in METHODS}
+LABEL = {m: presentation.label(m) for m in METHODS}
 
 
 def _present(section: Any, key: str = "condensed") -> List[str]:

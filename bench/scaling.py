@@ -2,7 +2,7 @@
 # SPDX-License-Identifier: BSD-3-Clause
 """Scaling: N zones in lockstep with the recorder, separate processes vs one composed one.
 
-For N zones (namespaces /zone_01.., deepc_ros/zones.py), three layouts:
+For N zones (namespaces /zone_01.., deepc_ros/ros/zones.py), three layouts:
 
 ``separate``
     N ``plant_node`` + N ``controller_node`` processes (``run_demo.sh --zones N``);
@@ -69,7 +69,7 @@ from typing import Any, Dict, List, Sequence, Tuple
 import numpy as np
 import yaml
 
-from deepc_ros import wire
+from deepc_ros.ros import wire
 from tools.process import (CLK_TCK, ROOT, Process, executable, fresh_domain_id, proc_cpu_s,
                            ros_env)
 
@@ -335,7 +335,7 @@ def zone_blocks(n: int, layout: str) -> List[Tuple[int, int]]:
 def scaling_once(n: int, layout: str, ident: int, closed_steps: int, tmp: Path,
                  log=print) -> Dict[str, Any]:
     """N zones in one layout, recorder on; the figures of one run (see the module docstring)."""
-    from deepc_ros.zones import write_zones_params, zone_name, zone_specs
+    from deepc_ros.ros.zones import write_zones_params, zone_name, zone_specs
 
     n_steps = ident + closed_steps
     env = ros_env(fresh_domain_id())
@@ -640,7 +640,7 @@ def gate_main(n: int) -> int:
                            QoSReliabilityPolicy)
     from rclpy.signals import SignalHandlerOptions
 
-    from deepc_ros.zones import zone_name
+    from deepc_ros.ros.zones import zone_name
 
     never = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=1,
                        reliability=QoSReliabilityPolicy.RELIABLE,

@@ -15,9 +15,11 @@ import time
 from dataclasses import replace
 from typing import Any, Dict, List
 
-from deepc_ros.config import STEPS_PER_DAY, ControllerConfig, PlantConfig, StudyConfig
+from deepc_ros.config import STEPS_PER_DAY, PlantConfig
+from deepc_ros.control.settings import ControllerConfig
 from deepc_ros.sim.loop import run_closed_loop
 from deepc_ros.studies.season import run_season
+from deepc_ros.studies.settings import StudyConfig
 
 from .common import over_runs, ratio
 

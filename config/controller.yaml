@@ -6,7 +6,7 @@
 # reg_lam_cv, reg_cv_folds, reg_cv_rule, gddpc_beta2, gddpc_beta3). All others are read-only
 # after start.
 #
-# Generated from ControllerNodeParams (deepc_ros/node_params.py) by
+# Generated from ControllerNodeParams (deepc_ros/ros/node_params.py) by
 # `deepc-ros params --write config/`: edit the dataclass, not this file.
 /**:
   ros__parameters:

@@ -3,7 +3,7 @@
 # The building's fields are those of deepc_ros/config.py (PlantConfig, WeatherConfig), with the
 # core's defaults. All parameters are read-only after start.
 #
-# Generated from PlantNodeParams (deepc_ros/node_params.py) by
+# Generated from PlantNodeParams (deepc_ros/ros/node_params.py) by
 # `deepc-ros params --write config/`: edit the dataclass, not this file.
 /**:
   ros__parameters:

@@ -2,7 +2,7 @@
 #
 # ROS 2 --params-file format. `out` is given on the command line (run_demo.sh: --out DIR).
 #
-# Generated from RecorderNodeParams (deepc_ros/node_params.py) by
+# Generated from RecorderNodeParams (deepc_ros/ros/node_params.py) by
 # `deepc-ros params --write config/`: edit the dataclass, not this file.
 /**:
   ros__parameters:

@@ -10,11 +10,12 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Callable
 
-from deepc_ros import methods
-from deepc_ros.config import FORMULATIONS, SCENARIOS, ConfigError, load_study_config
+from deepc_ros.config import FORMULATIONS, SCENARIOS, ConfigError
+from deepc_ros.control import methods
 from deepc_ros.errors import os_error_text
+from deepc_ros.studies import presentation
 from deepc_ros.studies.runner import RunError
-
+from deepc_ros.studies.settings import load_study_config
 
 # Subcommands with their own argument parser: ``deepc-ros NAME ARGS`` runs ``module.main(ARGS)``.
 PASSTHROUGH: dict[str, tuple[str, str]] = {
@@ -28,11 +29,11 @@ PASSTHROUGH: dict[str, tuple[str, str]] = {
     "replay": ("deepc_ros.nodes.replay_node", "publish a recorded bag again (like ros2 bag play)"),
     "evaluate": ("deepc_ros.bags.evaluate",
                  "what method M would have commanded over a recorded bag"),
-    "zones": ("deepc_ros.zones", "write the per-zone params file of an N-zone run"),
+    "zones": ("deepc_ros.ros.zones", "write the per-zone params file of an N-zone run"),
     "live": ("deepc_ros.nodes.live_node", "serve the running loop's topics to Foxglove over its "
              "WebSocket protocol on 127.0.0.1 (--port, default 8765)"),
-    "params": ("deepc_ros.node_params", "generate config/{plant,controller,recorder}.yaml from the "
-               "nodes' parameter dataclasses (--write DIR, --check DIR)"),
+    "params": ("deepc_ros.ros.node_params", "generate config/{plant,controller,recorder}.yaml "
+               "from the nodes' parameter dataclasses (--write DIR, --check DIR)"),
 }
 
 
@@ -149,7 +150,7 @@ def _study(args: argparse.Namespace) -> int:
 
 
 def _methods(args: argparse.Namespace) -> int:
-    """``deepc-ros methods``: the method table (deepc_ros.methods), for people and for scripts."""
+    """``deepc-ros methods``: the method table (control.methods), for people and for scripts."""
     if args.check is not None:
         try:
             methods.check(args.check)
@@ -166,7 +167,7 @@ def _methods(args: argparse.Namespace) -> int:
             continue
         m = methods.get(name)
         lifted = f"lifted: {m.lifted.equation}" if m.lifted else "no lifted form"
-        print(f"{name:<6} {m.label:<10} {m.kind:<6} {m.equation}; {lifted}")
+        print(f"{name:<6} {presentation.label(name):<10} {m.kind:<6} {m.equation}; {lifted}")
     return 0
 
 

@@ -23,7 +23,7 @@
 #   --start DATE     with --weather: the file's day at step 0, MM-DD or YYYY-MM-DD (default 01-01)
 #   --zones N        N zones (1..99), each a plant/controller pair in namespace /zone_NN with
 #                    its own clock /zone_NN/clock and seeds (zone i: plant seed i-1, excitation
-#                    seed i), zone i's schedule starting at method i-1 (deepc_ros/zones.py; written to
+#                    seed i), zone i's schedule starting at method i-1 (deepc_ros/ros/zones.py; written to
 #                    DIR/zones.yaml by `deepc-ros zones`); one recorder for all; the KPI table
 #                    has a row per zone and the total. Default 1: the single-zone layout
 #                    (no namespace, /clock).
@@ -90,7 +90,7 @@ fi
 case "$DAYS" in ''|*[!0-9]*) echo "run_demo: --days $DAYS: expected a whole number >= 1" >&2; exit 2 ;; esac
 DAYS=$((10#$DAYS))  # 08 is eight, not an octal error
 [ "$DAYS" -ge 1 ] || { echo "run_demo: --days $DAYS: expected a whole number >= 1" >&2; exit 2; }
-if [ -n "$METHOD" ]; then  # the method table (deepc_ros/methods.py) decides; its message names the registered ones
+if [ -n "$METHOD" ]; then  # the method table (deepc_ros/control/methods.py) decides; its message names the registered ones
   "$VENV/bin/deepc-ros" methods --check "$METHOD" 2>/dev/null \
     || { echo "run_demo: --method $METHOD: $("$VENV/bin/deepc-ros" methods --check "$METHOD" 2>&1 | sed 's/^deepc-ros methods: //')" >&2; exit 2; }
 fi
@@ -211,7 +211,7 @@ if [ "$ZONES" -eq 1 ]; then
   CONTROLLER=/controller
   CONTROLLERS=/controller
 else
-  # One namespace, clock and set of seeds per zone: deepc_ros/zones.py, written as a params file.
+  # One namespace, clock and set of seeds per zone: deepc_ros/ros/zones.py, written as a params file.
   ZARGS=()
   [ -n "$METHOD" ] && ZARGS+=(--method "$METHOD")
   [ -n "$ZONE_METHODS" ] && ZARGS+=(--zone-methods "$ZONE_METHODS")

@@ -121,7 +121,7 @@ def bag_digests(bag: Path) -> Dict[str, str]:
     from mcap.reader import make_reader
     from rclpy.serialization import deserialize_message
 
-    from deepc_ros.wire import message_type
+    from deepc_ros.ros.wire import message_type
 
     files = sorted(Path(bag).glob("*.mcap")) if Path(bag).is_dir() else [Path(bag)]
     hashes: Dict[str, Any] = {}

@@ -27,7 +27,7 @@ from rosgraph_msgs.msg import Clock
 from rosutil import subscribe_loop_topics
 from sensor_msgs.msg import Temperature
 
-from deepc_ros import wire
+from deepc_ros.ros import wire
 
 BURST_S = 0.01
 

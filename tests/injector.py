@@ -40,7 +40,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosutil import spin_until_signalled, subscribe_loop_topics
 from sensor_msgs.msg import Temperature
 
-from deepc_ros import wire
+from deepc_ros.ros import wire
 
 STEP_S = 600
 AHEAD = 1000

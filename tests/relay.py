@@ -26,8 +26,8 @@ from deepc_ros_interfaces.msg import HeatingCommand
 from rclpy.node import Node
 from rosutil import spin_until_signalled
 
-from deepc_ros import wire
 from deepc_ros.nodes.common import loop_qos
+from deepc_ros.ros import wire
 
 RAW = "heating_power_raw"
 SETTLE_S = 1.0  # s between seeing the controller's publisher and offering heating_power

@@ -56,7 +56,7 @@ def forecast_msg(k: int, values: "object", step_s: float = 600.0) -> "object":
     import numpy as np
     from deepc_ros_interfaces.msg import Forecast
 
-    from deepc_ros import wire
+    from deepc_ros.ros import wire
 
     values = np.asarray(values, float).reshape(-1, 2)
     msg = Forecast(first_step=int(k), step_s=float(step_s))
@@ -68,10 +68,10 @@ def forecast_msg(k: int, values: "object", step_s: float = 600.0) -> "object":
 def capture_status(node: "object", sink: List[dict]) -> None:
     """Make a controller node's status publisher append each status to ``sink`` as a dict.
 
-    The dict is :func:`deepc_ros.wire.status_dict` (keys ``k``, ``u``, ...) with the step's
+    The dict is :func:`deepc_ros.ros.wire.status_dict` (keys ``k``, ``u``, ...) with the step's
     planned trajectories as lists ``y_plan`` and ``u_plan`` (published just before the status).
     """
-    from deepc_ros import wire
+    from deepc_ros.ros import wire
 
     plans: Dict[str, list] = {"y_plan": [], "u_plan": []}
     node._pub_y_plan.publish = lambda m: plans.__setitem__("y_plan", list(m.values))
@@ -169,12 +169,12 @@ def spin_until_signalled(node: "object") -> "object":
 def subscribe_loop_topics(node: "object", qos: "object",
                           callbacks: Optional[Dict[str, Callable[[object], None]]] = None,
                           skip: tuple = ()) -> None:
-    """Subscribe ``node`` to every loop topic (deepc_ros.wire.LOOP_TOPICS) but those in ``skip``.
+    """Subscribe ``node`` to every loop topic (``wire.LOOP_TOPICS``) but those in ``skip``.
 
     A plant that waits for a node (``wait_for_nodes``) starts only once that node is on every
     loop topic; a topic without a callback in ``callbacks`` gets one that drops the message.
     """
-    from deepc_ros import wire
+    from deepc_ros.ros import wire
 
     for topic in wire.LOOP_TOPICS:
         if topic not in skip:

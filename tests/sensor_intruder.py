@@ -34,7 +34,7 @@ from rosgraph_msgs.msg import Clock
 from rosutil import spin_until_signalled
 from sensor_msgs.msg import Temperature
 
-from deepc_ros import wire
+from deepc_ros.ros import wire
 
 STEP_S = 600
 TF = 48

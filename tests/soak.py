@@ -60,8 +60,8 @@ if _ROOT not in sys.path:
 
 from rosutil import subscribe_loop_topics  # noqa: E402
 
-from deepc_ros import wire  # noqa: E402
 from deepc_ros.config import STEPS_PER_DAY  # noqa: E402
+from deepc_ros.ros import wire  # noqa: E402
 from tools.process import ROOT, Process, node_argv, ros_env  # noqa: E402
 
 RAW = "heating_power_raw"
@@ -130,6 +130,7 @@ class Driver:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
+
         from deepc_ros.nodes import common as c
 
         self.args = args

@@ -24,11 +24,11 @@ import pytest
 from lockstep import CONFIG, controller_args, plant_args, wait_exit
 from rosutil import NodeProcess, Process, fresh_domain_id, ros_env, start_recorder
 
-from deepc_ros import wire
 from deepc_ros.bags import kpi as bag_kpi
 from deepc_ros.bags import recorded
 from deepc_ros.bags.bagfile import BagReader, BagWriter
 from deepc_ros.config import PlantConfig
+from deepc_ros.ros import wire
 from deepc_ros.sim.building import BuildingPlant
 
 RELAY = Path(__file__).with_name("relay.py")
@@ -194,8 +194,9 @@ def test_records_that_do_not_belong_are_counted_and_skipped(
     the opposite with a power no step had (foreign); before the first, one for step 0 with that
     power (foreign: it does not fit the step's status). The held steps are the plant's.
     """
-    from deepc_ros_interfaces.msg import AppliedInput
     from rclpy.serialization import deserialize_message, serialize_message
+
+    from deepc_ros_interfaces.msg import AppliedInput
 
     bag, out = lockstep_bag
     clean = recorded.read_run(bag)

@@ -23,14 +23,16 @@ from typing import Any, Dict
 
 import numpy as np
 import pytest
-from lockstep import (IDENT, METHOD, N_STEPS, LockstepRun, controller_args, plant_args,
-                      wait_exit)
+from lockstep import IDENT, METHOD, N_STEPS, LockstepRun, controller_args, plant_args, wait_exit
 from rosutil import NodeProcess, Process, fresh_domain_id, ros_env, start_recorder
 
-from deepc_ros.bags import evaluate, kpi as bag_kpi, recorded
+from deepc_ros.bags import evaluate
+from deepc_ros.bags import kpi as bag_kpi
+from deepc_ros.bags import recorded
 from deepc_ros.bags.bagfile import BagReader, BagWriter
 from deepc_ros.bags.replay import plan_replay
-from deepc_ros.config import ControllerConfig, PlantConfig
+from deepc_ros.config import PlantConfig
+from deepc_ros.control.settings import ControllerConfig
 from deepc_ros.sim.loop import run_closed_loop
 
 INJECTOR = Path(__file__).with_name("injector.py")

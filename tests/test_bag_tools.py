@@ -21,23 +21,25 @@ from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 import pytest
-from lockstep import CONFIG, DAYS, IDENT, METHOD, N_STEPS, LockstepRun, controller_args, \
-    plant_args, wait_exit
+from lockstep import (CONFIG, DAYS, IDENT, METHOD, N_STEPS, LockstepRun, controller_args,
+                      plant_args, wait_exit)
 from rosutil import (NodeProcess, fresh_domain_id, metadata_counts, ros_env, start_recorder,
                      wait_for)
 
-from deepc_ros import wire
 from deepc_ros.bags import evaluate
 from deepc_ros.bags import kpi as bag_kpi
 from deepc_ros.bags import recorded
 from deepc_ros.bags.bagfile import BagError, BagReader, BagTruncatedWarning, BagWriter
 from deepc_ros.bags.recorded import RecordedRun, identification_from_bag, read_run
 from deepc_ros.bags.replay import ReplayQos, plan_replay, replay_qos
-from deepc_ros.config import STEPS_PER_DAY, ControllerConfig, PlantConfig, StudyConfig
+from deepc_ros.config import STEPS_PER_DAY, PlantConfig
 from deepc_ros.control.controller import ClosedLoopController
 from deepc_ros.control.model import DataModel
+from deepc_ros.control.settings import ControllerConfig
 from deepc_ros.metrics import settle_steps, summarize
+from deepc_ros.ros import wire
 from deepc_ros.sim.loop import Trajectory, run_closed_loop
+from deepc_ros.studies.settings import StudyConfig
 
 SETTLE = settle_steps(3.0)
 
@@ -134,7 +136,7 @@ assert not loaded, loaded
 
 
 def test_recorded_topics_and_types_are_the_wire_table(lockstep_run: LockstepRun) -> None:
-    """What the nodes published (and the recorder stored) is deepc_ros.wire's table."""
+    """What the nodes published (and the recorder stored) is deepc_ros.ros.wire's table."""
     recorded_types = {t: i.type for t, i in BagReader(lockstep_run.bag).topics.items()}
     assert recorded_types == {wire.zone_topic(t): wire.TOPIC_TYPES[t] for t in wire.LOOP_TOPICS}
 

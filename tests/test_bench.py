@@ -21,8 +21,8 @@ from rosutil import fresh_domain_id, ros_env
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from bench.run import SECTIONS as BENCH_SECTIONS  # noqa: E402
-from deepc_ros import methods as method_table  # noqa: E402
-from deepc_ros import wire  # noqa: E402
+from deepc_ros.control import methods as method_table  # noqa: E402
+from deepc_ros.ros import wire  # noqa: E402
 
 SECTIONS = ("steps", "baseline", "t_sweep", "study", "season", "ros", "scaling", "executors",
             "memory", "targets")
@@ -267,7 +267,8 @@ def test_controlled_pingpong_is_the_closed_loop_and_runs_a_repeated_ping_once() 
     from types import SimpleNamespace
 
     from bench.middleware import _controlling, _first_exchanged_step, _forecasting
-    from deepc_ros.config import ControllerConfig, PlantConfig
+    from deepc_ros.control.settings import ControllerConfig
+    from deepc_ros.config import PlantConfig
     from deepc_ros.sim.loop import run_closed_loop
 
     last = 12

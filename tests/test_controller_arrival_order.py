@@ -21,8 +21,8 @@ from rosgraph_msgs.msg import Clock
 from rosutil import NodeProcess, forecast_msg, fresh_domain_id, ros_context, ros_env, wait_for
 from sensor_msgs.msg import Temperature
 
-from deepc_ros import wire
 from deepc_ros.nodes import common as c
+from deepc_ros.ros import wire
 
 #: Per step: what is published, in order, and the pause [s] before each.
 ORDERS: Dict[str, List[tuple]] = {

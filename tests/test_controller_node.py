@@ -15,10 +15,12 @@ from rclpy.parameter import Parameter
 from rosutil import capture_status, forecast_msg, fresh_domain_id, ros_context
 from sensor_msgs.msg import Temperature
 
-from deepc_ros import methods, wire
-from deepc_ros.config import ConfigError, ControllerConfig, PlantConfig
+from deepc_ros.config import ConfigError, PlantConfig
+from deepc_ros.control import methods
 from deepc_ros.control.controller import ClosedLoopController
+from deepc_ros.control.settings import ControllerConfig
 from deepc_ros.nodes.controller_node import ControllerNode, parse_schedule, scheduled_method
+from deepc_ros.ros import wire
 from deepc_ros.sim.building import BuildingPlant
 
 IDENT = 221

@@ -8,7 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from deepc_ros.config import ConfigError, ControllerConfig, OsqpConfig, PlantConfig, build
+from deepc_ros.config import ConfigError, OsqpConfig, PlantConfig, build
 from deepc_ros.control.arx import fit_arx
 from deepc_ros.control.bilevel import bl_maps, bl_predictor, kkt_matrix
 from deepc_ros.control.controller import ClosedLoopController
@@ -19,6 +19,7 @@ from deepc_ros.control.instrumental import iv_gain, iv_predictor
 from deepc_ros.control.model import DataModel
 from deepc_ros.control.projection import op_predictor
 from deepc_ros.control.qp import CondensedQP
+from deepc_ros.control.settings import ControllerConfig
 from deepc_ros.sim.building import A, B, C, E, BuildingPlant, equilibrium
 from deepc_ros.sim.loop import run_closed_loop
 
@@ -481,7 +482,7 @@ def test_forecast_shape_checked():
 def test_study_config_defaults_file_loads():
     from pathlib import Path
 
-    from deepc_ros.config import load_study_config
+    from deepc_ros.studies.settings import load_study_config
     cfg = load_study_config(Path(__file__).parent.parent / "config" / "study.yaml")
     assert cfg.controller.tini == 6 and cfg.controller.eps_g_value == pytest.approx(0.03)
     assert replace(cfg, days=1.0).control_steps == 144

@@ -1,13 +1,13 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""deepc_ros.diagnostics without ROS: each node type's OK, WARN and ERROR, and sequence gaps."""
+"""deepc_ros.ros.diagnostics without ROS: each node type's OK, WARN and ERROR, and sequence gaps."""
 from __future__ import annotations
 
 import sys
 
 import pytest
 
-from deepc_ros import diagnostics as d
+from deepc_ros.ros import diagnostics as d
 from deepc_ros.sim.commands import REASONS
 
 CTRL_ZERO = dict.fromkeys(d.CONTROLLER_WARN_COUNTS + d.CONTROLLER_ERROR_COUNTS, 0)
@@ -16,7 +16,7 @@ CTRL_ZERO = dict.fromkeys(d.CONTROLLER_WARN_COUNTS + d.CONTROLLER_ERROR_COUNTS, 
 def test_the_module_runs_without_rclpy() -> None:
     import subprocess
 
-    code = ("import sys, deepc_ros.diagnostics; "
+    code = ("import sys, deepc_ros.ros.diagnostics; "
             "assert not [m for m in sys.modules if m.startswith('rclpy')]")
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0
 

@@ -45,8 +45,9 @@ import pytest
 
 CORE_PACKAGES = ("deepc_ros.control", "deepc_ros.sim", "deepc_ros.bags", "deepc_ros.studies")
 CORE_MODULES = ("deepc_ros.config", "deepc_ros.metrics")
-OPTIONAL = ("deepc_ros.methods", "deepc_ros.params", "deepc_ros.wire", "deepc_ros.errors",
-            "deepc_ros.node_params", "deepc_ros.zones", "deepc_ros.interfaces")
+OPTIONAL = ("deepc_ros.control.methods", "deepc_ros.ros.params", "deepc_ros.ros.wire",
+            "deepc_ros.errors", "deepc_ros.ros.node_params", "deepc_ros.ros.zones",
+            "deepc_ros.ros.interfaces")
 
 _HEADER = re.compile(r"^\s*-{3,}\s*$")
 
@@ -176,7 +177,7 @@ def commented_fields(cls: type) -> List[str]:
 
     A comment on their line or on the line(s) just above, or an attribute docstring: a string
     statement right after the field (PEP 257's "attribute docstrings", the style of do-mpc's
-    settings dataclasses; deepc_ros.node_params writes them into the generated config/*.yaml).
+    settings dataclasses; deepc_ros.ros.node_params writes them into the generated config/*.yaml).
     """
     try:
         source, start = inspect.getsourcelines(cls)

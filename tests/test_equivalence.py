@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from deepc_ros.config import ControllerConfig, OsqpConfig, PlantConfig
+from deepc_ros.config import OsqpConfig, PlantConfig
+from deepc_ros.control.settings import ControllerConfig
 from deepc_ros.sim.loop import run_closed_loop
 
 TIGHT = OsqpConfig(eps_abs=1e-9, eps_rel=1e-9, max_iter=100000)

@@ -15,15 +15,15 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from deepc_ros import methods
-from deepc_ros.config import ConfigError, ControllerConfig, OsqpConfig, PlantConfig
-from deepc_ros.control import family
+from deepc_ros.config import ConfigError, OsqpConfig, PlantConfig
+from deepc_ros.control import family, methods
 from deepc_ros.control.controller import ClosedLoopController, build_qp
 from deepc_ros.control.instrumental import iv_gain
 from deepc_ros.control.model import DataModel
 from deepc_ros.control.predictor import split_columns
 from deepc_ros.control.projection import op_predictor
 from deepc_ros.control.qp import CondensedQP
+from deepc_ros.control.settings import ControllerConfig
 from deepc_ros.sim.loop import run_closed_loop
 
 TIGHT = OsqpConfig(eps_abs=1e-10, eps_rel=1e-10, max_iter=200000)

@@ -16,10 +16,11 @@ import numpy as np
 import osqp
 import pytest
 
-from deepc_ros.config import ConfigError, ControllerConfig, OsqpConfig, PlantConfig
+from deepc_ros.config import ConfigError, OsqpConfig, PlantConfig
 from deepc_ros.control.controller import ClosedLoopController
 from deepc_ros.control.faults import (BurstLog, FaultGuard, Ready, StepSync, forecast_problem,
                                       shifted_forecast, temperature_problem)
+from deepc_ros.control.settings import ControllerConfig
 from deepc_ros.metrics import rmse
 from deepc_ros.sim.building import BuildingPlant
 

@@ -20,9 +20,9 @@ from rosgraph_msgs.msg import Clock
 from rosutil import capture_status, forecast_msg, fresh_domain_id, ros_context, ros_env
 from sensor_msgs.msg import Temperature
 
-from deepc_ros import wire
 from deepc_ros.config import PlantConfig
 from deepc_ros.nodes.controller_node import ControllerNode
+from deepc_ros.ros import wire
 from deepc_ros.sim.building import BuildingPlant
 
 IDENT = 221

@@ -33,10 +33,10 @@ from rosutil import (NodeProcess, fresh_domain_id, metadata_counts, ros_context,
                      start_recorder, wait_for)
 from std_msgs.msg import String
 
-from deepc_ros import wire
 from deepc_ros.bags.bagfile import BagError, BagReader, BagTruncatedWarning
 from deepc_ros.bags.recorded import identification_from_bag
 from deepc_ros.nodes import common
+from deepc_ros.ros import wire
 
 T = TypeVar("T")
 

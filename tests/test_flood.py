@@ -35,8 +35,8 @@ if str(_TESTS) not in sys.path:  # run as a script
 from lockstep import CONFIG, controller_args, wait_exit  # noqa: E402
 from rosutil import NodeProcess, Process, fresh_domain_id, ros_env, start_recorder  # noqa: E402
 
-from deepc_ros import wire  # noqa: E402
 from deepc_ros.bags import recorded  # noqa: E402
+from deepc_ros.ros import wire  # noqa: E402
 
 FLOODER = _TESTS / "flooder.py"
 IDENT = 221  # the controller identifies over the whole run: its own answers take milliseconds

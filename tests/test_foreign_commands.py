@@ -22,9 +22,10 @@ import numpy as np
 from lockstep import CONFIG, controller_args, plant_args, wait_exit
 from rosutil import NodeProcess, Process, fresh_domain_id, ros_env, start_recorder
 
-from deepc_ros import wire
 from deepc_ros.bags.bagfile import BagReader
-from deepc_ros.config import ControllerConfig, PlantConfig
+from deepc_ros.config import PlantConfig
+from deepc_ros.control.settings import ControllerConfig
+from deepc_ros.ros import wire
 from deepc_ros.sim.loop import run_closed_loop
 
 IDENT, CONTROL = 240, 72  # identification, then half a day of closed loop with OP

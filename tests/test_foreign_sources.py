@@ -29,11 +29,12 @@ from lockstep import (CONFIG, IDENT, METHOD, N_STEPS, LockstepRun, controller_ar
                       wait_exit)
 from rosutil import NodeProcess, Process, fresh_domain_id, ros_env, start_recorder
 
-from deepc_ros import wire
 from deepc_ros.bags import kpi
 from deepc_ros.bags.bagfile import BagReader
 from deepc_ros.bags.recorded import read_run
-from deepc_ros.config import ControllerConfig, PlantConfig
+from deepc_ros.config import PlantConfig
+from deepc_ros.control.settings import ControllerConfig
+from deepc_ros.ros import wire
 from deepc_ros.sim.loop import run_closed_loop
 
 INTRUDER = Path(__file__).with_name("sensor_intruder.py")

@@ -19,7 +19,7 @@ from typing import Any, Dict, Iterator, List, Tuple
 
 import pytest
 
-from deepc_ros import wire
+from deepc_ros.ros import wire
 
 ROOT = Path(__file__).resolve().parents[1]
 LAYOUT = ROOT / "config" / "foxglove" / "deepc_ros.json"

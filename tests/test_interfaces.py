@@ -3,7 +3,7 @@
 """The deepc_ros_interfaces messages as installed in the venv: import, MCAP schema text, type hash.
 
 scripts/_venv.sh builds the package into the venv; these tests read what it installed
-(``share/deepc_ros_interfaces/msg``) through :mod:`deepc_ros.interfaces`, and check that the
+(``share/deepc_ros_interfaces/msg``) through :mod:`deepc_ros.ros.interfaces`, and check that the
 schema text a bag embeds decodes what rclpy serialises.
 """
 from __future__ import annotations
@@ -15,9 +15,9 @@ from typing import Any, Dict
 
 import pytest
 
-from deepc_ros import interfaces
 from deepc_ros.bags import bagfile
 from deepc_ros.bags.bagfile import BagReader, BagWriter
+from deepc_ros.ros import interfaces
 
 _VALUES: Dict[str, Any] = {"uint64": 7, "uint32": 3, "double": -1.25, "string": "control",
                            "boolean": True, "sequence<double>": [20.5, -3.0, 0.125]}

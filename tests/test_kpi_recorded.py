@@ -22,10 +22,10 @@ import numpy as np
 import pytest
 from rclpy.serialization import serialize_message
 
-from deepc_ros import wire
 from deepc_ros.bags import kpi as bag_kpi
 from deepc_ros.bags.bagfile import BagWriter
 from deepc_ros.bags.recorded import RecordedRun, read_run
+from deepc_ros.ros import wire
 
 REL = 1e-12  # exact arithmetic up to float rounding
 H = 600.0 / 3600.0  # one step [h]
@@ -43,9 +43,10 @@ def write_bag(folder: Path, steps: List[Dict], applied_topic: bool = True) -> Pa
     /clock and temperatures): the plant held its last input over the step.
     """
     from builtin_interfaces.msg import Time
-    from deepc_ros_interfaces.msg import AppliedInput, ControllerStatus, HeatingCommand
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import Temperature
+
+    from deepc_ros_interfaces.msg import AppliedInput, ControllerStatus, HeatingCommand
 
     w = BagWriter(folder)
     topics = [wire.CLOCK, wire.ZONE_TEMPERATURE_TRUE, wire.ZONE_TEMPERATURE, wire.HEATING_POWER,

@@ -21,11 +21,11 @@ from lockstep import METHOD, LockstepRun
 from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String
 
-from deepc_ros import wire
 from deepc_ros.bags import evaluate, recorded
 from deepc_ros.bags.bagfile import BagReader, BagWriter, type_description_hash
 from deepc_ros.bags.kpi import bag_kpis
-from deepc_ros.config import ControllerConfig
+from deepc_ros.control.settings import ControllerConfig
+from deepc_ros.ros import wire
 
 #: The previous format's column labels.
 COLUMNS = {wire.DISTURBANCE: "ambient_degC,solar_W_m2", wire.FORECAST: "ambient_degC,solar_W_m2",

@@ -31,12 +31,13 @@ from rosutil import (NodeProcess, capture_status, forecast_msg, fresh_domain_id,
                      ros_env, subscribe_loop_topics, wait_for)
 from sensor_msgs.msg import Temperature
 
-from deepc_ros import wire
-from deepc_ros.config import STEPS_PER_DAY, ControllerConfig, PlantConfig
+from deepc_ros.config import STEPS_PER_DAY, PlantConfig
 from deepc_ros.control.controller import ClosedLoopController
+from deepc_ros.control.settings import ControllerConfig
 from deepc_ros.nodes.common import loop_qos
 from deepc_ros.nodes.controller_node import ControllerNode
 from deepc_ros.nodes.lifecycle import LifecycleClient
+from deepc_ros.ros import wire
 from deepc_ros.sim.building import BuildingPlant
 
 IDENT = 221  # the shortest identification for tini 6, tf 48

@@ -27,8 +27,8 @@ from mcap.records import Schema
 from mcap_ros2.decoder import DecoderFactory
 from rosutil import NodeProcess, Process, fresh_domain_id, ros_env
 
-from deepc_ros import interfaces, wire
 from deepc_ros.nodes import live_node
+from deepc_ros.ros import interfaces, wire
 
 IDENT, CONTROL = 240, 6
 N_STEPS = IDENT + CONTROL

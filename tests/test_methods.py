@@ -1,6 +1,6 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""The method table (deepc_ros/methods.py): one registration makes a method known everywhere.
+"""The method table (control/methods.py): one registration makes a method known everywhere.
 
 A fifth, dummy method (IV DeePC's predictor with its input gain scaled) is registered in one place,
 the ``dummy`` fixture, and then accepted by the config, run by the closed loop and reported by the
@@ -17,12 +17,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from deepc_ros import methods
 from deepc_ros.cli import main as cli_main
-from deepc_ros.config import ConfigError, ControllerConfig, OsqpConfig, PlantConfig, StudyConfig
+from deepc_ros.config import ConfigError, OsqpConfig, PlantConfig
+from deepc_ros.control import methods
 from deepc_ros.control.controller import build_qp
 from deepc_ros.control.predictor import LinearPredictor
+from deepc_ros.control.settings import ControllerConfig
 from deepc_ros.sim.loop import run_closed_loop
+from deepc_ros.studies.settings import StudyConfig
 from deepc_ros.studies.study import run_study
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -39,9 +41,9 @@ def dummy_predictor(model) -> LinearPredictor:
 @pytest.fixture
 def dummy():
     """The dummy method, registered for one test and removed afterwards."""
-    entry = methods.register(methods.Method("dummy", "Dummy DeePC", methods.DEEPC,
+    entry = methods.register(methods.Method("dummy", methods.DEEPC,
                                             predictor=dummy_predictor,
-                                            equation="eq. iv2b, G scaled", color="tab:orange"))
+                                            equation="eq. iv2b, G scaled"))
     try:
         yield entry
     finally:
@@ -70,12 +72,12 @@ def test_unknown_name_is_a_config_error_naming_it_and_the_registered_ones(dummy)
 
 def test_registration_refuses_a_taken_name_and_a_bad_one():
     with pytest.raises(ConfigError, match="already registered"):
-        methods.register(methods.Method("iv", "IV again", methods.DEEPC, predictor=dummy_predictor,
+        methods.register(methods.Method("iv", methods.DEEPC, predictor=dummy_predictor,
                                         equation="-"))
     with pytest.raises(ConfigError, match="lower-case identifier"):
-        methods.Method("Bad Name", "x", methods.DEEPC, predictor=dummy_predictor, equation="-")
+        methods.Method("Bad Name", methods.DEEPC, predictor=dummy_predictor, equation="-")
     with pytest.raises(ConfigError, match="kind"):
-        methods.Method("odd", "x", "neural", predictor=dummy_predictor, equation="-")
+        methods.Method("odd", "neural", predictor=dummy_predictor, equation="-")
     assert methods.names() == methods.BUILTIN + methods.FAMILY
 
 

@@ -9,8 +9,9 @@ import math
 import pytest
 
 from deepc_ros.cli import build_parser, main
-from deepc_ros.config import ConfigError, StudyConfig
+from deepc_ros.config import ConfigError
 from deepc_ros.studies.montecarlo import MonteCarloConfig, Results, interval, plan, verdicts
+from deepc_ros.studies.settings import StudyConfig
 
 FINDINGS = ("ARX-MPC has the smallest tracking RMSE", "ARX-MPC has the smoothest input",
             "the DeePC variants perform similarly", "OP and IV DeePC are nearly identical",

@@ -21,12 +21,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from deepc_ros.config import ConfigError, ControllerConfig, PlantConfig
+from deepc_ros.config import ConfigError, PlantConfig
 from deepc_ros.control.arx import arx_predictor, fit_arx_mimo
 from deepc_ros.control.controller import ClosedLoopController
 from deepc_ros.control.identification import IdentificationData
 from deepc_ros.control.multizone import (ArchitectureConfig, CoupledController, NeighbourPlans,
                                          agents_of, excitations, hankel_rows, sensitivity)
+from deepc_ros.control.settings import ControllerConfig
 from deepc_ros.sim.coupled import CoupledBuilding, CoupledConfig
 from deepc_ros.sim.coupled_loop import coupled_kpis, identify, run_controller
 

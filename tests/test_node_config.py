@@ -14,17 +14,18 @@ import pytest
 import yaml
 from rosutil import fresh_domain_id, ros_context
 
-from deepc_ros import methods
-from deepc_ros import node_params as N
-from deepc_ros import params as P
-from deepc_ros.config import ConfigError, ControllerConfig, PlantConfig
-from deepc_ros.node_params import ControllerNodeParams, PlantNodeParams, RecorderNodeParams
+from deepc_ros.config import ConfigError, PlantConfig
+from deepc_ros.control import methods
+from deepc_ros.control.settings import ControllerConfig
+from deepc_ros.ros import node_params as N
+from deepc_ros.ros import params as P
+from deepc_ros.ros.node_params import ControllerNodeParams, PlantNodeParams, RecorderNodeParams
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
 
 
 def flat(mapping: Dict[str, Any], prefix: str = "") -> Dict[str, Any]:
-    # Written out here rather than taken from deepc_ros.params, whose flatten is under test.
+    # Written out here rather than taken from deepc_ros.ros.params, whose flatten is under test.
     out: Dict[str, Any] = {}
     for key, value in mapping.items():
         if isinstance(value, dict):

@@ -22,10 +22,11 @@ from lockstep import (CONFIG, DAYS, IDENT, METHOD, N_STEPS, ROOT, RUN_BUDGET_S, 
 from mcap.reader import make_reader
 from rosutil import NodeProcess, fresh_domain_id, ros_env, start_recorder
 
-from deepc_ros import wire
 from deepc_ros.bags.bagfile import BagReader
-from deepc_ros.config import STEPS_PER_DAY, ControllerConfig, PlantConfig
+from deepc_ros.config import STEPS_PER_DAY, PlantConfig
+from deepc_ros.control.settings import ControllerConfig
 from deepc_ros.nodes import common
+from deepc_ros.ros import wire
 from deepc_ros.sim.loop import run_closed_loop
 
 EXPECTED_TYPES = {
@@ -154,9 +155,9 @@ def test_runtime_method_swap_through_the_parameter_service(
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from rosutil import ros_context, wait_for
-    from deepc_ros_interfaces.msg import ControllerStatus
 
     from deepc_ros.nodes import set_method
+    from deepc_ros_interfaces.msg import ControllerStatus
 
     domain = fresh_domain_id()
     env = ros_env(domain)

@@ -22,8 +22,8 @@ from rclpy.qos import QoSProfile
 from rosutil import (NodeProcess, fresh_domain_id, metadata_counts, ros_context, ros_env,
                      start_recorder, wait_for)
 
-from deepc_ros import diagnostics, wire
 from deepc_ros.bags.bagfile import BagReader, BagTruncatedWarning
+from deepc_ros.ros import diagnostics, wire
 
 #: (node name, level, values) of every DiagnosticStatus received.
 Seen = List[Tuple[str, int, Dict[str, str]]]

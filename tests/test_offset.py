@@ -9,11 +9,12 @@ from functools import partial
 import numpy as np
 import pytest
 
-from deepc_ros import methods
-from deepc_ros.config import ConfigError, ControllerConfig, PlantConfig, WeatherConfig
+from deepc_ros.config import ConfigError, PlantConfig, WeatherConfig
+from deepc_ros.control import methods
 from deepc_ros.control.controller import ClosedLoopController
 from deepc_ros.control.offset import OffsetQP
 from deepc_ros.control.qp import CondensedQP
+from deepc_ros.control.settings import ControllerConfig
 from deepc_ros.sim.building import disturbance_profile
 from deepc_ros.sim.loop import run_closed_loop
 from deepc_ros.studies.offset import (GainsProfilePlant, VariantController, VariantModel,

@@ -58,7 +58,7 @@ LICENSE_TITLES = {"BSD-3-Clause": "BSD 3-Clause License"}
 def imported_modules() -> Dict[str, Set[str]]:
     """Third-party top-level modules that ``deepc_ros/`` imports -> the files importing them.
 
-    Static imports, and the message packages the nodes import by name from deepc_ros.wire.
+    Static imports, and the message packages the nodes import by name from deepc_ros.ros.wire.
     """
     found: Dict[str, Set[str]] = {}
     for path in sorted((ROOT / PACKAGE).rglob("*.py")):
@@ -72,13 +72,13 @@ def imported_modules() -> Dict[str, Set[str]]:
                 continue
             for name in names:
                 found.setdefault(name.split(".")[0], set()).add(rel)
-    from deepc_ros import wire
+    from deepc_ros.ros import wire
 
     # Recorder and replay import the message classes of these types with importlib.
     tables = [wire.TOPIC_TYPES, getattr(wire, "LEGACY_TOPIC_TYPES", {})]
     for table in tables:
         for type_name in table.values():
-            found.setdefault(type_name.split("/")[0], set()).add("deepc_ros/wire.py (types)")
+            found.setdefault(type_name.split("/")[0], set()).add("deepc_ros/ros/wire.py (types)")
     return {m: f for m, f in found.items()
             if m != PACKAGE and m not in sys.stdlib_module_names and m != "__future__"}
 

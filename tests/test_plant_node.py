@@ -45,7 +45,7 @@ def test_sigterm_stops_plant_and_controller_cleanly(tmp_path: Path) -> None:
             from deepc_ros_interfaces.msg import ControllerStatus
             from rclpy.executors import SingleThreadedExecutor
 
-            from deepc_ros import wire
+            from deepc_ros.ros import wire
             from deepc_ros.nodes.common import loop_qos
 
             listener = rclpy_node("plant_test_listener", context=context)
@@ -89,7 +89,7 @@ def test_command_deadline_is_checked_against_the_step() -> None:
     import pytest
 
     from deepc_ros.config import ConfigError
-    from deepc_ros.node_params import PlantNodeParams
+    from deepc_ros.ros.node_params import PlantNodeParams
 
     assert PlantNodeParams().command_deadline == 0.0  # the whole step, as before
     assert PlantNodeParams(timing="realtime", seconds_per_step=0.5,
@@ -111,7 +111,7 @@ def test_a_publisher_whose_node_name_has_not_come_is_asked_again() -> None:
 
     from rosutil import ros_context
 
-    from deepc_ros import wire
+    from deepc_ros.ros import wire
 
     def endpoint(gid: int, name: str) -> SimpleNamespace:
         return SimpleNamespace(endpoint_gid=bytes([gid] * 16), node_name=name,
@@ -152,7 +152,7 @@ def test_realtime_reasons_for_a_held_step_follow_the_deadline_and_the_tick(
     from rclpy.parameter import Parameter
     from rosutil import ros_context
 
-    from deepc_ros import wire
+    from deepc_ros.ros import wire
     from deepc_ros.nodes import plant_node
 
     now = [1000.0]

@@ -18,9 +18,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from deepc_ros.config import ConfigError, ControllerConfig, PlantConfig
+from deepc_ros.config import ConfigError, PlantConfig
 from deepc_ros.control.controller import ClosedLoopController
 from deepc_ros.control.faults import FaultGuard, StepSync, forecast_problem
+from deepc_ros.control.settings import ControllerConfig
 from deepc_ros.sim.building import BuildingPlant
 
 TINI, TF = 2, 8

@@ -18,12 +18,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
-from rosutil import forecast_msg
-from rosutil import fresh_domain_id, ros_context
+from rosutil import forecast_msg, fresh_domain_id, ros_context
 from sensor_msgs.msg import Temperature
 
-from deepc_ros import wire
 from deepc_ros.nodes.controller_node import ControllerNode
+from deepc_ros.ros import wire
 
 TINI, TF = 2, 8
 IDENT = (1 + 2 + 1) * TINI + 3 * TF + TINI + TF - 1  # the shortest identification allowed

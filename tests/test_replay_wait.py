@@ -39,7 +39,7 @@ def counting_subscriber(domain_id: int, bag: Path, topic: str) -> Iterator[List[
     """
     from rclpy.executors import SingleThreadedExecutor
 
-    from deepc_ros import wire
+    from deepc_ros.ros import wire
     from deepc_ros.nodes.replay_node import _qos_profile
 
     info = BagReader(bag).topics[topic]

@@ -8,10 +8,11 @@ from functools import partial
 import numpy as np
 import pytest
 
-from deepc_ros.config import ControllerConfig, OsqpConfig, PlantConfig
+from deepc_ros.config import OsqpConfig, PlantConfig
 from deepc_ros.control.controller import ClosedLoopController
 from deepc_ros.control.qp import CondensedQP
 from deepc_ros.control.robust import RobustBLQP, lead_profile, uncertainty_box
+from deepc_ros.control.settings import ControllerConfig
 from deepc_ros.sim.building import BuildingPlant
 from deepc_ros.sim.forecast import ForecastErrorConfig, ForecastErrorPlant, forecast_errors
 from deepc_ros.sim.loop import run_closed_loop

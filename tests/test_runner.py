@@ -22,8 +22,9 @@ import pytest
 from runner_jobs import CALLS, Job, work
 
 from deepc_ros.cli import main
-from deepc_ros.config import ConfigError, StudyConfig
+from deepc_ros.config import ConfigError
 from deepc_ros.studies import montecarlo, runner
+from deepc_ros.studies.settings import StudyConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 TESTS = Path(__file__).resolve().parent

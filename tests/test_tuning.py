@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from deepc_ros.cli import main as cli_main
-from deepc_ros.config import ConfigError, StudyConfig
+from deepc_ros.config import ConfigError
+from deepc_ros.studies.settings import StudyConfig
 from deepc_ros.studies.statistics import Results
 from deepc_ros.studies.tuning import CV, TuningConfig, plan, run_tuning
 

@@ -46,12 +46,13 @@ import numpy as np
 import pytest
 from rosutil import fresh_domain_id, ros_env
 
-from deepc_ros import wire
 from deepc_ros.bags.bagfile import BagReader
 from deepc_ros.bags.recorded import read_run
-from deepc_ros.config import STEPS_PER_DAY, ControllerConfig, PlantConfig
+from deepc_ros.config import STEPS_PER_DAY, PlantConfig
+from deepc_ros.control.settings import ControllerConfig
+from deepc_ros.ros import wire
+from deepc_ros.ros.zones import write_zones_params, zone_specs
 from deepc_ros.sim.loop import run_closed_loop
-from deepc_ros.zones import write_zones_params, zone_specs
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "config"

@@ -18,7 +18,8 @@ import pvlib  # noqa: F401 - a runtime dependency (requirements.txt): missing, t
 from lockstep import ROOT
 from rosutil import fresh_domain_id, ros_env
 
-from deepc_ros.config import STEPS_PER_DAY, ControllerConfig, PlantConfig
+from deepc_ros.config import STEPS_PER_DAY, PlantConfig
+from deepc_ros.control.settings import ControllerConfig
 from deepc_ros.sim.loop import run_closed_loop
 from deepc_ros.sim.weather import file_sha256
 from deepc_ros.studies.season import default_weather_file

@@ -1,6 +1,6 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""deepc_ros.wire: the names, types and step convention the nodes and the bag tools share."""
+"""deepc_ros.ros.wire: the names, types and step convention the nodes and the bag tools share."""
 from __future__ import annotations
 
 import subprocess
@@ -8,11 +8,11 @@ import sys
 
 import pytest
 
-from deepc_ros import wire
+from deepc_ros.ros import wire
 
 
 def test_wire_imports_without_rclpy() -> None:
-    code = "import sys, deepc_ros.wire; assert 'rclpy' not in sys.modules, 'rclpy imported'"
+    code = "import sys, deepc_ros.ros.wire; assert 'rclpy' not in sys.modules, 'rclpy imported'"
     subprocess.run([sys.executable, "-c", code], check=True, timeout=60)
 
 
@@ -65,7 +65,7 @@ def test_every_loop_topic_has_a_type_and_a_message_class() -> None:
 
 
 def test_the_zone_params_use_the_wire_namespace_rule() -> None:
-    from deepc_ros.zones import zone_specs
+    from deepc_ros.ros.zones import zone_specs
 
     for spec in zone_specs(3):
         assert spec.clock == wire.zone_topic(wire.CLOCK, spec.namespace)
@@ -98,7 +98,7 @@ def test_every_loop_message_is_stamped_and_the_legacy_table_differs_only_in_std_
 
 
 def test_the_typed_topics_use_every_message_of_the_interface_package() -> None:
-    from deepc_ros import interfaces
+    from deepc_ros.ros import interfaces
 
     assert interfaces.PACKAGE is wire.INTERFACES_PACKAGE  # one home: wire
     ours = {t for t in wire.TOPIC_TYPES.values() if t.startswith(interfaces.PACKAGE + "/")}

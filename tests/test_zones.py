@@ -27,9 +27,10 @@ from rosutil import fresh_domain_id, ros_context, ros_env, start_recorder
 from deepc_ros.bags.bagfile import BagReader
 from deepc_ros.bags.kpi import bag_kpis, bag_namespaces, zones_kpis
 from deepc_ros.bags.recorded import read_run
-from deepc_ros.config import STEPS_PER_DAY, ConfigError, ControllerConfig, PlantConfig
+from deepc_ros.config import STEPS_PER_DAY, ConfigError, PlantConfig
+from deepc_ros.control.settings import ControllerConfig
+from deepc_ros.ros.zones import ZoneSpec, zone_specs, zones_params
 from deepc_ros.sim.loop import run_closed_loop
-from deepc_ros.zones import ZoneSpec, zone_specs, zones_params
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "config"
@@ -87,7 +88,7 @@ def test_zone_specs_reject_bad_input(kwargs: dict, message: str) -> None:
     ("/**/plant", "/a/controller", False),
 ])
 def test_params_file_sections_select_nodes_like_rcl(key: str, node: str, matches: bool) -> None:
-    from deepc_ros.params import node_key_matches
+    from deepc_ros.ros.params import node_key_matches
 
     assert node_key_matches(key, node) is matches
 
@@ -250,6 +251,7 @@ def test_composed_zones_equal_single_zone_runs_with_a_runtime_swap_in_one_zone(
     import rclpy
     from rclpy.parameter import Parameter
     from rclpy.parameter_client import AsyncParameterClient
+
     from deepc_ros_interfaces.msg import ControllerStatus
 
     ident, days = 221, 2

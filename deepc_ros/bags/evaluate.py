@@ -30,20 +30,20 @@ from typing import Any, Dict, List, Optional, Sequence
 
 import numpy as np
 
-from deepc_ros import methods
-from deepc_ros import params
 from deepc_ros.bags.bagfile import BagError, BagTruncatedWarning
 from deepc_ros.bags.kpi import weather_text
 from deepc_ros.bags.recorded import (RecordedRun, add_loop_node_arguments, check_output_outside,
-                                     finite_list,
-                                     identification_from_bag, identification_from_run, read_run,
-                                     skipped_text, write_json)
-from deepc_ros.config import ConfigError, ControllerConfig, to_dict
+                                     finite_list, identification_from_bag, identification_from_run,
+                                     read_run, skipped_text, write_json)
+from deepc_ros.config import ConfigError, to_dict
 from deepc_ros.control.controller import ClosedLoopController
 from deepc_ros.control.identification import IdentificationData
 from deepc_ros.control.reference import setpoint
-from deepc_ros.node_params import ControllerNodeParams, from_flat
-from deepc_ros.wire import PHASE_CONTROL, STATUS, ZONE_TEMPERATURE
+from deepc_ros.control.settings import ControllerConfig
+from deepc_ros.ros import params
+from deepc_ros.ros.node_params import ControllerNodeParams, from_flat
+from deepc_ros.ros.wire import PHASE_CONTROL, STATUS, ZONE_TEMPERATURE
+from deepc_ros.studies import presentation
 
 __all__ = [
     "load_controller_config", "evaluate_run", "format_summary", "format_steps", "main",
@@ -303,7 +303,7 @@ def format_steps(result: Dict[str, Any]) -> str:
 def parse_args(argv: Optional[Sequence[str]]) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="deepc-ros evaluate", description=__doc__.splitlines()[0])
     p.add_argument("bag", metavar="BAG", help="bag folder or .mcap file written by the recorder")
-    p.add_argument("--method", required=True, type=methods.cli_type,
+    p.add_argument("--method", required=True, type=presentation.method_arg,
                    help="the method to evaluate (`deepc-ros methods` lists them)")
     p.add_argument("--ident-bag", metavar="BAG",
                    help="take the identification phase from this bag (default: BAG's own)")

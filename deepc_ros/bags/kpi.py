@@ -32,10 +32,16 @@ from deepc_ros.bags.bagfile import BagError, BagTruncatedWarning
 from deepc_ros.bags.recorded import (RecordedRun, add_loop_node_arguments, bag_namespaces,
                                      check_output_outside, read_run,
                                      skipped_text, write_json)
-from deepc_ros.config import DT_S, ControllerConfig
+from deepc_ros.config import DT_S
+from deepc_ros.control.settings import ControllerConfig
 from deepc_ros.metrics import COMFORT_BAND_K, FIELD_KPI_KEYS, settle_steps, summarize, time_ratio
-from deepc_ros.wire import (PHASE_CONTROL, PHASE_IDENTIFICATION, PHASE_WARMUP, STATUS_U_MAX,
-                            STATUS_U_MIN)
+from deepc_ros.ros.wire import (
+    PHASE_CONTROL,
+    PHASE_IDENTIFICATION,
+    PHASE_WARMUP,
+    STATUS_U_MAX,
+    STATUS_U_MIN,
+)
 
 __all__ = [
     "bag_kpis", "zones_kpis", "input_bounds", "applied_power", "format_table", "format_comparison",
@@ -255,7 +261,7 @@ def bag_kpis(run: RecordedRun, settle_hours: float = 3.0) -> Dict[str, Any]:
 
 
 # --------------------------------------------------------------------------------------------
-# Several zones in one bag (deepc_ros/zones.py: one namespace per zone)
+# Several zones in one bag (deepc_ros/ros/zones.py: one namespace per zone)
 # --------------------------------------------------------------------------------------------
 
 def _closed_loop_samples(run: RecordedRun, settle_hours: float) -> Dict[str, np.ndarray]:

@@ -9,7 +9,7 @@ the package's step convention: stamped messages carry t = k * 600 s and the pack
 name their first step in ``layout.dim[0].label == "steps_from_k=<k>"``, the status a JSON object
 with ``k``) are read as well, topic by topic by the type the bag stores, into the same
 :class:`RecordedRun` (a typed status becomes that JSON object's keys,
-:func:`deepc_ros.wire.status_dict`, with ``y_plan`` from ``planned_output`` when the plans are
+:func:`deepc_ros.ros.wire.status_dict`, with ``y_plan`` from ``planned_output`` when the plans are
 read). It is the common input of ``deepc-ros kpi``, ``deepc-ros evaluate`` and identification from a
 bag (the controller node's ``ident_bag``, the study's ``--ident-bag``).
 
@@ -33,21 +33,20 @@ from typing import Any, Dict, Iterable, List, Optional, Sequence, Union
 import numpy as np
 
 from deepc_ros.bags.bagfile import BagError, BagMessage, BagReader, BagTruncatedWarning
-from deepc_ros.config import ControllerConfig
-from deepc_ros.control.faults import (ACCEPTED, AHEAD, DUPLICATE, MAX_AHEAD, NOT_FINITE,
-                                      OFF_GRID, OUT_OF_RANGE, REPLACES, WRONG_SHAPE, Problem,
-                                      StepAdmission,
-                                      forecast_of_message, forecast_problem,
-                                      temperature_problem)
+from deepc_ros.control.faults import (ACCEPTED, AHEAD, DUPLICATE, MAX_AHEAD, NOT_FINITE, OFF_GRID,
+                                      OUT_OF_RANGE, REPLACES, WRONG_SHAPE, Problem, StepAdmission,
+                                      forecast_of_message, forecast_problem, temperature_problem)
 from deepc_ros.control.identification import IdentificationData, IdentificationError
+from deepc_ros.control.settings import ControllerConfig
 from deepc_ros.jsonio import json_safe, write_json  # noqa: F401 (the bag tools' writer)
-from deepc_ros.wire import (APPLIED_COMMAND, APPLIED_INPUT, APPLIED_REASONS, CLOCK,
-                            CONTROLLER_NODE, FORECAST, HEATING_POWER, LEGACY_TOPIC_TYPES,
-                            PHASE_IDENTIFICATION, PLANNED_OUTPUT, PLANT_NODE, PLANT_TOPICS,
-                            RUN_TOPICS, STATUS, STATUS_FALLBACK, STATUS_METHOD, STATUS_PHASE,
-                            STATUS_REFERENCE, STATUS_SOLVE_MS, STATUS_STEP, STATUS_U, TOPIC_TYPES,
-                            WEATHER_SOURCE, ZONE_TEMPERATURE, ZONE_TEMPERATURE_TRUE, base_name,
-                            parse_step_label, status_dict, step_of_stamp_ns, zone_topic)
+from deepc_ros.ros.wire import (APPLIED_COMMAND, APPLIED_INPUT, APPLIED_REASONS, CLOCK,
+                                CONTROLLER_NODE, FORECAST, HEATING_POWER, LEGACY_TOPIC_TYPES,
+                                PHASE_IDENTIFICATION, PLANNED_OUTPUT, PLANT_NODE, PLANT_TOPICS,
+                                RUN_TOPICS, STATUS, STATUS_FALLBACK, STATUS_METHOD, STATUS_PHASE,
+                                STATUS_REFERENCE, STATUS_SOLVE_MS, STATUS_STEP, STATUS_U,
+                                TOPIC_TYPES, WEATHER_SOURCE, ZONE_TEMPERATURE,
+                                ZONE_TEMPERATURE_TRUE, base_name, parse_step_label, status_dict,
+                                step_of_stamp_ns, zone_topic)
 
 __all__ = [
     "RecordedRun", "read_run", "identification_from_run", "identification_from_bag",
@@ -79,7 +78,8 @@ class RecordedRun:
         The steps that have a controller status, ascending.
     status : list of dict
         The controller's status of each step of ``k`` (the previous format's JSON object, keys
-        of deepc_ros.wire; from a typed bag :func:`deepc_ros.wire.status_dict`, plus ``y_plan``
+        of deepc_ros.ros.wire; from a typed bag :func:`deepc_ros.ros.wire.status_dict`, plus
+        ``y_plan``
         from ``planned_output`` when read with ``plans``).
     y_true, y_measured : dict of int to float
         Step -> true and measured zone temperature [degC].
@@ -801,7 +801,7 @@ def identification_from_run(run: RecordedRun) -> IdentificationData:
 def bag_namespaces(path: PathLike) -> List[str]:
     """The namespaces that hold a controller ``status`` topic (``/`` for the root), sorted.
 
-    One per zone of a multi-zone bag (deepc_ros/zones.py).
+    One per zone of a multi-zone bag (deepc_ros/ros/zones.py).
 
     Parameters
     ----------

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from typing import Any, Dict, List, Mapping, Optional, Sequence
 
 from deepc_ros.bags.bagfile import DURATION_INFINITE_NS, BagError, BagMessage, BagReader, TopicInfo
-from deepc_ros.wire import CLOCK, LOOP_QOS_DEPTH
+from deepc_ros.ros.wire import CLOCK, LOOP_QOS_DEPTH
 
 __all__ = [
     "CLOCK_MODES", "ReplayQos", "replay_qos", "topic_qos", "ReplayPlan", "plan_replay",

@@ -18,17 +18,17 @@ from typing import Protocol
 
 import numpy as np
 
-from deepc_ros import methods
-from deepc_ros.config import ConfigError, ControllerConfig, check_method
+from deepc_ros.config import ConfigError
+from deepc_ros.control import methods
 from deepc_ros.control.hankel import known_vector
-from deepc_ros.control.identification import (IdentificationData, Normalizer,
-                                              excitation_signal)
+from deepc_ros.control.identification import IdentificationData, Normalizer, excitation_signal
 from deepc_ros.control.lifted import lifted_qp
 from deepc_ros.control.model import DataModel
 from deepc_ros.control.offset import offset_qp
 from deepc_ros.control.qp import CondensedQP, QPSolution
 from deepc_ros.control.reference import setpoint
 from deepc_ros.control.robust import RobustBLQP
+from deepc_ros.control.settings import ControllerConfig, check_method
 
 __all__ = [
     "QPSolver", "build_qp", "StepStatus", "ClosedLoopController",
@@ -308,7 +308,8 @@ class ClosedLoopController:
 
         The values are validated like the config; on an error nothing changes (the method, its
         parameters and every built QP are kept). Otherwise the QPs of the methods whose
-        parameters (:attr:`deepc_ros.methods.Method.params`) changed are rebuilt at their next
+        parameters (:attr:`deepc_ros.control.methods.Method.params`) changed are rebuilt at their
+        next
         use; the active method, the history and the last plan are kept.
 
         Parameters

@@ -218,7 +218,7 @@ def forecast_of_message(msg: object, rows: int
     tuple
         (step, data or None, Problem or None).
     """
-    from deepc_ros.wire import STEP_S  # (wire imports only config: no import cycle)
+    from deepc_ros.config import DT_S as STEP_S  # the wire's step (wire.STEP_S is this)
 
     m: Any = msg
     k = int(m.first_step)

@@ -23,8 +23,8 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from deepc_ros import methods
 from deepc_ros.config import OsqpConfig
+from deepc_ros.control import methods
 from deepc_ros.control.predictor import pinv_rows
 from deepc_ros.control.qp import QPSolution, solution_ok
 
@@ -38,7 +38,8 @@ __all__ = [
 ]
 
 # The per-method OSQP settings and POLISH_EPS of these forms are in the method table
-# (deepc_ros.methods: LiftedForm.osqp, .fixed, .polish_eps; see _settings for why). Read-only views
+# (deepc_ros.control.methods: LiftedForm.osqp, .fixed, .polish_eps; see _settings for why).
+# Read-only views
 # of the built-in methods' values under the default config, for the benchmarks:
 LIFTED_OSQP = {m: methods.get(m).lifted_settings(OsqpConfig()) for m in methods.BUILTIN
                if methods.get(m).lifted}

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from deepc_ros import methods
-from deepc_ros.config import ConfigError, ControllerConfig
+from deepc_ros.config import ConfigError
+from deepc_ros.control import methods
 from deepc_ros.control.arx import ArxModel, arx_predictor, fit_arx
 from deepc_ros.control.bilevel import bl_predictor
 from deepc_ros.control.family import (cv_lambda, gamma_ddpc_predictor, regularized_predictor,
@@ -23,6 +23,7 @@ from deepc_ros.control.identification import (IdentificationData, Normalizer,
 from deepc_ros.control.instrumental import iv_gain, iv_predictor
 from deepc_ros.control.predictor import LinearPredictor
 from deepc_ros.control.projection import op_predictor
+from deepc_ros.control.settings import ControllerConfig
 
 __all__ = [
     "DataModel", "build_arx", "build_iv", "build_op", "build_bl", "build_reg", "build_spc",
@@ -98,7 +99,7 @@ class DataModel:
         Parameters
         ----------
         method : str
-            A method name (deepc_ros.methods).
+            A method name (deepc_ros.control.methods).
 
         Returns
         -------
@@ -130,7 +131,8 @@ class DataModel:
         return lo, hi
 
 
-# -- the built-in methods' predictor builders (named in deepc_ros.methods) -------------------------
+# -- the built-in methods' predictor builders (named in deepc_ros.control.methods)
+# -------------------------
 
 def build_arx(model: DataModel) -> LinearPredictor:
     """ARX-MPC: the multi-step predictor of the ARX fit (eq. arxBook, eq. refmpc).

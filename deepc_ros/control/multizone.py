@@ -18,7 +18,8 @@ temperatures) and may measure other zones' temperatures as extra measured inputs
   before (Jacobi iterations, Venkat, Rawlings et al.; Morosan, Bourdais, Dumur and Buisson,
   Energy and Buildings 42, 2010) until no plan changes by more than ``tolerance`` [K].
 
-The predictor of every agent is built by the method table (:mod:`deepc_ros.methods`) from the
+The predictor of every agent is built by the method table (:mod:`deepc_ros.control.methods`) from
+the
 agent's Hankel data, so ARX, OP, BL and IV run in every architecture; the method and the
 architecture are parameters. The oracle (:class:`OracleController`) is MPC with the true coupled
 model, the true state and perfect forecasts of every disturbance (the internal gains included):
@@ -26,7 +27,7 @@ the best any controller could do with these heaters.
 
 All agents' identification data come from one experiment: every heater driven by its own
 pseudo-random multi-level signal (seed ``excitation_seed + i - 1`` for zone i, as
-:mod:`deepc_ros.zones`), so a neighbour's temperature is persistently exciting and not collinear
+:mod:`deepc_ros.ros.zones`), so a neighbour's temperature is persistently exciting and not collinear
 with a zone's own input, and every architecture gets the same number of samples.
 """
 from __future__ import annotations
@@ -37,8 +38,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from deepc_ros import methods
-from deepc_ros.config import ConfigError, ControllerConfig
+from deepc_ros.config import ConfigError
+from deepc_ros.control import methods
 from deepc_ros.control.arx import ArxModel, MimoArxModel, fit_arx, fit_arx_mimo
 from deepc_ros.control.hankel import DataBlocks
 from deepc_ros.control.identification import (IdentificationData, IdentificationError, Normalizer,
@@ -46,6 +47,7 @@ from deepc_ros.control.identification import (IdentificationData, Identification
 from deepc_ros.control.model import DataModel
 from deepc_ros.control.predictor import LinearPredictor
 from deepc_ros.control.qp import CondensedQP
+from deepc_ros.control.settings import ControllerConfig
 
 __all__ = [
     "ARCHITECTURES", "ORACLE", "ArchitectureConfig", "AgentSpec", "agents_of", "excitations",

@@ -26,8 +26,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from deepc_ros import methods
 from deepc_ros.config import OsqpConfig
+from deepc_ros.control import methods
 from deepc_ros.control.arx import arx_predictor, fit_arx
 from deepc_ros.control.bilevel import _solve_kkt
 from deepc_ros.control.hankel import DataBlocks, known_length
@@ -186,7 +186,8 @@ def affine_bl(model: DataModel) -> tuple[LinearPredictor, np.ndarray]:
     return pred, b.Yf @ z1[:ng]
 
 
-# Which builder is each method's constant-column variant: Method.affine in deepc_ros.methods.
+# Which builder is each method's constant-column variant: Method.affine in
+# deepc_ros.control.methods.
 
 
 # -- the QP with a constant and a disturbance estimate -------------------------------------------

@@ -38,9 +38,10 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from deepc_ros.config import ConfigError, ControllerConfig, OsqpConfig
+from deepc_ros.config import ConfigError, OsqpConfig
 from deepc_ros.control.identification import Normalizer
 from deepc_ros.control.qp import QPSolution, osqp_settings, solution_ok
+from deepc_ros.control.settings import ControllerConfig
 
 if TYPE_CHECKING:
     from deepc_ros.control.model import DataModel

@@ -5,7 +5,7 @@
 QoS, stamps and forecasts, config dataclasses as ROS parameters, and SIGINT/SIGTERM handling.
 
 Topic names, message types and the step convention (stamps ``k * 600 s``, the step in the
-package's own messages) are :mod:`deepc_ros.wire`'s, which the bag tools share without rclpy.
+package's own messages) are :mod:`deepc_ros.ros.wire`'s, which the bag tools share without rclpy.
 """
 from __future__ import annotations
 
@@ -24,9 +24,9 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 
-from deepc_ros import node_params, params, wire
 from deepc_ros.config import ConfigError
 from deepc_ros.errors import unknown_key
+from deepc_ros.ros import node_params, params, wire
 
 if TYPE_CHECKING:
     import numpy as np
@@ -60,8 +60,8 @@ def read_forecast(msg: Any, rows: int
 
 
 # --------------------------------------------------------------------------------------------
-# Node-params dataclasses (deepc_ros/node_params.py) as ROS parameters. The params files and
-# the dataclasses themselves are rclpy-free (deepc_ros/params.py, deepc_ros/node_params.py);
+# Node-params dataclasses (deepc_ros/ros/node_params.py) as ROS parameters. The params files and
+# the dataclasses themselves are rclpy-free (deepc_ros/ros/params.py, deepc_ros/ros/node_params.py);
 # this is only the rclpy glue.
 # A node refuses to start on a missing params file, an unknown key or a wrong type, naming the
 # key, the type expected and the file.
@@ -76,14 +76,14 @@ def declare_params(node: Node, cls: type, files: Optional[Iterable[str]] = None
     node : Node
         The node.
     cls : type
-        Its node-params dataclass (:mod:`deepc_ros.node_params`).
+        Its node-params dataclass (:mod:`deepc_ros.ros.node_params`).
     files : iterable of str, optional
         The node's params files (default: those of its command line).
 
     Returns
     -------
     list of ParamSpec
-        What was declared (:func:`deepc_ros.node_params.parameters`).
+        What was declared (:func:`deepc_ros.ros.node_params.parameters`).
 
     Raises
     ------
@@ -149,7 +149,8 @@ def params_from_node(node: Node, cls: type, specs: Iterable[node_params.ParamSpe
     return node_params.from_flat(cls, flat, f"parameters of node {node.get_fully_qualified_name()}")
 
 
-# rcl-free params-file helpers, re-exported for the nodes (one implementation: deepc_ros.params).
+# rcl-free params-file helpers, re-exported for the nodes (one implementation:
+# deepc_ros.ros.params).
 params_files = params.params_files
 node_params_files = params.node_params_files
 node_key_matches = params.node_key_matches
@@ -370,7 +371,7 @@ def diagnostics_timer(node: Node, report: Callable[[], Any], hardware_id: Callab
                       period_s: Optional[float] = None) -> Any:
     """Publish ``report()`` on ``/diagnostics`` every ``period_s`` s of wall-clock time.
 
-    ``report()`` gives a :class:`deepc_ros.diagnostics.Report`, published as a
+    ``report()`` gives a :class:`deepc_ros.ros.diagnostics.Report`, published as a
     ``DiagnosticArray`` of one status (name: the node's fully qualified name).
 
     Parameters
@@ -378,11 +379,11 @@ def diagnostics_timer(node: Node, report: Callable[[], Any], hardware_id: Callab
     node : Node
         The node.
     report : callable
-        Builds the node's report (its rules: :mod:`deepc_ros.diagnostics`).
+        Builds the node's report (its rules: :mod:`deepc_ros.ros.diagnostics`).
     hardware_id : callable
         The zone, at the time of the report.
     period_s : float, optional
-        Default :data:`deepc_ros.diagnostics.PERIOD_S`.
+        Default :data:`deepc_ros.ros.diagnostics.PERIOD_S`.
 
     Returns
     -------
@@ -393,7 +394,7 @@ def diagnostics_timer(node: Node, report: Callable[[], Any], hardware_id: Callab
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from rclpy.clock import Clock, ClockType
 
-    from deepc_ros import diagnostics
+    from deepc_ros.ros import diagnostics
 
     qos = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=10,
                      reliability=QoSReliabilityPolicy.RELIABLE,

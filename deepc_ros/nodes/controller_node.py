@@ -32,9 +32,9 @@ topic                    type                                 content
 Every message is stamped with the simulation time k * 600 s of its step and ``frame_id`` = the
 zone (the measurement's ``frame_id``).
 
-Parameters: the fields of :class:`deepc_ros.node_params.ControllerNodeParams`, declared from
+Parameters: the fields of :class:`deepc_ros.ros.node_params.ControllerNodeParams`, declared from
 them (``config/controller.yaml`` is generated from the same fields): every field of
-:class:`deepc_ros.config.ControllerConfig` under its own name, nested ones dotted
+:class:`deepc_ros.control.settings.ControllerConfig` under its own name, nested ones dotted
 (``reference.day_setpoint``, ``osqp.eps_abs``), with the core's defaults; ``eps_g`` unset means
 eq. bleps. All are read-only after start except:
 
@@ -49,7 +49,8 @@ eq. bleps. All are read-only after start except:
     status carries the bounds in force at its step (``u_min_w``, ``u_max_w``), so a bag records
     when they changed.
 ``reg_lam``, ``reg_lam_cv``, ``reg_cv_folds``, ``reg_cv_rule``, ``gddpc_beta2``, ``gddpc_beta3``
-    The methods' own weights (:attr:`deepc_ros.methods.Method.params`), changeable at run time
+    The methods' own weights (:attr:`deepc_ros.control.methods.Method.params`), changeable at run
+    time
     (``ros2 param set``): validated like the config (a value out of range is rejected with a
     reason naming the parameter and its range, and nothing changes); otherwise the QP of the
     method they belong to is rebuilt at its next step, the active method and history kept.
@@ -94,7 +95,7 @@ message (``bad_messages`` and one field per reason, ``skipped_steps``, ``time_ju
 ``lost_messages``: dropped before the callback ran, from gaps in each publisher's sequence
 numbers; ``foreign``, ``timed_out``: below) and in the exit summary; warnings come once per
 burst. Health on ``/diagnostics`` every second of wall-clock time (levels in
-:mod:`deepc_ros.diagnostics`). ``tini`` and ``tf`` are rejected while running with a reason.
+:mod:`deepc_ros.ros.diagnostics`). ``tini`` and ``tf`` are rejected while running with a reason.
 Every command published is finite and inside [``u_min``, ``u_max``].
 
 Source check (the plant's rule for commands, the other way round): /clock, measurements and
@@ -167,17 +168,20 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Temperature
 
-from deepc_ros import diagnostics, methods, wire
 from deepc_ros.bags.bagfile import BagTruncatedWarning
 from deepc_ros.bags.recorded import bag_namespaces, identification_from_bag
-from deepc_ros.config import STEPS_PER_DAY, ConfigError, ControllerConfig, check_method
+from deepc_ros.config import STEPS_PER_DAY, ConfigError
+from deepc_ros.control import methods
 from deepc_ros.control.controller import ClosedLoopController, StepStatus
 from deepc_ros.control.faults import CLOCK, FORECAST, TEMPERATURE, FaultGuard, Ready, StepSync
-from deepc_ros.diagnostics import SequenceGaps, publisher_of
-from deepc_ros.node_params import ControllerNodeParams, parse_schedule  # noqa: F401 (re-exported)
+from deepc_ros.control.settings import ControllerConfig, check_method
 from deepc_ros.nodes import common as c
 from deepc_ros.nodes.collision import CollisionWatch
 from deepc_ros.nodes.polled import PolledGroup, can_take, subscribe, take
+from deepc_ros.ros import diagnostics, wire
+from deepc_ros.ros.diagnostics import SequenceGaps, publisher_of
+from deepc_ros.ros.node_params import (  # noqa: F401 (re-exported)
+    ControllerNodeParams, parse_schedule)
 
 NODE_NAME = wire.CONTROLLER_NODE
 RUNTIME_PARAMETERS = ControllerNodeParams.runtime_parameters
@@ -236,7 +240,7 @@ class ControllerNode(LifecycleNode):
         super().__init__(NODE_NAME, **kwargs)
         self._files = c.node_params_files(kwargs.get("cli_args"))
         self._specs = c.declare_params(self, ControllerNodeParams, self._files)
-        #: Every parameter, validated once at configure (deepc_ros/node_params.py); None while
+        #: Every parameter, validated once at configure (deepc_ros/ros/node_params.py); None while
         #: unconfigured, like everything built from it.
         self.params: Optional[ControllerNodeParams] = None
         self.config: Optional[ControllerConfig] = None
@@ -288,7 +292,7 @@ class ControllerNode(LifecycleNode):
         self._msg_status = ControllerStatus()
         # Registered after declaring, so that it sees only changes made at run time.
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        # Health on /diagnostics, every second of wall-clock time (deepc_ros/diagnostics.py).
+        # Health on /diagnostics, every second of wall-clock time (deepc_ros/ros/diagnostics.py).
         self._diag_timer = c.diagnostics_timer(
             self, self.diagnostic_report,
             lambda: self._frame_id or self.get_namespace().strip("/") or "zone")
@@ -990,7 +994,7 @@ class ControllerNode(LifecycleNode):
     def diagnostic_counts(self) -> Dict[str, int]:
         """The running totals that /diagnostics reports.
 
-        See :func:`deepc_ros.diagnostics.controller_report`.
+        See :func:`deepc_ros.ros.diagnostics.controller_report`.
         """
         if self.ctrl is None:
             return {}
@@ -1002,7 +1006,7 @@ class ControllerNode(LifecycleNode):
                 "inactive_steps": int(self.inactive_steps)}
 
     def diagnostic_report(self) -> diagnostics.Report:
-        """This period's health (levels: :mod:`deepc_ros.diagnostics`) and lifecycle state.
+        """This period's health (levels: :mod:`deepc_ros.ros.diagnostics`) and lifecycle state.
 
         The state is the key-value ``lifecycle_state``; a node that is not active says so first
         in the message.

@@ -10,7 +10,7 @@ layout ``config/foxglove/deepc_ros.json`` (docs/ros_nodes.md, "Foxglove").
 
 Which topics
     Without ``--namespace``: every topic of the graph whose last token is one of the loop's
-    (:data:`deepc_ros.wire.TOPIC_TYPES`: ``zone_temperature`` ... ``status``, ``clock``,
+    (:data:`deepc_ros.ros.wire.TOPIC_TYPES`: ``zone_temperature`` ... ``status``, ``clock``,
     ``weather_source``) under any namespace, so every zone of a multi-zone run is served
     (``/zone_02/status``), and ``diagnostics``. With ``--namespace NS`` (repeatable): only
     ``NS/<loop topic>`` (``wire.zone_topic``, the zone's clock included) and ``NS/diagnostics``, the
@@ -39,7 +39,7 @@ import sys
 import time
 from typing import Any, Dict, List, Optional, Sequence
 
-from deepc_ros import wire
+from deepc_ros.ros import wire
 
 NODE_NAME = "live"
 #: The only address the server binds.

@@ -32,7 +32,7 @@ topic                       type                              content
 Every message is stamped with its step's simulation time k * 600 s and ``frame_id`` = ``zone``;
 the package's own messages also carry the step (``step``, ``first_step``).
 
-Parameters: the fields of :class:`deepc_ros.node_params.PlantNodeParams`, declared from them
+Parameters: the fields of :class:`deepc_ros.ros.node_params.PlantNodeParams`, declared from them
 (``config/plant.yaml`` is generated from the same fields): the building's
 (:class:`deepc_ros.config.PlantConfig`, ``weather.*`` dotted) and the run's (``n_steps``,
 ``horizon``, the timing below, ``qos_depth``, ``ack_timeout``), all read-only after start.
@@ -85,7 +85,6 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
-
 from deepc_ros_interfaces.msg import (AppliedInput, Disturbance, Forecast, HeatingCommand,
                                       WeatherSource)
 from rclpy.executors import SingleThreadedExecutor
@@ -94,11 +93,11 @@ from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReli
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Temperature
 
-from deepc_ros import diagnostics, wire
 from deepc_ros.config import PlantConfig
-from deepc_ros.node_params import TIMINGS, PlantNodeParams  # noqa: F401  (TIMINGS re-exported)
 from deepc_ros.nodes import common as c
 from deepc_ros.nodes.collision import CollisionWatch
+from deepc_ros.ros import diagnostics, wire
+from deepc_ros.ros.node_params import TIMINGS, PlantNodeParams  # noqa: F401  (TIMINGS re-exported)
 from deepc_ros.sim.building import BuildingPlant
 from deepc_ros.sim.commands import CommandGate
 from deepc_ros.sim.weather import file_sha256
@@ -143,7 +142,7 @@ class PlantNode(Node):
         files = c.node_params_files(kwargs.get("cli_args"))
         specs = c.declare_params(self, PlantNodeParams, files)
         c.check_overrides(self, files)  # an unknown key in a params file or -p: refuse to start
-        #: Every parameter, validated once (deepc_ros/node_params.py).
+        #: Every parameter, validated once (deepc_ros/ros/node_params.py).
         self.params: PlantNodeParams = c.params_from_node(self, PlantNodeParams, specs)
         p = self.params
         self.config: PlantConfig = p.plant
@@ -213,7 +212,7 @@ class PlantNode(Node):
         self._foreign_seen: set = set()  # other publishers on the command topic, reported once
         self._reject_logged_at = -math.inf  # monotonic time of the last rejected-command line
         self.finished = False
-        # Health on /diagnostics, every second of wall-clock time (deepc_ros/diagnostics.py).
+        # Health on /diagnostics, every second of wall-clock time (deepc_ros/ros/diagnostics.py).
         self._diag_before: Optional[Dict[str, int]] = None
         self._diag_timer = c.diagnostics_timer(self, self.diagnostic_report,
                                                lambda: self.config.zone)
@@ -447,7 +446,7 @@ class PlantNode(Node):
             self.publish_next()
 
     def diagnostic_counts(self) -> Dict[str, int]:
-        """The running totals that /diagnostics reports (deepc_ros.diagnostics.plant_report)."""
+        """The running totals that /diagnostics reports (deepc_ros.ros.diagnostics.plant_report)."""
         return {"steps": int(self.plant.k), "held": int(self.held),
                 "accepted_commands": int(self.gate.accepted),
                 "rejected_commands": int(self.gate.rejected_total),
@@ -455,7 +454,7 @@ class PlantNode(Node):
                 "other_publishers": len(self._foreign_seen)}
 
     def diagnostic_report(self) -> diagnostics.Report:
-        """This period's health (levels: :mod:`deepc_ros.diagnostics`)."""
+        """This period's health (levels: :mod:`deepc_ros.ros.diagnostics`)."""
         counts = self.diagnostic_counts()
         report = diagnostics.plant_report(counts, self._diag_before)
         self._diag_before = counts

@@ -6,7 +6,7 @@ A small stand-in for ``ros2 bag record -s mcap`` where rosbag2 is not installed 
 Messages are taken serialized (``raw=True``) and stored as they came, so the node needs no
 knowledge of the types beyond their importability.
 
-Parameters (the fields of :class:`deepc_ros.node_params.RecorderNodeParams`, declared from them;
+Parameters (the fields of :class:`deepc_ros.ros.node_params.RecorderNodeParams`, declared from them;
 ``config/recorder.yaml`` is generated from the same fields):
 
 ``out`` (string)
@@ -54,7 +54,7 @@ topic (with its publishers' ranges of sequence numbers) and in total to stderr; 
 sequence numbers show was dropped before the callback ran (a queue that overflowed).
 
 Health: a ``DiagnosticArray`` on ``/diagnostics`` every second of wall-clock time (received,
-written, lost, lag; levels in :mod:`deepc_ros.diagnostics`). ``/diagnostics`` itself is not
+written, lost, lag; levels in :mod:`deepc_ros.ros.diagnostics`). ``/diagnostics`` itself is not
 recorded unless named in ``topics``.
 
 Failures: an output folder that cannot be written (or no space at all) stops the node at start
@@ -78,18 +78,17 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import (QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile,
-                       QoSReliabilityPolicy)
+from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from rclpy.topic_endpoint_info import TopicEndpointInfo
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
-from deepc_ros import diagnostics, wire
 from deepc_ros.bags.bagfile import BagError, BagWriter, qos_profiles_yaml
-from deepc_ros.diagnostics import SequenceGaps, publisher_of
-from deepc_ros.node_params import RecorderNodeParams
 from deepc_ros.nodes import common as c
 from deepc_ros.nodes.collision import check_names
 from deepc_ros.nodes.polled import PolledGroup, subscribe, take
+from deepc_ros.ros import diagnostics, wire
+from deepc_ros.ros.diagnostics import SequenceGaps, publisher_of
+from deepc_ros.ros.node_params import RecorderNodeParams
 
 NODE_NAME = "recorder"
 # /diagnostics is wall-clock timed, not per step: recording it by default would make the bags
@@ -153,7 +152,7 @@ class RecorderNode(Node):
         files = c.node_params_files(kwargs.get("cli_args"))
         specs = c.declare_params(self, RecorderNodeParams, files)
         c.check_overrides(self, files)  # before the bag folder is created
-        #: Every parameter, validated once (deepc_ros/node_params.py).
+        #: Every parameter, validated once (deepc_ros/ros/node_params.py).
         self.params: RecorderNodeParams = c.params_from_node(self, RecorderNodeParams, specs)
         p = self.params
         out = p.out or datetime.now().strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
@@ -389,7 +388,7 @@ class RecorderNode(Node):
             self._unnamed_since.pop(key, None)
 
     def diagnostic_report(self) -> diagnostics.Report:
-        """This period's health (levels: :mod:`deepc_ros.diagnostics`); resets the lag."""
+        """This period's health (levels: :mod:`deepc_ros.ros.diagnostics`); resets the lag."""
         counts = self._bag.counts
         report = diagnostics.recorder_report(
             {"topics": len(self._received), "received": self.total_received,

@@ -47,10 +47,10 @@ from collections import Counter
 from dataclasses import replace
 from typing import Any, Dict, List, Optional, Sequence
 
-from deepc_ros import wire
 from deepc_ros.bags.bagfile import BagError, BagReader, BagTruncatedWarning
 from deepc_ros.bags.replay import (CLOCK_MODES, ReplayPlan, ReplayQos, plan_replay, topic_qos,
                                    unmatched_topics)
+from deepc_ros.ros import wire
 
 NODE_NAME = "replay"
 WAIT_SETTLE_S = 0.5  # after the match: the remote end of discovery (as the plant's startup_delay)
@@ -111,8 +111,8 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
 
 def _qos_profile(q: ReplayQos) -> Any:
     from rclpy.duration import Duration
-    from rclpy.qos import (QoSDurabilityPolicy, QoSHistoryPolicy, QoSLivelinessPolicy,
-                           QoSProfile, QoSReliabilityPolicy)
+    from rclpy.qos import (QoSDurabilityPolicy, QoSHistoryPolicy, QoSLivelinessPolicy, QoSProfile,
+                           QoSReliabilityPolicy)
 
     profile = QoSProfile(
         history=(QoSHistoryPolicy.KEEP_ALL if q.history == "keep_all"

@@ -17,7 +17,7 @@ import sys
 import time
 from typing import List, Optional
 
-from deepc_ros import methods
+from deepc_ros.control import methods
 
 PARAMETER = "method"
 

@@ -5,7 +5,7 @@
 The same :class:`~deepc_ros.nodes.plant_node.PlantNode` and
 :class:`~deepc_ros.nodes.controller_node.ControllerNode` as the single-node executables, each
 in its zone's namespace (``/zone_01`` ..) with its clock remapped to ``/zone_NN/clock``
-(:mod:`deepc_ros.zones`), all spun by one single-threaded executor in one Python process. The
+(:mod:`deepc_ros.ros.zones`), all spun by one single-threaded executor in one Python process. The
 lockstep plants are event-driven (a command's callback applies it and publishes the next step),
 so N plants and N controllers share the executor without blocking each other; the topics,
 parameters and messages are exactly those of separate processes, so a recorder, ``deepc-ros
@@ -19,7 +19,7 @@ kpi`` and ``set-method --node /zone_02/controller`` see no difference.
 ``--role plants`` / ``controllers`` host only one side (the two-host deployment: plants next to
 the building, controllers and the recorder elsewhere). Params files apply in the order given,
 ``--zones-params`` (per-zone sections, ``deepc-ros zones``) after the role's files; without it
-the default per-zone rule of :func:`deepc_ros.zones.zone_specs` is used. ``--plant-set`` /
+the default per-zone rule of :func:`deepc_ros.ros.zones.zone_specs` is used. ``--plant-set`` /
 ``--controller-set`` are ``-p`` overrides for every node of that role.
 
 With plants, the process exits when every plant has finished (0) or on SIGINT/SIGTERM (1);
@@ -43,7 +43,7 @@ from rclpy.signals import SignalHandlerOptions
 from deepc_ros.config import ConfigError
 from deepc_ros.nodes import common as c
 from deepc_ros.nodes.collision import COLLISION_EXIT
-from deepc_ros.zones import MAX_ZONES, ZoneSpec, write_zones_params, zone_name, zone_specs
+from deepc_ros.ros.zones import MAX_ZONES, ZoneSpec, write_zones_params, zone_name, zone_specs
 
 if TYPE_CHECKING:
     from deepc_ros.nodes.plant_node import PlantNode

@@ -32,7 +32,7 @@ Zones differ by their solar aperture (the share of the measured radiation that r
 1.0 south, 0.3 north), taken in turn from :attr:`CoupledConfig.apertures`, and by their
 set-point schedule (:attr:`CoupledConfig.references`); the weather (ambient, solar) is the
 building's, the internal gains follow the office schedule in every zone, and each zone has its own
-measurement noise (seed ``seed + i - 1`` for zone i, as :mod:`deepc_ros.zones` seeds its zones).
+measurement noise (seed ``seed + i - 1`` for zone i, as :mod:`deepc_ros.ros.zones` seeds its zones).
 
 Topologies: ``chain`` (zone i next to i + 1, 2 <= N <= 16) and ``four_room`` (4 rooms with
 partitions 1-2, 1-4, 2-3, 2-4, 3-4, the multi-zone benchmark of Lian, Shi, Koch and Jones, IEEE

@@ -13,10 +13,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from deepc_ros.config import DT_S, ControllerConfig
+from deepc_ros.config import DT_S
 from deepc_ros.control.multizone import (ORACLE, PLAN_BYTES_PER_STEP, ArchitectureConfig,
                                          CoupledController, CoupledStep, OracleController,
                                          excitations)
+from deepc_ros.control.settings import ControllerConfig
 from deepc_ros.metrics import COMFORT_BAND_K, heating_energy, rmse, thermal_discomfort
 from deepc_ros.sim.coupled import CoupledBuilding, CoupledConfig
 

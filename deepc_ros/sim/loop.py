@@ -12,8 +12,9 @@ from typing import Callable
 
 import numpy as np
 
-from deepc_ros.config import ControllerConfig, PlantConfig
+from deepc_ros.config import PlantConfig
 from deepc_ros.control.controller import ClosedLoopController, StepStatus
+from deepc_ros.control.settings import ControllerConfig
 from deepc_ros.sim.building import BuildingPlant
 
 __all__ = [

@@ -36,10 +36,12 @@ from typing import Any
 
 import numpy as np
 
-from deepc_ros import methods
-from deepc_ros.config import ConfigError, ControllerConfig, PlantConfig
+from deepc_ros.config import ConfigError, PlantConfig
+from deepc_ros.control import methods
 from deepc_ros.control.multizone import ORACLE, ArchitectureConfig
+from deepc_ros.control.settings import ControllerConfig
 from deepc_ros.jsonio import write_json
+from deepc_ros.studies import presentation
 from deepc_ros.studies.statistics import interval
 
 __all__ = [
@@ -575,7 +577,7 @@ def figures(result: dict[str, Any], cfg: CoupledStudyConfig, out: Path) -> dict[
                 y = np.array([_cell(cells, n, k, m, v)["J"]["mean"] for k in ks]) - oracle
                 ax.plot(x, y, "o-", color=COLORS[v], label=LABELS[v], ms=3)
             ax.set_xticks(x, [f"{k:g}" for k in ks])
-            ax.set_title(f"{methods.get(m).label}, N={n}", fontsize=9)
+            ax.set_title(f"{presentation.label(m)}, N={n}", fontsize=9)
             if j == 0:
                 ax.set_ylabel("J - J_oracle [K$^2$]")
             if i == nz - 1:
@@ -642,7 +644,7 @@ def report(result: dict[str, Any], cfg: CoupledStudyConfig, figs: dict[str, str]
     for n in cfg.zones:
         for k in cfg.kappas:
             for m in cfg.methods:
-                row = [n, f"{k:g}", methods.get(m).label]
+                row = [n, f"{k:g}", presentation.label(m)]
                 for v in VARIANTS:
                     row.append(f"{_cell(cells, n, k, m, v)['J']['mean']:.4f}")
                 row.append(f"{_cell(cells, n, k, ORACLE, ORACLE)['J']['mean']:.4f}")
@@ -660,7 +662,7 @@ def report(result: dict[str, Any], cfg: CoupledStudyConfig, figs: dict[str, str]
         for k in cfg.kappas:
             for m, v in [(m, v) for m in cfg.methods for v in VARIANTS] + [(ORACLE, ORACLE)]:
                 c = _cell(cells, n, k, m, v)
-                rows.append([n, f"{k:g}", methods.get(m).label if m != ORACLE else "oracle",
+                rows.append([n, f"{k:g}", presentation.label(m) if m != ORACLE else "oracle",
                              LABELS[v], _ci(c["tdis_kh"], 2), _ci(c["energy_kwh"], 2),
                              _ci(c["rmse"], 3)])
     blocks.append(_table(["N", "kappa", "method", "architecture", "discomfort [K h]",
@@ -671,7 +673,7 @@ def report(result: dict[str, Any], cfg: CoupledStudyConfig, figs: dict[str, str]
     rows = []
     for m, v in [(m, v) for m in cfg.methods for v in VARIANTS] + [(ORACLE, ORACLE)]:
         c = _cell(cells, n4, kmax, m, v)
-        rows.append([methods.get(m).label if m != ORACLE else "oracle", LABELS[v],
+        rows.append([presentation.label(m) if m != ORACLE else "oracle", LABELS[v],
                      " / ".join(f"{x:.3f}" for x in c["rmse_zones"]),
                      " / ".join(f"{x:.2f}" for x in c["tdis_kh_zones"]),
                      " / ".join(f"{x:.2f}" for x in c["energy_kwh_zones"])])
@@ -693,7 +695,7 @@ def report(result: dict[str, Any], cfg: CoupledStudyConfig, figs: dict[str, str]
                          int(cs[0]["hankel_rows_max"]["mean"]),
                          int(cs[0]["hankel_rows_total"]["mean"])])
     blocks.append(_table(
-        ["N", "architecture", f"rounds per step ({methods.get(cfg.methods[0]).label}, per "
+        ["N", "architecture", f"rounds per step ({presentation.label(cfg.methods[0])}, per "
          "kappa)", "plans sent per step", "bytes per step",
          f"solve time per agent and round [ms] ({' / '.join(cfg.methods)})",
          "Hankel rows, largest agent", "Hankel rows, all agents"], rows))

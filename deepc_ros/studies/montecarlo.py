@@ -36,10 +36,11 @@ from typing import Any, Callable
 
 import numpy as np
 
-from deepc_ros import methods as method_table
-from deepc_ros.config import (STEPS_PER_DAY, ConfigError, ControllerConfig, PlantConfig,
-                              StudyConfig, WeatherConfig, to_dict)
+from deepc_ros.config import STEPS_PER_DAY, ConfigError, PlantConfig, WeatherConfig, to_dict
+from deepc_ros.control import methods as method_table
+from deepc_ros.control.settings import ControllerConfig
 from deepc_ros.jsonio import dumps
+from deepc_ros.studies.settings import StudyConfig
 from deepc_ros.studies.statistics import (STUDY_LABELS, Results, fmt_ci, fmt_ratio,  # noqa: F401
                                           interval, labels, log_ratio, t_quantile)
 

@@ -16,15 +16,15 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from deepc_ros import methods as method_table  # noqa: E402
+from deepc_ros.control import methods as method_table  # noqa: E402
 from deepc_ros.studies.markdown import heading, image, join, md_table, paragraph  # noqa: E402
 from deepc_ros.studies.statistics import colors, fmt_ci, labels  # noqa: E402
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-    from deepc_ros.config import StudyConfig
     from deepc_ros.studies.montecarlo import MonteCarloConfig
+    from deepc_ros.studies.settings import StudyConfig
     from deepc_ros.studies.statistics import Results
 
 __all__ = [

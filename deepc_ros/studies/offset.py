@@ -27,12 +27,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from deepc_ros.config import DT_S, STEPS_PER_DAY, ControllerConfig, PlantConfig, WeatherConfig
+from deepc_ros.config import DT_S, STEPS_PER_DAY, PlantConfig, WeatherConfig
 from deepc_ros.control.controller import ClosedLoopController
 from deepc_ros.control.hankel import DataBlocks
 from deepc_ros.control.identification import IdentificationData, Normalizer
 from deepc_ros.control.model import DataModel
 from deepc_ros.control.predictor import LinearPredictor
+from deepc_ros.control.settings import ControllerConfig
 from deepc_ros.metrics import settle_steps
 from deepc_ros.sim.building import BuildingPlant
 

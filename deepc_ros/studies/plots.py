@@ -12,13 +12,13 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from deepc_ros import methods  # noqa: E402
 from deepc_ros.config import DT_S  # noqa: E402
 from deepc_ros.metrics import settle_steps  # noqa: E402
+from deepc_ros.studies import presentation  # noqa: E402
 
 if TYPE_CHECKING:
-    from deepc_ros.config import StudyConfig
     from deepc_ros.sim.loop import Trajectory
+    from deepc_ros.studies.settings import StudyConfig
 
 __all__ = [
     "identification_figure", "tracking_figure", "input_figure", "study_figures",
@@ -83,7 +83,7 @@ def tracking_figure(trajs: dict[str, "Trajectory"], path: Path, title: str,
         h = _hours(tr.k[sel] - tr.k[sel][0]) / 24.0
         a.step(h, tr.reference[sel], where="post", color="0.6", lw=1.5, label="reference")
         a.plot(h, tr.y_true[sel], color="k", lw=0.7, label="zone temperature")
-        a.set_ylabel(f"{methods.get(m).label}\n[°C]")
+        a.set_ylabel(f"{presentation.label(m)}\n[°C]")
     ax[0, 0].legend(loc="upper right", fontsize=7)
     ax[-1, 0].set_xlabel(f"time after settling [days] ({settle_h:g} h excluded)")
     fig.suptitle(title)
@@ -114,7 +114,7 @@ def input_figure(trajs: dict[str, "Trajectory"], path: Path, title: str, settle_
         h = _hours(tr.k[sel] - tr.k[sel][0]) / 24.0
         a.step(h, tr.u[sel], where="post", color="k", lw=0.6)
         a.set_ylim(-20, 620)
-        a.set_ylabel(f"{methods.get(m).label}\n[W]")
+        a.set_ylabel(f"{presentation.label(m)}\n[W]")
     ax[-1, 0].set_xlabel(f"time after settling [days] ({settle_h:g} h excluded)")
     fig.suptitle(title)
     fig.tight_layout()

@@ -30,15 +30,17 @@ from typing import Any
 
 import numpy as np
 
-from deepc_ros import methods as method_table
-from deepc_ros.config import DT_S, STEPS_PER_DAY, ConfigError, StudyConfig, to_dict
+from deepc_ros.config import DT_S, STEPS_PER_DAY, ConfigError, to_dict
+from deepc_ros.control import methods as method_table
 from deepc_ros.control.controller import ClosedLoopController
 from deepc_ros.control.identification import IdentificationData
 from deepc_ros.jsonio import write_json
 from deepc_ros.metrics import settle_steps, summarize
 from deepc_ros.sim.building import BuildingPlant
 from deepc_ros.sim.loop import Trajectory
+from deepc_ros.studies import presentation
 from deepc_ros.studies.markdown import heading, join, md_table, paragraph
+from deepc_ros.studies.settings import StudyConfig
 from deepc_ros.studies.statistics import interval
 
 __all__ = [
@@ -510,7 +512,7 @@ def report(result: dict[str, Any]) -> str:
         "in brackets.")
         + _run_time_note(result)]
     for sc, by in result["summary"].items():
-        rows = [[method_table.get(m).label, _ci(k["rmse"], ".4f"), _ci(k["smoothness"], ".4f"),
+        rows = [[presentation.label(m), _ci(k["rmse"], ".4f"), _ci(k["smoothness"], ".4f"),
                  _ci(k["tdis_kh"], ".1f"), _ci(k["energy_kwh"], ".0f"), _ci(k["peak_w"], ".0f"),
                  _ci(k["saturated_max_h"], ".1f"), _ci(k["time_ratio"], ".1e"),
                  _ci(k["fallbacks"], ".0f")]
@@ -523,7 +525,7 @@ def report(result: dict[str, Any]) -> str:
         mo_rows = []
         for m, months in result["months"][sc].items():
             for mo, k in months.items():
-                mo_rows.append([method_table.get(m).label, mo, f"{k['rmse']:.4f}",
+                mo_rows.append([presentation.label(m), mo, f"{k['rmse']:.4f}",
                                 f"{k['smoothness']:.4f}",
                                 f"{k['tdis_kh']:.1f}", f"{k['energy_kwh']:.0f}",
                                 f"{k['saturated_max_h']:.1f}",
@@ -535,7 +537,7 @@ def report(result: dict[str, Any]) -> str:
     lim_rows = []
     for sc, by in result["months"].items():
         for m, months in by.items():
-            lim_rows.append([sc, method_table.get(m).label]
+            lim_rows.append([sc, presentation.label(m)]
                             + [f"{months[mo]['saturated_max_h']:.1f}"
                                if mo in months else "-" for mo in MONTHS])
     parts.append(heading("Where the heater's 600 W limit binds")

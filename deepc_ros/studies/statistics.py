@@ -17,7 +17,7 @@ from typing import Any, Callable, Iterable
 
 import numpy as np
 
-from deepc_ros import methods
+from deepc_ros.studies import presentation
 
 __all__ = [
     "STUDY_LABELS", "labels", "colors", "t_quantile", "interval", "Results", "fmt_ci",
@@ -38,7 +38,7 @@ def labels() -> dict[str, str]:
     dict of str to str
         E.g. ``{"bl": "BL DeePC", ..., "rbl": "robust BL DeePC"}``.
     """
-    return {**methods.labels(), **STUDY_LABELS}
+    return {**presentation.labels(), **STUDY_LABELS}
 
 
 def colors() -> dict[str, str]:
@@ -49,7 +49,7 @@ def colors() -> dict[str, str]:
     dict of str to str
         A matplotlib colour per run label.
     """
-    return {**methods.colors(), **STUDY_COLORS}
+    return {**presentation.colors(), **STUDY_COLORS}
 
 
 def t_quantile(conf: float, dof: int) -> float:

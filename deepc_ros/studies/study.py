@@ -16,21 +16,23 @@ from typing import Any
 
 import numpy as np
 
-from deepc_ros import methods as method_table
-from deepc_ros.config import StudyConfig, to_dict
+from deepc_ros.config import to_dict
+from deepc_ros.control import methods as method_table
 from deepc_ros.control.controller import ClosedLoopController
 from deepc_ros.control.identification import IdentificationData
 from deepc_ros.jsonio import write_json
 from deepc_ros.metrics import COMFORT_BAND_K, FIELD_KPI_KEYS, settle_steps, summarize
 from deepc_ros.sim.loop import Trajectory, run_closed_loop
+from deepc_ros.studies import presentation
 from deepc_ros.studies.markdown import heading, image, join, md_table, paragraph
+from deepc_ros.studies.settings import StudyConfig
 
 __all__ = [
     "run_study", "run_one", "StudyRun", "run_study_one", "findings", "table", "field_table",
 ]
 
 # Labels and the paper's Tab. kpi / kpi_noin values come
-# from the method table (Method.label, .paper_kpi).
+# from the method table and how the studies show them (presentation: labels, the paper's KPIs).
 SIMILAR_REL = 0.10  # "DeePC variants similar": RMSE spread within 10 % of their mean
 OP_IV_REL = 0.01  # OP and IV RMSE within 1 %
 
@@ -191,9 +193,9 @@ def table(kpi_sc: dict[str, dict], scenario: str) -> str:
     rows = []
     for m, k in kpi_sc.items():
         entry = method_table.get(m)
-        pr, ps = entry.paper_kpi.get(scenario, (float("nan"), float("nan")))
-        rows.append([entry.label, f"{k['rmse']:.4f}", f"{pr:.4f}", f"{k['smoothness']:.4f}",
-                     f"{ps:.4f}",
+        pr, ps = presentation.paper_kpi(entry.name, scenario)
+        rows.append([presentation.label(entry.name), f"{k['rmse']:.4f}", f"{pr:.4f}",
+                     f"{k['smoothness']:.4f}", f"{ps:.4f}",
                      f"{k['solve_ms_median']:.3f}", f"{k['solve_ms_p95']:.3f}", k["fallbacks"]])
     return "\n".join(md_table(TABLE_HEADER, rows))
 
@@ -216,7 +218,7 @@ def field_table(kpi_sc: dict[str, dict]) -> str:
     str
         A Markdown table, one row per method.
     """
-    rows = [[method_table.get(m).label, f"{k['tdis_kh']:.3f}", f"{k['energy_kwh']:.2f}",
+    rows = [[presentation.label(m), f"{k['tdis_kh']:.3f}", f"{k['energy_kwh']:.2f}",
              f"{k['peak_w']:.1f}",
              f"{k['saturated_h']:.2f}", f"{k['saturated_max_h']:.2f}", f"{k['time_ratio']:.2e}"]
             for m, k in kpi_sc.items()]
@@ -369,7 +371,7 @@ def _weather_note(plant: dict[str, Any]) -> str:
 
 def _scenario_section(sc: str, kp: dict[str, dict]) -> list[str]:
     """One scenario: its KPI table beside the paper's and the steady-state offsets."""
-    offs = ", ".join(f"{method_table.get(m).label} {k['steady_offset']:+.3f} K" for m,
+    offs = ", ".join(f"{presentation.label(m)} {k['steady_offset']:+.3f} K" for m,
                      k in kp.items())
     head = (heading(SCENARIO_TITLES.get(sc, sc)) + paragraph(table(kp, sc))
             + paragraph("Steady-state offset (mean y - r on flat reference, 3 h after each "

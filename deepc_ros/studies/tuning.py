@@ -36,10 +36,11 @@ from typing import Any
 
 import numpy as np
 
-from deepc_ros import methods as method_table
-from deepc_ros.config import SCENARIOS, ConfigError, StudyConfig, check_weight, to_dict
+from deepc_ros.config import SCENARIOS, ConfigError, check_weight, to_dict
+from deepc_ros.control import methods as method_table
 from deepc_ros.jsonio import write_json
 from deepc_ros.studies.montecarlo import RunSpec, execute
+from deepc_ros.studies.settings import StudyConfig
 from deepc_ros.studies.statistics import Results
 
 __all__ = [

@@ -6,7 +6,8 @@ One home for every ROS parameter of a node (rclpy-free): the node declares its p
 these fields (:func:`parameters`: names, defaults, types, read-only or changeable at run time,
 the description), builds the dataclass once (:func:`from_flat`) and uses its validated values
 from then on. The core
-configs (:class:`~deepc_ros.config.PlantConfig`, :class:`~deepc_ros.config.ControllerConfig`)
+configs (:class:`~deepc_ros.config.PlantConfig`,
+:class:`~deepc_ros.control.settings.ControllerConfig`)
 are embedded, so each of their fields is declared once, in ``deepc_ros/config.py``, and is a
 top-level parameter of the node (``seed``, ``weather.solar_peak``, ``tini``, ``osqp.eps_abs``).
 
@@ -14,7 +15,7 @@ top-level parameter of the node (``seed``, ``weather.solar_peak``, ``tini``, ``o
 from these classes (``deepc-ros params --write config/``), each field's docstring (or trailing
 comment in config.py) becoming the parameter's YAML comment (:func:`render`);
 ``deepc-ros params --check config/`` fails if a committed file is not current. The params files
-themselves are read by :mod:`deepc_ros.params`.
+themselves are read by :mod:`deepc_ros.ros.params`.
 """
 from __future__ import annotations
 
@@ -33,11 +34,12 @@ from typing import Any, ClassVar, Dict, Iterable, List, Mapping, Optional, Seque
 
 import yaml
 
-from deepc_ros import methods, wire
-from deepc_ros.config import (STEPS_PER_DAY, ConfigError, ControllerConfig, PlantConfig, _type_ok,
-                              build, check_method)
+from deepc_ros.config import STEPS_PER_DAY, ConfigError, PlantConfig, _type_ok, build
+from deepc_ros.control import methods
+from deepc_ros.control.settings import ControllerConfig, check_method
 from deepc_ros.errors import unknown_key
-from deepc_ros.params import ROS_PARAMETERS, nest
+from deepc_ros.ros import wire
+from deepc_ros.ros.params import ROS_PARAMETERS, nest
 
 __all__ = [
     "ParamSpec", "field_docs", "parameters", "from_flat", "values", "render", "main",
@@ -204,7 +206,7 @@ def from_flat(cls: type, flat: Mapping[str, Any], source: str = "<parameters>") 
     Parameters
     ----------
     cls : type
-        A node-params dataclass (:mod:`deepc_ros.node_params`).
+        A node-params dataclass (:mod:`deepc_ros.ros.node_params`).
     flat : Mapping
         Dotted name -> value; names not given keep their defaults.
     source : str
@@ -340,7 +342,7 @@ def render(cls: type) -> str:
     """
     doc = inspect.cleandoc(cls.__doc__ or "")
     header = [f"# {line}".rstrip() for line in doc.splitlines()]
-    header += ["#", f"# Generated from {cls.__name__} (deepc_ros/node_params.py) by",
+    header += ["#", f"# Generated from {cls.__name__} (deepc_ros/ros/node_params.py) by",
                "# `deepc-ros params --write config/`: edit the dataclass, not this file."]
     body = _lines(cls, "    ", "", frozenset(getattr(cls, "runtime_parameters", ())))
     for name, (value, comment) in getattr(cls, "ros_builtins", {}).items():
@@ -376,7 +378,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
     p = argparse.ArgumentParser(prog="deepc-ros params", description=(
         "Generate the nodes' params files (plant.yaml, controller.yaml, recorder.yaml) from "
-        "their parameter dataclasses (deepc_ros/node_params.py)."))
+        "their parameter dataclasses (deepc_ros/ros/node_params.py)."))
     g = p.add_mutually_exclusive_group(required=True)
     g.add_argument("--write", metavar="DIR", help="write the files into DIR (e.g. config/)")
     g.add_argument("--check", metavar="DIR", help="exit 1 if a file in DIR is not current")

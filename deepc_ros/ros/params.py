@@ -3,7 +3,7 @@
 """Parameters of the nodes and the tools: one YAML loader, one params-file reader, one generator.
 
 Without rclpy, so that the nodes (``deepc_ros/nodes``), ``deepc-ros evaluate --params-file``,
-the zones (``deepc_ros/zones.py``) and the tests read parameters the same way:
+the zones (``deepc_ros/ros/zones.py``) and the tests read parameters the same way:
 
 * :func:`load_yaml`: a YAML mapping, with a clear error for a missing, malformed or non-mapping
   file (the study's ``--config`` and every params file).
@@ -14,7 +14,7 @@ the zones (``deepc_ros/zones.py``) and the tests read parameters the same way:
 * :func:`params_file_text` writes a params file (``deepc-ros zones``).
 
 The node-params dataclasses, the ROS parameters declared from their fields and the params files
-generated from them (``deepc-ros params --write config/``) are :mod:`deepc_ros.node_params`'s.
+generated from them (``deepc-ros params --write config/``) are :mod:`deepc_ros.ros.node_params`'s.
 """
 from __future__ import annotations
 

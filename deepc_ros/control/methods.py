@@ -2,12 +2,13 @@
 # SPDX-License-Identifier: BSD-3-Clause
 """The method table: every predictive-control method the package runs, described in one place.
 
-Each :class:`Method` names what the rest of the package needs to know about a method: its label
-and plot colour, whether it is model-based or DeePC, how its predictor is built from the
+Each :class:`Method` names what the rest of the package needs to know about a method: whether it
+is model-based or DeePC, how its predictor is built from the
 identification data (a :class:`~deepc_ros.control.model.DataModel`), its lifted form (the paper's
 problem with g a decision variable; None where the condensed form is the method's natural form,
 as for ARX), its constant-column ("affine") variant and the OSQP settings of its QP forms.
-Configuration validation (:mod:`deepc_ros.config`), the data model, the QP dispatch, the studies,
+Configuration validation (:mod:`deepc_ros.control.settings`), the data model, the QP dispatch, the
+studies,
 the command line (``deepc-ros methods``) and ``scripts/run_demo.sh`` all read this table.
 
 The built-in methods are the paper's four: ARX-MPC (eq. arxBook, eq. refmpc), OP DeePC (Method 1),
@@ -16,11 +17,16 @@ regularized DeePC (eq. deepc with lambda ||g||^2), SPC and gamma-DDPC, whose par
 ControllerConfig fields named in :attr:`Method.params`. A new method is one :func:`register`
 call::
 
-    register(Method("mine", "My DeePC", DEEPC, predictor="mypkg.mine:predictor", equation="..."))
+    register(Method("mine", DEEPC, predictor="mypkg.mine:predictor", equation="..."))
+
+How a method looks in tables and figures (its label, colour and the paper's KPIs) is the
+studies' concern: :mod:`deepc_ros.studies.presentation`.
 
 Builders are given either as callables or as ``"module:attribute"`` strings that are imported on
-first use. The strings keep this module free of imports of :mod:`deepc_ros.control` (which imports
-:mod:`deepc_ros.config`, which validates method names here): no import circle.
+first use. A string is an import all the same (the structure test counts it as one): the modules
+it names import the base settings (:mod:`deepc_ros.config`), never
+:mod:`deepc_ros.control.settings`, which checks method names against this table; so the table
+sits below the settings and above the builders, with no import circle.
 
 OSQP settings of the QP forms (the rule):
 
@@ -37,7 +43,6 @@ OSQP settings of the QP forms (the rule):
 """
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import importlib
 from dataclasses import dataclass, field
@@ -54,8 +59,8 @@ if TYPE_CHECKING:
 
 __all__ = [
     "MODEL", "DEEPC", "Builder", "resolve", "LiftedForm", "Method", "register", "unregister",
-    "get", "check", "names", "labels", "colors", "deepc_names", "default_schedule",
-    "method_params", "check_lifted_osqp", "BUILTIN", "FAMILY", "cli_type",
+    "get", "check", "names", "deepc_names", "default_schedule",
+    "method_params", "check_lifted_osqp", "BUILTIN", "FAMILY",
 ]
 
 MODEL = "model"
@@ -145,8 +150,6 @@ class Method:
     ----------
     name : str
         Short name used in configs, parameters, bags and on the command line (``"iv"``).
-    label : str
-        Name in tables, figures and reports (``"IV DeePC"``).
     kind : str
         :data:`MODEL` (an identified model inside an MPC) or :data:`DEEPC`.
     predictor : Builder
@@ -154,17 +157,13 @@ class Method:
     equation : str
         The paper's equations (or section) of the method as its condensed form runs it
         (``"eq. iv2b"``).
-    color : str
-        Matplotlib colour of the method in the figures.
     lifted : LiftedForm or None
         The lifted form, or None where the condensed form is the method's natural form (ARX).
     affine : Builder or None
         ``DataModel -> (LinearPredictor, constant)``: the constant-column variant (offset.py), or
         None.
-    paper_kpi : mapping of str to tuple of float
-        The paper's (RMSE, smoothness) per scenario (Tab. kpi, kpi_noin), for the study report.
     params : tuple of str
-        The :class:`~deepc_ros.config.ControllerConfig` fields that are this method's own
+        The :class:`~deepc_ros.control.settings.ControllerConfig` fields that are this method's own
         parameters: a change of one at run time rebuilds this method's QP only
         (``ClosedLoopController.set_method_params``).
     scheduled : bool
@@ -177,14 +176,11 @@ class Method:
     """
 
     name: str
-    label: str
     kind: str
     predictor: Builder
     equation: str
-    color: str = "tab:gray"
     lifted: Optional[LiftedForm] = None
     affine: Optional[Builder] = None
-    paper_kpi: Mapping[str, Tuple[float, float]] = field(default_factory=dict)
     params: Tuple[str, ...] = ()
     scheduled: bool = True
 
@@ -268,7 +264,7 @@ class Method:
                    if getattr(osqp, f.name) != getattr(default, f.name)}
         for key in sorted(changed & set(form.fixed)):
             raise ConfigError(
-                f"osqp.{key}={getattr(osqp, key)!r} cannot apply to the lifted {self.label} "
+                f"osqp.{key}={getattr(osqp, key)!r} cannot apply to the lifted {self.name!r} "
                 f"({form.equation}): {form.fixed[key]}; expected osqp.{key} left at its default "
                 f"{getattr(default, key)!r} (the lifted form uses "
                 f"{form.osqp.get(key, getattr(default, key))!r})")
@@ -330,7 +326,7 @@ def register(method: Method, replace: bool = False) -> Method:
         If the name is taken (and ``replace`` is false), or ``method`` is not a Method.
     """
     if not isinstance(method, Method):
-        raise ConfigError(f"register({method!r}): expected a deepc_ros.methods.Method")
+        raise ConfigError(f"register({method!r}): expected a deepc_ros.control.methods.Method")
     if method.name in _REGISTRY and not replace:
         raise ConfigError(f"method {method.name!r} is already registered: pass replace=True "
                           "to replace it")
@@ -417,28 +413,6 @@ def names() -> Tuple[str, ...]:
     return tuple(_REGISTRY)
 
 
-def labels() -> Dict[str, str]:
-    """Name -> label of every registered method.
-
-    Returns
-    -------
-    dict of str to str
-        E.g. ``{"arx": "ARX-MPC", ...}``, in registration order.
-    """
-    return {n: m.label for n, m in _REGISTRY.items()}
-
-
-def colors() -> Dict[str, str]:
-    """Name -> plot colour of every registered method.
-
-    Returns
-    -------
-    dict of str to str
-        A matplotlib colour per method, in registration order.
-    """
-    return {n: m.color for n, m in _REGISTRY.items()}
-
-
 def deepc_names(among: Optional[Tuple[str, ...]] = None) -> Tuple[str, ...]:
     """The DeePC methods among ``among`` (default: all registered), in that order.
 
@@ -520,34 +494,30 @@ _BL_FIXED = {
 }
 
 register(Method(
-    "arx", "ARX-MPC", MODEL, predictor="deepc_ros.control.model:build_arx",
+    "arx", MODEL, predictor="deepc_ros.control.model:build_arx",
     equation="eq. arxBook, eq. refmpc",
-    color="k", lifted=None, affine="deepc_ros.control.offset:affine_arx",
-    paper_kpi={"with_gains": (0.2441, 0.9515), "without_gains": (0.2574, 0.9507)}))
+    lifted=None, affine="deepc_ros.control.offset:affine_arx"))
 register(Method(
-    "op", "OP DeePC", DEEPC, predictor="deepc_ros.control.model:build_op",
+    "op", DEEPC, predictor="deepc_ros.control.model:build_op",
     equation="Method 1 (projection), condensed",
-    color="tab:blue", affine="deepc_ros.control.offset:affine_op",
+    affine="deepc_ros.control.offset:affine_op",
     lifted=LiftedForm("deepc_ros.control.lifted:LiftedOP", "Method 1", osqp=_LIFTED_BASE,
                       polish_eps=None,
-                      cost=15.0),
-    paper_kpi={"with_gains": (0.3329, 0.9301), "without_gains": (0.3174, 0.9290)}))
+                      cost=15.0)))
 register(Method(
-    "bl", "BL DeePC", DEEPC, predictor="deepc_ros.control.model:build_bl",
+    "bl", DEEPC, predictor="deepc_ros.control.model:build_bl",
     equation="eq. bilevel, eq. bleps, eq. Kmatrix, condensed",
-    color="tab:red", affine="deepc_ros.control.offset:affine_bl",
+    affine="deepc_ros.control.offset:affine_bl",
     lifted=LiftedForm("deepc_ros.control.lifted:LiftedBL", "eq. bilevel",
                       osqp=dict(_LIFTED_BASE, eps_abs=1e-8, eps_rel=1e-8, sigma=1e-3,
                                 eps_dual_inf=1e-14),
-                      fixed=_BL_FIXED, polish_eps=1e-4, cost=25.0),
-    paper_kpi={"with_gains": (0.3064, 0.9346), "without_gains": (0.3095, 0.9307)}))
+                      fixed=_BL_FIXED, polish_eps=1e-4, cost=25.0)))
 register(Method(
-    "iv", "IV DeePC", DEEPC, predictor="deepc_ros.control.model:build_iv", equation="eq. iv2b",
-    color="tab:green", affine="deepc_ros.control.offset:affine_iv",
+    "iv", DEEPC, predictor="deepc_ros.control.model:build_iv", equation="eq. iv2b",
+    affine="deepc_ros.control.offset:affine_iv",
     lifted=LiftedForm("deepc_ros.control.lifted:LiftedIV", "eq. ivorig",
                       osqp=dict(_LIFTED_BASE, eps_abs=1e-6, eps_rel=1e-6), polish_eps=1e-4,
-                      cost=4.0),
-    paper_kpi={"with_gains": (0.3328, 0.9303), "without_gains": (0.3174, 0.9289)}))
+                      cost=4.0)))
 
 BUILTIN: Tuple[str, ...] = names()
 """The built-in methods (the paper's four): the default method set of a study."""
@@ -556,45 +526,20 @@ BUILTIN: Tuple[str, ...] = names()
 # ------------------------------------------------------------------------------
 
 register(Method(
-    "reg", "regularized DeePC", DEEPC, predictor="deepc_ros.control.model:build_reg",
+    "reg", DEEPC, predictor="deepc_ros.control.model:build_reg",
     equation="eq. deepc (lambda ||g||^2), condensed",
-    color="tab:orange",
     lifted=LiftedForm("deepc_ros.control.lifted:LiftedReg", "eq. deepc", osqp=_LIFTED_BASE,
                       polish_eps=None, cost=15.0),
     params=("reg_lam", "reg_lam_cv", "reg_cv_folds", "reg_cv_rule"), scheduled=False))
 register(Method(
-    "spc", "SPC", MODEL, predictor="deepc_ros.control.model:build_spc",
+    "spc", MODEL, predictor="deepc_ros.control.model:build_spc",
     equation="least-squares multi-step predictor (SPC)",
-    color="tab:brown", lifted=None, scheduled=False))
+    lifted=None, scheduled=False))
 register(Method(
-    "gddpc", "gamma-DDPC", DEEPC, predictor="deepc_ros.control.model:build_gddpc",
+    "gddpc", DEEPC, predictor="deepc_ros.control.model:build_gddpc",
     equation="LQ form (Breschi, Chiuso, Formentin 2023), condensed",
-    color="tab:cyan", lifted=None,
+    lifted=None,
     params=("gddpc_beta2", "gddpc_beta3"), scheduled=False))
 
 FAMILY: Tuple[str, ...] = tuple(n for n in names() if n not in BUILTIN)
 """The family beyond the paper: regularized DeePC, SPC and gamma-DDPC."""
-
-
-def cli_type(text: str) -> str:
-    """An ``argparse`` type: a registered method's name, else the error naming the registered ones.
-
-    Parameters
-    ----------
-    text : str
-        The command-line value.
-
-    Returns
-    -------
-    str
-        The method name.
-
-    Raises
-    ------
-    argparse.ArgumentTypeError
-        If no method of that name is registered.
-    """
-    try:
-        return check(text.strip())
-    except ConfigError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None

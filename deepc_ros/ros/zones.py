@@ -32,8 +32,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
-from deepc_ros import methods as method_table
-from deepc_ros.config import ConfigError, check_method
+from deepc_ros.config import ConfigError
+from deepc_ros.control import methods as method_table
+from deepc_ros.control.settings import check_method
 
 __all__ = ["DEFAULT_SCHEDULE", "MAX_ZONES", "ZoneSpec", "zone_name", "zone_specs", "zones_params",
            "write_zones_params", "format_zones", "main"]
@@ -197,12 +198,12 @@ def write_zones_params(path: Union[str, Path], specs: Sequence[ZoneSpec]) -> Pat
     Path
         The path written.
     """
-    from deepc_ros.params import ROS_PARAMETERS, params_file_text
+    from deepc_ros.ros.params import ROS_PARAMETERS, params_file_text
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    header = ("# Per-zone parameters written by `deepc-ros zones` (deepc_ros/zones.py): seeds and\n"
-              "# methods of each zone; given to every node after config/plant.yaml or\n"
+    header = ("# Per-zone parameters written by `deepc-ros zones` (deepc_ros/ros/zones.py): seeds\n"
+              "# and methods of each zone; given to every node after config/plant.yaml or\n"
               "# config/controller.yaml.\n")
     sections = {key: doc[ROS_PARAMETERS] for key, doc in zones_params(specs).items()}
     path.write_text(params_file_text(sections, header))

@@ -8,7 +8,7 @@ and the controller's status keys, so that the nodes (``deepc_ros/nodes``, rclpy)
 
 Topic names
     Relative names (``zone_temperature``, ...), so that one namespace per zone works
-    (``/zone_02/zone_temperature``, deepc_ros/zones.py), except the simulation clock ``/clock``,
+    (``/zone_02/zone_temperature``, deepc_ros/ros/zones.py), except the simulation clock ``/clock``,
     which is global; every zone of a multi-zone run remaps it to ``<namespace>/clock``
     (:func:`zone_topic` gives a topic's name in a zone).
 Message types
@@ -81,7 +81,7 @@ WEATHER_SOURCE = "weather_source"  # latched, only with a weather file
 #: once the step's command was taken or given up on, before the next step's /clock.
 APPLIED_INPUT = "applied_input"
 #: Every node's health (diagnostic_msgs/DiagnosticArray, about 1 Hz of wall-clock time): not a
-#: loop topic, and not recorded by default (deepc_ros.diagnostics).
+#: loop topic, and not recorded by default (deepc_ros.ros.diagnostics).
 DIAGNOSTICS = "/diagnostics"
 #: The node name the ROS graph gives an endpoint whose node is not known yet (rmw's placeholder:
 #: the names come in a message of their own, after the endpoints' discovery).
@@ -168,7 +168,7 @@ def zone_topic(topic: str, namespace: str = "/") -> str:
     """The absolute name of a loop topic in a namespace, as the nodes of that namespace use it.
 
     A relative name goes under the namespace; ``/clock`` becomes ``<namespace>/clock`` in any
-    namespace but the root (every zone remaps the global clock to its own, deepc_ros/zones.py).
+    namespace but the root (every zone remaps the global clock to its own, deepc_ros/ros/zones.py).
 
     Parameters
     ----------

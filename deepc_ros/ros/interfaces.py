@@ -19,12 +19,12 @@ from pathlib import Path
 from typing import Tuple
 
 from deepc_ros.bags import bagfile
-from deepc_ros.wire import INTERFACES_PACKAGE
+from deepc_ros.ros.wire import INTERFACES_PACKAGE
 
 __all__ = ["PACKAGE", "MESSAGES", "InterfacesNotFound", "type_name", "share_dir", "schema",
            "type_hash"]
 
-#: The interface package's name (its one home is :data:`deepc_ros.wire.INTERFACES_PACKAGE`).
+#: The interface package's name (its one home is :data:`deepc_ros.ros.wire.INTERFACES_PACKAGE`).
 PACKAGE = INTERFACES_PACKAGE
 #: Its message types (deepc_ros_interfaces/msg/<name>).
 MESSAGES = ("HeatingCommand", "ControllerStatus", "Plan", "Forecast", "Disturbance",
