@@ -30,8 +30,8 @@ from typing import Any, Callable, Dict, List
 import numpy as np
 
 from deepc_ros.config import PlantConfig
-from deepc_ros.control.controller import ClosedLoopController
-from deepc_ros.control.lifted import LIFTED_OSQP, _settings
+from deepc_ros.control.controller import LIFTED_OSQP, ClosedLoopController
+from deepc_ros.control.lifted import _settings
 from deepc_ros.control.model import DataModel
 from deepc_ros.control.predictor import pinv_rows
 from deepc_ros.control.settings import ControllerConfig

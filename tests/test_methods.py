@@ -82,7 +82,7 @@ def test_registration_refuses_a_taken_name_and_a_bad_one():
 
 
 def test_a_string_builder_names_an_importable_callable():
-    assert methods.resolve("deepc_ros.control.model:build_iv").__name__ == "build_iv"
+    assert methods.resolve("deepc_ros.control.builders:build_iv").__name__ == "build_iv"
     with pytest.raises(ConfigError, match="cannot be imported"):
         methods.resolve("deepc_ros.control.model:no_such_builder")
     with pytest.raises(ConfigError, match="module:attribute"):

@@ -1,6 +1,6 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""Structure of the installed package: no import cycle, rclpy only in deepc_ros.nodes, no harness.
+"""Structure of the installed package: layers, no import cycle, rclpy only in nodes, no harness.
 
 The import graph is read from the source with ``ast`` (nothing is imported), so the tests see
 every ``import`` / ``from ... import`` of a deepc_ros module, function-level ones included, and
@@ -9,6 +9,8 @@ leave out ``if TYPE_CHECKING:`` blocks (they never run). Edge rules:
 - ``import a.b.c`` is an edge to ``a.b.c``; ``from a.b import c`` is an edge to ``a.b.c`` when that
   is a module of the package, otherwise to ``a.b`` (``c`` is a name defined in ``a.b``).
 - Relative imports are resolved against the importing module's package.
+- A ``"module:attribute"`` string (a builder of the method table, imported on first use) is an
+  edge to that module, as a function-level import: it runs whenever the builder does.
 - The implicit import of a parent package (``a.b`` runs ``a/__init__.py`` first) is not an edge of
   the cycle graph: Python initialises the parent before the child, so it never closes a cycle by
   itself. It does count for rclpy (test (b)): whatever a parent ``__init__`` imports at module level
@@ -18,6 +20,7 @@ from __future__ import annotations
 
 import ast
 import importlib.util
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Dict, Iterator, List, Optional, Set, Tuple
@@ -25,6 +28,7 @@ from typing import Dict, Iterator, List, Optional, Set, Tuple
 import pytest
 
 PACKAGE = "deepc_ros"
+BUILDER_RE = re.compile(rf"^({PACKAGE}(?:\.[A-Za-z_][A-Za-z0-9_]*)+):[A-Za-z_][A-Za-z0-9_]*$")
 NODES = f"{PACKAGE}.nodes"
 TESTS_DIR = Path(__file__).resolve().parent
 
@@ -59,6 +63,7 @@ class Imports:
     internal_top: Set[str] = field(default_factory=set)
     external_all: Set[str] = field(default_factory=set)
     external_top: Set[str] = field(default_factory=set)
+    builders: Set[str] = field(default_factory=set)
 
 
 def _is_type_checking(test: ast.expr) -> bool:
@@ -119,6 +124,15 @@ def _imports(module: str) -> Imports:
                 out.external_all.add(root)
                 if top:
                     out.external_top.add(root)
+    for node in ast.walk(tree):  # builder strings: imported when the builder first runs
+        if isinstance(node, ast.Constant) and isinstance(node.value, str):
+            m = BUILDER_RE.match(node.value)
+            if m:
+                target = m.group(1)
+                while target not in MODULES and "." in target:
+                    target = target.rsplit(".", 1)[0]
+                out.internal_all.add(target)
+                out.builders.add(target)
     out.internal_all.discard(module)
     out.internal_top.discard(module)
     return out
@@ -172,6 +186,65 @@ def test_no_import_cycle():
         cycles.append(" -> ".join(cycle))
         graph[cycle[0]].discard(cycle[1])
     assert not cycles, "import cycles (function-level imports included):\n  " + "\n  ".join(cycles)
+
+
+#: The layers, bottom to top. A module imports (at any level, builder strings included) only
+#: modules of its own layer or below: the base settings and helpers; the functional core;
+#: what the nodes, bag tools and benchmarks agree on (rclpy-free); the applications; the ROS 2
+#: nodes and the command line.
+LAYERS: Tuple[Tuple[str, Tuple[str, ...]], ...] = (
+    ("base", (f"{PACKAGE}.config", f"{PACKAGE}.metrics", f"{PACKAGE}.errors",
+              f"{PACKAGE}.jsonio", f"{PACKAGE}._lazy")),
+    ("core", (f"{PACKAGE}.control", f"{PACKAGE}.sim")),
+    ("ros", (f"{PACKAGE}.ros",)),
+    ("applications", (f"{PACKAGE}.bags", f"{PACKAGE}.studies")),
+    ("top", (f"{PACKAGE}.nodes", f"{PACKAGE}.cli", PACKAGE)),
+)
+
+
+def _layer(module: str) -> int:
+    """Index in LAYERS of a module (its longest matching prefix)."""
+    best, index = -1, None
+    for i, (_, prefixes) in enumerate(LAYERS):
+        for prefix in prefixes:
+            if (module == prefix or module.startswith(prefix + ".")) and len(prefix) > best:
+                best, index = len(prefix), i
+    assert index is not None, f"{module} is in no layer: add it to LAYERS"
+    return index
+
+
+def test_every_module_has_a_layer():
+    for module in MODULES:
+        _layer(module)
+
+
+def test_builder_strings_count_as_imports():
+    # The method table names its builders as strings: they are edges of the graph.
+    table = IMPORTS[f"{PACKAGE}.control.methods"]
+    assert f"{PACKAGE}.control.builders" in table.builders
+    assert f"{PACKAGE}.control.builders" in table.internal_all
+    assert BUILDER_RE.match("deepc_ros.control.lifted:LiftedOP")
+    assert not BUILDER_RE.match("deepc_ros.control.lifted LiftedOP")
+
+
+def test_layers_import_only_downwards():
+    bad = []
+    for module in sorted(MODULES):
+        mine = _layer(module)
+        for target in sorted(IMPORTS[module].internal_all):
+            if target == PACKAGE:
+                continue  # the package itself runs first anyway (and exports lazily)
+            if _layer(target) > mine:
+                how = "names a builder in" if target in IMPORTS[module].builders else "imports"
+                bad.append(f"{module} ({LAYERS[mine][0]}) {how} {target} "
+                           f"({LAYERS[_layer(target)][0]})")
+    assert not bad, "imports against the layer order:\n  " + "\n  ".join(bad)
+
+
+def test_core_imports_no_ros_helper_bag_study_or_node():
+    for module in (m for m in MODULES if _layer(m) <= 1):
+        for target in IMPORTS[module].internal_all:
+            assert _layer(target) <= 1 or target == PACKAGE, f"{module} imports {target}"
 
 
 def _parents(module: str) -> List[str]:

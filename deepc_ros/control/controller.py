@@ -18,20 +18,19 @@ from typing import Protocol
 
 import numpy as np
 
-from deepc_ros.config import ConfigError
+from deepc_ros.config import ConfigError, OsqpConfig
 from deepc_ros.control import methods
 from deepc_ros.control.hankel import known_vector
 from deepc_ros.control.identification import IdentificationData, Normalizer, excitation_signal
-from deepc_ros.control.lifted import lifted_qp
 from deepc_ros.control.model import DataModel
-from deepc_ros.control.offset import offset_qp
+from deepc_ros.control.offset import OffsetQP
 from deepc_ros.control.qp import CondensedQP, QPSolution
 from deepc_ros.control.reference import setpoint
 from deepc_ros.control.robust import RobustBLQP
 from deepc_ros.control.settings import ControllerConfig, check_method
 
 __all__ = [
-    "QPSolver", "build_qp", "StepStatus", "ClosedLoopController",
+    "QPSolver", "lifted_qp", "offset_qp", "build_qp", "StepStatus", "ClosedLoopController",
 ]
 
 _REF_BLOCK = 1024  # steps of the set-point schedule computed at a time (setpoint is ~12 us a call)
@@ -68,6 +67,70 @@ class QPSolver(Protocol):
             Normalised box bounds over the horizon.
         """
         ...
+
+
+#: Read-only views of the built-in methods' lifted forms under the default config (for the
+#: benchmarks): the OSQP settings each form runs with and its polishing tolerance.
+LIFTED_OSQP = {m: methods.get(m).lifted_settings(OsqpConfig()) for m in methods.BUILTIN
+               if methods.get(m).lifted}
+POLISH_EPS = {m: methods.get(m).lifted.polish_eps for m in LIFTED_OSQP}
+
+
+def lifted_qp(method: str, model: "DataModel", lower: np.ndarray, upper: np.ndarray,
+              settings: OsqpConfig | None = None, polish: bool = True) -> "QPSolver":
+    """The lifted QP of a method (its LiftedForm in the method table).
+
+    Parameters
+    ----------
+    method : str
+        A registered method with a lifted form.
+    model : DataModel
+        The identification data.
+    lower, upper : numpy.ndarray
+        Normalised input bounds over the horizon.
+    settings : OsqpConfig, optional
+        OSQP settings as they are; default ``model.cfg.osqp`` under the table's rule (the form's
+        tuned values where the config keeps OsqpConfig's defaults).
+    polish : bool
+        Take the verified fast path (the form's polish_eps) where it has one.
+
+    Returns
+    -------
+    LiftedOP, LiftedIV, LiftedBL or the registered form's QP
+
+    Raises
+    ------
+    ConfigError
+        If the method is unknown, has no lifted form, or the config sets an OSQP field the form
+        fixes.
+    """
+    return methods.get(method).build_lifted(model, lower, upper, settings, polish)
+
+
+def offset_qp(model: DataModel, method: str, lower: np.ndarray, upper: np.ndarray) -> OffsetQP:
+    """The QP of ``method`` with the configured constant column and/or disturbance estimate.
+
+    Parameters
+    ----------
+    model : DataModel
+        The identification data (``cfg.affine``, ``cfg.offset_free``, ``cfg.offset_filter``).
+    method : str
+        A registered method.
+    lower, upper : numpy.ndarray
+        Normalised input bounds over the horizon.
+
+    Returns
+    -------
+    OffsetQP
+        The condensed QP with the shift.
+    """
+    c = model.cfg
+    if c.affine:
+        base, const = methods.get(method).build_affine(model)
+    else:
+        base, const = model.predictor(method), None
+    return OffsetQP(base, const, lower, upper, c.tini, model.blocks.nw, estimate=c.offset_free,
+                    gain=c.offset_filter, settings=c.osqp)
 
 
 def build_qp(model: DataModel, method: str, formulation: str | None = None,

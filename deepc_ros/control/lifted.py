@@ -24,33 +24,27 @@ import osqp
 import scipy.sparse as sp
 
 from deepc_ros.config import OsqpConfig
-from deepc_ros.control import methods
 from deepc_ros.control.predictor import pinv_rows
 from deepc_ros.control.qp import QPSolution, solution_ok
 
 if TYPE_CHECKING:
-    from deepc_ros.control.controller import QPSolver
     from deepc_ros.control.hankel import DataBlocks
     from deepc_ros.control.model import DataModel
 
 __all__ = [
-    "LiftedOP", "LiftedReg", "LiftedIV", "LiftedBL", "lifted_qp",
+    "LiftedOP", "LiftedReg", "LiftedIV", "LiftedBL",
 ]
 
-# The per-method OSQP settings and POLISH_EPS of these forms are in the method table
-# (deepc_ros.control.methods: LiftedForm.osqp, .fixed, .polish_eps; see _settings for why).
-# Read-only views
-# of the built-in methods' values under the default config, for the benchmarks:
-LIFTED_OSQP = {m: methods.get(m).lifted_settings(OsqpConfig()) for m in methods.BUILTIN
-               if methods.get(m).lifted}
-_BASE = LIFTED_OSQP["op"]
+# The per-method OSQP settings and polish_eps of these forms are in the method table
+# (deepc_ros.control.methods: LiftedForm.osqp, .fixed, .polish_eps; see _settings for why); the
+# table builds each form with them (Method.build_lifted). Read-only views of the built-in
+# methods' values under the default config: deepc_ros.control.controller.LIFTED_OSQP.
 
-
-# Fast path of IV and BL (it keeps the lifted forms' step time down): ADMM only to POLISH_EPS, then
+# Fast path of IV and BL (it keeps the lifted forms' step time down): ADMM only to polish_eps, then
 # OSQP's polishing (the KKT system of the active set that ADMM found, solved directly), then an
 # explicit check of the
 # polished point against the KKT conditions of the unscaled problem (primal and dual residual,
-# complementarity) at the method's tight tolerance of LIFTED_OSQP. Only a verified point is
+# complementarity) at the method's tight tolerance (its settings). Only a verified point is
 # returned; otherwise the tight ADMM solve runs, warm-started, exactly as without the fast path
 # (counted in ``tight_solves``). Measured on 48 steps of a one-day loop (CPU time per step):
 # BL at T = 1440 median 0.8 s, max 1.5 s, 46 of 48 verified, |du| <= 3e-5 W, where the tight
@@ -61,7 +55,6 @@ _BASE = LIFTED_OSQP["op"]
 # these problems gave polished points that OSQP accepted with residuals ~1e-5 and inputs ~1 W
 # off, hence delta 1e-10 and 100 refinement steps. OP keeps the tight ADMM solve: its A is
 # fixed (no refactorisation per step) and polishing made it 3x slower (the dense (I - Pi) block).
-POLISH_EPS = {m: methods.get(m).lifted.polish_eps for m in LIFTED_OSQP}  # view of the method table
 POLISH_SETTINGS = {"delta": 1e-10, "polish_refine_iter": 100}
 
 
@@ -71,7 +64,7 @@ def _settings(cfg: OsqpConfig) -> dict:
     # bi-level form (cost 1e-10 on almost every variable) also stalls at some
     # steps unless sigma is raised to 1e-3 (sigma is a proximal term: the optimum
     # is unchanged), and its near-zero curvature trips OSQP's dual-infeasibility
-    # test unless eps_dual_inf is ~0; the tight solves do not polish (POLISH_EPS below).
+    # test unless eps_dual_inf is ~0; the tight solves do not polish (the form's polish_eps).
     return {"verbose": False, "eps_abs": cfg.eps_abs, "eps_rel": cfg.eps_rel,
             "max_iter": cfg.max_iter, "polishing": cfg.polish, "adaptive_rho": cfg.adaptive_rho,
             "scaling": cfg.scaling, "sigma": cfg.sigma, "eps_dual_inf": cfg.eps_dual_inf,
@@ -84,7 +77,7 @@ class _LiftedBase:
     def __init__(self, tf: int, settings: OsqpConfig | None,
                  polish_eps: float | None = None) -> None:
         self.tf = tf
-        self.settings = settings or _BASE
+        self.settings = settings or OsqpConfig()  # (the table passes the form's own)
         self._solver = osqp.OSQP()
         self._x_prev: np.ndarray | None = None
         self._polish_eps = polish_eps
@@ -434,34 +427,3 @@ class LiftedBL(_LiftedBase):
         vals = x[self._iK:self._iK + self._kij.shape[0]]
         K[self._kij[:, 0], self._kij[:, 1] * self._nw + self._kij[:, 2]] = vals
         return K
-
-
-def lifted_qp(method: str, model: "DataModel", lower: np.ndarray, upper: np.ndarray,
-              settings: OsqpConfig | None = None, polish: bool = True) -> "QPSolver":
-    """The lifted QP of a method (its LiftedForm in the method table).
-
-    Parameters
-    ----------
-    method : str
-        A registered method with a lifted form.
-    model : DataModel
-        The identification data.
-    lower, upper : numpy.ndarray
-        Normalised input bounds over the horizon.
-    settings : OsqpConfig, optional
-        OSQP settings as they are; default ``model.cfg.osqp`` under the table's rule (the form's
-        tuned values where the config keeps OsqpConfig's defaults).
-    polish : bool
-        Take the verified fast path (the form's polish_eps) where it has one.
-
-    Returns
-    -------
-    LiftedOP, LiftedIV, LiftedBL or the registered form's QP
-
-    Raises
-    ------
-    ConfigError
-        If the method is unknown, has no lifted form, or the config sets an OSQP field the form
-        fixes.
-    """
-    return methods.get(method).build_lifted(model, lower, upper, settings, polish)

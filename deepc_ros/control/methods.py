@@ -494,18 +494,18 @@ _BL_FIXED = {
 }
 
 register(Method(
-    "arx", MODEL, predictor="deepc_ros.control.model:build_arx",
+    "arx", MODEL, predictor="deepc_ros.control.builders:build_arx",
     equation="eq. arxBook, eq. refmpc",
     lifted=None, affine="deepc_ros.control.offset:affine_arx"))
 register(Method(
-    "op", DEEPC, predictor="deepc_ros.control.model:build_op",
+    "op", DEEPC, predictor="deepc_ros.control.builders:build_op",
     equation="Method 1 (projection), condensed",
     affine="deepc_ros.control.offset:affine_op",
     lifted=LiftedForm("deepc_ros.control.lifted:LiftedOP", "Method 1", osqp=_LIFTED_BASE,
                       polish_eps=None,
                       cost=15.0)))
 register(Method(
-    "bl", DEEPC, predictor="deepc_ros.control.model:build_bl",
+    "bl", DEEPC, predictor="deepc_ros.control.builders:build_bl",
     equation="eq. bilevel, eq. bleps, eq. Kmatrix, condensed",
     affine="deepc_ros.control.offset:affine_bl",
     lifted=LiftedForm("deepc_ros.control.lifted:LiftedBL", "eq. bilevel",
@@ -513,7 +513,7 @@ register(Method(
                                 eps_dual_inf=1e-14),
                       fixed=_BL_FIXED, polish_eps=1e-4, cost=25.0)))
 register(Method(
-    "iv", DEEPC, predictor="deepc_ros.control.model:build_iv", equation="eq. iv2b",
+    "iv", DEEPC, predictor="deepc_ros.control.builders:build_iv", equation="eq. iv2b",
     affine="deepc_ros.control.offset:affine_iv",
     lifted=LiftedForm("deepc_ros.control.lifted:LiftedIV", "eq. ivorig",
                       osqp=dict(_LIFTED_BASE, eps_abs=1e-6, eps_rel=1e-6), polish_eps=1e-4,
@@ -526,17 +526,17 @@ BUILTIN: Tuple[str, ...] = names()
 # ------------------------------------------------------------------------------
 
 register(Method(
-    "reg", DEEPC, predictor="deepc_ros.control.model:build_reg",
+    "reg", DEEPC, predictor="deepc_ros.control.builders:build_reg",
     equation="eq. deepc (lambda ||g||^2), condensed",
     lifted=LiftedForm("deepc_ros.control.lifted:LiftedReg", "eq. deepc", osqp=_LIFTED_BASE,
                       polish_eps=None, cost=15.0),
     params=("reg_lam", "reg_lam_cv", "reg_cv_folds", "reg_cv_rule"), scheduled=False))
 register(Method(
-    "spc", MODEL, predictor="deepc_ros.control.model:build_spc",
+    "spc", MODEL, predictor="deepc_ros.control.builders:build_spc",
     equation="least-squares multi-step predictor (SPC)",
     lifted=None, scheduled=False))
 register(Method(
-    "gddpc", DEEPC, predictor="deepc_ros.control.model:build_gddpc",
+    "gddpc", DEEPC, predictor="deepc_ros.control.builders:build_gddpc",
     equation="LQ form (Breschi, Chiuso, Formentin 2023), condensed",
     lifted=None,
     params=("gddpc_beta2", "gddpc_beta3"), scheduled=False))

@@ -27,7 +27,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from deepc_ros.config import OsqpConfig
-from deepc_ros.control import methods
 from deepc_ros.control.arx import arx_predictor, fit_arx
 from deepc_ros.control.bilevel import _solve_kkt
 from deepc_ros.control.hankel import DataBlocks, known_length
@@ -38,7 +37,7 @@ if TYPE_CHECKING:
     from deepc_ros.control.model import DataModel
 
 __all__ = [
-    "affine_arx", "affine_iv_gain", "affine_iv", "affine_op", "affine_bl", "OffsetQP", "offset_qp",
+    "affine_arx", "affine_iv_gain", "affine_iv", "affine_op", "affine_bl", "OffsetQP",
 ]
 
 
@@ -306,29 +305,3 @@ class OffsetQP:
         self._prev = (np.array(p, float),
                       sol.u.copy() if sol.ok else (None if warm_u is None else warm_u.copy()))
         return sol
-
-
-def offset_qp(model: DataModel, method: str, lower: np.ndarray, upper: np.ndarray) -> OffsetQP:
-    """The QP of ``method`` with the configured constant column and/or disturbance estimate.
-
-    Parameters
-    ----------
-    model : DataModel
-        The identification data (``cfg.affine``, ``cfg.offset_free``, ``cfg.offset_filter``).
-    method : str
-        A registered method.
-    lower, upper : numpy.ndarray
-        Normalised input bounds over the horizon.
-
-    Returns
-    -------
-    OffsetQP
-        The condensed QP with the shift.
-    """
-    c = model.cfg
-    if c.affine:
-        base, const = methods.get(method).build_affine(model)
-    else:
-        base, const = model.predictor(method), None
-    return OffsetQP(base, const, lower, upper, c.tini, model.blocks.nw, estimate=c.offset_free,
-                    gain=c.offset_filter, settings=c.osqp)

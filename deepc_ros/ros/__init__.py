@@ -18,3 +18,5 @@ The layers, bottom to top: the base (:mod:`deepc_ros.config`, :mod:`deepc_ros.me
 :mod:`deepc_ros.studies`), and the ROS 2 nodes (:mod:`deepc_ros.nodes`) and the command line on
 top. ``tests/test_structure.py`` enforces that order.
 """
+
+__all__ = ["diagnostics", "interfaces", "node_params", "params", "typesupport", "wire", "zones"]

@@ -9,8 +9,8 @@ message, ``share/deepc_ros_interfaces/msg/<Type>.msg`` (the definition), ``.idl`
 of each channel: the ``.msg`` text followed by the definitions of every type it uses
 (``std_msgs/Header``, ``builtin_interfaces/Time``), the layout rosbag2 writes. This module finds
 those files where the package is installed, through
-:func:`deepc_ros.bags.bagfile.message_definition` and
-:func:`deepc_ros.bags.bagfile.type_description_hash` (the ament index when
+:func:`deepc_ros.bags.typesupport.message_definition` and
+:func:`deepc_ros.bags.typesupport.type_description_hash` (the ament index when
 ``AMENT_PREFIX_PATH`` is set, else the prefix the Python package lies in, else the venv).
 """
 from __future__ import annotations
@@ -18,7 +18,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Tuple
 
-from deepc_ros.bags import bagfile
+from deepc_ros.ros import typesupport
 from deepc_ros.ros.wire import INTERFACES_PACKAGE
 
 __all__ = ["PACKAGE", "MESSAGES", "InterfacesNotFound", "type_name", "share_dir", "schema",
@@ -79,7 +79,7 @@ def share_dir() -> Path:
     InterfacesNotFound
         If the package is not installed.
     """
-    found = bagfile.package_share_dir(PACKAGE)
+    found = typesupport.package_share_dir(PACKAGE)
     if found is None or not (found / "msg").is_dir():
         raise InterfacesNotFound(f"{PACKAGE}: share/{PACKAGE}/msg not found; the package is "
                                  + _HOW_TO_INSTALL)
@@ -111,7 +111,7 @@ def schema(message: str) -> Tuple[str, str]:
     msg_file = share_dir() / "msg" / f"{full.rsplit('/', 1)[-1]}.msg"
     if not msg_file.is_file():
         raise InterfacesNotFound(f"{full}: {msg_file} not found; the package is " + _HOW_TO_INSTALL)
-    encoding, text = bagfile.message_definition(full)
+    encoding, text = typesupport.message_definition(full)
     if encoding != "ros2msg":
         raise InterfacesNotFound(f"{full}: the definition of a type it uses was not found "
                                  "(std_msgs and builtin_interfaces are installed with rclpy)")
@@ -139,7 +139,7 @@ def type_hash(message: str) -> str:
         If the type description is not installed.
     """
     full = type_name(message)
-    found = bagfile.type_description_hash(full)
+    found = typesupport.type_description_hash(full)
     if not found:
         raise InterfacesNotFound(f"{full}: no type hash in share/{PACKAGE}/msg/"
                                  f"{full.rsplit('/', 1)[-1]}.json; the package is "
