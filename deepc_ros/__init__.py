@@ -40,7 +40,8 @@ _os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 # public name -> the module of this package that defines it
 _EXPORTS = {
-    **dict.fromkeys(["ControllerConfig", "PlantConfig", "ConfigError"], "config"),
+    **dict.fromkeys(["PlantConfig", "ConfigError"], "config"),
+    **dict.fromkeys(["ControllerConfig"], "control.settings"),
     **dict.fromkeys(["ClosedLoopController"], "control.controller"),
     **dict.fromkeys(["IdentificationData", "excitation_signal"], "control.identification"),
     **dict.fromkeys(["BuildingPlant"], "sim.building"),

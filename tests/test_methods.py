@@ -24,6 +24,7 @@ from deepc_ros.control.controller import build_qp
 from deepc_ros.control.predictor import LinearPredictor
 from deepc_ros.control.settings import ControllerConfig
 from deepc_ros.sim.loop import run_closed_loop
+from deepc_ros.studies import presentation
 from deepc_ros.studies.settings import StudyConfig
 from deepc_ros.studies.study import run_study
 
@@ -44,10 +45,12 @@ def dummy():
     entry = methods.register(methods.Method("dummy", methods.DEEPC,
                                             predictor=dummy_predictor,
                                             equation="eq. iv2b, G scaled"))
+    presentation.LABELS["dummy"] = "Dummy DeePC"  # how the studies show it
     try:
         yield entry
     finally:
         methods.unregister("dummy")
+        del presentation.LABELS["dummy"]
     assert "dummy" not in methods.names()
 
 
@@ -164,7 +167,7 @@ def test_config_osqp_reaches_the_lifted_qps_and_fixed_fields_are_refused():
         qp = build_qp(model, m)
         assert qp.settings.max_iter == 12345 and qp.settings.eps_rel == 2e-6, m
     # What the lifted BL fixes cannot be set: rejected when the config is built, with the reason.
-    with pytest.raises(ConfigError, match=r"osqp\.sigma=0\.0001 .*lifted BL DeePC.*sigma is 1e-3"):
+    with pytest.raises(ConfigError, match=r"osqp\.sigma=0\.0001 .*lifted 'bl'.*sigma is 1e-3"):
         ControllerConfig(formulation="lifted", osqp=OsqpConfig(sigma=1e-4))
     assert ControllerConfig(formulation="condensed", osqp=OsqpConfig(sigma=1e-4)).osqp.sigma == 1e-4
 
