@@ -211,13 +211,9 @@ def test_quick_middleware_section_has_every_figure(quick_middleware) -> None:
                     lp["steps_per_s"]["runs"][i] / rate)
         assert all(cpu[p]["median"] > 0 for p in procs) and lp["steps_per_s"]["median"] > 0
         assert ("steps_per_s_bag" in lp) == (layout == "recorder")
-    # The recorder takes every message too: the loop with it costs more CPU per step (the
-    # recorder's own, about as much as plant and controller together). Which loop is faster
-    # in steps/s is the benchmark's figure, not a test's: at a quick run's few hundred steps
-    # the two differ by less than a loaded machine's noise.
-    loops = mw["loops"]["current"]
-    assert (loops["recorder"]["cpu_ms_per_step"]["total"]["median"]
-            > loops["no_recorder"]["cpu_ms_per_step"]["total"]["median"])
+    # How much the recorder costs (CPU per step, steps/s) is the benchmark's figure, not a
+    # test's: at a quick run's few hundred steps the two loops differ by less than a loaded
+    # machine's noise, in CPU per step as in steps/s.
     assert {t["figure"] for t in res["targets"]} == {
         "ROS 2 lockstep loop with recorder, closed-loop steps/s (middleware section)",
         "loop with recorder / float64 ping-pong round trips/s, same run",

@@ -573,7 +573,7 @@ def test_bag_writer_disk_full_keeps_what_was_flushed_readable(tmp_path, monkeypa
 
     import yaml
 
-    from deepc_ros.bags import bagfile as bag_module
+    from deepc_ros.bags import writer as bag_module  # the module that opens the bag's file
     from deepc_ros.bags.bagfile import BagError, BagReader, BagTruncatedWarning, BagWriter
 
     real_open = builtins.open

@@ -15,9 +15,9 @@ from typing import Any, Dict
 
 import pytest
 
-from deepc_ros.bags import bagfile
 from deepc_ros.bags.bagfile import BagReader, BagWriter
 from deepc_ros.ros import interfaces
+from deepc_ros.ros import typesupport
 
 _VALUES: Dict[str, Any] = {"uint64": 7, "uint32": 3, "double": -1.25, "string": "control",
                            "boolean": True, "sequence<double>": [20.5, -3.0, 0.125]}
@@ -118,6 +118,6 @@ def test_a_name_outside_the_package_is_rejected_by_name(bad: str) -> None:
 
 
 def test_a_missing_installation_says_how_to_install(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(bagfile, "package_share_dir", lambda package: None)
+    monkeypatch.setattr(typesupport, "package_share_dir", lambda package: None)
     with pytest.raises(interfaces.InterfacesNotFound, match=r"scripts/_venv\.sh"):
         interfaces.schema("Plan")

@@ -22,8 +22,8 @@ from deepc_ros.bags.format import (DEFAULT_ROS_DISTRO, DURATION_INFINITE_NS, MCA
 from deepc_ros.bags.qos import qos_profiles_yaml
 from deepc_ros.bags.reader import BagMessage, BagReader, TopicInfo
 from deepc_ros.bags.writer import BagWriter, TopicCounts
-from deepc_ros.ros.typesupport import (TypeSupportError, message_definition, package_share_dir,
-                                       type_description_hash)
+from deepc_ros.bags.writer import message_definition, type_description_hash
+from deepc_ros.ros.typesupport import TypeSupportError, package_share_dir
 
 __all__ = [
     "BagError", "BagMessage", "BagReader", "BagTruncatedWarning", "BagWriter", "PUBLISHER_KEY",

@@ -25,14 +25,62 @@ import yaml
 from mcap.writer import CompressionType
 from mcap.writer import Writer as _McapWriter
 
-from deepc_ros.bags.format import *  # noqa: F401,F403
 from deepc_ros.bags.format import (DEFAULT_ROS_DISTRO, METADATA_FILE, METADATA_VERSION,
                                    PUBLISHER_GID_KEY, PUBLISHER_KEY, STORAGE_ID, BagError)
 from deepc_ros.bags.qos import _qos_sequence
-from deepc_ros.ros.typesupport import message_definition, type_description_hash
+from deepc_ros.ros import typesupport
 
 
-__all__ = ["TopicCounts", "BagWriter"]
+__all__ = ["TopicCounts", "BagWriter", "message_definition", "type_description_hash"]
+
+
+def message_definition(type_name: str) -> Tuple[str, str]:
+    """:func:`deepc_ros.ros.typesupport.message_definition`, its errors as :class:`BagError`.
+
+    Parameters
+    ----------
+    type_name : str
+        ``pkg/msg/Type`` or ``pkg/Type``.
+
+    Returns
+    -------
+    tuple of str
+        (encoding, text): ``ros2msg`` or ``ros2idl`` and the definition with its dependencies,
+        or ``("", "")`` if the type is not installed.
+
+    Raises
+    ------
+    BagError
+        If ``type_name`` is not a ROS type name or its definition nests too deeply.
+    """
+    try:
+        return typesupport.message_definition(type_name)
+    except typesupport.TypeSupportError as exc:
+        raise BagError(str(exc)) from None
+
+
+def type_description_hash(type_name: str) -> str:
+    """:func:`deepc_ros.ros.typesupport.type_description_hash`, its errors as :class:`BagError`.
+
+    Parameters
+    ----------
+    type_name : str
+        ``pkg/msg/Type`` or ``pkg/Type``.
+
+    Returns
+    -------
+    str
+        The RIHS01 hash, or ``""`` if the installed package has none.
+
+    Raises
+    ------
+    BagError
+        If ``type_name`` is not a ROS type name.
+    """
+    try:
+        return typesupport.type_description_hash(type_name)
+    except typesupport.TypeSupportError as exc:
+        raise BagError(str(exc)) from None
 
 
 class _MetadataDumper(getattr(yaml, "CSafeDumper", yaml.SafeDumper)):  # type: ignore[misc]

@@ -22,7 +22,22 @@ __all__ = ["offset_analysis", "robust_analysis", "summary_tables"]
 # -- the offset analysis -------------------------------------------------------------------------
 
 def offset_analysis(res: Results, cfg: StudyConfig, mc: MonteCarloConfig) -> dict[str, Any]:
-    """Tables of the offset experiments and the checks of the explanation (numbers in report.md)."""
+    """Tables of the offset experiments and the checks of the explanation (numbers in report.md).
+
+    Parameters
+    ----------
+    res : Results
+        The study's runs by experiment, variant and method.
+    cfg : StudyConfig
+        The study's settings.
+    mc : MonteCarloConfig
+        The Monte-Carlo settings (seeds, confidence, thresholds).
+
+    Returns
+    -------
+    dict
+        The tables and the checks, as the report and kpi.json show them.
+    """
     methods = cfg.methods
     th = mc.offset_threshold
     keys = ("offset_office", "offset_off_hours", "pred1_bias_office", "pred1_bias_off_hours",
@@ -232,6 +247,20 @@ def robust_analysis(res: Results, cfg: StudyConfig, mc: MonteCarloConfig) -> dic
 
     Every method over all seeds (vs its perfect-forecast run), and the robust BL sample (vs nominal
     BL and the others on the same forecasts).
+
+    Parameters
+    ----------
+    res : Results
+        The study's runs by experiment, variant and method.
+    cfg : StudyConfig
+        The study's settings.
+    mc : MonteCarloConfig
+        The Monte-Carlo settings (seeds, confidence, thresholds).
+
+    Returns
+    -------
+    dict
+        Per method the intervals of the changes, and the robust BL table.
     """
     keys = ("rmse", "smoothness", "solve_ms_median", "offset_office", "fallbacks")
     full = {m: {k: res.ci("forecast", "imperfect", m, k) for k in keys} for m in cfg.methods
@@ -289,6 +318,20 @@ def _input_changes(res: Results, a: tuple[str, str, str],
 
 
 def summary_tables(res: Results, cfg: StudyConfig) -> dict[str, Any]:
+    """The main tables: each KPI's interval over seeds per scenario and method.
+
+    Parameters
+    ----------
+    res : Results
+        The study's runs by experiment, variant and method.
+    cfg : StudyConfig
+        The study's settings (its methods and scenarios).
+
+    Returns
+    -------
+    dict
+        Scenario -> method -> KPI -> interval.
+    """
     from deepc_ros.metrics import FIELD_KPI_KEYS
 
     keys = ("rmse", "smoothness", "solve_ms_median", "solve_ms_p95", "setup_ms", "fallbacks",

@@ -157,7 +157,18 @@ class RunSpec:
 
 
 def execute(spec: RunSpec) -> dict[str, Any]:
-    """Run one closed loop and return its KPIs (physical units)."""
+    """Run one closed loop and return its KPIs (physical units).
+
+    Parameters
+    ----------
+    spec : RunSpec
+        The run: seed, method, scenario and variant.
+
+    Returns
+    -------
+    dict
+        The run's KPIs, its spec's keys and its timings.
+    """
     from deepc_ros.control.controller import ClosedLoopController, build_qp
     from deepc_ros.control.model import DataModel
     from deepc_ros.control.predictor import LinearPredictor
@@ -247,6 +258,16 @@ def arx_gain_ratios(model: Any) -> dict[str, float]:
 
     The plant's are C (I - A)^-1 [B E]: > 1 on solar means the model attributes other heat (the
     unmeasured internal gains, which coincide with daylight) to the sun.
+
+    Parameters
+    ----------
+    model : ArxModel
+        The fitted ARX model.
+
+    Returns
+    -------
+    dict of str to float
+        The ratio per input (``u``, ``ambient``, ``solar``).
     """
     from deepc_ros.sim.building import A, B, C, E
     true = C @ np.linalg.solve(np.eye(3) - A, np.column_stack([B, E[:, :2]]))

@@ -151,6 +151,20 @@ def compute_verdicts(res: Results, cfg: StudyConfig, mc: MonteCarloConfig) -> li
     paper reshapes it (eq. iv2b, our condensed IV), ARX as eq. refmpc; condensed: all four as this
     package runs them; lifted: IV as eq. ivorig too. Per-step solve times, median per run, ratios
     paired by seed (with gains).
+
+    Parameters
+    ----------
+    res : Results
+        The study's runs by experiment, variant and method.
+    cfg : StudyConfig
+        The study's settings.
+    mc : MonteCarloConfig
+        The Monte-Carlo settings (seeds, confidence, thresholds).
+
+    Returns
+    -------
+    list of dict
+        One finding per reading: name, verdict, the deciding interval and the rule.
     """
     if not {"arx", "op", "bl", "iv"} <= set(cfg.methods) or "with_gains" not in cfg.scenarios:
         return []
