@@ -32,14 +32,13 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, ClassVar, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
 
-import yaml
 
 from deepc_ros.config import STEPS_PER_DAY, ConfigError, PlantConfig, _type_ok, build
 from deepc_ros.control import methods
 from deepc_ros.control.settings import ControllerConfig, check_method
 from deepc_ros.errors import unknown_key
 from deepc_ros.ros import wire
-from deepc_ros.ros.params import ROS_PARAMETERS, nest
+from deepc_ros.ros.params import Param, nest, params_file_text
 
 __all__ = [
     "ParamSpec", "field_docs", "parameters", "from_flat", "values", "render", "main",
@@ -277,22 +276,12 @@ def values(obj: Any) -> Dict[str, Any]:
 # The generated params files
 # --------------------------------------------------------------------------------------------
 
-_COMMENT_COLUMN = 34  # where a trailing comment starts
-_WIDTH = 100
+def _entries(cls: type, prefix: str, runtime: frozenset, depth: int = 0) -> List[Param]:
+    """The params-file entries of the fields of ``cls``.
 
-
-def _scalar(value: Any) -> str:
-    if isinstance(value, str) and value == "":
-        return '""'
-    if isinstance(value, tuple):
-        value = list(value)
-    text = yaml.safe_dump(value, default_flow_style=True, width=1000).strip()
-    return text[:-4].rstrip() if text.endswith("\n...") else text.removesuffix("...").strip()
-
-
-def _lines(cls: type, indent: str, prefix: str, runtime: frozenset) -> List[str]:
-    """The YAML lines of the fields of ``cls`` (nested configs indented, embedded ones inline)."""
-    out: List[str] = []
+    Nested configs become groups; embedded ones stand inline between two comment lines.
+    """
+    out: List[Param] = []
     defaults = cls()
     docs = field_docs(cls)
     for f in fields(cls):
@@ -301,27 +290,17 @@ def _lines(cls: type, indent: str, prefix: str, runtime: frozenset) -> List[str]
         if dataclasses.is_dataclass(value):
             if f.metadata.get("embed"):
                 title = (type(value).__doc__ or "").strip().splitlines()[0]
-                out.append(f"{indent}# -- {type(value).__name__}: {title}")
-                out += _lines(type(value), indent, prefix, runtime)
-                out.append(f"{indent}# -- the node")
+                out.append(Param("", doc=f"-- {type(value).__name__}: {title}", depth=depth))
+                out += _entries(type(value), prefix, runtime, depth)
+                out.append(Param("", doc="-- the node", depth=depth))
             else:
-                out.append(f"{indent}{f.name}:" + (f"  # {doc}" if doc else ""))
-                out += _lines(type(value), indent + "  ", f"{prefix}{f.name}.", runtime)
+                out.append(Param(f"{prefix}{f.name}", doc=doc, group=True))
+                out += _entries(type(value), f"{prefix}{f.name}.", runtime, depth + 1)
             continue
         spec = ParamSpec(f"{prefix}{f.name}", value, doc, listed=f.metadata.get("in_file", True))
         if f"{prefix}{f.name}" in runtime:
             doc = f"{doc}; changeable at run time" if doc else "changeable at run time"
-        text = f"{f.name}:" if value is None else f"{f.name}: {_scalar(value)}"
-        if not spec.in_file:
-            text = "# " + text
-        line = f"{indent}{text}"
-        trailing = f"{line.ljust(_COMMENT_COLUMN - 3)}  # {doc}" if doc else line
-        if len(trailing) <= _WIDTH:
-            out.append(trailing)
-        else:  # a long documentation goes above the parameter
-            out += textwrap.wrap(doc, _WIDTH - len(indent) - 2, initial_indent=f"{indent}# ",
-                                 subsequent_indent=f"{indent}# ")
-            out.append(line)
+        out.append(Param(f"{prefix}{f.name}", value, doc, in_file=spec.in_file))
     return out
 
 
@@ -344,10 +323,10 @@ def render(cls: type) -> str:
     header = [f"# {line}".rstrip() for line in doc.splitlines()]
     header += ["#", f"# Generated from {cls.__name__} (deepc_ros/ros/node_params.py) by",
                "# `deepc-ros params --write config/`: edit the dataclass, not this file."]
-    body = _lines(cls, "    ", "", frozenset(getattr(cls, "runtime_parameters", ())))
-    for name, (value, comment) in getattr(cls, "ros_builtins", {}).items():
-        body.append(f"{f'    {name}: {_scalar(value)}'.ljust(_COMMENT_COLUMN - 3)}  # {comment}")
-    return "\n".join(header + ["/**:", f"  {ROS_PARAMETERS}:"] + body) + "\n"
+    entries = _entries(cls, "", frozenset(getattr(cls, "runtime_parameters", ())))
+    entries += [Param(name, value, comment)
+                for name, (value, comment) in getattr(cls, "ros_builtins", {}).items()]
+    return params_file_text({"/**": entries}, "\n".join(header) + "\n")
 
 
 def generated_files() -> Dict[str, str]:

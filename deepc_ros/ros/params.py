@@ -1,6 +1,6 @@
 # SPDX-FileCopyrightText: 2026 deepc_ros developers
 # SPDX-License-Identifier: BSD-3-Clause
-"""Parameters of the nodes and the tools: one YAML loader, one params-file reader, one generator.
+"""Parameters of the nodes and the tools: one YAML loader, one params-file reader, one writer.
 
 Without rclpy, so that the nodes (``deepc_ros/nodes``), ``deepc-ros evaluate --params-file``,
 the zones (``deepc_ros/ros/zones.py``) and the tests read parameters the same way:
@@ -11,7 +11,8 @@ the zones (``deepc_ros/ros/zones.py``) and the tests read parameters the same wa
   the node keys (:func:`node_key_matches`: ``/**``, ``/ns/name``, ``*``, ``**``, nested
   namespaces), later sections winning; :func:`flatten` / :func:`nest` convert between the nested
   mapping of a file and dotted parameter names (``reference.day_setpoint``).
-* :func:`params_file_text` writes a params file (``deepc-ros zones``).
+* :func:`params_file_text` writes every params file: the zones' (``deepc-ros zones``) and the
+  nodes' generated, commented ones (:func:`deepc_ros.ros.node_params.render`).
 
 The node-params dataclasses, the ROS parameters declared from their fields and the params files
 generated from them (``deepc-ros params --write config/``) are :mod:`deepc_ros.ros.node_params`'s.
@@ -21,8 +22,10 @@ from __future__ import annotations
 import functools
 import re
 import sys
+import textwrap
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Dict, Iterable, List, Mapping, Optional, Tuple, Union
+from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
 
 import yaml
 
@@ -31,7 +34,8 @@ from deepc_ros.errors import ConfigError
 __all__ = [
     "ROS_PARAMETERS", "load_yaml", "check_params_file", "flatten", "nest", "parse_value",
     "parse_assignment", "node_key_matches", "params_file_sections", "params_for_node",
-    "params_files", "node_params_files", "origin_of", "explain_start_error", "params_file_text",
+    "params_files", "node_params_files", "origin_of", "explain_start_error", "Param",
+    "yaml_scalar", "params_file_text",
 ]
 
 PathLike = Union[str, Path]
@@ -400,20 +404,126 @@ def explain_start_error(exc: BaseException, files: Iterable[str],
     return text
 
 
-def params_file_text(sections: Mapping[str, Mapping[str, Any]], header: str = "") -> str:
-    """A ROS 2 params file with one section per node key.
+# --------------------------------------------------------------------------------------------
+# Writing params files
+# --------------------------------------------------------------------------------------------
+
+#: The column where a parameter's trailing comment starts, and the longest line: a longer
+#: comment goes above its parameter, wrapped.
+COMMENT_COLUMN = 34
+LINE_WIDTH = 100
+
+
+@dataclass(frozen=True)
+class Param:
+    """One entry of a params file as :func:`params_file_text` writes it.
+
+    Attributes
+    ----------
+    key : str
+        Dotted name in the node's section (``weather.ambient_mean``); its depth is its
+        indentation. Empty for a comment line.
+    value : object, optional
+        The value (None: ``key:`` with no value).
+    doc : str, optional
+        Comment: trailing, or above the entry when the line would be too long; the text of a
+        comment line.
+    group : bool, optional
+        The key opens a nested mapping (its entries follow with deeper keys).
+    in_file : bool, optional
+        False: the entry is written commented out (documented, not set).
+    depth : int, optional
+        Indentation of a comment line (keys take theirs from their dots).
+    """
+
+    key: str
+    value: Any = None
+    doc: str = ""
+    group: bool = False
+    in_file: bool = True
+    depth: int = 0
+
+
+def yaml_scalar(value: Any) -> str:
+    """A value as one line of YAML (flow style: lists as ``[a, b]``).
+
+    Parameters
+    ----------
+    value : object
+        A bool, number, string, None, or a list or tuple of them.
+
+    Returns
+    -------
+    str
+        Its YAML text (``""`` for the empty string).
+    """
+    if isinstance(value, str) and value == "":
+        return '""'
+    if isinstance(value, tuple):
+        value = list(value)
+    text = yaml.safe_dump(value, default_flow_style=True, width=1000).strip()
+    return text[:-4].rstrip() if text.endswith("\n...") else text.removesuffix("...").strip()
+
+
+def _entries(values: Mapping[str, Any], prefix: str = "") -> List[Param]:
+    """The entries of a (nested or dotted) mapping, nested mappings as groups."""
+    out: List[Param] = []
+    for key, value in nest(values).items():
+        if isinstance(value, Mapping):
+            out.append(Param(f"{prefix}{key}", group=True))
+            out += _entries(value, f"{prefix}{key}.")
+        else:
+            out.append(Param(f"{prefix}{key}", value))
+    return out
+
+
+def _entry_lines(entry: Param, base: str) -> List[str]:
+    depth = entry.depth if not entry.key else entry.key.count(".")
+    indent = base + "  " * depth
+    if not entry.key:
+        return [f"{indent}# {entry.doc}".rstrip()]
+    leaf = entry.key.rsplit(".", 1)[-1]
+    if entry.group:
+        return [f"{indent}{leaf}:" + (f"  # {entry.doc}" if entry.doc else "")]
+    text = f"{leaf}:" if entry.value is None else f"{leaf}: {yaml_scalar(entry.value)}"
+    if not entry.in_file:
+        text = "# " + text
+    line = f"{indent}{text}"
+    if not entry.doc:
+        return [line]
+    trailing = f"{line.ljust(COMMENT_COLUMN - 3)}  # {entry.doc}"
+    if len(trailing) <= LINE_WIDTH:
+        return [trailing]
+    return textwrap.wrap(entry.doc, LINE_WIDTH - len(indent) - 2, initial_indent=f"{indent}# ",
+                         subsequent_indent=f"{indent}# ") + [line]
+
+
+def params_file_text(sections: Mapping[str, Union[Mapping[str, Any], Sequence[Param]]],
+                     header: str = "") -> str:
+    """A ROS 2 params file with one section per node key: the one params-file writer.
+
+    ``deepc-ros zones`` writes the zones' files with it, and the node-params dataclasses their
+    generated, commented files (``deepc-ros params --write config/``,
+    :func:`deepc_ros.ros.node_params.render`).
 
     Parameters
     ----------
     sections : Mapping
-        Node key (``/zone_01/plant``) -> its parameters (nested or dotted).
+        Node key (``/zone_01/plant``, ``/**``) -> its parameters: a mapping (nested or dotted)
+        or the entries as they are to be written (:class:`Param`: comments, groups,
+        parameters documented but not set).
     header : str
-        Comment lines to put first (each starting with ``#``).
+        Comment lines to put first (each starting with ``#`` and ending with a newline).
 
     Returns
     -------
     str
         The YAML text.
     """
-    doc = {key: {ROS_PARAMETERS: nest(values)} for key, values in sections.items()}
-    return header + yaml.safe_dump(doc, sort_keys=False)
+    lines: List[str] = []
+    for key, params in sections.items():
+        entries = _entries(params) if isinstance(params, Mapping) else list(params)
+        lines += [f"{key}:", f"  {ROS_PARAMETERS}:"]
+        for entry in entries:
+            lines += _entry_lines(entry, "    ")
+    return header + "\n".join(lines) + "\n"
