@@ -49,7 +49,8 @@ from deepc_ros.control.qp import CondensedQP
 
 __all__ = [
     "ARCHITECTURES", "ORACLE", "ArchitectureConfig", "AgentSpec", "agents_of", "excitations",
-    "NeighbourPlans", "sensitivity", "cooperative_predictor",
+    "NeighbourPlans", "sensitivity", "cooperative_predictor", "known_vector", "AgentRound",
+    "agent_round",
     "MultiDataModel", "agent_model", "hankel_rows", "CoupledStep", "CoupledController",
     "OracleController",
 ]
@@ -422,6 +423,22 @@ class NeighbourPlans:
         self.rejected[reason] += 1
         return False
 
+    def latest(self, sender: int) -> int | None:
+        """The step of the last plan accepted from ``sender`` (None: none yet).
+
+        Parameters
+        ----------
+        sender : int
+            A neighbour (0-based).
+
+        Returns
+        -------
+        int or None
+            The step it was planned at.
+        """
+        got = self._plans.get(int(sender))
+        return None if got is None else got[0]
+
     def view(self, step: int, measured: np.ndarray) -> np.ndarray:
         """Each neighbour's temperatures y_{step+1..step+Tf} as the zone knows them at ``step``.
 
@@ -556,6 +573,148 @@ def cooperative_predictor(agent: _Agent, n_neighbours: int) -> LinearPredictor:
     return LinearPredictor(b.name, F, G, W=W, reg=reg)
 
 
+def known_vector(agent: _Agent, cfg: ControllerConfig, hist_u: np.ndarray,
+                 hist_w: np.ndarray, hist_y: np.ndarray, forecast: np.ndarray,
+                 coupled_f: np.ndarray | None) -> np.ndarray:
+    """An agent's known vector p = [u_ini; w_ini; y_ini; w_f] (normalised, time-major).
+
+    Parameters
+    ----------
+    agent : _Agent
+        The agent.
+    cfg : ControllerConfig
+        ``tini``.
+    hist_u, hist_w, hist_y : numpy.ndarray
+        The building's history as :meth:`CoupledController.step` takes it (columns: every
+        zone; only the agent's own and coupled zones' columns are read).
+    forecast : numpy.ndarray
+        Ambient and solar for steps k..k+Tf-1, shape (Tf, 2).
+    coupled_f : numpy.ndarray or None
+        The coupled zones' temperatures for steps k..k+Tf-1, shape (Tf, coupled zones).
+
+    Returns
+    -------
+    numpy.ndarray
+        p of the agent's predictor (eq. deepcPred's known part).
+    """
+    t, n = cfg.tini, agent.model.norm
+    s = agent.spec
+    z = list(s.zones)
+    w_ini = hist_w[-t:]
+    w_f = forecast
+    if s.coupled:
+        c = list(s.coupled)
+        w_ini = np.hstack([w_ini, hist_y[-t - 1:-1, c]])
+        w_f = np.hstack([forecast, coupled_f])
+    return np.concatenate([np.ravel(n.u(hist_u[-t:, z])), np.ravel(n.w(w_ini)),
+                           np.ravel(n.y(hist_y[-t:, z])), np.ravel(n.w(w_f))])
+
+
+@dataclass
+class AgentRound:
+    """What one agent's solve of one round gave.
+
+    Attributes
+    ----------
+    plan_n : numpy.ndarray
+        The input plan (normalised), shape (Tf * nu,).
+    y_plan : numpy.ndarray
+        Planned temperatures of the agent's zones y_{k+1..k+Tf} [degC], shape (Tf, zones).
+    u : numpy.ndarray
+        Heating power of its zones to apply over step k [W].
+    solve_ms : float
+        Solve time [ms].
+    iterations : int
+        OSQP iterations.
+    ok : bool
+        False if the solve failed (the plan is the previous one shifted, or ``safe_input``).
+    status : str
+        OSQP's status text.
+    """
+
+    plan_n: np.ndarray
+    y_plan: np.ndarray
+    u: np.ndarray
+    solve_ms: float
+    iterations: int
+    ok: bool
+    status: str
+
+
+def agent_round(a: _Agent, cfg: ControllerConfig, k: int, hist_u: np.ndarray,
+                hist_w: np.ndarray, hist_y: np.ndarray, forecast: np.ndarray,
+                references: np.ndarray, warm: np.ndarray | None, shifted: np.ndarray | None,
+                damping: float = 1.0, plans: np.ndarray | None = None) -> AgentRound:
+    """One agent's solve in one round of a step: what every architecture's agents do.
+
+    A distributed agent reads its coupled zones' future temperatures from its inbox
+    (:class:`NeighbourPlans`): y_{j,k} measured, then the neighbours' plans for k+1..k+Tf-1.
+
+    Parameters
+    ----------
+    a : _Agent
+        The agent.
+    cfg : ControllerConfig
+        Windows, bounds, ``safe_input``.
+    k : int
+        Step.
+    hist_u, hist_w, hist_y, forecast : numpy.ndarray
+        As :meth:`CoupledController.step` takes them.
+    references : numpy.ndarray
+        Set points of steps k+1..k+Tf of every zone, shape (Tf, N).
+    warm : numpy.ndarray or None
+        Warm start (normalised input plan).
+    shifted : numpy.ndarray or None
+        The agent's previous plan shifted by one step (its fallback).
+    damping : float, optional
+        The share of the new plan taken (Jacobi rounds after the first).
+    plans : numpy.ndarray or None
+        Cooperative agents: every zone's planned temperatures of this round, shape (N, Tf).
+
+    Returns
+    -------
+    AgentRound
+        The plan, planned temperatures, the input and the solve's cost.
+    """
+    tf = cfg.tf
+    y_k = hist_y[-1]
+    coupled_f = view = None
+    if a.inbox is not None:
+        # y_{j,k} measured, then the neighbours' plans for k+1..k+Tf-1
+        c = list(a.spec.coupled)
+        view = a.inbox.view(k, y_k[c])
+        coupled_f = np.vstack([y_k[c][None, :], view[:tf - 1]])
+    p = known_vector(a, cfg, hist_u, hist_w, hist_y, forecast, coupled_f)
+    z = list(a.spec.zones)
+    rn = np.asarray(a.model.norm.y(references[:, z]), float).ravel()
+    pq, rq = p, rn
+    if a.sens:  # cooperative: the neighbours' errors around the plans of this round
+        mu, sd = a.scale()
+        own = (plans[z[0]] - mu) / sd
+        d = [(view[:, c] - references[:, j]) / sd - S @ own
+             for c, (j, S) in enumerate(zip(a.spec.coupled, a.sens))]
+        pq = np.concatenate([p, *d])
+        rq = np.concatenate([rn, np.zeros(tf * len(d))])
+    # warm start: the previous step's plan shifted, then the round before's
+    sol = a.qp.solve(pq, rq, warm)
+    if sol.ok:
+        plan_n = np.minimum(np.maximum(sol.u, np.tile(a.lo, tf)), np.tile(a.hi, tf))
+        if damping < 1.0 and warm is not None:
+            plan_n = damping * plan_n + (1.0 - damping) * warm
+        y_plan = a.base.planned_output(p, plan_n, rn)
+    else:
+        if shifted is not None:
+            plan_n = shifted
+        else:
+            plan_n = np.tile(np.asarray(a.model.norm.u(
+                np.full(a.nu, cfg.safe_input)), float).ravel(), tf)
+        y_plan = a.base.predict(p, plan_n)
+    y_phys = np.asarray(a.model.norm.y_phys(np.asarray(y_plan).reshape(tf, len(z))))
+    u_phys = np.asarray(a.model.norm.u_phys(plan_n.reshape(tf, a.nu)[0]))
+    return AgentRound(plan_n, y_phys, np.clip(u_phys, cfg.u_min, cfg.u_max),
+                      1e3 * sol.solve_s, int(sol.iterations), bool(sol.ok), str(sol.status))
+
+
 class CoupledController:
     """The controllers of one architecture and method for a coupled building.
 
@@ -614,21 +773,6 @@ class CoupledController:
         return {"rows_max": int(max(rows)), "rows_total": int(sum(rows)),
                 "agents": len(self.agents)}
 
-    def _known(self, agent: _Agent, hist_u: np.ndarray, hist_w: np.ndarray, hist_y: np.ndarray,
-               forecast: np.ndarray, coupled_f: np.ndarray | None) -> np.ndarray:
-        """The agent's known vector [u_ini; w_ini; y_ini; w_f] (normalised, time-major)."""
-        t, n = self.cfg.tini, agent.model.norm
-        s = agent.spec
-        z = list(s.zones)
-        w_ini = hist_w[-t:]
-        w_f = forecast
-        if s.coupled:
-            c = list(s.coupled)
-            w_ini = np.hstack([w_ini, hist_y[-t - 1:-1, c]])
-            w_f = np.hstack([forecast, coupled_f])
-        return np.concatenate([np.ravel(n.u(hist_u[-t:, z])), np.ravel(n.w(w_ini)),
-                               np.ravel(n.y(hist_y[-t:, z])), np.ravel(n.w(w_f))])
-
     def step(self, k: int, hist_u: np.ndarray, hist_w: np.ndarray, hist_y: np.ndarray,
              forecast: np.ndarray, references: np.ndarray) -> CoupledStep:
         """One closed-loop step of every agent (and, distributed, the exchange of plans).
@@ -678,45 +822,16 @@ class CoupledController:
             rounds += 1
             new = plans.copy()
             for ai, a in enumerate(self.agents):
-                coupled_f = view = None
-                if a.inbox is not None:
-                    # y_{j,k} measured, then the neighbours' plans for k+1..k+Tf-1
-                    c = list(a.spec.coupled)
-                    view = a.inbox.view(k, y_k[c])
-                    coupled_f = np.vstack([y_k[c][None, :], view[:tf - 1]])
-                p = self._known(a, hist_u, hist_w, hist_y, forecast, coupled_f)
+                res = agent_round(a, cfg, k, hist_u, hist_w, hist_y, forecast, references,
+                                  round_plans[ai], shifted[ai],
+                                  arch.damping if r > 0 else 1.0, plans)
+                solve_ms[ai] += res.solve_ms
+                iters += res.iterations
+                fallbacks += 0 if res.ok else 1
+                round_plans[ai] = res.plan_n
                 z = list(a.spec.zones)
-                rn = np.asarray(a.model.norm.y(references[:, z]), float).ravel()
-                pq, rq = p, rn
-                if a.sens:  # cooperative: the neighbours' errors around the plans of this round
-                    mu, sd = a.scale()
-                    own = (plans[z[0]] - mu) / sd
-                    d = [(view[:, c] - references[:, j]) / sd - S @ own
-                         for c, (j, S) in enumerate(zip(a.spec.coupled, a.sens))]
-                    pq = np.concatenate([p, *d])
-                    rq = np.concatenate([rn, np.zeros(tf * len(d))])
-                # warm start: the previous step's plan shifted, then the round before's
-                sol = a.qp.solve(pq, rq, round_plans[ai])
-                solve_ms[ai] += 1e3 * sol.solve_s
-                iters += sol.iterations
-                if sol.ok:
-                    plan_n = np.minimum(np.maximum(sol.u, np.tile(a.lo, tf)), np.tile(a.hi, tf))
-                    if r > 0 and arch.damping < 1.0 and round_plans[ai] is not None:
-                        plan_n = arch.damping * plan_n + (1.0 - arch.damping) * round_plans[ai]
-                    y_plan = a.base.planned_output(p, plan_n, rn)
-                else:
-                    fallbacks += 1
-                    if shifted[ai] is not None:
-                        plan_n = shifted[ai]
-                    else:
-                        plan_n = np.tile(np.asarray(a.model.norm.u(
-                            np.full(a.nu, cfg.safe_input)), float).ravel(), tf)
-                    y_plan = a.base.predict(p, plan_n)
-                round_plans[ai] = plan_n
-                y_phys = np.asarray(a.model.norm.y_phys(np.asarray(y_plan).reshape(tf, len(z))))
-                new[z, :] = y_phys.T
-                u_phys = np.asarray(a.model.norm.u_phys(plan_n.reshape(tf, a.nu)[0]))
-                u[z] = np.clip(u_phys, cfg.u_min, cfg.u_max)
+                new[z, :] = res.y_plan.T
+                u[z] = res.u
             for a, to in zip(self.agents, receivers):  # each zone sends its plan to its neighbours
                 i = a.spec.zones[0]
                 messages += sum(b.inbox.offer(i, k, new[i]) for b in to)
