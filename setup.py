@@ -42,6 +42,8 @@ setup(
             "set_method = deepc_ros.nodes.set_method:main",
             "replay_node = deepc_ros.nodes.replay_node:main",
             "zones_node = deepc_ros.nodes.zones_node:main",
+            "building_node = deepc_ros.nodes.building_node:main",
+            "zone_controller_node = deepc_ros.nodes.zone_controller_node:main",
         ],
     },
 )

@@ -29,7 +29,8 @@ import textwrap
 import tokenize
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any, ClassVar, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
+from typing import (TYPE_CHECKING, Any, ClassVar, Dict, Iterable, List, Mapping, Optional,
+                    Sequence, Tuple)
 
 import yaml
 
@@ -39,9 +40,13 @@ from deepc_ros.config import (STEPS_PER_DAY, ConfigError, ControllerConfig, Plan
 from deepc_ros.errors import unknown_key
 from deepc_ros.params import ROS_PARAMETERS, nest
 
+if TYPE_CHECKING:
+    from deepc_ros.sim.coupled import CoupledConfig
+
 __all__ = [
     "ParamSpec", "field_docs", "parameters", "from_flat", "values", "render", "main",
     "TIMINGS", "parse_schedule", "PlantNodeParams", "ControllerNodeParams", "RecorderNodeParams",
+    "BuildingLayout", "BuildingNodeParams", "ZoneControllerNodeParams",
 ]
 
 # --------------------------------------------------------------------------------------------
@@ -626,10 +631,211 @@ class RecorderNodeParams:
         object.__setattr__(self, "topics", tuple(t for t in self.topics if t))
 
 
+def _parse_partitions(text: str) -> Tuple[Tuple[int, int], ...]:
+    """``"1-2, 2-3"`` -> ((1, 2), (2, 3)) (1-based zone pairs; empty: none given)."""
+    out = []
+    for item in str(text).split(","):
+        item = item.strip()
+        if not item:
+            continue
+        a, sep, b = item.partition("-")
+        try:
+            if not sep:
+                raise ValueError
+            out.append((int(a), int(b)))
+        except ValueError:
+            raise ConfigError(f"partitions={text!r}: entry {item!r} is not a pair of zone "
+                              "numbers like 1-2") from None
+    return tuple(out)
+
+
+def _parse_apertures(text: str) -> Tuple[float, ...]:
+    """``"1.0, 0.3"`` -> (1.0, 0.3)."""
+    try:
+        return tuple(float(a) for a in str(text).split(",") if a.strip())
+    except ValueError:
+        raise ConfigError(f"apertures={text!r}: expected numbers in [0, 1] like 1.0,0.3") from None
+
+
+@dataclass(frozen=True)
+class BuildingLayout:
+    """Zones and partitions of the coupled building, shared by its nodes.
+
+    See deepc_ros/sim/coupled.py.
+
+    The building node and every zone's controller take the same values (the controllers read
+    their neighbours from them).
+    """
+
+    zones: int = 4
+    """number of zones (chain 2..16, four_room 4)"""
+    topology: str = "chain"
+    """chain | four_room; ignored when partitions are given"""
+    partitions: str = ""
+    """explicit partitions as 1-based zone pairs, e.g. "1-2,2-3,1-3"; empty: the topology's"""
+    kappa: float = 0.3
+    """partition conductance relative to the zone's UA (K_ij = kappa * UA), finite, >= 0"""
+
+    def __post_init__(self) -> None:
+        self.coupled()  # refuses a bad layout by name (CoupledConfig's checks)
+
+    def coupled(self, **kwargs: Any) -> "CoupledConfig":
+        """The :class:`~deepc_ros.sim.coupled.CoupledConfig` of this layout.
+
+        Parameters
+        ----------
+        **kwargs
+            Its other fields (``apertures``, ``plant``, ``references``).
+
+        Returns
+        -------
+        CoupledConfig
+            The building.
+
+        Raises
+        ------
+        ConfigError
+            For a topology naming a zone that does not exist, a bad zone count, a negative or
+            non-finite kappa.
+        """
+        from deepc_ros.sim.coupled import CoupledConfig  # scipy only where a building is made
+
+        if isinstance(self.kappa, bool) or not isinstance(self.kappa, (int, float)):
+            raise ConfigError(f"kappa={self.kappa!r}: expected a finite coupling >= 0")
+        return CoupledConfig(zones=self.zones, topology=self.topology,
+                             partitions=_parse_partitions(self.partitions),
+                             kappa=float(self.kappa), **kwargs)
+
+
+@dataclass(frozen=True)
+class BuildingNodeParams:
+    """Parameters of the coupled building's node (deepc_ros/nodes/building_node.py).
+
+    ROS 2 --params-file format. One node simulates the N thermally coupled zones
+    (deepc_ros/sim/coupled.py) and publishes each zone's topics in the zone's namespace
+    (/zone_01/...), in lockstep. The zones' fields are those of PlantConfig (size must be 1).
+    All parameters are read-only after start.
+    """
+
+    plant: PlantConfig = field(default_factory=PlantConfig, metadata=EMBED)
+    """The zones' scenario, weather and noise (zone i's noise seed: seed + i - 1)."""
+    layout: BuildingLayout = field(default_factory=BuildingLayout, metadata=EMBED)
+    """The zones and partitions (shared with the zones' controllers)."""
+    apertures: str = "1.0,0.3"
+    """solar aperture per zone (share of the measured radiation), taken in turn"""
+    n_steps: int = ControllerConfig.ident_steps + 4 * STEPS_PER_DAY
+    """total steps, identification included"""
+    horizon: int = ControllerConfig.tf
+    """forecast rows; must equal the controllers' tf"""
+    command_timeout: float = 10.0
+    """s to wait for every zone's heating_power before holding the missing ones"""
+    wait_for_nodes: Tuple[str, ...] = ()
+    """also wait until these nodes (e.g. [recorder]) subscribe to every zone's loop topics"""
+    startup_timeout: float = 60.0
+    """s to wait for the controllers and wait_for_nodes"""
+    startup_delay: float = 0.5
+    """s after matching, for the remote ends of discovery"""
+    ack_timeout: float = 60.0
+    """s at the end to wait for every subscriber (recorder) to acknowledge"""
+    qos_depth: int = wire.LOOP_QOS_DEPTH
+    """history depth of the loop's publishers and subscriptions"""
+    actuator_min: float = 0.0
+    """W; a command below it is rejected, never applied"""
+    actuator_max: float = 600.0
+    """W; a command above it is rejected, never applied"""
+    controller_name: str = wire.CONTROLLER_NODE
+    """the node in each zone's namespace whose commands are applied to that zone"""
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.actuator_min) and math.isfinite(self.actuator_max)
+                and self.actuator_min < self.actuator_max):
+            raise ConfigError(f"actuator range [{self.actuator_min}, {self.actuator_max}] W: "
+                              "expected finite actuator_min < actuator_max")
+        if not self.controller_name or "/" in self.controller_name:
+            raise ConfigError(f"controller_name={self.controller_name!r}: expected a node name "
+                              "without namespace (each zone's namespace is used)")
+        for name in ("n_steps", "horizon", "qos_depth"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"{name}={getattr(self, name)}: expected an integer >= 1")
+        _check_at_least(self, 0.0, "command_timeout", unit=" s", strict=True)
+        _check_at_least(self, 0.0, "startup_timeout", "startup_delay", "ack_timeout", unit=" s")
+        object.__setattr__(self, "wait_for_nodes", tuple(n for n in self.wait_for_nodes if n))
+        self.coupled()
+
+    def coupled(self) -> "CoupledConfig":
+        """The building these parameters describe (refuses a bad one by name).
+
+        Returns
+        -------
+        CoupledConfig
+            Layout, apertures and the zones' PlantConfig.
+        """
+        return self.layout.coupled(apertures=_parse_apertures(self.apertures), plant=self.plant)
+
+
+@dataclass(frozen=True)
+class ZoneControllerNodeParams:
+    """Parameters of a zone's distributed controller (deepc_ros/nodes/zone_controller_node.py).
+
+    ROS 2 --params-file format. One node per zone of the coupled building, in the zone's
+    namespace; its neighbours' planned_output is the forecast of their temperatures. The
+    controller's fields are those of deepc_ros/config.py (ControllerConfig); excitation_seed and
+    reference.* are the zone's own (`deepc-ros zones --coupled` writes them per zone).
+    Changeable at run time: method. All others are read-only after start.
+    """
+
+    runtime_parameters: ClassVar[Tuple[str, ...]] = ("method",)
+    ros_builtins: ClassVar[Dict[str, Tuple[object, str]]] = {
+        "use_sim_time": (True, "the building publishes each zone's clock")}
+
+    controller: ControllerConfig = field(default_factory=ControllerConfig, metadata=EMBED)
+    """The zone's predictive controller (its fields are top-level parameters)."""
+    layout: BuildingLayout = field(default_factory=BuildingLayout, metadata=EMBED)
+    """The zones and partitions (the building's): who the zone's neighbours are."""
+    zone: int = 1
+    """this controller's zone, 1..zones (its namespace is /zone_NN)"""
+    plant_name: str = "/" + wire.BUILDING_NODE
+    """the building node (fully qualified) whose clock, measurements and forecasts are used"""
+    neighbour_controller: str = wire.CONTROLLER_NODE
+    """the node in a neighbour's namespace whose planned_output is that neighbour's plan"""
+    plan_timeout: float = 2.0
+    """s a step waits for the neighbours' plans of the step before; then it runs with the
+    older ones (counted late)"""
+    qos_depth: int = wire.LOOP_QOS_DEPTH
+    """history depth of publishers and subscriptions"""
+    ack_timeout: float = 60.0
+    """s on stop to wait for every subscriber (recorder) to acknowledge"""
+
+    def __post_init__(self) -> None:
+        if self.qos_depth < 1:
+            raise ConfigError(f"qos_depth={self.qos_depth}: expected an integer >= 1")
+        _check_at_least(self, 0.0, "ack_timeout", unit=" s")
+        _check_at_least(self, 0.0, "plan_timeout", unit=" s", strict=True)
+        if not self.plant_name.startswith("/"):
+            raise ConfigError(f"plant_name={self.plant_name!r}: expected the building node's "
+                              "fully qualified name, e.g. /building")
+        if not self.neighbour_controller or "/" in self.neighbour_controller:
+            raise ConfigError(f"neighbour_controller={self.neighbour_controller!r}: expected a "
+                              "node name without namespace (each neighbour's namespace is used)")
+        n = self.layout.zones
+        if isinstance(self.zone, bool) or not isinstance(self.zone, int) or not 1 <= self.zone <= n:
+            raise ConfigError(f"zone={self.zone!r}: expected a zone of the building, 1..{n}")
+        if not self.layout.coupled().neighbours[self.zone - 1]:
+            raise ConfigError(f"zone={self.zone}: it has no neighbour in this layout (partitions "
+                              f"{self.layout.coupled().edges}): nothing to exchange")
+
+    @property
+    def neighbours(self) -> Tuple[int, ...]:
+        """The zone's neighbours, 0-based."""
+        return self.layout.coupled().neighbours[self.zone - 1]
+
+
 #: The generated files of config/ and the class of each.
 PARAMS_FILES: Dict[str, type] = {"plant.yaml": PlantNodeParams,
                                  "controller.yaml": ControllerNodeParams,
-                                 "recorder.yaml": RecorderNodeParams}
+                                 "recorder.yaml": RecorderNodeParams,
+                                 "coupled_building.yaml": BuildingNodeParams,
+                                 "zone_controller.yaml": ZoneControllerNodeParams}
 
 
 if __name__ == "__main__":

@@ -43,7 +43,7 @@ __all__ = [
     "ZONE_TEMPERATURE", "ZONE_TEMPERATURE_TRUE", "DISTURBANCE", "FORECAST", "CLOCK",
     "HEATING_POWER", "REFERENCE", "STATUS", "PLANNED_OUTPUT", "PLANNED_INPUT", "WEATHER_SOURCE",
     "DIAGNOSTICS", "APPLIED_INPUT",
-    "PLANT_NODE", "CONTROLLER_NODE", "PLANT_TOPICS", "CONTROLLER_TOPICS", "LOOP_TOPICS",
+    "PLANT_NODE", "CONTROLLER_NODE", "BUILDING_NODE", "PLANT_TOPICS", "CONTROLLER_TOPICS", "LOOP_TOPICS",
     "RUN_TOPICS", "TOPIC_TYPES",
     "FORECAST_COLUMNS", "PLANNED_OUTPUT_COLUMNS", "PLANNED_INPUT_COLUMNS",
     "LOOP_QOS_DEPTH", "RECORDER_QOS_DEPTH", "base_name", "zone_topic", "message_class",
@@ -90,6 +90,9 @@ NODE_NAME_UNKNOWN = "_NODE_NAME_UNKNOWN_"
 #: controller's ``plant_name`` default to the other's).
 PLANT_NODE = "plant"
 CONTROLLER_NODE = "controller"
+#: The coupled building's one node (deepc_ros/nodes/building_node.py), in the root namespace: it
+#: publishes every zone's plant topics in the zone's namespace.
+BUILDING_NODE = "building"
 #: What the plant publishes, in the order it publishes them each step (the applied input of
 #: step k after the step's command, before step k + 1's /clock).
 PLANT_TOPICS = (CLOCK, DISTURBANCE, FORECAST, ZONE_TEMPERATURE_TRUE, ZONE_TEMPERATURE,

@@ -36,7 +36,8 @@ from deepc_ros import methods as method_table
 from deepc_ros.config import ConfigError, check_method
 
 __all__ = ["DEFAULT_SCHEDULE", "MAX_ZONES", "ZoneSpec", "zone_name", "zone_specs", "zones_params",
-           "write_zones_params", "format_zones", "main"]
+           "write_zones_params", "coupled_zones_params", "write_coupled_zones_params",
+           "format_zones", "main"]
 
 # The default per-day schedule: the method table's (every built-in method, in its order).
 DEFAULT_SCHEDULE: Tuple[str, ...] = method_table.default_schedule()
@@ -209,6 +210,93 @@ def write_zones_params(path: Union[str, Path], specs: Sequence[ZoneSpec]) -> Pat
     return path
 
 
+def coupled_zones_params(zones: int, *, topology: str = "chain", partitions: str = "",
+                         kappa: float = 0.3, excitation_seed: int = 1,
+                         method: Optional[str] = None) -> Dict[str, Any]:
+    """The params-file mapping of a coupled building's zone controllers (one section per zone).
+
+    Zone i's controller (``/zone_NN/controller``) gets its ``zone`` number, its excitation seed
+    ``excitation_seed + i - 1`` (as every zone's) and its set-point schedule, the building's
+    :meth:`~deepc_ros.sim.coupled.CoupledConfig.reference` of the zone (``reference.*``); the
+    building's node (``/building``) and every controller get the layout (``zones``,
+    ``topology``, ``partitions``, ``kappa``), so that both sides agree on who is whose
+    neighbour.
+
+    Parameters
+    ----------
+    zones : int
+        Number of zones.
+    topology, partitions : str
+        The layout (:class:`deepc_ros.node_params.BuildingLayout`).
+    kappa : float
+        Partition conductance relative to the zone's UA.
+    excitation_seed : int
+        Excitation seed of zone 1.
+    method : str, optional
+        One method for every zone at start (default: the controllers' ``method``).
+
+    Returns
+    -------
+    dict
+        Node key -> parameters.
+
+    Raises
+    ------
+    ConfigError
+        For a bad layout (a topology naming a zone that does not exist, a negative or
+        non-finite kappa) or an unknown method, naming the value.
+    """
+    from deepc_ros.node_params import BuildingLayout
+
+    layout = BuildingLayout(zones=zones, topology=topology, partitions=partitions, kappa=kappa)
+    cfg = layout.coupled()
+    shared = {"zones": layout.zones, "topology": layout.topology,
+              "partitions": layout.partitions, "kappa": float(layout.kappa)}
+    doc: Dict[str, Any] = {"/building": {"ros__parameters": dict(shared)}}
+    for i in range(1, layout.zones + 1):
+        ref = cfg.reference(i - 1)
+        own: Dict[str, Any] = {
+            **shared, "zone": i, "excitation_seed": int(excitation_seed) + i - 1,
+            "reference": {"day_setpoint": ref.day_setpoint, "night_setpoint": ref.night_setpoint,
+                          "day_start_hour": ref.day_start_hour,
+                          "day_end_hour": ref.day_end_hour}}
+        if method is not None:
+            own["method"] = check_method(method)
+        doc[f"/{zone_name(i)}/controller"] = {"ros__parameters": own}
+    return doc
+
+
+def write_coupled_zones_params(path: Union[str, Path], zones: int, **kwargs: Any) -> Path:
+    """Write :func:`coupled_zones_params` as a ROS 2 params file (parent folders created).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file to write.
+    zones : int
+        Number of zones.
+    **kwargs
+        As :func:`coupled_zones_params`.
+
+    Returns
+    -------
+    Path
+        The path written.
+    """
+    from deepc_ros.params import ROS_PARAMETERS, params_file_text
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    header = ("# Per-zone parameters of a coupled building written by `deepc-ros zones --coupled`\n"
+              "# (deepc_ros/zones.py): the layout for the building and every zone's controller,\n"
+              "# each controller's zone, excitation seed and set-point schedule; given after\n"
+              "# config/coupled_building.yaml or config/zone_controller.yaml.\n")
+    sections = {key: doc[ROS_PARAMETERS]
+                for key, doc in coupled_zones_params(zones, **kwargs).items()}
+    path.write_text(params_file_text(sections, header))
+    return path
+
+
 def format_zones(specs: Sequence[ZoneSpec]) -> str:
     """The zones as a table: name, seeds, size, methods.
 
@@ -263,7 +351,26 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     p.add_argument("--seed", type=int, default=0, help="plant seed of zone 1 (zone i: + i-1)")
     p.add_argument("--excitation-seed", type=int, default=1,
                    help="controller excitation seed of zone 1 (zone i: + i-1)")
+    p.add_argument("--coupled", action="store_true",
+                   help="the zone controllers of one coupled building (zone_controller_node): "
+                        "the layout, each zone's number, excitation seed and set points")
+    p.add_argument("--topology", default="chain", help="--coupled: chain or four_room")
+    p.add_argument("--partitions", default="", metavar="1-2,2-3,..",
+                   help="--coupled: explicit partitions (default: the topology's)")
+    p.add_argument("--coupling", type=float, default=0.3, metavar="KAPPA",
+                   help="--coupled: partition conductance relative to a zone's UA (>= 0)")
     args = p.parse_args(sys.argv[1:] if argv is None else argv)
+    if args.coupled:
+        try:
+            write_coupled_zones_params(args.out, args.zones, topology=args.topology,
+                                       partitions=args.partitions, kappa=args.coupling,
+                                       excitation_seed=args.excitation_seed, method=args.method)
+        except ConfigError as exc:
+            print(f"deepc-ros zones: {exc}", file=sys.stderr)
+            return 2
+        print(f"{args.zones} coupled zones ({args.partitions or args.topology}, kappa "
+              f"{args.coupling:g}): {args.out}")
+        return 0
 
     def split(text: Optional[str]) -> List[str]:
         return [m.strip() for m in (text or "").split(",") if m.strip()]

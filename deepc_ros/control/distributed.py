@@ -203,6 +203,10 @@ class DistributedZoneController:
         """
         return self.inbox.offer(sender, step, plan)
 
+    def foreign_plan(self) -> None:
+        """Count a plan that came from a node other than a neighbour's controller (ignored)."""
+        self.inbox.rejected["foreign"] += 1
+
     def waiting_for(self, k: int) -> tuple[int, ...]:
         """The neighbours whose plan of step k-1 step k would use but has not come yet.
 

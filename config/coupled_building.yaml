@@ -1,0 +1,67 @@
+# Parameters of the coupled building's node (deepc_ros/nodes/building_node.py).
+#
+# ROS 2 --params-file format. One node simulates the N thermally coupled zones
+# (deepc_ros/sim/coupled.py) and publishes each zone's topics in the zone's namespace
+# (/zone_01/...), in lockstep. The zones' fields are those of PlantConfig (size must be 1).
+# All parameters are read-only after start.
+#
+# Generated from BuildingNodeParams (deepc_ros/node_params.py) by
+# `deepc-ros params --write config/`: edit the dataclass, not this file.
+/**:
+  ros__parameters:
+    # -- PlantConfig: The simulated building (eq. buildEq-buildC) and its measurement noise.
+    scenario: with_gains         # with_gains | without_gains (unmeasured internal gains on/off)
+    seed: 0                      # disturbance and noise realisation
+    noise_amplitude: 0.05        # uniform +-0.05 K on the zone temperature (paper, Sec. III)
+    initial_input: 300.0         # W, the plant starts at the equilibrium for this input
+    zone: zone                   # frame_id of the temperature messages
+    # zone size relative to eq. buildEq (capacities and conductances x size)
+    size: 1.0
+    weather:  # disturbance profiles
+      ambient_mean: 0.0          # degC, mean of the daily cosine
+      ambient_daily_amplitude: 3.5  # degC, minimum at ambient_min_hour
+      ambient_min_hour: 5.0      # h of the daily minimum
+      ambient_slow_std: 1.5      # degC, AR(1) with correlation time ambient_slow_corr_h
+      ambient_slow_corr_h: 24.0  # h
+      ambient_fast_std: 0.15     # degC per sample (white)
+      solar_peak: 450.0          # W/m2 at noon on a clear day
+      sunrise_hour: 8.0          # h; solar is a half-sine between sunrise and sunset
+      sunset_hour: 16.5          # h
+      cloud_day_min: 0.55        # per-day cloudiness factor drawn in [cloud_day_min, 1]
+      cloud_fast_std: 0.12       # fast AR(1) cloud process (factor clipped to [0, 1])
+      cloud_fast_corr_h: 1.0     # h
+      gains_on: 1.0              # internal gains in office hours (unit-less, as in the paper)
+      gains_off: 0.2             # base load outside office hours: a constant bias
+      gains_start_hour: 8.0      # h
+      gains_end_hour: 18.0       # h
+      gains_weekend: false       # office hours on Saturday and Sunday too
+    # TMY3 (.csv) or EPW (.epw) file for ambient and solar (GHI); "" = generated
+    weather_file: ""
+    # day of the weather file at step 0, "MM-DD" or "YYYY-MM-DD" (year ignored)
+    weather_start: 01-01
+    # -- the node
+    # -- BuildingLayout: The coupled building's zones and partitions (deepc_ros/sim/coupled.py), shared by its nodes.
+    zones: 4                     # number of zones (chain 2..16, four_room 4)
+    topology: chain              # chain | four_room; ignored when partitions are given
+    # explicit partitions as 1-based zone pairs, e.g. "1-2,2-3,1-3"; empty: the topology's
+    partitions: ""
+    # partition conductance relative to the zone's UA (K_ij = kappa * UA), finite, >= 0
+    kappa: 0.3
+    # -- the node
+    # solar aperture per zone (share of the measured radiation), taken in turn
+    apertures: 1.0,0.3
+    n_steps: 1296                # total steps, identification included
+    horizon: 48                  # forecast rows; must equal the controllers' tf
+    # s to wait for every zone's heating_power before holding the missing ones
+    command_timeout: 10.0
+    # also wait until these nodes (e.g. [recorder]) subscribe to every zone's loop topics
+    # wait_for_nodes: []
+    startup_timeout: 60.0        # s to wait for the controllers and wait_for_nodes
+    startup_delay: 0.5           # s after matching, for the remote ends of discovery
+    # s at the end to wait for every subscriber (recorder) to acknowledge
+    ack_timeout: 60.0
+    qos_depth: 1000              # history depth of the loop's publishers and subscriptions
+    actuator_min: 0.0            # W; a command below it is rejected, never applied
+    actuator_max: 600.0          # W; a command above it is rejected, never applied
+    # the node in each zone's namespace whose commands are applied to that zone
+    controller_name: controller

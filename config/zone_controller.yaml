@@ -1,0 +1,100 @@
+# Parameters of a zone's distributed controller (deepc_ros/nodes/zone_controller_node.py).
+#
+# ROS 2 --params-file format. One node per zone of the coupled building, in the zone's
+# namespace; its neighbours' planned_output is the forecast of their temperatures. The
+# controller's fields are those of deepc_ros/config.py (ControllerConfig); excitation_seed and
+# reference.* are the zone's own (`deepc-ros zones --coupled` writes them per zone).
+# Changeable at run time: method. All others are read-only after start.
+#
+# Generated from ZoneControllerNodeParams (deepc_ros/node_params.py) by
+# `deepc-ros params --write config/`: edit the dataclass, not this file.
+/**:
+  ros__parameters:
+    # -- ControllerConfig: The four predictive controllers and their identification experiment.
+    # a name of the method table (`deepc-ros methods` lists them); changeable at run time
+    method: arx
+    # condensed | lifted (g as a decision variable, as the paper writes it)
+    formulation: condensed
+    tini: 6                      # initialisation length, steps (1 h)
+    tf: 48                       # prediction horizon, steps (8 h); must equal the plant's horizon
+    lam: 100000.0                # OP regularisation weight (paper, Sec. III)
+    # eps_g:                     # BL relaxation; None derives eq. bleps from tini and the noise
+    noise_variance: 0.0008333333333333335  # measurement-noise variance that eq. bleps uses
+    bl_reg: 1.0e-10              # the paper's small quadratic cost on g, kappa, u_bar, K
+    # regularized DeePC's weight lambda on ||g||^2 (eq. deepc), finite > 0 (the best of the
+    # sweep in docs/tuning/report.md)
+    reg_lam: 1.0
+    # regularized DeePC: lambda by k-fold cross-validation of the multi-step prediction error
+    # on the identification data (reg_lam is then unused)
+    reg_lam_cv: false
+    reg_cv_folds: 5              # folds of that cross-validation, >= 2
+    # how the cross-validation picks lambda: "1se" (the largest within one standard error of
+    # the smallest error) or "min" (the smallest error)
+    reg_cv_rule: 1se
+    # gamma-DDPC's weight on ||gamma_2||^2, finite >= 0 (0: the SPC plan; it pulls the input
+    # toward the data's mean input given p: one day's RMSE 0.20 K at 1e-3, 0.76 K at 1)
+    gddpc_beta2: 0.001
+    # gamma-DDPC's weight on ||gamma_3||^2, finite > 0; unset: gamma_3 = 0
+    # gddpc_beta3:
+    u_min: 0.0                   # W
+    u_max: 600.0                 # W
+    u_hardware_max: 600.0        # W, the heater's range [0, u_hardware_max]
+    ident_steps: 720             # identification experiment, steps (>= 221 for tini 6, tf 48)
+    excitation_seed: 1           # seed of the excitation signal
+    excitation_hold_min: 1       # steps an excitation level is held, at least
+    excitation_hold_max: 6       # steps, at most
+    pinv_rtol: 1.0e-10           # relative cut-off of the pseudo-inverses
+    reference:  # day/night set-point schedule
+      day_setpoint: 21.0         # degC
+      night_setpoint: 18.0       # degC
+      day_start_hour: 7.0        # h, day set-point from this hour
+      day_end_hour: 19.0         # h, night set-point from this hour
+    osqp:  # OSQP settings
+      eps_abs: 1.0e-06           # absolute tolerance
+      eps_rel: 1.0e-06           # relative tolerance
+      max_iter: 4000             # iterations per solve
+      polish: false              # OSQP 1.1 prints to stdout from polishing even with verbose off
+      adaptive_rho: true         # OSQP's step-size adaptation
+      scaling: 10                # Ruiz equilibration iterations
+      # OSQP's proximal regularisation of x; the lifted BL needs 1e-3 to converge
+      sigma: 1.0e-06
+      # the lifted BL (cost 1e-10 on most variables) needs ~0 against false alarms
+      eps_dual_inf: 0.0001
+    max_consecutive_fallbacks: 6  # failed solves in a row before safe_input is applied
+    safe_input: 300.0            # W, held when the controller cannot act
+    temperature_min: -40.0       # degC
+    temperature_max: 60.0        # degC
+    ambient_min: -60.0           # degC
+    ambient_max: 60.0            # degC
+    solar_min: 0.0               # W/m2
+    solar_max: 1500.0            # W/m2 (above the solar constant at ground level)
+    # skipped steps refilled from predictions; a longer gap restarts the history
+    max_gap_steps: 12
+    # add the disturbance estimate d_k = y_k - yhat_{k|k-1} to the prediction
+    offset_free: false
+    # gain of that estimate: d_k = d_{k-1} + offset_filter (e_k - d_{k-1})
+    offset_filter: 0.1
+    # constant column in the data: 1'g = 1 (DeePC), a constant term (ARX)
+    affine: false
+    bl_uncertainty_ambient: 0.0  # K
+    bl_uncertainty_solar: 0.0    # W/m2
+    # -- the node
+    # -- BuildingLayout: The coupled building's zones and partitions (deepc_ros/sim/coupled.py), shared by its nodes.
+    zones: 4                     # number of zones (chain 2..16, four_room 4)
+    topology: chain              # chain | four_room; ignored when partitions are given
+    # explicit partitions as 1-based zone pairs, e.g. "1-2,2-3,1-3"; empty: the topology's
+    partitions: ""
+    # partition conductance relative to the zone's UA (K_ij = kappa * UA), finite, >= 0
+    kappa: 0.3
+    # -- the node
+    zone: 1                      # this controller's zone, 1..zones (its namespace is /zone_NN)
+    # the building node (fully qualified) whose clock, measurements and forecasts are used
+    plant_name: /building
+    # the node in a neighbour's namespace whose planned_output is that neighbour's plan
+    neighbour_controller: controller
+    # s a step waits for the neighbours' plans of the step before; then it runs with the older
+    # ones (counted late)
+    plan_timeout: 2.0
+    qos_depth: 1000              # history depth of publishers and subscriptions
+    ack_timeout: 60.0            # s on stop to wait for every subscriber (recorder) to acknowledge
+    use_sim_time: true           # the building publishes each zone's clock
