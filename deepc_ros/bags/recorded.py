@@ -28,7 +28,7 @@ import math
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Dict, Iterable, List, Optional, Sequence, Union
+from typing import Any, Dict, Iterable, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -41,8 +41,8 @@ from deepc_ros.control.faults import (ACCEPTED, AHEAD, DUPLICATE, MAX_AHEAD, NOT
                                       temperature_problem)
 from deepc_ros.control.identification import IdentificationData, IdentificationError
 from deepc_ros.jsonio import json_safe, write_json  # noqa: F401 (the bag tools' writer)
-from deepc_ros.wire import (APPLIED_COMMAND, APPLIED_INPUT, APPLIED_REASONS, CLOCK,
-                            CONTROLLER_NODE, FORECAST, HEATING_POWER, LEGACY_TOPIC_TYPES,
+from deepc_ros.wire import (APPLIED_COMMAND, APPLIED_INPUT, APPLIED_REASONS, BUILDING_NODE,
+                            CLOCK, CONTROLLER_NODE, FORECAST, HEATING_POWER, LEGACY_TOPIC_TYPES,
                             PHASE_IDENTIFICATION, PLANNED_OUTPUT, PLANT_NODE, PLANT_TOPICS,
                             RUN_TOPICS, STATUS, STATUS_FALLBACK, STATUS_METHOD, STATUS_PHASE,
                             STATUS_REFERENCE, STATUS_SOLVE_MS, STATUS_STEP, STATUS_U, TOPIC_TYPES,
@@ -268,7 +268,8 @@ def read_run(path: PathLike, *, need: Sequence[str] = (STATUS, ZONE_TEMPERATURE_
 
     Who published: where the bag records each message's publisher (the recorder's channel per
     publisher, :attr:`~deepc_ros.bags.bagfile.BagMessage.publisher`), the plant's topics are read
-    only from the node ``<namespace>/<plant_name>`` and the controller's from
+    only from the node ``<namespace>/<plant_name>`` (in a zone of a coupled building, whose one
+    node publishes every zone's plant topics: ``/building``) and the controller's from
     ``<namespace>/<controller_name>``, as the controller and the plant use only each other's
     messages; every other publisher's messages are skipped as ``foreign`` (those of a publisher
     the recorder never saw named too), so foreign traffic on the wire does not change a figure.
@@ -479,20 +480,33 @@ def add_loop_node_arguments(parser: Any) -> None:
 
 
 def _loop_publishers(by_topic: Dict[str, str], plant_name: str,
-                     controller_name: str) -> Dict[str, str]:
-    """Topic -> the fully qualified node that publishes it in the loop (its namespace's)."""
+                     controller_name: str) -> Dict[str, Tuple[str, ...]]:
+    """Topic -> the fully qualified nodes that may publish it in the loop.
+
+    The controller's topics: ``controller_name`` in the topic's namespace. The plant's: the
+    node ``plant_name`` in the topic's namespace, or a fully qualified ``plant_name`` as it is;
+    in a zone's namespace also the coupled building's one node (``/building``,
+    :mod:`deepc_ros.nodes.building_node`), which publishes every zone's plant topics.
+    """
     plant_roles = {base_name(t) for t in PLANT_TOPICS + RUN_TOPICS}
     out = {}
     for topic, role in by_topic.items():
-        name = plant_name if base_name(role) in plant_roles else controller_name
-        if name:
-            out[topic] = f"{topic.rsplit('/', 1)[0]}/{name}"
+        ns = topic.rsplit("/", 1)[0]
+        if base_name(role) in plant_roles:
+            if not plant_name:
+                continue
+            names = [plant_name if plant_name.startswith("/") else f"{ns}/{plant_name}"]
+            if ns and plant_name == PLANT_NODE:
+                names.append("/" + BUILDING_NODE)
+            out[topic] = tuple(names)
+        elif controller_name:
+            out[topic] = (f"{ns}/{controller_name}",)
     return out
 
 
 def _received_by_role(reader: BagReader, by_topic: Dict[str, str],
                       skipped: Dict[str, Dict[str, int]],
-                      publishers: Optional[Dict[str, str]] = None,
+                      publishers: Optional[Dict[str, Tuple[str, ...]]] = None,
                       notes: Optional[List[str]] = None) -> Dict[str, List[Any]]:
     """Role -> [(log time, publish time, decoded message)] in log-time order.
 
@@ -501,21 +515,23 @@ def _received_by_role(reader: BagReader, by_topic: Dict[str, str],
     (``foreign``), on a topic where that node's messages are recorded (see :func:`read_run`).
     """
     publishers = publishers or {}
-    # Topics whose expected node published something here: only its messages count there.
+    # Topics whose expected node published something here: only its messages count there (the
+    # first of the topic's nodes that did).
     messages: List[BagMessage] = list(reader.messages(list(by_topic)))
     named: Dict[str, set] = {}
     for message in messages:
         named.setdefault(message.topic, set()).add(message.publisher)
-    checked = {t for t, who in publishers.items() if who in named.get(t, ())}
+    source = {t: next(w for w in who if w in named.get(t, ())) for t, who in publishers.items()
+              if any(w in named.get(t, ()) for w in who)}
     if notes is not None:
-        for topic in sorted(set(publishers) - checked):
+        for topic in sorted(set(publishers) - set(source)):
             others = sorted(p for p in named.get(topic, ()) if p)
             if others:
-                notes.append(f"{topic}: no message from {publishers[topic]} (published by "
+                notes.append(f"{topic}: no message from {publishers[topic][0]} (published by "
                              f"{', '.join(others)}); every publisher's messages are read")
     out: Dict[str, List[Any]] = {}
     for message in messages:
-        if message.topic in checked and message.publisher != publishers[message.topic]:
+        if message.topic in source and message.publisher != source[message.topic]:
             _count(skipped, message.topic, "foreign")
             continue
         role = by_topic[message.topic]
