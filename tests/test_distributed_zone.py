@@ -4,7 +4,8 @@
 
 * N zone controllers fed step by step with what each zone's node receives (its measurement,
   its neighbours' measurements, the forecast, its neighbours' plans of the step before) equal
-  the offline coupled closed loop of the distributed architecture, bit for bit;
+  the offline coupled closed loop of the distributed architecture, bit for bit, also when a
+  neighbour's plan of step k comes before the zone has run step k;
 * a plan that does not come is counted late and the older plan is used, shifted; a foreign,
   wrong-length or non-finite plan is counted and changes no command;
 * a method swap at run time takes effect at the next step, with the data and plans kept;
@@ -35,12 +36,13 @@ def zone_controllers(cfg: CoupledConfig, ctrl: ControllerConfig):
             for i in range(cfg.zones)]
 
 
-def run_zones(cfg, ctrl, steps, drop=None, tamper=None, swap=None):
+def run_zones(cfg, ctrl, steps, drop=None, tamper=None, swap=None, eager=False):
     """The zone controllers on the coupled building, each step's plans passed to neighbours.
 
     ``drop(k, sender, receiver)`` True: that plan is not delivered; ``tamper(k)`` may return
     extra (receiver, sender, step, plan) offers after the step's own; ``swap`` = (k, zone,
-    method).
+    method). ``eager``: each zone's plan reaches its neighbours as soon as it is made, before
+    the zones after it in the loop have run the step (a neighbour a step ahead).
     """
     T = ctrl.ident_steps
     b = CoupledBuilding(cfg, T + steps, horizon=ctrl.tf)
@@ -50,14 +52,22 @@ def run_zones(cfg, ctrl, steps, drop=None, tamper=None, swap=None):
         if swap is not None and k == swap[0]:
             zs[swap[1]].set_method(swap[2])
         obs = b.observe()
-        out = [z.step(k, obs.y_measured[z.zone], obs.y_measured[list(z.neighbours)],
-                      obs.forecast) for z in zs]
-        for s, z in zip(out, zs):
+        out = []
+
+        def send(s, z):
             if s.y_plan.size == 0:
-                continue
+                return
             for j in z.neighbours:
                 if drop is None or not drop(k, z.zone, j):
                     zs[j].offer_plan(z.zone, k, s.y_plan)
+        for z in zs:
+            out.append(z.step(k, obs.y_measured[z.zone], obs.y_measured[list(z.neighbours)],
+                              obs.forecast))
+            if eager:
+                send(out[-1], z)
+        if not eager:
+            for s, z in zip(out, zs):
+                send(s, z)
         if tamper is not None:
             for receiver, sender, step, plan in tamper(k):
                 zs[receiver].offer_plan(sender, step, plan)
@@ -70,13 +80,14 @@ def run_zones(cfg, ctrl, steps, drop=None, tamper=None, swap=None):
     return np.array(u_log), np.array(y_log), zs
 
 
-@pytest.mark.parametrize("zones,topology,method", [(2, "chain", "arx"), (4, "four_room", "iv")])
-def test_zone_controllers_equal_the_offline_distributed_loop(zones, topology, method):
+@pytest.mark.parametrize("zones,topology,method,eager", [
+    (2, "chain", "arx", False), (4, "four_room", "iv", False), (4, "chain", "arx", True)])
+def test_zone_controllers_equal_the_offline_distributed_loop(zones, topology, method, eager):
     cfg = CoupledConfig(zones=zones, topology=topology, kappa=0.3)
     ctrl = replace(CTRL, method=method)
     exp = identify(cfg, ctrl, STEPS)
     tr = run_controller(exp, method, ArchitectureConfig("distributed"), ctrl, STEPS)
-    u, y, zs = run_zones(cfg, ctrl, STEPS)
+    u, y, zs = run_zones(cfg, ctrl, STEPS, eager=eager)
     assert np.array_equal(u, tr.u)
     assert np.array_equal(y, tr.y_true)
     assert all(z.late == 0 and sum(z.rejected.values()) == 0 for z in zs)

@@ -35,8 +35,10 @@ from deepc_ros.control.multizone import (AgentRound, AgentSpec, NeighbourPlans, 
                                          agent_model, agent_round, excitations)
 from deepc_ros.control.reference import setpoint
 
-__all__ = ["PHASE_IDENTIFICATION", "PHASE_CONTROL", "ZoneStep", "DistributedZoneController"]
+__all__ = ["EARLY_LIMIT", "PHASE_IDENTIFICATION", "PHASE_CONTROL", "ZoneStep", "DistributedZoneController"]
 
+#: Plans of steps this zone has not run yet, kept at most (:meth:`offer_plan`).
+EARLY_LIMIT = 256
 PHASE_IDENTIFICATION = "identification"
 PHASE_CONTROL = "control"
 
@@ -135,6 +137,7 @@ class DistributedZoneController:
         self._Y = np.zeros((T + 1, n))
         self._cols = [self.zone, *nb]
         self.inbox = NeighbourPlans(self.zone, nb, cfg.tf)
+        self._early: list[tuple[int, int, np.ndarray]] = []  # plans of steps not run yet
         self._agents: dict[str, _Agent] = {}
         self._hu: list[np.ndarray] = []
         self._hw: list[np.ndarray] = []
@@ -199,9 +202,31 @@ class DistributedZoneController:
         Returns
         -------
         bool
-            True if taken; False if ignored and counted (:attr:`rejected`).
+            True if taken (or kept); False if ignored and counted (:attr:`rejected`).
+
+        Notes
+        -----
+        A plan made at a step this zone has not run yet (a neighbour that is a step ahead) is
+        kept and taken in only once this zone has run that step: at step k every zone uses its
+        neighbours' plans of step k-1, whatever the order the zones run in, as in the offline
+        loop. At most :data:`EARLY_LIMIT` are kept (the oldest is counted ``old`` and dropped).
         """
+        if step > self.last_k:
+            self._early.append((int(sender), int(step), np.array(plan, dtype=float)))
+            if len(self._early) > EARLY_LIMIT:
+                self._early.pop(0)
+                self.inbox.rejected["old"] += 1
+            return True
         return self.inbox.offer(sender, step, plan)
+
+    def _release_early(self) -> None:
+        """Take in the kept plans of the steps this zone has run, in the order they came."""
+        if not self._early:
+            return
+        due = [e for e in self._early if e[1] <= self.last_k]
+        self._early = [e for e in self._early if e[1] > self.last_k]
+        for sender, step, plan in due:
+            self.inbox.offer(sender, step, plan)
 
     def foreign_plan(self) -> None:
         """Count a plan that came from a node other than a neighbour's controller (ignored)."""
@@ -271,6 +296,7 @@ class DistributedZoneController:
             self._U[k, self.zone] = u
             self._W[k] = fc[0]
             self._Y[k] = row
+            self._release_early()
             return ZoneStep(k, PHASE_IDENTIFICATION, self.method, u, ref, np.empty(0),
                             np.empty(0))
         if self.model is None:  # step T: the experiment's last measurement, then the model
@@ -299,6 +325,7 @@ class DistributedZoneController:
         self._hu.append(urow)
         self._hw.append(fc[0].copy())
         self._hu, self._hw, self._hy = self._hu[-t:], self._hw[-t:], self._hy[-t - 1:]
+        self._release_early()
         u_plan = np.clip(np.asarray(a.model.norm.u_phys(res.plan_n.reshape(tf, a.nu)),
                                     float)[:, 0], cfg.u_min, cfg.u_max)
         return ZoneStep(k, PHASE_CONTROL, self.method, u, ref, res.y_plan[:, 0].copy(), u_plan,
