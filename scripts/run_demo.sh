@@ -7,6 +7,8 @@
 #   scripts/run_demo.sh [--days N] [--method M] [--out DIR] [--ident-steps N] [--managed]
 #                       [--weather FILE [--start DATE]]
 #                       [--zones N [--composed] [--zone-methods A,B,..] [--zone-sizes X,Y,..]]
+#                       [--zones N --architecture distributed [--coupling KAPPA]
+#                        [--topology chain|four_room]]
 #
 #   --days N         closed-loop days after the identification (default 4)
 #   --method M       one method for the whole run (every zone), one of `deepc-ros methods`
@@ -32,6 +34,17 @@
 #   --zone-methods L with --zones: a fixed method per zone from the list L, in turn
 #   --zone-sizes L   with --zones: plant size factors from the list L, in turn (a scaled copy
 #                    of the building: capacities and conductances x size; default 1)
+#   --architecture distributed
+#                    with --zones N (2..16): one building of N thermally coupled zones
+#                    (`building_node`, every zone's topics in /zone_NN, one lockstep clock) and
+#                    one `zone_controller_node` per zone, each taking its neighbours'
+#                    planned_output as the forecast of their temperatures (one exchange per
+#                    step; docs/coupled.md); the zones' layout, seeds and set points in
+#                    DIR/zones.yaml (`deepc-ros zones --coupled`); --method: every zone's
+#                    method (default: config/zone_controller.yaml's); no schedule
+#   --coupling KAPPA with --architecture: partition conductance relative to a zone's UA
+#                    (default 0.3; finite, >= 0)
+#   --topology T     with --architecture: chain (default) or four_room (--zones 4)
 #
 # Each node runs with `ros2 run deepc_ros <exe>` when `ros2` is on PATH, otherwise as the same
 # installed executable (PREFIX/lib/deepc_ros/<exe> of an AMENT_PREFIX_PATH entry, else .venv/bin),
@@ -58,6 +71,9 @@ ZONE_SIZES=""
 MANAGED=0
 WEATHER=""
 START=""
+ARCH=""
+COUPLING=""
+TOPOLOGY=""
 usage() { sed -n '2,/^set -euo/p' "$0" | sed '$d' | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -72,6 +88,9 @@ while [ $# -gt 0 ]; do
     --zone-sizes) ZONE_SIZES="${2:?--zone-sizes needs a value}"; shift 2 ;;
     --weather) WEATHER="${2:?--weather needs a value}"; shift 2 ;;
     --start) START="${2:?--start needs a value}"; shift 2 ;;
+    --architecture) ARCH="${2:?--architecture needs a value}"; shift 2 ;;
+    --coupling) COUPLING="${2:?--coupling needs a value}"; shift 2 ;;
+    --topology) TOPOLOGY="${2:?--topology needs a value}"; shift 2 ;;
     -h|--help) usage; exit 0 ;;
     *) echo "run_demo: unknown option $1" >&2; usage >&2; exit 2 ;;
   esac
@@ -100,11 +119,25 @@ if [ "$ZONES" -lt 1 ] || [ "$ZONES" -gt 99 ]; then echo "run_demo: --zones $ZONE
 if [ "$ZONES" -eq 1 ] && { [ "$COMPOSED" -eq 1 ] || [ -n "$ZONE_METHODS$ZONE_SIZES" ]; }; then
   echo "run_demo: --composed, --zone-methods and --zone-sizes need --zones N (N >= 2)" >&2; exit 2
 fi
+if [ -z "$ARCH" ] && [ -n "$COUPLING$TOPOLOGY" ]; then
+  echo "run_demo: --coupling and --topology need --architecture distributed" >&2; exit 2
+fi
+if [ -n "$ARCH" ]; then
+  if [ "$ARCH" != distributed ]; then
+    echo "run_demo: --architecture $ARCH: expected distributed (one controller node per zone exchanging plans; the centralized and decentralized architectures run in the offline study, deepc-ros study --coupled)" >&2; exit 2
+  fi
+  if [ "$ZONES" -lt 2 ] || [ "$ZONES" -gt 16 ]; then
+    echo "run_demo: --architecture distributed needs --zones N with N in 2..16 (a coupled building)" >&2; exit 2
+  fi
+  if [ "$COMPOSED" -eq 1 ] || [ "$MANAGED" -eq 1 ] || [ -n "$ZONE_METHODS$ZONE_SIZES" ]; then
+    echo "run_demo: --architecture distributed: --composed, --managed, --zone-methods and --zone-sizes are not offered" >&2; exit 2
+  fi
+fi
 if [ -n "$ZONE_METHODS" ] && [ -n "$METHOD" ]; then
   echo "run_demo: --method and --zone-methods exclude each other" >&2; exit 2
 fi
 if [ -z "$IDENT" ]; then
-  IDENT="$("$VENV/bin/python" -c 'import yaml,sys; print(yaml.safe_load(open(sys.argv[1]))["/**"]["ros__parameters"]["ident_steps"])' config/controller.yaml)"
+  IDENT="$("$VENV/bin/python" -c 'import yaml,sys; print(yaml.safe_load(open(sys.argv[1]))["/**"]["ros__parameters"]["ident_steps"])' "config/$([ -n "$ARCH" ] && echo zone_controller || echo controller).yaml")"
 fi
 case "$IDENT" in ''|*[!0-9]*) echo "run_demo: --ident-steps $IDENT: expected a whole number" >&2; exit 2 ;; esac
 N_STEPS=$(( IDENT + DAYS * 144 ))
@@ -195,7 +228,24 @@ cleanup() {
 trap cleanup EXIT
 trap 'exit 130' INT TERM
 
-if [ "$ZONES" -eq 1 ]; then
+if [ -n "$ARCH" ]; then
+  # One coupled building: its layout, each zone's number, seed and set points (deepc_ros/zones.py).
+  CARGS=(--coupling "${COUPLING:-0.3}" --topology "${TOPOLOGY:-chain}")
+  [ -n "$METHOD" ] && CARGS+=(--method "$METHOD")
+  "$VENV/bin/deepc-ros" zones "$ZONES" --coupled --out "$OUT/zones.yaml" "${CARGS[@]}" \
+    >"$LOGS/zones.txt" 2>&1 || { sed 's/^/run_demo: /' "$LOGS/zones.txt" >&2; exit 2; }
+  echo "run_demo: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, $(cat "$LOGS/zones.txt"), distributed ($((ZONES + 1)) processes), $IDENT identification + $DAYS x 144 closed-loop steps, out $OUT"
+  start recorder recorder_node --params-file config/recorder.yaml -p "out:=$BAG"
+  recorder_started  # (as above: a second run stops before its loop's nodes)
+  FIRST="${METHOD:-$("$VENV/bin/python" -c 'import yaml,sys; print(yaml.safe_load(open(sys.argv[1]))["/**"]["ros__parameters"]["method"])' config/zone_controller.yaml)}"
+  CONTROLLER=/zone_01/controller
+  for ((z = 1; z <= ZONES; z++)); do
+    ns="$(printf 'zone_%02d' "$z")"
+    start "controller_$z" zone_controller_node --params-file config/zone_controller.yaml \
+      --params-file "$OUT/zones.yaml" -r "__ns:=/$ns" -r "/clock:=/$ns/clock" \
+      -p "ident_steps:=$IDENT"
+  done
+elif [ "$ZONES" -eq 1 ]; then
   echo "run_demo: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, $IDENT identification + $DAYS x 144 closed-loop steps," \
        "method ${METHOD:-schedule $SCHEDULE}, out $OUT"
   start recorder recorder_node --params-file config/recorder.yaml -p "out:=$BAG"
@@ -275,7 +325,14 @@ recorder_refused  # (it waited collision_check s for discovery meanwhile)
 
 WAIT_FOR=()    # the processes that end by themselves (plants, or the composed process)
 STOP_AFTER=()  # the processes stopped with SIGINT once those ended
-if [ "$ZONES" -eq 1 ]; then
+if [ -n "$ARCH" ]; then
+  start building building_node --params-file config/coupled_building.yaml \
+    --params-file "$OUT/zones.yaml" -p "n_steps:=$N_STEPS" -p "wait_for_nodes:=[recorder]" \
+    ${PLANT_WEATHER[@]+"${PLANT_WEATHER[@]}"}
+  WAIT_FOR=(building)
+  for ((z = 1; z <= ZONES; z++)); do STOP_AFTER+=("controller_$z"); done
+  STOP_AFTER+=(recorder)
+elif [ "$ZONES" -eq 1 ]; then
   start plant plant_node --params-file config/plant.yaml -p "n_steps:=$N_STEPS" \
     -p "wait_for_nodes:=[recorder]" ${PLANT_WEATHER[@]+"${PLANT_WEATHER[@]}"}
   WAIT_FOR=(plant); STOP_AFTER=(controller recorder)
@@ -330,6 +387,7 @@ if [ "$RC" -eq 3 ]; then  # another run crossed this one: its bag is not one loo
   exit 3
 fi
 grep -h -E "^([a-z_0-9]+/)?plant: " "$LOGS"/plant*.log "$LOGS"/zones.log 2>/dev/null || true
+grep -h -E "^(building|zone_[0-9]+): " "$LOGS"/building.log 2>/dev/null || true
 grep -h "^zones_node: .* steps/s" "$LOGS"/zones.log 2>/dev/null || true
 grep -h -E "^([a-z_0-9]+/)?controller:" "$LOGS"/controller*.log "$LOGS"/zones.log 2>/dev/null || true
 grep -h "^recorder: total" "$LOGS/recorder.log" || true

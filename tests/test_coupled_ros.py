@@ -219,3 +219,48 @@ def test_bad_input_is_refused_at_start_by_name(node, args, message) -> None:
                        timeout=60)
     assert p.returncode == 2, p.stdout + p.stderr
     assert message in p.stderr, p.stderr
+
+
+@pytest.mark.parametrize("args,message", [
+    (["--zones", "4", "--architecture", "centralized"], "--architecture centralized: expected "
+     "distributed"),
+    (["--zones", "4", "--architecture", "distributed", "--coupling", "-1"],
+     "kappa=-1.0: expected a finite coupling >= 0"),
+    (["--zones", "4", "--architecture", "distributed", "--coupling", "nan"],
+     "kappa=nan: expected a finite coupling >= 0"),
+    (["--zones", "3", "--architecture", "distributed", "--topology", "four_room"],
+     "zones=3 for four_room: the layout has exactly 4 rooms"),
+    (["--zones", "4", "--coupling", "0.3"], "--coupling and --topology need --architecture"),
+])
+def test_run_demo_refuses_bad_coupled_options_by_name(tmp_path: Path, args, message) -> None:
+    p = subprocess.run(["bash", str(ROOT / "scripts" / "run_demo.sh"), *args, "--out",
+                        str(tmp_path / "demo")], env=ros_env(fresh_domain_id()),
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2, p.stdout + p.stderr
+    assert message in p.stderr, p.stderr
+    assert not (tmp_path / "demo" / "bag").exists()
+
+
+@pytest.mark.extended
+def test_run_demo_distributed_four_zones_equals_the_offline_loop(tmp_path: Path) -> None:
+    """The acceptance command (about 40 s): 720 identification steps and one day, tf 48."""
+    out = tmp_path / "demo"
+    p = subprocess.run(["bash", str(ROOT / "scripts" / "run_demo.sh"), "--zones", "4",
+                        "--coupling", "0.3", "--architecture", "distributed", "--days", "1",
+                        "--out", str(out)], env=ros_env(fresh_domain_id()), cwd=tmp_path,
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stdout + p.stderr
+    ident, steps = 720, 144
+    assert re.search(rf"^building: finished {ident + steps} of {ident + steps} steps "
+                     r"\(lockstep, 4 zones, kappa 0.3\), held 0", p.stdout, re.M), p.stdout
+    for z in range(1, 5):
+        assert re.search(rf"^/zone_{z:02d}\s+arx\s+{steps}\s", p.stdout, re.M), p.stdout
+    assert re.search(rf"^total \(4 zones\)\s+{4 * steps}\s", p.stdout, re.M), p.stdout
+    ctrl = ControllerConfig(ident_steps=ident, method="arx")
+    exp = identify(CoupledConfig(zones=4, kappa=0.3), ctrl, steps)
+    tr = run_controller(exp, "arx", ArchitectureConfig("distributed"), ctrl, steps)
+    for z in range(4):
+        run = read_run(out / "bag", namespace=f"/zone_{z + 1:02d}")
+        np.testing.assert_allclose(run.u[ident:], tr.u[:, z], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(run.series(run.y_true)[ident:], tr.y_true[:, z], rtol=0,
+                                   atol=1e-9)
