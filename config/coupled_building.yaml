@@ -40,7 +40,7 @@
     # day of the weather file at step 0, "MM-DD" or "YYYY-MM-DD" (year ignored)
     weather_start: 01-01
     # -- the node
-    # -- BuildingLayout: The coupled building's zones and partitions (deepc_ros/sim/coupled.py), shared by its nodes.
+    # -- BuildingLayout: Zones and partitions of the coupled building, shared by its nodes.
     zones: 4                     # number of zones (chain 2..16, four_room 4)
     topology: chain              # chain | four_room; ignored when partitions are given
     # explicit partitions as 1-based zone pairs, e.g. "1-2,2-3,1-3"; empty: the topology's

@@ -79,7 +79,7 @@
     bl_uncertainty_ambient: 0.0  # K
     bl_uncertainty_solar: 0.0    # W/m2
     # -- the node
-    # -- BuildingLayout: The coupled building's zones and partitions (deepc_ros/sim/coupled.py), shared by its nodes.
+    # -- BuildingLayout: Zones and partitions of the coupled building, shared by its nodes.
     zones: 4                     # number of zones (chain 2..16, four_room 4)
     topology: chain              # chain | four_room; ignored when partitions are given
     # explicit partitions as 1-based zone pairs, e.g. "1-2,2-3,1-3"; empty: the topology's

@@ -21,7 +21,6 @@ import re
 import subprocess
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 from typing import Dict, List
 
@@ -131,7 +130,6 @@ def test_foreign_and_missing_plans_are_counted_and_a_swap_takes_effect(tmp_path:
     from rclpy.parameter import Parameter
     from rclpy.parameter_client import AsyncParameterClient
 
-    swapped: Dict[str, int] = {}
     intruded = {"n": 0}
 
     def during(context, building) -> None:

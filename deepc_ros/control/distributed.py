@@ -35,7 +35,8 @@ from deepc_ros.control.multizone import (AgentRound, AgentSpec, NeighbourPlans, 
                                          agent_model, agent_round, excitations)
 from deepc_ros.control.reference import setpoint
 
-__all__ = ["EARLY_LIMIT", "PHASE_IDENTIFICATION", "PHASE_CONTROL", "ZoneStep", "DistributedZoneController"]
+__all__ = ["EARLY_LIMIT", "PHASE_IDENTIFICATION", "PHASE_CONTROL", "ZoneStep",
+           "DistributedZoneController"]
 
 #: Plans of steps this zone has not run yet, kept at most (:meth:`offer_plan`).
 EARLY_LIMIT = 256
