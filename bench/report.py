@@ -149,7 +149,8 @@ def markdown(res: Dict[str, Any]) -> str:
                 _steps_section(res.get("steps")), _baseline_section(res.get("baseline")),
                 _t_sweep_section(res.get("t_sweep")), _study_section(res.get("study")),
                 _season_section(res.get("season")), _executors_section(res.get("executors")),
-                _ros_section(res.get("ros")), middleware_markdown(res.get("middleware")),
+                _ros_section(res.get("ros")), _coupled_section(res.get("coupled")),
+                middleware_markdown(res.get("middleware")),
                 scaling_markdown(res.get("scaling")),
                 _memory_section(res.get("memory")))
 
@@ -336,6 +337,31 @@ def _ros_section(ro: Any) -> List[str]:
                         "in bag", "lost",
                         "controller CPU ms/step", "peak RSS MiB plant / controller / recorder"),
                        [row]) + [""])
+
+
+def _coupled_section(co: Any) -> List[str]:
+    """The coupled building's distributed loop with the recorder, against the single-zone loop."""
+    if not co:
+        return []
+    row = [fmt(co[k]) for k in ("steps", "steps_per_s", "zone_steps_per_s",
+                                "single_zone_steps_per_s", "steps_per_s_over_single_zone",
+                                "latency_median_ms", "latency_p95_ms", "messages_expected",
+                                "messages_lost", "held", "cpu_ms_per_step",
+                                "recorder_cpu_ms_per_step")]
+    met = co["steps_per_s"]["median"] >= co["target_steps_per_s"]
+    return (heading("Coupled zones: the distributed lockstep loop with the recorder")
+            + paragraph(f"`{co['command']}`: the recorder, {co['zones']} zone controllers and "
+                        f"the building node ({co['zones'] + 2} processes, one exchange of plans "
+                        f"per step), {co['reps']} runs, each followed by the single-zone loop "
+                        "(recorder, controller, plant; arx) for the same steps as its baseline. "
+                        "A step is every zone's step; CPU per step: all the loop's processes, "
+                        "start-up and identification included. Target "
+                        f"{co['target_steps_per_s']:g} steps/s: "
+                        + ("met." if met else "**not met**."))
+            + md_table(("steps", "steps/s", "zone-steps/s", "single zone steps/s",
+                        "coupled / single", "latency median ms", "latency p95 ms",
+                        "messages expected", "lost", "held", "CPU ms/step",
+                        "recorder CPU ms/step"), [row]) + [""])
 
 
 def middleware_markdown(mw: Any) -> List[str]:

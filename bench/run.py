@@ -20,20 +20,22 @@ from typing import Any, Dict, List, Optional
 from . import report
 from .common import all_finite
 
-SECTIONS = ("steps", "baseline", "t_sweep", "study", "season", "ros", "middleware", "scaling",
-            "executors")
+SECTIONS = ("steps", "baseline", "t_sweep", "study", "season", "ros", "coupled", "middleware",
+            "scaling", "executors")
 FULL = {"reps": 3, "days_steps": 7 * 144, "lifted_steps": 144, "baseline_steps": 100,
         "rebuilt_steps": 5, "sweep_steps": 7 * 144, "study_days": None, "ros_ident": 720,
         "ros_days": 9, "scaling_zones": "1,2,4,8,16", "scaling_steps": 2 * 144, "scaling_reps": 3,
         "season_days": 151, "season_seeds": 2, "season_reps": 1,
         "mw_round_trips": 20000, "mw_ident": 221, "mw_steps": 9 * 144,
-        "executors_reps": 1, "executors_study": None, "task_probe": 2000}
+        "executors_reps": 1, "executors_study": None, "task_probe": 2000,
+        "coupled_zones": 4, "coupled_ident": 720, "coupled_days": 2}
 QUICK = {"reps": 2, "days_steps": 48, "lifted_steps": 2, "baseline_steps": 3, "rebuilt_steps": 1,
          "sweep_steps": 12, "study_days": 0.5, "ros_ident": 221, "ros_days": 1,
          "scaling_zones": "1,2", "scaling_steps": 24, "scaling_reps": 1,
          "season_days": 3, "season_seeds": 1, "season_reps": 1,
          "mw_round_trips": 500, "mw_ident": 221, "mw_steps": 144 + 48,
-         "executors_reps": 1, "executors_study": None, "task_probe": 200}
+         "executors_reps": 1, "executors_study": None, "task_probe": 200,
+         "coupled_zones": 2, "coupled_ident": 300, "coupled_days": 1}
 SCALING_IDENT = 221  # the shortest identification for tini 6 / tf 48
 T_SWEEP = (300, 720, 1440, 2880)
 
@@ -66,6 +68,12 @@ def parse(argv: Optional[List[str]]) -> argparse.Namespace:
                    help="identification steps of the ROS 2 loop (default 720)")
     p.add_argument("--ros-days", type=int,
                    help="closed-loop days of the ROS 2 loop (default 9: 2016 steps)")
+    p.add_argument("--coupled-zones", type=int,
+                   help="coupled: zones of the coupled building (default 4; quick 2)")
+    p.add_argument("--coupled-ident", type=int,
+                   help="coupled: identification steps (default 720; quick 300)")
+    p.add_argument("--coupled-days", type=int,
+                   help="coupled: closed-loop days (default 2; quick 1)")
     p.add_argument("--scaling-zones",
                    help="zone counts N of the scaling section (default 1,2,4,8,16; "
                         "quick 1,2)")
@@ -221,6 +229,10 @@ def main(argv: Optional[List[str]] = None) -> int:
         elif sec == "ros":
             from .procs import ros_section
             res[sec] = ros_section(args.reps, args.ros_ident, args.ros_days, log=log)
+        elif sec == "coupled":
+            from .coupled import coupled_section
+            res[sec] = coupled_section(args.reps, args.coupled_zones, args.coupled_ident,
+                                       args.coupled_days, log=log)
         elif sec == "middleware":
             from .middleware import middleware_section
             res[sec] = middleware_section(args.reps, args.mw_round_trips, args.mw_ident,

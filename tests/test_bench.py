@@ -24,8 +24,8 @@ from bench.run import SECTIONS as BENCH_SECTIONS  # noqa: E402
 from deepc_ros import methods as method_table  # noqa: E402
 from deepc_ros import wire  # noqa: E402
 
-SECTIONS = ("steps", "baseline", "t_sweep", "study", "season", "ros", "scaling", "executors",
-            "memory", "targets")
+SECTIONS = ("steps", "baseline", "t_sweep", "study", "season", "ros", "coupled", "scaling",
+            "executors", "memory", "targets")
 
 
 def numbers(obj, path=""):
