@@ -197,6 +197,11 @@ def test_foreign_and_missing_plans_are_counted_and_a_swap_takes_effect(tmp_path:
     assert re.search(rf"plans late {STEPS - 1} \(steps run at plan_timeout {STEPS - 1}\), "
                      rf"plans rejected {n} \(foreign {n},", summaries[3]), summaries[3]
     assert "held 0, rejected commands 0" in building
+    # ... and the status messages in the bag carry the same counts (running totals; zone 3's
+    # plans of the last two steps may come after zone 4's last status)
+    last = runs[3].status[-1]
+    assert last["timed_out"] == STEPS - 1 and n - 2 <= last["foreign"] <= n, last
+    assert runs[1].status[-1]["foreign"] == 0 and runs[1].status[-1]["timed_out"] == 0
 
 
 @pytest.mark.parametrize("node,args,message", [

@@ -51,7 +51,8 @@ disturbance realisation depends on ``n_steps`` and ``horizon``, so a run equals 
 closed-loop steps and ``horizon`` = ``tf``.
 
 Before step 0 the node waits (up to ``startup_timeout`` s) until every zone's controller takes
-its measurement and forecast and publishes its command, and every node of ``wait_for_nodes``
+its measurement and forecast and publishes its command (and every neighbour's controller takes
+the zone's measurement), and every node of ``wait_for_nodes``
 (``[recorder]``) subscribes to every zone's topics. It exits 0 after ``n_steps`` steps,
 printing ``building: finished K of N steps (lockstep, Z zones), held H, ..., S steps/s`` and a
 line per zone (``zone_01: held H, rejected commands ...``); 1 if stopped early.
@@ -280,9 +281,15 @@ class BuildingNode(Node):
 
     # -- start-up ---------------------------------------------------------------------------
     def controllers_ready(self) -> bool:
-        """Every zone's controller takes its measurement and forecast and publishes commands."""
+        """Every zone's controller takes its measurement and forecast and publishes commands.
+
+        A zone's measurement is also read by its neighbours' controllers: its writer must have
+        matched as many readers as the zone has controllers reading it (its own and its
+        neighbours'), or a neighbour would miss step 0 and wait for it.
+        """
         for z in self.zones:
-            if not (z.pub_meas.get_subscription_count() > 0
+            readers = 1 + len(self.cfg.neighbours[z.index])
+            if not (z.pub_meas.get_subscription_count() >= readers
                     and z.pub_forecast.get_subscription_count() > 0):
                 return False
             if not any(self._is_controller(z, pub)
