@@ -190,7 +190,8 @@ def test_foreign_and_missing_plans_are_counted_and_a_swap_takes_effect(tmp_path:
     assert intruded["n"] > 0
     for z in (1, 3):
         m = re.search(r"plans rejected (\d+) \(foreign (\d+),", summaries[z - 1])
-        assert m and int(m.group(2)) == intruded["n"], summaries[z - 1]
+        # (the intruder's last plans may still be on the wire when the controllers stop)
+        assert m and intruded["n"] - 2 <= int(m.group(2)) <= intruded["n"], summaries[z - 1]
         assert "plans late 0 " in summaries[z - 1]
     assert zs[3].late == STEPS - 1
     n = IDENT + STEPS
