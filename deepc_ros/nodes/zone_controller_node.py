@@ -410,8 +410,9 @@ class ZoneControllerNode(Node):
             try:
                 name = check_method(p.value if isinstance(p.value, str) else repr(p.value))
                 self.core.set_method(name)
-            except ConfigError as exc:
-                return SetParametersResult(successful=False, reason=str(exc))
+            except (ConfigError, ValueError, np.linalg.LinAlgError) as exc:
+                # (a method whose QP cannot be built from this zone's data: the old one stays)
+                return SetParametersResult(successful=False, reason=f"method {p.value!r}: {exc}")
             self.get_logger().info(f"method {name} from step {self.core.last_k + 1}")
         return SetParametersResult(successful=True)
 
