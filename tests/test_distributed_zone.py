@@ -147,3 +147,30 @@ def test_method_swap_at_run_time():
 def test_bad_zone_is_refused_by_name(zone, neighbours, match):
     with pytest.raises(ConfigError, match=match):
         DistributedZoneController(zone, neighbours, 2, CTRL)
+
+
+def test_coupled_zones_params_give_each_zone_its_seed_set_points_and_the_layout(tmp_path):
+    import yaml
+
+    from deepc_ros.zones import coupled_zones_params, main
+
+    doc = coupled_zones_params(4, kappa=1.0, topology="four_room", excitation_seed=5,
+                               method="iv")
+    cfg = CoupledConfig(zones=4, topology="four_room", kappa=1.0)
+    layout = {"zones": 4, "topology": "four_room", "partitions": "", "kappa": 1.0}
+    assert doc["/building"]["ros__parameters"] == layout
+    for i in range(1, 5):
+        p = doc[f"/zone_{i:02d}/controller"]["ros__parameters"]
+        assert {k: p[k] for k in layout} == layout
+        assert p["zone"] == i and p["excitation_seed"] == 4 + i and p["method"] == "iv"
+        ref = cfg.reference(i - 1)
+        assert p["reference"]["day_setpoint"] == ref.day_setpoint
+        assert p["reference"]["night_setpoint"] == ref.night_setpoint
+    assert doc["/zone_01/controller"]["ros__parameters"]["reference"]["day_setpoint"] != \
+        doc["/zone_02/controller"]["ros__parameters"]["reference"]["day_setpoint"]
+    out = tmp_path / "z.yaml"
+    assert main(["4", "--coupled", "--coupling", "0.3", "--out", str(out)]) == 0
+    assert yaml.safe_load(out.read_text())["/zone_03/controller"]["ros__parameters"]["zone"] == 3
+    assert main(["4", "--coupled", "--coupling", "-2", "--out", str(out)]) == 2
+    with pytest.raises(ConfigError, match=r"partition \(5, 6\) names zone 5, which does not exist"):
+        coupled_zones_params(4, partitions="1-2,5-6")
