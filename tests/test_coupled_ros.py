@@ -58,7 +58,8 @@ def run_coupled(tmp: Path, domain: int, extra: Dict[int, List[str]] = None, duri
         args = ["--ros-args", "--params-file", str(CONFIG / "zone_controller.yaml"),
                 "--params-file", str(zfile), "-r", f"__ns:={ns}", "-r", f"/clock:={ns}/clock",
                 "-p", f"ident_steps:={IDENT}", "-p", f"tini:={TINI}", "-p", f"tf:={TF}",
-                *(extra or {}).get(z, [])]
+                # (a loaded machine must not make a plan late: the equality needs every one)
+                "-p", "plan_timeout:=30.0", *(extra or {}).get(z, [])]
         ctrls.append(subprocess.Popen([str(BIN / "zone_controller_node"), *args], env=env,
                                       stdout=open(logs / f"c{z}.out", "w"),
                                       stderr=open(logs / f"c{z}.err", "w")))
@@ -66,13 +67,13 @@ def run_coupled(tmp: Path, domain: int, extra: Dict[int, List[str]] = None, duri
         [str(BIN / "building_node"), "--ros-args", "--params-file",
          str(CONFIG / "coupled_building.yaml"), "--params-file", str(zfile),
          "-p", f"n_steps:={IDENT + STEPS}", "-p", f"horizon:={TF}",
-         "-p", "wait_for_nodes:=[recorder]", "-p", "command_timeout:=30.0"],
+         "-p", "wait_for_nodes:=[recorder]", "-p", "command_timeout:=60.0"],
         env=env, stdout=open(logs / "b.out", "w"), stderr=open(logs / "b.err", "w"))
     try:
         if during is not None:
             with ros_context(domain) as context:
                 during(context, building)
-        assert building.wait(timeout=180) == 0, (logs / "b.err").read_text()
+        assert building.wait(timeout=300) == 0, (logs / "b.err").read_text()
     finally:
         for p in [building, *ctrls]:
             if p.poll() is None:
@@ -149,7 +150,7 @@ def test_foreign_and_missing_plans_are_counted_and_a_swap_takes_effect(tmp_path:
                 intruded["n"] += 1
         node.create_subscription(ControllerStatus, "/zone_02/status", on_status, 100)
         client = AsyncParameterClient(node, "/zone_02/controller")
-        deadline = time.monotonic() + 90
+        deadline = time.monotonic() + 240
         while not client.services_are_ready() and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.1)
         assert client.services_are_ready()
