@@ -174,3 +174,32 @@ def test_coupled_zones_params_give_each_zone_its_seed_set_points_and_the_layout(
     assert main(["4", "--coupled", "--coupling", "-2", "--out", str(out)]) == 2
     with pytest.raises(ConfigError, match=r"partition \(5, 6\) names zone 5, which does not exist"):
         coupled_zones_params(4, partitions="1-2,5-6")
+
+
+def test_a_neighbour_temperature_that_does_not_come_is_substituted_and_counted():
+    cfg = CoupledConfig(zones=2, kappa=0.3)
+    T = CTRL.ident_steps
+    zs = zone_controllers(cfg, CTRL)
+    b = CoupledBuilding(cfg, T + 3, horizon=CTRL.tf)
+    plans = {}
+    for k in range(T + 3):
+        obs = b.observe()
+        lost = k in (5, T + 2)  # zone 2's measurement does not reach zone 1
+        out = []
+        for z in zs:
+            y_nb = obs.y_measured[list(z.neighbours)].copy()
+            if lost and z.zone == 0:
+                y_nb[:] = np.nan
+            out.append(z.step(k, obs.y_measured[z.zone], y_nb, obs.forecast))
+        for s, z in zip(out, zs):
+            if s.y_plan.size:
+                plans[(z.zone, k)] = s.y_plan
+                zs[1 - z.zone].offer_plan(z.zone, k, s.y_plan)
+        if k == 5:  # identification: zone 2's last temperature held in zone 1's data
+            assert zs[0]._Y[5, 1] == zs[0]._Y[4, 1]
+        b.step(np.array([s.u for s in out]))
+    assert zs[0].substituted == 2 and zs[1].substituted == 0
+    # closed loop: zone 2's plan of the step before gave zone 1 its temperature of step T + 2
+    assert zs[0]._hy[-1][1] == plans[(1, T + 1)][0]
+    with pytest.raises(ValueError, match="step 0: no temperature of neighbour zone 2"):
+        zone_controllers(cfg, CTRL)[0].step(0, 20.0, [np.nan], np.zeros((CTRL.tf, 2)))

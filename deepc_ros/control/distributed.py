@@ -148,6 +148,8 @@ class DistributedZoneController:
         self.steps = 0
         self.fallbacks = 0
         self.late = 0  # neighbour plans of the step before that had not come (summed over steps)
+        #: Neighbour temperatures that did not come for their step, substituted (:meth:`step`).
+        self.substituted = 0
         self.model = None
 
     # -- state -------------------------------------------------------------------------------
@@ -251,6 +253,25 @@ class DistributedZoneController:
         return tuple(j for j in self.neighbours
                      if (self.inbox.latest(j) is None or self.inbox.latest(j) < k - 1))
 
+    def _substitute(self, k: int, c: int) -> float:
+        """A neighbour's temperature at step k that did not come: its plan's, else its last.
+
+        The neighbour's latest plan (made at step s < k) predicted y_k as its entry k - s - 1;
+        without a plan covering k, its last measured temperature is held. Counted in
+        :attr:`substituted`.
+        """
+        j = self.neighbours[c]
+        self.substituted += 1
+        got = self.inbox._plans.get(j)
+        if got is not None and 0 <= k - got[0] - 1 < self.cfg.tf:
+            return float(got[1][k - got[0] - 1])
+        if self.model is not None:
+            return float(self._hy[-1][j])
+        if k == 0:
+            raise ValueError(f"step 0: no temperature of neighbour zone {j + 1} to substitute "
+                             "for the one that did not come")
+        return float(self._Y[k - 1, j])
+
     # -- the step ----------------------------------------------------------------------------
     def step(self, k: int, y: float, y_neighbours: np.ndarray, forecast: np.ndarray) -> ZoneStep:
         """One step: record (identification) or solve (control); the zone's command for step k.
@@ -262,7 +283,9 @@ class DistributedZoneController:
         y : float
             The zone's measured temperature at step k [degC].
         y_neighbours : numpy.ndarray
-            The neighbours' measured temperatures at step k, in the order of ``neighbours``.
+            The neighbours' measured temperatures at step k, in the order of ``neighbours``;
+            NaN for one that did not come: the neighbour's plan for step k is used, or its last
+            temperature (counted in :attr:`substituted`).
         forecast : numpy.ndarray
             Ambient [degC] and solar [W/m2] for steps k..k+Tf-1, shape (Tf, 2); its first row
             is the measured weather of step k.
@@ -281,12 +304,15 @@ class DistributedZoneController:
         T, t, tf = cfg.ident_steps, self._tini, cfg.tf
         if k != self.last_k + 1:
             raise ValueError(f"step {k}: expected step {self.last_k + 1} (steps in order)")
-        yn = np.asarray(y_neighbours, dtype=float).ravel()
+        yn = np.array(y_neighbours, dtype=float).ravel()
         fc = np.asarray(forecast, dtype=float)
         if yn.shape != (len(self.neighbours),) or fc.shape != (tf, 2) or not (
-                np.isfinite(y) and np.all(np.isfinite(yn)) and np.all(np.isfinite(fc))):
+                np.isfinite(y) and not np.any(np.isinf(yn)) and np.all(np.isfinite(fc))):
             raise ValueError(f"step {k}: expected finite temperatures of the zone and its "
-                             f"{len(self.neighbours)} neighbours and a ({tf}, 2) forecast")
+                             f"{len(self.neighbours)} neighbours (NaN: not received) and a "
+                             f"({tf}, 2) forecast")
+        for c in np.flatnonzero(np.isnan(yn)):
+            yn[c] = self._substitute(k, c)
         row = np.zeros(self.n)
         row[self._cols] = np.concatenate([[float(y)], yn])
         ref = float(setpoint(k, cfg.reference))

@@ -37,10 +37,12 @@ building for the command. Every message is stamped k * 600 s, ``frame_id`` the z
 
 A step k runs once the zone's measurement and forecast and every neighbour's measurement of k
 have come, and every neighbour's plan of step k-1 (one exchange per step: that plan, shifted,
-is the forecast of the neighbour's temperature), or ``plan_timeout`` s after the rest if a plan
-is missing: the step then runs with the neighbour's older plan shifted further (or its measured
-temperature held, if none came yet), and the missing plan is counted ``late``. A late,
-lost or bad plan never stalls the loop.
+is the forecast of the neighbour's temperature), or ``plan_timeout`` s after the zone's own
+samples if a plan or a neighbour's measurement is missing: the step then runs with the
+neighbour's older plan shifted further (or its measured temperature held, if none came yet),
+the missing plan counted ``late``, and a missing neighbour measurement substituted by that
+neighbour's plan for step k (or its last temperature; counted ``substituted``; step 0 waits for
+it). A late, lost or bad plan or neighbour measurement never stalls the loop.
 
 Source check (the single-zone controller's ``plant_name`` rule, by each publisher's endpoint
 id, looked up in the graph once per publisher): measurements and forecasts are used only from
@@ -52,7 +54,8 @@ Nothing that does not come from a zone's own neighbour changes its commands.
 
 Counts: the status message (``foreign``: messages and plans of other nodes; ``bad_messages``:
 those and the plans ignored for length, non-finite values or age; ``timed_out``: steps run at
-``plan_timeout`` without a neighbour's plan of the step before; ``fallbacks``), the exit
+``plan_timeout`` without a neighbour's plan of the step before or its measurement;
+``substituted_temperatures``: neighbour measurements substituted; ``fallbacks``), the exit
 summary (each reason apart) and ``/diagnostics`` (WARN when one grows).
 
 Parameters: :class:`deepc_ros.node_params.ZoneControllerNodeParams`
@@ -314,19 +317,22 @@ class ZoneControllerNode(Node):
     def _try_run(self, deadline: bool = False) -> None:
         k = self.core.last_k + 1
         slot = self._pending.get(k)
-        if slot is None or slot.y is None or slot.forecast is None \
-                or len(slot.neighbours) < len(self.neighbours):
+        if slot is None or slot.y is None or slot.forecast is None:
             return
-        if self.core.waiting_for(k) and not deadline:
-            if slot.complete_at is None:
+        missing = len(slot.neighbours) < len(self.neighbours)
+        if (missing or self.core.waiting_for(k)) and not deadline:
+            if slot.complete_at is None:  # the deadline counts from the zone's own samples
                 slot.complete_at = time.monotonic()
                 self._deadline.reset()
             return
+        if missing and k == 0:
+            return  # nothing to substitute a neighbour's first temperature with: it waits
         self._deadline.cancel()
-        if self.core.waiting_for(k):
+        if missing or self.core.waiting_for(k):
             self.timed_out += 1
         del self._pending[k]
-        y_nb = np.array([slot.neighbours[j] for j in self.neighbours])
+        # (NaN: a neighbour's temperature that did not come; the core substitutes it)
+        y_nb = np.array([slot.neighbours.get(j, np.nan) for j in self.neighbours])
         try:
             s = self.core.step(k, slot.y, y_nb, slot.forecast)
         except (ValueError, ConfigError, np.linalg.LinAlgError) as exc:
@@ -386,6 +392,7 @@ class ZoneControllerNode(Node):
         st.bad_messages = counts["bad_messages"]
         st.out_of_order = int(self.out_of_order)
         st.timed_out = int(self.timed_out)
+        st.substituted_temperatures = int(self.core.substituted)
         self._pub_status.publish(st)
 
     def counts(self) -> Dict[str, int]:
@@ -398,6 +405,7 @@ class ZoneControllerNode(Node):
                                     + rejected["non_finite"] + rejected["old"]),
                 "out_of_order": int(self.out_of_order), "timed_out": int(self.timed_out),
                 "plans_late": int(self.core.late),
+                "substituted_temperatures": int(self.core.substituted),
                 **{f"plans_{r}": int(n) for r, n in rejected.items()},
                 "foreign_samples": int(self.foreign_samples),
                 "bad_samples": int(self.bad_samples)}
@@ -437,7 +445,8 @@ class ZoneControllerNode(Node):
                 f"{n['plans_late']} (steps run at plan_timeout {n['timed_out']}), plans rejected "
                 f"{sum(rejected.values())} ("
                 + ", ".join(f"{r} {v}" for r, v in rejected.items())
-                + f"), stale plan views {self.core.inbox.stale}, foreign samples "
+                + f"), stale plan views {self.core.inbox.stale}, neighbour temperatures "
+                f"substituted {n['substituted_temperatures']}, foreign samples "
                 f"{n['foreign_samples']}, bad samples {n['bad_samples']}, out of order "
                 f"{n['out_of_order']}")
 
