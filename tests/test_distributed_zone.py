@@ -36,13 +36,15 @@ def zone_controllers(cfg: CoupledConfig, ctrl: ControllerConfig):
             for i in range(cfg.zones)]
 
 
-def run_zones(cfg, ctrl, steps, drop=None, tamper=None, swap=None, eager=False):
+def run_zones(cfg, ctrl, steps, drop=None, tamper=None, swap=None, eager=False, lose=None):
     """The zone controllers on the coupled building, each step's plans passed to neighbours.
 
     ``drop(k, sender, receiver)`` True: that plan is not delivered; ``tamper(k)`` may return
     extra (receiver, sender, step, plan) offers after the step's own; ``swap`` = (k, zone,
     method). ``eager``: each zone's plan reaches its neighbours as soon as it is made, before
-    the zones after it in the loop have run the step (a neighbour a step ahead).
+    the zones after it in the loop have run the step (a neighbour a step ahead). ``lose(k,
+    sender, receiver)`` True: the sender zone's measurement of step k does not reach the
+    receiver zone's controller (NaN).
     """
     T = ctrl.ident_steps
     b = CoupledBuilding(cfg, T + steps, horizon=ctrl.tf)
@@ -61,8 +63,10 @@ def run_zones(cfg, ctrl, steps, drop=None, tamper=None, swap=None, eager=False):
                 if drop is None or not drop(k, z.zone, j):
                     zs[j].offer_plan(z.zone, k, s.y_plan)
         for z in zs:
-            out.append(z.step(k, obs.y_measured[z.zone], obs.y_measured[list(z.neighbours)],
-                              obs.forecast))
+            y_nb = obs.y_measured[list(z.neighbours)].copy()
+            if lose is not None:
+                y_nb[[lose(k, j, z.zone) for j in z.neighbours]] = np.nan
+            out.append(z.step(k, obs.y_measured[z.zone], y_nb, obs.forecast))
             if eager:
                 send(out[-1], z)
         if not eager:
@@ -201,5 +205,7 @@ def test_a_neighbour_temperature_that_does_not_come_is_substituted_and_counted()
     assert zs[0].substituted == 2 and zs[1].substituted == 0
     # closed loop: zone 2's plan of the step before gave zone 1 its temperature of step T + 2
     assert zs[0]._hy[-1][1] == plans[(1, T + 1)][0]
-    with pytest.raises(ValueError, match="step 0: no temperature of neighbour zone 2"):
-        zone_controllers(cfg, CTRL)[0].step(0, 20.0, [np.nan], np.zeros((CTRL.tf, 2)))
+    # step 0, before any temperature of the neighbour: the zone's own is held for it
+    z0 = zone_controllers(cfg, CTRL)[0]
+    z0.step(0, 20.5, [np.nan], np.zeros((CTRL.tf, 2)))
+    assert z0._Y[0, 1] == 20.5 and z0.substituted == 1

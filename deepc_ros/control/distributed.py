@@ -253,12 +253,12 @@ class DistributedZoneController:
         return tuple(j for j in self.neighbours
                      if (self.inbox.latest(j) is None or self.inbox.latest(j) < k - 1))
 
-    def _substitute(self, k: int, c: int) -> float:
+    def _substitute(self, k: int, c: int, own: float) -> float:
         """A neighbour's temperature at step k that did not come: its plan's, else its last.
 
         The neighbour's latest plan (made at step s < k) predicted y_k as its entry k - s - 1;
-        without a plan covering k, its last measured temperature is held. Counted in
-        :attr:`substituted`.
+        without a plan covering k, its last temperature is held (at step 0, with none yet, the
+        zone's own). Counted in :attr:`substituted`.
         """
         j = self.neighbours[c]
         self.substituted += 1
@@ -267,10 +267,7 @@ class DistributedZoneController:
             return float(got[1][k - got[0] - 1])
         if self.model is not None:
             return float(self._hy[-1][j])
-        if k == 0:
-            raise ValueError(f"step 0: no temperature of neighbour zone {j + 1} to substitute "
-                             "for the one that did not come")
-        return float(self._Y[k - 1, j])
+        return float(self._Y[k - 1, j]) if k > 0 else own
 
     # -- the step ----------------------------------------------------------------------------
     def step(self, k: int, y: float, y_neighbours: np.ndarray, forecast: np.ndarray) -> ZoneStep:
@@ -285,7 +282,7 @@ class DistributedZoneController:
         y_neighbours : numpy.ndarray
             The neighbours' measured temperatures at step k, in the order of ``neighbours``;
             NaN for one that did not come: the neighbour's plan for step k is used, or its last
-            temperature (counted in :attr:`substituted`).
+            temperature, or at step 0 the zone's own (counted in :attr:`substituted`).
         forecast : numpy.ndarray
             Ambient [degC] and solar [W/m2] for steps k..k+Tf-1, shape (Tf, 2); its first row
             is the measured weather of step k.
@@ -312,7 +309,7 @@ class DistributedZoneController:
                              f"{len(self.neighbours)} neighbours (NaN: not received) and a "
                              f"({tf}, 2) forecast")
         for c in np.flatnonzero(np.isnan(yn)):
-            yn[c] = self._substitute(k, c)
+            yn[c] = self._substitute(k, c, float(y))
         row = np.zeros(self.n)
         row[self._cols] = np.concatenate([[float(y)], yn])
         ref = float(setpoint(k, cfg.reference))

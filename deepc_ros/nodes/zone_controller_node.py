@@ -41,8 +41,8 @@ is the forecast of the neighbour's temperature), or ``plan_timeout`` s after the
 samples if a plan or a neighbour's measurement is missing: the step then runs with the
 neighbour's older plan shifted further (or its measured temperature held, if none came yet),
 the missing plan counted ``late``, and a missing neighbour measurement substituted by that
-neighbour's plan for step k (or its last temperature; counted ``substituted``; step 0 waits for
-it). A late, lost or bad plan or neighbour measurement never stalls the loop.
+neighbour's plan for step k (or its last temperature, at step 0 the zone's own; counted
+``substituted``). A late, lost or bad plan or neighbour measurement never stalls the loop.
 
 Source check (the single-zone controller's ``plant_name`` rule, by each publisher's endpoint
 id, looked up in the graph once per publisher): measurements and forecasts are used only from
@@ -325,8 +325,6 @@ class ZoneControllerNode(Node):
                 slot.complete_at = time.monotonic()
                 self._deadline.reset()
             return
-        if missing and k == 0:
-            return  # nothing to substitute a neighbour's first temperature with: it waits
         self._deadline.cancel()
         if missing or self.core.waiting_for(k):
             self.timed_out += 1
