@@ -241,16 +241,8 @@ class BuildingNode(Node):
             z.msg_clock.clock.sec, z.msg_clock.clock.nanosec = sec, nanosec
             z.pub_clock.publish(z.msg_clock)
         for z in self.zones:
-            d = z.msg_dist
-            d.header.stamp.sec, d.header.stamp.nanosec = sec, nanosec
-            d.step = int(obs.k)
-            d.ambient_degc, d.solar_w_m2 = float(obs.w_measured[0]), float(obs.w_measured[1])
-            z.pub_dist.publish(d)
-            f = z.msg_forecast
-            f.header.stamp.sec, f.header.stamp.nanosec = sec, nanosec
-            f.first_step = int(obs.k)
-            f.ambient_degc, f.solar_w_m2 = obs.forecast[:, 0], obs.forecast[:, 1]
-            z.pub_forecast.publish(f)
+            c.publish_weather(obs, (sec, nanosec), z.msg_dist, z.pub_dist, z.msg_forecast,
+                              z.pub_forecast)
             t = z.msg_true
             t.header.stamp.sec, t.header.stamp.nanosec = sec, nanosec
             t.temperature = float(obs.y_true[z.index])

@@ -307,16 +307,8 @@ class PlantNode(Node):
         sec, nanosec = wire.step_stamp(obs.k)
         self._msg_clock.clock.sec, self._msg_clock.clock.nanosec = sec, nanosec
         self._pub_clock.publish(self._msg_clock)
-        dist = self._msg_dist
-        dist.header.stamp.sec, dist.header.stamp.nanosec = sec, nanosec
-        dist.step = int(obs.k)
-        dist.ambient_degc, dist.solar_w_m2 = float(obs.w_measured[0]), float(obs.w_measured[1])
-        self._pub_dist.publish(dist)
-        fc = self._msg_forecast
-        fc.header.stamp.sec, fc.header.stamp.nanosec = sec, nanosec
-        fc.first_step = int(obs.k)
-        fc.ambient_degc, fc.solar_w_m2 = obs.forecast[:, 0], obs.forecast[:, 1]
-        self._pub_forecast.publish(fc)
+        c.publish_weather(obs, (sec, nanosec), self._msg_dist, self._pub_dist, self._msg_forecast,
+                          self._pub_forecast)
         for msg, value, pub in ((self._msg_true, obs.y_true, self._pub_true),
                                 (self._msg_meas, obs.y_measured, self._pub_meas)):
             msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec

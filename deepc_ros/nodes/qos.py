@@ -17,7 +17,7 @@ from deepc_ros.ros import wire
 if TYPE_CHECKING:
     import numpy as np
 
-__all__ = ["loop_qos", "set_stamp", "read_forecast"]
+__all__ = ["loop_qos", "set_stamp", "read_forecast", "publish_weather"]
 
 
 def loop_qos(depth: int) -> QoSProfile:
@@ -45,3 +45,28 @@ def read_forecast(msg: Any, rows: int
     from deepc_ros.control.faults import forecast_of_message
 
     return forecast_of_message(msg, rows)
+
+
+def publish_weather(obs: Any, stamp: Tuple[int, int], dist: Any, dist_pub: Any, forecast: Any,
+                    forecast_pub: Any) -> None:
+    """Publish a plant step's measured disturbance and forecast (the messages are reused).
+
+    Parameters
+    ----------
+    obs : object
+        What the plant shows at its step (``k``, ``w_measured``, ``forecast``).
+    stamp : tuple of int
+        The step's stamp (sec, nanosec).
+    dist, forecast : object
+        The ``Disturbance`` and ``Forecast`` messages to fill.
+    dist_pub, forecast_pub : object
+        Their publishers.
+    """
+    dist.header.stamp.sec, dist.header.stamp.nanosec = stamp
+    dist.step = int(obs.k)
+    dist.ambient_degc, dist.solar_w_m2 = float(obs.w_measured[0]), float(obs.w_measured[1])
+    dist_pub.publish(dist)
+    forecast.header.stamp.sec, forecast.header.stamp.nanosec = stamp
+    forecast.first_step = int(obs.k)
+    forecast.ambient_degc, forecast.solar_w_m2 = obs.forecast[:, 0], obs.forecast[:, 1]
+    forecast_pub.publish(forecast)

@@ -199,16 +199,10 @@ def write_zones_params(path: Union[str, Path], specs: Sequence[ZoneSpec]) -> Pat
     Path
         The path written.
     """
-    from deepc_ros.ros.params import ROS_PARAMETERS, params_file_text
-
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    header = ("# Per-zone parameters written by `deepc-ros zones` (deepc_ros/ros/zones.py): seeds\n"
-              "# and methods of each zone; given to every node after config/plant.yaml or\n"
-              "# config/controller.yaml.\n")
-    sections = {key: doc[ROS_PARAMETERS] for key, doc in zones_params(specs).items()}
-    path.write_text(params_file_text(sections, header))
-    return path
+    return _write(path, zones_params(specs),
+                  "# Per-zone parameters written by `deepc-ros zones` (deepc_ros/ros/zones.py): "
+                  "seeds\n# and methods of each zone; given to every node after config/plant.yaml "
+                  "or\n# config/controller.yaml.\n")
 
 
 def coupled_zones_params(zones: int, *, topology: str = "chain", partitions: str = "",
@@ -284,17 +278,22 @@ def write_coupled_zones_params(path: Union[str, Path], zones: int, **kwargs: Any
     Path
         The path written.
     """
+    return _write(path, coupled_zones_params(zones, **kwargs),
+                  "# Per-zone parameters of a coupled building written by `deepc-ros zones "
+                  "--coupled`\n# (deepc_ros/ros/zones.py): the layout for the building and every "
+                  "zone's\n# controller, each controller's zone, excitation seed and set-point "
+                  "schedule;\n# given after config/coupled_building.yaml or "
+                  "config/zone_controller.yaml.\n")
+
+
+def _write(path: Union[str, Path], docs: Dict[str, Any], header: str) -> Path:
+    """Write node sections (``{key: {ros__parameters: ...}}``) as a params file; its path."""
     from deepc_ros.ros.params import ROS_PARAMETERS, params_file_text
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    header = ("# Per-zone parameters of a coupled building written by `deepc-ros zones --coupled`\n"
-              "# (deepc_ros/ros/zones.py): the layout for the building and every zone's\n"
-              "# controller, each controller's zone, excitation seed and set-point schedule;\n"
-              "# given after config/coupled_building.yaml or config/zone_controller.yaml.\n")
-    sections = {key: doc[ROS_PARAMETERS]
-                for key, doc in coupled_zones_params(zones, **kwargs).items()}
-    path.write_text(params_file_text(sections, header))
+    path.write_text(params_file_text({key: doc[ROS_PARAMETERS] for key, doc in docs.items()},
+                                     header))
     return path
 
 
