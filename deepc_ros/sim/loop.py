@@ -16,6 +16,7 @@ from deepc_ros.config import PlantConfig
 from deepc_ros.control.controller import ClosedLoopController, StepStatus
 from deepc_ros.control.settings import ControllerConfig
 from deepc_ros.sim.building import BuildingPlant
+from deepc_ros.sim.oracle import ZoneOracle
 
 __all__ = [
     "Trajectory", "run_closed_loop",
@@ -75,13 +76,15 @@ def run_closed_loop(plant_cfg: PlantConfig, ctrl_cfg: ControllerConfig, control_
                     on_step: Callable[[int, StepStatus], None] | None = None,
                     schedule: Callable[[int], str | None] | None = None,
                     plant_factory: Callable[..., BuildingPlant] | None = None,
-                    ) -> tuple[Trajectory, ClosedLoopController]:
+                    oracle: bool = False) -> tuple[Trajectory, ClosedLoopController]:
     """Identification plus ``control_steps`` closed-loop steps; ``schedule(k)`` may switch method.
 
     A ``controller`` built from recorded identification data (``ident=``) skips the experiment: its
     Tini warm-up steps come first instead. ``plant_factory(plant_cfg, n, horizon=tf)`` builds a
     variant plant (a BuildingPlant subclass: changed gains, imperfect forecasts: the Monte-Carlo
-    study).
+    study). With ``oracle`` the closed-loop steps are the true-model MPC's
+    (:class:`deepc_ros.sim.oracle.ZoneOracle`: the plant's state and disturbances) after the same
+    identification experiment (or warm-up), so its start is the methods' start.
 
     Parameters
     ----------
@@ -99,12 +102,22 @@ def run_closed_loop(plant_cfg: PlantConfig, ctrl_cfg: ControllerConfig, control_
         ``schedule(k)`` returns the method to switch to at step k, or None to keep it.
     plant_factory : callable or None, optional
         Builds the plant; None uses :class:`BuildingPlant`.
+    oracle : bool, optional
+        Control with the oracle instead of ``ctrl_cfg.method`` (``schedule`` is then refused).
 
     Returns
     -------
     tuple
         (Trajectory, ClosedLoopController): the log of every step and the controller.
+
+    Raises
+    ------
+    ValueError
+        If ``oracle`` is combined with a ``schedule`` (the oracle has no method to switch).
     """
+    if oracle and schedule is not None:
+        raise ValueError("oracle=True with a method schedule: the oracle is one controller, "
+                         "expected schedule=None")
     ctrl = controller or ClosedLoopController(ctrl_cfg)
     if ctrl.model is None:
         lead = ctrl_cfg.ident_steps
@@ -112,6 +125,9 @@ def run_closed_loop(plant_cfg: PlantConfig, ctrl_cfg: ControllerConfig, control_
         lead = ctrl_cfg.tini if ctrl.phase == "warmup" else 0
     n = lead + control_steps
     plant = (plant_factory or BuildingPlant)(plant_cfg, n, horizon=ctrl_cfg.tf)
+    zone_oracle = None
+    if oracle:
+        zone_oracle = ZoneOracle(ctrl_cfg, plant_cfg.size)
     rows: list[StepStatus] = []
     y_true = np.empty(n)
     y_meas = np.empty(n)
@@ -121,12 +137,17 @@ def run_closed_loop(plant_cfg: PlantConfig, ctrl_cfg: ControllerConfig, control_
             m = schedule(k)
             if m is not None and m != ctrl.method:
                 ctrl.set_method(m)
-        u = ctrl.step(k, obs.y_measured, obs.forecast)
+        if zone_oracle is not None and k >= lead:
+            status = zone_oracle.step_plant(plant)
+            u = status.u
+        else:
+            u = ctrl.step(k, obs.y_measured, obs.forecast)
+            status = ctrl.last
         plant.step(u)
         y_true[k], y_meas[k] = obs.y_true, obs.y_measured
-        rows.append(ctrl.last)
+        rows.append(status)
         if on_step is not None:
-            on_step(k, ctrl.last)
+            on_step(k, status)
     traj = Trajectory(
         k=np.arange(n), y_true=y_true, y_measured=y_meas,
         u=np.array([s.u for s in rows]), reference=np.array([s.reference for s in rows]),
