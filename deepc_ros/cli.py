@@ -82,7 +82,7 @@ def check_writable_folder(folder: Path) -> None:
 def _study(args: argparse.Namespace) -> int:
     from deepc_ros.studies.study import run_study, table
     cfg = load_study_config(args.config, days=args.days, seed=args.seed, methods=args.methods,
-                            scenarios=args.scenarios)
+                            scenarios=args.scenarios, oracle=args.oracle or None)
     ctrl = cfg.controller
     if args.formulation:
         ctrl = replace(ctrl, formulation=args.formulation)
@@ -185,6 +185,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "methods` lists them)")
     s.add_argument("--scenarios", type=_csv(SCENARIOS), default=None,
                    help="comma-separated subset of with_gains,without_gains")
+    s.add_argument("--oracle", action="store_true",
+                   help="also run the oracle (MPC with the plant's true model, state and "
+                        "disturbances), the lower bound, in the study and the season")
     s.add_argument("--formulation", choices=FORMULATIONS, default=None,
                    help="condensed (default, fast) or lifted (g as decision variable, the "
                         "paper's form)")

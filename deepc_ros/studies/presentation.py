@@ -22,11 +22,13 @@ __all__ = ["LABELS", "COLORS", "PAPER_KPI", "label", "color", "labels", "colors"
 LABELS: Dict[str, str] = {
     "arx": "ARX-MPC", "op": "OP DeePC", "bl": "BL DeePC", "iv": "IV DeePC",
     "reg": "regularized DeePC", "spc": "SPC", "gddpc": "gamma-DDPC",
+    "oracle": "oracle (true model, lower bound)",
 }
 #: Matplotlib colour per method.
 COLORS: Dict[str, str] = {
     "arx": "k", "op": "tab:blue", "bl": "tab:red", "iv": "tab:green",
     "reg": "tab:orange", "spc": "tab:brown", "gddpc": "tab:cyan",
+    "oracle": "tab:gray",
 }
 #: The paper's (RMSE, smoothness) per scenario (Tab. kpi, kpi_noin), for the study report.
 PAPER_KPI: Dict[str, Mapping[str, Tuple[float, float]]] = {

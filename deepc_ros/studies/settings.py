@@ -39,6 +39,9 @@ class StudyConfig:
         The plant.
     controller : ControllerConfig
         The controller (its method is replaced by each of ``methods``).
+    oracle : bool
+        Also run the oracle per scenario (:mod:`deepc_ros.sim.oracle`: the true model, state and
+        disturbances), the lower bound the reports show beside the methods.
 
     Raises
     ------
@@ -54,6 +57,7 @@ class StudyConfig:
     settle_hours: float = 3.0
     plant: PlantConfig = field(default_factory=PlantConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
+    oracle: bool = False
 
     def __post_init__(self) -> None:
         if self.days <= 0:
@@ -61,7 +65,12 @@ class StudyConfig:
         if self.settle_hours < 0 or self.settle_hours >= self.days * 24:
             raise ConfigError(f"settle_hours={self.settle_hours}: expected in [0, "
                               f"{self.days * 24}) h")
+        if not isinstance(self.oracle, bool):
+            raise ConfigError(f"oracle={self.oracle!r}: expected true or false")
         for m in self.methods:
+            if m == "oracle":
+                raise ConfigError("methods: 'oracle' is not a data-driven method of the method "
+                                  "table: expected oracle: true (deepc-ros study --oracle)")
             check_method(m)
         for s in self.scenarios:
             check_scenario(s)

@@ -23,6 +23,7 @@ from deepc_ros.control.identification import IdentificationData
 from deepc_ros.jsonio import write_json
 from deepc_ros.metrics import COMFORT_BAND_K, FIELD_KPI_KEYS, settle_steps, summarize
 from deepc_ros.sim.loop import Trajectory, run_closed_loop
+from deepc_ros.sim.oracle import ORACLE
 from deepc_ros.studies import presentation
 from deepc_ros.studies.markdown import heading, image, join, md_table, paragraph
 from deepc_ros.studies.settings import StudyConfig
@@ -40,6 +41,11 @@ OP_IV_REL = 0.01  # OP and IV RMSE within 1 %
 TABLE_HEADER = ("Controller", "RMSE [K]", "paper", "Smoothness", "paper", "solve median [ms]",
                 "p95 [ms]",
                 "fallbacks")
+ORACLE_NOTE = ("The oracle is MPC with the plant's true model, its true state and perfect "
+               "forecasts of every disturbance, internal gains included (deepc_ros/sim/oracle.py), "
+               "with the methods' cost, horizon and input bounds: the lower bound of any "
+               "controller with this heater. Discomfort it leaves is not controllable (mostly "
+               "overheating a heater cannot remove).")
 SCENARIO_TITLES = {"with_gains": "With internal gains", "without_gains": "Without internal gains"}
 
 
@@ -84,7 +90,8 @@ def run_one(cfg: StudyConfig, scenario: str, method: str,
     scenario : str
         ``with_gains`` or ``without_gains``.
     method : str
-        A registered method (the method table).
+        A registered method (the method table), or ``"oracle"``: the same identification (or
+        warm-up), then the true-model MPC (:mod:`deepc_ros.sim.oracle`).
     ident : IdentificationData or None
         Identification data to start from; None runs the identification experiment first.
 
@@ -96,9 +103,12 @@ def run_one(cfg: StudyConfig, scenario: str, method: str,
         ``iterations_median`` and, for ARX, ``arx_poles_abs_max``.
     """
     plant_cfg = replace(cfg.plant, scenario=scenario, seed=cfg.seed)
-    ctrl_cfg = replace(cfg.controller, method=method, noise_variance=plant_cfg.noise_variance)
+    oracle = method == ORACLE
+    ctrl_cfg = replace(cfg.controller, method=cfg.controller.method if oracle else method,
+                       noise_variance=plant_cfg.noise_variance)
     controller = None if ident is None else ClosedLoopController(ctrl_cfg, ident=ident)
-    traj, ctrl = run_closed_loop(plant_cfg, ctrl_cfg, cfg.control_steps, controller=controller)
+    traj, ctrl = run_closed_loop(plant_cfg, ctrl_cfg, cfg.control_steps, controller=controller,
+                                 oracle=oracle)
     mask = traj.control_mask()
     k = summarize(traj.y_true[mask], traj.y_measured[mask], traj.u[mask], traj.reference[mask],
                   traj.solve_ms[mask], traj.fallback[mask], settle_steps(cfg.settle_hours),
@@ -107,7 +117,7 @@ def run_one(cfg: StudyConfig, scenario: str, method: str,
     k["u_min"] = float(traj.u[mask].min())
     k["u_max"] = float(traj.u[mask].max())
     k["iterations_median"] = float(np.median(traj.iterations[mask]))
-    if method == "arx" and ctrl.model is not None:
+    if method == "arx" and ctrl.model is not None and not oracle:
         k["arx_poles_abs_max"] = float(np.max(np.abs(ctrl.model.arx_model.poles())))
     return traj, k
 
@@ -181,7 +191,7 @@ def table(kpi_sc: dict[str, dict], scenario: str) -> str:
     Parameters
     ----------
     kpi_sc : dict of str to dict
-        Method -> KPIs of one scenario.
+        Method (or ``"oracle"``) -> KPIs of one scenario.
     scenario : str
         The scenario, which selects the paper's values.
 
@@ -192,12 +202,17 @@ def table(kpi_sc: dict[str, dict], scenario: str) -> str:
     """
     rows = []
     for m, k in kpi_sc.items():
-        entry = method_table.get(m)
-        pr, ps = presentation.paper_kpi(entry.name, scenario)
-        rows.append([presentation.label(entry.name), f"{k['rmse']:.4f}", f"{pr:.4f}",
-                     f"{k['smoothness']:.4f}", f"{ps:.4f}",
+        name = m if m == ORACLE else method_table.get(m).name
+        pr, ps = presentation.paper_kpi(name, scenario)
+        rows.append([presentation.label(name), f"{k['rmse']:.4f}", _paper(pr),
+                     f"{k['smoothness']:.4f}", _paper(ps),
                      f"{k['solve_ms_median']:.3f}", f"{k['solve_ms_p95']:.3f}", k["fallbacks"]])
     return "\n".join(md_table(TABLE_HEADER, rows))
+
+
+def _paper(value: float) -> str:
+    """A value of the paper's tables, "-" where it prints none (the oracle, added methods)."""
+    return "-" if np.isnan(value) else f"{value:.4f}"
 
 
 FIELD_HEADER = ("Controller", "discomfort [K h]", "energy [kWh]", "peak [W]", "saturated [h]",
@@ -211,7 +226,8 @@ def field_table(kpi_sc: dict[str, dict]) -> str:
     Parameters
     ----------
     kpi_sc : dict of str to dict
-        Method -> KPIs of one scenario (with the keys of deepc_ros.metrics.FIELD_KPI_KEYS).
+        Method (or ``"oracle"``) -> KPIs of one scenario (with the keys of
+        deepc_ros.metrics.FIELD_KPI_KEYS).
 
     Returns
     -------
@@ -236,7 +252,7 @@ class StudyRun:
     scenario : str
         ``with_gains`` or ``without_gains``.
     method : str
-        A registered method.
+        A registered method, or ``"oracle"``.
     ident : IdentificationData or None
         Identification data for the run (see :func:`run_one`).
     """
@@ -304,20 +320,28 @@ def run_study(cfg: StudyConfig, out: Path | None = None, progress: bool = True,
     -------
     dict
         ``scenarios`` (scenario -> method -> KPIs), ``findings`` (:func:`findings`),
-        ``config`` (the settings as a dict) and ``wall_s``: what kpi.json holds.
+        ``config`` (the settings as a dict) and ``wall_s``: what kpi.json holds; with
+        ``cfg.oracle`` also ``oracle`` (scenario -> the oracle's KPIs).
     """
     from deepc_ros.studies import runner
 
     t_start = time.perf_counter()
-    runs = [StudyRun(cfg, sc, m, ident) for sc in cfg.scenarios for m in cfg.methods]
+    runs = [StudyRun(cfg, sc, m, ident) for sc in cfg.scenarios
+            for m in cfg.methods + ((ORACLE,) if cfg.oracle else ())]
     done = runner.run(runs, run_study_one, executor or runner.InProcess(), progress=progress,
                       line=_run_line, label="study")
     kpi: dict[str, dict[str, dict]] = {sc: {} for sc in cfg.scenarios}
     trajs: dict[str, dict[str, Trajectory]] = {sc: {} for sc in cfg.scenarios}
+    oracle: dict[str, dict] = {}
     for run, (traj, k, _) in zip(runs, done):
+        if run.method == ORACLE:  # the lower bound: beside the methods, not one of them
+            oracle[run.scenario] = k
+            continue
         kpi[run.scenario][run.method], trajs[run.scenario][run.method] = k, traj
     result = {"scenarios": kpi, "findings": findings(kpi), "config": to_dict(cfg),
               "wall_s": time.perf_counter() - t_start}
+    if cfg.oracle:
+        result["oracle"] = oracle
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
@@ -345,7 +369,8 @@ def report(result: dict, figures: dict[str, str]) -> str:
         Markdown: the KPI tables, the steady-state offsets, the findings and the figures.
     """
     return join(_header(result["config"]),
-                *(_scenario_section(sc, kp) for sc, kp in result["scenarios"].items()),
+                *(_scenario_section(sc, kp, result.get("oracle", {}).get(sc))
+                  for sc, kp in result["scenarios"].items()),
                 _findings_section(result["findings"]),
                 *(heading(name, 3) + image(name, path) for name, path in figures.items()))
 
@@ -355,7 +380,8 @@ def _header(cfg: dict[str, Any]) -> list[str]:
     c = cfg["controller"]
     return ["# deepc_ros study report", ""] + paragraph(
         f"Generated by `deepc-ros study --days {cfg['days']:g} --seed {cfg['seed']} "
-        f"--formulation {c['formulation']}`; {c['ident_steps']} identification samples, Tini = "
+        f"--formulation {c['formulation']}{' --oracle' if cfg.get('oracle') else ''}`; "
+        f"{c['ident_steps']} identification samples, Tini = "
         f"{c['tini']}, Tf = {c['tf']}, first {cfg['settle_hours']:g} h of control excluded. "
         "Paper values from Koch and Jones, Tab. kpi and kpi_noin."
         + _weather_note(cfg["plant"]))
@@ -369,8 +395,10 @@ def _weather_note(plant: dict[str, Any]) -> str:
     return ""
 
 
-def _scenario_section(sc: str, kp: dict[str, dict]) -> list[str]:
+def _scenario_section(sc: str, kp: dict[str, dict], oracle: dict | None = None) -> list[str]:
     """One scenario: its KPI table beside the paper's and the steady-state offsets."""
+    if oracle is not None:
+        kp = {**kp, ORACLE: oracle}
     offs = ", ".join(f"{presentation.label(m)} {k['steady_offset']:+.3f} K" for m,
                      k in kp.items())
     head = (heading(SCENARIO_TITLES.get(sc, sc)) + paragraph(table(kp, sc))
@@ -382,7 +410,8 @@ def _scenario_section(sc: str, kp: dict[str, dict]) -> list[str]:
             + paragraph("The field's KPIs (deepc_ros.metrics): discomfort is BOPTEST's tdis_tot, "
                         f"K h outside the reference +- {COMFORT_BAND_K:g} K; heating energy and "
                         "peak power of the input; hours with the input at a bound; time ratio is "
-                        "BOPTEST's time_rat (mean QP solve time / step length)."))
+                        "BOPTEST's time_rat (mean QP solve time / step length).")
+            + (paragraph(ORACLE_NOTE) if oracle is not None else []))
 
 
 def _findings_section(found: list[dict[str, Any]]) -> list[str]:
