@@ -40,23 +40,23 @@ def direct_first_input(x0, w_f, r, tf, u_min, u_max, size=1.0):
     return float(sol.x[0])
 
 
-@pytest.mark.parametrize("scenario,k,size", [("with_gains", 40, 1.0), ("with_gains", 130, 2.0),
-                                             ("without_gains", 300, 1.0)])
-def test_first_input_equals_the_direct_qp(scenario, k, size):
+@pytest.mark.parametrize("scenario,k,size,interior", [
+    ("with_gains", 79, 1.0, True), ("with_gains", 264, 2.0, True),
+    ("without_gains", 227, 1.0, True), ("with_gains", 42, 1.0, False)])
+def test_first_input_equals_the_direct_qp(scenario, k, size, interior):
     ctrl = ControllerConfig(osqp=TIGHT)
     plant = BuildingPlant(PlantConfig(scenario=scenario, size=size), k + 1, horizon=ctrl.tf)
-    rng = np.random.default_rng(k)
-    for _ in range(k):  # an arbitrary state: random heating
-        plant.step(float(rng.uniform(0, 600)))
     oracle = ZoneOracle(ctrl, size)
+    for _ in range(k):  # the oracle's own closed loop up to step k
+        plant.step(oracle.step_plant(plant).u)
     s = oracle.step_plant(plant)
     r = oracle.references(k)[1:]
     u0 = direct_first_input(plant.x, plant.w[k:k + ctrl.tf], r, ctrl.tf, ctrl.u_min, ctrl.u_max,
                             size)
     assert not s.fallback and s.phase == "control" and s.method == "oracle"
     assert abs(s.u - u0) <= 1e-5
-    # an active bound in the plan: the box constraints are the methods'
-    assert ctrl.u_min <= s.u <= ctrl.u_max
+    # the case is what it claims: an interior first input, or one at the methods' bound
+    assert (ctrl.u_min + 1.0 < u0 < ctrl.u_max - 1.0) == interior
 
 
 def test_oracle_bounds_every_method_on_a_noise_free_plant():
