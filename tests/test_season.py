@@ -148,3 +148,20 @@ def test_season_reidentifies_once_a_day_from_the_latest_samples(
     np.testing.assert_array_equal(data.w, plant.w[k - IDENT:k, :2])
     assert data.y.size == IDENT + 1
     assert run["reidentified"] == 1, "closed-loop data of ARX did not identify"
+
+
+def test_season_with_the_oracle(tmp_path: Path) -> None:
+    result = _study(tmp_path, 2, "--oracle")
+    assert sorted(r["method"] for r in result["runs"]) == ["arx", "oracle"]
+    by = result["summary"]["with_gains"]
+    assert set(by) == {"arx", "oracle"}
+    # the oracle minimises the same tracking cost as the methods, not the season's discomfort,
+    # so it is no bound on a season's KPIs run by run (the noise-free bound is test_oracle's);
+    # here: it ran after the same experiment, within the bounds, without a fallback
+    arx, oracle = (next(r for r in result["runs"] if r["method"] == m) for m in ("arx", "oracle"))
+    assert oracle["kpi"]["fallbacks"] == 0 and oracle["reidentified"] == 0
+    assert 0.0 <= oracle["kpi"]["peak_w"] <= 600.0
+    assert oracle["kpi"]["evaluated_steps"] == arx["kpi"]["evaluated_steps"]
+    assert all("oracle" not in str(f["values"]) for f in result["findings"])
+    report = (tmp_path / "season" / "report.md").read_text()
+    assert "the oracle" in report and "--oracle" in result["command"]

@@ -38,6 +38,7 @@ from deepc_ros.jsonio import write_json
 from deepc_ros.metrics import settle_steps, summarize
 from deepc_ros.sim.building import BuildingPlant
 from deepc_ros.sim.loop import Trajectory
+from deepc_ros.sim.oracle import ORACLE, ZoneOracle
 from deepc_ros.studies import presentation
 from deepc_ros.studies.markdown import heading, join, md_table, paragraph
 from deepc_ros.studies.settings import StudyConfig
@@ -91,7 +92,7 @@ class SeasonRun:
     scenario : str
         ``with_gains`` or ``without_gains``.
     method : str
-        A registered method.
+        A registered method, or ``"oracle"`` (:mod:`deepc_ros.sim.oracle`).
     seed : int
         Noise and excitation seed.
     days : int
@@ -115,6 +116,8 @@ class SeasonRun:
         50): starting them first leaves the short runs for the end, where one worker would
         otherwise wait for the other's last long one.
         """
+        if self.method == ORACLE:
+            return 1.0
         return 1.5 if method_table.get(self.method).is_deepc else 1.0
 
     def describe(self) -> str:
@@ -152,9 +155,12 @@ def run_season_one(run: SeasonRun) -> dict[str, Any]:
     start = _ident_start(cfg.controller.ident_steps)
     lead_days = int(np.ceil(cfg.controller.ident_steps / STEPS_PER_DAY))
     plant_cfg = replace(cfg.plant, scenario=run.scenario, seed=run.seed, weather_start=start)
-    ctrl_cfg = replace(cfg.controller, method=run.method, noise_variance=plant_cfg.noise_variance,
+    oracle = run.method == ORACLE  # the same experiment, then the true-model MPC
+    ctrl_cfg = replace(cfg.controller, method=cfg.controller.method if oracle else run.method,
+                       noise_variance=plant_cfg.noise_variance,
                        excitation_seed=cfg.controller.excitation_seed + run.seed)
     ctrl = ClosedLoopController(ctrl_cfg)
+    zone_oracle = ZoneOracle(ctrl_cfg, plant_cfg.size) if oracle else None
     # an experiment shorter than whole days is followed by closed-loop "lead" steps up to
     # 1 November 00:00, which the KPIs leave out
     lead = lead_days * STEPS_PER_DAY
@@ -162,7 +168,7 @@ def run_season_one(run: SeasonRun) -> dict[str, Any]:
     plant = BuildingPlant(plant_cfg, n, horizon=ctrl_cfg.tf)
     y_true, y_meas, u = np.empty(n), np.empty(n), np.empty(n)
     rows = []
-    every = run.reidentify_days * STEPS_PER_DAY
+    every = 0 if oracle else run.reidentify_days * STEPS_PER_DAY
     reid, failed = 0, 0
     for k in range(n):
         obs = plant.observe()
@@ -175,10 +181,15 @@ def run_season_one(run: SeasonRun) -> dict[str, Any]:
                 reid += 1
             except Exception:  # noqa: BLE001  (closed-loop data may not identify: keep the model)
                 failed += 1
-        uk = ctrl.step(k, obs.y_measured, obs.forecast)
+        if zone_oracle is not None and k >= ctrl_cfg.ident_steps:
+            status = zone_oracle.step_plant(plant)
+        else:
+            ctrl.step(k, obs.y_measured, obs.forecast)
+            status = ctrl.last
+        uk = status.u
         plant.step(uk)
         y_true[k], y_meas[k], u[k] = obs.y_true, obs.y_measured, uk
-        rows.append(ctrl.last)
+        rows.append(status)
     phase = [s.phase if k >= lead else ("identification" if s.phase == "identification" else "lead")
              for k, s in enumerate(rows)]
     traj = Trajectory(
@@ -265,6 +276,8 @@ def season_findings(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """
     by_seed: dict[int, dict[str, dict[str, dict]]] = {}
     for r in results:
+        if r["method"] == ORACLE:  # the lower bound takes no part in the paper's findings
+            continue
         by_seed.setdefault(r["seed"], {}).setdefault(r["scenario"], {})[r["method"]] = r["kpi"]
     per: dict[tuple[str, str], list[float]] = {}
     for seed, scen in sorted(by_seed.items()):
@@ -334,8 +347,8 @@ def run_season(cfg: StudyConfig, seeds: int = 2, reidentify_days: int = 0, days:
     Returns
     -------
     dict
-        ``runs`` (every :func:`run_season_one` result), ``summary`` (scenario -> method ->
-        KPI -> interval over seeds), ``months`` (scenario -> method -> month -> mean over seeds),
+        ``runs`` (every :func:`run_season_one` result), ``summary`` (scenario -> method,
+        and ``oracle`` with ``cfg.oracle``, -> KPI -> interval over seeds), ``months`` (scenario -> method -> month -> mean over seeds),
         ``findings`` (:func:`season_findings`), ``config``, ``weather``, ``command``, ``wall_s``.
 
     Raises
@@ -349,8 +362,9 @@ def run_season(cfg: StudyConfig, seeds: int = 2, reidentify_days: int = 0, days:
     t0 = time.perf_counter()
     if not cfg.plant.weather_file:
         cfg = replace(cfg, plant=replace(cfg.plant, weather_file=default_weather_file()))
+    shown = cfg.methods + ((ORACLE,) if cfg.oracle else ())
     runs = [SeasonRun(cfg, sc, m, cfg.seed + s, days, reidentify_days)
-            for s in range(seeds) for sc in cfg.scenarios for m in cfg.methods]
+            for s in range(seeds) for sc in cfg.scenarios for m in shown]
     from deepc_ros.studies import runner
 
     if executor is None:
@@ -362,7 +376,7 @@ def run_season(cfg: StudyConfig, seeds: int = 2, reidentify_days: int = 0, days:
     months: dict[str, dict[str, dict[str, Any]]] = {}
     for sc in cfg.scenarios:
         summary[sc], months[sc] = {}, {}
-        for m in cfg.methods:
+        for m in shown:
             rs = [r for r in results if r["scenario"] == sc and r["method"] == m]
             keys = [k for k, v in rs[0]["kpi"].items() if isinstance(v, (int, float))]
             summary[sc][m] = {k: interval([r["kpi"][k] for r in rs]) for k in keys}
@@ -482,6 +496,35 @@ def _overheating_section(result: dict[str, Any]) -> list[str]:
                        rows) + [""])
 
 
+def _oracle_section(result: dict[str, Any]) -> list[str]:
+    """How much of the discomfort is controllable: the oracle's beside the methods'."""
+    rows = []
+    for sc, by in result["summary"].items():
+        if ORACLE not in by:
+            continue
+        o = by[ORACLE]["tdis_kh"]["mean"]
+        for m, k in by.items():
+            if m != ORACLE:
+                d = k["tdis_kh"]["mean"]
+                rows.append([sc, presentation.label(m), f"{d:.1f}", f"{o:.1f}", f"{d - o:.1f}",
+                             f"{100.0 * o / d:.0f}" if d > 0 else "-"])
+    if not rows:
+        return []
+    return (heading("How much of the discomfort is controllable: the oracle")
+            + paragraph("The oracle is MPC with the plant's true model, its true state and "
+                        "perfect forecasts of every disturbance, internal gains included "
+                        "(deepc_ros/sim/oracle.py), with the methods' cost, horizon and input "
+                        "bounds. Its discomfort is what no controller with this heater removes "
+                        "(mostly overheating: the heater can only switch off); a method's "
+                        "discomfort above it is what better control could remove (means over "
+                        "the seeds). The oracle minimises the methods' squared tracking error, "
+                        "not the discomfort outside the comfort band, so a method can end a few "
+                        "K h below it (a negative controllable part): then nothing of the "
+                        "discomfort is controllable by better tracking.")
+            + md_table(("scenario", "Controller", "discomfort [K h]", "oracle [K h]",
+                        "controllable [K h]", "oracle's share [%]"), rows) + [""])
+
+
 def report(result: dict[str, Any]) -> str:
     """The season study's report.md.
 
@@ -546,6 +589,7 @@ def report(result: dict[str, Any]) -> str:
                              "at its limit.")
                  + md_table(("scenario", "Controller") + MONTHS, lim_rows) + [""])
     parts.append(_overheating_section(result))
+    parts.append(_oracle_section(result))
     f_rows = [[f["id"], f["finding"], f["scenario"], f["quantity"], _ci(f["interval"], ".4f"),
                "yes" if f["reproduced"] else "no"] for f in result["findings"]]
     parts.append(heading("The paper's findings C1-C5")
@@ -603,6 +647,8 @@ def cli_run(args: argparse.Namespace, cfg: StudyConfig) -> int:
     if args.weather:
         cmd.append(f"--weather {args.weather}")
     cmd.append(f"--season-seeds {args.season_seeds}")
+    if cfg.oracle:
+        cmd.append("--oracle")
     if args.season_days != SEASON_DAYS:
         cmd.append(f"--season-days {args.season_days}")
     if args.reidentify_days:
