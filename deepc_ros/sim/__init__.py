@@ -10,6 +10,8 @@ building
     The three-state building of eq. buildEq - buildC, its weather and measurement noise.
 loop
     ``run_closed_loop``: identification plus closed-loop steps of one controller and plant.
+oracle
+    ``ZoneOracle``: MPC with the plant's true model, state and disturbances (the lower bound).
 forecast
     Seeded forecast errors and a plant whose forecasts carry them (Monte-Carlo study).
 weather
@@ -32,6 +34,7 @@ _EXPORTS = {
     **dict.fromkeys(["BuildingPlant", "StepOutput", "disturbance_profile", "equilibrium"],
                     "building"),
     **dict.fromkeys(["Trajectory", "run_closed_loop"], "loop"),
+    **dict.fromkeys(["ZoneOracle"], "oracle"),
     **dict.fromkeys(["ForecastErrorConfig", "ForecastErrorPlant", "forecast_errors"], "forecast"),
     **dict.fromkeys(["CommandGate"], "commands"),
     **dict.fromkeys(["CoupledBuilding", "CoupledConfig", "coupled_matrices"], "coupled"),

@@ -56,7 +56,7 @@ class ZoneOracle:
 
     @property
     def qp(self):
-        """The condensed QP (:class:`deepc_ros.control.qp.CondensedQP`, inputs scaled to [-1, 1])."""
+        """The condensed QP (:class:`deepc_ros.control.qp.CondensedQP`, inputs in [-1, 1])."""
         return self._mpc.qp
 
     def known(self, x: np.ndarray, w_f: np.ndarray) -> np.ndarray:

@@ -348,7 +348,8 @@ def run_season(cfg: StudyConfig, seeds: int = 2, reidentify_days: int = 0, days:
     -------
     dict
         ``runs`` (every :func:`run_season_one` result), ``summary`` (scenario -> method,
-        and ``oracle`` with ``cfg.oracle``, -> KPI -> interval over seeds), ``months`` (scenario -> method -> month -> mean over seeds),
+        and ``oracle`` with ``cfg.oracle``, -> KPI -> interval over seeds), ``months``
+        (scenario -> method -> month -> mean over seeds),
         ``findings`` (:func:`season_findings`), ``config``, ``weather``, ``command``, ``wall_s``.
 
     Raises
