@@ -6,6 +6,7 @@ seed: 0                 # weather variation and measurement noise
 methods: [arx, op, bl, iv]
 scenarios: [with_gains, without_gains]
 settle_hours: 3.0       # first hours of control excluded from the KPIs (paper: 3 h)
+oracle: false           # also run the true-model MPC (deepc_ros/sim/oracle.py): the lower bound
 plant:
   noise_amplitude: 0.05 # uniform +-0.05 K on the measured zone temperature
   initial_input: 300.0  # W; the plant starts at the equilibrium for this input
