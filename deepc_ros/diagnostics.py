@@ -298,6 +298,30 @@ class SequenceGaps:
         self.lost[topic] += gap
         return gap
 
+    def taken_later(self, topic: str, publisher: Optional[bytes],
+                    sequence: Optional[int]) -> bool:
+        """Whether a later message of this publisher on ``topic`` was accounted already.
+
+        Parameters
+        ----------
+        topic : str
+            The topic.
+        publisher : bytes or None
+            The publisher's gid (None: not known).
+        sequence : int or None
+            The message's publication sequence number (None or 0: not known).
+
+        Returns
+        -------
+        bool
+            True if the message comes after one with a higher sequence number of its publisher
+            (it was delivered out of order); False if not, or not known.
+        """
+        if not publisher or not sequence:
+            return False
+        last = self._last.get((topic, publisher))
+        return last is not None and sequence < last
+
     @property
     def total(self) -> int:
         """Lost messages over every topic."""

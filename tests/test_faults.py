@@ -685,43 +685,111 @@ def test_the_plants_own_rejected_sample_is_substituted_at_once() -> None:
 
 def test_a_lost_plant_sample_is_substituted_without_waiting() -> None:
     sync = StepSync(48, sample_timeout=None)  # no deadline at all: only the loss frees it
-    sync.clock(0, received_ns=100)
-    sync.forecast(0, np.ones((48, 2)), received_ns=110)
+    sync.clock(0)
+    sync.forecast(0, np.ones((48, 2)))
     (ready,) = sync.lost("temperature", 0)
     assert ready.k == 0 and ready.y is None
-    # A queue that dropped messages received before the step's /clock: not its sample.
-    sync.clock(1, received_ns=200)
-    sync.forecast(1, np.ones((48, 2)), received_ns=210)
-    assert sync.overflowed("temperature", 150) == []
-    # After it: the plant's sample, published right after its /clock, was among them.
-    (ready,) = sync.overflowed("temperature", 250)
-    assert ready.k == 1 and ready.y is None
-    # A step that has its sample is not touched by an overflow.
-    sync.clock(2, received_ns=300)
-    sync.temperature(2, 20.0, received_ns=305)
-    assert sync.overflowed("temperature", 400) == []
-    (ready,) = sync.forecast(2, np.ones((48, 2)), received_ns=310)
-    assert ready.k == 2 and ready.y == 20.0
+    assert sync.lost("temperature", 0) == []  # a step that ran is not touched
 
 
-def test_an_overflow_seen_before_its_steps_clock_is_judged_at_the_clock() -> None:
-    sync = StepSync(48, sample_timeout=None)
-    sync.clock(0, received_ns=100)
-    sync.forecast(0, np.ones((48, 2)), received_ns=110)
-    (ready,) = sync.temperature(0, 20.0, received_ns=120)
+def run_step_zero(sync: StepSync) -> None:
+    sync.clock(0)
+    sync.forecast(0, np.ones((48, 2)))
+    (ready,) = sync.temperature(0, 20.0)
     assert ready.k == 0
-    # The measurement queue overflowed (a message received at 500 came behind a gap) while
-    # step 1's /clock (received at 400) still waited in its own queue.
-    sync.forecast(1, np.ones((48, 2)), received_ns=410)
-    assert sync.overflowed("temperature", 500) == []
-    (ready,) = sync.clock(1, received_ns=400)
-    assert ready.k == 1 and ready.y is None  # substituted at once, no deadline needed
-    # An overflow of messages received before a step's /clock is not that step's loss.
-    sync.forecast(2, np.ones((48, 2)), received_ns=610)
-    assert sync.overflowed("temperature", 550) == []
-    assert sync.clock(2, received_ns=600) == []
-    (ready,) = sync.temperature(2, 21.0, received_ns=620)
-    assert ready.k == 2 and ready.y == 21.0
+
+
+def test_a_sample_missing_after_an_overflow_is_presumed_lost_after_the_grace() -> None:
+    # The order of a burst on the measurement topic: the previous step ran; the flood overflows
+    # the queue (the gap is seen) before the plant's /clock and forecast of the next step are
+    # delivered, late behind the flood; its measurement, older than everything the full queue
+    # keeps, is dropped on arrival, and nothing is dropped after it. The step is answered
+    # loss_grace after its forecast, not at sample_timeout.
+    clock = FakeClock()
+    sync = StepSync(48, sample_timeout=2.0, loss_grace=0.1, clock=clock)
+    run_step_zero(sync)
+    clock.t = 0.01
+    assert sync.overflowed("temperature") == []
+    assert sync.next_deadline() is None  # no step waits yet
+    clock.t = 0.3
+    assert sync.clock(1) == [] and sync.forecast(1, np.ones((48, 2))) == []
+    assert sync.next_deadline() == pytest.approx(0.4)  # (not 2.3, the sample_timeout)
+    clock.t = 0.399
+    assert sync.expire() == []
+    clock.t = 0.4
+    (ready,) = sync.expire()
+    assert ready.k == 1 and ready.y is None and ready.forecast is not None
+    assert sync.counts.timed_out == 0 and sync.next_deadline() is None
+    # The measurement that comes after all, after its step ran: a duplicate, never a second run.
+    assert sync.temperature(1, 20.5) == [] and sync.counts.duplicates == 1
+
+
+def test_a_sample_that_comes_within_the_grace_after_an_overflow_is_used() -> None:
+    clock = FakeClock()
+    sync = StepSync(48, sample_timeout=2.0, loss_grace=0.1, clock=clock)
+    run_step_zero(sync)
+    sync.clock(1)
+    sync.forecast(1, np.ones((48, 2)))
+    clock.t = 0.05
+    assert sync.overflowed("temperature") == []  # not yet: the plant's may still come
+    clock.t = 0.09
+    (ready,) = sync.temperature(1, 20.5)
+    assert ready.k == 1 and ready.y == 20.5
+    assert sync.counts.duplicates == 0 and sync.lost("temperature", 1) == []
+
+
+def test_an_overflow_seen_after_the_grace_presumes_the_loss_at_once() -> None:
+    clock = FakeClock()
+    sync = StepSync(48, sample_timeout=2.0, loss_grace=0.1, clock=clock)
+    run_step_zero(sync)
+    sync.clock(1)
+    sync.forecast(1, np.ones((48, 2)))
+    clock.t = 0.5  # the flood is drained only now, and a gap shows in it
+    (ready,) = sync.overflowed("temperature")
+    assert ready.k == 1 and ready.y is None and sync.counts.timed_out == 0
+
+
+def test_an_overflow_before_the_previous_step_ran_presumes_nothing() -> None:
+    # The plant publishes a step's samples after the previous step's command: what a queue
+    # dropped before that step ran was not theirs. The next step waits for its measurement
+    # until sample_timeout, as without any overflow.
+    clock = FakeClock()
+    sync = StepSync(48, sample_timeout=2.0, loss_grace=0.1, clock=clock)
+    sync.clock(0)
+    sync.forecast(0, np.ones((48, 2)))
+    assert sync.overflowed("temperature") == []
+    (ready,) = sync.temperature(0, 20.0)
+    assert ready.k == 0
+    sync.clock(1)
+    sync.forecast(1, np.ones((48, 2)))
+    assert sync.next_deadline() == pytest.approx(2.0)
+    clock.t = 1.0
+    assert sync.expire() == []
+    clock.t = 2.0
+    (ready,) = sync.expire()
+    assert ready.k == 1 and ready.y is None and sync.counts.timed_out == 1
+
+
+def test_a_forecast_missing_after_its_queue_overflowed_is_presumed_lost() -> None:
+    clock = FakeClock()
+    sync = StepSync(48, sample_timeout=2.0, loss_grace=0.1, clock=clock)
+    run_step_zero(sync)
+    sync.clock(1)
+    clock.t = 0.25
+    assert sync.temperature(1, 20.5) == []
+    assert sync.overflowed("forecast") == []
+    assert sync.overflowed("temperature") == []  # the step has its measurement: nothing to do
+    assert sync.next_deadline() == pytest.approx(0.35)
+    clock.t = 0.375
+    (ready,) = sync.expire()
+    assert ready.k == 1 and ready.y == 20.5 and ready.forecast is None
+    assert sync.counts.timed_out == 0
+
+
+def test_loss_grace_must_be_a_finite_duration() -> None:
+    for bad in (-0.1, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match=r"loss_grace=.*expected a finite number of s"):
+            StepSync(48, loss_grace=bad)
 
 
 def test_foreign_messages_are_counted_among_the_bad_ones() -> None:

@@ -203,6 +203,31 @@ def test_plant_restart_seen_on_clock_restarts_the_history(harness: Harness) -> N
     assert_commands_ok(h)
 
 
+def test_a_clock_delivered_after_a_later_one_does_not_move_time_back(harness: Harness) -> None:
+    # Behind a flood the middleware can deliver the plant's /clock of a step after the next
+    # one (seen: /clock 323 taken after /clock 324). That is no restart of the plant.
+    h = harness
+    h.run(IDENT + 10)
+    obs = h.plant.observe()
+    late = h.info(wire.CLOCK)  # its /clock, sent now, arrives later
+    n = len(h.commands)
+    h.node._on_forecast(forecast_msg(obs.k, obs.forecast), h.info(wire.FORECAST))
+    h.node._on_temperature(temperature_msg(obs.k, obs.y_measured),
+                           h.info(wire.ZONE_TEMPERATURE))
+    assert len(h.commands) == n + 1  # the step ran without its /clock
+    h.plant.step(h.commands[-1])
+    assert h.step() == 1
+    msg = Clock()
+    msg.clock.sec, msg.clock.nanosec = wire.step_stamp(obs.k)
+    h.node._on_clock(msg, late)
+    h.run(5)
+    s = h.status[-1]
+    assert s["k"] == obs.k + 6 and s["time_jumps"] == 0 and s["history_restarts"] == 0
+    assert not any(st["restarted"] for st in h.status) and s["lost_messages"] == 0
+    assert s["phase"] == "control" and s["bad_messages"] == 0
+    assert_commands_ok(h)
+
+
 def test_runtime_parameters_rejected_with_value_and_range(harness: Harness) -> None:
     h = harness
     node = h.node

@@ -23,6 +23,13 @@ can be tested without a ROS graph:
 * a message that arrived after the plant's /clock of a later step (by receive times) is *stale*
   and ignored: the plant had moved on. Steps that never ran between two that did are
   *skipped*; the controller resynchronises over them (:class:`FaultGuard`);
+* a queue that overflowed (a gap in a publisher's sequence numbers: a flood pushed messages out
+  of the middleware's keep-last queue) while a step waits makes the plant's missing sample of that
+  kind *presumed lost*: the step runs with it substituted once it has waited ``loss_grace`` after
+  the step's other sample (published by the plant right before or after it), not the
+  ``sample_timeout``. The overflow shows when a message behind the dropped ones is taken, not
+  when the plant's sample was dropped, and the middleware's receive times do not order the
+  plant's messages against the flood's, so no receive time decides it;
 * time going backwards on /clock (or, before any /clock, one more than ``pending_limit`` steps
   behind the last step run: a controller started mid-run may get its first /clock a few steps
   late; a plant restarted within that many steps of it goes unnoticed) means the plant
@@ -69,7 +76,8 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = [
     "TEMPERATURE", "FORECAST", "CLOCK", "Problem", "temperature_problem", "forecast_problem",
-    "forecast_of_message", "shifted_forecast", "MAX_AHEAD", "admission", "StepAdmission",
+    "forecast_of_message", "shifted_forecast", "MAX_AHEAD", "LOSS_GRACE", "admission",
+    "StepAdmission",
     "NOT_A_NUMBER", "NOT_FINITE", "OUT_OF_RANGE", "WRONG_SHAPE", "OFF_GRID",
     "ACCEPTED", "REPLACES", "REJECTED", "DUPLICATE", "PAST", "AHEAD", "STALE",
     "BurstLog", "SyncCounts", "Ready", "Event", "StepSync", "GuardCounts", "FaultGuard",
@@ -97,6 +105,12 @@ STALE = "stale"  # received after the plant's clock of a later step
 
 #: How many steps ahead of the plant's /clock a message may be (StepSync's default).
 MAX_AHEAD = 1
+#: How long [s] a step waits for the plant's sample of a kind after the step's other sample
+#: came, once that kind's queue overflowed while the step waited (StepSync's default): the
+#: plant publishes forecast and measurement back to back (a few ms apart, tens of ms on a
+#: loaded machine), so a sample not taken by then was pushed out of the queue. Well below the
+#: default ``sample_timeout`` (2 s), a few steps' latency of a lockstep loop.
+LOSS_GRACE = 0.1
 
 
 class Problem(str):
@@ -656,6 +670,9 @@ class StepSync:
         The step's deadline [s] from its /clock (or its first sample): a step still waiting then
         for a valid sample runs with the missing one substituted (:meth:`expire`). None: no
         deadline (a step waits until a later one runs).
+    loss_grace : float, optional
+        How long [s] after a step's other sample its missing sample of a kind whose queue
+        overflowed is still awaited before it is presumed lost (:meth:`overflowed`).
     clock : callable, optional
         Monotonic time in seconds (a test passes a fake one).
 
@@ -671,6 +688,14 @@ class StepSync:
     with it substituted. A rejected sample that is not final never takes the step's slot: the
     step waits for a valid sample until its deadline (``sample_timeout``, :meth:`expire`), a
     final one, or a known loss (:meth:`lost`), and substitutes only then.
+
+    A queue overflow (:meth:`overflowed`) makes a waiting step's missing sample of that kind
+    presumed lost ``loss_grace`` after the step's other sample came (:meth:`expire` at
+    :meth:`next_deadline`): the overflow is only seen when a message behind the dropped ones is
+    taken, and the middleware orders its keep-last queue by source time, so the plant's sample,
+    delivered late behind a flood, may be dropped on arrival with nothing dropped after it. A
+    sample presumed lost that comes after all while its step waits replaces the substitute; one
+    that comes after the step ran is a duplicate.
     """
 
     def __init__(self, tf: int, temperature_range: Tuple[float, float] = (-40.0, 60.0),
@@ -679,7 +704,7 @@ class StepSync:
                  on_restart: Optional[Callable[[int, int], None]] = None,
                  pending_limit: int = 64, memory: int = 512, max_ahead: int = MAX_AHEAD,
                  forecast_ranges: Optional[Tuple[Tuple[float, float], Tuple[float, float]]] = None,
-                 sample_timeout: Optional[float] = None,
+                 sample_timeout: Optional[float] = None, loss_grace: float = LOSS_GRACE,
                  clock: Callable[[], float] = time.monotonic) -> None:
         self.tf = int(tf)
         self.forecast_ranges = forecast_ranges
@@ -700,13 +725,19 @@ class StepSync:
         self._late: Deque[Tuple[str, int, Optional[object], str, Optional[int]]] = deque(maxlen=16)
         self.counts = SyncCounts()
         self.sample_timeout = None if sample_timeout is None else float(sample_timeout)
+        loss_grace = float(loss_grace)
+        if not (math.isfinite(loss_grace) and loss_grace >= 0.0):
+            raise ValueError(f"loss_grace={loss_grace!r}: expected a finite number of s >= 0")
+        self.loss_grace = loss_grace
         self._now = clock
         # Steps whose rejected sample of a kind is not final (a valid one may still come).
         self._tentative: Dict[str, set] = {TEMPERATURE: set(), FORECAST: set()}
         self._due: Dict[int, float] = {}  # step -> when its deadline started (monotonic)
         self._expired: set = set()  # steps past their deadline: run with what they have
-        # kind -> receive time of a message behind a queue overflow seen before the next /clock
-        self._overflow_after: Dict[str, int] = {}
+        # kind -> step -> when its first sample of that kind was offered (monotonic)
+        self._came: Dict[str, Dict[int, float]] = {TEMPERATURE: {}, FORECAST: {}}
+        # kind -> when its queue last overflowed since the last step ran (monotonic)
+        self._overflow_at: Dict[str, float] = {}
 
     # -- messages ---------------------------------------------------------------------------
     def temperature(self, k: Optional[int], y: object, frame_id: str = "",
@@ -813,6 +844,8 @@ class StepSync:
                              "restarted; pending data dropped, the controller's history restarts")
             for pending in self._pending.values():
                 pending.clear()
+            for came in self._came.values():
+                came.clear()
             for seen in self._seen.values():
                 seen.clear()
             self._clock_received = {k: received_ns}
@@ -835,17 +868,6 @@ class StepSync:
                 self._due.pop(min(self._due))
         while len(self._clock_received) > 64:
             self._clock_received.pop(min(self._clock_received))
-        # A queue that overflowed before this /clock was processed, with messages received
-        # after it: the plant's sample of this step, published right after it, was dropped.
-        notes, self._overflow_after = self._overflow_after, {}
-        clock_ns = self._clock_received.get(k)
-        if k > self.last_k and clock_ns:
-            events: List[Event] = []
-            for kind, after_ns in notes.items():
-                if after_ns >= clock_ns:
-                    events += self.lost(kind, k)
-            if events:
-                return events + self._collect()
         return self._collect()  # a step whose data came ahead of its /clock may run now
 
     def waiting(self) -> bool:
@@ -874,24 +896,30 @@ class StepSync:
     def next_deadline(self) -> Optional[float]:
         """When the earliest waiting step's deadline passes (monotonic s), or None.
 
+        The deadline of a step waiting for a valid sample (``sample_timeout``), or the time a
+        waiting step's sample is presumed lost in an overflowed queue (``loss_grace``).
+
         Returns
         -------
         float or None
             The time :meth:`expire` should be called at; None while no step waits for one.
         """
-        if self.sample_timeout is None:
-            return None
-        waiting = [t for j, t in self._due.items() if j > self.last_k and j not in self._expired
-                   and self._incomplete(j)]
-        return min(waiting) + self.sample_timeout if waiting else None
+        times = [t for _, _, t in self._presumed_losses()]
+        if self.sample_timeout is not None:
+            times += [t + self.sample_timeout for j, t in self._due.items()
+                      if j > self.last_k and j not in self._expired and self._incomplete(j)]
+        return min(times) if times else None
 
     def expire(self, now: Optional[float] = None) -> List[Event]:
         """Run the steps whose deadline has passed with what they have, substituting the rest.
 
-        A step past its deadline (``sample_timeout`` after its /clock or first sample) that has
-        at least one sample but lacks a valid one of a kind from the plant (only a rejected one
-        that is not final, or none at all) runs with that one substituted; counted in
-        ``timed_out``. A step for which nothing came waits (a later step resynchronises).
+        Call it once everything waiting in the queues was taken. A waiting step whose sample of
+        a kind is presumed lost in an overflowed queue (its other sample came at least
+        ``loss_grace`` ago, :meth:`overflowed`) runs with it substituted, not counted as timed
+        out. A step past its deadline (``sample_timeout`` after its /clock or first sample)
+        that has at least one sample but lacks a valid one of a kind from the plant (only a
+        rejected one that is not final, or none at all) runs with that one substituted; counted
+        in ``timed_out``. A step for which nothing came waits (a later step resynchronises).
 
         Parameters
         ----------
@@ -903,9 +931,10 @@ class StepSync:
         list of Ready
             The steps that can run now.
         """
-        if self.sample_timeout is None:
-            return []
         now = self._now() if now is None else now
+        events = self._judge_losses(now)
+        if self.sample_timeout is None:
+            return events
         expired = [j for j, t in self._due.items()
                    if j > self.last_k and j not in self._expired
                    and now - t >= self.sample_timeout and self._incomplete(j)
@@ -914,14 +943,13 @@ class StepSync:
         for j in expired:
             self._give_up(j, f"no valid sample from the plant within sample_timeout="
                              f"{self.sample_timeout:g} s")
-        return self._collect() if expired else []
+        return events + (self._collect() if expired else [])
 
-    def lost(self, kind: str, k: int) -> List[Event]:
-        """The plant's sample of ``kind`` for step k is known lost: do not wait for it.
+    def lost(self, kind: str, k: int, why: str = "lost before it was taken") -> List[Event]:
+        """The plant's sample of ``kind`` for step k is lost: do not wait for it.
 
-        The node knows it from a gap in the plant publisher's sequence numbers, or its queue
-        overflowing after the step's /clock came. The step runs as soon as it has its other
-        sample, with this one substituted.
+        The step runs as soon as it has its other sample, with this one substituted. (A valid
+        sample of the step that comes while it still waits replaces the substitute.)
 
         Parameters
         ----------
@@ -929,6 +957,8 @@ class StepSync:
             TEMPERATURE or FORECAST.
         k : int
             The step.
+        why : str, optional
+            For the (rate-limited) warning.
 
         Returns
         -------
@@ -941,8 +971,7 @@ class StepSync:
         own.setdefault(k, (None, "", None))
         self._tentative[kind].discard(k)
         self._seen[kind].add(k)
-        self.log.fault("lost", f"{kind} for step {k} lost before it was taken; the controller "
-                       "substitutes it")
+        self.log.fault("lost", f"{kind} for step {k} {why}; the controller substitutes it")
         return self._collect()
 
     # -- internals ----------------------------------------------------------------------------
@@ -970,40 +999,56 @@ class StepSync:
             nxt = max(nxt, self.clock_k)
         return nxt
 
-    def overflowed(self, kind: str, received_ns: Optional[int]) -> List[Event]:
-        """A queue of ``kind`` dropped messages (a gap in another publisher's sequence numbers).
+    def overflowed(self, kind: str) -> List[Event]:
+        """A queue of ``kind`` dropped messages (a gap in a publisher's sequence numbers).
 
-        If the plant's current step (its last /clock) still lacks its sample of ``kind`` and a
-        message received after that /clock came behind the gap, the plant's sample, published
-        right after its /clock, was among those dropped: it is :meth:`lost`. If that /clock is
-        not processed yet (its queue is drained after this one), the note waits for it.
+        Call it once the queue was drained. Until the next step runs, a waiting step that lacks
+        the plant's sample of ``kind`` but has its other one presumes the missing sample lost
+        ``loss_grace`` after that other sample came (at once if that is past): the plant
+        publishes both back to back, so its sample was pushed out of the queue, or dropped on
+        arrival behind the flood (a keep-last queue keeps the newest by source time). Why no
+        receive time decides it: the overflow is seen when a message behind the dropped ones is
+        taken, up to a queue's depth after they were received, and the plant's messages can be
+        delivered hundreds of ms late behind a flood, after messages of the flood published
+        later. Only an overflow since the last step ran counts: the plant publishes a
+        step's samples after the previous step's command (lockstep), and a drop hits the oldest
+        messages, so the overflow that took a step's sample shows after the previous step ran.
 
         Parameters
         ----------
         kind : str
             TEMPERATURE or FORECAST.
-        received_ns : int or None
-            Receive time of the first message after the gap [ns] (None or 0: unknown).
 
         Returns
         -------
         list of Ready
             The steps that can run now.
         """
-        k = self.clock_k
-        if k is None or k <= self.last_k:
-            # The step's /clock is not processed yet (its queue is drained after this one):
-            # judged when it is (:meth:`clock`).
-            if received_ns:
-                self._overflow_after[kind] = max(received_ns, self._overflow_after.get(kind, 0))
-            return []
-        own = self._pending[kind]
-        if k in own and k not in self._tentative[kind]:
-            return []  # the step has the plant's sample
-        clock_ns = self._clock_received.get(k)
-        if received_ns and clock_ns is not None and received_ns < clock_ns:
-            return []  # dropped before the step's /clock: not its sample
-        return self.lost(kind, k)
+        now = self._now()
+        self._overflow_at[kind] = now
+        return self._judge_losses(now)
+
+    def _presumed_losses(self) -> List[Tuple[str, int, float]]:
+        """(kind, step, when) of each waiting step's sample presumed lost in an overflow."""
+        out: List[Tuple[str, int, float]] = []
+        for kind, at in self._overflow_at.items():
+            other = FORECAST if kind == TEMPERATURE else TEMPERATURE
+            own, tentative = self._pending[kind], self._tentative[kind]
+            for j, came in self._came[other].items():
+                if (j > self.last_k and j in self._pending[other]
+                        and (j not in own or j in tentative)):
+                    out.append((kind, j, max(came + self.loss_grace, at)))
+        return out
+
+    def _judge_losses(self, now: float) -> List[Event]:
+        """Substitute the samples presumed lost by now (:meth:`overflowed`)."""
+        events: List[Event] = []
+        for kind, j, t in sorted(self._presumed_losses(), key=lambda e: (e[1], e[0])):
+            if t <= now:
+                events += self.lost(kind, j, f"presumed lost: its queue overflowed and it did "
+                                             f"not come within loss_grace={self.loss_grace:g} s "
+                                             "of the step's other sample")
+        return events
 
     def _incomplete(self, j: int) -> bool:
         """Step j still lacks a sample of a kind (none, or a rejected one that is not final)."""
@@ -1025,9 +1070,11 @@ class StepSync:
     def _forget_waits(self) -> None:
         for waiting in self._tentative.values():
             waiting.clear()
+        for came in self._came.values():
+            came.clear()
         self._due.clear()
         self._expired.clear()
-        self._overflow_after.clear()
+        self._overflow_at.clear()
 
     def _ignore(self, reason: str, kind: str, k: int, text: str, recount: bool) -> List[Event]:
         if recount:
@@ -1083,9 +1130,13 @@ class StepSync:
         if value is None and not final:
             self._tentative[kind].add(k)  # the slot stays open for a valid sample
         if k > self.last_k:
-            self._due.setdefault(k, self._now())
+            now = self._now()
+            self._due.setdefault(k, now)
+            self._came[kind].setdefault(k, now)
         while len(own) > self._pending_limit:
-            own.pop(min(own))
+            j = min(own)
+            del own[j]
+            self._came[kind].pop(j, None)
         return self._collect()
 
     def _runnable(self, j: int) -> bool:
@@ -1118,6 +1169,10 @@ class StepSync:
             waiting.difference_update([j for j in waiting if j <= k])
         for j in [j for j in self._due if j <= k]:
             del self._due[j]
+        for came in self._came.values():
+            for j in [j for j in came if j <= k]:
+                del came[j]
+        self._overflow_at.clear()  # an overflow before this step cannot have taken a later one
         self._expired.difference_update([j for j in self._expired if j <= k])
         skipped = k - self.last_k - 1 if self.last_k >= 0 else 0
         if skipped:

@@ -111,10 +111,15 @@ A rejected sample never takes its step's slot unless it is the plant's one sampl
 (the plant publishes one per step and topic): a rejected sample of an unchecked source leaves
 the step waiting for a valid one until its deadline, ``sample_timeout`` s after the step's
 /clock (lockstep: the plant's /clock of the next step comes first if the plant moves on); only
-then is it substituted (``timed_out``). A sample known lost (a gap in the plant publisher's
-sequence numbers, or a queue that overflowed after the step's /clock) is substituted at once:
-the step is answered without waiting for a timeout. A flood on the measurement topic is drained
-``DRAIN_BATCH`` messages per wake-up, so the plant's own sample is not pushed out of the queue.
+then is it substituted (``timed_out``). A sample lost in an overflowed queue (a gap in a
+publisher's sequence numbers: a flood pushed it out of the keep-last queue) is substituted
+without waiting for a timeout: once the queue overflowed while the step waits, the plant's sample
+of that kind still missing ``loss_grace`` (:data:`deepc_ros.control.faults.LOSS_GRACE`) after the
+step's other sample is presumed lost (:meth:`deepc_ros.control.faults.StepSync.overflowed`). A
+flood on the measurement topic is drained ``DRAIN_BATCH`` messages per wake-up, so the plant's
+own sample is rarely pushed out of the queue. A /clock of the plant older than one already taken
+from the same publisher (the middleware delivered it late, behind a flood) does not move time
+back; a restarted plant is a new publisher.
 
 Lifecycle: a managed node (``rclpy.lifecycle``) with the standard services
 ``<node>/change_state``, ``<node>/get_state``, ``<node>/get_available_transitions`` (driven by
@@ -146,6 +151,7 @@ it). An unexpected error in a transition returns ERROR and the node falls back t
 """
 from __future__ import annotations
 
+import heapq
 import sys
 import time
 import traceback
@@ -262,7 +268,7 @@ class ControllerNode(LifecycleNode):
         self._asked: Dict[bytes, float] = {}  # unnamed publishers -> when the graph was asked
         self._resolved: Dict[str, str] = {}  # topic -> its fully qualified name
         self._temperature_sub: Any = None
-        self._overflow: Dict[str, int] = {}  # kind -> receive time after a foreign gap
+        self._overflow: set = set()  # kinds whose queue overflowed since the last check
         self._unnamed: Dict[bytes, Deque[tuple]] = {}  # kept until the graph names them
         self._sim_time_feed = self._own_sim_time()
         self._diag_before: Optional[Dict[str, int]] = None
@@ -469,7 +475,7 @@ class ControllerNode(LifecycleNode):
         self.guard = FaultGuard(ctrl)
         self.gaps = SequenceGaps()
         self.foreign_gaps = SequenceGaps()
-        self._overflow = {}
+        self._overflow = set()
         self._unnamed = {}
         self._diag_before = None
         self._stopped = False
@@ -619,21 +625,32 @@ class ControllerNode(LifecycleNode):
         -------
         int
             How many were taken.
+
+        Notes
+        -----
+        Each topic's messages stay in the order its queue gave them (its publisher's order): the
+        receive times only interleave the topics. Those of one publisher need not increase in
+        that order (seen behind a flood: a /clock taken after the next one's, with a later
+        receive time), and sorting by them alone would take that /clock for time going back.
         """
-        taken: List[Tuple[int, int, Callable[[Any, Dict[str, Any]], None], Any, Dict[str, Any]]]
-        taken = []
+        streams: List[List[Tuple[int, int, Callable[[Any, Dict[str, Any]], None], Any,
+                                 Dict[str, Any]]]] = []
         for order, (sub, handler) in enumerate(self._polled_loop):
+            stream = []
             while True:
                 got = take(sub)
                 if got is None:
                     break
                 msg, info = got
-                taken.append((self._received(info) or 0, order, handler, msg, info))
-        taken.sort(key=lambda t: (t[0], t[1]))  # (/clock first at equal times)
-        for _, _, handler, msg, info in taken:
+                stream.append((self._received(info) or 0, order, handler, msg, info))
+            streams.append(stream)
+        n = 0
+        # (/clock first at equal times)
+        for _, _, handler, msg, info in heapq.merge(*streams, key=lambda t: (t[0], t[1])):
             handler(msg, info)
+            n += 1
         self._check_overflow()
-        return len(taken)
+        return n
 
     def _on_temperature_message(self, msg: Temperature, info: Dict[str, Any]) -> None:
         """The measurement, after what /clock and forecast brought before it.
@@ -641,10 +658,16 @@ class ControllerNode(LifecycleNode):
         Then every measurement waiting behind it (up to DRAIN_BATCH): a flood of foreign ones
         costs a take() each, not an executor wake-up each, so the plant's sample stays in the
         queue; if the queue overflowed anyway after the step's /clock, the plant's sample is
-        known lost (:meth:`StepSync.lost`).
+        presumed lost (:meth:`StepSync.overflowed`).
         """
         self.poll_loop_topics()
         self._on_temperature(msg, info)
+        self._drain_temperatures()
+        self._waiting_since = time.monotonic()
+        self._poll_soon()
+
+    def _drain_temperatures(self) -> None:
+        """Take the measurements waiting in their queue (up to DRAIN_BATCH), then the overflow."""
         sub = self._temperature_sub
         if sub is not None and can_take(sub):
             for _ in range(DRAIN_BATCH):
@@ -653,18 +676,20 @@ class ControllerNode(LifecycleNode):
                     break
                 self._on_temperature(*got)
         self._check_overflow()
-        self._waiting_since = time.monotonic()
-        self._poll_soon()
 
     def _poll_tick(self) -> None:
         """The timer: /clock and forecasts that came without a measurement after them.
 
-        And the deadline of a step that waits for a valid sample (``sample_timeout``).
+        And the deadline of a step that waits for a valid sample (``sample_timeout``), or for
+        a sample presumed lost in an overflowed queue (``loss_grace``).
         """
         self.poll_loop_topics()
         if self._unnamed:
             self._judge_unnamed()
         if self._taking_in:
+            # What waits in the measurement queue first: a step's deadline (or a sample presumed
+            # lost) is judged on everything that came.
+            self._drain_temperatures()
             self._handle(self.sync.expire())
         self._poll_soon()
 
@@ -800,13 +825,17 @@ class ControllerNode(LifecycleNode):
                           if gid is not None else "an unknown publisher")
         if self.foreign_gaps.observe(topic, gid, seq) > 0:
             # The queue dropped messages: the plant's sample may have been among them.
-            self._overflow[kind] = self._received(info) or 0
+            self._overflow.add(kind)
 
     def _check_overflow(self) -> None:
-        """After a queue was drained: a plant sample missing behind an overflow is lost."""
+        """After a queue was drained: a plant sample missing behind an overflow is presumed lost.
+
+        (:meth:`StepSync.overflowed`; /clock messages have no sample to lose.)
+        """
         while self._overflow and self._taking_in:
-            kind, received_ns = self._overflow.popitem()
-            self._handle(self.sync.overflowed(kind, received_ns))
+            kind = self._overflow.pop()
+            if kind != CLOCK:
+                self._handle(self.sync.overflowed(kind))
 
     def _on_clock(self, msg: Clock, info: Optional[Dict[str, Any]] = None) -> None:
         if self.sync is None:  # unconfigured: /clock only feeds the sim time
@@ -845,6 +874,11 @@ class ControllerNode(LifecycleNode):
         if kind != CLOCK and not self._taking_in:
             return  # (a kept message released after the stop)
         if kind == CLOCK:
+            if self.gaps.taken_later(wire.CLOCK, gid, seq):
+                # A /clock delivered after a later one of its publisher (late behind a flood):
+                # its step is past, and time does not go back (a restarted plant is a new one).
+                self.gaps.observe(wire.CLOCK, gid, seq)
+                return
             if self._sim_time_feed is not None:  # only the plant's time moves this node's
                 self._sim_time_feed(msg)
             if not self._taking_in:
@@ -868,7 +902,7 @@ class ControllerNode(LifecycleNode):
                   final: bool) -> None:
         """A gap in the plant's own sequence: its sample of the current step may be lost."""
         if self.gaps.observe(topic, gid, seq) > 0 and final:
-            self._overflow[kind] = 0  # checked once this message is in (_check_overflow)
+            self._overflow.add(kind)  # judged once this message is in (_check_overflow)
 
     def _on_plant_restart(self, k: int, previous: int) -> None:
         self.last_k = -1
