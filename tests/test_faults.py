@@ -709,8 +709,8 @@ def test_a_sample_missing_after_an_overflow_is_presumed_lost_after_the_grace() -
     sync = StepSync(48, sample_timeout=2.0, loss_grace=0.1, clock=clock)
     run_step_zero(sync)
     clock.t = 0.01
-    assert sync.overflowed("temperature") == []
-    assert sync.next_deadline() is None  # no step waits yet
+    sync.overflowed("temperature")
+    assert sync.expire() == [] and sync.next_deadline() is None  # no step waits yet
     clock.t = 0.3
     assert sync.clock(1) == [] and sync.forecast(1, np.ones((48, 2))) == []
     assert sync.next_deadline() == pytest.approx(0.4)  # (not 2.3, the sample_timeout)
@@ -731,7 +731,8 @@ def test_a_sample_that_comes_within_the_grace_after_an_overflow_is_used() -> Non
     sync.clock(1)
     sync.forecast(1, np.ones((48, 2)))
     clock.t = 0.05
-    assert sync.overflowed("temperature") == []  # not yet: the plant's may still come
+    sync.overflowed("temperature")
+    assert sync.expire() == []  # not yet: the plant's may still come
     clock.t = 0.09
     (ready,) = sync.temperature(1, 20.5)
     assert ready.k == 1 and ready.y == 20.5
@@ -744,8 +745,11 @@ def test_an_overflow_seen_after_the_grace_presumes_the_loss_at_once() -> None:
     run_step_zero(sync)
     sync.clock(1)
     sync.forecast(1, np.ones((48, 2)))
-    clock.t = 0.5  # the flood is drained only now, and a gap shows in it
-    (ready,) = sync.overflowed("temperature")
+    clock.t = 0.5  # the flood is taken only now, and a gap shows in it
+    sync.overflowed("temperature")
+    # Not while the flood still waits in the queue: the plant's sample may be among it.
+    assert sync.expire(drained=False) == []
+    (ready,) = sync.expire()
     assert ready.k == 1 and ready.y is None and sync.counts.timed_out == 0
 
 
@@ -757,7 +761,7 @@ def test_an_overflow_before_the_previous_step_ran_presumes_nothing() -> None:
     sync = StepSync(48, sample_timeout=2.0, loss_grace=0.1, clock=clock)
     sync.clock(0)
     sync.forecast(0, np.ones((48, 2)))
-    assert sync.overflowed("temperature") == []
+    sync.overflowed("temperature")
     (ready,) = sync.temperature(0, 20.0)
     assert ready.k == 0
     sync.clock(1)
@@ -777,8 +781,8 @@ def test_a_forecast_missing_after_its_queue_overflowed_is_presumed_lost() -> Non
     sync.clock(1)
     clock.t = 0.25
     assert sync.temperature(1, 20.5) == []
-    assert sync.overflowed("forecast") == []
-    assert sync.overflowed("temperature") == []  # the step has its measurement: nothing to do
+    sync.overflowed("forecast")
+    sync.overflowed("temperature")  # the step has its measurement: nothing to presume
     assert sync.next_deadline() == pytest.approx(0.35)
     clock.t = 0.375
     (ready,) = sync.expire()

@@ -690,12 +690,12 @@ class StepSync:
     final one, or a known loss (:meth:`lost`), and substitutes only then.
 
     A queue overflow (:meth:`overflowed`) makes a waiting step's missing sample of that kind
-    presumed lost ``loss_grace`` after the step's other sample came (:meth:`expire` at
-    :meth:`next_deadline`): the overflow is only seen when a message behind the dropped ones is
-    taken, and the middleware orders its keep-last queue by source time, so the plant's sample,
-    delivered late behind a flood, may be dropped on arrival with nothing dropped after it. A
-    sample presumed lost that comes after all while its step waits replaces the substitute; one
-    that comes after the step ran is a duplicate.
+    presumed lost ``loss_grace`` after the step's other sample came (:meth:`expire` with the
+    queues drained, at :meth:`next_deadline` or later): the overflow is only seen when a
+    message behind the dropped ones is taken, and the middleware orders its keep-last queue by
+    source time, so the plant's sample, delivered late behind a flood, may be dropped on arrival
+    with nothing dropped after it. A sample presumed lost that comes after all while its step
+    waits replaces the substitute; one that comes after the step ran is a duplicate.
     """
 
     def __init__(self, tf: int, temperature_range: Tuple[float, float] = (-40.0, 60.0),
@@ -910,13 +910,13 @@ class StepSync:
                       if j > self.last_k and j not in self._expired and self._incomplete(j)]
         return min(times) if times else None
 
-    def expire(self, now: Optional[float] = None) -> List[Event]:
+    def expire(self, now: Optional[float] = None, drained: bool = True) -> List[Event]:
         """Run the steps whose deadline has passed with what they have, substituting the rest.
 
-        Call it once everything waiting in the queues was taken. A waiting step whose sample of
-        a kind is presumed lost in an overflowed queue (its other sample came at least
-        ``loss_grace`` ago, :meth:`overflowed`) runs with it substituted, not counted as timed
-        out. A step past its deadline (``sample_timeout`` after its /clock or first sample)
+        With the queues drained, a waiting step whose sample of a kind is presumed lost in an
+        overflowed queue (its other sample came at least ``loss_grace`` ago,
+        :meth:`overflowed`) runs with it substituted, not counted as timed out. A step past its
+        deadline (``sample_timeout`` after its /clock or first sample)
         that has at least one sample but lacks a valid one of a kind from the plant (only a
         rejected one that is not final, or none at all) runs with that one substituted; counted
         in ``timed_out``. A step for which nothing came waits (a later step resynchronises).
@@ -925,6 +925,9 @@ class StepSync:
         ----------
         now : float or None, optional
             Monotonic time [s]; None: the clock's.
+        drained : bool, optional
+            Whether everything waiting in the queues was taken. False (a flood still waits in
+            the measurement queue, the plant's sample may be in it): only the deadlines.
 
         Returns
         -------
@@ -932,7 +935,7 @@ class StepSync:
             The steps that can run now.
         """
         now = self._now() if now is None else now
-        events = self._judge_losses(now)
+        events = self._judge_losses(now) if drained else []
         if self.sample_timeout is None:
             return events
         expired = [j for j, t in self._due.items()
@@ -999,12 +1002,12 @@ class StepSync:
             nxt = max(nxt, self.clock_k)
         return nxt
 
-    def overflowed(self, kind: str) -> List[Event]:
+    def overflowed(self, kind: str) -> None:
         """A queue of ``kind`` dropped messages (a gap in a publisher's sequence numbers).
 
-        Call it once the queue was drained. Until the next step runs, a waiting step that lacks
-        the plant's sample of ``kind`` but has its other one presumes the missing sample lost
-        ``loss_grace`` after that other sample came (at once if that is past): the plant
+        Until the next step runs, a waiting step that lacks the plant's sample of ``kind`` but
+        has its other one presumes the missing sample lost ``loss_grace`` after that other sample
+        came, or at the first :meth:`expire` after that with the queues drained: the plant
         publishes both back to back, so its sample was pushed out of the queue, or dropped on
         arrival behind the flood (a keep-last queue keeps the newest by source time). Why no
         receive time decides it: the overflow is seen when a message behind the dropped ones is
@@ -1018,15 +1021,8 @@ class StepSync:
         ----------
         kind : str
             TEMPERATURE or FORECAST.
-
-        Returns
-        -------
-        list of Ready
-            The steps that can run now.
         """
-        now = self._now()
-        self._overflow_at[kind] = now
-        return self._judge_losses(now)
+        self._overflow_at[kind] = self._now()
 
     def _presumed_losses(self) -> List[Tuple[str, int, float]]:
         """(kind, step, when) of each waiting step's sample presumed lost in an overflow."""
@@ -1041,7 +1037,7 @@ class StepSync:
         return out
 
     def _judge_losses(self, now: float) -> List[Event]:
-        """Substitute the samples presumed lost by now (:meth:`overflowed`)."""
+        """Substitute the samples presumed lost by now (:meth:`overflowed`), queues drained."""
         events: List[Event] = []
         for kind, j, t in sorted(self._presumed_losses(), key=lambda e: (e[1], e[0])):
             if t <= now:

@@ -662,20 +662,33 @@ class ControllerNode(LifecycleNode):
         """
         self.poll_loop_topics()
         self._on_temperature(msg, info)
-        self._drain_temperatures()
+        self._expire(self._drain_temperatures())
         self._waiting_since = time.monotonic()
         self._poll_soon()
 
-    def _drain_temperatures(self) -> None:
-        """Take the measurements waiting in their queue (up to DRAIN_BATCH), then the overflow."""
+    def _drain_temperatures(self) -> bool:
+        """Take the measurements waiting in their queue (up to DRAIN_BATCH); True if all were.
+
+        With a flood that left more than DRAIN_BATCH, the plant's sample may still be among
+        them: no sample is presumed lost then (:meth:`StepSync.expire`).
+        """
         sub = self._temperature_sub
+        drained = True
         if sub is not None and can_take(sub):
+            drained = False
             for _ in range(DRAIN_BATCH):
                 got = take(sub)
                 if got is None:
+                    drained = True
                     break
                 self._on_temperature(*got)
         self._check_overflow()
+        return drained
+
+    def _expire(self, drained: bool) -> None:
+        """The steps past their deadline, or whose sample is presumed lost (queues drained)."""
+        if self._taking_in:
+            self._handle(self.sync.expire(drained=drained))
 
     def _poll_tick(self) -> None:
         """The timer: /clock and forecasts that came without a measurement after them.
@@ -689,8 +702,7 @@ class ControllerNode(LifecycleNode):
         if self._taking_in:
             # What waits in the measurement queue first: a step's deadline (or a sample presumed
             # lost) is judged on everything that came.
-            self._drain_temperatures()
-            self._handle(self.sync.expire())
+            self._expire(self._drain_temperatures())
         self._poll_soon()
 
     def _poll_soon(self) -> None:
@@ -828,14 +840,15 @@ class ControllerNode(LifecycleNode):
             self._overflow.add(kind)
 
     def _check_overflow(self) -> None:
-        """After a queue was drained: a plant sample missing behind an overflow is presumed lost.
+        """Tell the step sync which queues overflowed (:meth:`StepSync.overflowed`).
 
-        (:meth:`StepSync.overflowed`; /clock messages have no sample to lose.)
+        A plant sample missing behind the overflow is presumed lost by :meth:`StepSync.expire`
+        once the queues are drained. (/clock messages have no sample to lose.)
         """
         while self._overflow and self._taking_in:
             kind = self._overflow.pop()
             if kind != CLOCK:
-                self._handle(self.sync.overflowed(kind))
+                self.sync.overflowed(kind)
 
     def _on_clock(self, msg: Clock, info: Optional[Dict[str, Any]] = None) -> None:
         if self.sync is None:  # unconfigured: /clock only feeds the sim time
