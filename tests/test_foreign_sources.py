@@ -178,15 +178,22 @@ def test_a_burst_of_foreign_temperatures_does_not_stall_the_loop(tmp_path: Path,
     assert re.search(r"held 0,", got["plant"]), got["plant"]
     c = counts(got["controller"])
     # The plant's measurement of a step the burst spans may be pushed out of the queue
-    # (keep-last qos_depth): then the controller knows it lost (a sequence gap), substitutes it
-    # and answers at once, without a timeout; else it used it. How many steps the burst spans
-    # is the machine's pace (one when idle, two seen under load); each lost sample is one
-    # substituted, nothing else is lost or substituted.
+    # (keep-last qos_depth), or dropped on arrival when the plant's messages come late behind
+    # the burst (the queue keeps the newest by source time): the queue overflowed while the
+    # step waited, so the controller presumes it lost loss_grace after the step's forecast,
+    # substitutes it and answers, without waiting for sample_timeout (timed_out); else it used
+    # it. How many steps the burst spans is the machine's pace (one when idle, up to eight seen
+    # under load). Each substituted sample is one the plant's sequence numbers show lost
+    # (counted at its next sample): none was presumed lost that came later (a duplicate), as
+    # the plant publishes its measurement right after its forecast. The plant's /clock, which
+    # the middleware may deliver after the next one behind the burst, never moves time back.
     assert c["foreign"] > 0, got["controller"]
     lost_temperatures = re.search(r"lost zone_temperature (\d+)", got["controller"])
     assert c["lost_messages"] == c["substituted_temperatures"] == (
         int(lost_temperatures.group(1)) if lost_temperatures else 0), got["controller"]
     assert c["timed_out"] == 0 and c["substituted_forecasts"] == 0, got["controller"]
+    assert c["duplicates"] == 0 and c["bad_messages"] == c["foreign"], got["controller"]
+    assert c["time_jumps"] == 0 and c["history_restarts"] == 0, got["controller"]
     series = plant_series(got["bag"])
     assert sorted(series["u"]) == list(range(N_STEPS))
     lat = re.search(r"latency ms median ([\d.]+) p95 ([\d.]+) max ([\d.]+)", got["plant"])

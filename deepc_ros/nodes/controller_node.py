@@ -210,6 +210,9 @@ PAIRED, FOREIGN, UNNAMED = "paired", "foreign", "unnamed"
 #: Measurements taken from the queue per wake-up (the rest at the next one): a flood of
 #: foreign ones is drained at take() speed, so the plant's own sample is not pushed out.
 DRAIN_BATCH = 5000
+#: While draining, /clock and forecasts are taken every this many measurements (and at the
+#: end): a step whose measurement came in the flood runs without waiting for the whole batch.
+DRAIN_POLL_EVERY = 250
 #: What a transition callback reports as FAILURE (the node stays in its state): a bad value or
 #: an unusable ident_bag, named in the message. Anything else is ERROR (back to unconfigured).
 CONFIGURATION_ERRORS: Tuple[type, ...] = (ConfigError, ParameterException, ValueError)
@@ -269,6 +272,7 @@ class ControllerNode(LifecycleNode):
         self._resolved: Dict[str, str] = {}  # topic -> its fully qualified name
         self._temperature_sub: Any = None
         self._overflow: set = set()  # kinds whose queue overflowed since the last check
+        self._forecast_source_ns = 0  # source time of the plant's latest forecast (0: none)
         self._unnamed: Dict[bytes, Deque[tuple]] = {}  # kept until the graph names them
         self._sim_time_feed = self._own_sim_time()
         self._diag_before: Optional[Dict[str, int]] = None
@@ -476,6 +480,7 @@ class ControllerNode(LifecycleNode):
         self.gaps = SequenceGaps()
         self.foreign_gaps = SequenceGaps()
         self._overflow = set()
+        self._forecast_source_ns = 0
         self._unnamed = {}
         self._diag_before = None
         self._stopped = False
@@ -657,33 +662,50 @@ class ControllerNode(LifecycleNode):
 
         Then every measurement waiting behind it (up to DRAIN_BATCH): a flood of foreign ones
         costs a take() each, not an executor wake-up each, so the plant's sample stays in the
-        queue; if the queue overflowed anyway after the step's /clock, the plant's sample is
-        presumed lost (:meth:`StepSync.overflowed`).
+        queue; if the queue overflowed anyway while the step waits, the plant's sample still
+        missing once the queue is drained is presumed lost (:meth:`StepSync.overflowed`).
         """
         self.poll_loop_topics()
         self._on_temperature(msg, info)
-        self._expire(self._drain_temperatures())
+        self._expire(self._drain_temperatures(self._source_ns(info)))
         self._waiting_since = time.monotonic()
         self._poll_soon()
 
-    def _drain_temperatures(self) -> bool:
-        """Take the measurements waiting in their queue (up to DRAIN_BATCH); True if all were.
+    def _drain_temperatures(self, newest_ns: int = 0) -> bool:
+        """Take the measurements waiting in their queue (up to DRAIN_BATCH).
 
-        With a flood that left more than DRAIN_BATCH, the plant's sample may still be among
-        them: no sample is presumed lost then (:meth:`StepSync.expire`).
+        And the /clock and forecasts every DRAIN_POLL_EVERY of them and at the end. Returns
+        whether the plant's measurement of the latest step with a forecast cannot be
+        waiting in the queue any more: the queue is empty, or a message published more than
+        ``loss_grace`` after that forecast was taken (the middleware's keep-last queue gives its
+        messages oldest first by source time, and the plant publishes its measurement right
+        after its forecast). Else, a flood still in the queue may hold the plant's sample, and
+        no sample is presumed lost (:meth:`StepSync.expire`). ``newest_ns``: the source time of
+        a measurement taken just before.
         """
         sub = self._temperature_sub
         drained = True
         if sub is not None and can_take(sub):
             drained = False
-            for _ in range(DRAIN_BATCH):
+            for i in range(1, DRAIN_BATCH + 1):
                 got = take(sub)
                 if got is None:
                     drained = True
                     break
+                newest_ns = max(newest_ns, self._source_ns(got[1]))
                 self._on_temperature(*got)
+                if i % DRAIN_POLL_EVERY == 0:
+                    self.poll_loop_topics()
+            self.poll_loop_topics()  # what came meanwhile, before any deadline is judged
         self._check_overflow()
-        return drained
+        forecast_ns = self._forecast_source_ns
+        return drained or (forecast_ns > 0 and self.sync is not None
+                           and newest_ns - forecast_ns > self.sync.loss_grace * 1e9)
+
+    @staticmethod
+    def _source_ns(info: Optional[Dict[str, Any]]) -> int:
+        """The middleware's source time of a message [ns] (0: not known)."""
+        return int((info or {}).get("source_timestamp") or 0)
 
     def _expire(self, drained: bool) -> None:
         """The steps past their deadline, or whose sample is presumed lost (queues drained)."""
@@ -832,7 +854,11 @@ class ControllerNode(LifecycleNode):
 
     def _foreign(self, kind: str, topic: str, gid: Optional[bytes], seq: Optional[int],
                  info: Optional[Dict[str, Any]]) -> None:
-        """Count a message that is not the paired plant's; note a gap in its sequence."""
+        """Count a message that is not the paired plant's; note a gap in its sequence.
+
+        (A gap shows that the queue overflowed, not when: no receive time says whether the
+        plant's sample was among the dropped ones, :meth:`StepSync.overflowed`.)
+        """
         self.sync.foreign(kind, self._others.get(gid, "a publisher not named in the graph")
                           if gid is not None else "an unknown publisher")
         if self.foreign_gaps.observe(topic, gid, seq) > 0:
@@ -907,6 +933,8 @@ class ControllerNode(LifecycleNode):
                                                self._received(info), final=final))
         else:
             self._note_gap(FORECAST, wire.FORECAST, gid, seq, final)
+            if final:
+                self._forecast_source_ns = max(self._forecast_source_ns, self._source_ns(info))
             k, data, problem = c.read_forecast(msg, self.config.tf)
             self._handle(self.sync.forecast(k, data, problem, self._received(info),
                                             final=final))
@@ -915,7 +943,7 @@ class ControllerNode(LifecycleNode):
                   final: bool) -> None:
         """A gap in the plant's own sequence: its sample of the current step may be lost."""
         if self.gaps.observe(topic, gid, seq) > 0 and final:
-            self._overflow.add(kind)  # judged once this message is in (_check_overflow)
+            self._overflow.add(kind)  # noted once this message is in (_check_overflow)
 
     def _on_plant_restart(self, k: int, previous: int) -> None:
         self.last_k = -1
