@@ -674,9 +674,10 @@ class ControllerNode(LifecycleNode):
     def _drain_temperatures(self, newest_ns: int = 0) -> bool:
         """Take the measurements waiting in their queue (up to DRAIN_BATCH).
 
-        And the /clock and forecasts every DRAIN_POLL_EVERY of them and at the end. Returns
-        whether the plant's measurement of the latest step with a forecast cannot be
-        waiting in the queue any more: the queue is empty, or a message published more than
+        And the /clock and forecasts every DRAIN_POLL_EVERY of them and at the end, each time
+        judging the deadlines and presumed losses (:meth:`_expire`). Returns whether the
+        plant's measurement of the latest step with a forecast cannot be waiting in the queue
+        any more: the queue is empty, or a message published more than
         ``loss_grace`` after that forecast was taken (the middleware's keep-last queue gives its
         messages oldest first by source time, and the plant publishes its measurement right
         after its forecast). Else, a flood still in the queue may hold the plant's sample, and
@@ -694,13 +695,21 @@ class ControllerNode(LifecycleNode):
                     break
                 newest_ns = max(newest_ns, self._source_ns(got[1]))
                 self._on_temperature(*got)
-                if i % DRAIN_POLL_EVERY == 0:
+                if i % DRAIN_POLL_EVERY == 0:  # a slow drain of a long flood: judge meanwhile
                     self.poll_loop_topics()
+                    self._expire(self._past_the_plant(newest_ns))
             self.poll_loop_topics()  # what came meanwhile, before any deadline is judged
         self._check_overflow()
+        return drained or self._past_the_plant(newest_ns)
+
+    def _past_the_plant(self, newest_ns: int) -> bool:
+        """Whether a measurement published ``loss_grace`` after the plant's forecast was taken.
+
+        (Then the plant's measurement that follows that forecast is not in the queue any more.)
+        """
         forecast_ns = self._forecast_source_ns
-        return drained or (forecast_ns > 0 and self.sync is not None
-                           and newest_ns - forecast_ns > self.sync.loss_grace * 1e9)
+        return (forecast_ns > 0 and self.sync is not None
+                and newest_ns - forecast_ns > self.sync.loss_grace * 1e9)
 
     @staticmethod
     def _source_ns(info: Optional[Dict[str, Any]]) -> int:
