@@ -16,10 +16,11 @@ import numpy as np
 import osqp
 import pytest
 
-from deepc_ros.config import ConfigError, ControllerConfig, OsqpConfig, PlantConfig
+from deepc_ros.config import ConfigError, OsqpConfig, PlantConfig
 from deepc_ros.control.controller import ClosedLoopController
 from deepc_ros.control.faults import (BurstLog, FaultGuard, Ready, StepSync, forecast_problem,
                                       shifted_forecast, temperature_problem)
+from deepc_ros.control.settings import ControllerConfig
 from deepc_ros.metrics import rmse
 from deepc_ros.sim.building import BuildingPlant
 
@@ -572,7 +573,7 @@ def test_bag_writer_disk_full_keeps_what_was_flushed_readable(tmp_path, monkeypa
 
     import yaml
 
-    from deepc_ros.bags import bagfile as bag_module
+    from deepc_ros.bags import writer as bag_module  # the module that opens the bag's file
     from deepc_ros.bags.bagfile import BagError, BagReader, BagTruncatedWarning, BagWriter
 
     real_open = builtins.open
