@@ -112,10 +112,15 @@ A rejected sample never takes its step's slot unless it is the plant's one sampl
 (the plant publishes one per step and topic): a rejected sample of an unchecked source leaves
 the step waiting for a valid one until its deadline, ``sample_timeout`` s after the step's
 /clock (lockstep: the plant's /clock of the next step comes first if the plant moves on); only
-then is it substituted (``timed_out``). A sample known lost (a gap in the plant publisher's
-sequence numbers, or a queue that overflowed after the step's /clock) is substituted at once:
-the step is answered without waiting for a timeout. A flood on the measurement topic is drained
-``DRAIN_BATCH`` messages per wake-up, so the plant's own sample is not pushed out of the queue.
+then is it substituted (``timed_out``). A sample lost in an overflowed queue (a gap in a
+publisher's sequence numbers: a flood pushed it out of the keep-last queue) is substituted
+without waiting for a timeout: once the queue overflowed while the step waits, the plant's sample
+of that kind still missing ``loss_grace`` (:data:`deepc_ros.control.faults.LOSS_GRACE`) after the
+step's other sample is presumed lost (:meth:`deepc_ros.control.faults.StepSync.overflowed`). A
+flood on the measurement topic is drained ``DRAIN_BATCH`` messages per wake-up, so the plant's
+own sample is rarely pushed out of the queue. A /clock of the plant older than one already taken
+from the same publisher (the middleware delivered it late, behind a flood) does not move time
+back; a restarted plant is a new publisher.
 
 Lifecycle: a managed node (``rclpy.lifecycle``) with the standard services
 ``<node>/change_state``, ``<node>/get_state``, ``<node>/get_available_transitions`` (driven by
@@ -147,6 +152,7 @@ it). An unexpected error in a transition returns ERROR and the node falls back t
 """
 from __future__ import annotations
 
+import heapq
 import sys
 import time
 import traceback
@@ -208,6 +214,9 @@ PAIRED, FOREIGN, UNNAMED = "paired", "foreign", "unnamed"
 #: Measurements taken from the queue per wake-up (the rest at the next one): a flood of
 #: foreign ones is drained at take() speed, so the plant's own sample is not pushed out.
 DRAIN_BATCH = 5000
+#: While draining, /clock and forecasts are taken every this many measurements (and at the
+#: end): a step whose measurement came in the flood runs without waiting for the whole batch.
+DRAIN_POLL_EVERY = 250
 #: What a transition callback reports as FAILURE (the node stays in its state): a bad value or
 #: an unusable ident_bag, named in the message. Anything else is ERROR (back to unconfigured).
 CONFIGURATION_ERRORS: Tuple[type, ...] = (ConfigError, ParameterException, ValueError)
@@ -266,7 +275,8 @@ class ControllerNode(LifecycleNode):
         self._asked: Dict[bytes, float] = {}  # unnamed publishers -> when the graph was asked
         self._resolved: Dict[str, str] = {}  # topic -> its fully qualified name
         self._temperature_sub: Any = None
-        self._overflow: Dict[str, int] = {}  # kind -> receive time after a foreign gap
+        self._overflow: set = set()  # kinds whose queue overflowed since the last check
+        self._forecast_source_ns = 0  # source time of the plant's latest forecast (0: none)
         self._unnamed: Dict[bytes, Deque[tuple]] = {}  # kept until the graph names them
         self._sim_time_feed = self._own_sim_time()
         self._diag_before: Optional[Dict[str, int]] = None
@@ -473,7 +483,8 @@ class ControllerNode(LifecycleNode):
         self.guard = FaultGuard(ctrl)
         self.gaps = SequenceGaps()
         self.foreign_gaps = SequenceGaps()
-        self._overflow = {}
+        self._overflow = set()
+        self._forecast_source_ns = 0
         self._unnamed = {}
         self._diag_before = None
         self._stopped = False
@@ -623,53 +634,110 @@ class ControllerNode(LifecycleNode):
         -------
         int
             How many were taken.
+
+        Notes
+        -----
+        Each topic's messages stay in the order its queue gave them (its publisher's order): the
+        receive times only interleave the topics. Those of one publisher need not increase in
+        that order (seen behind a flood: a /clock taken after the next one's, with a later
+        receive time), and sorting by them alone would take that /clock for time going back.
         """
-        taken: List[Tuple[int, int, Callable[[Any, Dict[str, Any]], None], Any, Dict[str, Any]]]
-        taken = []
+        streams: List[List[Tuple[int, int, Callable[[Any, Dict[str, Any]], None], Any,
+                                 Dict[str, Any]]]] = []
         for order, (sub, handler) in enumerate(self._polled_loop):
+            stream = []
             while True:
                 got = take(sub)
                 if got is None:
                     break
                 msg, info = got
-                taken.append((self._received(info) or 0, order, handler, msg, info))
-        taken.sort(key=lambda t: (t[0], t[1]))  # (/clock first at equal times)
-        for _, _, handler, msg, info in taken:
+                stream.append((self._received(info) or 0, order, handler, msg, info))
+            streams.append(stream)
+        n = 0
+        # (/clock first at equal times)
+        for _, _, handler, msg, info in heapq.merge(*streams, key=lambda t: (t[0], t[1])):
             handler(msg, info)
+            n += 1
         self._check_overflow()
-        return len(taken)
+        return n
 
     def _on_temperature_message(self, msg: Temperature, info: Dict[str, Any]) -> None:
         """The measurement, after what /clock and forecast brought before it.
 
         Then every measurement waiting behind it (up to DRAIN_BATCH): a flood of foreign ones
         costs a take() each, not an executor wake-up each, so the plant's sample stays in the
-        queue; if the queue overflowed anyway after the step's /clock, the plant's sample is
-        known lost (:meth:`StepSync.lost`).
+        queue; if the queue overflowed anyway while the step waits, the plant's sample still
+        missing once the queue is drained is presumed lost (:meth:`StepSync.overflowed`).
         """
         self.poll_loop_topics()
         self._on_temperature(msg, info)
-        sub = self._temperature_sub
-        if sub is not None and can_take(sub):
-            for _ in range(DRAIN_BATCH):
-                got = take(sub)
-                if got is None:
-                    break
-                self._on_temperature(*got)
-        self._check_overflow()
+        self._expire(self._drain_temperatures(self._source_ns(info)))
         self._waiting_since = time.monotonic()
         self._poll_soon()
+
+    def _drain_temperatures(self, newest_ns: int = 0) -> bool:
+        """Take the measurements waiting in their queue (up to DRAIN_BATCH).
+
+        And the /clock and forecasts every DRAIN_POLL_EVERY of them and at the end, each time
+        judging the deadlines and presumed losses (:meth:`_expire`). Returns whether the
+        plant's measurement of the latest step with a forecast cannot be waiting in the queue
+        any more: the queue is empty, or a message published more than
+        ``loss_grace`` after that forecast was taken (the middleware's keep-last queue gives its
+        messages oldest first by source time, and the plant publishes its measurement right
+        after its forecast). Else, a flood still in the queue may hold the plant's sample, and
+        no sample is presumed lost (:meth:`StepSync.expire`). ``newest_ns``: the source time of
+        a measurement taken just before.
+        """
+        sub = self._temperature_sub
+        drained = True
+        if sub is not None and can_take(sub):
+            drained = False
+            for i in range(1, DRAIN_BATCH + 1):
+                got = take(sub)
+                if got is None:
+                    drained = True
+                    break
+                newest_ns = max(newest_ns, self._source_ns(got[1]))
+                self._on_temperature(*got)
+                if i % DRAIN_POLL_EVERY == 0:  # a slow drain of a long flood: judge meanwhile
+                    self.poll_loop_topics()
+                    self._expire(self._past_the_plant(newest_ns))
+            self.poll_loop_topics()  # what came meanwhile, before any deadline is judged
+        self._check_overflow()
+        return drained or self._past_the_plant(newest_ns)
+
+    def _past_the_plant(self, newest_ns: int) -> bool:
+        """Whether a measurement published ``loss_grace`` after the plant's forecast was taken.
+
+        (Then the plant's measurement that follows that forecast is not in the queue any more.)
+        """
+        forecast_ns = self._forecast_source_ns
+        return (forecast_ns > 0 and self.sync is not None
+                and newest_ns - forecast_ns > self.sync.loss_grace * 1e9)
+
+    @staticmethod
+    def _source_ns(info: Optional[Dict[str, Any]]) -> int:
+        """The middleware's source time of a message [ns] (0: not known)."""
+        return int((info or {}).get("source_timestamp") or 0)
+
+    def _expire(self, drained: bool) -> None:
+        """The steps past their deadline, or whose sample is presumed lost (queues drained)."""
+        if self._taking_in:
+            self._handle(self.sync.expire(drained=drained))
 
     def _poll_tick(self) -> None:
         """The timer: /clock and forecasts that came without a measurement after them.
 
-        And the deadline of a step that waits for a valid sample (``sample_timeout``).
+        And the deadline of a step that waits for a valid sample (``sample_timeout``), or for
+        a sample presumed lost in an overflowed queue (``loss_grace``).
         """
         self.poll_loop_topics()
         if self._unnamed:
             self._judge_unnamed()
         if self._taking_in:
-            self._handle(self.sync.expire())
+            # What waits in the measurement queue first: a step's deadline (or a sample presumed
+            # lost) is judged on everything that came.
+            self._expire(self._drain_temperatures())
         self._poll_soon()
 
     def _poll_soon(self) -> None:
@@ -799,18 +867,27 @@ class ControllerNode(LifecycleNode):
 
     def _foreign(self, kind: str, topic: str, gid: Optional[bytes], seq: Optional[int],
                  info: Optional[Dict[str, Any]]) -> None:
-        """Count a message that is not the paired plant's; note a gap in its sequence."""
+        """Count a message that is not the paired plant's; note a gap in its sequence.
+
+        (A gap shows that the queue overflowed, not when: no receive time says whether the
+        plant's sample was among the dropped ones, :meth:`StepSync.overflowed`.)
+        """
         self.sync.foreign(kind, self._others.get(gid, "a publisher not named in the graph")
                           if gid is not None else "an unknown publisher")
         if self.foreign_gaps.observe(topic, gid, seq) > 0:
             # The queue dropped messages: the plant's sample may have been among them.
-            self._overflow[kind] = self._received(info) or 0
+            self._overflow.add(kind)
 
     def _check_overflow(self) -> None:
-        """After a queue was drained: a plant sample missing behind an overflow is lost."""
+        """Tell the step sync which queues overflowed (:meth:`StepSync.overflowed`).
+
+        A plant sample missing behind the overflow is presumed lost by :meth:`StepSync.expire`
+        once the queues are drained. (/clock messages have no sample to lose.)
+        """
         while self._overflow and self._taking_in:
-            kind, received_ns = self._overflow.popitem()
-            self._handle(self.sync.overflowed(kind, received_ns))
+            kind = self._overflow.pop()
+            if kind != CLOCK:
+                self.sync.overflowed(kind)
 
     def _on_clock(self, msg: Clock, info: Optional[Dict[str, Any]] = None) -> None:
         if self.sync is None:  # unconfigured: /clock only feeds the sim time
@@ -849,6 +926,11 @@ class ControllerNode(LifecycleNode):
         if kind != CLOCK and not self._taking_in:
             return  # (a kept message released after the stop)
         if kind == CLOCK:
+            if self.gaps.taken_later(wire.CLOCK, gid, seq):
+                # A /clock delivered after a later one of its publisher (late behind a flood):
+                # its step is past, and time does not go back (a restarted plant is a new one).
+                self.gaps.observe(wire.CLOCK, gid, seq)
+                return
             if self._sim_time_feed is not None:  # only the plant's time moves this node's
                 self._sim_time_feed(msg)
             if not self._taking_in:
@@ -864,6 +946,8 @@ class ControllerNode(LifecycleNode):
                                                self._received(info), final=final))
         else:
             self._note_gap(FORECAST, wire.FORECAST, gid, seq, final)
+            if final:
+                self._forecast_source_ns = max(self._forecast_source_ns, self._source_ns(info))
             k, data, problem = c.read_forecast(msg, self.config.tf)
             self._handle(self.sync.forecast(k, data, problem, self._received(info),
                                             final=final))
@@ -872,7 +956,7 @@ class ControllerNode(LifecycleNode):
                   final: bool) -> None:
         """A gap in the plant's own sequence: its sample of the current step may be lost."""
         if self.gaps.observe(topic, gid, seq) > 0 and final:
-            self._overflow[kind] = 0  # checked once this message is in (_check_overflow)
+            self._overflow.add(kind)  # noted once this message is in (_check_overflow)
 
     def _on_plant_restart(self, k: int, previous: int) -> None:
         self.last_k = -1
