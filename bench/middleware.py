@@ -191,7 +191,7 @@ def _controlling(last: int) -> Callable[[int, Any], float]:
     from deepc_ros.control.settings import ControllerConfig
     from deepc_ros.config import PlantConfig
     from deepc_ros.control.controller import ClosedLoopController
-    from deepc_ros.control.faults import forecast_of_message
+    from deepc_ros.ros.messages import forecast_of_message
     from deepc_ros.sim.building import BuildingPlant
 
     cfg = replace(ControllerConfig(), method="op")

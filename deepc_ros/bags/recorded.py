@@ -35,10 +35,11 @@ import numpy as np
 from deepc_ros.bags.bagfile import BagError, BagMessage, BagReader, BagTruncatedWarning
 from deepc_ros.control.faults import (ACCEPTED, AHEAD, DUPLICATE, MAX_AHEAD, NOT_FINITE, OFF_GRID,
                                       OUT_OF_RANGE, REPLACES, WRONG_SHAPE, Problem, StepAdmission,
-                                      forecast_of_message, forecast_problem, temperature_problem)
+                                      forecast_problem, temperature_problem)
 from deepc_ros.control.identification import IdentificationData, IdentificationError
 from deepc_ros.control.settings import ControllerConfig
 from deepc_ros.jsonio import json_safe, write_json  # noqa: F401 (the bag tools' writer)
+from deepc_ros.ros.messages import forecast_of_message
 from deepc_ros.ros.wire import (
     APPLIED_COMMAND,
     APPLIED_INPUT,

@@ -40,9 +40,9 @@ def read_forecast(msg: Any, rows: int
                   ) -> Tuple[Optional[int], Optional["np.ndarray"], Optional[str]]:
     """(step, rows x 2 array, problem) of a ``deepc_ros_interfaces/Forecast``.
 
-    The core's :func:`deepc_ros.control.faults.forecast_of_message`, which the bag reader uses too.
+    :func:`deepc_ros.ros.messages.forecast_of_message`, which the bag reader uses too.
     """
-    from deepc_ros.control.faults import forecast_of_message
+    from deepc_ros.ros.messages import forecast_of_message
 
     return forecast_of_message(msg, rows)
 

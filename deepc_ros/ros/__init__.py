@@ -7,6 +7,8 @@ configuration, usable (and tested) without a ROS context.
 
 * :mod:`~deepc_ros.ros.wire` - topics, their types, QoS depths, stamps and steps;
 * :mod:`~deepc_ros.ros.interfaces` - the interface package's message definitions;
+* :mod:`~deepc_ros.ros.typesupport` - message definitions and type hashes of installed packages;
+* :mod:`~deepc_ros.ros.messages` - the loop's messages read as the core's values;
 * :mod:`~deepc_ros.ros.params` - the one params-file reader and writer (ROS 2 YAML);
 * :mod:`~deepc_ros.ros.node_params` - one validated dataclass per node's parameters;
 * :mod:`~deepc_ros.ros.diagnostics` - the /diagnostics levels' rules;
@@ -19,4 +21,5 @@ The layers, bottom to top: the base (:mod:`deepc_ros.config`, :mod:`deepc_ros.me
 top. ``tests/test_structure.py`` enforces that order.
 """
 
-__all__ = ["diagnostics", "interfaces", "node_params", "params", "typesupport", "wire", "zones"]
+__all__ = ["diagnostics", "interfaces", "messages", "node_params", "params", "typesupport", "wire",
+           "zones"]
