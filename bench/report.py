@@ -292,21 +292,28 @@ def _executors_section(ex: Any) -> List[str]:
         return []
     names = {"in-process": ("this process", 1), "local-2": ("local processes", 2),
              "dask-1": ("Dask LocalCluster", 1), "dask-2": ("Dask LocalCluster", 2)}
-    rows = [[names[k][0], str(names[k][1]), fmt(ex["wall_s"][k]), fmt(ex["runs_per_s"][k]),
-             fmt(_get(ex, "paper_runs_per_s", str(names[k][1])))] for k in ex["executors"]]
+    rows = [[names[k][0], str(names[k][1]), fmt(ex["wall_s"][k]), fmt(_get(ex, "cpu_s", k)),
+             fmt(ex["runs_per_s"][k]), fmt(_get(ex, "paper_runs_per_s", str(names[k][1])))]
+            for k in ex["executors"]]
     paper = [[str(w), fmt(_get(ex, "paper_runs_per_s", str(w)))] for w in ex["paper_workers"]]
     return (heading("Studies on each executor")
             + paragraph(f"`{ex['command']}`: {ex['runs']} closed loops through every executor "
                         "of the studies' runner (deepc_ros/studies/runner.py), one after the "
                         "other in each of "
-                        f"{ex['reps']} run(s); wall = run_montecarlo's wall_s (the executor's "
-                        "start-up included, no figures). Dask's overhead = wall(Dask, 2 workers) "
+                        f"{ex['reps']} run(s) (the order reversed in every other run); wall = "
+                        "run_montecarlo's wall_s (the executor's start-up included, no figures); "
+                        "CPU = this process and its worker processes over the same span "
+                        "(getrusage). Dask's overhead = wall(Dask, 2 workers) "
                         "/ wall(local processes, 2 workers) - 1, per run: "
-                        f"{fmt(ex.get('dask2_overhead_pct'))} % (target <= 5 %). Speed-up at 2 "
+                        f"{fmt(ex.get('dask2_overhead_pct'))} % (target <= 5 %); in CPU time, "
+                        "which the load of other users of the machine moves much less: "
+                        f"{fmt(ex.get('dask2_cpu_overhead_pct'))} %. Speed-up at 2 "
                         f"workers: local processes {fmt(ex.get('local2_speedup'))}x over this "
                         f"process, Dask {fmt(ex.get('dask2_speedup'))}x over Dask with 1 "
                         "worker.")
-            + md_table(("executor", "workers", "wall s", "runs/s", "runs/s on paper"), rows) + [""]
+            + md_table(("executor", "workers", "wall s", "CPU s", "runs/s", "runs/s on paper"),
+                       rows) + [""]
+            + _idle_paragraph(ex)
             + paragraph("On paper (bench/executors.py): wall(W) = max(sum of the run times / W, "
                         "the longest run, runs x the scheduler's time per task), from the run "
                         f"times of the in-process pass (mean {fmt(ex.get('run_s_mean'))} s, "
@@ -315,6 +322,20 @@ def _executors_section(ex: Any) -> List[str]:
                         f"on {ex['task_probe']} empty tasks ({fmt(ex['task_overhead_ms'])} ms); "
                         "no start-up, no network between hosts.")
             + md_table(("workers", "runs/s on paper"), paper) + [""])
+
+
+def _idle_paragraph(ex: Any) -> List[str]:
+    """The idle LocalCluster's CPU, with Dask's defaults and with the runner's settings."""
+    idle = ex.get("idle_cpu_pct")
+    if not idle:
+        return []
+    conf = ", ".join(f"`{k}: {v}`" for k, v in ex.get("local_cluster_config", {}).items())
+    return paragraph(f"An idle LocalCluster of 2 workers ({fmt(ex.get('idle_s'))} s once its "
+                     "workers are up; this process, where the scheduler and the nannies run, and "
+                     "the worker processes) burns "
+                     f"{fmt(_get(ex, 'idle_cpu_pct', 'defaults'))} % of one core with Dask's "
+                     f"defaults and {fmt(_get(ex, 'idle_cpu_pct', 'runner'))} % with the "
+                     f"settings the runner gives the LocalCluster it starts ({conf}).")
 
 
 def _ros_section(ro: Any) -> List[str]:

@@ -27,13 +27,13 @@ FULL = {"reps": 3, "days_steps": 7 * 144, "lifted_steps": 144, "baseline_steps":
         "ros_days": 9, "scaling_zones": "1,2,4,8,16", "scaling_steps": 2 * 144, "scaling_reps": 3,
         "season_days": 151, "season_seeds": 2, "season_reps": 1,
         "mw_round_trips": 20000, "mw_ident": 221, "mw_steps": 9 * 144,
-        "executors_reps": 1, "executors_study": None, "task_probe": 2000}
+        "executors_reps": 1, "executors_study": None, "task_probe": 2000, "idle_s": 20.0}
 QUICK = {"reps": 2, "days_steps": 48, "lifted_steps": 2, "baseline_steps": 3, "rebuilt_steps": 1,
          "sweep_steps": 12, "study_days": 0.5, "ros_ident": 221, "ros_days": 1,
          "scaling_zones": "1,2", "scaling_steps": 24, "scaling_reps": 1,
          "season_days": 3, "season_seeds": 1, "season_reps": 1,
          "mw_round_trips": 500, "mw_ident": 221, "mw_steps": 144 + 48,
-         "executors_reps": 1, "executors_study": None, "task_probe": 200}
+         "executors_reps": 1, "executors_study": None, "task_probe": 200, "idle_s": 2.0}
 SCALING_IDENT = 221  # the shortest identification for tini 6 / tf 48
 T_SWEEP = (300, 720, 1440, 2880)
 
@@ -93,6 +93,10 @@ def parse(argv: Optional[List[str]]) -> argparse.Namespace:
     p.add_argument("--task-probe", type=int,
                    help="executors: empty Dask tasks timed for the per-task overhead (default "
                         "2000; quick 200)")
+    p.add_argument("--idle-s", type=float,
+                   help="executors: seconds an idle LocalCluster of 2 is watched for its CPU, "
+                        "with Dask's defaults and with the runner's settings (default 20; "
+                        "quick 2)")
     p.add_argument("--mw-round-trips", type=int,
                    help="middleware: timed ping-pong round trips per variant (default 20000; "
                         "quick 500)")
@@ -128,8 +132,8 @@ def parse(argv: Optional[List[str]]) -> argparse.Namespace:
     if not args.scaling_zone_list or not all(1 <= n <= 99 for n in args.scaling_zone_list) \
             or args.scaling_reps < 1 or args.scaling_steps < 1:
         p.error("--scaling-zones: N in 1..99; --scaling-reps and --scaling-steps >= 1")
-    if args.executors_reps < 1 or args.task_probe < 1:
-        p.error("--executors-reps and --task-probe: expected >= 1")
+    if args.executors_reps < 1 or args.task_probe < 1 or not args.idle_s > 0:
+        p.error("--executors-reps and --task-probe: expected >= 1; --idle-s > 0")
     if args.mw_steps <= 144 or args.mw_round_trips < 1:
         p.error("--mw-steps must be > 144 (the loop is timed from the schedule's first method "
                 "switch, after one closed-loop day); --mw-round-trips >= 1")
@@ -237,7 +241,8 @@ def main(argv: Optional[List[str]] = None) -> int:
             names = (EXECUTORS if not args.executors_only
                      else [n.strip() for n in args.executors_only.split(",") if n.strip()])
             res[sec] = executors_section(args.executors_reps, args.executors_study,
-                                         args.task_probe, log=log, names=names)
+                                         args.task_probe, log=log, names=names,
+                                         idle_s=args.idle_s)
         provenance[sec] = {"command": res["meta"]["command"], "started": started0,
                            "quick": bool(args.quick), "loadavg_start": load0,
                            "loadavg_end": " ".join(f"{x:.2f}" for x in os.getloadavg())}

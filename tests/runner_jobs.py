@@ -6,7 +6,8 @@
 leave a marker file when it starts (``Job.marks``: ``<seed>-<pid>-<n>.started``, renamed
 ``.done`` when it returns), hold its first attempt of one seed (``hold_seed``: a run to kill
 that cannot finish first), sleep, and raise for one seed; it returns a value computed from the
-seed, the worker's pid and its BLAS thread count.
+seed, the worker's pid and its BLAS thread count. :func:`worker_settings` is a run that returns
+what the Dask worker it runs on was configured with.
 
 ``python tests/runner_jobs.py EXECUTOR MARKS``: a study of 8 runs of 60 s each on the executor
 ``local`` (2 local processes) or ``dask-local`` (a Dask LocalCluster of 2), markers in MARKS;
@@ -61,6 +62,13 @@ def work(job: Job) -> Dict[str, Any]:
     if mark is not None:
         mark.rename(mark.with_suffix(".done"))
     return {"seed": job.seed, "value": job.seed ** 2 + 0.5, "pid": os.getpid(), "blas": blas}
+
+
+def worker_settings(job: Job) -> Dict[str, Any]:
+    """Inside a Dask worker: the period (ms) of each of its periodic callbacks, by name."""
+    from distributed import get_worker
+
+    return {name: pc.callback_time for name, pc in get_worker().periodic_callbacks.items()}
 
 
 def main(argv: List[str]) -> int:

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import psutil
 import pytest
-from runner_jobs import CALLS, Job, work
+from runner_jobs import CALLS, Job, work, worker_settings
 
 from deepc_ros.cli import main
 from deepc_ros.config import ConfigError, StudyConfig
@@ -73,6 +73,36 @@ def test_every_executor_returns_every_result_in_spec_order_with_one_blas_thread(
     assert all(r["blas"] and set(r["blas"]) == {1} for r in results), results
     if kind != "in-process":
         assert os.getpid() not in {r["pid"] for r in results}
+
+
+def test_the_local_cluster_the_runner_starts_has_quiet_workers():
+    """--dask-local: the workers without the profiler, their tick and memory monitor slowed.
+
+    The runs hold the GIL of their worker; these callbacks wake the worker's event loop beside
+    them (bench/executors.py measures what they cost an idle cluster).
+    """
+    import dask
+    import distributed  # noqa: F401  (puts Dask's defaults of distributed into dask.config)
+    from dask.utils import parse_timedelta
+
+    conf = runner.LOCAL_CLUSTER_CONFIG
+    keys = ("distributed.admin.tick.interval", "distributed.worker.memory.monitor-interval")
+    ms = {k: 1e3 * parse_timedelta(conf[k]) for k in keys}
+    # the settings change Dask's defaults (this process has the defaults)
+    assert conf["distributed.worker.profile.enabled"] is False
+    assert dask.config.get("distributed.worker.profile.enabled") is True
+    for key, period in ms.items():
+        assert period > 1e3 * parse_timedelta(dask.config.get(key)), key
+    [got] = runner.run([Job(seed=0)], worker_settings,
+                       runner.Dask(n_workers=1, dashboard_address="127.0.0.1:0"), progress=False)
+    assert "profile" not in got and "profile-cycle" not in got, got
+    assert got["tick"] == ms["distributed.admin.tick.interval"], got
+    assert got["memory_monitor"] == ms["distributed.worker.memory.monitor-interval"], got
+    # the profiler on again when asked for (the dashboard's Profile page)
+    [got] = runner.run([Job(seed=0)], worker_settings,
+                       runner.Dask(n_workers=1, dashboard_address="127.0.0.1:0", profile=True),
+                       progress=False)
+    assert "profile" in got and got["tick"] == ms["distributed.admin.tick.interval"], got
 
 
 def test_executors_give_identical_kpi_json_except_execution_keys(cluster, capsys):

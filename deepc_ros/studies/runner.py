@@ -54,7 +54,7 @@ from deepc_ros.errors import ConfigError
 
 __all__ = ["RunError", "InProcess", "LocalProcesses", "Dask", "Executor", "run", "describe",
            "add_arguments", "executor_from_options", "EXECUTION_KEYS", "without_execution",
-           "count_lines"]
+           "count_lines", "LOCAL_CLUSTER_CONFIG"]
 
 S = TypeVar("S")
 R = TypeVar("R")
@@ -68,6 +68,30 @@ BLAS_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 EXECUTION_KEYS = frozenset({"wall_s", "wall_s_total", "cpu_s", "run_wall_s", "run_s",
                             "setup_ms", "solve_ms_median", "solve_ms_p95", "solve_ms_max",
                             "time_ratio", "workers", "section_wall_s"})
+
+#: The Dask configuration of a ``LocalCluster`` that :class:`Dask` starts (its scheduler,
+#: nannies and worker processes). A study's runs hold the GIL of their worker process for
+#: seconds; every wake-up of the worker's event loop beside them costs CPU on cores the runs
+#: fill, and the same in the scheduler and nannies. Measured on the 2-core machines, a
+#: LocalCluster of 2 idle workers with Dask's defaults burns about 9 % of a core (half of it in
+#: the scheduler's process, the rest in the workers), with these settings under 2 %
+#: (``bash scripts/bench.sh --sections executors``: "idle cluster"):
+#:
+#: * the worker's statistical profiler off (it samples the running task's stack every 10 ms,
+#:   taking the GIL from the run; only the dashboard's Profile page uses it);
+#: * the event-loop health tick every second instead of every 20 ms (in every server: the
+#:   scheduler, each nanny and each worker; a blocked loop is still reported after
+#:   ``distributed.admin.tick.limit``, 3 s);
+#: * the memory monitor of each worker and nanny every second instead of every 100 ms (a
+#:   worker over its memory limit is paused or restarted within a second).
+#:
+#: A cluster of your own (``--scheduler``) reads these from its own configuration
+#: (docs/cluster.md gives them as environment variables of ``dask worker``).
+LOCAL_CLUSTER_CONFIG: dict[str, Any] = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.worker.memory.monitor-interval": "1s",
+}
 
 _limited = False  # this process has set its BLAS to one thread (a worker, once)
 
@@ -398,8 +422,9 @@ class Dask:
     profile : bool
         The LocalCluster workers' statistical profiler (the dashboard's Profile page). Off by
         default: it samples the running run's Python stack every 10 ms, in the run's own
-        process, and a study needs no profile. A remote cluster's workers have their own
-        setting (docs/cluster.md).
+        process, and a study needs no profile. The LocalCluster's other settings:
+        :data:`LOCAL_CLUSTER_CONFIG`. A remote cluster's workers have their own settings
+        (docs/cluster.md).
     workers : int
         Filled in when connected: the workers the scheduler has.
     """
@@ -451,8 +476,9 @@ class Dask:
         try:
             if self.address is None:
                 # the nannies hand this configuration to the worker processes they start
-                with _blas_env(), dask.config.set({"distributed.worker.profile.enabled":
-                                                   self.profile}):
+                quiet = dict(LOCAL_CLUSTER_CONFIG)
+                quiet["distributed.worker.profile.enabled"] = self.profile
+                with _blas_env(), dask.config.set(quiet):
                     cluster = LocalCluster(n_workers=self.n_workers, threads_per_worker=1,
                                            processes=True, host=self.host,
                                            dashboard_address=self.dashboard_address)
