@@ -105,6 +105,26 @@ def test_the_local_cluster_the_runner_starts_has_quiet_workers():
     assert "profile" in got and got["tick"] == ms["distributed.admin.tick.interval"], got
 
 
+def test_the_worker_environment_is_the_local_clusters_and_the_docs_give_it():
+    """dask_worker_environment: LOCAL_CLUSTER_CONFIG as Dask reads it; docs/cluster.md has it."""
+    import dask
+    import distributed  # noqa: F401  (Dask's defaults of distributed into dask.config)
+
+    env = runner.dask_worker_environment()
+    assert {k: env[k] for k in runner.BLAS_ENV} == dict.fromkeys(runner.BLAS_ENV, "1")
+    dask_vars = {k: v for k, v in env.items() if k.startswith("DASK_")}
+    assert len(dask_vars) == len(runner.LOCAL_CLUSTER_CONFIG)
+    # Dask's own reading of the variables gives the runner's settings back
+    read = dask.config.collect_env(dask_vars)
+    for key, value in runner.LOCAL_CLUSTER_CONFIG.items():
+        assert dask.config.get(key, config=read) == value, key
+    docs = (ROOT / "docs" / "cluster.md").read_text()
+    exported = {part.split("=", 1)[0]: part.split("=", 1)[1]
+                for line in docs.splitlines() if line.strip().startswith("export ")
+                for part in line.split()[1:]}
+    assert exported == env
+
+
 def test_executors_give_identical_kpi_json_except_execution_keys(cluster, capsys):
     """The same Monte-Carlo study on each executor: kpi.json equal byte for byte, timings aside.
 

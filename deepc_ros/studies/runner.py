@@ -54,7 +54,7 @@ from deepc_ros.errors import ConfigError
 
 __all__ = ["RunError", "InProcess", "LocalProcesses", "Dask", "Executor", "run", "describe",
            "add_arguments", "executor_from_options", "EXECUTION_KEYS", "without_execution",
-           "count_lines", "LOCAL_CLUSTER_CONFIG"]
+           "count_lines", "LOCAL_CLUSTER_CONFIG", "dask_worker_environment"]
 
 S = TypeVar("S")
 R = TypeVar("R")
@@ -86,7 +86,7 @@ EXECUTION_KEYS = frozenset({"wall_s", "wall_s_total", "cpu_s", "run_wall_s", "ru
 #:   worker over its memory limit is paused or restarted within a second).
 #:
 #: A cluster of your own (``--scheduler``) reads these from its own configuration
-#: (docs/cluster.md gives them as environment variables of ``dask worker``).
+#: (:func:`dask_worker_environment`; docs/cluster.md).
 LOCAL_CLUSTER_CONFIG: dict[str, Any] = {
     "distributed.worker.profile.enabled": False,
     "distributed.admin.tick.interval": "1s",
@@ -94,6 +94,24 @@ LOCAL_CLUSTER_CONFIG: dict[str, Any] = {
 }
 
 _limited = False  # this process has set its BLAS to one thread (a worker, once)
+
+
+def dask_worker_environment() -> dict[str, str]:
+    """The environment for the ``dask worker`` processes of a cluster of your own.
+
+    What the runner gives a ``LocalCluster`` it starts: one BLAS thread (``*_NUM_THREADS``) and
+    :data:`LOCAL_CLUSTER_CONFIG` as Dask's ``DASK_...`` variables (docs/cluster.md, and the
+    SLURM example's job script).
+
+    Returns
+    -------
+    dict of str to str
+        Variable name to value, e.g. ``DASK_DISTRIBUTED__ADMIN__TICK__INTERVAL: 1s``.
+    """
+    env = dict.fromkeys(BLAS_ENV, "1")
+    for key, value in LOCAL_CLUSTER_CONFIG.items():
+        env["DASK_" + key.upper().replace(".", "__").replace("-", "_")] = str(value)
+    return env
 
 
 def without_execution(obj: Any, keys: frozenset = EXECUTION_KEYS) -> Any:

@@ -37,16 +37,22 @@ def main(argv: list[str] | None = None) -> int:
     if not study:
         p.error("no study options after '--' (e.g. -- --seeds 100 --out out/mc100)")
 
+    import dask
     from dask_jobqueue import SLURMCluster
 
     from deepc_ros.cli import main as deepc_ros_main
+    from deepc_ros.studies import runner
 
-    cluster = SLURMCluster(
-        cores=args.cores, processes=args.cores,  # one single-threaded worker per core
-        memory=args.memory, walltime=args.walltime, queue=args.partition, account=args.account,
-        python=sys.executable,  # the venv's Python on the compute nodes too
-        job_script_prologue=["export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 "
-                             "MKL_NUM_THREADS=1 DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False"])
+    # the workers' environment: one BLAS thread, the profiler off, the tick and the memory
+    # monitor every second (what --dask-local's LocalCluster gets); the scheduler runs here
+    env = runner.dask_worker_environment()
+    with dask.config.set(runner.LOCAL_CLUSTER_CONFIG):
+        cluster = SLURMCluster(
+            cores=args.cores, processes=args.cores,  # one single-threaded worker per core
+            memory=args.memory, walltime=args.walltime, queue=args.partition,
+            account=args.account,
+            python=sys.executable,  # the venv's Python on the compute nodes too
+            job_script_prologue=[f"export {k}={v}" for k, v in env.items()])
     try:
         cluster.scale(jobs=args.jobs)
         print(f"SLURM job script:\n{cluster.job_script()}", file=sys.stderr)
