@@ -40,7 +40,8 @@ from __future__ import annotations
 import os
 import resource
 import time
-from typing import Any, Callable, Dict, List, Mapping, Sequence
+from contextlib import contextmanager
+from typing import Any, Callable, Dict, Iterator, List, Mapping, Sequence
 
 from deepc_ros.studies import runner
 from deepc_ros.studies.montecarlo import config_from_args, plan, run_montecarlo
@@ -80,12 +81,23 @@ def _study(options: str) -> tuple[Any, Any]:
     return cfg, config_from_args(args)
 
 
+@contextmanager
+def _environ_kept() -> Iterator[None]:
+    """This process's environment as it was, after a LocalCluster's nannies wrote to it."""
+    saved = dict(os.environ)
+    try:
+        yield
+    finally:
+        os.environ.clear()
+        os.environ.update(saved)
+
+
 def task_overhead_s(tasks: int) -> float:
     """Seconds per task of a LocalCluster of 2 workers (the runner's settings), empty tasks."""
     import dask
     from distributed import Client, LocalCluster
 
-    with dask.config.set(runner.LOCAL_CLUSTER_CONFIG), LocalCluster(
+    with _environ_kept(), dask.config.set(runner.LOCAL_CLUSTER_CONFIG), LocalCluster(
             n_workers=2, threads_per_worker=1, host="127.0.0.1",
             dashboard_address="127.0.0.1:0") as cluster, Client(cluster) as client:
         client.gather(client.map(_noop, range(20), pure=False))  # warm: connections, imports
@@ -107,7 +119,7 @@ def idle_cluster_cpu_pct(config: Mapping[str, Any], seconds: float) -> float:
     import psutil
     from distributed import Client, LocalCluster
 
-    with dask.config.set(dict(config)), LocalCluster(
+    with _environ_kept(), dask.config.set(dict(config)), LocalCluster(
             n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
             dashboard_address="127.0.0.1:0") as cluster, Client(cluster) as client:
         client.wait_for_workers(2)

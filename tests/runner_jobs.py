@@ -65,10 +65,12 @@ def work(job: Job) -> Dict[str, Any]:
 
 
 def worker_settings(job: Job) -> Dict[str, Any]:
-    """Inside a Dask worker: the period (ms) of each of its periodic callbacks, by name."""
+    """Inside a Dask worker: the period (ms) of each of its periodic callbacks, its environment."""
     from distributed import get_worker
 
-    return {name: pc.callback_time for name, pc in get_worker().periodic_callbacks.items()}
+    return {"callbacks": {name: pc.callback_time
+                          for name, pc in get_worker().periodic_callbacks.items()},
+            "environ": dict(os.environ)}
 
 
 def main(argv: List[str]) -> int:

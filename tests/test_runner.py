@@ -48,6 +48,8 @@ def _executor(kind: str, cluster) -> runner.Executor:
         return runner.InProcess()
     if kind == "local":
         return runner.LocalProcesses(2)
+    if kind == "dask-batches":  # 2 workers x 1: the runs in 2 tasks of about equal cost
+        return runner.Dask(address=cluster.scheduler_address, tasks_per_worker=1)
     return runner.Dask(address=cluster.scheduler_address)
 
 
@@ -63,7 +65,7 @@ def test_in_process_runs_longest_first_and_returns_spec_order():
     assert [r["value"] for r in results] == [j.seed ** 2 + 0.5 for j in jobs]
 
 
-@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("kind", KINDS + ("dask-batches",))
 def test_every_executor_returns_every_result_in_spec_order_with_one_blas_thread(kind, cluster):
     jobs = [Job(seed=i, cost=float(i % 3)) for i in range(9)]
     results = runner.run(jobs, work, _executor(kind, cluster), progress=False)
@@ -76,7 +78,7 @@ def test_every_executor_returns_every_result_in_spec_order_with_one_blas_thread(
 
 
 def test_the_local_cluster_the_runner_starts_has_quiet_workers():
-    """--dask-local: the workers without the profiler, their tick and memory monitor slowed.
+    """--dask-local: no profiler, tick and memory monitor slowed, no MALLOC_TRIM_THRESHOLD_.
 
     The runs hold the GIL of their worker; these callbacks wake the worker's event loop beside
     them (bench/executors.py measures what they cost an idle cluster).
@@ -93,36 +95,54 @@ def test_the_local_cluster_the_runner_starts_has_quiet_workers():
     assert dask.config.get("distributed.worker.profile.enabled") is True
     for key, period in ms.items():
         assert period > 1e3 * parse_timedelta(dask.config.get(key)), key
+    before = dict(os.environ)
     [got] = runner.run([Job(seed=0)], worker_settings,
                        runner.Dask(n_workers=1, dashboard_address="127.0.0.1:0"), progress=False)
-    assert "profile" not in got and "profile-cycle" not in got, got
-    assert got["tick"] == ms["distributed.admin.tick.interval"], got
-    assert got["memory_monitor"] == ms["distributed.worker.memory.monitor-interval"], got
+    assert dict(os.environ) == before  # the nannies' environment does not stay in this process
+    assert "profile" not in got["callbacks"] and "profile-cycle" not in got["callbacks"], got
+    assert got["callbacks"]["tick"] == ms["distributed.admin.tick.interval"], got
+    assert got["callbacks"]["memory_monitor"] == ms[
+        "distributed.worker.memory.monitor-interval"], got
+    # glibc's adaptive mmap threshold left on in the worker; one BLAS thread
+    assert got["environ"].get("MALLOC_TRIM_THRESHOLD_") is None, got
+    assert got["environ"]["OPENBLAS_NUM_THREADS"] == "1", got
     # the profiler on again when asked for (the dashboard's Profile page)
     [got] = runner.run([Job(seed=0)], worker_settings,
                        runner.Dask(n_workers=1, dashboard_address="127.0.0.1:0", profile=True),
                        progress=False)
-    assert "profile" in got and got["tick"] == ms["distributed.admin.tick.interval"], got
+    assert "profile" in got["callbacks"], got
+    assert got["callbacks"]["tick"] == ms["distributed.admin.tick.interval"], got
 
 
-def test_the_worker_environment_is_the_local_clusters_and_the_docs_give_it():
-    """dask_worker_environment: LOCAL_CLUSTER_CONFIG as Dask reads it; docs/cluster.md has it."""
+def test_the_dask_config_file_is_the_local_clusters_settings(tmp_path):
+    """dask_config_yaml: read by Dask as a config file, it gives LOCAL_CLUSTER_CONFIG back."""
     import dask
     import distributed  # noqa: F401  (Dask's defaults of distributed into dask.config)
+    from distributed.nanny import _get_env_variables
 
-    env = runner.dask_worker_environment()
-    assert {k: env[k] for k in runner.BLAS_ENV} == dict.fromkeys(runner.BLAS_ENV, "1")
-    dask_vars = {k: v for k, v in env.items() if k.startswith("DASK_")}
-    assert len(dask_vars) == len(runner.LOCAL_CLUSTER_CONFIG)
-    # Dask's own reading of the variables gives the runner's settings back
-    read = dask.config.collect_env(dask_vars)
+    (tmp_path / "deepc-ros.yaml").write_text(runner.dask_config_yaml())
+    read = dask.config.collect(paths=[str(tmp_path)], env={})
+    merged = dask.config.merge(dask.config.config, read)
     for key, value in runner.LOCAL_CLUSTER_CONFIG.items():
-        assert dask.config.get(key, config=read) == value, key
-    docs = (ROOT / "docs" / "cluster.md").read_text()
-    exported = {part.split("=", 1)[0]: part.split("=", 1)[1]
-                for line in docs.splitlines() if line.strip().startswith("export ")
-                for part in line.split()[1:]}
-    assert exported == env
+        assert dask.config.get(key, config=merged) == value, key
+    # the nannies then spawn their workers without MALLOC_TRIM_THRESHOLD_, still one BLAS thread
+    with dask.config.set(merged):
+        env = _get_env_variables("distributed.nanny.pre-spawn-environ")
+    assert "MALLOC_TRIM_THRESHOLD_" not in env and env["OPENBLAS_NUM_THREADS"] == "1"
+    assert "MALLOC_TRIM_THRESHOLD_" in _get_env_variables("distributed.nanny.pre-spawn-environ")
+
+
+def test_batches_cut_the_order_into_runs_of_equal_cost():
+    cost = [1.0] * 40 + [30.0, 20.0]  # two long runs, started first
+    order = sorted(range(len(cost)), key=lambda i: -cost[i])
+    groups = runner.batches(order, cost, 8)
+    assert [i for g in groups for i in g] == order  # every run once, in the order given
+    assert groups[0] == [40] and groups[1] == [41]  # a run of a share or more stands alone
+    share = sum(cost) / 8
+    # a batch closes once it reaches the share: below it by less than one run's cost
+    assert all(sum(cost[i] for i in g) < share + 1.0 for g in groups[2:])
+    assert len(groups) <= 8 + 1
+    assert runner.batches(order, cost, len(order)) == [[i] for i in order]
 
 
 def test_executors_give_identical_kpi_json_except_execution_keys(cluster, capsys):
@@ -232,7 +252,7 @@ class _ChildPids:
         return pid in {p.pid for p in psutil.Process().children(recursive=True)}
 
 
-@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("kind", KINDS + ("dask-batches",))
 def test_a_run_that_raises_stops_the_study_naming_its_spec(kind, cluster):
     jobs = [Job(seed=i, method="bl", scenario="without_gains", fail_seed=3) for i in range(6)]
     with pytest.raises(runner.RunError) as err:

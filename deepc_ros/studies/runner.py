@@ -54,7 +54,7 @@ from deepc_ros.errors import ConfigError
 
 __all__ = ["RunError", "InProcess", "LocalProcesses", "Dask", "Executor", "run", "describe",
            "add_arguments", "executor_from_options", "EXECUTION_KEYS", "without_execution",
-           "count_lines", "LOCAL_CLUSTER_CONFIG", "dask_worker_environment"]
+           "count_lines", "LOCAL_CLUSTER_CONFIG", "dask_config_yaml", "batches"]
 
 S = TypeVar("S")
 R = TypeVar("R")
@@ -83,35 +83,51 @@ EXECUTION_KEYS = frozenset({"wall_s", "wall_s_total", "cpu_s", "run_wall_s", "ru
 #:   scheduler, each nanny and each worker; a blocked loop is still reported after
 #:   ``distributed.admin.tick.limit``, 3 s);
 #: * the memory monitor of each worker and nanny every second instead of every 100 ms (a
-#:   worker over its memory limit is paused or restarted within a second).
+#:   worker over its memory limit is paused or restarted within a second);
+#: * no ``MALLOC_TRIM_THRESHOLD_`` in the workers' environment (the nannies set it to 64 KiB
+#:   by default, to hand freed memory back to the system). Setting it at all turns off glibc's
+#:   adaptive mmap threshold: every array of 128 KiB or more is then mapped afresh and freed
+#:   to the system, and its pages faulted in again at each use. The runs allocate such arrays
+#:   at every step (the robust and lifted QPs most): measured on a numpy loop of 720 KiB
+#:   temporaries, 660 times the page faults and twice the CPU time.
 #:
 #: A cluster of your own (``--scheduler``) reads these from its own configuration
-#: (:func:`dask_worker_environment`; docs/cluster.md).
+#: (:func:`dask_config_yaml`; docs/cluster.md).
 LOCAL_CLUSTER_CONFIG: dict[str, Any] = {
     "distributed.worker.profile.enabled": False,
     "distributed.admin.tick.interval": "1s",
     "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
 }
 
 _limited = False  # this process has set its BLAS to one thread (a worker, once)
 
 
-def dask_worker_environment() -> dict[str, str]:
-    """The environment for the ``dask worker`` processes of a cluster of your own.
+def dask_config_yaml() -> str:
+    """:data:`LOCAL_CLUSTER_CONFIG` as a Dask configuration file, for a cluster of your own.
 
-    What the runner gives a ``LocalCluster`` it starts: one BLAS thread (``*_NUM_THREADS``) and
-    :data:`LOCAL_CLUSTER_CONFIG` as Dask's ``DASK_...`` variables (docs/cluster.md, and the
-    SLURM example's job script).
+    Dask reads every ``*.yaml`` of ``<venv>/etc/dask/`` (and ``~/.config/dask/``) in each of
+    its processes: written there on every host of a cluster, it gives the scheduler, the
+    nannies and the workers of ``dask scheduler`` / ``dask worker`` what the runner gives the
+    ``LocalCluster`` it starts (docs/cluster.md; the SLURM example). A file, not ``DASK_...``
+    variables: those are read in lower case, and the nannies' ``MALLOC_TRIM_THRESHOLD_`` is
+    removed only by its own name.
 
     Returns
     -------
-    dict of str to str
-        Variable name to value, e.g. ``DASK_DISTRIBUTED__ADMIN__TICK__INTERVAL: 1s``.
+    str
+        YAML text (``null`` removes a nanny variable).
     """
-    env = dict.fromkeys(BLAS_ENV, "1")
+    import yaml
+
+    tree: dict[str, Any] = {}
     for key, value in LOCAL_CLUSTER_CONFIG.items():
-        env["DASK_" + key.upper().replace(".", "__").replace("-", "_")] = str(value)
-    return env
+        *parents, leaf = key.split(".")
+        node = tree
+        for part in parents:
+            node = node.setdefault(part, {})
+        node[leaf] = value
+    return yaml.safe_dump(tree, default_flow_style=False, sort_keys=True)
 
 
 def without_execution(obj: Any, keys: frozenset = EXECUTION_KEYS) -> Any:
@@ -239,11 +255,68 @@ def _in_worker(fn: Callable[[Any], Any], spec: Any) -> Any:
     return fn(spec)
 
 
+class _RunFailed(Exception):
+    """A run of a batch raised in a worker: its index, the exception and its traceback."""
+
+    def __init__(self, index: int, cause: BaseException, remote_traceback: str) -> None:
+        super().__init__(index, cause, remote_traceback)  # the arguments make it picklable
+        self.index, self.cause, self.remote_traceback = index, cause, remote_traceback
+
+
+def _batch_in_worker(fn: Callable[[Any], Any], batch: Sequence[tuple[int, Any]]) -> list[Any]:
+    """The runs of a batch ``[(index, spec), ...]`` one after the other in a worker."""
+    limit_blas_threads()
+    out = []
+    for i, spec in batch:
+        try:
+            out.append(fn(spec))
+        except Exception as exc:  # noqa: BLE001  (reported with its spec)
+            raise _RunFailed(i, exc, _trace(exc)) from None
+    return out
+
+
+def batches(order: Sequence[int], cost: Sequence[float], tasks: int) -> list[list[int]]:
+    """``order`` cut into about ``tasks`` consecutive batches of about equal total cost.
+
+    A batch takes runs in ``order`` until its cost reaches the total over ``tasks``; a run that
+    costs that much alone is a batch of its own. Runs start longest first, so the long runs
+    stand alone and the short ones, last, share tasks.
+
+    Parameters
+    ----------
+    order : sequence of int
+        The runs (indices) in the order they start.
+    cost : sequence of float
+        The expected cost of each run, by index (> 0).
+    tasks : int
+        How many batches to aim at (>= 1); ``len(order)`` or more: one run per batch.
+
+    Returns
+    -------
+    list of list of int
+        The batches, in ``order``; together every index of ``order`` once.
+    """
+    if tasks >= len(order):
+        return [[i] for i in order]
+    share = sum(cost[i] for i in order) / tasks
+    out: list[list[int]] = []
+    load = 0.0
+    for i in order:
+        if not out or load >= share:
+            out.append([])
+            load = 0.0
+        out[-1].append(i)
+        load += cost[i]
+    return out
+
+
 @contextmanager
-def _blas_env() -> Iterator[None]:
-    """``*_NUM_THREADS=1`` in this process's environment while workers are spawned from it."""
-    saved = {k: os.environ.get(k) for k in BLAS_ENV}
+def _blas_env(drop: Sequence[str] = ()) -> Iterator[None]:
+    """``*_NUM_THREADS=1``, and no ``drop`` variables, here while workers are spawned from here."""
+    saved = {k: os.environ.get(k) for k in (*BLAS_ENV, *drop)}
     os.environ.update(dict.fromkeys(BLAS_ENV, "1"))
+    for k in drop:
+        os.environ.pop(k, None)
     try:
         yield
     finally:
@@ -264,7 +337,8 @@ class Executor(Protocol):
     workers: int  # how many runs it executes at once
 
     def execute(self, fn: Callable[[Any], Any], specs: Sequence[Any], order: Sequence[int],
-                done: Callable[[int, Any], None], log: Callable[[str], None]) -> None:
+                done: Callable[[int, Any], None], log: Callable[[str], None],
+                cost: Sequence[float] | None = None) -> None:
         """Run ``fn(specs[i])`` for every i of ``order`` (start in that order), ``done(i, r)``.
 
         Parameters
@@ -279,6 +353,9 @@ class Executor(Protocol):
             ``done(i, result)``, called in this process for each finished run.
         log : callable
             ``log(text)`` for a note to the user (a retry, the dashboard's address).
+        cost : sequence of float, optional
+            The expected cost of each run, by index (Dask cuts batches by it; the others
+            need only ``order``).
         """
 
 
@@ -298,7 +375,8 @@ class InProcess:
         return "this process"
 
     def execute(self, fn: Callable[[Any], Any], specs: Sequence[Any], order: Sequence[int],
-                done: Callable[[int, Any], None], log: Callable[[str], None]) -> None:
+                done: Callable[[int, Any], None], log: Callable[[str], None],
+                cost: Sequence[float] | None = None) -> None:
         """Run the specs in ``order``; the first that raises stops the study (RunError).
 
         Parameters
@@ -313,6 +391,9 @@ class InProcess:
             ``done(i, result)``, called in this process for each finished run.
         log : callable
             ``log(text)`` for a note to the user (a retry, the dashboard's address).
+        cost : sequence of float, optional
+            The expected cost of each run, by index (Dask cuts batches by it; the others
+            need only ``order``).
         """
         from threadpoolctl import threadpool_limits
 
@@ -349,7 +430,8 @@ class LocalProcesses:
         return f"{self.workers} local processes"
 
     def execute(self, fn: Callable[[Any], Any], specs: Sequence[Any], order: Sequence[int],
-                done: Callable[[int, Any], None], log: Callable[[str], None]) -> None:
+                done: Callable[[int, Any], None], log: Callable[[str], None],
+                cost: Sequence[float] | None = None) -> None:
         """Run the specs on the pool, starting in ``order``; rebuild it when a worker dies.
 
         Parameters
@@ -364,6 +446,9 @@ class LocalProcesses:
             ``done(i, result)``, called in this process for each finished run.
         log : callable
             ``log(text)`` for a note to the user (a retry, the dashboard's address).
+        cost : sequence of float, optional
+            The expected cost of each run, by index (Dask cuts batches by it; the others
+            need only ``order``).
         """
         import concurrent.futures as cf
         import multiprocessing as mp
@@ -443,6 +528,13 @@ class Dask:
         process, and a study needs no profile. The LocalCluster's other settings:
         :data:`LOCAL_CLUSTER_CONFIG`. A remote cluster's workers have their own settings
         (docs/cluster.md).
+    tasks_per_worker : int
+        A study of more runs than ``tasks_per_worker`` x workers (those connected when the
+        study starts) goes to Dask in that many tasks, each a batch of consecutive runs of
+        about equal cost (:func:`batches`); fewer runs: one task per run. Each task costs the
+        scheduler, the worker and this process some milliseconds of CPU, on the cores the runs
+        need on a LocalCluster, while the batches' uneven ends leave a worker idle for about
+        half a batch at the end; 32 keeps both near 1 % of the study.
     workers : int
         Filled in when connected: the workers the scheduler has.
     """
@@ -452,11 +544,14 @@ class Dask:
     host: str = "127.0.0.1"
     dashboard_address: str = "127.0.0.1:8787"
     profile: bool = False
+    tasks_per_worker: int = 32
     workers: int = 0
 
     def __post_init__(self) -> None:
         if self.address is None and self.n_workers < 1:
             raise ConfigError(f"n_workers={self.n_workers}: expected >= 1")
+        if self.tasks_per_worker < 1:
+            raise ConfigError(f"tasks_per_worker={self.tasks_per_worker}: expected >= 1")
         if self.address is None:
             self.workers = self.n_workers
 
@@ -466,8 +561,9 @@ class Dask:
         return f"the Dask scheduler at {self.address}"
 
     def execute(self, fn: Callable[[Any], Any], specs: Sequence[Any], order: Sequence[int],
-                done: Callable[[int, Any], None], log: Callable[[str], None]) -> None:
-        """Submit every run (priority by ``order``), collect them as they finish.
+                done: Callable[[int, Any], None], log: Callable[[str], None],
+                cost: Sequence[float] | None = None) -> None:
+        """Submit every run or batch (priority by ``order``), collect them as they finish.
 
         Parameters
         ----------
@@ -481,6 +577,8 @@ class Dask:
             ``done(i, result)``, called in this process for each finished run.
         log : callable
             ``log(text)`` for a note to the user (a retry, the dashboard's address).
+        cost : sequence of float, optional
+            The expected cost of each run, by index, for the batches (default: all equal).
         """
         try:
             import dask
@@ -490,13 +588,18 @@ class Dask:
                                "pins it): pip install distributed") from exc
         cluster = None
         client = None
-        futures: dict[Any, int] = {}
+        futures: dict[Any, list[int]] = {}
+        environ = dict(os.environ)  # the nannies write theirs into it before each spawn
         try:
             if self.address is None:
                 # the nannies hand this configuration to the worker processes they start
                 quiet = dict(LOCAL_CLUSTER_CONFIG)
                 quiet["distributed.worker.profile.enabled"] = self.profile
-                with _blas_env(), dask.config.set(quiet):
+                # a variable the nannies must not set must not come from here either (left by
+                # another cluster's nannies, say)
+                unset = [k.rsplit(".", 1)[1] for k, v in quiet.items()
+                         if k.startswith("distributed.nanny.pre-spawn-environ.") and v is None]
+                with _blas_env(drop=unset), dask.config.set(quiet):
                     cluster = LocalCluster(n_workers=self.n_workers, threads_per_worker=1,
                                            processes=True, host=self.host,
                                            dashboard_address=self.dashboard_address)
@@ -508,22 +611,32 @@ class Dask:
                      else f"scheduler {self.address}, {self.workers} workers now")
             log(f"Dask dashboard: {client.dashboard_link} ({where})")
             token = uuid.uuid4().hex[:8]
-            for rank, i in enumerate(order):
-                # higher priority starts first; pure=False: a run is never taken from a cache
-                f = client.submit(_in_worker, fn, specs[i], key=f"run-{i}-{token}",
-                                  priority=len(order) - rank, pure=False)
-                futures[f] = i
+            tasks = (self.tasks_per_worker * self.workers if self.workers > 0
+                     else len(order))  # no worker yet: one task per run
+            groups = batches(order, cost or [1.0] * len(specs), tasks)
+            for rank, group in enumerate(groups):
+                # higher priority starts first; pure=False: a run is never taken from a cache;
+                # a task is named after its first run (the dashboard's task stream)
+                f = client.submit(_batch_in_worker, fn, [(i, specs[i]) for i in group],
+                                  key=f"run-{group[0]}-{token}",
+                                  priority=len(groups) - rank, pure=False)
+                futures[f] = group
             for f in as_completed(list(futures)):
-                i = futures[f]
-                if f.status == "error":  # the run raised, or its workers died too often
+                group = futures[f]
+                if f.status == "error":  # a run raised, or its workers died too often
                     exc = f.exception()
+                    if isinstance(exc, _RunFailed):
+                        i = exc.index
+                        raise RunError(i, len(specs), specs[i], exc.cause,
+                                       exc.remote_traceback) from exc.cause
                     tb = "".join(traceback.format_tb(f.traceback())) if f.traceback() else ""
-                    raise RunError(i, len(specs), specs[i], exc, tb) from exc
+                    raise RunError(group[0], len(specs), specs[group[0]], exc, tb) from exc
                 if f.status != "finished":  # cancelled by someone else, scheduler lost
                     lost = RuntimeError(f"its Dask task was {f.status} (the scheduler restarted, "
                                         "or another client cancelled it)")
-                    raise RunError(i, len(specs), specs[i], lost)
-                done(i, f.result())
+                    raise RunError(group[0], len(specs), specs[group[0]], lost)
+                for i, result in zip(group, f.result()):
+                    done(i, result)
                 f.release()
         finally:
             if client is not None:
@@ -532,6 +645,11 @@ class Dask:
                 client.close()
             if cluster is not None:
                 cluster.close()
+                # what the nannies set for their workers stays out of this process's later
+                # children (a local pool started after the cluster)
+                for k in set(os.environ) - set(environ):
+                    del os.environ[k]
+                os.environ.update(environ)
 
 
 class _Progress:
@@ -616,7 +734,8 @@ def run(specs: Sequence[S], fn: Callable[[S], R], executor: Executor | None = No
     specs = list(specs)
     executor = LocalProcesses() if executor is None else executor
     price = cost or (lambda s: float(getattr(s, "cost", 1.0)))
-    order = sorted(range(len(specs)), key=lambda i: -price(specs[i]))  # stable: ties in order
+    costs = [price(s) for s in specs]
+    order = sorted(range(len(specs)), key=lambda i: -costs[i])  # stable: ties in order
     results: list[Any] = [None] * len(specs)
     got = [False] * len(specs)
     bar = _Progress(len(specs), label, progress, line)
@@ -633,7 +752,7 @@ def run(specs: Sequence[S], fn: Callable[[S], R], executor: Executor | None = No
 
     try:
         if specs:
-            executor.execute(fn, specs, order, done, log)
+            executor.execute(fn, specs, order, done, log, cost=costs)
     finally:
         bar.close()
     missing = [i for i, ok in enumerate(got) if not ok]

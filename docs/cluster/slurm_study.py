@@ -9,13 +9,15 @@ Run on the login node, from the project's venv, with ``pip install dask-jobqueue
 Everything after ``--`` is passed to ``deepc-ros study``, with ``--scheduler`` set to the
 scheduler this script starts. Each SLURM job runs ``--cores`` single-threaded worker processes
 (one BLAS thread each) with the venv's Python, so the venv must be on a file system the compute
-nodes mount. The jobs are cancelled when the study ends, fails or is interrupted. An example
+nodes mount; the script writes the runner's Dask settings into the venv's ``etc/dask/`` for
+them. The jobs are cancelled when the study ends, fails or is interrupted. An example
 (docs/cluster.md): not tested on the build machines, which have no SLURM.
 """
 from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -43,16 +45,20 @@ def main(argv: list[str] | None = None) -> int:
     from deepc_ros.cli import main as deepc_ros_main
     from deepc_ros.studies import runner
 
-    # the workers' environment: one BLAS thread, the profiler off, the tick and the memory
-    # monitor every second (what --dask-local's LocalCluster gets); the scheduler runs here
-    env = runner.dask_worker_environment()
+    # what --dask-local's LocalCluster gets (runner.LOCAL_CLUSTER_CONFIG): for the scheduler,
+    # which runs here, and, as a file in the venv's etc/dask/ that every Dask process of the
+    # venv reads, for the nannies and workers of the jobs (the venv is on the shared file system)
+    conf = Path(sys.prefix) / "etc" / "dask" / "deepc-ros.yaml"
+    conf.parent.mkdir(parents=True, exist_ok=True)
+    conf.write_text(runner.dask_config_yaml())
     with dask.config.set(runner.LOCAL_CLUSTER_CONFIG):
         cluster = SLURMCluster(
             cores=args.cores, processes=args.cores,  # one single-threaded worker per core
             memory=args.memory, walltime=args.walltime, queue=args.partition,
             account=args.account,
             python=sys.executable,  # the venv's Python on the compute nodes too
-            job_script_prologue=[f"export {k}={v}" for k, v in env.items()])
+            job_script_prologue=["export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 "
+                                 "MKL_NUM_THREADS=1"])
     try:
         cluster.scale(jobs=args.jobs)
         print(f"SLURM job script:\n{cluster.job_script()}", file=sys.stderr)
