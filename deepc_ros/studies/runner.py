@@ -36,8 +36,11 @@ The executors (:func:`executor_from_options` builds one from the ``deepc-ros stu
 * :class:`LocalProcesses`: spawned worker processes of this machine (the default; needs no Dask);
 * :class:`Dask`: a ``dask.distributed`` cluster: a scheduler's address (``--scheduler
   tcp://HOST:8786``: workers on any number of hosts, started with the same environment) or a
-  ``LocalCluster`` of this machine (``--dask-local N``, on 127.0.0.1). Dask is imported only here.
-  The dashboard's address is printed.
+  ``LocalCluster`` of this machine (``--dask-local N``, on 127.0.0.1; with
+  :data:`LOCAL_CLUSTER_CONFIG`). Dask is imported only here. The dashboard's address is
+  printed. A study of many more runs than workers goes to Dask in batches of consecutive runs
+  (:func:`batches`, ``Dask.tasks_per_worker``): every task costs milliseconds of CPU in the
+  scheduler, the worker and this process, on a LocalCluster on the cores the runs use.
 """
 from __future__ import annotations
 
@@ -87,9 +90,8 @@ EXECUTION_KEYS = frozenset({"wall_s", "wall_s_total", "cpu_s", "run_wall_s", "ru
 #: * no ``MALLOC_TRIM_THRESHOLD_`` in the workers' environment (the nannies set it to 64 KiB
 #:   by default, to hand freed memory back to the system). Setting it at all turns off glibc's
 #:   adaptive mmap threshold: every array of 128 KiB or more is then mapped afresh and freed
-#:   to the system, and its pages faulted in again at each use. The runs allocate such arrays
-#:   at every step (the robust and lifted QPs most): measured on a numpy loop of 720 KiB
-#:   temporaries, 660 times the page faults and twice the CPU time.
+#:   to the system, and its pages faulted in again at each use (system time beside the run's
+#:   own). The runs allocate such arrays at every step, the robust and lifted QPs most.
 #:
 #: A cluster of your own (``--scheduler``) reads these from its own configuration
 #: (:func:`dask_config_yaml`; docs/cluster.md).
@@ -533,8 +535,8 @@ class Dask:
         study starts) goes to Dask in that many tasks, each a batch of consecutive runs of
         about equal cost (:func:`batches`); fewer runs: one task per run. Each task costs the
         scheduler, the worker and this process some milliseconds of CPU, on the cores the runs
-        need on a LocalCluster, while the batches' uneven ends leave a worker idle for about
-        half a batch at the end; 32 keeps both near 1 % of the study.
+        need on a LocalCluster; a batch is a 32nd of a worker's share of the study, so the
+        last batches still spread the end of the study over the workers.
     workers : int
         Filled in when connected: the workers the scheduler has.
     """
