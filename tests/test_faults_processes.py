@@ -28,7 +28,7 @@ from typing import Callable, Dict, List, Optional, TypeVar
 import pytest
 from deepc_ros_interfaces.msg import ControllerStatus, HeatingCommand, Plan
 from rclpy.node import Node
-from rclpy.qos import QoSProfile
+from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
 from rosutil import (NodeProcess, fresh_domain_id, metadata_counts, ros_context, ros_env,
                      start_recorder, wait_for)
 from std_msgs.msg import String
@@ -412,7 +412,12 @@ def test_recorder_disk_full_reports_exits_nonzero_and_leaves_a_readable_bag(
         with ros_context(domain) as context:
             node = Node("disk_full_publisher", context=context)
             try:
-                pub = node.create_publisher(String, topic, QoSProfile(depth=1000))
+                # Transient local: a recorder whose reader matches after the first messages
+                # went out still gets them (its history holds every unflushed one), so the flow
+                # control below never waits for a message that never reaches it.
+                pub = node.create_publisher(String, topic, QoSProfile(
+                    depth=1000, reliability=QoSReliabilityPolicy.RELIABLE,
+                    durability=QoSDurabilityPolicy.TRANSIENT_LOCAL))
                 log_out = open(tmp_path / "rec.out", "wb")
                 log_err = open(tmp_path / "rec.err", "wb")
                 rec = subprocess.Popen(

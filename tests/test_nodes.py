@@ -218,7 +218,11 @@ def test_runtime_method_swap_through_the_parameter_service(
         by_k = {s["k"]: s for s in statuses}
         assert all(by_k[k]["method"] == "arx" for k in by_k if k < k_swap)
         assert all(by_k[k]["method"] == "op" for k in by_k if k >= k_swap)
-        assert k_swap in by_k and by_k[k_swap]["phase"] == "control"
+        # k_swap is the step after the last one run before the swap; a realtime loop on a
+        # loaded machine may skip it (the plant moved on): the first step run from it on is op
+        # (above) and in closed loop.
+        after = [k for k in by_k if k >= k_swap]
+        assert after and by_k[min(after)]["phase"] == "control", (k_swap, sorted(by_k)[-5:])
         # Identified once: after the first closed-loop step there is no identification again.
         phases = [by_k[k]["phase"] for k in sorted(by_k)]
         first_control = phases.index("control")
