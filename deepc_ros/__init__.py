@@ -22,9 +22,10 @@ name                      what it is
 ``rmse``, ``summarize``   the paper's KPIs (and the building-control ones)
 ========================  ====================================================================
 
-Everything else lives in the subpackages by role: ``deepc_ros.control`` (the ROS-free core),
-``deepc_ros.sim`` (plant and loop), ``deepc_ros.studies``, ``deepc_ros.bags`` and
-``deepc_ros.nodes`` (the ROS 2 nodes).
+Everything else lives in the subpackages by role, in layers (docs/api.md): ``deepc_ros.control``
+(the ROS-free core) and ``deepc_ros.sim`` (plant and loop) on the base settings
+(``deepc_ros.config``); ``deepc_ros.ros`` (what nodes and tools agree on, without rclpy);
+``deepc_ros.studies`` and ``deepc_ros.bags``; and ``deepc_ros.nodes`` (the ROS 2 nodes).
 """
 import os as _os
 
