@@ -5,7 +5,9 @@
 No timing bound is asserted here: the figures are measured by ``scripts/bench.sh`` and judged in
 bench/results.md. This test checks that the command works, its output is complete, and the
 figures keep their relations: each ratio is of the same run's figures, a median is at most its
-p95, the loop with the recorder costs more CPU per step and is not faster than the loop without.
+p95, a total is the sum of its processes. How the loop with the recorder compares with the loop
+without (CPU per step, steps/s) is a figure of the benchmark: at a quick run's few hundred steps
+the two differ by less than a loaded machine's noise.
 """
 from __future__ import annotations
 
