@@ -65,13 +65,17 @@ NEW_CONTROLLER_KEYS = ("ambient_min", "ambient_max", "solar_min", "solar_max",
                        "gddpc_beta3")
 
 
+# The study's keys added later -> their value in the default study (the oracle is off).
+NEW_STUDY_KEYS = {"oracle": False}
+
+
 # Fields added to ControllerStatus later -> their value in the demo: the source check's and the
 # step deadline's counts, and the input bounds in force (the demo keeps the defaults).
 NEW_STATUS_FIELDS = {"foreign": 0, "timed_out": 0, "u_min_w": 0.0, "u_max_w": 600.0}
 
 
 def _pre_existing(data: Dict[str, Any]) -> Dict[str, Any]:
-    """The kpi.json without the keys of NEW_RUN_KEYS / NEW_PLANT_KEYS / NEW_CONTROLLER_KEYS.
+    """The kpi.json without the keys added later (NEW_RUN_, NEW_PLANT_, NEW_CONTROLLER_, NEW_STUDY_KEYS).
 
     After checking they are there.
     """
@@ -86,6 +90,10 @@ def _pre_existing(data: Dict[str, Any]) -> Dict[str, Any]:
     assert not missing, f"kpi.json config.plant lacks {missing}"
     for key in NEW_PLANT_KEYS:
         del plant[key]
+    for key, value in NEW_STUDY_KEYS.items():
+        assert data["config"].get(key) == value, f"kpi.json config.{key} is not {value!r}"
+        del data["config"][key]
+    assert "oracle" not in data, "the default study ran the oracle"
     controller = data["config"]["controller"]
     missing = [key for key in NEW_CONTROLLER_KEYS if key not in controller]
     assert not missing, f"kpi.json config.controller lacks {missing}"
