@@ -75,7 +75,7 @@ NEW_STATUS_FIELDS = {"foreign": 0, "timed_out": 0, "u_min_w": 0.0, "u_max_w": 60
 
 
 def _pre_existing(data: Dict[str, Any]) -> Dict[str, Any]:
-    """The kpi.json without the keys added later (NEW_RUN_, NEW_PLANT_, NEW_CONTROLLER_, NEW_STUDY_KEYS).
+    """The kpi.json without the keys added later (the NEW_*_KEYS above).
 
     After checking they are there.
     """
