@@ -362,21 +362,10 @@ def _run(node: BuildingNode, executor: SingleThreadedExecutor, stop: c.StopFlag)
             log.error(f"not every zone's controller matched within {node.startup_timeout:g} s "
                       f"(missing: {', '.join(late) or 'measurement/forecast subscribers'})")
         return 1
-    if node.wait_for_nodes and not c.wait_until(
-            executor, lambda: not node.missing_subscriptions(), node.startup_timeout, stop):
-        if stop.is_set():
-            return 1
-        log.warning("starting without: " + ", ".join(node.missing_subscriptions()[:10]))
-    c.wait_until(executor, lambda: False, node.startup_delay, stop)
-    if stop.is_set():
+    timed = c.run_loop(node, executor, stop, most_missing=10)
+    if timed is None:
         return 1
-    started = time.monotonic()
-    node.run(executor, stop)
-    loop_s = time.monotonic() - started
-    if not node.wait_acked():
-        log.warning(f"not every subscriber acknowledged the last steps within "
-                    f"{node.ack_timeout:g} s (ack_timeout)")
-    print(node.summary(loop_s), flush=True)
+    print(node.summary(timed[0]), flush=True)
     return 0 if node.finished else 1
 
 

@@ -492,23 +492,12 @@ def _run(node: PlantNode, executor: SingleThreadedExecutor, stop: c.StopFlag) ->
             log.error(f"no controller subscribed to {wire.ZONE_TEMPERATURE} and {wire.FORECAST} "
                       f"and publishing {wire.HEATING_POWER} within {node.startup_timeout:g} s")
         return 1
-    if node.wait_for_nodes and not c.wait_until(
-            executor, lambda: not node.missing_subscriptions(), node.startup_timeout, stop):
-        if stop.is_set():
-            return 1
-        log.warning("starting without: " + ", ".join(node.missing_subscriptions()))
-    # The remote ends match our endpoints at about the same time as we see theirs.
-    c.wait_until(executor, lambda: False, node.startup_delay, stop)
-    if stop.is_set():
+    timed = c.run_loop(node, executor, stop)
+    if timed is None:
         return 1
-    started = time.monotonic()
-    node.run(executor, stop)
-    loop_s = time.monotonic() - started
-    if not node.wait_acked():
-        log.warning(f"not every subscriber acknowledged the last steps within "
-                    f"{node.ack_timeout:g} s (ack_timeout): a subscriber that lags may miss them")
-    print(f"{node.summary()}, {loop_s:.2f} s loop, "
-          f"{time.monotonic() - started - loop_s:.2f} s until acknowledged", flush=True)
+    loop_s, acked_s = timed
+    print(f"{node.summary()}, {loop_s:.2f} s loop, {acked_s:.2f} s until acknowledged",
+          flush=True)
     return 0 if node.finished else 1
 
 

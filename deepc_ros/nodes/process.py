@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import threading
+import time
 from pathlib import Path
 from typing import Any, Callable, Iterator, Optional, Sequence, Tuple
 
@@ -12,11 +13,11 @@ from rclpy.node import Node
 
 
 from deepc_ros.nodes.parameters import check_params_files, explain_start_error, params_files
-from deepc_ros.nodes.signals import StopFlag
+from deepc_ros.nodes.signals import StopFlag, wait_until
 
 __all__ = [
-    "client_node", "use_dds_profile", "run_node", "teardown_watchdog", "shutdown", "DDS_PROFILE",
-    "TEARDOWN_TIMEOUT_S", "TEARDOWN_BACKSTOP_S",
+    "client_node", "run_loop", "use_dds_profile", "run_node", "teardown_watchdog", "shutdown",
+    "DDS_PROFILE", "TEARDOWN_TIMEOUT_S", "TEARDOWN_BACKSTOP_S",
 ]
 
 
@@ -210,3 +211,48 @@ def shutdown(executor: Any, nodes: Any, stop: StopFlag, name: str = "node",
                 node.destroy_node()
         rclpy.try_shutdown()
     stop.restore()
+
+
+def run_loop(node: Any, executor: Any, stop: StopFlag,
+             most_missing: Optional[int] = None) -> Optional[Tuple[float, float]]:
+    """A plant-side node's start and loop, after its own readiness wait (plant, building).
+
+    Waits for every node in ``node.wait_for_nodes`` (warning of those missing after
+    ``startup_timeout``), then ``startup_delay`` (the remote ends match our endpoints at about
+    the same time as we see theirs), runs ``node.run`` and waits for the subscribers'
+    acknowledgements of the last steps (``wait_acked``, warning after ``ack_timeout``).
+
+    Parameters
+    ----------
+    node : Node
+        With ``wait_for_nodes``, ``missing_subscriptions()``, ``startup_timeout``,
+        ``startup_delay``, ``run(executor, stop)``, ``wait_acked()`` and ``ack_timeout``.
+    executor : Executor
+        The node's executor.
+    stop : StopFlag
+        SIGINT/SIGTERM.
+    most_missing : int or None, optional
+        At most this many missing subscriptions named in the warning (None: all).
+
+    Returns
+    -------
+    tuple of float or None
+        (loop s, s from the loop's end until acknowledged), or None if stopped before the loop.
+    """
+    log = node.get_logger()
+    if node.wait_for_nodes and not wait_until(
+            executor, lambda: not node.missing_subscriptions(), node.startup_timeout, stop):
+        if stop.is_set():
+            return None
+        log.warning("starting without: "
+                    + ", ".join(node.missing_subscriptions()[:most_missing]))
+    wait_until(executor, lambda: False, node.startup_delay, stop)
+    if stop.is_set():
+        return None
+    started = time.monotonic()
+    node.run(executor, stop)
+    loop_s = time.monotonic() - started
+    if not node.wait_acked():
+        log.warning(f"not every subscriber acknowledged the last steps within "
+                    f"{node.ack_timeout:g} s (ack_timeout): a subscriber that lags may miss them")
+    return loop_s, time.monotonic() - started - loop_s
